@@ -285,7 +285,8 @@ class PeriodicTrajectory(Trajectory):
         W[2, 0] = self.c
         wt = w * ts
         basis = np.stack([np.sin(wt), np.cos(wt), np.ones_like(ts)], axis=1)  # (N, 3)
-        out = (basis @ W.reshape(3, -1)).reshape(ts.size, NDERIV, n)
+        # einsum, not BLAS: a K = 3 product is memory-bound and BLAS threads only add overhead.
+        out = np.einsum("Np,pq->Nq", basis, W.reshape(3, -1)).reshape(ts.size, NDERIV, n)
         # Here out = s⁽ᵏ⁾ = q_d⁽ᵏ⁾ − q_home for t ≥ ramp (b = 1, b⁽ʲ⁾ = 0) ...
         x = ts / self.ramp
         out[x <= 0.0] = 0.0  # ... and b = 0 for t ≤ 0.
@@ -583,7 +584,8 @@ class ViaPointSpline(Trajectory):
     odd degree whose interpolation problem leaves exactly 4 free conditions per end, which are
     needed so that holding the end points (all derivatives zero outside [t₀, t_m]) keeps the
     whole trajectory C⁴; inside, the spline is C⁸.  Two via-points give exactly the smoothstep
-    b((t − t₀)/(t₁ − t₀)).
+    b((t − t₀)/(t₁ − t₀)).  For speed the spline is stored per interval as a polynomial in the
+    normalised time u ∈ [0, 1] and all five derivative rows are one matrix product.
 
     Parameters
     ----------
@@ -705,7 +707,9 @@ class ViaPointSpline(Trajectory):
                     continue
                 u = (tin[sel] - t[i]) / (t[i + 1] - t[i])
                 U = u[:, None] ** np.arange(deg1)  # (N_i, 10)
-                out[inside[sel]] = (U @ M[i].reshape(deg1, -1)).reshape(-1, NDERIV, self.n)
+                out[inside[sel]] = np.einsum("Np,pq->Nq", U, M[i].reshape(deg1, -1)).reshape(
+                    -1, NDERIV, self.n
+                )
         return out
 
     def describe(self) -> dict[str, Any]:
@@ -829,8 +833,8 @@ def _is_float(s: str) -> bool:
 # --------------------------------------------------------------------------------------------
 # user callables
 # --------------------------------------------------------------------------------------------
-# 9-point central stencil, offsets −4..4; weights for derivative d = 0..4 (row d).  Accuracy
-# order 8, 8, 6, 6, 4 + ... (see _fd_weights); computed once.
+# 9-point central stencil, offsets −4..4; row d of _FD_W holds the weights of derivative d
+# (truncation order 8, 6, 6, 4 for d = 1..4).
 _FD_OFFSETS = np.arange(-4, 5, dtype=float)
 
 
@@ -959,10 +963,11 @@ class CallableTrajectory(Trajectory):
 
         Derivatives 1..4 are 9-point central differences with step ``h`` (offsets −4h..4h),
         which have truncation orders 8, 6, 6, 4 for derivatives 1, 2, 3, 4.  The error of
-        derivative k is about ``C_k·h^p·|q⁽ᵏ⁺ᵖ⁾| + 1e-16·|q|·W_k/hᵏ`` (truncation + round-off,
-        W = 2.7, 6.2, 25, 75).  For q = sin(2πt/T) with the default h = 0.01 s the relative
-        error of q⁽⁴⁾ is ≈ 4e-6 at T = 1 s, ≈ 1e-8 at T = 10 s (round-off) and the lower
-        derivatives are more accurate.  Pick h ≈ T_min/100 for the shortest time scale T_min of
+        derivative k is about ``C_k·h^p·|q⁽ᵏ⁺ᵖ⁾| + 2e-16·|q|·W_k/hᵏ`` (truncation + round-off,
+        W = 2.1, 6.5, 7.5, 34).  Measured for q = sin(2πt/T) with the default h = 0.01 s, the
+        error of q⁽⁴⁾ relative to its amplitude is 2e-8 at T = 0.5 s, 1e-9 at T = 1 s and 7e-6
+        at T = 10 s (round-off, ≈ 1e-7 rad/s⁴ absolute); derivatives 1..3 are more accurate.
+        Pick h ≈ T_min/100 for the shortest time scale T_min of
         the motion.  Row 0 is ``f(t)`` itself.
 
         Besides :func:`check_c4`, the construction checks that the finite differences
