@@ -1,0 +1,223 @@
+"""The sampled-data loop: sensors → controller → zero-order hold → plant, every T seconds.
+
+Semantics of sample k (t_k = t0 + k T), the same as a real-time control task:
+
+1. the sensors produce the measurement m_k of the plant state x(t_k) (with their delay);
+2. the controller computes u_k = step(t_k, m_k, r_k) from the reference r_k = q_d…q_d⁽⁴⁾(t_k);
+3. u_k is saturated to |u| ≤ u_max and held over [t_k, t_{k+1}) while the plant is integrated.
+
+Logged at sample k: x(t_k), m_k, u_k (commanded and applied), r_k, the controller internals
+after step k. A run whose state becomes non-finite (or a link angle exceeds 100 rad) stops,
+with ``status="diverged"`` and a message giving the time and the joint; Ctrl-C stops a run
+with ``status="interrupted"``. Either way, the samples computed so far are kept.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import numpy as np
+from numba import njit
+
+from .plant import Plant, plant_step
+from .result import RunResult
+from .sensors import Measurement, SensorConfig, Sensors, sensors_measure
+
+__all__ = ["simulate", "SLOTS"]
+
+#: slots of the per-sample state log (N, len(SLOTS), n)
+SLOTS = ("theta", "dtheta", "q", "dq", "z", "tau", "u", "u_cmd", "theta_m", "tau_m", "dtheta_m", "dtau_m", "n_sub")
+
+_DIVERGE_Q = 100.0  # rad: a link angle beyond this is a diverged run
+
+
+@njit(cache=True)
+def _advance(k, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sparams, ring, sstate, meas, log):
+    """Log sample k, apply saturated u over T, measure sample k+1. Returns -1 or a failed joint."""
+    n = J.shape[0]
+    for i in range(n):
+        log[k, 0, i] = x[i]
+        log[k, 1, i] = x[n + i]
+        log[k, 2, i] = x[2 * n + i]
+        log[k, 3, i] = x[3 * n + i]
+        log[k, 4, i] = x[4 * n + i]
+        log[k, 5, i] = K[i] * (x[i] - x[2 * n + i])
+        log[k, 7, i] = u[i]
+        log[k, 8, i] = meas[0, i]
+        log[k, 9, i] = meas[1, i]
+        log[k, 10, i] = meas[2, i]
+        log[k, 11, i] = meas[3, i]
+    ua = np.empty(n)
+    bad = -1
+    for i in range(n):
+        v = u[i]
+        if not np.isfinite(v):
+            bad = i
+            v = 0.0
+        if v > u_max[i]:
+            v = u_max[i]
+        elif v < -u_max[i]:
+            v = -u_max[i]
+        ua[i] = v
+        log[k, 6, i] = v
+    if bad >= 0:
+        return 1000 + bad  # non-finite command
+    m = plant_step(tree, J, K, fp, fkind, fric, x, ua, T, n_min)
+    for i in range(n):
+        log[k, 12, i] = m
+    for j in range(x.shape[0]):
+        if not np.isfinite(x[j]) or (j >= 2 * n and j < 3 * n and abs(x[j]) > 100.0):
+            return j % n
+    if k + 1 < noise.shape[0]:
+        sensors_measure(x, K, noise[k + 1], sparams, ring, sstate, meas)
+    return -1
+
+
+def simulate(
+    plant: Plant,
+    controller,
+    trajectory,
+    duration: float | None = None,
+    *,
+    rate_hz: float = 3000.0,
+    sensors: SensorConfig | None = None,
+    u_max=None,
+    x0: np.ndarray | None = None,
+    t0: float = 0.0,
+    progress: Callable[[int, int], None] | None = None,
+    meta: dict | None = None,
+) -> RunResult:
+    """Run ``controller`` on ``plant`` along ``trajectory`` at ``rate_hz`` with zero-order hold.
+
+    Parameters
+    ----------
+    plant : Plant
+        The true robot.
+    controller : object
+        Anything with ``reset(t0, measurement)`` and ``step(t, measurement, reference) -> u``
+        (n,) [Nm]. Optional: ``internals`` (dict of (n,) or scalar arrays updated by ``step``)
+        and ``describe() -> dict``.
+    trajectory : Trajectory
+        Gives the reference ``(5, n)`` (q_d … q_d⁽⁴⁾) at every sample.
+    duration : float, optional
+        Simulated time [s]; defaults to ``trajectory.duration``.
+    rate_hz : float
+        Control rate [Hz] (paper robot: 3000).
+    sensors : SensorConfig, optional
+        Sensor chain; default: exact sensors with exact derivatives.
+    u_max : float or array_like, optional
+        Motor torque limit [Nm]; default: the plant robot's ``tau_max``.
+    x0 : ndarray (5n,), optional
+        Initial state; default: at rest at the robot's home posture in static equilibrium, z = 0.
+    t0 : float
+        Start time [s].
+    progress : callable(k, N), optional
+        Called about every 1 % of the run.
+    meta : dict, optional
+        Extra metadata stored in the result.
+
+    Returns
+    -------
+    RunResult
+        Complete, or cut at divergence / interruption (``status`` and ``message`` say why).
+    """
+    n = plant.n
+    if duration is None:
+        duration = trajectory.duration
+    if not np.isfinite(duration) or duration <= 0:
+        raise ValueError(f"duration must be a positive number of seconds, got {duration}")
+    if rate_hz <= 0:
+        raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
+    if getattr(trajectory, "n", n) != n:
+        raise ValueError(f"trajectory has {trajectory.n} joints, robot has {n}")
+    T = 1.0 / rate_hz
+    N = int(round(duration * rate_hz))
+    t = t0 + T * np.arange(N)
+    refs = np.ascontiguousarray(trajectory.evaluate_many(t))
+    sensors = sensors if sensors is not None else SensorConfig(derivatives="exact")
+    sens = Sensors(sensors, plant.model.K, T, N)
+    if u_max is None:
+        u_max = plant.model.tau_max
+    u_max = np.ascontiguousarray(np.broadcast_to(np.asarray(u_max, float), (n,)))
+
+    x = plant.initial_state() if x0 is None else np.array(x0, float)
+    if x.shape != (5 * n,):
+        raise ValueError(f"x0 must have shape ({5 * n},), got {x.shape}")
+    meas = Measurement(n)
+    sens.reset(x, meas)
+    meas.t = t0
+    controller.reset(t0, meas)
+
+    log = np.zeros((N, len(SLOTS), n))
+    internals = getattr(controller, "internals", {}) or {}
+    ilog = {k: np.zeros((N,) + np.shape(v)) for k, v in internals.items()}
+    ilist = [(ilog[k], v) for k, v in internals.items()]
+    tree, J, K, fp, fkind, fric = plant.args()
+    n_min = plant.n_sub
+    step = controller.step
+    status, message = "ok", ""
+    every = max(1, N // 100)
+    wall0 = time.perf_counter()
+    k_done = N
+    try:
+        for k in range(N):
+            tk = t[k]
+            meas.t = tk
+            u = step(tk, meas, refs[k])
+            for buf, v in ilist:
+                buf[k] = v
+            r = _advance(k, x, np.asarray(u, float), u_max, tree, J, K, fp, fkind, fric, T, n_min,
+                         sens.noise, sens.params, sens.ring, sens.state, meas.buf, log)
+            if r >= 0:
+                k_done = k + 1
+                status = "diverged"
+                if r >= 1000:
+                    message = f"controller returned a non-finite torque for joint {r - 1000 + 1} at t = {tk:.4f} s"
+                else:
+                    message = (f"plant state diverged (non-finite or |q| > {_DIVERGE_Q:g} rad) at joint {r + 1} "
+                               f"during the sample starting at t = {tk:.4f} s")
+                break
+            if progress is not None and k % every == 0:
+                progress(k, N)
+    except KeyboardInterrupt:
+        k_done = k
+        status, message = "interrupted", f"interrupted by the user at t = {t[k]:.4f} s; {k} of {N} samples kept"
+    wall = time.perf_counter() - wall0
+    if progress is not None:
+        progress(k_done, N)
+
+    sl = slice(0, k_done)
+    signals = {name: log[sl, j, :].copy() for j, name in enumerate(SLOTS)}
+    signals["n_sub"] = signals["n_sub"][:, 0]
+    names = ("q_d", "dq_d", "ddq_d", "d3q_d", "d4q_d")
+    for j, name in enumerate(names):
+        signals[name] = refs[sl, j, :].copy()
+    signals["e_q"] = signals["q_d"] - signals["q"]
+    for name, buf in ilog.items():
+        signals[name] = buf[sl]
+    if "e_theta" not in signals:
+        if "theta_d" in signals:
+            signals["e_theta"] = signals["theta_d"] - signals["theta"]
+        else:
+            # static motor reference of a rigid-link gravity-compensated robot
+            qd = signals["q_d"]
+            g = np.array([plant.model.g(q) for q in qd]) if qd.size else qd
+            signals["theta_d"] = qd + g / plant.model.K
+            signals["e_theta"] = signals["theta_d"] - signals["theta"]
+    info = {
+        "robot": plant.model.name,
+        "n": n,
+        "rate_hz": rate_hz,
+        "duration": duration,
+        "samples": int(k_done),
+        "wall_time_s": wall,
+        "realtime_factor": (k_done * T / wall) if wall > 0 else None,
+        "sensors": sensors.to_dict(),
+        "u_max": u_max.tolist(),
+        "trajectory": trajectory.describe() if hasattr(trajectory, "describe") else str(trajectory),
+        "controller": controller.describe() if hasattr(controller, "describe") else type(controller).__name__,
+    }
+    if meta:
+        info.update(meta)
+    return RunResult(t=t[sl].copy(), signals=signals, meta=info, status=status, message=message)

@@ -1,0 +1,203 @@
+"""The elastic-joint plant: continuous dynamics (1)–(3), (5)–(6) and their integration.
+
+State ``x = [theta, dtheta, q, dq, z]`` (5n,): motor angle and velocity (link-side units), link
+angle and velocity, LuGre bristle state. Input ``u`` (n,) motor torque [Nm], held over a sample.
+
+    J θ̈ = u − τ − τ_f,   τ = K (θ − q),   M(q) q̈ + C(q, q̇) q̇ + g(q) = τ,
+    ż = θ̇ − Ψ z,   τ_f = σ₀ z + σ₁ ż + f_v θ̇,   Ψ = σ₀ |θ̇| / h_z(θ̇, τ)
+
+Integration: classical RK4 on the full state with ``n_sub`` sub-steps per control period. The
+bristle state is stiff (Ψ up to ~10³ 1/s); RK4 is stable for Ψ h < 2.78, so the number of
+sub-steps is raised, per sample, until Ψ_max h ≤ 1 (Ψ_max from the current velocities with a
+safety factor). Accuracy is checked against scipy's Radau at rtol 1e-10 in the tests.
+
+Coulomb + viscous friction (for comparison) uses τ_f = h_z tanh(θ̇ / v_eps) + f_v θ̇ with
+``v_eps = 1e-3`` rad/s — a smoothed sign so that the ODE is integrable.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from ..robot import rbd
+from ..robot.friction import lugre_hz
+from ..robot.model import RobotModel
+
+__all__ = ["Plant", "plant_rhs", "plant_step"]
+
+V_EPS = 1e-3  # rad/s, smoothing velocity of the Coulomb + viscous model
+
+
+@njit(cache=True)
+def plant_rhs(tree, J, K, fp, fkind, friction_on, x, u, dx):
+    """Write ẋ into ``dx`` for state ``x`` and held input ``u`` (see module docstring)."""
+    n = J.shape[0]
+    theta = x[0:n]
+    dtheta = x[n : 2 * n]
+    q = x[2 * n : 3 * n]
+    dq = x[3 * n : 4 * n]
+    z = x[4 * n : 5 * n]
+    tau = np.empty(n)
+    for i in range(n):
+        tau[i] = K[i] * (theta[i] - q[i])
+    ddq = rbd.forward_dynamics(tree, q, dq, tau)
+    for i in range(n):
+        tau_f = 0.0
+        zd = 0.0
+        if friction_on:
+            if fkind[i] == 0:
+                h = lugre_hz(fp, i, dtheta[i], tau[i])
+                zd = dtheta[i] - fp[3, i] * abs(dtheta[i]) / h * z[i]
+                tau_f = fp[3, i] * z[i] + fp[4, i] * zd + fp[2, i] * dtheta[i]
+            else:
+                h = lugre_hz(fp, i, dtheta[i], tau[i])
+                tau_f = h * np.tanh(dtheta[i] / V_EPS) + fp[2, i] * dtheta[i]
+        dx[i] = dtheta[i]
+        dx[n + i] = (u[i] - tau[i] - tau_f) / J[i]
+        dx[2 * n + i] = dq[i]
+        dx[3 * n + i] = ddq[i]
+        dx[4 * n + i] = zd
+
+
+@njit(cache=True)
+def _n_substeps(J, K, fp, fkind, friction_on, x, T, n_min):
+    n = J.shape[0]
+    psi_max = 0.0
+    if friction_on:
+        for i in range(n):
+            th = abs(x[n + i])
+            tau = K[i] * (x[i] - x[2 * n + i])
+            if fkind[i] == 0:
+                # 2x margin on the velocity for its change within the sample
+                p = fp[3, i] * 2.0 * th / lugre_hz(fp, i, th, tau)
+            else:
+                p = lugre_hz(fp, i, th, tau) / V_EPS / J[i]
+            if p > psi_max:
+                psi_max = p
+    m = int(np.ceil(psi_max * T))
+    return max(n_min, m)
+
+
+@njit(cache=True)
+def plant_step(tree, J, K, fp, fkind, friction_on, x, u, T, n_min):
+    """Advance ``x`` in place over one sample ``T`` [s] with ``u`` held; returns sub-steps used."""
+    m = _n_substeps(J, K, fp, fkind, friction_on, x, T, n_min)
+    h = T / m
+    N = x.shape[0]
+    k1 = np.empty(N)
+    k2 = np.empty(N)
+    k3 = np.empty(N)
+    k4 = np.empty(N)
+    xt = np.empty(N)
+    for _ in range(m):
+        plant_rhs(tree, J, K, fp, fkind, friction_on, x, u, k1)
+        for j in range(N):
+            xt[j] = x[j] + 0.5 * h * k1[j]
+        plant_rhs(tree, J, K, fp, fkind, friction_on, xt, u, k2)
+        for j in range(N):
+            xt[j] = x[j] + 0.5 * h * k2[j]
+        plant_rhs(tree, J, K, fp, fkind, friction_on, xt, u, k3)
+        for j in range(N):
+            xt[j] = x[j] + h * k3[j]
+        plant_rhs(tree, J, K, fp, fkind, friction_on, xt, u, k4)
+        for j in range(N):
+            x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+    return m
+
+
+@dataclass(frozen=True, eq=False)
+class Plant:
+    """The true robot: an elastic-joint model integrated between control samples.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The *true* robot (may differ from the controller's nominal model; see scenarios).
+    friction : bool
+        Friction on (default) or off (for energy checks).
+    n_sub : int or None
+        Minimum number of RK4 sub-steps per sample (raised automatically for stiff friction).
+        ``None`` (default): chosen from the fastest elastic mode ω_max at the home posture so
+        that ω_max·h ≤ 0.15 at 3 kHz (RK4's energy error per period then stays ~1e-7).
+    rate_hz : float
+        The control rate the automatic ``n_sub`` is chosen for [Hz].
+    """
+
+    model: RobotModel
+    friction: bool = True
+    n_sub: int | None = None
+    rate_hz: float = 3000.0
+
+    def __post_init__(self):
+        if self.n_sub is None:
+            object.__setattr__(self, "n_sub", max(1, int(np.ceil(self.omega_max() / self.rate_hz / 0.15))))
+        if self.n_sub < 1:
+            raise ValueError(f"n_sub must be >= 1, got {self.n_sub}")
+        object.__setattr__(self, "_fp", self.model.friction.packed())
+
+    def omega_max(self, q=None) -> float:
+        """Highest natural frequency of the undamped elastic robot linearised at ``q`` [rad/s]."""
+        m = self.model
+        q = m.q_home if q is None else q
+        M = m.M(q)
+        Kd = np.diag(m.K)
+        Minv = np.linalg.inv(M)
+        A = np.block([[Kd / m.J[:, None], -Kd / m.J[:, None]], [-Minv @ Kd, Minv @ Kd]])
+        return float(np.sqrt(np.max(np.abs(np.linalg.eigvals(A)))))
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.model.n
+
+    def args(self):
+        """Arguments of the numba kernels (tree, J, K, packed friction, kinds, friction on)."""
+        m = self.model
+        return (m.tree, np.asarray(m.J), np.asarray(m.K), self._fp, m.friction_kind, self.friction)
+
+    def initial_state(self, q0=None, dq0=None, equilibrium=True) -> np.ndarray:
+        """State at link angles ``q0`` (default home), at rest, θ in static equilibrium, z = 0."""
+        m = self.model
+        q0 = m.q_home if q0 is None else np.asarray(q0, float)
+        x = np.zeros(5 * m.n)
+        x[2 * m.n : 3 * m.n] = q0
+        x[0 : m.n] = m.theta_equilibrium(q0) if equilibrium else q0
+        if dq0 is not None:
+            x[m.n : 2 * m.n] = dq0
+            x[3 * m.n : 4 * m.n] = dq0
+        return x
+
+    def derivative(self, t, x, u) -> np.ndarray:
+        """ẋ(t, x, u) (for reference integrators such as scipy's solve_ivp)."""
+        dx = np.empty_like(np.asarray(x, float))
+        plant_rhs(*self.args(), np.asarray(x, float), np.asarray(u, float), dx)
+        return dx
+
+    def step(self, x, u, T) -> int:
+        """Advance state ``x`` (in place) over ``T`` seconds with ``u`` held; returns sub-steps."""
+        return plant_step(*self.args(), x, np.asarray(u, float), float(T), self.n_sub)
+
+    def split(self, x):
+        """(theta, dtheta, q, dq, z) views of a state (or of a time-first array of states)."""
+        n = self.n
+        x = np.asarray(x)
+        return tuple(x[..., k * n : (k + 1) * n] for k in range(5))
+
+    def joint_torque(self, x) -> np.ndarray:
+        """τ = K (θ − q) [Nm]."""
+        th, _, q, _, _ = self.split(x)
+        return self.model.K * (th - q)
+
+    def energy(self, x) -> float:
+        """Total mechanical energy [J]: motor and link kinetic, spring, gravity (friction excluded)."""
+        th, dth, q, dq, _ = self.split(x)
+        m = self.model
+        return float(
+            0.5 * np.sum(m.J * dth**2)
+            + rbd.kinetic_energy(m.tree, np.ascontiguousarray(q), np.ascontiguousarray(dq))
+            + 0.5 * np.sum(m.K * (th - q) ** 2)
+            + rbd.potential_energy(m.tree, np.ascontiguousarray(q))
+        )

@@ -1,0 +1,216 @@
+"""Sensors and signal processing of a torque-controlled elastic-joint robot.
+
+What the controller sees at sample k (SPEC.md §3, §8):
+
+- ``theta``: motor encoder, quantised to ``encoder_quantum`` [rad] (round to nearest);
+- ``tau``: torque sensor, τ + white noise (σ = ``torque_noise_std`` [Nm]) then quantised to
+  ``torque_quantum`` [Nm];
+- ``dtheta``, ``dtau``: backward difference of the measured signal, then a first-order low-pass
+  with cut-off ``dtheta_cutoff_hz`` / ``dtau_cutoff_hz``, discretised with a matched pole:
+  ``y_k = y_{k-1} + α (d_k − y_{k-1})``, ``α = 1 − exp(−2π f_c T)``.
+  With ``derivatives="exact"`` the true θ̇ and τ̇ = K(θ̇ − q̇) are passed instead (verification);
+- everything delayed by ``delay_samples`` samples (a pure transport delay of the raw signals).
+
+Noise comes only from a ``numpy.random.Generator`` seeded with ``seed``: runs are reproducible.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numba import njit
+
+__all__ = ["SensorConfig", "Measurement", "Sensors", "lowpass_alpha"]
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """Sensor and filter settings (defaults: ideal sensors with the paper's filters).
+
+    Parameters
+    ----------
+    encoder_quantum : float
+        Motor-position resolution [rad, link side]; 0 = none. Paper robot: 2π/(2¹⁶·160).
+    torque_noise_std : float
+        Standard deviation of white torque-sensor noise [Nm]; 0 = none.
+    torque_quantum : float
+        Torque-sensor resolution [Nm]; 0 = none.
+    derivatives : {"filtered", "exact"}
+        Filtered backward differences (as on the robot) or the exact derivatives (verification).
+    dtheta_cutoff_hz, dtau_cutoff_hz : float
+        First-order low-pass cut-offs [Hz] of the velocity and torque-rate estimates (paper: 200, 100).
+    delay_samples : int
+        Transport delay of the measurements [samples].
+    seed : int
+        Seed of the noise generator.
+    """
+
+    encoder_quantum: float = 0.0
+    torque_noise_std: float = 0.0
+    torque_quantum: float = 0.0
+    derivatives: Literal["filtered", "exact"] = "filtered"
+    dtheta_cutoff_hz: float = 200.0
+    dtau_cutoff_hz: float = 100.0
+    delay_samples: int = 0
+    seed: int = 0
+
+    def __post_init__(self):
+        for name in ("encoder_quantum", "torque_noise_std", "torque_quantum"):
+            v = getattr(self, name)
+            if not np.isfinite(v) or v < 0:
+                raise ValueError(f"sensors.{name} must be finite and >= 0, got {v}")
+        for name in ("dtheta_cutoff_hz", "dtau_cutoff_hz"):
+            v = getattr(self, name)
+            if not np.isfinite(v) or v <= 0:
+                raise ValueError(f"sensors.{name} must be > 0 Hz, got {v}")
+        if self.derivatives not in ("filtered", "exact"):
+            raise ValueError(f"sensors.derivatives must be 'filtered' or 'exact', got {self.derivatives!r}")
+        if int(self.delay_samples) != self.delay_samples or self.delay_samples < 0:
+            raise ValueError(f"sensors.delay_samples must be an integer >= 0, got {self.delay_samples}")
+
+    def to_dict(self) -> dict:
+        """JSON-able dict."""
+        return dict(self.__dict__)
+
+
+def lowpass_alpha(cutoff_hz: float, T: float) -> float:
+    """Gain α of the matched-pole first-order low-pass ``y += α (x − y)`` at period ``T`` [s]."""
+    return 1.0 - np.exp(-2.0 * np.pi * cutoff_hz * T)
+
+
+class Measurement:
+    """What the controller sees at one sample: views into one (4, n) buffer.
+
+    Attributes ``theta`` [rad], ``tau`` [Nm], ``dtheta`` [rad/s], ``dtau`` [Nm/s], ``t`` [s].
+    The simulator overwrites the buffer every sample: a controller must copy what it keeps.
+    """
+
+    __slots__ = ("buf", "theta", "tau", "dtheta", "dtau", "t")
+
+    def __init__(self, n: int):
+        self.buf = np.zeros((4, n))
+        self.theta, self.tau, self.dtheta, self.dtau = self.buf
+        self.t = 0.0
+
+    @classmethod
+    def from_arrays(cls, theta, tau, dtheta, dtau, t=0.0) -> "Measurement":
+        """A measurement holding copies of the given arrays."""
+        m = cls(np.size(theta))
+        m.buf[0], m.buf[1], m.buf[2], m.buf[3] = theta, tau, dtheta, dtau
+        m.t = t
+        return m
+
+
+@njit(cache=True, inline="always")
+def _quant(x, qs):
+    if qs > 0.0:
+        return qs * np.round(x / qs)
+    return x
+
+
+@njit(cache=True)
+def sensors_measure(x, K, noise_row, params, ring, state, out):
+    """One sample of the sensor chain (numba).
+
+    ``params`` = [enc_q, tau_q, alpha_th, alpha_tau, T, exact, delay]; ``ring`` (d+1, 4, n) raw
+    (θ_m, τ_m, θ̇_true, τ̇_true) history; ``state`` (5, n): prev θ_m, prev τ_m, filt θ̇, filt τ̇,
+    [0] = ring index / [1] = initialised flag in row 4. Writes (θ, τ, θ̇, τ̇) into ``out``.
+    """
+    n = K.shape[0]
+    enc_q = params[0]
+    tau_q = params[1]
+    a_th = params[2]
+    a_tau = params[3]
+    T = params[4]
+    exact = params[5] > 0.5
+    d = int(params[6])
+    idx = int(state[4, 0])
+    for i in range(n):
+        th = x[i]
+        tau = K[i] * (x[i] - x[2 * n + i])
+        ring[idx, 0, i] = _quant(th, enc_q)
+        ring[idx, 1, i] = _quant(tau + noise_row[i], tau_q)
+        ring[idx, 2, i] = x[n + i]
+        ring[idx, 3, i] = K[i] * (x[n + i] - x[3 * n + i])
+    # the delayed sample
+    j = (idx - d) % (d + 1)
+    first = state[4, 1] < 0.5
+    for i in range(n):
+        th_m = ring[j, 0, i]
+        tau_m = ring[j, 1, i]
+        if exact:
+            dth = ring[j, 2, i]
+            dtau = ring[j, 3, i]
+        else:
+            if first:
+                # filters start at the true derivatives (a robot starts at rest: zero)
+                state[2, i] = ring[j, 2, i]
+                state[3, i] = ring[j, 3, i]
+            else:
+                state[2, i] += a_th * ((th_m - state[0, i]) / T - state[2, i])
+                state[3, i] += a_tau * ((tau_m - state[1, i]) / T - state[3, i])
+            dth = state[2, i]
+            dtau = state[3, i]
+        state[0, i] = th_m
+        state[1, i] = tau_m
+        out[0, i] = th_m
+        out[1, i] = tau_m
+        out[2, i] = dth
+        out[3, i] = dtau
+    state[4, 1] = 1.0
+    state[4, 0] = (idx + 1) % (d + 1)
+
+
+class Sensors:
+    """The sensor chain of a run: configuration, explicit state, and pre-drawn noise.
+
+    Parameters
+    ----------
+    config : SensorConfig
+    K : ndarray (n,)
+        Joint stiffness of the *true* robot (the torque sensor measures K(θ − q)).
+    T : float
+        Sample period [s].
+    n_samples : int
+        Number of samples to draw noise for.
+    """
+
+    def __init__(self, config: SensorConfig, K, T: float, n_samples: int):
+        self.config = config
+        self.K = np.ascontiguousarray(K, float)
+        n = self.K.size
+        self.T = float(T)
+        d = int(config.delay_samples)
+        self.params = np.array(
+            [
+                config.encoder_quantum,
+                config.torque_quantum,
+                lowpass_alpha(config.dtheta_cutoff_hz, T),
+                lowpass_alpha(config.dtau_cutoff_hz, T),
+                T,
+                1.0 if config.derivatives == "exact" else 0.0,
+                float(d),
+            ]
+        )
+        rng = np.random.default_rng(config.seed)
+        if config.torque_noise_std > 0:
+            self.noise = config.torque_noise_std * rng.standard_normal((n_samples, n))
+        else:
+            self.noise = np.zeros((n_samples, n))
+        self.ring = np.zeros((d + 1, 4, n))
+        self.state = np.zeros((5, n))
+        self.n = n
+
+    def reset(self, x, out: Measurement) -> None:
+        """Start the chain at state ``x``: the delay line is filled with the initial sample."""
+        self.state[:] = 0.0
+        d = int(self.config.delay_samples)
+        for _ in range(d + 1):
+            self.state[4, 1] = 0.0
+            sensors_measure(x, self.K, self.noise[0], self.params, self.ring, self.state, out.buf)
+
+    def measure(self, x, k: int, out: Measurement) -> None:
+        """Measurement at sample ``k`` of state ``x`` into ``out``."""
+        sensors_measure(x, self.K, self.noise[k], self.params, self.ring, self.state, out.buf)
