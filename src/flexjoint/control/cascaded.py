@@ -1,0 +1,392 @@
+r"""Controller 2: cascaded state feedback with integrator terms and known parameters (Sec. III).
+
+Implements SPEC §2–§3 (Remark 4) exactly, at every sample k (period T):
+
+1. q = θ − K⁻¹τ,  q̇ = θ̇ − K⁻¹τ̇
+2. q̈ = M⁻¹(τ − C q̇ − g)                               (rbd.forward_dynamics)
+3. M q⃛ = τ̇ − (∂RNEA/∂q) q̇ − (∂RNEA/∂q̇) q̈            (rbd.link_jerk)
+4. e_q⁽ⁱ⁾ = q_d⁽ⁱ⁾ − q⁽ⁱ⁾, v_q⁽ⁱ⁾ = q_d⁽ⁱ⁺¹⁾ + Λe_q⁽ⁱ⁾, s_q⁽ⁱ⁾ = e_q⁽ⁱ⁺¹⁾ + Λe_q⁽ⁱ⁾
+5. (22) τ_d = s_m F(q, q̇, v_q, v̇_q) + K_q s_q, F = M a + C(q,w) v + g (Slotine–Li)
+6. τ̇_d, τ̈_d exact by Taylor-mode jets of F along (q, q̇, v_q, v̇_q)(t) (rbd.slotine_li_jet,
+   order 2); (23) θ_d⁽ⁱ⁾ = q_d⁽ⁱ⁾ + K⁻¹τ_d⁽ⁱ⁾
+7. e_θ = θ_d − θ, ė_θ = θ̇_d − θ̇, s_θ = ė_θ + Λe_θ, v̇_θ = θ̈_d + Λė_θ, e_τ = τ_d − τ,
+   ė_τ = τ̇_d − τ̇
+8. φ ← φ + T s_θ (17); friction observer; (16)
+   u = J v̇_θ + K_I S(φ) + K_P e_θ + K_D ė_θ + K_T K⁻¹e_τ + K_S K⁻¹ė_τ + τ_d + s_f τ̂_f
+
+``s_m`` = ``model_scale`` (paper Fig. 5), ``s_f`` = ``friction_scale`` (Fig. 6).
+
+Options
+-------
+derivatives : ``"exact"`` (default) or ``"numerical"``
+    ``"numerical"``: τ̇_d and τ̈_d by backward differences of τ_d in time, each followed by a
+    first-order low-pass ``y += α(x − y)``, ``α = 1 − exp(−2π f_c T)``, ``f_c =
+    derivative_cutoff_hz`` (default 100 Hz; ``inf`` = no filter, pure differences). τ̈_d is the
+    filtered difference of the *filtered* τ̇_d. At the first sample after ``reset`` both are 0
+    (no history). q̈ and q⃛ are then not needed (not computed).
+eps, saturation : S(φ) of (17)
+    ``eps = inf`` (default): S(φ) = φ (the paper's choice). ``saturation="paper"``: S = φ if
+    |φ| ≤ ε else 0 (discontinuous; outside the proof). ``"smooth"``: S = ε tanh(φ/ε)
+    (continuous, odd, slope 1 at 0). φ itself always integrates s_θ.
+friction_compensation : bool
+    τ̂_f = σ₀ẑ + σ₁(θ̇ − Ψẑ) + f_vθ̇ with the identified (nominal) parameters, Ψ and the observer
+    ż = θ̇ − Ψẑ driven by the *measured* θ̇, τ; ẑ advanced by the exact exponential step.
+    As in SPEC step 8, the observer is updated first and τ̂_f uses the updated ẑ_k+1
+    (``observer_timing=1``; 0 = the sample's ẑ_k, 0.5 = the exact half step, mean of the hold
+    interval). On ``ideal`` (periodic, 10 s) the e_θ RMSE is ~2e-5° with 1, ~3e-5° with 0.5
+    and ~4e-5° with 0: the prediction best offsets the observer's lag and the hold.
+monitor : bool
+    Log the Lyapunov function W of SPEC §2 (scalar internal ``W``; needs M(q), one CRBA).
+
+Internals: ``theta_d, dtheta_d, tau_d, e_theta, e_q, s_theta, s_q, tau_f_hat, phi`` (+ ``W``).
+State: ``phi`` [rad s], ``z_hat`` [rad] (+ numerical-derivative history).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..robot import rbd
+from . import gains as G
+from .base import (
+    Controller,
+    _check_choice,
+    _check_scalar,
+    default_cascaded_gains,
+    lugre_compensation,
+    resolve_cascaded_gains,
+    saturate_phi,
+)
+
+__all__ = ["CascadedController"]
+
+# P rows (per-joint parameters)
+_J, _K, _KI, _KP, _KD, _KT, _KS, _KQ, _LAM, _EPS = range(10)
+# opt entries
+_T, _MS, _FS, _SAT, _DER, _FRIC, _MON, _ALPHA, _OBS = range(9)
+# D rows (work)
+(D_Q, D_DQ, D_DDQ, D_D3Q, D_E0, D_E1, D_E2, D_E3, D_V0, D_V1, D_V2, D_V3, D_S0, D_S1, D_S2,
+ D_TD0, D_TD1, D_TD2, D_THD0, D_THD1, D_THD2, D_PSI, D_TF, D_U, D_TMP) = range(25)
+N_D = 25
+# X rows (state)
+X_PHI, X_Z, X_TDP, X_DTF, X_DDTF, X_CNT = range(6)
+# I rows (internals)
+INTERNALS = ("theta_d", "dtheta_d", "tau_d", "e_theta", "e_q", "s_theta", "s_q", "tau_f_hat", "phi")
+(I_THD, I_DTHD, I_TD, I_ETH, I_EQ, I_STH, I_SQ, I_TF, I_PHI, I_W) = range(10)
+
+
+@njit(cache=True)
+def link_signals(tree, K, lam, meas, ref, exact, D, W5):
+    """Steps 1–4 of SPEC §3 into D (q…q⃛, e_q⁽⁰⁻³⁾, v_q⁽⁰⁻³⁾, s_q⁽⁰⁻²⁾) and the jets into W5.
+
+    W5[0..3] are the order-2 jets (q, w = q̇, v = v_q, a = v̇_q) for rbd's ``*_jet`` kernels.
+    With ``exact = False`` q̈ = q⃛ = 0 are not computed (numerical-derivative mode).
+    """
+    n = K.shape[0]
+    th = meas[0]
+    tau = meas[1]
+    dth = meas[2]
+    dtau = meas[3]
+    q = D[D_Q]
+    dq = D[D_DQ]
+    ddq = D[D_DDQ]
+    d3q = D[D_D3Q]
+    for i in range(n):
+        q[i] = th[i] - tau[i] / K[i]
+        dq[i] = dth[i] - dtau[i] / K[i]
+    if exact:
+        rbd.forward_dynamics_into(tree, q, dq, tau, ddq)
+        rbd.link_jerk_into(tree, q, dq, ddq, dtau, d3q)
+    else:
+        for i in range(n):
+            ddq[i] = 0.0
+            d3q[i] = 0.0
+    for i in range(n):
+        e0 = ref[0, i] - q[i]
+        e1 = ref[1, i] - dq[i]
+        e2 = ref[2, i] - ddq[i]
+        e3 = ref[3, i] - d3q[i]
+        L = lam[i]
+        D[D_E0, i] = e0
+        D[D_E1, i] = e1
+        D[D_E2, i] = e2
+        D[D_E3, i] = e3
+        D[D_V0, i] = ref[1, i] + L * e0
+        D[D_V1, i] = ref[2, i] + L * e1
+        D[D_V2, i] = ref[3, i] + L * e2
+        D[D_V3, i] = ref[4, i] + L * e3
+        D[D_S0, i] = e1 + L * e0
+        D[D_S1, i] = e2 + L * e1
+        D[D_S2, i] = e3 + L * e2
+        # jets: x[k] = x^(k)/k!
+        W5[0, 0, i] = q[i]
+        W5[0, 1, i] = dq[i]
+        W5[0, 2, i] = 0.5 * ddq[i]
+        W5[1, 0, i] = dq[i]
+        W5[1, 1, i] = ddq[i]
+        W5[1, 2, i] = 0.5 * d3q[i]
+        W5[2, 0, i] = D[D_V0, i]
+        W5[2, 1, i] = D[D_V1, i]
+        W5[2, 2, i] = 0.5 * D[D_V2, i]
+        W5[3, 0, i] = D[D_V1, i]
+        W5[3, 1, i] = D[D_V2, i]
+        W5[3, 2, i] = 0.5 * D[D_V3, i]
+
+
+@njit(cache=True)
+def _cascaded_signals(tree, P, opt, meas, ref, X, D, W5, commit):
+    """Steps 1–6: q…q⃛, errors, τ_d⁽⁰⁻²⁾ and θ_d⁽⁰⁻²⁾ into D (numerical mode: uses/updates X)."""
+    n = P.shape[1]
+    K = P[_K]
+    exact = opt[_DER] == 0.0
+    link_signals(tree, K, P[_LAM], meas, ref, exact, D, W5)
+    ms = opt[_MS]
+    if exact:
+        rbd.slotine_li_jet_into(tree, W5[0], W5[1], W5[2], W5[3], W5[4])
+        for i in range(n):
+            kq = P[_KQ, i]
+            D[D_TD0, i] = ms * W5[4, 0, i] + kq * D[D_S0, i]
+            D[D_TD1, i] = ms * W5[4, 1, i] + kq * D[D_S1, i]
+            D[D_TD2, i] = ms * 2.0 * W5[4, 2, i] + kq * D[D_S2, i]
+    else:
+        # order-0 jet only
+        rbd.slotine_li_jet_into(tree, W5[0, 0:1], W5[1, 0:1], W5[2, 0:1], W5[3, 0:1], W5[4, 0:1])
+        T = opt[_T]
+        a = opt[_ALPHA]
+        first = X[X_CNT, 0] == 0.0
+        for i in range(n):
+            td = ms * W5[4, 0, i] + P[_KQ, i] * D[D_S0, i]
+            D[D_TD0, i] = td
+            if first:
+                y1 = 0.0
+                y2 = 0.0
+            else:
+                y1o = X[X_DTF, i]
+                y1 = y1o + a * ((td - X[X_TDP, i]) / T - y1o)
+                y2 = X[X_DDTF, i] + a * ((y1 - y1o) / T - X[X_DDTF, i])
+                if X[X_CNT, 0] == 1.0:
+                    y2 = 0.0  # the first difference of τ̇_d is not defined yet
+            D[D_TD1, i] = y1
+            D[D_TD2, i] = y2
+            if commit:
+                X[X_TDP, i] = td
+                X[X_DTF, i] = y1
+                X[X_DDTF, i] = y2
+        if commit:
+            X[X_CNT, 0] += 1.0
+    for i in range(n):
+        iK = 1.0 / K[i]
+        D[D_THD0, i] = ref[0, i] + iK * D[D_TD0, i]
+        D[D_THD1, i] = ref[1, i] + iK * D[D_TD1, i]
+        D[D_THD2, i] = ref[2, i] + iK * D[D_TD2, i]
+
+
+@njit(cache=True)
+def _cascaded_step(tree, P, fp, opt, meas, ref, X, D, W5, I):
+    """One sample of Controller 2 (SPEC §3 steps 1–8); u into D[D_U], internals into I."""
+    n = P.shape[1]
+    _cascaded_signals(tree, P, opt, meas, ref, X, D, W5, True)
+    th = meas[0]
+    tau = meas[1]
+    dth = meas[2]
+    dtau = meas[3]
+    T = opt[_T]
+    # friction observer and compensation (Ψ, τ̂_f into D rows)
+    if opt[_FRIC] != 0.0:
+        lugre_compensation(fp, X[X_Z], dth, tau, T, opt[_OBS], D[D_TF], D[D_PSI])
+    else:
+        for i in range(n):
+            D[D_TF, i] = 0.0
+    fs = opt[_FS]
+    sat = int(opt[_SAT])
+    Wv = 0.0
+    for i in range(n):
+        K = P[_K, i]
+        L = P[_LAM, i]
+        eth = D[D_THD0, i] - th[i]
+        deth = D[D_THD1, i] - dth[i]
+        sth = deth + L * eth
+        dvth = D[D_THD2, i] + L * deth
+        etau = D[D_TD0, i] - tau[i]
+        detau = D[D_TD1, i] - dtau[i]
+        phi = X[X_PHI, i] + T * sth
+        X[X_PHI, i] = phi
+        S = saturate_phi(phi, P[_EPS, i], sat)
+        tf = fs * D[D_TF, i]
+        D[D_U, i] = (P[_J, i] * dvth + P[_KI, i] * S + P[_KP, i] * eth + P[_KD, i] * deth
+                     + P[_KT, i] / K * etau + P[_KS, i] / K * detau + D[D_TD0, i] + tf)
+        I[I_THD, i] = D[D_THD0, i]
+        I[I_DTHD, i] = D[D_THD1, i]
+        I[I_TD, i] = D[D_TD0, i]
+        I[I_ETH, i] = eth
+        I[I_EQ, i] = D[D_E0, i]
+        I[I_STH, i] = sth
+        I[I_SQ, i] = D[D_S0, i]
+        I[I_TF, i] = tf
+        I[I_PHI, i] = phi
+        if opt[_MON] != 0.0:
+            a = K / (P[_KT, i] + K)
+            d = eth - D[D_E0, i]
+            e0 = D[D_E0, i]
+            Wv += (0.5 * a * P[_J, i] * sth * sth + 0.5 * K * d * d
+                   + 0.5 * a * (P[_KP, i] + L * P[_KD, i] + L * P[_KS, i]) * eth * eth
+                   + P[_KQ, i] * L * e0 * e0 + 0.5 * a * P[_KI, i] * S * S)
+    if opt[_MON] != 0.0:
+        M = rbd.crba(tree, D[D_Q])
+        sq = D[D_S0]
+        acc = 0.0
+        for i in range(n):
+            for j in range(n):
+                acc += sq[i] * M[i, j] * sq[j]
+        I[I_W, 0] = Wv + 0.5 * acc
+
+
+class CascadedController(Controller):
+    """Controller 2 of the paper (cascaded state feedback with integrator terms), SPEC §2–§3.
+
+    Parameters
+    ----------
+    model : RobotModel
+        Nominal robot (its dynamics, J, K and identified friction are used).
+    gains : CascadedGains or mapping, optional
+        Default: the robot file's gains (miro3: Table II) or the documented pole placement of
+        :func:`flexjoint.control.base.default_cascaded_gains`.
+    rate_hz : float
+        Control rate [Hz] (T = 1/rate_hz).
+    derivatives : {"exact", "numerical"}
+        How τ̇_d, τ̈_d are obtained (module docstring).
+    derivative_cutoff_hz : float
+        Low-pass cut-off of the numerical derivatives [Hz] (``inf`` = none).
+    eps : float
+        ε of S(φ) [rad s] (``inf`` = no saturation: S(φ) = φ).
+    saturation : {"paper", "smooth"}
+        Kind of S(φ) for finite ``eps``.
+    model_scale : float
+        Factor on F (the model part of τ_d), paper Fig. 5 (1.0, 0.8, 0.6, 0.4).
+    friction_scale : float
+        Factor on τ̂_f, paper Fig. 6 (1.0, 0.7, 0.3, 0).
+    friction_compensation : bool
+        Add τ̂_f (LuGre with observer).
+    observer_timing : float
+        Where in the hold interval ẑ is evaluated for τ̂_f, in [0, 1] (default 1: SPEC order).
+    monitor : bool
+        Log the Lyapunov function W (internal ``"W"``).
+    """
+
+    name = "cascaded"
+    OPTIONS = ("rate_hz", "derivatives", "derivative_cutoff_hz", "eps", "saturation", "model_scale",
+               "friction_scale", "friction_compensation", "observer_timing", "monitor")
+
+    def __init__(self, model, gains=None, *, rate_hz=3000.0, derivatives="exact",
+                 derivative_cutoff_hz=100.0, eps=np.inf, saturation="paper", model_scale=1.0,
+                 friction_scale=1.0, friction_compensation=True, observer_timing=1.0,
+                 monitor=False):
+        super().__init__(model, rate_hz)
+        if gains is None:
+            self.gains, self.gains_source = default_cascaded_gains(model)
+        else:
+            self.gains, self.gains_source = resolve_cascaded_gains(model, gains), "user"
+        g = self.gains
+        self.derivatives = _check_choice("derivatives", derivatives, ("exact", "numerical"))
+        self.derivative_cutoff_hz = _check_scalar("derivative_cutoff_hz", derivative_cutoff_hz, 0.0,
+                                                  lo_open=True, allow_inf=True)
+        self.eps = _check_scalar("eps", eps, 0.0, lo_open=True, allow_inf=True)
+        self.saturation = _check_choice("saturation", saturation, ("paper", "smooth"))
+        self.model_scale = _check_scalar("model_scale", model_scale, 0.0)
+        self.friction_scale = _check_scalar("friction_scale", friction_scale, 0.0)
+        self.friction_compensation = bool(friction_compensation)
+        self.observer_timing = _check_scalar("observer_timing", observer_timing, 0.0, 1.0)
+        self.monitor = bool(monitor)
+        self.condition25 = G.condition25(g, model.K)
+
+        n = self.n
+        self._P = np.ascontiguousarray(np.stack([
+            np.asarray(model.J, float), np.asarray(model.K, float), g.k_I, g.k_P, g.k_D, g.k_T,
+            g.k_S, g.k_q, g.lam, np.full(n, self.eps)]))
+        sat_mode = 0 if np.isinf(self.eps) else (1 if self.saturation == "paper" else 2)
+        fc = self.derivative_cutoff_hz
+        alpha = 1.0 if np.isinf(fc) else 1.0 - np.exp(-2.0 * np.pi * fc * self.T)
+        self._opt = np.array([self.T, self.model_scale, self.friction_scale, sat_mode,
+                              0.0 if self.derivatives == "exact" else 1.0,
+                              1.0 if self.friction_compensation else 0.0,
+                              1.0 if self.monitor else 0.0, alpha, self.observer_timing])
+        self._X = np.zeros((6, n))
+        self._D = np.zeros((N_D, n))
+        self._W5 = np.zeros((5, 3, n))
+        self._make_internals(INTERNALS + ("W",))
+        self._u = self._D[D_U]
+        if not self.monitor:
+            del self.internals["W"]
+        else:
+            self.internals["W"] = self._I[I_W, 0:1].reshape(())
+        self._state_views = {"phi": self._X[X_PHI], "z_hat": self._X[X_Z]}
+        if self.derivatives == "numerical":
+            self._state_views.update(tau_d_prev=self._X[X_TDP], dtau_d_filtered=self._X[X_DTF],
+                                     ddtau_d_filtered=self._X[X_DDTF])
+        self.reset()
+
+    def _reset_state(self):
+        self._X[...] = 0.0
+        self._D[...] = 0.0
+        self._W5[...] = 0.0
+        self._I[...] = 0.0
+
+    def _kernel_step(self, meas, ref):
+        _cascaded_step(self.tree, self._P, self.fp, self._opt, meas, ref, self._X, self._D,
+                       self._W5, self._I)
+
+    def derivatives_at(self, measurement, reference) -> dict[str, np.ndarray]:
+        """Signals of SPEC §3 steps 1–6 at one sample, without changing the state (for tests).
+
+        Returns
+        -------
+        dict
+            ``q, dq, ddq, d3q`` (link), ``e_q`` (4, n) = e_q⁽⁰⁻³⁾, ``v_q`` (4, n), ``s_q`` (3, n),
+            ``tau_d`` (3, n) = τ_d, τ̇_d, τ̈_d, ``theta_d`` (3, n) = θ_d, θ̇_d, θ̈_d.
+        """
+        from .base import as_measurement_buffer
+
+        D = np.zeros_like(self._D)
+        W5 = np.zeros_like(self._W5)
+        X = self._X.copy()
+        _cascaded_signals(self.tree, self._P, self._opt, as_measurement_buffer(measurement, self.n),
+                          np.ascontiguousarray(reference, float), X, D, W5, False)
+        return _signals_dict(D)
+
+    def describe(self) -> dict:
+        """JSON-able description (name, gains, options, condition (25), notes)."""
+        c = self.condition25
+        return {
+            "name": self.name,
+            "class": type(self).__name__,
+            "robot": self.model.name,
+            "gains": self.gains.to_dict(),
+            "gains_source": self.gains_source,
+            "condition25": {"rhs": c.rhs.tolist(), "k_q": c.k_q.tolist(),
+                            "margin": c.margin.tolist(), "holds": bool(c.all_hold)},
+            "options": {
+                "rate_hz": self.rate_hz,
+                "derivatives": self.derivatives,
+                "derivative_cutoff_hz": (None if np.isinf(self.derivative_cutoff_hz)
+                                         else self.derivative_cutoff_hz),
+                "eps": None if np.isinf(self.eps) else self.eps,
+                "saturation": "none (S = phi)" if np.isinf(self.eps) else self.saturation,
+                "model_scale": self.model_scale,
+                "friction_scale": self.friction_scale,
+                "friction_compensation": self.friction_compensation,
+                "observer_timing": self.observer_timing,
+                "monitor": self.monitor,
+            },
+            "notes": ("tau_d, dtau_d, ddtau_d exact by Taylor-mode RNEA jets" if self.derivatives == "exact"
+                      else "dtau_d, ddtau_d by filtered backward differences of tau_d"),
+        }
+
+
+def _signals_dict(D):
+    return {
+        "q": D[D_Q].copy(), "dq": D[D_DQ].copy(), "ddq": D[D_DDQ].copy(), "d3q": D[D_D3Q].copy(),
+        "e_q": D[D_E0:D_E3 + 1].copy(), "v_q": D[D_V0:D_V3 + 1].copy(),
+        "s_q": D[D_S0:D_S2 + 1].copy(),
+        "tau_d": D[D_TD0:D_TD2 + 1].copy(), "theta_d": D[D_THD0:D_THD2 + 1].copy(),
+    }

@@ -1,0 +1,167 @@
+r"""Controller 1: motor-side PID with LuGre friction compensation (baseline, SPEC §5).
+
+    θ_d = q_d + K⁻¹ g(q_d),   θ̇_d = q̇_d + K⁻¹ ġ(q_d),   ġ = (∂g/∂q) q̇_d
+    u = k_P e_θ + k_I ∫e_θ dt + k_D ė_θ + g(q_d) + s_f τ̂_f,   e_θ = θ_d − θ,  ė_θ = θ̇_d − θ̇
+
+No link-side feedback (no use of τ except inside the friction model's h_z and Ψ). θ̇_d is the
+exact time derivative of θ_d along the reference (ġ by a first-order Taylor-mode RNEA jet of
+g(q_d(t)), rbd.rnea_jet with zero velocity/acceleration curves), so ė_θ is the true error rate
+(using q̇_d alone would leave a velocity error K⁻¹ġ on the moving gravity-loaded joints).
+
+Gains: by default :func:`flexjoint.control.gains.pid_gains` with ``m = diag M(q_home)`` and the
+cascaded controller's default gains as the reference (same integrator time constant and
+bandwidth as Controller 2's dominant poles; the rule text is in ``describe()["gains"]["rule"]``).
+∫e_θ is integrated as ``∫ ← ∫ + T e_θ`` before u is evaluated (same order as φ in Controller 2).
+Friction observer and compensation as in Controller 2 (identified parameters, measured θ̇, τ,
+exact exponential step, τ̂_f with the updated ẑ).
+
+Internals: ``theta_d, dtheta_d, tau_d (= g(q_d)), e_theta, e_q, tau_f_hat, phi (= ∫e_θ)``.
+State: ``phi`` [rad s], ``z_hat`` [rad].
+"""
+
+from __future__ import annotations
+
+from typing import Mapping
+
+import numpy as np
+from numba import njit
+
+from ..robot import rbd
+from . import gains as G
+from .base import Controller, _check_scalar, default_cascaded_gains, lugre_compensation, resolve_cascaded_gains
+
+__all__ = ["PIDController"]
+
+INTERNALS = ("theta_d", "dtheta_d", "tau_d", "e_theta", "e_q", "tau_f_hat", "phi")
+_K, _KP, _KI, _KD = range(4)
+_T, _FRIC, _FS, _OBS = range(4)
+
+
+@njit(cache=True)
+def _pid_step(tree, P, fp, opt, meas, ref, X, W, I, u):
+    """One PID sample. W (8, n) work: rows 0–1 q jet, 2–3 zero jets, 4–5 g jet, 6 τ̂_f, 7 Ψ."""
+    n = P.shape[1]
+    th = meas[0]
+    tau = meas[1]
+    dth = meas[2]
+    dtau = meas[3]
+    T = opt[_T]
+    for i in range(n):
+        W[0, i] = ref[0, i]
+        W[1, i] = ref[1, i]
+        W[2, i] = 0.0
+        W[3, i] = 0.0
+    rbd.rnea_jet_into(tree, W[0:2], W[2:4], W[2:4], W[4:6])
+    if opt[_FRIC] != 0.0:
+        lugre_compensation(fp, X[1], dth, tau, T, opt[_OBS], W[6], W[7])
+    else:
+        for i in range(n):
+            W[6, i] = 0.0
+    for i in range(n):
+        K = P[_K, i]
+        g = W[4, i]
+        thd = ref[0, i] + g / K
+        dthd = ref[1, i] + W[5, i] / K
+        eth = thd - th[i]
+        deth = dthd - dth[i]
+        integ = X[0, i] + T * eth
+        X[0, i] = integ
+        tf = opt[_FS] * W[6, i]
+        u[i] = P[_KP, i] * eth + P[_KI, i] * integ + P[_KD, i] * deth + g + tf
+        I[0, i] = thd
+        I[1, i] = dthd
+        I[2, i] = g
+        I[3, i] = eth
+        I[4, i] = ref[0, i] - (th[i] - tau[i] / K)
+        I[5, i] = tf
+        I[6, i] = integ
+
+
+class PIDController(Controller):
+    """Controller 1: motor PID + gravity feed-forward at q_d + LuGre compensation (SPEC §5).
+
+    Parameters
+    ----------
+    model : RobotModel
+        Nominal robot.
+    gains : PIDGains, mapping {k_P, k_I, k_D}, CascadedGains, or None
+        PID gains; a :class:`CascadedGains` (or None: the cascaded defaults) is taken as the
+        reference of the :func:`gains.pid_gains` rule.
+    rate_hz : float
+        Control rate [Hz].
+    friction_compensation : bool
+        Add τ̂_f.
+    friction_scale : float
+        Factor on τ̂_f.
+    observer_timing : float
+        As in :class:`CascadedController` (default 1).
+    zeta : float
+        Damping ratio of the rule's dominant pair (default 1).
+    """
+
+    name = "pid"
+    OPTIONS = ("rate_hz", "friction_compensation", "friction_scale", "observer_timing", "zeta")
+
+    def __init__(self, model, gains=None, *, rate_hz=3000.0, friction_compensation=True,
+                 friction_scale=1.0, observer_timing=1.0, zeta=1.0):
+        super().__init__(model, rate_hz)
+        n = self.n
+        self.zeta = _check_scalar("zeta", zeta, 0.0, lo_open=True)
+        if isinstance(gains, G.PIDGains):
+            pg, src = gains, "user"
+        elif isinstance(gains, Mapping) and set(gains) <= {"k_P", "k_I", "k_D"}:
+            missing = [f for f in ("k_P", "k_I", "k_D") if f not in gains]
+            if missing:
+                raise ValueError(f"PID gains: missing fields {missing}; expected k_P, k_I, k_D")
+            try:
+                pg = G.PIDGains(**{f: np.broadcast_to(np.asarray(gains[f], float), (n,)).copy()
+                                   for f in ("k_P", "k_I", "k_D")}, rule="user-given")
+            except ValueError as e:
+                raise ValueError(f"PID gains: {e}") from None
+            src = "user"
+        else:
+            if gains is None:
+                ref, rsrc = default_cascaded_gains(model)
+            else:
+                ref, rsrc = resolve_cascaded_gains(model, gains), "user cascaded gains"
+            md = np.diag(model.M(model.q_home))
+            pg = G.pid_gains(model.J, md, model.K, ref, zeta=self.zeta)
+            src = f"gains.pid_gains rule with reference cascaded gains from {rsrc}"
+        if pg.n != n:
+            raise ValueError(f"PID gains have n = {pg.n} joints, robot {model.name!r} has {n}")
+        self.gains, self.gains_source = pg, src
+        self.friction_compensation = bool(friction_compensation)
+        self.friction_scale = _check_scalar("friction_scale", friction_scale, 0.0)
+        self.observer_timing = _check_scalar("observer_timing", observer_timing, 0.0, 1.0)
+        self._P = np.ascontiguousarray(np.stack([np.asarray(model.K, float), pg.k_P, pg.k_I, pg.k_D]))
+        self._opt = np.array([self.T, 1.0 if self.friction_compensation else 0.0, self.friction_scale,
+                              self.observer_timing])
+        self._X = np.zeros((2, n))
+        self._W = np.zeros((8, n))
+        self._u = np.zeros(n)
+        self._make_internals(INTERNALS)
+        self._state_views = {"phi": self._X[0], "z_hat": self._X[1]}
+        self.reset()
+
+    def _reset_state(self):
+        self._X[...] = 0.0
+        self._W[...] = 0.0
+        self._u[...] = 0.0
+
+    def _kernel_step(self, meas, ref):
+        _pid_step(self.tree, self._P, self.fp, self._opt, meas, ref, self._X, self._W, self._I, self._u)
+
+    def describe(self) -> dict:
+        """JSON-able description (name, gains with the rule text, options)."""
+        return {
+            "name": self.name,
+            "class": type(self).__name__,
+            "robot": self.model.name,
+            "gains": self.gains.to_dict(),
+            "gains_source": self.gains_source,
+            "options": {"rate_hz": self.rate_hz, "friction_compensation": self.friction_compensation,
+                        "friction_scale": self.friction_scale, "observer_timing": self.observer_timing,
+                        "zeta": self.zeta},
+            "notes": "theta_d = q_d + K^-1 g(q_d); dtheta_d = dq_d + K^-1 dg/dt exact (RNEA jet); "
+                     "no link-side feedback",
+        }
