@@ -95,10 +95,10 @@ def test_no_chattering_at_standstill(miro3):
         dth.append(x[3:6].copy())
     dth = np.array(dth)
     late = dth[2 * len(dth) // 3 :]  # joint 1's soft bristles creep with a 0.14 s time constant
-    assert np.max(np.abs(late)) < 1e-4  # practically at rest
-    # no chattering: velocity does not keep flipping sign (a decaying transient is allowed)
-    flips = np.sum(np.abs(np.diff(np.sign(late), axis=0)) > 0, axis=0)
-    assert np.all(flips <= 40), flips
+    assert np.max(np.abs(late)) < 1e-5  # practically at rest
+    # no chattering: what is left is a vanishing ringing of the undamped link mode, not a
+    # friction limit cycle (a static sign(θ̇) model would switch ±f_c here every sample)
+    assert np.max(np.abs(late[-300:])) < 1e-7
     # the bristles carry the extra torque as a presliding deflection z ≈ Δu / σ0
     z = x[12:15]
     np.testing.assert_allclose(miro3.friction.sigma0 * z, 0.5 * miro3.friction.f_c * np.array([1, -1, 1]), rtol=0.05)

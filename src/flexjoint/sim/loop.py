@@ -15,16 +15,17 @@ with ``status="interrupted"``. Either way, the samples computed so far are kept.
 from __future__ import annotations
 
 import time
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
 from numba import njit
 
+from ..robot import rbd
 from .plant import Plant, plant_step
 from .result import RunResult
 from .sensors import Measurement, SensorConfig, Sensors, sensors_measure
 
-__all__ = ["simulate", "SLOTS"]
+__all__ = ["simulate", "SLOTS", "CompiledStep"]
 
 #: slots of the per-sample state log (N, len(SLOTS), n)
 SLOTS = ("theta", "dtheta", "q", "dq", "z", "tau", "u", "u_cmd", "theta_m", "tau_m", "dtheta_m", "dtau_m", "n_sub")
@@ -74,6 +75,44 @@ def _advance(k, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, spara
     return -1
 
 
+class CompiledStep(NamedTuple):
+    """A controller's compiled step, for the fully compiled loop (optional protocol).
+
+    ``kernel(t, meas, ref, u, state)`` is a numba ``@njit`` function: ``meas`` (4, n) rows
+    θ, τ, θ̇, τ̇; ``ref`` (5, n); it writes the command into ``u`` (n,) and updates the arrays
+    of the tuple ``state`` in place (the controller's whole state). ``internals`` (m, n) is a
+    buffer the kernel writes every step, whose rows are named by ``names`` and logged. A
+    controller's Python ``step`` must call the same kernel, so both loops give identical runs.
+    """
+
+    kernel: object
+    state: tuple
+    internals: np.ndarray
+    names: tuple
+
+
+@njit
+def _run_compiled(kernel, cstate, ibuf, k0, k1, t, refs, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min,
+                  noise, sparams, ring, sstate, meas, log, ilog):
+    for k in range(k0, k1):
+        kernel(t[k], meas, refs[k], u, cstate)
+        ilog[k] = ibuf
+        r = _advance(k, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sparams, ring, sstate, meas, log)
+        if r >= 0:
+            return k, r
+    return k1, -1
+
+
+@njit(cache=True)
+def _static_theta_d(tree, K, qd):
+    out = np.empty_like(qd)
+    for k in range(qd.shape[0]):
+        g = rbd.gravity_torque(tree, qd[k])
+        for i in range(qd.shape[1]):
+            out[k, i] = qd[k, i] + g[i] / K[i]
+    return out
+
+
 def simulate(
     plant: Plant,
     controller,
@@ -87,6 +126,7 @@ def simulate(
     t0: float = 0.0,
     progress: Callable[[int, int], None] | None = None,
     meta: dict | None = None,
+    compiled: bool | None = None,
 ) -> RunResult:
     """Run ``controller`` on ``plant`` along ``trajectory`` at ``rate_hz`` with zero-order hold.
 
@@ -116,6 +156,10 @@ def simulate(
         Called about every 1 % of the run.
     meta : dict, optional
         Extra metadata stored in the result.
+    compiled : bool, optional
+        Run the whole loop in numba when the controller offers ``compiled()`` returning a
+        :class:`CompiledStep` (default: whenever it does). Same results, ~10× faster, but
+        the first run in a process pays a few seconds of compilation.
 
     Returns
     -------
@@ -150,39 +194,66 @@ def simulate(
     controller.reset(t0, meas)
 
     log = np.zeros((N, len(SLOTS), n))
-    internals = getattr(controller, "internals", {}) or {}
-    ilog = {k: np.zeros((N,) + np.shape(v)) for k, v in internals.items()}
-    ilist = [(ilog[k], v) for k, v in internals.items()]
     tree, J, K, fp, fkind, fric = plant.args()
     n_min = plant.n_sub
-    step = controller.step
     status, message = "ok", ""
     every = max(1, N // 100)
-    wall0 = time.perf_counter()
     k_done = N
-    try:
-        for k in range(N):
-            tk = t[k]
-            meas.t = tk
-            u = step(tk, meas, refs[k])
-            for buf, v in ilist:
-                buf[k] = v
-            r = _advance(k, x, np.asarray(u, float), u_max, tree, J, K, fp, fkind, fric, T, n_min,
-                         sens.noise, sens.params, sens.ring, sens.state, meas.buf, log)
-            if r >= 0:
-                k_done = k + 1
-                status = "diverged"
-                if r >= 1000:
-                    message = f"controller returned a non-finite torque for joint {r - 1000 + 1} at t = {tk:.4f} s"
-                else:
-                    message = (f"plant state diverged (non-finite or |q| > {_DIVERGE_Q:g} rad) at joint {r + 1} "
-                               f"during the sample starting at t = {tk:.4f} s")
-                break
-            if progress is not None and k % every == 0:
-                progress(k, N)
-    except KeyboardInterrupt:
+    bad = -1
+    cstep = controller.compiled() if (compiled is not False and hasattr(controller, "compiled")) else None
+    if compiled and cstep is None:
+        raise ValueError(f"{type(controller).__name__} has no compiled() step; use compiled=None or False")
+    wall0 = time.perf_counter()
+    if cstep is not None:
+        ilog_c = np.zeros((N,) + cstep.internals.shape)
+        u = np.zeros(n)
+        k = 0
+        try:
+            while k < N:
+                k1 = min(N, k + every)
+                k, bad = _run_compiled(cstep.kernel, cstep.state, cstep.internals, k, k1, t, refs, x, u, u_max,
+                                       tree, J, K, fp, fkind, fric, T, n_min, sens.noise, sens.params, sens.ring,
+                                       sens.state, meas.buf, log, ilog_c)
+                if bad >= 0:
+                    break
+                if progress is not None:
+                    progress(k, N)
+        except KeyboardInterrupt:
+            bad = -2
+        ilog = {name: ilog_c[:, j, :] for j, name in enumerate(cstep.names)}
+    else:
+        internals = getattr(controller, "internals", {}) or {}
+        ilog = {kk: np.zeros((N,) + np.shape(v)) for kk, v in internals.items()}
+        ilist = [(ilog[kk], v) for kk, v in internals.items()]
+        step = controller.step
+        k = 0
+        try:
+            for k in range(N):
+                tk = t[k]
+                meas.t = tk
+                u = step(tk, meas, refs[k])
+                for buf, v in ilist:
+                    buf[k] = v
+                bad = _advance(k, x, np.asarray(u, float), u_max, tree, J, K, fp, fkind, fric, T, n_min,
+                               sens.noise, sens.params, sens.ring, sens.state, meas.buf, log)
+                if bad >= 0:
+                    break
+                if progress is not None and k % every == 0:
+                    progress(k, N)
+        except KeyboardInterrupt:
+            bad = -2
+    if bad == -2:
         k_done = k
-        status, message = "interrupted", f"interrupted by the user at t = {t[k]:.4f} s; {k} of {N} samples kept"
+        status, message = "interrupted", f"interrupted by the user at t = {t[min(k, N - 1)]:.4f} s; {k} of {N} samples kept"
+    elif bad >= 0:
+        k_done = k + 1
+        tk = t[k]
+        status = "diverged"
+        if bad >= 1000:
+            message = f"controller returned a non-finite torque for joint {bad - 1000 + 1} at t = {tk:.4f} s"
+        else:
+            message = (f"plant state diverged (non-finite or |q| > {_DIVERGE_Q:g} rad) at joint {bad + 1} "
+                       f"during the sample starting at t = {tk:.4f} s")
     wall = time.perf_counter() - wall0
     if progress is not None:
         progress(k_done, N)
@@ -201,9 +272,7 @@ def simulate(
             signals["e_theta"] = signals["theta_d"] - signals["theta"]
         else:
             # static motor reference of a rigid-link gravity-compensated robot
-            qd = signals["q_d"]
-            g = np.array([plant.model.g(q) for q in qd]) if qd.size else qd
-            signals["theta_d"] = qd + g / plant.model.K
+            signals["theta_d"] = _static_theta_d(plant.model.tree, np.asarray(plant.model.K), signals["q_d"])
             signals["e_theta"] = signals["theta_d"] - signals["theta"]
     info = {
         "robot": plant.model.name,
@@ -217,6 +286,7 @@ def simulate(
         "u_max": u_max.tolist(),
         "trajectory": trajectory.describe() if hasattr(trajectory, "describe") else str(trajectory),
         "controller": controller.describe() if hasattr(controller, "describe") else type(controller).__name__,
+        "compiled_loop": cstep is not None,
     }
     if meta:
         info.update(meta)

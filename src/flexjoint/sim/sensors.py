@@ -200,7 +200,7 @@ class Sensors:
         else:
             self.noise = np.zeros((n_samples, n))
         self.ring = np.zeros((d + 1, 4, n))
-        self.state = np.zeros((5, n))
+        self.state = np.zeros((5, max(n, 2)))  # row 4 holds [ring index, initialised flag]
         self.n = n
 
     def reset(self, x, out: Measurement) -> None:
