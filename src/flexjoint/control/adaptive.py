@@ -1,0 +1,426 @@
+r"""Controller 3: robust adaptive control (Sec. IV) with the corrections of SPEC §4.
+
+Estimates carry ``_hat``. At every sample (period T), after the link-side signals of
+Controller 2's steps 1–4 (q…q⃛ from the *nominal* rigid-body model and the measurements):
+
+* regressor jet: Y_q, Ẏ_q, Ÿ_q along (q, q̇, v_q, v̇_q)(t) (rbd.slotine_li_regressor_jet, order 2;
+  Y_q π = M a + C(q, w) v + g, 10 parameters per body, Pinocchio order)
+* (44) τ̂_d = Y_q γ̂_q + K_q s_q, with the estimate derivatives inside:
+  γ̂̇_q = Γ_q Y_qᵀ s_q  **[corrected]**,  γ̂̈_q = Γ_q (Ẏ_qᵀ s_q + Y_qᵀ ṡ_q),
+  τ̂̇_d = Ẏγ̂ + Yγ̂̇ + K_q ṡ_q,  τ̂̈_d = Ÿγ̂ + 2Ẏγ̂̇ + Yγ̂̈ + K_q s̈_q,  θ̂_d⁽ⁱ⁾ = q_d⁽ⁱ⁾ + K⁻¹τ̂_d⁽ⁱ⁾
+* ê_θ = θ̂_d − θ, v̂_θ = θ̂̇_d + Λê_θ, ŝ_θ = ê̇_θ + Λê_θ, v̂̇_θ = θ̂̈_d + Λê̇_θ, ê_τ = τ̂_d − τ
+* φ̂ ← φ̂ + T ŝ_θ; observers (38), the second **[corrected]**, exact exponential steps with
+  Ψ (identified σ₀, f_c, f_l; measured θ̇, τ) and their inputs held over T:
+  ẑ̇₀ = θ̇ − Ψẑ₀ + ŝ_θ,   ẑ̇₁ = θ̇ − Ψẑ₁ − Ψŝ_θ
+* (37) τ̂_f = Φ̂₀ẑ₀ − Φ̂₁Ψẑ₁ + Φ̂₂v̂_θ (with the updated ẑ, as Controller 2)
+* (34) u = Ĵ v̂̇_θ + K_I S(φ̂) + K_P ê_θ + K_D ê̇_θ + K_T K⁻¹ê_τ + K_S K⁻¹ê̇_τ + τ̂_d + τ̂_f
+* (46) update laws, explicit Euler over T *after* u is computed (the estimates used in u are
+  those of the sample), with w = A⁻¹K ŝ_θ:
+  Ĵ̇ = Γ_θ v̂̇_θ w,  Φ̂̇₀ = Γ₀ ẑ₀ w,  Φ̂̇₁ = −Γ₁ Ψ ẑ₁ w,  Φ̂̇₂ = Γ₂ v̂_θ w,  γ̂̇_q = Γ_q Y_qᵀ s_q.
+
+Projection (a documented addition, SPEC §4 "limits"): after each update the estimates are
+clipped to boxes. Default ``estimate_bounds=(0.05, 20.0)``: Ĵ, Φ̂₀, Φ̂₁, Φ̂₂ within
+[0.05, 20] × their identified values (loose: it only keeps them positive and finite);
+``gamma_q_bound=None`` (default: off) or ρ > 0: γ̂_q,i ∈ π₀,i ± ρ·max(|π₀,i|, f_i) with π₀ the
+nominal parameters and floor f_i = 0.01·m_b·(0.1 m)^k for a parameter of body b with k length
+factors (k = 0 mass, 1 first moment, 2 inertia). ``describe()["projection"]`` says what is
+active. (τ̂̇_d uses the unprojected γ̂̇_q; at an active bound the two differ.)
+
+Limits (SPEC §4): Theorem 2 assumes constant parameters; Ψ ≥ 0 only, so z̃ → 0 needs motion; q̈
+and q⃛ come from the nominal rigid-body model (not from γ̂_q). ``e_theta`` is relative to θ̂_d.
+
+Gains: cascaded gains as Controller 2 (default Table II for miro3); adaptation gains Table III:
+Γ_θ = Γ_q = 2, Γ₀ = Γ₁ = Γ₂ = 1000 (× identity). ``init_scale`` (float, or mapping with keys
+``J``, ``friction``, ``gamma_q``): initial estimates = scale × identified/nominal values.
+
+Internals: ``theta_d, dtheta_d, tau_d, e_theta, e_q, s_theta, s_q, tau_f_hat, phi, J_hat,
+Phi0_hat, Phi1_hat, Phi2_hat``. State: ``phi, z0_hat, z1_hat, J_hat, Phi0_hat, Phi1_hat,
+Phi2_hat`` (n,) and ``gamma_q_hat`` (10n,).
+"""
+
+from __future__ import annotations
+
+from typing import Mapping
+
+import numpy as np
+from numba import njit
+
+from ..robot import rbd
+from ..robot.friction import lugre_psi
+from . import gains as G
+from .base import (
+    Controller,
+    _check_scalar,
+    as_measurement_buffer,
+    default_cascaded_gains,
+    resolve_cascaded_gains,
+    saturate_phi,
+    zstep,
+)
+from .cascaded import (
+    D_D3Q, D_DDQ, D_DQ, D_E0, D_Q, D_S0, D_S1, D_S2, D_TD0, D_TD1, D_TD2, D_THD0, D_THD1,
+    D_THD2, D_U, D_V0, D_V3, N_D, link_signals,
+)
+
+__all__ = ["AdaptiveController", "TABLE3"]
+
+#: Table III adaptation gains of the paper.
+TABLE3 = {"gamma_theta": 2.0, "gamma_q": 2.0, "gamma_0": 1000.0, "gamma_1": 1000.0, "gamma_2": 1000.0}
+
+# P rows
+_J, _K, _KI, _KP, _KD, _KT, _KS, _KQ, _LAM, _EPS, _GT, _G0, _G1, _G2 = range(14)
+# opt
+_T, _GQ, _SAT, _FRIC, _PROJ, _GPROJ, _ADAPT = range(7)
+# X rows: state, then lower and upper bounds of rows 3..6
+X_PHI, X_Z0, X_Z1, X_JH, X_P0, X_P1, X_P2 = range(7)
+X_LO = 7
+X_HI = 11
+# G3 rows
+G_GAM, G_LO, G_HI, G_DOT, G_DDOT = range(5)
+INTERNALS = ("theta_d", "dtheta_d", "tau_d", "e_theta", "e_q", "s_theta", "s_q", "tau_f_hat", "phi",
+             "J_hat", "Phi0_hat", "Phi1_hat", "Phi2_hat")
+
+
+@njit(cache=True)
+def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, Yj):
+    """Link signals, regressor jet, γ̂̇/γ̂̈ (into G3) and τ̂_d⁽⁰⁻²⁾, θ̂_d⁽⁰⁻²⁾ (into D)."""
+    n = P.shape[1]
+    p = G3.shape[1]
+    K = P[_K]
+    link_signals(tree, K, P[_LAM], meas, ref, True, D, W5)
+    rbd.slotine_li_regressor_jet_into(tree, W5[0], W5[1], W5[2], W5[3], Yj)
+    gq = opt[_GQ] if opt[_ADAPT] != 0.0 else 0.0
+    gam = G3[G_GAM]
+    gd = G3[G_DOT]
+    gdd = G3[G_DDOT]
+    sq = D[D_S0]
+    dsq = D[D_S1]
+    for c in range(p):
+        a = 0.0
+        b = 0.0
+        for i in range(n):
+            a += Yj[0, i, c] * sq[i]
+            b += Yj[1, i, c] * sq[i] + Yj[0, i, c] * dsq[i]
+        gd[c] = gq * a
+        gdd[c] = gq * b
+    for i in range(n):
+        f0 = 0.0
+        f1 = 0.0
+        f2 = 0.0
+        for c in range(p):
+            y0 = Yj[0, i, c]
+            y1 = Yj[1, i, c]
+            g = gam[c]
+            f0 += y0 * g
+            f1 += y1 * g + y0 * gd[c]
+            f2 += 2.0 * Yj[2, i, c] * g + 2.0 * y1 * gd[c] + y0 * gdd[c]
+        kq = P[_KQ, i]
+        D[D_TD0, i] = f0 + kq * D[D_S0, i]
+        D[D_TD1, i] = f1 + kq * D[D_S1, i]
+        D[D_TD2, i] = f2 + kq * D[D_S2, i]
+        iK = 1.0 / K[i]
+        D[D_THD0, i] = ref[0, i] + iK * D[D_TD0, i]
+        D[D_THD1, i] = ref[1, i] + iK * D[D_TD1, i]
+        D[D_THD2, i] = ref[2, i] + iK * D[D_TD2, i]
+
+
+@njit(cache=True)
+def _clip(x, lo, hi):
+    if x < lo:
+        return lo
+    if x > hi:
+        return hi
+    return x
+
+
+@njit(cache=True)
+def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, Yj, I):
+    """One sample of Controller 3; u into D[D_U], internals into I, state X/G3 advanced."""
+    n = P.shape[1]
+    p = G3.shape[1]
+    _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, Yj)
+    th = meas[0]
+    tau = meas[1]
+    dth = meas[2]
+    dtau = meas[3]
+    T = opt[_T]
+    sat = int(opt[_SAT])
+    fric = opt[_FRIC] != 0.0
+    adapt = opt[_ADAPT] != 0.0
+    proj = opt[_PROJ] != 0.0
+    for i in range(n):
+        K = P[_K, i]
+        L = P[_LAM, i]
+        eth = D[D_THD0, i] - th[i]
+        deth = D[D_THD1, i] - dth[i]
+        vth = D[D_THD1, i] + L * eth
+        sth = deth + L * eth
+        dvth = D[D_THD2, i] + L * deth
+        etau = D[D_TD0, i] - tau[i]
+        detau = D[D_TD1, i] - dtau[i]
+        phi = X[X_PHI, i] + T * sth
+        X[X_PHI, i] = phi
+        S = saturate_phi(phi, P[_EPS, i], sat)
+        Jh = X[X_JH, i]
+        tf = 0.0
+        psi = 0.0
+        if fric:
+            psi = lugre_psi(fp, i, dth[i], tau[i])
+            z0 = zstep(X[X_Z0, i], dth[i] + sth, psi, T)
+            z1 = zstep(X[X_Z1, i], dth[i] - psi * sth, psi, T)
+            X[X_Z0, i] = z0
+            X[X_Z1, i] = z1
+            tf = X[X_P0, i] * z0 - X[X_P1, i] * psi * z1 + X[X_P2, i] * vth
+        D[D_U, i] = (Jh * dvth + P[_KI, i] * S + P[_KP, i] * eth + P[_KD, i] * deth
+                     + P[_KT, i] / K * etau + P[_KS, i] / K * detau + D[D_TD0, i] + tf)
+        if adapt:
+            w = K / (P[_KT, i] + K) * sth
+            Jn = Jh + T * P[_GT, i] * dvth * w
+            if proj:
+                Jn = _clip(Jn, X[X_LO, i], X[X_HI, i])
+            X[X_JH, i] = Jn
+            if fric:
+                a0 = X[X_P0, i] + T * P[_G0, i] * X[X_Z0, i] * w
+                a1 = X[X_P1, i] - T * P[_G1, i] * psi * X[X_Z1, i] * w
+                a2 = X[X_P2, i] + T * P[_G2, i] * vth * w
+                if proj:
+                    a0 = _clip(a0, X[X_LO + 1, i], X[X_HI + 1, i])
+                    a1 = _clip(a1, X[X_LO + 2, i], X[X_HI + 2, i])
+                    a2 = _clip(a2, X[X_LO + 3, i], X[X_HI + 3, i])
+                X[X_P0, i] = a0
+                X[X_P1, i] = a1
+                X[X_P2, i] = a2
+        I[0, i] = D[D_THD0, i]
+        I[1, i] = D[D_THD1, i]
+        I[2, i] = D[D_TD0, i]
+        I[3, i] = eth
+        I[4, i] = D[D_E0, i]
+        I[5, i] = sth
+        I[6, i] = D[D_S0, i]
+        I[7, i] = tf
+        I[8, i] = phi
+        I[9, i] = X[X_JH, i]
+        I[10, i] = X[X_P0, i]
+        I[11, i] = X[X_P1, i]
+        I[12, i] = X[X_P2, i]
+    if adapt:
+        gproj = opt[_GPROJ] != 0.0
+        for c in range(p):
+            g = G3[G_GAM, c] + T * G3[G_DOT, c]
+            if gproj:
+                g = _clip(g, G3[G_LO, c], G3[G_HI, c])
+            G3[G_GAM, c] = g
+
+
+def _vec(name, v, n):
+    a = np.asarray(v, float)
+    if a.ndim == 0:
+        a = np.full(n, float(a))
+    if a.shape != (n,) or not np.all(np.isfinite(a)) or np.any(a < 0):
+        raise ValueError(f"option {name} must be a number or {n} numbers, finite and >= 0, got {v!r}")
+    return a
+
+
+class AdaptiveController(Controller):
+    """Controller 3 of the paper (robust adaptive, SPEC §4 with corrections).
+
+    Parameters
+    ----------
+    model : RobotModel
+        Nominal robot: J, K, identified friction, rigid-body parameters π₀ (initial γ̂_q).
+    gains : CascadedGains or mapping, optional
+        Cascaded gains (default as :class:`CascadedController`).
+    rate_hz : float
+        Control rate [Hz].
+    gamma_theta, gamma_0, gamma_1, gamma_2 : float or (n,)
+        Adaptation gains Γ_θ, Γ₀, Γ₁, Γ₂ (Table III: 2, 1000, 1000, 1000).
+    gamma_q : float
+        Γ_q (Table III: 2).
+    init_scale : float or mapping {"J", "friction", "gamma_q"}
+        Initial estimates = scale × nominal (default 1: 100 % of the identified values).
+    estimate_bounds : (lo, hi) or None
+        Box of Ĵ, Φ̂₀, Φ̂₁, Φ̂₂ relative to the identified values (default (0.05, 20)).
+    gamma_q_bound : float or None
+        Relative half-width ρ of the box of γ̂_q (default None: off).
+    adaptation : bool
+        Run the update laws (False freezes all estimates at their initial values).
+    friction_compensation : bool
+        Use τ̂_f (37) and adapt Φ̂.
+    eps, saturation : as :class:`CascadedController`.
+    """
+
+    name = "adaptive"
+    OPTIONS = ("rate_hz", "gamma_theta", "gamma_q", "gamma_0", "gamma_1", "gamma_2", "init_scale",
+               "estimate_bounds", "gamma_q_bound", "adaptation", "friction_compensation", "eps",
+               "saturation")
+
+    def __init__(self, model, gains=None, *, rate_hz=3000.0, gamma_theta=2.0, gamma_q=2.0,
+                 gamma_0=1000.0, gamma_1=1000.0, gamma_2=1000.0, init_scale=1.0,
+                 estimate_bounds=(0.05, 20.0), gamma_q_bound=None, adaptation=True,
+                 friction_compensation=True, eps=np.inf, saturation="paper"):
+        super().__init__(model, rate_hz)
+        n = self.n
+        if gains is None:
+            self.gains, self.gains_source = default_cascaded_gains(model)
+        else:
+            self.gains, self.gains_source = resolve_cascaded_gains(model, gains), "user"
+        g = self.gains
+        self.Gamma = {k: _vec(k, v, n) for k, v in (("gamma_theta", gamma_theta), ("gamma_0", gamma_0),
+                                                   ("gamma_1", gamma_1), ("gamma_2", gamma_2))}
+        self.gamma_q = _check_scalar("gamma_q", gamma_q, 0.0)
+        # initial scales
+        if isinstance(init_scale, Mapping):
+            bad = [k for k in init_scale if k not in ("J", "friction", "gamma_q")]
+            if bad:
+                raise ValueError(f"option init_scale: unknown keys {bad}; valid: J, friction, gamma_q")
+            sc = {k: _check_scalar(f"init_scale[{k!r}]", init_scale.get(k, 1.0), 0.0, lo_open=True)
+                  for k in ("J", "friction", "gamma_q")}
+        else:
+            s = _check_scalar("init_scale", init_scale, 0.0, lo_open=True)
+            sc = {"J": s, "friction": s, "gamma_q": s}
+        self.init_scale = sc
+        if estimate_bounds is None:
+            self.estimate_bounds = None
+        else:
+            try:
+                lo, hi = (float(x) for x in estimate_bounds)
+            except (TypeError, ValueError):
+                raise ValueError(f"option estimate_bounds must be (lo, hi) or None, got {estimate_bounds!r}") from None
+            if not (0 <= lo < hi) or not np.isfinite(hi):
+                raise ValueError(f"option estimate_bounds must satisfy 0 <= lo < hi < inf, got {estimate_bounds!r}")
+            self.estimate_bounds = (lo, hi)
+        self.gamma_q_bound = (None if gamma_q_bound is None else
+                              _check_scalar("gamma_q_bound", gamma_q_bound, 0.0, lo_open=True))
+        self.adaptation = bool(adaptation)
+        self.friction_compensation = bool(friction_compensation)
+        self.eps = _check_scalar("eps", eps, 0.0, lo_open=True, allow_inf=True)
+        if saturation not in ("paper", "smooth"):
+            raise ValueError(f"option saturation must be one of ['paper', 'smooth'], got {saturation!r}")
+        self.saturation = saturation
+        self.condition25 = G.condition25(g, model.K)
+
+        fr = model.friction
+        self.nominal = {"J": np.asarray(model.J, float).copy(), "Phi0": fr.sigma0.copy(),
+                        "Phi1": fr.sigma1.copy(), "Phi2": fr.sigma2.copy(),
+                        "gamma_q": rbd.tree_params(model.tree)}
+        self._P = np.ascontiguousarray(np.stack([
+            self.nominal["J"], np.asarray(model.K, float), g.k_I, g.k_P, g.k_D, g.k_T, g.k_S, g.k_q,
+            g.lam, np.full(n, self.eps), self.Gamma["gamma_theta"], self.Gamma["gamma_0"],
+            self.Gamma["gamma_1"], self.Gamma["gamma_2"]]))
+        sat_mode = 0 if np.isinf(self.eps) else (1 if saturation == "paper" else 2)
+        self._opt = np.array([self.T, self.gamma_q, sat_mode, 1.0 if self.friction_compensation else 0.0,
+                              0.0 if self.estimate_bounds is None else 1.0,
+                              0.0 if self.gamma_q_bound is None else 1.0,
+                              1.0 if self.adaptation else 0.0])
+        p = 10 * n
+        self._X = np.zeros((15, n))
+        self._G3 = np.zeros((5, p))
+        if self.estimate_bounds is not None:
+            lo, hi = self.estimate_bounds
+            for k, key in enumerate(("J", "Phi0", "Phi1", "Phi2")):
+                self._X[X_LO + k] = lo * self.nominal[key]
+                self._X[X_HI + k] = hi * self.nominal[key]
+        pi0 = self.nominal["gamma_q"]
+        if self.gamma_q_bound is not None:
+            mass = np.repeat(np.asarray(model.tree.mass, float), 10)
+            kpow = np.tile(np.array([0, 1, 1, 1, 2, 2, 2, 2, 2, 2]), n)
+            floor = 0.01 * mass * 0.1 ** kpow
+            half = self.gamma_q_bound * np.maximum(np.abs(pi0), floor)
+            self._G3[G_LO] = pi0 - half
+            self._G3[G_HI] = pi0 + half
+        self._D = np.zeros((N_D, n))
+        self._W5 = np.zeros((5, 3, n))
+        self._Yj = np.zeros((3, n, p))
+        self._u = self._D[D_U]
+        self._make_internals(INTERNALS)
+        X = self._X
+        self._state_views = {"phi": X[X_PHI], "z0_hat": X[X_Z0], "z1_hat": X[X_Z1], "J_hat": X[X_JH],
+                             "Phi0_hat": X[X_P0], "Phi1_hat": X[X_P1], "Phi2_hat": X[X_P2],
+                             "gamma_q_hat": self._G3[G_GAM]}
+        self.reset()
+
+    def initial_estimates(self) -> dict[str, np.ndarray]:
+        """The estimates after ``reset``: init_scale × nominal (clipped to the active bounds)."""
+        s = self.init_scale
+        est = {"J_hat": s["J"] * self.nominal["J"], "Phi0_hat": s["friction"] * self.nominal["Phi0"],
+               "Phi1_hat": s["friction"] * self.nominal["Phi1"],
+               "Phi2_hat": s["friction"] * self.nominal["Phi2"],
+               "gamma_q_hat": s["gamma_q"] * self.nominal["gamma_q"]}
+        if self.estimate_bounds is not None:
+            for k, key in enumerate(("J_hat", "Phi0_hat", "Phi1_hat", "Phi2_hat")):
+                est[key] = np.clip(est[key], self._X[X_LO + k], self._X[X_HI + k])
+        if self.gamma_q_bound is not None:
+            est["gamma_q_hat"] = np.clip(est["gamma_q_hat"], self._G3[G_LO], self._G3[G_HI])
+        return est
+
+    def _reset_state(self):
+        self._X[0:7] = 0.0
+        self._G3[G_DOT:] = 0.0
+        for key, v in self.initial_estimates().items():
+            self._state_views[key][:] = v
+        self._D[...] = 0.0
+        self._W5[...] = 0.0
+        self._Yj[...] = 0.0
+
+    def reset(self, t0: float = 0.0, measurement=None) -> None:
+        super().reset(t0, measurement)
+        X = self._X
+        self._I[9], self._I[10], self._I[11], self._I[12] = X[X_JH], X[X_P0], X[X_P1], X[X_P2]
+
+    def _kernel_step(self, meas, ref):
+        _adaptive_step(self.tree, self._P, self.fp, self._opt, meas, ref, self._X, self._G3, self._D,
+                       self._W5, self._Yj, self._I)
+
+    def derivatives_at(self, measurement, reference) -> dict[str, np.ndarray]:
+        """Signals at one sample with the current estimates, without changing the state (tests).
+
+        Returns
+        -------
+        dict
+            As :meth:`CascadedController.derivatives_at` (``tau_d``, ``theta_d`` are the hatted
+            τ̂_d, θ̂_d and derivatives), plus ``Y`` (3, n, 10n) = Y_q, Ẏ_q, Ÿ_q and
+            ``gamma_q_dot``, ``gamma_q_ddot`` (10n,).
+        """
+        from .cascaded import _signals_dict
+
+        D = np.zeros_like(self._D)
+        W5 = np.zeros_like(self._W5)
+        Yj = np.zeros_like(self._Yj)
+        G3 = self._G3.copy()
+        _adaptive_signals(self.tree, self._P, self._opt, as_measurement_buffer(measurement, self.n),
+                          np.ascontiguousarray(reference, float), G3, D, W5, Yj)
+        out = _signals_dict(D)
+        Yj[2] *= 2.0
+        out.update(Y=Yj, gamma_q_dot=G3[G_DOT].copy(), gamma_q_ddot=G3[G_DDOT].copy())
+        return out
+
+    def describe(self) -> dict:
+        """JSON-able description (gains, adaptation gains, init scales, active projections)."""
+        c = self.condition25
+        proj = []
+        if self.estimate_bounds is not None:
+            proj.append(f"J_hat, Phi0_hat, Phi1_hat, Phi2_hat clipped to [{self.estimate_bounds[0]:g}, "
+                        f"{self.estimate_bounds[1]:g}] x identified values")
+        if self.gamma_q_bound is not None:
+            proj.append(f"gamma_q_hat clipped to pi0 +/- {self.gamma_q_bound:g} * max(|pi0|, floor)")
+        return {
+            "name": self.name,
+            "class": type(self).__name__,
+            "robot": self.model.name,
+            "gains": self.gains.to_dict(),
+            "gains_source": self.gains_source,
+            "condition25": {"rhs": c.rhs.tolist(), "k_q": c.k_q.tolist(), "margin": c.margin.tolist(),
+                            "holds": bool(c.all_hold)},
+            "adaptation_gains": {**{k: v.tolist() for k, v in self.Gamma.items()}, "gamma_q": self.gamma_q},
+            "init_scale": dict(self.init_scale),
+            "projection": proj or ["none"],
+            "options": {"rate_hz": self.rate_hz, "adaptation": self.adaptation,
+                        "friction_compensation": self.friction_compensation,
+                        "eps": None if np.isinf(self.eps) else self.eps,
+                        "saturation": "none (S = phi)" if np.isinf(self.eps) else self.saturation,
+                        "estimate_bounds": None if self.estimate_bounds is None else list(self.estimate_bounds),
+                        "gamma_q_bound": self.gamma_q_bound},
+            "notes": ("SPEC section 4 with corrections: dgamma_q = Gamma_q Y_q^T s_q; "
+                      "dz1 = dtheta - Psi z1 - Psi s_theta. Update laws by explicit Euler at T "
+                      "(after u), observers by exact exponential steps; q'', q''' from the nominal model."),
+        }
