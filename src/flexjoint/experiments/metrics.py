@@ -1,0 +1,158 @@
+"""Numbers of the report, computed from *saved* run results only (data flows one way).
+
+Every number of ``summary.json`` comes from :func:`run_metrics` applied to a result loaded from
+``OUT/runs/<run_id>/``, inside the experiment's window clipped to the run
+(:func:`flexjoint.experiments.spec.clip_window`). Angles are reported in degrees.
+
+Metrics per run (per joint lists):
+
+- ``rmse_e_theta_deg``, ``rmse_e_q_deg``: √(mean x²) over the window;
+- ``max_abs_e_theta_deg``, ``max_abs_e_q_deg``: max |x| over the window;
+- ``final_abs_e_theta_deg``, ``final_abs_e_q_deg``: |x| at the last sample of the window.
+
+Extra metrics (``Experiment.extra_metrics``):
+
+- ``step_oscillation`` (fig3): the τ₁ oscillation after the step: with τ_ss the mean of τ₁ over
+  the last 0.2 s of the run, the RMS and the peak of |τ₁ − τ_ss| over 4.0–4.4 s [Nm], and the
+  number of zero crossings of τ₁ − τ_ss there (fewer = better damped).
+- ``torque_ripple`` (fig9): RMS of τ minus its 50 ms centred moving average over the window
+  [Nm], per joint: the oscillatory part of the link torque.
+- ``estimates`` (fig7): first and last values of Φ̂₀, Φ̂₁, Φ̂₂ per joint (if logged).
+- ``convergence`` (fig10): mean |e_θ| and |e_q| over the last 1 s of the window [deg].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .spec import clip_window
+
+__all__ = ["run_metrics", "METRIC_NAMES"]
+
+METRIC_NAMES = ("rmse_e_theta_deg", "rmse_e_q_deg", "max_abs_e_theta_deg", "max_abs_e_q_deg",
+                "final_abs_e_theta_deg", "final_abs_e_q_deg")
+
+
+def _lst(x) -> list[float]:
+    return [float(v) for v in np.atleast_1d(x)]
+
+
+def _mask(t, window):
+    t0, t1 = window
+    return (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
+
+
+def _core(t, x, window):
+    m = _mask(t, window)
+    if not np.any(m):
+        return None
+    xm = np.rad2deg(x[m])
+    return {
+        "rmse": _lst(np.sqrt(np.mean(xm**2, axis=0))),
+        "max_abs": _lst(np.max(np.abs(xm), axis=0)),
+        "final_abs": _lst(np.abs(xm[-1])),
+    }
+
+
+def run_metrics(result, window, extras=()) -> dict:
+    """Metrics of one saved run over ``window`` (see the module docstring).
+
+    Parameters
+    ----------
+    result : RunResult
+        A loaded run.
+    window : (t0, t1)
+        Window [s]; clipped to the run (whole run if nothing is left).
+    extras : iterable of str
+        Names of extra metrics.
+
+    Returns
+    -------
+    dict
+        JSON-able; ``None`` values where a run has no samples in the window.
+    """
+    t = result.t
+    t_end = float(t[-1]) if t.size else 0.0
+    w = clip_window(tuple(window), t_end) if t.size else tuple(window)
+    out: dict = {"window_s": [float(w[0]), float(w[1])], "t_end_s": t_end}
+    for sig in ("e_theta", "e_q"):
+        c = _core(t, result.signals[sig], w) if (t.size and sig in result.signals) else None
+        for k in ("rmse", "max_abs", "final_abs"):
+            out[f"{k}_{sig}_deg"] = None if c is None else c[k]
+    for name in extras:
+        fn = _EXTRAS[name]
+        try:
+            out.update(fn(result, w))
+        except (KeyError, ValueError, IndexError):
+            pass  # a missing signal (e.g. estimates of a controller without them) or no samples
+    return out
+
+
+def _step_oscillation(result, w):
+    t = result.t
+    tau = result.signals["tau"][:, 0]
+    ss = _mask(t, (t[-1] - 0.2, t[-1]))
+    osc = _mask(t, (4.0, 4.4))
+    if not np.any(osc) or t[-1] < 4.4:
+        return {}
+    d = tau[osc] - np.mean(tau[ss])
+    sgn = np.sign(d[np.abs(d) > 1e-3])
+    return {
+        "tau1_osc_rms_Nm": float(np.sqrt(np.mean(d**2))),
+        "tau1_osc_peak_Nm": float(np.max(np.abs(d))),
+        "tau1_zero_crossings": int(np.sum(sgn[1:] != sgn[:-1])) if sgn.size > 1 else 0,
+    }
+
+
+def _moving_average(x, n):
+    if n < 2 or x.shape[0] < n:
+        return x
+    k = np.ones(n) / n
+    return np.stack([np.convolve(x[:, j], k, mode="same") for j in range(x.shape[1])], axis=1)
+
+
+def _torque_ripple(result, w):
+    t = result.t
+    if t.size < 3:
+        return {}
+    dt = float(np.median(np.diff(t)))
+    n = max(1, int(round(0.05 / dt)))
+    tau = result.signals["tau"]
+    ripple = tau - _moving_average(tau, n)
+    m = _mask(t, w)
+    # drop half a window at both ends of the run (edge effects of the average)
+    m &= (np.arange(t.size) >= n) & (np.arange(t.size) < t.size - n)
+    if not np.any(m):
+        return {}
+    return {"tau_ripple_rms_Nm": _lst(np.sqrt(np.mean(ripple[m] ** 2, axis=0)))}
+
+
+def _estimates(result, w):
+    out = {}
+    m = _mask(result.t, w)
+    last = np.flatnonzero(m)[-1]
+    for name in ("Phi0_hat", "Phi1_hat", "Phi2_hat"):
+        if name in result.signals:
+            x = result.signals[name]
+            out[f"{name}_initial"] = _lst(x[0])
+            out[f"{name}_final"] = _lst(x[last])
+    return out
+
+
+def _convergence(result, w):
+    t = result.t
+    m = _mask(t, (max(w[0], w[1] - 1.0), w[1]))
+    if not np.any(m):
+        return {}
+    return {
+        "mean_abs_e_theta_last1s_deg": _lst(np.mean(np.abs(np.rad2deg(result.signals["e_theta"][m])), axis=0)),
+        "mean_abs_e_q_last1s_deg": _lst(np.mean(np.abs(np.rad2deg(result.signals["e_q"][m])), axis=0)),
+    }
+
+
+_EXTRAS = {
+    "step_oscillation": _step_oscillation,
+    "torque_ripple": _torque_ripple,
+    "estimates": _estimates,
+    "convergence": _convergence,
+}

@@ -1,0 +1,323 @@
+"""Build ``summary.json``, the figures and a self-contained ``report.html`` from saved runs.
+
+Inputs: ``OUT/runs/<run_id>/`` (written by :mod:`flexjoint.experiments.runner`), the experiment
+definitions and the run mapping. Nothing here simulates: every number is computed from the
+stored signals by :func:`flexjoint.experiments.metrics.run_metrics`, so recomputing it from the
+files gives the same value.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..experiments.metrics import run_metrics
+from ..experiments.paper_numbers import NOT_LEGIBLE, PAPER
+from .findings import evaluate_findings
+
+__all__ = ["load_runs", "summarise", "build_report", "software_versions"]
+
+
+def load_runs(runs_dir, run_ids) -> dict:
+    """``{run_id: RunResult or None}`` (None: no signals saved, e.g. a run that failed to build)."""
+    from ..sim import RunResult
+
+    out = {}
+    for rid in dict.fromkeys(run_ids):
+        d = Path(runs_dir) / rid
+        if (d / "signals.parquet").exists():
+            out[rid] = RunResult.load(d)
+        else:
+            out[rid] = None
+    return out
+
+
+def _run_status(runs_dir, rid, res):
+    if res is not None:
+        return res.status, res.message
+    meta = Path(runs_dir) / rid / "meta.json"
+    if meta.exists():
+        m = json.loads(meta.read_text())
+        return m.get("status", "error"), m.get("message", "")
+    return "missing", f"no saved result in {Path(runs_dir) / rid}"
+
+
+def summarise(experiments, mapping, runs, runs_dir, scenario: str) -> dict:
+    """The ``summary.json`` content (without wall time) from loaded runs."""
+    exps = {}
+    for exp in experiments:
+        ctrls = {}
+        for rs in exp.runs:
+            rid = mapping[exp.id][rs.key]
+            res = runs.get(rid)
+            st, msg = _run_status(runs_dir, rid, res)
+            entry = {"label": rs.label, "controller": rs.controller, "options": dict(rs.options),
+                     "run_id": rid, "status": st, "message": msg}
+            if res is not None and res.t.size:
+                entry.update(run_metrics(res, exp.window, exp.extra_metrics))
+            else:
+                entry.update({k: None for k in ("rmse_e_theta_deg", "rmse_e_q_deg", "max_abs_e_theta_deg",
+                                                "final_abs_e_theta_deg")})
+            ctrls[rs.key] = entry
+        exps[exp.id] = {"title": exp.title, "window_s": list(exp.window), "duration_s": exp.duration,
+                        "trajectory": exp.trajectory.name, "controllers": ctrls}
+    return {"scenario": scenario, "experiments": exps}
+
+
+def software_versions() -> dict:
+    """Versions of Python and the libraries that produced the results."""
+    import importlib.metadata as md
+
+    v = {"python": sys.version.split()[0], "platform": platform.platform()}
+    for p in ("flexjoint", "numpy", "scipy", "numba", "pin", "matplotlib", "pyarrow", "pydantic", "typer", "rich"):
+        try:
+            v[p] = md.version(p)
+        except md.PackageNotFoundError:
+            v[p] = None
+    try:
+        import subprocess
+
+        root = Path(__file__).resolve().parents[3]
+        r = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
+                           text=True, timeout=5)
+        if r.returncode == 0:
+            v["git_commit"] = r.stdout.strip()
+    except Exception:  # noqa: BLE001 - no git: no commit id
+        pass
+    return v
+
+
+def _embed(path: Path) -> str:
+    b = base64.b64encode(path.read_bytes()).decode()
+    return f'<img alt="{html.escape(path.stem)}" src="data:image/png;base64,{b}">'
+
+
+def _e(x) -> str:
+    return html.escape(str(x))
+
+
+def _num(v, fmt="{:.4g}"):
+    if v is None:
+        return "—"
+    if isinstance(v, (list, tuple)):
+        return ", ".join(_num(x, fmt) for x in v)
+    return fmt.format(v)
+
+
+def _rmse_table(exp_id, e, sig, paper_col):
+    n = None
+    for c in e["controllers"].values():
+        if c.get(f"rmse_{sig}_deg"):
+            n = len(c[f"rmse_{sig}_deg"])
+            break
+    n = n or 3
+    head = "".join(f"<th>joint {j + 1}</th>" for j in range(n))
+    rows = []
+    for k, c in e["controllers"].items():
+        v = c.get(f"rmse_{sig}_deg") or [None] * n
+        cells = "".join(f"<td>{_num(x)}</td>" for x in v)
+        st = c.get("status")
+        stc = "" if st == "ok" else f' class="bad" title="{_e(c.get("message", ""))}"'
+        pp = ""
+        if paper_col:
+            pv = PAPER.get(exp_id, {}).get("rmse_e_theta_deg", {}).get(k, "—") if sig == "e_theta" else "—"
+            pp = f"<td>{_e(NOT_LEGIBLE if pv is None else pv)}</td>"
+        rows.append(f"<tr><td>{_e(c['label'])}</td>{cells}{pp}<td{stc}>{_e(st)}</td></tr>")
+    ph = "<th>paper</th>" if paper_col else ""
+    sym = "e_θ" if sig == "e_theta" else "e_q"
+    return (f"<table><caption>{exp_id}: RMSE of {sym} [deg] over {e['window_s'][0]:g}–{e['window_s'][1]:g} s</caption>"
+            f"<tr><th>run</th>{head}{ph}<th>status</th></tr>{''.join(rows)}</table>")
+
+
+def _scenario_html(scenario: str, robot: str = "miro3") -> str:
+    from .. import load_robot
+    from ..sim import get_scenario
+
+    nom = load_robot(robot)
+    sc = get_scenario(scenario)
+    pl = sc.plant_model(nom)
+    rows = [("payload at the tool [kg]", f"{nom.payload:g}", f"{pl.payload:g}"),
+            ("J [kg m²]", _num(nom.J.tolist()), _num(pl.J.tolist()))]
+    fn, fp = nom.friction.to_dict(), pl.friction.to_dict()
+    for k in fn:
+        rows.append((f"friction {k}", _num(fn[k]), _num(fp[k])))
+    body = "".join(f"<tr><td>{_e(a)}</td><td>{_e(b)}</td><td>{_e(c)}</td></tr>" for a, b, c in rows)
+    d = sc.describe()
+    return (f"<p><b>{_e(sc.name)}</b>: {_e(sc.description)}</p>"
+            f"<table><caption>What the controllers know (nominal model) vs. the simulated plant</caption>"
+            f"<tr><th>quantity</th><th>model (controllers)</th><th>plant</th></tr>{body}</table>"
+            f"<p>Sensors: <code>{_e(json.dumps(d['sensors']))}</code>; control rate {d['rate_hz']:g} Hz; "
+            f"torque limit {'on' if d['torque_limit'] else 'off'}.</p>")
+
+
+def _gains_html(runs, robot: str = "miro3") -> str:
+    from .. import load_robot
+    from ..control import gains as G
+
+    seen, parts = set(), []
+    for res in runs.values():
+        if res is None:
+            continue
+        c = res.meta.get("controller")
+        if not isinstance(c, dict) or c.get("name") in seen:
+            continue
+        seen.add(c.get("name"))
+        g = c.get("gains", {})
+        rows = "".join(f"<tr><td>{_e(k)}</td><td>{_e(_num(v) if isinstance(v, list) else v)}</td></tr>"
+                       for k, v in g.items() if k not in ("rule", "elastic_poles"))
+        rule = f"<pre>{_e(g['rule'])}</pre>" if isinstance(g, dict) and g.get("rule") else ""
+        parts.append(f"<h3>{_e(c.get('name'))} ({_e(c.get('class', ''))})</h3><p>source: {_e(c.get('gains_source', ''))}</p>"
+                     f"<table><tr><th>gain</th><th>per joint</th></tr>{rows}</table>{rule}")
+        if c.get("name") == "cascaded":
+            model = load_robot(robot)
+            gr = G.gains_report(model.J, model.K, model.M(model.q_home), G.CascadedGains.from_dict(g),
+                                model.joint_names)
+            cr = "".join(f"<tr><td>{_e(j['name'])}</td><td>{j['gains']['k_q']:.4g}</td><td>{j['condition25_rhs']:.4g}</td>"
+                         f"<td>{j['condition25_margin']:.4g}</td><td>{'yes' if j['condition25_holds'] else '<b>no</b>'}</td>"
+                         f"<td>{_e(', '.join(f'{a:.3g}{b:+.3g}j' for a, b in j['single_joint_poles']))}</td></tr>"
+                         for j in gr["joints"])
+            parts.append("<table><caption>Condition (25): K_q &gt; ¼ K A⁻¹ K_S² (Λ K_P⁻¹ + (K_D + K_S)⁻¹), "
+                         "and the single-joint closed-loop poles at q_home [rad/s]</caption>"
+                         "<tr><th>joint</th><th>k_q</th><th>rhs</th><th>margin</th><th>holds</th><th>poles</th></tr>"
+                         f"{cr}</table><p>Full linearised loop stable: {gr['stable']}; slowest pole "
+                         f"{gr['slowest_pole'][0]:.3g}{gr['slowest_pole'][1]:+.3g}j rad/s.</p>")
+    return "".join(parts) or "<p>No controller description saved.</p>"
+
+
+_CSS = """body{font-family:system-ui,sans-serif;max-width:1150px;margin:1em auto;padding:0 1em;color:#222}
+table{border-collapse:collapse;margin:.6em 0}td,th{border:1px solid #bbb;padding:2px 8px;font-size:90%}
+caption{text-align:left;font-weight:600;padding:3px 0}img{max-width:100%;border:1px solid #eee}
+.bad{color:#b00;font-weight:600}.yes{color:#070;font-weight:600}.no{color:#b00;font-weight:600}
+pre{white-space:pre-wrap;font-size:80%;background:#f6f6f6;padding:6px}code{font-size:85%}"""
+
+
+def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: float | None = None,
+                 t_start: float | None = None, title: str = "flexjoint — reproduction of the paper's Sec. V",
+                 findings: bool = True, robot: str = "miro3") -> dict:
+    """Write ``figures/``, ``summary.json`` and ``report.html`` under ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : path
+        Holds ``runs/``.
+    experiments : sequence of Experiment
+    mapping : dict
+        ``{exp id: {run key: run_id}}`` (from ``expand_runs``).
+    scenario : str
+    wall_time_s : float, optional
+        Time of the simulations [s] (the report adds its own time if ``t_start`` is given).
+    t_start : float, optional
+        ``time.perf_counter()`` at the start of the whole command.
+    findings : bool
+        Evaluate the paper's findings (reproduction only).
+
+    Returns
+    -------
+    dict
+        The summary written to ``summary.json``.
+    """
+    out = Path(out_dir)
+    runs_dir = out / "runs"
+    fig_dir = out / "figures"
+    ids = [rid for m in mapping.values() for rid in m.values()]
+    runs = load_runs(runs_dir, ids)
+    summary = summarise(experiments, mapping, runs, runs_dir, scenario)
+    from .figures import draw_figure
+
+    figs: dict[str, list[Path]] = {}
+    for exp in experiments:
+        rr = [(rs, runs.get(mapping[exp.id][rs.key])) for rs in exp.runs]
+        for fs in exp.figures:
+            figs.setdefault(exp.id, []).extend(draw_figure(exp, fs, rr, fig_dir, title_suffix=f"scenario {scenario}"))
+    summary["findings"] = evaluate_findings(summary) if findings else []
+    summary["runs"] = {rid: dict(zip(("status", "message"), _run_status(runs_dir, rid, r)),
+                                 wall_time_s=(r.meta.get("wall_time_s") if r is not None else None))
+                       for rid, r in runs.items()}
+    summary["software"] = software_versions()
+    summary["simulation_wall_time_s"] = wall_time_s
+    summary["wall_time_s"] = (time.perf_counter() - t_start) if t_start is not None else wall_time_s
+    summary["figures"] = {k: [str(p.relative_to(out)) for p in v] for k, v in figs.items()}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
+    (out / "report.html").write_text(_html(summary, experiments, figs, runs, scenario, title, robot))
+    return summary
+
+
+def _html(summary, experiments, figs, runs, scenario, title, robot) -> str:
+    parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{_e(title)}</title><style>{_CSS}</style>"
+             f"</head><body><h1>{_e(title)}</h1>"
+             f"<p>Scenario <b>{_e(scenario)}</b>. Wall time {_num(summary.get('wall_time_s'), '{:.1f}')} s "
+             f"(simulations {_num(summary.get('simulation_wall_time_s'), '{:.1f}')} s). Generated "
+             f"{_e(time.strftime('%Y-%m-%d %H:%M:%S'))}. All numbers below are computed from the saved "
+             "signals in <code>runs/</code> (stored at the rate given in each run's meta.json), the same data "
+             "as the figures.</p>"]
+    if summary.get("findings"):
+        rows = "".join(
+            f"<tr><td>{_e(f['claim'])}</td><td class='{'yes' if f['holds'] else 'no'}'>"
+            f"{'holds' if f['holds'] else ('does not hold' if f['holds'] is False else 'not evaluated')}</td>"
+            f"<td>{_e(f['evidence'])}</td></tr>" for f in summary["findings"])
+        parts.append(f"<h2>The paper's findings in simulation</h2><table><tr><th>claim</th><th>result</th>"
+                     f"<th>evidence</th></tr>{rows}</table>")
+    bad = {rid: r for rid, r in summary["runs"].items() if r["status"] != "ok"}
+    if bad:
+        parts.append("<h2>Runs that did not complete</h2><ul>" + "".join(
+            f"<li><code>{_e(rid)}</code>: <span class='bad'>{_e(r['status'])}</span> — {_e(r['message'])}</li>"
+            for rid, r in bad.items()) + "</ul>")
+    parts.append("<h2>Tracking accuracy (RMSE)</h2><p>e_θ is the motor-side error the paper plots (for C3 "
+                 "relative to its model-based θ̂_d); e_q = q_d − q is the link-side error a user of the robot "
+                 "sees. Paper column: the paper gives numbers only where quoted; its bar heights are not "
+                 "legible in the text.</p>")
+    for exp in experiments:
+        e = summary["experiments"][exp.id]
+        pc = exp.id in ("fig8", "fig10")
+        parts.append(_rmse_table(exp.id, e, "e_theta", pc) + _rmse_table(exp.id, e, "e_q", False))
+    parts.append("<h2>Experiments</h2>")
+    for exp in experiments:
+        e = summary["experiments"][exp.id]
+        parts.append(f"<h3 id='{exp.id}'>{_e(exp.id)}: {_e(exp.title)}</h3><p>{_e(exp.description)} "
+                     f"Trajectory <code>{_e(exp.trajectory.name)}</code>, {exp.duration:g} s, metric window "
+                     f"{exp.window[0]:g}–{exp.window[1]:g} s.</p>")
+        q = PAPER.get(exp.id, {}).get("quote")
+        if q:
+            parts.append(f"<blockquote>Paper: “{_e(q)}”</blockquote>")
+        extra = _extras_table(e)
+        if extra:
+            parts.append(extra)
+        for p in figs.get(exp.id, []):
+            if p.suffix == ".png":
+                parts.append(f"<p>{_embed(p)}<br><small>{_e(p.name)} (also .svg)</small></p>")
+    parts.append(f"<h2>Scenario</h2>{_scenario_html(scenario, robot)}")
+    parts.append(f"<h2>Gains</h2>{_gains_html(runs, robot)}")
+    rr = "".join(f"<tr><td><code>{_e(rid)}</code></td><td>{_e(r['status'])}</td><td>{_num(r.get('wall_time_s'), '{:.1f}')}</td>"
+                 f"<td>{_e(r['message'])}</td></tr>" for rid, r in summary["runs"].items())
+    parts.append(f"<h2>Runs</h2><table><tr><th>run</th><th>status</th><th>wall [s]</th><th>message</th></tr>{rr}</table>")
+    sv = "".join(f"<tr><td>{_e(k)}</td><td>{_e(v)}</td></tr>" for k, v in summary["software"].items())
+    parts.append(f"<h2>Software</h2><table>{sv}</table></body></html>")
+    return "\n".join(parts)
+
+
+def _extras_table(e) -> str:
+    keys = []
+    skip = {"label", "controller", "options", "run_id", "status", "message", "window_s", "t_end_s"}
+    for c in e["controllers"].values():
+        for k in c:
+            if k not in skip and not k.startswith(("rmse_", "max_abs_", "final_abs_")) and k not in keys:
+                keys.append(k)
+    base = ["max_abs_e_theta_deg", "final_abs_e_theta_deg", "max_abs_e_q_deg", "final_abs_e_q_deg"]
+    cols = base + keys
+    head = "".join(f"<th>{_e(k)}</th>" for k in cols)
+    rows = "".join(f"<tr><td>{_e(c['label'])}</td>" + "".join(f"<td>{_e(_num(c.get(k)))}</td>" for k in cols) + "</tr>"
+                   for c in e["controllers"].values())
+    return f"<table><caption>Further numbers (per joint)</caption><tr><th>run</th>{head}</tr>{rows}</table>"
+
+
+def _np_default(o):  # pragma: no cover
+    if isinstance(o, np.generic):
+        return o.item()
+    return str(o)

@@ -1,0 +1,156 @@
+"""Figures of the experiments (matplotlib, Agg): PNG and SVG, angles in degrees, labelled.
+
+One generic drawing function, :func:`draw_figure`, turns a
+:class:`~flexjoint.experiments.spec.FigureSpec` into a grid: one column per panel (signal over a
+time window), one row per joint, one line per run (legend = the run's label, e.g. "C1 PID"), plus
+an optional RMSE bar-chart column computed over the experiment's metric window. Inputs are saved
+run results only.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ..experiments.spec import clip_window  # noqa: E402
+
+__all__ = ["SIGNAL_INFO", "draw_figure", "run_colors"]
+
+#: signal -> (symbol, unit, scale from SI)
+SIGNAL_INFO = {
+    "e_theta": ("e_θ", "deg", 180.0 / np.pi),
+    "e_q": ("e_q", "deg", 180.0 / np.pi),
+    "q": ("q", "deg", 180.0 / np.pi),
+    "q_d": ("q_d", "deg", 180.0 / np.pi),
+    "theta": ("θ", "deg", 180.0 / np.pi),
+    "tau": ("τ", "Nm", 1.0),
+    "u": ("u", "Nm", 1.0),
+    "tau_d": ("τ_d", "Nm", 1.0),
+    "tau_f_hat": ("τ̂_f", "Nm", 1.0),
+    "Phi0_hat": ("Φ̂₀", "Nm/rad", 1.0),
+    "Phi1_hat": ("Φ̂₁", "Nm s/rad", 1.0),
+    "Phi2_hat": ("Φ̂₂", "Nm s/rad", 1.0),
+}
+
+_CTRL_COLORS = {"pid": "tab:blue", "cascaded": "tab:green", "adaptive": "tab:red"}
+
+
+def _info(sig):
+    return SIGNAL_INFO.get(sig, (sig, "", 1.0))
+
+
+def run_colors(keys, controllers) -> dict:
+    """A colour per run: fixed per controller for C1/C2/C3; a sequence for variants of one."""
+    if len(set(controllers)) == len(controllers):
+        return {k: _CTRL_COLORS.get(c, f"C{i}") for i, (k, c) in enumerate(zip(keys, controllers))}
+    cmap = plt.get_cmap("viridis")
+    m = max(1, len(keys) - 1)
+    return {k: cmap(0.9 * i / m) for i, k in enumerate(keys)}
+
+
+def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "") -> list[Path]:
+    """Draw one figure of an experiment from saved results.
+
+    Parameters
+    ----------
+    exp : Experiment
+    fig : FigureSpec
+    runs : list of (RunSpec, RunResult or None)
+        In legend order; a run that produced no samples is left out of the plots.
+    out_dir : path
+    title_suffix : str
+        Appended to the title (e.g. the scenario name).
+
+    Returns
+    -------
+    list of Path
+        The PNG and the SVG written (``<exp.id>_<fig.name>.png/.svg``).
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    nrows = max(len(p.joints) for p in fig.panels)
+    ncols = len(fig.panels) + (1 if fig.rmse_bars else 0)
+    width = [3.0] * len(fig.panels) + ([1.0] if fig.rmse_bars else [])
+    f, axes = plt.subplots(nrows, ncols, figsize=(4.2 * len(fig.panels) + (2.2 if fig.rmse_bars else 0), 2.3 * nrows + 0.9),
+                           squeeze=False, gridspec_kw={"width_ratios": width})
+    keys = [rs.key for rs, _ in runs]
+    colors = run_colors(keys, [rs.controller for rs, _ in runs])
+    handles = {}
+    for c, panel in enumerate(fig.panels):
+        sym, unit, scale = _info(panel.signal)
+        for r in range(nrows):
+            ax = axes[r, c]
+            if r >= len(panel.joints):
+                ax.set_visible(False)
+                continue
+            j = panel.joints[r]
+            for rs, res in runs:
+                if res is None or res.t.size == 0 or panel.signal not in res.signals:
+                    continue
+                t = res.t
+                w = clip_window(panel.window, float(t[-1])) if panel.window else (float(t[0]), float(t[-1]))
+                m = (t >= w[0] - 1e-9) & (t <= w[1] + 1e-9)
+                x = res.signals[panel.signal]
+                y = (x[m, j] if x.ndim == 2 else x[m]) * scale
+                lw = 0.9 if len(runs) > 2 else 1.1
+                (h,) = ax.plot(t[m], y, color=colors[rs.key], lw=lw, label=rs.label)
+                handles.setdefault(rs.key, h)
+                ax.set_xlim(w[0], w[1])
+            ax.set_ylabel(f"{sym}{_sub(j + 1)} [{unit}]" if unit else f"{sym}{_sub(j + 1)}")
+            ax.grid(True, lw=0.3, alpha=0.6)
+            if r == len(panel.joints) - 1:
+                ax.set_xlabel("time [s]")
+    if fig.rmse_bars:
+        sym, unit, scale = _info(fig.rmse_bars)
+        bj = fig.panels[0].joints
+        for r in range(nrows):
+            ax = axes[r, -1]
+            if r >= len(bj):
+                ax.set_visible(False)
+                continue
+            j = bj[r]
+            vals, cols, labels = [], [], []
+            for rs, res in runs:
+                v = np.nan
+                if res is not None and res.t.size and fig.rmse_bars in res.signals:
+                    w = clip_window(exp.window, float(res.t[-1]))
+                    m = (res.t >= w[0] - 1e-9) & (res.t <= w[1] + 1e-9)
+                    if np.any(m):
+                        v = float(np.sqrt(np.mean((res.signals[fig.rmse_bars][m, j] * scale) ** 2)))
+                vals.append(v)
+                cols.append(colors[rs.key])
+                labels.append(rs.label.split()[0])
+            xs = np.arange(len(vals))
+            ax.bar(xs, np.nan_to_num(vals), color=cols)
+            for x, v in zip(xs, vals):
+                ax.text(x, 0 if np.isnan(v) else v, "n/a" if np.isnan(v) else f"{v:.3g}", ha="center",
+                        va="bottom", fontsize=7)
+            ax.set_xticks(xs, labels, fontsize=8)
+            ax.set_ylabel(f"RMSE {sym}{_sub(j + 1)} [{unit}]")
+            ax.grid(True, axis="y", lw=0.3, alpha=0.6)
+            if r == 0:
+                ax.set_title(f"{exp.window[0]:g}–{exp.window[1]:g} s", fontsize=8)
+    title = f"{exp.id}: {exp.title}" + (f" — {title_suffix}" if title_suffix else "")
+    f.suptitle(title, fontsize=10)
+    if handles:
+        f.legend(list(handles.values()), [h.get_label() for h in handles.values()], loc="lower center",
+                 ncol=min(4, len(handles)), fontsize=8, frameon=False)
+    f.tight_layout(rect=(0, 0.06 if nrows > 1 else 0.1, 1, 0.95))
+    base = out_dir / f"{exp.id}_{fig.name}"
+    paths = [base.with_suffix(".png"), base.with_suffix(".svg")]
+    f.savefig(paths[0], dpi=110)
+    f.savefig(paths[1])
+    plt.close(f)
+    return paths
+
+
+_SUB = str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉")
+
+
+def _sub(i: int) -> str:
+    return str(i).translate(_SUB)

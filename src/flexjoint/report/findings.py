@@ -1,0 +1,106 @@
+"""The paper's four findings, checked against ``summary.json`` numbers (no simulation here).
+
+Each check returns ``{"id", "claim", "holds": True/False/None, "evidence"}``; ``None`` when
+the needed runs are missing or failed. Thresholds are stated in the evidence text.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["evaluate_findings", "CONVERGED_DEG"]
+
+#: p2p "converged to zero": mean |e_θ| over the last second below this [deg] (≈ 30 encoder counts)
+CONVERGED_DEG = 1e-3
+
+
+def _ctrl(summary, exp, key):
+    e = summary.get("experiments", {}).get(exp)
+    if not e:
+        return None
+    c = e["controllers"].get(key)
+    if not c or c.get("status") not in ("ok",) or c.get("rmse_e_theta_deg") is None:
+        return None
+    return c
+
+
+def _fmt(v):
+    return "[" + ", ".join(f"{x:.4g}" for x in v) + "]"
+
+
+def _f_periodic(summary):
+    claim = "C3 (adaptive) has the lowest e_θ RMSE on the periodic trajectory (paper: < 0.006°)"
+    cs = {k: _ctrl(summary, "fig8", k) for k in ("pid", "cascaded", "adaptive")}
+    if any(v is None for v in cs.values()):
+        missing = [k for k, v in cs.items() if v is None]
+        return {"id": "periodic_accuracy", "claim": claim, "holds": None,
+                "evidence": f"fig8 runs missing or not ok: {', '.join(missing)}"}
+    r = {k: np.array(v["rmse_e_theta_deg"]) for k, v in cs.items()}
+    lowest = bool(np.all(r["adaptive"] <= np.minimum(r["pid"], r["cascaded"])))
+    below = bool(np.all(r["adaptive"] < 0.006))
+    ev = (f"RMSE e_θ [deg] per joint over {summary['experiments']['fig8']['window_s']} s: "
+          + "; ".join(f"{k} {_fmt(v)}" for k, v in r.items())
+          + f". Lowest on every joint: {'yes' if lowest else 'no'}; below 0.006° on every joint: "
+          + f"{'yes' if below else 'no'}.")
+    return {"id": "periodic_accuracy", "claim": claim, "holds": lowest and below, "evidence": ev,
+            "parts": {"lowest": lowest, "below_0.006": below}}
+
+
+def _f_step(summary):
+    claim = "C2 (cascaded) damps the τ₁ oscillation after the step better than C1 (PID)"
+    p, c = _ctrl(summary, "fig3", "pid"), _ctrl(summary, "fig3", "cascaded")
+    if p is None or c is None or "tau1_osc_rms_Nm" not in p or "tau1_osc_rms_Nm" not in c:
+        return {"id": "step_damping", "claim": claim, "holds": None, "evidence": "fig3 runs missing, not ok or too short"}
+    holds = c["tau1_osc_rms_Nm"] < p["tau1_osc_rms_Nm"]
+    ev = (f"RMS of τ₁ − τ₁,ss over 4.0–4.4 s: PID {p['tau1_osc_rms_Nm']:.3g} Nm (peak {p['tau1_osc_peak_Nm']:.3g}, "
+          f"{p['tau1_zero_crossings']} zero crossings), cascaded {c['tau1_osc_rms_Nm']:.3g} Nm (peak "
+          f"{c['tau1_osc_peak_Nm']:.3g}, {c['tau1_zero_crossings']} zero crossings).")
+    return {"id": "step_damping", "claim": claim, "holds": bool(holds), "evidence": ev}
+
+
+def _f_robust(summary):
+    claim = "C2 (cascaded) stays stable for every fig5/fig6 variant (τ̂_d 40–100 %, τ̂_f 0–100 %)"
+    rows, ok_all, missing = [], True, []
+    for exp in ("fig5", "fig6"):
+        e = summary.get("experiments", {}).get(exp)
+        if not e:
+            missing.append(exp)
+            continue
+        for k, c in e["controllers"].items():
+            st = c.get("status")
+            mx = c.get("max_abs_e_theta_deg")
+            stable = st == "ok" and mx is not None and max(mx) < 1.0
+            ok_all &= stable
+            rows.append(f"{k}: {st}" + (f", max|e_θ| {max(mx):.3g}°" if mx else "")
+                        + (f" ({c.get('message')})" if c.get("message") else ""))
+    if missing and not rows:
+        return {"id": "robustness", "claim": claim, "holds": None, "evidence": "fig5/fig6 not run"}
+    ev = "; ".join(rows) + ". Stable = run completed and max |e_θ| < 1° in the window."
+    return {"id": "robustness", "claim": claim, "holds": bool(ok_all) if not missing else None, "evidence": ev}
+
+
+def _f_p2p(summary):
+    claim = "C3's point-to-point error converges to zero while C1 and C2 keep a steady-state error"
+    cs = {k: _ctrl(summary, "fig10", k) for k in ("pid", "cascaded", "adaptive")}
+    if cs["adaptive"] is None or "mean_abs_e_theta_last1s_deg" not in cs["adaptive"]:
+        return {"id": "p2p_convergence", "claim": claim, "holds": None,
+                "evidence": "fig10 adaptive run missing, not ok or too short"}
+    a = np.array(cs["adaptive"]["mean_abs_e_theta_last1s_deg"])
+    conv = bool(np.all(a[1:] < CONVERGED_DEG)) if a.size > 1 else bool(np.all(a < CONVERGED_DEG))
+    parts = [f"adaptive {_fmt(a)}"]
+    others_worse = True
+    for k in ("pid", "cascaded"):
+        if cs[k] is not None and "mean_abs_e_theta_last1s_deg" in cs[k]:
+            o = np.array(cs[k]["mean_abs_e_theta_last1s_deg"])
+            parts.append(f"{k} {_fmt(o)}")
+            others_worse &= bool(np.all(o[1:] > a[1:]))
+    ev = ("mean |e_θ| over the last 1 s of 0–15 s [deg]: " + "; ".join(parts)
+          + f". Converged (joints 2–3 below {CONVERGED_DEG:g}°): {'yes' if conv else 'no'}; "
+          + f"C1 and C2 larger: {'yes' if others_worse else 'no'}.")
+    return {"id": "p2p_convergence", "claim": claim, "holds": conv, "evidence": ev,
+            "parts": {"converged": conv, "others_larger": others_worse}}
+
+
+def evaluate_findings(summary: dict) -> list[dict]:
+    """The four findings of the paper checked against a summary (see the module docstring)."""
+    return [_f_periodic(summary), _f_step(summary), _f_robust(summary), _f_p2p(summary)]
