@@ -46,7 +46,7 @@ def _core(t, x, window):
     m = _mask(t, window)
     if not np.any(m):
         return None
-    xm = np.rad2deg(x[m])
+    xm = np.rad2deg(np.asarray(x[m], dtype=float))
     return {
         "rmse": _lst(np.sqrt(np.mean(xm**2, axis=0))),
         "max_abs": _lst(np.max(np.abs(xm), axis=0)),
@@ -90,7 +90,7 @@ def run_metrics(result, window, extras=()) -> dict:
 
 def _step_oscillation(result, w):
     t = result.t
-    tau = result.signals["tau"][:, 0]
+    tau = np.asarray(result.signals["tau"][:, 0], dtype=float)
     ss = _mask(t, (t[-1] - 0.2, t[-1]))
     osc = _mask(t, (4.0, 4.4))
     if not np.any(osc) or t[-1] < 4.4:
@@ -117,7 +117,7 @@ def _torque_ripple(result, w):
         return {}
     dt = float(np.median(np.diff(t)))
     n = max(1, int(round(0.05 / dt)))
-    tau = result.signals["tau"]
+    tau = np.asarray(result.signals["tau"], dtype=float)
     ripple = tau - _moving_average(tau, n)
     m = _mask(t, w)
     # drop half a window at both ends of the run (edge effects of the average)

@@ -36,6 +36,8 @@ __all__ = ["DROP_SIGNALS", "Interrupted", "build_run", "execute_job", "run_jobs"
 
 #: not stored (derivable or raw): reference derivatives 2–4, substep counts, raw measurements
 DROP_SIGNALS = ("ddq_d", "d3q_d", "d4q_d", "n_sub", "u_cmd", "theta_m", "tau_m", "dtheta_m", "dtau_m")
+#: also dropped in compact storage (the reproduction): velocities and sliding variables
+COMPACT_DROP = ("dq", "dtheta", "dq_d", "dtheta_d", "s_theta", "s_q")
 
 
 class Interrupted(Exception):
@@ -83,15 +85,23 @@ def build_run(job: RunJob):
     return plant, ctrl, traj, sc, sensors, rate, sc.u_max(plant.model)
 
 
-def store_result(result, directory, *, store_rate_hz=None, rate_hz=None, extra_meta=None):
-    """Save a result (decimated, without :data:`DROP_SIGNALS`) and return the directory."""
+def store_result(result, directory, *, store_rate_hz=None, rate_hz=None, extra_meta=None, compact=False):
+    """Save a result (decimated, without :data:`DROP_SIGNALS`) and return the directory.
+
+    ``compact=True`` also drops :data:`COMPACT_DROP` and stores float32 (7 significant digits:
+    ~1e-7 relative, far below the errors reported); every number is computed from what is stored.
+    """
     from ..sim import RunResult
 
     stride = 1
     if store_rate_hz and rate_hz:
         stride = max(1, int(round(rate_hz / store_rate_hz)))
-    sig = {k: v[::stride] for k, v in result.signals.items() if k not in DROP_SIGNALS}
+    drop = DROP_SIGNALS + (COMPACT_DROP if compact else ())
+    dtype = np.float32 if compact else None
+    sig = {k: (v[::stride].astype(dtype) if dtype else v[::stride]) for k, v in result.signals.items()
+           if k not in drop}
     meta = dict(result.meta)
+    meta["stored_dtype"] = "float32" if compact else "float64"
     meta.update(extra_meta or {})
     meta["stored_every_n_samples"] = stride
     meta["stored_rate_hz"] = (rate_hz / stride) if rate_hz else None
@@ -146,7 +156,7 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
         cb = lambda k, N: progress(job.run_id, k, N)  # noqa: E731
     res = simulate(plant, ctrl, traj, job.duration, rate_hz=rate, sensors=sensors, u_max=u_max,
                    progress=cb, meta={**_job_meta(job), "scenario": sc.describe()})
-    store_result(res, d, store_rate_hz=job.store_rate_hz, rate_hz=rate)
+    store_result(res, d, store_rate_hz=job.store_rate_hz, rate_hz=rate, compact=job.compact)
     return {"run_id": job.run_id, "status": res.status, "message": res.message, "path": str(d),
             "wall_time_s": time.perf_counter() - t0}
 

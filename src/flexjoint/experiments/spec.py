@@ -197,6 +197,8 @@ class RunJob:
     store_rate_hz : float or None
         Rate of the stored signals (every k-th control sample, k = round(rate/store_rate));
         None = every sample.
+    compact : bool
+        Store fewer signals as float32 (see :func:`flexjoint.experiments.runner.store_result`).
     """
 
     run_id: str
@@ -206,6 +208,7 @@ class RunJob:
     gains: tuple | None = None
     sensors: tuple | None = None
     store_rate_hz: float | None = 1000.0
+    compact: bool = False
     used_by: tuple[str, ...] = field(default=(), compare=False)
 
 
@@ -223,7 +226,7 @@ def run_id_of(key: RunKey) -> str:
 
 
 def expand_runs(experiments, scenario: str, *, horizon: float | None = None,
-                store_rate_hz: float | None = 1000.0) -> tuple[list[RunJob], dict[str, dict[str, str]]]:
+                store_rate_hz: float | None = 1000.0, compact: bool = True) -> tuple[list[RunJob], dict[str, dict[str, str]]]:
     """Unique runs needed by ``experiments``.
 
     Parameters
@@ -257,7 +260,7 @@ def expand_runs(experiments, scenario: str, *, horizon: float | None = None,
     ids = [run_id_of(k) for k in durations]
     if len(set(ids)) != len(ids):  # pragma: no cover - guards against a naming collision
         raise ValueError(f"run ids are not unique: {ids}")
-    jobs = [RunJob(run_id_of(k), k, d, store_rate_hz=store_rate_hz, used_by=tuple(dict.fromkeys(users[k])))
+    jobs = [RunJob(run_id_of(k), k, d, store_rate_hz=store_rate_hz, compact=compact, used_by=tuple(dict.fromkeys(users[k])))
             for k, d in durations.items()]
     jobs.sort(key=lambda j: (-j.duration, j.run_id))
     return jobs, mapping

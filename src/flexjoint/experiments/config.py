@@ -1,0 +1,326 @@
+"""The TOML configuration of ``flexjoint simulate`` (one user run), validated at the boundary.
+
+Example (every key shown; only ``controller.name`` and the trajectory are required)::
+
+    robot = "miro3"            # shipped name or path to a robot .toml
+    scenario = "paper"         # "paper" or "ideal"
+    duration = 20.0            # s; default: the trajectory's duration
+    rate_hz = 3000.0           # control rate; default: the scenario's
+    store_rate_hz = 1000.0     # rate of the stored signals (0 = every control sample)
+    window = [5.0, 20.0]       # metric window [s]; default: the whole run
+
+    [controller]
+    name = "cascaded"          # pid | cascaded | adaptive
+    options = { model_scale = 1.0 }
+    [controller.gains]         # optional; per joint lists (or one number for all joints), > 0
+    k_I = [1619.0, 1048.4, 1110.7]
+    ...
+
+    [trajectory]
+    name = "periodic"          # periodic | point_to_point | step   (or: file = "via.csv")
+    params = { period = 8.0, a_deg = [10, 20, 20] }   # SI/rad; a key ending in _deg is in degrees
+
+    [sensors]                  # optional overrides of the scenario's sensors
+    torque_noise_std = 0.02
+
+Errors name the field and what is expected (:class:`ConfigError`), e.g.
+``run.toml: controller.gains.k_P[1]: must be > 0, got -5``.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+__all__ = ["ConfigError", "SimConfig", "load_config", "resolve_config"]
+
+
+class ConfigError(ValueError):
+    """A configuration is invalid; the message names the file, the field and what is expected."""
+
+
+Pos = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+Vec = list[Pos] | Pos
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class GainsCfg(_Strict):
+    """Controller gains: cascaded/adaptive (``k_I … lam``, ``k_T``/``k_S`` absolute or
+    ``kT_over_k``/``kS_over_k``) or PID (``k_P, k_I, k_D``). Every value > 0."""
+
+    k_I: Vec | None = None
+    k_P: Vec | None = None
+    k_D: Vec | None = None
+    k_T: Vec | None = None
+    k_S: Vec | None = None
+    kT_over_k: Vec | None = None
+    kS_over_k: Vec | None = None
+    k_q: Vec | None = None
+    lam: Vec | None = None
+
+
+class ControllerCfg(_Strict):
+    name: str
+    options: dict[str, bool | float | str] = {}
+    gains: GainsCfg | None = None
+
+
+class TrajectoryCfg(_Strict):
+    name: str | None = None
+    file: str | None = None
+    angle_unit: Literal["rad", "deg"] = "rad"
+    params: dict[str, float | int | list[float]] = {}
+
+    @model_validator(mode="after")
+    def _one_source(self):
+        if (self.name is None) == (self.file is None):
+            raise ValueError("give exactly one of 'name' (a shipped trajectory) or 'file' (a via-point CSV)")
+        if self.file is not None and self.params:
+            raise ValueError("'params' applies to a shipped trajectory ('name'), not to a via-point 'file'")
+        return self
+
+
+class SensorsCfg(_Strict):
+    encoder_quantum: NonNeg | None = None
+    torque_noise_std: NonNeg | None = None
+    torque_quantum: NonNeg | None = None
+    derivatives: Literal["filtered", "exact"] | None = None
+    dtheta_cutoff_hz: Pos | None = None
+    dtau_cutoff_hz: Pos | None = None
+    delay_samples: Annotated[int, Field(ge=0)] | None = None
+    seed: int | None = None
+
+
+class SimConfig(_Strict):
+    robot: str = "miro3"
+    scenario: str = "paper"
+    duration: Pos | None = None
+    rate_hz: Pos | None = None
+    store_rate_hz: NonNeg = 1000.0
+    window: Annotated[list[NonNeg], Field(min_length=2, max_length=2)] | None = None
+    controller: ControllerCfg
+    trajectory: TrajectoryCfg
+    sensors: SensorsCfg | None = None
+
+
+def _loc(loc) -> str:
+    s = ""
+    for p in loc:
+        if isinstance(p, int):
+            s += f"[{p}]"
+        else:
+            s += ("." if s else "") + str(p)
+    return s
+
+
+def _model_at(loc):
+    """The pydantic model class that owns the last key of ``loc`` (for listing valid keys)."""
+    m = SimConfig
+    for p in loc[:-1]:
+        if isinstance(p, int):
+            continue
+        f = m.model_fields.get(p)
+        if f is None:
+            return None
+        ann = f.annotation
+        nxt = None
+        for a in getattr(ann, "__args__", (ann,)):
+            if isinstance(a, type) and issubclass(a, BaseModel):
+                nxt = a
+        if nxt is None:
+            return None
+        m = nxt
+    return m
+
+
+def _clean_loc(loc):
+    # drop pydantic's union-branch tags like 'list[...]' / 'constrained-float'
+    return tuple(p for p in loc if isinstance(p, int) or not (("[" in p) or p.startswith(("constrained", "function"))
+                                                             or p in ("float", "int", "bool", "str")))
+
+
+def format_errors(source: str, err: ValidationError) -> str:
+    """One line per distinct field: ``source: field: what is wrong and what is expected``."""
+    lines, seen = [], set()
+    for e in err.errors():
+        loc = _clean_loc(e["loc"])
+        where = _loc(loc) or "(top level)"
+        if where in seen:
+            continue
+        seen.add(where)
+        t = e["type"]
+        if t == "extra_forbidden":
+            m = _model_at(loc)
+            valid = ", ".join(m.model_fields) if m is not None else "see the documentation"
+            lines.append(f"{source}: {where}: unknown key; valid keys here: {valid}")
+        elif t == "missing":
+            lines.append(f"{source}: {where}: required key is missing")
+        elif t == "greater_than":
+            lines.append(f"{source}: {where}: must be > {e['ctx']['gt']}, got {e.get('input')!r}")
+        elif t == "greater_than_equal":
+            lines.append(f"{source}: {where}: must be >= {e['ctx']['ge']}, got {e.get('input')!r}")
+        elif t in ("too_short", "too_long"):
+            lines.append(f"{source}: {where}: wrong length: {e['msg'].lower()}")
+        else:
+            lines.append(f"{source}: {where}: {e['msg']} (got {e.get('input')!r})")
+    return "\n".join(lines)
+
+
+def load_config(path) -> SimConfig:
+    """Read and validate a TOML run configuration.
+
+    Raises
+    ------
+    ConfigError
+        Unreadable file, TOML syntax, unknown key, wrong type or value.
+    """
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such file") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: TOML syntax error: {e}") from None
+    try:
+        cfg = SimConfig.model_validate(raw)
+    except ValidationError as e:
+        raise ConfigError(format_errors(str(path), e)) from None
+    return cfg
+
+
+def _vec(source, where, v, n):
+    a = np.atleast_1d(np.asarray(v, float))
+    if a.size == 1:
+        return np.full(n, float(a[0]))
+    if a.shape != (n,):
+        raise ConfigError(f"{source}: {where}: expected {n} values (one per joint) or one number, got {a.size}")
+    return a
+
+
+def _traj_params(source, params, n):
+    out = {}
+    for k, v in params.items():
+        if k.endswith("_deg"):
+            base = k[: -len("_deg")]
+            out[base] = (np.deg2rad(np.asarray(v, float)).tolist() if isinstance(v, list)
+                         else math.radians(float(v)))
+        else:
+            out[k] = v
+    return out
+
+
+def resolve_config(cfg: SimConfig, source: str, base_dir: Path | None = None):
+    """Check a config against the robot, controller and trajectory it names; build the run.
+
+    Returns
+    -------
+    (Experiment, RunJob, mapping, robot model)
+        A one-run experiment (id ``run``) and its job, ready for the runner and the report.
+
+    Raises
+    ------
+    ConfigError
+        Unknown robot, scenario, controller, option or trajectory; wrong lengths; bad values.
+    """
+    from .. import load_robot
+    from ..control import controller_class
+    from ..robot import RobotFileError
+    from ..sim import get_scenario
+    from ..trajectory import TrajectoryError
+    from .paper import CONTROLLER_LABELS
+    from .spec import Experiment, FigureSpec, Panel, RunJob, RunKey, RunSpec, TrajectorySpec, _frozen_items, run_id_of
+
+    base_dir = base_dir or Path(".")
+    robot = cfg.robot
+    if robot.endswith(".toml") and not Path(robot).is_absolute():
+        robot = str((base_dir / robot).resolve())
+    try:
+        model = load_robot(robot)
+    except (RobotFileError, ValueError, FileNotFoundError) as e:
+        raise ConfigError(f"{source}: robot: {e}") from None
+    try:
+        get_scenario(cfg.scenario)
+    except ValueError as e:
+        raise ConfigError(f"{source}: scenario: {e}") from None
+    n = model.n
+    c = cfg.controller
+    try:
+        cls = controller_class(c.name)
+    except ValueError as e:
+        raise ConfigError(f"{source}: controller.name: {e}") from None
+    except ImportError as e:
+        raise ConfigError(f"{source}: controller.name: controller {c.name!r} is not available ({e})") from None
+    bad = [k for k in c.options if k not in cls.OPTIONS or k == "rate_hz"]
+    if bad:
+        raise ConfigError(f"{source}: controller.options: unknown option(s) {', '.join(bad)} for {c.name!r}; "
+                          f"valid: {', '.join(o for o in cls.OPTIONS if o != 'rate_hz')} (the rate is 'rate_hz' at top level)")
+    gains = None
+    if c.gains is not None:
+        g = {k: v for k, v in c.gains.model_dump().items() if v is not None}
+        gains = {k: _vec(source, f"controller.gains.{k}", v, n).tolist() for k, v in g.items()}
+        if c.name == "pid":
+            extra = [k for k in gains if k not in ("k_P", "k_I", "k_D")]
+            if extra or len(gains) != 3:
+                raise ConfigError(f"{source}: controller.gains: the pid controller takes exactly k_P, k_I, k_D; "
+                                  f"got {', '.join(gains)}")
+    t = cfg.trajectory
+    if t.file is not None:
+        fpath = Path(t.file)
+        if not fpath.is_absolute():
+            fpath = (base_dir / fpath).resolve()
+        tspec = TrajectorySpec.of("file", path=str(fpath), angle_unit=t.angle_unit)
+    else:
+        tspec = TrajectorySpec.of(t.name, **_traj_params(source, t.params, n))
+    try:
+        traj = tspec.build(model.q_home)
+    except TrajectoryError as e:
+        raise ConfigError(f"{source}: trajectory: {e}") from None
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"{source}: trajectory.params: {e}") from None
+    if getattr(traj, "n", n) != n:
+        raise ConfigError(f"{source}: trajectory: has {traj.n} joints, robot {model.name!r} has {n}")
+    duration = cfg.duration
+    if duration is None:
+        duration = traj.duration
+        if duration is None or not math.isfinite(duration):
+            raise ConfigError(f"{source}: duration: required (the trajectory has no finite duration)")
+    window = tuple(cfg.window) if cfg.window else (0.0, float(duration))
+    if not window[0] < window[1]:
+        raise ConfigError(f"{source}: window: expected [t0, t1] with t0 < t1, got {list(window)}")
+    # try building the controller now, so that a bad gain or option value is a config error
+    from ..control import make_controller
+
+    try:
+        make_controller(c.name, model, gains, rate_hz=cfg.rate_hz or get_scenario(cfg.scenario).rate_hz,
+                        **dict(c.options))
+    except (ValueError, TypeError) as e:
+        raise ConfigError(f"{source}: controller: {e}") from None
+    sensors = None
+    if cfg.sensors is not None:
+        sensors = tuple((k, v) for k, v in cfg.sensors.model_dump().items() if v is not None)
+    key = RunKey(robot, cfg.scenario, tspec, c.name, _frozen_items(dict(c.options)))
+    rid = run_id_of(key)
+    label = CONTROLLER_LABELS.get(c.name, c.name)
+    rs = RunSpec(c.name, label, c.name, key.options)
+    joints = tuple(range(n))
+    exp = Experiment(
+        id="run", title=f"{c.name} on {model.name}, trajectory {tspec.name}, scenario {cfg.scenario}",
+        trajectory=tspec, duration=float(duration), runs=(rs,), window=window,
+        figures=(FigureSpec("e_theta", (Panel("e_theta", joints),), rmse_bars="e_theta"),
+                 FigureSpec("e_q", (Panel("e_q", joints),), rmse_bars="e_q"),
+                 FigureSpec("tau", (Panel("tau", joints), Panel("u", joints)))),
+        robot=robot,
+    )
+    job = RunJob(rid, key, float(duration), rate_hz=cfg.rate_hz,
+                 gains=None if gains is None else tuple(sorted((k, tuple(v)) for k, v in gains.items())),
+                 sensors=sensors, store_rate_hz=cfg.store_rate_hz or None, compact=False)
+    return exp, job, {"run": {rs.key: rid}}, model
