@@ -50,6 +50,11 @@ from ..robot.friction import lugre_psi
 from . import gains as G
 from .base import (
     Controller,
+    Packed,
+    seg1,
+    seg2,
+    seg3,
+    unpack_tree,
     _check_scalar,
     as_measurement_buffer,
     default_cascaded_gains,
@@ -82,12 +87,12 @@ INTERNALS = ("theta_d", "dtheta_d", "tau_d", "e_theta", "e_q", "s_theta", "s_q",
 
 
 @njit(cache=True)
-def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, Yj):
+def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, Yj):
     """Link signals, regressor jet, γ̂̇/γ̂̈ (into G3) and τ̂_d⁽⁰⁻²⁾, θ̂_d⁽⁰⁻²⁾ (into D)."""
     n = P.shape[1]
     p = G3.shape[1]
     K = P[_K]
-    link_signals(tree, K, P[_LAM], meas, ref, True, D, W5)
+    link_signals(tree, K, P[_LAM], meas, ref, True, D, W5, LW)
     rbd.slotine_li_regressor_jet_into(tree, W5[0], W5[1], W5[2], W5[3], Yj)
     gq = opt[_GQ] if opt[_ADAPT] != 0.0 else 0.0
     gam = G3[G_GAM]
@@ -134,11 +139,11 @@ def _clip(x, lo, hi):
 
 
 @njit(cache=True)
-def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, Yj, I):
+def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, Yj, I):
     """One sample of Controller 3; u into D[D_U], internals into I, state X/G3 advanced."""
     n = P.shape[1]
     p = G3.shape[1]
-    _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, Yj)
+    _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, Yj)
     th = meas[0]
     tau = meas[1]
     dth = meas[2]
@@ -210,6 +215,18 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, Yj, I):
             if gproj:
                 g = _clip(g, G3[G_LO, c], G3[G_HI, c])
             G3[G_GAM, c] = g
+
+
+@njit(cache=True)
+def _adaptive_entry(buf, ints, meas, ref):
+    """Packed-buffer entry point of :func:`_adaptive_step` (fast dispatch)."""
+    n = ints[0]
+    p = 10 * n
+    _adaptive_step(unpack_tree(buf, ints), seg2(buf, ints, 7, 14, n), seg2(buf, ints, 8, 7, n),
+                   seg1(buf, ints, 9, 7), meas, ref, seg2(buf, ints, 10, 15, n), seg2(buf, ints, 11, 5, p),
+                   seg2(buf, ints, 12, N_D, n), seg3(buf, ints, 13, 5, 3, n), seg2(buf, ints, 16, n + 8, n),
+                   seg3(buf, ints, 14, 3, n, p),
+                   seg2(buf, ints, 15, 13, n))
 
 
 def _vec(name, v, n):
@@ -303,18 +320,24 @@ class AdaptiveController(Controller):
         self.nominal = {"J": np.asarray(model.J, float).copy(), "Phi0": fr.sigma0.copy(),
                         "Phi1": fr.sigma1.copy(), "Phi2": fr.sigma2.copy(),
                         "gamma_q": rbd.tree_params(model.tree)}
-        self._P = np.ascontiguousarray(np.stack([
+        p = 10 * n
+        self._pk = Packed(model.tree, [("P", (14, n)), ("fp", (7, n)), ("opt", (7,)), ("X", (15, n)),
+                                       ("G3", (5, p)), ("D", (N_D, n)), ("W5", (5, 3, n)),
+                                       ("Yj", (3, n, p)), ("I", (13, n)), ("LW", (n + 8, n))])
+        V = self._pk.views
+        self._P, self._opt, self._X, self._G3 = V["P"], V["opt"], V["X"], V["G3"]
+        self._D, self._W5, self._Yj, self._LW = V["D"], V["W5"], V["Yj"], V["LW"]
+        self._P[...] = np.stack([
             self.nominal["J"], np.asarray(model.K, float), g.k_I, g.k_P, g.k_D, g.k_T, g.k_S, g.k_q,
             g.lam, np.full(n, self.eps), self.Gamma["gamma_theta"], self.Gamma["gamma_0"],
-            self.Gamma["gamma_1"], self.Gamma["gamma_2"]]))
+            self.Gamma["gamma_1"], self.Gamma["gamma_2"]])
+        V["fp"][...] = self.fp
+        self.fp = V["fp"]
         sat_mode = 0 if np.isinf(self.eps) else (1 if saturation == "paper" else 2)
-        self._opt = np.array([self.T, self.gamma_q, sat_mode, 1.0 if self.friction_compensation else 0.0,
-                              0.0 if self.estimate_bounds is None else 1.0,
-                              0.0 if self.gamma_q_bound is None else 1.0,
-                              1.0 if self.adaptation else 0.0])
-        p = 10 * n
-        self._X = np.zeros((15, n))
-        self._G3 = np.zeros((5, p))
+        self._opt[...] = [self.T, self.gamma_q, sat_mode, 1.0 if self.friction_compensation else 0.0,
+                          0.0 if self.estimate_bounds is None else 1.0,
+                          0.0 if self.gamma_q_bound is None else 1.0,
+                          1.0 if self.adaptation else 0.0]
         if self.estimate_bounds is not None:
             lo, hi = self.estimate_bounds
             for k, key in enumerate(("J", "Phi0", "Phi1", "Phi2")):
@@ -328,11 +351,8 @@ class AdaptiveController(Controller):
             half = self.gamma_q_bound * np.maximum(np.abs(pi0), floor)
             self._G3[G_LO] = pi0 - half
             self._G3[G_HI] = pi0 + half
-        self._D = np.zeros((N_D, n))
-        self._W5 = np.zeros((5, 3, n))
-        self._Yj = np.zeros((3, n, p))
         self._u = self._D[D_U]
-        self._make_internals(INTERNALS)
+        self._make_internals(INTERNALS, V["I"])
         X = self._X
         self._state_views = {"phi": X[X_PHI], "z0_hat": X[X_Z0], "z1_hat": X[X_Z1], "J_hat": X[X_JH],
                              "Phi0_hat": X[X_P0], "Phi1_hat": X[X_P1], "Phi2_hat": X[X_P2],
@@ -368,8 +388,7 @@ class AdaptiveController(Controller):
         self._I[9], self._I[10], self._I[11], self._I[12] = X[X_JH], X[X_P0], X[X_P1], X[X_P2]
 
     def _kernel_step(self, meas, ref):
-        _adaptive_step(self.tree, self._P, self.fp, self._opt, meas, ref, self._X, self._G3, self._D,
-                       self._W5, self._Yj, self._I)
+        _adaptive_entry(self._pk.buf, self._pk.ints, meas, ref)
 
     def derivatives_at(self, measurement, reference) -> dict[str, np.ndarray]:
         """Signals at one sample with the current estimates, without changing the state (tests).
@@ -388,7 +407,7 @@ class AdaptiveController(Controller):
         Yj = np.zeros_like(self._Yj)
         G3 = self._G3.copy()
         _adaptive_signals(self.tree, self._P, self._opt, as_measurement_buffer(measurement, self.n),
-                          np.ascontiguousarray(reference, float), G3, D, W5, Yj)
+                          np.ascontiguousarray(reference, float), G3, D, W5, np.zeros_like(self._LW), Yj)
         out = _signals_dict(D)
         Yj[2] *= 2.0
         out.update(Y=Yj, gamma_q_dot=G3[G_DOT].copy(), gamma_q_ddot=G3[G_DDOT].copy())

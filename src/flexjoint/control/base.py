@@ -35,6 +35,7 @@ from typing import Any, Mapping
 import numpy as np
 from numba import njit
 
+from ..robot import rbd
 from ..robot.friction import lugre_psi
 from . import gains as G
 
@@ -44,6 +45,8 @@ __all__ = [
     "default_cascaded_gains",
     "PANDA_POLE_PATTERN",
     "as_measurement_buffer",
+    "Packed",
+    "unpack_tree",
 ]
 
 #: Normalised single-joint pole pattern used for robots whose file has no ``[gains]`` table:
@@ -278,10 +281,82 @@ class Controller:
         return f"<{type(self).__name__} {self.name!r} on {self.model.name!r}, {self.rate_hz:g} Hz>"
 
     # -- helpers -----------------------------------------------------------------------------
-    def _make_internals(self, names, scalars=()):
-        """Allocate one (len(names), n) buffer; internals are row views (+ 0-d scalar views)."""
-        self._I = np.zeros((len(names), self.n))
-        self._Is = np.zeros(max(1, len(scalars)))
-        self.internals = {nm: self._I[k] for k, nm in enumerate(names)}
-        for k, nm in enumerate(scalars):
-            self.internals[nm] = self._Is[k:k + 1].reshape(())
+    def _make_internals(self, names, I):
+        """Internals are the row views of the (≥ len(names), n) buffer ``I`` (kept as ``_I``)."""
+        self._I = I
+        self.internals = {nm: I[k] for k, nm in enumerate(names)}
+
+
+# ---------------------------------------------------------------------------------------------
+# packed storage: one float64 buffer + one int64 index array per controller
+# ---------------------------------------------------------------------------------------------
+#: Tree fields stored (as float64) at the start of every packed buffer, segments 0..6.
+TREE_FIELDS = ("R0", "p0", "axis", "mass", "com", "Ic", "gravity")
+N_TREE_SEGMENTS = len(TREE_FIELDS)
+
+
+class Packed:
+    """All arrays of a controller in ONE contiguous float64 buffer (+ one int64 index array).
+
+    Why: numba's dispatcher unboxes every array argument on each call (~0.2–0.3 µs each; the
+    8-array ``Tree`` alone costs ~3 µs), which is most of the 15 µs budget of a step. With the
+    tree and every parameter/state/work array packed, a step kernel takes 4 arrays
+    (``buf, ints, meas, ref``) and rebuilds typed views inside numba at no cost.
+
+    Layout: ``ints = [n, parent (n), offset of segment 0, 1, ...]``; segments 0–6 are the tree
+    fields (:data:`TREE_FIELDS`), then the controller's segments in the order given. ``views``
+    maps each segment name to a view of ``buf`` with its natural shape (write into it, never
+    rebind it).
+    """
+
+    def __init__(self, tree, segments):
+        n = int(tree.mass.shape[0])
+        shapes = [(f, np.shape(getattr(tree, f))) for f in TREE_FIELDS] + list(segments)
+        sizes = [int(np.prod(s)) for _, s in shapes]
+        offs = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        self.buf = np.zeros(int(offs[-1]))
+        self.ints = np.concatenate([[n], np.asarray(tree.parent, np.int64), offs[:-1]]).astype(np.int64)
+        self.views = {}
+        for (name, shape), o, s in zip(shapes, offs[:-1], sizes):
+            self.views[name] = self.buf[o:o + s].reshape(shape)
+        for f in TREE_FIELDS:
+            self.views[f][...] = getattr(tree, f)
+        self.index = {name: k for k, (name, _) in enumerate(shapes)}
+
+
+@njit(cache=True)
+def unpack_tree(buf, ints):
+    """The rbd.Tree stored in segments 0–6 of a packed buffer (views, no copy)."""
+    n = ints[0]
+    b = 1 + n
+    o0 = ints[b]
+    o1 = ints[b + 1]
+    o2 = ints[b + 2]
+    o3 = ints[b + 3]
+    o4 = ints[b + 4]
+    o5 = ints[b + 5]
+    o6 = ints[b + 6]
+    return rbd.Tree(ints[1:1 + n], buf[o0:o0 + 9 * n].reshape((n, 3, 3)), buf[o1:o1 + 3 * n].reshape((n, 3)),
+                    buf[o2:o2 + 3 * n].reshape((n, 3)), buf[o3:o3 + n], buf[o4:o4 + 3 * n].reshape((n, 3)),
+                    buf[o5:o5 + 9 * n].reshape((n, 3, 3)), buf[o6:o6 + 3])
+
+
+@njit(cache=True, inline="always")
+def seg2(buf, ints, k, r, c):
+    """Segment k of a packed buffer as an (r, c) view."""
+    o = ints[1 + ints[0] + k]
+    return buf[o:o + r * c].reshape((r, c))
+
+
+@njit(cache=True, inline="always")
+def seg1(buf, ints, k, r):
+    """Segment k of a packed buffer as an (r,) view."""
+    o = ints[1 + ints[0] + k]
+    return buf[o:o + r]
+
+
+@njit(cache=True, inline="always")
+def seg3(buf, ints, k, a, b, c):
+    """Segment k of a packed buffer as an (a, b, c) view."""
+    o = ints[1 + ints[0] + k]
+    return buf[o:o + a * b * c].reshape((a, b, c))

@@ -3,8 +3,8 @@ r"""Controller 2: cascaded state feedback with integrator terms and known parame
 Implements SPEC §2–§3 (Remark 4) exactly, at every sample k (period T):
 
 1. q = θ − K⁻¹τ,  q̇ = θ̇ − K⁻¹τ̇
-2. q̈ = M⁻¹(τ − C q̇ − g)                               (rbd.forward_dynamics)
-3. M q⃛ = τ̇ − (∂RNEA/∂q) q̇ − (∂RNEA/∂q̇) q̈            (rbd.link_jerk)
+2. q̈ = M⁻¹(τ − C q̇ − g)                               (rbd.crba, rbd.bias, Cholesky)
+3. M q⃛ = τ̇ − (∂RNEA/∂q) q̇ − (∂RNEA/∂q̇) q̈            (order-1 rbd.rnea_jet, same factor)
 4. e_q⁽ⁱ⁾ = q_d⁽ⁱ⁾ − q⁽ⁱ⁾, v_q⁽ⁱ⁾ = q_d⁽ⁱ⁺¹⁾ + Λe_q⁽ⁱ⁾, s_q⁽ⁱ⁾ = e_q⁽ⁱ⁺¹⁾ + Λe_q⁽ⁱ⁾
 5. (22) τ_d = s_m F(q, q̇, v_q, v̇_q) + K_q s_q, F = M a + C(q,w) v + g (Slotine–Li)
 6. τ̇_d, τ̈_d exact by Taylor-mode jets of F along (q, q̇, v_q, v̇_q)(t) (rbd.slotine_li_jet,
@@ -51,6 +51,11 @@ from ..robot import rbd
 from . import gains as G
 from .base import (
     Controller,
+    Packed,
+    seg1,
+    seg2,
+    seg3,
+    unpack_tree,
     _check_choice,
     _check_scalar,
     default_cascaded_gains,
@@ -77,11 +82,47 @@ INTERNALS = ("theta_d", "dtheta_d", "tau_d", "e_theta", "e_q", "s_theta", "s_q",
 
 
 @njit(cache=True)
-def link_signals(tree, K, lam, meas, ref, exact, D, W5):
+def _chol_factor(M):
+    """In-place Cholesky factor (lower triangle) of an SPD matrix."""
+    n = M.shape[0]
+    for j in range(n):
+        d = M[j, j]
+        for k in range(j):
+            d -= M[j, k] * M[j, k]
+        d = np.sqrt(d)
+        M[j, j] = d
+        inv = 1.0 / d
+        for i in range(j + 1, n):
+            s = M[i, j]
+            for k in range(j):
+                s -= M[i, k] * M[j, k]
+            M[i, j] = s * inv
+
+
+@njit(cache=True)
+def _chol_solve(L, b, out):
+    """Solve L Lᵀ x = b with the factor of :func:`_chol_factor` (out may alias b)."""
+    n = b.shape[0]
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * out[k]
+        out[i] = s / L[i, i]
+    for i in range(n - 1, -1, -1):
+        s = out[i]
+        for k in range(i + 1, n):
+            s -= L[k, i] * out[k]
+        out[i] = s / L[i, i]
+
+
+@njit(cache=True)
+def link_signals(tree, K, lam, meas, ref, exact, D, W5, LW):
     """Steps 1–4 of SPEC §3 into D (q…q⃛, e_q⁽⁰⁻³⁾, v_q⁽⁰⁻³⁾, s_q⁽⁰⁻²⁾) and the jets into W5.
 
     W5[0..3] are the order-2 jets (q, w = q̇, v = v_q, a = v̇_q) for rbd's ``*_jet`` kernels.
-    With ``exact = False`` q̈ = q⃛ = 0 are not computed (numerical-derivative mode).
+    q̈ and q⃛ share one CRBA + Cholesky factor (LW[0:n] = M, then its factor; LW[n:n+8] holds the
+    order-1 jets (q, q̇), (q̇, q̈), (q̈, 0) and the RNEA jet for q⃛, SPEC §3.3, as
+    rbd.link_jerk does). With ``exact = False`` q̈ = q⃛ = 0 are not computed.
     """
     n = K.shape[0]
     th = meas[0]
@@ -92,12 +133,33 @@ def link_signals(tree, K, lam, meas, ref, exact, D, W5):
     dq = D[D_DQ]
     ddq = D[D_DDQ]
     d3q = D[D_D3Q]
+    tmp = D[D_TMP]
     for i in range(n):
         q[i] = th[i] - tau[i] / K[i]
         dq[i] = dth[i] - dtau[i] / K[i]
     if exact:
-        rbd.forward_dynamics_into(tree, q, dq, tau, ddq)
-        rbd.link_jerk_into(tree, q, dq, ddq, dtau, d3q)
+        M = LW[0:n]
+        rbd.crba_into(tree, q, M)
+        _chol_factor(M)
+        rbd.bias_into(tree, q, dq, tmp)
+        for i in range(n):
+            tmp[i] = tau[i] - tmp[i]
+        _chol_solve(M, tmp, ddq)
+        qj = LW[n:n + 2]
+        vj = LW[n + 2:n + 4]
+        aj = LW[n + 4:n + 6]
+        tj = LW[n + 6:n + 8]
+        for i in range(n):
+            qj[0, i] = q[i]
+            qj[1, i] = dq[i]
+            vj[0, i] = dq[i]
+            vj[1, i] = ddq[i]
+            aj[0, i] = ddq[i]
+            aj[1, i] = 0.0
+        rbd.rnea_jet_into(tree, qj, vj, aj, tj)
+        for i in range(n):
+            tmp[i] = dtau[i] - tj[1, i]
+        _chol_solve(M, tmp, d3q)
     else:
         for i in range(n):
             ddq[i] = 0.0
@@ -135,12 +197,12 @@ def link_signals(tree, K, lam, meas, ref, exact, D, W5):
 
 
 @njit(cache=True)
-def _cascaded_signals(tree, P, opt, meas, ref, X, D, W5, commit):
+def _cascaded_signals(tree, P, opt, meas, ref, X, D, W5, LW, commit):
     """Steps 1–6: q…q⃛, errors, τ_d⁽⁰⁻²⁾ and θ_d⁽⁰⁻²⁾ into D (numerical mode: uses/updates X)."""
     n = P.shape[1]
     K = P[_K]
     exact = opt[_DER] == 0.0
-    link_signals(tree, K, P[_LAM], meas, ref, exact, D, W5)
+    link_signals(tree, K, P[_LAM], meas, ref, exact, D, W5, LW)
     ms = opt[_MS]
     if exact:
         rbd.slotine_li_jet_into(tree, W5[0], W5[1], W5[2], W5[3], W5[4])
@@ -183,10 +245,10 @@ def _cascaded_signals(tree, P, opt, meas, ref, X, D, W5, commit):
 
 
 @njit(cache=True)
-def _cascaded_step(tree, P, fp, opt, meas, ref, X, D, W5, I):
+def _cascaded_step(tree, P, fp, opt, meas, ref, X, D, W5, LW, I):
     """One sample of Controller 2 (SPEC §3 steps 1–8); u into D[D_U], internals into I."""
     n = P.shape[1]
-    _cascaded_signals(tree, P, opt, meas, ref, X, D, W5, True)
+    _cascaded_signals(tree, P, opt, meas, ref, X, D, W5, LW, True)
     th = meas[0]
     tau = meas[1]
     dth = meas[2]
@@ -240,6 +302,16 @@ def _cascaded_step(tree, P, fp, opt, meas, ref, X, D, W5, I):
             for j in range(n):
                 acc += sq[i] * M[i, j] * sq[j]
         I[I_W, 0] = Wv + 0.5 * acc
+
+
+@njit(cache=True)
+def _cascaded_entry(buf, ints, meas, ref):
+    """Packed-buffer entry point of :func:`_cascaded_step` (4 array arguments: fast dispatch)."""
+    n = ints[0]
+    _cascaded_step(unpack_tree(buf, ints), seg2(buf, ints, 7, 10, n), seg2(buf, ints, 8, 7, n),
+                   seg1(buf, ints, 9, 9), meas, ref, seg2(buf, ints, 10, 6, n),
+                   seg2(buf, ints, 11, N_D, n), seg3(buf, ints, 12, 5, 3, n), seg2(buf, ints, 14, n + 8, n),
+                   seg2(buf, ints, 13, 10, n))
 
 
 class CascadedController(Controller):
@@ -301,24 +373,27 @@ class CascadedController(Controller):
         self.condition25 = G.condition25(g, model.K)
 
         n = self.n
-        self._P = np.ascontiguousarray(np.stack([
+        self._pk = Packed(model.tree, [("P", (10, n)), ("fp", (7, n)), ("opt", (9,)), ("X", (6, n)),
+                                       ("D", (N_D, n)), ("W5", (5, 3, n)), ("I", (10, n)),
+                                       ("LW", (n + 8, n))])
+        V = self._pk.views
+        self._P, self._X, self._D, self._W5, self._opt = V["P"], V["X"], V["D"], V["W5"], V["opt"]
+        self._LW = V["LW"]
+        self._P[...] = np.stack([
             np.asarray(model.J, float), np.asarray(model.K, float), g.k_I, g.k_P, g.k_D, g.k_T,
-            g.k_S, g.k_q, g.lam, np.full(n, self.eps)]))
+            g.k_S, g.k_q, g.lam, np.full(n, self.eps)])
+        V["fp"][...] = self.fp
+        self.fp = V["fp"]
         sat_mode = 0 if np.isinf(self.eps) else (1 if self.saturation == "paper" else 2)
         fc = self.derivative_cutoff_hz
         alpha = 1.0 if np.isinf(fc) else 1.0 - np.exp(-2.0 * np.pi * fc * self.T)
-        self._opt = np.array([self.T, self.model_scale, self.friction_scale, sat_mode,
-                              0.0 if self.derivatives == "exact" else 1.0,
-                              1.0 if self.friction_compensation else 0.0,
-                              1.0 if self.monitor else 0.0, alpha, self.observer_timing])
-        self._X = np.zeros((6, n))
-        self._D = np.zeros((N_D, n))
-        self._W5 = np.zeros((5, 3, n))
-        self._make_internals(INTERNALS + ("W",))
+        self._opt[...] = [self.T, self.model_scale, self.friction_scale, sat_mode,
+                          0.0 if self.derivatives == "exact" else 1.0,
+                          1.0 if self.friction_compensation else 0.0,
+                          1.0 if self.monitor else 0.0, alpha, self.observer_timing]
+        self._make_internals(INTERNALS, V["I"])
         self._u = self._D[D_U]
-        if not self.monitor:
-            del self.internals["W"]
-        else:
+        if self.monitor:
             self.internals["W"] = self._I[I_W, 0:1].reshape(())
         self._state_views = {"phi": self._X[X_PHI], "z_hat": self._X[X_Z]}
         if self.derivatives == "numerical":
@@ -333,8 +408,7 @@ class CascadedController(Controller):
         self._I[...] = 0.0
 
     def _kernel_step(self, meas, ref):
-        _cascaded_step(self.tree, self._P, self.fp, self._opt, meas, ref, self._X, self._D,
-                       self._W5, self._I)
+        _cascaded_entry(self._pk.buf, self._pk.ints, meas, ref)
 
     def derivatives_at(self, measurement, reference) -> dict[str, np.ndarray]:
         """Signals of SPEC §3 steps 1–6 at one sample, without changing the state (for tests).
@@ -351,7 +425,7 @@ class CascadedController(Controller):
         W5 = np.zeros_like(self._W5)
         X = self._X.copy()
         _cascaded_signals(self.tree, self._P, self._opt, as_measurement_buffer(measurement, self.n),
-                          np.ascontiguousarray(reference, float), X, D, W5, False)
+                          np.ascontiguousarray(reference, float), X, D, W5, np.zeros_like(self._LW), False)
         return _signals_dict(D)
 
     def describe(self) -> dict:

@@ -28,7 +28,17 @@ from numba import njit
 
 from ..robot import rbd
 from . import gains as G
-from .base import Controller, _check_scalar, default_cascaded_gains, lugre_compensation, resolve_cascaded_gains
+from .base import (
+    Controller,
+    Packed,
+    _check_scalar,
+    default_cascaded_gains,
+    lugre_compensation,
+    resolve_cascaded_gains,
+    seg1,
+    seg2,
+    unpack_tree,
+)
 
 __all__ = ["PIDController"]
 
@@ -75,6 +85,15 @@ def _pid_step(tree, P, fp, opt, meas, ref, X, W, I, u):
         I[4, i] = ref[0, i] - (th[i] - tau[i] / K)
         I[5, i] = tf
         I[6, i] = integ
+
+
+@njit(cache=True)
+def _pid_entry(buf, ints, meas, ref):
+    """Packed-buffer entry point of :func:`_pid_step` (fast dispatch)."""
+    n = ints[0]
+    _pid_step(unpack_tree(buf, ints), seg2(buf, ints, 7, 4, n), seg2(buf, ints, 8, 7, n),
+              seg1(buf, ints, 9, 4), meas, ref, seg2(buf, ints, 10, 2, n), seg2(buf, ints, 11, 8, n),
+              seg2(buf, ints, 12, 7, n), seg1(buf, ints, 13, n))
 
 
 class PIDController(Controller):
@@ -133,13 +152,16 @@ class PIDController(Controller):
         self.friction_compensation = bool(friction_compensation)
         self.friction_scale = _check_scalar("friction_scale", friction_scale, 0.0)
         self.observer_timing = _check_scalar("observer_timing", observer_timing, 0.0, 1.0)
-        self._P = np.ascontiguousarray(np.stack([np.asarray(model.K, float), pg.k_P, pg.k_I, pg.k_D]))
-        self._opt = np.array([self.T, 1.0 if self.friction_compensation else 0.0, self.friction_scale,
-                              self.observer_timing])
-        self._X = np.zeros((2, n))
-        self._W = np.zeros((8, n))
-        self._u = np.zeros(n)
-        self._make_internals(INTERNALS)
+        self._pk = Packed(model.tree, [("P", (4, n)), ("fp", (7, n)), ("opt", (4,)), ("X", (2, n)),
+                                       ("W", (8, n)), ("I", (7, n)), ("u", (n,))])
+        V = self._pk.views
+        self._P, self._X, self._W, self._u, self._opt = V["P"], V["X"], V["W"], V["u"], V["opt"]
+        self._P[...] = np.stack([np.asarray(model.K, float), pg.k_P, pg.k_I, pg.k_D])
+        V["fp"][...] = self.fp
+        self.fp = V["fp"]
+        self._opt[...] = [self.T, 1.0 if self.friction_compensation else 0.0, self.friction_scale,
+                          self.observer_timing]
+        self._make_internals(INTERNALS, V["I"])
         self._state_views = {"phi": self._X[0], "z_hat": self._X[1]}
         self.reset()
 
@@ -149,7 +171,7 @@ class PIDController(Controller):
         self._u[...] = 0.0
 
     def _kernel_step(self, meas, ref):
-        _pid_step(self.tree, self._P, self.fp, self._opt, meas, ref, self._X, self._W, self._I, self._u)
+        _pid_entry(self._pk.buf, self._pk.ints, meas, ref)
 
     def describe(self) -> dict:
         """JSON-able description (name, gains with the rule text, options)."""
