@@ -148,15 +148,37 @@ def _clean_loc(loc):
                                                              or p in ("float", "int", "bool", "str")))
 
 
+_TYPE_ERRORS = ("list_type", "float_type", "float_parsing", "int_type", "int_parsing", "bool_type",
+                "bool_parsing", "string_type", "dict_type", "model_type")
+
+
 def format_errors(source: str, err: ValidationError) -> str:
-    """One line per distinct field: ``source: field: what is wrong and what is expected``."""
-    lines, seen = [], set()
-    for e in err.errors():
-        loc = _clean_loc(e["loc"])
+    """One line per distinct field: ``source: field: what is wrong and what is expected``.
+
+    For a ``number | list of numbers`` field pydantic reports one error per union branch; the
+    type error of the branch that does not apply is dropped in favour of the real problem.
+    """
+    errs = [(_clean_loc(e["loc"]), e) for e in err.errors()]
+    groups: dict[tuple, list] = {}
+    for loc, e in errs:
+        groups.setdefault(loc, []).append(e)
+    locs = list(groups)
+    lines = []
+    for loc in locs:
+        es = groups[loc]
+        deeper = any(o != loc and o[:len(loc)] == loc for o in locs)
+        real = [e for e in es if e["type"] not in _TYPE_ERRORS]
+        if not real and deeper:
+            continue  # e.g. the 'number' branch of a list whose element is wrong
         where = _loc(loc) or "(top level)"
-        if where in seen:
+        if not real:
+            kinds = sorted({e["type"].split("_")[0] for e in es})
+            exp = " or ".join({"list": "a list of numbers (one per joint)", "float": "a number", "int": "an integer",
+                               "bool": "true/false", "string": "a string", "dict": "a table",
+                               "model": "a table"}.get(k, k) for k in kinds)
+            lines.append(f"{source}: {where}: expected {exp}, got {es[0].get('input')!r}")
             continue
-        seen.add(where)
+        e = real[0]
         t = e["type"]
         if t == "extra_forbidden":
             m = _model_at(loc)
