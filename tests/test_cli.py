@@ -116,11 +116,13 @@ def test_gains_json_miro3_table2(capsys):
 def test_gains_json_panda_default_and_user_poles(capsys):
     code, out = _run(capsys, "gains", "--robot", "panda", "--json")
     assert code == 0 and len(json.loads(out)["joints"]) == 7
-    # the poles of Table II's gains (printed by `flexjoint gains`) give Table II back
-    code, out = _run(capsys, "gains", "--robot", "miro3", "--json",
-                     "--poles", "-1.638,-78.29,-148.2-260j,-148.2+260j,-302.7",
-                     "--poles", "-1.314,-18.53-23.25j,-18.53+23.25j,-140.2-38.75j,-140.2+38.75j",
-                     "--poles", "-1.296,-26.92,-126.4-250.3j,-126.4+250.3j,-409.9")
+    # the single-joint poles of Table II's gains, placed again, give Table II back
+    code, out = _run(capsys, "gains", "--robot", "miro3", "--json")
+    sj = [j["single_joint_poles"] for j in json.loads(out)["joints"]]
+    args = []
+    for p in sj:
+        args += ["--poles", ",".join(f"{complex(a, b)}".strip("()") for a, b in p)]
+    code, out = _run(capsys, "gains", "--robot", "miro3", "--json", *args)
     assert code == 0, out
     d = json.loads(out)
     assert "pole placement" in d["gains_source"]
