@@ -175,7 +175,7 @@ def _gains_html(runs, robot: str = "miro3") -> str:
         rule = f"<pre>{_e(g['rule'])}</pre>" if isinstance(g, dict) and g.get("rule") else ""
         parts.append(f"<h3>{_e(c.get('name'))} ({_e(c.get('class', ''))})</h3><p>source: {_e(c.get('gains_source', ''))}</p>"
                      f"<table><tr><th>gain</th><th>per joint</th></tr>{rows}</table>{rule}")
-        if c.get("name") == "cascaded":
+        if c.get("name") == "cascaded" and all(k in g for k in G.GAIN_FIELDS):
             model = load_robot(robot)
             gr = G.gains_report(model.J, model.K, model.M(model.q_home), G.CascadedGains.from_dict(g),
                                 model.joint_names)
