@@ -18,8 +18,8 @@ from rich.table import Table
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Elastic-joint robots: simulate controllers, reproduce the paper's experiments.")
-console = Console()
-err_console = Console(stderr=True)
+console = Console(width=None if sys.stdout.isatty() else 120)
+err_console = Console(stderr=True, width=None if sys.stderr.isatty() else 120)
 
 
 def _fail(msg: str, code: int = 2):
@@ -65,9 +65,11 @@ def _rmse_table(summary, exp_id):
         row = [c["label"]] + [("—" if v is None else f"{v:.4g}") for v in et + eq]
         if paper:
             pv = PAPER[exp_id]["rmse_e_theta_deg"].get(k)
-            row.append(NOT_LEGIBLE if pv is None else str(pv))
+            row.append("n/l" if pv is None else str(pv))
         row.append(c["status"] if c["status"] == "ok" else f"[red]{c['status']}[/]")
         tab.add_row(*row)
+    if paper:
+        tab.caption = f"paper: n/l = {NOT_LEGIBLE}"
     return tab
 
 

@@ -59,4 +59,4 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
     (out / "plan.json").write_text(json.dumps(plan, indent=2))
     run_jobs(jobs, out / "runs", workers=workers, show_progress=show_progress, console=console)
     sim_wall = time.perf_counter() - t0
-    return build_report(out, exps, mapping, scenario, wall_time_s=sim_wall, t_start=t0)
+    return build_report(out, exps, mapping, scenario, wall_time_s=sim_wall, t_start=t0, workers=workers)

@@ -94,6 +94,39 @@ def software_versions() -> dict:
     return v
 
 
+def _draw_one(exp, fs, mapping_e, runs_dir, fig_dir, scenario, runs=None):
+    from .figures import draw_figure
+
+    if runs is None:
+        runs = load_runs(runs_dir, mapping_e.values())
+    rr = [(rs, runs.get(mapping_e[rs.key])) for rs in exp.runs]
+    return draw_figure(exp, fs, rr, fig_dir, title_suffix=f"scenario {scenario}")
+
+
+def draw_figures(experiments, mapping, runs, runs_dir, fig_dir, scenario, *, workers: int = 1) -> dict:
+    """Draw every figure of ``experiments`` (in parallel when ``workers > 1``); ``{exp id: [paths]}``."""
+    tasks = [(exp, fs) for exp in experiments for fs in exp.figures]
+    figs: dict[str, list[Path]] = {exp.id: [] for exp in experiments}
+    if workers <= 1 or len(tasks) < 4:
+        for exp, fs in tasks:
+            figs[exp.id].extend(_draw_one(exp, fs, mapping[exp.id], runs_dir, fig_dir, scenario, runs))
+        return figs
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    # biggest figures first (most panels x runs) for load balance
+    tasks.sort(key=lambda x: -len(x[0].runs) * sum(len(p.joints) for p in x[1].panels) * x[0].duration)
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
+        futs = [(exp, ex.submit(_draw_one, exp, fs, mapping[exp.id], str(runs_dir), str(fig_dir), scenario))
+                for exp, fs in tasks]
+        for exp, f in futs:
+            figs[exp.id].extend(f.result())
+    order = {(exp.id, fs.name): i for i, (exp, fs) in enumerate((e, f) for e in experiments for f in e.figures)}
+    for k in figs:
+        figs[k].sort(key=lambda p: (order.get((k, p.stem[len(k) + 1:]), 0), p.suffix))
+    return figs
+
+
 def _embed(path: Path) -> str:
     b = base64.b64encode(path.read_bytes()).decode()
     return f'<img alt="{html.escape(path.stem)}" src="data:image/png;base64,{b}">'
@@ -200,7 +233,7 @@ pre{white-space:pre-wrap;font-size:80%;background:#f6f6f6;padding:6px}code{font-
 
 def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: float | None = None,
                  t_start: float | None = None, title: str = "flexjoint — reproduction of the paper's Sec. V",
-                 findings: bool = True, robot: str = "miro3") -> dict:
+                 findings: bool = True, robot: str = "miro3", workers: int = 1) -> dict:
     """Write ``figures/``, ``summary.json`` and ``report.html`` under ``out_dir``.
 
     Parameters
@@ -217,6 +250,8 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
         ``time.perf_counter()`` at the start of the whole command.
     findings : bool
         Evaluate the paper's findings (reproduction only).
+    workers : int
+        Processes drawing the figures (each loads the saved runs it needs).
 
     Returns
     -------
@@ -229,13 +264,7 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
     ids = [rid for m in mapping.values() for rid in m.values()]
     runs = load_runs(runs_dir, ids)
     summary = summarise(experiments, mapping, runs, runs_dir, scenario)
-    from .figures import draw_figure
-
-    figs: dict[str, list[Path]] = {}
-    for exp in experiments:
-        rr = [(rs, runs.get(mapping[exp.id][rs.key])) for rs in exp.runs]
-        for fs in exp.figures:
-            figs.setdefault(exp.id, []).extend(draw_figure(exp, fs, rr, fig_dir, title_suffix=f"scenario {scenario}"))
+    figs = draw_figures(experiments, mapping, runs, runs_dir, fig_dir, scenario, workers=workers)
     summary["findings"] = evaluate_findings(summary) if findings else []
     summary["runs"] = {rid: dict(zip(("status", "message"), _run_status(runs_dir, rid, r)),
                                  wall_time_s=(r.meta.get("wall_time_s") if r is not None else None))

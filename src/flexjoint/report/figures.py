@@ -19,7 +19,7 @@ import numpy as np  # noqa: E402
 
 from ..experiments.spec import clip_window  # noqa: E402
 
-__all__ = ["SIGNAL_INFO", "draw_figure", "run_colors"]
+__all__ = ["SIGNAL_INFO", "draw_figure", "run_colors", "envelope"]
 
 #: signal -> (symbol, unit, scale from SI)
 SIGNAL_INFO = {
@@ -36,6 +36,9 @@ SIGNAL_INFO = {
     "Phi1_hat": ("Φ̂₁", "Nm s/rad", 1.0),
     "Phi2_hat": ("Φ̂₂", "Nm s/rad", 1.0),
 }
+
+#: points per line drawn (min/max envelope beyond that, see :func:`envelope`)
+MAX_POINTS = 4000
 
 _CTRL_COLORS = {"pid": "tab:blue", "cascaded": "tab:green", "adaptive": "tab:red"}
 
@@ -93,12 +96,14 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "") -> list[Path
                 if res is None or res.t.size == 0 or panel.signal not in res.signals:
                     continue
                 t = res.t
-                w = clip_window(panel.window, float(t[-1])) if panel.window else (float(t[0]), float(t[-1]))
+                # default window: the experiment's duration (a shared run may be longer)
+                w = clip_window(panel.window or (0.0, exp.duration), float(t[-1]))
                 m = (t >= w[0] - 1e-9) & (t <= w[1] + 1e-9)
                 x = res.signals[panel.signal]
                 y = (x[m, j] if x.ndim == 2 else x[m]) * scale
                 lw = 0.9 if len(runs) > 2 else 1.1
-                (h,) = ax.plot(t[m], y, color=colors[rs.key], lw=lw, label=rs.label)
+                tt, yy = envelope(t[m], np.asarray(y, float))
+                (h,) = ax.plot(tt, yy, color=colors[rs.key], lw=lw, label=rs.label)
                 handles.setdefault(rs.key, h)
                 ax.set_xlim(w[0], w[1])
             ax.set_ylabel(f"{sym}{_sub(j + 1)} [{unit}]" if unit else f"{sym}{_sub(j + 1)}")
@@ -140,13 +145,41 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "") -> list[Path
     if handles:
         f.legend(list(handles.values()), [h.get_label() for h in handles.values()], loc="lower center",
                  ncol=min(4, len(handles)), fontsize=8, frameon=False)
-    f.tight_layout(rect=(0, 0.06 if nrows > 1 else 0.1, 1, 0.95))
+    # fixed margins in inches (tight_layout costs ~1 s per figure and is not needed here)
+    wi, hi = f.get_size_inches()
+    f.subplots_adjust(left=0.85 / wi, right=1 - 0.15 / wi, top=1 - 0.45 / hi, bottom=(0.95 if handles else 0.6) / hi,
+                      wspace=0.9 / (wi / ncols), hspace=0.45 / (hi / nrows))
     base = out_dir / f"{exp.id}_{fig.name}"
     paths = [base.with_suffix(".png"), base.with_suffix(".svg")]
     f.savefig(paths[0], dpi=110)
     f.savefig(paths[1])
     plt.close(f)
     return paths
+
+
+def envelope(t, y, max_points: int = MAX_POINTS):
+    """Min/max decimation for drawing: at most ``max_points`` points, every local extreme kept.
+
+    The samples are cut into ``max_points // 2`` buckets; each bucket contributes its minimum and
+    its maximum in time order, so peaks and the oscillation envelope look as in the full data
+    (a line plot cannot show more detail at figure resolution anyway).
+    """
+    n = t.size
+    if n <= max_points:
+        return t, y
+    nb = max_points // 2
+    edges = np.linspace(0, n, nb + 1).astype(int)
+    lo = np.minimum.reduceat(y, edges[:-1])
+    hi = np.maximum.reduceat(y, edges[:-1])
+    idx = np.arange(n)
+    # positions of the extremes inside each bucket
+    imin = np.array([a + int(np.argmin(y[a:b])) for a, b in zip(edges[:-1], edges[1:])])
+    imax = np.array([a + int(np.argmax(y[a:b])) for a, b in zip(edges[:-1], edges[1:])])
+    first = np.minimum(imin, imax)
+    second = np.maximum(imin, imax)
+    order = np.stack([first, second], axis=1).ravel()
+    del lo, hi, idx
+    return t[order], y[order]
 
 
 _SUB = str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉")
