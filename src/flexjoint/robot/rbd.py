@@ -351,7 +351,7 @@ def _rotations(tree, q, W):
             W[i, 3 * r + 2] = a0 * r02 + a1 * r12 + a2 * r22
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _body_inertia(tree, i):
     """(m, h, I_o) of body i: h = m c, I_o = Ic + m(|c|² I − c cᵀ) (6 unique entries)."""
     m = tree.mass[i]
@@ -499,7 +499,7 @@ def _rnea_core(tree, q, v, a, grav, W, out):
                              W[i, 26], W, p, _nl(21))
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _force_to_parent(tree, i, WR, flx, fly, flz, fax, fay, faz, D, p, off):
     """D[p, off:off+6] += X*_{parent<-i} (f_lin, f_ang); rotation R_i taken from WR[i, 0:9]."""
     R00 = WR[i, 0]
@@ -936,66 +936,83 @@ def potential_energy(tree, q):
 
 
 # ----------------------------------------------------------------------------------------------
-# Taylor-mode (jet) Newton–Euler. Arrays (n, K1, 3) hold a 3-vector jet per joint.
+# Taylor-mode (jet) Newton–Euler.
+# All 3-vector jets live in one array V[slot, joint, k, xyz] and are addressed by index (no
+# array views inside loops: numba reference-counts every view, which dominated the run time).
 # ----------------------------------------------------------------------------------------------
-@njit(cache=True)
-def _cauchy_cross_acc(x, y, out, scale):
-    """out[k] += scale * Σ_l x[l] × y[k−l] for 3-vector jets (K1, 3)."""
-    K1 = out.shape[0]
+_OM1 = 0   # angular velocity, set 1 (w)
+_VL1 = 1   # linear velocity (origin), set 1
+_OM2 = 2   # angular velocity, set 2 (v), Slotine–Li only
+_VL2 = 3   # linear velocity, set 2
+_ALP = 4   # angular acceleration
+_ACC = 5   # spatial linear acceleration (includes −gravity)
+_BB = 6    # classical linear acceleration of the origin a_lin + ω × v_lin (symmetrised)
+_FL = 7    # body (then subtree) force
+_FA = 8    # body (then subtree) moment about the joint origin
+_T0 = 9    # temporaries (joint index 0): _T0, _T0 + 1
+_NSLOT = 11
+
+
+@njit(cache=True, inline='always')
+def _cx(V, a, i, b, j, c, o, scale, K1):
+    """V[c, o, k] += scale * Σ_l V[a, i, l] × V[b, j, k − l]."""
     for k in range(K1):
         sx = 0.0
         sy = 0.0
         sz = 0.0
         for l in range(k + 1):
             m = k - l
-            sx += x[l, 1] * y[m, 2] - x[l, 2] * y[m, 1]
-            sy += x[l, 2] * y[m, 0] - x[l, 0] * y[m, 2]
-            sz += x[l, 0] * y[m, 1] - x[l, 1] * y[m, 0]
-        out[k, 0] += scale * sx
-        out[k, 1] += scale * sy
-        out[k, 2] += scale * sz
+            sx += V[a, i, l, 1] * V[b, j, m, 2] - V[a, i, l, 2] * V[b, j, m, 1]
+            sy += V[a, i, l, 2] * V[b, j, m, 0] - V[a, i, l, 0] * V[b, j, m, 2]
+            sz += V[a, i, l, 0] * V[b, j, m, 1] - V[a, i, l, 1] * V[b, j, m, 0]
+        V[c, o, k, 0] += scale * sx
+        V[c, o, k, 1] += scale * sy
+        V[c, o, k, 2] += scale * sz
 
 
-@njit(cache=True)
-def _cauchy_mtv(R, x, out):
-    """out[k] = Σ_l R[l]ᵀ x[k−l] (R: (K1, 3, 3) rotation jet)."""
-    K1 = out.shape[0]
+@njit(cache=True, inline='always')
+def _mtv(Rj, r, V, a, i, c, o, K1):
+    """V[c, o, k] = Σ_l Rj[r, l]ᵀ V[a, i, k − l] (rotation jet, transposed)."""
     for k in range(K1):
         sx = 0.0
         sy = 0.0
         sz = 0.0
         for l in range(k + 1):
             m = k - l
-            sx += R[l, 0, 0] * x[m, 0] + R[l, 1, 0] * x[m, 1] + R[l, 2, 0] * x[m, 2]
-            sy += R[l, 0, 1] * x[m, 0] + R[l, 1, 1] * x[m, 1] + R[l, 2, 1] * x[m, 2]
-            sz += R[l, 0, 2] * x[m, 0] + R[l, 1, 2] * x[m, 1] + R[l, 2, 2] * x[m, 2]
-        out[k, 0] = sx
-        out[k, 1] = sy
-        out[k, 2] = sz
+            x0 = V[a, i, m, 0]
+            x1 = V[a, i, m, 1]
+            x2 = V[a, i, m, 2]
+            sx += Rj[r, l, 0, 0] * x0 + Rj[r, l, 1, 0] * x1 + Rj[r, l, 2, 0] * x2
+            sy += Rj[r, l, 0, 1] * x0 + Rj[r, l, 1, 1] * x1 + Rj[r, l, 2, 1] * x2
+            sz += Rj[r, l, 0, 2] * x0 + Rj[r, l, 1, 2] * x1 + Rj[r, l, 2, 2] * x2
+        V[c, o, k, 0] = sx
+        V[c, o, k, 1] = sy
+        V[c, o, k, 2] = sz
 
 
-@njit(cache=True)
-def _cauchy_mv(R, x, out):
-    """out[k] = Σ_l R[l] x[k−l]."""
-    K1 = out.shape[0]
+@njit(cache=True, inline='always')
+def _mv(Rj, r, V, a, i, c, o, K1):
+    """V[c, o, k] = Σ_l Rj[r, l] V[a, i, k − l]."""
     for k in range(K1):
         sx = 0.0
         sy = 0.0
         sz = 0.0
         for l in range(k + 1):
             m = k - l
-            sx += R[l, 0, 0] * x[m, 0] + R[l, 0, 1] * x[m, 1] + R[l, 0, 2] * x[m, 2]
-            sy += R[l, 1, 0] * x[m, 0] + R[l, 1, 1] * x[m, 1] + R[l, 1, 2] * x[m, 2]
-            sz += R[l, 2, 0] * x[m, 0] + R[l, 2, 1] * x[m, 1] + R[l, 2, 2] * x[m, 2]
-        out[k, 0] = sx
-        out[k, 1] = sy
-        out[k, 2] = sz
+            x0 = V[a, i, m, 0]
+            x1 = V[a, i, m, 1]
+            x2 = V[a, i, m, 2]
+            sx += Rj[r, l, 0, 0] * x0 + Rj[r, l, 0, 1] * x1 + Rj[r, l, 0, 2] * x2
+            sy += Rj[r, l, 1, 0] * x0 + Rj[r, l, 1, 1] * x1 + Rj[r, l, 1, 2] * x2
+            sz += Rj[r, l, 2, 0] * x0 + Rj[r, l, 2, 1] * x1 + Rj[r, l, 2, 2] * x2
+        V[c, o, k, 0] = sx
+        V[c, o, k, 1] = sy
+        V[c, o, k, 2] = sz
 
 
-@njit(cache=True)
-def _cauchy_axis_cross_acc(x, axis, i, s, j, out, scale):
-    """out[k] += scale * Σ_l (x[l] × axis_i) s[k−l, j] (s: scalar jets (K1, n))."""
-    K1 = out.shape[0]
+@njit(cache=True, inline='always')
+def _axc(V, a, i, axis, s, c, scale, K1):
+    """V[c, i, k] += scale * Σ_l (V[a, i, l] × axis_i) s[k − l, i] (s: scalar jets (K1, n))."""
     ax = axis[i, 0]
     ay = axis[i, 1]
     az = axis[i, 2]
@@ -1004,18 +1021,23 @@ def _cauchy_axis_cross_acc(x, axis, i, s, j, out, scale):
         sy = 0.0
         sz = 0.0
         for l in range(k + 1):
-            c = s[k - l, j]
-            sx += (x[l, 1] * az - x[l, 2] * ay) * c
-            sy += (x[l, 2] * ax - x[l, 0] * az) * c
-            sz += (x[l, 0] * ay - x[l, 1] * ax) * c
-        out[k, 0] += scale * sx
-        out[k, 1] += scale * sy
-        out[k, 2] += scale * sz
+            w = s[k - l, i]
+            sx += (V[a, i, l, 1] * az - V[a, i, l, 2] * ay) * w
+            sy += (V[a, i, l, 2] * ax - V[a, i, l, 0] * az) * w
+            sz += (V[a, i, l, 0] * ay - V[a, i, l, 1] * ax) * w
+        V[c, i, k, 0] += scale * sx
+        V[c, i, k, 1] += scale * sy
+        V[c, i, k, 2] += scale * sz
 
 
 @njit(cache=True)
 def _rotation_jets(tree, qj, Rj, cs):
-    """Rj[i, k] = Taylor coefficients of R0_i Rot(axis_i, q_i(t)); cs (2, K1) scratch."""
+    """Rj[i, k] = Taylor coefficients of R0_i Rot(axis_i, q_i(t)); cs (2, K1) scratch.
+
+    Rot(a, q) = cos q (I − a aᵀ) + sin q [a]× + a aᵀ, so each coefficient is a combination of
+    three constant matrices with the cos/sin jets (recurrence k c_k = −Σ j q_j s_{k−j},
+    k s_k = Σ j q_j c_{k−j}).
+    """
     K1 = qj.shape[0]
     n = qj.shape[1]
     for i in range(n):
@@ -1037,9 +1059,7 @@ def _rotation_jets(tree, qj, Rj, cs):
             a0 = tree.R0[i, r, 0]
             a1 = tree.R0[i, r, 1]
             a2 = tree.R0[i, r, 2]
-            # u = R0 row r times a (for C = (R0 a) aᵀ)
             u = a0 * ax + a1 * ay + a2 * az
-            # A = R0 (I - a aᵀ) -> row r: R0[r] - u aᵀ ; B = R0 [a]x -> row r
             A0 = a0 - u * ax
             A1 = a1 - u * ay
             A2 = a2 - u * az
@@ -1058,220 +1078,171 @@ def _rotation_jets(tree, qj, Rj, cs):
 
 
 @njit(cache=True)
-def _jet_forward(tree, qj, wj, vj, aj, sym, grav, Rj, om1, vl1, om2, vl2, alp, acc, bb,
-                 fl, fa, T, cs):
-    """Forward pass of the jet Newton–Euler (and body forces).
+def _jet_forward(tree, qj, wj, vj, aj, sym, grav, Rj, V, cs):
+    """Forward pass of the jet Newton–Euler, with the body forces.
 
-    sym=False: RNEA(q, w, a) with velocity w (vj ignored, om2/vl2 unused).
-    sym=True : fused Slotine–Li: velocity sets 1 (w) and 2 (v), symmetrised bilinear terms.
-    T is (4, K1, 3) scratch.
+    sym = 0: RNEA(q, w, a) with velocity w (vj ignored).
+    sym = 1: fused Slotine–Li: velocity sets 1 (w) and 2 (v), symmetrised bilinear terms
+    ½[B(w, v) + B(v, w)], which equals the polarisation identity of SPEC §3.5.
+    grav = 0 drops gravity.
     """
     K1 = qj.shape[0]
     n = qj.shape[1]
     par = tree.parent
     g = tree.gravity
+    axis = tree.axis
     _rotation_jets(tree, qj, Rj, cs)
-    u = T[0]
-    e = T[1]
-    t2 = T[2]
-    t3 = T[3]
+    T = _T0
     for i in range(n):
         p = par[i]
-        R = Rj[i]
-        ax = tree.axis[i, 0]
-        ay = tree.axis[i, 1]
-        az = tree.axis[i, 2]
+        ax = axis[i, 0]
+        ay = axis[i, 1]
+        az = axis[i, 2]
         px = tree.p0[i, 0]
         py = tree.p0[i, 1]
         pz = tree.p0[i, 2]
-        o1 = om1[i]
-        l1 = vl1[i]
-        o2 = om2[i]
-        l2 = vl2[i]
-        al = alp[i]
-        ac = acc[i]
-        # ---- velocities
         if p < 0:
             for k in range(K1):
                 for c in range(3):
-                    o1[k, c] = 0.0
-                    l1[k, c] = 0.0
-                    o2[k, c] = 0.0
-                    l2[k, c] = 0.0
-                    al[k, c] = 0.0
-                    ac[k, c] = 0.0
-            if grav:
-                ac[0, 0] = -(R[0, 0, 0] * g[0] + R[0, 1, 0] * g[1] + R[0, 2, 0] * g[2])
-                ac[0, 1] = -(R[0, 0, 1] * g[0] + R[0, 1, 1] * g[1] + R[0, 2, 1] * g[2])
-                ac[0, 2] = -(R[0, 0, 2] * g[0] + R[0, 1, 2] * g[1] + R[0, 2, 2] * g[2])
-                # higher orders: R[k]^T (-g)
-                for k in range(1, K1):
-                    ac[k, 0] = -(R[k, 0, 0] * g[0] + R[k, 1, 0] * g[1] + R[k, 2, 0] * g[2])
-                    ac[k, 1] = -(R[k, 0, 1] * g[0] + R[k, 1, 1] * g[1] + R[k, 2, 1] * g[2])
-                    ac[k, 2] = -(R[k, 0, 2] * g[0] + R[k, 1, 2] * g[1] + R[k, 2, 2] * g[2])
+                    V[_OM1, i, k, c] = 0.0
+                    V[_VL1, i, k, c] = 0.0
+                    V[_OM2, i, k, c] = 0.0
+                    V[_VL2, i, k, c] = 0.0
+                    V[_ALP, i, k, c] = 0.0
+                    if grav:
+                        # base acceleration −g seen in frame i: R(t)ᵀ(−g)
+                        V[_ACC, i, k, c] = -(Rj[i, k, 0, c] * g[0] + Rj[i, k, 1, c] * g[1]
+                                             + Rj[i, k, 2, c] * g[2])
+                    else:
+                        V[_ACC, i, k, c] = 0.0
         else:
-            nsets = 2 if sym else 1
-            for sset in range(nsets):
-                if sset == 0:
-                    op = om1[p]
-                    lp = vl1[p]
-                    oc = o1
-                    lc = l1
-                else:
-                    op = om2[p]
-                    lp = vl2[p]
-                    oc = o2
-                    lc = l2
+            # parent velocity moved to the child origin, then rotated into the child frame
+            for k in range(K1):
+                V[T, 0, k, 0] = V[_VL1, p, k, 0] + V[_OM1, p, k, 1] * pz - V[_OM1, p, k, 2] * py
+                V[T, 0, k, 1] = V[_VL1, p, k, 1] + V[_OM1, p, k, 2] * px - V[_OM1, p, k, 0] * pz
+                V[T, 0, k, 2] = V[_VL1, p, k, 2] + V[_OM1, p, k, 0] * py - V[_OM1, p, k, 1] * px
+            _mtv(Rj, i, V, T, 0, _VL1, i, K1)
+            _mtv(Rj, i, V, _OM1, p, _OM1, i, K1)
+            if sym:
                 for k in range(K1):
-                    u[k, 0] = lp[k, 0] + op[k, 1] * pz - op[k, 2] * py
-                    u[k, 1] = lp[k, 1] + op[k, 2] * px - op[k, 0] * pz
-                    u[k, 2] = lp[k, 2] + op[k, 0] * py - op[k, 1] * px
-                _cauchy_mtv(R, u, lc)
-                _cauchy_mtv(R, op, oc)
-            alpp = alp[p]
-            accp = acc[p]
+                    V[T, 0, k, 0] = (V[_VL2, p, k, 0] + V[_OM2, p, k, 1] * pz
+                                     - V[_OM2, p, k, 2] * py)
+                    V[T, 0, k, 1] = (V[_VL2, p, k, 1] + V[_OM2, p, k, 2] * px
+                                     - V[_OM2, p, k, 0] * pz)
+                    V[T, 0, k, 2] = (V[_VL2, p, k, 2] + V[_OM2, p, k, 0] * py
+                                     - V[_OM2, p, k, 1] * px)
+                _mtv(Rj, i, V, T, 0, _VL2, i, K1)
+                _mtv(Rj, i, V, _OM2, p, _OM2, i, K1)
             for k in range(K1):
-                e[k, 0] = accp[k, 0] + alpp[k, 1] * pz - alpp[k, 2] * py
-                e[k, 1] = accp[k, 1] + alpp[k, 2] * px - alpp[k, 0] * pz
-                e[k, 2] = accp[k, 2] + alpp[k, 0] * py - alpp[k, 1] * px
-            _cauchy_mtv(R, e, ac)
-            _cauchy_mtv(R, alpp, al)
-        # ---- accelerations: alpha += axis a + bilinear(ang); acc += bilinear(lin)
-        # o1 currently = R^T omega1_p (without own joint rate); axis x axis = 0 so fine.
+                V[T, 0, k, 0] = V[_ACC, p, k, 0] + V[_ALP, p, k, 1] * pz - V[_ALP, p, k, 2] * py
+                V[T, 0, k, 1] = V[_ACC, p, k, 1] + V[_ALP, p, k, 2] * px - V[_ALP, p, k, 0] * pz
+                V[T, 0, k, 2] = V[_ACC, p, k, 2] + V[_ALP, p, k, 0] * py - V[_ALP, p, k, 1] * px
+            _mtv(Rj, i, V, T, 0, _ACC, i, K1)
+            _mtv(Rj, i, V, _ALP, p, _ALP, i, K1)
+        # velocity-product accelerations V_i × S_i x_i (ω here still lacks the own joint rate,
+        # which does not matter since axis × axis = 0)
         if sym:
-            _cauchy_axis_cross_acc(o1, tree.axis, i, vj, i, al, 0.5)
-            _cauchy_axis_cross_acc(o2, tree.axis, i, wj, i, al, 0.5)
-            _cauchy_axis_cross_acc(l1, tree.axis, i, vj, i, ac, 0.5)
-            _cauchy_axis_cross_acc(l2, tree.axis, i, wj, i, ac, 0.5)
+            _axc(V, _OM1, i, axis, vj, _ALP, 0.5, K1)
+            _axc(V, _OM2, i, axis, wj, _ALP, 0.5, K1)
+            _axc(V, _VL1, i, axis, vj, _ACC, 0.5, K1)
+            _axc(V, _VL2, i, axis, wj, _ACC, 0.5, K1)
         else:
-            _cauchy_axis_cross_acc(o1, tree.axis, i, wj, i, al, 1.0)
-            _cauchy_axis_cross_acc(l1, tree.axis, i, wj, i, ac, 1.0)
+            _axc(V, _OM1, i, axis, wj, _ALP, 1.0, K1)
+            _axc(V, _VL1, i, axis, wj, _ACC, 1.0, K1)
         for k in range(K1):
-            al[k, 0] += ax * aj[k, i]
-            al[k, 1] += ay * aj[k, i]
-            al[k, 2] += az * aj[k, i]
-            o1[k, 0] += ax * wj[k, i]
-            o1[k, 1] += ay * wj[k, i]
-            o1[k, 2] += az * wj[k, i]
-        if sym:
-            for k in range(K1):
-                o2[k, 0] += ax * vj[k, i]
-                o2[k, 1] += ay * vj[k, i]
-                o2[k, 2] += az * vj[k, i]
-        # ---- body force
+            V[_ALP, i, k, 0] += ax * aj[k, i]
+            V[_ALP, i, k, 1] += ay * aj[k, i]
+            V[_ALP, i, k, 2] += az * aj[k, i]
+            V[_OM1, i, k, 0] += ax * wj[k, i]
+            V[_OM1, i, k, 1] += ay * wj[k, i]
+            V[_OM1, i, k, 2] += az * wj[k, i]
+            if sym:
+                V[_OM2, i, k, 0] += ax * vj[k, i]
+                V[_OM2, i, k, 1] += ay * vj[k, i]
+                V[_OM2, i, k, 2] += az * vj[k, i]
+            V[_BB, i, k, 0] = V[_ACC, i, k, 0]
+            V[_BB, i, k, 1] = V[_ACC, i, k, 1]
+            V[_BB, i, k, 2] = V[_ACC, i, k, 2]
+        # ---- body force f = I a + v ×* I v (symmetrised), (m, h, I_o) about the origin
         m, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = _body_inertia(tree, i)
-        b = bb[i]
-        for k in range(K1):
-            b[k, 0] = ac[k, 0]
-            b[k, 1] = ac[k, 1]
-            b[k, 2] = ac[k, 2]
         if sym:
-            _cauchy_cross_acc(o1, l2, b, 0.5)
-            _cauchy_cross_acc(o2, l1, b, 0.5)
+            _cx(V, _OM1, i, _VL2, i, _BB, i, 0.5, K1)
+            _cx(V, _OM2, i, _VL1, i, _BB, i, 0.5, K1)
         else:
-            _cauchy_cross_acc(o1, l1, b, 1.0)
-        f = fl[i]
-        h = fa[i]
+            _cx(V, _OM1, i, _VL1, i, _BB, i, 1.0, K1)
         for k in range(K1):
-            bx = b[k, 0]
-            by = b[k, 1]
-            bz = b[k, 2]
-            a0 = al[k, 0]
-            a1 = al[k, 1]
-            a2 = al[k, 2]
-            f[k, 0] = m * bx + a1 * hz - a2 * hy
-            f[k, 1] = m * by + a2 * hx - a0 * hz
-            f[k, 2] = m * bz + a0 * hy - a1 * hx
-            h[k, 0] = (hy * bz - hz * by) + ixx * a0 + ixy * a1 + ixz * a2
-            h[k, 1] = (hz * bx - hx * bz) + ixy * a0 + iyy * a1 + iyz * a2
-            h[k, 2] = (hx * by - hy * bx) + ixz * a0 + iyz * a1 + izz * a2
-        # omega x (omega x h) and omega x I omega (symmetrised)
+            bx = V[_BB, i, k, 0]
+            by = V[_BB, i, k, 1]
+            bz = V[_BB, i, k, 2]
+            a0 = V[_ALP, i, k, 0]
+            a1 = V[_ALP, i, k, 1]
+            a2 = V[_ALP, i, k, 2]
+            V[_FL, i, k, 0] = m * bx + a1 * hz - a2 * hy
+            V[_FL, i, k, 1] = m * by + a2 * hx - a0 * hz
+            V[_FL, i, k, 2] = m * bz + a0 * hy - a1 * hx
+            V[_FA, i, k, 0] = (hy * bz - hz * by) + ixx * a0 + ixy * a1 + ixz * a2
+            V[_FA, i, k, 1] = (hz * bx - hx * bz) + ixy * a0 + iyy * a1 + iyz * a2
+            V[_FA, i, k, 2] = (hx * by - hy * bx) + ixz * a0 + iyz * a1 + izz * a2
+        # ω_a × (ω_b × h) and ω_a × (I ω_b): (a, b) = (1, 1), or ½[(1, 2) + (2, 1)]
         nsets = 2 if sym else 1
         scale = 0.5 if sym else 1.0
         for sset in range(nsets):
-            if sset == 0:
-                oa = o1
-                ob = o2 if sym else o1
+            if sym:
+                sa = _OM1 if sset == 0 else _OM2
+                sb = _OM2 if sset == 0 else _OM1
             else:
-                oa = o2
-                ob = o1
+                sa = _OM1
+                sb = _OM1
             for k in range(K1):
-                t2[k, 0] = ob[k, 1] * hz - ob[k, 2] * hy
-                t2[k, 1] = ob[k, 2] * hx - ob[k, 0] * hz
-                t2[k, 2] = ob[k, 0] * hy - ob[k, 1] * hx
-                t3[k, 0] = ixx * ob[k, 0] + ixy * ob[k, 1] + ixz * ob[k, 2]
-                t3[k, 1] = ixy * ob[k, 0] + iyy * ob[k, 1] + iyz * ob[k, 2]
-                t3[k, 2] = ixz * ob[k, 0] + iyz * ob[k, 1] + izz * ob[k, 2]
-            _cauchy_cross_acc(oa, t2, f, scale)
-            _cauchy_cross_acc(oa, t3, h, scale)
+                o0 = V[sb, i, k, 0]
+                o1 = V[sb, i, k, 1]
+                o2 = V[sb, i, k, 2]
+                V[T, 0, k, 0] = o1 * hz - o2 * hy
+                V[T, 0, k, 1] = o2 * hx - o0 * hz
+                V[T, 0, k, 2] = o0 * hy - o1 * hx
+                V[T + 1, 0, k, 0] = ixx * o0 + ixy * o1 + ixz * o2
+                V[T + 1, 0, k, 1] = ixy * o0 + iyy * o1 + iyz * o2
+                V[T + 1, 0, k, 2] = ixz * o0 + iyz * o1 + izz * o2
+            _cx(V, sa, i, T, 0, _FL, i, scale, K1)
+            _cx(V, sa, i, T + 1, 0, _FA, i, scale, K1)
 
 
 @njit(cache=True)
-def _jet_backward(tree, Rj, fl, fa, T, out):
+def _jet_backward(tree, Rj, V, out):
     """Backward pass: out[k, i] = axis_i · f_ang_i[k]; forces accumulated into parents."""
-    n = fl.shape[0]
-    K1 = fl.shape[1]
+    n = V.shape[1]
+    K1 = V.shape[2]
     par = tree.parent
-    g = T[0]
-    r = T[1]
+    T = _T0
     for i in range(n - 1, -1, -1):
-        f = fl[i]
-        h = fa[i]
         ax = tree.axis[i, 0]
         ay = tree.axis[i, 1]
         az = tree.axis[i, 2]
         for k in range(K1):
-            out[k, i] = ax * h[k, 0] + ay * h[k, 1] + az * h[k, 2]
+            out[k, i] = ax * V[_FA, i, k, 0] + ay * V[_FA, i, k, 1] + az * V[_FA, i, k, 2]
         p = par[i]
         if p >= 0:
-            R = Rj[i]
-            _cauchy_mv(R, f, g)
-            _cauchy_mv(R, h, r)
+            _mv(Rj, i, V, _FL, i, T, 0, K1)
+            _mv(Rj, i, V, _FA, i, T + 1, 0, K1)
             px = tree.p0[i, 0]
             py = tree.p0[i, 1]
             pz = tree.p0[i, 2]
-            fp = fl[p]
-            hp = fa[p]
             for k in range(K1):
-                fp[k, 0] += g[k, 0]
-                fp[k, 1] += g[k, 1]
-                fp[k, 2] += g[k, 2]
-                hp[k, 0] += r[k, 0] + py * g[k, 2] - pz * g[k, 1]
-                hp[k, 1] += r[k, 1] + pz * g[k, 0] - px * g[k, 2]
-                hp[k, 2] += r[k, 2] + px * g[k, 1] - py * g[k, 0]
+                gx = V[T, 0, k, 0]
+                gy = V[T, 0, k, 1]
+                gz = V[T, 0, k, 2]
+                V[_FL, p, k, 0] += gx
+                V[_FL, p, k, 1] += gy
+                V[_FL, p, k, 2] += gz
+                V[_FA, p, k, 0] += V[T + 1, 0, k, 0] + py * gz - pz * gy
+                V[_FA, p, k, 1] += V[T + 1, 0, k, 1] + pz * gx - px * gz
+                V[_FA, p, k, 2] += V[T + 1, 0, k, 2] + px * gy - py * gx
 
 
 @njit(cache=True)
 def _jet_work(n, K1):
-    """Allocate the jet work arrays with a single allocation."""
-    size = n * K1 * 9 + 9 * n * K1 * 3 + 4 * K1 * 3 + 2 * K1
-    buf = np.empty(size)
-    o = 0
-    Rj = buf[o:o + n * K1 * 9].reshape((n, K1, 3, 3))
-    o += n * K1 * 9
-    s3 = n * K1 * 3
-    om1 = buf[o:o + s3].reshape((n, K1, 3))
-    o += s3
-    vl1 = buf[o:o + s3].reshape((n, K1, 3))
-    o += s3
-    om2 = buf[o:o + s3].reshape((n, K1, 3))
-    o += s3
-    vl2 = buf[o:o + s3].reshape((n, K1, 3))
-    o += s3
-    alp = buf[o:o + s3].reshape((n, K1, 3))
-    o += s3
-    acc = buf[o:o + s3].reshape((n, K1, 3))
-    o += s3
-    bb = buf[o:o + s3].reshape((n, K1, 3))
-    o += s3
-    fl = buf[o:o + s3].reshape((n, K1, 3))
-    o += s3
-    fa = buf[o:o + s3].reshape((n, K1, 3))
-    o += s3
-    T = buf[o:o + 4 * K1 * 3].reshape((4, K1, 3))
-    o += 4 * K1 * 3
-    cs = buf[o:o + 2 * K1].reshape((2, K1))
-    return Rj, om1, vl1, om2, vl2, alp, acc, bb, fl, fa, T, cs
+    """Allocate the jet work arrays: rotation jets, vector-jet slots, cos/sin scratch."""
+    return np.empty((n, K1, 3, 3)), np.empty((_NSLOT, n, K1, 3)), np.empty((2, K1))
 
 
 @njit(cache=True)
@@ -1279,10 +1250,9 @@ def rnea_jet_into(tree, qj, vj, aj, out):
     """Taylor-mode RNEA into ``out`` (K+1, n) (see :func:`rnea_jet`)."""
     K1 = qj.shape[0]
     n = qj.shape[1]
-    Rj, om1, vl1, om2, vl2, alp, acc, bb, fl, fa, T, cs = _jet_work(n, K1)
-    _jet_forward(tree, qj, vj, vj, aj, _nl(0), _nl(1), Rj, om1, vl1, om2, vl2, alp, acc, bb,
-                 fl, fa, T, cs)
-    _jet_backward(tree, Rj, fl, fa, T, out)
+    Rj, V, cs = _jet_work(n, K1)
+    _jet_forward(tree, qj, vj, vj, aj, _nl(0), _nl(1), Rj, V, cs)
+    _jet_backward(tree, Rj, V, out)
     return out
 
 
@@ -1310,10 +1280,9 @@ def slotine_li_jet_into(tree, qj, wj, vj, aj, out):
     """Taylor-mode Slotine–Li torque into ``out`` (K+1, n) (see :func:`slotine_li_jet`)."""
     K1 = qj.shape[0]
     n = qj.shape[1]
-    Rj, om1, vl1, om2, vl2, alp, acc, bb, fl, fa, T, cs = _jet_work(n, K1)
-    _jet_forward(tree, qj, wj, vj, aj, _nl(1), _nl(1), Rj, om1, vl1, om2, vl2, alp, acc, bb,
-                 fl, fa, T, cs)
-    _jet_backward(tree, Rj, fl, fa, T, out)
+    Rj, V, cs = _jet_work(n, K1)
+    _jet_forward(tree, qj, wj, vj, aj, _nl(1), _nl(1), Rj, V, cs)
+    _jet_backward(tree, Rj, V, out)
     return out
 
 
@@ -1346,11 +1315,27 @@ def slotine_li_jet(tree, qj, wj, vj, aj):
 
 @njit(cache=True)
 def slotine_li_into(tree, q, w, v, a, out):
-    """Slotine–Li torque F = M a + C(q,w) v + g into ``out`` (see :func:`slotine_li`)."""
+    """Slotine–Li torque F = M a + C(q,w) v + g into ``out`` (see :func:`slotine_li`).
+
+    Three plain Newton–Euler passes sharing the rotations (polarisation identity, SPEC §3.5):
+    RNEA(q, 0, a) with gravity + ¼[RNEA(q, w+v, 0) − RNEA(q, w−v, 0)] without gravity.
+    """
     n = q.shape[0]
-    o2 = out.reshape((1, n))
-    slotine_li_jet_into(tree, q.reshape((1, n)), w.reshape((1, n)), v.reshape((1, n)),
-                        a.reshape((1, n)), o2)
+    W = np.empty((n, _NW))
+    x = np.empty(n)
+    z = np.zeros(n)
+    t1 = np.empty(n)
+    t2 = np.empty(n)
+    _rotations(tree, q, W)
+    _rnea_core(tree, q, z, a, _nl(1), W, out)
+    for i in range(n):
+        x[i] = w[i] + v[i]
+    _rnea_core(tree, q, x, z, _nl(0), W, t1)
+    for i in range(n):
+        x[i] = w[i] - v[i]
+    _rnea_core(tree, q, x, z, _nl(0), W, t2)
+    for i in range(n):
+        out[i] += 0.25 * (t1[i] - t2[i])
     return out
 
 
@@ -1393,10 +1378,9 @@ def link_jerk_into(tree, q, dq, ddq, dtau, out):
         aj[0, i] = ddq[i]
         aj[1, i] = 0.0
     tj = np.empty((2, n))
-    Rj, om1, vl1, om2, vl2, alp, acc, bb, fl, fa, T, cs = _jet_work(n, _nl(2))
-    _jet_forward(tree, qj, vj, vj, aj, _nl(0), _nl(1), Rj, om1, vl1, om2, vl2, alp, acc, bb,
-                 fl, fa, T, cs)
-    _jet_backward(tree, Rj, fl, fa, T, tj)
+    Rj, V, cs = _jet_work(n, _nl(2))
+    _jet_forward(tree, qj, vj, vj, aj, _nl(0), _nl(1), Rj, V, cs)
+    _jet_backward(tree, Rj, V, tj)
     W = np.empty((n, _NW))
     C = np.empty((n, 10))
     M = np.zeros((n, n))
@@ -1439,32 +1423,28 @@ def link_jerk(tree, q, dq, ddq, dtau):
 # Regressors
 # ----------------------------------------------------------------------------------------------
 @njit(cache=True)
-def _body_regressors(om1, om2, alp, bb, sym, Phi):
+def _body_regressors(V, sym, Phi):
     """Phi[i, k] (6, 10): Taylor coefficients of the body regressor f_i = Phi_i π_i.
 
     Rows 0–2 linear force, 3–5 moment; columns m, h (3), I (6). Entries that are zero by
     structure (linear force vs I, moment vs m) are not written (Phi pre-zeroed).
     """
-    n = om1.shape[0]
-    K1 = om1.shape[1]
+    n = V.shape[1]
+    K1 = V.shape[2]
+    s2 = _OM2 if sym else _OM1
     for i in range(n):
-        o1 = om1[i]
-        o2 = om2[i] if sym else om1[i]
-        al = alp[i]
-        b = bb[i]
-        P = Phi[i]
         for k in range(K1):
-            bx = b[k, 0]
-            by = b[k, 1]
-            bz = b[k, 2]
-            a0 = al[k, 0]
-            a1 = al[k, 1]
-            a2 = al[k, 2]
+            bx = V[_BB, i, k, 0]
+            by = V[_BB, i, k, 1]
+            bz = V[_BB, i, k, 2]
+            a0 = V[_ALP, i, k, 0]
+            a1 = V[_ALP, i, k, 1]
+            a2 = V[_ALP, i, k, 2]
             # column m
-            P[k, 0, 0] = bx
-            P[k, 1, 0] = by
-            P[k, 2, 0] = bz
-            # N = ½(o1 o2ᵀ + o2 o1ᵀ) − (o1·o2) I  (Cauchy), then lin-h block = N − [alpha]x
+            Phi[i, k, 0, 0] = bx
+            Phi[i, k, 1, 0] = by
+            Phi[i, k, 2, 0] = bz
+            # N = ½(o1 o2ᵀ + o2 o1ᵀ) − (o1·o2) I  (Cauchy), then lin-h block = N + [alpha]x
             n00 = 0.0
             n01 = 0.0
             n02 = 0.0
@@ -1494,12 +1474,12 @@ def _body_regressors(om1, om2, alp, bb, sym, Phi):
             c25 = a2
             for l in range(k + 1):
                 m = k - l
-                x0 = o1[l, 0]
-                x1 = o1[l, 1]
-                x2 = o1[l, 2]
-                y0 = o2[m, 0]
-                y1 = o2[m, 1]
-                y2 = o2[m, 2]
+                x0 = V[_OM1, i, l, 0]
+                x1 = V[_OM1, i, l, 1]
+                x2 = V[_OM1, i, l, 2]
+                y0 = V[s2, i, m, 0]
+                y1 = V[s2, i, m, 1]
+                y2 = V[s2, i, m, 2]
                 n00 += x0 * y0
                 n11 += x1 * y1
                 n22 += x2 * y2
@@ -1511,12 +1491,12 @@ def _body_regressors(om1, om2, alp, bb, sym, Phi):
                 # symmetrised with (x<->o2[l], y<->o1[m]) when sym; both halves via loop below
                 for half in range(2 if sym else 1):
                     if half == 1:
-                        x0 = o2[l, 0]
-                        x1 = o2[l, 1]
-                        x2 = o2[l, 2]
-                        y0 = o1[m, 0]
-                        y1 = o1[m, 1]
-                        y2 = o1[m, 2]
+                        x0 = V[s2, i, l, 0]
+                        x1 = V[s2, i, l, 1]
+                        x2 = V[s2, i, l, 2]
+                        y0 = V[_OM1, i, m, 0]
+                        y1 = V[_OM1, i, m, 1]
+                        y2 = V[_OM1, i, m, 2]
                     s = 0.5 if sym else 1.0
                     # col0 = (y0,0,0): x × = (0, x2 y0, -x1 y0)
                     c10 += s * x2 * y0
@@ -1541,43 +1521,43 @@ def _body_regressors(om1, om2, alp, bb, sym, Phi):
                     c15 -= s * x0 * y2
             d = n00 + n11 + n22
             # lin rows, h columns: N + [alpha]x (f_lin ∋ alpha × h); [alpha]x = [[0,-a2,a1],[a2,0,-a0],[-a1,a0,0]]
-            P[k, 0, 1] = n00 - d
-            P[k, 0, 2] = n01 - a2
-            P[k, 0, 3] = n02 + a1
-            P[k, 1, 1] = n01 + a2
-            P[k, 1, 2] = n11 - d
-            P[k, 1, 3] = n12 - a0
-            P[k, 2, 1] = n02 - a1
-            P[k, 2, 2] = n12 + a0
-            P[k, 2, 3] = n22 - d
+            Phi[i, k, 0, 1] = n00 - d
+            Phi[i, k, 0, 2] = n01 - a2
+            Phi[i, k, 0, 3] = n02 + a1
+            Phi[i, k, 1, 1] = n01 + a2
+            Phi[i, k, 1, 2] = n11 - d
+            Phi[i, k, 1, 3] = n12 - a0
+            Phi[i, k, 2, 1] = n02 - a1
+            Phi[i, k, 2, 2] = n12 + a0
+            Phi[i, k, 2, 3] = n22 - d
             # ang rows, h columns: h × b = −[b]x h
-            P[k, 3, 1] = 0.0
-            P[k, 3, 2] = bz
-            P[k, 3, 3] = -by
-            P[k, 4, 1] = -bz
-            P[k, 4, 2] = 0.0
-            P[k, 4, 3] = bx
-            P[k, 5, 1] = by
-            P[k, 5, 2] = -bx
-            P[k, 5, 3] = 0.0
-            P[k, 3, 4] = c00
-            P[k, 4, 4] = c10
-            P[k, 5, 4] = c20
-            P[k, 3, 5] = c01
-            P[k, 4, 5] = c11
-            P[k, 5, 5] = c21
-            P[k, 3, 6] = c02
-            P[k, 4, 6] = c12
-            P[k, 5, 6] = c22
-            P[k, 3, 7] = c03
-            P[k, 4, 7] = c13
-            P[k, 5, 7] = c23
-            P[k, 3, 8] = c04
-            P[k, 4, 8] = c14
-            P[k, 5, 8] = c24
-            P[k, 3, 9] = c05
-            P[k, 4, 9] = c15
-            P[k, 5, 9] = c25
+            Phi[i, k, 3, 1] = 0.0
+            Phi[i, k, 3, 2] = bz
+            Phi[i, k, 3, 3] = -by
+            Phi[i, k, 4, 1] = -bz
+            Phi[i, k, 4, 2] = 0.0
+            Phi[i, k, 4, 3] = bx
+            Phi[i, k, 5, 1] = by
+            Phi[i, k, 5, 2] = -bx
+            Phi[i, k, 5, 3] = 0.0
+            Phi[i, k, 3, 4] = c00
+            Phi[i, k, 4, 4] = c10
+            Phi[i, k, 5, 4] = c20
+            Phi[i, k, 3, 5] = c01
+            Phi[i, k, 4, 5] = c11
+            Phi[i, k, 5, 5] = c21
+            Phi[i, k, 3, 6] = c02
+            Phi[i, k, 4, 6] = c12
+            Phi[i, k, 5, 6] = c22
+            Phi[i, k, 3, 7] = c03
+            Phi[i, k, 4, 7] = c13
+            Phi[i, k, 5, 7] = c23
+            Phi[i, k, 3, 8] = c04
+            Phi[i, k, 4, 8] = c14
+            Phi[i, k, 5, 8] = c24
+            Phi[i, k, 3, 9] = c05
+            Phi[i, k, 4, 9] = c15
+            Phi[i, k, 5, 9] = c25
 
 
 @njit(cache=True)
@@ -1595,23 +1575,19 @@ def _regressor_assemble(tree, Rj, Phi, S, out):
                 out[k, r, c] = 0.0
     for i in range(n):
         p = par[i]
-        R = Rj[i]
         px = tree.p0[i, 0]
         py = tree.p0[i, 1]
         pz = tree.p0[i, 2]
         # own axis
-        Si = S[i, i]
         for k in range(K1):
             for c in range(6):
-                Si[k, c] = 0.0
-        Si[0, 3] = tree.axis[i, 0]
-        Si[0, 4] = tree.axis[i, 1]
-        Si[0, 5] = tree.axis[i, 2]
+                S[i, i, k, c] = 0.0
+        S[i, i, 0, 3] = tree.axis[i, 0]
+        S[i, i, 0, 4] = tree.axis[i, 1]
+        S[i, i, 0, 5] = tree.axis[i, 2]
         # ancestors: transform from the parent frame
         j = p
         while j >= 0:
-            sp = S[p, j]
-            sc = S[i, j]
             for k in range(K1):
                 # s_lin + s_ang × p0, then Rᵀ (Cauchy)
                 slx = 0.0
@@ -1622,47 +1598,47 @@ def _regressor_assemble(tree, Rj, Phi, S, out):
                 saz = 0.0
                 for l in range(k + 1):
                     m = k - l
-                    wx = sp[m, 3]
-                    wy = sp[m, 4]
-                    wz = sp[m, 5]
-                    ux = sp[m, 0] + wy * pz - wz * py
-                    uy = sp[m, 1] + wz * px - wx * pz
-                    uz = sp[m, 2] + wx * py - wy * px
-                    slx += R[l, 0, 0] * ux + R[l, 1, 0] * uy + R[l, 2, 0] * uz
-                    sly += R[l, 0, 1] * ux + R[l, 1, 1] * uy + R[l, 2, 1] * uz
-                    slz += R[l, 0, 2] * ux + R[l, 1, 2] * uy + R[l, 2, 2] * uz
-                    sax += R[l, 0, 0] * wx + R[l, 1, 0] * wy + R[l, 2, 0] * wz
-                    say += R[l, 0, 1] * wx + R[l, 1, 1] * wy + R[l, 2, 1] * wz
-                    saz += R[l, 0, 2] * wx + R[l, 1, 2] * wy + R[l, 2, 2] * wz
-                sc[k, 0] = slx
-                sc[k, 1] = sly
-                sc[k, 2] = slz
-                sc[k, 3] = sax
-                sc[k, 4] = say
-                sc[k, 5] = saz
+                    wx = S[p, j, m, 3]
+                    wy = S[p, j, m, 4]
+                    wz = S[p, j, m, 5]
+                    ux = S[p, j, m, 0] + wy * pz - wz * py
+                    uy = S[p, j, m, 1] + wz * px - wx * pz
+                    uz = S[p, j, m, 2] + wx * py - wy * px
+                    slx += Rj[i, l, 0, 0] * ux + Rj[i, l, 1, 0] * uy + Rj[i, l, 2, 0] * uz
+                    sly += Rj[i, l, 0, 1] * ux + Rj[i, l, 1, 1] * uy + Rj[i, l, 2, 1] * uz
+                    slz += Rj[i, l, 0, 2] * ux + Rj[i, l, 1, 2] * uy + Rj[i, l, 2, 2] * uz
+                    sax += Rj[i, l, 0, 0] * wx + Rj[i, l, 1, 0] * wy + Rj[i, l, 2, 0] * wz
+                    say += Rj[i, l, 0, 1] * wx + Rj[i, l, 1, 1] * wy + Rj[i, l, 2, 1] * wz
+                    saz += Rj[i, l, 0, 2] * wx + Rj[i, l, 1, 2] * wy + Rj[i, l, 2, 2] * wz
+                S[i, j, k, 0] = slx
+                S[i, j, k, 1] = sly
+                S[i, j, k, 2] = slz
+                S[i, j, k, 3] = sax
+                S[i, j, k, 4] = say
+                S[i, j, k, 5] = saz
             j = par[j]
         # rows
-        P = Phi[i]
         j = i
         while j >= 0:
-            s = S[i, j]
             for k in range(K1):
                 for l in range(k + 1):
                     m = k - l
-                    s0 = s[l, 0]
-                    s1 = s[l, 1]
-                    s2 = s[l, 2]
-                    s3 = s[l, 3]
-                    s4 = s[l, 4]
-                    s5 = s[l, 5]
-                    Pm = P[m]
+                    s0 = S[i, j, l, 0]
+                    s1 = S[i, j, l, 1]
+                    s2 = S[i, j, l, 2]
+                    s3 = S[i, j, l, 3]
+                    s4 = S[i, j, l, 4]
+                    s5 = S[i, j, l, 5]
                     base = 10 * i
-                    out[k, j, base] += s0 * Pm[0, 0] + s1 * Pm[1, 0] + s2 * Pm[2, 0]
+                    out[k, j, base] += (s0 * Phi[i, m, 0, 0] + s1 * Phi[i, m, 1, 0]
+                                        + s2 * Phi[i, m, 2, 0])
                     for c in range(1, 4):
-                        out[k, j, base + c] += (s0 * Pm[0, c] + s1 * Pm[1, c] + s2 * Pm[2, c]
-                                                + s3 * Pm[3, c] + s4 * Pm[4, c] + s5 * Pm[5, c])
+                        out[k, j, base + c] += (
+                            s0 * Phi[i, m, 0, c] + s1 * Phi[i, m, 1, c] + s2 * Phi[i, m, 2, c]
+                            + s3 * Phi[i, m, 3, c] + s4 * Phi[i, m, 4, c] + s5 * Phi[i, m, 5, c])
                     for c in range(4, 10):
-                        out[k, j, base + c] += s3 * Pm[3, c] + s4 * Pm[4, c] + s5 * Pm[5, c]
+                        out[k, j, base + c] += (s3 * Phi[i, m, 3, c] + s4 * Phi[i, m, 4, c]
+                                                + s5 * Phi[i, m, 5, c])
             j = par[j]
 
 
@@ -1670,11 +1646,10 @@ def _regressor_assemble(tree, Rj, Phi, S, out):
 def _regressor_jet_into(tree, qj, wj, vj, aj, sym, out):
     K1 = qj.shape[0]
     n = qj.shape[1]
-    Rj, om1, vl1, om2, vl2, alp, acc, bb, fl, fa, T, cs = _jet_work(n, K1)
-    _jet_forward(tree, qj, wj, vj, aj, sym, _nl(1), Rj, om1, vl1, om2, vl2, alp, acc, bb,
-                 fl, fa, T, cs)
+    Rj, V, cs = _jet_work(n, K1)
+    _jet_forward(tree, qj, wj, vj, aj, sym, _nl(1), Rj, V, cs)
     Phi = np.zeros((n, K1, 6, 10))
-    _body_regressors(om1, om2, alp, bb, sym, Phi)
+    _body_regressors(V, sym, Phi)
     S = np.empty((n, n, K1, 6))
     _regressor_assemble(tree, Rj, Phi, S, out)
     return out
