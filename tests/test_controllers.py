@@ -109,6 +109,21 @@ def test_slotine_li_and_regressor_match_pinocchio(robot):
         assert _rel(Y @ pi, ref) < 1e-10
 
 
+def test_fused_jet_equals_rbd_jets(robot):
+    """The controllers' local fused jet kernel is rbd.slotine_li_jet / rbd.rnea_jet."""
+    from flexjoint.control.base import fused_jet, fused_jet_work_size
+
+    rng = np.random.default_rng(1)
+    n = robot.n
+    wk = np.zeros(fused_jet_work_size(n))
+    for K1 in (1, 2, 3):
+        qj, wj, vj, aj = (rng.standard_normal((K1, n)) for _ in range(4))
+        a = fused_jet(robot.tree, qj, wj, vj, aj, True, np.zeros((K1, n)), wk)
+        assert _rel(a, rbd.slotine_li_jet(robot.tree, qj, wj, vj, aj)) < 1e-12
+        b = fused_jet(robot.tree, qj, wj, wj, aj, False, np.zeros((K1, n)), wk)
+        assert _rel(b, rbd.rnea_jet(robot.tree, qj, wj, aj)) < 1e-12
+
+
 # ---------------------------------------------------------------------------------------------
 # derivatives against finite differences in time
 # ---------------------------------------------------------------------------------------------

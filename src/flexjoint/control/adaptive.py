@@ -58,6 +58,7 @@ from .base import (
     _check_scalar,
     as_measurement_buffer,
     default_cascaded_gains,
+    fused_jet_work_size,
     resolve_cascaded_gains,
     saturate_phi,
     zstep,
@@ -87,12 +88,12 @@ INTERNALS = ("theta_d", "dtheta_d", "tau_d", "e_theta", "e_q", "s_theta", "s_q",
 
 
 @njit(cache=True)
-def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, Yj):
+def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj):
     """Link signals, regressor jet, γ̂̇/γ̂̈ (into G3) and τ̂_d⁽⁰⁻²⁾, θ̂_d⁽⁰⁻²⁾ (into D)."""
     n = P.shape[1]
     p = G3.shape[1]
     K = P[_K]
-    link_signals(tree, K, P[_LAM], meas, ref, True, D, W5, LW)
+    link_signals(tree, K, P[_LAM], meas, ref, True, D, W5, LW, J2, JW)
     rbd.slotine_li_regressor_jet_into(tree, W5[0], W5[1], W5[2], W5[3], Yj)
     gq = opt[_GQ] if opt[_ADAPT] != 0.0 else 0.0
     gam = G3[G_GAM]
@@ -139,11 +140,11 @@ def _clip(x, lo, hi):
 
 
 @njit(cache=True)
-def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, Yj, I):
+def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I):
     """One sample of Controller 3; u into D[D_U], internals into I, state X/G3 advanced."""
     n = P.shape[1]
     p = G3.shape[1]
-    _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, Yj)
+    _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj)
     th = meas[0]
     tau = meas[1]
     dth = meas[2]
@@ -224,7 +225,8 @@ def _adaptive_entry(buf, ints, meas, ref):
     p = 10 * n
     _adaptive_step(unpack_tree(buf, ints), seg2(buf, ints, 7, 14, n), seg2(buf, ints, 8, 7, n),
                    seg1(buf, ints, 9, 7), meas, ref, seg2(buf, ints, 10, 15, n), seg2(buf, ints, 11, 5, p),
-                   seg2(buf, ints, 12, N_D, n), seg3(buf, ints, 13, 5, 3, n), seg2(buf, ints, 16, n + 8, n),
+                   seg2(buf, ints, 12, N_D, n), seg3(buf, ints, 13, 5, 3, n), seg2(buf, ints, 16, n, n),
+                   seg3(buf, ints, 18, 4, 2, n), seg1(buf, ints, 17, ints[2 + n + 17] - ints[1 + n + 17]),
                    seg3(buf, ints, 14, 3, n, p),
                    seg2(buf, ints, 15, 13, n))
 
@@ -323,10 +325,12 @@ class AdaptiveController(Controller):
         p = 10 * n
         self._pk = Packed(model.tree, [("P", (14, n)), ("fp", (7, n)), ("opt", (7,)), ("X", (15, n)),
                                        ("G3", (5, p)), ("D", (N_D, n)), ("W5", (5, 3, n)),
-                                       ("Yj", (3, n, p)), ("I", (13, n)), ("LW", (n + 8, n))])
+                                       ("Yj", (3, n, p)), ("I", (13, n)), ("LW", (n, n)),
+                                       ("JW", (fused_jet_work_size(n),)), ("J2", (4, 2, n)), ("end", (1,))])
         V = self._pk.views
         self._P, self._opt, self._X, self._G3 = V["P"], V["opt"], V["X"], V["G3"]
         self._D, self._W5, self._Yj, self._LW = V["D"], V["W5"], V["Yj"], V["LW"]
+        self._J2, self._JW = V["J2"], V["JW"]
         self._P[...] = np.stack([
             self.nominal["J"], np.asarray(model.K, float), g.k_I, g.k_P, g.k_D, g.k_T, g.k_S, g.k_q,
             g.lam, np.full(n, self.eps), self.Gamma["gamma_theta"], self.Gamma["gamma_0"],
@@ -407,7 +411,8 @@ class AdaptiveController(Controller):
         Yj = np.zeros_like(self._Yj)
         G3 = self._G3.copy()
         _adaptive_signals(self.tree, self._P, self._opt, as_measurement_buffer(measurement, self.n),
-                          np.ascontiguousarray(reference, float), G3, D, W5, np.zeros_like(self._LW), Yj)
+                          np.ascontiguousarray(reference, float), G3, D, W5, np.zeros_like(self._LW),
+                          np.zeros_like(self._J2), np.zeros_like(self._JW), Yj)
         out = _signals_dict(D)
         Yj[2] *= 2.0
         out.update(Y=Yj, gamma_q_dot=G3[G_DOT].copy(), gamma_q_ddot=G3[G_DDOT].copy())

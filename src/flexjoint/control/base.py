@@ -360,3 +360,289 @@ def seg3(buf, ints, k, a, b, c):
     """Segment k of a packed buffer as an (a, b, c) view."""
     o = ints[1 + ints[0] + k]
     return buf[o:o + a * b * c].reshape((a, b, c))
+
+
+# ---------------------------------------------------------------------------------------------
+# fused Taylor-mode Newton–Euler for the controllers' hot path
+# ---------------------------------------------------------------------------------------------
+#: max jet order + 1 supported by :func:`fused_jet` work buffers
+JET_K1 = 3
+
+
+def fused_jet_work_size(n: int) -> int:
+    """Length of the float64 work buffer of :func:`fused_jet` for n joints."""
+    return n * JET_K1 * 9 + 9 * n * JET_K1 * 3 + 4 * JET_K1 * 3 + 2 * JET_K1
+
+
+@njit(cache=True)
+def fused_jet(tree, qj, wj, vj, aj, sym, out, wk):
+    """Taylor-mode RNEA / Slotine–Li torque jets in one fused pass (controllers' hot path).
+
+    Same mathematics and conventions as :func:`flexjoint.robot.rbd.rnea_jet` (``sym=False``:
+    RNEA(q, w, a), ``vj`` ignored) and :func:`rbd.slotine_li_jet` (``sym=True``: M a + C(q,w) v
+    + g with the symmetrised bilinear velocity terms), written as flat loops over a
+    caller-owned work buffer ``wk`` (:func:`fused_jet_work_size`), with no allocation and no
+    helper calls. Why: rbd's jet kernels cost ~5 µs of fixed overhead per call on the target
+    machine (they allocate and pass ~12 views per call), 2 calls per cascaded step; this
+    local stand-in is checked against rbd to 1e-12 in the tests and should be dropped once
+    rbd's kernels are as fast. Jet order ≤ JET_K1 − 1 = 2.
+    """
+    K1 = qj.shape[0]
+    n = qj.shape[1]
+    o = 0
+    R = wk[o:o + n * K1 * 9].reshape((n, K1, 3, 3))
+    o += n * K1 * 9
+    V = wk[o:o + 9 * n * K1 * 3].reshape((9, n, K1, 3))  # om1 vl1 om2 vl2 al ac b f nn
+    o += 9 * n * K1 * 3
+    Tm = wk[o:o + 4 * K1 * 3].reshape((4, K1, 3))
+    o += 4 * K1 * 3
+    cs = wk[o:o + 2 * K1].reshape((2, K1))
+    par = tree.parent
+    g = tree.gravity
+    # rotation jets R_i(t) = R0_i Rot(a_i, q_i(t)) = cos·R0(I − aaᵀ) + sin·R0[a]× + R0 a aᵀ
+    for i in range(n):
+        cs[0, 0] = np.cos(qj[0, i])
+        cs[1, 0] = np.sin(qj[0, i])
+        for k in range(1, K1):
+            sc = 0.0
+            ss = 0.0
+            for j in range(1, k + 1):
+                jq = j * qj[j, i]
+                ss += jq * cs[0, k - j]
+                sc -= jq * cs[1, k - j]
+            cs[0, k] = sc / k
+            cs[1, k] = ss / k
+        ax = tree.axis[i, 0]
+        ay = tree.axis[i, 1]
+        az = tree.axis[i, 2]
+        for r in range(3):
+            a0 = tree.R0[i, r, 0]
+            a1 = tree.R0[i, r, 1]
+            a2 = tree.R0[i, r, 2]
+            u = a0 * ax + a1 * ay + a2 * az
+            A0 = a0 - u * ax
+            A1 = a1 - u * ay
+            A2 = a2 - u * az
+            B0 = a1 * az - a2 * ay
+            B1 = a2 * ax - a0 * az
+            B2 = a0 * ay - a1 * ax
+            for k in range(K1):
+                c = cs[0, k]
+                s = cs[1, k]
+                R[i, k, r, 0] = c * A0 + s * B0
+                R[i, k, r, 1] = c * A1 + s * B1
+                R[i, k, r, 2] = c * A2 + s * B2
+            R[i, 0, r, 0] += u * ax
+            R[i, 0, r, 1] += u * ay
+            R[i, 0, r, 2] += u * az
+    nsets = 2 if sym else 1
+    for i in range(n):
+        p = par[i]
+        ax = tree.axis[i, 0]
+        ay = tree.axis[i, 1]
+        az = tree.axis[i, 2]
+        px = tree.p0[i, 0]
+        py = tree.p0[i, 1]
+        pz = tree.p0[i, 2]
+        if p < 0:
+            for v in range(6):
+                for k in range(K1):
+                    V[v, i, k, 0] = 0.0
+                    V[v, i, k, 1] = 0.0
+                    V[v, i, k, 2] = 0.0
+            for k in range(K1):
+                for c in range(3):
+                    V[5, i, k, c] = -(R[i, k, 0, c] * g[0] + R[i, k, 1, c] * g[1] + R[i, k, 2, c] * g[2])
+        else:
+            # velocities: om_i = Rᵀ om_p, vl_i = Rᵀ (vl_p + om_p × p0); accelerations likewise
+            for sset in range(nsets + 1):
+                if sset < nsets:
+                    io = 2 * sset      # om index
+                    il = 2 * sset + 1  # vl index
+                    for k in range(K1):
+                        Tm[0, k, 0] = V[il, p, k, 0] + V[io, p, k, 1] * pz - V[io, p, k, 2] * py
+                        Tm[0, k, 1] = V[il, p, k, 1] + V[io, p, k, 2] * px - V[io, p, k, 0] * pz
+                        Tm[0, k, 2] = V[il, p, k, 2] + V[io, p, k, 0] * py - V[io, p, k, 1] * px
+                        for c in range(3):
+                            Tm[1, k, c] = V[io, p, k, c]
+                else:
+                    io = 4  # al
+                    il = 5  # ac
+                    for k in range(K1):
+                        Tm[0, k, 0] = V[5, p, k, 0] + V[4, p, k, 1] * pz - V[4, p, k, 2] * py
+                        Tm[0, k, 1] = V[5, p, k, 1] + V[4, p, k, 2] * px - V[4, p, k, 0] * pz
+                        Tm[0, k, 2] = V[5, p, k, 2] + V[4, p, k, 0] * py - V[4, p, k, 1] * px
+                        for c in range(3):
+                            Tm[1, k, c] = V[4, p, k, c]
+                for k in range(K1):
+                    for c in range(3):
+                        sl = 0.0
+                        so = 0.0
+                        for l in range(k + 1):
+                            m_ = k - l
+                            sl += (R[i, l, 0, c] * Tm[0, m_, 0] + R[i, l, 1, c] * Tm[0, m_, 1]
+                                   + R[i, l, 2, c] * Tm[0, m_, 2])
+                            so += (R[i, l, 0, c] * Tm[1, m_, 0] + R[i, l, 1, c] * Tm[1, m_, 1]
+                                   + R[i, l, 2, c] * Tm[1, m_, 2])
+                        V[il, i, k, c] = sl
+                        V[io, i, k, c] = so
+            if not sym:
+                for v in (2, 3):
+                    for k in range(K1):
+                        for c in range(3):
+                            V[v, i, k, c] = 0.0
+        # bilinear acceleration terms: al += (om_p' × a) ⊛ rate, ac += (vl' × a) ⊛ rate
+        for k in range(K1):
+            s0 = 0.0
+            s1 = 0.0
+            s2 = 0.0
+            t0 = 0.0
+            t1 = 0.0
+            t2 = 0.0
+            for l in range(k + 1):
+                m_ = k - l
+                if sym:
+                    c1 = 0.5 * vj[m_, i]
+                    c2 = 0.5 * wj[m_, i]
+                    s0 += (V[0, i, l, 1] * az - V[0, i, l, 2] * ay) * c1 + (V[2, i, l, 1] * az - V[2, i, l, 2] * ay) * c2
+                    s1 += (V[0, i, l, 2] * ax - V[0, i, l, 0] * az) * c1 + (V[2, i, l, 2] * ax - V[2, i, l, 0] * az) * c2
+                    s2 += (V[0, i, l, 0] * ay - V[0, i, l, 1] * ax) * c1 + (V[2, i, l, 0] * ay - V[2, i, l, 1] * ax) * c2
+                    t0 += (V[1, i, l, 1] * az - V[1, i, l, 2] * ay) * c1 + (V[3, i, l, 1] * az - V[3, i, l, 2] * ay) * c2
+                    t1 += (V[1, i, l, 2] * ax - V[1, i, l, 0] * az) * c1 + (V[3, i, l, 2] * ax - V[3, i, l, 0] * az) * c2
+                    t2 += (V[1, i, l, 0] * ay - V[1, i, l, 1] * ax) * c1 + (V[3, i, l, 0] * ay - V[3, i, l, 1] * ax) * c2
+                else:
+                    c1 = wj[m_, i]
+                    s0 += (V[0, i, l, 1] * az - V[0, i, l, 2] * ay) * c1
+                    s1 += (V[0, i, l, 2] * ax - V[0, i, l, 0] * az) * c1
+                    s2 += (V[0, i, l, 0] * ay - V[0, i, l, 1] * ax) * c1
+                    t0 += (V[1, i, l, 1] * az - V[1, i, l, 2] * ay) * c1
+                    t1 += (V[1, i, l, 2] * ax - V[1, i, l, 0] * az) * c1
+                    t2 += (V[1, i, l, 0] * ay - V[1, i, l, 1] * ax) * c1
+            V[4, i, k, 0] += s0 + ax * aj[k, i]
+            V[4, i, k, 1] += s1 + ay * aj[k, i]
+            V[4, i, k, 2] += s2 + az * aj[k, i]
+            V[5, i, k, 0] += t0
+            V[5, i, k, 1] += t1
+            V[5, i, k, 2] += t2
+        for k in range(K1):
+            V[0, i, k, 0] += ax * wj[k, i]
+            V[0, i, k, 1] += ay * wj[k, i]
+            V[0, i, k, 2] += az * wj[k, i]
+            if sym:
+                V[2, i, k, 0] += ax * vj[k, i]
+                V[2, i, k, 1] += ay * vj[k, i]
+                V[2, i, k, 2] += az * vj[k, i]
+        # body inertia about the joint origin
+        m = tree.mass[i]
+        cx = tree.com[i, 0]
+        cy = tree.com[i, 1]
+        cz = tree.com[i, 2]
+        hx = m * cx
+        hy = m * cy
+        hz = m * cz
+        c2 = cx * cx + cy * cy + cz * cz
+        ixx = tree.Ic[i, 0, 0] + m * (c2 - cx * cx)
+        iyy = tree.Ic[i, 1, 1] + m * (c2 - cy * cy)
+        izz = tree.Ic[i, 2, 2] + m * (c2 - cz * cz)
+        ixy = tree.Ic[i, 0, 1] - m * cx * cy
+        ixz = tree.Ic[i, 0, 2] - m * cx * cz
+        iyz = tree.Ic[i, 1, 2] - m * cy * cz
+        ob = 2 if sym else 0
+        vb = 3 if sym else 1
+        sc = 0.5 if sym else 1.0
+        for k in range(K1):
+            # b = ac + sym(om × vl)
+            b0 = V[5, i, k, 0]
+            b1 = V[5, i, k, 1]
+            b2 = V[5, i, k, 2]
+            for l in range(k + 1):
+                m_ = k - l
+                b0 += sc * (V[0, i, l, 1] * V[vb, i, m_, 2] - V[0, i, l, 2] * V[vb, i, m_, 1])
+                b1 += sc * (V[0, i, l, 2] * V[vb, i, m_, 0] - V[0, i, l, 0] * V[vb, i, m_, 2])
+                b2 += sc * (V[0, i, l, 0] * V[vb, i, m_, 1] - V[0, i, l, 1] * V[vb, i, m_, 0])
+                if sym:
+                    b0 += 0.5 * (V[2, i, l, 1] * V[1, i, m_, 2] - V[2, i, l, 2] * V[1, i, m_, 1])
+                    b1 += 0.5 * (V[2, i, l, 2] * V[1, i, m_, 0] - V[2, i, l, 0] * V[1, i, m_, 2])
+                    b2 += 0.5 * (V[2, i, l, 0] * V[1, i, m_, 1] - V[2, i, l, 1] * V[1, i, m_, 0])
+            a0 = V[4, i, k, 0]
+            a1 = V[4, i, k, 1]
+            a2 = V[4, i, k, 2]
+            V[7, i, k, 0] = m * b0 + a1 * hz - a2 * hy
+            V[7, i, k, 1] = m * b1 + a2 * hx - a0 * hz
+            V[7, i, k, 2] = m * b2 + a0 * hy - a1 * hx
+            V[8, i, k, 0] = (hy * b2 - hz * b1) + ixx * a0 + ixy * a1 + ixz * a2
+            V[8, i, k, 1] = (hz * b0 - hx * b2) + ixy * a0 + iyy * a1 + iyz * a2
+            V[8, i, k, 2] = (hx * b1 - hy * b0) + ixz * a0 + iyz * a1 + izz * a2
+        # ω × (ω × h) and ω × I ω, symmetrised: Tm[2] = ob × h, Tm[3] = I ob
+        for sset in range(nsets):
+            oa = 0 if sset == 0 else 2
+            obb = ob if sset == 0 else 0
+            for k in range(K1):
+                w0 = V[obb, i, k, 0]
+                w1 = V[obb, i, k, 1]
+                w2 = V[obb, i, k, 2]
+                Tm[2, k, 0] = w1 * hz - w2 * hy
+                Tm[2, k, 1] = w2 * hx - w0 * hz
+                Tm[2, k, 2] = w0 * hy - w1 * hx
+                Tm[3, k, 0] = ixx * w0 + ixy * w1 + ixz * w2
+                Tm[3, k, 1] = ixy * w0 + iyy * w1 + iyz * w2
+                Tm[3, k, 2] = ixz * w0 + iyz * w1 + izz * w2
+            for k in range(K1):
+                f0 = 0.0
+                f1 = 0.0
+                f2 = 0.0
+                n0 = 0.0
+                n1 = 0.0
+                n2 = 0.0
+                for l in range(k + 1):
+                    m_ = k - l
+                    x0 = V[oa, i, l, 0]
+                    x1 = V[oa, i, l, 1]
+                    x2 = V[oa, i, l, 2]
+                    f0 += x1 * Tm[2, m_, 2] - x2 * Tm[2, m_, 1]
+                    f1 += x2 * Tm[2, m_, 0] - x0 * Tm[2, m_, 2]
+                    f2 += x0 * Tm[2, m_, 1] - x1 * Tm[2, m_, 0]
+                    n0 += x1 * Tm[3, m_, 2] - x2 * Tm[3, m_, 1]
+                    n1 += x2 * Tm[3, m_, 0] - x0 * Tm[3, m_, 2]
+                    n2 += x0 * Tm[3, m_, 1] - x1 * Tm[3, m_, 0]
+                V[7, i, k, 0] += sc * f0
+                V[7, i, k, 1] += sc * f1
+                V[7, i, k, 2] += sc * f2
+                V[8, i, k, 0] += sc * n0
+                V[8, i, k, 1] += sc * n1
+                V[8, i, k, 2] += sc * n2
+    # backward pass
+    for i in range(n - 1, -1, -1):
+        ax = tree.axis[i, 0]
+        ay = tree.axis[i, 1]
+        az = tree.axis[i, 2]
+        for k in range(K1):
+            out[k, i] = ax * V[8, i, k, 0] + ay * V[8, i, k, 1] + az * V[8, i, k, 2]
+        p = par[i]
+        if p >= 0:
+            px = tree.p0[i, 0]
+            py = tree.p0[i, 1]
+            pz = tree.p0[i, 2]
+            for k in range(K1):
+                F0 = 0.0
+                F1 = 0.0
+                F2 = 0.0
+                N0 = 0.0
+                N1 = 0.0
+                N2 = 0.0
+                for l in range(k + 1):
+                    m_ = k - l
+                    for c in range(3):
+                        F0 += R[i, l, 0, c] * V[7, i, m_, c]
+                        F1 += R[i, l, 1, c] * V[7, i, m_, c]
+                        F2 += R[i, l, 2, c] * V[7, i, m_, c]
+                        N0 += R[i, l, 0, c] * V[8, i, m_, c]
+                        N1 += R[i, l, 1, c] * V[8, i, m_, c]
+                        N2 += R[i, l, 2, c] * V[8, i, m_, c]
+                V[7, p, k, 0] += F0
+                V[7, p, k, 1] += F1
+                V[7, p, k, 2] += F2
+                V[8, p, k, 0] += N0 + py * F2 - pz * F1
+                V[8, p, k, 1] += N1 + pz * F0 - px * F2
+                V[8, p, k, 2] += N2 + px * F1 - py * F0
+    return out

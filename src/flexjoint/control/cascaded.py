@@ -7,8 +7,9 @@ Implements SPEC §2–§3 (Remark 4) exactly, at every sample k (period T):
 3. M q⃛ = τ̇ − (∂RNEA/∂q) q̇ − (∂RNEA/∂q̇) q̈            (order-1 rbd.rnea_jet, same factor)
 4. e_q⁽ⁱ⁾ = q_d⁽ⁱ⁾ − q⁽ⁱ⁾, v_q⁽ⁱ⁾ = q_d⁽ⁱ⁺¹⁾ + Λe_q⁽ⁱ⁾, s_q⁽ⁱ⁾ = e_q⁽ⁱ⁺¹⁾ + Λe_q⁽ⁱ⁾
 5. (22) τ_d = s_m F(q, q̇, v_q, v̇_q) + K_q s_q, F = M a + C(q,w) v + g (Slotine–Li)
-6. τ̇_d, τ̈_d exact by Taylor-mode jets of F along (q, q̇, v_q, v̇_q)(t) (rbd.slotine_li_jet,
-   order 2); (23) θ_d⁽ⁱ⁾ = q_d⁽ⁱ⁾ + K⁻¹τ_d⁽ⁱ⁾
+6. τ̇_d, τ̈_d exact by Taylor-mode jets of F along (q, q̇, v_q, v̇_q)(t) (order 2; the math of
+   rbd.slotine_li_jet, evaluated by the fused local kernel base.fused_jet for speed);
+   (23) θ_d⁽ⁱ⁾ = q_d⁽ⁱ⁾ + K⁻¹τ_d⁽ⁱ⁾
 7. e_θ = θ_d − θ, ė_θ = θ̇_d − θ̇, s_θ = ė_θ + Λe_θ, v̇_θ = θ̈_d + Λė_θ, e_τ = τ_d − τ,
    ė_τ = τ̇_d − τ̇
 8. φ ← φ + T s_θ (17); friction observer; (16)
@@ -59,6 +60,8 @@ from .base import (
     _check_choice,
     _check_scalar,
     default_cascaded_gains,
+    fused_jet,
+    fused_jet_work_size,
     lugre_compensation,
     resolve_cascaded_gains,
     saturate_phi,
@@ -116,13 +119,14 @@ def _chol_solve(L, b, out):
 
 
 @njit(cache=True)
-def link_signals(tree, K, lam, meas, ref, exact, D, W5, LW):
+def link_signals(tree, K, lam, meas, ref, exact, D, W5, LW, J2, JW):
     """Steps 1–4 of SPEC §3 into D (q…q⃛, e_q⁽⁰⁻³⁾, v_q⁽⁰⁻³⁾, s_q⁽⁰⁻²⁾) and the jets into W5.
 
     W5[0..3] are the order-2 jets (q, w = q̇, v = v_q, a = v̇_q) for rbd's ``*_jet`` kernels.
-    q̈ and q⃛ share one CRBA + Cholesky factor (LW[0:n] = M, then its factor; LW[n:n+8] holds the
-    order-1 jets (q, q̇), (q̇, q̈), (q̈, 0) and the RNEA jet for q⃛, SPEC §3.3, as
-    rbd.link_jerk does). With ``exact = False`` q̈ = q⃛ = 0 are not computed.
+    q̈ and q⃛ share one CRBA + Cholesky factor (LW (n, n) = M, then its factor); J2 (4, 2, n)
+    holds the order-1 jets (q, q̇), (q̇, q̈), (q̈, 0) and the RNEA jet for q⃛, SPEC §3.3, as
+    rbd.link_jerk does (jet by :func:`base.fused_jet` with work JW). With ``exact = False``
+    q̈ = q⃛ = 0 are not computed.
     """
     n = K.shape[0]
     th = meas[0]
@@ -138,17 +142,17 @@ def link_signals(tree, K, lam, meas, ref, exact, D, W5, LW):
         q[i] = th[i] - tau[i] / K[i]
         dq[i] = dth[i] - dtau[i] / K[i]
     if exact:
-        M = LW[0:n]
+        M = LW
         rbd.crba_into(tree, q, M)
         _chol_factor(M)
         rbd.bias_into(tree, q, dq, tmp)
         for i in range(n):
             tmp[i] = tau[i] - tmp[i]
         _chol_solve(M, tmp, ddq)
-        qj = LW[n:n + 2]
-        vj = LW[n + 2:n + 4]
-        aj = LW[n + 4:n + 6]
-        tj = LW[n + 6:n + 8]
+        qj = J2[0]
+        vj = J2[1]
+        aj = J2[2]
+        tj = J2[3]
         for i in range(n):
             qj[0, i] = q[i]
             qj[1, i] = dq[i]
@@ -156,7 +160,7 @@ def link_signals(tree, K, lam, meas, ref, exact, D, W5, LW):
             vj[1, i] = ddq[i]
             aj[0, i] = ddq[i]
             aj[1, i] = 0.0
-        rbd.rnea_jet_into(tree, qj, vj, aj, tj)
+        fused_jet(tree, qj, vj, vj, aj, False, tj, JW)
         for i in range(n):
             tmp[i] = dtau[i] - tj[1, i]
         _chol_solve(M, tmp, d3q)
@@ -197,15 +201,15 @@ def link_signals(tree, K, lam, meas, ref, exact, D, W5, LW):
 
 
 @njit(cache=True)
-def _cascaded_signals(tree, P, opt, meas, ref, X, D, W5, LW, commit):
+def _cascaded_signals(tree, P, opt, meas, ref, X, D, W5, LW, J2, J1, JW, commit):
     """Steps 1–6: q…q⃛, errors, τ_d⁽⁰⁻²⁾ and θ_d⁽⁰⁻²⁾ into D (numerical mode: uses/updates X)."""
     n = P.shape[1]
     K = P[_K]
     exact = opt[_DER] == 0.0
-    link_signals(tree, K, P[_LAM], meas, ref, exact, D, W5, LW)
+    link_signals(tree, K, P[_LAM], meas, ref, exact, D, W5, LW, J2, JW)
     ms = opt[_MS]
     if exact:
-        rbd.slotine_li_jet_into(tree, W5[0], W5[1], W5[2], W5[3], W5[4])
+        fused_jet(tree, W5[0], W5[1], W5[2], W5[3], True, W5[4], JW)
         for i in range(n):
             kq = P[_KQ, i]
             D[D_TD0, i] = ms * W5[4, 0, i] + kq * D[D_S0, i]
@@ -213,12 +217,15 @@ def _cascaded_signals(tree, P, opt, meas, ref, X, D, W5, LW, commit):
             D[D_TD2, i] = ms * 2.0 * W5[4, 2, i] + kq * D[D_S2, i]
     else:
         # order-0 jet only
-        rbd.slotine_li_jet_into(tree, W5[0, 0:1], W5[1, 0:1], W5[2, 0:1], W5[3, 0:1], W5[4, 0:1])
+        for k in range(5):
+            for i in range(n):
+                J1[k, 0, i] = W5[k, 0, i]
+        fused_jet(tree, J1[0], J1[1], J1[2], J1[3], True, J1[4], JW)
         T = opt[_T]
         a = opt[_ALPHA]
         first = X[X_CNT, 0] == 0.0
         for i in range(n):
-            td = ms * W5[4, 0, i] + P[_KQ, i] * D[D_S0, i]
+            td = ms * J1[4, 0, i] + P[_KQ, i] * D[D_S0, i]
             D[D_TD0, i] = td
             if first:
                 y1 = 0.0
@@ -245,10 +252,10 @@ def _cascaded_signals(tree, P, opt, meas, ref, X, D, W5, LW, commit):
 
 
 @njit(cache=True)
-def _cascaded_step(tree, P, fp, opt, meas, ref, X, D, W5, LW, I):
+def _cascaded_step(tree, P, fp, opt, meas, ref, X, D, W5, LW, J2, J1, JW, I):
     """One sample of Controller 2 (SPEC §3 steps 1–8); u into D[D_U], internals into I."""
     n = P.shape[1]
-    _cascaded_signals(tree, P, opt, meas, ref, X, D, W5, LW, True)
+    _cascaded_signals(tree, P, opt, meas, ref, X, D, W5, LW, J2, J1, JW, True)
     th = meas[0]
     tau = meas[1]
     dth = meas[2]
@@ -310,8 +317,9 @@ def _cascaded_entry(buf, ints, meas, ref):
     n = ints[0]
     _cascaded_step(unpack_tree(buf, ints), seg2(buf, ints, 7, 10, n), seg2(buf, ints, 8, 7, n),
                    seg1(buf, ints, 9, 9), meas, ref, seg2(buf, ints, 10, 6, n),
-                   seg2(buf, ints, 11, N_D, n), seg3(buf, ints, 12, 5, 3, n), seg2(buf, ints, 14, n + 8, n),
-                   seg2(buf, ints, 13, 10, n))
+                   seg2(buf, ints, 11, N_D, n), seg3(buf, ints, 12, 5, 3, n), seg2(buf, ints, 14, n, n),
+                   seg3(buf, ints, 16, 4, 2, n), seg3(buf, ints, 17, 5, 1, n),
+                   seg1(buf, ints, 15, ints[2 + n + 15] - ints[1 + n + 15]), seg2(buf, ints, 13, 10, n))
 
 
 class CascadedController(Controller):
@@ -375,10 +383,11 @@ class CascadedController(Controller):
         n = self.n
         self._pk = Packed(model.tree, [("P", (10, n)), ("fp", (7, n)), ("opt", (9,)), ("X", (6, n)),
                                        ("D", (N_D, n)), ("W5", (5, 3, n)), ("I", (10, n)),
-                                       ("LW", (n + 8, n))])
+                                       ("LW", (n, n)), ("JW", (fused_jet_work_size(n),)),
+                                       ("J2", (4, 2, n)), ("J1", (5, 1, n)), ("end", (1,))])
         V = self._pk.views
         self._P, self._X, self._D, self._W5, self._opt = V["P"], V["X"], V["D"], V["W5"], V["opt"]
-        self._LW = V["LW"]
+        self._LW, self._J2, self._J1, self._JW = V["LW"], V["J2"], V["J1"], V["JW"]
         self._P[...] = np.stack([
             np.asarray(model.J, float), np.asarray(model.K, float), g.k_I, g.k_P, g.k_D, g.k_T,
             g.k_S, g.k_q, g.lam, np.full(n, self.eps)])
@@ -425,7 +434,8 @@ class CascadedController(Controller):
         W5 = np.zeros_like(self._W5)
         X = self._X.copy()
         _cascaded_signals(self.tree, self._P, self._opt, as_measurement_buffer(measurement, self.n),
-                          np.ascontiguousarray(reference, float), X, D, W5, np.zeros_like(self._LW), False)
+                          np.ascontiguousarray(reference, float), X, D, W5, np.zeros_like(self._LW),
+                          np.zeros_like(self._J2), np.zeros_like(self._J1), np.zeros_like(self._JW), False)
         return _signals_dict(D)
 
     def describe(self) -> dict:

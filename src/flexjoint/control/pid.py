@@ -4,9 +4,9 @@ r"""Controller 1: motor-side PID with LuGre friction compensation (baseline, SPE
     u = k_P e_θ + k_I ∫e_θ dt + k_D ė_θ + g(q_d) + s_f τ̂_f,   e_θ = θ_d − θ,  ė_θ = θ̇_d − θ̇
 
 No link-side feedback (no use of τ except inside the friction model's h_z and Ψ). θ̇_d is the
-exact time derivative of θ_d along the reference (ġ by a first-order Taylor-mode RNEA jet of
-g(q_d(t)), rbd.rnea_jet with zero velocity/acceleration curves), so ė_θ is the true error rate
-(using q̇_d alone would leave a velocity error K⁻¹ġ on the moving gravity-loaded joints).
+exact time derivative of θ_d along the reference: ġ by a first-order Taylor-mode RNEA jet of
+g(q_d(t)) with zero velocity/acceleration curves (base.fused_jet, = rbd.rnea_jet), so ė_θ is
+the true error rate (q̇_d alone would leave a velocity error K⁻¹ġ on gravity-loaded joints).
 
 Gains: by default :func:`flexjoint.control.gains.pid_gains` with ``m = diag M(q_home)`` and the
 cascaded controller's default gains as the reference (same integrator time constant and
@@ -26,17 +26,19 @@ from typing import Mapping
 import numpy as np
 from numba import njit
 
-from ..robot import rbd
 from . import gains as G
 from .base import (
     Controller,
     Packed,
     _check_scalar,
     default_cascaded_gains,
+    fused_jet,
+    fused_jet_work_size,
     lugre_compensation,
     resolve_cascaded_gains,
     seg1,
     seg2,
+    seg3,
     unpack_tree,
 )
 
@@ -48,8 +50,8 @@ _T, _FRIC, _FS, _OBS = range(4)
 
 
 @njit(cache=True)
-def _pid_step(tree, P, fp, opt, meas, ref, X, W, I, u):
-    """One PID sample. W (8, n) work: rows 0–1 q jet, 2–3 zero jets, 4–5 g jet, 6 τ̂_f, 7 Ψ."""
+def _pid_step(tree, P, fp, opt, meas, ref, X, W, J3, JW, I, u):
+    """One PID sample. W (8, n) work: rows 6 τ̂_f, 7 Ψ; J3 (3, 2, n): q_d jet, zero jet, g jet."""
     n = P.shape[1]
     th = meas[0]
     tau = meas[1]
@@ -57,11 +59,12 @@ def _pid_step(tree, P, fp, opt, meas, ref, X, W, I, u):
     dtau = meas[3]
     T = opt[_T]
     for i in range(n):
-        W[0, i] = ref[0, i]
-        W[1, i] = ref[1, i]
-        W[2, i] = 0.0
-        W[3, i] = 0.0
-    rbd.rnea_jet_into(tree, W[0:2], W[2:4], W[2:4], W[4:6])
+        J3[0, 0, i] = ref[0, i]
+        J3[0, 1, i] = ref[1, i]
+        J3[1, 0, i] = 0.0
+        J3[1, 1, i] = 0.0
+    # g(q_d(t)) and its rate: RNEA jet with zero velocity and acceleration curves
+    fused_jet(tree, J3[0], J3[1], J3[1], J3[1], False, J3[2], JW)
     if opt[_FRIC] != 0.0:
         lugre_compensation(fp, X[1], dth, tau, T, opt[_OBS], W[6], W[7])
     else:
@@ -69,9 +72,9 @@ def _pid_step(tree, P, fp, opt, meas, ref, X, W, I, u):
             W[6, i] = 0.0
     for i in range(n):
         K = P[_K, i]
-        g = W[4, i]
+        g = J3[2, 0, i]
         thd = ref[0, i] + g / K
-        dthd = ref[1, i] + W[5, i] / K
+        dthd = ref[1, i] + J3[2, 1, i] / K
         eth = thd - th[i]
         deth = dthd - dth[i]
         integ = X[0, i] + T * eth
@@ -93,6 +96,7 @@ def _pid_entry(buf, ints, meas, ref):
     n = ints[0]
     _pid_step(unpack_tree(buf, ints), seg2(buf, ints, 7, 4, n), seg2(buf, ints, 8, 7, n),
               seg1(buf, ints, 9, 4), meas, ref, seg2(buf, ints, 10, 2, n), seg2(buf, ints, 11, 8, n),
+              seg3(buf, ints, 14, 3, 2, n), seg1(buf, ints, 15, ints[2 + n + 15] - ints[1 + n + 15]),
               seg2(buf, ints, 12, 7, n), seg1(buf, ints, 13, n))
 
 
@@ -153,7 +157,8 @@ class PIDController(Controller):
         self.friction_scale = _check_scalar("friction_scale", friction_scale, 0.0)
         self.observer_timing = _check_scalar("observer_timing", observer_timing, 0.0, 1.0)
         self._pk = Packed(model.tree, [("P", (4, n)), ("fp", (7, n)), ("opt", (4,)), ("X", (2, n)),
-                                       ("W", (8, n)), ("I", (7, n)), ("u", (n,))])
+                                       ("W", (8, n)), ("I", (7, n)), ("u", (n,)), ("J3", (3, 2, n)),
+                                       ("JW", (fused_jet_work_size(n),)), ("end", (1,))])
         V = self._pk.views
         self._P, self._X, self._W, self._u, self._opt = V["P"], V["X"], V["W"], V["u"], V["opt"]
         self._P[...] = np.stack([np.asarray(model.K, float), pg.k_P, pg.k_I, pg.k_D])
