@@ -42,9 +42,14 @@ result is exact to rounding for any K (no finite differences). The argument curv
 independent: a velocity jet need not be the derivative of the position jet.
 
 Slotine–Li kernels use the polarisation identity (SPEC §3.5)
-``F = RNEA(q,0,a) + ¼[RNEA(q,w+v,0) − RNEA(q,w−v,0)]``, evaluated *fused* in a single
-Newton–Euler pass with the symmetrised bilinear velocity terms ½[B(w,v) + B(v,w)], which is
-algebraically identical (gravity enters once, through the base acceleration).
+``F = RNEA(q,0,a) + ¼[RNEA(q,w+v,0) − RNEA(q,w−v,0)]``. :func:`slotine_li` runs the three
+plain passes sharing one set of rotations (fastest at K = 0); the jet and regressor kernels
+evaluate it *fused* in a single Newton–Euler pass with the symmetrised bilinear velocity terms
+½[B(w,v) + B(v,w)], which is algebraically identical (gravity enters once, through the base
+acceleration; tests check both forms agree to 1e-10).
+
+Compilation: the kernels are cached (``cache=True``); the first import-and-call on a machine
+compiles everything (about 1 min); afterwards loading from the cache takes well under 1 s.
 
 Hot-path use
 ------------
