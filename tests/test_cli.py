@@ -130,6 +130,14 @@ def test_gains_json_panda_default_and_user_poles(capsys):
     assert kp == pytest.approx([8443, 7268, 7714], rel=0.01)
 
 
+def test_gains_relative_poles(capsys):
+    code, out = _run(capsys, "gains", "--robot", "panda", "--json", "--relative",
+                     "--poles", "-0.01,-0.1,-0.3,-1.6+0.32j,-1.6-0.32j")
+    assert code == 0, out
+    d = json.loads(out)
+    assert "resonance" in d["gains_source"] and d["stable"]
+
+
 @pytest.mark.parametrize("argv,must", [
     (["gains", "--robot", "r2d2"], "r2d2"),
     (["gains", "--poles", "-1,-2"], "5 poles"),

@@ -203,6 +203,9 @@ def gains(
         "5 comma-separated closed-loop poles [rad/s] for pole placement, e.g. '-10,-60,-150,-300+80j,-300-80j'; "
         "once for all joints or repeated once per joint. Default: the robot file's gains (miro3: Table II) or, "
         "without any, the documented pattern w_r*(-0.01, -0.1, -0.3, -1.6±0.32j), w_r = sqrt(K(1/J+1/m)).")),
+    relative: bool = typer.Option(False, "--relative", help=(
+        "--poles are multiples of each joint's resonance w_r = sqrt(K(1/J+1/m)), m = M_ii(q_home) "
+        "(one pattern fits every joint), e.g. '-0.01,-0.1,-0.3,-1.6+0.32j,-1.6-0.32j'.")),
     lam: float = typer.Option(10.0, "--lam", help="Λ [1/s] for --poles."),
     kq: float = typer.Option(5.0, "--kq", help="K_q [Nm s/rad] for --poles."),
     json_out: bool = typer.Option(False, "--json", help="Print JSON."),
@@ -223,11 +226,16 @@ def gains(
         if lam <= 0 or kq <= 0:
             _fail(f"--lam and --kq must be > 0, got {lam}, {kq}")
         P = _parse_poles(poles, model.n)
+        if relative:
+            md = np.diag(M)
+            wr = np.sqrt(np.asarray(model.K) * (1.0 / np.asarray(model.J) + 1.0 / md))
+            P = [[z * wr[i] for z in P[i]] for i in range(model.n)]
         try:
             g = G.place_poles(model.J, model.K, np.diag(M), P, lam=lam, kq=kq)
         except ValueError as e:
             _fail(f"--poles: {_escape(e)}")
-        source = f"pole placement at q_home with the given poles, lam = {lam:g}, k_q = {kq:g}"
+        source = (f"pole placement at q_home with the given poles{' x joint resonance' if relative else ''}, "
+                  f"lam = {lam:g}, k_q = {kq:g}")
     else:
         g, source = default_cascaded_gains(model)
     rep = G.gains_report(model.J, model.K, M, g, model.joint_names)
