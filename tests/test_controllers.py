@@ -306,6 +306,34 @@ def test_adaptive_wrong_parameters_error_decreases_and_estimates_bounded(miro3):
     assert np.all(np.isfinite(g)) and np.max(np.abs(g - pi0)) < 2 * np.max(np.abs(pi0))
 
 
+def test_adaptive_frozen_without_injection_is_cascaded(robot):
+    """adaptation=False, friction_injection=0: τ̂_f = σ₀ẑ − σ₁Ψẑ + σ₂θ̇ and Y_q π = F, i.e. C2."""
+    cv = Curve(robot)
+    a = make_controller("adaptive", robot, adaptation=False, friction_injection=0.0)
+    c = make_controller("cascaded", robot)
+    for k in range(20):
+        t = 0.3 + k / 3000.0
+        m, r = cv.measurement(t), cv.reference(t)
+        ua, uc = a.step(t, m, r), c.step(t, m, r)
+        assert _rel(ua, uc) < 1e-9
+        assert _rel(a.internals["tau_f_hat"], c.internals["tau_f_hat"]) < 1e-9
+
+
+@pytest.mark.slow
+def test_adaptive_paper_law_unstable_with_filtered_velocity(miro3):
+    """Documents a finding: the paper's observer injection + 200 Hz velocity filter is unstable."""
+    from dataclasses import replace
+
+    S = replace(get_scenario("paper").sensors, encoder_quantum=0.0, torque_noise_std=0.0, torque_quantum=0.0)
+    plant = Plant(miro3)
+    out = {}
+    for inj in (1.0, 0.0):
+        c = make_controller("adaptive", miro3, adaptation=False, friction_injection=inj)
+        res = simulate(plant, c, periodic(miro3.q_home), 3.0, sensors=S)
+        out[inj] = np.rad2deg(np.abs(res.signals["e_theta"][6000:]).max())
+    assert out[1.0] > 0.1 and out[0.0] < 0.01, out
+
+
 @pytest.mark.slow
 def test_adaptive_wrong_parameters_long_run(miro3):
     c = make_controller("adaptive", miro3, init_scale=1.3)

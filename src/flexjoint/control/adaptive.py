@@ -26,6 +26,15 @@ nominal parameters and floor f_i = 0.01·m_b·(0.1 m)^k for a parameter of body 
 factors (k = 0 mass, 1 first moment, 2 inertia). ``describe()["projection"]`` says what is
 active. (τ̂̇_d uses the unprojected γ̂̇_q; at an active bound the two differ.)
 
+Option ``friction_injection`` (ι ∈ [0, 1], default 1 = the paper/SPEC law): scales the ŝ_θ
+injection of the observers and of τ̂_f, i.e. ẑ̇₀ = θ̇ − Ψẑ₀ + ιŝ_θ, ẑ̇₁ = θ̇ − Ψẑ₁ − ιΨŝ_θ,
+τ̂_f = Φ̂₀ẑ₀ − Φ̂₁Ψẑ₁ + Φ̂₂(θ̇ + ιŝ_θ) (ι = 1: θ̇ + ŝ_θ = v̂_θ), and Y₂ likewise. Why: the
+injection adds Φ₀ (≈ σ₀ = 5000 Nm/rad on miro3 joints 2–3) to K_I and Φ₂ to K_D; with the
+*filtered* velocity of the ``paper`` scenario (200 Hz low-pass) the loop is then unstable on
+joints 2–3 even with adaptation frozen (|e_θ| grows from 1e-9° to a ±200 Nm limit cycle within
+~1.5 s; with exact derivatives it is stable, as the proof says). ι = 0 gives the stable
+certainty-equivalence form (and with ``adaptation=False`` exactly Controller 2's law).
+
 Limits (SPEC §4): Theorem 2 assumes constant parameters; Ψ ≥ 0 only, so z̃ → 0 needs motion; q̈
 and q⃛ come from the nominal rigid-body model (not from γ̂_q). ``e_theta`` is relative to θ̂_d.
 
@@ -76,7 +85,7 @@ TABLE3 = {"gamma_theta": 2.0, "gamma_q": 2.0, "gamma_0": 1000.0, "gamma_1": 1000
 # P rows
 _J, _K, _KI, _KP, _KD, _KT, _KS, _KQ, _LAM, _EPS, _GT, _G0, _G1, _G2 = range(14)
 # opt
-_T, _GQ, _SAT, _FRIC, _PROJ, _GPROJ, _ADAPT = range(7)
+_T, _GQ, _SAT, _FRIC, _PROJ, _GPROJ, _ADAPT, _INJ = range(8)
 # X rows: state, then lower and upper bounds of rows 3..6
 X_PHI, X_Z0, X_Z1, X_JH, X_P0, X_P1, X_P2 = range(7)
 X_LO = 7
@@ -172,11 +181,13 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I)
         psi = 0.0
         if fric:
             psi = lugre_psi(fp, i, dth[i], tau[i])
-            z0 = zstep(X[X_Z0, i], dth[i] + sth, psi, T)
-            z1 = zstep(X[X_Z1, i], dth[i] - psi * sth, psi, T)
+            si = opt[_INJ] * sth
+            z0 = zstep(X[X_Z0, i], dth[i] + si, psi, T)
+            z1 = zstep(X[X_Z1, i], dth[i] - psi * si, psi, T)
             X[X_Z0, i] = z0
             X[X_Z1, i] = z1
-            tf = X[X_P0, i] * z0 - X[X_P1, i] * psi * z1 + X[X_P2, i] * vth
+            vf = dth[i] + si  # = v̂_θ for injection 1 (paper), θ̇ for 0
+            tf = X[X_P0, i] * z0 - X[X_P1, i] * psi * z1 + X[X_P2, i] * vf
         D[D_U, i] = (Jh * dvth + P[_KI, i] * S + P[_KP, i] * eth + P[_KD, i] * deth
                      + P[_KT, i] / K * etau + P[_KS, i] / K * detau + D[D_TD0, i] + tf)
         if adapt:
@@ -188,7 +199,7 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I)
             if fric:
                 a0 = X[X_P0, i] + T * P[_G0, i] * X[X_Z0, i] * w
                 a1 = X[X_P1, i] - T * P[_G1, i] * psi * X[X_Z1, i] * w
-                a2 = X[X_P2, i] + T * P[_G2, i] * vth * w
+                a2 = X[X_P2, i] + T * P[_G2, i] * (dth[i] + opt[_INJ] * sth) * w
                 if proj:
                     a0 = _clip(a0, X[X_LO + 1, i], X[X_HI + 1, i])
                     a1 = _clip(a1, X[X_LO + 2, i], X[X_HI + 2, i])
@@ -224,7 +235,7 @@ def _adaptive_entry(buf, ints, meas, ref):
     n = ints[0]
     p = 10 * n
     _adaptive_step(unpack_tree(buf, ints), seg2(buf, ints, 7, 14, n), seg2(buf, ints, 8, 7, n),
-                   seg1(buf, ints, 9, 7), meas, ref, seg2(buf, ints, 10, 15, n), seg2(buf, ints, 11, 5, p),
+                   seg1(buf, ints, 9, 8), meas, ref, seg2(buf, ints, 10, 15, n), seg2(buf, ints, 11, 5, p),
                    seg2(buf, ints, 12, N_D, n), seg3(buf, ints, 13, 5, 3, n), seg2(buf, ints, 16, n, n),
                    seg3(buf, ints, 18, 4, 2, n), seg1(buf, ints, 17, ints[2 + n + 17] - ints[1 + n + 17]),
                    seg3(buf, ints, 14, 3, n, p),
@@ -266,17 +277,20 @@ class AdaptiveController(Controller):
     friction_compensation : bool
         Use τ̂_f (37) and adapt Φ̂.
     eps, saturation : as :class:`CascadedController`.
+    friction_injection : float in [0, 1]
+        Scale ι of the ŝ_θ injection in the friction observers and τ̂_f (module docstring;
+        1 = paper law, 0 = stable under filtered velocity).
     """
 
     name = "adaptive"
     OPTIONS = ("rate_hz", "gamma_theta", "gamma_q", "gamma_0", "gamma_1", "gamma_2", "init_scale",
                "estimate_bounds", "gamma_q_bound", "adaptation", "friction_compensation", "eps",
-               "saturation")
+               "saturation", "friction_injection")
 
     def __init__(self, model, gains=None, *, rate_hz=3000.0, gamma_theta=2.0, gamma_q=2.0,
                  gamma_0=1000.0, gamma_1=1000.0, gamma_2=1000.0, init_scale=1.0,
                  estimate_bounds=(0.05, 20.0), gamma_q_bound=None, adaptation=True,
-                 friction_compensation=True, eps=np.inf, saturation="paper"):
+                 friction_compensation=True, eps=np.inf, saturation="paper", friction_injection=1.0):
         super().__init__(model, rate_hz)
         n = self.n
         if gains is None:
@@ -311,6 +325,7 @@ class AdaptiveController(Controller):
         self.gamma_q_bound = (None if gamma_q_bound is None else
                               _check_scalar("gamma_q_bound", gamma_q_bound, 0.0, lo_open=True))
         self.adaptation = bool(adaptation)
+        self.friction_injection = _check_scalar("friction_injection", friction_injection, 0.0, 1.0)
         self.friction_compensation = bool(friction_compensation)
         self.eps = _check_scalar("eps", eps, 0.0, lo_open=True, allow_inf=True)
         if saturation not in ("paper", "smooth"):
@@ -323,7 +338,7 @@ class AdaptiveController(Controller):
                         "Phi1": fr.sigma1.copy(), "Phi2": fr.sigma2.copy(),
                         "gamma_q": rbd.tree_params(model.tree)}
         p = 10 * n
-        self._pk = Packed(model.tree, [("P", (14, n)), ("fp", (7, n)), ("opt", (7,)), ("X", (15, n)),
+        self._pk = Packed(model.tree, [("P", (14, n)), ("fp", (7, n)), ("opt", (8,)), ("X", (15, n)),
                                        ("G3", (5, p)), ("D", (N_D, n)), ("W5", (5, 3, n)),
                                        ("Yj", (3, n, p)), ("I", (13, n)), ("LW", (n, n)),
                                        ("JW", (fused_jet_work_size(n),)), ("J2", (4, 2, n)), ("end", (1,))])
@@ -341,7 +356,7 @@ class AdaptiveController(Controller):
         self._opt[...] = [self.T, self.gamma_q, sat_mode, 1.0 if self.friction_compensation else 0.0,
                           0.0 if self.estimate_bounds is None else 1.0,
                           0.0 if self.gamma_q_bound is None else 1.0,
-                          1.0 if self.adaptation else 0.0]
+                          1.0 if self.adaptation else 0.0, self.friction_injection]
         if self.estimate_bounds is not None:
             lo, hi = self.estimate_bounds
             for k, key in enumerate(("J", "Phi0", "Phi1", "Phi2")):
@@ -443,7 +458,8 @@ class AdaptiveController(Controller):
                         "eps": None if np.isinf(self.eps) else self.eps,
                         "saturation": "none (S = phi)" if np.isinf(self.eps) else self.saturation,
                         "estimate_bounds": None if self.estimate_bounds is None else list(self.estimate_bounds),
-                        "gamma_q_bound": self.gamma_q_bound},
+                        "gamma_q_bound": self.gamma_q_bound,
+                        "friction_injection": self.friction_injection},
             "notes": ("SPEC section 4 with corrections: dgamma_q = Gamma_q Y_q^T s_q; "
                       "dz1 = dtheta - Psi z1 - Psi s_theta. Update laws by explicit Euler at T "
                       "(after u), observers by exact exponential steps; q'', q''' from the nominal model."),
