@@ -840,6 +840,28 @@ def forward_dynamics_into(tree, q, v, tau, out):
 
 
 @njit(cache=True)
+def forward_dynamics_ws(tree, q, v, tau, out, ws):
+    """Allocation-free forward dynamics for hot loops; ``ws`` from :func:`fd_workspace`."""
+    n = q.shape[0]
+    W, C, M, b, z = ws
+    _rotations(tree, q, W)
+    _rnea_core(tree, q, v, z, _nl(1), W, b)
+    for i in range(n):
+        for j in range(n):
+            M[i, j] = 0.0
+    _crba_core(tree, W, M, C)
+    for i in range(n):
+        b[i] = tau[i] - b[i]
+    return cholesky_solve_into(M, b, out)
+
+
+@njit(cache=True)
+def fd_workspace(n):
+    """Scratch arrays of :func:`forward_dynamics_ws` for ``n`` joints."""
+    return (np.empty((n, _NW)), np.empty((n, 10)), np.zeros((n, n)), np.empty(n), np.zeros(n))
+
+
+@njit(cache=True)
 def forward_dynamics(tree, q, v, tau):
     """Forward dynamics by CRBA + RNEA bias + Cholesky (faster than ABA for n ≤ 7 here).
 

@@ -35,15 +35,20 @@ V_EPS = 1e-3  # rad/s, smoothing velocity of the Coulomb + viscous model
 def plant_rhs(tree, J, K, fp, fkind, friction_on, x, u, dx):
     """Write ẋ into ``dx`` for state ``x`` and held input ``u`` (see module docstring)."""
     n = J.shape[0]
+    _plant_rhs_ws(tree, J, K, fp, fkind, friction_on, x, u, dx, np.empty(n), np.empty(n), rbd.fd_workspace(n))
+
+
+@njit(cache=True)
+def _plant_rhs_ws(tree, J, K, fp, fkind, friction_on, x, u, dx, tau, ddq, ws):
+    n = J.shape[0]
     theta = x[0:n]
     dtheta = x[n : 2 * n]
     q = x[2 * n : 3 * n]
     dq = x[3 * n : 4 * n]
     z = x[4 * n : 5 * n]
-    tau = np.empty(n)
     for i in range(n):
         tau[i] = K[i] * (theta[i] - q[i])
-    ddq = rbd.forward_dynamics(tree, q, dq, tau)
+    rbd.forward_dynamics_ws(tree, q, dq, tau, ddq, ws)
     for i in range(n):
         tau_f = 0.0
         zd = 0.0
@@ -92,19 +97,28 @@ def plant_step(tree, J, K, fp, fkind, friction_on, x, u, T, n_min):
     k3 = np.empty(N)
     k4 = np.empty(N)
     xt = np.empty(N)
+    n = J.shape[0]
+    tau = np.empty(n)
+    ddq = np.empty(n)
+    ws = rbd.fd_workspace(n)
     for _ in range(m):
-        plant_rhs(tree, J, K, fp, fkind, friction_on, x, u, k1)
+        _plant_rhs_ws(tree, J, K, fp, fkind, friction_on, x, u, k1, tau, ddq, ws)
         for j in range(N):
             xt[j] = x[j] + 0.5 * h * k1[j]
-        plant_rhs(tree, J, K, fp, fkind, friction_on, xt, u, k2)
+        _plant_rhs_ws(tree, J, K, fp, fkind, friction_on, xt, u, k2, tau, ddq, ws)
         for j in range(N):
             xt[j] = x[j] + 0.5 * h * k2[j]
-        plant_rhs(tree, J, K, fp, fkind, friction_on, xt, u, k3)
+        _plant_rhs_ws(tree, J, K, fp, fkind, friction_on, xt, u, k3, tau, ddq, ws)
         for j in range(N):
             xt[j] = x[j] + h * k3[j]
-        plant_rhs(tree, J, K, fp, fkind, friction_on, xt, u, k4)
+        _plant_rhs_ws(tree, J, K, fp, fkind, friction_on, xt, u, k4, tau, ddq, ws)
         for j in range(N):
             x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+    # flush physically meaningless tiny values to zero: a velocity decaying at rest would
+    # otherwise become subnormal, and subnormal arithmetic is ~30x slower on x86
+    for j in range(N):
+        if abs(x[j]) < 1e-150:
+            x[j] = 0.0
     return m
 
 
