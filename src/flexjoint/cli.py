@@ -124,6 +124,29 @@ def reproduce(
 
 
 @app.command()
+def report(
+    out: Path = typer.Argument(..., help="A directory written by `flexjoint reproduce`."),
+    jobs: int = typer.Option(2, "--jobs", "-j", min=1, help="Processes drawing the figures."),
+):
+    """Rebuild figures, summary.json and report.html from the saved runs (no simulation)."""
+    from .experiments.paper import get_experiments
+    from .report.build import build_report
+
+    plan_file = out / "plan.json"
+    if not plan_file.exists():
+        _fail(f"{_escape(plan_file)}: not found; give a directory written by `flexjoint reproduce`")
+    plan = json.loads(plan_file.read_text())
+    prev = {}
+    if (out / "summary.json").exists():
+        prev = json.loads((out / "summary.json").read_text())
+    exps = get_experiments(plan["experiments"])
+    s = build_report(out, exps, plan["mapping"], plan["scenario"], wall_time_s=prev.get("simulation_wall_time_s"),
+                     workers=jobs)
+    console.print(f"Rebuilt {_escape(out / 'report.html')} and {_escape(out / 'summary.json')} from "
+                  f"{len(s['runs'])} saved runs.")
+
+
+@app.command()
 def simulate(
     config: Path = typer.Argument(..., help="Run configuration (TOML), see the README."),
     out: Optional[Path] = typer.Option(None, "--out", help="Output directory (default: runs/<config name>)."),

@@ -13,8 +13,9 @@ Metrics per run (per joint lists):
 Extra metrics (``Experiment.extra_metrics``):
 
 - ``step_oscillation`` (fig3): the τ₁ oscillation after the step: with τ_ss the mean of τ₁ over
-  the last 0.2 s of the run, the RMS and the peak of |τ₁ − τ_ss| over 4.0–4.4 s [Nm], and the
-  number of zero crossings of τ₁ − τ_ss there (fewer = better damped).
+  the last 0.2 s of the run, the RMS and the peak of |τ₁ − τ_ss| over 4.0–4.4 s [Nm], the
+  number of sign changes of τ₁ − τ_ss there (ignoring |·| < 0.5 Nm; fewer = better damped) and
+  the settling time after the step: the last time |τ₁ − τ_ss| > 1 Nm, minus 4 s.
 - ``torque_ripple`` (fig9): RMS of τ minus its 50 ms centred moving average over the window
   [Nm], per joint: the oscillatory part of the link torque.
 - ``estimates`` (fig7): first and last values of Φ̂₀, Φ̂₁, Φ̂₂ per joint (if logged).
@@ -96,11 +97,14 @@ def _step_oscillation(result, w):
     if not np.any(osc) or t[-1] < 4.4:
         return {}
     d = tau[osc] - np.mean(tau[ss])
-    sgn = np.sign(d[np.abs(d) > 1e-3])
+    sgn = np.sign(d[np.abs(d) > 0.5])
+    outside = np.flatnonzero(np.abs(d) > 1.0)
+    settle = float(t[osc][outside[-1]] - 4.0) if outside.size else 0.0
     return {
         "tau1_osc_rms_Nm": float(np.sqrt(np.mean(d**2))),
         "tau1_osc_peak_Nm": float(np.max(np.abs(d))),
         "tau1_zero_crossings": int(np.sum(sgn[1:] != sgn[:-1])) if sgn.size > 1 else 0,
+        "tau1_settling_time_s": settle,
     }
 
 

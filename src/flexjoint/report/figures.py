@@ -79,7 +79,8 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "") -> list[Path
     nrows = max(len(p.joints) for p in fig.panels)
     ncols = len(fig.panels) + (1 if fig.rmse_bars else 0)
     width = [3.0] * len(fig.panels) + ([1.0] if fig.rmse_bars else [])
-    f, axes = plt.subplots(nrows, ncols, figsize=(4.2 * len(fig.panels) + (2.2 if fig.rmse_bars else 0), 2.3 * nrows + 0.9),
+    width_in = max(7.0, 4.2 * len(fig.panels) + (2.2 if fig.rmse_bars else 0))
+    f, axes = plt.subplots(nrows, ncols, figsize=(width_in, 2.3 * nrows + 0.9),
                            squeeze=False, gridspec_kw={"width_ratios": width})
     keys = [rs.key for rs, _ in runs]
     colors = run_colors(keys, [rs.controller for rs, _ in runs])

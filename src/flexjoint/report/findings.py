@@ -52,9 +52,13 @@ def _f_step(summary):
     if p is None or c is None or "tau1_osc_rms_Nm" not in p or "tau1_osc_rms_Nm" not in c:
         return {"id": "step_damping", "claim": claim, "holds": None, "evidence": "fig3 runs missing, not ok or too short"}
     holds = c["tau1_osc_rms_Nm"] < p["tau1_osc_rms_Nm"]
-    ev = (f"RMS of τ₁ − τ₁,ss over 4.0–4.4 s: PID {p['tau1_osc_rms_Nm']:.3g} Nm (peak {p['tau1_osc_peak_Nm']:.3g}, "
-          f"{p['tau1_zero_crossings']} zero crossings), cascaded {c['tau1_osc_rms_Nm']:.3g} Nm (peak "
-          f"{c['tau1_osc_peak_Nm']:.3g}, {c['tau1_zero_crossings']} zero crossings).")
+    if "tau1_settling_time_s" in c and "tau1_settling_time_s" in p:
+        holds = holds and c["tau1_settling_time_s"] < p["tau1_settling_time_s"]
+    ev = (f"τ₁ − τ₁,ss over 4.0–4.4 s: PID RMS {p['tau1_osc_rms_Nm']:.3g} Nm, peak {p['tau1_osc_peak_Nm']:.3g} Nm, "
+          f"{p['tau1_zero_crossings']} sign changes, settles (within 1 Nm) after {p.get('tau1_settling_time_s', float('nan')) * 1e3:.0f} ms; "
+          f"cascaded RMS {c['tau1_osc_rms_Nm']:.3g} Nm, peak {c['tau1_osc_peak_Nm']:.3g} Nm, "
+          f"{c['tau1_zero_crossings']} sign changes, settles after {c.get('tau1_settling_time_s', float('nan')) * 1e3:.0f} ms. "
+          "Holds = smaller RMS and shorter settling.")
     return {"id": "step_damping", "claim": claim, "holds": bool(holds), "evidence": ev}
 
 
