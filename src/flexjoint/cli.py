@@ -141,7 +141,7 @@ def report(
         prev = json.loads((out / "summary.json").read_text())
     exps = get_experiments(plan["experiments"])
     s = build_report(out, exps, plan["mapping"], plan["scenario"], wall_time_s=prev.get("simulation_wall_time_s"),
-                     workers=jobs)
+                     workers=jobs, total_wall_time_s=prev.get("wall_time_s"))
     console.print(f"Rebuilt {_escape(out / 'report.html')} and {_escape(out / 'summary.json')} from "
                   f"{len(s['runs'])} saved runs.")
 

@@ -233,7 +233,8 @@ pre{white-space:pre-wrap;font-size:80%;background:#f6f6f6;padding:6px}code{font-
 
 def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: float | None = None,
                  t_start: float | None = None, title: str = "flexjoint — reproduction of the paper's Sec. V",
-                 findings: bool = True, robot: str = "miro3", workers: int = 1) -> dict:
+                 findings: bool = True, robot: str = "miro3", workers: int = 1,
+                 total_wall_time_s: float | None = None) -> dict:
     """Write ``figures/``, ``summary.json`` and ``report.html`` under ``out_dir``.
 
     Parameters
@@ -272,6 +273,9 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
     summary["software"] = software_versions()
     summary["simulation_wall_time_s"] = wall_time_s
     summary["wall_time_s"] = (time.perf_counter() - t_start) if t_start is not None else wall_time_s
+    if total_wall_time_s is not None:  # a rebuilt report keeps the time of the original command
+        summary["wall_time_s"] = total_wall_time_s
+        summary["report_rebuilt_from_saved_runs"] = True
     summary["figures"] = {k: [str(p.relative_to(out)) for p in v] for k, v in figs.items()}
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
     (out / "report.html").write_text(_html(summary, experiments, figs, runs, scenario, title, robot))

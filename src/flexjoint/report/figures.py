@@ -139,8 +139,8 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "") -> list[Path
             ax.set_xticks(xs, labels, fontsize=8)
             ax.set_ylabel(f"RMSE {sym}{_sub(j + 1)} [{unit}]")
             ax.grid(True, axis="y", lw=0.3, alpha=0.6)
-            if r == 0:
-                ax.set_title(f"{exp.window[0]:g}–{exp.window[1]:g} s", fontsize=8)
+            if r == len(bj) - 1:
+                ax.set_xlabel(f"RMSE over {exp.window[0]:g}–{exp.window[1]:g} s", fontsize=8)
     title = f"{exp.id}: {exp.title}" + (f" — {title_suffix}" if title_suffix else "")
     f.suptitle(title, fontsize=10)
     if handles:
@@ -148,8 +148,8 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "") -> list[Path
                  ncol=min(4, len(handles)), fontsize=8, frameon=False)
     # fixed margins in inches (tight_layout costs ~1 s per figure and is not needed here)
     wi, hi = f.get_size_inches()
-    f.subplots_adjust(left=0.85 / wi, right=1 - 0.15 / wi, top=1 - 0.45 / hi, bottom=(0.95 if handles else 0.6) / hi,
-                      wspace=0.9 / (wi / ncols), hspace=0.45 / (hi / nrows))
+    f.subplots_adjust(left=1.15 / wi, right=1 - 0.15 / wi, top=1 - 0.45 / hi, bottom=(0.95 if handles else 0.6) / hi,
+                      wspace=1.2 / (wi / ncols), hspace=0.45 / (hi / nrows))
     base = out_dir / f"{exp.id}_{fig.name}"
     paths = [base.with_suffix(".png"), base.with_suffix(".svg")]
     f.savefig(paths[0], dpi=110)
