@@ -124,6 +124,41 @@ def test_plain_kernels_match_pinocchio(robot):
                    - pin.computePotentialEnergy(model, data, q)) < TOL
 
 
+def test_aba_matches_pinocchio(robot):
+    model, data, tree = robot
+    n = model.nv
+    rng = np.random.default_rng(11)
+    ws = rbd.fd_workspace(n)
+    wsc = rbd.fd_crba_workspace(n)
+    out = np.empty(n)
+    outc = np.empty(n)
+    for _ in range(10):
+        q, v, tau = (rng.normal(size=n) * 2 for _ in range(3))
+        ref = pin.aba(model, data, q, v, tau)
+        np.testing.assert_allclose(rbd.aba(tree, q, v, tau), ref, rtol=0, atol=TOL)
+        np.testing.assert_allclose(rbd.forward_dynamics_ws(tree, q, v, tau, out, ws), ref,
+                                   rtol=0, atol=TOL)
+        np.testing.assert_allclose(rbd.forward_dynamics_crba_ws(tree, q, v, tau, outc, wsc),
+                                   ref, rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(rbd.forward_dynamics(tree, q, v, tau),
+                                      rbd.aba(tree, q, v, tau))
+
+
+@pytest.mark.parametrize("name", ["miro3", "panda"])
+def test_aba_project_robots(name):
+    fr = pytest.importorskip("flexjoint.robot")
+    robot = fr.load_robot(name)
+    model = robot.pin_model
+    data = model.createData()
+    tree = robot.tree
+    n = model.nv
+    rng = np.random.default_rng(12)
+    for _ in range(10):
+        q, v, tau = (rng.normal(size=n) * 2 for _ in range(3))
+        np.testing.assert_allclose(rbd.aba(tree, q, v, tau), pin.aba(model, data, q, v, tau),
+                                   rtol=0, atol=TOL)
+
+
 def test_into_variants(robot):
     model, data, tree = robot
     n = model.nv
