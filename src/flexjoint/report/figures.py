@@ -136,6 +136,9 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "") -> list[Path
             for x, v in zip(xs, vals):
                 ax.text(x, 0 if np.isnan(v) else v, "n/a" if np.isnan(v) else f"{v:.3g}", ha="center",
                         va="bottom", fontsize=7)
+            pos = [v for v in vals if np.isfinite(v) and v > 0]
+            if len(pos) > 1 and max(pos) / min(pos) > 30:
+                ax.set_yscale("log")  # very different bars: keep the small ones readable
             ax.set_xticks(xs, labels, fontsize=8)
             ax.set_ylabel(f"RMSE {sym}{_sub(j + 1)} [{unit}]")
             ax.grid(True, axis="y", lw=0.3, alpha=0.6)
