@@ -201,3 +201,19 @@ def test_compiled_loop_equals_python_loop(miro3):
     assert a.meta["compiled_loop"] is False and b.meta["compiled_loop"] is True
     for k in a.signals:
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+@pytest.mark.parametrize("name", ["pid", "cascaded", "adaptive"])
+def test_compiled_loop_equals_python_loop_for_paper_controllers(miro3, name):
+    from flexjoint.control import make_controller
+
+    sc = get_scenario("paper")
+    plant = Plant(sc.plant_model(miro3))
+    traj = periodic(miro3.q_home, duration=0.3)
+    opts = {"monitor": True} if name == "cascaded" else {}
+    a = simulate(plant, make_controller(name, miro3, **opts), traj, 0.3, sensors=sc.sensors, compiled=False)
+    b = simulate(plant, make_controller(name, miro3, **opts), traj, 0.3, sensors=sc.sensors, compiled=True)
+    assert b.meta["compiled_loop"] is True
+    assert set(a.signals) == set(b.signals)
+    for k in a.signals:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)

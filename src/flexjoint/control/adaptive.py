@@ -54,6 +54,8 @@ from typing import Mapping
 import numpy as np
 from numba import njit
 
+from ..sim.loop import advance
+
 from ..robot import rbd
 from ..robot.friction import lugre_psi
 from . import gains as G
@@ -251,6 +253,28 @@ def _vec(name, v, n):
     return a
 
 
+@njit(cache=True)
+def _adaptive_compiled(t, meas, ref, u, state):
+    """Kernel of the compiled loop (:class:`flexjoint.sim.loop.CompiledStep`): same as ``step``."""
+    buf, ints, uv = state
+    _adaptive_entry(buf, ints, meas, ref)
+    for i in range(u.shape[0]):
+        u[i] = uv[i]
+
+
+@njit(cache=True)
+def _run_adaptive(cstate, ibuf, k0, k1, t, refs, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min,
+                  noise, sparams, ring, sstate, meas, log, ilog):
+    """Cacheable compiled loop with this module's kernel (see :class:`~flexjoint.sim.loop.CompiledStep`)."""
+    for k in range(k0, k1):
+        _adaptive_compiled(t[k], meas, refs[k], u, cstate)
+        ilog[k] = ibuf
+        r = advance(k, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sparams, ring, sstate, meas, log)
+        if r >= 0:
+            return k, r
+    return k1, -1
+
+
 class AdaptiveController(Controller):
     """Controller 3 of the paper (robust adaptive, SPEC §4 with corrections).
 
@@ -283,6 +307,8 @@ class AdaptiveController(Controller):
     """
 
     name = "adaptive"
+    _compiled_kernel = staticmethod(_adaptive_compiled)
+    _compiled_runner = staticmethod(_run_adaptive)
     OPTIONS = ("rate_hz", "gamma_theta", "gamma_q", "gamma_0", "gamma_1", "gamma_2", "init_scale",
                "estimate_bounds", "gamma_q_bound", "adaptation", "friction_compensation", "eps",
                "saturation", "friction_injection")

@@ -268,6 +268,37 @@ class Controller:
         self._kernel_step(as_measurement_buffer(measurement, self.n), r)
         return self._u.copy()
 
+    #: numba kernel ``(t, meas, ref, u, state)`` of the compiled loop (set by subclasses)
+    _compiled_kernel = None
+    #: cacheable compiled loop with that kernel (set by subclasses)
+    _compiled_runner = None
+
+    def compiled(self):
+        """The step as a :class:`flexjoint.sim.loop.CompiledStep` for the fully compiled loop.
+
+        The compiled kernel calls the very kernel :meth:`step` calls, on the same buffers, so a
+        run gives identical results in both loops.
+        """
+        from ..sim.loop import CompiledStep
+
+        if self._compiled_kernel is None:
+            raise NotImplementedError(f"{type(self).__name__} has no compiled kernel")
+        I = self._I
+        names = [""] * I.shape[0]
+        scalars = []
+        for name, v in self.internals.items():
+            for r in range(I.shape[0]):
+                if np.shares_memory(v, I[r]):
+                    if v.ndim == 0:
+                        scalars.append((name, r))
+                    else:
+                        names[r] = name
+                    break
+            else:
+                raise RuntimeError(f"internal {name!r} is not a row of the internals buffer")
+        return CompiledStep(type(self)._compiled_kernel, (self._pk.buf, self._pk.ints, self._u), I,
+                            tuple(names), tuple(scalars), type(self)._compiled_runner)
+
     @property
     def state(self) -> dict[str, np.ndarray]:
         """Named views of the controller state (integrators, observers, estimates)."""

@@ -48,6 +48,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..sim.loop import advance
+
 from ..robot import rbd
 from . import gains as G
 from .base import (
@@ -322,6 +324,28 @@ def _cascaded_entry(buf, ints, meas, ref):
                    seg1(buf, ints, 15, ints[2 + n + 15] - ints[1 + n + 15]), seg2(buf, ints, 13, 10, n))
 
 
+@njit(cache=True)
+def _cascaded_compiled(t, meas, ref, u, state):
+    """Kernel of the compiled loop (:class:`flexjoint.sim.loop.CompiledStep`): same as ``step``."""
+    buf, ints, uv = state
+    _cascaded_entry(buf, ints, meas, ref)
+    for i in range(u.shape[0]):
+        u[i] = uv[i]
+
+
+@njit(cache=True)
+def _run_cascaded(cstate, ibuf, k0, k1, t, refs, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min,
+                  noise, sparams, ring, sstate, meas, log, ilog):
+    """Cacheable compiled loop with this module's kernel (see :class:`~flexjoint.sim.loop.CompiledStep`)."""
+    for k in range(k0, k1):
+        _cascaded_compiled(t[k], meas, refs[k], u, cstate)
+        ilog[k] = ibuf
+        r = advance(k, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sparams, ring, sstate, meas, log)
+        if r >= 0:
+            return k, r
+    return k1, -1
+
+
 class CascadedController(Controller):
     """Controller 2 of the paper (cascaded state feedback with integrator terms), SPEC §2–§3.
 
@@ -355,6 +379,8 @@ class CascadedController(Controller):
     """
 
     name = "cascaded"
+    _compiled_kernel = staticmethod(_cascaded_compiled)
+    _compiled_runner = staticmethod(_run_cascaded)
     OPTIONS = ("rate_hz", "derivatives", "derivative_cutoff_hz", "eps", "saturation", "model_scale",
                "friction_scale", "friction_compensation", "observer_timing", "monitor")
 

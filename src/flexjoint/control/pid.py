@@ -26,6 +26,8 @@ from typing import Mapping
 import numpy as np
 from numba import njit
 
+from ..sim.loop import advance
+
 from . import gains as G
 from .base import (
     Controller,
@@ -100,6 +102,28 @@ def _pid_entry(buf, ints, meas, ref):
               seg2(buf, ints, 12, 7, n), seg1(buf, ints, 13, n))
 
 
+@njit(cache=True)
+def _pid_compiled(t, meas, ref, u, state):
+    """Kernel of the compiled loop (:class:`flexjoint.sim.loop.CompiledStep`): same as ``step``."""
+    buf, ints, uv = state
+    _pid_entry(buf, ints, meas, ref)
+    for i in range(u.shape[0]):
+        u[i] = uv[i]
+
+
+@njit(cache=True)
+def _run_pid(cstate, ibuf, k0, k1, t, refs, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min,
+             noise, sparams, ring, sstate, meas, log, ilog):
+    """Cacheable compiled loop with this module's kernel (see :class:`~flexjoint.sim.loop.CompiledStep`)."""
+    for k in range(k0, k1):
+        _pid_compiled(t[k], meas, refs[k], u, cstate)
+        ilog[k] = ibuf
+        r = advance(k, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sparams, ring, sstate, meas, log)
+        if r >= 0:
+            return k, r
+    return k1, -1
+
+
 class PIDController(Controller):
     """Controller 1: motor PID + gravity feed-forward at q_d + LuGre compensation (SPEC §5).
 
@@ -123,6 +147,8 @@ class PIDController(Controller):
     """
 
     name = "pid"
+    _compiled_kernel = staticmethod(_pid_compiled)
+    _compiled_runner = staticmethod(_run_pid)
     OPTIONS = ("rate_hz", "friction_compensation", "friction_scale", "observer_timing", "zeta")
 
     def __init__(self, model, gains=None, *, rate_hz=3000.0, friction_compensation=True,

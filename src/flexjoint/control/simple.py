@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..sim.loop import CompiledStep
+from ..sim.loop import CompiledStep, advance
 
 __all__ = ["ConstantGravityPD"]
 
@@ -24,6 +24,19 @@ def _pd_kernel(t, meas, ref, u, state):
         th_d = p[3, i] + ref[0, i] - p[4, i]
         u[i] = p[2, i] + p[0, i] * (th_d - meas[0, i]) + p[1, i] * (ref[1, i] - meas[2, i])
         ibuf[0, i] = th_d
+
+
+@njit(cache=True)
+def _run_pd(cstate, ibuf, k0, k1, t, refs, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min,
+            noise, sparams, ring, sstate, meas, log, ilog):
+    """Cacheable compiled loop with this module's kernel (see :class:`~flexjoint.sim.loop.CompiledStep`)."""
+    for k in range(k0, k1):
+        _pd_kernel(t[k], meas, refs[k], u, cstate)
+        ilog[k] = ibuf
+        r = advance(k, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sparams, ring, sstate, meas, log)
+        if r >= 0:
+            return k, r
+    return k1, -1
 
 
 class ConstantGravityPD:
@@ -60,7 +73,7 @@ class ConstantGravityPD:
 
     def compiled(self) -> CompiledStep:
         """The compiled step for the fully compiled loop."""
-        return CompiledStep(_pd_kernel, (self._p, self._ibuf), self._ibuf, ("theta_d",))
+        return CompiledStep(_pd_kernel, (self._p, self._ibuf), self._ibuf, ("theta_d",), (), _run_pd)
 
     def describe(self) -> dict:
         """JSON-able description."""

@@ -75,20 +75,34 @@ def _advance(k, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, spara
     return -1
 
 
+#: the per-sample advance, public for the cacheable runners of controller modules
+advance = _advance
+
+
 class CompiledStep(NamedTuple):
     """A controller's compiled step, for the fully compiled loop (optional protocol).
 
     ``kernel(t, meas, ref, u, state)`` is a numba ``@njit`` function: ``meas`` (4, n) rows
     θ, τ, θ̇, τ̇; ``ref`` (5, n); it writes the command into ``u`` (n,) and updates the arrays
     of the tuple ``state`` in place (the controller's whole state). ``internals`` (m, n) is a
-    buffer the kernel writes every step, whose rows are named by ``names`` and logged. A
+    buffer the kernel writes every step, whose rows are named by ``names`` (``""``: not logged)
+    and logged; ``scalars`` lists ``(name, row)`` of scalar internals (column 0 of that row). A
     controller's Python ``step`` must call the same kernel, so both loops give identical runs.
+
+    ``runner`` (optional) is a cacheable copy of :func:`_run_compiled` with the kernel fixed
+    (signature of :func:`_run_compiled` without its first argument). numba cannot cache a
+    function that receives another jitted function as an argument, so without a runner the
+    loop is compiled anew in every process (seconds); the shipped controllers spell out one
+    (see :func:`flexjoint.control.simple._run_pd`).
     """
 
     kernel: object
     state: tuple
     internals: np.ndarray
     names: tuple
+    scalars: tuple = ()
+    runner: object = None
+
 
 
 @njit
@@ -101,6 +115,13 @@ def _run_compiled(kernel, cstate, ibuf, k0, k1, t, refs, x, u, u_max, tree, J, K
         if r >= 0:
             return k, r
     return k1, -1
+
+
+def _generic_runner(kernel):
+    def run(*args):
+        return _run_compiled(kernel, *args)
+
+    return run
 
 
 @njit(cache=True)
@@ -211,7 +232,8 @@ def simulate(
         try:
             while k < N:
                 k1 = min(N, k + every)
-                k, bad = _run_compiled(cstep.kernel, cstep.state, cstep.internals, k, k1, t, refs, x, u, u_max,
+                run = cstep.runner if cstep.runner is not None else _generic_runner(cstep.kernel)
+                k, bad = run(cstep.state, cstep.internals, k, k1, t, refs, x, u, u_max,
                                        tree, J, K, fp, fkind, fric, T, n_min, sens.noise, sens.params, sens.ring,
                                        sens.state, meas.buf, log, ilog_c)
                 if bad >= 0:
@@ -220,7 +242,8 @@ def simulate(
                     progress(k, N)
         except KeyboardInterrupt:
             bad = -2
-        ilog = {name: ilog_c[:, j, :] for j, name in enumerate(cstep.names)}
+        ilog = {name: ilog_c[:, j, :] for j, name in enumerate(cstep.names) if name}
+        ilog.update({name: ilog_c[:, j, 0] for name, j in cstep.scalars})
     else:
         internals = getattr(controller, "internals", {}) or {}
         ilog = {kk: np.zeros((N,) + np.shape(v)) for kk, v in internals.items()}
