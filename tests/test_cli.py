@@ -150,3 +150,14 @@ def test_bad_cli_arguments_exit_2(capsys, argv, must):
     code, out = _run(capsys, *argv)
     assert code == 2, out
     assert must in out and "Traceback" not in out
+
+
+@pytest.mark.parametrize("name", ["periodic_cascaded.toml", "via_points.toml", "two_link/run.toml"])
+def test_shipped_example_configs_are_valid(name):
+    from pathlib import Path
+
+    from flexjoint.experiments.config import load_config, resolve_config
+
+    p = Path(__file__).resolve().parents[1] / "examples" / name
+    exp, job, mapping, model = resolve_config(load_config(p), str(p), base_dir=p.parent)
+    assert job.duration > 0 and exp.runs[0].controller in ("pid", "cascaded", "adaptive")
