@@ -64,7 +64,7 @@ def _rmse_table(summary, exp_id):
         eq = c.get("rmse_e_q_deg") or [None] * n
         row = [c["label"]] + [("—" if v is None else f"{v:.4g}") for v in et + eq]
         if paper:
-            pv = PAPER[exp_id]["rmse_e_theta_deg"].get(k)
+            pv = PAPER[exp_id]["rmse_e_theta_deg"].get(k, "—")
             row.append("n/l" if pv is None else str(pv))
         row.append(c["status"] if c["status"] == "ok" else f"[red]{c['status']}[/]")
         tab.add_row(*row)

@@ -29,7 +29,12 @@ CONTROLLER_LABELS = {"pid": "C1 PID", "cascaded": "C2 cascaded", "adaptive": "C3
 PID = RunSpec.of("pid", CONTROLLER_LABELS["pid"], "pid")
 CASCADED = RunSpec.of("cascaded", CONTROLLER_LABELS["cascaded"], "cascaded")
 ADAPTIVE = RunSpec.of("adaptive", CONTROLLER_LABELS["adaptive"], "adaptive")
+#: C3 without the ŝ_θ injection into its friction observers and τ̂_f (ι = 0; adaptation kept):
+#: the paper's law (ι = 1) is unstable with the filtered velocity of the ``paper`` scenario
+#: (see the adaptive controller's docstring and the README); shown beside it, never instead.
+ADAPTIVE_I0 = RunSpec.of("adaptive_i0", "C3' adaptive, ι = 0 (no ŝ_θ injection)", "adaptive", friction_injection=0.0)
 ALL3 = (PID, CASCADED, ADAPTIVE)
+ALL = ALL3 + (ADAPTIVE_I0,)
 
 PERIODIC = TrajectorySpec.of("periodic")
 POINT_TO_POINT = TrajectorySpec.of("point_to_point")
@@ -92,7 +97,7 @@ EXPERIMENTS: tuple[Experiment, ...] = (
         title="C3 friction estimates Φ̂₀, Φ̂₁, Φ̂₂ of joints 2–3 (periodic, 80 s)",
         trajectory=PERIODIC,
         duration=80.0,
-        runs=(ADAPTIVE,),
+        runs=(ADAPTIVE, ADAPTIVE_I0),
         window=(5.0, 80.0),
         figures=(FigureSpec("estimates", (Panel("Phi0_hat", (1, 2)), Panel("Phi1_hat", (1, 2)),
                                           Panel("Phi2_hat", (1, 2)))),),
@@ -104,7 +109,7 @@ EXPERIMENTS: tuple[Experiment, ...] = (
         title="Motor-side tracking error e_θ and its RMSE on the periodic trajectory",
         trajectory=PERIODIC,
         duration=40.0,
-        runs=ALL3,
+        runs=ALL,
         window=_PERIODIC_WINDOW,
         figures=(
             FigureSpec("e_theta", (Panel("e_theta", (0, 1, 2)),), rmse_bars="e_theta"),
@@ -117,7 +122,7 @@ EXPERIMENTS: tuple[Experiment, ...] = (
         title="Link torques τ on the periodic trajectory",
         trajectory=PERIODIC,
         duration=40.0,
-        runs=ALL3,
+        runs=ALL,
         window=_PERIODIC_WINDOW,
         figures=(FigureSpec("tau", (Panel("tau", (0, 1, 2)),)),
                  FigureSpec("tau_zoom", (Panel("tau", (0, 1, 2), (13.0, 14.0)),))),
@@ -129,7 +134,7 @@ EXPERIMENTS: tuple[Experiment, ...] = (
         title="Motor-side tracking error e_θ and its RMSE on the point-to-point trajectory",
         trajectory=POINT_TO_POINT,
         duration=15.0,
-        runs=ALL3,
+        runs=ALL,
         window=(0.0, 15.0),
         figures=(
             FigureSpec("e_theta", (Panel("e_theta", (0, 1, 2)),), rmse_bars="e_theta"),

@@ -47,8 +47,13 @@ def _info(sig):
     return SIGNAL_INFO.get(sig, (sig, "", 1.0))
 
 
+_KEY_COLORS = {"pid": "tab:blue", "cascaded": "tab:green", "adaptive": "tab:red", "adaptive_i0": "tab:purple"}
+
+
 def run_colors(keys, controllers) -> dict:
     """A colour per run: fixed per controller for C1/C2/C3; a sequence for variants of one."""
+    if all(k in _KEY_COLORS for k in keys):
+        return {k: _KEY_COLORS[k] for k in keys}
     if len(set(controllers)) == len(controllers):
         return {k: _CTRL_COLORS.get(c, f"C{i}") for i, (k, c) in enumerate(zip(keys, controllers))}
     cmap = plt.get_cmap("viridis")

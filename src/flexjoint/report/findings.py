@@ -42,6 +42,12 @@ def _f_periodic(summary):
           + "; ".join(f"{k} {_fmt(v)}" for k, v in r.items())
           + f". Lowest on every joint: {'yes' if lowest else 'no'}; below 0.006° on every joint: "
           + f"{'yes' if below else 'no'}.")
+    i0 = _ctrl(summary, "fig8", "adaptive_i0")
+    if i0 is not None:
+        r0 = np.array(i0["rmse_e_theta_deg"])
+        ev += (f" Beside it, C3 with ι = 0 (no ŝ_θ injection): {_fmt(r0)}; lowest on every joint: "
+               f"{'yes' if np.all(r0 <= np.minimum(r['pid'], r['cascaded'])) else 'no'}; below 0.006°: "
+               f"{'yes' if np.all(r0 < 0.006) else 'no'}.")
     return {"id": "periodic_accuracy", "claim": claim, "holds": lowest and below, "evidence": ev,
             "parts": {"lowest": lowest, "below_0.006": below}}
 
@@ -98,6 +104,9 @@ def _f_p2p(summary):
             o = np.array(cs[k]["mean_abs_e_theta_last1s_deg"])
             parts.append(f"{k} {_fmt(o)}")
             others_worse &= bool(np.all(o[1:] > a[1:]))
+    i0 = _ctrl(summary, "fig10", "adaptive_i0")
+    if i0 is not None and "mean_abs_e_theta_last1s_deg" in i0:
+        parts.append(f"C3 with ι = 0 {_fmt(i0['mean_abs_e_theta_last1s_deg'])}")
     ev = ("mean |e_θ| over the last 1 s of 0–15 s [deg]: " + "; ".join(parts)
           + f". Converged (joints 2–3 below {CONVERGED_DEG:g}°): {'yes' if conv else 'no'}; "
           + f"C1 and C2 larger: {'yes' if others_worse else 'no'}.")
