@@ -66,6 +66,7 @@ from .base import (
     seg2,
     seg3,
     unpack_tree,
+    _check_choice,
     _check_scalar,
     as_measurement_buffer,
     default_cascaded_gains,
@@ -87,7 +88,7 @@ TABLE3 = {"gamma_theta": 2.0, "gamma_q": 2.0, "gamma_0": 1000.0, "gamma_1": 1000
 # P rows
 _J, _K, _KI, _KP, _KD, _KT, _KS, _KQ, _LAM, _EPS, _GT, _G0, _G1, _G2 = range(14)
 # opt
-_T, _GQ, _SAT, _FRIC, _PROJ, _GPROJ, _ADAPT, _INJ = range(8)
+_T, _GQ, _SAT, _FRIC, _PROJ, _GPROJ, _ADAPT, _INJ, _Z1P = range(9)
 # X rows: state, then lower and upper bounds of rows 3..6
 X_PHI, X_Z0, X_Z1, X_JH, X_P0, X_P1, X_P2 = range(7)
 X_LO = 7
@@ -185,7 +186,8 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I)
             psi = lugre_psi(fp, i, dth[i], tau[i])
             si = opt[_INJ] * sth
             z0 = zstep(X[X_Z0, i], dth[i] + si, psi, T)
-            z1 = zstep(X[X_Z1, i], dth[i] - psi * si, psi, T)
+            # ẑ̇₁ = θ̇ − Ψẑ₁ − Ψŝ_θ (SPEC, corrected) or − ŝ_θ (paper, z1_observer="paper")
+            z1 = zstep(X[X_Z1, i], dth[i] - (si if opt[_Z1P] != 0.0 else psi * si), psi, T)
             X[X_Z0, i] = z0
             X[X_Z1, i] = z1
             vf = dth[i] + si  # = v̂_θ for injection 1 (paper), θ̇ for 0
@@ -304,6 +306,11 @@ class AdaptiveController(Controller):
     friction_injection : float in [0, 1]
         Scale ι of the ŝ_θ injection in the friction observers and τ̂_f (module docstring;
         1 = paper law, 0 = stable under filtered velocity).
+    z1_observer : {"corrected", "paper"}
+        ẑ̇₁ = θ̇ − Ψẑ₁ − Ψŝ_θ (SPEC §4, corrected, default) or the paper's ẑ̇₁ = θ̇ − Ψẑ₁ − ŝ_θ.
+        In motion the corrected form makes −Φ̂₁Ψẑ₁ ≈ −Φ̂₁θ̇ + Φ̂₁Ψŝ_θ: a velocity-error gain Φ₁Ψ
+        (≈ 317·500 ≈ 1.6e5 Nm s/rad on miro3 joint 2 at 1 rad/s, vs k_D = 301), far beyond
+        what a 3 kHz loop with filtered velocity tolerates; the paper's form gives Φ₁ instead.
     """
 
     name = "adaptive"
@@ -311,12 +318,13 @@ class AdaptiveController(Controller):
     _compiled_runner = staticmethod(_run_adaptive)
     OPTIONS = ("rate_hz", "gamma_theta", "gamma_q", "gamma_0", "gamma_1", "gamma_2", "init_scale",
                "estimate_bounds", "gamma_q_bound", "adaptation", "friction_compensation", "eps",
-               "saturation", "friction_injection")
+               "saturation", "friction_injection", "z1_observer")
 
     def __init__(self, model, gains=None, *, rate_hz=3000.0, gamma_theta=2.0, gamma_q=2.0,
                  gamma_0=1000.0, gamma_1=1000.0, gamma_2=1000.0, init_scale=1.0,
                  estimate_bounds=(0.05, 20.0), gamma_q_bound=None, adaptation=True,
-                 friction_compensation=True, eps=np.inf, saturation="paper", friction_injection=1.0):
+                 friction_compensation=True, eps=np.inf, saturation="paper", friction_injection=1.0,
+                 z1_observer="corrected"):
         super().__init__(model, rate_hz)
         n = self.n
         if gains is None:
@@ -352,6 +360,7 @@ class AdaptiveController(Controller):
                               _check_scalar("gamma_q_bound", gamma_q_bound, 0.0, lo_open=True))
         self.adaptation = bool(adaptation)
         self.friction_injection = _check_scalar("friction_injection", friction_injection, 0.0, 1.0)
+        self.z1_observer = _check_choice("z1_observer", z1_observer, ("corrected", "paper"))
         self.friction_compensation = bool(friction_compensation)
         self.eps = _check_scalar("eps", eps, 0.0, lo_open=True, allow_inf=True)
         if saturation not in ("paper", "smooth"):
@@ -364,7 +373,7 @@ class AdaptiveController(Controller):
                         "Phi1": fr.sigma1.copy(), "Phi2": fr.sigma2.copy(),
                         "gamma_q": rbd.tree_params(model.tree)}
         p = 10 * n
-        self._pk = Packed(model.tree, [("P", (14, n)), ("fp", (7, n)), ("opt", (8,)), ("X", (15, n)),
+        self._pk = Packed(model.tree, [("P", (14, n)), ("fp", (7, n)), ("opt", (9,)), ("X", (15, n)),
                                        ("G3", (5, p)), ("D", (N_D, n)), ("W5", (5, 3, n)),
                                        ("Yj", (3, n, p)), ("I", (13, n)), ("LW", (n, n)),
                                        ("JW", (fused_jet_work_size(n),)), ("J2", (4, 2, n)), ("end", (1,))])
@@ -382,7 +391,8 @@ class AdaptiveController(Controller):
         self._opt[...] = [self.T, self.gamma_q, sat_mode, 1.0 if self.friction_compensation else 0.0,
                           0.0 if self.estimate_bounds is None else 1.0,
                           0.0 if self.gamma_q_bound is None else 1.0,
-                          1.0 if self.adaptation else 0.0, self.friction_injection]
+                          1.0 if self.adaptation else 0.0, self.friction_injection,
+                          1.0 if self.z1_observer == "paper" else 0.0]
         if self.estimate_bounds is not None:
             lo, hi = self.estimate_bounds
             for k, key in enumerate(("J", "Phi0", "Phi1", "Phi2")):
@@ -485,7 +495,7 @@ class AdaptiveController(Controller):
                         "saturation": "none (S = phi)" if np.isinf(self.eps) else self.saturation,
                         "estimate_bounds": None if self.estimate_bounds is None else list(self.estimate_bounds),
                         "gamma_q_bound": self.gamma_q_bound,
-                        "friction_injection": self.friction_injection},
+                        "friction_injection": self.friction_injection, "z1_observer": self.z1_observer},
             "notes": ("SPEC section 4 with corrections: dgamma_q = Gamma_q Y_q^T s_q; "
                       "dz1 = dtheta - Psi z1 - Psi s_theta. Update laws by explicit Euler at T "
                       "(after u), observers by exact exponential steps; q'', q''' from the nominal model."),
