@@ -400,3 +400,22 @@ def test_gains_sources(miro3):
     poles = G.closed_loop_poles(panda.M(panda.q_home), panda.J, panda.K, cp.gains)
     assert np.all(poles.real < 0)
     json.dumps(make_controller("adaptive", panda).describe())
+
+
+def test_adaptive_observer_forms_under_filtered_velocity():
+    """The SPEC-corrected ẑ₁ observer is unstable with the paper's 200 Hz velocity filter, the
+    paper's form is not (diagnosis of the paper-scenario instability; see adaptive.py)."""
+    from flexjoint.control import make_controller
+    from flexjoint.sim import Plant, SensorConfig, simulate
+    from flexjoint.trajectory import periodic
+
+    m = flexjoint.load_robot("miro3")
+    traj = periodic(m.q_home, duration=3.0)
+    sens = SensorConfig(derivatives="filtered")
+    out = {}
+    for z1 in ("corrected", "paper"):
+        r = simulate(Plant(m), make_controller("adaptive", m, z1_observer=z1), traj, 3.0, sensors=sens,
+                     u_max=np.full(3, 200.0))
+        out[z1] = np.rad2deg(r.max_abs("e_theta", 2.0, 3.0))
+    assert np.all(out["paper"] < 0.01)  # tracks to hundredths of a degree
+    assert np.max(out["corrected"]) > 10 * np.max(out["paper"])
