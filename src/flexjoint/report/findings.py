@@ -98,20 +98,21 @@ def _f_p2p(summary):
     a = np.array(cs["adaptive"]["mean_abs_e_theta_last1s_deg"])
     conv = bool(np.all(a[1:] < CONVERGED_DEG)) if a.size > 1 else bool(np.all(a < CONVERGED_DEG))
     parts = [f"adaptive {_fmt(a)}"]
-    others_worse = True
+    others_keep = True  # C1 and C2 keep a steady-state error (not below the threshold)
     for k in ("pid", "cascaded"):
         if cs[k] is not None and "mean_abs_e_theta_last1s_deg" in cs[k]:
             o = np.array(cs[k]["mean_abs_e_theta_last1s_deg"])
             parts.append(f"{k} {_fmt(o)}")
-            others_worse &= bool(np.all(o[1:] > a[1:]))
+            others_keep &= bool(np.any(o[1:] >= CONVERGED_DEG))
     i0 = _ctrl(summary, "fig10", "adaptive_i0")
     if i0 is not None and "mean_abs_e_theta_last1s_deg" in i0:
         parts.append(f"C3 with ι = 0 {_fmt(i0['mean_abs_e_theta_last1s_deg'])}")
     ev = ("mean |e_θ| over the last 1 s of 0–15 s [deg]: " + "; ".join(parts)
           + f". Converged (joints 2–3 below {CONVERGED_DEG:g}°): {'yes' if conv else 'no'}; "
-          + f"C1 and C2 larger: {'yes' if others_worse else 'no'}.")
-    return {"id": "p2p_convergence", "claim": claim, "holds": conv, "evidence": ev,
-            "parts": {"converged": conv, "others_larger": others_worse}}
+          + f"C1 and C2 keep a steady-state error (≥ {CONVERGED_DEG:g}° on joint 2 or 3): "
+          + f"{'yes' if others_keep else 'no'}. Holds = both.")
+    return {"id": "p2p_convergence", "claim": claim, "holds": conv and others_keep, "evidence": ev,
+            "parts": {"converged": conv, "others_keep_error": others_keep}}
 
 
 def evaluate_findings(summary: dict) -> list[dict]:
