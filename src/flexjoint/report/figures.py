@@ -23,18 +23,18 @@ __all__ = ["SIGNAL_INFO", "draw_figure", "run_colors", "envelope"]
 
 #: signal -> (symbol, unit, scale from SI)
 SIGNAL_INFO = {
-    "e_theta": ("e_θ", "deg", 180.0 / np.pi),
-    "e_q": ("e_q", "deg", 180.0 / np.pi),
-    "q": ("q", "deg", 180.0 / np.pi),
-    "q_d": ("q_d", "deg", 180.0 / np.pi),
-    "theta": ("θ", "deg", 180.0 / np.pi),
-    "tau": ("τ", "Nm", 1.0),
-    "u": ("u", "Nm", 1.0),
-    "tau_d": ("τ_d", "Nm", 1.0),
-    "tau_f_hat": ("τ̂_f", "Nm", 1.0),
-    "Phi0_hat": ("Φ̂₀", "Nm/rad", 1.0),
-    "Phi1_hat": ("Φ̂₁", "Nm s/rad", 1.0),
-    "Phi2_hat": ("Φ̂₂", "Nm s/rad", 1.0),
+    "e_theta": (r"$e_{\theta %d}$", "deg", 180.0 / np.pi),
+    "e_q": (r"$e_{q %d}$", "deg", 180.0 / np.pi),
+    "q": (r"$q_{%d}$", "deg", 180.0 / np.pi),
+    "q_d": (r"$q_{d %d}$", "deg", 180.0 / np.pi),
+    "theta": (r"$\theta_{%d}$", "deg", 180.0 / np.pi),
+    "tau": (r"$\tau_{%d}$", "Nm", 1.0),
+    "u": (r"$u_{%d}$", "Nm", 1.0),
+    "tau_d": (r"$\tau_{d %d}$", "Nm", 1.0),
+    "tau_f_hat": (r"$\hat\tau_{f %d}$", "Nm", 1.0),
+    "Phi0_hat": (r"$\hat\Phi_{0}$ joint %d", "Nm/rad", 1.0),
+    "Phi1_hat": (r"$\hat\Phi_{1}$ joint %d", "Nm s/rad", 1.0),
+    "Phi2_hat": (r"$\hat\Phi_{2}$ joint %d", "Nm s/rad", 1.0),
 }
 
 #: points per line drawn (min/max envelope beyond that, see :func:`envelope`)
@@ -44,7 +44,7 @@ _CTRL_COLORS = {"pid": "tab:blue", "cascaded": "tab:green", "adaptive": "tab:red
 
 
 def _info(sig):
-    return SIGNAL_INFO.get(sig, (sig, "", 1.0))
+    return SIGNAL_INFO.get(sig, (sig + " %d", "", 1.0))
 
 
 _KEY_COLORS = {"pid": "tab:blue", "cascaded": "tab:green", "adaptive": "tab:red", "adaptive_i0": "tab:purple"}
@@ -112,7 +112,8 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "") -> list[Path
                 (h,) = ax.plot(tt, yy, color=colors[rs.key], lw=lw, label=rs.label)
                 handles.setdefault(rs.key, h)
                 ax.set_xlim(w[0], w[1])
-            ax.set_ylabel(f"{sym}{_sub(j + 1)} [{unit}]" if unit else f"{sym}{_sub(j + 1)}")
+            lab = sym % (j + 1)
+            ax.set_ylabel(f"{lab} [{unit}]" if unit else lab)
             ax.grid(True, lw=0.3, alpha=0.6)
             if r == len(panel.joints) - 1:
                 ax.set_xlabel("time [s]")
@@ -145,7 +146,7 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "") -> list[Path
             if len(pos) > 1 and max(pos) / min(pos) > 30:
                 ax.set_yscale("log")  # very different bars: keep the small ones readable
             ax.set_xticks(xs, labels, fontsize=8)
-            ax.set_ylabel(f"RMSE {sym}{_sub(j + 1)} [{unit}]")
+            ax.set_ylabel(f"RMSE {sym % (j + 1)} [{unit}]")
             ax.grid(True, axis="y", lw=0.3, alpha=0.6)
             if r == len(bj) - 1:
                 ax.set_xlabel(f"RMSE over {exp.window[0]:g}–{exp.window[1]:g} s", fontsize=8)
