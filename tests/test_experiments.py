@@ -136,3 +136,16 @@ def test_parallel_runner_matches_in_process(tmp_path):
     for j in jobs:
         ra, rb = RunResult.load(tmp_path / "a" / j.run_id), RunResult.load(tmp_path / "b" / j.run_id)
         np.testing.assert_array_equal(ra.signals["e_theta"], rb.signals["e_theta"])
+
+
+def test_report_command_rebuilds_same_numbers_without_simulating(quick, capsys):
+    from flexjoint.cli import main
+
+    out, _ = quick
+    before = json.loads((out / "summary.json").read_text())
+    mtimes = {p: p.stat().st_mtime for p in (out / "runs").rglob("signals.parquet")}
+    assert main(["report", str(out), "-j", "1"]) == 0
+    after = json.loads((out / "summary.json").read_text())
+    assert after["experiments"] == before["experiments"]
+    assert after["wall_time_s"] == before["wall_time_s"]
+    assert {p: p.stat().st_mtime for p in mtimes} == mtimes  # runs untouched
