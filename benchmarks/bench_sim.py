@@ -42,6 +42,7 @@ def baseline(model, duration):
     meas = Measurement(n)
     N = int(duration * 3000)
     traj = trajectory_for(model, duration)
+    plant.derivative(0.0, x, np.zeros(n))  # compile outside the timing
     t0 = time.perf_counter()
     for k in range(N):
         t = k * T
