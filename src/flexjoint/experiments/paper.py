@@ -33,8 +33,11 @@ ADAPTIVE = RunSpec.of("adaptive", CONTROLLER_LABELS["adaptive"], "adaptive")
 #: the paper's law (ι = 1) is unstable with the filtered velocity of the ``paper`` scenario
 #: (see the adaptive controller's docstring and the README); shown beside it, never instead.
 ADAPTIVE_I0 = RunSpec.of("adaptive_i0", "C3' adaptive, ι = 0 (no ŝ_θ injection)", "adaptive", friction_injection=0.0)
+#: C3 with the paper's original second observer ẑ̇₁ = θ̇ − Ψẑ₁ − ŝ_θ instead of SPEC's corrected
+#: − Ψŝ_θ (which adds a velocity gain Φ₁Ψ that destabilises the loop with filtered velocity).
+ADAPTIVE_PZ = RunSpec.of("adaptive_paper_z1", "C3'' adaptive, paper's ẑ₁ observer", "adaptive", z1_observer="paper")
 ALL3 = (PID, CASCADED, ADAPTIVE)
-ALL = ALL3 + (ADAPTIVE_I0,)
+ALL = ALL3 + (ADAPTIVE_I0, ADAPTIVE_PZ)
 
 PERIODIC = TrajectorySpec.of("periodic")
 POINT_TO_POINT = TrajectorySpec.of("point_to_point")
@@ -97,7 +100,7 @@ EXPERIMENTS: tuple[Experiment, ...] = (
         title="C3 friction estimates Φ̂₀, Φ̂₁, Φ̂₂ of joints 2–3 (periodic, 80 s)",
         trajectory=PERIODIC,
         duration=80.0,
-        runs=(ADAPTIVE, ADAPTIVE_I0),
+        runs=(ADAPTIVE, ADAPTIVE_I0, ADAPTIVE_PZ),
         window=(5.0, 80.0),
         figures=(FigureSpec("estimates", (Panel("Phi0_hat", (1, 2)), Panel("Phi1_hat", (1, 2)),
                                           Panel("Phi2_hat", (1, 2)))),),

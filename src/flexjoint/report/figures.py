@@ -47,7 +47,8 @@ def _info(sig):
     return SIGNAL_INFO.get(sig, (sig + " %d", "", 1.0))
 
 
-_KEY_COLORS = {"pid": "tab:blue", "cascaded": "tab:green", "adaptive": "tab:red", "adaptive_i0": "tab:purple"}
+_KEY_COLORS = {"pid": "tab:blue", "cascaded": "tab:green", "adaptive": "tab:red", "adaptive_i0": "tab:purple",
+               "adaptive_paper_z1": "tab:orange"}
 
 
 def run_colors(keys, controllers) -> dict:

@@ -42,12 +42,14 @@ def _f_periodic(summary):
           + "; ".join(f"{k} {_fmt(v)}" for k, v in r.items())
           + f". Lowest on every joint: {'yes' if lowest else 'no'}; below 0.006° on every joint: "
           + f"{'yes' if below else 'no'}.")
-    i0 = _ctrl(summary, "fig8", "adaptive_i0")
-    if i0 is not None:
-        r0 = np.array(i0["rmse_e_theta_deg"])
-        ev += (f" Beside it, C3 with ι = 0 (no ŝ_θ injection): {_fmt(r0)}; lowest on every joint: "
-               f"{'yes' if np.all(r0 <= np.minimum(r['pid'], r['cascaded'])) else 'no'}; below 0.006°: "
-               f"{'yes' if np.all(r0 < 0.006) else 'no'}.")
+    for key, text in (("adaptive_i0", "C3 with ι = 0 (no ŝ_θ injection)"),
+                      ("adaptive_paper_z1", "C3 with the paper's ẑ₁ observer")):
+        v = _ctrl(summary, "fig8", key)
+        if v is not None:
+            r0 = np.array(v["rmse_e_theta_deg"])
+            ev += (f" Beside it, {text}: {_fmt(r0)}; lowest on every joint: "
+                   f"{'yes' if np.all(r0 <= np.minimum(r['pid'], r['cascaded'])) else 'no'}; below 0.006°: "
+                   f"{'yes' if np.all(r0 < 0.006) else 'no'}.")
     return {"id": "periodic_accuracy", "claim": claim, "holds": lowest and below, "evidence": ev,
             "parts": {"lowest": lowest, "below_0.006": below}}
 
@@ -104,9 +106,10 @@ def _f_p2p(summary):
             o = np.array(cs[k]["mean_abs_e_theta_last1s_deg"])
             parts.append(f"{k} {_fmt(o)}")
             others_keep &= bool(np.any(o[1:] >= CONVERGED_DEG))
-    i0 = _ctrl(summary, "fig10", "adaptive_i0")
-    if i0 is not None and "mean_abs_e_theta_last1s_deg" in i0:
-        parts.append(f"C3 with ι = 0 {_fmt(i0['mean_abs_e_theta_last1s_deg'])}")
+    for key, text in (("adaptive_i0", "C3 with ι = 0"), ("adaptive_paper_z1", "C3 with the paper's ẑ₁ observer")):
+        v = _ctrl(summary, "fig10", key)
+        if v is not None and "mean_abs_e_theta_last1s_deg" in v:
+            parts.append(f"{text} {_fmt(v['mean_abs_e_theta_last1s_deg'])}")
     ev = ("mean |e_θ| over the last 1 s of 0–15 s [deg]: " + "; ".join(parts)
           + f". Converged (joints 2–3 below {CONVERGED_DEG:g}°): {'yes' if conv else 'no'}; "
           + f"C1 and C2 keep a steady-state error (≥ {CONVERGED_DEG:g}° on joint 2 or 3): "
