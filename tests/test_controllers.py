@@ -419,3 +419,28 @@ def test_adaptive_observer_forms_under_filtered_velocity():
         out[z1] = np.rad2deg(r.max_abs("e_theta", 2.0, 3.0))
     assert np.all(out["paper"] < 0.01)  # tracks to hundredths of a degree
     assert np.max(out["corrected"]) > 10 * np.max(out["paper"])
+
+
+@pytest.mark.parametrize("name", ["cascaded", "adaptive"])
+def test_e_theta_integrator_option(name):
+    """integrator="e_theta" equals the paper's ∫s_θ with exact signals, and removes the
+    steady-state e_θ that a wrong model (unknown payload) leaves with ∫s_θ."""
+    from flexjoint.control import make_controller
+    from flexjoint.sim import Plant, get_scenario, simulate
+    from flexjoint.trajectory import point_to_point
+
+    m = flexjoint.load_robot("miro3")
+    traj = point_to_point(m.q_home, duration=8.0)
+    opts = {"z1_observer": "paper", "friction_injection": 0.0} if name == "adaptive" else {}
+    ideal = get_scenario("ideal")
+    a = simulate(Plant(m), make_controller(name, m, **opts), traj, 8.0, sensors=ideal.sensors)
+    b = simulate(Plant(m), make_controller(name, m, integrator="e_theta", **opts), traj, 8.0, sensors=ideal.sensors)
+    # same law up to the discretisation of ∫ė_θ (T·ė_θ vs the exact difference of e_θ)
+    np.testing.assert_allclose(b["e_theta"], a["e_theta"], rtol=0, atol=0.05 * np.max(np.abs(a["e_theta"])))
+    heavy = Plant(m.with_payload(0.5))
+    a = simulate(heavy, make_controller(name, m, **opts), traj, 8.0, sensors=ideal.sensors)
+    b = simulate(heavy, make_controller(name, m, integrator="e_theta", **opts), traj, 8.0, sensors=ideal.sensors)
+    late_a = np.abs(a["e_theta"][-3000:]).mean(0)
+    late_b = np.abs(b["e_theta"][-3000:]).mean(0)
+    assert np.rad2deg(late_a[1]) > 0.01  # the bias of the model-based θ̇_d
+    assert np.all(late_b[1:] < 0.1 * late_a[1:])

@@ -88,7 +88,8 @@ TABLE3 = {"gamma_theta": 2.0, "gamma_q": 2.0, "gamma_0": 1000.0, "gamma_1": 1000
 # P rows
 _J, _K, _KI, _KP, _KD, _KT, _KS, _KQ, _LAM, _EPS, _GT, _G0, _G1, _G2 = range(14)
 # opt
-_T, _GQ, _SAT, _FRIC, _PROJ, _GPROJ, _ADAPT, _INJ, _Z1P = range(9)
+_T, _GQ, _SAT, _FRIC, _PROJ, _GPROJ, _ADAPT, _INJ, _Z1P, _INT = range(10)
+X_EP, X_INIT = 15, 16  # previous e_θ per joint; [X_INIT, 0] = started flag (integrator="e_theta")
 # X rows: state, then lower and upper bounds of rows 3..6
 X_PHI, X_Z0, X_Z1, X_JH, X_P0, X_P1, X_P2 = range(7)
 X_LO = 7
@@ -176,7 +177,13 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I)
         dvth = D[D_THD2, i] + L * deth
         etau = D[D_TD0, i] - tau[i]
         detau = D[D_TD1, i] - dtau[i]
-        phi = X[X_PHI, i] + T * sth
+        if opt[_INT] != 0.0:
+            # φ = e_θ − e_θ(0) + Λ∫e_θ (integrator="e_theta")
+            ep = X[X_EP, i] if X[X_INIT, 0] != 0.0 else eth
+            phi = X[X_PHI, i] + (eth - ep) + T * L * eth
+            X[X_EP, i] = eth
+        else:
+            phi = X[X_PHI, i] + T * sth
         X[X_PHI, i] = phi
         S = saturate_phi(phi, P[_EPS, i], sat)
         Jh = X[X_JH, i]
@@ -224,6 +231,7 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I)
         I[10, i] = X[X_P0, i]
         I[11, i] = X[X_P1, i]
         I[12, i] = X[X_P2, i]
+    X[X_INIT, 0] = 1.0
     if adapt:
         gproj = opt[_GPROJ] != 0.0
         for c in range(p):
@@ -311,6 +319,8 @@ class AdaptiveController(Controller):
         In motion the corrected form makes −Φ̂₁Ψẑ₁ ≈ −Φ̂₁θ̇ + Φ̂₁Ψŝ_θ: a velocity-error gain Φ₁Ψ
         (≈ 317·500 ≈ 1.6e5 Nm s/rad on miro3 joint 2 at 1 rad/s, vs k_D = 301), far beyond
         what a 3 kHz loop with filtered velocity tolerates; the paper's form gives Φ₁ instead.
+    integrator : {"s_theta", "e_theta"}
+        As :class:`CascadedController` (``"e_theta"``: φ̂ = ê_θ − ê_θ(0) + Λ∫ê_θ).
     """
 
     name = "adaptive"
@@ -318,13 +328,13 @@ class AdaptiveController(Controller):
     _compiled_runner = staticmethod(_run_adaptive)
     OPTIONS = ("rate_hz", "gamma_theta", "gamma_q", "gamma_0", "gamma_1", "gamma_2", "init_scale",
                "estimate_bounds", "gamma_q_bound", "adaptation", "friction_compensation", "eps",
-               "saturation", "friction_injection", "z1_observer")
+               "saturation", "friction_injection", "z1_observer", "integrator")
 
     def __init__(self, model, gains=None, *, rate_hz=3000.0, gamma_theta=2.0, gamma_q=2.0,
                  gamma_0=1000.0, gamma_1=1000.0, gamma_2=1000.0, init_scale=1.0,
                  estimate_bounds=(0.05, 20.0), gamma_q_bound=None, adaptation=True,
                  friction_compensation=True, eps=np.inf, saturation="paper", friction_injection=1.0,
-                 z1_observer="corrected"):
+                 z1_observer="corrected", integrator="s_theta"):
         super().__init__(model, rate_hz)
         n = self.n
         if gains is None:
@@ -361,6 +371,7 @@ class AdaptiveController(Controller):
         self.adaptation = bool(adaptation)
         self.friction_injection = _check_scalar("friction_injection", friction_injection, 0.0, 1.0)
         self.z1_observer = _check_choice("z1_observer", z1_observer, ("corrected", "paper"))
+        self.integrator = _check_choice("integrator", integrator, ("s_theta", "e_theta"))
         self.friction_compensation = bool(friction_compensation)
         self.eps = _check_scalar("eps", eps, 0.0, lo_open=True, allow_inf=True)
         if saturation not in ("paper", "smooth"):
@@ -373,7 +384,7 @@ class AdaptiveController(Controller):
                         "Phi1": fr.sigma1.copy(), "Phi2": fr.sigma2.copy(),
                         "gamma_q": rbd.tree_params(model.tree)}
         p = 10 * n
-        self._pk = Packed(model.tree, [("P", (14, n)), ("fp", (7, n)), ("opt", (9,)), ("X", (15, n)),
+        self._pk = Packed(model.tree, [("P", (14, n)), ("fp", (7, n)), ("opt", (10,)), ("X", (17, n)),
                                        ("G3", (5, p)), ("D", (N_D, n)), ("W5", (5, 3, n)),
                                        ("Yj", (3, n, p)), ("I", (13, n)), ("LW", (n, n)),
                                        ("JW", (fused_jet_work_size(n),)), ("J2", (4, 2, n)), ("end", (1,))])
@@ -392,7 +403,8 @@ class AdaptiveController(Controller):
                           0.0 if self.estimate_bounds is None else 1.0,
                           0.0 if self.gamma_q_bound is None else 1.0,
                           1.0 if self.adaptation else 0.0, self.friction_injection,
-                          1.0 if self.z1_observer == "paper" else 0.0]
+                          1.0 if self.z1_observer == "paper" else 0.0,
+                          1.0 if self.integrator == "e_theta" else 0.0]
         if self.estimate_bounds is not None:
             lo, hi = self.estimate_bounds
             for k, key in enumerate(("J", "Phi0", "Phi1", "Phi2")):
@@ -495,7 +507,8 @@ class AdaptiveController(Controller):
                         "saturation": "none (S = phi)" if np.isinf(self.eps) else self.saturation,
                         "estimate_bounds": None if self.estimate_bounds is None else list(self.estimate_bounds),
                         "gamma_q_bound": self.gamma_q_bound,
-                        "friction_injection": self.friction_injection, "z1_observer": self.z1_observer},
+                        "friction_injection": self.friction_injection, "z1_observer": self.z1_observer,
+                        "integrator": self.integrator},
             "notes": ("SPEC section 4 with corrections: dgamma_q = Gamma_q Y_q^T s_q; "
                       "dz1 = dtheta - Psi z1 - Psi s_theta. Update laws by explicit Euler at T "
                       "(after u), observers by exact exponential steps; q'', q''' from the nominal model."),

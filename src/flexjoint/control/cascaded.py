@@ -74,7 +74,8 @@ __all__ = ["CascadedController"]
 # P rows (per-joint parameters)
 _J, _K, _KI, _KP, _KD, _KT, _KS, _KQ, _LAM, _EPS = range(10)
 # opt entries
-_T, _MS, _FS, _SAT, _DER, _FRIC, _MON, _ALPHA, _OBS = range(9)
+_T, _MS, _FS, _SAT, _DER, _FRIC, _MON, _ALPHA, _OBS, _INT = range(10)
+X_EP, X_INIT = 6, 7  # previous e_θ per joint; [X_INIT, 0] = started flag (integrator="e_theta")
 # D rows (work)
 (D_Q, D_DQ, D_DDQ, D_D3Q, D_E0, D_E1, D_E2, D_E3, D_V0, D_V1, D_V2, D_V3, D_S0, D_S1, D_S2,
  D_TD0, D_TD1, D_TD2, D_THD0, D_THD1, D_THD2, D_PSI, D_TF, D_U, D_TMP) = range(25)
@@ -281,7 +282,13 @@ def _cascaded_step(tree, P, fp, opt, meas, ref, X, D, W5, LW, J2, J1, JW, I):
         dvth = D[D_THD2, i] + L * deth
         etau = D[D_TD0, i] - tau[i]
         detau = D[D_TD1, i] - dtau[i]
-        phi = X[X_PHI, i] + T * sth
+        if opt[_INT] != 0.0:
+            # φ = e_θ − e_θ(0) + Λ∫e_θ (integrator="e_theta")
+            ep = X[X_EP, i] if X[X_INIT, 0] != 0.0 else eth
+            phi = X[X_PHI, i] + (eth - ep) + T * L * eth
+            X[X_EP, i] = eth
+        else:
+            phi = X[X_PHI, i] + T * sth
         X[X_PHI, i] = phi
         S = saturate_phi(phi, P[_EPS, i], sat)
         tf = fs * D[D_TF, i]
@@ -303,6 +310,7 @@ def _cascaded_step(tree, P, fp, opt, meas, ref, X, D, W5, LW, J2, J1, JW, I):
             Wv += (0.5 * a * P[_J, i] * sth * sth + 0.5 * K * d * d
                    + 0.5 * a * (P[_KP, i] + L * P[_KD, i] + L * P[_KS, i]) * eth * eth
                    + P[_KQ, i] * L * e0 * e0 + 0.5 * a * P[_KI, i] * S * S)
+    X[X_INIT, 0] = 1.0
     if opt[_MON] != 0.0:
         M = rbd.crba(tree, D[D_Q])
         sq = D[D_S0]
@@ -376,18 +384,25 @@ class CascadedController(Controller):
         Where in the hold interval ẑ is evaluated for τ̂_f, in [0, 1] (default 1: SPEC order).
     monitor : bool
         Log the Lyapunov function W (internal ``"W"``).
+    integrator : {"s_theta", "e_theta"}
+        How φ is formed: ``"s_theta"`` (default, the paper): φ ← φ + T s_θ with
+        s_θ = ė_θ + Λe_θ and ė_θ = θ̇_d − θ̇ from the model-based θ̇_d (SPEC §3);
+        ``"e_theta"``: φ = e_θ − e_θ(0) + Λ∫e_θ, identical when ė_θ is exact. With a wrong
+        model (an unknown payload) the model-based q̈ is not zero at rest, θ̇_d carries a
+        constant bias, and ``"s_theta"`` settles at e_θ = −bias/Λ (a steady-state error);
+        ``"e_theta"`` removes it.
     """
 
     name = "cascaded"
     _compiled_kernel = staticmethod(_cascaded_compiled)
     _compiled_runner = staticmethod(_run_cascaded)
     OPTIONS = ("rate_hz", "derivatives", "derivative_cutoff_hz", "eps", "saturation", "model_scale",
-               "friction_scale", "friction_compensation", "observer_timing", "monitor")
+               "friction_scale", "friction_compensation", "observer_timing", "monitor", "integrator")
 
     def __init__(self, model, gains=None, *, rate_hz=3000.0, derivatives="exact",
                  derivative_cutoff_hz=100.0, eps=np.inf, saturation="paper", model_scale=1.0,
                  friction_scale=1.0, friction_compensation=True, observer_timing=1.0,
-                 monitor=False):
+                 monitor=False, integrator="s_theta"):
         super().__init__(model, rate_hz)
         if gains is None:
             self.gains, self.gains_source = default_cascaded_gains(model)
@@ -404,10 +419,11 @@ class CascadedController(Controller):
         self.friction_compensation = bool(friction_compensation)
         self.observer_timing = _check_scalar("observer_timing", observer_timing, 0.0, 1.0)
         self.monitor = bool(monitor)
+        self.integrator = _check_choice("integrator", integrator, ("s_theta", "e_theta"))
         self.condition25 = G.condition25(g, model.K)
 
         n = self.n
-        self._pk = Packed(model.tree, [("P", (10, n)), ("fp", (7, n)), ("opt", (9,)), ("X", (6, n)),
+        self._pk = Packed(model.tree, [("P", (10, n)), ("fp", (7, n)), ("opt", (10,)), ("X", (8, n)),
                                        ("D", (N_D, n)), ("W5", (5, 3, n)), ("I", (10, n)),
                                        ("LW", (n, n)), ("JW", (fused_jet_work_size(n),)),
                                        ("J2", (4, 2, n)), ("J1", (5, 1, n)), ("end", (1,))])
@@ -425,7 +441,8 @@ class CascadedController(Controller):
         self._opt[...] = [self.T, self.model_scale, self.friction_scale, sat_mode,
                           0.0 if self.derivatives == "exact" else 1.0,
                           1.0 if self.friction_compensation else 0.0,
-                          1.0 if self.monitor else 0.0, alpha, self.observer_timing]
+                          1.0 if self.monitor else 0.0, alpha, self.observer_timing,
+                          1.0 if self.integrator == "e_theta" else 0.0]
         self._make_internals(INTERNALS, V["I"])
         self._u = self._D[D_U]
         if self.monitor:
@@ -487,6 +504,7 @@ class CascadedController(Controller):
                 "friction_compensation": self.friction_compensation,
                 "observer_timing": self.observer_timing,
                 "monitor": self.monitor,
+                "integrator": self.integrator,
             },
             "notes": ("tau_d, dtau_d, ddtau_d exact by Taylor-mode RNEA jets" if self.derivatives == "exact"
                       else "dtau_d, ddtau_d by filtered backward differences of tau_d"),
