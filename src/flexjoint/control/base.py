@@ -36,7 +36,7 @@ import numpy as np
 from numba import njit
 
 from ..robot import rbd
-from ..robot.friction import lugre_psi
+from ..robot.friction import lugre_psi, lugre_z_step_exact
 from . import gains as G
 
 __all__ = [
@@ -168,17 +168,8 @@ def lugre_compensation(fp, z, dtheta, tau, T, c, out_tau_f, out_psi):
         z[i] = _zstep(z[i], dtheta[i], psi, T)
 
 
-@njit(cache=True, inline="always")
-def _zstep(z, u, psi, T):
-    """Exact step of ż = u − Ψz over T with u, Ψ held (unconditionally stable)."""
-    x = psi * T
-    if x < 1e-8:
-        return z * (1.0 - x) + u * T * (1.0 - 0.5 * x)
-    e = np.exp(-x)
-    return e * z + (1.0 - e) * u / psi
-
-
-zstep = _zstep
+#: exact step of ż = u − Ψz over T with u, Ψ held (one implementation: the friction module's)
+zstep = _zstep = lugre_z_step_exact
 
 
 # ---------------------------------------------------------------------------------------------
