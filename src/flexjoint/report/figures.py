@@ -99,6 +99,7 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "") -> list[Path
                 ax.set_visible(False)
                 continue
             j = panel.joints[r]
+            ranges = []  # (label, min, max) of every drawn run, for the outlier rule below
             for rs, res in runs:
                 if res is None or res.t.size == 0 or panel.signal not in res.signals:
                     continue
@@ -113,6 +114,9 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "") -> list[Path
                 (h,) = ax.plot(tt, yy, color=colors[rs.key], lw=lw, label=rs.label)
                 handles.setdefault(rs.key, h)
                 ax.set_xlim(w[0], w[1])
+                if yy.size and np.all(np.isfinite(yy)):
+                    ranges.append((rs.label.split()[0], float(np.min(yy)), float(np.max(yy))))
+            _clip_outlier(ax, ranges)
             lab = sym % (j + 1)
             ax.set_ylabel(f"{lab} [{unit}]" if unit else lab)
             ax.grid(True, lw=0.3, alpha=0.6)
@@ -155,7 +159,7 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "") -> list[Path
     f.suptitle(title, fontsize=10)
     if handles:
         f.legend(list(handles.values()), [h.get_label() for h in handles.values()], loc="lower center",
-                 ncol=min(4, len(handles)), fontsize=8, frameon=False)
+                 ncol=min(4 if len(handles) <= 4 else 3, len(handles)), fontsize=8, frameon=False)
     # fixed margins in inches (tight_layout costs ~1 s per figure and is not needed here)
     wi, hi = f.get_size_inches()
     f.subplots_adjust(left=1.15 / wi, right=1 - 0.15 / wi, top=1 - 0.45 / hi, bottom=(0.95 if handles else 0.6) / hi,
@@ -166,6 +170,23 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "") -> list[Path
     f.savefig(paths[1])
     plt.close(f)
     return paths
+
+
+def _clip_outlier(ax, ranges, factor: float = 20.0) -> None:
+    """If one run's curve is ``factor`` × larger than every other's (a diverging or oscillating
+    controller), scale the axis to the others and say so on the plot, so they stay readable."""
+    if len(ranges) < 3:
+        return
+    amp = sorted(((max(abs(lo), abs(hi)), lab) for lab, lo, hi in ranges), reverse=True)
+    (a0, lab0), (a1, _) = amp[0], amp[1]
+    if a1 <= 0 or a0 < factor * a1:
+        return
+    lo = min(r[1] for r in ranges if r[0] != lab0)
+    hi = max(r[2] for r in ranges if r[0] != lab0)
+    pad = 0.15 * (hi - lo) if hi > lo else a1
+    ax.set_ylim(lo - pad, hi + pad)
+    ax.text(0.01, 0.97, f"{lab0} off scale (max |·| = {a0:.3g})", transform=ax.transAxes, fontsize=7,
+            va="top", ha="left", color="0.3")
 
 
 def envelope(t, y, max_points: int = MAX_POINTS):
