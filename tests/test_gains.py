@@ -296,3 +296,44 @@ def test_pid_gains_reduces_bandwidth_when_elastic_loop_unstable(monkeypatch):
 def test_jointgains_validation():
     with pytest.raises(ValueError, match="k_D must be > 0"):
         JointGains(1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 1.0)
+
+
+# ---------------------------------------------------------------------------- default design
+def test_panda_default_gains_feasible_condition25_and_stable():
+    import flexjoint
+    from flexjoint.control.base import DEFAULT_C25_FACTOR, default_cascaded_gains
+
+    model = flexjoint.load_robot("panda")
+    g, src = default_cascaded_gains(model)
+    g2, src2 = default_cascaded_gains(model)
+    assert g == g2 and src == src2  # deterministic
+    assert g.n == 7
+    for f in GAIN_FIELDS:
+        assert np.all(getattr(g, f) > 0), f
+    K, J = np.asarray(model.K, float), np.asarray(model.J, float)
+    M = model.M(model.q_home)
+    md = np.diag(M)
+    c = condition25(g, K)
+    for i in range(7):
+        if not c.ratio[i] >= DEFAULT_C25_FACTOR:
+            assert f"joint {i + 1} (best ratio" in src, (i, c.ratio[i], src)
+    assert c.all_hold or "FAILS" in src
+    assert "fallback" not in src  # on panda every joint meets the 1.25 margin
+    assert np.all(c.ratio >= DEFAULT_C25_FACTOR)
+    # the full 35-state linearised loop at q_home is stable
+    p = closed_loop_poles(M, J, K, g)
+    assert p.shape == (35,) and np.all(p.real < 0)
+    assert "stable" in src and "UNSTABLE" not in src
+    # bandwidth comparable to miro3's Table II relative to the resonance (0.13-0.38 w_r)
+    for i in range(7):
+        wr = np.sqrt(K[i] * (1 / J[i] + 1 / md[i]))
+        sp = joint_poles(J[i], K[i], md[i], g.joint(i))
+        assert 0.1 <= abs(sp[1]) / wr <= 0.45, (i, sp / wr)
+        assert np.all(sp.real < 0)
+    # miro3 keeps its Table II gains
+    miro = flexjoint.load_robot("miro3")
+    gm, srcm = default_cascaded_gains(miro)
+    assert gm == table2_gains(np.asarray(miro.K, float)) or np.allclose(
+        [getattr(gm, f) for f in GAIN_FIELDS],
+        [getattr(table2_gains(np.asarray(miro.K, float)), f) for f in GAIN_FIELDS])
+    assert "[gains] table" in srcm

@@ -49,13 +49,60 @@ __all__ = [
     "unpack_tree",
 ]
 
-#: Normalised single-joint pole pattern used for robots whose file has no ``[gains]`` table:
-#: poles = ω_r · pattern with ω_r = √(K(1/J + 1/m)) the joint resonance (m = M_ii(q_home)).
-#: Found by a small grid search on the 7-joint panda for positive gains and a stable full loop.
+#: Legacy fixed normalised pole pattern (poles = ω_r · pattern). No longer used by
+#: :func:`default_cascaded_gains` (it violates condition (25) on panda joints 1, 5, 6, 7); kept
+#: for reference and backward compatibility of the public name.
 PANDA_POLE_PATTERN = (-0.01, -0.1, -0.3, -1.6 + 0.32j, -1.6 - 0.32j)
-#: Λ and K_q of that design (as Table II).
+#: Λ and K_q of the default design (as Table II).
 DEFAULT_LAM = 10.0
 DEFAULT_KQ = 5.0
+#: Family of normalised single-joint pole patterns searched by :func:`default_cascaded_gains`:
+#: poles = ω_r · (−b·INTEGRATOR_RATIO, −b, −c·b, −d(1 ± DEFAULT_FAST_PAIR_IMAG j)),
+#: ω_r = √(K(1/J + 1/m)). ``b`` is the normalised dominant (bandwidth) pole, tried fastest
+#: first; miro3's Table II design has dominant poles ≈ 0.13–0.38 ω_r and integrator poles
+#: ≈ 0.02–0.04 of its dominant pole, fast poles ≈ 0.9–1.7 ω_r.
+DEFAULT_BANDWIDTHS = (0.4, 0.35, 0.3, 0.25, 0.2, 0.15, 0.1, 0.05)
+DEFAULT_MID_RATIOS = (2.0, 3.0, 4.0, 6.0)
+DEFAULT_FAST_PAIRS = (1.0, 1.25, 1.6, 2.0, 2.5, 3.2, 4.0)
+DEFAULT_FAST_PAIR_IMAG = 0.2
+DEFAULT_INTEGRATOR_RATIO = 0.05
+#: Required safety factor of condition (25): k_q ≥ DEFAULT_C25_FACTOR · rhs.
+DEFAULT_C25_FACTOR = 1.25
+
+
+def _default_pattern(b: float, c: float, d: float) -> np.ndarray:
+    """Normalised pole pattern of the default family (see :data:`DEFAULT_BANDWIDTHS`)."""
+    w = DEFAULT_FAST_PAIR_IMAG
+    return np.array([-DEFAULT_INTEGRATOR_RATIO * b, -b, -c * b,
+                     -d * (1 + w * 1j), -d * (1 - w * 1j)], complex)
+
+
+def _design_default_joint(J: float, K: float, m: float):
+    """Default pole-placement design of one joint (rule in :func:`default_cascaded_gains`).
+
+    Returns ``(JointPoleDesign, (b, c, d), ratio, meets_margin)``; ``ratio`` = k_q / rhs(25).
+    Raises :class:`gains.GainDesignError` if no pattern of the family gives positive gains.
+    """
+    wr = float(np.sqrt(K * (1.0 / J + 1.0 / m)))
+    best = None  # fallback: feasible design with the largest (25) ratio
+    for b in DEFAULT_BANDWIDTHS:
+        for d in DEFAULT_FAST_PAIRS:
+            for c in DEFAULT_MID_RATIOS:
+                try:
+                    des = G.place_joint_poles(J, K, m, wr * _default_pattern(b, c, d),
+                                              lam=DEFAULT_LAM, kq=DEFAULT_KQ)
+                except G.GainDesignError:
+                    continue
+                ratio = float(G.condition25(G.CascadedGains.from_joints([des]), [K]).ratio[0])
+                if ratio >= DEFAULT_C25_FACTOR:
+                    return des, (b, c, d), ratio, True
+                if best is None or ratio > best[2]:
+                    best = (des, (b, c, d), ratio, False)
+    if best is None:
+        raise G.GainDesignError(
+            f"default gain design: no pole pattern of the default family gives positive gains "
+            f"(J={J:g}, K={K:g}, m={m:g}, w_r={wr:.4g} rad/s); give a [gains] table")
+    return best
 
 
 # ---------------------------------------------------------------------------------------------
@@ -65,28 +112,56 @@ def default_cascaded_gains(model) -> tuple[G.CascadedGains, str]:
     """Cascaded gains of a robot when the user gives none, and how they were obtained.
 
     Rule: the robot file's ``[gains]`` table if present (miro3: the paper's Table II, k_T and
-    k_S de-normalised by K); otherwise pole placement (:func:`gains.place_poles`) per joint at
-    ``m = M_ii(q_home)``, poles ``ω_r · PANDA_POLE_PATTERN`` (ω_r the joint resonance
-    √(K(1/J+1/m))), Λ = 10 1/s, K_q = 5 Nm s/rad.
+    k_S de-normalised by K). Otherwise, per joint i, pole placement
+    (:func:`gains.place_joint_poles`) at ``m = M_ii(q_home)``, Λ = 10 1/s, K_q = 5 Nm s/rad,
+    with poles ``ω_r · (−0.05 b, −b, −c b, −d(1 ± 0.2j))``, ω_r = √(K(1/J+1/m)) the joint
+    resonance, searched deterministically over ``b`` in :data:`DEFAULT_BANDWIDTHS` (descending:
+    fastest dominant pole first), then ``d`` in :data:`DEFAULT_FAST_PAIRS` (ascending: fast pair
+    closest to the resonance first), then ``c`` in :data:`DEFAULT_MID_RATIOS` (ascending). The
+    first pattern giving all five designed gains > 0 *and* condition (25) with the safety factor
+    ``k_q ≥ 1.25 · rhs`` is taken. If no pattern meets that, the feasible pattern with the
+    largest ratio k_q / rhs is taken and the source text says so (and whether (25) then holds
+    at all). The full linearised loop at q_home is checked afterwards; the source text states
+    the result and the slowest pole.
 
     Returns
     -------
     (CascadedGains, str)
-        The gains and a one-line description of the rule (for ``describe()``).
+        The gains and a one-line description of the rule and its outcome (for ``describe()``).
     """
     if model.default_gains is not None:
         return resolve_cascaded_gains(model, dict(model.default_gains)), (
             f"{model.name} robot file [gains] table")
     M = model.M(model.q_home)
     md = np.diag(M)
-    K, J = np.asarray(model.K), np.asarray(model.J)
-    pat = np.asarray(PANDA_POLE_PATTERN, complex)
-    poles = [pat * np.sqrt(K[i] * (1.0 / J[i] + 1.0 / md[i])) for i in range(model.n)]
-    g = G.place_poles(J, K, md, poles, lam=DEFAULT_LAM, kq=DEFAULT_KQ)
-    return g, (
-        "pole placement per joint at m = M_ii(q_home): poles = w_r * "
-        f"{[str(p) for p in PANDA_POLE_PATTERN]}, w_r = sqrt(K(1/J+1/m)), lam = {DEFAULT_LAM}, "
-        f"k_q = {DEFAULT_KQ}")
+    K, J = np.asarray(model.K, float), np.asarray(model.J, float)
+    designs, notes, fallback = [], [], []
+    for i in range(model.n):
+        try:
+            des, (b, c, d), ratio, ok = _design_default_joint(J[i], K[i], md[i])
+        except G.GainDesignError as exc:
+            raise G.GainDesignError(f"joint {i + 1}: {exc}") from None
+        designs.append(des)
+        notes.append(f"joint {i + 1}: b={b:g}, c={c:g}, d={d:g}, k_q/rhs(25)={ratio:.3g}")
+        if not ok:
+            fallback.append(
+                f"joint {i + 1} (best ratio {ratio:.3g}: (25) "
+                f"{'holds without the 1.25 margin' if ratio > 1 else 'FAILS'})")
+    g = G.CascadedGains.from_joints(designs)
+    poles = G.closed_loop_poles(M, J, K, g)
+    stable = bool(np.all(poles.real < 0))
+    text = (
+        "pole placement per joint at m = M_ii(q_home), lam = "
+        f"{DEFAULT_LAM:g}, k_q = {DEFAULT_KQ:g}: poles = w_r*(-0.05b, -b, -cb, -d(1+-0.2j)), "
+        "w_r = sqrt(K(1/J+1/m)); first (b desc in "
+        f"{list(DEFAULT_BANDWIDTHS)}, then d asc in {list(DEFAULT_FAST_PAIRS)}, then c asc in "
+        f"{list(DEFAULT_MID_RATIOS)}) with all gains > 0 and k_q >= 1.25*rhs(25); "
+        + "; ".join(notes) + "; "
+        + (f"margin not met, best-ratio fallback on {', '.join(fallback)}; " if fallback
+           else "(25) holds with the 1.25 margin on every joint; ")
+        + f"full linearised loop at q_home {'stable' if stable else 'UNSTABLE'}, slowest pole "
+        f"{poles[0].real:.4g}{poles[0].imag:+.4g}j rad/s")
+    return g, text
 
 
 def resolve_cascaded_gains(model, gains: Any) -> G.CascadedGains:
