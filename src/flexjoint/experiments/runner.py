@@ -191,6 +191,18 @@ class _Bars:
     overall: object
 
 
+def _spread_controllers(jobs):
+    """Submission order for the pool: the first job of each controller kind first, then the rest
+    in the given order (longest first). On a fresh install the workers then compile *different*
+    numba kernels at the same time and load each other's from the disk cache afterwards, instead
+    of both compiling the same one (a cold start is mostly compilation)."""
+    first, rest, seen = [], [], set()
+    for j in jobs:
+        (rest if j.key.controller in seen else first).append(j)
+        seen.add(j.key.controller)
+    return first + rest
+
+
 def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, console=None) -> list[dict]:
     """Run ``jobs``, ``workers`` at a time, saving each under ``runs_dir``.
 
@@ -250,7 +262,7 @@ def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, co
             ex = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx,
                                      initializer=_init_worker, initargs=(queue,))
             try:
-                pending = {ex.submit(_worker, j, str(runs_dir)): j for j in jobs}
+                pending = {ex.submit(_worker, j, str(runs_dir)): j for j in _spread_controllers(jobs)}
                 while pending:
                     fin, _ = wait(pending, timeout=0.1, return_when=FIRST_COMPLETED)
                     _drain(queue, upd)
