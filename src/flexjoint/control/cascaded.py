@@ -88,40 +88,6 @@ INTERNALS = ("theta_d", "dtheta_d", "tau_d", "e_theta", "e_q", "s_theta", "s_q",
 
 
 @njit(cache=True)
-def _chol_factor(M):
-    """In-place Cholesky factor (lower triangle) of an SPD matrix."""
-    n = M.shape[0]
-    for j in range(n):
-        d = M[j, j]
-        for k in range(j):
-            d -= M[j, k] * M[j, k]
-        d = np.sqrt(d)
-        M[j, j] = d
-        inv = 1.0 / d
-        for i in range(j + 1, n):
-            s = M[i, j]
-            for k in range(j):
-                s -= M[i, k] * M[j, k]
-            M[i, j] = s * inv
-
-
-@njit(cache=True)
-def _chol_solve(L, b, out):
-    """Solve L Lᵀ x = b with the factor of :func:`_chol_factor` (out may alias b)."""
-    n = b.shape[0]
-    for i in range(n):
-        s = b[i]
-        for k in range(i):
-            s -= L[i, k] * out[k]
-        out[i] = s / L[i, i]
-    for i in range(n - 1, -1, -1):
-        s = out[i]
-        for k in range(i + 1, n):
-            s -= L[k, i] * out[k]
-        out[i] = s / L[i, i]
-
-
-@njit(cache=True)
 def link_signals(tree, K, lam, meas, ref, exact, D, W5, LW, J2, JW):
     """Steps 1–4 of SPEC §3 into D (q…q⃛, e_q⁽⁰⁻³⁾, v_q⁽⁰⁻³⁾, s_q⁽⁰⁻²⁾) and the jets into W5.
 
@@ -147,11 +113,11 @@ def link_signals(tree, K, lam, meas, ref, exact, D, W5, LW, J2, JW):
     if exact:
         M = LW
         rbd.crba_into(tree, q, M)
-        _chol_factor(M)
+        rbd.cholesky_factor_into(M)
         rbd.bias_into(tree, q, dq, tmp)
         for i in range(n):
             tmp[i] = tau[i] - tmp[i]
-        _chol_solve(M, tmp, ddq)
+        rbd.cholesky_factored_solve_into(M, tmp, ddq)
         qj = J2[0]
         vj = J2[1]
         aj = J2[2]
@@ -166,7 +132,7 @@ def link_signals(tree, K, lam, meas, ref, exact, D, W5, LW, J2, JW):
         fused_jet(tree, qj, vj, vj, aj, False, tj, JW)
         for i in range(n):
             tmp[i] = dtau[i] - tj[1, i]
-        _chol_solve(M, tmp, d3q)
+        rbd.cholesky_factored_solve_into(M, tmp, d3q)
     else:
         for i in range(n):
             ddq[i] = 0.0

@@ -786,6 +786,41 @@ def crba(tree, q):
 
 
 @njit(cache=True)
+def cholesky_factor_into(M):
+    """In-place Cholesky factor (lower triangle) of a symmetric positive definite matrix."""
+    n = M.shape[0]
+    for j in range(n):
+        d = M[j, j]
+        for k in range(j):
+            d -= M[j, k] * M[j, k]
+        d = np.sqrt(d)
+        M[j, j] = d
+        inv = 1.0 / d
+        for i in range(j + 1, n):
+            s = M[i, j]
+            for k in range(j):
+                s -= M[i, k] * M[j, k]
+            M[i, j] = s * inv
+
+
+@njit(cache=True)
+def cholesky_factored_solve_into(L, b, out):
+    """Solve L Lᵀ x = b with the factor of :func:`cholesky_factor_into` (``out`` may alias ``b``)."""
+    n = b.shape[0]
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * out[k]
+        out[i] = s / L[i, i]
+    for i in range(n - 1, -1, -1):
+        s = out[i]
+        for k in range(i + 1, n):
+            s -= L[k, i] * out[k]
+        out[i] = s / L[i, i]
+    return out
+
+
+@njit(cache=True)
 def cholesky_solve_into(M, b, out):
     """Solve M x = b for symmetric positive definite M by Cholesky (M is overwritten).
 
@@ -803,30 +838,8 @@ def cholesky_solve_into(M, b, out):
     (n,) float64
         ``out``.
     """
-    n = b.shape[0]
-    for j in range(n):
-        d = M[j, j]
-        for k in range(j):
-            d -= M[j, k] * M[j, k]
-        d = np.sqrt(d)
-        M[j, j] = d
-        inv = 1.0 / d
-        for i in range(j + 1, n):
-            s = M[i, j]
-            for k in range(j):
-                s -= M[i, k] * M[j, k]
-            M[i, j] = s * inv
-    for i in range(n):
-        s = b[i]
-        for k in range(i):
-            s -= M[i, k] * out[k]
-        out[i] = s / M[i, i]
-    for i in range(n - 1, -1, -1):
-        s = out[i]
-        for k in range(i + 1, n):
-            s -= M[k, i] * out[k]
-        out[i] = s / M[i, i]
-    return out
+    cholesky_factor_into(M)
+    return cholesky_factored_solve_into(M, b, out)
 
 
 # ----------------------------------------------------------------------------------------------
