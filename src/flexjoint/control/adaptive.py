@@ -89,7 +89,13 @@ TABLE3 = {"gamma_theta": 2.0, "gamma_q": 2.0, "gamma_0": 1000.0, "gamma_1": 1000
 _J, _K, _KI, _KP, _KD, _KT, _KS, _KQ, _LAM, _EPS, _GT, _G0, _G1, _G2 = range(14)
 # opt
 _T, _GQ, _SAT, _FRIC, _PROJ, _GPROJ, _ADAPT, _INJ, _Z1P, _INT = range(10)
+# friction-observer form (issue 7): κ of z1_observer="scaled" [1/s], low-pass α of the ẑ₁
+# injection (0 = off), bound of the ẑ₁ injection [rad/s] (0 = off), psi_source="desired" flag
+_KAPPA, _LPA, _IBND, _PSID = range(10, 14)
+N_OPT = 14
 X_EP, X_INIT = 15, 16  # previous e_θ per joint; [X_INIT, 0] = started flag (integrator="e_theta")
+X_LP = 17  # low-pass state of the ẑ₁ injection (injection_cutoff_hz)
+N_X = 18
 # X rows: state, then lower and upper bounds of rows 3..6
 X_PHI, X_Z0, X_Z1, X_JH, X_P0, X_P1, X_P2 = range(7)
 X_LO = 7
@@ -190,11 +196,28 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I)
         tf = 0.0
         psi = 0.0
         if fric:
-            psi = lugre_psi(fp, i, dth[i], tau[i])
+            if opt[_PSID] != 0.0:
+                # psi_source="desired": Ψ from θ̂̇_d and τ̂_d instead of the measured θ̇, τ
+                psi = lugre_psi(fp, i, D[D_THD1, i], D[D_TD0, i])
+            else:
+                psi = lugre_psi(fp, i, dth[i], tau[i])
             si = opt[_INJ] * sth
             z0 = zstep(X[X_Z0, i], dth[i] + si, psi, T)
-            # ẑ̇₁ = θ̇ − Ψẑ₁ − Ψŝ_θ (SPEC, corrected) or − ŝ_θ (paper, z1_observer="paper")
-            z1 = zstep(X[X_Z1, i], dth[i] - (si if opt[_Z1P] != 0.0 else psi * si), psi, T)
+            # ẑ̇₁ = θ̇ − Ψẑ₁ − j₁ with j₁ = Ψŝ_θ (SPEC, corrected), ŝ_θ (paper) or (Ψ/κ)ŝ_θ (scaled),
+            # then optionally low-passed and bounded (control/stability.py analyses each form)
+            zmode = int(opt[_Z1P])
+            if zmode == 1:
+                j1 = si
+            elif zmode == 2:
+                j1 = psi / opt[_KAPPA] * si
+            else:
+                j1 = psi * si
+            if opt[_LPA] > 0.0:
+                j1 = X[X_LP, i] + opt[_LPA] * (j1 - X[X_LP, i])
+                X[X_LP, i] = j1
+            if opt[_IBND] > 0.0:
+                j1 = _clip(j1, -opt[_IBND], opt[_IBND])
+            z1 = zstep(X[X_Z1, i], dth[i] - j1, psi, T)
             X[X_Z0, i] = z0
             X[X_Z1, i] = z1
             vf = dth[i] + si  # = v̂_θ for injection 1 (paper), θ̇ for 0
@@ -247,7 +270,7 @@ def _adaptive_entry(buf, ints, meas, ref):
     n = ints[0]
     p = 10 * n
     _adaptive_step(unpack_tree(buf, ints), seg2(buf, ints, 7, 14, n), seg2(buf, ints, 8, 7, n),
-                   seg1(buf, ints, 9, 8), meas, ref, seg2(buf, ints, 10, 15, n), seg2(buf, ints, 11, 5, p),
+                   seg1(buf, ints, 9, N_OPT), meas, ref, seg2(buf, ints, 10, N_X, n), seg2(buf, ints, 11, 5, p),
                    seg2(buf, ints, 12, N_D, n), seg3(buf, ints, 13, 5, 3, n), seg2(buf, ints, 16, n, n),
                    seg3(buf, ints, 18, 4, 2, n), seg1(buf, ints, 17, ints[2 + n + 17] - ints[1 + n + 17]),
                    seg3(buf, ints, 14, 3, n, p),
@@ -314,11 +337,26 @@ class AdaptiveController(Controller):
     friction_injection : float in [0, 1]
         Scale ι of the ŝ_θ injection in the friction observers and τ̂_f (module docstring;
         1 = paper law, 0 = stable under filtered velocity).
-    z1_observer : {"corrected", "paper"}
-        ẑ̇₁ = θ̇ − Ψẑ₁ − Ψŝ_θ (SPEC §4, corrected, default) or the paper's ẑ̇₁ = θ̇ − Ψẑ₁ − ŝ_θ.
+    z1_observer : {"corrected", "paper", "scaled"}
+        ẑ̇₁ = θ̇ − Ψẑ₁ − Ψŝ_θ (SPEC §4, corrected, default) or the paper's ẑ̇₁ = θ̇ − Ψẑ₁ − ŝ_θ,
+        or ``"scaled"``: ẑ̇₁ = θ̇ − Ψẑ₁ − (Ψ/κ)ŝ_θ with κ = ``z1_kappa``.
         In motion the corrected form makes −Φ̂₁Ψẑ₁ ≈ −Φ̂₁θ̇ + Φ̂₁Ψŝ_θ: a velocity-error gain Φ₁Ψ
         (≈ 317·500 ≈ 1.6e5 Nm s/rad on miro3 joint 2 at 1 rad/s, vs k_D = 301), far beyond
         what a 3 kHz loop with filtered velocity tolerates; the paper's form gives Φ₁ instead.
+        The scaled form keeps the corrected form's exact Lyapunov argument for every constant
+        κ > 0 (V_a term ½ z̃₁ᵀKA⁻¹Φ₁κ z̃₁; the corrected form is κ = 1 s⁻¹, a choice of time
+        unit) and gives the gain Φ₁Ψ/κ (see :mod:`flexjoint.control.stability`).
+    z1_kappa : float
+        κ of ``z1_observer="scaled"`` [1/s] (> 0; default 1 = the corrected form).
+    injection_cutoff_hz : float or None
+        First-order low-pass (matched pole) of the ẑ₁ injection term before it enters the
+        observer [Hz]; None (default) = off. No Lyapunov argument (the cancellation is lost).
+    injection_bound : float or None
+        Clip the ẑ₁ injection term to ±bound [rad/s]; None (default) = off. Lyapunov argument
+        only while unclipped.
+    psi_source : {"measured", "desired"}
+        Ψ of the observers, τ̂_f and Φ̂₁'s law from the measured θ̇, τ (default) or from the
+        desired θ̂̇_d, τ̂_d ("desired compensation").
     integrator : {"s_theta", "e_theta"}
         As :class:`CascadedController` (``"e_theta"``: φ̂ = ê_θ − ê_θ(0) + Λ∫ê_θ).
     """
@@ -328,13 +366,15 @@ class AdaptiveController(Controller):
     _compiled_runner = staticmethod(_run_adaptive)
     OPTIONS = ("rate_hz", "gamma_theta", "gamma_q", "gamma_0", "gamma_1", "gamma_2", "init_scale",
                "estimate_bounds", "gamma_q_bound", "adaptation", "friction_compensation", "eps",
-               "saturation", "friction_injection", "z1_observer", "integrator")
+               "saturation", "friction_injection", "z1_observer", "integrator", "z1_kappa",
+               "injection_cutoff_hz", "injection_bound", "psi_source")
 
     def __init__(self, model, gains=None, *, rate_hz=3000.0, gamma_theta=2.0, gamma_q=2.0,
                  gamma_0=1000.0, gamma_1=1000.0, gamma_2=1000.0, init_scale=1.0,
                  estimate_bounds=(0.05, 20.0), gamma_q_bound=None, adaptation=True,
                  friction_compensation=True, eps=np.inf, saturation="paper", friction_injection=1.0,
-                 z1_observer="corrected", integrator="s_theta"):
+                 z1_observer="corrected", integrator="s_theta", z1_kappa=1.0,
+                 injection_cutoff_hz=None, injection_bound=None, psi_source="measured"):
         super().__init__(model, rate_hz)
         n = self.n
         if gains is None:
@@ -370,7 +410,13 @@ class AdaptiveController(Controller):
                               _check_scalar("gamma_q_bound", gamma_q_bound, 0.0, lo_open=True))
         self.adaptation = bool(adaptation)
         self.friction_injection = _check_scalar("friction_injection", friction_injection, 0.0, 1.0)
-        self.z1_observer = _check_choice("z1_observer", z1_observer, ("corrected", "paper"))
+        self.z1_observer = _check_choice("z1_observer", z1_observer, ("corrected", "paper", "scaled"))
+        self.z1_kappa = _check_scalar("z1_kappa", z1_kappa, 0.0, lo_open=True)
+        self.injection_cutoff_hz = (None if injection_cutoff_hz is None else
+                                    _check_scalar("injection_cutoff_hz", injection_cutoff_hz, 0.0, lo_open=True))
+        self.injection_bound = (None if injection_bound is None else
+                                _check_scalar("injection_bound", injection_bound, 0.0, lo_open=True))
+        self.psi_source = _check_choice("psi_source", psi_source, ("measured", "desired"))
         self.integrator = _check_choice("integrator", integrator, ("s_theta", "e_theta"))
         self.friction_compensation = bool(friction_compensation)
         self.eps = _check_scalar("eps", eps, 0.0, lo_open=True, allow_inf=True)
@@ -384,7 +430,7 @@ class AdaptiveController(Controller):
                         "Phi1": fr.sigma1.copy(), "Phi2": fr.sigma2.copy(),
                         "gamma_q": rbd.tree_params(model.tree)}
         p = 10 * n
-        self._pk = Packed(model.tree, [("P", (14, n)), ("fp", (7, n)), ("opt", (10,)), ("X", (17, n)),
+        self._pk = Packed(model.tree, [("P", (14, n)), ("fp", (7, n)), ("opt", (N_OPT,)), ("X", (N_X, n)),
                                        ("G3", (5, p)), ("D", (N_D, n)), ("W5", (5, 3, n)),
                                        ("Yj", (3, n, p)), ("I", (13, n)), ("LW", (n, n)),
                                        ("JW", (fused_jet_work_size(n),)), ("J2", (4, 2, n)), ("end", (1,))])
@@ -403,8 +449,13 @@ class AdaptiveController(Controller):
                           0.0 if self.estimate_bounds is None else 1.0,
                           0.0 if self.gamma_q_bound is None else 1.0,
                           1.0 if self.adaptation else 0.0, self.friction_injection,
-                          1.0 if self.z1_observer == "paper" else 0.0,
-                          1.0 if self.integrator == "e_theta" else 0.0]
+                          {"corrected": 0.0, "paper": 1.0, "scaled": 2.0}[self.z1_observer],
+                          1.0 if self.integrator == "e_theta" else 0.0,
+                          self.z1_kappa,
+                          0.0 if self.injection_cutoff_hz is None else
+                          1.0 - np.exp(-2.0 * np.pi * self.injection_cutoff_hz * self.T),
+                          0.0 if self.injection_bound is None else self.injection_bound,
+                          1.0 if self.psi_source == "desired" else 0.0]
         if self.estimate_bounds is not None:
             lo, hi = self.estimate_bounds
             for k, key in enumerate(("J", "Phi0", "Phi1", "Phi2")):
@@ -442,6 +493,7 @@ class AdaptiveController(Controller):
 
     def _reset_state(self):
         self._X[0:7] = 0.0
+        self._X[X_LP] = 0.0
         self._G3[G_DOT:] = 0.0
         for key, v in self.initial_estimates().items():
             self._state_views[key][:] = v
@@ -508,7 +560,9 @@ class AdaptiveController(Controller):
                         "estimate_bounds": None if self.estimate_bounds is None else list(self.estimate_bounds),
                         "gamma_q_bound": self.gamma_q_bound,
                         "friction_injection": self.friction_injection, "z1_observer": self.z1_observer,
-                        "integrator": self.integrator},
+                        "integrator": self.integrator, "z1_kappa": self.z1_kappa,
+                        "injection_cutoff_hz": self.injection_cutoff_hz,
+                        "injection_bound": self.injection_bound, "psi_source": self.psi_source},
             "notes": ("SPEC section 4 with corrections: dgamma_q = Gamma_q Y_q^T s_q; "
                       "dz1 = dtheta - Psi z1 - Psi s_theta. Update laws by explicit Euler at T "
                       "(after u), observers by exact exponential steps; q'', q''' from the nominal model."),
