@@ -117,10 +117,13 @@ class SampledLoop:
         return np.log(p.astype(complex)) / self.T
 
     def joint_participation(self) -> np.ndarray:
-        """(N, n) share of each joint in each mode of ``poles`` (sums over a joint's states)."""
+        """(N, n) share of each joint in each mode of ``poles`` (|eigenvector|² summed over a
+        joint's states, each block scaled to unit norm first so that units do not dominate)."""
         lam, V = np.linalg.eig(self.A)
-        W = np.linalg.inv(V)
-        p = np.abs(W.T * V)
+        n = self.psi_plant.size
+        Vb = np.abs(V).reshape(-1, n, V.shape[1])
+        Vb = Vb / np.maximum(np.linalg.norm(Vb, axis=1, keepdims=True), 1e-300)
+        p = (Vb ** 2).reshape(-1, V.shape[1])
         p = p / p.sum(axis=0, keepdims=True)
         n = self.psi_plant.size
         joint = p.reshape(-1, n, p.shape[1]).sum(axis=0)
