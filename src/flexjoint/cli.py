@@ -175,7 +175,10 @@ def simulate(
         console.print(t)
     info = infos[0]
     console.print(f"Wrote {_escape(out)}/(report.html, summary.json, figures/, runs/{job.run_id}/).")
-    if info["status"] != "ok":
+    if info["status"] in ("saturated", "oscillating"):
+        # completed, metrics computed, but not fine (flexjoint.sim.health): say so loudly
+        err_console.print(f"[yellow]warning: run {info['status']}:[/] {_escape(info['message'])}")
+    elif info["status"] != "ok":
         err_console.print(f"[red]run {info['status']}:[/] {_escape(info['message'])}")
         raise typer.Exit(1)
 

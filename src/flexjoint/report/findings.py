@@ -19,7 +19,8 @@ def _ctrl(summary, exp, key):
     if not e:
         return None
     c = e["controllers"].get(key)
-    if not c or c.get("status") not in ("ok",) or c.get("rmse_e_theta_deg") is None:
+    # completed runs count (a saturated/oscillating run has complete metrics; its status is shown)
+    if not c or c.get("status") not in ("ok", "saturated", "oscillating") or c.get("rmse_e_theta_deg") is None:
         return None
     return c
 
@@ -41,7 +42,8 @@ def _f_periodic(summary):
     ev = (f"RMSE e_θ [deg] per joint over {summary['experiments']['fig8']['window_s']} s: "
           + "; ".join(f"{k} {_fmt(v)}" for k, v in r.items())
           + f". Lowest on every joint: {'yes' if lowest else 'no'}; below 0.006° on every joint: "
-          + f"{'yes' if below else 'no'}.")
+          + f"{'yes' if below else 'no'}."
+          + "".join(f" Run status of {k}: {v['status']}." for k, v in cs.items() if v.get("status") != "ok"))
     for key, text in (("adaptive_i0", "C3 with ι = 0 (no ŝ_θ injection)"),
                       ("adaptive_paper_z1", "C3 with the paper's ẑ₁ observer")):
         v = _ctrl(summary, "fig8", key)
@@ -81,7 +83,7 @@ def _f_robust(summary):
         for k, c in e["controllers"].items():
             st = c.get("status")
             mx = c.get("max_abs_e_theta_deg")
-            stable = st == "ok" and mx is not None and max(mx) < 1.0
+            stable = st in ("ok", "saturated") and mx is not None and max(mx) < 1.0
             ok_all &= stable
             rows.append(f"{k}: {st}" + (f", max|e_θ| {max(mx):.3g}°" if mx else "")
                         + (f" ({c.get('message')})" if c.get("message") else ""))

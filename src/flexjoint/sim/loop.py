@@ -9,7 +9,10 @@ Semantics of sample k (t_k = t0 + k T), the same as a real-time control task:
 Logged at sample k: x(t_k), m_k, u_k (commanded and applied), r_k, the controller internals
 after step k. A run whose state becomes non-finite (or a link angle exceeds 100 rad) stops,
 with ``status="diverged"`` and a message giving the time and the joint; Ctrl-C stops a run
-with ``status="interrupted"``. Either way, the samples computed so far are kept.
+with ``status="interrupted"``. Either way, the samples computed so far are kept. A completed
+run is assessed by :func:`flexjoint.sim.health.assess` (``meta["health"]``): one whose command
+sits beyond the torque limit or whose torque oscillates gets ``status="saturated"`` or
+``"oscillating"`` with a message (its signals and metrics are complete).
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from numba import njit
 
 from ..robot import rbd
 from .plant import Plant, plant_step
+from .health import assess
 from .result import RunResult
 from .sensors import Measurement, SensorConfig, Sensors, sensors_measure
 
@@ -313,4 +317,10 @@ def simulate(
     }
     if meta:
         info.update(meta)
+    if status == "ok":
+        # run health (issue 7): a completed run that saturates or oscillates says so
+        h = assess(t[sl], signals["u"], signals["u_cmd"], u_max)
+        info["health"] = h
+        if h["status"] != "ok":
+            status, message = h["status"], h["message"]
     return RunResult(t=t[sl].copy(), signals=signals, meta=info, status=status, message=message)

@@ -51,9 +51,11 @@ class RunResult:
         the controller's internals.
     meta : dict
         JSON-able metadata (robot, controller, gains, scenario, rate, wall time, ...).
-    status : {"ok", "diverged", "interrupted"}
+    status : {"ok", "saturated", "oscillating", "diverged", "interrupted"}
+        ``saturated`` / ``oscillating``: the run completed but is not fine (see
+        :mod:`flexjoint.sim.health`; numbers in ``meta["health"]``).
     message : str
-        Why a run stopped early (empty when ``status == "ok"``).
+        Why a run stopped early or is not fine (empty when ``status == "ok"``).
     """
 
     t: np.ndarray
@@ -75,8 +77,13 @@ class RunResult:
 
     @property
     def ok(self) -> bool:
-        """True when the run completed."""
+        """True when the run completed and is healthy (``status == "ok"``)."""
         return self.status == "ok"
+
+    @property
+    def completed(self) -> bool:
+        """True when every sample was simulated (``ok``, ``saturated`` or ``oscillating``)."""
+        return self.status in ("ok", "saturated", "oscillating")
 
     def window(self, t0: float | None = None, t1: float | None = None) -> np.ndarray:
         """Boolean mask of samples with t0 ≤ t ≤ t1."""

@@ -1,0 +1,113 @@
+"""Run health: does a completed run say "ok" honestly? (issue 7, item 4)
+
+Two symptoms, per joint, from the commanded and applied motor torque of a run at the control
+rate:
+
+* **saturated** — fraction of samples whose command exceeds the torque limit (|u_cmd| > u_max,
+  so the applied u ≠ the commanded one) over the whole run; above :data:`SAT_FRACTION` (1 %).
+* **oscillating** — high-frequency level of the applied u: ``hf = u − (centred moving average
+  over 20 ms)`` (passes ≳ 50 Hz, removes the trajectory's own content), its *median* |hf| over
+  the last quarter of the run (at least 0.5 s) relative to u_max. The median ignores a single
+  edge (a step reference) and a limit cycle that sits at ±u_max most of the time still has
+  |hf| ≈ u_max. Sustained above :data:`OSC_LEVEL`, or *growing*: above :data:`GROW_LEVEL` and
+  more than :data:`GROW_RATIO` × the level of the second quarter.
+
+Calibration (miro3, 10 s runs of periodic, point-to-point and step; C1, C2, C3 with the paper's
+ẑ₁ observer, with ι = 0 and with the scaled observer; median-|hf|/u_max, max over joints):
+healthy runs in ``paper`` ≤ 6.9e-4, with 5 × the torque noise ≤ 2.2e-3, ``ideal`` ≤ 7e-6; the
+unstable SPEC-law C3 in ``paper`` 0.85–1.13 on joints 2–3 (its command is beyond the limit
+44–84 % of the time; healthy runs 0 %). Thresholds: :data:`OSC_LEVEL` = 0.02 (9 × the noisiest
+healthy run, 40 × below the limit cycle), :data:`GROW_LEVEL` = 0.005 with
+:data:`GROW_RATIO` = 3 (healthy growth ratios 0.8–1.4 where the level is above noise).
+
+:func:`assess` returns the numbers; :func:`flexjoint.sim.simulate` stores them in
+``meta["health"]`` and sets ``status`` to ``"oscillating"`` (precedence) or ``"saturated"`` for a
+completed run that is not fine, with a message naming the joint(s) and how much.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["assess", "SAT_FRACTION", "OSC_LEVEL", "GROW_LEVEL", "GROW_RATIO", "HF_WINDOW_S"]
+
+#: fraction of samples with |u_cmd| > u_max above which a run is "saturated"
+SAT_FRACTION = 0.01
+#: median |high-passed u| / u_max over the last quarter above which a run is "oscillating"
+OSC_LEVEL = 0.02
+#: level and ratio (last quarter / second quarter) for a growing oscillation
+GROW_LEVEL = 0.005
+GROW_RATIO = 3.0
+#: moving-average window of the high-pass [s]
+HF_WINDOW_S = 0.02
+
+
+def _hf_level(u, w):
+    ker = np.ones(w) / w
+    hp = np.empty_like(u)
+    for i in range(u.shape[1]):
+        hp[:, i] = u[:, i] - np.convolve(u[:, i], ker, mode="same")
+    return hp
+
+
+def assess(t, u, u_cmd, u_max) -> dict:
+    """Health numbers of a run (see the module docstring).
+
+    Parameters
+    ----------
+    t : ndarray (N,)
+        Sample times [s] (uniform, the control rate).
+    u, u_cmd : ndarray (N, n)
+        Applied (saturated) and commanded motor torque [Nm].
+    u_max : array_like (n,)
+        Torque limit [Nm] (inf = none: the oscillation level is then relative to max |u|).
+
+    Returns
+    -------
+    dict
+        ``status`` ("ok" | "saturated" | "oscillating"), ``message``, and per joint lists
+        ``saturated_fraction``, ``hf_level`` (last quarter), ``hf_level_early`` (second
+        quarter), ``growth``; plus the thresholds used.
+    """
+    u = np.asarray(u, float)
+    u_cmd = np.asarray(u_cmd, float)
+    N, n = u.shape if u.ndim == 2 else (u.shape[0], 1)
+    u = u.reshape(N, n)
+    u_cmd = u_cmd.reshape(N, n)
+    umax = np.broadcast_to(np.asarray(u_max, float), (n,))
+    thresholds = {"saturated_fraction": SAT_FRACTION, "hf_level": OSC_LEVEL, "grow_level": GROW_LEVEL,
+                  "grow_ratio": GROW_RATIO, "hf_window_s": HF_WINDOW_S}
+    out = {"status": "ok", "message": "", "thresholds": thresholds}
+    if N < 8:
+        out.update(saturated_fraction=[0.0] * n, hf_level=[0.0] * n, hf_level_early=[0.0] * n, growth=[1.0] * n)
+        return out
+    T = float(t[1] - t[0])
+    sat = np.mean(np.abs(u_cmd) > umax * (1.0 + 1e-12), axis=0)  # False where u_max = inf
+    scale = np.where(np.isfinite(umax), umax, np.maximum(np.max(np.abs(u), axis=0), 1e-300))
+    w = max(3, int(round(HF_WINDOW_S / T)))
+    hp = np.abs(_hf_level(u, w))
+    q = max(N // 4, min(N // 2, int(round(0.5 / T))))
+    late = np.median(hp[N - q:], axis=0) / scale
+    e0 = max(0, N - 3 * q)
+    early = np.median(hp[e0:max(e0 + 1, N - 2 * q)], axis=0) / scale
+    growth = late / np.maximum(early, 1e-300)
+    osc = (late > OSC_LEVEL) | ((late > GROW_LEVEL) & (growth > GROW_RATIO))
+    sat_bad = sat > SAT_FRACTION
+    out.update(saturated_fraction=sat.tolist(), hf_level=late.tolist(), hf_level_early=early.tolist(),
+               growth=growth.tolist())
+    parts = []
+    if np.any(osc):
+        out["status"] = "oscillating"
+        js = np.flatnonzero(osc)
+        parts.append("oscillating on joint(s) " + ", ".join(
+            f"{j + 1} (high-frequency torque {late[j] * scale[j]:.3g} Nm = {100 * late[j]:.2g} % of the limit"
+            f"{', growing x%.3g' % growth[j] if growth[j] > GROW_RATIO else ''})" for j in js)
+            + f" over the last {q * T:.3g} s")
+    if np.any(sat_bad):
+        if out["status"] == "ok":
+            out["status"] = "saturated"
+        js = np.flatnonzero(sat_bad)
+        parts.append("command beyond the torque limit on joint(s) " + ", ".join(
+            f"{j + 1} ({100 * sat[j]:.3g} % of the time)" for j in js))
+    out["message"] = "; ".join(parts)
+    return out

@@ -1,0 +1,82 @@
+"""Run health (sim/health.py): the status says when a run is not fine, and not otherwise."""
+
+import numpy as np
+import pytest
+
+from flexjoint import load_robot
+from flexjoint.control import make_controller
+from flexjoint.sim import Plant, get_scenario, simulate
+from flexjoint.sim.health import assess
+from flexjoint.trajectory import get_trajectory
+
+
+def _t(N=6000, T=1 / 3000):
+    return np.arange(N) * T
+
+
+def test_assess_synthetic():
+    t = _t()
+    smooth = 50 * np.sin(2 * np.pi * 0.1 * t)[:, None] + 0.05 * np.random.default_rng(0).standard_normal((t.size, 1))
+    assert assess(t, smooth, smooth, 200.0)["status"] == "ok"
+    step = np.where(t > 1.9, 150.0, 0.0)[:, None]  # one edge in the last quarter
+    assert assess(t, step, step, 200.0)["status"] == "ok"
+    cyc = 200.0 * np.sign(np.sin(2 * np.pi * 120 * t))[:, None]
+    h = assess(t, cyc, 1.5 * cyc, 200.0)
+    assert h["status"] == "oscillating" and "joint(s) 1" in h["message"] and "torque limit" in h["message"]
+    sat = np.full((t.size, 2), 10.0)
+    cmd = sat.copy()
+    cmd[: t.size // 10, 1] = 30.0
+    h = assess(t, sat, cmd, [10.0, 10.0])
+    assert h["status"] == "saturated" and "joint(s) 2 (10" in h["message"]
+    assert h["saturated_fraction"][0] == 0.0
+    grow = (1e-3 + 20.0 * np.exp(4 * (t - t[-1]))) [:, None] * np.sin(2 * np.pi * 100 * t)[:, None]
+    assert assess(t, grow, grow, 200.0)["status"] == "oscillating"
+
+
+@pytest.fixture(scope="module")
+def miro():
+    model = load_robot("miro3")
+    return model, get_scenario("paper")
+
+
+def _run(model, sc, name, duration=5.0, traj="periodic", u_max=None, **opts):
+    return simulate(Plant(sc.plant_model(model)), make_controller(name, model, **opts),
+                    get_trajectory(traj, model.q_home), duration, rate_hz=sc.rate_hz, sensors=sc.sensors,
+                    u_max=sc.u_max(model) if u_max is None else u_max)
+
+
+def test_unstable_spec_law_c3_is_flagged(miro):
+    model, sc = miro
+    res = _run(model, sc, "adaptive")
+    assert res.status == "oscillating", res.message
+    assert "joint(s) 2" in res.message or "joint(s) 3" in res.message
+    h = res.meta["health"]
+    assert max(h["hf_level"][1:]) > 0.1 and max(h["saturated_fraction"][1:]) > 0.1
+    assert res.completed and not res.ok
+    assert res.t.size == 15000  # complete: metrics can be computed
+
+
+def test_too_small_torque_limit_is_flagged(miro):
+    model, sc = miro
+    res = _run(model, sc, "cascaded", u_max=[200.0, 20.0, 200.0])
+    assert res.status in ("saturated", "oscillating"), res.message
+    assert res.meta["health"]["saturated_fraction"][1] > 0.01
+    assert "joint(s) 2" in res.message
+
+
+@pytest.mark.parametrize("name, opts", [("pid", {}), ("cascaded", {}), ("adaptive", {"z1_observer": "paper"}),
+                                        ("adaptive", {"z1_observer": "scaled", "z1_kappa": 1000.0,
+                                                      "friction_injection": 0.5})])
+def test_healthy_runs_stay_ok(miro, name, opts):
+    model, sc = miro
+    for traj in ("periodic", "point_to_point"):
+        res = _run(model, sc, name, traj=traj, **opts)
+        assert res.status == "ok", (traj, res.message)
+        assert max(res.meta["health"]["hf_level"]) < 0.005
+
+
+def test_ideal_default_c3_ok():
+    model = load_robot("miro3")
+    sc = get_scenario("ideal")
+    res = _run(model, sc, "adaptive", duration=3.0)
+    assert res.status == "ok", res.message

@@ -1,0 +1,97 @@
+"""The sampled-data linearisation of C3 (control/stability.py) against closed forms and simulation."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from flexjoint import load_robot
+from flexjoint.control import gains as G
+from flexjoint.control import make_controller
+from flexjoint.control.stability import constant_velocity_trajectory, find_boundary, sampled_loop
+from flexjoint.sim import Plant, SensorConfig, get_scenario, simulate
+
+
+@pytest.fixture(scope="module")
+def miro():
+    model = load_robot("miro3")
+    sc = get_scenario("paper")
+    return model, sc, sc.plant_model(model)
+
+
+def test_reduces_to_continuous_loop_of_gains():
+    """Ideal plant, exact derivatives, no injection, fast sampling: poles → exp(T·eig(F)) of gains.py."""
+    model = load_robot("miro3")
+    pm = get_scenario("ideal").plant_model(model)
+    F = G.closed_loop_matrix(model.M(model.q_home), model.J, model.K, make_controller("cascaded", model).gains)
+    pc = np.linalg.eigvals(F)
+    errs = []
+    for rate in (3000.0, 30000.0):
+        c = make_controller("adaptive", model, rate_hz=rate, adaptation=False, friction_injection=0.0)
+        L = sampled_loop(c, pm, sensors=SensorConfig(derivatives="exact"))
+        p = L.continuous_poles()
+        errs.append(max(np.min(np.abs(p - x)) / abs(x) for x in pc))
+    # first order in T (the held command acts half a sample late on average): 15 % → 1.3 %
+    assert errs[1] < 0.02 and errs[1] < errs[0] / 5, errs
+
+
+def test_velocity_boundary_of_corrected_form(miro):
+    """SPEC's corrected observer: stable at rest and slow motion, unstable at the paper's speed."""
+    model, sc, pm = miro
+    c = make_controller("adaptive", model, adaptation=False)
+    assert sampled_loop(c, pm, dtheta0=0.0, sensors=sc.sensors).stable
+    assert not sampled_loop(c, pm, dtheta0=0.27, sensors=sc.sensors).stable
+    vb = find_boundary(lambda v: sampled_loop(c, pm, dtheta0=v, sensors=sc.sensors).rho, 0.02, 0.27)
+    assert 0.05 < vb < 0.2
+    # with exact derivatives the same law is stable at that speed (the filter is the cause)
+    assert sampled_loop(c, pm, dtheta0=0.27, sensors=SensorConfig(derivatives="exact")).stable
+
+
+@pytest.mark.parametrize("opts, delay, stable", [
+    (dict(z1_observer="scaled", z1_kappa=3.0), 0, False),
+    (dict(z1_observer="scaled", z1_kappa=12.0), 0, True),
+    (dict(z1_observer="paper"), 1, True),
+    (dict(z1_observer="paper"), 2, False),
+])
+def test_prediction_agrees_with_simulation(miro, opts, delay, stable):
+    """Both sides of two predicted boundaries (κ ≈ 5.9 1/s; delay between 1 and 2 samples) at
+    0.27 rad/s on joints 2–3, paper scenario sensors, estimates frozen."""
+    model, sc, pm = miro
+    v = np.array([0.0, 0.27, 0.27])
+    L = sampled_loop(make_controller("adaptive", model, adaptation=False, **opts), pm, dtheta0=v,
+                     sensors=sc.sensors, delay_samples=delay)
+    assert L.stable == stable, L.rho
+    traj = constant_velocity_trajectory(model.q_home, v, t_ramp=0.5, duration=3.0)
+    res = simulate(Plant(pm), make_controller("adaptive", model, adaptation=False, **opts), traj, 3.0,
+                   rate_hz=sc.rate_hz, sensors=dataclasses.replace(sc.sensors, delay_samples=delay),
+                   u_max=sc.u_max(model))
+    late = np.degrees(np.abs(res.signals["e_theta"][res.t > 2.0])).max(axis=0)
+    if stable:
+        assert res.status == "ok", res.message
+        assert np.all(late[1:] < 0.05), late
+    else:
+        assert res.status == "oscillating", (res.status, late)
+
+
+def test_scaled_form_margin_and_boundary(miro):
+    """The recommended scaled form keeps a margin up to 1 rad/s and 2 samples of delay."""
+    model, sc, pm = miro
+    c = make_controller("adaptive", model, adaptation=False, z1_observer="scaled", z1_kappa=1000.0,
+                        friction_injection=0.5)
+    for v in (0.0, 0.27, 1.0):
+        for d in (0, 1, 2):
+            assert sampled_loop(c, pm, dtheta0=v, sensors=sc.sensors, delay_samples=d).stable, (v, d)
+    kb = find_boundary(lambda k: sampled_loop(make_controller("adaptive", model, adaptation=False,
+                                                              z1_observer="scaled", z1_kappa=k), pm,
+                                              dtheta0=1.0, sensors=sc.sensors).rho, 1.0, 1e4)
+    assert 20 < kb < 200
+
+
+def test_bad_input(miro):
+    model, sc, pm = miro
+    with pytest.raises(TypeError):
+        sampled_loop(make_controller("cascaded", model), pm)
+    with pytest.raises(ValueError, match="z1_kappa"):
+        make_controller("adaptive", model, z1_observer="scaled", z1_kappa=0.0)
+    with pytest.raises(ValueError, match="psi_source"):
+        make_controller("adaptive", model, psi_source="guess")
