@@ -95,3 +95,22 @@ def test_bad_input(miro):
         make_controller("adaptive", model, z1_observer="scaled", z1_kappa=0.0)
     with pytest.raises(ValueError, match="psi_source"):
         make_controller("adaptive", model, psi_source="guess")
+
+
+def test_new_observer_options_in_both_loops():
+    """The observer options run identically in the compiled and the Python loop; κ = 1 is SPEC's form."""
+    model = load_robot("miro3")
+    sc = get_scenario("paper")
+    plant = Plant(sc.plant_model(model))
+    traj = constant_velocity_trajectory(model.q_home, [0.1, 0.2, 0.2], t_ramp=0.1, duration=0.3)
+    opts = dict(z1_observer="scaled", z1_kappa=50.0, injection_cutoff_hz=30.0, injection_bound=0.01,
+                psi_source="desired", observer_velocity="desired", friction_injection=0.7)
+    a = simulate(plant, make_controller("adaptive", model, **opts), traj, 0.3, sensors=sc.sensors, compiled=False)
+    b = simulate(plant, make_controller("adaptive", model, **opts), traj, 0.3, sensors=sc.sensors, compiled=True)
+    assert b.meta["compiled_loop"] and not a.meta["compiled_loop"]
+    np.testing.assert_array_equal(a.signals["u"], b.signals["u"])
+    c = simulate(plant, make_controller("adaptive", model), traj, 0.3, sensors=sc.sensors)
+    d = simulate(plant, make_controller("adaptive", model, z1_observer="scaled", z1_kappa=1.0,
+                                        injection_bound=1e12), traj, 0.3, sensors=sc.sensors)
+    np.testing.assert_array_equal(c.signals["u"], d.signals["u"])
+    assert not np.array_equal(a.signals["u"], c.signals["u"])

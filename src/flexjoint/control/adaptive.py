@@ -91,8 +91,8 @@ _J, _K, _KI, _KP, _KD, _KT, _KS, _KQ, _LAM, _EPS, _GT, _G0, _G1, _G2 = range(14)
 _T, _GQ, _SAT, _FRIC, _PROJ, _GPROJ, _ADAPT, _INJ, _Z1P, _INT = range(10)
 # friction-observer form (issue 7): κ of z1_observer="scaled" [1/s], low-pass α of the ẑ₁
 # injection (0 = off), bound of the ẑ₁ injection [rad/s] (0 = off), psi_source="desired" flag
-_KAPPA, _LPA, _IBND, _PSID = range(10, 14)
-N_OPT = 14
+_KAPPA, _LPA, _IBND, _PSID, _OBSV = range(10, 15)
+N_OPT = 15
 X_EP, X_INIT = 15, 16  # previous e_θ per joint; [X_INIT, 0] = started flag (integrator="e_theta")
 X_LP = 17  # low-pass state of the ẑ₁ injection (injection_cutoff_hz)
 N_X = 18
@@ -195,14 +195,17 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I)
         Jh = X[X_JH, i]
         tf = 0.0
         psi = 0.0
+        vf = 0.0
         if fric:
             if opt[_PSID] != 0.0:
                 # psi_source="desired": Ψ from θ̂̇_d and τ̂_d instead of the measured θ̇, τ
                 psi = lugre_psi(fp, i, D[D_THD1, i], D[D_TD0, i])
             else:
                 psi = lugre_psi(fp, i, dth[i], tau[i])
+            # observer_velocity="desired": the friction model runs on θ̂̇_d instead of the measured θ̇
+            vel = D[D_THD1, i] if opt[_OBSV] != 0.0 else dth[i]
             si = opt[_INJ] * sth
-            z0 = zstep(X[X_Z0, i], dth[i] + si, psi, T)
+            z0 = zstep(X[X_Z0, i], vel + si, psi, T)
             # ẑ̇₁ = θ̇ − Ψẑ₁ − j₁ with j₁ = Ψŝ_θ (SPEC, corrected), ŝ_θ (paper) or (Ψ/κ)ŝ_θ (scaled),
             # then optionally low-passed and bounded (control/stability.py analyses each form)
             zmode = int(opt[_Z1P])
@@ -217,10 +220,10 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I)
                 X[X_LP, i] = j1
             if opt[_IBND] > 0.0:
                 j1 = _clip(j1, -opt[_IBND], opt[_IBND])
-            z1 = zstep(X[X_Z1, i], dth[i] - j1, psi, T)
+            z1 = zstep(X[X_Z1, i], vel - j1, psi, T)
             X[X_Z0, i] = z0
             X[X_Z1, i] = z1
-            vf = dth[i] + si  # = v̂_θ for injection 1 (paper), θ̇ for 0
+            vf = vel + si  # = v̂_θ for injection 1 (paper), θ̇ for 0
             tf = X[X_P0, i] * z0 - X[X_P1, i] * psi * z1 + X[X_P2, i] * vf
         D[D_U, i] = (Jh * dvth + P[_KI, i] * S + P[_KP, i] * eth + P[_KD, i] * deth
                      + P[_KT, i] / K * etau + P[_KS, i] / K * detau + D[D_TD0, i] + tf)
@@ -233,7 +236,7 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I)
             if fric:
                 a0 = X[X_P0, i] + T * P[_G0, i] * X[X_Z0, i] * w
                 a1 = X[X_P1, i] - T * P[_G1, i] * psi * X[X_Z1, i] * w
-                a2 = X[X_P2, i] + T * P[_G2, i] * (dth[i] + opt[_INJ] * sth) * w
+                a2 = X[X_P2, i] + T * P[_G2, i] * vf * w
                 if proj:
                     a0 = _clip(a0, X[X_LO + 1, i], X[X_HI + 1, i])
                     a1 = _clip(a1, X[X_LO + 2, i], X[X_HI + 2, i])
@@ -357,6 +360,10 @@ class AdaptiveController(Controller):
     psi_source : {"measured", "desired"}
         Ψ of the observers, τ̂_f and Φ̂₁'s law from the measured θ̇, τ (default) or from the
         desired θ̂̇_d, τ̂_d ("desired compensation").
+    observer_velocity : {"measured", "desired"}
+        Velocity that drives the observers and the Φ̂₂ term of τ̂_f (and Y₂): the measured θ̇
+        (default) or θ̂̇_d. With ``psi_source="desired"`` too, τ̂_f is a feedforward of the
+        desired motion plus the ŝ_θ injections (full "desired compensation").
     integrator : {"s_theta", "e_theta"}
         As :class:`CascadedController` (``"e_theta"``: φ̂ = ê_θ − ê_θ(0) + Λ∫ê_θ).
     """
@@ -367,14 +374,15 @@ class AdaptiveController(Controller):
     OPTIONS = ("rate_hz", "gamma_theta", "gamma_q", "gamma_0", "gamma_1", "gamma_2", "init_scale",
                "estimate_bounds", "gamma_q_bound", "adaptation", "friction_compensation", "eps",
                "saturation", "friction_injection", "z1_observer", "integrator", "z1_kappa",
-               "injection_cutoff_hz", "injection_bound", "psi_source")
+               "injection_cutoff_hz", "injection_bound", "psi_source", "observer_velocity")
 
     def __init__(self, model, gains=None, *, rate_hz=3000.0, gamma_theta=2.0, gamma_q=2.0,
                  gamma_0=1000.0, gamma_1=1000.0, gamma_2=1000.0, init_scale=1.0,
                  estimate_bounds=(0.05, 20.0), gamma_q_bound=None, adaptation=True,
                  friction_compensation=True, eps=np.inf, saturation="paper", friction_injection=1.0,
                  z1_observer="corrected", integrator="s_theta", z1_kappa=1.0,
-                 injection_cutoff_hz=None, injection_bound=None, psi_source="measured"):
+                 injection_cutoff_hz=None, injection_bound=None, psi_source="measured",
+                 observer_velocity="measured"):
         super().__init__(model, rate_hz)
         n = self.n
         if gains is None:
@@ -417,6 +425,7 @@ class AdaptiveController(Controller):
         self.injection_bound = (None if injection_bound is None else
                                 _check_scalar("injection_bound", injection_bound, 0.0, lo_open=True))
         self.psi_source = _check_choice("psi_source", psi_source, ("measured", "desired"))
+        self.observer_velocity = _check_choice("observer_velocity", observer_velocity, ("measured", "desired"))
         self.integrator = _check_choice("integrator", integrator, ("s_theta", "e_theta"))
         self.friction_compensation = bool(friction_compensation)
         self.eps = _check_scalar("eps", eps, 0.0, lo_open=True, allow_inf=True)
@@ -455,7 +464,8 @@ class AdaptiveController(Controller):
                           0.0 if self.injection_cutoff_hz is None else
                           1.0 - np.exp(-2.0 * np.pi * self.injection_cutoff_hz * self.T),
                           0.0 if self.injection_bound is None else self.injection_bound,
-                          1.0 if self.psi_source == "desired" else 0.0]
+                          1.0 if self.psi_source == "desired" else 0.0,
+                          1.0 if self.observer_velocity == "desired" else 0.0]
         if self.estimate_bounds is not None:
             lo, hi = self.estimate_bounds
             for k, key in enumerate(("J", "Phi0", "Phi1", "Phi2")):
@@ -562,7 +572,8 @@ class AdaptiveController(Controller):
                         "friction_injection": self.friction_injection, "z1_observer": self.z1_observer,
                         "integrator": self.integrator, "z1_kappa": self.z1_kappa,
                         "injection_cutoff_hz": self.injection_cutoff_hz,
-                        "injection_bound": self.injection_bound, "psi_source": self.psi_source},
+                        "injection_bound": self.injection_bound, "psi_source": self.psi_source,
+                        "observer_velocity": self.observer_velocity},
             "notes": ("SPEC section 4 with corrections: dgamma_q = Gamma_q Y_q^T s_q; "
                       "dz1 = dtheta - Psi z1 - Psi s_theta. Update laws by explicit Euler at T "
                       "(after u), observers by exact exponential steps; q'', q''' from the nominal model."),

@@ -46,7 +46,8 @@ Lyapunov arguments of the candidate ẑ₁ forms (SPEC §4; V_a holds ½z̃₁�
   clipped (a residual z̃₁ᵀKA⁻¹Φ₁(j₁ − Ψŝ_θ)); no proof.
 * ``psi_source="desired"``: the observer's Ψ_d ≠ the plant's Ψ leaves (Ψ − Ψ_d)z in z̃̇, a
   perturbation bounded by |θ̇ − θ̂̇_d| (|z| ≤ h_z/σ₀): at best ultimate boundedness with gain
-  conditions (as Sadegh–Horowitz desired compensation).
+  conditions (as Sadegh–Horowitz desired compensation). ``observer_velocity="desired"`` adds
+  θ̂̇_d − θ̇ = ê̇_θ to z̃̇ (same kind of perturbation, linear in the error; local argument only).
 """
 
 from __future__ import annotations
@@ -247,6 +248,7 @@ def sampled_loop(controller, plant_model, *, dtheta0=0.0, q0=None, tau0=None,
     kappa = c.z1_kappa
     a_inj = 0.0 if c.injection_cutoff_hz is None else 1.0 - np.exp(-2.0 * np.pi * c.injection_cutoff_hz * T)
     desired = c.psi_source == "desired"
+    obs_desired = c.observer_velocity == "desired"
     e_int = c.integrator == "e_theta"
     fpc = c.fp
     psic = np.zeros(n)
@@ -368,16 +370,17 @@ def sampled_loop(controller, plant_model, *, dtheta0=0.0, q0=None, tau0=None,
         tf = np.zeros(n)
         if fric:
             dpsi = psi_v * thd1 + psi_t * td0 if desired else psi_v * dth_m + psi_t * tau_m
+            vel = thd1 if obs_desired else dth_m
             si = iota * sth
-            z0 = Fz * blk(X, "z0_hat") + Fv * (dth_m + si) + Fp * dpsi
+            z0 = Fz * blk(X, "z0_hat") + Fv * (vel + si) + Fp * dpsi
             j1 = jgain * si
             if a_inj > 0.0:
                 j1 = blk(X, "inj_lp") + a_inj * (j1 - blk(X, "inj_lp"))
                 blk(Y, "inj_lp")[:] = j1
-            z1 = Fz * blk(X, "z1_hat") + Fv * (dth_m - j1) + Fp * dpsi
+            z1 = Fz * blk(X, "z1_hat") + Fv * (vel - j1) + Fp * dpsi
             blk(Y, "z0_hat")[:] = z0
             blk(Y, "z1_hat")[:] = z1
-            tf = P0 * z0 - P1 * (psic * z1 + zc * dpsi) + P2 * (dth_m + si)
+            tf = P0 * z0 - P1 * (psic * z1 + zc * dpsi) + P2 * (vel + si)
         u = (Jh * dvth + g.k_I * phi + g.k_P * eth + g.k_D * deth + g.k_T / Kc * etau
              + g.k_S / Kc * detau + td0 + tf)
         Y[:5 * n] = Phi @ X[:5 * n] + Gam @ u
@@ -398,7 +401,7 @@ def sampled_loop(controller, plant_model, *, dtheta0=0.0, q0=None, tau0=None,
             "derivatives": sensors.derivatives, "dtheta_cutoff_hz": sensors.dtheta_cutoff_hz,
             "dtau_cutoff_hz": sensors.dtau_cutoff_hz, "z1_observer": zform, "z1_kappa": kappa,
             "friction_injection": iota, "injection_cutoff_hz": c.injection_cutoff_hz,
-            "psi_source": c.psi_source, "injected_velocity_gain": (P1 * psic * jgain * iota).tolist()}
+            "psi_source": c.psi_source, "observer_velocity": c.observer_velocity, "injected_velocity_gain": (P1 * jgain * iota).tolist()}
     return SampledLoop(A=A, blocks=tuple(blocks), poles=lam, rho=rho, neutral=lam[neutral_mask], T=T,
                        psi_plant=psip, psi_ctrl=psic, info=info)
 
