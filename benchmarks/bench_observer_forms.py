@@ -148,7 +148,7 @@ def part_robust(quick):
         ("delay 2 samples", dataclasses.replace(base, sensors=dataclasses.replace(base.sensors, delay_samples=2)), per, nom),
         ("delay 3 samples", dataclasses.replace(base, sensors=dataclasses.replace(base.sensors, delay_samples=3)), per, nom),
         ("periodic 2x faster (5 s period)", base, get_trajectory("periodic", nom.q_home, period=5.0), nom),
-        ("periodic, amplitude 40 deg", base, get_trajectory("periodic", nom.q_home, a_deg=[20.0, 40.0, 40.0]), nom),
+        ("periodic, amplitude 40 deg", base, get_trajectory("periodic", nom.q_home, a=np.radians([20.0, 40.0, 40.0])), nom),
         ("point-to-point", base, get_trajectory("point_to_point", nom.q_home), nom),
     ]
     panda = load_robot("panda")

@@ -29,6 +29,14 @@ def test_assess_synthetic():
     h = assess(t, sat, cmd, [10.0, 10.0])
     assert h["status"] == "saturated" and "joint(s) 2 (10" in h["message"]
     assert h["saturated_fraction"][0] == 0.0
+    # bursts at 120 Hz, 30 % of the limit, 60 ms every 2.5 s (an oscillation at the speed peaks)
+    tb = _t(30000)
+    smooth_b = 50 * np.sin(2 * np.pi * 0.2 * tb)
+    burst = smooth_b + 60.0 * np.sin(2 * np.pi * 120 * tb) * ((tb % 2.5) < 0.06)
+    h = assess(tb, burst[:, None], burst[:, None], 200.0)
+    assert h["status"] == "oscillating" and h["burst_windows"][0] >= 5 and "bursts" in h["message"]
+    one = smooth_b + 60.0 * np.sin(2 * np.pi * 120 * tb) * ((tb > 7.0) & (tb < 7.06))  # one ringing
+    assert assess(tb, one[:, None], one[:, None], 200.0)["status"] == "ok"
     grow = (1e-3 + 20.0 * np.exp(4 * (t - t[-1]))) [:, None] * np.sin(2 * np.pi * 100 * t)[:, None]
     assert assess(t, grow, grow, 200.0)["status"] == "oscillating"
 

@@ -10,15 +10,23 @@ rate:
   the last quarter of the run (at least 0.5 s) relative to u_max. The median ignores a single
   edge (a step reference) and a limit cycle that sits at ±u_max most of the time still has
   |hf| ≈ u_max. Sustained above :data:`OSC_LEVEL`, or *growing*: above :data:`GROW_LEVEL` and
-  more than :data:`GROW_RATIO` × the level of the second quarter.
+  more than :data:`GROW_RATIO` × the level of the second quarter; or *bursts*: 20 ms windows of
+  the second half with ≥ :data:`BURST_REVERSALS` sign reversals of hf and a peak above
+  :data:`BURST_LEVEL` × u_max, at least :data:`BURST_MIN_WINDOWS` of them spread over at least
+  :data:`BURST_SPAN_S` (an oscillation that appears only at the speed peaks of a periodic motion;
+  the ringing after a step spans ≤ 0.16 s).
 
-Calibration (miro3, 10 s runs of periodic, point-to-point and step; C1, C2, C3 with the paper's
-ẑ₁ observer, with ι = 0 and with the scaled observer; median-|hf|/u_max, max over joints):
-healthy runs in ``paper`` ≤ 6.9e-4, with 5 × the torque noise ≤ 2.2e-3, ``ideal`` ≤ 7e-6; the
+Calibration (miro3, 5–10 s runs of periodic, point-to-point and step in ``paper``, ``paper``
+with 5 × the torque noise, ``paper`` with 2 samples of delay and ``ideal``; C1, C2, C3 with the
+paper's ẑ₁ observer, with ι = 0 and with the scaled observer; median-|hf|/u_max, max over
+joints): healthy runs in ``paper`` ≤ 6.9e-4, with 5 × the noise ≤ 2.2e-3, ``ideal`` ≤ 5e-5; the
 unstable SPEC-law C3 in ``paper`` 0.85–1.13 on joints 2–3 (its command is beyond the limit
-44–84 % of the time; healthy runs 0 %). Thresholds: :data:`OSC_LEVEL` = 0.02 (9 × the noisiest
-healthy run, 40 × below the limit cycle), :data:`GROW_LEVEL` = 0.005 with
-:data:`GROW_RATIO` = 3 (healthy growth ratios 0.8–1.4 where the level is above noise).
+44–84 % of the time; healthy runs ≤ 0.05 %). Thresholds: :data:`OSC_LEVEL` = 0.02 (9 × the
+noisiest healthy run, 40 × below the limit cycle), :data:`GROW_LEVEL` = 0.005 with
+:data:`GROW_RATIO` = 3 (healthy growth ratios 0.8–1.4 where the level is above noise). Bursts:
+healthy runs ≤ 8 windows within ≤ 0.16 s (step ringing, joint 1 with delay); C3 with a 20 Hz
+low-passed injection (periodic, 40 s; median level only 1e-3, saturated 0.7 % of the time)
+38 windows over 15 s — caught by the burst rule only.
 
 :func:`assess` returns the numbers; :func:`flexjoint.sim.simulate` stores them in
 ``meta["health"]`` and sets ``status`` to ``"oscillating"`` (precedence) or ``"saturated"`` for a
@@ -29,7 +37,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["assess", "SAT_FRACTION", "OSC_LEVEL", "GROW_LEVEL", "GROW_RATIO", "HF_WINDOW_S"]
+__all__ = ["assess", "SAT_FRACTION", "OSC_LEVEL", "GROW_LEVEL", "GROW_RATIO", "HF_WINDOW_S", "BURST_LEVEL",
+           "BURST_REVERSALS", "BURST_MIN_WINDOWS", "BURST_SPAN_S"]
 
 #: fraction of samples with |u_cmd| > u_max above which a run is "saturated"
 SAT_FRACTION = 0.01
@@ -40,6 +49,14 @@ GROW_LEVEL = 0.005
 GROW_RATIO = 3.0
 #: moving-average window of the high-pass [s]
 HF_WINDOW_S = 0.02
+#: oscillation bursts: peak |hf| / u_max and sign reversals per HF_WINDOW_S window, and the
+#: fraction of such windows in the second half of a run above which it is "oscillating"
+BURST_LEVEL = 0.05
+BURST_REVERSALS = 3
+#: bursts make a run "oscillating" when at least this many windows hold one, spread over at
+#: least BURST_SPAN_S (one ringing transient after a step spans a few windows only)
+BURST_MIN_WINDOWS = 5
+BURST_SPAN_S = 0.5
 
 
 def _hf_level(u, w):
@@ -48,6 +65,33 @@ def _hf_level(u, w):
     for i in range(u.shape[1]):
         hp[:, i] = u[:, i] - np.convolve(u[:, i], ker, mode="same")
     return hp
+
+
+def _burst_fraction(hp, scale, w):
+    """Per joint: fraction of w-sample windows (second half of the run) holding an oscillation
+    burst — at least :data:`BURST_REVERSALS` sign reversals of the high-passed u (ignoring |hf|
+    below 1 % of the scale) and a peak above :data:`BURST_LEVEL` of the scale (a step edge
+    reverses once) — their number, and the span between the first and the last [windows]."""
+    N, n = hp.shape
+    h = hp[N // 2:]
+    nw = h.shape[0] // w
+    if nw == 0:
+        return np.zeros(n), np.zeros(n, int), np.zeros(n, int)
+    h = h[:nw * w].reshape(nw, w, n) / scale
+    sg = np.where(np.abs(h) > 0.01, np.sign(h), 0.0)
+    ar = np.arange(w)[None, :, None] * (sg != 0)
+    idx = np.maximum.accumulate(ar, axis=1)
+    filled = np.take_along_axis(sg, idx, axis=1)
+    rev = np.sum(filled[:, 1:] * filled[:, :-1] < 0, axis=1)
+    peak = np.max(np.abs(h), axis=1)
+    b = (rev >= BURST_REVERSALS) & (peak > BURST_LEVEL)
+    count = b.sum(axis=0)
+    span = np.zeros(n, int)
+    for i in range(n):
+        k = np.flatnonzero(b[:, i])
+        if k.size:
+            span[i] = k[-1] - k[0] + 1
+    return b.mean(axis=0), count, span
 
 
 def assess(t, u, u_cmd, u_max) -> dict:
@@ -76,32 +120,41 @@ def assess(t, u, u_cmd, u_max) -> dict:
     u_cmd = u_cmd.reshape(N, n)
     umax = np.broadcast_to(np.asarray(u_max, float), (n,))
     thresholds = {"saturated_fraction": SAT_FRACTION, "hf_level": OSC_LEVEL, "grow_level": GROW_LEVEL,
-                  "grow_ratio": GROW_RATIO, "hf_window_s": HF_WINDOW_S}
+                  "grow_ratio": GROW_RATIO, "hf_window_s": HF_WINDOW_S, "burst_level": BURST_LEVEL,
+                  "burst_reversals": BURST_REVERSALS, "burst_min_windows": BURST_MIN_WINDOWS,
+                  "burst_span_s": BURST_SPAN_S}
     out = {"status": "ok", "message": "", "thresholds": thresholds}
     if N < 8:
-        out.update(saturated_fraction=[0.0] * n, hf_level=[0.0] * n, hf_level_early=[0.0] * n, growth=[1.0] * n)
+        out.update(saturated_fraction=[0.0] * n, hf_level=[0.0] * n, hf_level_early=[0.0] * n, growth=[1.0] * n,
+                   burst_fraction=[0.0] * n, burst_windows=[0] * n, burst_span_s=[0.0] * n)
         return out
     T = float(t[1] - t[0])
     sat = np.mean(np.abs(u_cmd) > umax * (1.0 + 1e-12), axis=0)  # False where u_max = inf
     scale = np.where(np.isfinite(umax), umax, np.maximum(np.max(np.abs(u), axis=0), 1e-300))
     w = max(3, int(round(HF_WINDOW_S / T)))
-    hp = np.abs(_hf_level(u, w))
+    hps = _hf_level(u, w)
+    burst, nburst, span = _burst_fraction(hps, scale, w)
+    bursty = (nburst >= BURST_MIN_WINDOWS) & (span * w * T >= BURST_SPAN_S)
+    hp = np.abs(hps)
     q = max(N // 4, min(N // 2, int(round(0.5 / T))))
     late = np.median(hp[N - q:], axis=0) / scale
     e0 = max(0, N - 3 * q)
     early = np.median(hp[e0:max(e0 + 1, N - 2 * q)], axis=0) / scale
     growth = late / np.maximum(early, 1e-300)
-    osc = (late > OSC_LEVEL) | ((late > GROW_LEVEL) & (growth > GROW_RATIO))
+    osc = (late > OSC_LEVEL) | ((late > GROW_LEVEL) & (growth > GROW_RATIO)) | bursty
     sat_bad = sat > SAT_FRACTION
     out.update(saturated_fraction=sat.tolist(), hf_level=late.tolist(), hf_level_early=early.tolist(),
-               growth=growth.tolist())
+               growth=growth.tolist(), burst_fraction=burst.tolist(), burst_windows=nburst.tolist(),
+               burst_span_s=(span * w * T).tolist())
     parts = []
     if np.any(osc):
         out["status"] = "oscillating"
         js = np.flatnonzero(osc)
         parts.append("oscillating on joint(s) " + ", ".join(
             f"{j + 1} (high-frequency torque {late[j] * scale[j]:.3g} Nm = {100 * late[j]:.2g} % of the limit"
-            f"{', growing x%.3g' % growth[j] if growth[j] > GROW_RATIO else ''})" for j in js)
+            f"{', growing x%.3g' % growth[j] if growth[j] > GROW_RATIO else ''}"
+            f"{', bursts in %d windows of %.3g s over %.3g s' % (nburst[j], w * T, span[j] * w * T) if bursty[j] else ''})"
+            for j in js)
             + f" over the last {q * T:.3g} s")
     if np.any(sat_bad):
         if out["status"] == "ok":
