@@ -114,3 +114,30 @@ def test_new_observer_options_in_both_loops():
                                         injection_bound=1e12), traj, 0.3, sensors=sc.sensors)
     np.testing.assert_array_equal(c.signals["u"], d.signals["u"])
     assert not np.array_equal(a.signals["u"], c.signals["u"])
+
+
+RECOMMENDED = dict(z1_observer="scaled", z1_kappa=1000.0, friction_injection=0.5)
+
+
+@pytest.mark.parametrize("change", ["delay2", "payload2_noise5", "friction-30", "fast_periodic"])
+def test_recommended_form_robust_cases(change):
+    """Representative variations of ``paper`` the form was not tuned on (full table:
+    benchmarks/bench_observer_forms.py --part robust): the run stays healthy."""
+    from flexjoint.sim.scenario import FrictionScale
+    from flexjoint.trajectory import get_trajectory
+
+    model = load_robot("miro3")
+    sc = get_scenario("paper")
+    traj = get_trajectory("periodic", model.q_home)
+    if change == "delay2":
+        sc = dataclasses.replace(sc, sensors=dataclasses.replace(sc.sensors, delay_samples=2))
+    elif change == "payload2_noise5":
+        sc = dataclasses.replace(sc, payload_kg=2.0, sensors=dataclasses.replace(sc.sensors, torque_noise_std=0.05))
+    elif change == "friction-30":
+        sc = dataclasses.replace(sc, friction=FrictionScale(0.7, 0.7, 0.7, 0.7, 0.7))
+    else:
+        traj = get_trajectory("periodic", model.q_home, period=5.0)
+    res = simulate(Plant(sc.plant_model(model)), make_controller("adaptive", model, **RECOMMENDED), traj, 8.0,
+                   rate_hz=sc.rate_hz, sensors=sc.sensors, u_max=sc.u_max(model))
+    assert res.status == "ok", res.message
+    assert np.all(np.degrees(res.rmse("e_theta", 4, 8)) < 0.1)
