@@ -152,7 +152,7 @@ def part_robust(quick):
         ("point-to-point", base, get_trajectory("point_to_point", nom.q_home), nom),
     ]
     panda = load_robot("panda")
-    cases.append(("panda, paper-like scenario, point-to-point", base, get_trajectory("point_to_point", panda.q_home), panda))
+    cases.append(("panda, paper-like scenario, point-to-point", base, get_trajectory("point_to_point", panda.q_home, delta=np.radians([20.0, 20.0, 0.0, 20.0, 0.0, 20.0, 0.0])), panda))
     ctrls = [("C2", "cascaded", {}), ("C3'' paper z1", "adaptive", {"z1_observer": "paper"}),
              ("C3 recommended", "adaptive", RECOMMENDED), ("C3 SPEC default", "adaptive", {})]
     print(f"\n== 3. robustness ({T:g} s runs; status, max e_theta RMSE over joints from 5 s [deg]) ==")

@@ -35,6 +35,15 @@ joints 2–3 even with adaptation frozen (|e_θ| grows from 1e-9° to a ±200 Nm
 ~1.5 s; with exact derivatives it is stable, as the proof says). ι = 0 gives the stable
 certainty-equivalence form (and with ``adaptation=False`` exactly Controller 2's law).
 
+Observer forms (issue 7; analysis in :mod:`flexjoint.control.stability`, study in
+``benchmarks/bench_observer_forms.py``): ``z1_observer="scaled"`` injects ι(Ψ/κ)ŝ_θ into ẑ₁.
+For every ι ∈ (0, 1] and constant κ > 0 the Lyapunov argument of SPEC §4 holds exactly, with
+the V_a terms ½z̃₀ᵀKA⁻¹Φ₀z̃₀/ι and ½z̃₁ᵀKA⁻¹Φ₁(κ/ι)z̃₁ (the Φ₂ term stays dissipative,
+−ιŝ_θᵀKA⁻¹Φ₂ŝ_θ); SPEC's corrected form is ι = 1, κ = 1 s⁻¹. κ and ι set the injected
+gains (Φ₁Ψ·ι/κ on ŝ_θ in motion) and hence the stability of the sampled, filtered loop.
+Further options: ``injection_cutoff_hz``, ``injection_bound`` (ẑ₁ injection low-passed /
+clipped), ``psi_source`` and ``observer_velocity`` (desired instead of measured signals).
+
 Limits (SPEC §4): Theorem 2 assumes constant parameters; Ψ ≥ 0 only, so z̃ → 0 needs motion; q̈
 and q⃛ come from the nominal rigid-body model (not from γ̂_q). ``e_theta`` is relative to θ̂_d.
 
