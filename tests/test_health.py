@@ -88,3 +88,18 @@ def test_ideal_default_c3_ok():
     sc = get_scenario("ideal")
     res = _run(model, sc, "adaptive", duration=3.0)
     assert res.status == "ok", res.message
+
+
+def test_findings_use_completed_unhealthy_runs_and_name_their_status():
+    from flexjoint.report.findings import evaluate_findings
+
+    def c(st, r):
+        return {"status": st, "rmse_e_theta_deg": r, "message": ""}
+
+    summary = {"experiments": {"fig8": {"window_s": [5, 40], "controllers": {
+        "pid": c("ok", [0.004, 0.02, 0.07]), "cascaded": c("ok", [0.001, 0.03, 0.03]),
+        "adaptive": c("oscillating", [0.3, 6.2, 2.6])}}}}
+    f = evaluate_findings(summary)[0]
+    assert f["holds"] is False and "Run status of adaptive: oscillating" in f["evidence"]
+    summary["experiments"]["fig8"]["controllers"]["adaptive"]["status"] = "diverged"
+    assert evaluate_findings(summary)[0]["holds"] is None
