@@ -47,25 +47,27 @@ def test_velocity_boundary_of_corrected_form(miro):
     assert sampled_loop(c, pm, dtheta0=0.27, sensors=SensorConfig(derivatives="exact")).stable
 
 
-@pytest.mark.parametrize("opts, delay, stable", [
-    (dict(z1_observer="scaled", z1_kappa=3.0), 0, False),
-    (dict(z1_observer="scaled", z1_kappa=12.0), 0, True),
-    (dict(z1_observer="paper"), 1, True),
-    (dict(z1_observer="paper"), 2, False),
+@pytest.mark.parametrize("opts, delay, speed, stable", [
+    (dict(z1_observer="scaled", z1_kappa=3.0), 0, 0.27, False),
+    (dict(z1_observer="scaled", z1_kappa=12.0), 0, 0.27, True),
+    (dict(z1_observer="paper"), 1, 0.27, True),
+    (dict(z1_observer="paper"), 2, 0.27, False),
+    ({}, 0, 0.08, True),
+    ({}, 0, 0.14, False),
 ])
-def test_prediction_agrees_with_simulation(miro, opts, delay, stable):
-    """Both sides of two predicted boundaries (κ ≈ 5.9 1/s; delay between 1 and 2 samples) at
-    0.27 rad/s on joints 2–3, paper scenario sensors, estimates frozen."""
+def test_prediction_agrees_with_simulation(miro, opts, delay, speed, stable):
+    """Both sides of three predicted boundaries (κ ≈ 5.9 1/s and delay between 1 and 2 samples
+    at 0.27 rad/s; SPEC's form at ≈ 0.108 rad/s) on joints 2–3, paper scenario, estimates frozen."""
     model, sc, pm = miro
-    v = np.array([0.0, 0.27, 0.27])
+    v = np.array([0.0, speed, speed])
     L = sampled_loop(make_controller("adaptive", model, adaptation=False, **opts), pm, dtheta0=v,
                      sensors=sc.sensors, delay_samples=delay)
     assert L.stable == stable, L.rho
-    traj = constant_velocity_trajectory(model.q_home, v, t_ramp=0.5, duration=3.0)
-    res = simulate(Plant(pm), make_controller("adaptive", model, adaptation=False, **opts), traj, 3.0,
+    traj = constant_velocity_trajectory(model.q_home, v, t_ramp=0.5, duration=4.0)
+    res = simulate(Plant(pm), make_controller("adaptive", model, adaptation=False, **opts), traj, 4.0,
                    rate_hz=sc.rate_hz, sensors=dataclasses.replace(sc.sensors, delay_samples=delay),
                    u_max=sc.u_max(model))
-    late = np.degrees(np.abs(res.signals["e_theta"][res.t > 2.0])).max(axis=0)
+    late = np.degrees(np.abs(res.signals["e_theta"][res.t > 3.0])).max(axis=0)
     if stable:
         assert res.status == "ok", res.message
         assert np.all(late[1:] < 0.05), late
