@@ -77,6 +77,11 @@ def part_analysis():
     c = make_controller("adaptive", model, adaptation=False)
     vb = find_boundary(lambda v: sampled_loop(c, pm, dtheta0=v, sensors=sc.sensors).rho, 0.02, 0.27)
     print(f"corrected form: unstable above motor velocity {vb:.3f} rad/s (all joints at that speed)")
+    for v in (0.27, 1.0):
+        ib = find_boundary(lambda i: sampled_loop(make_controller("adaptive", model, adaptation=False,
+                                                                  friction_injection=i), pm, dtheta0=v,
+                                                  sensors=sc.sensors).rho, 1e-4, 1.0)
+        print(f"corrected form at {v} rad/s: stable for injection scale iota < {ib:.3g}")
     for cut in (1000.0, 2000.0, 5000.0):
         s = dataclasses.replace(sc.sensors, dtheta_cutoff_hz=cut, dtau_cutoff_hz=cut / 2)
         try:
