@@ -59,6 +59,7 @@ from ..sim.loop import advance
 from ..robot import rbd
 from ..robot.friction import lugre_psi
 from . import gains as G
+from . import inertial as IN
 from .base import (
     Controller,
     Packed,
@@ -96,32 +97,62 @@ X_LO = 7
 X_HI = 11
 # G3 rows
 G_GAM, G_LO, G_HI, G_DOT, G_DDOT = range(5)
+N_I = 17  # rows of I: INTERNALS, then PAYLOAD_INTERNALS (column 0)
+_R_PAY = 13  # = len(INTERNALS)
 INTERNALS = ("theta_d", "dtheta_d", "tau_d", "e_theta", "e_q", "s_theta", "s_q", "tau_f_hat", "phi",
              "J_hat", "Phi0_hat", "Phi1_hat", "Phi2_hat")
+#: scalar internals (column 0 of the I rows after INTERNALS): the payload learned on the tool body
+#: (γ̂_q − π₀ of that body): mass [kg] and centre of mass in the tool joint frame [m]
+PAYLOAD_INTERNALS = ("payload_mass", "payload_com_x", "payload_com_y", "payload_com_z")
+# AB rows (per body/joint): adapted flag, m_ref, L, delta (inertial.py), s_q weight of the law
+A_ON, A_MREF, A_L, A_DEL, A_W = range(5)
+# MO: model terms from γ̂_q (1) or nominal (0), consistency projection on, tool body, projections count
+M_MODEL, M_CONS, M_TOOL, M_NPROJ = range(4)
 
 
 @njit(cache=True)
-def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj):
-    """Link signals, regressor jet, γ̂̇/γ̂̈ (into G3) and τ̂_d⁽⁰⁻²⁾, θ̂_d⁽⁰⁻²⁾ (into D)."""
+def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB, R2):
+    """Link signals, regressor jet, γ̂̇/γ̂̈ (into G3) and τ̂_d⁽⁰⁻²⁾, θ̂_d⁽⁰⁻²⁾ (into D).
+
+    ``tree`` carries the model C3 uses for q̈, q⃛ (the current γ̂_q, or the nominal model);
+    γ̂̇ = Γ_b Y_bᵀ (w s_q) per adapted body b with the gain blocks GB (n, 10, 10) (R2 (2, 10) work).
+    """
     n = P.shape[1]
     p = G3.shape[1]
     K = P[_K]
     link_signals(tree, K, P[_LAM], meas, ref, True, D, W5, LW, J2, JW)
     rbd.slotine_li_regressor_jet_into(tree, W5[0], W5[1], W5[2], W5[3], Yj)
-    gq = opt[_GQ] if opt[_ADAPT] != 0.0 else 0.0
+    adapt = opt[_ADAPT] != 0.0
     gam = G3[G_GAM]
     gd = G3[G_DOT]
     gdd = G3[G_DDOT]
     sq = D[D_S0]
     dsq = D[D_S1]
-    for c in range(p):
-        a = 0.0
-        b = 0.0
-        for i in range(n):
-            a += Yj[0, i, c] * sq[i]
-            b += Yj[1, i, c] * sq[i] + Yj[0, i, c] * dsq[i]
-        gd[c] = gq * a
-        gdd[c] = gq * b
+    wq = AB[A_W]
+    for bd in range(n):
+        o = 10 * bd
+        if not adapt or AB[A_ON, bd] == 0.0:
+            for c in range(10):
+                gd[o + c] = 0.0
+                gdd[o + c] = 0.0
+            continue
+        for c in range(10):
+            a = 0.0
+            b = 0.0
+            for i in range(n):
+                a += Yj[0, i, o + c] * wq[i] * sq[i]
+                b += (Yj[1, i, o + c] * sq[i] + Yj[0, i, o + c] * dsq[i]) * wq[i]
+            R2[0, c] = a
+            R2[1, c] = b
+        Gb = GB[bd]
+        for r in range(10):
+            a = 0.0
+            b = 0.0
+            for c in range(10):
+                a += Gb[r, c] * R2[0, c]
+                b += Gb[r, c] * R2[1, c]
+            gd[o + r] = a
+            gdd[o + r] = b
     for i in range(n):
         f0 = 0.0
         f1 = 0.0
@@ -153,11 +184,11 @@ def _clip(x, lo, hi):
 
 
 @njit(cache=True)
-def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I):
+def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I, GB, AB, MO, PW, PI0, R2):
     """One sample of Controller 3; u into D[D_U], internals into I, state X/G3 advanced."""
     n = P.shape[1]
     p = G3.shape[1]
-    _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj)
+    _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB, R2)
     th = meas[0]
     tau = meas[1]
     dth = meas[2]
@@ -239,6 +270,34 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I)
             if gproj:
                 g = _clip(g, G3[G_LO, c], G3[G_HI, c])
             G3[G_GAM, c] = g
+        _consistent_model(tree, G3[G_GAM], AB, MO, PW)
+    _payload_internals(G3[G_GAM], PI0, MO, I)
+
+
+@njit(cache=True)
+def _consistent_model(tree, gam, AB, MO, PW):
+    """Project each adapted body's γ̂ onto the consistent set (inertial.py); sync the model tree."""
+    n = AB.shape[1]
+    for bd in range(n):
+        if AB[A_ON, bd] == 0.0:
+            continue
+        pb = gam[10 * bd:10 * bd + 10]
+        if MO[M_CONS] != 0.0:
+            if IN.project_body(pb, AB[A_MREF, bd], AB[A_L, bd], AB[A_DEL, bd], PW[0], PW[1]):
+                MO[M_NPROJ] += 1.0
+        if MO[M_MODEL] != 0.0:
+            IN.write_body_inertial(pb, bd, tree.mass, tree.com, tree.Ic)
+
+
+@njit(cache=True)
+def _payload_internals(gam, PI0, MO, I):
+    """Learned payload on the tool body: Δm = m̂ − m₀, c = Δh/Δm (tool joint frame)."""
+    o = 10 * int(MO[M_TOOL])
+    r = _R_PAY
+    dm = gam[o] - PI0[o]
+    I[r, 0] = dm
+    for k in range(3):
+        I[r + 1 + k, 0] = (gam[o + 1 + k] - PI0[o + 1 + k]) / dm if abs(dm) > 1e-9 else 0.0
 
 
 @njit(cache=True)
@@ -247,11 +306,13 @@ def _adaptive_entry(buf, ints, meas, ref):
     n = ints[0]
     p = 10 * n
     _adaptive_step(unpack_tree(buf, ints), seg2(buf, ints, 7, 14, n), seg2(buf, ints, 8, 7, n),
-                   seg1(buf, ints, 9, 8), meas, ref, seg2(buf, ints, 10, 15, n), seg2(buf, ints, 11, 5, p),
+                   seg1(buf, ints, 9, 10), meas, ref, seg2(buf, ints, 10, 17, n), seg2(buf, ints, 11, 5, p),
                    seg2(buf, ints, 12, N_D, n), seg3(buf, ints, 13, 5, 3, n), seg2(buf, ints, 16, n, n),
                    seg3(buf, ints, 18, 4, 2, n), seg1(buf, ints, 17, ints[2 + n + 17] - ints[1 + n + 17]),
                    seg3(buf, ints, 14, 3, n, p),
-                   seg2(buf, ints, 15, 13, n))
+                   seg2(buf, ints, 15, N_I, n), seg3(buf, ints, 19, n, 10, 10), seg2(buf, ints, 20, 5, n),
+                   seg1(buf, ints, 21, 4), seg3(buf, ints, 22, 2, 4, 4), seg1(buf, ints, 23, p),
+                   seg2(buf, ints, 24, 2, 10))
 
 
 def _vec(name, v, n):
@@ -328,13 +389,16 @@ class AdaptiveController(Controller):
     _compiled_runner = staticmethod(_run_adaptive)
     OPTIONS = ("rate_hz", "gamma_theta", "gamma_q", "gamma_0", "gamma_1", "gamma_2", "init_scale",
                "estimate_bounds", "gamma_q_bound", "adaptation", "friction_compensation", "eps",
-               "saturation", "friction_injection", "z1_observer", "integrator")
+               "saturation", "friction_injection", "z1_observer", "integrator", "adapt_params",
+               "gamma_q_metric", "gamma_q_law", "model_terms", "consistency", "gamma_q_init")
 
     def __init__(self, model, gains=None, *, rate_hz=3000.0, gamma_theta=2.0, gamma_q=2.0,
                  gamma_0=1000.0, gamma_1=1000.0, gamma_2=1000.0, init_scale=1.0,
                  estimate_bounds=(0.05, 20.0), gamma_q_bound=None, adaptation=True,
                  friction_compensation=True, eps=np.inf, saturation="paper", friction_injection=1.0,
-                 z1_observer="corrected", integrator="s_theta"):
+                 z1_observer="corrected", integrator="s_theta", adapt_params="payload",
+                 gamma_q_metric="pseudo_inertia", gamma_q_law="corrected", model_terms="adapted",
+                 consistency=True, gamma_q_init=None):
         super().__init__(model, rate_hz)
         n = self.n
         if gains is None:
@@ -372,6 +436,18 @@ class AdaptiveController(Controller):
         self.friction_injection = _check_scalar("friction_injection", friction_injection, 0.0, 1.0)
         self.z1_observer = _check_choice("z1_observer", z1_observer, ("corrected", "paper"))
         self.integrator = _check_choice("integrator", integrator, ("s_theta", "e_theta"))
+        self.adapt_params = _check_choice("adapt_params", adapt_params, ("payload", "all"))
+        self.gamma_q_metric = _check_choice("gamma_q_metric", gamma_q_metric, ("pseudo_inertia", "identity"))
+        self.gamma_q_law = _check_choice("gamma_q_law", gamma_q_law, ("corrected", "paper"))
+        self.model_terms = _check_choice("model_terms", model_terms, ("adapted", "nominal"))
+        self.consistency = bool(consistency)
+        if gamma_q_init is not None:
+            gi = np.asarray(gamma_q_init, float)
+            if gi.shape != (10 * n,) or not np.all(np.isfinite(gi)):
+                raise ValueError(f"option gamma_q_init must be {10 * n} finite numbers (10 per body, "
+                                 f"rbd.tree_params order), got shape {gi.shape}")
+            gamma_q_init = gi.copy()
+        self.gamma_q_init = gamma_q_init
         self.friction_compensation = bool(friction_compensation)
         self.eps = _check_scalar("eps", eps, 0.0, lo_open=True, allow_inf=True)
         if saturation not in ("paper", "smooth"):
@@ -386,8 +462,10 @@ class AdaptiveController(Controller):
         p = 10 * n
         self._pk = Packed(model.tree, [("P", (14, n)), ("fp", (7, n)), ("opt", (10,)), ("X", (17, n)),
                                        ("G3", (5, p)), ("D", (N_D, n)), ("W5", (5, 3, n)),
-                                       ("Yj", (3, n, p)), ("I", (13, n)), ("LW", (n, n)),
-                                       ("JW", (fused_jet_work_size(n),)), ("J2", (4, 2, n)), ("end", (1,))])
+                                       ("Yj", (3, n, p)), ("I", (N_I, n)), ("LW", (n, n)),
+                                       ("JW", (fused_jet_work_size(n),)), ("J2", (4, 2, n)),
+                                       ("GB", (n, 10, 10)), ("AB", (5, n)), ("MO", (4,)), ("PW", (2, 4, 4)),
+                                       ("PI0", (p,)), ("R2", (2, 10)), ("end", (1,))])
         V = self._pk.views
         self._P, self._opt, self._X, self._G3 = V["P"], V["opt"], V["X"], V["G3"]
         self._D, self._W5, self._Yj, self._LW = V["D"], V["W5"], V["Yj"], V["LW"]
@@ -418,13 +496,50 @@ class AdaptiveController(Controller):
             half = self.gamma_q_bound * np.maximum(np.abs(pi0), floor)
             self._G3[G_LO] = pi0 - half
             self._G3[G_HI] = pi0 + half
+        self._setup_gamma_q(model, V, pi0)
         self._u = self._D[D_U]
         self._make_internals(INTERNALS, V["I"])
+        for k, nm in enumerate(PAYLOAD_INTERNALS):
+            self.internals[nm] = V["I"][_R_PAY + k, 0:1].reshape(())
         X = self._X
         self._state_views = {"phi": X[X_PHI], "z0_hat": X[X_Z0], "z1_hat": X[X_Z1], "J_hat": X[X_JH],
                              "Phi0_hat": X[X_P0], "Phi1_hat": X[X_P1], "Phi2_hat": X[X_P2],
                              "gamma_q_hat": self._G3[G_GAM]}
         self.reset()
+
+    def _setup_gamma_q(self, model, V, pi0):
+        """Gain blocks, per-body adaptation flags, scales and margins of the γ̂_q law (inertial.py)."""
+        n = self.n
+        self.tool_body = int(model.tool_joint)
+        mref, L = IN.body_scales(pi0)
+        self.body_scale = {"m_ref": mref, "L": L}
+        self.consistency_delta = IN.consistency_margins(pi0, mref, L)
+        if self.gamma_q_metric == "pseudo_inertia":
+            V["GB"][...] = IN.frobenius_gain_blocks(self.gamma_q, mref, L)
+        else:
+            V["GB"][...] = self.gamma_q * np.eye(10)[None]
+        AB = V["AB"]
+        AB[A_ON] = 1.0 if self.adapt_params == "all" else 0.0
+        AB[A_ON, self.tool_body] = 1.0
+        AB[A_MREF], AB[A_L], AB[A_DEL] = mref, L, self.consistency_delta
+        K = np.asarray(model.K, float)
+        AB[A_W] = K / (self.gains.k_T + K) if self.gamma_q_law == "paper" else 1.0
+        V["PI0"][...] = pi0
+        self._MO = V["MO"]
+        self._MO[M_MODEL] = 1.0 if self.model_terms == "adapted" else 0.0
+        self._MO[M_CONS] = 1.0 if self.consistency else 0.0
+        self._MO[M_TOOL] = self.tool_body
+        self._ktree = {f: V[f] for f in ("mass", "com", "Ic")}
+        self._ktree0 = {f: V[f].copy() for f in ("mass", "com", "Ic")}
+
+    def model_tree(self):
+        """The rbd.Tree C3 currently uses for q̈, q⃛ (views: built from γ̂_q, or the nominal model)."""
+        return unpack_tree(self._pk.buf, self._pk.ints)
+
+    def payload_estimate(self) -> dict:
+        """Learned payload on the tool body now: mass [kg], centre of mass [m] (tool joint frame)."""
+        I = self._I
+        return {"mass": float(I[_R_PAY, 0]), "com": [float(I[_R_PAY + k, 0]) for k in (1, 2, 3)]}
 
     def initial_estimates(self) -> dict[str, np.ndarray]:
         """The estimates after ``reset``: init_scale × nominal (clipped to the active bounds)."""
@@ -432,7 +547,8 @@ class AdaptiveController(Controller):
         est = {"J_hat": s["J"] * self.nominal["J"], "Phi0_hat": s["friction"] * self.nominal["Phi0"],
                "Phi1_hat": s["friction"] * self.nominal["Phi1"],
                "Phi2_hat": s["friction"] * self.nominal["Phi2"],
-               "gamma_q_hat": s["gamma_q"] * self.nominal["gamma_q"]}
+               "gamma_q_hat": (s["gamma_q"] * self.nominal["gamma_q"] if self.gamma_q_init is None
+                               else self.gamma_q_init.copy())}
         if self.estimate_bounds is not None:
             for k, key in enumerate(("J_hat", "Phi0_hat", "Phi1_hat", "Phi2_hat")):
                 est[key] = np.clip(est[key], self._X[X_LO + k], self._X[X_HI + k])
@@ -448,11 +564,20 @@ class AdaptiveController(Controller):
         self._D[...] = 0.0
         self._W5[...] = 0.0
         self._Yj[...] = 0.0
+        for f, v in self._ktree0.items():
+            self._ktree[f][...] = v
+        self._MO[M_NPROJ] = 0.0
+        if self.model_terms == "adapted":
+            g = self._G3[G_GAM]
+            for b in range(self.n):
+                IN.write_body_inertial(g[10 * b:10 * b + 10], b, self._ktree["mass"], self._ktree["com"],
+                                       self._ktree["Ic"])
 
     def reset(self, t0: float = 0.0, measurement=None) -> None:
         super().reset(t0, measurement)
         X = self._X
         self._I[9], self._I[10], self._I[11], self._I[12] = X[X_JH], X[X_P0], X[X_P1], X[X_P2]
+        _payload_internals(self._G3[G_GAM], self._pk.views["PI0"], self._MO, self._I)
 
     def _kernel_step(self, meas, ref):
         _adaptive_entry(self._pk.buf, self._pk.ints, meas, ref)
@@ -473,9 +598,11 @@ class AdaptiveController(Controller):
         W5 = np.zeros_like(self._W5)
         Yj = np.zeros_like(self._Yj)
         G3 = self._G3.copy()
-        _adaptive_signals(self.tree, self._P, self._opt, as_measurement_buffer(measurement, self.n),
+        V = self._pk.views
+        _adaptive_signals(self.model_tree(), self._P, self._opt, as_measurement_buffer(measurement, self.n),
                           np.ascontiguousarray(reference, float), G3, D, W5, np.zeros_like(self._LW),
-                          np.zeros_like(self._J2), np.zeros_like(self._JW), Yj)
+                          np.zeros_like(self._J2), np.zeros_like(self._JW), Yj, V["GB"], V["AB"],
+                          np.zeros((2, 10)))
         out = _signals_dict(D)
         Yj[2] *= 2.0
         out.update(Y=Yj, gamma_q_dot=G3[G_DOT].copy(), gamma_q_ddot=G3[G_DDOT].copy())
