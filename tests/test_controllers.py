@@ -156,7 +156,10 @@ def test_cascaded_derivatives_match_finite_differences(robot):
 def test_adaptive_derivatives_include_estimate_derivatives(robot):
     """τ̂_d(t) = Y_q(t) γ̂(t) + K_q s_q(t) with γ̂̇ = Γ_q Y_qᵀ s_q integrated exactly (Gauss)."""
     cv = Curve(robot)
-    c = make_controller("adaptive", robot, gamma_q=500.0)
+    # raw-parameter law on every body, nominal q̈/q⃛ (the adapted-model and pseudo-inertia-metric
+    # defaults are tested in test_adaptive_model.py)
+    c = make_controller("adaptive", robot, gamma_q=500.0, gamma_q_metric="identity", adapt_params="all",
+                        model_terms="nominal")
     t0 = 0.7
     gam0 = c.state["gamma_q_hat"].copy() * 1.1
     xg, wg = np.polynomial.legendre.leggauss(16)
@@ -431,7 +434,10 @@ def test_e_theta_integrator_option(name):
 
     m = flexjoint.load_robot("miro3")
     traj = point_to_point(m.q_home, duration=8.0)
-    opts = {"z1_observer": "paper", "friction_injection": 0.0} if name == "adaptive" else {}
+    # adaptive: the old nominal-model C3 (the adapted model removes this bias by itself,
+    # test_adaptive_model.py::test_adapted_model_removes_p2p_bias_without_integrator)
+    opts = ({"z1_observer": "paper", "friction_injection": 0.0, "model_terms": "nominal",
+             "adapt_params": "all", "gamma_q_metric": "identity"} if name == "adaptive" else {})
     ideal = get_scenario("ideal")
     a = simulate(Plant(m), make_controller(name, m, **opts), traj, 8.0, sensors=ideal.sensors)
     b = simulate(Plant(m), make_controller(name, m, integrator="e_theta", **opts), traj, 8.0, sensors=ideal.sensors)

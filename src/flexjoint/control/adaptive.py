@@ -599,7 +599,10 @@ class AdaptiveController(Controller):
         Yj = np.zeros_like(self._Yj)
         G3 = self._G3.copy()
         V = self._pk.views
-        _adaptive_signals(self.model_tree(), self._P, self._opt, as_measurement_buffer(measurement, self.n),
+        tree = self.model_tree()
+        if self.model_terms == "adapted":  # the model of the *current* γ̂_q (state may be set by hand)
+            tree = rbd.tree_from_params(tree, self._G3[G_GAM])
+        _adaptive_signals(tree, self._P, self._opt, as_measurement_buffer(measurement, self.n),
                           np.ascontiguousarray(reference, float), G3, D, W5, np.zeros_like(self._LW),
                           np.zeros_like(self._J2), np.zeros_like(self._JW), Yj, V["GB"], V["AB"],
                           np.zeros((2, 10)))
