@@ -35,11 +35,11 @@ def test_expand_runs_shares_identical_runs():
     # the 100 % variants of fig5/fig6 are the nominal cascaded run of fig8
     assert mapping["fig5"]["tau_d_100"] == mapping["fig6"]["tau_f_100"] == mapping["fig8"]["cascaded"]
     # the adaptive periodic run is simulated once, for fig7's 80 s
-    for key in ("adaptive", "adaptive_i0", "adaptive_paper_z1"):
+    for key in ("adaptive", "adaptive_paper_law"):
         j = {x.run_id: x for x in jobs}[mapping["fig8"][key]]
         assert j.duration == 80.0 and set(j.used_by) == {"fig7", "fig8", "fig9"}
-    # 2 step + 7 cascaded periodic + pid + 3 adaptive periodic + 5 point-to-point
-    assert len(jobs) == 18
+    # 2 step + 7 cascaded periodic + pid + 2 adaptive periodic + 4 point-to-point
+    assert len(jobs) == 16
     assert jobs[0].duration == max(x.duration for x in jobs)  # longest first
 
 
@@ -107,7 +107,7 @@ def test_shared_run_is_simulated_once(quick):
     plan = json.loads((out / "plan.json").read_text())
     dirs = sorted(p.name for p in (out / "runs").iterdir())
     assert dirs == sorted(r["run_id"] for r in plan["runs"])
-    assert len(dirs) == 18
+    assert len(dirs) == 16
 
 
 def test_failed_and_diverged_runs_are_reported_and_others_complete(tmp_path):

@@ -67,6 +67,18 @@ def test_findings_logic():
     s = _summary({"pid": [0.01, 0.02, 0.03], "cascaded": [0.005, 0.003, 0.01], "adaptive": [0.001, 0.004, 0.005]})
     assert {x["id"]: x for x in evaluate_findings(s)}["periodic_accuracy"]["holds"] is False
     assert evaluate_findings({"experiments": {}})[0]["holds"] is None
+    # p2p: a motor-side PID whose e_θ converges still keeps a link-side error e_q; C3 must
+    # converge in both e_θ and e_q
+    s = _summary({"pid": [0.01, 0.02, 0.03], "cascaded": [0.005, 0.01, 0.01], "adaptive": [0.001, 0.004, 0.005]})
+    fc = s["experiments"]["fig10"]["controllers"]
+    fc["pid"].update(mean_abs_e_theta_last1s_deg=[0, 1e-4, 1e-4], mean_abs_e_q_last1s_deg=[0, 0.03, 0.02])
+    fc["cascaded"].update(mean_abs_e_theta_last1s_deg=[0, 1e-4, 1e-4], mean_abs_e_q_last1s_deg=[0, 1e-4, 1e-4])
+    fc["adaptive"]["mean_abs_e_q_last1s_deg"] = [0, 1e-4, 1e-4]
+    assert {x["id"]: x for x in evaluate_findings(s)}["p2p_convergence"]["holds"] is False  # C2 converged
+    fc["cascaded"]["mean_abs_e_q_last1s_deg"] = [0, 0.01, 1e-4]
+    assert {x["id"]: x for x in evaluate_findings(s)}["p2p_convergence"]["holds"] is True
+    fc["adaptive"]["mean_abs_e_q_last1s_deg"] = [0, 2e-3, 1e-4]
+    assert {x["id"]: x for x in evaluate_findings(s)}["p2p_convergence"]["holds"] is False  # C3's e_q not
 
 
 def test_report_from_saved_runs_only(tmp_path):

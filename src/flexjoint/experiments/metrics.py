@@ -18,7 +18,8 @@ Extra metrics (``Experiment.extra_metrics``):
   the settling time after the step: the last time |τ₁ − τ_ss| > 1 Nm, minus 4 s.
 - ``torque_ripple`` (fig9): RMS of τ minus its 50 ms centred moving average over the window
   [Nm], per joint: the oscillatory part of the link torque.
-- ``estimates`` (fig7): first and last values of Φ̂₀, Φ̂₁, Φ̂₂ per joint (if logged).
+- ``estimates`` (fig7): first and last values of Φ̂₀, Φ̂₁, Φ̂₂ per joint (if logged); C3's learned
+  payload mass [kg] and centre of mass [m] at 40 s and 80 s and the final mass (if logged).
 - ``convergence`` (fig10): mean |e_θ| and |e_q| over the last 1 s of the window [deg].
 """
 
@@ -140,6 +141,14 @@ def _estimates(result, w):
             x = result.signals[name]
             out[f"{name}_initial"] = _lst(x[0])
             out[f"{name}_final"] = _lst(x[last])
+    t = result.t
+    if "payload_mass" in result.signals:  # C3's learned payload (tool body γ̂_q − π₀)
+        for tt in (40.0, 80.0):
+            if t[last] >= tt - 1e-3:
+                k = int(np.argmin(np.abs(t - tt)))
+                out[f"payload_mass_at_{tt:g}s_kg"] = float(result.signals["payload_mass"][k])
+                out[f"payload_com_at_{tt:g}s_m"] = [float(result.signals[f"payload_com_{a}"][k]) for a in "xyz"]
+        out["payload_mass_final_kg"] = float(result.signals["payload_mass"][last])
     return out
 
 

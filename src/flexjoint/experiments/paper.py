@@ -6,7 +6,8 @@ id          what                                                                
 fig3        τ₁ after a +2° step of joint 1 at t = 4 s, shown over 4.0–4.4 s       C1, C2
 fig5        C2 with the model part of τ_d scaled to 100/80/60/40 % (periodic)    C2
 fig6        C2 with τ̂_f scaled to 100/70/30/0 % (periodic)                       C2
-fig7        friction estimates Φ̂₀, Φ̂₁, Φ̂₂ of joints 2–3 over 80 s (periodic)     C3
+fig7        friction estimates Φ̂₀, Φ̂₁, Φ̂₂ of joints 2–3 and the learned payload   C3
+            over 80 s (periodic)
 fig8        e_θ and its RMSE on the periodic trajectory, window 5–40 s          C1, C2, C3
 fig9        link torques on the periodic trajectory                             C1, C2, C3
 fig10       e_θ and its RMSE on the point-to-point trajectory, 0–15 s           C1, C2, C3
@@ -28,16 +29,21 @@ CONTROLLER_LABELS = {"pid": "C1 PID", "cascaded": "C2 cascaded", "adaptive": "C3
 
 PID = RunSpec.of("pid", CONTROLLER_LABELS["pid"], "pid")
 CASCADED = RunSpec.of("cascaded", CONTROLLER_LABELS["cascaded"], "cascaded")
-ADAPTIVE = RunSpec.of("adaptive", CONTROLLER_LABELS["adaptive"], "adaptive")
-#: C3 without the ŝ_θ injection into its friction observers and τ̂_f (ι = 0; adaptation kept):
-#: the paper's law (ι = 1) is unstable with the filtered velocity of the ``paper`` scenario
-#: (see the adaptive controller's docstring and the README); shown beside it, never instead.
-ADAPTIVE_I0 = RunSpec.of("adaptive_i0", "C3' adaptive, ι = 0 (no ŝ_θ injection)", "adaptive", friction_injection=0.0)
-#: C3 with the paper's original second observer ẑ̇₁ = θ̇ − Ψẑ₁ − ŝ_θ instead of SPEC's corrected
-#: − Ψŝ_θ (which adds a velocity gain Φ₁Ψ that destabilises the loop with filtered velocity).
-ADAPTIVE_PZ = RunSpec.of("adaptive_paper_z1", "C3'' adaptive, paper's ẑ₁ observer", "adaptive", z1_observer="paper")
+#: C3 as flexjoint ships it (issue 7): the adapted model γ̂_q in every model term (q̈, q⃛, τ̂_d),
+#: the payload learned on the tool body in the pseudo-inertia metric with the consistency
+#: projection (control/inertial.py). ``z1_observer="paper"`` is given explicitly until the
+#: observer default chosen by issue 7 part A lands (SPEC's corrected ẑ₁ limit-cycles here).
+ADAPTIVE = RunSpec.of("adaptive", CONTROLLER_LABELS["adaptive"], "adaptive", z1_observer="paper")
+#: The paper's Controller 3 as written (Sec. IV): its observers (38) with ẑ̇₁ = θ̇ − Ψẑ₁ − ŝ_θ and
+#: the full ŝ_θ injection, its update law γ̂̇_q = Γ_q Y_qᵀ A⁻¹K s_q (the transpose added so that
+#: it type-checks) with Γ_q = 2 on the raw parameters of every body, no projection of γ̂_q, and
+#: q̈, q⃛ from the nominal model (Remark 4). Shown beside C3, never instead.
+PAPER_LAW_OPTIONS = {"z1_observer": "paper", "friction_injection": 1.0, "gamma_q_law": "paper",
+                     "gamma_q_metric": "identity", "adapt_params": "all", "model_terms": "nominal",
+                     "consistency": False}
+ADAPTIVE_PAPER = RunSpec.of("adaptive_paper_law", "C3 (paper's law)", "adaptive", **PAPER_LAW_OPTIONS)
 ALL3 = (PID, CASCADED, ADAPTIVE)
-ALL = ALL3 + (ADAPTIVE_I0, ADAPTIVE_PZ)
+ALL = ALL3 + (ADAPTIVE_PAPER,)
 
 PERIODIC = TrajectorySpec.of("periodic")
 POINT_TO_POINT = TrajectorySpec.of("point_to_point")
@@ -100,12 +106,15 @@ EXPERIMENTS: tuple[Experiment, ...] = (
         title="C3 friction estimates Φ̂₀, Φ̂₁, Φ̂₂ of joints 2–3 (periodic, 80 s)",
         trajectory=PERIODIC,
         duration=80.0,
-        runs=(ADAPTIVE, ADAPTIVE_I0, ADAPTIVE_PZ),
+        runs=(ADAPTIVE, ADAPTIVE_PAPER),
         window=(5.0, 80.0),
         figures=(FigureSpec("estimates", (Panel("Phi0_hat", (1, 2)), Panel("Phi1_hat", (1, 2)),
-                                          Panel("Phi2_hat", (1, 2)))),),
+                                          Panel("Phi2_hat", (1, 2)))),
+                 FigureSpec("payload", (Panel("payload_mass", (0,)), Panel("payload_com_z", (0,))))),
         extra_metrics=("estimates",),
-        description="Paper: estimates start at 100 % of the identified values and adapt slowly.",
+        description=("Paper: estimates start at 100 % of the identified values and adapt slowly. Also shown: the "
+                     "payload C3 has learned on the tool body (mass and height of its centre of mass in the tool "
+                     "joint frame; true 0.5 kg at z = 0.6 m), from γ̂_q − π₀ of that body."),
     ),
     Experiment(
         id="fig8",

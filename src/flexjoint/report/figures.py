@@ -35,6 +35,8 @@ SIGNAL_INFO = {
     "Phi0_hat": (r"$\hat\Phi_{0}$ joint %d", "Nm/rad", 1.0),
     "Phi1_hat": (r"$\hat\Phi_{1}$ joint %d", "Nm s/rad", 1.0),
     "Phi2_hat": (r"$\hat\Phi_{2}$ joint %d", "Nm s/rad", 1.0),
+    "payload_mass": (r"learned payload $\hat m_p$", "kg", 1.0),
+    "payload_com_z": (r"learned payload $\hat c_{p,z}$", "m", 1.0),
 }
 
 #: points per line drawn (min/max envelope beyond that, see :func:`envelope`)
@@ -48,7 +50,7 @@ def _info(sig):
 
 
 _KEY_COLORS = {"pid": "tab:blue", "cascaded": "tab:green", "adaptive": "tab:red", "adaptive_i0": "tab:purple",
-               "adaptive_paper_z1": "tab:orange"}
+               "adaptive_paper_z1": "tab:orange", "adaptive_paper_law": "tab:orange"}
 
 
 def run_colors(keys, controllers) -> dict:
@@ -117,7 +119,7 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "") -> list[Path
                 if yy.size and np.all(np.isfinite(yy)):
                     ranges.append((rs.label.split()[0], float(np.min(yy)), float(np.max(yy))))
             _clip_outlier(ax, ranges)
-            lab = sym % (j + 1)
+            lab = sym % (j + 1) if "%d" in sym else sym  # scalar signals have no joint number
             ax.set_ylabel(f"{lab} [{unit}]" if unit else lab)
             ax.grid(True, lw=0.3, alpha=0.6)
             if r == len(panel.joints) - 1:

@@ -36,13 +36,18 @@ def _f_periodic(summary):
         return {"id": "periodic_accuracy", "claim": claim, "holds": None,
                 "evidence": f"fig8 runs missing or not ok: {', '.join(missing)}"}
     r = {k: np.array(v["rmse_e_theta_deg"]) for k, v in cs.items()}
+    rq = {k: np.array(v.get("rmse_e_q_deg") or [np.nan]) for k, v in cs.items()}
     lowest = bool(np.all(r["adaptive"] <= np.minimum(r["pid"], r["cascaded"])))
     below = bool(np.all(r["adaptive"] < 0.006))
+    lowest_q = bool(np.all(rq["adaptive"] <= np.minimum(rq["pid"], rq["cascaded"])))
     ev = (f"RMSE e_θ [deg] per joint over {summary['experiments']['fig8']['window_s']} s: "
           + "; ".join(f"{k} {_fmt(v)}" for k, v in r.items())
           + f". Lowest on every joint: {'yes' if lowest else 'no'}; below 0.006° on every joint: "
-          + f"{'yes' if below else 'no'}.")
-    for key, text in (("adaptive_i0", "C3 with ι = 0 (no ŝ_θ injection)"),
+          + f"{'yes' if below else 'no'}. Link side, RMSE e_q [deg]: "
+          + "; ".join(f"{k} {_fmt(v)}" for k, v in rq.items())
+          + f"; C3 lowest on every joint: {'yes' if lowest_q else 'no'}.")
+    for key, text in (("adaptive_paper_law", "C3 with the paper's law as written"),
+                      ("adaptive_i0", "C3 with ι = 0 (no ŝ_θ injection)"),
                       ("adaptive_paper_z1", "C3 with the paper's ẑ₁ observer")):
         v = _ctrl(summary, "fig8", key)
         if v is not None:
@@ -51,7 +56,7 @@ def _f_periodic(summary):
                    f"{'yes' if np.all(r0 <= np.minimum(r['pid'], r['cascaded'])) else 'no'}; below 0.006°: "
                    f"{'yes' if np.all(r0 < 0.006) else 'no'}.")
     return {"id": "periodic_accuracy", "claim": claim, "holds": lowest and below, "evidence": ev,
-            "parts": {"lowest": lowest, "below_0.006": below}}
+            "parts": {"lowest": lowest, "below_0.006": below, "lowest_e_q": lowest_q}}
 
 
 def _f_step(summary):
@@ -97,22 +102,33 @@ def _f_p2p(summary):
     if cs["adaptive"] is None or "mean_abs_e_theta_last1s_deg" not in cs["adaptive"]:
         return {"id": "p2p_convergence", "claim": claim, "holds": None,
                 "evidence": "fig10 adaptive run missing, not ok or too short"}
-    a = np.array(cs["adaptive"]["mean_abs_e_theta_last1s_deg"])
-    conv = bool(np.all(a[1:] < CONVERGED_DEG)) if a.size > 1 else bool(np.all(a < CONVERGED_DEG))
-    parts = [f"adaptive {_fmt(a)}"]
+
+    def last(c, sig):  # per joint; a metric that is not there never exceeds the threshold
+        return np.array(c.get(f"mean_abs_{sig}_last1s_deg") or [0.0])
+
+    # "position error" = motor side e_θ (what the paper plots) AND link side e_q (what the robot
+    # does): C3 must converge in both; C1/C2 keep an error if either stays above the threshold
+    # (C1 is a motor-side PID: its integrator zeroes e_θ, the link keeps the elastic deflection
+    # error of its unknown load in e_q).
+    a, aq = last(cs["adaptive"], "e_theta"), last(cs["adaptive"], "e_q")
+    sl = slice(1, None) if a.size > 1 else slice(None)
+    conv = bool(np.all(a[sl] < CONVERGED_DEG) and np.all(aq[sl if aq.size > 1 else slice(None)] < CONVERGED_DEG))
+    parts = [f"adaptive e_θ {_fmt(a)}, e_q {_fmt(aq)}"]
     others_keep = True  # C1 and C2 keep a steady-state error (not below the threshold)
     for k in ("pid", "cascaded"):
         if cs[k] is not None and "mean_abs_e_theta_last1s_deg" in cs[k]:
-            o = np.array(cs[k]["mean_abs_e_theta_last1s_deg"])
-            parts.append(f"{k} {_fmt(o)}")
-            others_keep &= bool(np.any(o[1:] >= CONVERGED_DEG))
-    for key, text in (("adaptive_i0", "C3 with ι = 0"), ("adaptive_paper_z1", "C3 with the paper's ẑ₁ observer")):
+            o, oq = last(cs[k], "e_theta"), last(cs[k], "e_q")
+            parts.append(f"{k} e_θ {_fmt(o)}, e_q {_fmt(oq)}")
+            others_keep &= bool(np.any(o[sl] >= CONVERGED_DEG)
+                                or np.any(oq[sl if oq.size > 1 else slice(None)] >= CONVERGED_DEG))
+    for key, text in (("adaptive_paper_law", "C3 with the paper's law as written"), ("adaptive_i0", "C3 with ι = 0"),
+                      ("adaptive_paper_z1", "C3 with the paper's ẑ₁ observer")):
         v = _ctrl(summary, "fig10", key)
         if v is not None and "mean_abs_e_theta_last1s_deg" in v:
-            parts.append(f"{text} {_fmt(v['mean_abs_e_theta_last1s_deg'])}")
-    ev = ("mean |e_θ| over the last 1 s of 0–15 s [deg]: " + "; ".join(parts)
-          + f". Converged (joints 2–3 below {CONVERGED_DEG:g}°): {'yes' if conv else 'no'}; "
-          + f"C1 and C2 keep a steady-state error (≥ {CONVERGED_DEG:g}° on joint 2 or 3): "
+            parts.append(f"{text} e_θ {_fmt(last(v, 'e_theta'))}, e_q {_fmt(last(v, 'e_q'))}")
+    ev = ("mean |e_θ| and |e_q| over the last 1 s of 0–15 s [deg]: " + "; ".join(parts)
+          + f". C3 converged (e_θ and e_q of joints 2–3 below {CONVERGED_DEG:g}°): {'yes' if conv else 'no'}; "
+          + f"C1 and C2 keep a steady-state error (e_θ or e_q ≥ {CONVERGED_DEG:g}° on joint 2 or 3): "
           + f"{'yes' if others_keep else 'no'}. Holds = both.")
     return {"id": "p2p_convergence", "claim": claim, "holds": conv and others_keep, "evidence": ev,
             "parts": {"converged": conv, "others_keep_error": others_keep}}

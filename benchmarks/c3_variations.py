@@ -1,0 +1,175 @@
+"""C3 accuracy budget and robustness on variations of the ``paper`` scenario (issue 7).
+
+Run:  python benchmarks/c3_variations.py [--table budget|robust|all] [--duration 40] [--json out.json]
+
+``budget``: C3 (default options, paper's ẑ₁ observer) on the periodic trajectory of fig8, with
+ONE difference of the ``paper`` scenario removed at a time (and the ``ideal`` scenario), e_θ/e_q
+RMSE over 5–40 s: where the remaining error comes from.
+
+``robust``: variations C3 was NOT designed or tuned on — payloads 0–1.5 kg at the tool point
+and elsewhere (also on body 2, which the payload-only adaptation cannot represent), J ±20 %,
+friction ±30 %, torque noise ×0.5–3, 1–3 samples of delay, a faster and a larger periodic
+trajectory, point-to-point, and the 7-joint panda — for C2, the default C3, C3 adapting every
+body (``adapt_params="all"``) and the nominal-model C3 of wave 1 (``model_terms="nominal"``,
+``gamma_q_metric="identity"``, ``adapt_params="all"``). Stable = run completed and
+max |e_θ| < 1° over the window. Nothing here changes the ``paper`` scenario itself.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import replace
+
+import numpy as np
+
+import flexjoint
+from flexjoint.control import make_controller
+from flexjoint.sim import Plant, get_scenario, simulate
+from flexjoint.sim.scenario import FrictionScale
+from flexjoint.trajectory import periodic, point_to_point
+
+C3 = {"z1_observer": "paper"}  # the observer default is issue 7 part A's decision
+CONTROLLERS = {
+    "C2": ("cascaded", {}),
+    "C3": ("adaptive", C3),
+    "C3 all bodies": ("adaptive", {**C3, "adapt_params": "all"}),
+    "C3 nominal model (wave 1)": ("adaptive", {**C3, "model_terms": "nominal", "gamma_q_metric": "identity",
+                                              "adapt_params": "all"}),
+}
+
+
+def _run(robot, sc, ctrl, opts, traj, duration, window, plant_model=None):
+    nominal = flexjoint.load_robot(robot)
+    pm = sc.plant_model(nominal) if plant_model is None else plant_model(nominal)
+    c = make_controller(ctrl, nominal, **opts)
+    t0 = time.perf_counter()
+    res = simulate(Plant(pm), c, traj(nominal), duration, rate_hz=sc.rate_hz, sensors=sc.sensors,
+                   u_max=sc.u_max(nominal))
+    wall = time.perf_counter() - t0
+    out = {"status": res.status, "wall_s": wall}
+    if res.ok:
+        out["rmse_e_theta_deg"] = np.rad2deg(res.rmse("e_theta", *window)).tolist()
+        out["rmse_e_q_deg"] = np.rad2deg(res.rmse("e_q", *window)).tolist()
+        out["max_abs_e_theta_deg"] = np.rad2deg(res.max_abs("e_theta", *window)).tolist()
+        out["stable"] = bool(max(out["max_abs_e_theta_deg"]) < 1.0)
+        if "payload_mass" in res.signals:
+            out["payload_mass_end"] = float(res["payload_mass"][-1])
+    else:
+        out["stable"] = False
+    return out
+
+
+def _mass_on_body(m, body, mass, point):
+    """Nominal model with a point mass on ``body`` (0-based) at ``point`` in its joint frame."""
+    import pinocchio as pin
+
+    from flexjoint.robot import rbd
+
+    pm = pin.Model(m.pin_model)
+    pm.inertias[body + 1] = pm.inertias[body + 1] + pin.Inertia(float(mass), np.asarray(point, float), np.zeros((3, 3)))
+    return replace(m, pin_model=pm, tree=rbd.tree_with_point_mass(m.tree, body, float(mass), point))
+
+
+def _periodic(**kw):
+    return lambda m: periodic(m.q_home, **kw)
+
+
+def budget(duration):
+    P = get_scenario("paper")
+    S = P.sensors
+    rows = {
+        "paper (as is)": P,
+        "- payload": replace(P, payload_kg=0.0),
+        "- J mismatch": replace(P, J_scale=1.0),
+        "- friction mismatch": replace(P, friction=FrictionScale()),
+        "- Stribeck bump": replace(P, stribeck_ratio=None),
+        "- encoder quantisation": replace(P, sensors=replace(S, encoder_quantum=0.0)),
+        "- torque noise + quantisation": replace(P, sensors=replace(S, torque_noise_std=0.0, torque_quantum=0.0)),
+        "- derivative filters (exact derivatives)": replace(P, sensors=replace(S, derivatives="exact")),
+        "- torque limit": replace(P, torque_limit=False),
+        "ideal": get_scenario("ideal"),
+    }
+    out = {}
+    for name, sc in rows.items():
+        out[name] = _run("miro3", sc, "adaptive", C3, _periodic(), duration, (5.0, duration))
+        r = out[name]
+        print(f"{name:44s} {r['status']:8s} e_th " + " ".join(f"{x:.5f}" for x in r.get("rmse_e_theta_deg", []))
+              + "  e_q " + " ".join(f"{x:.5f}" for x in r.get("rmse_e_q_deg", [])), flush=True)
+    return out
+
+
+def robust(duration, only=None):
+    P = get_scenario("paper")
+    S = P.sensors
+    p2p = lambda m: point_to_point(m.q_home)  # noqa: E731
+    cases = {
+        "paper (reference)": (P, _periodic(), None),
+        "payload 0 kg": (replace(P, payload_kg=0.0), _periodic(), None),
+        "payload 1.0 kg": (replace(P, payload_kg=1.0), _periodic(), None),
+        "payload 1.5 kg": (replace(P, payload_kg=1.5), _periodic(), None),
+        "payload 1.0 kg at (0.1, 0.05, 0.45) m": (P, _periodic(), lambda m: replace(P, payload_kg=0.0).plant_model(
+            m.with_payload(1.0, point=[0.1, 0.05, 0.45]))),
+        "payload 1.0 kg on body 2 (not the tool body)": (P, _periodic(), lambda m: replace(P, payload_kg=0.0).plant_model(
+            _mass_on_body(m, 1, 1.0, [0.0, 0.0, 0.3]))),
+        "J x0.8": (replace(P, J_scale=0.8), _periodic(), None),
+        "J x1.2": (replace(P, J_scale=1.2), _periodic(), None),
+        "friction x0.7": (replace(P, friction=FrictionScale(0.7, 0.7, 0.7, 0.7, 0.7)), _periodic(), None),
+        "friction x1.3": (replace(P, friction=FrictionScale(1.3, 1.3, 1.3, 1.3, 1.3)), _periodic(), None),
+        "torque noise x0.5": (replace(P, sensors=replace(S, torque_noise_std=0.005)), _periodic(), None),
+        "torque noise x3": (replace(P, sensors=replace(S, torque_noise_std=0.03)), _periodic(), None),
+        "delay 1 sample": (replace(P, sensors=replace(S, delay_samples=1)), _periodic(), None),
+        "delay 3 samples": (replace(P, sensors=replace(S, delay_samples=3)), _periodic(), None),
+        "faster periodic (5 s period)": (P, _periodic(period=5.0), None),
+        "larger periodic (a = 20/40/40 deg)": (P, _periodic(a=np.deg2rad([20.0, 40.0, 40.0])), None),
+        "point-to-point (15 s)": (P, p2p, None),
+    }
+    out = {}
+    for name, (sc, traj, pm) in cases.items():
+        if only and name not in only:
+            continue
+        d = 15.0 if "point" in name else duration
+        w = (0.0, 15.0) if "point" in name else (5.0, d)
+        out[name] = {}
+        for cname, (ctrl, opts) in CONTROLLERS.items():
+            r = _run("miro3", sc, ctrl, opts, traj, d, w, pm)
+            out[name][cname] = r
+            print(f"{name:46s} {cname:28s} {'stable' if r['stable'] else 'UNSTABLE':8s} e_th "
+                  + " ".join(f"{x:.5f}" for x in r.get("rmse_e_theta_deg", []))
+                  + "  e_q " + " ".join(f"{x:.5f}" for x in r.get("rmse_e_q_deg", []))
+                  + (f"  m^ {r['payload_mass_end']:.3f}" if "payload_mass_end" in r else ""), flush=True)
+    # panda: paper scenario differences on the 7-joint robot, periodic around its home posture
+    if not only or "panda" in only:
+        pan = flexjoint.load_robot("panda")
+        a = np.deg2rad(np.full(pan.n, 10.0))
+        out["panda periodic"] = {}
+        for cname, (ctrl, opts) in CONTROLLERS.items():
+            r = _run("panda", P, ctrl, opts, lambda m: periodic(m.q_home, a=a, c=np.zeros(pan.n),
+                                                                  phi=np.linspace(0, np.pi, pan.n)),
+                     duration, (5.0, duration))
+            out["panda periodic"][cname] = r
+            print(f"{'panda periodic (paper scenario)':46s} {cname:28s} {'stable' if r['stable'] else 'UNSTABLE':8s} e_th "
+                  + " ".join(f"{x:.4f}" for x in r.get("rmse_e_theta_deg", [])), flush=True)
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--table", choices=("budget", "robust", "all"), default="all")
+    ap.add_argument("--duration", type=float, default=40.0)
+    ap.add_argument("--only", nargs="*", default=None, help="robust: only these case names")
+    ap.add_argument("--json", default=None, help="write the numbers to this JSON file")
+    a = ap.parse_args()
+    out = {}
+    if a.table in ("budget", "all"):
+        out["budget"] = budget(a.duration)
+    if a.table in ("robust", "all"):
+        out["robust"] = robust(a.duration, a.only)
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(out, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
