@@ -1,12 +1,13 @@
 r"""Controller 3: robust adaptive control (Sec. IV) with the corrections of SPEC §4.
 
 Estimates carry ``_hat``. At every sample (period T), after the link-side signals of
-Controller 2's steps 1–4 (q…q⃛ from the *nominal* rigid-body model and the measurements):
+Controller 2's steps 1–4 (q…q⃛ from the measurements and the rigid-body model of the *current*
+estimate γ̂_q — ``model_terms="adapted"``, default — or of the nominal model, ``"nominal"``):
 
 * regressor jet: Y_q, Ẏ_q, Ÿ_q along (q, q̇, v_q, v̇_q)(t) (rbd.slotine_li_regressor_jet, order 2;
   Y_q π = M a + C(q, w) v + g, 10 parameters per body, Pinocchio order)
 * (44) τ̂_d = Y_q γ̂_q + K_q s_q, with the estimate derivatives inside:
-  γ̂̇_q = Γ_q Y_qᵀ s_q  **[corrected]**,  γ̂̈_q = Γ_q (Ẏ_qᵀ s_q + Y_qᵀ ṡ_q),
+  γ̂̇_q = Γ Y_qᵀ s_q  **[corrected]**,  γ̂̈_q = Γ (Ẏ_qᵀ s_q + Y_qᵀ ṡ_q) (Γ below),
   τ̂̇_d = Ẏγ̂ + Yγ̂̇ + K_q ṡ_q,  τ̂̈_d = Ÿγ̂ + 2Ẏγ̂̇ + Yγ̂̈ + K_q s̈_q,  θ̂_d⁽ⁱ⁾ = q_d⁽ⁱ⁾ + K⁻¹τ̂_d⁽ⁱ⁾
 * ê_θ = θ̂_d − θ, v̂_θ = θ̂̇_d + Λê_θ, ŝ_θ = ê̇_θ + Λê_θ, v̂̇_θ = θ̂̈_d + Λê̇_θ, ê_τ = τ̂_d − τ
 * φ̂ ← φ̂ + T ŝ_θ; observers (38), the second **[corrected]**, exact exponential steps with
@@ -35,15 +36,43 @@ joints 2–3 even with adaptation frozen (|e_θ| grows from 1e-9° to a ±200 Nm
 ~1.5 s; with exact derivatives it is stable, as the proof says). ι = 0 gives the stable
 certainty-equivalence form (and with ``adaptation=False`` exactly Controller 2's law).
 
-Limits (SPEC §4): Theorem 2 assumes constant parameters; Ψ ≥ 0 only, so z̃ → 0 needs motion; q̈
-and q⃛ come from the nominal rigid-body model (not from γ̂_q). ``e_theta`` is relative to θ̂_d.
+Rigid-body adaptation (issue 7; :mod:`flexjoint.control.inertial`):
+
+* ``model_terms="adapted"`` (default): the packed model tree's inertials are rebuilt from γ̂_q
+  after every update (c = h/m, I_c = I_o − m S(c)ᵀS(c)), so q̈ = M̂⁻¹(τ − Ĉq̇ − ĝ), q⃛ and τ̂_d all
+  use the same estimate. Under an unknown payload the nominal q̈ is biased at rest (≈ −1/−4 rad/s²
+  on miro3 joints 2/3 with 0.5 kg), which biases θ̂̇_d; with the adapted model that bias goes as
+  the payload is learned (no ``integrator="e_theta"`` needed).
+* ``adapt_params="payload"`` (default): only the tool body's 10 parameters adapt, i.e. a
+  10-parameter payload body rigidly attached to it (its parameters add linearly to the body's);
+  learned payload = γ̂_q − π₀ of that body (internals ``payload_mass``, ``payload_com_x/y/z``).
+  ``"all"``: every body's parameters adapt (the paper).
+* ``gamma_q_metric="pseudo_inertia"`` (default): Γ = blockdiag(Γ_q (A_bᵀA_b)⁻¹) with A_b the map
+  from π_b to the body's pseudo-inertia normalised by its nominal mass and RMS radius: Table III's
+  Γ_q = 2 is then a gain on dimensionless quantities, the same for every parameter; in raw units
+  the mass entry of the miro3 tool body gets ≈ 2·m_ref² = 32 kg², not 2. ``"identity"``: Γ = Γ_q·1
+  on the raw parameters (kg, kg m, kg m²: the paper's literal reading).
+* ``consistency=True`` (default): after every update each adapted body is projected onto
+  {P̄ ⪰ δ1} (pseudo-inertia positive definite ⇒ M̂(q) ≻ 0 ∀q) by eigenvalue clipping — the
+  Frobenius projection, which *is* the Γ⁻¹-metric projection with the pseudo-inertia metric, so
+  it never increases ‖γ̃_q‖_{Γ⁻¹} when the true parameters are consistent (Theorem 2's V stays
+  non-increasing through it). With ``gamma_q_metric="identity"`` it is not the Γ⁻¹ projection
+  and that guarantee is lost (it still keeps M̂ ≻ 0).
+* ``gamma_q_law="paper"``: the paper's weighting γ̂̇_q = Γ Y_qᵀ A⁻¹K s_q (transpose added)
+  instead of SPEC's corrected Γ Y_qᵀ s_q.
+* ``gamma_q_init``: initial γ̂_q (10n,) instead of init_scale × π₀ (tests, warm starts).
+
+Limits (SPEC §4): Theorem 2 assumes constant parameters; Ψ ≥ 0 only, so z̃ → 0 needs motion. The
+adapted q̈/q⃛ make θ̂_d depend on γ̂_q also through q̈(γ̂_q): τ̂̇_d, τ̂̈_d neglect that (small)
+dependence (∂q̈/∂γ̂ · γ̂̇). ``e_theta`` is relative to θ̂_d.
 
 Gains: cascaded gains as Controller 2 (default Table II for miro3); adaptation gains Table III:
 Γ_θ = Γ_q = 2, Γ₀ = Γ₁ = Γ₂ = 1000 (× identity). ``init_scale`` (float, or mapping with keys
 ``J``, ``friction``, ``gamma_q``): initial estimates = scale × identified/nominal values.
 
 Internals: ``theta_d, dtheta_d, tau_d, e_theta, e_q, s_theta, s_q, tau_f_hat, phi, J_hat,
-Phi0_hat, Phi1_hat, Phi2_hat``. State: ``phi, z0_hat, z1_hat, J_hat, Phi0_hat, Phi1_hat,
+Phi0_hat, Phi1_hat, Phi2_hat`` (n,) and the scalars ``payload_mass`` [kg], ``payload_com_x/y/z``
+[m] (tool joint frame; 0 until the learned mass reaches 5 % of the tool body's nominal mass). State: ``phi, z0_hat, z1_hat, J_hat, Phi0_hat, Phi1_hat,
 Phi2_hat`` (n,) and ``gamma_q_hat`` (10n,).
 """
 
@@ -271,7 +300,7 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I,
                 g = _clip(g, G3[G_LO, c], G3[G_HI, c])
             G3[G_GAM, c] = g
         _consistent_model(tree, G3[G_GAM], AB, MO, PW)
-    _payload_internals(G3[G_GAM], PI0, MO, I)
+    _payload_internals(G3[G_GAM], PI0, MO, AB, I)
 
 
 @njit(cache=True)
@@ -290,14 +319,20 @@ def _consistent_model(tree, gam, AB, MO, PW):
 
 
 @njit(cache=True)
-def _payload_internals(gam, PI0, MO, I):
-    """Learned payload on the tool body: Δm = m̂ − m₀, c = Δh/Δm (tool joint frame)."""
-    o = 10 * int(MO[M_TOOL])
+def _payload_internals(gam, PI0, MO, AB, I):
+    """Learned payload on the tool body: Δm = m̂ − m₀, c = Δh/Δm (tool joint frame).
+
+    c is reported once Δm ≥ 5 % of the tool body's nominal mass (0 before: the centre of mass of
+    a vanishing mass is not defined and would spike where Δm crosses zero).
+    """
+    b = int(MO[M_TOOL])
+    o = 10 * b
     r = _R_PAY
     dm = gam[o] - PI0[o]
     I[r, 0] = dm
+    ok = dm >= 0.05 * AB[A_MREF, b]
     for k in range(3):
-        I[r + 1 + k, 0] = (gam[o + 1 + k] - PI0[o + 1 + k]) / dm if abs(dm) > 1e-9 else 0.0
+        I[r + 1 + k, 0] = (gam[o + 1 + k] - PI0[o + 1 + k]) / dm if ok else 0.0
 
 
 @njit(cache=True)
@@ -382,6 +417,18 @@ class AdaptiveController(Controller):
         what a 3 kHz loop with filtered velocity tolerates; the paper's form gives Φ₁ instead.
     integrator : {"s_theta", "e_theta"}
         As :class:`CascadedController` (``"e_theta"``: φ̂ = ê_θ − ê_θ(0) + Λ∫ê_θ).
+    adapt_params : {"payload", "all"}
+        Adapt only the tool body's parameters (a payload on it, default) or every body's.
+    gamma_q_metric : {"pseudo_inertia", "identity"}
+        Γ_q per body in the normalised pseudo-inertia metric (default) or Γ_q·1 on raw parameters.
+    gamma_q_law : {"corrected", "paper"}
+        γ̂̇_q = Γ Y_qᵀ s_q (SPEC, default) or the paper's Γ Y_qᵀ A⁻¹K s_q.
+    model_terms : {"adapted", "nominal"}
+        q̈, q⃛ from the model of the current γ̂_q (default) or from the nominal model.
+    consistency : bool
+        Project γ̂_q of the adapted bodies onto the physically consistent set (default True).
+    gamma_q_init : (10n,) array or None
+        Initial γ̂_q (default None: init_scale × π₀).
     """
 
     name = "adaptive"
@@ -577,7 +624,7 @@ class AdaptiveController(Controller):
         super().reset(t0, measurement)
         X = self._X
         self._I[9], self._I[10], self._I[11], self._I[12] = X[X_JH], X[X_P0], X[X_P1], X[X_P2]
-        _payload_internals(self._G3[G_GAM], self._pk.views["PI0"], self._MO, self._I)
+        _payload_internals(self._G3[G_GAM], self._pk.views["PI0"], self._MO, self._pk.views["AB"], self._I)
 
     def _kernel_step(self, meas, ref):
         _adaptive_entry(self._pk.buf, self._pk.ints, meas, ref)
@@ -620,6 +667,9 @@ class AdaptiveController(Controller):
                         f"{self.estimate_bounds[1]:g}] x identified values")
         if self.gamma_q_bound is not None:
             proj.append(f"gamma_q_hat clipped to pi0 +/- {self.gamma_q_bound:g} * max(|pi0|, floor)")
+        if self.consistency:
+            proj.append("gamma_q_hat of each adapted body: normalised pseudo-inertia >= delta * 1 "
+                        "(Frobenius projection, eigenvalue clipping)")
         return {
             "name": self.name,
             "class": type(self).__name__,
@@ -638,8 +688,16 @@ class AdaptiveController(Controller):
                         "estimate_bounds": None if self.estimate_bounds is None else list(self.estimate_bounds),
                         "gamma_q_bound": self.gamma_q_bound,
                         "friction_injection": self.friction_injection, "z1_observer": self.z1_observer,
-                        "integrator": self.integrator},
+                        "integrator": self.integrator, "adapt_params": self.adapt_params,
+                        "gamma_q_metric": self.gamma_q_metric, "gamma_q_law": self.gamma_q_law,
+                        "model_terms": self.model_terms, "consistency": self.consistency,
+                        "tool_body": self.tool_body},
             "notes": ("SPEC section 4 with corrections: dgamma_q = Gamma_q Y_q^T s_q; "
                       "dz1 = dtheta - Psi z1 - Psi s_theta. Update laws by explicit Euler at T "
-                      "(after u), observers by exact exponential steps; q'', q''' from the nominal model."),
+                      "(after u), observers by exact exponential steps; q'', q''' from the "
+                      + ("current gamma_q estimate" if self.model_terms == "adapted" else "nominal model")
+                      + "; gamma_q of " + ("the tool body (payload)" if self.adapt_params == "payload" else "every body")
+                      + (" in the normalised pseudo-inertia metric" if self.gamma_q_metric == "pseudo_inertia"
+                         else " with Gamma_q * identity")
+                      + ("; projected onto physically consistent inertias" if self.consistency else "")),
         }

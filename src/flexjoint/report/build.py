@@ -20,7 +20,7 @@ import numpy as np
 
 from ..experiments.metrics import run_metrics
 from ..experiments.paper_numbers import NOT_LEGIBLE, PAPER
-from .findings import evaluate_findings
+from .findings import C3_CHANGES, evaluate_findings, learned_payload
 
 __all__ = ["load_runs", "summarise", "build_report", "software_versions"]
 
@@ -297,6 +297,7 @@ def _html(summary, experiments, figs, runs, scenario, title, robot) -> str:
             f"<td>{_e(f['evidence'])}</td></tr>" for f in summary["findings"])
         parts.append(f"<h2>The paper's findings in simulation</h2><table><tr><th>claim</th><th>result</th>"
                      f"<th>evidence</th></tr>{rows}</table>")
+    parts.append(_c3_html(summary))
     bad = {rid: r for rid, r in summary["runs"].items() if r["status"] != "ok"}
     if bad:
         parts.append("<h2>Runs that did not complete</h2><ul>" + "".join(
@@ -333,6 +334,26 @@ def _html(summary, experiments, figs, runs, scenario, title, robot) -> str:
     sv = "".join(f"<tr><td>{_e(k)}</td><td>{_e(v)}</td></tr>" for k, v in summary["software"].items())
     parts.append(f"<h2>Software</h2><table>{sv}</table></body></html>")
     return "\n".join(parts)
+
+
+def _c3_html(summary) -> str:
+    """What C3 changes relative to the paper's law, and the payload it learned (fig7)."""
+    rows = "".join(f"<tr><td>{_e(a)}</td><td>{_e(b)}</td><td>{_e(c)}</td><td>{_e(d)}</td></tr>"
+                   for a, b, c, d in C3_CHANGES)
+    out = ("<h2>C3: what changed relative to the paper, and why</h2><p>“C3 adaptive” is flexjoint's "
+           "Controller 3; “C3 (paper's law)” runs the paper's equations as written beside it. Where C3's "
+           "remaining error comes from (one scenario difference at a time) is measured by "
+           "<code>benchmarks/c3_variations.py --table budget</code> (README, section “C3 learns the robot”): "
+           "with the payload learned, mostly the friction mismatch and the Stribeck bump.</p>"
+           f"<table><tr><th>topic</th><th>paper</th><th>flexjoint C3</th><th>why</th></tr>{rows}</table>")
+    p = learned_payload(summary)
+    if p:
+        items = "; ".join(f"{k.removeprefix('payload_')}: " + (_num(v) if not isinstance(v, list) else
+                                                            "(" + ", ".join(_num(x) for x in v) + ")")
+                          for k, v in p.items())
+        out += (f"<p>Payload learned by C3 on the tool body (fig7 run; γ̂_q − π₀ of that body, mass [kg], "
+                f"centre of mass in the tool joint frame [m]): {_e(items)}.</p>")
+    return out
 
 
 def _extras_table(e) -> str:

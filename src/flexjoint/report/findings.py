@@ -137,3 +137,39 @@ def _f_p2p(summary):
 def evaluate_findings(summary: dict) -> list[dict]:
     """The four findings of the paper checked against a summary (see the module docstring)."""
     return [_f_periodic(summary), _f_step(summary), _f_robust(summary), _f_p2p(summary)]
+
+
+#: What flexjoint's C3 ("C3 adaptive") changes relative to the paper's Controller 3 ("C3 (paper's
+#: law)" in the reproduction), and why: (topic, paper, flexjoint, why). Rendered by the report.
+C3_CHANGES = (
+    ("model terms q̈, q⃛", "from the nominal rigid-body model (Remark 4)",
+     "from the model of the current estimate γ̂_q (CRBA/ABA/jet on a tree rebuilt from γ̂_q)",
+     "under an unknown payload the nominal q̈ is biased at rest (−1.05/−3.81 rad/s² on joints 2/3), which "
+     "biases θ̂̇_d and leaves a steady-state e_θ of ≈ 0.03° on point-to-point"),
+    ("update law of γ̂_q", "Γ_q Y_q A⁻¹K s_q (no transpose, weighted by A⁻¹K)",
+     "Γ Y_qᵀ s_q (SPEC §4, corrected)", "the Lyapunov derivative of ½s_qᵀMs_q carries no A⁻¹K: the paper's "
+     "weighting leaves a sign-indefinite residual"),
+    ("adapted parameters", "all 10n rigid-body parameters",
+     "the 10 parameters of a payload body on the tool body (option: all)",
+     "the motion cannot tell most of the 10n parameters apart; the payload is what is unknown"),
+    ("gain Γ_q = 2 (Table III)", "× identity on raw parameters (kg, kg m, kg m²)",
+     "on the normalised pseudo-inertia of each body (Γ_b = Γ_q (AᵀA)⁻¹)",
+     "one dimensionless meaning for every parameter; the consistency projection is then the Γ⁻¹-metric "
+     "projection, which keeps Theorem 2's Lyapunov argument"),
+    ("physical consistency", "none (γ̂_q may leave the set of real bodies)",
+     "projection onto positive definite pseudo-inertias after every update",
+     "M̂(q) ≻ 0 for every q; in the paper scenario the unprojected estimate becomes physically impossible within 0.2 s"),
+    ("second friction observer ẑ₁", "ẑ̇₁ = θ̇ − Ψẑ₁ − ŝ_θ",
+     "the paper's form in both runs of this reproduction; SPEC's corrected − Ψŝ_θ stays an option, and the "
+     "default form is chosen by the sampled-data analysis of issue 7 part A",
+     "SPEC's form is what the proof needs, but it adds a velocity gain Φ₁Ψ far beyond what a 3 kHz loop "
+     "with a 200 Hz velocity filter carries (limit cycle at the torque limit)"),
+)
+
+
+def learned_payload(summary: dict) -> dict | None:
+    """C3's learned payload from the fig7 metrics of a summary (None if not there)."""
+    c = summary.get("experiments", {}).get("fig7", {}).get("controllers", {}).get("adaptive")
+    if not c or "payload_mass_final_kg" not in c:
+        return None
+    return {k: v for k, v in c.items() if k.startswith("payload_")}
