@@ -41,7 +41,8 @@ ADAPTIVE = RunSpec.of("adaptive", CONTROLLER_LABELS["adaptive"], "adaptive", z1_
 PAPER_LAW_OPTIONS = {"z1_observer": "paper", "friction_injection": 1.0, "gamma_q_law": "paper",
                      "gamma_q_metric": "identity", "adapt_params": "all", "model_terms": "nominal",
                      "consistency": False}
-ADAPTIVE_PAPER = RunSpec.of("adaptive_paper_law", "C3 (paper's law)", "adaptive", **PAPER_LAW_OPTIONS)
+ADAPTIVE_PAPER = RunSpec.of("adaptive_paper_law", "C3-paper (the paper's law as written)", "adaptive",
+                            **PAPER_LAW_OPTIONS)
 ALL3 = (PID, CASCADED, ADAPTIVE)
 ALL = ALL3 + (ADAPTIVE_PAPER,)
 
@@ -103,7 +104,7 @@ EXPERIMENTS: tuple[Experiment, ...] = (
     ),
     Experiment(
         id="fig7",
-        title="C3 friction estimates Φ̂₀, Φ̂₁, Φ̂₂ of joints 2–3 (periodic, 80 s)",
+        title="C3 friction estimates Φ̂₀, Φ̂₁, Φ̂₂ of joints 2–3 and learned payload (periodic, 80 s)",
         trajectory=PERIODIC,
         duration=80.0,
         runs=(ADAPTIVE, ADAPTIVE_PAPER),

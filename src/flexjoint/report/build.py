@@ -341,7 +341,7 @@ def _c3_html(summary) -> str:
     rows = "".join(f"<tr><td>{_e(a)}</td><td>{_e(b)}</td><td>{_e(c)}</td><td>{_e(d)}</td></tr>"
                    for a, b, c, d in C3_CHANGES)
     out = ("<h2>C3: what changed relative to the paper, and why</h2><p>“C3 adaptive” is flexjoint's "
-           "Controller 3; “C3 (paper's law)” runs the paper's equations as written beside it. Where C3's "
+           "Controller 3; “C3-paper (the paper's law as written)” runs the paper's equations as written beside it. Where C3's "
            "remaining error comes from (one scenario difference at a time) is measured by "
            "<code>benchmarks/c3_variations.py --table budget</code> (README, section “C3 learns the robot”): "
            "with the payload learned, mostly the friction mismatch and the Stribeck bump.</p>"
