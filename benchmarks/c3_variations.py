@@ -120,6 +120,7 @@ def robust(duration, only=None):
         "torque noise x0.5": (replace(P, sensors=replace(S, torque_noise_std=0.005)), _periodic(), None),
         "torque noise x3": (replace(P, sensors=replace(S, torque_noise_std=0.03)), _periodic(), None),
         "delay 1 sample": (replace(P, sensors=replace(S, delay_samples=1)), _periodic(), None),
+        "delay 2 samples": (replace(P, sensors=replace(S, delay_samples=2)), _periodic(), None),
         "delay 3 samples": (replace(P, sensors=replace(S, delay_samples=3)), _periodic(), None),
         "faster periodic (5 s period)": (P, _periodic(period=5.0), None),
         "larger periodic (a = 20/40/40 deg)": (P, _periodic(a=np.deg2rad([20.0, 40.0, 40.0])), None),

@@ -284,3 +284,26 @@ def test_payload_learned_in_paper_scenario(miro3):
     assert abs(res["payload_com_z"][-1] - 0.6) < 0.05
     assert abs(m[0]) < 1e-4  # starts at the nominal model (no payload; m[0] is after one sample)
     assert np.all(np.rad2deg(res.rmse("e_theta", 5, 40))[1:] < 0.006)
+
+
+@pytest.mark.parametrize("law", ["corrected", "paper"])
+def test_gamma_dot_uses_gain_blocks_of_adapted_bodies(miro3, law):
+    """γ̂̇_q = Γ_b Y_bᵀ w s_q on the tool body only (payload mode), 0 elsewhere; w = 1 (SPEC) or
+    K/(K_T + K) (the paper's A⁻¹K weighting)."""
+    c = make_controller("adaptive", miro3, gamma_q_law=law)
+    rng = np.random.default_rng(2)
+    q = np.asarray(miro3.q_home) + 0.2 * rng.standard_normal(3)
+    meas = _measurement(miro3, q, rng.standard_normal(3), 5 * rng.standard_normal(3), 10 * rng.standard_normal(3))
+    ref = np.zeros((5, 3))
+    ref[0] = q + 0.01
+    ref[1] = 0.3
+    s = c.derivatives_at(meas, ref)
+    K = np.asarray(miro3.K, float)
+    w = np.ones(3) if law == "corrected" else K / (c.gains.k_T + K)
+    Y = s["Y"][0]
+    mref, L = IN.body_scales(c.nominal["gamma_q"])
+    GB = IN.frobenius_gain_blocks(2.0, mref, L)
+    expect = GB[2] @ (Y[:, 20:30].T @ (w * s["s_q"][0]))
+    np.testing.assert_allclose(s["gamma_q_dot"][20:30], expect, rtol=1e-12, atol=1e-14 * np.abs(expect).max())
+    assert np.abs(expect).max() > 0
+    assert np.all(s["gamma_q_dot"][:20] == 0.0)
