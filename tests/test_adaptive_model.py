@@ -307,3 +307,34 @@ def test_gamma_dot_uses_gain_blocks_of_adapted_bodies(miro3, law):
     np.testing.assert_allclose(s["gamma_q_dot"][20:30], expect, rtol=1e-12, atol=1e-14 * np.abs(expect).max())
     assert np.abs(expect).max() > 0
     assert np.all(s["gamma_q_dot"][:20] == 0.0)
+
+
+def test_options_are_validated_and_described(miro3):
+    import json
+
+    for opt, bad in (("adapt_params", "links"), ("gamma_q_metric", "kg"), ("gamma_q_law", "spec"),
+                     ("model_terms", "true")):
+        with pytest.raises(ValueError, match=opt):
+            make_controller("adaptive", miro3, **{opt: bad})
+    with pytest.raises(ValueError, match="gamma_q_init"):
+        make_controller("adaptive", miro3, gamma_q_init=np.zeros(10))
+    d = make_controller("adaptive", miro3).describe()
+    json.dumps(d)
+    o = d["options"]
+    assert (o["adapt_params"], o["gamma_q_metric"], o["model_terms"], o["consistency"], o["tool_body"]) == \
+        ("payload", "pseudo_inertia", "adapted", True, 2)
+    assert any("pseudo-inertia" in p for p in d["projection"])
+
+
+def test_reproduction_runs_new_c3_beside_the_papers_law():
+    from flexjoint.experiments.paper import ADAPTIVE, ADAPTIVE_PAPER, get_experiments
+
+    paper = dict(ADAPTIVE_PAPER.options)
+    assert paper == {"z1_observer": "paper", "friction_injection": 1.0, "gamma_q_law": "paper",
+                     "gamma_q_metric": "identity", "adapt_params": "all", "model_terms": "nominal",
+                     "consistency": False}
+    # the new C3 takes its rigid-body options from the defaults
+    assert not {"adapt_params", "gamma_q_metric", "model_terms", "consistency"} & set(dict(ADAPTIVE.options))
+    for e in get_experiments(["fig7", "fig8", "fig10"]):
+        keys = [r.key for r in e.runs]
+        assert "adaptive" in keys and "adaptive_paper_law" in keys
