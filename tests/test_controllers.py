@@ -331,7 +331,8 @@ def test_adaptive_paper_law_unstable_with_filtered_velocity(miro3):
     plant = Plant(miro3)
     out = {}
     for inj in (1.0, 0.0):
-        c = make_controller("adaptive", miro3, adaptation=False, friction_injection=inj)
+        c = make_controller("adaptive", miro3, adaptation=False, friction_injection=inj, z1_observer="corrected",
+                            z1_kappa=1.0)
         res = simulate(plant, c, periodic(miro3.q_home), 3.0, sensors=S)
         out[inj] = np.rad2deg(np.abs(res.signals["e_theta"][6000:]).max())
     assert out[1.0] > 0.1 and out[0.0] < 0.01, out

@@ -11,6 +11,9 @@ from flexjoint.control import make_controller
 from flexjoint.control.stability import constant_velocity_trajectory, find_boundary, sampled_loop
 from flexjoint.sim import Plant, SensorConfig, get_scenario, simulate
 
+#: SPEC §4's corrected observer with the full injection (the default before issue 7)
+SPEC_FORM = dict(z1_observer="corrected", z1_kappa=1.0, friction_injection=1.0)
+
 
 @pytest.fixture(scope="module")
 def miro():
@@ -38,7 +41,7 @@ def test_reduces_to_continuous_loop_of_gains():
 def test_velocity_boundary_of_corrected_form(miro):
     """SPEC's corrected observer: stable at rest and slow motion, unstable at the paper's speed."""
     model, sc, pm = miro
-    c = make_controller("adaptive", model, adaptation=False)
+    c = make_controller("adaptive", model, adaptation=False, **SPEC_FORM)
     assert sampled_loop(c, pm, dtheta0=0.0, sensors=sc.sensors).stable
     assert not sampled_loop(c, pm, dtheta0=0.27, sensors=sc.sensors).stable
     vb = find_boundary(lambda v: sampled_loop(c, pm, dtheta0=v, sensors=sc.sensors).rho, 0.02, 0.27)
@@ -52,8 +55,8 @@ def test_velocity_boundary_of_corrected_form(miro):
     (dict(z1_observer="scaled", z1_kappa=12.0), 0, 0.27, True),
     (dict(z1_observer="paper"), 1, 0.27, True),
     (dict(z1_observer="paper"), 2, 0.27, False),
-    ({}, 0, 0.08, True),
-    ({}, 0, 0.14, False),
+    (SPEC_FORM, 0, 0.08, True),
+    (SPEC_FORM, 0, 0.14, False),
 ])
 def test_prediction_agrees_with_simulation(miro, opts, delay, speed, stable):
     """Both sides of three predicted boundaries (κ ≈ 5.9 1/s and delay between 1 and 2 samples
@@ -111,9 +114,9 @@ def test_new_observer_options_in_both_loops():
     b = simulate(plant, make_controller("adaptive", model, **opts), traj, 0.3, sensors=sc.sensors, compiled=True)
     assert b.meta["compiled_loop"] and not a.meta["compiled_loop"]
     np.testing.assert_array_equal(a.signals["u"], b.signals["u"])
-    c = simulate(plant, make_controller("adaptive", model), traj, 0.3, sensors=sc.sensors)
+    c = simulate(plant, make_controller("adaptive", model, **SPEC_FORM), traj, 0.3, sensors=sc.sensors)
     d = simulate(plant, make_controller("adaptive", model, z1_observer="scaled", z1_kappa=1.0,
-                                        injection_bound=1e12), traj, 0.3, sensors=sc.sensors)
+                                        friction_injection=1.0, injection_bound=1e12), traj, 0.3, sensors=sc.sensors)
     np.testing.assert_array_equal(c.signals["u"], d.signals["u"])
     assert not np.array_equal(a.signals["u"], c.signals["u"])
 

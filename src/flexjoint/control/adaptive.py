@@ -445,10 +445,13 @@ class AdaptiveController(Controller):
     eps, saturation : as :class:`CascadedController`.
     friction_injection : float in [0, 1]
         Scale ι of the ŝ_θ injection in the friction observers and τ̂_f (module docstring;
-        1 = paper law, 0 = stable under filtered velocity).
+        1 = paper law, 0 = no injection; default 0.5, with ``z1_observer="scaled"`` the
+        Lyapunov argument holds for every ι in (0, 1]).
     z1_observer : {"corrected", "paper", "scaled"}
-        ẑ̇₁ = θ̇ − Ψẑ₁ − Ψŝ_θ (SPEC §4, corrected, default) or the paper's ẑ̇₁ = θ̇ − Ψẑ₁ − ŝ_θ,
-        or ``"scaled"``: ẑ̇₁ = θ̇ − Ψẑ₁ − (Ψ/κ)ŝ_θ with κ = ``z1_kappa``.
+        ẑ̇₁ = θ̇ − Ψẑ₁ − Ψŝ_θ (SPEC §4, corrected) or the paper's ẑ̇₁ = θ̇ − Ψẑ₁ − ŝ_θ,
+        or ``"scaled"`` (default): ẑ̇₁ = θ̇ − Ψẑ₁ − ι(Ψ/κ)ŝ_θ with κ = ``z1_kappa``. The default
+        (scaled, κ = 1000 1/s, ι = 0.5) was chosen by the sampled-data analysis of
+        :mod:`flexjoint.control.stability` (README "Stability of C3 with measured signals").
         In motion the corrected form makes −Φ̂₁Ψẑ₁ ≈ −Φ̂₁θ̇ + Φ̂₁Ψŝ_θ: a velocity-error gain Φ₁Ψ
         (≈ 317·500 ≈ 1.6e5 Nm s/rad on miro3 joint 2 at 1 rad/s, vs k_D = 301), far beyond
         what a 3 kHz loop with filtered velocity tolerates; the paper's form gives Φ₁ instead.
@@ -456,7 +459,8 @@ class AdaptiveController(Controller):
         κ > 0 (V_a term ½ z̃₁ᵀKA⁻¹Φ₁κ z̃₁; the corrected form is κ = 1 s⁻¹, a choice of time
         unit) and gives the gain Φ₁Ψ/κ (see :mod:`flexjoint.control.stability`).
     z1_kappa : float
-        κ of ``z1_observer="scaled"`` [1/s] (> 0; default 1 = the corrected form).
+        κ of ``z1_observer="scaled"`` [1/s] (> 0; default 1000; κ = 1 with ι = 1 is the
+        corrected form bit for bit).
     injection_cutoff_hz : float or None
         First-order low-pass (matched pole) of the ẑ₁ injection term before it enters the
         observer [Hz]; None (default) = off. No Lyapunov argument (the cancellation is lost).
@@ -499,8 +503,8 @@ class AdaptiveController(Controller):
     def __init__(self, model, gains=None, *, rate_hz=3000.0, gamma_theta=2.0, gamma_q=2.0,
                  gamma_0=1000.0, gamma_1=1000.0, gamma_2=1000.0, init_scale=1.0,
                  estimate_bounds=(0.05, 20.0), gamma_q_bound=None, adaptation=True,
-                 friction_compensation=True, eps=np.inf, saturation="paper", friction_injection=1.0,
-                 z1_observer="corrected", integrator="s_theta", z1_kappa=1.0,
+                 friction_compensation=True, eps=np.inf, saturation="paper", friction_injection=0.5,
+                 z1_observer="scaled", integrator="s_theta", z1_kappa=1000.0,
                  injection_cutoff_hz=None, injection_bound=None, psi_source="measured",
                  observer_velocity="measured", adapt_params="payload",
                  gamma_q_metric="pseudo_inertia", gamma_q_law="corrected", model_terms="adapted",

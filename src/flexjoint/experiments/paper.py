@@ -31,9 +31,10 @@ PID = RunSpec.of("pid", CONTROLLER_LABELS["pid"], "pid")
 CASCADED = RunSpec.of("cascaded", CONTROLLER_LABELS["cascaded"], "cascaded")
 #: C3 as flexjoint ships it (issue 7): the adapted model γ̂_q in every model term (q̈, q⃛, τ̂_d),
 #: the payload learned on the tool body in the pseudo-inertia metric with the consistency
-#: projection (control/inertial.py). ``z1_observer="paper"`` is given explicitly until the
-#: observer default chosen by issue 7 part A lands (SPEC's corrected ẑ₁ limit-cycles here).
-ADAPTIVE = RunSpec.of("adaptive", CONTROLLER_LABELS["adaptive"], "adaptive", z1_observer="paper")
+#: projection (control/inertial.py), and the scaled friction observer (ẑ̇₁ = θ̇ − Ψẑ₁ − ι(Ψ/κ)ŝ_θ,
+#: κ = 1000 1/s, ι = 0.5: SPEC's Lyapunov argument holds exactly and the sampled, filtered loop is
+#: stable, see control/stability.py) — all of them the controller's defaults.
+ADAPTIVE = RunSpec.of("adaptive", CONTROLLER_LABELS["adaptive"], "adaptive")
 #: The paper's Controller 3 as written (Sec. IV): its observers (38) with ẑ̇₁ = θ̇ − Ψẑ₁ − ŝ_θ and
 #: the full ŝ_θ injection, its update law γ̂̇_q = Γ_q Y_qᵀ A⁻¹K s_q (the transpose added so that
 #: it type-checks) with Γ_q = 2 on the raw parameters of every body, no projection of γ̂_q, and
