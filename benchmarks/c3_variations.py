@@ -2,7 +2,7 @@
 
 Run:  python benchmarks/c3_variations.py [--table budget|robust|all] [--duration 40] [--json out.json]
 
-``budget``: C3 (default options, paper's ẑ₁ observer) on the periodic trajectory of fig8, with
+``budget``: C3 (default options) on the periodic trajectory of fig8, with
 ONE difference of the ``paper`` scenario removed at a time (and the ``ideal`` scenario), e_θ/e_q
 RMSE over 5–40 s: where the remaining error comes from.
 
@@ -30,11 +30,12 @@ from flexjoint.sim import Plant, get_scenario, simulate
 from flexjoint.sim.scenario import FrictionScale
 from flexjoint.trajectory import periodic, point_to_point
 
-C3 = {"z1_observer": "paper"}  # the observer default is issue 7 part A's decision
+C3 = {}  # the shipped defaults (scaled friction observer, adapted model, payload adaptation)
 CONTROLLERS = {
     "C2": ("cascaded", {}),
     "C3": ("adaptive", C3),
     "C3 all bodies": ("adaptive", {**C3, "adapt_params": "all"}),
+    "C3 paper's z1 observer": ("adaptive", {**C3, "z1_observer": "paper", "friction_injection": 1.0}),
     "C3 nominal model (wave 1)": ("adaptive", {**C3, "model_terms": "nominal", "gamma_q_metric": "identity",
                                               "adapt_params": "all"}),
 }

@@ -103,3 +103,22 @@ def test_findings_use_completed_unhealthy_runs_and_name_their_status():
     assert f["holds"] is False and "Run status of adaptive: oscillating" in f["evidence"]
     summary["experiments"]["fig8"]["controllers"]["adaptive"]["status"] = "diverged"
     assert evaluate_findings(summary)[0]["holds"] is None
+
+
+def test_no_torque_limit_is_judged_against_rated_torque(miro):
+    """Without a torque limit the levels are relative to the robot's rated torque: the sensor
+    noise on the lightly loaded joint 1 (max |u| ≈ 4 Nm) is not an oscillation."""
+    model, sc = miro
+    res = _run(model, sc, "cascaded", duration=5.0, u_max=np.inf)
+    assert res.status == "ok", res.message
+    h = res.meta["health"]
+    assert max(h["hf_level"]) < 0.005
+
+
+def test_health_scale_falls_back_to_largest_torque():
+    from flexjoint.sim.health import assess
+    t = np.arange(3000) / 3000.0
+    rng = np.random.default_rng(0)
+    u = np.c_[0.05 * rng.standard_normal(3000), 30.0 * np.sin(2 * np.pi * t)]
+    inf = np.full(2, np.inf)
+    assert assess(t, u, u, inf)["status"] == "ok"  # one scale for all joints: 30 Nm

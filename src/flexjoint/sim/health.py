@@ -94,7 +94,7 @@ def _burst_fraction(hp, scale, w):
     return b.mean(axis=0), count, span
 
 
-def assess(t, u, u_cmd, u_max) -> dict:
+def assess(t, u, u_cmd, u_max, scale=None) -> dict:
     """Health numbers of a run (see the module docstring).
 
     Parameters
@@ -104,7 +104,12 @@ def assess(t, u, u_cmd, u_max) -> dict:
     u, u_cmd : ndarray (N, n)
         Applied (saturated) and commanded motor torque [Nm].
     u_max : array_like (n,)
-        Torque limit [Nm] (inf = none: the oscillation level is then relative to max |u|).
+        Torque limit [Nm] (inf = none).
+    scale : array_like (n,), optional
+        Torque the oscillation levels are relative to [Nm]; default ``u_max``. Where that is inf
+        (no limit), pass the robot's rated torque (``simulate`` passes ``tau_max``); where the
+        scale is still inf, the largest max |u| over all joints is used — one number for every
+        joint, so that a lightly loaded joint's sensor noise is not read as an oscillation.
 
     Returns
     -------
@@ -130,7 +135,8 @@ def assess(t, u, u_cmd, u_max) -> dict:
         return out
     T = float(t[1] - t[0])
     sat = np.mean(np.abs(u_cmd) > umax * (1.0 + 1e-12), axis=0)  # False where u_max = inf
-    scale = np.where(np.isfinite(umax), umax, np.maximum(np.max(np.abs(u), axis=0), 1e-300))
+    scale = umax if scale is None else np.broadcast_to(np.asarray(scale, float), (n,))
+    scale = np.where(np.isfinite(scale), scale, max(float(np.max(np.abs(u))), 1e-300))
     w = max(3, int(round(HF_WINDOW_S / T)))
     hps = _hf_level(u, w)
     burst, nburst, span = _burst_fraction(hps, scale, w)

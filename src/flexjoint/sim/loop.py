@@ -319,7 +319,8 @@ def simulate(
         info.update(meta)
     if status == "ok":
         # run health (issue 7): a completed run that saturates or oscillates says so
-        h = assess(t[sl], signals["u"], signals["u_cmd"], u_max)
+        h = assess(t[sl], signals["u"], signals["u_cmd"], u_max,
+                   scale=np.where(np.isfinite(u_max), u_max, np.asarray(plant.model.tau_max, float)))
         info["health"] = h
         if h["status"] != "ok":
             status, message = h["status"], h["message"]
