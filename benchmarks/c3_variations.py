@@ -50,11 +50,11 @@ def _run(robot, sc, ctrl, opts, traj, duration, window, plant_model=None):
                    u_max=sc.u_max(nominal))
     wall = time.perf_counter() - t0
     out = {"status": res.status, "wall_s": wall}
-    if res.ok:
+    if res.completed:  # saturated/oscillating runs keep their numbers; "stable" needs a healthy run
         out["rmse_e_theta_deg"] = np.rad2deg(res.rmse("e_theta", *window)).tolist()
         out["rmse_e_q_deg"] = np.rad2deg(res.rmse("e_q", *window)).tolist()
         out["max_abs_e_theta_deg"] = np.rad2deg(res.max_abs("e_theta", *window)).tolist()
-        out["stable"] = bool(max(out["max_abs_e_theta_deg"]) < 1.0)
+        out["stable"] = bool(res.ok and max(out["max_abs_e_theta_deg"]) < 1.0)
         if "payload_mass" in res.signals:
             out["payload_mass_end"] = float(res["payload_mass"][-1])
     else:
@@ -137,7 +137,7 @@ def robust(duration, only=None):
         for cname, (ctrl, opts) in CONTROLLERS.items():
             r = _run("miro3", sc, ctrl, opts, traj, d, w, pm)
             out[name][cname] = r
-            print(f"{name:46s} {cname:28s} {'stable' if r['stable'] else 'UNSTABLE':8s} e_th "
+            print(f"{name:46s} {cname:28s} {'stable' if r['stable'] else r['status'].upper():12s} e_th "
                   + " ".join(f"{x:.5f}" for x in r.get("rmse_e_theta_deg", []))
                   + "  e_q " + " ".join(f"{x:.5f}" for x in r.get("rmse_e_q_deg", []))
                   + (f"  m^ {r['payload_mass_end']:.3f}" if "payload_mass_end" in r else ""), flush=True)
@@ -151,9 +151,38 @@ def robust(duration, only=None):
                                                                   phi=np.linspace(0, np.pi, pan.n)),
                      duration, (5.0, duration))
             out["panda periodic"][cname] = r
-            print(f"{'panda periodic (paper scenario)':46s} {cname:28s} {'stable' if r['stable'] else 'UNSTABLE':8s} e_th "
+            print(f"{'panda periodic (paper scenario)':46s} {cname:28s} {'stable' if r['stable'] else r['status'].upper():12s} e_th "
                   + " ".join(f"{x:.4f}" for x in r.get("rmse_e_theta_deg", [])), flush=True)
     return out
+
+
+def _f(v):
+    return ", ".join(f"{x:.4f}" if abs(x) >= 1e-4 or x == 0 else f"{x:.1e}" for x in v)
+
+
+def markdown(out) -> str:
+    """The two tables of the README (C3 column = the shipped defaults)."""
+    lines = []
+    if "budget" in out:
+        lines += ["| `paper` scenario minus | status | e_θ RMSE joints 1, 2, 3 [deg] | e_q RMSE joints 1, 2, 3 [deg] |",
+                  "|---|---|---|---|"]
+        for name, r in out["budget"].items():
+            lines.append(f"| {name.lstrip('- ')} | {r['status']} | {_f(r.get('rmse_e_theta_deg', []))} | "
+                         f"{_f(r.get('rmse_e_q_deg', []))} |")
+        lines.append("")
+    if "robust" in out:
+        names = list(CONTROLLERS)
+        lines += ["| variation of `paper` | " + " | ".join(names) + " | m̂ [kg] (C3) |",
+                  "|---" * (len(names) + 2) + "|"]
+        for case, rs in out["robust"].items():
+            cells = []
+            for c in names:
+                r = rs[c]
+                v = _f(r.get("rmse_e_theta_deg", []))
+                cells.append(v if r["stable"] else f"**{r['status']}** {v}".strip())
+            m = rs.get("C3", {}).get("payload_mass_end")
+            lines.append(f"| {case} | " + " | ".join(cells) + f" | {'' if m is None else f'{m:.2f}'} |")
+    return "\n".join(lines) + "\n"
 
 
 def main():
@@ -162,6 +191,7 @@ def main():
     ap.add_argument("--duration", type=float, default=40.0)
     ap.add_argument("--only", nargs="*", default=None, help="robust: only these case names")
     ap.add_argument("--json", default=None, help="write the numbers to this JSON file")
+    ap.add_argument("--markdown", default=None, help="write the README tables to this file")
     a = ap.parse_args()
     out = {}
     if a.table in ("budget", "all"):
@@ -171,6 +201,9 @@ def main():
     if a.json:
         with open(a.json, "w") as f:
             json.dump(out, f, indent=1)
+    if a.markdown:
+        with open(a.markdown, "w") as f:
+            f.write(markdown(out))
 
 
 if __name__ == "__main__":
