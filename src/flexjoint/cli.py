@@ -168,7 +168,7 @@ def simulate(
         infos = run_jobs([job], out / "runs", workers=1, show_progress=progress, console=console)
     except Interrupted as e:
         _interrupted(e)
-    summary = build_report(out, [exp], mapping, cfg.scenario, wall_time_s=time.perf_counter() - t0, t_start=t0,
+    summary = build_report(out, [exp], mapping, job.key.scenario, wall_time_s=time.perf_counter() - t0, t_start=t0,
                            title=f"flexjoint simulate — {exp.title}", findings=False, robot=exp.robot)
     t = _rmse_table(summary, "run")
     if t is not None:

@@ -3,7 +3,7 @@
 Example (every key shown; only ``controller.name`` and the trajectory are required)::
 
     robot = "miro3"            # shipped name or path to a robot .toml
-    scenario = "paper"         # "paper" or "ideal"
+    scenario = "paper"         # "paper" | "ideal" | a scenario .toml path | an inline [scenario] table
     duration = 20.0            # s; default: the trajectory's duration
     rate_hz = 3000.0           # control rate; default: the scenario's
     store_rate_hz = 1000.0     # rate of the stored signals (0 = every control sample)
@@ -37,7 +37,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-__all__ = ["ConfigError", "SimConfig", "load_config", "resolve_config"]
+__all__ = ["ConfigError", "SimConfig", "load_config", "resolve_config", "resolve_scenario"]
 
 
 class ConfigError(ValueError):
@@ -102,7 +102,7 @@ class SensorsCfg(_Strict):
 
 class SimConfig(_Strict):
     robot: str = "miro3"
-    scenario: str = "paper"
+    scenario: str | dict[str, Any] = "paper"  # name, path, or inline table (validated by sim.scenario)
     duration: Pos | None = None
     rate_hz: Pos | None = None
     store_rate_hz: NonNeg = 1000.0
@@ -240,6 +240,41 @@ def _traj_params(source, params, n):
     return out
 
 
+def resolve_scenario(value, source: str, base_dir: Path | None, model=None):
+    """The scenario of a run config: a shipped name (returned as the name), or a
+    :class:`~flexjoint.sim.Scenario` from a path (relative to ``base_dir``) or an inline table.
+
+    With ``model``, the scenario is also checked against the robot (per-joint lengths, payload body).
+
+    Raises
+    ------
+    ConfigError
+    """
+    from ..sim.scenario import SCENARIOS, Scenario, get_scenario
+
+    try:
+        if isinstance(value, dict):
+            sc = Scenario.from_dict(value, source=source, prefix="scenario.", base_dir=base_dir)
+        elif value in SCENARIOS:
+            sc = value
+        else:
+            try:
+                sc = get_scenario(value, base_dir=base_dir)
+            except ValueError as e:
+                msg = str(e)  # a file's own errors already name the file
+                raise ConfigError(f"{source}: scenario: {msg}" if msg.startswith("unknown scenario") else msg) from None
+    except ConfigError:
+        raise
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+    if model is not None:
+        try:
+            get_scenario(sc).plant_model(model)
+        except ValueError as e:
+            raise ConfigError(f"{source}: scenario: {e}") from None
+    return sc
+
+
 def resolve_config(cfg: SimConfig, source: str, base_dir: Path | None = None):
     """Check a config against the robot, controller and trajectory it names; build the run.
 
@@ -269,10 +304,7 @@ def resolve_config(cfg: SimConfig, source: str, base_dir: Path | None = None):
         model = load_robot(robot)
     except (RobotFileError, ValueError, FileNotFoundError) as e:
         raise ConfigError(f"{source}: robot: {e}") from None
-    try:
-        get_scenario(cfg.scenario)
-    except ValueError as e:
-        raise ConfigError(f"{source}: scenario: {e}") from None
+    scenario = resolve_scenario(cfg.scenario, source, base_dir, model)
     n = model.n
     c = cfg.controller
     try:
@@ -322,20 +354,20 @@ def resolve_config(cfg: SimConfig, source: str, base_dir: Path | None = None):
     from ..control import make_controller
 
     try:
-        make_controller(c.name, model, gains, rate_hz=cfg.rate_hz or get_scenario(cfg.scenario).rate_hz,
+        make_controller(c.name, model, gains, rate_hz=cfg.rate_hz or get_scenario(scenario).rate_hz,
                         **dict(c.options))
     except (ValueError, TypeError) as e:
         raise ConfigError(f"{source}: controller: {e}") from None
     sensors = None
     if cfg.sensors is not None:
         sensors = tuple((k, v) for k, v in cfg.sensors.model_dump().items() if v is not None)
-    key = RunKey(robot, cfg.scenario, tspec, c.name, _frozen_items(dict(c.options)))
+    key = RunKey(robot, scenario, tspec, c.name, _frozen_items(dict(c.options)))
     rid = run_id_of(key)
     label = CONTROLLER_LABELS.get(c.name, c.name)
     rs = RunSpec(c.name, label, c.name, key.options)
     joints = tuple(range(n))
     exp = Experiment(
-        id="run", title=f"{c.name} on {model.name}, trajectory {tspec.name}, scenario {cfg.scenario}",
+        id="run", title=f"{c.name} on {model.name}, trajectory {tspec.name}, scenario {scenario}",
         trajectory=tspec, duration=float(duration), runs=(rs,), window=window,
         figures=(FigureSpec("e_theta", (Panel("e_theta", joints),), rmse_bars="e_theta"),
                  FigureSpec("e_q", (Panel("e_q", joints),), rmse_bars="e_q"),

@@ -115,7 +115,7 @@ def _job_meta(job: RunJob) -> dict:
     return {
         "run_id": job.run_id,
         "used_by": list(job.used_by),
-        "scenario_name": k.scenario,
+        "scenario_name": str(k.scenario),
         "controller_name": k.controller,
         "controller_options": dict(k.options),
         "trajectory_spec": {"name": k.trajectory.name, "params": k.trajectory.kwargs()},

@@ -3,8 +3,9 @@
 from .loop import simulate
 from .plant import Plant
 from .result import RunResult
-from .scenario import FrictionScale, Scenario, get_scenario, scenario_names
+from .scenario import FrictionScale, Scenario, ScenarioError, get_scenario, load_scenario, scenario_names
 from .sensors import Measurement, SensorConfig, Sensors
 
-__all__ = ["simulate", "Plant", "RunResult", "Scenario", "FrictionScale", "get_scenario", "scenario_names",
+__all__ = ["simulate", "Plant", "RunResult", "Scenario", "FrictionScale", "ScenarioError", "get_scenario",
+           "load_scenario", "scenario_names",
            "Measurement", "SensorConfig", "Sensors"]
