@@ -1,4 +1,4 @@
-"""Command line: ``flexjoint reproduce | simulate | robots | gains`` (thin: parse, validate, call).
+"""Command line: ``flexjoint reproduce | simulate | sweep | robots | gains`` (thin: parse, validate, call).
 
 Exit codes: 0 success; 1 a run failed or diverged (``simulate``); 2 bad input (one message naming
 the field and what is expected, no traceback); 130 interrupted by Ctrl-C (finished runs kept).
@@ -280,6 +280,11 @@ def gains(
         console.print(f"  poles of {j['name']} [rad/s]: "
                       + ", ".join(f"{a:.4g}{b:+.4g}j" if b else f"{a:.4g}" for a, b in j["poles"]))
     console.print(f"Linearised loop stable: {rep['stable']}; slowest pole {rep['slowest_pole'][0]:.3g} rad/s.")
+
+
+from .sweep.cli import sweep_command  # noqa: E402 - the `sweep` command lives in its own module
+
+app.command(name="sweep")(sweep_command)
 
 
 def main(argv=None) -> int:

@@ -1,0 +1,17 @@
+"""Uncertainty sweeps: run controllers over many plants (Monte Carlo, grids, error budgets).
+
+``flexjoint.sweep.run(spec, executor=...)`` mirrors ``flexjoint sweep SWEEP.toml --out DIR``::
+
+    from flexjoint import sweep
+    df = sweep.run("examples/sweep_mc.toml", out="sweeps/mc", jobs=2)   # pandas.DataFrame
+    df.groupby("controller")["rmse_e_theta_deg_2"].median()
+
+See :mod:`flexjoint.sweep.spec` (file format), :mod:`flexjoint.sweep.execute` (executors,
+resume), :mod:`flexjoint.sweep.report` (summary, figures, report.html).
+"""
+
+from .execute import TIMING_COLUMNS, SweepInterrupted, run
+from .spec import MAX_RUNS, RunTask, Sweep, SweepError, load_sweep, parse_sweep
+
+__all__ = ["run", "load_sweep", "parse_sweep", "Sweep", "RunTask", "SweepError", "SweepInterrupted",
+           "TIMING_COLUMNS", "MAX_RUNS"]
