@@ -233,3 +233,25 @@ def test_huge_grid_needs_yes(tmp_path, capsys):
     assert "this sweep has 10,000,000 runs" in " ".join(capsys.readouterr().err.split())
     with pytest.raises(SweepError, match="10,000,000 runs"):
         load_sweep(f)
+
+
+def test_row_metrics_against_run_result():
+    from flexjoint.sim import RunResult
+    from flexjoint.sweep.worker import health_columns, row_metrics
+
+    rng = np.random.default_rng(0)
+    t = np.arange(3000) / 1000.0
+    sig = {"e_theta": rng.standard_normal((3000, 2)) * 1e-3, "e_q": rng.standard_normal((3000, 2)) * 2e-3,
+           "u": np.zeros((3000, 2)), "u_cmd": np.zeros((3000, 2))}
+    sig["u_cmd"][100:350, 0] = 50.0   # 250 samples beyond the limit on joint 1
+    sig["u_cmd"][300:400, 1] = -30.0  # 100 on joint 2, 50 of them overlapping
+    sig["u"] = np.clip(sig["u_cmd"], -20.0, 20.0)
+    res = RunResult(t=t, signals=sig)
+    r = row_metrics(res, (0.5, 2.5), np.array([20.0, 20.0]), 1000.0)
+    assert np.allclose([r["rmse_e_theta_deg_1"], r["rmse_e_theta_deg_2"]], np.rad2deg(res.rmse("e_theta", 0.5, 2.5)), rtol=1e-13)
+    assert np.allclose([r["max_abs_e_q_deg_1"], r["max_abs_e_q_deg_2"]], np.rad2deg(res.max_abs("e_q", 0.5, 2.5)), rtol=1e-13)
+    assert r["max_abs_u_Nm_1"] == 20.0 and r["max_abs_u_Nm_2"] == 20.0
+    assert np.isclose(r["time_at_limit_s_1"], 0.25) and np.isclose(r["time_at_limit_s_2"], 0.1)
+    assert np.isclose(r["time_at_limit_s"], 0.3)
+    assert health_columns({"saturated": True, "fraction": [0.1, 0.2], "osc": {"amp": 1.5}}) == {
+        "health.saturated": True, "health.fraction_1": 0.1, "health.fraction_2": 0.2, "health.osc.amp": 1.5}

@@ -84,32 +84,42 @@ def row_metrics(res, window, u_max, rate_hz) -> dict:
     ``time_at_limit_s`` (any joint), joints numbered from 1. A run that stopped before the window
     gets NaN errors.
     """
-    n = res.signals["u"].shape[1] if res.t.size else len(u_max)
+    n = len(u_max)
     out = {}
     t0, t1 = window
-    m = res.window(t0, t1) if res.t.size else np.zeros(0, bool)
+    # the samples with t0 <= t <= t1 (as RunResult.window), as a slice: no mask copies
+    i0 = int(np.searchsorted(res.t, t0 - 1e-12, side="left"))
+    i1 = int(np.searchsorted(res.t, t1 + 1e-12, side="right"))
+    r2d = 180.0 / np.pi
     for sig in ("e_theta", "e_q"):
-        if np.any(m):
-            x = np.rad2deg(res.signals[sig][m])
-            r = np.sqrt(np.mean(x**2, axis=0))
-            mx = np.max(np.abs(x), axis=0)
+        if i1 > i0:
+            x = res.signals[sig][i0:i1]
+            r = np.sqrt(np.einsum("ij,ij->j", x, x) / (i1 - i0)) * r2d
+            mx = np.max(np.abs(x), axis=0) * r2d
         else:
             r = mx = np.full(n, np.nan)
         for j in range(n):
             out[f"rmse_{sig}_deg_{j + 1}"] = float(r[j])
         for j in range(n):
             out[f"max_abs_{sig}_deg_{j + 1}"] = float(mx[j])
-    u = res.signals["u"] if res.t.size else np.zeros((0, n))
-    uc = res.signals.get("u_cmd", u) if res.t.size else u
+    N = res.t.size
     umax = np.asarray(u_max, float)
-    at = np.abs(uc) >= umax * (1.0 - 1e-12)
     T = 1.0 / rate_hz
+    if N:
+        u = res.signals["u"]
+        uc = res.signals.get("u_cmd", u)
+        umx = np.max(np.abs(u), axis=0)
+        at = (uc >= umax * (1.0 - 1e-12)) | (uc <= -umax * (1.0 - 1e-12))
+        cnt = np.count_nonzero(at, axis=0)
+        anyc = int(np.count_nonzero(at.any(axis=1)))
+    else:
+        umx, cnt, anyc = np.full(n, np.nan), np.zeros(n, int), 0
     for j in range(n):
-        out[f"max_abs_u_Nm_{j + 1}"] = float(np.max(np.abs(u[:, j]))) if u.shape[0] else float("nan")
+        out[f"max_abs_u_Nm_{j + 1}"] = float(umx[j])
     for j in range(n):
-        out[f"time_at_limit_s_{j + 1}"] = float(np.count_nonzero(at[:, j]) * T)
-    out["time_at_limit_s"] = float(np.count_nonzero(np.any(at, axis=1)) * T) if at.shape[0] else 0.0
-    out["simulated_s"] = float(res.t.size * T)
+        out[f"time_at_limit_s_{j + 1}"] = float(cnt[j] * T)
+    out["time_at_limit_s"] = float(anyc * T)
+    out["simulated_s"] = float(N * T)
     return out
 
 
