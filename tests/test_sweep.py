@@ -87,11 +87,12 @@ def test_process_pool_and_dask_localcluster_give_the_same_table(tmp_path, refere
     spec, ref = reference_table
     pool = sweep.run(spec, None, jobs=2)
     pd.testing.assert_frame_equal(_strip(pool), _strip(ref), check_exact=True)
-    from distributed import Client, LocalCluster
+    from distributed import LocalCluster
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                      silence_logs=50) as cluster, Client(cluster) as client:
-        dk = sweep.run(spec, client, out=tmp_path / "dask")
+                      silence_logs=50) as cluster:
+        # by address, as `flexjoint sweep --scheduler ADDRESS` does
+        dk = sweep.run(spec, cluster.scheduler_address, out=tmp_path / "dask")
     pd.testing.assert_frame_equal(_strip(dk), _strip(ref), check_exact=True)
     assert (tmp_path / "dask" / "report.html").exists()
 
@@ -147,8 +148,9 @@ name = "cascaded"
 
 def test_grid_sweep_and_heat_map(tmp_path):
     out = tmp_path / "g"
-    df = sweep.run(parse_sweep(json.loads(json.dumps(__import__("tomllib").loads(GRID.format(num=2))))), "serial",
-                   out=out)
+    import tomllib
+
+    df = sweep.run(parse_sweep(tomllib.loads(GRID.format(num=2))), "serial", out=out)
     assert len(df) == 4
     assert sorted(zip(df["controller.options.model_scale"], df["controller.options.friction_scale"])) == \
         [(0.4, 0.0), (0.4, 1.0), (1.0, 0.0), (1.0, 1.0)]
@@ -255,3 +257,49 @@ def test_row_metrics_against_run_result():
     assert np.isclose(r["time_at_limit_s"], 0.3)
     assert health_columns({"saturated": True, "fraction": [0.1, 0.2], "osc": {"amp": 1.5}}) == {
         "health.saturated": True, "health.fraction_1": 0.1, "health.fraction_2": 0.2, "health.osc.amp": 1.5}
+
+
+def test_cli_ctrl_c_keeps_finished_rows(tmp_path):
+    """A real SIGINT to `flexjoint sweep` with worker processes: exit 130, finished rows kept."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    f = _write(tmp_path, MC.format(samples=40, duration=2.0))
+    out = tmp_path / "o"
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    p = subprocess.Popen([sys.executable, "-m", "flexjoint", "sweep", str(f), "--out", str(out), "--jobs", "2",
+                          "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    t0 = time.monotonic()
+    while not (out / "runs.parquet").exists() and p.poll() is None and time.monotonic() - t0 < 300:
+        time.sleep(0.05)
+    p.send_signal(signal.SIGINT)
+    stdout, stderr = p.communicate(timeout=120)
+    if p.returncode == 0:
+        pytest.skip("the sweep finished before the interrupt (machine too fast for this check)")
+    assert p.returncode == 130, stderr
+    assert "Interrupted." in stderr and "Traceback" not in stderr
+    df = pd.read_parquet(out / "runs.parquet")
+    assert 0 < len(df) < 80 and set(df["status"]) == {"ok"}
+    assert df["rmse_e_theta_deg_2"].notna().all()
+
+
+def test_readme_sweep_and_scenario_examples_are_valid(tmp_path):
+    import re
+    import tomllib
+
+    from flexjoint.sim.scenario import Scenario
+
+    text = (Path(__file__).parent.parent / "README.md").read_text()
+    blocks = re.findall(r"```toml\n(.*?)```", text, re.S)
+    sw = [b for b in blocks if b.startswith('kind = "monte_carlo"')]
+    sc = [b for b in blocks if b.startswith('extends = "paper"')]
+    assert sw and sc
+    spec = parse_sweep(tomllib.loads(sw[0]))
+    assert spec.n_runs == 200 and len(spec.paths) == 6
+    s = Scenario.from_dict(tomllib.loads(sc[0]))
+    assert s.payload_kg == 1.2 and s.sensors.delay_samples == 1
+    for f in (Path(__file__).parent.parent / "examples" / "sweeps").glob("*.toml"):
+        load_sweep(f)

@@ -145,7 +145,9 @@ def draw_figures(spec, df, fig_dir) -> list[Path]:
                     v = d[col].to_numpy(float)
                     data.append(v[okm & np.isfinite(v)])
                     x = k + 1 + 0.12 * rng.standard_normal(v.size)
-                    ax.plot(x[okm], v[okm], ".", ms=3, alpha=0.5, color="C0")
+                    lim = (d["time_at_limit_s"] > 0).to_numpy()
+                    ax.plot(x[okm & ~lim], v[okm & ~lim], ".", ms=3, alpha=0.5, color="C0")
+                    ax.plot(x[okm & lim], v[okm & lim], "^", ms=3, alpha=0.6, color="C1")
                     ax.plot(x[~okm], v[~okm], "x", ms=4, color="C3")
                 ax.boxplot([x if x.size else [np.nan] for x in data], showfliers=False)
                 ax.set_xticks(range(1, len(labels) + 1), labels, rotation=20, fontsize=8)
@@ -154,7 +156,7 @@ def draw_figures(spec, df, fig_dir) -> list[Path]:
                 if j == 0:
                     ax.set_ylabel(f"RMSE of {sym} [deg]")
             fig.suptitle(f"{spec.kind}: RMSE of {sym} over {spec.window[0]:g}–{spec.window[1]:g} s "
-                         f"({len(df)} runs; red x: status not ok)", fontsize=10)
+                         f"({len(df)} runs; orange ▲: |u| reached the limit; red x: status not ok)", fontsize=10)
             fig.tight_layout()
             paths.append(_fig_to(fig, fig_dir / f"rmse_{sig}.png"))
         fig, ax = plt.subplots(figsize=(6, 4))
