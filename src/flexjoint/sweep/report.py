@@ -210,7 +210,7 @@ def draw_figures(spec, df, fig_dir) -> list[Path]:
                 ax.set_ylabel(p[1])
                 if B.any():
                     ax.legend(fontsize=7, loc="upper right")
-                ax.set_title(f"{lab}: stability boundary in red", fontsize=9)
+                ax.set_title(f"{lab}: " + ("cells not ok crossed, boundary in red" if B.any() else "every run ok (no stability boundary in this range)"), fontsize=9)
                 fig.tight_layout()
             else:
                 fig, ax = plt.subplots(figsize=(6, 4))
