@@ -89,7 +89,7 @@ class _Dask:
                                         dashboard_address=None, silence_logs=50)
             self.client = Client(self.cluster)
         else:
-            self.client = Client(scheduler, timeout="20s")
+            self.client = Client(scheduler, timeout="10s")
         self.workers = len(self.client.scheduler_info().get("workers", {})) or workers
 
     def run(self, tasks, on_row, stop):
