@@ -303,3 +303,25 @@ def test_readme_sweep_and_scenario_examples_are_valid(tmp_path):
     assert s.payload_kg == 1.2 and s.sensors.delay_samples == 1
     for f in (Path(__file__).parent.parent / "examples" / "sweeps").glob("*.toml"):
         load_sweep(f)
+
+
+def test_per_joint_paths(tmp_path):
+    text = MC.format(samples=3, duration=0.2).replace(
+        '"scenario.J_scale" = {', '"scenario.J_scale[3]" = { dist = "uniform", low = 0.5, high = 0.6 }\n'
+        '"scenario.friction.f_c[2]" = { dist = "uniform", low = 2.0, high = 3.0, relative = true }\n"scenario.v_s" = {')
+    with pytest.raises(SweepError, match=r'vary\."scenario\.friction\.\*": sets scenario\.friction\.f_c like "scenario\.friction\.f_c\[2\]"'):
+        load_sweep(_write(tmp_path, text, "overlap.toml"))
+    text = "\n".join(x for x in text.splitlines() if not x.startswith('"scenario.friction.*"'))
+    spec = load_sweep(_write(tmp_path, text))
+    base = spec.base_scenario
+    for t in spec.tasks()[::2]:
+        v = dict(t.values)
+        assert t.scenario.J_scale == (1.1, 1.1, v["scenario.J_scale[3]"]) and 0.5 <= t.scenario.J_scale[2] <= 0.6
+        assert t.scenario.friction.f_c == (1.2, 1.2 * v["scenario.friction.f_c[2]"], 1.2)
+        assert t.scenario.v_s == base.v_s * v["scenario.v_s"]
+    bad = text.replace('"scenario.J_scale[3]"', '"scenario.J_scale[4]"')
+    with pytest.raises(SweepError, match=r'J_scale\[4\]": joint index must be in 1\.\.3'):
+        load_sweep(_write(tmp_path, bad, "bad.toml"))
+    bad = text.replace('"scenario.J_scale[3]"', '"scenario.payload_kg[1]"')
+    with pytest.raises(SweepError, match=r"a joint index \[j\] applies to a per-joint scenario key"):
+        load_sweep(_write(tmp_path, bad, "bad2.toml"))

@@ -200,6 +200,16 @@ class RunTask:
     signals_dir: str | None = field(default=None, compare=False)
 
 
+def _index(path: str):
+    """The joint number j of a path ending in ``[j]`` (or None)."""
+    if path.endswith("]") and "[" in path:
+        try:
+            return int(path[path.rindex("[") + 1 : -1])
+        except ValueError:
+            return -1
+    return None
+
+
 def _hash(obj) -> str:
     return hashlib.sha1(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
@@ -394,8 +404,17 @@ def parse_sweep(raw: dict, *, source: str = "sweep", base_dir=None, confirm: boo
     def where(p):
         return f'{source}: vary."{p}"'
 
+    per_joint_keys = {"J_scale", "stribeck_ratio", "v_s", "f_c", "f_l", "f_v", "sigma0", "sigma1"}
     for p in paths:
         parts = p.split(".")
+        idx = _index(p)
+        if idx is not None:
+            parts[-1] = parts[-1][: parts[-1].index("[")]
+            if parts[0] != "scenario" or parts[-1] not in per_joint_keys:
+                raise SweepError(f"{where(p)}: a joint index [j] applies to a per-joint scenario key "
+                                 f"({', '.join(sorted(per_joint_keys))})")
+            if not 1 <= idx <= n:
+                raise SweepError(f"{where(p)}: joint index must be in 1..{n} (joints are numbered from 1), got {idx}")
         ok = False
         if parts[0] == "scenario" and len(parts) == 2:
             ok = parts[1] in sc_keys[""]
@@ -414,6 +433,24 @@ def parse_sweep(raw: dict, *, source: str = "sweep", base_dir=None, confirm: boo
                 f"{where(p)}: unknown field path; expected scenario.<key> ({', '.join(sorted(sc_keys['']))}), "
                 f"scenario.friction.<f_c|f_l|f_v|sigma0|sigma1|*>, scenario.sensors.<{'|'.join(sorted(sc_keys['sensors']))}>, "
                 f"controller.options.<option> or controller.gains.<{'|'.join(gain_keys)}>")
+
+    touched = {}  # (key, joint or None) -> the path that sets it: each field varies once
+    for p in paths:
+        parts = p.split(".")
+        idx = _index(p)
+        last = parts[-1] if idx is None else parts[-1][: parts[-1].index("[")]
+        keys = ([".".join(parts[:-1] + [k]) for k in ("f_c", "f_l", "f_v", "sigma0", "sigma1")] if last == "*"
+                else [".".join(parts[:-1] + [last])])
+        for k in keys:
+            for other_idx in ((None,) if idx is None else (None, idx)):
+                q = touched.get((k, other_idx))
+                if q is not None:
+                    raise SweepError(f"{where(p)}: sets {k} like \"{q}\"; vary each field once")
+            if idx is None:
+                q = next((pp for (kk, j), pp in touched.items() if kk == k), None)
+                if q is not None:
+                    raise SweepError(f"{where(p)}: sets {k} like \"{q}\"; vary each field once")
+            touched[(k, idx)] = p
 
     def check_dist(p, d: DistCfg):
         w = where(p)
@@ -463,6 +500,10 @@ def parse_sweep(raw: dict, *, source: str = "sweep", base_dir=None, confirm: boo
         if parts[0] == "scenario":
             if parts[-1] == "*":
                 return _get(base_scd, ".".join(parts[1:-1]))
+            idx = _index(p)
+            if idx is not None:
+                b = _get(base_scd, ".".join(parts[1:])[: -len(f"[{idx}]")])
+                return b[idx - 1] if isinstance(b, list) else b
             return _get(base_scd, ".".join(parts[1:]))
         vals = []
         for label, name, options, gains in controllers:
@@ -522,6 +563,13 @@ def parse_sweep(raw: dict, *, source: str = "sweep", base_dir=None, confirm: boo
                     for k in list(_get(scd, tab)):
                         bv = _get(base_scd, f"{tab}.{k}")
                         _set(scd, f"{tab}.{k}", _times(bv, v) if d.relative else v)
+                elif _index(p) is not None:
+                    idx = _index(p)
+                    sub = sub[: -len(f"[{idx}]")]
+                    cur = _get(scd, sub)
+                    new = list(cur) if isinstance(cur, list) else [cur] * n
+                    new[idx - 1] = base_value(p) * v if d.relative else v
+                    _set(scd, sub, new)
                 else:
                     _set(scd, sub, _times(_get(base_scd, sub), v) if d.relative else v)
             else:
