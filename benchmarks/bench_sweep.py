@@ -9,7 +9,8 @@ the wall time, the speed-up of 2 over 1 (the baseline from the same run), and th
 overhead beyond the simulation itself — inside the worker (build plant/controller, sensors,
 signals, metrics: the run's wall time minus the simulation loop's) and in total (workers x wall
 time minus the simulation loops, per run: includes process start, kernel cache loading,
-pickling, scheduling). Also prints the machine's load average (the machine may be shared).
+pickling, scheduling). Also prints the machine's load average and the share of a core each run
+actually got (CPU time / wall time; below 100 % the machine was shared and the run waited).
 C3 is the adaptive controller with the paper's ẑ₁ observer (the variant that is stable in the
 `paper` scenario).
 """
@@ -63,9 +64,10 @@ def _measure(name, spec, executor, workers):
     inner = (df["wall_time_s"] - df["sim_wall_time_s"]).median()
     total_over = (wall * workers - sim) / n
     bad = int((df["status"] != "ok").sum())
+    share = (df["cpu_time_s"] / df["wall_time_s"]).median()  # < 1: the worker waited for a core
     print(f"{name:<26} {wall:7.1f} s wall   {n / wall:5.2f} runs/s   simulation {sim / n * 1e3:6.0f} ms/run   "
           f"overhead in worker {inner * 1e3:5.1f} ms/run (median)   total overhead {total_over * 1e3:6.0f} ms/run   "
-          f"load avg {la0:.1f} -> {la1:.1f}   not ok: {bad}")
+          f"load avg {la0:.1f} -> {la1:.1f}   worker got {100 * share:.0f} % of a core (median)   not ok: {bad}")
     return wall, df
 
 

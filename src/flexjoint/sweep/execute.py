@@ -26,7 +26,7 @@ from .worker import run_task
 __all__ = ["run", "SweepInterrupted", "TIMING_COLUMNS", "load_rows"]
 
 #: columns that depend on the machine, not on the sweep (left out when comparing tables)
-TIMING_COLUMNS = ("wall_time_s", "sim_wall_time_s", "build_time_s")
+TIMING_COLUMNS = ("wall_time_s", "sim_wall_time_s", "build_time_s", "cpu_time_s")
 
 
 class SweepInterrupted(Exception):

@@ -127,6 +127,7 @@ def run_task(task) -> dict:
     """Simulate one :class:`~flexjoint.sweep.spec.RunTask` and return its row (never raises for a
     bad run: ``status = "error"`` with the message)."""
     wall0 = time.perf_counter()
+    cpu0 = time.process_time()
     row = {"run": task.index, "plant": task.plant, "controller": task.controller,
            "controller_name": task.controller_name}
     for k, v in task.values:
@@ -162,4 +163,5 @@ def run_task(task) -> dict:
         row["status"] = "error"
         row["message"] = f"{type(e).__name__}: {e}"
     row["wall_time_s"] = time.perf_counter() - wall0
+    row["cpu_time_s"] = time.process_time() - cpu0
     return row
