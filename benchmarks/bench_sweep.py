@@ -66,7 +66,7 @@ def _measure(name, spec, executor, workers):
     bad = int((df["status"] != "ok").sum())
     share = (df["cpu_time_s"] / df["wall_time_s"]).median()  # < 1: the worker waited for a core
     print(f"{name:<26} {wall:7.1f} s wall   {n / wall:5.2f} runs/s   simulation {sim / n * 1e3:6.0f} ms/run   "
-          f"overhead in worker {inner * 1e3:5.1f} ms/run (median)   total overhead {total_over * 1e3:6.0f} ms/run   "
+          f"CPU {df['cpu_time_s'].sum() / n * 1e3:5.0f} ms/run   overhead in worker {inner * 1e3:5.1f} ms/run (median)   total overhead {total_over * 1e3:6.0f} ms/run   "
           f"load avg {la0:.1f} -> {la1:.1f}   worker got {100 * share:.0f} % of a core (median)   not ok: {bad}")
     return wall, df
 
