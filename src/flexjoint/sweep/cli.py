@@ -48,6 +48,8 @@ def sweep_command(
         task = bar.add_task(f"{spec.kind} sweep ({spec.n_runs} runs)", total=spec.n_runs, bad="")
 
         def prog(done, total, row):
+            if row is None:
+                bar.console.print(f"Resuming: {done} of {total} runs already in {_escape(out / 'runs.parquet')}.")
             if row is not None and row.get("status") != "ok":
                 counts["bad"] += 1
             bar.update(task, completed=done, bad=f"[red]{counts['bad']} not ok[/]" if counts["bad"] else "")

@@ -138,8 +138,6 @@ class _Pool:
                     try:
                         on_row(f.result())
                     except Exception as e:  # noqa: BLE001 - a crashed worker: a row with the reason
-                        if isinstance(e, KeyboardInterrupt):
-                            raise
                         on_row({"run": t.index, "plant": t.plant, "controller": t.controller,
                                 "controller_name": t.controller_name, **dict(t.values), "task_key": t.key,
                                 "status": "error", "message": f"worker failed: {e!r}"})
