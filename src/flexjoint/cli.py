@@ -1,4 +1,4 @@
-"""Command line: ``flexjoint reproduce | simulate | robots | gains`` (thin: parse, validate, call).
+"""Command line: ``flexjoint reproduce | simulate | sweep | robots | gains`` (thin: parse, validate, call).
 
 Exit codes: 0 success; 1 a run failed or diverged (``simulate``); 2 bad input (one message naming
 the field and what is expected, no traceback); 130 interrupted by Ctrl-C (finished runs kept).
@@ -168,7 +168,7 @@ def simulate(
         infos = run_jobs([job], out / "runs", workers=1, show_progress=progress, console=console)
     except Interrupted as e:
         _interrupted(e)
-    summary = build_report(out, [exp], mapping, cfg.scenario, wall_time_s=time.perf_counter() - t0, t_start=t0,
+    summary = build_report(out, [exp], mapping, job.key.scenario, wall_time_s=time.perf_counter() - t0, t_start=t0,
                            title=f"flexjoint simulate — {exp.title}", findings=False, robot=exp.robot)
     t = _rmse_table(summary, "run")
     if t is not None:
@@ -283,6 +283,11 @@ def gains(
         console.print(f"  poles of {j['name']} [rad/s]: "
                       + ", ".join(f"{a:.4g}{b:+.4g}j" if b else f"{a:.4g}" for a, b in j["poles"]))
     console.print(f"Linearised loop stable: {rep['stable']}; slowest pole {rep['slowest_pole'][0]:.3g} rad/s.")
+
+
+from .sweep.cli import sweep_command  # noqa: E402 - the `sweep` command lives in its own module
+
+app.command(name="sweep")(sweep_command)
 
 
 def main(argv=None) -> int:
