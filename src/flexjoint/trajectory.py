@@ -1269,3 +1269,9 @@ def get_trajectory(name: str, q_home: ArrayLike, **params: Any) -> Trajectory:
             f"{', '.join(accepted)}"
         )
     return factory(q_home, **params)
+
+
+
+# excitation trajectories for identification (``segments``, ``fourier``): the module registers
+# them in TRAJECTORIES when it is imported (either import order works)
+from . import trajectory_excite  # noqa: E402,F401

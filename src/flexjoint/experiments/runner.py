@@ -85,7 +85,7 @@ def build_run(job: RunJob):
     return plant, ctrl, traj, sc, sensors, rate, sc.u_max(plant.model)
 
 
-def store_result(result, directory, *, store_rate_hz=None, rate_hz=None, extra_meta=None, compact=False):
+def store_result(result, directory, *, store_rate_hz=None, rate_hz=None, extra_meta=None, compact=False, keep=()):
     """Save a result (decimated, without :data:`DROP_SIGNALS`) and return the directory.
 
     ``compact=True`` also drops :data:`COMPACT_DROP` and stores float32 (7 significant digits:
@@ -96,7 +96,7 @@ def store_result(result, directory, *, store_rate_hz=None, rate_hz=None, extra_m
     stride = 1
     if store_rate_hz and rate_hz:
         stride = max(1, int(round(rate_hz / store_rate_hz)))
-    drop = DROP_SIGNALS + (COMPACT_DROP if compact else ())
+    drop = tuple(d for d in DROP_SIGNALS + (COMPACT_DROP if compact else ()) if d not in keep)
     dtype = np.float32 if compact else None
     sig = {k: (v[::stride].astype(dtype) if dtype else v[::stride]) for k, v in result.signals.items()
            if k not in drop}
@@ -156,7 +156,7 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
         cb = lambda k, N: progress(job.run_id, k, N)  # noqa: E731
     res = simulate(plant, ctrl, traj, job.duration, rate_hz=rate, sensors=sensors, u_max=u_max,
                    progress=cb, meta={**_job_meta(job), "scenario": sc.describe()})
-    store_result(res, d, store_rate_hz=job.store_rate_hz, rate_hz=rate, compact=job.compact)
+    store_result(res, d, store_rate_hz=job.store_rate_hz, rate_hz=rate, compact=job.compact, keep=job.keep)
     return {"run_id": job.run_id, "status": res.status, "message": res.message, "path": str(d),
             "wall_time_s": time.perf_counter() - t0}
 

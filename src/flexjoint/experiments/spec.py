@@ -199,6 +199,9 @@ class RunJob:
         None = every sample.
     compact : bool
         Store fewer signals as float32 (see :func:`flexjoint.experiments.runner.store_result`).
+    keep : tuple of str
+        Signals to store although storage normally drops them (e.g. the raw measurements
+        ``theta_m tau_m dtheta_m dtau_m`` for ``simulate --log-format identify``).
     """
 
     run_id: str
@@ -210,6 +213,7 @@ class RunJob:
     store_rate_hz: float | None = 1000.0
     compact: bool = False
     used_by: tuple[str, ...] = field(default=(), compare=False)
+    keep: tuple[str, ...] = ()
 
 
 def _fmt(v: Any) -> str:
