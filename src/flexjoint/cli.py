@@ -151,6 +151,9 @@ def simulate(
     config: Path = typer.Argument(..., help="Run configuration (TOML), see the README."),
     out: Optional[Path] = typer.Option(None, "--out", help="Output directory (default: runs/<config name>)."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar."),
+    log_format: Optional[str] = typer.Option(None, "--log-format", help=(
+        "Also write the measured signals as a log for `flexjoint identify`: 'identify' (RUN/identify.parquet) "
+        "or 'identify-csv' (RUN/identify.csv).")),
 ):
     """Simulate one run from a TOML configuration; write its signals, figures, summary.json, report.html."""
     from .experiments.config import ConfigError, load_config, resolve_config
@@ -164,6 +167,12 @@ def simulate(
     except ConfigError as e:
         _fail(_escape(str(e)))
     out = out or Path("runs") / config.stem
+    if log_format not in (None, "identify", "identify-csv"):
+        _fail(f"--log-format: expected 'identify' or 'identify-csv', got {log_format!r}")
+    if log_format:
+        from dataclasses import replace as _replace
+
+        job = _replace(job, keep=("theta_m", "tau_m", "dtheta_m", "dtau_m"))
     try:
         infos = run_jobs([job], out / "runs", workers=1, show_progress=progress, console=console)
     except Interrupted as e:
@@ -174,6 +183,11 @@ def simulate(
     if t is not None:
         console.print(t)
     info = infos[0]
+    if log_format and info["status"] == "ok":
+        from .identify.logs import write_run_log
+
+        lp = write_run_log(out / "runs" / job.run_id, model.K, out, csv=log_format == "identify-csv")
+        console.print(f"Wrote the identification log {_escape(lp)}.")
     console.print(f"Wrote {_escape(out)}/(report.html, summary.json, figures/, runs/{job.run_id}/).")
     if info["status"] != "ok":
         err_console.print(f"[red]run {info['status']}:[/] {_escape(info['message'])}")
@@ -280,6 +294,12 @@ def gains(
         console.print(f"  poles of {j['name']} [rad/s]: "
                       + ", ".join(f"{a:.4g}{b:+.4g}j" if b else f"{a:.4g}" for a, b in j["poles"]))
     console.print(f"Linearised loop stable: {rep['stable']}; slowest pole {rep['slowest_pole'][0]:.3g} rad/s.")
+
+
+from .identify.cli import excite_app, identify_app  # noqa: E402
+
+app.add_typer(excite_app, name="excite")
+app.add_typer(identify_app, name="identify")
 
 
 def main(argv=None) -> int:

@@ -263,3 +263,13 @@ def log_from_run(result, K) -> Log:
     dtheta, dtau = s["dtheta_m"], s["dtau_m"]
     return Log(result.t.copy(), theta - tau / K, tau.copy(), dtheta - dtau / K, theta.copy(), dtheta.copy(),
                s["u"].copy(), "simulated")
+
+
+def write_run_log(run_dir, K, out_dir, csv: bool = False) -> Path:
+    """``out_dir/identify.parquet`` (or ``.csv``) from a run saved with the raw measurements kept."""
+    from ..sim import RunResult
+
+    res = RunResult.load(run_dir)
+    if "theta_m" not in res.signals:
+        raise LogError(f"{run_dir}: the run was stored without the raw measurements (theta_m, tau_m)")
+    return write_log(Path(out_dir) / ("identify.csv" if csv else "identify.parquet"), log_from_run(res, K))

@@ -112,6 +112,7 @@ def pseudo_to_params(P) -> np.ndarray:
 def logchol_to_params(th) -> np.ndarray:
     """Body parameters from log-Cholesky coordinates θ = (α, d₁, d₂, d₃, s₁₂, s₂₃, s₁₃, t₁, t₂, t₃)."""
     a, d1, d2, d3, s12, s23, s13, t1, t2, t3 = th
+    a, d1, d2, d3 = (min(max(x, -40.0), 40.0) for x in (a, d1, d2, d3))  # no overflow in trial steps
     U = np.array([[np.exp(d1), s12, s13, t1], [0, np.exp(d2), s23, t2], [0, 0, np.exp(d3), t3], [0, 0, 0, 1.0]])
     U = np.exp(a) * U
     return pseudo_to_params(U @ U.T)
@@ -372,10 +373,25 @@ def identify_rigid(log: Log, model, opt: RigidOptions | None = None) -> RigidRes
             pi_, e_ = unpack(z)
             return np.concatenate([R @ np.concatenate([pi_, e_]) - c, lam * (pi_ - pi_nom) / sc])
 
+        def jac(z):
+            # dπ/dθ is block diagonal (10 x 10 per body): central differences per body
+            D = np.zeros((10 * n, 10 * n))
+            for b in range(n):
+                th = z[10 * b:10 * b + 10]
+                for j in range(10):
+                    h = 1e-6 * max(1.0, abs(th[j]))
+                    tp, tm = th.copy(), th.copy()
+                    tp[j] += h
+                    tm[j] -= h
+                    D[10 * b:10 * b + 10, 10 * b + j] = (logchol_to_params(tp) - logchol_to_params(tm)) / (2 * h)
+            top = np.column_stack([R[:, :10 * n] @ D, R[:, 10 * n:]])
+            bot = np.column_stack([lam * D / sc[:, None], np.zeros((10 * n, ne))])
+            return np.vstack([top, bot])
+
         # start: nominal full parameters, joint terms from the base fit
         th0 = np.concatenate([params_to_logchol(pi_nom[10 * b:10 * b + 10]) for b in range(n)])
         z0 = np.concatenate([th0, x[nb:]])
-        sol = least_squares(res, z0, method="trf", x_scale="jac", max_nfev=300 * len(z0) // 10 + 200)
+        sol = least_squares(res, z0, jac=jac, method="lm", max_nfev=400, xtol=1e-12, ftol=1e-12)
         pi, e = unpack(sol.x)
         # the joint terms' standard errors from the base fit
         ese = se[nb:]
