@@ -249,7 +249,11 @@ def _static_fit(segs, J_fixed, opt, settle, notes):
         sv, V = np.linalg.svd(Xs, full_matrices=False)[1:]
         if sv[-1] / sv[0] > 1e-3 or len(keep) == 1:
             break
-        worst = keep[int(np.argmax(np.abs(V[-1])))]
+        # of the columns in the near-null direction, drop the least fundamental one first
+        load = np.abs(V[-1])
+        involved = [keep[j] for j in range(len(keep)) if load[j] > 0.1 * load.max()]
+        prio = {"f_l": 0, "J": 1, "f_v": 2, "f_c": 3}
+        worst = min(involved, key=lambda j: prio[names[j]])
         notes.append(f"{names[worst]}: not identifiable from the steady sliding samples (its column is "
                      f"collinear with the others: scaled singular value ratio {sv[-1] / sv[0]:.1e}); "
                      "the log needs more variation" + (" of |tau| at constant velocity" if names[worst] == "f_l" else ""))
