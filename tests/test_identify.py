@@ -324,3 +324,25 @@ def test_simulate_log_format_identify(tmp_path, capsys):
     np.testing.assert_allclose(lg.tau / 0.005, np.round(lg.tau / 0.005), atol=1e-6)
     code, out = _run(capsys, "simulate", str(cfg), "--log-format", "xyz", "--out", str(tmp_path / "r2"))
     assert code == 2 and "--log-format" in out
+
+
+def test_config_plant_robot(tmp_path, capsys):
+    """Controllers may use an identified robot file while the scenario's plant stays the original robot."""
+    from flexjoint.experiments.config import load_config, resolve_config
+    from flexjoint.experiments.runner import build_run
+    from flexjoint.identify.report import write_identified_robot
+
+    m = load_robot("miro3")
+    write_identified_robot(m.with_payload(0.5), tmp_path / "idr")
+    cfg = tmp_path / "run.toml"
+    cfg.write_text('robot = "idr/identified.toml"\nplant_robot = "miro3"\nscenario = "paper"\nduration = 0.1\n'
+                   '[controller]\nname = "cascaded"\n[trajectory]\nname = "periodic"\n')
+    exp, job, _, model = resolve_config(load_config(cfg), "run.toml", base_dir=tmp_path)
+    assert job.plant_robot == "miro3" and "plant built from miro3" in exp.title
+    plant, ctrl, *_ = build_run(job)
+    # the plant is the paper scenario's miro3 (payload 0.5 kg once), not the identified file + another payload
+    assert abs(plant.model.payload - 0.5) < 1e-12
+    np.testing.assert_allclose(rbd.tree_params(plant.model.tree), rbd.tree_params(model.tree), atol=1e-12)
+    cfg.write_text(cfg.read_text().replace('plant_robot = "miro3"', 'plant_robot = "nope"'))
+    code, out = _run(capsys, "simulate", str(cfg), "--out", str(tmp_path / "o"))
+    assert code == 2 and "plant_robot" in out and "unknown robot" in out

@@ -3,6 +3,8 @@
 Example (every key shown; only ``controller.name`` and the trajectory are required)::
 
     robot = "miro3"            # shipped name or path to a robot .toml
+    plant_robot = "miro3"      # optional: the scenario's plant is built from this robot instead
+                               # (e.g. controllers use an identified.toml, the plant stays miro3's)
     scenario = "paper"         # "paper" or "ideal"
     duration = 20.0            # s; default: the trajectory's duration
     rate_hz = 3000.0           # control rate; default: the scenario's
@@ -102,6 +104,7 @@ class SensorsCfg(_Strict):
 
 class SimConfig(_Strict):
     robot: str = "miro3"
+    plant_robot: str | None = None
     scenario: str = "paper"
     duration: Pos | None = None
     rate_hz: Pos | None = None
@@ -273,6 +276,16 @@ def resolve_config(cfg: SimConfig, source: str, base_dir: Path | None = None):
         get_scenario(cfg.scenario)
     except ValueError as e:
         raise ConfigError(f"{source}: scenario: {e}") from None
+    plant_robot = cfg.plant_robot
+    if plant_robot is not None:
+        if plant_robot.endswith(".toml") and not Path(plant_robot).is_absolute():
+            plant_robot = str((base_dir / plant_robot).resolve())
+        try:
+            pm = load_robot(plant_robot)
+        except (RobotFileError, ValueError, FileNotFoundError) as e:
+            raise ConfigError(f"{source}: plant_robot: {e}") from None
+        if pm.n != model.n:
+            raise ConfigError(f"{source}: plant_robot: has {pm.n} joints, robot {model.name!r} has {model.n}")
     n = model.n
     c = cfg.controller
     try:
@@ -335,7 +348,8 @@ def resolve_config(cfg: SimConfig, source: str, base_dir: Path | None = None):
     rs = RunSpec(c.name, label, c.name, key.options)
     joints = tuple(range(n))
     exp = Experiment(
-        id="run", title=f"{c.name} on {model.name}, trajectory {tspec.name}, scenario {cfg.scenario}",
+        id="run", title=f"{c.name} on {model.name}, trajectory {tspec.name}, scenario {cfg.scenario}"
+                        + (f" (plant built from {cfg.plant_robot})" if cfg.plant_robot else ""),
         trajectory=tspec, duration=float(duration), runs=(rs,), window=window,
         figures=(FigureSpec("e_theta", (Panel("e_theta", joints),), rmse_bars="e_theta"),
                  FigureSpec("e_q", (Panel("e_q", joints),), rmse_bars="e_q"),
@@ -344,5 +358,5 @@ def resolve_config(cfg: SimConfig, source: str, base_dir: Path | None = None):
     )
     job = RunJob(rid, key, float(duration), rate_hz=cfg.rate_hz,
                  gains=None if gains is None else tuple(sorted((k, tuple(v)) for k, v in gains.items())),
-                 sensors=sensors, store_rate_hz=cfg.store_rate_hz or None, compact=False)
+                 sensors=sensors, store_rate_hz=cfg.store_rate_hz or None, compact=False, plant_robot=plant_robot)
     return exp, job, {"run": {rs.key: rid}}, model

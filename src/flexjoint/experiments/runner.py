@@ -72,6 +72,8 @@ def build_run(job: RunJob):
 
     k = job.key
     nominal, sc, plant = _models(k.robot, k.scenario)
+    if job.plant_robot is not None:
+        plant = _models(job.plant_robot, k.scenario)[2]
     rate = float(job.rate_hz or sc.rate_hz)
     sensors = sc.sensors
     if job.sensors:

@@ -202,6 +202,8 @@ class RunJob:
     keep : tuple of str
         Signals to store although storage normally drops them (e.g. the raw measurements
         ``theta_m tau_m dtheta_m dtau_m`` for ``simulate --log-format identify``).
+    plant_robot : str or None
+        Robot the scenario's plant is built from, if not the controllers' robot (``key.robot``).
     """
 
     run_id: str
@@ -214,6 +216,7 @@ class RunJob:
     compact: bool = False
     used_by: tuple[str, ...] = field(default=(), compare=False)
     keep: tuple[str, ...] = ()
+    plant_robot: str | None = None
 
 
 def _fmt(v: Any) -> str:

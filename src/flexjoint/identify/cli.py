@@ -158,7 +158,9 @@ def identify_friction_cmd(
         "J": vals["J"], "J_se": res.table("se")["J"], "J_robot_file": list(map(float, model.J)),
         "fit": {"rms_residual_Nm": [j.rms_residual for j in res.joints], "rms_y_Nm": [j.rms_y for j in res.joints],
                 "samples": [j.n_samples for j in res.joints]},
-        "uncertainty": "standard errors: cluster-robust (block sandwich, blocks of %g s) covariance of the fit" % opt.block_s,
+        "uncertainty": ("standard errors: cluster-robust (block sandwich, blocks of %g s) covariance of the fit; they "
+                        "measure the noise, not biases of the data (e.g. a log at a lower rate than the control loop "
+                        "sees only some of the commands u)" % opt.block_s),
         "notes": notes,
         "kept_from_robot_file": {k: [i + 1 for i, v in enumerate(vals[k]) if v is None]
                                  for k in ("J", "f_c", "f_l", "f_v", "sigma0", "sigma1", "f_s", "v_s")},

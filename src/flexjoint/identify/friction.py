@@ -14,7 +14,7 @@ Method
 ------
 1. θ, y and τ are low-passed by the same zero-phase filter; θ̇, θ̈ are central differences
    of the filtered θ (no lag between the signals).
-2. *Static part* (initial values): on steady sliding samples (|θ̇| above ``v_slide`` and far
+2. *Static part* (starting values): on steady sliding samples (|θ̇| above ``v_slide`` and far
    enough from the last reversal for z to have settled), z = sign(θ̇) h_z/σ₀, ż ≈ 0 and
    y = J θ̈ + sign(θ̇)(f_c + f_l|τ|) + f_v θ̇ is *linear* in (J, f_c, f_l, f_v): robust (Huber)
    least squares. Columns that the log cannot separate (e.g. |τ| that does not vary, so f_l
@@ -62,8 +62,8 @@ class FrictionOptions:
     v_slide : float
         Smallest |θ̇| of the steady sliding samples of the static fit [rad/s].
     settle : float
-        Motor displacement after a reversal before a sample counts as steady [rad] (initial
-        value; after the dynamic fit it is replaced by 7 h_z/σ₀ and the static fit is redone).
+        Motor displacement after a reversal before a sample counts as steady [rad] (only for
+        the linear static fit that gives the starting values; the final fit uses every sample).
     fit_J : bool
         Identify J (default) or use the robot file's.
     stribeck : bool
