@@ -346,3 +346,13 @@ def test_config_plant_robot(tmp_path, capsys):
     cfg.write_text(cfg.read_text().replace('plant_robot = "miro3"', 'plant_robot = "nope"'))
     code, out = _run(capsys, "simulate", str(cfg), "--out", str(tmp_path / "o"))
     assert code == 2 and "plant_robot" in out and "unknown robot" in out
+
+
+def test_payload_unidentifiable_without_motion():
+    """A log at rest near one posture cannot separate a payload from noise: null, not a number."""
+    m = load_robot("miro3")
+    lg, _ = rigid_joint_log(m, duration=3.0, seed=5, payload=0.0, body_scale=0.0, amplitude=0.02,
+                            tau_noise=2.0)
+    res = identify_rigid(lg, m, RigidOptions(mode="payload"))
+    assert np.isnan(res.payload_kg) and any("not identifiable" in x for x in res.notes)
+    assert res.to_dict()["payload_kg"] is None

@@ -295,7 +295,7 @@ def test_registry():
     assert get_trajectory("periodic", Q3, duration=80.0).duration == 80.0
     assert get_trajectory("point_to_point", Q3).describe()["kind"] == "point_to_point"
     assert get_trajectory("step", Q3, joint=1).joint == 1
-    with pytest.raises(TrajectoryError, match="known trajectories: periodic, point_to_point, step"):
+    with pytest.raises(TrajectoryError, match="known trajectories: fourier, periodic, point_to_point, segments, step"):
         get_trajectory("circle", Q3)
     with pytest.raises(TrajectoryError, match="unknown parameter"):
         get_trajectory("step", Q3, amplitude_deg=2)

@@ -238,7 +238,8 @@ def identify_rigid_cmd(
                   + ", ".join(f"{100 * x:.3g} %" for x in v["nrmse_per_joint"]) + "; nominal "
                   + ", ".join(f"{100 * x:.3g} %" for x in v["nominal_nrmse_per_joint"]))
     if res.payload_kg is not None:
-        console.print(f"payload: {res.payload_kg:.4g} ± {res.payload_se:.2g} kg at the tool point")
+        pl = "not identifiable" if res.payload_kg != res.payload_kg else f"{res.payload_kg:.4g} kg"
+        console.print(f"payload: {pl} (standard error {res.payload_se:.2g} kg) at the tool point")
     for x in res.notes:
         console.print(f"  note: {x}", highlight=False, markup=False)
     console.print(f"Wrote {out}/(identified.toml, identification.json, report.html) in {data['wall_time_s']:.1f} s.")

@@ -296,6 +296,8 @@ def identify_rigid(log: Log, model, opt: RigidOptions | None = None) -> RigidRes
         raise LogError(f"{log.source}: holdout {opt.holdout} leaves only {N - n_tr} validation samples")
     step = max(1, n_tr // opt.max_rows)
     idx = np.arange(0, n_tr, step)
+    dt = float(t[1] - t[0])
+    corr = max(1.0, 1.0 / (2.0 * opt.cutoff_hz * dt) / step)
     if np.max(np.ptp(q[idx], axis=0)) < 1e-3:
         raise LogError(f"{log.source}: the joints do not move in the training part of the log (range < 1e-3 rad)")
     tree = model.tree
@@ -318,7 +320,8 @@ def identify_rigid(log: Log, model, opt: RigidOptions | None = None) -> RigidRes
         x, *_ = np.linalg.lstsq(Aw, bw, rcond=None)
         rw = bw - Aw @ x
         s2 = float(rw @ rw) / max(bw.size - A.shape[1], 1)
-        cov = s2 * np.linalg.pinv(Aw.T @ Aw)
+        # the filtered residuals are correlated over ~1/(2 f_c): count independent samples only
+        cov = s2 * corr * np.linalg.pinv(Aw.T @ Aw)
         return x, np.sqrt(np.maximum(np.diag(cov), 0)), wrow, sig
 
     beta = beta_se = None
@@ -336,8 +339,10 @@ def identify_rigid(log: Log, model, opt: RigidOptions | None = None) -> RigidRes
             notes.append(f"payload estimate {payload:.4g} kg < 0 (no payload detectable); reported 0")
             payload = 0.0
         if payload_se > max(abs(payload), 1e-3) and payload_se > 0.05:
-            notes.append(f"payload not identifiable from this log (standard error {payload_se:.3g} kg)")
-        pi = pi_nom + payload * phi
+            notes.append(f"payload not identifiable from this log (standard error {payload_se:.3g} kg > estimate "
+                         f"{payload:.3g} kg): reported as null, identified.toml keeps the nominal inertials")
+            payload = float("nan")
+        pi = pi_nom + (0.0 if not np.isfinite(payload) else payload) * phi
         e = x[1:]
         ese = se[1:]
         cond = float("nan")
@@ -353,9 +358,13 @@ def identify_rigid(log: Log, model, opt: RigidOptions | None = None) -> RigidRes
         x, se, wrow, sig = wls(A, y)
         beta, beta_se = x[:nb], se[:nb]
         bad = np.flatnonzero(beta_se > 10 * np.maximum(np.abs(beta), 1e-9))
+        beta_fit = beta.copy()
         if bad.size:
-            notes.append(f"{bad.size} of {nb} base parameters are poorly determined (standard error > 10x value); "
-                         "the consistent full parameters take them from the prior")
+            notes.append(f"base parameters {bad.tolist()} (0-based, of {nb}) are not identifiable from this log "
+                         "(standard error > 10x value): reported as null; the consistent full parameters take "
+                         "those directions from the prior (the nominal model)")
+            beta = beta.copy()
+            beta[bad] = np.nan
         # physically consistent full parameters: QR-reduce the weighted data term
         Aw = np.column_stack([W, X]) * wrow[:, None]
         yw = y * wrow
@@ -413,7 +422,7 @@ def identify_rigid(log: Log, model, opt: RigidOptions | None = None) -> RigidRes
            "samples": int(meas.shape[0]),
            "tau_rms_per_joint": np.sqrt(np.mean(meas ** 2, axis=0)).tolist()}
     if beta is not None:
-        predb = (Wv[:, ind] @ beta + (Xv @ x[nb:] if ne else 0.0)).reshape(-1, n)
+        predb = (Wv[:, ind] @ beta_fit + (Xv @ x[nb:] if ne else 0.0)).reshape(-1, n)
         val["base_nrmse_per_joint"] = _nrmse(predb, meas).tolist()
     stepv = max(1, meas.shape[0] // 3000)
     traces = {"t": t[vs][::stepv].tolist(), "tau": meas[::stepv].T.tolist(), "identified": pred[::stepv].T.tolist(),
