@@ -87,7 +87,7 @@ def excite_rigid(
     harmonics: int = typer.Option(5, "--harmonics", min=1, help="Harmonics per joint."),
     period: float = typer.Option(8.0, "--period", min=0.5, help="Fundamental period [s]."),
     periods: int = typer.Option(3, "--periods", min=1, help="Periods in the run."),
-    iters: int = typer.Option(40, "--iters", min=0, help="Optimiser iterations."),
+    iters: Optional[int] = typer.Option(None, "--iters", min=0, help="Optimiser iterations (default 40 for <= 3 joints, else 15)."),
     seed: int = typer.Option(0, "--seed", help="Seed of the starting coefficients."),
     out: Path = typer.Option(..., "--out", help="Output directory."),
 ):

@@ -152,8 +152,8 @@ def _scaled_cond(W):
 
 
 def rigid_excitation(model, *, harmonics: int = 5, period: float = 8.0, periods: int = 3, ramp: float = 2.0,
-                     qd_max=None, qdd_max: float = 4.0, range_frac: float = 0.5, iters: int = 40,
-                     seed: int = 0, samples: int = 120) -> ExcitationDesign:
+                     qd_max=None, qdd_max: float = 4.0, range_frac: float = 0.5, iters: int | None = None,
+                     seed: int = 0, samples: int | None = None) -> ExcitationDesign:
     """Fourier-series excitation optimised for the condition number of the base regressor.
 
     Parameters
@@ -173,12 +173,13 @@ def rigid_excitation(model, *, harmonics: int = 5, period: float = 8.0, periods:
         Acceleration limit [rad/s²].
     range_frac : float
         Fraction of the distance from q_home to the nearer joint limit the motion may use (≤ 0.6 rad).
-    iters : int
-        Optimiser iterations (L-BFGS-B with numerical gradients).
+    iters : int, optional
+        Optimiser iterations (L-BFGS-B with numerical gradients); default 40 for n ≤ 3 joints,
+        15 otherwise (each iteration costs 2nH + 1 cost evaluations).
     seed : int
         Seed of the random starting coefficients.
-    samples : int
-        Time samples per period for the regressor in the cost.
+    samples : int, optional
+        Time samples per period for the regressor in the cost; default 120 for n ≤ 3, else 60.
 
     Returns
     -------
@@ -187,6 +188,8 @@ def rigid_excitation(model, *, harmonics: int = 5, period: float = 8.0, periods:
         before/after optimisation and the base-parameter count.
     """
     n, H = model.n, int(harmonics)
+    iters = (40 if n <= 3 else 15) if iters is None else int(iters)
+    samples = (120 if n <= 3 else 60) if samples is None else int(samples)
     rng = np.random.default_rng(seed)
     vlim = np.asarray(model.pin_model.velocityLimit, float)
     if qd_max is None:
