@@ -356,3 +356,18 @@ def test_payload_unidentifiable_without_motion():
     res = identify_rigid(lg, m, RigidOptions(mode="payload"))
     assert np.isnan(res.payload_kg) and any("not identifiable" in x for x in res.notes)
     assert res.to_dict()["payload_kg"] is None
+
+
+def test_friction_estimates_command_delay(motor_log, true_friction):
+    """A log whose u acts 0.6 ms after its time stamp (as a held command does): the delay is found from
+    the residual and the fit stays right."""
+    fr, J = true_friction
+    t = motor_log.t
+    u_stamped = np.stack([np.interp(t + 0.6e-3, t, motor_log.u[:, i]) for i in range(3)], axis=1)
+    lg = Log(t, motor_log.q, motor_log.tau, theta=motor_log.theta, u=u_stamped)
+    res = identify_friction(lg, J / 1.1, joints=[2])
+    assert abs(res.u_delay_s - 0.6e-3) < 0.1e-3, res.u_delay_s
+    j = res.joints[0]
+    for key in ("f_c", "f_l", "f_v"):
+        assert abs(j.values[key] / getattr(fr, key)[2] - 1) < 0.05, key
+    assert any("delay" in x for x in j.notes)

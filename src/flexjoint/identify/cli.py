@@ -131,6 +131,8 @@ def identify_friction_cmd(
     fix_J: bool = typer.Option(False, "--fix-J", help="Use the robot file's J instead of identifying it."),
     no_stribeck: bool = typer.Option(False, "--no-stribeck", help="Keep f_s = f_c (no Stribeck bump)."),
     cutoff: float = typer.Option(40.0, "--cutoff-hz", min=1.0, help="Zero-phase low-pass of the signals [Hz]."),
+    u_delay_ms: Optional[float] = typer.Option(None, "--u-delay-ms", help=(
+        "Delay of the logged command u against theta, tau [ms]; default: estimated from the data (0 = off).")),
 ):
     """LuGre friction with the load term per joint: static (robust LS) + dynamic (simulate and fit)."""
     from .friction import FrictionOptions, identify_friction
@@ -141,7 +143,8 @@ def identify_friction_cmd(
     model = _load_model(robot)
     lg = _load_logs(logs, model.n, True)
     t0 = time.perf_counter()
-    opt = FrictionOptions(cutoff_hz=cutoff, fit_J=not fix_J, stribeck=not no_stribeck)
+    opt = FrictionOptions(cutoff_hz=cutoff, fit_J=not fix_J, stribeck=not no_stribeck,
+                          u_delay=None if u_delay_ms is None else 1e-3 * u_delay_ms)
     with console.status("identifying friction...") as st:
         try:
             res = identify_friction(lg, model.J, opt,
@@ -156,6 +159,8 @@ def identify_friction_cmd(
         "friction": {k: vals[k] for k in ("f_c", "f_l", "f_v", "sigma0", "sigma1", "f_s", "v_s")},
         "friction_se": {k: v for k, v in res.table("se").items()},
         "J": vals["J"], "J_se": res.table("se")["J"], "J_robot_file": list(map(float, model.J)),
+        "u_delay_s": res.u_delay_s,
+        "u_delay_estimated": opt.u_delay is None,
         "fit": {"rms_residual_Nm": [j.rms_residual for j in res.joints], "rms_y_Nm": [j.rms_y for j in res.joints],
                 "samples": [j.n_samples for j in res.joints]},
         "uncertainty": ("standard errors: cluster-robust (block sandwich, blocks of %g s) covariance of the fit; they "

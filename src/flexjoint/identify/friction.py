@@ -74,6 +74,12 @@ class FrictionOptions:
         A parameter with a larger relative standard error is reported as not identifiable.
     skip_s : float
         Initial part of each log not used in the cost (unknown initial bristle state) [s].
+    u_delay : float or None
+        Delay of the logged command u relative to θ and τ [s]. None (default) estimates it from
+        the data: a command held by a zero-order hold acts half a hold period later than its time
+        stamp (1/6 ms in a 3 kHz loop), which a log sees as a shift of u against θ̈; the delay
+        minimising the residual of all joints over −0.5…1 samples is used for a second,
+        warm-started fit. 0 switches this off.
     """
 
     cutoff_hz: float = 40.0
@@ -84,6 +90,7 @@ class FrictionOptions:
     block_s: float = 0.5
     max_rel_se: float = 0.3
     skip_s: float = 0.5
+    u_delay: float | None = None
 
 
 @dataclass
@@ -115,6 +122,7 @@ class JointFriction:
     n_samples: int = 0
     curve: dict = field(default_factory=dict)
     residual_trace: dict = field(default_factory=dict)
+    internal: dict = field(default_factory=dict, repr=False)
 
 
 @dataclass
@@ -123,6 +131,8 @@ class FrictionResult:
 
     joints: list
     options: FrictionOptions
+    u_delay_s: float = 0.0
+    u_delay_cost: dict = field(default_factory=dict)
 
     def table(self, key="values") -> dict:
         """``{param: [per joint]}`` of ``values`` or ``se`` (NaN → None for JSON)."""
@@ -191,13 +201,14 @@ class _Segment:
     disp: np.ndarray
 
 
-def _prepare(logs: list[Log], i: int, opt: FrictionOptions) -> list[_Segment]:
+def _prepare(logs: list[Log], i: int, opt: FrictionOptions, delay: float = 0.0) -> list[_Segment]:
     segs = []
     for log in logs:
         lg = log.resampled()
         T = float(lg.t[1] - lg.t[0])
         th, dth, ddth = derivatives(lg.theta[:, i], T, opt.cutoff_hz, 2)
-        y = lowpass(lg.u[:, i] - lg.tau[:, i], T, opt.cutoff_hz)
+        u = lg.u[:, i] if delay == 0.0 else np.interp(lg.t - delay, lg.t, lg.u[:, i])
+        y = lowpass(u - lg.tau[:, i], T, opt.cutoff_hz)
         ta = np.abs(lowpass(lg.tau[:, i], T, opt.cutoff_hz))
         w = (lg.t - lg.t[0] >= opt.skip_s).astype(float)
         # the filter's edge transients
@@ -308,9 +319,9 @@ def _solve(p0: dict, free: list, segs, buf, f_scale, max_nfev):
     return dict(zip(_X, full(sol.x).tolist())), sol.x, scale, fun
 
 
-def _fit_joint(logs, i, J_robot, opt: FrictionOptions) -> JointFriction:
+def _fit_joint(logs, i, J_robot, opt: FrictionOptions, delay: float = 0.0, init: dict | None = None) -> JointFriction:
     notes: list[str] = []
-    segs = _prepare(logs, i, opt)
+    segs = _prepare(logs, i, opt, delay)
     buf = [np.empty_like(s.y) for s in segs]
     st, n_static = _static_fit(segs, J_robot, opt, opt.settle, notes)
     static_unident = [k for k, v in st.items() if not np.isfinite(v)]
@@ -329,11 +340,14 @@ def _fit_joint(logs, i, J_robot, opt: FrictionOptions) -> JointFriction:
     def cost(p):
         return float(np.sum(_residuals(_vector(p), segs, buf) ** 2))
 
+    if init is not None:  # warm start (second pass with the identified command delay)
+        p0 = dict(init)
     # starting point of the dynamic fit: grid over σ₀ (σ₁ = 0.06 σ₀, Table I's ratio), then over
     # the Stribeck bump, then σ₀, σ₁, bump alone, then everything together
-    best = min(((cost(dict(p0, sigma0=s0, sigma1=0.06 * s0)), s0) for s0 in np.logspace(1, 5.5, 19)))
-    p0.update(sigma0=best[1], sigma1=0.06 * best[1])
-    if "df_s" in free:
+    if init is None:
+        best = min(((cost(dict(p0, sigma0=s0, sigma1=0.06 * s0)), s0) for s0 in np.logspace(1, 5.5, 19)))
+        p0.update(sigma0=best[1], sigma1=0.06 * best[1])
+    if "df_s" in free and init is None:
         grid = [(cost(dict(p0, df_s=a * p0["f_c"], v_s=v)), a, v) for a in (0.0, 0.25, 0.5, 1.0)
                 for v in (0.005, 0.01, 0.02, 0.05, 0.1)]
         c, a, v = min(grid)
@@ -341,11 +355,13 @@ def _fit_joint(logs, i, J_robot, opt: FrictionOptions) -> JointFriction:
     r0 = _residuals(_vector(p0), segs, buf)
     f_scale = max(3.0 * 1.4826 * float(np.median(np.abs(r0 - np.median(r0)))), 1e-6)
     dyn = [k for k in ("sigma0", "sigma1", "df_s", "v_s") if k in free]
-    p0, *_ = _solve(p0, dyn, segs, buf, f_scale, 60)
+    if init is None:
+        p0, *_ = _solve(p0, dyn, segs, buf, f_scale, 60)
     r0 = _residuals(_vector(p0), segs, buf)
     f_scale = max(3.0 * 1.4826 * float(np.median(np.abs(r0 - np.median(r0)))), 1e-6)
     vals, xs, scale, fun = _solve(p0, free, segs, buf, f_scale, 100)
     p = _vector(vals)
+    internal = dict(vals)
     # cluster-robust covariance (blocks of block_s seconds) at the solution, Huber weights
     r = fun(xs)
     rho_w = np.where(np.abs(r) <= f_scale, 1.0, f_scale / np.maximum(np.abs(r), 1e-300))
@@ -411,7 +427,7 @@ def _fit_joint(logs, i, J_robot, opt: FrictionOptions) -> JointFriction:
     trace = {"t": s0.t[::step].tolist(), "y": s0.y[::step].tolist(), "model": buf[0][::step].tolist()}
     return JointFriction(values=out, se=se_out, notes=notes, rms_residual=float(np.sqrt(np.mean(res_all ** 2))),
                          rms_y=float(np.sqrt(np.mean(y_all ** 2))), n_samples=int(y_all.size), curve=curve,
-                         residual_trace=trace)
+                         residual_trace=trace, internal=internal)
 
 
 def _num_jac(fun, x, rel=1e-6):
@@ -496,12 +512,40 @@ def identify_friction(logs, J, opt: FrictionOptions | None = None, joints=None, 
     n = logs[0].n
     J = np.broadcast_to(np.asarray(J, float), (n,))
     joints = range(n) if joints is None else joints
+    joints = list(joints)
+    delay0 = 0.0 if opt.u_delay is None else float(opt.u_delay)
     out = []
     for k, i in enumerate(joints):
         try:
-            out.append(_fit_joint(logs, i, float(J[i]), opt))
+            out.append(_fit_joint(logs, i, float(J[i]), opt, delay0))
         except LogError as e:
             raise LogError(f"joint {i + 1}: {e}") from None
         if progress is not None:
             progress(k + 1, len(joints))
-    return FrictionResult(out, opt)
+    if opt.u_delay is not None:
+        return FrictionResult(out, opt, delay0)
+    # command delay: the residual of every joint (parameters of the first pass) over a grid
+    T = float(np.median(np.diff(logs[0].t)))
+    grid = np.arange(-0.5, 1.0001, 0.05) * T
+    costs = np.zeros(grid.size)
+    for j, i in zip(out, joints):
+        p = _vector(j.internal)
+        for g, d in enumerate(grid):
+            segs = _prepare(logs, i, opt, float(d))
+            buf = [np.empty_like(s.y) for s in segs]
+            costs[g] += float(np.sum(_residuals(p, segs, buf) ** 2))
+    g = int(np.argmin(costs))
+    d = float(grid[g])
+    if 0 < g < grid.size - 1:  # parabola through the minimum and its neighbours
+        c0, c1, c2 = costs[g - 1], costs[g], costs[g + 1]
+        den = c0 - 2 * c1 + c2
+        if den > 0:
+            d += 0.5 * (c0 - c2) / den * (grid[1] - grid[0])
+    info = {"delay_s": grid.tolist(), "cost": costs.tolist()}
+    if abs(d) < 0.02 * T:
+        return FrictionResult(out, opt, 0.0, info)
+    out2 = []
+    for k, (j, i) in enumerate(zip(out, joints)):
+        out2.append(_fit_joint(logs, i, float(J[i]), opt, d, init=j.internal))
+        out2[-1].notes.append(f"command u shifted by the identified delay {1e3 * d:.3f} ms (residual minimum)")
+    return FrictionResult(out2, opt, d, info)
