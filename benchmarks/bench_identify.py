@@ -88,7 +88,8 @@ def main():
     t0 = time.perf_counter()
     res = identify_friction(lg, m.J)
     tf = time.perf_counter() - t0
-    print(f"[friction] all 3 joints identified in {tf:.2f} s (target <= 30 s)")
+    print(f"[friction] all 3 joints identified in {tf:.2f} s (target <= 30 s); command delay identified "
+          f"{1e3 * res.u_delay_s:.3f} ms (zero-order hold of the 3 kHz loop: 0.167 ms)")
     tv = {"J": true.J, **{k: getattr(true.friction, k) for k in ("f_c", "f_l", "f_v", "sigma0", "sigma1", "f_s", "v_s")}}
     print("  param    " + "".join(f"{'joint ' + str(i + 1):>30s}" for i in range(3)))
     for k in ("J", "f_c", "f_l", "f_v", "sigma0", "sigma1", "f_s", "v_s"):
@@ -97,6 +98,13 @@ def main():
             v, s = j.values[k], j.se[k]
             cells.append(f"{v:10.5g} ±{s:8.2g} ({100 * (v / tv[k][i] - 1):+6.2f}%)")
         print(f"  {k:8s} " + "".join(f"{c:>30s}" for c in cells))
+    r0 = identify_friction(lg, m.J, FrictionOptions(u_delay=0.0))
+    print("  f_l error without the delay estimate [%]: " + ", ".join(
+        f"{100 * (j.values['f_l'] / tv['f_l'][i] - 1):+.2f}" for i, j in enumerate(r0.joints)))
+    rj = identify_friction(lg, m.J, FrictionOptions(fit_J=False))
+    print("  with the robot file's J (--fix-J), errors [%]: " + "; ".join(
+        f"{k} " + ", ".join(f"{100 * (j.values[k] / tv[k][i] - 1):+.1f}" for i, j in enumerate(rj.joints))
+        for k in ("f_c", "f_l", "f_v", "sigma0", "sigma1")))
     seg = _prepare([lg], 1, FrictionOptions())[0]
     p = np.array([1.6, 12.6, 0.18, 12.4, 5500, 285, 6.3, 0.02])
     t0 = time.perf_counter()
@@ -124,13 +132,16 @@ def main():
     import pinocchio as pin
 
     q, dq, ddq = rlog.q[:2000], rlog.q[:2000] * 0 + 0.1, rlog.q[:2000] * 0 + 0.2
-    t0 = time.perf_counter()
-    stacked_regressor(panda.tree, q, dq, ddq)
-    tn = time.perf_counter() - t0
+    tn = tp = np.inf
     data = panda.pin_model.createData()
-    t0 = time.perf_counter()
-    np.vstack([pin.computeJointTorqueRegressor(panda.pin_model, data, q[k], dq[k], ddq[k]).copy() for k in range(2000)])
-    tp = time.perf_counter() - t0
+    for _ in range(3):  # best of 3 (shared machine)
+        t0 = time.perf_counter()
+        stacked_regressor(panda.tree, q, dq, ddq)
+        tn = min(tn, time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        np.vstack([pin.computeJointTorqueRegressor(panda.pin_model, data, q[k], dq[k], ddq[k]).copy()
+                   for k in range(2000)])
+        tp = min(tp, time.perf_counter() - t0)
     print(f"[rigid] stacked regressor of 2000 samples: numba {1e3 * tn:.1f} ms, Pinocchio per-sample calls "
           f"{1e3 * tp:.1f} ms ({tp / tn:.1f}x)")
     if args.skip_loop:
