@@ -24,7 +24,10 @@ Method
    with the exact exponential step, and all parameters (σ₀, σ₁, the Stribeck f_s, v_s, and
    the static ones as refinements) are fitted to y over the whole log — presliding motions
    and velocity reversals carry σ₀, σ₁; slow steady segments carry f_s, v_s.
-4. *Uncertainty*: a cluster-robust (block sandwich) covariance of the nonlinear fit, blocks of
+4. *Command delay*: a logged u is a zero-order-held command acting after its time stamp; the
+   delay minimising the residual of all joints (first-pass parameters, −0.5…1 samples) shifts
+   u for a second, warm-started fit (``u_delay``).
+5. *Uncertainty*: a cluster-robust (block sandwich) covariance of the nonlinear fit, blocks of
    ``block_s`` seconds, because the filtered residuals are correlated in time. A parameter
    whose relative standard error exceeds ``max_rel_se`` is reported as NaN with the reason.
 
