@@ -148,6 +148,8 @@ def simulate(
     progress: Callable[[int, int], None] | None = None,
     meta: dict | None = None,
     compiled: bool | None = None,
+    sink: Callable[[int, np.ndarray, dict], None] | None = None,
+    chunk_samples: int | None = None,
 ) -> RunResult:
     """Run ``controller`` on ``plant`` along ``trajectory`` at ``rate_hz`` with zero-order hold.
 
@@ -181,6 +183,14 @@ def simulate(
         Run the whole loop in numba when the controller offers ``compiled()`` returning a
         :class:`CompiledStep` (default: whenever it does). Same results, ~10× faster, but
         the first run in a process pays a few seconds of compilation.
+    sink : callable(k0, t, signals), optional
+        Receives the run chunk by chunk (``k0`` = global index of the chunk's first sample,
+        ``t`` (m,), ``signals`` dict of (m, n)/(m,) arrays), e.g. a
+        :class:`flexjoint.sim.store.SignalStream`; the returned result then has no samples
+        (``meta["streamed"] = True``) and memory stays flat however long the run. Default:
+        collect everything into the result.
+    chunk_samples : int, optional
+        Samples per chunk (default :data:`CHUNK_SAMPLES`). The numerics do not depend on it.
 
     Returns
     -------
@@ -198,10 +208,10 @@ def simulate(
         raise ValueError(f"trajectory has {trajectory.n} joints, robot has {n}")
     T = 1.0 / rate_hz
     N = int(round(duration * rate_hz))
-    t = t0 + T * np.arange(N)
-    refs = np.ascontiguousarray(trajectory.evaluate_many(t))
+    C = int(chunk_samples) if chunk_samples else CHUNK_SAMPLES
+    C = max(1, min(C, N))
     sensors = sensors if sensors is not None else SensorConfig(derivatives="exact")
-    sens = Sensors(sensors, plant.model.K, T, N)
+    sens = Sensors(sensors, plant.model.K, T, N, lazy_noise=True)
     if u_max is None:
         u_max = plant.model.tau_max
     u_max = np.ascontiguousarray(np.broadcast_to(np.asarray(u_max, float), (n,)))
@@ -214,7 +224,11 @@ def simulate(
     meas.t = t0
     controller.reset(t0, meas)
 
-    log = np.zeros((N, len(SLOTS), n))
+    collect = None
+    if sink is None:
+        collect = _Collector()
+        sink = collect
+    log = np.zeros((C, len(SLOTS), n))
     tree, J, K, fp, fkind, fric = plant.args()
     n_min = plant.n_sub
     status, message = "ok", ""
@@ -224,53 +238,77 @@ def simulate(
     cstep = controller.compiled() if (compiled is not False and hasattr(controller, "compiled")) else None
     if compiled and cstep is None:
         raise ValueError(f"{type(controller).__name__} has no compiled() step; use compiled=None or False")
-    wall0 = time.perf_counter()
     if cstep is not None:
-        ilog_c = np.zeros((N,) + cstep.internals.shape)
+        ilog_c = np.zeros((C,) + cstep.internals.shape)
         u = np.zeros(n)
-        k = 0
-        try:
-            while k < N:
-                k1 = min(N, k + every)
-                run = cstep.runner if cstep.runner is not None else _generic_runner(cstep.kernel)
-                k, bad = run(cstep.state, cstep.internals, k, k1, t, refs, x, u, u_max,
-                                       tree, J, K, fp, fkind, fric, T, n_min, sens.noise, sens.params, sens.ring,
-                                       sens.state, meas.buf, log, ilog_c)
-                if bad >= 0:
-                    break
-                if progress is not None:
-                    progress(k, N)
-        except KeyboardInterrupt:
-            bad = -2
-        ilog = {name: ilog_c[:, j, :] for j, name in enumerate(cstep.names) if name}
-        ilog.update({name: ilog_c[:, j, 0] for name, j in cstep.scalars})
+        run = cstep.runner if cstep.runner is not None else _generic_runner(cstep.kernel)
     else:
         internals = getattr(controller, "internals", {}) or {}
-        ilog = {kk: np.zeros((N,) + np.shape(v)) for kk, v in internals.items()}
-        ilist = [(ilog[kk], v) for kk, v in internals.items()]
+        ilog_p = {kk: np.zeros((C,) + np.shape(v)) for kk, v in internals.items()}
+        ilist = [(ilog_p[kk], v) for kk, v in internals.items()]
         step = controller.step
-        k = 0
-        try:
-            for k in range(N):
-                tk = t[k]
-                meas.t = tk
-                u = step(tk, meas, refs[k])
-                for buf, v in ilist:
-                    buf[k] = v
-                bad = _advance(k, x, np.asarray(u, float), u_max, tree, J, K, fp, fkind, fric, T, n_min,
-                               sens.noise, sens.params, sens.ring, sens.state, meas.buf, log)
-                if bad >= 0:
-                    break
-                if progress is not None and k % every == 0:
-                    progress(k, N)
-        except KeyboardInterrupt:
-            bad = -2
+    wall0 = time.perf_counter()
+    k = 0  # global index of the next sample
+    kc0 = 0
+    emitted = 0  # samples already given to the sink
+    try:
+        for kc0 in range(0, N, C):
+            kc1 = min(N, kc0 + C)
+            # chunk-local arrays: sample k of the run is row k - kc0 (noise: one row more, for the
+            # measurement of the next chunk's first sample)
+            t_c = t0 + T * np.arange(kc0, kc1)
+            refs = np.ascontiguousarray(trajectory.evaluate_many(t_c))
+            noise = sens.noise_block(kc0, kc1)
+            nc = kc1 - kc0
+            kl = 0
+            if cstep is not None:
+                while kl < nc:
+                    kl1 = min(nc, kl + every - ((kc0 + kl) % every))
+                    kl, bad = run(cstep.state, cstep.internals, kl, kl1, t_c, refs, x, u, u_max, tree, J, K, fp,
+                                  fkind, fric, T, n_min, noise, sens.params, sens.ring, sens.state, meas.buf, log,
+                                  ilog_c)
+                    k = kc0 + kl
+                    if bad >= 0:
+                        break
+                    if progress is not None and (k % every == 0 or k == N):
+                        progress(k, N)
+            else:
+                for kl in range(nc):
+                    k = kc0 + kl
+                    tk = t_c[kl]
+                    meas.t = tk
+                    uk = step(tk, meas, refs[kl])
+                    for buf, v in ilist:
+                        buf[kl] = v
+                    bad = _advance(kl, x, np.asarray(uk, float), u_max, tree, J, K, fp, fkind, fric, T, n_min,
+                                   noise, sens.params, sens.ring, sens.state, meas.buf, log)
+                    if bad >= 0:
+                        break
+                    if progress is not None and k % every == 0:
+                        progress(k, N)
+                else:
+                    kl = nc
+                    k = kc1
+            if bad >= 0:
+                kl += 1  # the diverged sample is kept
+                k = kc0 + kl
+            _emit(sink, kc0, kl, t_c, refs, log, cstep, ilog_c if cstep is not None else ilog_p, plant)
+            emitted = k
+            if bad >= 0:
+                break
+    except KeyboardInterrupt:
+        bad = -2
+        k = max(k, kc0)
+        kl = k - kc0
+        if kl > 0 and emitted <= kc0:
+            _emit(sink, kc0, kl, t_c, refs, log, cstep, ilog_c if cstep is not None else ilog_p, plant)
     if bad == -2:
+        k = max(emitted, k) if emitted > kc0 else k
         k_done = k
-        status, message = "interrupted", f"interrupted by the user at t = {t[min(k, N - 1)]:.4f} s; {k} of {N} samples kept"
+        status, message = "interrupted", f"interrupted by the user at t = {t0 + T * min(k, N - 1):.4f} s; {k} of {N} samples kept"
     elif bad >= 0:
-        k_done = k + 1
-        tk = t[k]
+        k_done = k
+        tk = t0 + T * (k - 1)
         status = "diverged"
         if bad >= 1000:
             message = f"controller returned a non-finite torque for joint {bad - 1000 + 1} at t = {tk:.4f} s"
@@ -281,25 +319,10 @@ def simulate(
     if progress is not None:
         progress(k_done, N)
 
-    sl = slice(0, k_done)
-    signals = {name: log[sl, j, :].copy() for j, name in enumerate(SLOTS)}
-    signals["n_sub"] = signals["n_sub"][:, 0]
-    names = ("q_d", "dq_d", "ddq_d", "d3q_d", "d4q_d")
-    for j, name in enumerate(names):
-        signals[name] = refs[sl, j, :].copy()
-    signals["e_q"] = signals["q_d"] - signals["q"]
-    for name, buf in ilog.items():
-        signals[name] = buf[sl]
-    if "e_theta" not in signals:
-        if "theta_d" in signals:
-            signals["e_theta"] = signals["theta_d"] - signals["theta"]
-        else:
-            # static motor reference of a rigid-link gravity-compensated robot
-            signals["theta_d"] = _static_theta_d(plant.model.tree, np.asarray(plant.model.K), signals["q_d"])
-            signals["e_theta"] = signals["theta_d"] - signals["theta"]
     info = {
         "robot": plant.model.name,
         "n": n,
+        "joint_names": list(getattr(plant.model, "joint_names", ())),
         "rate_hz": rate_hz,
         "duration": duration,
         "samples": int(k_done),
@@ -313,4 +336,63 @@ def simulate(
     }
     if meta:
         info.update(meta)
-    return RunResult(t=t[sl].copy(), signals=signals, meta=info, status=status, message=message)
+    if collect is None:
+        info["streamed"] = True
+        return RunResult(t=np.zeros(0), signals={}, meta=info, status=status, message=message)
+    tt, signals = collect.result()
+    return RunResult(t=tt, signals=signals, meta=info, status=status, message=message)
+
+
+#: samples per chunk of the loop (memory of a run ≈ this × ~(40 + internals) × n × 8 bytes)
+CHUNK_SAMPLES = 1 << 15
+
+_REF_NAMES = ("q_d", "dq_d", "ddq_d", "d3q_d", "d4q_d")
+
+
+def _emit(sink, kc0, m, t_c, refs, log, cstep, ilog, plant):
+    """Give samples kc0 … kc0+m-1 (chunk rows 0 … m-1) to ``sink`` as named signals (copies)."""
+    if m <= 0:
+        return
+    sl = slice(0, m)
+    signals = {name: log[sl, j, :].copy() for j, name in enumerate(SLOTS)}
+    signals["n_sub"] = signals["n_sub"][:, 0]
+    for j, name in enumerate(_REF_NAMES):
+        signals[name] = refs[sl, j, :].copy()
+    signals["e_q"] = signals["q_d"] - signals["q"]
+    if cstep is not None:
+        for j, name in enumerate(cstep.names):
+            if name:
+                signals[name] = ilog[sl, j, :].copy()
+        for name, j in cstep.scalars:
+            signals[name] = ilog[sl, j, 0].copy()
+    else:
+        for name, buf in ilog.items():
+            signals[name] = buf[sl].copy()
+    if "e_theta" not in signals:
+        if "theta_d" in signals:
+            signals["e_theta"] = signals["theta_d"] - signals["theta"]
+        else:
+            # static motor reference of a rigid-link gravity-compensated robot
+            signals["theta_d"] = _static_theta_d(plant.model.tree, np.asarray(plant.model.K), signals["q_d"])
+            signals["e_theta"] = signals["theta_d"] - signals["theta"]
+    sink(kc0, t_c[sl].copy(), signals)
+
+
+class _Collector:
+    """The default sink: keeps every chunk and concatenates them at the end."""
+
+    def __init__(self):
+        self.t = []
+        self.chunks = []
+
+    def __call__(self, k0, t, signals):
+        self.t.append(t)
+        self.chunks.append(signals)
+
+    def result(self):
+        if not self.chunks:
+            return np.zeros(0), {}
+        if len(self.chunks) == 1:
+            return self.t[0], self.chunks[0]
+        keys = self.chunks[0].keys()
+        return np.concatenate(self.t), {k: np.concatenate([c[k] for c in self.chunks]) for k in keys}

@@ -1,8 +1,10 @@
 """Run results: named, time-first signals with metadata; save/load; RMSE over a window.
 
 Shapes: ``t`` (N,), every signal (N, n) (per joint) or (N,) (scalar, e.g. the Lyapunov W).
-Files: ``<dir>/signals.parquet`` (one column per joint signal, named ``name[i]``, plus ``t``)
-and ``<dir>/meta.json`` (status, message, scenario, controller, gains, ... — JSON-able).
+Files: ``<dir>/signals.parquet`` (one column per joint signal, named ``name[j]`` with joints
+numbered from 1, plus ``t``; SI units in the Parquet metadata, see :mod:`flexjoint.sim.store`)
+and ``<dir>/meta.json`` (status, message, scenario, controller, gains, ... — JSON-able). Both
+are written atomically; in memory, ``signals[name][:, i]`` is joint i + 1.
 """
 
 from __future__ import annotations
@@ -98,47 +100,161 @@ class RunResult:
 
     # -- persistence ------------------------------------------------------------------------
     def save(self, directory) -> Path:
-        """Write ``signals.parquet`` and ``meta.json`` into ``directory`` (created)."""
-        import pyarrow as pa
-        import pyarrow.parquet as pq
+        """Write ``signals.parquet`` and ``meta.json`` into ``directory``, atomically.
 
-        d = Path(directory)
-        d.mkdir(parents=True, exist_ok=True)
-        cols = {"t": self.t}
-        for name, x in self.signals.items():
-            if x.ndim == 1:
-                cols[name] = x
-            else:
-                for i in range(x.shape[1]):
-                    cols[f"{name}[{i}]"] = x[:, i]
-        pq.write_table(pa.table(cols), d / "signals.parquet", compression="zstd")
+        The directory is written under a hidden temporary name and renamed into place when
+        complete (:class:`flexjoint.sim.store.RunDirWriter`): it is complete or absent, and a
+        previous version is replaced. Columns: ``t``, ``name[j]`` with joints numbered from 1,
+        units in the Parquet metadata (:mod:`flexjoint.sim.store`).
+        """
+        from .store import RunDirWriter, write_table
+
+        w = RunDirWriter(directory)
+        try:
+            write_table(w.tmp / "signals.parquet", self.t, self.signals)
+            self.save_meta(w.tmp)
+            return w.commit()
+        except BaseException:
+            w.abort()
+            raise
+
+    def save_meta(self, directory) -> Path:
+        """Write only ``meta.json`` (with status and message) into ``directory`` (atomic file)."""
+        from .store import atomic_write_json
+
         meta = dict(self.meta)
         meta["status"] = self.status
         meta["message"] = self.message
-        (d / "meta.json").write_text(json.dumps(_jsonable(meta), indent=2))
-        return d
+        return atomic_write_json(Path(directory) / "meta.json", _jsonable(meta))
 
     @classmethod
-    def load(cls, directory) -> "RunResult":
-        """Read a result written by :meth:`save`."""
+    def load(cls, directory, columns=None) -> "RunResult":
+        """Read a result written by :meth:`save` (also files of older versions: 0-based joints).
+
+        Parameters
+        ----------
+        directory : path
+        columns : iterable of str, optional
+            Only these signals (plus ``t``); default all.
+
+        Raises
+        ------
+        FileNotFoundError, ValueError
+            Missing or unreadable files (the message names the file).
+        """
         import pyarrow.parquet as pq
 
+        from .store import parse_columns
+
         d = Path(directory)
-        tab = pq.read_table(d / "signals.parquet")
-        meta = json.loads((d / "meta.json").read_text())
-        t = tab.column("t").to_numpy()
-        groups: dict[str, dict[int, np.ndarray]] = {}
-        scalars: dict[str, np.ndarray] = {}
-        for c in tab.column_names:
-            if c == "t":
-                continue
-            m = _COL.match(c)
-            if m:
-                groups.setdefault(m.group(1), {})[int(m.group(2))] = tab.column(c).to_numpy()
+        sig = d / "signals.parquet"
+        try:
+            meta = json.loads((d / "meta.json").read_text())
+        except FileNotFoundError:
+            raise FileNotFoundError(f"{d / 'meta.json'}: not found (incomplete run directory)") from None
+        except ValueError as e:
+            raise ValueError(f"{d / 'meta.json'}: not valid JSON ({e})") from None
+        try:
+            if columns is not None:
+                want = set(columns)
+                names = pq.read_schema(sig).names
+                cols = [c for c in names if c == "t" or _COL.sub(r"\1", c) in want or c in want]
+                tab = pq.read_table(sig, columns=cols)
             else:
-                scalars[c] = tab.column(c).to_numpy()
-        signals = {k: np.stack([v[i] for i in sorted(v)], axis=1) for k, v in groups.items()}
-        signals.update(scalars)
+                tab = pq.read_table(sig)
+        except FileNotFoundError:
+            raise FileNotFoundError(f"{sig}: not found (incomplete run directory)") from None
+        except Exception as e:  # noqa: BLE001 - pyarrow raises several types for a damaged file
+            raise ValueError(f"{sig}: unreadable ({type(e).__name__}: {e})") from None
+        t, signals = parse_columns(tab)
         status = meta.pop("status", "ok")
         message = meta.pop("message", "")
         return cls(t=t, signals=signals, meta=meta, status=status, message=message)
+
+    # -- notebooks ----------------------------------------------------------------------------
+    def to_pandas(self, signals=None, *, joint_names: bool = False):
+        """A :class:`pandas.DataFrame` indexed by time ``t`` [s], one column per joint signal.
+
+        Parameters
+        ----------
+        signals : iterable of str, optional
+            Signals to include (default all).
+        joint_names : bool
+            Name columns ``tau[joint2]`` by the robot's joint names (``meta["joint_names"]`` when
+            stored) instead of ``tau[2]``.
+
+        Columns are ``name[j]`` with joints numbered from 1 (the same as the stored files); the
+        SI unit of each column is in ``df.attrs["units"]``.
+        """
+        try:
+            import pandas as pd
+        except ImportError:  # pragma: no cover - pandas is a dependency
+            raise ImportError("RunResult.to_pandas needs pandas: pip install pandas") from None
+        from .store import signal_columns, unit_of
+
+        sig = {k: v for k, v in self.signals.items() if signals is None or k in set(signals)}
+        cols = signal_columns(self.t, sig)
+        t = cols.pop("t")
+        names = self.meta.get("joint_names") if joint_names else None
+        units = {}
+        out = {}
+        for c, v in cols.items():
+            m = _COL.match(c)
+            base = m.group(1) if m else c
+            if names and m and int(m.group(2)) - 1 < len(names):
+                c = f"{base}[{names[int(m.group(2)) - 1]}]"
+            out[c] = v
+            units[c] = unit_of(base)
+        df = pd.DataFrame(out, index=pd.Index(t, name="t"))
+        df.attrs["units"] = units
+        return df
+
+    def plot(self, signals=("e_q",), joints=None, *, ax=None, degrees: bool = True):
+        """Plot signals over time with matplotlib (for notebooks); returns the figure.
+
+        Parameters
+        ----------
+        signals : str or sequence of str
+            One subplot per signal (default ``e_q``).
+        joints : sequence of int, optional
+            1-based joint numbers (default all).
+        ax : matplotlib Axes or sequence of Axes, optional
+            Where to draw (one per signal); default a new figure.
+        degrees : bool
+            Show angles (unit ``rad``) in degrees.
+        """
+        import matplotlib.pyplot as plt
+
+        from .store import unit_of
+
+        if isinstance(signals, str):
+            signals = (signals,)
+        missing = [s for s in signals if s not in self.signals]
+        if missing:
+            raise KeyError(f"no signal {missing[0]!r}; available: {', '.join(sorted(self.signals))}")
+        if ax is None:
+            fig, axes = plt.subplots(len(signals), 1, sharex=True, squeeze=False,
+                                     figsize=(7.0, 2.2 * len(signals) + 0.6))
+            axes = axes[:, 0]
+        else:
+            axes = np.atleast_1d(ax)
+            fig = axes[0].figure
+        for a, name in zip(axes, signals):
+            x = self.signals[name]
+            unit = unit_of(name)
+            scale = 1.0
+            if degrees and unit.startswith("rad"):
+                scale, unit = 180.0 / np.pi, "deg" + unit[3:]
+            if x.ndim == 1:
+                a.plot(self.t, x * scale, lw=0.9, label=name)
+            else:
+                for j in (joints or range(1, x.shape[1] + 1)):
+                    a.plot(self.t, x[:, j - 1] * scale, lw=0.9, label=f"joint {j}")
+            a.set_ylabel(f"{name} [{unit}]" if unit else name)
+            a.grid(True, lw=0.3, alpha=0.6)
+            a.legend(fontsize=8, loc="best")
+        axes[-1].set_xlabel("time [s]")
+        title = self.meta.get("run_id") or self.meta.get("robot", "")
+        if title:
+            fig.suptitle(f"{title} ({self.status})", fontsize=10)
+        return fig

@@ -175,9 +175,12 @@ class Sensors:
         Sample period [s].
     n_samples : int
         Number of samples to draw noise for.
+    lazy_noise : bool
+        Do not draw all the noise now (memory ∝ n_samples): :meth:`noise_block` gives rows
+        k0 … k1 in increasing order, equal to the rows of the eager draw.
     """
 
-    def __init__(self, config: SensorConfig, K, T: float, n_samples: int):
+    def __init__(self, config: SensorConfig, K, T: float, n_samples: int, lazy_noise: bool = False):
         self.config = config
         self.K = np.ascontiguousarray(K, float)
         n = self.K.size
@@ -195,7 +198,13 @@ class Sensors:
             ]
         )
         rng = np.random.default_rng(config.seed)
-        if config.torque_noise_std > 0:
+        self._n_samples = int(n_samples)
+        self._stream = None
+        if lazy_noise:
+            # noise drawn block by block (noise_block) from the same generator: identical rows
+            self._stream = (rng, 0)
+            self.noise = self.noise_block(0, 0)  # row 0 (for reset)
+        elif config.torque_noise_std > 0:
             self.noise = config.torque_noise_std * rng.standard_normal((n_samples, n))
         else:
             self.noise = np.zeros((n_samples, n))
@@ -214,3 +223,27 @@ class Sensors:
     def measure(self, x, k: int, out: Measurement) -> None:
         """Measurement at sample ``k`` of state ``x`` into ``out``."""
         sensors_measure(x, self.K, self.noise[k], self.params, self.ring, self.state, out.buf)
+
+    def noise_block(self, k0: int, k1: int) -> np.ndarray:
+        """Noise rows k0 … k1 (inclusive, clipped to the run) of a ``lazy_noise`` chain.
+
+        Blocks must be requested in order, each starting at or before the end of the previous
+        one (overlapping by the one row a chunk's last sample needs for the next measurement).
+        """
+        rng, nxt = self._stream
+        k1 = min(k1, self._n_samples - 1)
+        n = self.n if hasattr(self, "n") else self.K.size
+        if k0 < getattr(self, "_block_k0", 0):
+            raise ValueError("noise blocks must be requested in increasing order")
+        prev = getattr(self, "_block", np.zeros((0, n)))
+        pk0 = getattr(self, "_block_k0", 0)
+        new_rows = max(0, k1 + 1 - nxt)
+        if self.config.torque_noise_std > 0:
+            fresh = self.config.torque_noise_std * rng.standard_normal((new_rows, n))
+        else:
+            fresh = np.zeros((new_rows, n))
+        allrows = np.concatenate([prev, fresh]) if prev.size else fresh
+        out = np.ascontiguousarray(allrows[k0 - pk0:k1 + 1 - pk0])
+        self._block, self._block_k0 = out, k0
+        self._stream = (rng, max(nxt, k1 + 1))
+        return out

@@ -1,0 +1,272 @@
+"""Run storage: atomic files, run directories that are complete or absent, streamed signals.
+
+- :func:`atomic_write_text` / :func:`atomic_write_json`: write a temporary sibling, then
+  ``os.replace`` it (readers see the old file or the new one, never half of one).
+- :class:`RunDirWriter`: a run directory is written under a hidden temporary name
+  (``.<name>.tmp-<pid>-<rand>``) and renamed into place by :meth:`RunDirWriter.commit` after its
+  ``meta.json`` (the last file) is written. Interrupted at any moment, ``runs/`` holds complete run
+  directories and, possibly, hidden temporaries that readers ignore (:func:`is_run_dir`) and the
+  next writer of the same run removes.
+- :class:`SignalStream`: appends decimated chunks of signals to ``signals.parquet`` (one row group
+  per chunk), so a run's memory does not grow with its duration.
+- Column names (:func:`signal_columns`): ``t`` and ``name[j]`` with **1-based** joint numbers
+  ``j = 1..n`` (as in the report); scalar signals keep their name. The Parquet schema metadata
+  key ``flexjoint`` holds ``{"joint_index_base": 1, "units": {column: unit}}``. Files written
+  before this convention (0-based, no metadata) are still read (:func:`parse_columns`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import uuid
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["SIGNAL_UNITS", "INDEX_BASE", "atomic_write_text", "atomic_write_json", "RunDirWriter",
+           "SignalStream", "signal_columns", "parse_columns", "unit_of", "is_run_dir", "run_dir_state"]
+
+#: joint numbers in stored column names start here
+INDEX_BASE = 1
+_META_KEY = b"flexjoint"
+_COL = re.compile(r"^(.*)\[(\d+)\]$")
+
+#: SI unit of each known signal (a column's unit is its signal's); controller internals not
+#: listed have unit "" (see the controller's documentation)
+SIGNAL_UNITS = {
+    "t": "s",
+    "q": "rad", "theta": "rad", "q_d": "rad", "theta_d": "rad", "e_q": "rad", "e_theta": "rad", "z": "rad",
+    "theta_m": "rad", "z0_hat": "rad", "z1_hat": "rad",
+    "dq": "rad/s", "dtheta": "rad/s", "dq_d": "rad/s", "dtheta_d": "rad/s", "dtheta_m": "rad/s",
+    "s_theta": "rad/s", "s_q": "rad/s",
+    "ddq_d": "rad/s^2", "d3q_d": "rad/s^3", "d4q_d": "rad/s^4",
+    "tau": "Nm", "u": "Nm", "u_cmd": "Nm", "tau_m": "Nm", "tau_d": "Nm", "tau_f_hat": "Nm", "dtau_m": "Nm/s",
+    "Phi0_hat": "Nm/rad", "Phi1_hat": "Nm s/rad", "Phi2_hat": "Nm s/rad",
+    "n_sub": "1",
+}
+
+
+def unit_of(signal: str) -> str:
+    """SI unit of a signal name ("" when unknown)."""
+    return SIGNAL_UNITS.get(signal, "")
+
+
+# -- atomic files -----------------------------------------------------------------------------
+def _tmp_sibling(path: Path) -> Path:
+    return path.with_name(f".{path.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}")
+
+
+def atomic_write_text(path, text: str) -> Path:
+    """Write ``text`` to ``path`` atomically (temporary sibling, fsync, ``os.replace``)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = _tmp_sibling(path)
+    try:
+        with open(tmp, "w") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def atomic_write_json(path, obj, **kw) -> Path:
+    """:func:`atomic_write_text` of ``json.dumps(obj, indent=2, **kw)``."""
+    return atomic_write_text(path, json.dumps(obj, indent=2, **kw))
+
+
+# -- run directories ----------------------------------------------------------------------------
+def is_run_dir(d) -> bool:
+    """A visible directory (not a writer's hidden temporary)."""
+    d = Path(d)
+    return d.is_dir() and not d.name.startswith(".")
+
+
+def run_dir_state(d) -> tuple[str, str]:
+    """``(state, reason)`` of a run directory: ``"complete"`` (meta.json readable, and
+    signals.parquet readable unless the run failed before producing samples), ``"incomplete"``
+    (with the reason) or ``"absent"``."""
+    d = Path(d)
+    if not d.exists():
+        return "absent", f"{d} does not exist"
+    meta = d / "meta.json"
+    if not meta.exists():
+        return "incomplete", f"{meta} is missing (the run was interrupted before it was saved)"
+    try:
+        m = json.loads(meta.read_text())
+    except (OSError, ValueError) as e:
+        return "incomplete", f"{meta} is not valid JSON ({e})"
+    sig = d / "signals.parquet"
+    if not sig.exists():
+        if m.get("status") == "error":
+            return "complete", ""
+        return "incomplete", f"{sig} is missing"
+    try:
+        import pyarrow.parquet as pq
+
+        pq.read_metadata(sig)
+    except Exception as e:  # noqa: BLE001 - any unreadable file is an incomplete run
+        return "incomplete", f"{sig} is unreadable ({type(e).__name__}: {e})"
+    return "complete", ""
+
+
+class RunDirWriter:
+    """Write one run directory atomically.
+
+    Files go into :attr:`tmp` (a hidden sibling of ``directory``); :meth:`commit` replaces
+    ``directory`` by it (a previous version is moved aside first and removed after), :meth:`abort`
+    removes it. Stale temporaries of the same run left by an interrupted writer are removed.
+    """
+
+    def __init__(self, directory):
+        self.final = Path(directory)
+        self.final.parent.mkdir(parents=True, exist_ok=True)
+        for old in self.final.parent.glob(f".{self.final.name}.tmp-*"):
+            shutil.rmtree(old, ignore_errors=True)
+        self.tmp = self.final.parent / f".{self.final.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+        self.tmp.mkdir()
+
+    def commit(self) -> Path:
+        """Move the finished directory into place and return its final path."""
+        trash = None
+        if self.final.exists():
+            trash = self.final.parent / f".{self.final.name}.tmp-old-{uuid.uuid4().hex[:8]}"
+            os.rename(self.final, trash)
+        os.rename(self.tmp, self.final)
+        if trash is not None:
+            shutil.rmtree(trash, ignore_errors=True)
+        return self.final
+
+    def abort(self) -> None:
+        """Remove the temporary directory."""
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+# -- columns ------------------------------------------------------------------------------------
+def signal_columns(t, signals: dict) -> dict:
+    """``{column: 1-D array}``: ``t`` then ``name[j]`` (j = 1..n) per joint signal."""
+    cols = {"t": np.asarray(t)}
+    for name, x in signals.items():
+        x = np.asarray(x)
+        if x.ndim == 1:
+            cols[name] = x
+        else:
+            for i in range(x.shape[1]):
+                cols[f"{name}[{i + INDEX_BASE}]"] = x[:, i]
+    return cols
+
+
+def _schema_meta(columns) -> dict:
+    units = {}
+    for c in columns:
+        m = _COL.match(c)
+        units[c] = unit_of(m.group(1) if m else c)
+    return {_META_KEY: json.dumps({"joint_index_base": INDEX_BASE, "units": units}).encode()}
+
+
+def file_info(schema) -> dict:
+    """The ``flexjoint`` schema metadata of a stored table ({} for files without it)."""
+    md = schema.metadata or {}
+    raw = md.get(_META_KEY)
+    return json.loads(raw) if raw else {}
+
+
+def parse_columns(tab) -> tuple[np.ndarray, dict]:
+    """``(t, signals)`` of a stored table, joint signals stacked to (N, n) in joint order.
+
+    Files with the ``flexjoint`` metadata use its ``joint_index_base`` (1); older files without
+    it are 0-based.
+    """
+    base = int(file_info(tab.schema).get("joint_index_base", 0))
+    t = tab.column("t").to_numpy()
+    groups: dict[str, dict[int, np.ndarray]] = {}
+    scalars: dict[str, np.ndarray] = {}
+    for c in tab.column_names:
+        if c == "t":
+            continue
+        m = _COL.match(c)
+        if m:
+            groups.setdefault(m.group(1), {})[int(m.group(2)) - base] = tab.column(c).to_numpy()
+        else:
+            scalars[c] = tab.column(c).to_numpy()
+    signals = {k: np.stack([v[i] for i in sorted(v)], axis=1) for k, v in groups.items()}
+    signals.update(scalars)
+    return t, signals
+
+
+def write_table(path, t, signals) -> None:
+    """Write a whole table (``t`` + signals) to a Parquet file (zstd) with units metadata."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    cols = signal_columns(t, signals)
+    tab = pa.table(cols).replace_schema_metadata(_schema_meta(cols))
+    pq.write_table(tab, path, compression="zstd")
+
+
+class SignalStream:
+    """Append chunks of a run's signals to one Parquet file, decimated, at constant memory.
+
+    Parameters
+    ----------
+    path : path
+        The Parquet file (written in place: put it in a :class:`RunDirWriter` temporary).
+    stride : int
+        Keep global samples k with k % stride == 0 (the store rate is rate / stride).
+    drop : iterable of str
+        Signals not stored.
+    dtype : numpy dtype, optional
+        Stored dtype of the signals (``t`` stays float64); None = as given.
+
+    Use as ``sink(k0, t, signals)`` of :func:`flexjoint.sim.simulate`: ``k0`` is the global
+    index of the chunk's first sample.
+    """
+
+    def __init__(self, path, *, stride: int = 1, drop=(), dtype=None):
+        self.path = Path(path)
+        self.stride = max(1, int(stride))
+        self.drop = set(drop)
+        self.dtype = dtype
+        self.rows = 0
+        self.columns: list[str] | None = None
+        self._writer = None
+
+    def __call__(self, k0: int, t, signals: dict) -> None:
+        self.write(k0, t, signals)
+
+    def write(self, k0: int, t, signals: dict) -> None:
+        """Store samples k0 … k0+len(t)-1 whose global index is a multiple of ``stride``."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        off = (-int(k0)) % self.stride
+        sl = slice(off, None, self.stride)
+        sig = {k: (np.asarray(v)[sl].astype(self.dtype) if self.dtype is not None else np.asarray(v)[sl])
+               for k, v in signals.items() if k not in self.drop}
+        cols = signal_columns(np.asarray(t)[sl], sig)
+        if self.columns is None:
+            self.columns = list(cols)
+            tab = pa.table(cols).replace_schema_metadata(_schema_meta(self.columns))
+            self._writer = pq.ParquetWriter(self.path, tab.schema, compression="zstd")
+        elif list(cols) != self.columns:
+            raise ValueError(f"chunk columns {list(cols)} differ from the first chunk's {self.columns}")
+        else:
+            tab = pa.table(cols).replace_schema_metadata(_schema_meta(self.columns))
+        if tab.num_rows:
+            self._writer.write_table(tab)
+        self.rows += tab.num_rows
+
+    def close(self) -> int:
+        """Finish the file (also when nothing was written: an empty table) and return the rows."""
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+        elif not self.path.exists():
+            write_table(self.path, np.zeros(0), {})
+        return self.rows
