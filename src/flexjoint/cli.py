@@ -22,6 +22,24 @@ console = Console(width=None if sys.stdout.isatty() else 120)
 err_console = Console(stderr=True, width=None if sys.stderr.isatty() else 120)
 
 
+def _version_cb(value: bool):
+    if value:
+        import importlib.metadata as md
+
+        try:
+            v = md.version("flexjoint")
+        except md.PackageNotFoundError:  # pragma: no cover - running from a source tree
+            from . import __version__ as v
+        console.print(f"flexjoint {v}", highlight=False)
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _main(version: bool = typer.Option(False, "--version", callback=_version_cb, is_eager=True,
+                                       help="Print the version and exit.")):
+    """Elastic-joint robots: simulate controllers, reproduce the paper's experiments."""
+
+
 def _fail(msg: str, code: int = 2):
     err_console.print(f"[bold red]error:[/] {msg}", highlight=False, markup=True, soft_wrap=True)
     raise typer.Exit(code)
@@ -33,12 +51,27 @@ def _escape(s: str) -> str:
     return escape(str(s))
 
 
-def _interrupted(exc):
+def _interrupted(exc, resume: str):
+    """Ctrl-C during the runs: what is kept and how to continue (exit 130)."""
     done = [i for i in exc.finished]
     err_console.print(f"[yellow]Interrupted.[/] {len(done)} run(s) finished and saved under "
-                      f"{_escape(exc.runs_dir)}:")
+                      f"{_escape(exc.runs_dir)}:", highlight=False)
     for i in done:
-        err_console.print(f"  {_escape(i['path'])}  ({i['status']})")
+        err_console.print(f"  {_escape(i['path'])}  ({i['status']}{', reused' if i.get('reused') else ''})",
+                          highlight=False)
+    for rid in exc.partial:
+        err_console.print(f"  {_escape(rid)}: samples up to the interrupt saved (status interrupted; simulated "
+                          "again on resume)", highlight=False)
+    if exc.not_started:
+        err_console.print(f"Not finished: {len(exc.not_started)} run(s). Continue with: {_escape(resume)} "
+                          "(finished runs are reused)", highlight=False)
+    raise typer.Exit(130)
+
+
+def _interrupted_late(what: str, resume: str):
+    """Ctrl-C after the runs (while building the report): every run is saved (exit 130)."""
+    err_console.print(f"[yellow]Interrupted[/] while {what}. Every run is saved; the report is incomplete. "
+                      f"Finish it with: {_escape(resume)}", highlight=False)
     raise typer.Exit(130)
 
 
@@ -82,8 +115,13 @@ def reproduce(
     horizon: Optional[float] = typer.Option(None, "--horizon", help="Cap every run at this many seconds (smoke test)."),
     quick: bool = typer.Option(False, "--quick", help="Smoke test: same as --horizon 0.3."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show progress bars."),
+    fresh: bool = typer.Option(False, "--fresh", help="Simulate every run again (default: reuse finished runs "
+                                                       "saved in OUT with the same settings, i.e. resume)."),
 ):
-    """Reproduce the paper's experiments (fig3, fig5–fig10): runs, figures, report.html, summary.json."""
+    """Reproduce the paper's experiments (fig3, fig5–fig10): runs, figures, report.html, summary.json.
+
+    Resumes: finished runs already in OUT/runs with the same settings are reused (see --fresh);
+    with --only, experiments already in OUT stay in its report."""
     from .experiments.paper import get_experiments
     from .experiments.runner import Interrupted
     from .sim import get_scenario
@@ -102,12 +140,26 @@ def reproduce(
     if horizon is not None and horizon <= 0:
         _fail(f"--horizon: must be > 0 seconds, got {horizon}")
     from .experiments.reproduce import reproduce as run
+    from .experiments.runner import ResourceError
 
+    resume = (f"flexjoint reproduce --out {out}" + (f" --only {','.join(ids)}" if ids else "")
+              + (f" --scenario {scenario}" if scenario != "paper" else "")
+              + (f" --horizon {horizon:g}" if horizon is not None else ""))
     try:
         summary = run(out, only=ids, scenario=scenario, workers=jobs, horizon=horizon, show_progress=progress,
-                      console=console)
+                      console=console, fresh=fresh)
     except Interrupted as e:
-        _interrupted(e)
+        _interrupted(e, resume)
+    except ResourceError as e:
+        _fail(_escape(str(e)))
+    except KeyboardInterrupt:
+        _interrupted_late("building the report", f"flexjoint report {out}")
+    if summary.get("reused_runs"):
+        console.print(f"Reused {len(summary['reused_runs'])} finished run(s) saved in {_escape(out / 'runs')} "
+                      "(--fresh simulates them again).", highlight=False)
+    if summary.get("kept_experiments"):
+        console.print(f"Kept the earlier experiment(s) {', '.join(summary['kept_experiments'])} of {_escape(out)} "
+                      "in the report.", highlight=False)
     for eid in ("fig8", "fig10"):
         t = _rmse_table(summary, eid)
         if t is not None:
@@ -125,25 +177,58 @@ def reproduce(
 
 @app.command()
 def report(
-    out: Path = typer.Argument(..., help="A directory written by `flexjoint reproduce`."),
+    out: Path = typer.Argument(..., help="A directory of saved runs: written by `flexjoint reproduce` or "
+                                         "`flexjoint simulate`, or any directory holding run directories."),
     jobs: int = typer.Option(2, "--jobs", "-j", min=1, help="Processes drawing the figures."),
 ):
-    """Rebuild figures, summary.json and report.html from the saved runs (no simulation)."""
-    from .experiments.paper import get_experiments
+    """Rebuild figures, summary.json and report.html from the saved runs (no simulation).
+
+    Incomplete runs (interrupted while being saved) are skipped and named."""
     from .report.build import build_report
 
-    plan_file = out / "plan.json"
-    if not plan_file.exists():
-        _fail(f"{_escape(plan_file)}: not found; give a directory written by `flexjoint reproduce`")
-    plan = json.loads(plan_file.read_text())
-    prev = {}
-    if (out / "summary.json").exists():
-        prev = json.loads((out / "summary.json").read_text())
-    exps = get_experiments(plan["experiments"])
-    s = build_report(out, exps, plan["mapping"], plan["scenario"], wall_time_s=prev.get("simulation_wall_time_s"),
-                     workers=jobs, total_wall_time_s=prev.get("wall_time_s"))
+    try:
+        exps, mapping, scenario, robot, runs_dir, incomplete, prev, findings = _report_plan(out)
+    except ValueError as e:
+        _fail(_escape(str(e)))
+    for rid, why in incomplete:
+        err_console.print(f"[yellow]skipped incomplete run[/] {_escape(rid)}: {_escape(why)}", highlight=False)
+    try:
+        s = build_report(out, exps, mapping, scenario, wall_time_s=prev.get("simulation_wall_time_s"),
+                         workers=jobs, total_wall_time_s=prev.get("wall_time_s"), findings=findings, robot=robot,
+                         runs_dir=runs_dir)
+    except KeyboardInterrupt:
+        _interrupted_late("building the report", f"flexjoint report {out}")
+    missing = [rid for rid, r in s["runs"].items() if r["status"] in ("missing", "incomplete")]
     console.print(f"Rebuilt {_escape(out / 'report.html')} and {_escape(out / 'summary.json')} from "
-                  f"{len(s['runs'])} saved runs.")
+                  f"{s['saved_runs']} saved run(s)" + (f"; {len(missing)} missing or incomplete: "
+                                                       f"{_escape(', '.join(missing))}" if missing else "") + ".",
+                  highlight=False)
+
+
+def _report_plan(out: Path):
+    """What ``report`` shows: the paper experiments of ``plan.json``, else every saved run."""
+    from .experiments.saved import experiment_from_runs, find_runs
+
+    runs_dir, complete, incomplete = find_runs(out)
+    prev = {}
+    try:
+        prev = json.loads((out / "summary.json").read_text())
+    except (OSError, ValueError):
+        prev = {}
+    try:
+        plan = json.loads((out / "plan.json").read_text())
+        if plan.get("kind", "paper") == "paper":
+            from .experiments.paper import get_experiments
+
+            exps = get_experiments(plan["experiments"])
+            return exps, plan["mapping"], plan["scenario"], "miro3", runs_dir, incomplete, prev, True
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    if not complete:
+        raise ValueError(f"{out}: no complete saved run (incomplete: {', '.join(r for r, _ in incomplete)}); "
+                         "rerun the command that wrote it")
+    exp, mapping, scenario, robot = experiment_from_runs(runs_dir, complete)
+    return [exp], mapping, scenario, robot, runs_dir, incomplete, prev, False
 
 
 @app.command()
@@ -151,25 +236,51 @@ def simulate(
     config: Path = typer.Argument(..., help="Run configuration (TOML), see the README."),
     out: Optional[Path] = typer.Option(None, "--out", help="Output directory (default: runs/<config name>)."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar."),
+    seed: Optional[int] = typer.Option(None, "--seed", help="Override sensors.seed (the noise seed)."),
+    duration: Optional[float] = typer.Option(None, "--duration", help="Override duration [s] (> 0)."),
+    scenario: Optional[str] = typer.Option(None, "--scenario", help="Override scenario (paper or ideal)."),
 ):
-    """Simulate one run from a TOML configuration; write its signals, figures, summary.json, report.html."""
+    """Simulate one run from a TOML configuration; write its signals, figures, summary.json, report.html.
+
+    The signals are streamed to disk at store_rate_hz while the run goes (flat memory); a run
+    that would not fit in memory or on disk is refused before it starts (exit 2)."""
     from .experiments.config import ConfigError, load_config, resolve_config
-    from .experiments.runner import Interrupted, run_jobs
+    from .experiments.runner import Interrupted, ResourceError, check_resources, run_jobs, start_offset
     from .report.build import build_report
 
     t0 = time.perf_counter()
     try:
         cfg = load_config(config)
+    except ConfigError as e:
+        _fail(_escape(str(e)))
+    cfg = _overrides(cfg, seed, duration, scenario)
+    try:
         exp, job, mapping, model = resolve_config(cfg, str(config), base_dir=config.resolve().parent)
     except ConfigError as e:
         _fail(_escape(str(e)))
     out = out or Path("runs") / config.stem
     try:
-        infos = run_jobs([job], out / "runs", workers=1, show_progress=progress, console=console)
+        check_resources([job], out / "runs")
+    except ResourceError as e:
+        _fail(f"{_escape(config)}: duration / store_rate_hz: {_escape(e)}")
+    gap, j = start_offset(job)
+    if gap > START_GAP_DEG:
+        err_console.print(f"[yellow]warning:[/] the reference starts {gap:.3g}° away from the robot's initial "
+                          f"posture at joint {j + 1} (q_d(0) vs q_home): expect a large, saturated initial "
+                          "transient; start the trajectory at q_home (or ramp into it)", highlight=False)
+    try:
+        infos = run_jobs([job], out / "runs", workers=1, show_progress=progress, console=console, fresh=True)
     except Interrupted as e:
-        _interrupted(e)
-    summary = build_report(out, [exp], mapping, cfg.scenario, wall_time_s=time.perf_counter() - t0, t_start=t0,
-                           title=f"flexjoint simulate — {exp.title}", findings=False, robot=exp.robot)
+        kept = f" The samples up to the interrupt are saved in {_escape(out / 'runs' / job.run_id)} (status " \
+               f"interrupted); view them with: flexjoint report {_escape(out)}." if e.partial else ""
+        err_console.print(f"[yellow]Interrupted.[/]{kept} Run again with: flexjoint simulate {_escape(config)}"
+                          + (f" --out {_escape(out)}" if out != Path("runs") / config.stem else ""), highlight=False)
+        raise typer.Exit(130)
+    try:
+        summary = build_report(out, [exp], mapping, cfg.scenario, wall_time_s=time.perf_counter() - t0,
+                               t_start=t0, title=f"flexjoint simulate — {exp.title}", findings=False, robot=exp.robot)
+    except KeyboardInterrupt:
+        _interrupted_late("building the report", f"flexjoint report {out}")
     t = _rmse_table(summary, "run")
     if t is not None:
         console.print(t)
@@ -178,6 +289,35 @@ def simulate(
     if info["status"] != "ok":
         err_console.print(f"[red]run {info['status']}:[/] {_escape(info['message'])}")
         raise typer.Exit(1)
+
+
+#: warn when the reference starts farther than this from the robot's initial posture [deg]
+START_GAP_DEG = 5.0
+
+
+def _overrides(cfg, seed, duration, scenario):
+    """The configuration with the command-line overrides applied (each validated, exit 2)."""
+    import math
+
+    upd = {}
+    if duration is not None:
+        if not math.isfinite(duration) or duration <= 0:
+            _fail(f"--duration: expected a positive number of seconds, got {duration}")
+        upd["duration"] = float(duration)
+    if scenario is not None:
+        from .sim import get_scenario
+
+        try:
+            get_scenario(scenario)
+        except ValueError as e:
+            _fail(f"--scenario: {_escape(e)}")
+        upd["scenario"] = scenario
+    if seed is not None:
+        from .experiments.config import SensorsCfg
+
+        base = cfg.sensors.model_dump() if cfg.sensors is not None else {}
+        upd["sensors"] = SensorsCfg(**{**base, "seed": int(seed)})
+    return cfg.model_copy(update=upd) if upd else cfg
 
 
 @app.command()
@@ -225,7 +365,9 @@ def gains(
     poles: Optional[List[str]] = typer.Option(None, "--poles", help=(
         "5 comma-separated closed-loop poles [rad/s] for pole placement, e.g. '-10,-60,-150,-300+80j,-300-80j'; "
         "once for all joints or repeated once per joint. Default: the robot file's gains (miro3: Table II) or, "
-        "without any, the documented pattern w_r*(-0.01, -0.1, -0.3, -1.6±0.32j), w_r = sqrt(K(1/J+1/m)).")),
+        "without any, per joint the first pattern w_r*(-0.05b, -b, -cb, -d(1±0.2j)), w_r = sqrt(K(1/J+1/m)), "
+        "of a deterministic search over b, d, c giving positive gains and condition (25) with a 1.25 margin "
+        "(flexjoint.control.default_cascaded_gains).")),
     relative: bool = typer.Option(False, "--relative", help=(
         "--poles are multiples of each joint's resonance w_r = sqrt(K(1/J+1/m)), m = M_ii(q_home) "
         "(one pattern fits every joint), e.g. '-0.01,-0.1,-0.3,-1.6+0.32j,-1.6-0.32j'.")),
@@ -265,6 +407,7 @@ def gains(
     rep = {"robot": model.name, "gains_source": source, "posture_deg": np.rad2deg(model.q_home).tolist(), **rep}
     if json_out:
         print(json.dumps(rep, indent=2))
+        _warn_gains(rep)
         return
     tab = Table(title=f"{model.name}: cascaded gains")
     for c in ("joint", "k_I", "k_P", "k_D", "k_T/k", "k_S/k", "k_q", "λ", "(25) rhs", "holds"):
@@ -280,6 +423,38 @@ def gains(
         console.print(f"  poles of {j['name']} [rad/s]: "
                       + ", ".join(f"{a:.4g}{b:+.4g}j" if b else f"{a:.4g}" for a, b in j["poles"]))
     console.print(f"Linearised loop stable: {rep['stable']}; slowest pole {rep['slowest_pole'][0]:.3g} rad/s.")
+    _warn_gains(rep)
+
+
+def _warn_gains(rep) -> None:
+    """Warnings (stderr) for a violated stability condition (25) or an unstable linearised loop."""
+    bad = [j for j in rep["joints"] if not j["condition25_holds"]]
+    if bad:
+        err_console.print(
+            f"[yellow]warning:[/] condition (25) K_q > ¼ K A⁻¹ K_S² (Λ K_P⁻¹ + (K_D + K_S)⁻¹) is violated on "
+            f"{len(bad)} of {len(rep['joints'])} joints ("
+            + ", ".join(f"{j['name']}: k_q = {j['gains']['k_q']:.3g} ≤ {j['condition25_rhs']:.3g}" for j in bad)
+            + "); the paper's stability proof does not cover these gains: raise --kq or choose other poles",
+            highlight=False)
+    if not rep["stable"]:
+        err_console.print("[yellow]warning:[/] the linearised closed loop at q_home is unstable with these gains",
+                          highlight=False)
+
+
+@app.command()
+def export(
+    run_dir: Path = typer.Argument(..., help="A saved run directory, e.g. results/runs/periodic-cascaded."),
+    fmt: str = typer.Option("csv", "--format", "-f", help="csv | mat | parquet"),
+    out: Optional[Path] = typer.Option(None, "--out", help="Output file (default: RUN_DIR/<run>.<format>)."),
+):
+    """Export a saved run's signals (t, name[joint] 1-based, SI units) to CSV, MATLAB .mat or Parquet."""
+    from .export import ExportError, export_run
+
+    try:
+        p = export_run(run_dir, fmt, out)
+    except ExportError as e:
+        _fail(_escape(str(e)))
+    console.print(f"Wrote {_escape(p)}", highlight=False)
 
 
 def main(argv=None) -> int:

@@ -5,6 +5,7 @@
 """
 
 from .base import Controller, default_cascaded_gains, resolve_cascaded_gains
+from .gains import CascadedGains, condition25, place_joint_poles, place_poles
 from .registry import controller_class, controller_names, make_controller
 
 
@@ -23,4 +24,5 @@ def __getattr__(name):  # lazy: importing a controller compiles nothing, but loa
 
 __all__ = ["Controller", "make_controller", "controller_names", "controller_class",
            "default_cascaded_gains", "resolve_cascaded_gains", "PIDController",
-           "CascadedController", "AdaptiveController"]
+           "CascadedController", "AdaptiveController", "place_joint_poles", "place_poles", "condition25",
+           "CascadedGains"]

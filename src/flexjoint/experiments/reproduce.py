@@ -14,7 +14,8 @@ __all__ = ["reproduce"]
 
 
 def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, horizon: float | None = None,
-              store_rate_hz: float | None = 1000.0, show_progress: bool = True, console=None) -> dict:
+              store_rate_hz: float | None = 1000.0, show_progress: bool = True, console=None,
+              fresh: bool = False) -> dict:
     """Run the paper experiments (all, or ``only``) in ``scenario`` and write the report.
 
     Parameters
@@ -31,6 +32,11 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
         Cap every run at this many seconds (smoke tests).
     store_rate_hz : float or None
         Rate of the stored signals (None = every control sample).
+    fresh : bool
+        Simulate every run again; by default a finished run saved in ``out_dir/runs`` with the
+        same identity (run key, storage settings, duration ≥ needed) is reused, so an
+        interrupted reproduction resumes. Experiments of an earlier reproduction in ``out_dir``
+        (same scenario and horizon) stay in the report (``--only`` updates, not shrinks).
 
     Returns
     -------
@@ -41,22 +47,56 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
     ------
     ValueError
         Unknown experiment id or scenario.
+    flexjoint.experiments.runner.ResourceError
+        A run would not fit in memory or on disk.
     flexjoint.experiments.runner.Interrupted
         On Ctrl-C (the runs already finished are saved).
     """
     from ..report.build import build_report
     from ..sim import get_scenario
+    from ..sim.store import atomic_write_json
+    from .runner import check_resources
 
     t0 = time.perf_counter()
     get_scenario(scenario)  # validate early
     exps = get_experiments(only)
-    jobs, mapping = expand_runs(exps, scenario, horizon=horizon, store_rate_hz=store_rate_hz)
     out = Path(out_dir)
+    exps, merged = _merge_plan(out, exps, scenario, horizon)
+    jobs_req, _ = expand_runs(get_experiments([e.id for e in exps if not only or e.id in only]), scenario,
+                              horizon=horizon, store_rate_hz=store_rate_hz)
+    jobs, mapping = expand_runs(exps, scenario, horizon=horizon, store_rate_hz=store_rate_hz)
+    check_resources(jobs_req, out / "runs", workers=workers)
     out.mkdir(parents=True, exist_ok=True)
-    plan = {"scenario": scenario, "experiments": [e.id for e in exps], "horizon_s": horizon,
+    plan = {"kind": "paper", "scenario": scenario, "experiments": [e.id for e in exps], "horizon_s": horizon,
             "runs": [{"run_id": j.run_id, "duration_s": j.duration, "used_by": list(j.used_by)} for j in jobs],
             "mapping": mapping}
-    (out / "plan.json").write_text(json.dumps(plan, indent=2))
-    run_jobs(jobs, out / "runs", workers=workers, show_progress=show_progress, console=console)
+    atomic_write_json(out / "plan.json", plan)
+    infos = run_jobs(jobs_req, out / "runs", workers=workers, show_progress=show_progress, console=console,
+                     fresh=fresh)
     sim_wall = time.perf_counter() - t0
-    return build_report(out, exps, mapping, scenario, wall_time_s=sim_wall, t_start=t0, workers=workers)
+    summary = build_report(out, exps, mapping, scenario, wall_time_s=sim_wall, t_start=t0, workers=workers)
+    summary["reused_runs"] = [i["run_id"] for i in infos if i.get("reused")]
+    summary["kept_experiments"] = merged
+    return summary
+
+
+def _merge_plan(out: Path, exps, scenario, horizon):
+    """Experiments of an earlier ``plan.json`` in ``out`` (same scenario and horizon) are kept
+    beside the requested ones, so ``--only`` updates a directory instead of shrinking it.
+    Returns ``(experiments in paper order, ids kept from the earlier plan)``."""
+    f = out / "plan.json"
+    try:
+        prev = json.loads(f.read_text())
+    except (OSError, ValueError):
+        return exps, []
+    if prev.get("kind", "paper") != "paper" or prev.get("scenario") != scenario or prev.get("horizon_s") != horizon:
+        return exps, []
+    want = {e.id for e in exps}
+    try:
+        old = [i for i in get_experiments(prev.get("experiments", [])) if i.id not in want]
+    except ValueError:
+        return exps, []
+    if not old:
+        return exps, []
+    ids = want | {e.id for e in old}
+    return tuple(e for e in get_experiments(None) if e.id in ids), [e.id for e in old]

@@ -32,7 +32,8 @@ import numpy as np
 
 from .spec import RunJob
 
-__all__ = ["DROP_SIGNALS", "Interrupted", "build_run", "execute_job", "run_jobs", "store_result"]
+__all__ = ["DROP_SIGNALS", "Interrupted", "ResourceError", "build_run", "check_resources", "estimate_job",
+           "execute_job", "job_identity", "reusable", "run_jobs", "store_result"]
 
 #: not stored (derivable or raw): reference derivatives 2–4, substep counts, raw measurements
 DROP_SIGNALS = ("ddq_d", "d3q_d", "d4q_d", "n_sub", "u_cmd", "theta_m", "tau_m", "dtheta_m", "dtau_m")
@@ -43,10 +44,14 @@ COMPACT_DROP = ("dq", "dtheta", "dq_d", "dtheta_d", "s_theta", "s_q")
 class Interrupted(Exception):
     """Ctrl-C during :func:`run_jobs`; ``finished`` lists the infos of the runs already saved."""
 
-    def __init__(self, finished, runs_dir):
+    def __init__(self, finished, runs_dir, partial=(), not_started=()):
         super().__init__("interrupted by the user")
         self.finished = finished
         self.runs_dir = runs_dir
+        #: run ids saved with status ``interrupted`` (their samples so far; rerun on resume)
+        self.partial = list(partial)
+        #: run ids not (or not completely) simulated
+        self.not_started = list(not_started)
 
 
 @functools.lru_cache(maxsize=8)
@@ -86,28 +91,178 @@ def build_run(job: RunJob):
 
 
 def store_result(result, directory, *, store_rate_hz=None, rate_hz=None, extra_meta=None, compact=False):
-    """Save a result (decimated, without :data:`DROP_SIGNALS`) and return the directory.
+    """Save an in-memory result (decimated, without :data:`DROP_SIGNALS`) atomically; return the directory.
 
     ``compact=True`` also drops :data:`COMPACT_DROP` and stores float32 (7 significant digits:
     ~1e-7 relative, far below the errors reported); every number is computed from what is stored.
+    (:func:`execute_job` streams instead, with the same stored content.)
     """
     from ..sim import RunResult
 
-    stride = 1
-    if store_rate_hz and rate_hz:
-        stride = max(1, int(round(rate_hz / store_rate_hz)))
+    stride = _stride(store_rate_hz, rate_hz)
     drop = DROP_SIGNALS + (COMPACT_DROP if compact else ())
     dtype = np.float32 if compact else None
     sig = {k: (v[::stride].astype(dtype) if dtype else v[::stride]) for k, v in result.signals.items()
            if k not in drop}
     meta = dict(result.meta)
-    meta["stored_dtype"] = "float32" if compact else "float64"
+    meta.update(_store_meta(stride, rate_hz, compact, int(result.t.size)))
     meta.update(extra_meta or {})
-    meta["stored_every_n_samples"] = stride
-    meta["stored_rate_hz"] = (rate_hz / stride) if rate_hz else None
-    meta["full_rate_samples"] = int(result.t.size)
     out = RunResult(t=result.t[::stride], signals=sig, meta=meta, status=result.status, message=result.message)
     return out.save(directory)
+
+
+def _stride(store_rate_hz, rate_hz) -> int:
+    if store_rate_hz and rate_hz:
+        return max(1, int(round(rate_hz / store_rate_hz)))
+    return 1
+
+
+def _store_meta(stride, rate_hz, compact, full_samples) -> dict:
+    return {"stored_dtype": "float32" if compact else "float64", "stored_every_n_samples": stride,
+            "stored_rate_hz": (rate_hz / stride) if rate_hz else None, "full_rate_samples": full_samples}
+
+
+def job_identity(job: RunJob) -> dict:
+    """What must match for a saved run to be reused (:func:`reusable`): the run's key and its
+    storage settings (JSON-able). The duration is compared separately (longer is fine)."""
+    from ..sim.result import _jsonable
+
+    k = job.key
+    return _jsonable({"robot": k.robot, "scenario": k.scenario, "trajectory": [k.trajectory.name,
+                      [list(p) for p in k.trajectory.params]], "controller": k.controller,
+                      "options": [list(o) for o in k.options], "rate_hz": job.rate_hz,
+                      "gains": [list(g) for g in job.gains] if job.gains else None,
+                      "sensors": [list(x) for x in job.sensors] if job.sensors else None,
+                      "store_rate_hz": job.store_rate_hz, "compact": job.compact})
+
+
+def reusable(job: RunJob, runs_dir) -> dict | None:
+    """The info of a saved, finished run of ``job`` that can be reused, else None.
+
+    Reused: a complete run directory whose ``meta.json`` has the same :func:`job_identity`, a
+    duration ≥ the job's, and a final status (not ``interrupted``, not ``error``: a run that
+    failed to build is retried).
+    """
+    from ..sim.store import run_dir_state
+
+    d = Path(runs_dir) / job.run_id
+    if run_dir_state(d)[0] != "complete":
+        return None
+    try:
+        m = json.loads((d / "meta.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if m.get("run_identity") != job_identity(job) or m.get("status") in ("interrupted", "error", None):
+        return None
+    if float(m.get("duration") or 0.0) + 1e-9 < job.duration:
+        return None
+    return {"run_id": job.run_id, "status": m["status"], "message": m.get("message", ""), "path": str(d),
+            "wall_time_s": m.get("wall_time_s"), "reused": True}
+
+
+class ResourceError(ValueError):
+    """A run would not fit in memory or on disk (the message gives the figures and what to change)."""
+
+
+def _gb(b: float) -> str:
+    return f"{b / 1e9:.3g} GB"
+
+
+def estimate_job(job: RunJob) -> dict:
+    """Memory and disk a job needs, before running it.
+
+    Returns
+    -------
+    dict
+        ``samples`` (control samples), ``stored_rows``, ``stored_columns``, ``disk_bytes`` (the
+        stored Parquet file, uncompressed upper bound), ``memory_bytes`` (peak: the chunk
+        buffers of the loop, or loading the stored signals for the report, whichever is larger,
+        plus ~0.3 GB for the libraries).
+    """
+    from ..sim.loop import CHUNK_SAMPLES, SLOTS
+
+    plant, ctrl, traj, sc, sensors, rate, u_max = build_run(job)
+    n = plant.n
+    samples = int(round(job.duration * rate))
+    stride = _stride(job.store_rate_hz, rate)
+    rows = -(-samples // stride)
+    drop = set(DROP_SIGNALS + (COMPACT_DROP if job.compact else ()))
+    names = {s: n for s in SLOTS if s != "n_sub"}
+    names.update({s: n for s in ("q_d", "dq_d", "ddq_d", "d3q_d", "d4q_d", "e_q", "e_theta", "theta_d")})
+    for k, v in (getattr(ctrl, "internals", {}) or {}).items():
+        names[k] = n if np.ndim(v) >= 1 else 1
+    cols = 1 + sum(w for s, w in names.items() if s not in drop)
+    all_cols = 1 + sum(names.values())
+    item = 4 if job.compact else 8
+    disk = rows * (8 + (cols - 1) * item)
+    chunk = min(samples, CHUNK_SAMPLES) * all_cols * 8 * 3
+    report = rows * (8 + (cols - 1) * item) + rows * n * 8 * 4
+    return {"samples": samples, "stored_rows": rows, "stored_columns": cols, "disk_bytes": disk,
+            "memory_bytes": int(max(chunk, report) + 3e8), "rate_hz": rate, "stored_rate_hz": rate / stride}
+
+
+def _available_memory() -> float:
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return float(line.split()[1]) * 1024
+    except OSError:  # pragma: no cover - not Linux
+        pass
+    try:
+        return float(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):  # pragma: no cover
+        return float("inf")
+
+
+def check_resources(jobs, runs_dir, *, workers: int = 1) -> list[dict]:
+    """Estimate every job (:func:`estimate_job`) and refuse what cannot fit.
+
+    Raises
+    ------
+    ResourceError
+        A job (or ``workers`` of them at once) needs more than 80 % of the available memory, or
+        all jobs together more than 90 % of the free disk space under ``runs_dir``. The message
+        names the run, its duration and store rate, the figures and what to change.
+    """
+    import shutil
+
+    ests = [estimate_job(j) for j in jobs]
+    p = Path(runs_dir)
+    while not p.exists():
+        p = p.parent
+    free = shutil.disk_usage(p).free
+    mem = _available_memory()
+    for j, e in zip(jobs, ests):
+        what = (f"run {j.run_id}: duration = {j.duration:g} s at {e['rate_hz']:g} Hz is {e['samples']:.3g} control "
+                f"samples, stored at {e['stored_rate_hz']:g} Hz: {e['stored_rows']:.3g} rows x {e['stored_columns']} "
+                f"columns")
+        if e["memory_bytes"] > 0.8 * mem:
+            raise ResourceError(f"{what} needs about {_gb(e['memory_bytes'])} of memory (to build its report), but "
+                                f"only {_gb(mem)} is available; expected a shorter duration or a lower "
+                                f"store_rate_hz (memory ∝ duration × store rate)")
+    disk = sum(e["disk_bytes"] for e in ests)
+    if disk > 0.9 * free:
+        big = max(zip(jobs, ests), key=lambda x: x[1]["disk_bytes"])
+        raise ResourceError(f"the runs need up to {_gb(disk)} of disk (largest: {big[0].run_id}, "
+                            f"{big[0].duration:g} s stored at {big[1]['stored_rate_hz']:g} Hz, "
+                            f"{_gb(big[1]['disk_bytes'])}), but only {_gb(free)} is free under {p}; expected a shorter "
+                            f"duration or a lower store_rate_hz")
+    if workers > 1 and len(jobs) > 1:
+        top = sorted((e["memory_bytes"] for e in ests), reverse=True)[:workers]
+        if sum(top) > 0.8 * mem:
+            raise ResourceError(f"{workers} runs at once need about {_gb(sum(top))} of memory, only {_gb(mem)} is "
+                                f"available; expected fewer --jobs")
+    return ests
+
+
+def start_offset(job: RunJob) -> tuple[float, int]:
+    """``(max |q_d(0) − q_home| [deg], joint index)``: how far the reference starts from the
+    posture the simulated robot starts in (at rest at q_home)."""
+    plant, ctrl, traj, *_ = build_run(job)
+    q0 = np.asarray(plant.model.q_home, float)
+    d = np.rad2deg(np.abs(np.asarray(traj.evaluate(0.0))[0] - q0))
+    j = int(np.argmax(d))
+    return float(d[j]), j
 
 
 def _job_meta(job: RunJob) -> dict:
@@ -119,11 +274,18 @@ def _job_meta(job: RunJob) -> dict:
         "controller_name": k.controller,
         "controller_options": dict(k.options),
         "trajectory_spec": {"name": k.trajectory.name, "params": k.trajectory.kwargs()},
+        "run_identity": job_identity(job),
     }
 
 
 def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
     """Build, simulate and save one run; never raises for a bad run (status ``error``).
+
+    The signals are streamed to disk while the run goes (:class:`flexjoint.sim.store.SignalStream`,
+    at the job's store rate), into a hidden temporary directory renamed to ``runs_dir/<run_id>``
+    once ``meta.json`` is written: the run directory is complete or absent. A Ctrl-C (in this
+    process) keeps the samples so far as a complete run with status ``interrupted`` and then
+    re-raises ``KeyboardInterrupt``.
 
     Parameters
     ----------
@@ -137,26 +299,45 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
     dict
         ``run_id, status, message, path, wall_time_s``.
     """
+    from ..sim import RunResult
+    from ..sim.store import RunDirWriter, SignalStream
+
     d = Path(runs_dir) / job.run_id
     t0 = time.perf_counter()
+    w = RunDirWriter(d)
     try:
-        plant, ctrl, traj, sc, sensors, rate, u_max = build_run(job)
-    except Exception as e:  # noqa: BLE001 - any build failure is reported, the other runs go on
-        d.mkdir(parents=True, exist_ok=True)
-        msg = f"{type(e).__name__}: {e}"
-        meta = {**_job_meta(job), "status": "error", "message": msg, "traceback": traceback.format_exc()}
-        (d / "meta.json").write_text(json.dumps(meta, indent=2, default=str))
-        (d / "signals.parquet").unlink(missing_ok=True)
-        return {"run_id": job.run_id, "status": "error", "message": msg, "path": str(d),
-                "wall_time_s": time.perf_counter() - t0}
-    from ..sim import simulate
+        try:
+            plant, ctrl, traj, sc, sensors, rate, u_max = build_run(job)
+        except Exception as e:  # noqa: BLE001 - any build failure is reported, the other runs go on
+            msg = f"{type(e).__name__}: {e}"
+            meta = {**_job_meta(job), "status": "error", "message": msg, "traceback": traceback.format_exc(),
+                    "duration": job.duration}
+            RunResult(np.zeros(0), {}, meta=meta, status="error", message=msg).save_meta(w.tmp)
+            w.commit()
+            return {"run_id": job.run_id, "status": "error", "message": msg, "path": str(d),
+                    "wall_time_s": time.perf_counter() - t0}
+        from ..sim import simulate
 
-    cb = None
-    if progress is not None:
-        cb = lambda k, N: progress(job.run_id, k, N)  # noqa: E731
-    res = simulate(plant, ctrl, traj, job.duration, rate_hz=rate, sensors=sensors, u_max=u_max,
-                   progress=cb, meta={**_job_meta(job), "scenario": sc.describe()})
-    store_result(res, d, store_rate_hz=job.store_rate_hz, rate_hz=rate, compact=job.compact)
+        cb = None
+        if progress is not None:
+            cb = lambda k, N: progress(job.run_id, k, N)  # noqa: E731
+        stride = _stride(job.store_rate_hz, rate)
+        stream = SignalStream(w.tmp / "signals.parquet", stride=stride,
+                              drop=DROP_SIGNALS + (COMPACT_DROP if job.compact else ()),
+                              dtype=np.float32 if job.compact else None)
+        res = simulate(plant, ctrl, traj, job.duration, rate_hz=rate, sensors=sensors, u_max=u_max,
+                       progress=cb, meta={**_job_meta(job), "scenario": sc.describe()}, sink=stream)
+        stream.close()
+        meta = dict(res.meta)
+        meta.pop("streamed", None)
+        meta.update(_store_meta(stride, rate, job.compact, int(res.meta["samples"])))
+        RunResult(np.zeros(0), {}, meta=meta, status=res.status, message=res.message).save_meta(w.tmp)
+        w.commit()
+    except BaseException:
+        w.abort()
+        raise
+    if res.status == "interrupted":
+        raise KeyboardInterrupt
     return {"run_id": job.run_id, "status": res.status, "message": res.message, "path": str(d),
             "wall_time_s": time.perf_counter() - t0}
 
@@ -203,8 +384,12 @@ def _spread_controllers(jobs):
     return first + rest
 
 
-def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, console=None) -> list[dict]:
+def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, console=None,
+             fresh: bool = False) -> list[dict]:
     """Run ``jobs``, ``workers`` at a time, saving each under ``runs_dir``.
+
+    A job whose finished run is already saved with the same identity is reused, not simulated
+    again (:func:`reusable`; its info has ``reused = True``), unless ``fresh``.
 
     Parameters
     ----------
@@ -215,6 +400,8 @@ def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, co
     show_progress : bool
         Rich progress bars (one per run, and the total).
     console : rich.console.Console, optional
+    fresh : bool
+        Simulate every job, even those with a reusable saved run.
 
     Returns
     -------
@@ -231,10 +418,32 @@ def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, co
     runs_dir = Path(runs_dir)
     runs_dir.mkdir(parents=True, exist_ok=True)
     infos: dict[str, dict] = {}
+    all_jobs = list(jobs)
+    for j in all_jobs:
+        info = None if fresh else reusable(j, runs_dir)
+        if info is not None:
+            infos[j.run_id] = info
+    jobs = [j for j in all_jobs if j.run_id not in infos]
+
+    def _interrupted():
+        fin = [infos[j.run_id] for j in all_jobs if j.run_id in infos]
+        partial = []
+        for j in jobs:
+            if j.run_id not in infos:
+                try:
+                    m = json.loads((runs_dir / j.run_id / "meta.json").read_text())
+                    if m.get("status") == "interrupted" and m.get("run_identity") == job_identity(j):
+                        partial.append(j.run_id)
+                except (OSError, ValueError):
+                    pass
+        rest = [j.run_id for j in all_jobs if j.run_id not in infos]
+        return Interrupted(fin, runs_dir, partial=partial, not_started=rest)
     prog = Progress(TextColumn("{task.description:<44}"), BarColumn(), TextColumn("{task.percentage:>5.1f} %"),
                     TimeElapsedColumn(), console=console, disable=not show_progress, transient=False)
     with prog:
-        overall = prog.add_task(f"all runs ({len(jobs)})", total=len(jobs))
+        nre = len(all_jobs) - len(jobs)
+        overall = prog.add_task(f"all runs ({len(all_jobs)}{f', {nre} reused' if nre else ''})",
+                                total=len(all_jobs), completed=nre)
         tasks = {j.run_id: prog.add_task(f"  {j.run_id} ({j.duration:g} s)", total=1000, visible=True)
                  for j in jobs}
 
@@ -248,12 +457,14 @@ def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, co
             prog.update(tasks[info["run_id"]], completed=1000, description=desc)
             prog.advance(overall)
 
-        if workers <= 1 or len(jobs) <= 1:
+        if not jobs:
+            pass
+        elif workers <= 1 or len(jobs) <= 1:
             try:
                 for j in jobs:
                     done(execute_job(j, runs_dir, upd))
             except KeyboardInterrupt:
-                raise Interrupted([infos[j.run_id] for j in jobs if j.run_id in infos], runs_dir) from None
+                raise _interrupted() from None
         else:
             import multiprocessing as mp
 
@@ -283,8 +494,8 @@ def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, co
                         p.terminate()
                 for p in procs:
                     p.join(timeout=2)
-                raise Interrupted([infos[j.run_id] for j in jobs if j.run_id in infos], runs_dir) from None
-    return [infos[j.run_id] for j in jobs]
+                raise _interrupted() from None
+    return [infos[j.run_id] for j in all_jobs]
 
 
 def _drain(queue, upd):

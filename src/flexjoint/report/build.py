@@ -20,33 +20,51 @@ import numpy as np
 
 from ..experiments.metrics import run_metrics
 from ..experiments.paper_numbers import NOT_LEGIBLE, PAPER
+from ..sim.store import atomic_write_text
 from .findings import evaluate_findings
 
-__all__ = ["load_runs", "summarise", "build_report", "software_versions"]
+__all__ = ["load_runs", "run_state", "summarise", "build_report", "software_versions"]
 
 
 def load_runs(runs_dir, run_ids) -> dict:
-    """``{run_id: RunResult or None}`` (None: no signals saved, e.g. a run that failed to build)."""
+    """``{run_id: RunResult or None}`` (None: no readable signals, e.g. a run that failed to build,
+    was never run, or is incomplete; :func:`run_state` says why). Never raises for a bad run."""
     from ..sim import RunResult
+    from ..sim.store import run_dir_state
 
     out = {}
     for rid in dict.fromkeys(run_ids):
         d = Path(runs_dir) / rid
-        if (d / "signals.parquet").exists():
-            out[rid] = RunResult.load(d)
-        else:
-            out[rid] = None
+        out[rid] = None
+        if run_dir_state(d)[0] == "complete" and (d / "signals.parquet").exists():
+            try:
+                out[rid] = RunResult.load(d)
+            except (OSError, ValueError):
+                out[rid] = None
     return out
+
+
+def run_state(runs_dir, rid) -> tuple[str, str]:
+    """``(state, reason)`` of a saved run (see :func:`flexjoint.sim.store.run_dir_state`)."""
+    from ..sim.store import run_dir_state
+
+    return run_dir_state(Path(runs_dir) / rid)
 
 
 def _run_status(runs_dir, rid, res):
     if res is not None:
         return res.status, res.message
+    state, why = run_state(runs_dir, rid)
+    if state == "absent":
+        return "missing", f"no saved result in {Path(runs_dir) / rid}"
+    if state == "incomplete":
+        return "incomplete", why
     meta = Path(runs_dir) / rid / "meta.json"
-    if meta.exists():
+    try:
         m = json.loads(meta.read_text())
-        return m.get("status", "error"), m.get("message", "")
-    return "missing", f"no saved result in {Path(runs_dir) / rid}"
+    except (OSError, ValueError):
+        return "incomplete", f"{meta} is unreadable"
+    return str(m.get("status", "error")), str(m.get("message", ""))
 
 
 def summarise(experiments, mapping, runs, runs_dir, scenario: str) -> dict:
@@ -116,15 +134,32 @@ def draw_figures(experiments, mapping, runs, runs_dir, fig_dir, scenario, *, wor
 
     # biggest figures first (most panels x runs) for load balance
     tasks.sort(key=lambda x: -len(x[0].runs) * sum(len(p.joints) for p in x[1].panels) * x[0].duration)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
+    ex = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_ignore_sigint)
+    try:
         futs = [(exp, ex.submit(_draw_one, exp, fs, mapping[exp.id], str(runs_dir), str(fig_dir), scenario))
                 for exp, fs in tasks]
         for exp, f in futs:
             figs[exp.id].extend(f.result())
+        ex.shutdown(wait=True)
+    except KeyboardInterrupt:  # stop our own drawing processes, then let the caller report
+        procs = list(getattr(ex, "_processes", {}).values())
+        ex.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            if p.is_alive():
+                p.terminate()
+        for p in procs:
+            p.join(timeout=2)
+        raise
     order = {(exp.id, fs.name): i for i, (exp, fs) in enumerate((e, f) for e in experiments for f in e.figures)}
     for k in figs:
         figs[k].sort(key=lambda p: (order.get((k, p.stem[len(k) + 1:]), 0), p.suffix))
     return figs
+
+
+def _ignore_sigint():
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
 
 
 def _embed(path: Path) -> str:
@@ -234,7 +269,7 @@ pre{white-space:pre-wrap;font-size:80%;background:#f6f6f6;padding:6px}code{font-
 def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: float | None = None,
                  t_start: float | None = None, title: str = "flexjoint — reproduction of the paper's Sec. V",
                  findings: bool = True, robot: str = "miro3", workers: int = 1,
-                 total_wall_time_s: float | None = None) -> dict:
+                 total_wall_time_s: float | None = None, runs_dir=None) -> dict:
     """Write ``figures/``, ``summary.json`` and ``report.html`` under ``out_dir``.
 
     Parameters
@@ -253,6 +288,8 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
         Evaluate the paper's findings (reproduction only).
     workers : int
         Processes drawing the figures (each loads the saved runs it needs).
+    runs_dir : path, optional
+        Where the runs are (default ``out_dir/runs``).
 
     Returns
     -------
@@ -260,7 +297,7 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
         The summary written to ``summary.json``.
     """
     out = Path(out_dir)
-    runs_dir = out / "runs"
+    runs_dir = Path(runs_dir) if runs_dir is not None else out / "runs"
     fig_dir = out / "figures"
     ids = [rid for m in mapping.values() for rid in m.values()]
     runs = load_runs(runs_dir, ids)
@@ -277,8 +314,9 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
         summary["wall_time_s"] = total_wall_time_s
         summary["report_rebuilt_from_saved_runs"] = True
     summary["figures"] = {k: [str(p.relative_to(out)) for p in v] for k, v in figs.items()}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
-    (out / "report.html").write_text(_html(summary, experiments, figs, runs, scenario, title, robot))
+    summary["saved_runs"] = sum(1 for r in runs.values() if r is not None)
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=str))
+    atomic_write_text(out / "report.html", _html(summary, experiments, figs, runs, scenario, title, robot))
     return summary
 
 
@@ -325,14 +363,22 @@ def _html(summary, experiments, figs, runs, scenario, title, robot) -> str:
         for p in figs.get(exp.id, []):
             if p.suffix == ".png":
                 parts.append(f"<p>{_embed(p)}<br><small>{_e(p.name)} (also .svg)</small></p>")
-    parts.append(f"<h2>Scenario</h2>{_scenario_html(scenario, robot)}")
-    parts.append(f"<h2>Gains</h2>{_gains_html(runs, robot)}")
+    parts.append(f"<h2>Scenario</h2>{_safe(_scenario_html, scenario, robot)}")
+    parts.append(f"<h2>Gains</h2>{_safe(_gains_html, runs, robot)}")
     rr = "".join(f"<tr><td><code>{_e(rid)}</code></td><td>{_e(r['status'])}</td><td>{_num(r.get('wall_time_s'), '{:.1f}')}</td>"
                  f"<td>{_e(r['message'])}</td></tr>" for rid, r in summary["runs"].items())
     parts.append(f"<h2>Runs</h2><table><tr><th>run</th><th>status</th><th>wall [s]</th><th>message</th></tr>{rr}</table>")
     sv = "".join(f"<tr><td>{_e(k)}</td><td>{_e(v)}</td></tr>" for k, v in summary["software"].items())
     parts.append(f"<h2>Software</h2><table>{sv}</table></body></html>")
     return "\n".join(parts)
+
+
+def _safe(fn, *args) -> str:
+    """A report section that cannot be described (unknown scenario or robot file) says so."""
+    try:
+        return fn(*args)
+    except Exception as e:  # noqa: BLE001 - a report section must not abort the report
+        return f"<p>Not available: {_e(type(e).__name__)}: {_e(e)}</p>"
 
 
 def _extras_table(e) -> str:

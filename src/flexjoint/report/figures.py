@@ -166,10 +166,23 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "") -> list[Path
                       wspace=1.2 / (wi / ncols), hspace=0.45 / (hi / nrows))
     base = out_dir / f"{exp.id}_{fig.name}"
     paths = [base.with_suffix(".png"), base.with_suffix(".svg")]
-    f.savefig(paths[0], dpi=110)
-    f.savefig(paths[1])
+    _savefig_atomic(f, paths[0], dpi=110)
+    _savefig_atomic(f, paths[1])
     plt.close(f)
     return paths
+
+
+def _savefig_atomic(f, path: Path, **kw) -> None:
+    """``savefig`` into a temporary sibling, then rename (a reader never sees half a file)."""
+    import os
+
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        f.savefig(tmp, format=path.suffix[1:], **kw)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
 
 
 def _clip_outlier(ax, ranges, factor: float = 20.0) -> None:
