@@ -40,6 +40,22 @@ def _main(version: bool = typer.Option(False, "--version", callback=_version_cb,
     """Elastic-joint robots: simulate controllers, reproduce the paper's experiments."""
 
 
+def _ctrl_c(fn):
+    """Ctrl-C in a phase of a command without its own message: a note and exit 130, no traceback."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapper(*a, **kw):
+        try:
+            return fn(*a, **kw)
+        except KeyboardInterrupt:
+            err_console.print("[yellow]Interrupted[/] before any run was started; runs saved earlier are kept. "
+                              "Run the command again to continue.", highlight=False)
+            raise typer.Exit(130) from None
+
+    return wrapper
+
+
 def _fail(msg: str, code: int = 2):
     err_console.print(f"[bold red]error:[/] {msg}", highlight=False, markup=True, soft_wrap=True)
     raise typer.Exit(code)
@@ -107,6 +123,7 @@ def _rmse_table(summary, exp_id):
 
 
 @app.command()
+@_ctrl_c
 def reproduce(
     out: Path = typer.Option(Path("results"), "--out", help="Output directory."),
     only: Optional[str] = typer.Option(None, "--only", help="Comma-separated experiment ids, e.g. fig8,fig10."),
@@ -140,7 +157,7 @@ def reproduce(
     if horizon is not None and horizon <= 0:
         _fail(f"--horizon: must be > 0 seconds, got {horizon}")
     from .experiments.reproduce import reproduce as run
-    from .experiments.runner import ResourceError
+    from .experiments.runner import ReportInterrupted, ResourceError
 
     resume = (f"flexjoint reproduce --out {out}" + (f" --only {','.join(ids)}" if ids else "")
               + (f" --scenario {scenario}" if scenario != "paper" else "")
@@ -152,7 +169,7 @@ def reproduce(
         _interrupted(e, resume)
     except ResourceError as e:
         _fail(_escape(str(e)))
-    except KeyboardInterrupt:
+    except ReportInterrupted:
         _interrupted_late("building the report", f"flexjoint report {out}")
     if summary.get("reused_runs"):
         console.print(f"Reused {len(summary['reused_runs'])} finished run(s) saved in {_escape(out / 'runs')} "
@@ -176,6 +193,7 @@ def reproduce(
 
 
 @app.command()
+@_ctrl_c
 def report(
     out: Path = typer.Argument(..., help="A directory of saved runs: written by `flexjoint reproduce` or "
                                          "`flexjoint simulate`, or any directory holding run directories."),
@@ -232,6 +250,7 @@ def _report_plan(out: Path):
 
 
 @app.command()
+@_ctrl_c
 def simulate(
     config: Path = typer.Argument(..., help="Run configuration (TOML), see the README."),
     out: Optional[Path] = typer.Option(None, "--out", help="Output directory (default: runs/<config name>)."),

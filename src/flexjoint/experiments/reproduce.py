@@ -50,12 +50,14 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
     flexjoint.experiments.runner.ResourceError
         A run would not fit in memory or on disk.
     flexjoint.experiments.runner.Interrupted
-        On Ctrl-C (the runs already finished are saved).
+        On Ctrl-C before or during the runs (the runs already finished are saved).
+    flexjoint.experiments.runner.ReportInterrupted
+        On Ctrl-C while the report is built (every run is saved; ``flexjoint report`` finishes it).
     """
     from ..report.build import build_report
     from ..sim import get_scenario
     from ..sim.store import atomic_write_json
-    from .runner import check_resources
+    from .runner import Interrupted, ReportInterrupted, check_resources
 
     t0 = time.perf_counter()
     get_scenario(scenario)  # validate early
@@ -65,18 +67,25 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
     jobs_req, _ = expand_runs(get_experiments([e.id for e in exps if not only or e.id in only]), scenario,
                               horizon=horizon, store_rate_hz=store_rate_hz)
     jobs, mapping = expand_runs(exps, scenario, horizon=horizon, store_rate_hz=store_rate_hz)
-    check_resources(jobs_req, out / "runs", workers=workers)
-    out.mkdir(parents=True, exist_ok=True)
-    plan = {"kind": "paper", "scenario": scenario, "experiments": [e.id for e in exps], "horizon_s": horizon,
-            "runs": [{"run_id": j.run_id, "duration_s": j.duration, "used_by": list(j.used_by)} for j in jobs],
-            "mapping": mapping}
-    atomic_write_json(out / "plan.json", plan)
+    try:
+        check_resources(jobs_req, out / "runs", workers=workers)
+        out.mkdir(parents=True, exist_ok=True)
+        plan = {"kind": "paper", "scenario": scenario, "experiments": [e.id for e in exps], "horizon_s": horizon,
+                "runs": [{"run_id": j.run_id, "duration_s": j.duration, "used_by": list(j.used_by)} for j in jobs],
+                "mapping": mapping}
+        atomic_write_json(out / "plan.json", plan)
+    except KeyboardInterrupt:  # before the runs: nothing new saved
+        raise Interrupted([], out / "runs", not_started=[j.run_id for j in jobs_req]) from None
     infos = run_jobs(jobs_req, out / "runs", workers=workers, show_progress=show_progress, console=console,
                      fresh=fresh)
     sim_wall = time.perf_counter() - t0
-    summary = build_report(out, exps, mapping, scenario, wall_time_s=sim_wall, t_start=t0, workers=workers)
+    try:
+        summary = build_report(out, exps, mapping, scenario, wall_time_s=sim_wall, t_start=t0, workers=workers)
+    except KeyboardInterrupt:
+        raise ReportInterrupted(out) from None
     summary["reused_runs"] = [i["run_id"] for i in infos if i.get("reused")]
     summary["kept_experiments"] = merged
+    atomic_write_json(out / "summary.json", summary, default=str)
     return summary
 
 

@@ -32,13 +32,21 @@ import numpy as np
 
 from .spec import RunJob
 
-__all__ = ["DROP_SIGNALS", "Interrupted", "ResourceError", "build_run", "check_resources", "estimate_job",
+__all__ = ["DROP_SIGNALS", "Interrupted", "ReportInterrupted", "ResourceError", "build_run", "check_resources", "estimate_job",
            "execute_job", "job_identity", "reusable", "run_jobs", "store_result"]
 
 #: not stored (derivable or raw): reference derivatives 2–4, substep counts, raw measurements
 DROP_SIGNALS = ("ddq_d", "d3q_d", "d4q_d", "n_sub", "u_cmd", "theta_m", "tau_m", "dtheta_m", "dtau_m")
 #: also dropped in compact storage (the reproduction): velocities and sliding variables
 COMPACT_DROP = ("dq", "dtheta", "dq_d", "dtheta_d", "s_theta", "s_q")
+
+
+class ReportInterrupted(Exception):
+    """Ctrl-C while the report of saved runs was built (every run is saved)."""
+
+    def __init__(self, out_dir):
+        super().__init__("interrupted while building the report")
+        self.out_dir = out_dir
 
 
 class Interrupted(Exception):

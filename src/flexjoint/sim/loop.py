@@ -300,10 +300,10 @@ def simulate(
         bad = -2
         k = max(k, kc0)
         kl = k - kc0
-        if kl > 0 and emitted <= kc0:
+        if kl > 0:  # (the sinks skip samples they already have)
             _emit(sink, kc0, kl, t_c, refs, log, cstep, ilog_c if cstep is not None else ilog_p, plant)
     if bad == -2:
-        k = max(emitted, k) if emitted > kc0 else k
+        k = max(emitted, k)
         k_done = k
         status, message = "interrupted", f"interrupted by the user at t = {t0 + T * min(k, N - 1):.4f} s; {k} of {N} samples kept"
     elif bad >= 0:
@@ -384,10 +384,15 @@ class _Collector:
     def __init__(self):
         self.t = []
         self.chunks = []
+        self.next_k = 0
 
     def __call__(self, k0, t, signals):
-        self.t.append(t)
-        self.chunks.append(signals)
+        skip = max(0, self.next_k - k0)  # a chunk given again after an interrupted hand-over
+        if skip >= len(t):
+            return
+        self.t.append(t[skip:])
+        self.chunks.append({k: v[skip:] for k, v in signals.items()})
+        self.next_k = k0 + len(t)
 
     def result(self):
         if not self.chunks:

@@ -234,6 +234,8 @@ class SignalStream:
         self.drop = set(drop)
         self.dtype = dtype
         self.rows = 0
+        #: global index of the first sample not yet written
+        self.next_k = 0
         self.columns: list[str] | None = None
         self._writer = None
 
@@ -241,26 +243,34 @@ class SignalStream:
         self.write(k0, t, signals)
 
     def write(self, k0: int, t, signals: dict) -> None:
-        """Store samples k0 … k0+len(t)-1 whose global index is a multiple of ``stride``."""
+        """Store samples k0 … k0+len(t)-1 whose global index is a multiple of ``stride``.
+
+        Samples before :attr:`next_k` (already written: a chunk given again after an interrupted
+        write) are skipped, so the file never holds a sample twice.
+        """
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        off = (-int(k0)) % self.stride
+        k0 = int(k0)
+        m = len(t)
+        skip = max(0, self.next_k - k0)
+        if skip >= m:
+            return
+        off = skip + ((-(k0 + skip)) % self.stride)
         sl = slice(off, None, self.stride)
         sig = {k: (np.asarray(v)[sl].astype(self.dtype) if self.dtype is not None else np.asarray(v)[sl])
                for k, v in signals.items() if k not in self.drop}
         cols = signal_columns(np.asarray(t)[sl], sig)
-        if self.columns is None:
-            self.columns = list(cols)
-            tab = pa.table(cols).replace_schema_metadata(_schema_meta(self.columns))
-            self._writer = pq.ParquetWriter(self.path, tab.schema, compression="zstd")
-        elif list(cols) != self.columns:
+        if self.columns is not None and list(cols) != self.columns:
             raise ValueError(f"chunk columns {list(cols)} differ from the first chunk's {self.columns}")
-        else:
-            tab = pa.table(cols).replace_schema_metadata(_schema_meta(self.columns))
+        tab = pa.table(cols).replace_schema_metadata(_schema_meta(list(cols)))
+        if self._writer is None:
+            self._writer = pq.ParquetWriter(self.path, tab.schema, compression="zstd")
+            self.columns = list(cols)
         if tab.num_rows:
             self._writer.write_table(tab)
         self.rows += tab.num_rows
+        self.next_k = k0 + m
 
     def close(self) -> int:
         """Finish the file (also when nothing was written: an empty table) and return the rows."""

@@ -1,0 +1,197 @@
+"""Ctrl-C at any phase of `reproduce` leaves a directory `report` can read; a rerun resumes.
+
+In-process tests raise KeyboardInterrupt (what SIGINT does in Python) at six distinct phases;
+one test sends a real SIGINT to a `flexjoint reproduce` subprocess at several moments.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from flexjoint.cli import main
+
+ARGS = ["--only", "fig3", "--horizon", "0.4", "--jobs", "1", "--no-progress"]
+RUNS = {"step-pid", "step-cascaded"}
+
+
+def _run(capsys, *argv):
+    code = main(list(argv))
+    out = capsys.readouterr()
+    return code, " ".join((out.out + out.err).split())  # rich wraps long lines
+
+
+def _Once(fn, n=1):
+    """``fn``, but raising KeyboardInterrupt on its n-th call (a plain function: binds as a method)."""
+    calls = [0]
+
+    def wrapper(*a, **kw):
+        calls[0] += 1
+        if calls[0] == n:
+            raise KeyboardInterrupt
+        return fn(*a, **kw)
+
+    return wrapper
+
+
+def _patch_phase(monkeypatch, phase):
+    import flexjoint.experiments.reproduce as rp
+    import flexjoint.report.build as build
+    import flexjoint.report.figures as figs
+    from flexjoint.sim import store
+
+    if phase == "plan":  # before any run: while writing plan.json
+        monkeypatch.setattr(store, "atomic_write_json", _Once(store.atomic_write_json, 1))
+    elif phase == "first_run_stream":  # while the first run streams its signals
+        monkeypatch.setattr(store.SignalStream, "write", _Once(store.SignalStream.write, 1))
+    elif phase == "second_run_stream":
+        monkeypatch.setattr(store.SignalStream, "write", _Once(store.SignalStream.write, 2))
+    elif phase == "commit":  # a run fully written, interrupted just before its rename
+        monkeypatch.setattr(store.RunDirWriter, "commit", _Once(store.RunDirWriter.commit, 2))
+    elif phase == "figures":
+        monkeypatch.setattr(figs, "draw_figure", _Once(figs.draw_figure, 2))
+    elif phase == "report_html":  # summary.json written, report.html not yet
+        monkeypatch.setattr(build, "atomic_write_text", _Once(build.atomic_write_text, 2))
+    else:  # pragma: no cover
+        raise ValueError(phase)
+    return rp
+
+
+PHASES = ["plan", "first_run_stream", "second_run_stream", "commit", "figures", "report_html"]
+
+
+@pytest.mark.parametrize("phase", PHASES)
+def test_interrupt_at_each_phase_then_report_and_resume(tmp_path, capsys, monkeypatch, phase):
+    out = tmp_path / "r"
+    with monkeypatch.context() as m:
+        _patch_phase(m, phase)
+        code, text = _run(capsys, "reproduce", "--out", str(out), *ARGS)
+    assert code == 130, text
+    assert "Traceback" not in text
+    assert "Interrupted" in text and ("Continue with: flexjoint reproduce" in text or
+                                      "Finish it with: flexjoint report" in text), text
+    runs = out / "runs"
+    visible = {p.name for p in runs.iterdir() if not p.name.startswith(".")} if runs.exists() else set()
+    for name in visible:  # every visible run directory is complete
+        assert (runs / name / "meta.json").exists(), (phase, name)
+    complete_ok = {n for n in visible if json.loads((runs / n / "meta.json").read_text())["status"] == "ok"}
+
+    # report never shows a traceback: it rebuilds (exit 0) or says clearly that nothing is there (exit 2)
+    code, text = _run(capsys, "report", str(out), "-j", "1")
+    assert "Traceback" not in text
+    if visible:
+        assert code == 0, text
+        s = json.loads((out / "summary.json").read_text())
+        assert s["saved_runs"] == len(visible)
+        assert f"from {len(visible)} saved run(s)" in text
+    else:
+        assert code == 2 and "error:" in text, text
+
+    # rerun completes only what is missing
+    mt = {n: (runs / n / "meta.json").stat().st_mtime_ns for n in complete_ok}
+    code, text = _run(capsys, "reproduce", "--out", str(out), *ARGS)
+    assert code == 0, text
+    s = json.loads((out / "summary.json").read_text())
+    assert set(s["reused_runs"]) == complete_ok
+    assert {k for k, v in s["runs"].items() if v["status"] == "ok"} == RUNS
+    for n in complete_ok:
+        assert (runs / n / "meta.json").stat().st_mtime_ns == mt[n]
+    assert not [p for p in runs.iterdir() if p.name.startswith(".")]  # temporaries cleaned up
+    assert (out / "report.html").exists()
+
+
+def test_fresh_reruns_everything(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert _run(capsys, "reproduce", "--out", str(out), *ARGS)[0] == 0
+    code, text = _run(capsys, "reproduce", "--out", str(out), *ARGS)
+    assert code == 0 and "Reused 2 finished run(s)" in text
+    code, text = _run(capsys, "reproduce", "--out", str(out), "--fresh", *ARGS)
+    s = json.loads((out / "summary.json").read_text())
+    assert code == 0 and s["reused_runs"] == []
+
+
+def test_longer_or_different_run_is_not_reused(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert _run(capsys, "reproduce", "--out", str(out), *ARGS)[0] == 0
+    args = [a if a != "0.4" else "0.5" for a in ARGS]
+    assert _run(capsys, "reproduce", "--out", str(out), *args)[0] == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["reused_runs"] == []  # needs 0.5 s, the saved runs have 0.4 s
+
+
+def test_report_names_a_half_written_run_of_an_older_version(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert _run(capsys, "reproduce", "--out", str(out), *ARGS)[0] == 0
+    d = out / "runs" / "step-pid"
+    (d / "meta.json").unlink()
+    data = (d / "signals.parquet").read_bytes()
+    (d / "signals.parquet").write_bytes(data[: len(data) // 2])  # no footer
+    code, text = _run(capsys, "report", str(out), "-j", "1")
+    assert code == 0 and "Traceback" not in text
+    assert "skipped incomplete run step-pid" in text and "from 1 saved run(s)" in text
+    assert "1 missing or incomplete: step-pid" in text
+    s = json.loads((out / "summary.json").read_text())
+    assert s["runs"]["step-pid"]["status"] == "incomplete"
+    # and a rerun replaces it
+    code, text = _run(capsys, "reproduce", "--out", str(out), *ARGS)
+    assert code == 0 and json.loads((out / "summary.json").read_text())["reused_runs"] == ["step-cascaded"]
+
+
+def test_only_updates_instead_of_shrinking(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert _run(capsys, "reproduce", "--out", str(out), *ARGS)[0] == 0
+    args = ["--only", "fig10" if False else "fig6"] + ARGS[2:]
+    code, text = _run(capsys, "reproduce", "--out", str(out), *args)
+    assert code == 0, text
+    s = json.loads((out / "summary.json").read_text())
+    assert set(s["experiments"]) == {"fig3", "fig6"}
+    assert "Kept the earlier experiment(s) fig3" in text
+    assert json.loads((out / "plan.json").read_text())["experiments"] == ["fig3", "fig6"]
+
+
+def _env():
+    env = dict(os.environ)
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def test_real_sigint_at_several_moments(tmp_path):
+    """A real SIGINT, at moments spread over a whole `reproduce`, never leaves a directory that
+    `report` cannot read, and the last rerun completes only the missing runs."""
+    cmd = [sys.executable, "-m", "flexjoint", "reproduce", *ARGS]
+    t0 = time.monotonic()
+    ref = subprocess.run(cmd + ["--out", str(tmp_path / "ref")], capture_output=True, text=True, env=_env(),
+                         timeout=600)
+    total = time.monotonic() - t0
+    assert ref.returncode == 0, ref.stderr
+    out = tmp_path / "r"
+    for frac in (0.15, 0.35, 0.55, 0.75, 0.92):
+        p = subprocess.Popen(cmd + ["--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             env=_env())
+        time.sleep(max(0.5, frac * total))  # (not in the first 0.2 s of interpreter start-up, see README)
+        p.send_signal(signal.SIGINT)
+        so, se = p.communicate(timeout=300)
+        assert p.returncode in (0, 130), se
+        assert "Traceback" not in so + se, se
+        if p.returncode == 130:
+            assert "Interrupted" in se
+        if (out / "runs").exists() and any(not q.name.startswith(".") for q in (out / "runs").iterdir()):
+            r = subprocess.run([sys.executable, "-m", "flexjoint", "report", str(out), "-j", "1"],
+                               capture_output=True, text=True, env=_env(), timeout=300)
+            assert r.returncode == 0 and "Traceback" not in r.stdout + r.stderr, r.stderr
+    before = {q.parent.name: q.stat().st_mtime_ns for q in (out / "runs").glob("*/meta.json")} if (out / "runs").exists() else {}
+    fin = subprocess.run(cmd + ["--out", str(out)], capture_output=True, text=True, env=_env(), timeout=600)
+    assert fin.returncode == 0, fin.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert {k for k, v in s["runs"].items() if v["status"] == "ok"} == RUNS
+    ok_before = {n for n in before
+                 if json.loads((out / "runs" / n / "meta.json").read_text()).get("status") == "ok"
+                 and (out / "runs" / n / "meta.json").stat().st_mtime_ns == before[n]}
+    assert set(s["reused_runs"]) == ok_before
