@@ -131,11 +131,24 @@ def test_gains_json_panda_default_and_user_poles(capsys):
 
 
 def test_gains_relative_poles(capsys):
-    code, out = _run(capsys, "gains", "--robot", "panda", "--json", "--relative",
-                     "--poles", "-0.01,-0.1,-0.3,-1.6+0.32j,-1.6-0.32j")
-    assert code == 0, out
-    d = json.loads(out)
+    code = main(["gains", "--robot", "panda", "--json", "--relative",
+                 "--poles", "-0.01,-0.1,-0.3,-1.6+0.32j,-1.6-0.32j"])
+    cap = capsys.readouterr()
+    assert code == 0, cap.err
+    d = json.loads(cap.out)  # JSON on stdout, warnings on stderr
     assert "resonance" in d["gains_source"] and d["stable"]
+    # condition (25) fails on 4 of 7 joints with these poles: a warning names them (not silence)
+    bad = [j["name"] for j in d["joints"] if not j["condition25_holds"]]
+    assert len(bad) == 4
+    err = " ".join(cap.err.split())
+    assert "warning:" in err and "condition (25)" in err and "4 of 7 joints" in err
+    for name in bad:
+        assert name in err
+
+
+def test_gains_default_has_no_warning(capsys):
+    assert main(["gains", "--robot", "miro3"]) == 0
+    assert "warning" not in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("argv,must", [
