@@ -55,7 +55,7 @@ def _cascaded_variant(option: str, pct: int, tag: str, text: str) -> RunSpec:
 
 def _variants_figure() -> tuple[FigureSpec, ...]:
     return (
-        FigureSpec("e_theta_tau", (Panel("e_theta", (1, 2), (13.0, 17.0)), Panel("tau", (1, 2), (13.0, 14.0)))),
+        FigureSpec("e_theta_tau", (Panel("e_theta", (1, 2), (13.0, 17.0)), Panel("tau", (1, 2), (13.0, 17.0)))),
         FigureSpec("e_q", (Panel("e_q", (1, 2), (13.0, 17.0)),)),
     )
 
@@ -139,9 +139,10 @@ EXPERIMENTS: tuple[Experiment, ...] = (
         duration=15.0,
         runs=ALL,
         window=(0.0, 15.0),
+        # joint 1 does not move on this trajectory (its error is sensor noise): joints 2 and 3 shown
         figures=(
-            FigureSpec("e_theta", (Panel("e_theta", (0, 1, 2)),), rmse_bars="e_theta"),
-            FigureSpec("e_q", (Panel("e_q", (0, 1, 2)),), rmse_bars="e_q"),
+            FigureSpec("e_theta", (Panel("e_theta", (1, 2)),), rmse_bars="e_theta"),
+            FigureSpec("e_q", (Panel("e_q", (1, 2)),), rmse_bars="e_q"),
         ),
         extra_metrics=("convergence",),
         description="Paper: C1 and C2 keep a steady-state error; C3's error 'quickly converges to zero'.",

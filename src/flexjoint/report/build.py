@@ -196,12 +196,13 @@ def _rmse_table(exp_id, e, sig, paper_col):
         pp = ""
         if paper_col:
             pv = PAPER.get(exp_id, {}).get("rmse_e_theta_deg", {}).get(k, "—") if sig == "e_theta" else "—"
-            pp = f"<td>{_e(NOT_LEGIBLE if pv is None else pv)}</td>"
+            pp = (f"<td title='{_e(NOT_LEGIBLE)}'>n/l</td>" if pv is None else f"<td>{_e(pv)}</td>")
         rows.append(f"<tr><td>{_e(c['label'])}</td>{cells}{pp}<td{stc}>{_e(st)}</td></tr>")
     ph = "<th>paper</th>" if paper_col else ""
     sym = "e_θ" if sig == "e_theta" else "e_q"
+    note = f"<tr><td colspan='{n + 3}'><small>paper n/l: {_e(NOT_LEGIBLE)}</small></td></tr>" if paper_col else ""
     return (f"<table><caption>{exp_id}: RMSE of {sym} [deg] over {e['window_s'][0]:g}–{e['window_s'][1]:g} s</caption>"
-            f"<tr><th>run</th>{head}{ph}<th>status</th></tr>{''.join(rows)}</table>")
+            f"<tr><th>run</th>{head}{ph}<th>status</th></tr>{''.join(rows)}{note}</table>")
 
 
 def _scenario_html(scenario: str, robot: str = "miro3") -> str:
@@ -259,9 +260,13 @@ def _gains_html(runs, robot: str = "miro3") -> str:
     return "".join(parts) or "<p>No controller description saved.</p>"
 
 
-_CSS = """body{font-family:system-ui,sans-serif;max-width:1150px;margin:1em auto;padding:0 1em;color:#222}
+_CSS = """body{font-family:system-ui,sans-serif;max-width:1640px;margin:1em auto;padding:0 1em;color:#222}
 table{border-collapse:collapse;margin:.6em 0}td,th{border:1px solid #bbb;padding:2px 8px;font-size:90%}
 caption{text-align:left;font-weight:600;padding:3px 0}img{max-width:100%;border:1px solid #eee}
+.row{display:flex;flex-wrap:wrap;gap:1.2em;align-items:flex-start;margin:.8em 0}
+.row .fig{flex:1 1 900px;margin:0;min-width:0}.row .tab{flex:0 1 420px;min-width:0;overflow-x:auto}
+figcaption{font-size:80%;color:#555}details{margin:.5em 0}summary{cursor:pointer;font-weight:600}
+table.findings td{vertical-align:top}.toc{font-size:95%}
 .bad{color:#b00;font-weight:600}.yes{color:#070;font-weight:600}.no{color:#b00;font-weight:600}
 pre{white-space:pre-wrap;font-size:80%;background:#f6f6f6;padding:6px}code{font-size:85%}"""
 
@@ -320,56 +325,71 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
     return summary
 
 
+def _fig_table(exp, e, png: Path) -> str:
+    """The table that belongs beside a figure: the RMSE of the signal it plots (e_θ or e_q),
+    else the RMSE of e_θ (the experiment's headline number)."""
+    name = png.stem[len(exp.id) + 1:]
+    fs = next((f for f in exp.figures if f.name == name), None)
+    sig = "e_theta"
+    if fs is not None:
+        sigs = [p.signal for p in fs.panels] + ([fs.rmse_bars] if fs.rmse_bars else [])
+        if "e_q" in sigs and "e_theta" not in sigs:
+            sig = "e_q"
+    return _rmse_table(exp.id, e, sig, exp.id in ("fig8", "fig10") and sig == "e_theta")
+
+
 def _html(summary, experiments, figs, runs, scenario, title, robot) -> str:
-    parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{_e(title)}</title><style>{_CSS}</style>"
-             f"</head><body><h1>{_e(title)}</h1>"
+    """Findings first; then per experiment its figures, each with its table beside it; the long
+    tables (further numbers, scenario, gains, runs, software) folded in ``<details>``."""
+    parts = [f"<!doctype html><html lang='en'><head><meta charset='utf-8'><title>{_e(title)}</title>"
+             f"<style>{_CSS}</style></head><body><h1>{_e(title)}</h1>"
              f"<p>Scenario <b>{_e(scenario)}</b>. Wall time {_num(summary.get('wall_time_s'), '{:.1f}')} s "
              f"(simulations {_num(summary.get('simulation_wall_time_s'), '{:.1f}')} s). Generated "
-             f"{_e(time.strftime('%Y-%m-%d %H:%M:%S'))}. All numbers below are computed from the saved "
+             f"{_e(time.strftime('%Y-%m-%d %H:%M:%S'))}. All numbers are computed from the saved "
              "signals in <code>runs/</code> (stored at the rate given in each run's meta.json), the same data "
-             "as the figures.</p>"]
+             "as the figures. e_θ is the motor-side error the paper plots (for C3 relative to its model-based "
+             "θ̂_d); e_q = q_d − q is the link-side error a user of the robot sees.</p>"]
     if summary.get("findings"):
         rows = "".join(
             f"<tr><td>{_e(f['claim'])}</td><td class='{'yes' if f['holds'] else 'no'}'>"
             f"{'holds' if f['holds'] else ('does not hold' if f['holds'] is False else 'not evaluated')}</td>"
             f"<td>{_e(f['evidence'])}</td></tr>" for f in summary["findings"])
-        parts.append(f"<h2>The paper's findings in simulation</h2><table><tr><th>claim</th><th>result</th>"
-                     f"<th>evidence</th></tr>{rows}</table>")
+        parts.append(f"<h2 id='findings'>The paper's findings in simulation</h2><table class='findings'><tr>"
+                     f"<th>claim</th><th>result</th><th>evidence</th></tr>{rows}</table>")
     bad = {rid: r for rid, r in summary["runs"].items() if r["status"] != "ok"}
     if bad:
         parts.append("<h2>Runs that did not complete</h2><ul>" + "".join(
             f"<li><code>{_e(rid)}</code>: <span class='bad'>{_e(r['status'])}</span> — {_e(r['message'])}</li>"
             for rid, r in bad.items()) + "</ul>")
-    parts.append("<h2>Tracking accuracy (RMSE)</h2><p>e_θ is the motor-side error the paper plots (for C3 "
-                 "relative to its model-based θ̂_d); e_q = q_d − q is the link-side error a user of the robot "
-                 "sees. Paper column: the paper gives numbers only where quoted; its bar heights are not "
-                 "legible in the text.</p>")
+    if len(experiments) > 1:
+        parts.append("<p class='toc'>Experiments: " + " · ".join(
+            f"<a href='#{_e(x.id)}'>{_e(x.id)}</a>" for x in experiments) + "</p>")
     for exp in experiments:
         e = summary["experiments"][exp.id]
-        pc = exp.id in ("fig8", "fig10")
-        parts.append(_rmse_table(exp.id, e, "e_theta", pc) + _rmse_table(exp.id, e, "e_q", False))
-    parts.append("<h2>Experiments</h2>")
-    for exp in experiments:
-        e = summary["experiments"][exp.id]
-        parts.append(f"<h3 id='{exp.id}'>{_e(exp.id)}: {_e(exp.title)}</h3><p>{_e(exp.description)} "
+        parts.append(f"<h2 id='{_e(exp.id)}'>{_e(exp.id)}: {_e(exp.title)}</h2><p>{_e(exp.description)} "
                      f"Trajectory <code>{_e(exp.trajectory.name)}</code>, {exp.duration:g} s, metric window "
                      f"{exp.window[0]:g}–{exp.window[1]:g} s.</p>")
         q = PAPER.get(exp.id, {}).get("quote")
         if q:
             parts.append(f"<blockquote>Paper: “{_e(q)}”</blockquote>")
+        for k, p in enumerate(x for x in figs.get(exp.id, []) if x.suffix == ".png"):
+            parts.append(f"<div class='row'><figure class='fig'>{_embed(p)}<figcaption>{_e(p.name)} (also .svg)"
+                         f"{' — key figure' if k == 0 else ''}</figcaption></figure>"
+                         f"<div class='tab'>{_fig_table(exp, e, p)}</div></div>")
         extra = _extras_table(e)
         if extra:
-            parts.append(extra)
-        for p in figs.get(exp.id, []):
-            if p.suffix == ".png":
-                parts.append(f"<p>{_embed(p)}<br><small>{_e(p.name)} (also .svg)</small></p>")
-    parts.append(f"<h2>Scenario</h2>{_safe(_scenario_html, scenario, robot)}")
-    parts.append(f"<h2>Gains</h2>{_safe(_gains_html, runs, robot)}")
+            parts.append(f"<details><summary>{_e(exp.id)}: further numbers (max, final value, per joint; "
+                         f"RMSE of e_θ and e_q)</summary>{extra}{_rmse_table(exp.id, e, 'e_theta', False)}"
+                         f"{_rmse_table(exp.id, e, 'e_q', False)}</details>")
+    parts.append(f"<h2>Setup</h2><details><summary>Scenario: model vs. simulated plant, sensors</summary>"
+                 f"{_safe(_scenario_html, scenario, robot)}</details>")
+    parts.append(f"<details><summary>Gains and condition (25)</summary>{_safe(_gains_html, runs, robot)}</details>")
     rr = "".join(f"<tr><td><code>{_e(rid)}</code></td><td>{_e(r['status'])}</td><td>{_num(r.get('wall_time_s'), '{:.1f}')}</td>"
                  f"<td>{_e(r['message'])}</td></tr>" for rid, r in summary["runs"].items())
-    parts.append(f"<h2>Runs</h2><table><tr><th>run</th><th>status</th><th>wall [s]</th><th>message</th></tr>{rr}</table>")
+    parts.append(f"<details><summary>Runs ({len(summary['runs'])}, {summary.get('saved_runs', '?')} saved)</summary>"
+                 f"<table><tr><th>run</th><th>status</th><th>wall [s]</th><th>message</th></tr>{rr}</table></details>")
     sv = "".join(f"<tr><td>{_e(k)}</td><td>{_e(v)}</td></tr>" for k, v in summary["software"].items())
-    parts.append(f"<h2>Software</h2><table>{sv}</table></body></html>")
+    parts.append(f"<details><summary>Software</summary><table>{sv}</table></details></body></html>")
     return "\n".join(parts)
 
 

@@ -1,10 +1,11 @@
 """Figures of the experiments (matplotlib, Agg): PNG and SVG, angles in degrees, labelled.
 
 One generic drawing function, :func:`draw_figure`, turns a
-:class:`~flexjoint.experiments.spec.FigureSpec` into a grid: one column per panel (signal over a
-time window), one row per joint, one line per run (legend = the run's label, e.g. "C1 PID"), plus
-an optional RMSE bar-chart column computed over the experiment's metric window. Inputs are saved
-run results only.
+:class:`~flexjoint.experiments.spec.FigureSpec` into a grid. Two runs are overlaid (one panel per
+signal and joint); three or more get one row per run so no trace hides another, sharing the y
+axis per column except an off-scale run, which gets its own scale (marked). RMSE bars over the
+experiment's metric window are optional. Titles are derived from the plotted signals; joints are
+numbered from 1. Inputs are saved run results only.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import numpy as np  # noqa: E402
 
 from ..experiments.spec import clip_window  # noqa: E402
 
-__all__ = ["SIGNAL_INFO", "draw_figure", "run_colors", "envelope"]
+__all__ = ["SIGNAL_INFO", "SIGNAL_TITLES", "draw_figure", "figure_title", "run_colors", "envelope"]
 
 #: signal -> (symbol, unit, scale from SI)
 SIGNAL_INFO = {
@@ -62,18 +63,96 @@ def run_colors(keys, controllers) -> dict:
     return {k: cmap(0.9 * i / m) for i, k in enumerate(keys)}
 
 
+#: what a signal is, for figure titles (mathtext)
+SIGNAL_TITLES = {
+    "e_theta": r"motor-side tracking error $e_\theta$",
+    "e_q": r"link-side tracking error $e_q = q_d - q$",
+    "q": r"link angle $q$",
+    "q_d": r"reference $q_d$",
+    "theta": r"motor angle $\theta$",
+    "tau": r"link torque $\tau$",
+    "u": r"motor torque command $u$",
+    "tau_d": r"desired torque $\tau_d$",
+    "tau_f_hat": r"friction compensation $\hat\tau_f$",
+    "Phi0_hat": r"$\hat\Phi_0$",
+    "Phi1_hat": r"$\hat\Phi_1$",
+    "Phi2_hat": r"$\hat\Phi_2$",
+}
+
+#: a run is drawn on its own y scale when its amplitude is this many times the median run's
+OFF_SCALE = 20.0
+
+
+def figure_title(exp, fig, title_suffix: str = "") -> str:
+    """Two lines: what is plotted (from the panels' signals, so it cannot disagree with the
+    axes) and the context (trajectory, scenario)."""
+    seen, parts = set(), []
+    for p in fig.panels:
+        t = SIGNAL_TITLES.get(p.signal, p.signal)
+        if p.signal.startswith("Phi") and p.signal.endswith("_hat"):
+            t = "friction estimates " + t
+        if t not in seen:
+            seen.add(t)
+            parts.append(t)
+    est = [x for x in parts if x.startswith("friction estimates ")]
+    if len(est) > 1:  # "friction estimates Φ̂0, Φ̂1, Φ̂2"
+        parts = [x for x in parts if x not in est] + ["friction estimates " + ", ".join(x[19:] for x in est)]
+    what = " and ".join(parts)
+    if fig.rmse_bars:
+        sym = {"e_theta": r"$e_\theta$", "e_q": r"$e_q$", "tau": r"$\tau$"}.get(fig.rmse_bars, fig.rmse_bars)
+        what += f"; RMSE of {sym} over {exp.window[0]:g}–{exp.window[1]:g} s"
+    what = what[0].upper() + what[1:]
+    if exp.id in ("run", "runs"):
+        ctx = exp.title
+    else:
+        ctx = f"{exp.trajectory.name.replace('_', '-')} trajectory, {exp.duration:g} s"
+        if ":" in exp.title:  # e.g. "C2 robustness: ..." (the part before the colon names the study)
+            ctx += f", {exp.title.split(':')[0]}"
+    if title_suffix and title_suffix not in ctx:
+        ctx += f" — {title_suffix}"
+    return f"{exp.id}: {what}\n{ctx}"
+
+
+def _window(exp, panel, t_end):
+    # default window: the experiment's duration (a shared run may be longer)
+    return clip_window(panel.window or (0.0, exp.duration), t_end)
+
+
+def _trace(exp, panel, res, j, scale):
+    """(t, y) of a run's signal in the panel's window (min/max envelope), or None."""
+    if res is None or res.t.size == 0 or panel.signal not in res.signals:
+        return None
+    w = _window(exp, panel, float(res.t[-1]))
+    m = (res.t >= w[0] - 1e-9) & (res.t <= w[1] + 1e-9)
+    x = res.signals[panel.signal]
+    y = np.asarray((x[m, j] if x.ndim == 2 else x[m]) * scale, float)
+    tt, yy = envelope(res.t[m], y)
+    return tt, yy, w
+
+
+def _short(label: str) -> str:
+    return label.split()[0] if label else "?"
+
+
 def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "") -> list[Path]:
     """Draw one figure of an experiment from saved results.
+
+    Layout: with up to two runs, one panel per (signal, joint) with the runs overlaid. With
+    three or more runs (traces would hide each other), one *row per run* and one column per
+    (signal, joint): within a column the runs share the y axis, except a run whose amplitude is
+    :data:`OFF_SCALE` × the median run's (a saturated or oscillating controller), which gets its
+    own scale, marked on the panel, instead of flattening the others. RMSE bars (optional) form
+    the last row, one panel per joint, log-scaled when the bars differ by more than 30×.
 
     Parameters
     ----------
     exp : Experiment
     fig : FigureSpec
     runs : list of (RunSpec, RunResult or None)
-        In legend order; a run that produced no samples is left out of the plots.
+        In legend order; a run that produced no samples is shown as "no data".
     out_dir : path
     title_suffix : str
-        Appended to the title (e.g. the scenario name).
+        Context for the title (e.g. the scenario), added once.
 
     Returns
     -------
@@ -82,14 +161,141 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "") -> list[Path
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    nrows = max(len(p.joints) for p in fig.panels)
-    ncols = len(fig.panels) + (1 if fig.rmse_bars else 0)
-    width = [3.0] * len(fig.panels) + ([1.0] if fig.rmse_bars else [])
-    width_in = max(7.0, 4.2 * len(fig.panels) + (2.2 if fig.rmse_bars else 0))
-    f, axes = plt.subplots(nrows, ncols, figsize=(width_in, 2.3 * nrows + 0.9),
-                           squeeze=False, gridspec_kw={"width_ratios": width})
     keys = [rs.key for rs, _ in runs]
     colors = run_colors(keys, [rs.controller for rs, _ in runs])
+    if len(runs) >= 3:
+        f = _draw_per_run(exp, fig, runs, colors)
+    else:
+        f = _draw_overlay(exp, fig, runs, colors)
+    f.suptitle(figure_title(exp, fig, title_suffix), fontsize=10)
+    base = out_dir / f"{exp.id}_{fig.name}"
+    paths = [base.with_suffix(".png"), base.with_suffix(".svg")]
+    _savefig_atomic(f, paths[0], dpi=110)
+    _savefig_atomic(f, paths[1])
+    plt.close(f)
+    return paths
+
+
+def _columns(fig):
+    return [(p, j) for p in fig.panels for j in p.joints]
+
+
+def _draw_per_run(exp, fig, runs, colors):
+    cols = _columns(fig)
+    nr, nc = len(runs), len(cols)
+    bars = fig.rmse_bars is not None
+    bj = fig.panels[0].joints
+    width = min(13.0, max(7.5, 2.55 * nc + 1.5))
+    row_h = 1.35
+    leg = 0.3 + 0.2 * -(-nr // 3)  # legend: 3 labels per line
+    bar_h, gap = (1.6, 0.75) if bars else (0.0, 0.0)  # gap: time axis label + bar titles
+    height = row_h * nr + 0.8 + 0.45 + leg + bar_h + gap
+    f = plt.figure(figsize=(width, height))
+    top = 1 - 0.8 / height
+    bottom = (leg + 0.45 + bar_h + gap) / height
+    gs = f.add_gridspec(nr, nc, left=1.05 / width, right=1 - 0.2 / width, top=top, bottom=bottom,
+                        hspace=0.16, wspace=0.42)
+    axes = np.empty((nr, nc), dtype=object)
+    for c in range(nc):
+        for r in range(nr):
+            axes[r, c] = f.add_subplot(gs[r, c], sharex=axes[0, c] if r else None)
+    for c, (panel, j) in enumerate(cols):
+        sym, unit, scale = _info(panel.signal)
+        traces = [_trace(exp, panel, res, j, scale) for _, res in runs]
+        amps = [float(np.max(np.abs(tr[1]))) if tr is not None and tr[1].size and np.all(np.isfinite(tr[1]))
+                else np.nan for tr in traces]
+        finite = [a for a in amps if np.isfinite(a)]
+        med = float(np.median(finite)) if finite else 0.0
+        own = [np.isfinite(a) and med > 0 and a > OFF_SCALE * med for a in amps]
+        shared = [tr for tr, o in zip(traces, own) if tr is not None and not o and tr[1].size]
+        lim = None
+        if shared:
+            lo = min(float(np.min(tr[1])) for tr in shared)
+            hi = max(float(np.max(tr[1])) for tr in shared)
+            pad = 0.08 * (hi - lo) if hi > lo else max(abs(hi), 1e-12)
+            lim = (lo - pad, hi + pad)
+        for r, ((rs, res), tr) in enumerate(zip(runs, traces)):
+            ax = axes[r, c]
+            ax.grid(True, lw=0.3, alpha=0.6)
+            ax.tick_params(labelsize=7)
+            if tr is None:
+                why = "no data" if res is None else f"no {panel.signal}" if panel.signal not in res.signals else "empty"
+                if res is not None and res.status != "ok":
+                    why += f" ({res.status})"
+                ax.text(0.5, 0.5, why, transform=ax.transAxes, ha="center", va="center", fontsize=8, color="0.4")
+                ax.set_yticks([])
+            else:
+                tt, yy, w = tr
+                ax.plot(tt, yy, color=colors[rs.key], lw=0.8)
+                ax.set_xlim(w[0], w[1])
+                if own[r]:
+                    ax.text(0.99, 0.95, f"own scale: {amps[r] / med:.0f}× the others", transform=ax.transAxes,
+                            ha="right", va="top", fontsize=7, color="tab:red",
+                            bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.8))
+                elif lim is not None:
+                    ax.set_ylim(*lim)
+                if res.status != "ok":
+                    ax.text(0.01, 0.05, res.status, transform=ax.transAxes, fontsize=7, color="tab:red")
+            if c == 0:
+                ax.set_ylabel(_short(rs.label), fontsize=9, color=colors[rs.key], rotation=0, ha="right",
+                              va="center", fontweight="bold")
+            if r == 0:
+                lab = sym % (j + 1)
+                ax.set_title(f"{lab} [{unit}]" if unit else lab, fontsize=9)
+            if r < nr - 1:
+                ax.tick_params(labelbottom=False)
+            else:
+                ax.set_xlabel("time [s]", fontsize=8)
+    if bars:
+        gb = f.add_gridspec(1, nc, left=1.05 / width, right=1 - 0.2 / width, top=(leg + 0.45 + bar_h) / height,
+                            bottom=(leg + 0.45) / height, wspace=0.42)
+        for c, j in enumerate(bj):
+            _bars(f.add_subplot(gb[0, c]), exp, fig, runs, colors, j)
+    # legend of the full labels (the rows carry the short ones)
+    handles = [plt.Line2D([], [], color=colors[rs.key], lw=2) for rs, _ in runs]
+    f.legend(handles, [rs.label for rs, _ in runs], loc="lower center", ncol=min(3, len(runs)), fontsize=7.5,
+             frameon=False, bbox_to_anchor=(0.5, 0.0))
+    return f
+
+
+def _bars(ax, exp, fig, runs, colors, j):
+    sym, unit, scale = _info(fig.rmse_bars)
+    vals, cols, labels = [], [], []
+    for rs, res in runs:
+        v = np.nan
+        if res is not None and res.t.size and fig.rmse_bars in res.signals:
+            w = clip_window(exp.window, float(res.t[-1]))
+            m = (res.t >= w[0] - 1e-9) & (res.t <= w[1] + 1e-9)
+            if np.any(m):
+                v = float(np.sqrt(np.mean((res.signals[fig.rmse_bars][m, j] * scale) ** 2)))
+        vals.append(v)
+        cols.append(colors[rs.key])
+        labels.append(_short(rs.label))
+    xs = np.arange(len(vals))
+    ax.bar(xs, np.nan_to_num(vals), color=cols, width=0.7)
+    pos = [v for v in vals if np.isfinite(v) and v > 0]
+    log = len(pos) > 1 and max(pos) / min(pos) > 30
+    if log:
+        ax.set_yscale("log")  # very different bars: keep the small ones readable
+        ax.set_ylim(min(pos) / 3, max(pos) * 8)
+    elif pos:
+        ax.set_ylim(0, max(pos) * 1.3)
+    for x, v in zip(xs, vals):
+        y = (min(pos) / 3 if log else 0) if (not np.isfinite(v) or v <= 0) else v
+        ax.text(x, y, "n/a" if np.isnan(v) else f"{v:.2g}", ha="center", va="bottom", fontsize=6.5)
+    ax.set_xticks(xs, labels, fontsize=7.5)
+    ax.tick_params(axis="y", labelsize=7)
+    ax.set_title(f"RMSE {sym % (j + 1)} [{unit}]", fontsize=8.5)
+    ax.grid(True, axis="y", lw=0.3, alpha=0.6)
+
+
+def _draw_overlay(exp, fig, runs, colors):
+    nrows = max(len(p.joints) for p in fig.panels)
+    ncols = len(fig.panels) + (1 if fig.rmse_bars else 0)
+    width = [3.0] * len(fig.panels) + ([1.3] if fig.rmse_bars else [])
+    width_in = max(7.0, 4.2 * len(fig.panels) + (2.6 if fig.rmse_bars else 0))
+    f, axes = plt.subplots(nrows, ncols, figsize=(width_in, 2.3 * nrows + 1.2),
+                           squeeze=False, gridspec_kw={"width_ratios": width})
     handles = {}
     for c, panel in enumerate(fig.panels):
         sym, unit, scale = _info(panel.signal)
@@ -100,22 +306,17 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "") -> list[Path
                 continue
             j = panel.joints[r]
             ranges = []  # (label, min, max) of every drawn run, for the outlier rule below
-            for rs, res in runs:
-                if res is None or res.t.size == 0 or panel.signal not in res.signals:
+            for k, (rs, res) in enumerate(runs):
+                tr = _trace(exp, panel, res, j, scale)
+                if tr is None:
                     continue
-                t = res.t
-                # default window: the experiment's duration (a shared run may be longer)
-                w = clip_window(panel.window or (0.0, exp.duration), float(t[-1]))
-                m = (t >= w[0] - 1e-9) & (t <= w[1] + 1e-9)
-                x = res.signals[panel.signal]
-                y = (x[m, j] if x.ndim == 2 else x[m]) * scale
-                lw = 0.9 if len(runs) > 2 else 1.1
-                tt, yy = envelope(t[m], np.asarray(y, float))
-                (h,) = ax.plot(tt, yy, color=colors[rs.key], lw=lw, label=rs.label)
+                tt, yy, w = tr
+                (h,) = ax.plot(tt, yy, color=colors[rs.key], lw=1.1, label=rs.label, ls="-" if k == 0 else "--",
+                               zorder=3 - k)
                 handles.setdefault(rs.key, h)
                 ax.set_xlim(w[0], w[1])
                 if yy.size and np.all(np.isfinite(yy)):
-                    ranges.append((rs.label.split()[0], float(np.min(yy)), float(np.max(yy))))
+                    ranges.append((_short(rs.label), float(np.min(yy)), float(np.max(yy))))
             _clip_outlier(ax, ranges)
             lab = sym % (j + 1)
             ax.set_ylabel(f"{lab} [{unit}]" if unit else lab)
@@ -123,53 +324,19 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "") -> list[Path
             if r == len(panel.joints) - 1:
                 ax.set_xlabel("time [s]")
     if fig.rmse_bars:
-        sym, unit, scale = _info(fig.rmse_bars)
         bj = fig.panels[0].joints
         for r in range(nrows):
-            ax = axes[r, -1]
             if r >= len(bj):
-                ax.set_visible(False)
+                axes[r, -1].set_visible(False)
                 continue
-            j = bj[r]
-            vals, cols, labels = [], [], []
-            for rs, res in runs:
-                v = np.nan
-                if res is not None and res.t.size and fig.rmse_bars in res.signals:
-                    w = clip_window(exp.window, float(res.t[-1]))
-                    m = (res.t >= w[0] - 1e-9) & (res.t <= w[1] + 1e-9)
-                    if np.any(m):
-                        v = float(np.sqrt(np.mean((res.signals[fig.rmse_bars][m, j] * scale) ** 2)))
-                vals.append(v)
-                cols.append(colors[rs.key])
-                labels.append(rs.label.split()[0])
-            xs = np.arange(len(vals))
-            ax.bar(xs, np.nan_to_num(vals), color=cols)
-            for x, v in zip(xs, vals):
-                ax.text(x, 0 if np.isnan(v) else v, "n/a" if np.isnan(v) else f"{v:.3g}", ha="center",
-                        va="bottom", fontsize=7)
-            pos = [v for v in vals if np.isfinite(v) and v > 0]
-            if len(pos) > 1 and max(pos) / min(pos) > 30:
-                ax.set_yscale("log")  # very different bars: keep the small ones readable
-            ax.set_xticks(xs, labels, fontsize=8)
-            ax.set_ylabel(f"RMSE {sym % (j + 1)} [{unit}]")
-            ax.grid(True, axis="y", lw=0.3, alpha=0.6)
-            if r == len(bj) - 1:
-                ax.set_xlabel(f"RMSE over {exp.window[0]:g}–{exp.window[1]:g} s", fontsize=8)
-    title = f"{exp.id}: {exp.title}" + (f" — {title_suffix}" if title_suffix else "")
-    f.suptitle(title, fontsize=10)
+            _bars(axes[r, -1], exp, fig, runs, colors, bj[r])
     if handles:
         f.legend(list(handles.values()), [h.get_label() for h in handles.values()], loc="lower center",
-                 ncol=min(4 if len(handles) <= 4 else 3, len(handles)), fontsize=8, frameon=False)
-    # fixed margins in inches (tight_layout costs ~1 s per figure and is not needed here)
+                 ncol=min(4, len(handles)), fontsize=8, frameon=False)
     wi, hi = f.get_size_inches()
-    f.subplots_adjust(left=1.15 / wi, right=1 - 0.15 / wi, top=1 - 0.45 / hi, bottom=(0.95 if handles else 0.6) / hi,
-                      wspace=1.2 / (wi / ncols), hspace=0.45 / (hi / nrows))
-    base = out_dir / f"{exp.id}_{fig.name}"
-    paths = [base.with_suffix(".png"), base.with_suffix(".svg")]
-    _savefig_atomic(f, paths[0], dpi=110)
-    _savefig_atomic(f, paths[1])
-    plt.close(f)
-    return paths
+    f.subplots_adjust(left=1.0 / wi, right=1 - 0.15 / wi, top=1 - 0.75 / hi, bottom=(0.95 if handles else 0.6) / hi,
+                      wspace=1.45 / (wi / ncols), hspace=0.45 / (hi / nrows))
+    return f
 
 
 def _savefig_atomic(f, path: Path, **kw) -> None:
