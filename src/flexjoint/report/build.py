@@ -26,9 +26,25 @@ from .findings import evaluate_findings
 __all__ = ["load_runs", "run_state", "summarise", "build_report", "software_versions"]
 
 
-def load_runs(runs_dir, run_ids) -> dict:
+#: signals the report always loads (metrics and findings); the figures' signals are added
+REPORT_SIGNALS = ("e_theta", "e_q", "tau", "u", "Phi0_hat", "Phi1_hat", "Phi2_hat")
+
+
+def report_columns(experiments) -> tuple[str, ...]:
+    """The signals the report of ``experiments`` reads (the others stay on disk: less memory)."""
+    cols = dict.fromkeys(REPORT_SIGNALS)
+    for exp in experiments:
+        for fs in exp.figures:
+            cols.update(dict.fromkeys(p.signal for p in fs.panels))
+            if fs.rmse_bars:
+                cols[fs.rmse_bars] = None
+    return tuple(cols)
+
+
+def load_runs(runs_dir, run_ids, columns=None) -> dict:
     """``{run_id: RunResult or None}`` (None: no readable signals, e.g. a run that failed to build,
-    was never run, or is incomplete; :func:`run_state` says why). Never raises for a bad run."""
+    was never run, or is incomplete; :func:`run_state` says why). Never raises for a bad run.
+    ``columns``: only these signals (default all)."""
     from ..sim import RunResult
     from ..sim.store import run_dir_state
 
@@ -38,7 +54,7 @@ def load_runs(runs_dir, run_ids) -> dict:
         out[rid] = None
         if run_dir_state(d)[0] == "complete" and (d / "signals.parquet").exists():
             try:
-                out[rid] = RunResult.load(d)
+                out[rid] = RunResult.load(d, columns=columns)
             except (OSError, ValueError):
                 out[rid] = None
     return out
@@ -116,7 +132,7 @@ def _draw_one(exp, fs, mapping_e, runs_dir, fig_dir, scenario, runs=None):
     from .figures import draw_figure
 
     if runs is None:
-        runs = load_runs(runs_dir, mapping_e.values())
+        runs = load_runs(runs_dir, mapping_e.values(), columns=report_columns([exp]))
     rr = [(rs, runs.get(mapping_e[rs.key])) for rs in exp.runs]
     return draw_figure(exp, fs, rr, fig_dir, title_suffix=f"scenario {scenario}")
 
@@ -305,7 +321,7 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
     runs_dir = Path(runs_dir) if runs_dir is not None else out / "runs"
     fig_dir = out / "figures"
     ids = [rid for m in mapping.values() for rid in m.values()]
-    runs = load_runs(runs_dir, ids)
+    runs = load_runs(runs_dir, ids, columns=report_columns(experiments))
     summary = summarise(experiments, mapping, runs, runs_dir, scenario)
     figs = draw_figures(experiments, mapping, runs, runs_dir, fig_dir, scenario, workers=workers)
     summary["findings"] = evaluate_findings(summary) if findings else []

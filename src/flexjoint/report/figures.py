@@ -79,8 +79,9 @@ SIGNAL_TITLES = {
     "Phi2_hat": r"$\hat\Phi_2$",
 }
 
-#: a run is drawn on its own y scale when its amplitude is this many times the median run's
-OFF_SCALE = 20.0
+#: a run is drawn on its own y scale when the range of its trace is this many times the median
+#: run's (it would flatten the others); the panel says so
+OFF_SCALE = 3.0
 
 
 def figure_title(exp, fig, title_suffix: str = "") -> str:
@@ -98,6 +99,10 @@ def figure_title(exp, fig, title_suffix: str = "") -> str:
     if len(est) > 1:  # "friction estimates Φ̂0, Φ̂1, Φ̂2"
         parts = [x for x in parts if x not in est] + ["friction estimates " + ", ".join(x[19:] for x in est)]
     what = " and ".join(parts)
+    wins = {p.window for p in fig.panels}
+    if len(wins) == 1 and None not in wins:
+        (w,) = wins
+        what += f", {w[0]:g}–{w[1]:g} s"
     if fig.rmse_bars:
         sym = {"e_theta": r"$e_\theta$", "e_q": r"$e_q$", "tau": r"$\tau$"}.get(fig.rmse_bars, fig.rmse_bars)
         what += f"; RMSE of {sym} over {exp.window[0]:g}–{exp.window[1]:g} s"
@@ -140,7 +145,7 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "") -> list[Path
     Layout: with up to two runs, one panel per (signal, joint) with the runs overlaid. With
     three or more runs (traces would hide each other), one *row per run* and one column per
     (signal, joint): within a column the runs share the y axis, except a run whose amplitude is
-    :data:`OFF_SCALE` × the median run's (a saturated or oscillating controller), which gets its
+    :data:`OFF_SCALE` × the median run's range (a saturated or oscillating controller), which gets its
     own scale, marked on the panel, instead of flattening the others. RMSE bars (optional) form
     the last row, one panel per joint, log-scaled when the bars differ by more than 30×.
 
@@ -193,7 +198,7 @@ def _draw_per_run(exp, fig, runs, colors):
     f = plt.figure(figsize=(width, height))
     top = 1 - 0.8 / height
     bottom = (leg + 0.45 + bar_h + gap) / height
-    gs = f.add_gridspec(nr, nc, left=1.05 / width, right=1 - 0.2 / width, top=top, bottom=bottom,
+    gs = f.add_gridspec(nr, nc, left=1.3 / width, right=1 - 0.2 / width, top=top, bottom=bottom,
                         hspace=0.16, wspace=0.42)
     axes = np.empty((nr, nc), dtype=object)
     for c in range(nc):
@@ -202,8 +207,8 @@ def _draw_per_run(exp, fig, runs, colors):
     for c, (panel, j) in enumerate(cols):
         sym, unit, scale = _info(panel.signal)
         traces = [_trace(exp, panel, res, j, scale) for _, res in runs]
-        amps = [float(np.max(np.abs(tr[1]))) if tr is not None and tr[1].size and np.all(np.isfinite(tr[1]))
-                else np.nan for tr in traces]
+        amps = [float(np.ptp(tr[1])) if tr is not None and tr[1].size and np.all(np.isfinite(tr[1]))
+                else np.nan for tr in traces]  # range of the trace in the window
         finite = [a for a in amps if np.isfinite(a)]
         med = float(np.median(finite)) if finite else 0.0
         own = [np.isfinite(a) and med > 0 and a > OFF_SCALE * med for a in amps]
@@ -229,7 +234,7 @@ def _draw_per_run(exp, fig, runs, colors):
                 ax.plot(tt, yy, color=colors[rs.key], lw=0.8)
                 ax.set_xlim(w[0], w[1])
                 if own[r]:
-                    ax.text(0.99, 0.95, f"own scale: {amps[r] / med:.0f}× the others", transform=ax.transAxes,
+                    ax.text(0.99, 0.95, f"own scale: range {amps[r] / med:.3g}× the others", transform=ax.transAxes,
                             ha="right", va="top", fontsize=7, color="tab:red",
                             bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.8))
                 elif lim is not None:
@@ -247,7 +252,7 @@ def _draw_per_run(exp, fig, runs, colors):
             else:
                 ax.set_xlabel("time [s]", fontsize=8)
     if bars:
-        gb = f.add_gridspec(1, nc, left=1.05 / width, right=1 - 0.2 / width, top=(leg + 0.45 + bar_h) / height,
+        gb = f.add_gridspec(1, nc, left=1.3 / width, right=1 - 0.2 / width, top=(leg + 0.45 + bar_h) / height,
                             bottom=(leg + 0.45) / height, wspace=0.42)
         for c, j in enumerate(bj):
             _bars(f.add_subplot(gb[0, c]), exp, fig, runs, colors, j)
