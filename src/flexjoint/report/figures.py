@@ -139,6 +139,16 @@ def _short(label: str) -> str:
     return label.split()[0] if label else "?"
 
 
+def _short_labels(runs) -> list[str]:
+    """Row labels: the first word of each label ("C1", "C3'"), or, when those repeat (variants
+    of one controller), what follows the "=" ("80 %"), else the whole label."""
+    first = [_short(rs.label) for rs, _ in runs]
+    if len(set(first)) == len(first):
+        return first
+    tail = [rs.label.split("=")[-1].strip() if "=" in rs.label else rs.label for rs, _ in runs]
+    return tail if len(set(tail)) == len(tail) else [rs.label for rs, _ in runs]
+
+
 def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "") -> list[Path]:
     """Draw one figure of an experiment from saved results.
 
@@ -146,7 +156,8 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "") -> list[Path
     three or more runs (traces would hide each other), one *row per run* and one column per
     (signal, joint): within a column the runs share the y axis, except a run whose amplitude is
     :data:`OFF_SCALE` × the median run's range (a saturated or oscillating controller), which gets its
-    own scale, marked on the panel, instead of flattening the others. RMSE bars (optional) form
+    own scale, marked "own scale, ×N" (N = its range over the median range) on the panel,
+    instead of flattening the others. RMSE bars (optional) form
     the last row, one panel per joint, log-scaled when the bars differ by more than 30×.
 
     Parameters
@@ -200,6 +211,7 @@ def _draw_per_run(exp, fig, runs, colors):
     bottom = (leg + 0.45 + bar_h + gap) / height
     gs = f.add_gridspec(nr, nc, left=1.3 / width, right=1 - 0.2 / width, top=top, bottom=bottom,
                         hspace=0.16, wspace=0.42)
+    shorts = _short_labels(runs)
     axes = np.empty((nr, nc), dtype=object)
     for c in range(nc):
         for r in range(nr):
@@ -223,6 +235,7 @@ def _draw_per_run(exp, fig, runs, colors):
             ax = axes[r, c]
             ax.grid(True, lw=0.3, alpha=0.6)
             ax.tick_params(labelsize=7)
+            ax.ticklabel_format(axis="y", useOffset=False)  # an offset label would collide with the row above
             if tr is None:
                 why = "no data" if res is None else f"no {panel.signal}" if panel.signal not in res.signals else "empty"
                 if res is not None and res.status != "ok":
@@ -234,15 +247,15 @@ def _draw_per_run(exp, fig, runs, colors):
                 ax.plot(tt, yy, color=colors[rs.key], lw=0.8)
                 ax.set_xlim(w[0], w[1])
                 if own[r]:
-                    ax.text(0.99, 0.95, f"own scale: range {amps[r] / med:.3g}× the others", transform=ax.transAxes,
-                            ha="right", va="top", fontsize=7, color="tab:red",
+                    ax.text(0.99, 0.95, f"own scale, ×{amps[r] / med:.2g}", transform=ax.transAxes,
+                            ha="right", va="top", fontsize=6.5, color="tab:red",
                             bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.8))
                 elif lim is not None:
                     ax.set_ylim(*lim)
                 if res.status != "ok":
                     ax.text(0.01, 0.05, res.status, transform=ax.transAxes, fontsize=7, color="tab:red")
             if c == 0:
-                ax.set_ylabel(_short(rs.label), fontsize=9, color=colors[rs.key], rotation=0, ha="right",
+                ax.set_ylabel(shorts[r], fontsize=9, color=colors[rs.key], rotation=0, ha="right",
                               va="center", fontweight="bold")
             if r == 0:
                 lab = sym % (j + 1)
@@ -265,7 +278,7 @@ def _draw_per_run(exp, fig, runs, colors):
 
 def _bars(ax, exp, fig, runs, colors, j):
     sym, unit, scale = _info(fig.rmse_bars)
-    vals, cols, labels = [], [], []
+    vals, cols = [], []
     for rs, res in runs:
         v = np.nan
         if res is not None and res.t.size and fig.rmse_bars in res.signals:
@@ -275,7 +288,7 @@ def _bars(ax, exp, fig, runs, colors, j):
                 v = float(np.sqrt(np.mean((res.signals[fig.rmse_bars][m, j] * scale) ** 2)))
         vals.append(v)
         cols.append(colors[rs.key])
-        labels.append(_short(rs.label))
+    labels = _short_labels(runs)
     xs = np.arange(len(vals))
     ax.bar(xs, np.nan_to_num(vals), color=cols, width=0.7)
     pos = [v for v in vals if np.isfinite(v) and v > 0]
