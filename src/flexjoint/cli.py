@@ -1,4 +1,4 @@
-"""Command line: ``flexjoint reproduce | simulate | robots | gains`` (thin: parse, validate, call).
+"""Command line: ``flexjoint reproduce | simulate | report | export | robots | gains`` (thin: parse, validate, call).
 
 Exit codes: 0 success; 1 a run failed or diverged (``simulate``); 2 bad input (one message naming
 the field and what is expected, no traceback); 130 interrupted by Ctrl-C (finished runs kept).
