@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["SIGNAL_UNITS", "INDEX_BASE", "atomic_write_text", "atomic_write_json", "RunDirWriter",
-           "SignalStream", "signal_columns", "parse_columns", "unit_of", "is_run_dir", "run_dir_state"]
+           "SignalStream", "signal_columns", "parse_columns", "read_signals", "write_table", "unit_of", "is_run_dir", "run_dir_state"]
 
 #: joint numbers in stored column names start here
 INDEX_BASE = 1
@@ -198,6 +198,19 @@ def parse_columns(tab) -> tuple[np.ndarray, dict]:
     signals = {k: np.stack([v[i] for i in sorted(v)], axis=1) for k, v in groups.items()}
     signals.update(scalars)
     return t, signals
+
+
+def read_signals(path, columns=None) -> tuple[np.ndarray, dict]:
+    """``(t, signals)`` of a stored ``signals.parquet`` (e.g. a stream just closed, before the
+    run's ``meta.json`` exists: for a post-run assessment); ``columns``: signal names or all."""
+    import pyarrow.parquet as pq
+
+    if columns is None:
+        return parse_columns(pq.read_table(path))
+    want = set(columns)
+    names = pq.read_schema(path).names
+    cols = [c for c in names if c == "t" or _COL.sub(r"\1", c) in want]
+    return parse_columns(pq.read_table(path, columns=cols))
 
 
 def write_table(path, t, signals) -> None:
