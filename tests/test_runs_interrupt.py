@@ -195,3 +195,23 @@ def test_real_sigint_at_several_moments(tmp_path):
                  if json.loads((out / "runs" / n / "meta.json").read_text()).get("status") == "ok"
                  and (out / "runs" / n / "meta.json").stat().st_mtime_ns == before[n]}
     assert set(s["reused_runs"]) == ok_before
+
+
+def test_simulate_interrupted_keeps_partial_run_and_report_reads_it(tmp_path, capsys, monkeypatch):
+    from flexjoint.sim import store
+
+    cfg = tmp_path / "run.toml"
+    cfg.write_text('robot = "miro3"\nscenario = "ideal"\nduration = 0.5\n[controller]\nname = "cascaded"\n'
+                   '[trajectory]\nname = "point_to_point"\n')
+    out = tmp_path / "o"
+    with monkeypatch.context() as m:
+        m.setattr(store.SignalStream, "write", _Once(store.SignalStream.write, 1))
+        code, text = _run(capsys, "simulate", str(cfg), "--out", str(out), "--no-progress")
+    assert code == 130 and "Traceback" not in text
+    assert "samples up to the interrupt are saved" in text and f"flexjoint report {out}" in text
+    assert f"Run again with: flexjoint simulate {cfg}" in text
+    code, text = _run(capsys, "report", str(out), "-j", "1")
+    assert code == 0, text
+    s = json.loads((out / "summary.json").read_text())
+    (c,) = s["experiments"]["runs"]["controllers"].values()
+    assert c["status"] == "interrupted" and len(c["rmse_e_theta_deg"]) == 3

@@ -501,7 +501,7 @@ def place_poles(
         try:
             designs.append(place_joint_poles(J[i], K[i], m[i], poles_per_joint[i], lam[i], kq[i]))
         except GainDesignError as exc:
-            raise GainDesignError(f"joint {i}: {exc}") from None
+            raise GainDesignError(f"joint {i + 1}: {exc}") from None
     return CascadedGains.from_joints(designs)
 
 
@@ -950,11 +950,11 @@ def pid_gains(
                 break
             if attempt == max_reductions:
                 raise GainDesignError(
-                    f"joint {i}: PID on the elastic joint unstable even at w_b = {wb:.4g} rad/s"
+                    f"joint {i + 1}: PID on the elastic joint unstable even at w_b = {wb:.4g} rad/s"
                 )
             wb *= reduction
         note = (
-            f"joint {i}: Controller 2 poles {_fmt_poles(cp)}; w_I = {wI:.4g}, w_b = {wb0:.4g} "
+            f"joint {i + 1}: Controller 2 poles {_fmt_poles(cp)}; w_I = {wI:.4g}, w_b = {wb0:.4g} "
             f"rad/s"
         )
         if wb != wb0:
