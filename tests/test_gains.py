@@ -146,7 +146,7 @@ def test_pole_placement_refuses_negative_gain():
     with pytest.raises(GainDesignError, match=r"k_T = -[0-9.e+]+ .*resonance") as exc:
         place_joint_poles(1.5, 6500.0, 1.7505625605247486, [-5] * 5)
     assert "89.7" in str(exc.value)  # sqrt(K (1/J + 1/m)) for joint 2
-    with pytest.raises(GainDesignError, match=r"joint 1: .*k_P = -"):
+    with pytest.raises(GainDesignError, match=r"joint 2: .*k_P = -"):
         g = table2_gains(K3)
         ok = joint_poles(J3[0], K3[0], M_HOME[0, 0], g.joint(0))
         place_poles(J3, K3, np.diag(M_HOME), [ok, [-50] * 5, [-50] * 5])
