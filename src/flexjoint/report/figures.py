@@ -13,6 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import matplotlib
+import matplotlib.ticker
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -235,7 +236,8 @@ def _draw_per_run(exp, fig, runs, colors):
             ax = axes[r, c]
             ax.grid(True, lw=0.3, alpha=0.6)
             ax.tick_params(labelsize=7)
-            ax.ticklabel_format(axis="y", useOffset=False)  # an offset label would collide with the row above
+            # plain tick numbers: an offset or ×10ⁿ label above the axes would collide with the row above
+            ax.yaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:.6g}"))
             if tr is None:
                 why = "no data" if res is None else f"no {panel.signal}" if panel.signal not in res.signals else "empty"
                 if res is not None and res.status != "ok":
