@@ -68,3 +68,33 @@ def test_streamed_file_equals_decimated_in_memory_run(setup, tmp_path):
     info = json.loads(tab.schema.metadata[b"flexjoint"])
     assert info["joint_index_base"] == 1
     assert info["units"]["tau[2]"] == "Nm" and info["units"]["e_q[1]"] == "rad" and info["units"]["t"] == "s"
+
+
+def test_post_run_assessment_sees_the_same_full_rate_signals_streamed_or_in_memory(setup, tmp_path, monkeypatch):
+    """The hook for the run-health assessment (flexjoint.sim.health, issue 7): a streamed run
+    (runner) gives it the same full-rate u, u_cmd as an in-memory run (simulate), and its
+    verdict becomes the saved status."""
+    import flexjoint.experiments.runner as runner
+    import flexjoint.sim.loop as loop
+    from flexjoint.experiments.spec import RunJob, RunKey, TrajectorySpec
+
+    seen = []
+
+    def fake_assess(t, u, u_cmd, u_max):
+        seen.append((np.array(t), np.array(u), np.array(u_cmd)))
+        return {"status": "saturated", "message": "fake verdict", "n": int(len(t))}
+
+    monkeypatch.setattr(runner, "_health_assess", lambda: fake_assess)
+    monkeypatch.setattr(loop, "_assess", fake_assess)
+    job = RunJob("r", RunKey("miro3", "paper", TrajectorySpec.of("periodic"), "cascaded"), 0.2, store_rate_hz=1000.0)
+    info = runner.execute_job(job, tmp_path)
+    assert info["status"] == "saturated" and info["message"] == "fake verdict"
+    back = RunResult.load(tmp_path / "r")
+    assert back.status == "saturated" and back.meta["health"]["n"] == 600
+    plant, ctrl, traj, sc, sensors, rate, u_max = runner.build_run(job)
+    res = simulate(plant, ctrl, traj, 0.2, rate_hz=rate, sensors=sensors, u_max=u_max)
+    assert res.status == "saturated"
+    (t1, u1, c1), (t2, u2, c2) = seen
+    np.testing.assert_array_equal(t1, t2)
+    np.testing.assert_array_equal(u1, u2)
+    np.testing.assert_array_equal(c1, c2)

@@ -204,6 +204,8 @@ def estimate_job(job: RunJob) -> dict:
     item = 4 if job.compact else 8
     disk = rows * (8 + (cols - 1) * item)
     chunk = min(samples, CHUNK_SAMPLES) * all_cols * 8 * 3
+    if _health_assess() is not None:  # u and u_cmd at the control rate, and the assessment's copies
+        chunk += samples * len(HEALTH_SIGNALS) * n * 8 * 3
     report = rows * (8 + (cols - 1) * item) + rows * n * 8 * 4
     return {"samples": samples, "stored_rows": rows, "stored_columns": cols, "disk_bytes": disk,
             "memory_bytes": int(max(chunk, report) + 3e8), "rate_hz": rate, "stored_rate_hz": rate / stride}
@@ -273,6 +275,19 @@ def start_offset(job: RunJob) -> tuple[float, int]:
     return float(d[j]), j
 
 
+#: signals a health assessment reads at the full control rate (kept in memory while streaming)
+HEALTH_SIGNALS = ("u", "u_cmd")
+
+
+def _health_assess():
+    """``flexjoint.sim.health.assess`` when that module exists (issue 7), else None."""
+    try:
+        from ..sim.health import assess
+    except ImportError:
+        return None
+    return assess
+
+
 def _job_meta(job: RunJob) -> dict:
     k = job.key
     return {
@@ -308,7 +323,7 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
         ``run_id, status, message, path, wall_time_s``.
     """
     from ..sim import RunResult
-    from ..sim.store import RunDirWriter, SignalStream
+    from ..sim.store import RunDirWriter, SignalStream, Tap, tee
 
     d = Path(runs_dir) / job.run_id
     t0 = time.perf_counter()
@@ -333,13 +348,24 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
         stream = SignalStream(w.tmp / "signals.parquet", stride=stride,
                               drop=DROP_SIGNALS + (COMPACT_DROP if job.compact else ()),
                               dtype=np.float32 if job.compact else None)
+        assess = _health_assess()
+        tap = Tap(HEALTH_SIGNALS) if assess is not None else None
         res = simulate(plant, ctrl, traj, job.duration, rate_hz=rate, sensors=sensors, u_max=u_max,
-                       progress=cb, meta={**_job_meta(job), "scenario": sc.describe()}, sink=stream)
+                       progress=cb, meta={**_job_meta(job), "scenario": sc.describe()},
+                       sink=stream if tap is None else tee(stream, tap))
         stream.close()
         meta = dict(res.meta)
         meta.pop("streamed", None)
         meta.update(_store_meta(stride, rate, job.compact, int(res.meta["samples"])))
-        RunResult(np.zeros(0), {}, meta=meta, status=res.status, message=res.message).save_meta(w.tmp)
+        status, message = res.status, res.message
+        if tap is not None and status == "ok":  # the same assessment as an in-memory run
+            tt, hs = tap.result()
+            h = assess(tt, hs["u"], hs["u_cmd"], u_max)
+            meta["health"] = h
+            if h["status"] != "ok":
+                status, message = h["status"], h["message"]
+        res = RunResult(np.zeros(0), {}, meta=meta, status=status, message=message)
+        res.save_meta(w.tmp)
         w.commit()
     except BaseException:
         w.abort()

@@ -340,7 +340,20 @@ def simulate(
         info["streamed"] = True
         return RunResult(t=np.zeros(0), signals={}, meta=info, status=status, message=message)
     tt, signals = collect.result()
+    if status == "ok" and _assess is not None:
+        # run health (flexjoint.sim.health, when present): a completed run that saturates or
+        # oscillates says so. A streamed run is assessed by its caller (see runner.execute_job).
+        h = _assess(tt, signals["u"], signals["u_cmd"], u_max)
+        info["health"] = h
+        if h["status"] != "ok":
+            status, message = h["status"], h["message"]
     return RunResult(t=tt, signals=signals, meta=info, status=status, message=message)
+
+
+try:  # the run-health assessment of issue 7 (absent on branches without it)
+    from .health import assess as _assess
+except ImportError:  # pragma: no cover - depends on the branch
+    _assess = None
 
 
 #: samples per chunk of the loop (memory of a run ≈ this × ~(40 + internals) × n × 8 bytes)

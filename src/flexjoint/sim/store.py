@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["SIGNAL_UNITS", "INDEX_BASE", "atomic_write_text", "atomic_write_json", "RunDirWriter",
-           "SignalStream", "signal_columns", "parse_columns", "read_signals", "write_table", "unit_of", "is_run_dir", "run_dir_state"]
+           "SignalStream", "signal_columns", "parse_columns", "read_signals", "write_table", "Tap", "tee", "unit_of", "is_run_dir", "run_dir_state"]
 
 #: joint numbers in stored column names start here
 INDEX_BASE = 1
@@ -293,3 +293,35 @@ class SignalStream:
         elif not self.path.exists():
             write_table(self.path, np.zeros(0), {})
         return self.rows
+
+
+class Tap:
+    """A ``simulate`` sink keeping some signals at the full control rate (e.g. ``u`` and
+    ``u_cmd`` for a post-run health assessment) while another sink streams the rest; memory
+    ``len(names) × n × 8`` bytes per sample. Skips samples already received."""
+
+    def __init__(self, names):
+        self.names = tuple(names)
+        self.t, self.parts, self.next_k = [], [], 0
+
+    def __call__(self, k0: int, t, signals: dict) -> None:
+        skip = max(0, self.next_k - int(k0))
+        if skip >= len(t):
+            return
+        self.t.append(np.asarray(t)[skip:])
+        self.parts.append({k: np.asarray(signals[k])[skip:] for k in self.names if k in signals})
+        self.next_k = int(k0) + len(t)
+
+    def result(self) -> tuple[np.ndarray, dict]:
+        """``(t, {name: array})`` of every sample received."""
+        if not self.parts:
+            return np.zeros(0), {}
+        return np.concatenate(self.t), {k: np.concatenate([p[k] for p in self.parts]) for k in self.parts[0]}
+
+
+def tee(*sinks):
+    """One ``simulate`` sink that gives every chunk to each of ``sinks`` in turn."""
+    def sink(k0, t, signals):
+        for s in sinks:
+            s(k0, t, signals)
+    return sink
