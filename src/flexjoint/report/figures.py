@@ -45,6 +45,11 @@ MAX_POINTS = 4000
 _CTRL_COLORS = {"pid": "tab:blue", "cascaded": "tab:green", "adaptive": "tab:red"}
 
 
+def _label(sym: str, j: int) -> str:
+    """Axis label of joint index j (0-based) numbered from 1; scalar signals have no number."""
+    return sym % (j + 1) if "%d" in sym else sym
+
+
 def _info(sig):
     return SIGNAL_INFO.get(sig, (sig + " %d", "", 1.0))
 
@@ -260,7 +265,7 @@ def _draw_per_run(exp, fig, runs, colors):
                 ax.set_ylabel(shorts[r], fontsize=9, color=colors[rs.key], rotation=0, ha="right",
                               va="center", fontweight="bold")
             if r == 0:
-                lab = sym % (j + 1)
+                lab = _label(sym, j)
                 ax.set_title(f"{lab} [{unit}]" if unit else lab, fontsize=9)
             if r < nr - 1:
                 ax.tick_params(labelbottom=False)
@@ -305,7 +310,7 @@ def _bars(ax, exp, fig, runs, colors, j):
         ax.text(x, y, "n/a" if np.isnan(v) else f"{v:.2g}", ha="center", va="bottom", fontsize=6.5)
     ax.set_xticks(xs, labels, fontsize=7.5)
     ax.tick_params(axis="y", labelsize=7)
-    ax.set_title(f"RMSE {sym % (j + 1)} [{unit}]", fontsize=8.5)
+    ax.set_title(f"RMSE {_label(sym, j)} [{unit}]", fontsize=8.5)
     ax.grid(True, axis="y", lw=0.3, alpha=0.6)
 
 
@@ -338,7 +343,7 @@ def _draw_overlay(exp, fig, runs, colors):
                 if yy.size and np.all(np.isfinite(yy)):
                     ranges.append((_short(rs.label), float(np.min(yy)), float(np.max(yy))))
             _clip_outlier(ax, ranges)
-            lab = sym % (j + 1)
+            lab = _label(sym, j)
             ax.set_ylabel(f"{lab} [{unit}]" if unit else lab)
             ax.grid(True, lw=0.3, alpha=0.6)
             if r == len(panel.joints) - 1:
