@@ -1,0 +1,78 @@
+"""Figures show their comparison: one row per run for 3+ runs, an off-scale run on its own marked
+scale, titles from the plotted signals, consistent windows, joints numbered from 1."""
+
+import numpy as np
+import pytest
+
+import flexjoint.report.figures as F
+from flexjoint.experiments.paper import get_experiments
+from flexjoint.experiments.spec import Experiment, FigureSpec, Panel, RunSpec, TrajectorySpec
+from flexjoint.sim import RunResult
+
+
+def _runs(amps):
+    t = np.arange(2000) * 1e-3
+    out = []
+    for i, a in enumerate(amps):
+        x = np.stack([a * np.sin(7 * t + k) for k in range(3)], axis=1)
+        out.append((RunSpec.of(f"k{i}", f"C{i + 1} ctrl", "pid"), RunResult(t, {"e_q": x, "tau": x})))
+    return out
+
+
+def _exp(runs):
+    return Experiment("figX", "Something: else", TrajectorySpec("periodic"), 2.0, tuple(r for r, _ in runs),
+                      (0.5, 2.0), ())
+
+
+@pytest.fixture
+def captured(monkeypatch):
+    figs = []
+    monkeypatch.setattr(F, "_savefig_atomic", lambda f, p, **kw: figs.append(f))
+    monkeypatch.setattr(F.plt, "close", lambda f: None)
+    return figs
+
+
+def test_three_runs_get_one_row_each_and_off_scale_run_its_own_scale(captured, tmp_path):
+    runs = _runs([1.0, 1.2, 100.0, 0.9])
+    fs = FigureSpec("e_q", (Panel("e_q", (0, 1, 2)),), rmse_bars="e_q")
+    F.draw_figure(_exp(runs), fs, runs, tmp_path, title_suffix="scenario paper")
+    f = captured[0]
+    ts = [a for a in f.axes if a.get_xlabel() == "time [s]" or not a.get_title().startswith("RMSE")]
+    grid = [a for a in ts if not a.get_title().startswith("RMSE")]
+    assert len(grid) == 4 * 3  # a row per run, a column per joint
+    assert len([a for a in f.axes if a.get_title().startswith("RMSE")]) == 3
+    col0 = grid[:4]  # first column (axes created column by column)
+    marked = [any("own scale" in t.get_text() for t in a.texts) for a in col0]
+    assert marked == [False, False, True, False]
+    lims = {a.get_ylim() for i, a in enumerate(col0) if i != 2}
+    assert len(lims) == 1  # the others share one y axis
+    assert col0[2].get_ylim()[1] > 5000 and list(lims)[0][1] < 100  # degrees
+    assert grid[0].get_title() == "$e_{q 1}$ [deg]" and grid[8].get_title() == "$e_{q 3}$ [deg]"
+    title = f._suptitle.get_text()
+    assert title.startswith("figX: Link-side tracking error") and "RMSE of $e_q$ over 0.5–2 s" in title
+    assert title.count("scenario paper") == 1
+
+
+def test_two_runs_are_overlaid(captured, tmp_path):
+    runs = _runs([1.0, 2.0])
+    fs = FigureSpec("tau", (Panel("tau", (0,)),))
+    F.draw_figure(_exp(runs), fs, runs, tmp_path)
+    (ax,) = [a for a in captured[0].axes if a.get_visible()]
+    assert len(ax.lines) == 2 and ax.get_ylabel() == r"$\tau_{1}$ [Nm]"
+    assert captured[0]._suptitle.get_text().startswith("figX: Link torque")
+
+
+def test_paper_figures_are_consistent():
+    for e in get_experiments(None):
+        for fs in e.figures:
+            assert len({p.window for p in fs.panels}) == 1, (e.id, fs.name)  # one window per figure
+            title = F.figure_title(e, fs, "scenario paper")
+            sigs = {p.signal for p in fs.panels}
+            if sigs == {"e_q"}:
+                assert "Link-side" in title and "Motor-side" not in title, (e.id, fs.name)
+            if sigs == {"e_theta"}:
+                assert "Motor-side" in title and "Link-side" not in title
+            if "tau" in sigs and "e_theta" not in sigs:
+                assert "torque" in title
+    fig10 = get_experiments(["fig10"])[0]
+    assert all(p.joints == (1, 2) for fs in fig10.figures for p in fs.panels)  # joint 1 does not move
