@@ -211,3 +211,19 @@ def test_place_joint_poles_importable():
     wr = np.sqrt(10000.0 * (1 / 0.5 + 1 / 1.0))
     d = place_joint_poles(0.5, 10000.0, 1.0, [wr * z for z in (-0.01, -0.1, -0.3, -1.6 + 0.32j, -1.6 - 0.32j)])
     assert d is not None
+
+
+def test_help_texts_match_the_code(capsys, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "200")
+    from flexjoint.control import base
+
+    code, out = _run(capsys, "gains", "--help")
+    assert code == 0
+    # the default pole pattern described is the one default_cascaded_gains searches
+    assert "w_r*(-0.05b, -b, -cb, -d(1±0.2j))" in out and "1.25 margin" in out
+    assert "−0.05 b, −b, −c b, −d(1 ± 0.2j)" in base.default_cascaded_gains.__doc__
+    assert "poles [rad/s]" in out  # units are not swallowed as markup
+    code, out = _run(capsys, "simulate", "--help")
+    assert "--seed" in out and "--duration" in out and "duration [s]" in out and "--scenario" in out
+    code, out = _run(capsys, "reproduce", "--help")
+    assert "--fresh" in out and "reused" in out

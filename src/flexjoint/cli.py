@@ -256,7 +256,7 @@ def simulate(
     out: Optional[Path] = typer.Option(None, "--out", help="Output directory (default: runs/<config name>)."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar."),
     seed: Optional[int] = typer.Option(None, "--seed", help="Override sensors.seed (the noise seed)."),
-    duration: Optional[float] = typer.Option(None, "--duration", help="Override duration [s] (> 0)."),
+    duration: Optional[float] = typer.Option(None, "--duration", help="Override duration \\[s] (> 0)."),
     scenario: Optional[str] = typer.Option(None, "--scenario", help="Override scenario (paper or ideal)."),
 ):
     """Simulate one run from a TOML configuration; write its signals, figures, summary.json, report.html.
@@ -382,7 +382,7 @@ def _parse_poles(specs: List[str], n: int):
 def gains(
     robot: str = typer.Option("miro3", "--robot", help="Shipped robot name or robot .toml path."),
     poles: Optional[List[str]] = typer.Option(None, "--poles", help=(
-        "5 comma-separated closed-loop poles [rad/s] for pole placement, e.g. '-10,-60,-150,-300+80j,-300-80j'; "
+        "5 comma-separated closed-loop poles \\[rad/s] for pole placement, e.g. '-10,-60,-150,-300+80j,-300-80j'; "
         "once for all joints or repeated once per joint. Default: the robot file's gains (miro3: Table II) or, "
         "without any, per joint the first pattern w_r*(-0.05b, -b, -cb, -d(1±0.2j)), w_r = sqrt(K(1/J+1/m)), "
         "of a deterministic search over b, d, c giving positive gains and condition (25) with a 1.25 margin "
@@ -466,7 +466,8 @@ def export(
     fmt: str = typer.Option("csv", "--format", "-f", help="csv | mat | parquet"),
     out: Optional[Path] = typer.Option(None, "--out", help="Output file (default: RUN_DIR/<run>.<format>)."),
 ):
-    """Export a saved run's signals (t, name[joint] 1-based, SI units) to CSV, MATLAB .mat or Parquet."""
+    """Export a saved run's signals (t and one column per signal and joint, joints numbered from 1, SI units)
+    to CSV, MATLAB .mat or Parquet."""
     from .export import ExportError, export_run
 
     try:
