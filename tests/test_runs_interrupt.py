@@ -178,7 +178,12 @@ def test_real_sigint_at_several_moments(tmp_path):
         time.sleep(max(0.5, frac * total))  # (not in the first 0.2 s of interpreter start-up, see README)
         p.send_signal(signal.SIGINT)
         so, se = p.communicate(timeout=300)
-        assert p.returncode in (0, 130), se
+        if p.returncode == -signal.SIGINT:
+            # the signal came after the command had finished (during the interpreter's own
+            # shutdown, where Python restores the default SIGINT action): everything was written
+            assert "Wrote" in so and (out / "report.html").exists(), (frac, so, se)
+        else:
+            assert p.returncode in (0, 130), (frac, so, se)
         assert "Traceback" not in so + se, se
         if p.returncode == 130:
             assert "Interrupted" in se
@@ -215,3 +220,19 @@ def test_simulate_interrupted_keeps_partial_run_and_report_reads_it(tmp_path, ca
     s = json.loads((out / "summary.json").read_text())
     (c,) = s["experiments"]["runs"]["controllers"].values()
     assert c["status"] == "interrupted" and len(c["rmse_e_theta_deg"]) == 3
+
+
+def test_ctrl_c_swallowed_by_a_c_callback_is_raised_at_the_next_progress_update(monkeypatch):
+    """Python drops a KeyboardInterrupt raised inside a C callback (numba compiling) with an
+    "Exception ignored" traceback; the hook keeps it and the runner raises it later."""
+    import types
+
+    import flexjoint.experiments.runner as runner
+
+    monkeypatch.setattr(sys, "unraisablehook", sys.unraisablehook)
+    runner.install_interrupt_hook()
+    sys.unraisablehook(types.SimpleNamespace(exc_type=KeyboardInterrupt, exc_value=KeyboardInterrupt(),
+                                             exc_traceback=None, err_msg=None, object=None))
+    with pytest.raises(KeyboardInterrupt):
+        runner.check_interrupt()
+    runner.check_interrupt()  # raised once only

@@ -3,9 +3,12 @@
 import sys
 
 try:
-    from .cli import main
+    from .cli import _exit_interrupted, main
 except KeyboardInterrupt:  # Ctrl-C while the command is still loading
     print("Interrupted while starting; nothing was written.", file=sys.stderr)
     sys.exit(130)
 
-sys.exit(main())
+code = main(sys.argv[1:])
+if code == 130:
+    _exit_interrupted()
+sys.exit(code)

@@ -46,6 +46,9 @@ def _ctrl_c(fn):
 
     @functools.wraps(fn)
     def wrapper(*a, **kw):
+        from .experiments.runner import install_interrupt_hook
+
+        install_interrupt_hook()
         try:
             return fn(*a, **kw)
         except KeyboardInterrupt:
@@ -485,8 +488,25 @@ def main(argv=None) -> int:
         code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
         if argv is not None:
             return code
+        if code == 130:
+            _exit_interrupted()
         raise
     return 0
+
+
+def _exit_interrupted():  # pragma: no cover - exercised by the real-SIGINT test in a subprocess
+    """Exit with 130 after a Ctrl-C that was handled (message printed, files consistent).
+    CPython may otherwise turn the exit into a kill by SIGINT (status -2) when the interrupt
+    first surfaced inside a nested interpreter call; everything is already written and
+    flushed, so skip the interpreter's shutdown."""
+    import os
+
+    for f in (sys.stdout, sys.stderr):
+        try:
+            f.flush()
+        except Exception:  # noqa: BLE001
+            pass
+    os._exit(130)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -41,6 +41,36 @@ DROP_SIGNALS = ("ddq_d", "d3q_d", "d4q_d", "n_sub", "u_cmd", "theta_m", "tau_m",
 COMPACT_DROP = ("dq", "dtheta", "dq_d", "dtheta_d", "s_theta", "s_q")
 
 
+_DEFERRED = [False]
+
+
+def install_interrupt_hook() -> None:
+    """Keep a Ctrl-C that Python would otherwise drop with an "Exception ignored ... Traceback"
+    (a KeyboardInterrupt raised inside a C callback, e.g. while numba compiles or writes its
+    cache): remember it and raise it at the next progress update (:func:`check_interrupt`)."""
+    import sys
+
+    prev = sys.unraisablehook
+    if getattr(prev, "_flexjoint", False):
+        return
+
+    def hook(u):
+        if u.exc_type is not None and issubclass(u.exc_type, KeyboardInterrupt):
+            _DEFERRED[0] = True
+            return
+        prev(u)
+
+    hook._flexjoint = True
+    sys.unraisablehook = hook
+
+
+def check_interrupt() -> None:
+    """Raise a Ctrl-C remembered by :func:`install_interrupt_hook`."""
+    if _DEFERRED[0]:
+        _DEFERRED[0] = False
+        raise KeyboardInterrupt
+
+
 class ReportInterrupted(Exception):
     """Ctrl-C while the report of saved runs was built (every run is saved)."""
 
@@ -482,6 +512,7 @@ def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, co
                  for j in jobs}
 
         def upd(run_id, k, N):
+            check_interrupt()
             prog.update(tasks[run_id], completed=1000 * k / max(N, 1))
 
         def done(info):
@@ -496,6 +527,7 @@ def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, co
         elif workers <= 1 or len(jobs) <= 1:
             try:
                 for j in jobs:
+                    check_interrupt()
                     done(execute_job(j, runs_dir, upd))
             except KeyboardInterrupt:
                 raise _interrupted() from None
@@ -509,6 +541,7 @@ def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, co
             try:
                 pending = {ex.submit(_worker, j, str(runs_dir)): j for j in _spread_controllers(jobs)}
                 while pending:
+                    check_interrupt()
                     fin, _ = wait(pending, timeout=0.1, return_when=FIRST_COMPLETED)
                     _drain(queue, upd)
                     for f in fin:
