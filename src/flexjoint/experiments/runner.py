@@ -213,7 +213,8 @@ def estimate_job(job: RunJob) -> dict:
     -------
     dict
         ``samples`` (control samples), ``stored_rows``, ``stored_columns``, ``disk_bytes`` (the
-        stored Parquet file, uncompressed upper bound), ``memory_bytes`` (peak: the chunk
+        stored Parquet file: raw values + 10 %; measured 1e3/1e4 s runs: 468 MB / 4.7 GB for
+        484 MB / 4.84 GB estimated), ``memory_bytes`` (peak: the chunk
         buffers of the loop, or loading the stored signals for the report, whichever is larger,
         plus ~0.3 GB for the libraries).
     """
@@ -232,7 +233,7 @@ def estimate_job(job: RunJob) -> dict:
     cols = 1 + sum(w for s, w in names.items() if s not in drop)
     all_cols = 1 + sum(names.values())
     item = 4 if job.compact else 8
-    disk = rows * (8 + (cols - 1) * item)
+    disk = int(rows * (8 + (cols - 1) * item) * 1.1)  # +10 %: Parquet pages/metadata (noisy floats hardly compress)
     chunk = min(samples, CHUNK_SAMPLES) * all_cols * 8 * 3
     if _health_assess() is not None:  # u and u_cmd at the control rate, and the assessment's copies
         chunk += samples * len(HEALTH_SIGNALS) * n * 8 * 3
