@@ -20,33 +20,67 @@ import numpy as np
 
 from ..experiments.metrics import run_metrics
 from ..experiments.paper_numbers import NOT_LEGIBLE, PAPER
+from ..sim.store import atomic_write_text
 from .findings import C3_CHANGES, evaluate_findings, learned_payload
 
-__all__ = ["load_runs", "summarise", "build_report", "software_versions"]
+__all__ = ["load_runs", "run_state", "summarise", "build_report", "software_versions"]
 
 
-def load_runs(runs_dir, run_ids) -> dict:
-    """``{run_id: RunResult or None}`` (None: no signals saved, e.g. a run that failed to build)."""
+#: signals the report always loads (metrics and findings); the figures' signals are added
+REPORT_SIGNALS = ("e_theta", "e_q", "tau", "u", "Phi0_hat", "Phi1_hat", "Phi2_hat")
+
+
+def report_columns(experiments) -> tuple[str, ...]:
+    """The signals the report of ``experiments`` reads (the others stay on disk: less memory)."""
+    cols = dict.fromkeys(REPORT_SIGNALS)
+    for exp in experiments:
+        for fs in exp.figures:
+            cols.update(dict.fromkeys(p.signal for p in fs.panels))
+            if fs.rmse_bars:
+                cols[fs.rmse_bars] = None
+    return tuple(cols)
+
+
+def load_runs(runs_dir, run_ids, columns=None) -> dict:
+    """``{run_id: RunResult or None}`` (None: no readable signals, e.g. a run that failed to build,
+    was never run, or is incomplete; :func:`run_state` says why). Never raises for a bad run.
+    ``columns``: only these signals (default all)."""
     from ..sim import RunResult
+    from ..sim.store import run_dir_state
 
     out = {}
     for rid in dict.fromkeys(run_ids):
         d = Path(runs_dir) / rid
-        if (d / "signals.parquet").exists():
-            out[rid] = RunResult.load(d)
-        else:
-            out[rid] = None
+        out[rid] = None
+        if run_dir_state(d)[0] == "complete" and (d / "signals.parquet").exists():
+            try:
+                out[rid] = RunResult.load(d, columns=columns)
+            except (OSError, ValueError):
+                out[rid] = None
     return out
+
+
+def run_state(runs_dir, rid) -> tuple[str, str]:
+    """``(state, reason)`` of a saved run (see :func:`flexjoint.sim.store.run_dir_state`)."""
+    from ..sim.store import run_dir_state
+
+    return run_dir_state(Path(runs_dir) / rid)
 
 
 def _run_status(runs_dir, rid, res):
     if res is not None:
         return res.status, res.message
+    state, why = run_state(runs_dir, rid)
+    if state == "absent":
+        return "missing", f"no saved result in {Path(runs_dir) / rid}"
+    if state == "incomplete":
+        return "incomplete", why
     meta = Path(runs_dir) / rid / "meta.json"
-    if meta.exists():
+    try:
         m = json.loads(meta.read_text())
-        return m.get("status", "error"), m.get("message", "")
-    return "missing", f"no saved result in {Path(runs_dir) / rid}"
+    except (OSError, ValueError):
+        return "incomplete", f"{meta} is unreadable"
+    return str(m.get("status", "error")), str(m.get("message", ""))
 
 
 def summarise(experiments, mapping, runs, runs_dir, scenario: str) -> dict:
@@ -98,7 +132,7 @@ def _draw_one(exp, fs, mapping_e, runs_dir, fig_dir, scenario, runs=None):
     from .figures import draw_figure
 
     if runs is None:
-        runs = load_runs(runs_dir, mapping_e.values())
+        runs = load_runs(runs_dir, mapping_e.values(), columns=report_columns([exp]))
     rr = [(rs, runs.get(mapping_e[rs.key])) for rs in exp.runs]
     return draw_figure(exp, fs, rr, fig_dir, title_suffix=f"scenario {scenario}")
 
@@ -116,15 +150,32 @@ def draw_figures(experiments, mapping, runs, runs_dir, fig_dir, scenario, *, wor
 
     # biggest figures first (most panels x runs) for load balance
     tasks.sort(key=lambda x: -len(x[0].runs) * sum(len(p.joints) for p in x[1].panels) * x[0].duration)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
+    ex = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_ignore_sigint)
+    try:
         futs = [(exp, ex.submit(_draw_one, exp, fs, mapping[exp.id], str(runs_dir), str(fig_dir), scenario))
                 for exp, fs in tasks]
         for exp, f in futs:
             figs[exp.id].extend(f.result())
+        ex.shutdown(wait=True)
+    except KeyboardInterrupt:  # stop our own drawing processes, then let the caller report
+        procs = list(getattr(ex, "_processes", {}).values())
+        ex.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            if p.is_alive():
+                p.terminate()
+        for p in procs:
+            p.join(timeout=2)
+        raise
     order = {(exp.id, fs.name): i for i, (exp, fs) in enumerate((e, f) for e in experiments for f in e.figures)}
     for k in figs:
         figs[k].sort(key=lambda p: (order.get((k, p.stem[len(k) + 1:]), 0), p.suffix))
     return figs
+
+
+def _ignore_sigint():
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
 
 
 def _embed(path: Path) -> str:
@@ -161,12 +212,13 @@ def _rmse_table(exp_id, e, sig, paper_col):
         pp = ""
         if paper_col:
             pv = PAPER.get(exp_id, {}).get("rmse_e_theta_deg", {}).get(k, "—") if sig == "e_theta" else "—"
-            pp = f"<td>{_e(NOT_LEGIBLE if pv is None else pv)}</td>"
+            pp = (f"<td title='{_e(NOT_LEGIBLE)}'>n/l</td>" if pv is None else f"<td>{_e(pv)}</td>")
         rows.append(f"<tr><td>{_e(c['label'])}</td>{cells}{pp}<td{stc}>{_e(st)}</td></tr>")
     ph = "<th>paper</th>" if paper_col else ""
     sym = "e_θ" if sig == "e_theta" else "e_q"
+    note = f"<tr><td colspan='{n + 3}'><small>paper n/l: {_e(NOT_LEGIBLE)}</small></td></tr>" if paper_col else ""
     return (f"<table><caption>{exp_id}: RMSE of {sym} [deg] over {e['window_s'][0]:g}–{e['window_s'][1]:g} s</caption>"
-            f"<tr><th>run</th>{head}{ph}<th>status</th></tr>{''.join(rows)}</table>")
+            f"<tr><th>run</th>{head}{ph}<th>status</th></tr>{''.join(rows)}{note}</table>")
 
 
 def _scenario_html(scenario: str, robot: str = "miro3") -> str:
@@ -224,9 +276,13 @@ def _gains_html(runs, robot: str = "miro3") -> str:
     return "".join(parts) or "<p>No controller description saved.</p>"
 
 
-_CSS = """body{font-family:system-ui,sans-serif;max-width:1150px;margin:1em auto;padding:0 1em;color:#222}
+_CSS = """body{font-family:system-ui,sans-serif;max-width:1640px;margin:1em auto;padding:0 1em;color:#222}
 table{border-collapse:collapse;margin:.6em 0}td,th{border:1px solid #bbb;padding:2px 8px;font-size:90%}
 caption{text-align:left;font-weight:600;padding:3px 0}img{max-width:100%;border:1px solid #eee}
+.row{display:flex;flex-wrap:wrap;gap:1.2em;align-items:flex-start;margin:.8em 0}
+.row .fig{flex:1 1 900px;margin:0;min-width:0}.row .tab{flex:0 1 420px;min-width:0;overflow-x:auto}
+figcaption{font-size:80%;color:#555}details{margin:.5em 0}summary{cursor:pointer;font-weight:600}
+table.findings td{vertical-align:top}.toc{font-size:95%}
 .bad{color:#b00;font-weight:600}.yes{color:#070;font-weight:600}.no{color:#b00;font-weight:600}
 pre{white-space:pre-wrap;font-size:80%;background:#f6f6f6;padding:6px}code{font-size:85%}"""
 
@@ -234,7 +290,7 @@ pre{white-space:pre-wrap;font-size:80%;background:#f6f6f6;padding:6px}code{font-
 def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: float | None = None,
                  t_start: float | None = None, title: str = "flexjoint — reproduction of the paper's Sec. V",
                  findings: bool = True, robot: str = "miro3", workers: int = 1,
-                 total_wall_time_s: float | None = None) -> dict:
+                 total_wall_time_s: float | None = None, runs_dir=None) -> dict:
     """Write ``figures/``, ``summary.json`` and ``report.html`` under ``out_dir``.
 
     Parameters
@@ -253,6 +309,8 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
         Evaluate the paper's findings (reproduction only).
     workers : int
         Processes drawing the figures (each loads the saved runs it needs).
+    runs_dir : path, optional
+        Where the runs are (default ``out_dir/runs``).
 
     Returns
     -------
@@ -260,10 +318,10 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
         The summary written to ``summary.json``.
     """
     out = Path(out_dir)
-    runs_dir = out / "runs"
+    runs_dir = Path(runs_dir) if runs_dir is not None else out / "runs"
     fig_dir = out / "figures"
     ids = [rid for m in mapping.values() for rid in m.values()]
-    runs = load_runs(runs_dir, ids)
+    runs = load_runs(runs_dir, ids, columns=report_columns(experiments))
     summary = summarise(experiments, mapping, runs, runs_dir, scenario)
     figs = draw_figures(experiments, mapping, runs, runs_dir, fig_dir, scenario, workers=workers)
     summary["findings"] = evaluate_findings(summary) if findings else []
@@ -277,62 +335,81 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
         summary["wall_time_s"] = total_wall_time_s
         summary["report_rebuilt_from_saved_runs"] = True
     summary["figures"] = {k: [str(p.relative_to(out)) for p in v] for k, v in figs.items()}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
-    (out / "report.html").write_text(_html(summary, experiments, figs, runs, scenario, title, robot))
+    summary["saved_runs"] = sum(1 for r in runs.values() if r is not None)
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=str))
+    atomic_write_text(out / "report.html", _html(summary, experiments, figs, runs, scenario, title, robot))
     return summary
 
 
+def _fig_table(exp, e, png: Path) -> str:
+    """The table that belongs beside a figure: the RMSE of the signal it plots (e_θ or e_q),
+    else the RMSE of e_θ (the experiment's headline number)."""
+    name = png.stem[len(exp.id) + 1:]
+    fs = next((f for f in exp.figures if f.name == name), None)
+    sig = "e_theta"
+    if fs is not None:
+        sigs = [p.signal for p in fs.panels] + ([fs.rmse_bars] if fs.rmse_bars else [])
+        if "e_q" in sigs and "e_theta" not in sigs:
+            sig = "e_q"
+    return _rmse_table(exp.id, e, sig, exp.id in ("fig8", "fig10") and sig == "e_theta")
+
+
 def _html(summary, experiments, figs, runs, scenario, title, robot) -> str:
-    parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{_e(title)}</title><style>{_CSS}</style>"
-             f"</head><body><h1>{_e(title)}</h1>"
+    """Findings first; then per experiment its figures, each with its table beside it; the long
+    tables (further numbers, scenario, gains, runs, software) folded in ``<details>``."""
+    parts = [f"<!doctype html><html lang='en'><head><meta charset='utf-8'><title>{_e(title)}</title>"
+             f"<style>{_CSS}</style></head><body><h1>{_e(title)}</h1>"
              f"<p>Scenario <b>{_e(scenario)}</b>. Wall time {_num(summary.get('wall_time_s'), '{:.1f}')} s "
              f"(simulations {_num(summary.get('simulation_wall_time_s'), '{:.1f}')} s). Generated "
-             f"{_e(time.strftime('%Y-%m-%d %H:%M:%S'))}. All numbers below are computed from the saved "
+             f"{_e(time.strftime('%Y-%m-%d %H:%M:%S'))}. All numbers are computed from the saved "
              "signals in <code>runs/</code> (stored at the rate given in each run's meta.json), the same data "
-             "as the figures.</p>"]
+             "as the figures. e_θ is the motor-side error the paper plots (for C3 relative to its model-based "
+             "θ̂_d); e_q = q_d − q is the link-side error a user of the robot sees.</p>"]
     if summary.get("findings"):
         rows = "".join(
             f"<tr><td>{_e(f['claim'])}</td><td class='{'yes' if f['holds'] else 'no'}'>"
             f"{'holds' if f['holds'] else ('does not hold' if f['holds'] is False else 'not evaluated')}</td>"
             f"<td>{_e(f['evidence'])}</td></tr>" for f in summary["findings"])
-        parts.append(f"<h2>The paper's findings in simulation</h2><table><tr><th>claim</th><th>result</th>"
-                     f"<th>evidence</th></tr>{rows}</table>")
+        parts.append(f"<h2 id='findings'>The paper's findings in simulation</h2><table class='findings'><tr>"
+                     f"<th>claim</th><th>result</th><th>evidence</th></tr>{rows}</table>")
     parts.append(_c3_html(summary))
-    bad = {rid: r for rid, r in summary["runs"].items() if r["status"] != "ok"}
-    if bad:
-        parts.append("<h2>Runs that did not complete</h2><ul>" + "".join(
-            f"<li><code>{_e(rid)}</code>: <span class='bad'>{_e(r['status'])}</span> — {_e(r['message'])}</li>"
-            for rid, r in bad.items()) + "</ul>")
-    parts.append("<h2>Tracking accuracy (RMSE)</h2><p>e_θ is the motor-side error the paper plots (for C3 "
-                 "relative to its model-based θ̂_d); e_q = q_d − q is the link-side error a user of the robot "
-                 "sees. Paper column: the paper gives numbers only where quoted; its bar heights are not "
-                 "legible in the text.</p>")
+    for title, sel in (("Runs that completed but are not fine (run health)", ("saturated", "oscillating")),
+                       ("Runs that did not complete", None)):
+        bad = {rid: r for rid, r in summary["runs"].items() if r["status"] != "ok"
+               and ((r["status"] in sel) if sel else r["status"] not in ("saturated", "oscillating"))}
+        if bad:
+            parts.append(f"<h2>{title}</h2><ul>" + "".join(
+                f"<li><code>{_e(rid)}</code>: <span class='bad'>{_e(r['status'])}</span> — {_e(r['message'])}</li>"
+                for rid, r in bad.items()) + "</ul>")
+    if len(experiments) > 1:
+        parts.append("<p class='toc'>Experiments: " + " · ".join(
+            f"<a href='#{_e(x.id)}'>{_e(x.id)}</a>" for x in experiments) + "</p>")
     for exp in experiments:
         e = summary["experiments"][exp.id]
-        pc = exp.id in ("fig8", "fig10")
-        parts.append(_rmse_table(exp.id, e, "e_theta", pc) + _rmse_table(exp.id, e, "e_q", False))
-    parts.append("<h2>Experiments</h2>")
-    for exp in experiments:
-        e = summary["experiments"][exp.id]
-        parts.append(f"<h3 id='{exp.id}'>{_e(exp.id)}: {_e(exp.title)}</h3><p>{_e(exp.description)} "
+        parts.append(f"<h2 id='{_e(exp.id)}'>{_e(exp.id)}: {_e(exp.title)}</h2><p>{_e(exp.description)} "
                      f"Trajectory <code>{_e(exp.trajectory.name)}</code>, {exp.duration:g} s, metric window "
                      f"{exp.window[0]:g}–{exp.window[1]:g} s.</p>")
         q = PAPER.get(exp.id, {}).get("quote")
         if q:
             parts.append(f"<blockquote>Paper: “{_e(q)}”</blockquote>")
+        for k, p in enumerate(x for x in figs.get(exp.id, []) if x.suffix == ".png"):
+            parts.append(f"<div class='row'><figure class='fig'>{_embed(p)}<figcaption>{_e(p.name)} (also .svg)"
+                         f"{' — key figure' if k == 0 else ''}</figcaption></figure>"
+                         f"<div class='tab'>{_fig_table(exp, e, p)}</div></div>")
         extra = _extras_table(e)
         if extra:
-            parts.append(extra)
-        for p in figs.get(exp.id, []):
-            if p.suffix == ".png":
-                parts.append(f"<p>{_embed(p)}<br><small>{_e(p.name)} (also .svg)</small></p>")
-    parts.append(f"<h2>Scenario</h2>{_scenario_html(scenario, robot)}")
-    parts.append(f"<h2>Gains</h2>{_gains_html(runs, robot)}")
+            parts.append(f"<details><summary>{_e(exp.id)}: further numbers (max, final value, per joint; "
+                         f"RMSE of e_θ and e_q)</summary>{extra}{_rmse_table(exp.id, e, 'e_theta', False)}"
+                         f"{_rmse_table(exp.id, e, 'e_q', False)}</details>")
+    parts.append(f"<h2>Setup</h2><details><summary>Scenario: model vs. simulated plant, sensors</summary>"
+                 f"{_safe(_scenario_html, scenario, robot)}</details>")
+    parts.append(f"<details><summary>Gains and condition (25)</summary>{_safe(_gains_html, runs, robot)}</details>")
     rr = "".join(f"<tr><td><code>{_e(rid)}</code></td><td>{_e(r['status'])}</td><td>{_num(r.get('wall_time_s'), '{:.1f}')}</td>"
                  f"<td>{_e(r['message'])}</td></tr>" for rid, r in summary["runs"].items())
-    parts.append(f"<h2>Runs</h2><table><tr><th>run</th><th>status</th><th>wall [s]</th><th>message</th></tr>{rr}</table>")
+    parts.append(f"<details><summary>Runs ({len(summary['runs'])}, {summary.get('saved_runs', '?')} saved)</summary>"
+                 f"<table><tr><th>run</th><th>status</th><th>wall [s]</th><th>message</th></tr>{rr}</table></details>")
     sv = "".join(f"<tr><td>{_e(k)}</td><td>{_e(v)}</td></tr>" for k, v in summary["software"].items())
-    parts.append(f"<h2>Software</h2><table>{sv}</table></body></html>")
+    parts.append(f"<details><summary>Software</summary><table>{sv}</table></details></body></html>")
     return "\n".join(parts)
 
 
@@ -354,6 +431,14 @@ def _c3_html(summary) -> str:
         out += (f"<p>Payload learned by C3 on the tool body (fig7 run; γ̂_q − π₀ of that body, mass [kg], "
                 f"centre of mass in the tool joint frame [m]): {_e(items)}.</p>")
     return out
+
+
+def _safe(fn, *args) -> str:
+    """A report section that cannot be described (unknown scenario or robot file) says so."""
+    try:
+        return fn(*args)
+    except Exception as e:  # noqa: BLE001 - a report section must not abort the report
+        return f"<p>Not available: {_e(type(e).__name__)}: {_e(e)}</p>"
 
 
 def _extras_table(e) -> str:

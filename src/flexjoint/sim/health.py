@@ -94,6 +94,12 @@ def _burst_fraction(hp, scale, w):
     return b.mean(axis=0), count, span
 
 
+def health_scale(u_max, tau_max) -> np.ndarray:
+    """Torque the oscillation levels are relative to [Nm]: the limit, else the rated torque."""
+    u_max = np.asarray(u_max, float)
+    return np.where(np.isfinite(u_max), u_max, np.broadcast_to(np.asarray(tau_max, float), u_max.shape))
+
+
 def assess(t, u, u_cmd, u_max, scale=None) -> dict:
     """Health numbers of a run (see the module docstring).
 
