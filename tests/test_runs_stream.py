@@ -80,7 +80,7 @@ def test_post_run_assessment_sees_the_same_full_rate_signals_streamed_or_in_memo
 
     seen = []
 
-    def fake_assess(t, u, u_cmd, u_max):
+    def fake_assess(t, u, u_cmd, u_max, scale=None):
         seen.append((np.array(t), np.array(u), np.array(u_cmd)))
         return {"status": "saturated", "message": "fake verdict", "n": int(len(t))}
 

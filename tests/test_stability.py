@@ -51,10 +51,10 @@ def test_velocity_boundary_of_corrected_form(miro):
 
 
 @pytest.mark.parametrize("opts, delay, speed, stable", [
-    (dict(z1_observer="scaled", z1_kappa=3.0), 0, 0.27, False),
-    (dict(z1_observer="scaled", z1_kappa=12.0), 0, 0.27, True),
-    (dict(z1_observer="paper"), 1, 0.27, True),
-    (dict(z1_observer="paper"), 2, 0.27, False),
+    (dict(z1_observer="scaled", z1_kappa=3.0, friction_injection=1.0), 0, 0.27, False),
+    (dict(z1_observer="scaled", z1_kappa=12.0, friction_injection=1.0), 0, 0.27, True),
+    (dict(z1_observer="paper", friction_injection=1.0), 1, 0.27, True),
+    (dict(z1_observer="paper", friction_injection=1.0), 2, 0.27, False),
     (SPEC_FORM, 0, 0.08, True),
     (SPEC_FORM, 0, 0.14, False),
 ])

@@ -169,7 +169,10 @@ def job_identity(job: RunJob) -> dict:
     from ..sim.result import _jsonable
 
     k = job.key
-    return _jsonable({"robot": k.robot, "scenario": k.scenario, "trajectory": [k.trajectory.name,
+    # a scenario from a file or an inline table is identified by its values (a changed file is a new run)
+    sc = k.scenario if isinstance(k.scenario, str) else k.scenario.describe()
+    return _jsonable({"robot": k.robot, "scenario": sc, "plant_robot": job.plant_robot,
+                      "keep": list(job.keep), "trajectory": [k.trajectory.name,
                       [list(p) for p in k.trajectory.params]], "controller": k.controller,
                       "options": [list(o) for o in k.options], "rate_hz": job.rate_hz,
                       "gains": [list(g) for g in job.gains] if job.gains else None,
