@@ -235,6 +235,10 @@ def gains(
     lam: float = typer.Option(10.0, "--lam", help="Λ [1/s] for --poles."),
     kq: float = typer.Option(5.0, "--kq", help="K_q [Nm s/rad] for --poles."),
     json_out: bool = typer.Option(False, "--json", help="Print JSON."),
+    robust: bool = typer.Option(False, "--robust", help=(
+        "Sampled-data-aware design (control/robust_gains.py): rho < 1 with a margin for the paper's 200/100 Hz "
+        "filters and 0..--delay samples of delay; prints rho per delay.")),
+    delay: int = typer.Option(3, "--delay", help="Largest delay [samples] for --robust."),
 ):
     """Gains of the cascaded controller, condition (25) and the poles of the linearised loop at q_home."""
     import numpy as np
@@ -262,9 +266,18 @@ def gains(
             _fail(f"--poles: {_escape(e)}")
         source = (f"pole placement at q_home with the given poles{' x joint resonance' if relative else ''}, "
                   f"lam = {lam:g}, k_q = {kq:g}")
+    elif robust:
+        if delay < 0:
+            _fail(f"--delay must be an integer >= 0, got {delay}")
+        from .control.robust_gains import robust_gains
+
+        rg = robust_gains(model, delay_max=delay, progress=lambda s: console.print(f"[dim]{_escape(s)}[/]"))
+        g, source = rg.gains, rg.text
     else:
         g, source = default_cascaded_gains(model)
     rep = G.gains_report(model.J, model.K, M, g, model.joint_names)
+    if robust and not poles:
+        rep["robust"] = rg.to_dict()
     rep = {"robot": model.name, "gains_source": source, "posture_deg": np.rad2deg(model.q_home).tolist(), **rep}
     if json_out:
         print(json.dumps(rep, indent=2))
@@ -283,6 +296,12 @@ def gains(
         console.print(f"  poles of {j['name']} [rad/s]: "
                       + ", ".join(f"{a:.4g}{b:+.4g}j" if b else f"{a:.4g}" for a, b in j["poles"]))
     console.print(f"Linearised loop stable: {rep['stable']}; slowest pole {rep['slowest_pole'][0]:.3g} rad/s.")
+    if "robust" in rep:
+        r = rep["robust"]
+        console.print(f"Robust design {'feasible' if r['feasible'] else '[red]INFEASIBLE[/]'}; max rho (sampled loop, "
+                      "laws " + ", ".join(r["options"]["laws"]) + ") per delay: "
+                      + ", ".join(f"d={d}: {v:.6f}" for d, v in r["rho_by_delay"].items())
+                      + f"; margin: decay >= {r['options']['min_decay']:g} 1/s, damping >= {r['options']['min_damping']:g}")
 
 
 def main(argv=None) -> int:

@@ -170,8 +170,9 @@ def resolve_cascaded_gains(model, gains: Any) -> G.CascadedGains:
     Parameters
     ----------
     model : RobotModel
-    gains : CascadedGains or mapping
-        A mapping holds either absolute ``k_I, k_P, k_D, k_T, k_S, k_q, lam`` or the robot-file
+    gains : CascadedGains, mapping or "robust"
+        ``"robust"``: :func:`flexjoint.control.robust_gains.cached_robust_gains` (sampled-data-aware
+        design, largest feasible delay up to 3 samples). A mapping holds either absolute ``k_I, k_P, k_D, k_T, k_S, k_q, lam`` or the robot-file
         form with ``kT_over_k`` / ``kS_over_k`` (or ``k_T_over_k`` / ``k_S_over_k``) instead of
         ``k_T`` / ``k_S``.
 
@@ -180,7 +181,13 @@ def resolve_cascaded_gains(model, gains: Any) -> G.CascadedGains:
     ValueError
         Naming the missing, unknown or wrong field.
     """
-    if isinstance(gains, G.CascadedGains):
+    if isinstance(gains, str):
+        if gains != "robust":
+            raise ValueError(f"gains: unknown gain design {gains!r}; expected 'robust', a mapping or None")
+        from .robust_gains import cached_robust_gains
+
+        g = cached_robust_gains(model).gains
+    elif isinstance(gains, G.CascadedGains):
         g = gains
     elif isinstance(gains, Mapping):
         d = {k: np.asarray(v, float) for k, v in gains.items()}
