@@ -301,11 +301,11 @@ def test_jointgains_validation():
 # ---------------------------------------------------------------------------- default design
 def test_panda_default_gains_feasible_condition25_and_stable():
     import flexjoint
-    from flexjoint.control.base import DEFAULT_C25_FACTOR, default_cascaded_gains
+    from flexjoint.control.base import DEFAULT_C25_FACTOR, default_cascaded_gains, resonance_cascaded_gains
 
     model = flexjoint.load_robot("panda")
-    g, src = default_cascaded_gains(model)
-    g2, src2 = default_cascaded_gains(model)
+    g, src = resonance_cascaded_gains(model)
+    g2, src2 = resonance_cascaded_gains(model)
     assert g == g2 and src == src2  # deterministic
     assert g.n == 7
     for f in GAIN_FIELDS:

@@ -43,6 +43,7 @@ __all__ = [
     "Controller",
     "resolve_cascaded_gains",
     "default_cascaded_gains",
+    "resonance_cascaded_gains",
     "PANDA_POLE_PATTERN",
     "as_measurement_buffer",
     "Packed",
@@ -112,7 +113,13 @@ def default_cascaded_gains(model) -> tuple[G.CascadedGains, str]:
     """Cascaded gains of a robot when the user gives none, and how they were obtained.
 
     Rule: the robot file's ``[gains]`` table if present (miro3: the paper's Table II, k_T and
-    k_S de-normalised by K). Otherwise, per joint i, pole placement
+    k_S de-normalised by K). Otherwise the sampled-data-aware design
+    :func:`flexjoint.control.robust_gains.cached_robust_gains` (``gains="robust"``: the
+    resonance design below, derated per joint until the sampled loop with the paper's filters,
+    noise and up to 3 samples of delay meets a margin) if it is feasible — panda: yes, at
+    0 samples with C2's law (its C3 forms fail on joint 7 at every derating level) — computed
+    once per process (≈ 6 s for panda). If infeasible, :func:`resonance_cascaded_gains`:
+    per joint i, pole placement
     (:func:`gains.place_joint_poles`) at ``m = M_ii(q_home)``, Λ = 10 1/s, K_q = 5 Nm s/rad,
     with poles ``ω_r · (−0.05 b, −b, −c b, −d(1 ± 0.2j))``, ω_r = √(K(1/J+1/m)) the joint
     resonance, searched deterministically over ``b`` in :data:`DEFAULT_BANDWIDTHS` (descending:
@@ -132,6 +139,24 @@ def default_cascaded_gains(model) -> tuple[G.CascadedGains, str]:
     if model.default_gains is not None:
         return resolve_cascaded_gains(model, dict(model.default_gains)), (
             f"{model.name} robot file [gains] table")
+    from .robust_gains import cached_robust_gains
+
+    try:
+        r = cached_robust_gains(model)
+    except G.GainDesignError:
+        r = None
+    if r is not None and r.feasible:
+        return r.gains, "default for robots without a [gains] table: " + r.text
+    g, text = resonance_cascaded_gains(model)
+    return g, text + ("; the robust (sampled-data) design is infeasible for this robot" if r is not None else "")
+
+
+def resonance_cascaded_gains(model) -> tuple[G.CascadedGains, str]:
+    """The resonance-scaled pole-pattern design (rule in :func:`default_cascaded_gains`).
+
+    Used by :func:`default_cascaded_gains` when the robust design is infeasible, and as the base
+    design of :mod:`flexjoint.control.robust_gains`.
+    """
     M = model.M(model.q_home)
     md = np.diag(M)
     K, J = np.asarray(model.K, float), np.asarray(model.J, float)

@@ -9,36 +9,44 @@ derivatives. A robot measures θ̇ and τ̇ by filtered backward differences (20
 3 samples of delay, panda's resonance-scaled defaults are unstable on joint 7 already without
 delay). :func:`robust_gains` adds the check that matters:
 
-Rule (deterministic). For every joint a *ladder* of candidate designs is built, one per level
-``b`` of :data:`ROBUST_BANDWIDTHS` (dominant pole = b·ω_r, fastest first). At each level the
-pattern ω_r·(−0.05b, −b, −cb, −d(1 ± 0.2j)) is tried for ``c`` in :data:`ROBUST_MID_RATIOS` and
-``d`` in :data:`ROBUST_FAST_PAIRS` (which includes fast pairs *below* the resonance, d < 1);
-among the patterns with all five gains > 0 and condition (25) with the safety factor
-``k_q ≥ 1.25·rhs`` the one with the smallest motor-velocity gain k_D + k_S is kept (the gain the
-delay limits). Λ = 10 1/s and K_q = 5 Nm s/rad as Table II. Then, starting with every joint on
-its fastest level, the sampled-data loop (:func:`flexjoint.control.stability.sampled_loop`, nominal
-model = plant, estimates frozen) is evaluated for every *check* (controller law × motor velocity
-× delay 0…``delay_max``); every mode that misses the margin is assigned to the joints with a
-participation ≥ 0.25 (at least the largest one), and those joints step one level down. Repeat
-until every check meets the margin (feasible) or a joint that must step down is on its last
-level (infeasible: the result says so, with the failing checks).
+Rule (deterministic). Base design per joint: the default resonance-scaled pole placement
+(:func:`flexjoint.control.base._design_default_joint`: poles ω_r·(−0.05b, −b, −cb, −d(1 ± 0.2j)),
+all gains > 0, condition (25) with ``k_q ≥ 1.25·rhs``; Λ = 10 1/s, K_q = 5 Nm s/rad). Each joint
+then has a *derating ladder*: level β ∈ :data:`ROBUST_DERATING` (1 → 0.05) multiplies its five
+designed gains (k_I, k_P, k_D, k_T, k_S) by β. The right-hand side of (25) scales with β
+(∝ k_S²(Λ/k_P + 1/(k_D + k_S))), so every level keeps (25) — and with it the continuous-time
+Lyapunov proof — with at least the base factor; the poles are no longer the placed ones (they
+are reported). Why derating and not a slower pole pattern: with positive gains the five poles
+cannot be placed much below the resonance (a slower fast pair needs k_T < 0 or breaks (25)); a
+search over 13 bandwidths × 16 fast pairs × 4 mid ratios × 5 K_q values found no pattern stable
+with 3 samples on miro3 joint 3 (best ρ = 1.002), while the delay instability is a ~100 Hz
+motor-side mode set by the torque and velocity feedback (halving k_T alone removes it on
+Table II). Starting with every joint at β = 1, the sampled-data loop
+(:func:`flexjoint.control.stability.sampled_loop`, plant = nominal model, estimates frozen) is
+evaluated for every *check* (controller law × motor velocity × delay; first only at
+``delay_max``, then at every delay 0…``delay_max``); every mode that misses the margin is
+assigned to the joints with a participation ≥ 0.25 (at least the largest one), and those
+joints step one level down. Repeat until every check meets the margin (feasible) or a joint
+that must step down is on its last level (infeasible: the result says so and keeps the iterate
+with the fewest failing checks).
 
-Margin: every discrete pole λ (neutral modes at exactly 1 excluded, as in ``sampled_loop``)
-must satisfy ``|λ| ≤ exp(−σ_min T)`` (decay rate ≥ ``min_decay``) and its equivalent continuous
-pole s = ln(λ)/T must have damping ratio −Re s/|s| ≥ ``min_damping``. ρ < 1 alone is not a
-margin: Table II with 3 samples gives ρ = 1.0000008 on joint 1, a 107 Hz pair on the unit circle,
-and 5 % more k_D makes it ρ = 1.0009.
+Margin: every non-neutral discrete pole λ must satisfy ``|λ| ≤ exp(−σ_min T)`` (decay rate
+≥ ``min_decay``, default 0.2 1/s) and every oscillatory mode above 5 Hz must have a damping
+ratio −Re s/|s| ≥ ``min_damping`` (default 0.05), s = ln(λ)/T. ρ < 1 alone is no margin:
+Table II with 3 samples gives ρ = 1.0000008 on joint 1 (a 107 Hz pair on the unit circle; 5 %
+more k_D gives 1.0009, 5 % less gives a stable loop).
 
-Checks (defaults): the laws ``"C2"`` (Controller 2: C3 with adaptation off and ι = 0, friction
-compensation on) and ``"C3"`` (the form recommended by the observer study:
-``z1_observer="scaled", z1_kappa=1000, friction_injection=0.5``), motor velocities 0 (rest),
-0.3 and 1 rad/s on every joint, delays 0…3 samples, the sensors' filters (default
-``SensorConfig()``: paper's 200/100 Hz), posture ``q_home``, control rate 3 kHz.
+Checks (defaults): the law ``"C3"`` = the form recommended by the observer study
+(``z1_observer="scaled", z1_kappa=1000, friction_injection=0.5``); ``"C2"`` (Controller 2: C3
+with adaptation off and ι = 0, friction compensation on) and ``"gains"`` (no friction
+compensation) can be added. Motor velocities 0 (rest), 0.3 and 1 rad/s on every joint, delays
+0…3 samples, the sensors' filters (default ``SensorConfig()``: paper's 200/100 Hz), posture
+``q_home``, 3 kHz. (C2's friction compensation, Φ̂₂θ̇ on a filtered, delayed θ̇, is unstable in
+motion with 3 samples of delay on miro3 for every β tried: 1.0014 at best, β = 0.25.)
 """
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
@@ -50,35 +58,29 @@ __all__ = [
     "RobustGainsResult",
     "robust_gains",
     "robust_check",
-    "ROBUST_BANDWIDTHS",
-    "ROBUST_MID_RATIOS",
-    "ROBUST_FAST_PAIRS",
     "CHECK_LAWS",
     "loop_margins",
     "crossover",
     "cached_robust_gains",
+    "noise_torque",
+    "NOISE_FRACTION",
 ]
 
 #: Derating levels beta of the base design's five gains, tried in this order.
 ROBUST_DERATING = (1.0, 0.8, 0.65, 0.5, 0.4, 0.32, 0.25, 0.2, 0.16, 0.125, 0.1, 0.08, 0.063, 0.05)
-#: Dominant-pole levels b (× ω_r), fastest first (the default design's list, extended downwards).
-ROBUST_BANDWIDTHS = (0.4, 0.35, 0.3, 0.25, 0.2, 0.15, 0.1, 0.07, 0.05, 0.035, 0.025, 0.018, 0.012)
-#: Ratio c of the middle real pole to the dominant one.
-ROBUST_MID_RATIOS = (2.0, 3.0, 4.0, 6.0)
-#: Fast pair magnitudes d (× ω_r); d < 1 puts it below the joint resonance.
-ROBUST_FAST_PAIRS = (0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 1.0, 1.25, 1.6, 2.0, 2.5, 3.2, 4.0)
-#: Link damping K_q values tried [Nm s/rad] (Table II: 5); a larger K_q admits slower, less
-#: delay-sensitive fast poles under condition (25).
-ROBUST_KQ = (5.0, 10.0, 20.0, 40.0, 80.0)
-_IMAG = 0.2
-_INTEGRATOR_RATIO = 0.05
 _C25_FACTOR = 1.25
+#: Noise rule: the predicted command noise (:func:`noise_torque`) of a joint must stay below this
+#: fraction of its torque limit (1/200: three standard deviations stay well under the 5 % burst
+#: level of :mod:`flexjoint.sim.health`; the prediction underestimates the simulated high-passed
+#: level ≈ 1.7× on panda's wrist, which the factor covers).
+NOISE_FRACTION = 1.0 / 300.0
 _PARTICIPATION = 0.25
 #: Modes above this frequency [Hz] must meet the damping margin (slow real modes only the decay).
 _OSC_HZ = 5.0
 
 #: Controller laws the design is checked with: options of ``AdaptiveController`` (adaptation off).
 CHECK_LAWS = {
+    "gains": {"friction_injection": 0.0, "friction_compensation": False},
     "C2": {"friction_injection": 0.0},
     "C3": {"z1_observer": "scaled", "z1_kappa": 1000.0, "friction_injection": 0.5},
 }
@@ -151,6 +153,34 @@ def loop_margins(loop) -> tuple[float, float, np.ndarray]:
     mag = np.abs(s)
     zeta = np.where(mag > 0, -s.real / np.where(mag > 0, mag, 1.0), 1.0)
     return loop.margin, float(zeta.min()) if zeta.size else 1.0, lam
+
+
+def noise_torque(gains: G.CascadedGains, K, sensors, T: float) -> np.ndarray:
+    """Predicted standard deviation of the command's noise per joint [Nm] (white-noise feedthrough).
+
+    The law feeds the measured τ back with gain 1 + k_T/K (τ̂_d's −τ plus K_T K⁻¹ê_τ), its
+    filtered derivative with k_S/K, θ with k_P and the filtered θ̇ with k_D. A backward
+    difference followed by the matched-pole low-pass y += α(x' − y) has white-noise RMS gain
+    (α/T)·√(2/(2 − α)). Noise: σ_τ² = torque_noise_std² + torque_quantum²/12, σ_θ² =
+    encoder_quantum²/12 (``sensors``); terms added in quadrature.
+    """
+    from ..sim.sensors import lowpass_alpha
+
+    K = np.asarray(K, float)
+    s_tau = np.hypot(sensors.torque_noise_std, sensors.torque_quantum / np.sqrt(12.0))
+    s_th = sensors.encoder_quantum / np.sqrt(12.0)
+
+    def gd(fc):
+        a = lowpass_alpha(fc, T)
+        return a / T * np.sqrt(2.0 / (2.0 - a))
+
+    if sensors.derivatives == "exact":
+        gt = gth = 0.0
+    else:
+        gt, gth = gd(sensors.dtau_cutoff_hz), gd(sensors.dtheta_cutoff_hz)
+    var = (((1.0 + gains.k_T / K) * s_tau) ** 2 + (gains.k_S / K * gt * s_tau) ** 2
+           + (gains.k_P * s_th) ** 2 + (gains.k_D * gth * s_th) ** 2)
+    return np.sqrt(var)
 
 
 def _failing_joints(loop, rho_max: float, min_damping: float) -> set[int]:
@@ -268,7 +298,7 @@ def robust_check(model, gains: G.CascadedGains, *, plant_model=None, sensors=Non
 def robust_gains(model, *, sensors=None, delay_max: int = 3, velocities: Sequence[float] = (0.0, 0.3, 1.0),
                  laws: Sequence[str] = ("C3",), rate_hz: float = 3000.0, min_decay: float = 0.2,
                  min_damping: float = 0.05, lam: float = 10.0, kq: float = 5.0, plant_model=None,
-                 max_iter: int = 40, progress=None) -> RobustGainsResult:
+                 max_iter: int = 40, progress=None, u_max=None) -> RobustGainsResult:
     """Cascaded gains whose sampled-data loop meets the margin for every check (module docstring).
 
     Parameters
@@ -276,7 +306,10 @@ def robust_gains(model, *, sensors=None, delay_max: int = 3, velocities: Sequenc
     model : RobotModel
         Nominal robot; the design is at ``q_home`` with m = M_ii(q_home).
     sensors : SensorConfig, optional
-        Derivative filters (default: the paper's 200/100 Hz); noise and delay fields are ignored.
+        Derivative filters (default: the paper's 200/100 Hz); its delay field is ignored. If it
+        has noise (torque noise/quantum, encoder quantum), the noise rule applies too: a joint
+        whose predicted command noise (:func:`noise_torque`) exceeds ``NOISE_FRACTION`` × its
+        torque limit steps down like a joint that misses the margin.
     delay_max : int
         Largest transport delay [samples] the gains must tolerate (default 3).
     velocities : sequence of float
@@ -293,6 +326,8 @@ def robust_gains(model, *, sensors=None, delay_max: int = 3, velocities: Sequenc
         True plant for the checks (default: the nominal model).
     max_iter : int
         Iteration cap.
+    u_max : float or array_like (n,), optional
+        Torque limits of the noise rule [Nm] (default ``model.tau_max``).
     progress : callable(str), optional
         Called with a line per iteration.
 
@@ -329,6 +364,9 @@ def robust_gains(model, *, sensors=None, delay_max: int = 3, velocities: Sequenc
                 f"k_q >= {_C25_FACTOR}*rhs(25) (J={J[i]:g}, K={K[i]:g}, m={M[i, i]:g}); give a [gains] table")
         ladders.append(lad)
     level = [0] * n
+    umax = np.asarray(model.tau_max, float) if u_max is None else np.broadcast_to(np.asarray(u_max, float), (n,))
+    noise_check = sensors is not None and np.isfinite(umax).all() and (
+        sensors.torque_noise_std > 0 or sensors.torque_quantum > 0 or sensors.encoder_quantum > 0)
     kw = dict(plant_model=plant_model, sensors=sensors, velocities=velocities, laws=laws, rate_hz=rate_hz,
               min_decay=min_decay, min_damping=min_damping)
 
@@ -348,6 +386,10 @@ def robust_gains(model, *, sensors=None, delay_max: int = 3, velocities: Sequenc
         if all(c["ok"] for c in checks):
             checks = robust_check(model, g, delay_max=delay_max, **kw)
         bad = set().union(*(c["failing_joints"] for c in checks))
+        if noise_check:
+            sn = noise_torque(g, K, sensors, 1.0 / rate_hz)
+            noisy = set(np.flatnonzero(sn > NOISE_FRACTION * umax).tolist())
+            bad |= noisy
         if progress is not None:
             progress(f"iteration {it}: levels b = {[ladders[i][level[i]][0] for i in range(n)]}, "
                      f"max rho {max(c['rho'] for c in checks):.6f}, failing joints "
@@ -373,8 +415,11 @@ def robust_gains(model, *, sensors=None, delay_max: int = 3, velocities: Sequenc
         worst[c["delay"]] = max(worst.get(c["delay"], 0.0), c["rho"])
     text = (
         f"robust pole placement (sampled-data check: laws {list(laws)}, motor velocities {list(velocities)} rad/s, "
-        f"delays 0..{delay_max} samples, {'paper 200/100 Hz' if sensors is None else 'given'} filters, "
-        f"{rate_hz:g} Hz; margin decay >= {min_decay:g} 1/s, damping >= {min_damping:g}) at m = M_ii(q_home), "
+        f"delays 0..{delay_max} samples, "
+        + ("paper 200/100 Hz filters, " if sensors is None else
+           f"{sensors.dtheta_cutoff_hz:g}/{sensors.dtau_cutoff_hz:g} Hz filters"
+           + (f" and noise rule (command noise <= u_max/{1 / NOISE_FRACTION:.0f}), " if noise_check else ", "))
+        + f"{rate_hz:g} Hz; margin decay >= {min_decay:g} 1/s, damping >= {min_damping:g}) at m = M_ii(q_home), "
         f"lam = {lam:g}, k_q = {kq:g}: poles = w_r*(-0.05b, -b, -cb, -d(1+-0.2j)) (default design), "
         f"then the five designed gains x beta per joint; "
         + "; ".join(f"joint {i + 1}: b={p[0]:g}, c={p[1]:g}, d={p[2]:g}, derating beta={ladders[i][level[i]][0]:g}, "
@@ -400,17 +445,33 @@ _CACHE: dict = {}
 
 
 def cached_robust_gains(model, delay_max: int = 3) -> RobustGainsResult:
-    """The ``gains="robust"`` design: :func:`robust_gains` for ``delay_max``, then ``delay_max − 1``
-    … 0 until one is feasible (the largest delay the family can tolerate); if none is, the
-    ``delay_max`` result (best iterate, ``feasible=False``). Memoised per robot (J, K, M(q_home),
-    friction, q_home)."""
+    """The ``gains="robust"`` design: the largest delay the derating family tolerates.
+
+    Sensors: the ``paper`` scenario's (200/100 Hz filters, its torque noise and encoder
+    quantum, so that the noise rule of :func:`robust_gains` applies with ``model.tau_max``).
+
+    For the law ``"C3"`` (recommended form), :func:`robust_gains` with ``delay_max`` = 0, 1, …
+    up to ``delay_max``, stopping at the first infeasible one; the last feasible result is
+    returned. If C3 is infeasible already at 0 samples (panda: joint 7), the law ``"C2"`` at
+    0 samples; if that is infeasible too, the C3 result at 0 samples (``feasible=False``). Memoised
+    per robot (J, K, M(q_home), friction, q_home) and ``delay_max``.
+    """
+    from ..sim.scenario import get_scenario
+
+    sensors = get_scenario("paper").sensors
     key = (_model_key(model), int(delay_max))
     if key not in _CACHE:
         first = None
-        for d in range(int(delay_max), -1, -1):
-            r = robust_gains(model, delay_max=d)
-            first = r if first is None else first
-            if r.feasible:
+        chosen = None
+        for laws in (("C3",), ("C2",)):
+            # the C2 fallback (robots where even C3 at 0 samples fails) is designed for 0 samples only
+            for d in range(int(delay_max) + 1 if laws == ("C3",) else 1):
+                r = robust_gains(model, delay_max=d, laws=laws, sensors=sensors)
+                first = r if first is None else first
+                if not r.feasible:
+                    break
+                chosen = r
+            if chosen is not None:
                 break
-        _CACHE[key] = r if r.feasible else first
+        _CACHE[key] = chosen if chosen is not None else first
     return _CACHE[key]
