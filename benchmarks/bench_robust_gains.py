@@ -5,8 +5,8 @@ Not a timing benchmark: a study printed as two tables (a few minutes on one core
 1. ``analysis`` — largest spectral radius ρ of the sampled-data linearisation
    (:func:`flexjoint.control.stability.sampled_loop`, estimates frozen, plant = ``paper``'s true
    robot) over motor velocities 0 / 0.3 / 1 rad/s, per delay 0–3 samples, for C2 and the
-   recommended C3 form, with the default gains (miro3: Table II; panda: resonance pole
-   placement) and with ``gains="robust"``.
+   recommended C3 form, with the gains table (miro3: Table II, its default) or the former
+   default (panda: resonance pole placement) and with ``gains="robust"`` (panda's new default).
 2. ``sim`` — status (``sim.health``) and max-over-joints e_θ RMSE [deg] of short runs (10 s,
    RMSE from 3 s) of ``paper``-like scenarios: delay 0–3 samples, payload 0/2 kg, torque noise
    ×0.3/×5, friction ±30 %, a 2× faster periodic and point-to-point; C2, C3 recommended
@@ -28,6 +28,7 @@ import numpy as np
 
 from flexjoint import load_robot
 from flexjoint.control import make_controller
+from flexjoint.control.base import resonance_cascaded_gains
 from flexjoint.control.robust_gains import cached_robust_gains
 from flexjoint.control.stability import sampled_loop
 from flexjoint.sim import Plant, get_scenario, simulate
@@ -39,14 +40,18 @@ LAWS = {"C2": {"friction_injection": 0.0}, "C3 rec": REC}
 
 
 def _gainsets(model):
+    """Robots with a gains table (miro3): "table" = the default (Table II) vs "robust"; robots
+    without (panda): "resonance" = the former default vs "robust" = the new default."""
     r = cached_robust_gains(model)
-    return {"default": None, "robust": r.gains}, r
+    if model.default_gains is not None:
+        return {"table": None, "robust": r.gains}, r
+    return {"resonance": resonance_cascaded_gains(model)[0], "robust": r.gains}, r
 
 
 def part_analysis(robots):
     sc = get_scenario("paper")
     print("\n== 1. max rho over motor velocities 0/0.3/1 rad/s (paper's true plant, 200/100 Hz filters; >= 1 unstable) ==")
-    print(f"{'robot':8s}{'gains':10s}{'law':8s}" + "".join(f"{'d=' + str(d):>12s}" for d in range(4)))
+    print(f"{'robot':8s}{'gains':11s}{'law':8s}" + "".join(f"{'d=' + str(d):>12s}" for d in range(4)))
     for name in robots:
         model = load_robot(name)
         pm = sc.plant_model(model)
@@ -60,7 +65,7 @@ def part_analysis(robots):
                     rho = max(sampled_loop(c, pm, dtheta0=v, sensors=sc.sensors, delay_samples=d).rho
                               for v in (0.0, 0.3, 1.0))
                     row += f"{rho:>11.6f}" + ("*" if rho >= 1 else " ")
-                print(f"{name:8s}{gname:10s}{law:8s}{row}", flush=True)
+                print(f"{name:8s}{gname:11s}{law:8s}{row}", flush=True)
 
 
 def _trajs(model):
@@ -104,7 +109,7 @@ def part_sim(robots, T):
         gs, _ = _gainsets(model)
         cols = [(g, c) for g in gs for c in ctrls]
         print(f"\n{name}")
-        print(f"{'variation':22s}" + "".join(f"{g + ' ' + c[0]:>24s}" for g, c in cols))
+        print(f"{'variation':22s}" + "".join(f"{g + ' ' + c[0]:>26s}" for g, c in cols))
         for label, sc, traj in cases:
             row = ""
             for gname, (cl, cname, o) in cols:
@@ -113,9 +118,9 @@ def part_sim(robots, T):
                     r = simulate(Plant(sc.plant_model(model)), make_controller(cname, model, gs[gname], **o), traj, T,
                                  rate_hz=sc.rate_hz, sensors=sc.sensors, u_max=sc.u_max(model))
                     e = np.degrees(r.rmse("e_theta", 3.0, T)).max()
-                    row += f"{r.status + ' ' + format(e, '.3g'):>24s}"
+                    row += f"{r.status + ' ' + format(e, '.3g'):>26s}"
                 except Exception as ex:  # noqa: BLE001 - report, do not stop the table
-                    row += f"{'error ' + type(ex).__name__:>24s}"
+                    row += f"{'error ' + type(ex).__name__:>26s}"
                 _ = time.perf_counter() - t0
             print(f"{label:22s}{row}", flush=True)
 

@@ -271,7 +271,8 @@ def gains(
             _fail(f"--delay must be an integer >= 0, got {delay}")
         from .control.robust_gains import robust_gains
 
-        rg = robust_gains(model, delay_max=delay, progress=lambda s: console.print(f"[dim]{_escape(s)}[/]"))
+        rg = robust_gains(model, delay_max=delay,
+                          progress=None if json_out else (lambda s: console.print(f"[dim]{_escape(s)}[/]")))
         g, source = rg.gains, rg.text
     else:
         g, source = default_cascaded_gains(model)
