@@ -7,8 +7,9 @@ Not a timing benchmark: a study printed as two tables (a few minutes on one core
    robot) over motor velocities 0 / 0.3 / 1 rad/s, per delay 0–3 samples, for C2 and the
    recommended C3 form, with the gains table (miro3: Table II, its default) or the former
    default (panda: resonance pole placement) and with ``gains="robust"`` (panda's new default).
-2. ``sim`` — status (``sim.health``) and max-over-joints e_θ RMSE [deg] of short runs (10 s,
-   RMSE from 3 s) of ``paper``-like scenarios: delay 0–3 samples, payload 0/2 kg, torque noise
+2. ``sim`` — status (``sim.health``), max-over-joints e_θ RMSE [deg] and the largest
+   high-frequency torque level of ``sim.health`` [% of the torque limit; a limit cycle is tens of
+   %, sensor noise ≲ 1 %] of short runs (10 s, RMSE from 3 s) of ``paper``-like scenarios: delay 0–3 samples, payload 0/2 kg, torque noise
    ×0.3/×5, friction ±30 %, a 2× faster periodic and point-to-point; C2, C3 recommended
    (``z1_observer="scaled", z1_kappa=1000, friction_injection=0.5``) and C3 with its current
    default options; for miro3 and panda (panda: ``paper``'s differences applied to panda,
@@ -88,7 +89,8 @@ def part_sim(robots, T):
     base = get_scenario("paper")
     s = base.sensors
     ctrls = [("C2", "cascaded", {}), ("C3 rec", "adaptive", REC), ("C3 default", "adaptive", {})]
-    print(f"\n== 2. simulation, {T:g} s runs: status and max e_theta RMSE over joints from 3 s [deg] ==")
+    print(f"\n== 2. simulation, {T:g} s runs: status (first 5 letters), max e_theta RMSE over joints from 3 s [deg], "
+          "max high-frequency torque level of sim.health [% of the limit] ==")
     for name in robots:
         model = load_robot(name)
         per, fast, p2p = _trajs(model)
@@ -118,7 +120,8 @@ def part_sim(robots, T):
                     r = simulate(Plant(sc.plant_model(model)), make_controller(cname, model, gs[gname], **o), traj, T,
                                  rate_hz=sc.rate_hz, sensors=sc.sensors, u_max=sc.u_max(model))
                     e = np.degrees(r.rmse("e_theta", 3.0, T)).max()
-                    row += f"{r.status + ' ' + format(e, '.3g'):>26s}"
+                    hf = 100 * max(r.meta["health"]["hf_level"])
+                    row += f"{r.status[:5] + ' ' + format(e, '.3g') + ' ' + format(hf, '.2g') + '%':>26s}"
                 except Exception as ex:  # noqa: BLE001 - report, do not stop the table
                     row += f"{'error ' + type(ex).__name__:>26s}"
                 _ = time.perf_counter() - t0
