@@ -49,6 +49,7 @@ def test_gains_robust_choice_and_bad_name(miro3):
     c = make_controller("adaptive", miro3, "robust")
     r = robust_gains(miro3, delay_max=2)
     assert c.gains == r.gains
+    assert c.describe()["gains_source"].startswith("gains='robust': robust pole placement")
     with pytest.raises(ValueError, match="unknown gain design 'fast'"):
         make_controller("cascaded", miro3, "fast")
 
@@ -141,3 +142,19 @@ def test_cli_gains_robust(capsys):
     code = main(["gains", "--robot", "miro3", "--robust", "--delay", "-1"])
     err = capsys.readouterr()
     assert code == 2 and "--delay must be an integer >= 0" in err.out + err.err
+
+
+def test_run_config_gains_robust(tmp_path):
+    from flexjoint.experiments.config import ConfigError, load_config, resolve_config
+
+    p = tmp_path / "run.toml"
+    p.write_text('robot = "miro3"\nscenario = "paper"\nduration = 1.0\n[controller]\nname = "cascaded"\n'
+                 'gains = "robust"\n[trajectory]\nname = "step"\n')
+    exp, job, _, _ = resolve_config(load_config(p), str(p), tmp_path)
+    assert job.gains == "robust"
+    p.write_text(p.read_text().replace('name = "cascaded"', 'name = "pid"'))
+    with pytest.raises(ConfigError, match="controller.gains: 'robust'"):
+        resolve_config(load_config(p), str(p), tmp_path)
+    p.write_text(p.read_text().replace('gains = "robust"', 'gains = "fast"'))
+    with pytest.raises(ConfigError, match="gains"):
+        load_config(p)

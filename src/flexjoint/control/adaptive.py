@@ -80,6 +80,7 @@ from .base import (
     as_measurement_buffer,
     default_cascaded_gains,
     fused_jet_work_size,
+    gains_source_of,
     resolve_cascaded_gains,
     saturate_phi,
     zstep,
@@ -397,7 +398,7 @@ class AdaptiveController(Controller):
         if gains is None:
             self.gains, self.gains_source = default_cascaded_gains(model)
         else:
-            self.gains, self.gains_source = resolve_cascaded_gains(model, gains), "user"
+            self.gains, self.gains_source = resolve_cascaded_gains(model, gains), gains_source_of(model, gains)
         g = self.gains
         self.Gamma = {k: _vec(k, v, n) for k, v in (("gamma_theta", gamma_theta), ("gamma_0", gamma_0),
                                                    ("gamma_1", gamma_1), ("gamma_2", gamma_2))}

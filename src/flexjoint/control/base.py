@@ -189,6 +189,16 @@ def resonance_cascaded_gains(model) -> tuple[G.CascadedGains, str]:
     return g, text
 
 
+def gains_source_of(model, gains: Any) -> str:
+    """``describe()["gains_source"]`` of user-given ``gains``: ``"user"``, or the design's text
+    for a named design (``"robust"``)."""
+    if isinstance(gains, str) and gains == "robust":
+        from .robust_gains import cached_robust_gains
+
+        return "gains='robust': " + cached_robust_gains(model).text
+    return "user"
+
+
 def resolve_cascaded_gains(model, gains: Any) -> G.CascadedGains:
     """Turn ``gains`` into :class:`gains.CascadedGains` for ``model`` (validating n).
 

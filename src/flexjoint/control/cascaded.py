@@ -64,6 +64,7 @@ from .base import (
     default_cascaded_gains,
     fused_jet,
     fused_jet_work_size,
+    gains_source_of,
     lugre_compensation,
     resolve_cascaded_gains,
     saturate_phi,
@@ -373,7 +374,7 @@ class CascadedController(Controller):
         if gains is None:
             self.gains, self.gains_source = default_cascaded_gains(model)
         else:
-            self.gains, self.gains_source = resolve_cascaded_gains(model, gains), "user"
+            self.gains, self.gains_source = resolve_cascaded_gains(model, gains), gains_source_of(model, gains)
         g = self.gains
         self.derivatives = _check_choice("derivatives", derivatives, ("exact", "numerical"))
         self.derivative_cutoff_hz = _check_scalar("derivative_cutoff_hz", derivative_cutoff_hz, 0.0,

@@ -15,6 +15,7 @@ Example (every key shown; only ``controller.name`` and the trajectory are requir
     [controller.gains]         # optional; per joint lists (or one number for all joints), > 0
     k_I = [1619.0, 1048.4, 1110.7]
     ...
+    # or, instead of the table: gains = "robust" in [controller] (control/robust_gains.py)
 
     [trajectory]
     name = "periodic"          # periodic | point_to_point | step   (or: file = "via.csv")
@@ -71,7 +72,7 @@ class GainsCfg(_Strict):
 class ControllerCfg(_Strict):
     name: str
     options: dict[str, bool | float | str] = {}
-    gains: GainsCfg | None = None
+    gains: GainsCfg | Literal["robust"] | None = None  # "robust": control.robust_gains design
 
 
 class TrajectoryCfg(_Strict):
@@ -286,7 +287,11 @@ def resolve_config(cfg: SimConfig, source: str, base_dir: Path | None = None):
         raise ConfigError(f"{source}: controller.options: unknown option(s) {', '.join(bad)} for {c.name!r}; "
                           f"valid: {', '.join(o for o in cls.OPTIONS if o != 'rate_hz')} (the rate is 'rate_hz' at top level)")
     gains = None
-    if c.gains is not None:
+    if c.gains == "robust":
+        if c.name == "pid":
+            raise ConfigError(f"{source}: controller.gains: 'robust' is a cascaded/adaptive gain design, not for pid")
+        gains = "robust"
+    elif c.gains is not None:
         g = {k: v for k, v in c.gains.model_dump().items() if v is not None}
         gains = {k: _vec(source, f"controller.gains.{k}", v, n).tolist() for k, v in g.items()}
         if c.name == "pid":
@@ -343,6 +348,7 @@ def resolve_config(cfg: SimConfig, source: str, base_dir: Path | None = None):
         robot=robot,
     )
     job = RunJob(rid, key, float(duration), rate_hz=cfg.rate_hz,
-                 gains=None if gains is None else tuple(sorted((k, tuple(v)) for k, v in gains.items())),
+                 gains=None if gains is None else gains if isinstance(gains, str)
+                 else tuple(sorted((k, tuple(v)) for k, v in gains.items())),
                  sensors=sensors, store_rate_hz=cfg.store_rate_hz or None, compact=False)
     return exp, job, {"run": {rs.key: rid}}, model

@@ -78,7 +78,9 @@ def build_run(job: RunJob):
         sensors = replace(sensors, **dict(job.sensors))
         sensors = SensorConfig(**sensors.to_dict())  # re-validate
     gains = None
-    if job.gains is not None:
+    if isinstance(job.gains, str):  # a named gain design ("robust")
+        gains = job.gains
+    elif job.gains is not None:
         gains = {kk: np.asarray(v, float) for kk, v in job.gains}
     ctrl = make_controller(k.controller, nominal, gains, rate_hz=rate, **dict(k.options))
     traj = k.trajectory.build(nominal.q_home)
