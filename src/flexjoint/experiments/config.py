@@ -72,7 +72,19 @@ class GainsCfg(_Strict):
 class ControllerCfg(_Strict):
     name: str
     options: dict[str, bool | float | str] = {}
-    gains: GainsCfg | Literal["robust"] | None = None  # "robust": control.robust_gains design
+    gains: GainsCfg | None = None
+    gains_design: Literal["robust"] | None = None  # set by ``gains = "robust"`` (control.robust_gains)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _named_gains(cls, data):
+        if isinstance(data, dict) and isinstance(data.get("gains"), str):
+            data = dict(data)
+            name = data.pop("gains")
+            if name != "robust":
+                raise ValueError(f"gains: expected a [controller.gains] table or \"robust\", got {name!r}")
+            data["gains_design"] = name
+        return data
 
 
 class TrajectoryCfg(_Strict):
@@ -287,7 +299,7 @@ def resolve_config(cfg: SimConfig, source: str, base_dir: Path | None = None):
         raise ConfigError(f"{source}: controller.options: unknown option(s) {', '.join(bad)} for {c.name!r}; "
                           f"valid: {', '.join(o for o in cls.OPTIONS if o != 'rate_hz')} (the rate is 'rate_hz' at top level)")
     gains = None
-    if c.gains == "robust":
+    if c.gains_design == "robust":
         if c.name == "pid":
             raise ConfigError(f"{source}: controller.gains: 'robust' is a cascaded/adaptive gain design, not for pid")
         gains = "robust"
