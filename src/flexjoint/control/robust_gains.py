@@ -18,8 +18,9 @@ designed gains (k_I, k_P, k_D, k_T, k_S) by β. The right-hand side of (25) scal
 Lyapunov proof — with at least the base factor; the poles are no longer the placed ones (they
 are reported). Why derating and not a slower pole pattern: with positive gains the five poles
 cannot be placed much below the resonance (a slower fast pair needs k_T < 0 or breaks (25)); a
-search over 13 bandwidths × 16 fast pairs × 4 mid ratios × 5 K_q values found no pattern stable
-with 3 samples on miro3 joint 3 (best ρ = 1.002), while the delay instability is a ~100 Hz
+scan of 720 patterns (5 bandwidths × 9 fast pairs × 4 mid ratios × 4 K_q up to 320; 86 meet (25)
+with the 1.25 factor) found none stable with 3 samples on miro3 joint 3 (best ρ = 1.002; C2
+law, 0.3 rad/s, other joints on Table II), while the delay instability is a ~100 Hz
 motor-side mode set by the torque and velocity feedback (halving k_T alone removes it on
 Table II). Starting with every joint at β = 1, the sampled-data loop
 (:func:`flexjoint.control.stability.sampled_loop`, plant = nominal model, estimates frozen) is
