@@ -43,6 +43,7 @@ __all__ = [
     "Controller",
     "resolve_cascaded_gains",
     "default_cascaded_gains",
+    "resonance_cascaded_gains",
     "PANDA_POLE_PATTERN",
     "as_measurement_buffer",
     "Packed",
@@ -112,7 +113,13 @@ def default_cascaded_gains(model) -> tuple[G.CascadedGains, str]:
     """Cascaded gains of a robot when the user gives none, and how they were obtained.
 
     Rule: the robot file's ``[gains]`` table if present (miro3: the paper's Table II, k_T and
-    k_S de-normalised by K). Otherwise, per joint i, pole placement
+    k_S de-normalised by K). Otherwise the sampled-data-aware design
+    :func:`flexjoint.control.robust_gains.cached_robust_gains` (``gains="robust"``: the
+    resonance design below, derated per joint until the sampled loop with the paper's filters,
+    noise and up to 3 samples of delay meets a margin) if it is feasible — panda: yes, at
+    0 samples with C2's law (its C3 forms fail on joint 7 at every derating level) — computed
+    once per process (≈ 6 s for panda). If infeasible, :func:`resonance_cascaded_gains`:
+    per joint i, pole placement
     (:func:`gains.place_joint_poles`) at ``m = M_ii(q_home)``, Λ = 10 1/s, K_q = 5 Nm s/rad,
     with poles ``ω_r · (−0.05 b, −b, −c b, −d(1 ± 0.2j))``, ω_r = √(K(1/J+1/m)) the joint
     resonance, searched deterministically over ``b`` in :data:`DEFAULT_BANDWIDTHS` (descending:
@@ -132,6 +139,24 @@ def default_cascaded_gains(model) -> tuple[G.CascadedGains, str]:
     if model.default_gains is not None:
         return resolve_cascaded_gains(model, dict(model.default_gains)), (
             f"{model.name} robot file [gains] table")
+    from .robust_gains import cached_robust_gains
+
+    try:
+        r = cached_robust_gains(model)
+    except G.GainDesignError:
+        r = None
+    if r is not None and r.feasible:
+        return r.gains, "default for robots without a [gains] table: " + r.text
+    g, text = resonance_cascaded_gains(model)
+    return g, text + ("; the robust (sampled-data) design is infeasible for this robot" if r is not None else "")
+
+
+def resonance_cascaded_gains(model) -> tuple[G.CascadedGains, str]:
+    """The resonance-scaled pole-pattern design (rule in :func:`default_cascaded_gains`).
+
+    Used by :func:`default_cascaded_gains` when the robust design is infeasible, and as the base
+    design of :mod:`flexjoint.control.robust_gains`.
+    """
     M = model.M(model.q_home)
     md = np.diag(M)
     K, J = np.asarray(model.K, float), np.asarray(model.J, float)
@@ -164,14 +189,25 @@ def default_cascaded_gains(model) -> tuple[G.CascadedGains, str]:
     return g, text
 
 
+def gains_source_of(model, gains: Any) -> str:
+    """``describe()["gains_source"]`` of user-given ``gains``: ``"user"``, or the design's text
+    for a named design (``"robust"``)."""
+    if isinstance(gains, str) and gains == "robust":
+        from .robust_gains import cached_robust_gains
+
+        return "gains='robust': " + cached_robust_gains(model).text
+    return "user"
+
+
 def resolve_cascaded_gains(model, gains: Any) -> G.CascadedGains:
     """Turn ``gains`` into :class:`gains.CascadedGains` for ``model`` (validating n).
 
     Parameters
     ----------
     model : RobotModel
-    gains : CascadedGains or mapping
-        A mapping holds either absolute ``k_I, k_P, k_D, k_T, k_S, k_q, lam`` or the robot-file
+    gains : CascadedGains, mapping or "robust"
+        ``"robust"``: :func:`flexjoint.control.robust_gains.cached_robust_gains` (sampled-data-aware
+        design, largest feasible delay up to 3 samples). A mapping holds either absolute ``k_I, k_P, k_D, k_T, k_S, k_q, lam`` or the robot-file
         form with ``kT_over_k`` / ``kS_over_k`` (or ``k_T_over_k`` / ``k_S_over_k``) instead of
         ``k_T`` / ``k_S``.
 
@@ -180,7 +216,13 @@ def resolve_cascaded_gains(model, gains: Any) -> G.CascadedGains:
     ValueError
         Naming the missing, unknown or wrong field.
     """
-    if isinstance(gains, G.CascadedGains):
+    if isinstance(gains, str):
+        if gains != "robust":
+            raise ValueError(f"gains: unknown gain design {gains!r}; expected 'robust', a mapping or None")
+        from .robust_gains import cached_robust_gains
+
+        g = cached_robust_gains(model).gains
+    elif isinstance(gains, G.CascadedGains):
         g = gains
     elif isinstance(gains, Mapping):
         d = {k: np.asarray(v, float) for k, v in gains.items()}

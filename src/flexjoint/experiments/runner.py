@@ -124,7 +124,9 @@ def build_run(job: RunJob):
         sensors = replace(sensors, **dict(job.sensors))
         sensors = SensorConfig(**sensors.to_dict())  # re-validate
     gains = None
-    if job.gains is not None:
+    if isinstance(job.gains, str):  # a named gain design ("robust")
+        gains = job.gains
+    elif job.gains is not None:
         gains = {kk: np.asarray(v, float) for kk, v in job.gains}
     ctrl = make_controller(k.controller, nominal, gains, rate_hz=rate, **dict(k.options))
     traj = k.trajectory.build(nominal.q_home)
@@ -175,7 +177,8 @@ def job_identity(job: RunJob) -> dict:
                       "keep": list(job.keep), "trajectory": [k.trajectory.name,
                       [list(p) for p in k.trajectory.params]], "controller": k.controller,
                       "options": [list(o) for o in k.options], "rate_hz": job.rate_hz,
-                      "gains": [list(g) for g in job.gains] if job.gains else None,
+                      "gains": (job.gains if isinstance(job.gains, str) else
+                                [list(g) for g in job.gains] if job.gains else None),
                       "sensors": [list(x) for x in job.sensors] if job.sensors else None,
                       "store_rate_hz": job.store_rate_hz, "compact": job.compact})
 
