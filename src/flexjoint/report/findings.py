@@ -161,11 +161,13 @@ C3_CHANGES = (
     ("physical consistency", "none (γ̂_q may leave the set of real bodies)",
      "projection onto positive definite pseudo-inertias after every update",
      "M̂(q) ≻ 0 for every q; in the paper scenario the unprojected estimate becomes physically impossible within 0.2 s"),
-    ("second friction observer ẑ₁", "ẑ̇₁ = θ̇ − Ψẑ₁ − ŝ_θ",
-     "the paper's form in both runs of this reproduction; SPEC's corrected − Ψŝ_θ stays an option, and the "
-     "default form is chosen by the sampled-data analysis of issue 7 part A",
-     "SPEC's form is what the proof needs, but it adds a velocity gain Φ₁Ψ far beyond what a 3 kHz loop "
-     "with a 200 Hz velocity filter carries (limit cycle at the torque limit)"),
+    ("friction observers (38)", "ẑ̇₀ = θ̇ − Ψẑ₀ + ŝ_θ, ẑ̇₁ = θ̇ − Ψẑ₁ − ŝ_θ (SPEC's correction: − Ψŝ_θ)",
+     "scaled: ẑ̇₀ = θ̇ − Ψẑ₀ + ιŝ_θ, ẑ̇₁ = θ̇ − Ψẑ₁ − ι(Ψ/κ)ŝ_θ with κ = 1000 1/s, ι = 0.5 "
+     "(the others stay options)",
+     "SPEC's Lyapunov argument holds exactly for every κ > 0, ι ∈ (0, 1] (V_a weights 1/ι, κ/ι); SPEC's κ = 1 "
+     "adds a velocity gain Φ₁Ψ that a 3 kHz loop with a 200 Hz velocity filter cannot carry (limit cycle at "
+     "the torque limit); the sampled-data analysis (control/stability.py) chose κ, ι: stable with up to 2 "
+     "samples of delay, where the paper's form oscillates"),
 )
 
 
