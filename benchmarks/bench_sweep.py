@@ -11,8 +11,7 @@ signals, metrics: the run's wall time minus the simulation loop's) and in total 
 time minus the simulation loops, per run: includes process start, kernel cache loading,
 pickling, scheduling). Also prints the machine's load average and the share of a core each run
 actually got (CPU time / wall time; below 100 % the machine was shared and the run waited).
-C3 is the adaptive controller with the paper's ẑ₁ observer (the variant that is stable in the
-`paper` scenario).
+C3 is the adaptive controller with its defaults.
 """
 
 from __future__ import annotations
@@ -36,7 +35,6 @@ trajectory = {{ name = "periodic" }}
 name = "cascaded"
 [[controllers]]
 name = "adaptive"
-options = {{ z1_observer = "paper" }}
 [vary]
 "scenario.payload_kg" = {{ dist = "uniform", low = 0.0, high = 1.5 }}
 "scenario.J_scale" = {{ dist = "uniform", low = 0.8, high = 1.2, relative = true }}
