@@ -122,3 +122,15 @@ def test_health_scale_falls_back_to_largest_torque():
     u = np.c_[0.05 * rng.standard_normal(3000), 30.0 * np.sin(2 * np.pi * t)]
     inf = np.full(2, np.inf)
     assert assess(t, u, u, inf)["status"] == "ok"  # one scale for all joints: 30 Nm
+
+
+def test_very_short_run_is_assessed_without_error(miro):
+    """A run shorter than the averaging windows (here 10 ms = 30 samples) completes; only the
+    saturation check applies."""
+    model, sc = miro
+    res = _run(model, sc, "cascaded", duration=0.01)
+    assert res.status == "ok" and res.t.size == 30
+    assert res.meta["health"]["hf_level"] == [0.0] * 3
+    t = np.arange(30) / 3000.0
+    u = np.full((30, 1), 5.0)
+    assert assess(t, u, u * 10, np.array([10.0]))["status"] == "saturated"

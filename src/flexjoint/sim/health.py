@@ -144,16 +144,21 @@ def assess(t, u, u_cmd, u_max, scale=None) -> dict:
     scale = umax if scale is None else np.broadcast_to(np.asarray(scale, float), (n,))
     scale = np.where(np.isfinite(scale), scale, max(float(np.max(np.abs(u))), 1e-300))
     w = max(3, int(round(HF_WINDOW_S / T)))
-    hps = _hf_level(u, w)
-    burst, nburst, span = _burst_fraction(hps, scale, w)
-    bursty = (nburst >= BURST_MIN_WINDOWS) & (span * w * T >= BURST_SPAN_S)
-    hp = np.abs(hps)
     q = max(N // 4, min(N // 2, int(round(0.5 / T))))
-    late = np.median(hp[N - q:], axis=0) / scale
-    e0 = max(0, N - 3 * q)
-    early = np.median(hp[e0:max(e0 + 1, N - 2 * q)], axis=0) / scale
-    growth = late / np.maximum(early, 1e-300)
-    osc = (late > OSC_LEVEL) | ((late > GROW_LEVEL) & (growth > GROW_RATIO)) | bursty
+    if N >= 4 * w:
+        hps = _hf_level(u, w)
+        burst, nburst, span = _burst_fraction(hps, scale, w)
+        bursty = (nburst >= BURST_MIN_WINDOWS) & (span * w * T >= BURST_SPAN_S)
+        hp = np.abs(hps)
+        late = np.median(hp[N - q:], axis=0) / scale
+        e0 = max(0, N - 3 * q)
+        early = np.median(hp[e0:max(e0 + 1, N - 2 * q)], axis=0) / scale
+        growth = late / np.maximum(early, 1e-300)
+        osc = (late > OSC_LEVEL) | ((late > GROW_LEVEL) & (growth > GROW_RATIO)) | bursty
+    else:  # shorter than four averaging windows: too short to judge an oscillation (saturation only)
+        z = np.zeros(n)
+        burst, nburst, span, late, early, growth = z, z.astype(int), z, z, z, np.ones(n)
+        bursty = osc = np.zeros(n, bool)
     sat_bad = sat > SAT_FRACTION
     out.update(saturated_fraction=sat.tolist(), hf_level=late.tolist(), hf_level_early=early.tolist(),
                growth=growth.tolist(), burst_fraction=burst.tolist(), burst_windows=nburst.tolist(),
