@@ -73,9 +73,9 @@ def test_smoke_every_experiment_writes_figures_report_summary(quick):
     assert on_disk["wall_time_s"] > 0
     for e in EXPERIMENTS:
         for f in e.figures:
-            for ext in (".png", ".svg"):
-                p = out / "figures" / f"{e.id}_{f.name}{ext}"
-                assert p.exists() and p.stat().st_size > 1000, p
+            p = out / "figures" / f"{e.id}_{f.name}.png"
+            assert p.exists() and p.stat().st_size > 1000, p
+            assert not p.with_suffix(".svg").exists()  # SVG only with --svg
         for rs in e.runs:
             c = on_disk["experiments"][e.id]["controllers"][rs.key]
             assert c["status"] == "ok", (e.id, rs.key, c["message"])

@@ -90,7 +90,7 @@ def test_report_from_saved_runs_only(tmp_path):
     _synthetic((0.02, 0.03, 0.04), ctrl="pid").save(tmp_path / "runs" / "a")
     _synthetic(ctrl="cascaded").save(tmp_path / "runs" / "b")
     mapping = {"figX": {"pid": "a", "cascaded": "b"}}
-    s = build_report(tmp_path, [exp], mapping, "ideal", wall_time_s=1.0, findings=False)
+    s = build_report(tmp_path, [exp], mapping, "ideal", wall_time_s=1.0, findings=False, svg=True)
     assert (tmp_path / "figures" / "figX_e.png").exists() and (tmp_path / "figures" / "figX_e.svg").exists()
     svg = (tmp_path / "figures" / "figX_e.svg").read_text()
     assert "C1 PID" in svg and "C2 cascaded" in svg and "deg" in svg  # legend and units

@@ -138,6 +138,7 @@ def reproduce(
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show progress bars."),
     fresh: bool = typer.Option(False, "--fresh", help="Simulate every run again (default: reuse finished runs "
                                                        "saved in OUT with the same settings, i.e. resume)."),
+    svg: bool = typer.Option(False, "--svg", help="Also write every figure as SVG (default: PNG only)."),
 ):
     """Reproduce the paper's experiments (fig3, fig5–fig10): runs, figures, report.html, summary.json.
 
@@ -168,7 +169,7 @@ def reproduce(
               + (f" --horizon {horizon:g}" if horizon is not None else ""))
     try:
         summary = run(out, only=ids, scenario=scenario, workers=jobs, horizon=horizon, show_progress=progress,
-                      console=console, fresh=fresh)
+                      console=console, fresh=fresh, svg=svg)
     except Interrupted as e:
         _interrupted(e, resume)
     except ResourceError as e:
@@ -202,6 +203,7 @@ def report(
     out: Path = typer.Argument(..., help="A directory of saved runs: written by `flexjoint reproduce` or "
                                          "`flexjoint simulate`, or any directory holding run directories."),
     jobs: int = typer.Option(2, "--jobs", "-j", min=1, help="Processes drawing the figures."),
+    svg: bool = typer.Option(False, "--svg", help="Also write every figure as SVG (default: PNG only)."),
 ):
     """Rebuild figures, summary.json and report.html from the saved runs (no simulation).
 
@@ -217,7 +219,7 @@ def report(
     try:
         s = build_report(out, exps, mapping, scenario, wall_time_s=prev.get("simulation_wall_time_s"),
                          workers=jobs, total_wall_time_s=prev.get("wall_time_s"), findings=findings, robot=robot,
-                         runs_dir=runs_dir)
+                         runs_dir=runs_dir, svg=svg)
     except KeyboardInterrupt:
         _interrupted_late("building the report", f"flexjoint report {out}")
     missing = [rid for rid, r in s["runs"].items() if r["status"] in ("missing", "incomplete")]
@@ -265,6 +267,7 @@ def simulate(
     seed: Optional[int] = typer.Option(None, "--seed", help="Override sensors.seed (the noise seed)."),
     duration: Optional[float] = typer.Option(None, "--duration", help="Override duration \\[s] (> 0)."),
     scenario: Optional[str] = typer.Option(None, "--scenario", help="Override scenario (a name: paper, ideal, or a scenario .toml path)."),
+    svg: bool = typer.Option(False, "--svg", help="Also write every figure as SVG (default: PNG only)."),
 ):
     """Simulate one run from a TOML configuration; write its signals, figures, summary.json, report.html.
 
@@ -310,7 +313,8 @@ def simulate(
         raise typer.Exit(130)
     try:
         summary = build_report(out, [exp], mapping, job.key.scenario, wall_time_s=time.perf_counter() - t0,
-                               t_start=t0, title=f"flexjoint simulate — {exp.title}", findings=False, robot=exp.robot)
+                               t_start=t0, title=f"flexjoint simulate — {exp.title}", findings=False, robot=exp.robot,
+                               svg=svg)
     except KeyboardInterrupt:
         _interrupted_late("building the report", f"flexjoint report {out}")
     t = _rmse_table(summary, "run")

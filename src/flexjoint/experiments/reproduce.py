@@ -15,7 +15,7 @@ __all__ = ["reproduce"]
 
 def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, horizon: float | None = None,
               store_rate_hz: float | None = 1000.0, show_progress: bool = True, console=None,
-              fresh: bool = False) -> dict:
+              fresh: bool = False, svg: bool = False) -> dict:
     """Run the paper experiments (all, or ``only``) in ``scenario`` and write the report.
 
     Parameters
@@ -37,6 +37,8 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
         same identity (run key, storage settings, duration ≥ needed) is reused, so an
         interrupted reproduction resumes. Experiments of an earlier reproduction in ``out_dir``
         (same scenario and horizon) stay in the report (``--only`` updates, not shrinks).
+    svg : bool
+        Also write every figure as SVG (default: PNG only).
 
     Returns
     -------
@@ -80,7 +82,8 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
                      fresh=fresh)
     sim_wall = time.perf_counter() - t0
     try:
-        summary = build_report(out, exps, mapping, scenario, wall_time_s=sim_wall, t_start=t0, workers=workers)
+        summary = build_report(out, exps, mapping, scenario, wall_time_s=sim_wall, t_start=t0, workers=workers,
+                               svg=svg)
     except KeyboardInterrupt:
         raise ReportInterrupted(out) from None
     summary["reused_runs"] = [i["run_id"] for i in infos if i.get("reused")]

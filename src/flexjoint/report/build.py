@@ -128,22 +128,23 @@ def software_versions() -> dict:
     return v
 
 
-def _draw_one(exp, fs, mapping_e, runs_dir, fig_dir, scenario, runs=None):
+def _draw_one(exp, fs, mapping_e, runs_dir, fig_dir, scenario, runs=None, svg=False):
     from .figures import draw_figure
 
     if runs is None:
         runs = load_runs(runs_dir, mapping_e.values(), columns=report_columns([exp]))
     rr = [(rs, runs.get(mapping_e[rs.key])) for rs in exp.runs]
-    return draw_figure(exp, fs, rr, fig_dir, title_suffix=f"scenario {scenario}")
+    return draw_figure(exp, fs, rr, fig_dir, title_suffix=f"scenario {scenario}", svg=svg)
 
 
-def draw_figures(experiments, mapping, runs, runs_dir, fig_dir, scenario, *, workers: int = 1) -> dict:
+def draw_figures(experiments, mapping, runs, runs_dir, fig_dir, scenario, *, workers: int = 1,
+                 svg: bool = False) -> dict:
     """Draw every figure of ``experiments`` (in parallel when ``workers > 1``); ``{exp id: [paths]}``."""
     tasks = [(exp, fs) for exp in experiments for fs in exp.figures]
     figs: dict[str, list[Path]] = {exp.id: [] for exp in experiments}
     if workers <= 1 or len(tasks) < 4:
         for exp, fs in tasks:
-            figs[exp.id].extend(_draw_one(exp, fs, mapping[exp.id], runs_dir, fig_dir, scenario, runs))
+            figs[exp.id].extend(_draw_one(exp, fs, mapping[exp.id], runs_dir, fig_dir, scenario, runs, svg))
         return figs
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
@@ -152,7 +153,7 @@ def draw_figures(experiments, mapping, runs, runs_dir, fig_dir, scenario, *, wor
     tasks.sort(key=lambda x: -len(x[0].runs) * sum(len(p.joints) for p in x[1].panels) * x[0].duration)
     ex = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_ignore_sigint)
     try:
-        futs = [(exp, ex.submit(_draw_one, exp, fs, mapping[exp.id], str(runs_dir), str(fig_dir), scenario))
+        futs = [(exp, ex.submit(_draw_one, exp, fs, mapping[exp.id], str(runs_dir), str(fig_dir), scenario, None, svg))
                 for exp, fs in tasks]
         for exp, f in futs:
             figs[exp.id].extend(f.result())
@@ -290,7 +291,7 @@ pre{white-space:pre-wrap;font-size:80%;background:#f6f6f6;padding:6px}code{font-
 def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: float | None = None,
                  t_start: float | None = None, title: str = "flexjoint — reproduction of the paper's Sec. V",
                  findings: bool = True, robot: str = "miro3", workers: int = 1,
-                 total_wall_time_s: float | None = None, runs_dir=None) -> dict:
+                 total_wall_time_s: float | None = None, runs_dir=None, svg: bool = False) -> dict:
     """Write ``figures/``, ``summary.json`` and ``report.html`` under ``out_dir``.
 
     Parameters
@@ -311,6 +312,8 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
         Processes drawing the figures (each loads the saved runs it needs).
     runs_dir : path, optional
         Where the runs are (default ``out_dir/runs``).
+    svg : bool
+        Also write every figure as SVG (default: PNG only).
 
     Returns
     -------
@@ -323,7 +326,7 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
     ids = [rid for m in mapping.values() for rid in m.values()]
     runs = load_runs(runs_dir, ids, columns=report_columns(experiments))
     summary = summarise(experiments, mapping, runs, runs_dir, scenario)
-    figs = draw_figures(experiments, mapping, runs, runs_dir, fig_dir, scenario, workers=workers)
+    figs = draw_figures(experiments, mapping, runs, runs_dir, fig_dir, scenario, workers=workers, svg=svg)
     summary["findings"] = evaluate_findings(summary) if findings else []
     summary["runs"] = {rid: dict(zip(("status", "message"), _run_status(runs_dir, rid, r)),
                                  wall_time_s=(r.meta.get("wall_time_s") if r is not None else None))
@@ -393,7 +396,7 @@ def _html(summary, experiments, figs, runs, scenario, title, robot) -> str:
         if q:
             parts.append(f"<blockquote>Paper: “{_e(q)}”</blockquote>")
         for k, p in enumerate(x for x in figs.get(exp.id, []) if x.suffix == ".png"):
-            parts.append(f"<div class='row'><figure class='fig'>{_embed(p)}<figcaption>{_e(p.name)} (also .svg)"
+            parts.append(f"<div class='row'><figure class='fig'>{_embed(p)}<figcaption>{_e(p.name)}{' (also .svg)' if p.with_suffix('.svg') in figs.get(exp.id, []) else ''}"
                          f"{' — key figure' if k == 0 else ''}</figcaption></figure>"
                          f"<div class='tab'>{_fig_table(exp, e, p)}</div></div>")
         extra = _extras_table(e)

@@ -157,7 +157,7 @@ def _short_labels(runs) -> list[str]:
     return tail if len(set(tail)) == len(tail) else [rs.label for rs, _ in runs]
 
 
-def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "") -> list[Path]:
+def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "", svg: bool = False) -> list[Path]:
     """Draw one figure of an experiment from saved results.
 
     Layout: with up to two runs, one panel per (signal, joint) with the runs overlaid. With
@@ -177,11 +177,13 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "") -> list[Path
     out_dir : path
     title_suffix : str
         Context for the title (e.g. the scenario), added once.
+    svg : bool
+        Also write an SVG (vector, for papers; off by default: it takes about as long as the PNG).
 
     Returns
     -------
     list of Path
-        The PNG and the SVG written (``<exp.id>_<fig.name>.png/.svg``).
+        The PNG (and the SVG) written (``<exp.id>_<fig.name>.png/.svg``).
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -193,9 +195,10 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "") -> list[Path
         f = _draw_overlay(exp, fig, runs, colors)
     f.suptitle(figure_title(exp, fig, title_suffix), fontsize=10)
     base = out_dir / f"{exp.id}_{fig.name}"
-    paths = [base.with_suffix(".png"), base.with_suffix(".svg")]
+    paths = [base.with_suffix(".png")] + ([base.with_suffix(".svg")] if svg else [])
     _savefig_atomic(f, paths[0], dpi=110)
-    _savefig_atomic(f, paths[1])
+    if svg:
+        _savefig_atomic(f, paths[1])
     plt.close(f)
     return paths
 
