@@ -132,7 +132,7 @@ def test_parallel_runner_matches_in_process(tmp_path):
     jobs, _ = expand_runs(get_experiments(["fig10"]), "paper", horizon=0.2)
     a = run_jobs(jobs, tmp_path / "a", workers=2, show_progress=False)
     b = run_jobs(jobs, tmp_path / "b", workers=1, show_progress=False)
-    assert [i["status"] for i in a] == [i["status"] for i in b] == ["ok"] * 3
+    assert [i["status"] for i in a] == [i["status"] for i in b] == ["ok"] * len(jobs)
     for j in jobs:
         ra, rb = RunResult.load(tmp_path / "a" / j.run_id), RunResult.load(tmp_path / "b" / j.run_id)
         np.testing.assert_array_equal(ra.signals["e_theta"], rb.signals["e_theta"])
