@@ -194,6 +194,11 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "", svg: bool = 
     else:
         f = _draw_overlay(exp, fig, runs, colors)
     f.suptitle(figure_title(exp, fig, title_suffix), fontsize=10)
+    for ax in f.axes:  # an offset ("+5.033e3") above a panel collides with the panel above it
+        try:
+            ax.ticklabel_format(axis="y", useOffset=False)
+        except (AttributeError, TypeError):  # log or categorical axis: no offset to switch off
+            pass
     base = out_dir / f"{exp.id}_{fig.name}"
     paths = [base.with_suffix(".png")] + ([base.with_suffix(".svg")] if svg else [])
     _savefig_atomic(f, paths[0], dpi=110)
