@@ -209,6 +209,25 @@ class Trajectory(abc.ABC):
         object.__setattr__(self, name, value)
 
 
+def fade_in(out: NDArray[np.float64], ts: NDArray[np.float64], ramp: float) -> None:
+    """Multiply the jets ``out`` (N, 5, n) of a curve s(t) by the C⁴ smoothstep b(t/ramp), in place.
+
+    b = 0 for t ≤ 0, b = 1 for t ≥ ramp; in between the Leibniz rule
+    (b s)⁽ᵏ⁾ = Σⱼ C(k, j) b⁽ʲ⁾ s⁽ᵏ⁻ʲ⁾ = T @ s with T[k, m] = C(k, m) b⁽ᵏ⁻ᵐ⁾.
+    """
+    x = ts / ramp
+    out[x <= 0.0] = 0.0
+    r = np.flatnonzero((x > 0.0) & (x < 1.0))
+    if r.size:
+        B = smoothstep(x[r])  # (5, M), w.r.t. x
+        B *= (1.0 / ramp) ** np.arange(NDERIV)[:, None]  # w.r.t. t
+        T = np.zeros((r.size, NDERIV, NDERIV))
+        for k in range(NDERIV):
+            for m in range(k + 1):
+                T[:, k, m] = math.comb(k, m) * B[k - m]
+        out[r] = T @ out[r]
+
+
 def _json_duration(d: float) -> float | None:
     return None if math.isinf(d) else float(d)
 
@@ -287,19 +306,8 @@ class PeriodicTrajectory(Trajectory):
         basis = np.stack([np.sin(wt), np.cos(wt), np.ones_like(ts)], axis=1)  # (N, 3)
         # einsum, not BLAS: a K = 3 product is memory-bound and BLAS threads only add overhead.
         out = np.einsum("Np,pq->Nq", basis, W.reshape(3, -1)).reshape(ts.size, NDERIV, n)
-        # Here out = s⁽ᵏ⁾ = q_d⁽ᵏ⁾ − q_home for t ≥ ramp (b = 1, b⁽ʲ⁾ = 0) ...
-        x = ts / self.ramp
-        out[x <= 0.0] = 0.0  # ... and b = 0 for t ≤ 0.
-        ramp = np.flatnonzero((x > 0.0) & (x < 1.0))
-        if ramp.size:
-            # Leibniz rule q_d⁽ᵏ⁾ = Σⱼ C(k, j) b⁽ʲ⁾ s⁽ᵏ⁻ʲ⁾ = T @ s with T[k, m] = C(k, m) b⁽ᵏ⁻ᵐ⁾.
-            B = smoothstep(x[ramp])  # (5, M), w.r.t. x
-            B *= (1.0 / self.ramp) ** np.arange(NDERIV)[:, None]  # w.r.t. t
-            T = np.zeros((ramp.size, NDERIV, NDERIV))
-            for kk in range(NDERIV):
-                for m in range(kk + 1):
-                    T[:, kk, m] = math.comb(kk, m) * B[kk - m]
-            out[ramp] = T @ out[ramp]
+        # Here out = s⁽ᵏ⁾ = q_d⁽ᵏ⁾ − q_home for t ≥ ramp (b = 1, b⁽ʲ⁾ = 0).
+        fade_in(out, ts, self.ramp)
         out[:, 0] += self.q_home
         return out
 

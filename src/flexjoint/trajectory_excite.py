@@ -250,16 +250,7 @@ class FourierTrajectory(Trajectory):
 
     def _evaluate_many(self, ts: NDArray[np.float64]) -> NDArray[np.float64]:
         out = self.series(ts)
-        x = ts / self.ramp
-        out[x <= 0.0] = 0.0
-        r = np.flatnonzero((x > 0.0) & (x < 1.0))
-        if r.size:
-            B = smoothstep(x[r]) * (1.0 / self.ramp) ** np.arange(NDERIV)[:, None]
-            T = np.zeros((r.size, NDERIV, NDERIV))
-            for k in range(NDERIV):
-                for j in range(k + 1):
-                    T[:, k, j] = math.comb(k, j) * B[k - j]
-            out[r] = T @ out[r]
+        _trajectory.fade_in(out, ts, self.ramp)
         out[:, 0] += self.q_home
         return out
 

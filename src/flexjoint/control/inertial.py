@@ -197,13 +197,7 @@ def frobenius_gain_blocks(gamma_q: float, mref, L) -> np.ndarray:
 
 def consistency_margins(pi0, mref, L) -> np.ndarray:
     """δ_b = max(10⁻³ λ_min(P̄(π₀,b)), 10⁻⁹) per body."""
-    pi0 = np.asarray(pi0, float).reshape(-1, 10)
-    P = np.empty((4, 4))
-    d = np.empty(len(pi0))
-    for b, p in enumerate(pi0):
-        pseudo_inertia(np.ascontiguousarray(p), float(mref[b]), float(L[b]), P)
-        d[b] = max(1e-3 * float(np.linalg.eigvalsh(P)[0]), 1e-9)
-    return d
+    return np.maximum(1e-3 * min_pseudo_inertia_eig(pi0, mref, L), 1e-9)
 
 
 def min_pseudo_inertia_eig(pi, mref, L) -> np.ndarray:
