@@ -273,7 +273,7 @@ def test_pid_gains_rule_and_elastic_stability():
 def test_pid_gains_reduces_bandwidth_when_elastic_loop_unstable(monkeypatch):
     # Collocated PID is stable on every realistic joint, so emulate an elastic loop that is
     # unstable above k_P = 2000 Nm/rad to exercise the documented reduction step.
-    import flexjoint.control.gains as G
+    import flexjoint.control.gains.pid_rule as G  # the module whose pid_gains calls it
 
     real = G.pid_elastic_matrix
 
