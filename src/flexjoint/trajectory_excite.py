@@ -42,7 +42,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import trajectory as _trajectory
-from .trajectory import NDERIV, Trajectory, TrajectoryError, _json_duration, _positive, _vec, smoothstep
+from .trajectory.base import NDERIV, Trajectory, TrajectoryError, _json_duration, _positive, _vec, smoothstep
 
 __all__ = ["SegmentTrajectory", "FourierTrajectory", "segments", "fourier"]
 
