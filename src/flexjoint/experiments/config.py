@@ -40,6 +40,8 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from .._errors import format_validation_errors
+
 __all__ = ["ConfigError", "SimConfig", "load_config", "resolve_config", "resolve_scenario"]
 
 
@@ -128,16 +130,6 @@ class SimConfig(_Strict):
     sensors: SensorsCfg | None = None
 
 
-def _loc(loc) -> str:
-    s = ""
-    for p in loc:
-        if isinstance(p, int):
-            s += f"[{p}]"
-        else:
-            s += ("." if s else "") + str(p)
-    return s
-
-
 def _model_at(loc):
     """The pydantic model class that owns the last key of ``loc`` (for listing valid keys)."""
     m = SimConfig
@@ -158,59 +150,19 @@ def _model_at(loc):
     return m
 
 
-def _clean_loc(loc):
-    # drop pydantic's union-branch tags like 'list[...]' / 'constrained-float'
-    return tuple(p for p in loc if isinstance(p, int) or not (("[" in p) or p.startswith(("constrained", "function"))
-                                                             or p in ("float", "int", "bool", "str")))
-
-
-_TYPE_ERRORS = ("list_type", "float_type", "float_parsing", "int_type", "int_parsing", "bool_type",
-                "bool_parsing", "string_type", "dict_type", "model_type")
-
-
 def format_errors(source: str, err: ValidationError) -> str:
     """One line per distinct field: ``source: field: what is wrong and what is expected``.
 
     For a ``number | list of numbers`` field pydantic reports one error per union branch; the
-    type error of the branch that does not apply is dropped in favour of the real problem.
+    type error of the branch that does not apply is dropped in favour of the real problem
+    (rules: :func:`flexjoint._errors.format_validation_errors`).
     """
-    errs = [(_clean_loc(e["loc"]), e) for e in err.errors()]
-    groups: dict[tuple, list] = {}
-    for loc, e in errs:
-        groups.setdefault(loc, []).append(e)
-    locs = list(groups)
-    lines = []
-    for loc in locs:
-        es = groups[loc]
-        deeper = any(o != loc and o[:len(loc)] == loc for o in locs)
-        real = [e for e in es if e["type"] not in _TYPE_ERRORS]
-        if not real and deeper:
-            continue  # e.g. the 'number' branch of a list whose element is wrong
-        where = _loc(loc) or "(top level)"
-        if not real:
-            kinds = sorted({e["type"].split("_")[0] for e in es})
-            exp = " or ".join({"list": "a list of numbers (one per joint)", "float": "a number", "int": "an integer",
-                               "bool": "true/false", "string": "a string", "dict": "a table",
-                               "model": "a table"}.get(k, k) for k in kinds)
-            lines.append(f"{source}: {where}: expected {exp}, got {es[0].get('input')!r}")
-            continue
-        e = real[0]
-        t = e["type"]
-        if t == "extra_forbidden":
-            m = _model_at(loc)
-            valid = ", ".join(m.model_fields) if m is not None else "see the documentation"
-            lines.append(f"{source}: {where}: unknown key; valid keys here: {valid}")
-        elif t == "missing":
-            lines.append(f"{source}: {where}: required key is missing")
-        elif t == "greater_than":
-            lines.append(f"{source}: {where}: must be > {e['ctx']['gt']}, got {e.get('input')!r}")
-        elif t == "greater_than_equal":
-            lines.append(f"{source}: {where}: must be >= {e['ctx']['ge']}, got {e.get('input')!r}")
-        elif t in ("too_short", "too_long"):
-            lines.append(f"{source}: {where}: wrong length: {e['msg'].lower()}")
-        else:
-            lines.append(f"{source}: {where}: {e['msg']} (got {e.get('input')!r})")
-    return "\n".join(lines)
+    return format_validation_errors(source, err, valid_keys=_valid_keys)
+
+
+def _valid_keys(loc):
+    m = _model_at(loc)
+    return list(m.model_fields) if m is not None else None
 
 
 def load_config(path) -> SimConfig:

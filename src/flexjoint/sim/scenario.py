@@ -40,6 +40,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from .._errors import format_validation_errors
 from ..robot.model import RobotModel
 from .sensors import SensorConfig
 
@@ -392,38 +393,14 @@ class _ScenarioFile(_Strict):
 
 _KEYS = {"": list(_ScenarioFile.model_fields), "friction": list(_FrictionFile.model_fields),
          "sensors": list(_SensorsFile.model_fields)}
-_TYPE = ("list_type", "float_type", "float_parsing", "int_type", "int_parsing", "bool_type", "bool_parsing",
-         "string_type", "dict_type", "model_type", "int_from_float")
+
+
+def _valid_keys(loc):
+    return _KEYS.get(str(loc[0]) if len(loc) > 1 else "")
 
 
 def _format(source: str, prefix: str, err: ValidationError) -> str:
-    groups: dict[tuple, list] = {}
-    for e in err.errors():
-        loc = tuple(p for p in e["loc"] if isinstance(p, int) or not (
-            "[" in p or p.startswith(("constrained", "function")) or p in ("float", "int", "bool", "str")))
-        groups.setdefault(loc, []).append(e)
-    lines = []
-    for loc, es in groups.items():
-        deeper = any(o != loc and o[:len(loc)] == loc for o in groups)
-        real = [e for e in es if e["type"] not in _TYPE]
-        if not real and deeper:
-            continue
-        where = prefix + "".join(f"[{p}]" if isinstance(p, int) else ("." if i else "") + str(p)
-                                 for i, p in enumerate(loc))
-        e = (real or es)[0]
-        t = e["type"]
-        if t == "extra_forbidden":
-            parent = str(loc[0]) if len(loc) > 1 else ""
-            lines.append(f"{source}: {where}: unknown key; valid keys here: {', '.join(_KEYS.get(parent, []))}")
-        elif t == "greater_than":
-            lines.append(f"{source}: {where}: must be > {e['ctx']['gt']}, got {e.get('input')!r}")
-        elif t == "greater_than_equal":
-            lines.append(f"{source}: {where}: must be >= {e['ctx']['ge']}, got {e.get('input')!r}")
-        elif not real:
-            lines.append(f"{source}: {where}: wrong type, got {e.get('input')!r} ({e['msg'].lower()})")
-        else:
-            lines.append(f"{source}: {where}: {e['msg']} (got {e.get('input')!r})")
-    return "\n".join(lines)
+    return format_validation_errors(source, err, prefix=prefix, valid_keys=_valid_keys)
 
 
 def load_scenario(path) -> Scenario:

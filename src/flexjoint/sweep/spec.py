@@ -41,6 +41,8 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from .._errors import format_validation_errors
+
 __all__ = ["SweepError", "Sweep", "RunTask", "load_sweep", "parse_sweep", "BUDGET_GROUPS", "MAX_RUNS"]
 
 #: more runs than this need ``--yes`` (``confirm=True``)
@@ -116,45 +118,16 @@ class SweepFile(_Strict):
 
 
 _MODELS = {(): SweepFile, ("base",): BaseCfg, ("controllers",): ControllerSpec, ("vary",): DistCfg}
-_TYPE = ("list_type", "float_type", "float_parsing", "int_type", "int_parsing", "bool_type", "bool_parsing",
-         "string_type", "dict_type", "model_type", "int_from_float", "literal_error")
+
+
+def _valid_keys(loc):
+    parent = ("vary",) if loc[:1] == ("vary",) else tuple(p for p in loc[:-1] if isinstance(p, str))[:1]
+    m = _MODELS.get(parent)
+    return list(m.model_fields) if m else None
 
 
 def _format(source: str, err: ValidationError) -> str:
-    groups: dict[tuple, list] = {}
-    for e in err.errors():
-        loc = tuple(p for p in e["loc"] if isinstance(p, int) or not (
-            "[" in p or p.startswith(("constrained", "function")) or p in ("float", "int", "bool", "str")))
-        groups.setdefault(loc, []).append(e)
-    lines = []
-    for loc, es in groups.items():
-        deeper = any(o != loc and o[:len(loc)] == loc for o in groups)
-        real = [e for e in es if e["type"] not in _TYPE]
-        if not real and deeper:
-            continue
-        where = ""
-        for p in loc:
-            where += f"[{p}]" if isinstance(p, int) else (("." if where else "") + (f'"{p}"' if "." in str(p) else str(p)))
-        e = (real or es)[0]
-        t = e["type"]
-        if t == "extra_forbidden":
-            parent = tuple(p for p in loc[:-1] if isinstance(p, str))[:1]
-            if loc[:1] == ("vary",):
-                parent = ("vary",)
-            m = _MODELS.get(parent)
-            valid = ", ".join(m.model_fields) if m else "see the README"
-            lines.append(f"{source}: {where}: unknown key; valid keys here: {valid}")
-        elif t == "missing":
-            lines.append(f"{source}: {where}: required key is missing")
-        elif t == "greater_than":
-            lines.append(f"{source}: {where}: must be > {e['ctx']['gt']}, got {e.get('input')!r}")
-        elif t == "greater_than_equal":
-            lines.append(f"{source}: {where}: must be >= {e['ctx']['ge']}, got {e.get('input')!r}")
-        elif t == "too_short":
-            lines.append(f"{source}: {where}: must not be empty")
-        else:
-            lines.append(f"{source}: {where}: {e['msg']} (got {e.get('input')!r})")
-    return "\n".join(lines)
+    return format_validation_errors(source, err, valid_keys=_valid_keys)
 
 
 @dataclass(frozen=True)
