@@ -7,7 +7,6 @@ import textwrap
 
 import pytest
 
-from flexjoint.cli import main
 
 GOOD = """
 robot = "miro3"
@@ -18,12 +17,6 @@ name = "cascaded"
 [trajectory]
 name = "point_to_point"
 """
-
-
-def _run(capsys, *argv):
-    code = main(list(argv))
-    out = capsys.readouterr()
-    return code, out.out + out.err
 
 
 def _cfg(tmp_path, text, name="run.toml"):
@@ -55,10 +48,10 @@ BAD_CASES = {
 
 
 @pytest.mark.parametrize("case", sorted(BAD_CASES))
-def test_bad_config_exit_2_with_clear_message(tmp_path, capsys, case):
+def test_bad_config_exit_2_with_clear_message(tmp_path, cli, case):
     text, must = BAD_CASES[case]
     p = _cfg(tmp_path, text)
-    code, out = _run(capsys, "simulate", str(p), "--out", str(tmp_path / "o"), "--no-progress")
+    code, out = cli("simulate", str(p), "--out", str(tmp_path / "o"), "--no-progress")
     assert code == 2, out
     assert "Traceback" not in out
     for m in must:
@@ -66,16 +59,16 @@ def test_bad_config_exit_2_with_clear_message(tmp_path, capsys, case):
     assert not (tmp_path / "o" / "summary.json").exists()
 
 
-def test_missing_config_file(tmp_path, capsys):
-    code, out = _run(capsys, "simulate", str(tmp_path / "nope.toml"))
+def test_missing_config_file(tmp_path, cli):
+    code, out = cli("simulate", str(tmp_path / "nope.toml"))
     assert code == 2 and "no such file" in out and "Traceback" not in out
 
 
-def test_simulate_good_config_writes_result_plots_summary(tmp_path, capsys):
+def test_simulate_good_config_writes_result_plots_summary(tmp_path, cli):
     via = tmp_path / "via.csv"
     via.write_text("t, q1_deg, q2_deg, q3_deg\n0, 0, -20, 70\n1, 5, -10, 60\n2, 0, -20, 70\n")
     p = _cfg(tmp_path, GOOD.replace('name = "point_to_point"', 'file = "via.csv"'))
-    code, out = _run(capsys, "simulate", str(p), "--out", str(tmp_path / "o"), "--no-progress")
+    code, out = cli("simulate", str(p), "--out", str(tmp_path / "o"), "--no-progress")
     assert code == 0, out
     s = json.loads((tmp_path / "o" / "summary.json").read_text())
     c = s["experiments"]["run"]["controllers"]["cascaded"]
@@ -85,26 +78,26 @@ def test_simulate_good_config_writes_result_plots_summary(tmp_path, capsys):
     assert (tmp_path / "o" / "runs" / c["run_id"] / "signals.parquet").exists()
 
 
-def test_simulate_divergence_reported_exit_1(tmp_path, capsys):
+def test_simulate_divergence_reported_exit_1(tmp_path, cli):
     p = _cfg(tmp_path, GOOD.replace('"cascaded"', '"pid"').replace("duration = 0.2", "duration = 0.5")
              + "[controller.gains]\nk_P = 1e9\nk_I = 1\nk_D = 1\n")
-    code, out = _run(capsys, "simulate", str(p), "--out", str(tmp_path / "o"), "--no-progress")
+    code, out = cli("simulate", str(p), "--out", str(tmp_path / "o"), "--no-progress")
     assert code == 1
     assert "diverged" in out and "t =" in out
     assert (tmp_path / "o" / "summary.json").exists()
 
 
-def test_robots_lists_shipped(capsys):
-    code, out = _run(capsys, "robots", "--json")
-    assert code == 0
-    names = [r["name"] for r in json.loads(out)["robots"]]
+def test_robots_lists_shipped(cli):
+    r = cli("robots", "--json")
+    assert r.code == 0
+    names = [r["name"] for r in json.loads(r.out)["robots"]]
     assert "miro3" in names and "panda" in names
 
 
-def test_gains_json_miro3_table2(capsys):
-    code, out = _run(capsys, "gains", "--robot", "miro3", "--json")
-    assert code == 0
-    d = json.loads(out)
+def test_gains_json_miro3_table2(cli):
+    r = cli("gains", "--robot", "miro3", "--json")
+    assert r.code == 0
+    d = json.loads(r.out)
     assert len(d["joints"]) == 3
     for j in d["joints"]:
         assert {"name", "gains", "condition25_rhs", "condition25_holds", "poles"} <= set(j)
@@ -113,28 +106,25 @@ def test_gains_json_miro3_table2(capsys):
     assert d["stable"]
 
 
-def test_gains_json_panda_default_and_user_poles(capsys):
-    code, out = _run(capsys, "gains", "--robot", "panda", "--json")
-    assert code == 0 and len(json.loads(out)["joints"]) == 7
+def test_gains_json_panda_default_and_user_poles(cli):
+    r = cli("gains", "--robot", "panda", "--json")
+    assert r.code == 0 and len(json.loads(r.out)["joints"]) == 7
     # the single-joint poles of Table II's gains, placed again, give Table II back
-    code, out = _run(capsys, "gains", "--robot", "miro3", "--json")
-    sj = [j["single_joint_poles"] for j in json.loads(out)["joints"]]
+    sj = [j["single_joint_poles"] for j in json.loads(cli("gains", "--robot", "miro3", "--json").out)["joints"]]
     args = []
     for p in sj:
         args += ["--poles", ",".join(f"{complex(a, b)}".strip("()") for a, b in p)]
-    code, out = _run(capsys, "gains", "--robot", "miro3", "--json", *args)
-    assert code == 0, out
-    d = json.loads(out)
+    r = cli("gains", "--robot", "miro3", "--json", *args)
+    assert r.code == 0, r.err
+    d = json.loads(r.out)
     assert "pole placement" in d["gains_source"]
     kp = [j["gains"]["k_P"] for j in d["joints"]]
     assert kp == pytest.approx([8443, 7268, 7714], rel=0.01)
 
 
-def test_gains_relative_poles(capsys):
-    code = main(["gains", "--robot", "panda", "--json", "--relative",
-                 "--poles", "-0.01,-0.1,-0.3,-1.6+0.32j,-1.6-0.32j"])
-    cap = capsys.readouterr()
-    assert code == 0, cap.err
+def test_gains_relative_poles(cli):
+    cap = cli("gains", "--robot", "panda", "--json", "--relative", "--poles", "-0.01,-0.1,-0.3,-1.6+0.32j,-1.6-0.32j")
+    assert cap.code == 0, cap.err
     d = json.loads(cap.out)  # JSON on stdout, warnings on stderr
     assert "resonance" in d["gains_source"] and d["stable"]
     # condition (25) fails on 4 of 7 joints with these poles: a warning names them (not silence)
@@ -146,9 +136,9 @@ def test_gains_relative_poles(capsys):
         assert name in err
 
 
-def test_gains_default_has_no_warning(capsys):
-    assert main(["gains", "--robot", "miro3"]) == 0
-    assert "warning" not in capsys.readouterr().err
+def test_gains_default_has_no_warning(cli):
+    r = cli("gains", "--robot", "miro3")
+    assert r.code == 0 and "warning" not in r.err
 
 
 @pytest.mark.parametrize("argv,must", [
@@ -159,8 +149,8 @@ def test_gains_default_has_no_warning(capsys):
     (["reproduce", "--only", "fig4"], "fig4"),
     (["reproduce", "--scenario", "mars"], "mars"),
 ])
-def test_bad_cli_arguments_exit_2(capsys, argv, must):
-    code, out = _run(capsys, *argv)
+def test_bad_cli_arguments_exit_2(cli, argv, must):
+    code, out = cli(*argv)
     assert code == 2, out
     assert must in out and "Traceback" not in out
 

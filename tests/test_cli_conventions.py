@@ -22,10 +22,6 @@ name = "point_to_point"
 """
 
 
-def _run(capsys, *argv):
-    code = main(list(argv))
-    out = capsys.readouterr()
-    return code, " ".join((out.out + out.err).split())
 
 
 def _cfg(tmp_path, text=GOOD, name="run.toml"):
@@ -34,10 +30,10 @@ def _cfg(tmp_path, text=GOOD, name="run.toml"):
     return p
 
 
-def test_version(capsys):
+def test_version(cli):
     import flexjoint
 
-    code, out = _run(capsys, "--version")
+    code, out = cli("--version")
     assert code == 0 and out == f"flexjoint {flexjoint.__version__}"
 
 
@@ -47,16 +43,16 @@ def test_version(capsys):
     (["--scenario", "mars"], ["--scenario", "mars"]),
     (["--seed", "x"], ["--seed"]),
 ])
-def test_simulate_bad_overrides_exit_2(tmp_path, capsys, argv, must):
-    code, out = _run(capsys, "simulate", str(_cfg(tmp_path)), "--out", str(tmp_path / "o"), "--no-progress", *argv)
+def test_simulate_bad_overrides_exit_2(tmp_path, cli, argv, must):
+    code, out = cli("simulate", str(_cfg(tmp_path)), "--out", str(tmp_path / "o"), "--no-progress", *argv)
     assert code == 2, out
     assert "Traceback" not in out
     for m in must:
         assert m in out
 
 
-def test_simulate_overrides_are_applied(tmp_path, capsys):
-    code, out = _run(capsys, "simulate", str(_cfg(tmp_path)), "--out", str(tmp_path / "o"), "--no-progress",
+def test_simulate_overrides_are_applied(tmp_path, cli):
+    code, out = cli("simulate", str(_cfg(tmp_path)), "--out", str(tmp_path / "o"), "--no-progress",
                      "--duration", "0.1", "--scenario", "paper", "--seed", "42")
     assert code == 0, out
     rid = next(p for p in (tmp_path / "o" / "runs").iterdir())
@@ -65,9 +61,9 @@ def test_simulate_overrides_are_applied(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("duration", ["1e9", "1e5"])
-def test_run_that_cannot_fit_is_refused_up_front(tmp_path, capsys, duration):
+def test_run_that_cannot_fit_is_refused_up_front(tmp_path, cli, duration):
     cfg = _cfg(tmp_path, GOOD.replace("duration = 0.2", f"duration = {duration}"))
-    code, out = _run(capsys, "simulate", str(cfg), "--out", str(tmp_path / "o"), "--no-progress")
+    code, out = cli("simulate", str(cfg), "--out", str(tmp_path / "o"), "--no-progress")
     assert code == 2, out
     assert "Traceback" not in out
     assert "run.toml: duration / store_rate_hz:" in out and "GB" in out and "store_rate_hz" in out
@@ -87,13 +83,13 @@ def test_estimate_grows_with_duration_and_store_rate():
     assert c["disk_bytes"] == pytest.approx(a["disk_bytes"], rel=1e-3)
 
 
-def test_far_start_warns(tmp_path, capsys):
+def test_far_start_warns(tmp_path, cli):
     via = tmp_path / "via.csv"
     via.write_text("t, q1_deg, q2_deg, q3_deg\n0, 0, 10, 70\n1, 0, 10, 70\n")  # q_home is (0, -20, 70) deg
     p = _cfg(tmp_path, GOOD.replace('name = "point_to_point"', 'file = "via.csv"').replace("0.2", "0.05"))
-    code, out = _run(capsys, "simulate", str(p), "--out", str(tmp_path / "o"), "--no-progress")
+    code, out = cli("simulate", str(p), "--out", str(tmp_path / "o"), "--no-progress")
     assert "warning: the reference starts 30° away from the robot's initial posture at joint 2" in out
-    code, out = _run(capsys, "simulate", str(_cfg(tmp_path)), "--out", str(tmp_path / "o2"), "--no-progress")
+    code, out = cli("simulate", str(_cfg(tmp_path)), "--out", str(tmp_path / "o2"), "--no-progress")
     assert "warning" not in out
 
 
@@ -106,9 +102,9 @@ def sim_dir(tmp_path_factory):
     return tmp / "o"
 
 
-def test_report_works_on_a_simulate_directory(sim_dir, capsys):
+def test_report_works_on_a_simulate_directory(sim_dir, cli):
     before = json.loads((sim_dir / "summary.json").read_text())
-    code, out = _run(capsys, "report", str(sim_dir), "-j", "1")
+    code, out = cli("report", str(sim_dir), "-j", "1")
     assert code == 0, out and "from 1 saved run(s)" in out
     after = json.loads((sim_dir / "summary.json").read_text())
     c0 = before["experiments"]["run"]["controllers"]["cascaded"]
@@ -116,19 +112,19 @@ def test_report_works_on_a_simulate_directory(sim_dir, capsys):
     assert c1["rmse_e_theta_deg"] == c0["rmse_e_theta_deg"]
     assert (sim_dir / "figures" / "runs_e_theta.png").exists()
     # and on the runs/ directory itself, and refuses a directory without runs
-    code, out = _run(capsys, "report", str(sim_dir / "runs"), "-j", "1")
+    code, out = cli("report", str(sim_dir / "runs"), "-j", "1")
     assert code == 0, out
-    code, out = _run(capsys, "report", str(sim_dir / "figures"), "-j", "1")
+    code, out = cli("report", str(sim_dir / "figures"), "-j", "1")
     assert code == 2 and "no saved runs found" in out
 
 
 @pytest.mark.parametrize("fmt", ["csv", "mat", "parquet"])
-def test_export_formats_roundtrip(sim_dir, capsys, fmt, tmp_path):
+def test_export_formats_roundtrip(sim_dir, cli, fmt, tmp_path):
     from flexjoint.sim import RunResult
 
     run = next(p for p in (sim_dir / "runs").iterdir() if not p.name.startswith("."))
     res = RunResult.load(run)
-    code, out = _run(capsys, "export", str(run), "--format", fmt, "--out", str(tmp_path / f"x.{fmt}"))
+    code, out = cli("export", str(run), "--format", fmt, "--out", str(tmp_path / f"x.{fmt}"))
     assert code == 0, out
     f = tmp_path / f"x.{fmt}"
     if fmt == "csv":
@@ -153,11 +149,11 @@ def test_export_formats_roundtrip(sim_dir, capsys, fmt, tmp_path):
         assert back is not None
 
 
-def test_export_bad_input_exit_2(sim_dir, capsys, tmp_path):
+def test_export_bad_input_exit_2(sim_dir, cli, tmp_path):
     run = next(p for p in (sim_dir / "runs").iterdir() if not p.name.startswith("."))
-    code, out = _run(capsys, "export", str(run), "--format", "xlsx")
+    code, out = cli("export", str(run), "--format", "xlsx")
     assert code == 2 and "--format: expected one of csv, mat, parquet" in out
-    code, out = _run(capsys, "export", str(tmp_path / "nope"))
+    code, out = cli("export", str(tmp_path / "nope"))
     assert code == 2 and "RUN_DIR" in out and "Traceback" not in out
 
 
@@ -213,17 +209,17 @@ def test_place_joint_poles_importable():
     assert d is not None
 
 
-def test_help_texts_match_the_code(capsys, monkeypatch):
+def test_help_texts_match_the_code(cli, monkeypatch):
     monkeypatch.setenv("COLUMNS", "200")
     from flexjoint.control import base
 
-    code, out = _run(capsys, "gains", "--help")
+    code, out = cli("gains", "--help")
     assert code == 0
     # the default pole pattern described is the one default_cascaded_gains searches
     assert "w_r*(-0.05b, -b, -cb, -d(1±0.2j))" in out and "1.25 margin" in out
     assert "−0.05 b, −b, −c b, −d(1 ± 0.2j)" in base.default_cascaded_gains.__doc__
     assert "poles [rad/s]" in out  # units are not swallowed as markup
-    code, out = _run(capsys, "simulate", "--help")
+    code, out = cli("simulate", "--help")
     assert "--seed" in out and "--duration" in out and "duration [s]" in out and "--scenario" in out
-    code, out = _run(capsys, "reproduce", "--help")
+    code, out = cli("reproduce", "--help")
     assert "--fresh" in out and "reused" in out

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from flexjoint import load_robot
-from flexjoint.cli import main
 from flexjoint.identify.friction import FrictionOptions, identify_friction
 from flexjoint.identify.logs import Log, LogError, load_log, write_log
 from flexjoint.identify.rigid import (RigidOptions, identify_rigid, logchol_to_params, min_pseudo_eig,
@@ -19,10 +18,6 @@ from flexjoint.robot.friction import LuGreParams, lugre_z_step_exact
 from flexjoint.trajectory import check_c4, get_trajectory
 
 
-def _run(capsys, *argv):
-    code = main(list(argv))
-    out = capsys.readouterr()
-    return code, out.out + out.err
 
 
 # -- logs -------------------------------------------------------------------------------------
@@ -73,15 +68,15 @@ def test_log_errors_name_column_and_row(tmp_path):
         load_log(_csv(tmp_path, ["time", "q1", "tau1"], rows), 1)
 
 
-def test_cli_bad_log_exit_2(tmp_path, capsys):
+def test_cli_bad_log_exit_2(tmp_path, cli):
     p = _csv(tmp_path, ["t", "q1", "q2", "tau1", "tau2"], [[k * 1e-3, 0, 0, 0, 0] for k in range(100)])
-    code, out = _run(capsys, "identify", "friction", str(p), "--robot", "miro3", "--out", str(tmp_path / "o"))
+    code, out = cli("identify", "friction", str(p), "--robot", "miro3", "--out", str(tmp_path / "o"))
     assert code == 2
     assert "column 'q3' is missing" in out and "Traceback" not in out
-    code, out = _run(capsys, "identify", "rigid", str(tmp_path / "nope.csv"), "--robot", "miro3",
+    code, out = cli("identify", "rigid", str(tmp_path / "nope.csv"), "--robot", "miro3",
                      "--out", str(tmp_path / "o"))
     assert code == 2 and "not found" in out
-    code, out = _run(capsys, "identify", "rigid", str(p), "--robot", "miro3", "--holdout", "1.5",
+    code, out = cli("identify", "rigid", str(p), "--robot", "miro3", "--holdout", "1.5",
                      "--out", str(tmp_path / "o"))
     assert code == 2 and "--holdout" in out
 
@@ -117,12 +112,12 @@ def test_fourier_c4_and_derivatives():
         np.testing.assert_allclose(fd, r[:, k + 1], rtol=1e-5, atol=1e-6)
 
 
-def test_excite_configs_are_valid_run_configs(tmp_path, capsys):
+def test_excite_configs_are_valid_run_configs(tmp_path, cli):
     from flexjoint.experiments.config import load_config, resolve_config
 
-    code, out = _run(capsys, "excite", "friction", "--robot", "miro3", "--out", str(tmp_path))
+    code, out = cli("excite", "friction", "--robot", "miro3", "--out", str(tmp_path))
     assert code == 0, out
-    code, out = _run(capsys, "excite", "rigid", "--robot", "miro3", "--iters", "2", "--out", str(tmp_path))
+    code, out = cli("excite", "rigid", "--robot", "miro3", "--iters", "2", "--out", str(tmp_path))
     assert code == 0, out
     for name, kind in (("friction.toml", "segments"), ("rigid.toml", "fourier")):
         cfg = load_config(tmp_path / name)
@@ -282,17 +277,17 @@ def test_payload_only():
 
 # -- the whole loop on the simulator (paper scenario), CLI ------------------------------------
 @pytest.mark.slow
-def test_paper_scenario_friction_and_rigid_loop(tmp_path, capsys):
+def test_paper_scenario_friction_and_rigid_loop(tmp_path, cli):
     from flexjoint.sim import get_scenario
 
     ex = tmp_path / "exc"
-    assert _run(capsys, "excite", "friction", "--robot", "miro3", "--out", str(ex))[0] == 0
-    assert _run(capsys, "excite", "rigid", "--robot", "miro3", "--out", str(ex))[0] == 0
+    assert cli("excite", "friction", "--robot", "miro3", "--out", str(ex))[0] == 0
+    assert cli("excite", "rigid", "--robot", "miro3", "--out", str(ex))[0] == 0
     for name in ("friction", "rigid"):
-        code, out = _run(capsys, "simulate", str(ex / f"{name}.toml"), "--log-format", "identify", "--no-progress",
+        code, out = cli("simulate", str(ex / f"{name}.toml"), "--log-format", "identify", "--no-progress",
                          "--out", str(tmp_path / f"run_{name}"))
         assert code == 0, out
-    code, out = _run(capsys, "identify", "friction", str(tmp_path / "run_friction" / "identify.parquet"),
+    code, out = cli("identify", "friction", str(tmp_path / "run_friction" / "identify.parquet"),
                      "--robot", "miro3", "--out", str(tmp_path / "idf"))
     assert code == 0, out
     d = json.loads((tmp_path / "idf" / "identification.json").read_text())
@@ -300,7 +295,7 @@ def test_paper_scenario_friction_and_rigid_loop(tmp_path, capsys):
     for key, tol in (("f_c", 0.05), ("f_l", 0.05), ("f_v", 0.05), ("sigma0", 0.25), ("sigma1", 0.25)):
         for i in range(3):
             assert abs(d["friction"][key][i] / getattr(true, key)[i] - 1) < tol, (key, i)
-    code, out = _run(capsys, "identify", "rigid", str(tmp_path / "run_rigid" / "identify.parquet"), "--robot",
+    code, out = cli("identify", "rigid", str(tmp_path / "run_rigid" / "identify.parquet"), "--robot",
                      "miro3", "--holdout", "0.3", "--out", str(tmp_path / "idr"))
     assert code == 0, out
     d = json.loads((tmp_path / "idr" / "identification.json").read_text())
@@ -308,12 +303,12 @@ def test_paper_scenario_friction_and_rigid_loop(tmp_path, capsys):
     load_robot(tmp_path / "idr" / "identified.toml")
 
 
-def test_simulate_log_format_identify(tmp_path, capsys):
+def test_simulate_log_format_identify(tmp_path, cli):
     cfg = tmp_path / "run.toml"
     cfg.write_text('robot = "miro3"\nscenario = "paper"\nduration = 0.3\n[controller]\nname = "cascaded"\n'
                    '[trajectory]\nname = "segments"\nparams = { times = [0.1, 0.25], offsets_deg = [0, 0, 0, 1, 1, 1], '
                    'blend = 0.1 }\n')
-    code, out = _run(capsys, "simulate", str(cfg), "--log-format", "identify-csv", "--no-progress",
+    code, out = cli("simulate", str(cfg), "--log-format", "identify-csv", "--no-progress",
                      "--out", str(tmp_path / "run"))
     assert code == 0, out
     lg = load_log(tmp_path / "run" / "identify.csv", 3, require_motor=True)
@@ -322,11 +317,11 @@ def test_simulate_log_format_identify(tmp_path, capsys):
     assert lg.N == 300 and lg.dq is not None and lg.dtheta is not None
     # measured, not true: the torque sensor is quantised to 0.005 Nm in the paper scenario
     np.testing.assert_allclose(lg.tau / 0.005, np.round(lg.tau / 0.005), atol=1e-6)
-    code, out = _run(capsys, "simulate", str(cfg), "--log-format", "xyz", "--out", str(tmp_path / "r2"))
+    code, out = cli("simulate", str(cfg), "--log-format", "xyz", "--out", str(tmp_path / "r2"))
     assert code == 2 and "--log-format" in out
 
 
-def test_config_plant_robot(tmp_path, capsys):
+def test_config_plant_robot(tmp_path, cli):
     """Controllers may use an identified robot file while the scenario's plant stays the original robot."""
     from flexjoint.experiments.config import load_config, resolve_config
     from flexjoint.experiments.runner import build_run
@@ -344,7 +339,7 @@ def test_config_plant_robot(tmp_path, capsys):
     assert abs(plant.model.payload - 0.5) < 1e-12
     np.testing.assert_allclose(rbd.tree_params(plant.model.tree), rbd.tree_params(model.tree), atol=1e-12)
     cfg.write_text(cfg.read_text().replace('plant_robot = "miro3"', 'plant_robot = "nope"'))
-    code, out = _run(capsys, "simulate", str(cfg), "--out", str(tmp_path / "o"))
+    code, out = cli("simulate", str(cfg), "--out", str(tmp_path / "o"))
     assert code == 2 and "plant_robot" in out and "unknown robot" in out
 
 

@@ -127,21 +127,17 @@ def test_panda_default_is_robust_and_stable_in_paper_like_run():
     assert out["resonance", "paper"][1][6] > 10 * OSC_LEVEL, out
 
 
-def test_cli_gains_robust(capsys):
+def test_cli_gains_robust(cli):
     import json
 
-    from flexjoint.cli import main
-
-    code = main(["gains", "--robot", "miro3", "--robust", "--delay", "2", "--json"])
-    out = capsys.readouterr().out
-    assert code == 0, out
-    d = json.loads(out)
+    r = cli("gains", "--robot", "miro3", "--robust", "--delay", "2", "--json")
+    assert r.code == 0, r.err
+    d = json.loads(r.out)
     assert d["robust"]["feasible"] and set(d["robust"]["rho_by_delay"]) == {"0", "1", "2"}
     assert all(v < 1 for v in d["robust"]["rho_by_delay"].values())
     assert all(j["condition25_holds"] for j in d["joints"])
-    code = main(["gains", "--robot", "miro3", "--robust", "--delay", "-1"])
-    err = capsys.readouterr()
-    assert code == 2 and "--delay must be an integer >= 0" in err.out + err.err
+    code, text = cli("gains", "--robot", "miro3", "--robust", "--delay", "-1")
+    assert code == 2 and "--delay must be an integer >= 0" in text
 
 
 def test_run_config_gains_robust(tmp_path):

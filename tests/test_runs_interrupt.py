@@ -7,7 +7,6 @@ one test sends a real SIGINT to a `flexjoint reproduce` subprocess at several mo
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -16,16 +15,11 @@ from pathlib import Path
 
 import pytest
 
-from flexjoint.cli import main
 
 ARGS = ["--only", "fig3", "--horizon", "0.4", "--jobs", "1", "--no-progress"]
 RUNS = {"step-pid", "step-cascaded"}
 
 
-def _run(capsys, *argv):
-    code = main(list(argv))
-    out = capsys.readouterr()
-    return code, " ".join((out.out + out.err).split())  # rich wraps long lines
 
 
 def _Once(fn, n=1):
@@ -68,11 +62,11 @@ PHASES = ["plan", "first_run_stream", "second_run_stream", "commit", "figures", 
 
 
 @pytest.mark.parametrize("phase", PHASES)
-def test_interrupt_at_each_phase_then_report_and_resume(tmp_path, capsys, monkeypatch, phase):
+def test_interrupt_at_each_phase_then_report_and_resume(tmp_path, cli, monkeypatch, phase):
     out = tmp_path / "r"
     with monkeypatch.context() as m:
         _patch_phase(m, phase)
-        code, text = _run(capsys, "reproduce", "--out", str(out), *ARGS)
+        code, text = cli("reproduce", "--out", str(out), *ARGS)
     assert code == 130, text
     assert "Traceback" not in text
     assert "Interrupted" in text and ("Continue with: flexjoint reproduce" in text or
@@ -84,7 +78,7 @@ def test_interrupt_at_each_phase_then_report_and_resume(tmp_path, capsys, monkey
     complete_ok = {n for n in visible if json.loads((runs / n / "meta.json").read_text())["status"] == "ok"}
 
     # report never shows a traceback: it rebuilds (exit 0) or says clearly that nothing is there (exit 2)
-    code, text = _run(capsys, "report", str(out), "-j", "1")
+    code, text = cli("report", str(out), "-j", "1")
     assert "Traceback" not in text
     if visible:
         assert code == 0, text
@@ -96,7 +90,7 @@ def test_interrupt_at_each_phase_then_report_and_resume(tmp_path, capsys, monkey
 
     # rerun completes only what is missing
     mt = {n: (runs / n / "meta.json").stat().st_mtime_ns for n in complete_ok}
-    code, text = _run(capsys, "reproduce", "--out", str(out), *ARGS)
+    code, text = cli("reproduce", "--out", str(out), *ARGS)
     assert code == 0, text
     s = json.loads((out / "summary.json").read_text())
     assert set(s["reused_runs"]) == complete_ok
@@ -107,48 +101,48 @@ def test_interrupt_at_each_phase_then_report_and_resume(tmp_path, capsys, monkey
     assert (out / "report.html").exists()
 
 
-def test_fresh_reruns_everything(tmp_path, capsys):
+def test_fresh_reruns_everything(tmp_path, cli):
     out = tmp_path / "r"
-    assert _run(capsys, "reproduce", "--out", str(out), *ARGS)[0] == 0
-    code, text = _run(capsys, "reproduce", "--out", str(out), *ARGS)
+    assert cli("reproduce", "--out", str(out), *ARGS)[0] == 0
+    code, text = cli("reproduce", "--out", str(out), *ARGS)
     assert code == 0 and "Reused 2 finished run(s)" in text
-    code, text = _run(capsys, "reproduce", "--out", str(out), "--fresh", *ARGS)
+    code, text = cli("reproduce", "--out", str(out), "--fresh", *ARGS)
     s = json.loads((out / "summary.json").read_text())
     assert code == 0 and s["reused_runs"] == []
 
 
-def test_longer_or_different_run_is_not_reused(tmp_path, capsys):
+def test_longer_or_different_run_is_not_reused(tmp_path, cli):
     out = tmp_path / "r"
-    assert _run(capsys, "reproduce", "--out", str(out), *ARGS)[0] == 0
+    assert cli("reproduce", "--out", str(out), *ARGS)[0] == 0
     args = [a if a != "0.4" else "0.5" for a in ARGS]
-    assert _run(capsys, "reproduce", "--out", str(out), *args)[0] == 0
+    assert cli("reproduce", "--out", str(out), *args)[0] == 0
     s = json.loads((out / "summary.json").read_text())
     assert s["reused_runs"] == []  # needs 0.5 s, the saved runs have 0.4 s
 
 
-def test_report_names_a_half_written_run_of_an_older_version(tmp_path, capsys):
+def test_report_names_a_half_written_run_of_an_older_version(tmp_path, cli):
     out = tmp_path / "r"
-    assert _run(capsys, "reproduce", "--out", str(out), *ARGS)[0] == 0
+    assert cli("reproduce", "--out", str(out), *ARGS)[0] == 0
     d = out / "runs" / "step-pid"
     (d / "meta.json").unlink()
     data = (d / "signals.parquet").read_bytes()
     (d / "signals.parquet").write_bytes(data[: len(data) // 2])  # no footer
-    code, text = _run(capsys, "report", str(out), "-j", "1")
+    code, text = cli("report", str(out), "-j", "1")
     assert code == 0 and "Traceback" not in text
     assert "skipped incomplete run step-pid" in text and "from 1 saved run(s)" in text
     assert "1 missing or incomplete: step-pid" in text
     s = json.loads((out / "summary.json").read_text())
     assert s["runs"]["step-pid"]["status"] == "incomplete"
     # and a rerun replaces it
-    code, text = _run(capsys, "reproduce", "--out", str(out), *ARGS)
+    code, text = cli("reproduce", "--out", str(out), *ARGS)
     assert code == 0 and json.loads((out / "summary.json").read_text())["reused_runs"] == ["step-cascaded"]
 
 
-def test_only_updates_instead_of_shrinking(tmp_path, capsys):
+def test_only_updates_instead_of_shrinking(tmp_path, cli):
     out = tmp_path / "r"
-    assert _run(capsys, "reproduce", "--out", str(out), *ARGS)[0] == 0
+    assert cli("reproduce", "--out", str(out), *ARGS)[0] == 0
     args = ["--only", "fig10" if False else "fig6"] + ARGS[2:]
-    code, text = _run(capsys, "reproduce", "--out", str(out), *args)
+    code, text = cli("reproduce", "--out", str(out), *args)
     assert code == 0, text
     s = json.loads((out / "summary.json").read_text())
     assert set(s["experiments"]) == {"fig3", "fig6"}
@@ -156,25 +150,19 @@ def test_only_updates_instead_of_shrinking(tmp_path, capsys):
     assert json.loads((out / "plan.json").read_text())["experiments"] == ["fig3", "fig6"]
 
 
-def _env():
-    env = dict(os.environ)
-    env["PYTHONUNBUFFERED"] = "1"
-    return env
-
-
-def test_real_sigint_at_several_moments(tmp_path):
+def test_real_sigint_at_several_moments(tmp_path, flexjoint_cmd, cli_env):
     """A real SIGINT, at moments spread over a whole `reproduce`, never leaves a directory that
     `report` cannot read, and the last rerun completes only the missing runs."""
-    cmd = [sys.executable, "-m", "flexjoint", "reproduce", *ARGS]
+    cmd = flexjoint_cmd("reproduce", *ARGS)
     t0 = time.monotonic()
-    ref = subprocess.run(cmd + ["--out", str(tmp_path / "ref")], capture_output=True, text=True, env=_env(),
+    ref = subprocess.run(cmd + ["--out", str(tmp_path / "ref")], capture_output=True, text=True, env=cli_env,
                          timeout=600)
     total = time.monotonic() - t0
     assert ref.returncode == 0, ref.stderr
     out = tmp_path / "r"
     for frac in (0.15, 0.35, 0.55, 0.75, 0.92):
         p = subprocess.Popen(cmd + ["--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                             env=_env())
+                             env=cli_env)
         time.sleep(max(0.5, frac * total))  # (not in the first 0.2 s of interpreter start-up, see README)
         p.send_signal(signal.SIGINT)
         so, se = p.communicate(timeout=300)
@@ -188,11 +176,11 @@ def test_real_sigint_at_several_moments(tmp_path):
         if p.returncode == 130:
             assert "Interrupted" in se
         if (out / "runs").exists() and any(not q.name.startswith(".") for q in (out / "runs").iterdir()):
-            r = subprocess.run([sys.executable, "-m", "flexjoint", "report", str(out), "-j", "1"],
-                               capture_output=True, text=True, env=_env(), timeout=300)
+            r = subprocess.run(flexjoint_cmd("report", out, "-j", "1"),
+                               capture_output=True, text=True, env=cli_env, timeout=300)
             assert r.returncode == 0 and "Traceback" not in r.stdout + r.stderr, r.stderr
     before = {q.parent.name: q.stat().st_mtime_ns for q in (out / "runs").glob("*/meta.json")} if (out / "runs").exists() else {}
-    fin = subprocess.run(cmd + ["--out", str(out)], capture_output=True, text=True, env=_env(), timeout=600)
+    fin = subprocess.run(cmd + ["--out", str(out)], capture_output=True, text=True, env=cli_env, timeout=600)
     assert fin.returncode == 0, fin.stderr
     s = json.loads((out / "summary.json").read_text())
     assert {k for k, v in s["runs"].items() if v["status"] == "ok"} == RUNS
@@ -202,7 +190,7 @@ def test_real_sigint_at_several_moments(tmp_path):
     assert set(s["reused_runs"]) == ok_before
 
 
-def test_simulate_interrupted_keeps_partial_run_and_report_reads_it(tmp_path, capsys, monkeypatch):
+def test_simulate_interrupted_keeps_partial_run_and_report_reads_it(tmp_path, cli, monkeypatch):
     from flexjoint.sim import store
 
     cfg = tmp_path / "run.toml"
@@ -211,11 +199,11 @@ def test_simulate_interrupted_keeps_partial_run_and_report_reads_it(tmp_path, ca
     out = tmp_path / "o"
     with monkeypatch.context() as m:
         m.setattr(store.SignalStream, "write", _Once(store.SignalStream.write, 1))
-        code, text = _run(capsys, "simulate", str(cfg), "--out", str(out), "--no-progress")
+        code, text = cli("simulate", str(cfg), "--out", str(out), "--no-progress")
     assert code == 130 and "Traceback" not in text
     assert "samples up to the interrupt are saved" in text and f"flexjoint report {out}" in text
     assert f"Run again with: flexjoint simulate {cfg}" in text
-    code, text = _run(capsys, "report", str(out), "-j", "1")
+    code, text = cli("report", str(out), "-j", "1")
     assert code == 0, text
     s = json.loads((out / "summary.json").read_text())
     (c,) = s["experiments"]["runs"]["controllers"].values()

@@ -146,13 +146,7 @@ name = "periodic"
 """
 
 
-def _cli(args):
-    from flexjoint.cli import main
-
-    return main(args)
-
-
-def test_simulate_with_scenario_file_equals_python_api(tmp_path, miro):
+def test_simulate_with_scenario_file_equals_python_api(tmp_path, miro, cli):
     (tmp_path / "plant.toml").write_text(
         'extends = "paper"\npayload_kg = 1.2\nJ_scale = [1.0, 1.2, 0.8]\n[friction]\nf_v = [0.7, 1.0, 1.3]\n'
         '[sensors]\ndelay_samples = 1\nseed = 7\n')
@@ -169,7 +163,8 @@ def test_simulate_with_scenario_file_equals_python_api(tmp_path, miro):
     api = _run(ref, miro, duration=0.1)
     for cfg in ("run.toml", "inline.toml"):
         out = tmp_path / f"out_{cfg}"
-        assert _cli(["simulate", str(tmp_path / cfg), "--out", str(out), "--no-progress"]) == 0
+        code, text = cli("simulate", tmp_path / cfg, "--out", out, "--no-progress")
+        assert code == 0, text
         (d,) = [p for p in (out / "runs").iterdir()]
         res = RunResult.load(d)
         for k in ("theta", "q", "u", "tau", "e_theta"):
@@ -178,14 +173,13 @@ def test_simulate_with_scenario_file_equals_python_api(tmp_path, miro):
         assert meta["scenario"]["payload_kg"] == 1.2
 
 
-def test_simulate_bad_scenario_exit_2(tmp_path, capsys):
+def test_simulate_bad_scenario_exit_2(tmp_path, cli):
     (tmp_path / "run.toml").write_text(RUN.format(scenario="scenario = { payload_kg = -2.0 }"))
-    assert _cli(["simulate", str(tmp_path / "run.toml"), "--no-progress"]) == 2
-    err = capsys.readouterr().err
-    assert "run.toml: scenario.payload_kg: must be >= 0" in err and "Traceback" not in err
+    r = cli("simulate", tmp_path / "run.toml", "--no-progress")
+    assert r.code == 2 and "run.toml: scenario.payload_kg: must be >= 0" in r.err and "Traceback" not in r.err
     (tmp_path / "run2.toml").write_text(RUN.format(scenario='scenario = "missing.toml"'))
-    assert _cli(["simulate", str(tmp_path / "run2.toml"), "--no-progress"]) == 2
-    assert "missing.toml: scenario file not found" in capsys.readouterr().err
+    r = cli("simulate", tmp_path / "run2.toml", "--no-progress")
+    assert r.code == 2 and "missing.toml: scenario file not found" in r.err
     (tmp_path / "run3.toml").write_text(RUN.format(scenario='scenario = { J_scale = [1.0, 2.0] }'))
-    assert _cli(["simulate", str(tmp_path / "run3.toml"), "--no-progress"]) == 2
-    assert "run3.toml: scenario: scenario J_scale: expected one number or 3 values" in capsys.readouterr().err
+    r = cli("simulate", tmp_path / "run3.toml", "--no-progress")
+    assert r.code == 2 and "run3.toml: scenario: scenario J_scale: expected one number or 3 values" in r.err

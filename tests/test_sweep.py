@@ -216,23 +216,23 @@ def test_budget_run_writes_the_table(tmp_path):
     (lambda t: t.replace('trajectory = { name = "periodic" }', 'trajectory = { name = "spiral" }'), r"s\.toml: base\.trajectory"),
     (lambda t: t.replace('low = 0.0, high = 1.5', 'low = -1.0, high = 1.5'), r"gives an invalid scenario: .*payload_kg: must be >= 0"),
 ])
-def test_bad_sweep_files_exit_2_before_running(tmp_path, capsys, edit, match):
+def test_bad_sweep_files_exit_2_before_running(tmp_path, cli, edit, match):
     import re
 
     f = _write(tmp_path, edit(MC.format(samples=2, duration=0.2)))
     out = tmp_path / "never"
-    assert main(["sweep", str(f), "--out", str(out), "--no-progress"]) == 2
-    err = capsys.readouterr().err
-    assert re.search(match, " ".join(err.split())), err
-    assert "Traceback" not in err and not out.exists()
+    code, text = cli("sweep", f, "--out", out, "--no-progress")
+    assert code == 2
+    assert re.search(match, text), text
+    assert "Traceback" not in text and not out.exists()
 
 
-def test_huge_grid_needs_yes(tmp_path, capsys):
+def test_huge_grid_needs_yes(tmp_path, cli):
     text = GRID.format(num=10).replace('values = [0.4, 1.0]', 'low = 0.0, high = 1.2, num = 10000')
     text = text.replace('[vary]', '[vary]\n"scenario.payload_kg" = { low = 0.0, high = 1.0, num = 100 }')
     f = _write(tmp_path, text)
-    assert main(["sweep", str(f), "--out", str(tmp_path / "x"), "--no-progress"]) == 2
-    assert "this sweep has 10,000,000 runs" in " ".join(capsys.readouterr().err.split())
+    code, text = cli("sweep", f, "--out", tmp_path / "x", "--no-progress")
+    assert code == 2 and "this sweep has 10,000,000 runs" in text
     with pytest.raises(SweepError, match="10,000,000 runs"):
         load_sweep(f)
 
@@ -259,19 +259,16 @@ def test_row_metrics_against_run_result():
         "health.saturated": True, "health.fraction_1": 0.1, "health.fraction_2": 0.2, "health.osc.amp": 1.5}
 
 
-def test_cli_ctrl_c_keeps_finished_rows(tmp_path):
+def test_cli_ctrl_c_keeps_finished_rows(tmp_path, flexjoint_cmd, cli_env):
     """A real SIGINT to `flexjoint sweep` with worker processes: exit 130, finished rows kept."""
-    import os
     import signal
     import subprocess
-    import sys
     import time
 
     f = _write(tmp_path, MC.format(samples=40, duration=2.0))
     out = tmp_path / "o"
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    p = subprocess.Popen([sys.executable, "-m", "flexjoint", "sweep", str(f), "--out", str(out), "--jobs", "2",
-                          "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    p = subprocess.Popen(flexjoint_cmd("sweep", f, "--out", out, "--jobs", "2", "--no-progress"),
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=cli_env)
     t0 = time.monotonic()
     while not (out / "runs.parquet").exists() and p.poll() is None and time.monotonic() - t0 < 300:
         time.sleep(0.05)

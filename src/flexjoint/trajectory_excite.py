@@ -42,7 +42,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import trajectory as _trajectory
-from .trajectory.base import NDERIV, Trajectory, TrajectoryError, _json_duration, _positive, _vec, smoothstep
+from .trajectory.base import NDERIV, HomeTrajectory, TrajectoryError, _json_duration, _positive, _vec, smoothstep
 
 __all__ = ["SegmentTrajectory", "FourierTrajectory", "segments", "fourier"]
 
@@ -59,7 +59,7 @@ def _smoothstep_integral(x: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 @dataclass(frozen=True, eq=False)
-class SegmentTrajectory(Trajectory):
+class SegmentTrajectory(HomeTrajectory):
     """Piecewise constant-velocity motion through knots, with C⁴ smoothstep velocity blends.
 
     Build with :func:`segments`; see the module docstring for the formula.
@@ -83,11 +83,6 @@ class SegmentTrajectory(Trajectory):
     points: NDArray[np.float64]
     widths: NDArray[np.float64]
     duration: float
-
-    @property
-    def n(self) -> int:  # type: ignore[override]
-        """Number of joints."""
-        return self.q_home.size
 
     @property
     def velocities(self) -> NDArray[np.float64]:
@@ -201,7 +196,7 @@ def segments(
 
 
 @dataclass(frozen=True, eq=False)
-class FourierTrajectory(Trajectory):
+class FourierTrajectory(HomeTrajectory):
     """q_d = q_home + b(t/ramp)·(c + Σ_h a_h sin(hωt) + b_h cos(hωt)); build with :func:`fourier`.
 
     Parameters
@@ -225,11 +220,6 @@ class FourierTrajectory(Trajectory):
     period: float
     ramp: float
     duration: float
-
-    @property
-    def n(self) -> int:  # type: ignore[override]
-        """Number of joints."""
-        return self.q_home.size
 
     def series(self, ts: NDArray[np.float64]) -> NDArray[np.float64]:
         """The un-faded series s⁽ᵏ⁾(t), k = 0..4, shape (N, 5, n) [rad/sᵏ]."""

@@ -36,7 +36,7 @@ from typing import Any, Callable, Mapping
 
 from numpy.typing import ArrayLike
 
-from .base import NDERIV, Trajectory, TrajectoryError, deg, fade_in, smoothstep  # noqa: F401
+from .base import NDERIV, HomeTrajectory, Trajectory, TrajectoryError, deg, fade_in, smoothstep  # noqa: F401
 from .callables import CallableTrajectory
 from .check import check_c4
 from .shipped import PeriodicTrajectory, PointToPointTrajectory, StepTrajectory, periodic, point_to_point, step

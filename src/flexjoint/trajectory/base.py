@@ -168,6 +168,17 @@ class Trajectory(abc.ABC):
         object.__setattr__(self, name, value)
 
 
+class HomeTrajectory(Trajectory):
+    """A trajectory stored relative to its home configuration (a ``q_home`` field, (n,) [rad])."""
+
+    q_home: NDArray[np.float64]
+
+    @property
+    def n(self) -> int:  # type: ignore[override]
+        """Number of joints."""
+        return self.q_home.size
+
+
 def fade_in(out: NDArray[np.float64], ts: NDArray[np.float64], ramp: float) -> None:
     """Multiply the jets ``out`` (N, 5, n) of a curve s(t) by the C⁴ smoothstep b(t/ramp), in place.
 

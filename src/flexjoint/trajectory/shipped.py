@@ -14,10 +14,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .base import NDERIV, Trajectory, TrajectoryError, _json_duration, _positive, _vec, deg, fade_in, smoothstep
+from .base import NDERIV, HomeTrajectory, TrajectoryError, _json_duration, _positive, _vec, deg, fade_in, smoothstep
 
 @dataclass(frozen=True, eq=False)
-class PeriodicTrajectory(Trajectory):
+class PeriodicTrajectory(HomeTrajectory):
     """q_d(t) = q_home + b(t/ramp)·(c + a ⊙ sin(ωt + φ)), ω = 2π/period (paper Fig. 4a).
 
     Build with :func:`periodic`.  Derivatives by the Leibniz rule
@@ -42,11 +42,6 @@ class PeriodicTrajectory(Trajectory):
     period: float
     ramp: float
     duration: float
-
-    @property
-    def n(self) -> int:  # type: ignore[override]
-        """Number of joints."""
-        return self.q_home.size
 
     def _evaluate_many(self, ts: NDArray[np.float64]) -> NDArray[np.float64]:
         w = 2.0 * np.pi / self.period
@@ -83,7 +78,7 @@ class PeriodicTrajectory(Trajectory):
 
 
 @dataclass(frozen=True, eq=False)
-class PointToPointTrajectory(Trajectory):
+class PointToPointTrajectory(HomeTrajectory):
     """q_d(t) = q_home + delta·b((t − t_start)/t_move) (paper Fig. 4b).
 
     Build with :func:`point_to_point`.
@@ -106,11 +101,6 @@ class PointToPointTrajectory(Trajectory):
     t_move: float
     duration: float
 
-    @property
-    def n(self) -> int:  # type: ignore[override]
-        """Number of joints."""
-        return self.q_home.size
-
     def _evaluate_many(self, ts: NDArray[np.float64]) -> NDArray[np.float64]:
         B = smoothstep((ts - self.t_start) / self.t_move)  # (5, N)
         B *= (1.0 / self.t_move) ** np.arange(NDERIV)[:, None]
@@ -131,7 +121,7 @@ class PointToPointTrajectory(Trajectory):
 
 
 @dataclass(frozen=True, eq=False)
-class StepTrajectory(Trajectory):
+class StepTrajectory(HomeTrajectory):
     """Set-point step of one joint at ``t_step`` (paper Fig. 3); derivatives are zero.
 
     The one documented exception to C⁴ (``is_c4 = False``): it tests the regulation response,
@@ -158,11 +148,6 @@ class StepTrajectory(Trajectory):
     t_step: float
     duration: float
     is_c4 = False  # not a dataclass field (no annotation)
-
-    @property
-    def n(self) -> int:  # type: ignore[override]
-        """Number of joints."""
-        return self.q_home.size
 
     def _evaluate_many(self, ts: NDArray[np.float64]) -> NDArray[np.float64]:
         out = np.zeros((ts.size, NDERIV, self.n))
