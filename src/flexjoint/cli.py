@@ -41,21 +41,30 @@ def _main(version: bool = typer.Option(False, "--version", callback=_version_cb,
     """Elastic-joint robots: simulate controllers, reproduce the paper's experiments."""
 
 
+_REPORTED = [False]  # a Ctrl-C message was printed (else main() prints a generic one)
+
+
+def _exit_interrupted_reported():
+    """The exit (130) after a Ctrl-C whose message was printed: ``raise _exit_interrupted_reported()``."""
+    _REPORTED[0] = True
+    return typer.Exit(130)
+
+
 def _ctrl_c(fn):
     """Ctrl-C in a phase of a command without its own message: a note and exit 130, no traceback."""
     import functools
 
     @functools.wraps(fn)
     def wrapper(*a, **kw):
-        from .experiments.runner import install_interrupt_hook
-
-        install_interrupt_hook()
         try:
+            from .experiments.runner import install_interrupt_hook  # (heavy: numpy, numba; Ctrl-C may land here)
+
+            install_interrupt_hook()
             return fn(*a, **kw)
         except KeyboardInterrupt:
             err_console.print("[yellow]Interrupted[/] before any run was started; runs saved earlier are kept. "
                               "Run the command again to continue.", highlight=False)
-            raise typer.Exit(130) from None
+            raise _exit_interrupted_reported() from None
 
     return wrapper
 
@@ -85,14 +94,14 @@ def _interrupted(exc, resume: str):
     if exc.not_started:
         err_console.print(f"Not finished: {len(exc.not_started)} run(s). Continue with: {_escape(resume)} "
                           "(finished runs are reused)", highlight=False)
-    raise typer.Exit(130)
+    raise _exit_interrupted_reported()
 
 
 def _interrupted_late(what: str, resume: str):
     """Ctrl-C after the runs (while building the report): every run is saved (exit 130)."""
     err_console.print(f"[yellow]Interrupted[/] while {what}. Every run is saved; the report is incomplete. "
                       f"Finish it with: {_escape(resume)}", highlight=False)
-    raise typer.Exit(130)
+    raise _exit_interrupted_reported()
 
 
 def _rmse_table(summary, exp_id):
@@ -310,7 +319,7 @@ def simulate(
                f"interrupted); view them with: flexjoint report {_escape(out)}." if e.partial else ""
         err_console.print(f"[yellow]Interrupted.[/]{kept} Run again with: flexjoint simulate {_escape(config)}"
                           + (f" --out {_escape(out)}" if out != Path("runs") / config.stem else ""), highlight=False)
-        raise typer.Exit(130)
+        raise _exit_interrupted_reported()
     try:
         summary = build_report(out, [exp], mapping, job.key.scenario, wall_time_s=time.perf_counter() - t0,
                                t_start=t0, title=f"flexjoint simulate — {exp.title}", findings=False, robot=exp.robot,
@@ -535,10 +544,18 @@ app.add_typer(identify_app, name="identify")
 
 def main(argv=None) -> int:
     """Console-script entry point ``flexjoint``."""
+    _REPORTED[0] = False
     try:
-        app(args=argv, standalone_mode=True)
+        try:
+            app(args=argv, standalone_mode=True)
+        except KeyboardInterrupt:  # while typer builds the command (before its own handler)
+            raise SystemExit(130) from None
     except SystemExit as e:
         code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+        if code == 130 and not _REPORTED[0]:
+            # typer turns a Ctrl-C outside our handlers (argument parsing, start-up) into a silent exit 130
+            err_console.print("[yellow]Interrupted[/] (Ctrl-C) before the command had started its work; "
+                              "run it again.", highlight=False)
         if argv is not None:
             return code
         if code == 130:

@@ -25,7 +25,7 @@ def sweep_command(
     """Run controllers over many plants (monte_carlo | grid | budget): runs.parquet, summary.json, figures, report.html."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-    from ..cli import _escape, _fail, console, err_console
+    from ..cli import _escape, _exit_interrupted_reported, _fail, console, err_console
     from . import SweepError, SweepInterrupted, load_sweep, run
 
     try:
@@ -60,7 +60,7 @@ def sweep_command(
             bar.stop()
             err_console.print(f"[yellow]Interrupted.[/] {len(e.table)} of {spec.n_runs} run(s) finished, saved in "
                               f"{_escape(e.path)}; run the same command again to run only the missing ones.")
-            raise typer.Exit(130)
+            raise _exit_interrupted_reported()
         except OSError as e:
             _fail(f"--scheduler: cannot reach {_escape(scheduler)}: {_escape(e)}" if scheduler else _escape(str(e)))
     wall = time.perf_counter() - t0
