@@ -186,7 +186,7 @@ def _gravity_stiffness(model, q0):
 
 def sampled_loop(controller, plant_model, *, dtheta0=0.0, q0=None, tau0=None,
                  sensors: SensorConfig | None = None, delay_samples: int | None = None,
-                 neutral_tol: float = 1e-7) -> SampledLoop:
+                 compensation: int | None = None, neutral_tol: float = 1e-7) -> SampledLoop:
     """Build the linear sampled-data closed loop of an adaptive controller (module docstring).
 
     Parameters
@@ -207,6 +207,10 @@ def sampled_loop(controller, plant_model, *, dtheta0=0.0, q0=None, tau0=None,
         Filters and delay (default: ``SensorConfig()`` = the paper's 200/100 Hz filters, no delay).
     delay_samples : int, optional
         Overrides ``sensors.delay_samples``.
+    compensation : int, optional
+        Delay [samples] the controller's predictor (:mod:`flexjoint.control.delay`) compensates
+        (default: the controller's option ``delay_samples``; 0 = none). It may differ from the
+        sensors' true delay (mismatch).
     neutral_tol : float
         Eigenvalues with |λ − 1| below this are neutral (not counted in ``rho``).
 
@@ -226,6 +230,15 @@ def sampled_loop(controller, plant_model, *, dtheta0=0.0, q0=None, tau0=None,
     d = int(sensors.delay_samples if delay_samples is None else delay_samples)
     if d < 0:
         raise ValueError(f"delay_samples must be >= 0, got {d}")
+    dc = int(getattr(c, "delay_samples", 0) if compensation is None else compensation)
+    if dc < 0:
+        raise ValueError(f"compensation must be >= 0, got {dc}")
+    if dc > 0:
+        from .delay import predict_joint
+
+        Jn = np.asarray(nom.J, float)
+        om_p = np.sqrt(np.asarray(nom.K, float) / Jn)
+        cs_p, sn_p = np.cos(om_p * T), np.sin(om_p * T)
     exact = sensors.derivatives == "exact"
     a_th = lowpass_alpha(sensors.dtheta_cutoff_hz, T)
     a_tau = lowpass_alpha(sensors.dtau_cutoff_hz, T)
@@ -314,6 +327,7 @@ def sampled_loop(controller, plant_model, *, dtheta0=0.0, q0=None, tau0=None,
     for j in range(1, d + 1):
         blocks += [f"ring{j}_theta", f"ring{j}_tau", f"ring{j}_dtheta", f"ring{j}_dtau"]
     blocks += ["prev_theta_m", "prev_tau_m", "dtheta_f", "dtau_f", "phi", "z0_hat", "z1_hat", "inj_lp", "e_prev"]
+    blocks += [f"drive{j}" for j in range(1, dc + 1)]  # predictor history: drive j = u − τ̂_f of sample k − j
     idx = {b: k for k, b in enumerate(blocks)}
     N = len(blocks) * n
 
@@ -344,6 +358,12 @@ def sampled_loop(controller, plant_model, *, dtheta0=0.0, q0=None, tau0=None,
             blk(Y, "dtau_f")[:] = dtau_m
         blk(Y, "prev_theta_m")[:] = th_m
         blk(Y, "prev_tau_m")[:] = tau_m
+        if dc > 0:
+            # the controller's predictor (delay.py), linear about the operating point (q̈_d = 0)
+            hist = np.array([blk(X, f"drive{j}") for j in range(dc, 0, -1)])
+            pr = np.array([predict_joint(th_m[i], tau_m[i], dth_m[i], dtau_m[i], 0.0, hist, i, dc, Jn[i],
+                                         Kc[i], cs_p[i], sn_p[i], om_p[i], T) for i in range(n)]).T
+            th_m, tau_m, dth_m, dtau_m = pr[0], pr[1], pr[2], pr[3]
         # link signals from the measurements and the nominal model (SPEC §3 steps 1–4)
         qm = th_m - tau_m / Kc
         dqm = dth_m - dtau_m / Kc
@@ -384,6 +404,10 @@ def sampled_loop(controller, plant_model, *, dtheta0=0.0, q0=None, tau0=None,
         u = (Jh * dvth + g.k_I * phi + g.k_P * eth + g.k_D * deth + g.k_T / Kc * etau
              + g.k_S / Kc * detau + td0 + tf)
         Y[:5 * n] = Phi @ X[:5 * n] + Gam @ u
+        if dc > 0:
+            blk(Y, "drive1")[:] = u - tf
+            for j in range(2, dc + 1):
+                blk(Y, f"drive{j}")[:] = blk(X, f"drive{j - 1}")
         return Y
 
     A = np.empty((N, N))
@@ -398,6 +422,7 @@ def sampled_loop(controller, plant_model, *, dtheta0=0.0, q0=None, tau0=None,
     rest = np.abs(lam[~neutral_mask])
     rho = float(rest.max()) if rest.size else 0.0
     info = {"dtheta0": v0.tolist(), "q0": q0.tolist(), "tau0": tau0.tolist(), "delay_samples": d,
+            "compensation": dc,
             "derivatives": sensors.derivatives, "dtheta_cutoff_hz": sensors.dtheta_cutoff_hz,
             "dtau_cutoff_hz": sensors.dtau_cutoff_hz, "z1_observer": zform, "z1_kappa": kappa,
             "friction_injection": iota, "injection_cutoff_hz": c.injection_cutoff_hz,

@@ -1,0 +1,152 @@
+r"""Compensation of a declared measurement delay: a motor-side state predictor (issue 7).
+
+With a transport delay of d samples (``SensorConfig.delay_samples``) the controller at sample k
+sees the motor-side signals of sample k − d. The cascaded laws close a fast torque loop
+(k_T, k_S on e_τ, ė_τ, k_D on ė_θ); with Table II on miro3 a ~107 Hz motor-side mode sits on
+the unit circle at d = 3 (:mod:`flexjoint.control.stability`). A controller that *knows* d
+(option ``delay_samples``) runs this predictor before its kernel: it propagates the delayed
+measurement forward over the d commands the controller itself sent since, so the kernel sees
+an estimate of the signals at sample k.
+
+Model (per joint, exact for it). Write θ = q + δ with δ = τ/K the spring deflection. The link
+is propagated with the acceleration of the reference, q(t) = q₀ + q̇₀t + ½q̈_d t²
+(q₀ = θ − τ/K, q̇₀ = θ̇ − τ̇/K from the delayed measurement; q̈_d = ``ref[2]``, which is what the
+link does while it tracks). The motor J θ̈ = u − τ − τ_f then gives, with the command u_j and
+the controller's own friction compensation τ̂_f,j held over sample j (w_j = u_j − τ̂_f,j),
+
+    J δ̈ + K δ = w_j − J q̈_d,
+
+an undamped oscillator (ω = √(K/J), J and K of the controller's nominal model) with a
+constant input over each sample, stepped exactly:
+
+    δ⁺ = δ_eq + (δ − δ_eq) cos ωT + (δ̇/ω) sin ωT,  δ̇⁺ = −(δ − δ_eq) ω sin ωT + δ̇ cos ωT,
+    δ_eq = (w_j − J q̈_d)/K.
+
+After the d steps the predicted measurement is θ̂ = q(dT) + δ, τ̂ = Kδ, θ̇̂ = q̇(dT) + δ̇,
+τ̇̂ = Kδ̇. What it neglects: the motor's viscous and LuGre damping beyond τ̂_f, the difference
+of the link's acceleration from q̈_d over d·T, the filters' lag of θ̇, τ̇ (the predictor does
+not try to undo the filters) and the plant's J, K deviating from the nominal. With d = 0 the
+controller does not call it (bit-identical to a controller without the option).
+
+Before the first d commands exist (after ``reset``) the history is filled with the static
+balance w = τ + J q̈_d of the first measurement (the plant was at rest before t₀, as the
+simulator's delay line assumes).
+
+Storage: one float64 segment (:func:`segment_size`) appended to a controller's packed buffer;
+``[0] d, [1] T, [2] started, [3] 0``, then ``J, K, cos ωT, sin ωT, ω`` (n each), the history
+``(d, n)`` oldest first and the predicted measurement ``(4, n)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["segment_size", "init_segment", "predict", "record", "predict_joint", "predictor_segment",
+           "check_delay_samples"]
+
+_HDR = 4
+
+
+def check_delay_samples(value) -> int:
+    """Validate the ``delay_samples`` option (an integer ≥ 0)."""
+    try:
+        d = int(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"option delay_samples must be an integer >= 0, got {value!r}") from None
+    if d != value or d < 0:
+        raise ValueError(f"option delay_samples must be an integer >= 0, got {value!r}")
+    return d
+
+
+def segment_size(n: int, d: int) -> int:
+    """Length of the predictor segment for n joints and d samples of delay."""
+    return _HDR + 5 * n + d * n + 4 * n
+
+
+def init_segment(seg: np.ndarray, n: int, d: int, T: float, J, K) -> None:
+    """Write the constants of the predictor into ``seg`` (length :func:`segment_size`)."""
+    J = np.asarray(J, float)
+    K = np.asarray(K, float)
+    seg[...] = 0.0
+    seg[0] = d
+    seg[1] = T
+    om = np.sqrt(K / J)
+    o = _HDR
+    for v in (J, K, np.cos(om * T), np.sin(om * T), om):
+        seg[o:o + n] = v
+        o += n
+
+
+def reset_segment(seg: np.ndarray) -> None:
+    """Forget the history (``reset``)."""
+    seg[2] = 0.0
+
+
+@njit(cache=True)
+def predictor_segment(buf, ints, k):
+    """Segment k of a packed buffer up to its end (the predictor is the last segment)."""
+    o = ints[1 + ints[0] + k]
+    return buf[o:]
+
+
+@njit(cache=True)
+def predict_joint(th, tau, dth, dtau, acc, hist, i, d, J, K, c, s, om, T):
+    """Predicted (θ, τ, θ̇, τ̇) of joint i after the d held drives ``hist[0..d-1, i]`` (module docstring)."""
+    q0 = th - tau / K
+    dq0 = dth - dtau / K
+    de = tau / K
+    dde = dtau / K
+    off = J * acc / K
+    for j in range(d):
+        eq = hist[j, i] / K - off
+        x = de - eq
+        de = eq + x * c + dde * s / om
+        dde = -x * om * s + dde * c
+    h = d * T
+    return (q0 + dq0 * h + 0.5 * acc * h * h + de, K * de, dq0 + acc * h + dde, K * dde)
+
+
+@njit(cache=True)
+def predict(seg, n, meas, ref):
+    """The predicted measurement (4, n) (a view into ``seg``) from the delayed ``meas`` (4, n)."""
+    d = int(seg[0])
+    T = seg[1]
+    o = _HDR
+    J = seg[o:o + n]
+    K = seg[o + n:o + 2 * n]
+    c = seg[o + 2 * n:o + 3 * n]
+    s = seg[o + 3 * n:o + 4 * n]
+    om = seg[o + 4 * n:o + 5 * n]
+    o += 5 * n
+    hist = seg[o:o + d * n].reshape((d, n))
+    o += d * n
+    out = seg[o:o + 4 * n].reshape((4, n))
+    if seg[2] == 0.0:
+        for j in range(d):
+            for i in range(n):
+                hist[j, i] = meas[1, i] + J[i] * ref[2, i]
+        seg[2] = 1.0
+    for i in range(n):
+        a, b, e, f = predict_joint(meas[0, i], meas[1, i], meas[2, i], meas[3, i], ref[2, i], hist, i, d,
+                                   J[i], K[i], c[i], s[i], om[i], T)
+        out[0, i] = a
+        out[1, i] = b
+        out[2, i] = e
+        out[3, i] = f
+    return out
+
+
+@njit(cache=True)
+def record(seg, n, u, tf):
+    """Push the drive w = u − τ̂_f of this sample into the history (no-op if d = 0)."""
+    d = int(seg[0])
+    if d == 0:
+        return
+    o = _HDR + 5 * n
+    hist = seg[o:o + d * n].reshape((d, n))
+    for j in range(d - 1):
+        for i in range(n):
+            hist[j, i] = hist[j + 1, i]
+    for i in range(n):
+        hist[d - 1, i] = u[i] - tf[i]
