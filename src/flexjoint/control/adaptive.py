@@ -97,6 +97,7 @@ from ..sim.loop import advance
 
 from ..robot import rbd
 from ..robot.friction import lugre_psi
+from . import delay as DL
 from . import gains as G
 from . import inertial as IN
 from .base import (
@@ -374,6 +375,18 @@ def _payload_internals(gam, PI0, MO, AB, I):
 
 @njit(cache=True)
 def _adaptive_entry(buf, ints, meas, ref):
+    """Packed-buffer entry point: the delay predictor (control/delay.py) if declared, then the step."""
+    dp = DL.predictor_segment(buf, ints)
+    if dp[0] == 0.0:
+        _adaptive_entry0(buf, ints, meas, ref)
+    else:
+        n = ints[0]
+        _adaptive_entry0(buf, ints, DL.predict(dp, n, meas, ref), ref)
+        DL.record(dp, n, seg2(buf, ints, 12, N_D, n)[D_U], seg2(buf, ints, 15, N_I, n)[7])
+
+
+@njit(cache=True)
+def _adaptive_entry0(buf, ints, meas, ref):
     """Packed-buffer entry point of :func:`_adaptive_step` (fast dispatch)."""
     n = ints[0]
     p = 10 * n
@@ -499,7 +512,7 @@ class AdaptiveController(Controller):
                "saturation", "friction_injection", "z1_observer", "integrator", "z1_kappa",
                "injection_cutoff_hz", "injection_bound", "psi_source", "observer_velocity",
                "adapt_params", "gamma_q_metric", "gamma_q_law", "model_terms", "consistency",
-               "gamma_q_init")
+               "gamma_q_init", "delay_samples")
 
     def __init__(self, model, gains=None, *, rate_hz=3000.0, gamma_theta=2.0, gamma_q=2.0,
                  gamma_0=1000.0, gamma_1=1000.0, gamma_2=1000.0, init_scale=1.0,
@@ -509,8 +522,9 @@ class AdaptiveController(Controller):
                  injection_cutoff_hz=None, injection_bound=None, psi_source="measured",
                  observer_velocity="measured", adapt_params="payload",
                  gamma_q_metric="pseudo_inertia", gamma_q_law="corrected", model_terms="adapted",
-                 consistency=True, gamma_q_init=None):
+                 consistency=True, gamma_q_init=None, delay_samples=0):
         super().__init__(model, rate_hz)
+        self.delay_samples = DL.check_delay_samples(delay_samples)
         n = self.n
         if gains is None:
             self.gains, self.gains_source = default_cascaded_gains(model)
@@ -583,8 +597,11 @@ class AdaptiveController(Controller):
                                        ("Yj", (3, n, p)), ("I", (N_I, n)), ("LW", (n, n)),
                                        ("JW", (fused_jet_work_size(n),)), ("J2", (4, 2, n)),
                                        ("GB", (n, 10, 10)), ("AB", (5, n)), ("MO", (4,)), ("PW", (2, 4, 4)),
-                                       ("PI0", (p,)), ("R2", (2, 10)), ("end", (1,))])
+                                       ("PI0", (p,)), ("R2", (2, 10)), ("end", (1,)),
+                                       ("DP", (DL.segment_size(n, self.delay_samples),))])
         V = self._pk.views
+        self._dp = V["DP"]
+        DL.init_segment(self._dp, n, self.delay_samples, self.T, model.J, model.K)
         self._P, self._opt, self._X, self._G3 = V["P"], V["opt"], V["X"], V["G3"]
         self._D, self._W5, self._Yj, self._LW = V["D"], V["W5"], V["Yj"], V["LW"]
         self._J2, self._JW = V["J2"], V["JW"]
@@ -773,7 +790,7 @@ class AdaptiveController(Controller):
                         "adapt_params": self.adapt_params,
                         "gamma_q_metric": self.gamma_q_metric, "gamma_q_law": self.gamma_q_law,
                         "model_terms": self.model_terms, "consistency": self.consistency,
-                        "tool_body": self.tool_body},
+                        "tool_body": self.tool_body, "delay_samples": self.delay_samples},
             "notes": ("SPEC section 4 with corrections: dgamma_q = Gamma_q Y_q^T s_q; "
                       "dz1 = dtheta - Psi z1 - Psi s_theta. Update laws by explicit Euler at T "
                       "(after u), observers by exact exponential steps; q'', q''' from the "

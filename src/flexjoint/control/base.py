@@ -361,6 +361,9 @@ class Controller:
         if measurement is not None:
             as_measurement_buffer(measurement, self.n)
         self._reset_state()
+        dp = getattr(self, "_dp", None)
+        if dp is not None:
+            dp[2] = 0.0  # delay predictor (control/delay.py): forget the command history
         for v in self.internals.values():
             v[...] = 0.0
         self.t = float(t0)

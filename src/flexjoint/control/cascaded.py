@@ -51,6 +51,7 @@ from numba import njit
 from ..sim.loop import advance
 
 from ..robot import rbd
+from . import delay as DL
 from . import gains as G
 from .base import (
     Controller,
@@ -290,6 +291,18 @@ def _cascaded_step(tree, P, fp, opt, meas, ref, X, D, W5, LW, J2, J1, JW, I):
 
 @njit(cache=True)
 def _cascaded_entry(buf, ints, meas, ref):
+    """Packed-buffer entry point: the delay predictor (control/delay.py) if declared, then the step."""
+    dp = DL.predictor_segment(buf, ints)
+    if dp[0] == 0.0:
+        _cascaded_entry0(buf, ints, meas, ref)
+    else:
+        n = ints[0]
+        _cascaded_entry0(buf, ints, DL.predict(dp, n, meas, ref), ref)
+        DL.record(dp, n, seg2(buf, ints, 11, N_D, n)[D_U], seg2(buf, ints, 13, 10, n)[I_TF])
+
+
+@njit(cache=True)
+def _cascaded_entry0(buf, ints, meas, ref):
     """Packed-buffer entry point of :func:`_cascaded_step` (4 array arguments: fast dispatch)."""
     n = ints[0]
     _cascaded_step(unpack_tree(buf, ints), seg2(buf, ints, 7, 10, n), seg2(buf, ints, 8, 7, n),
@@ -364,13 +377,15 @@ class CascadedController(Controller):
     _compiled_kernel = staticmethod(_cascaded_compiled)
     _compiled_runner = staticmethod(_run_cascaded)
     OPTIONS = ("rate_hz", "derivatives", "derivative_cutoff_hz", "eps", "saturation", "model_scale",
-               "friction_scale", "friction_compensation", "observer_timing", "monitor", "integrator")
+               "friction_scale", "friction_compensation", "observer_timing", "monitor", "integrator",
+               "delay_samples")
 
     def __init__(self, model, gains=None, *, rate_hz=3000.0, derivatives="exact",
                  derivative_cutoff_hz=100.0, eps=np.inf, saturation="paper", model_scale=1.0,
                  friction_scale=1.0, friction_compensation=True, observer_timing=1.0,
-                 monitor=False, integrator="s_theta"):
+                 monitor=False, integrator="s_theta", delay_samples=0):
         super().__init__(model, rate_hz)
+        self.delay_samples = DL.check_delay_samples(delay_samples)
         if gains is None:
             self.gains, self.gains_source = default_cascaded_gains(model)
         else:
@@ -393,8 +408,11 @@ class CascadedController(Controller):
         self._pk = Packed(model.tree, [("P", (10, n)), ("fp", (7, n)), ("opt", (10,)), ("X", (8, n)),
                                        ("D", (N_D, n)), ("W5", (5, 3, n)), ("I", (10, n)),
                                        ("LW", (n, n)), ("JW", (fused_jet_work_size(n),)),
-                                       ("J2", (4, 2, n)), ("J1", (5, 1, n)), ("end", (1,))])
+                                       ("J2", (4, 2, n)), ("J1", (5, 1, n)), ("end", (1,)),
+                                       ("DP", (DL.segment_size(n, self.delay_samples),))])
         V = self._pk.views
+        self._dp = V["DP"]
+        DL.init_segment(self._dp, n, self.delay_samples, self.T, model.J, model.K)
         self._P, self._X, self._D, self._W5, self._opt = V["P"], V["X"], V["D"], V["W5"], V["opt"]
         self._LW, self._J2, self._J1, self._JW = V["LW"], V["J2"], V["J1"], V["JW"]
         self._P[...] = np.stack([
@@ -472,6 +490,7 @@ class CascadedController(Controller):
                 "observer_timing": self.observer_timing,
                 "monitor": self.monitor,
                 "integrator": self.integrator,
+                "delay_samples": self.delay_samples,
             },
             "notes": ("tau_d, dtau_d, ddtau_d exact by Taylor-mode RNEA jets" if self.derivatives == "exact"
                       else "dtau_d, ddtau_d by filtered backward differences of tau_d"),

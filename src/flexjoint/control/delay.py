@@ -83,11 +83,11 @@ def reset_segment(seg: np.ndarray) -> None:
     seg[2] = 0.0
 
 
-@njit(cache=True)
-def predictor_segment(buf, ints, k):
-    """Segment k of a packed buffer up to its end (the predictor is the last segment)."""
-    o = ints[1 + ints[0] + k]
-    return buf[o:]
+@njit(cache=True, inline="always")
+def predictor_segment(buf, ints):
+    """The predictor segment of a packed buffer (:class:`~flexjoint.control.base.Packed`): it is
+    always the controller's last segment, so it starts at the last offset of ``ints``."""
+    return buf[ints[ints.shape[0] - 1]:]
 
 
 @njit(cache=True)

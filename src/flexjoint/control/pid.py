@@ -28,6 +28,7 @@ from numba import njit
 
 from ..sim.loop import advance
 
+from . import delay as DL
 from . import gains as G
 from .base import (
     Controller,
@@ -94,6 +95,18 @@ def _pid_step(tree, P, fp, opt, meas, ref, X, W, J3, JW, I, u):
 
 @njit(cache=True)
 def _pid_entry(buf, ints, meas, ref):
+    """Packed-buffer entry point: the delay predictor (control/delay.py) if declared, then the step."""
+    dp = DL.predictor_segment(buf, ints)
+    if dp[0] == 0.0:
+        _pid_entry0(buf, ints, meas, ref)
+    else:
+        n = ints[0]
+        _pid_entry0(buf, ints, DL.predict(dp, n, meas, ref), ref)
+        DL.record(dp, n, seg1(buf, ints, 13, n), seg2(buf, ints, 12, 7, n)[5])
+
+
+@njit(cache=True)
+def _pid_entry0(buf, ints, meas, ref):
     """Packed-buffer entry point of :func:`_pid_step` (fast dispatch)."""
     n = ints[0]
     _pid_step(unpack_tree(buf, ints), seg2(buf, ints, 7, 4, n), seg2(buf, ints, 8, 7, n),
@@ -149,11 +162,12 @@ class PIDController(Controller):
     name = "pid"
     _compiled_kernel = staticmethod(_pid_compiled)
     _compiled_runner = staticmethod(_run_pid)
-    OPTIONS = ("rate_hz", "friction_compensation", "friction_scale", "observer_timing", "zeta")
+    OPTIONS = ("rate_hz", "friction_compensation", "friction_scale", "observer_timing", "zeta", "delay_samples")
 
     def __init__(self, model, gains=None, *, rate_hz=3000.0, friction_compensation=True,
-                 friction_scale=1.0, observer_timing=1.0, zeta=1.0):
+                 friction_scale=1.0, observer_timing=1.0, zeta=1.0, delay_samples=0):
         super().__init__(model, rate_hz)
+        self.delay_samples = DL.check_delay_samples(delay_samples)
         n = self.n
         self.zeta = _check_scalar("zeta", zeta, 0.0, lo_open=True)
         if isinstance(gains, G.PIDGains):
@@ -184,8 +198,11 @@ class PIDController(Controller):
         self.observer_timing = _check_scalar("observer_timing", observer_timing, 0.0, 1.0)
         self._pk = Packed(model.tree, [("P", (4, n)), ("fp", (7, n)), ("opt", (4,)), ("X", (2, n)),
                                        ("W", (8, n)), ("I", (7, n)), ("u", (n,)), ("J3", (3, 2, n)),
-                                       ("JW", (fused_jet_work_size(n),)), ("end", (1,))])
+                                       ("JW", (fused_jet_work_size(n),)), ("end", (1,)),
+                                       ("DP", (DL.segment_size(n, self.delay_samples),))])
         V = self._pk.views
+        self._dp = V["DP"]
+        DL.init_segment(self._dp, n, self.delay_samples, self.T, model.J, model.K)
         self._P, self._X, self._W, self._u, self._opt = V["P"], V["X"], V["W"], V["u"], V["opt"]
         self._P[...] = np.stack([np.asarray(model.K, float), pg.k_P, pg.k_I, pg.k_D])
         V["fp"][...] = self.fp
@@ -214,7 +231,7 @@ class PIDController(Controller):
             "gains_source": self.gains_source,
             "options": {"rate_hz": self.rate_hz, "friction_compensation": self.friction_compensation,
                         "friction_scale": self.friction_scale, "observer_timing": self.observer_timing,
-                        "zeta": self.zeta},
+                        "zeta": self.zeta, "delay_samples": self.delay_samples},
             "notes": "theta_d = q_d + K^-1 g(q_d); dtheta_d = dq_d + K^-1 dg/dt exact (RNEA jet); "
                      "no link-side feedback",
         }
