@@ -43,9 +43,11 @@ import numpy as np
 from numba import njit
 
 __all__ = ["segment_size", "init_segment", "predict", "record", "predict_joint", "predictor_segment",
-           "check_delay_samples"]
+           "check_delay_samples", "dob_update", "dob_beta", "DOB_CUTOFF_HZ"]
 
 _HDR = 4
+#: cut-off of the predictor's disturbance estimate F̂ [Hz] (module docstring)
+DOB_CUTOFF_HZ = 5.0
 
 
 def check_delay_samples(value) -> int:
@@ -61,21 +63,27 @@ def check_delay_samples(value) -> int:
 
 def segment_size(n: int, d: int) -> int:
     """Length of the predictor segment for n joints and d samples of delay."""
-    return _HDR + 5 * n + d * n + 4 * n
+    return _HDR + 5 * n + (d + 1) * n + 3 * n + 4 * n
 
 
-def init_segment(seg: np.ndarray, n: int, d: int, T: float, J, K) -> None:
+def init_segment(seg: np.ndarray, n: int, d: int, T: float, J, K, dob_cutoff_hz: float = DOB_CUTOFF_HZ) -> None:
     """Write the constants of the predictor into ``seg`` (length :func:`segment_size`)."""
     J = np.asarray(J, float)
     K = np.asarray(K, float)
     seg[...] = 0.0
     seg[0] = d
     seg[1] = T
+    seg[3] = dob_beta(dob_cutoff_hz, T)
     om = np.sqrt(K / J)
     o = _HDR
     for v in (J, K, np.cos(om * T), np.sin(om * T), om):
         seg[o:o + n] = v
         o += n
+
+
+def dob_beta(fc: float, T: float) -> float:
+    """Matched-pole factor of the first-order low-pass of F̂ (0 = estimate off)."""
+    return 0.0 if fc <= 0.0 else float(1.0 - np.exp(-2.0 * np.pi * fc * T))
 
 
 def reset_segment(seg: np.ndarray) -> None:
@@ -91,13 +99,21 @@ def predictor_segment(buf, ints):
 
 
 @njit(cache=True)
-def predict_joint(th, tau, dth, dtau, acc, hist, i, d, J, K, c, s, om, T):
+def dob_update(Fh, w_old, tau_prev, dth_prev, dth_now, J, T, beta):
+    """F̂ ← F̂ + β(w − τ − J θ̈ − F̂): the motor's force not explained by the drive, from the
+    delayed τ and the difference of the delayed (filtered) θ̇ over the sample the drive ``w_old``
+    was held."""
+    return Fh + beta * (w_old - tau_prev - J * (dth_now - dth_prev) / T - Fh)
+
+
+@njit(cache=True)
+def predict_joint(th, tau, dth, dtau, acc, hist, i, d, J, K, c, s, om, T, Fh):
     """Predicted (θ, τ, θ̇, τ̇) of joint i after the d held drives ``hist[0..d-1, i]`` (module docstring)."""
     q0 = th - tau / K
     dq0 = dth - dtau / K
     de = tau / K
     dde = dtau / K
-    off = J * acc / K
+    off = (J * acc + Fh) / K
     for j in range(d):
         eq = hist[j, i] / K - off
         x = de - eq
@@ -112,6 +128,7 @@ def predict(seg, n, meas, ref):
     """The predicted measurement (4, n) (a view into ``seg``) from the delayed ``meas`` (4, n)."""
     d = int(seg[0])
     T = seg[1]
+    beta = seg[3]
     o = _HDR
     J = seg[o:o + n]
     K = seg[o + n:o + 2 * n]
@@ -119,17 +136,27 @@ def predict(seg, n, meas, ref):
     s = seg[o + 3 * n:o + 4 * n]
     om = seg[o + 4 * n:o + 5 * n]
     o += 5 * n
-    hist = seg[o:o + d * n].reshape((d, n))
-    o += d * n
+    hist = seg[o:o + (d + 1) * n].reshape((d + 1, n))  # oldest first: w_{k-d-1} … w_{k-1}
+    o += (d + 1) * n
+    aux = seg[o:o + 3 * n].reshape((3, n))  # previous delayed τ, θ̇; F̂
+    o += 3 * n
     out = seg[o:o + 4 * n].reshape((4, n))
     if seg[2] == 0.0:
-        for j in range(d):
+        for j in range(d + 1):
             for i in range(n):
                 hist[j, i] = meas[1, i] + J[i] * ref[2, i]
+        for i in range(n):
+            aux[0, i] = meas[1, i]
+            aux[1, i] = meas[2, i]
+            aux[2, i] = 0.0
         seg[2] = 1.0
     for i in range(n):
-        a, b, e, f = predict_joint(meas[0, i], meas[1, i], meas[2, i], meas[3, i], ref[2, i], hist, i, d,
-                                   J[i], K[i], c[i], s[i], om[i], T)
+        if beta > 0.0:
+            aux[2, i] = dob_update(aux[2, i], hist[0, i], aux[0, i], aux[1, i], meas[2, i], J[i], T, beta)
+        aux[0, i] = meas[1, i]
+        aux[1, i] = meas[2, i]
+        a, b, e, f = predict_joint(meas[0, i], meas[1, i], meas[2, i], meas[3, i], ref[2, i], hist[1:], i, d,
+                                   J[i], K[i], c[i], s[i], om[i], T, aux[2, i])
         out[0, i] = a
         out[1, i] = b
         out[2, i] = e
@@ -144,9 +171,9 @@ def record(seg, n, u, tf):
     if d == 0:
         return
     o = _HDR + 5 * n
-    hist = seg[o:o + d * n].reshape((d, n))
-    for j in range(d - 1):
+    hist = seg[o:o + (d + 1) * n].reshape((d + 1, n))
+    for j in range(d):
         for i in range(n):
             hist[j, i] = hist[j + 1, i]
     for i in range(n):
-        hist[d - 1, i] = u[i] - tf[i]
+        hist[d, i] = u[i] - tf[i]

@@ -186,7 +186,8 @@ def _gravity_stiffness(model, q0):
 
 def sampled_loop(controller, plant_model, *, dtheta0=0.0, q0=None, tau0=None,
                  sensors: SensorConfig | None = None, delay_samples: int | None = None,
-                 compensation: int | None = None, neutral_tol: float = 1e-7) -> SampledLoop:
+                 compensation: int | None = None, dob_cutoff_hz: float | None = None,
+                 neutral_tol: float = 1e-7) -> SampledLoop:
     """Build the linear sampled-data closed loop of an adaptive controller (module docstring).
 
     Parameters
@@ -211,6 +212,9 @@ def sampled_loop(controller, plant_model, *, dtheta0=0.0, q0=None, tau0=None,
         Delay [samples] the controller's predictor (:mod:`flexjoint.control.delay`) compensates
         (default: the controller's option ``delay_samples``; 0 = none). It may differ from the
         sensors' true delay (mismatch).
+    dob_cutoff_hz : float, optional
+        Cut-off of the predictor's disturbance estimate (default :data:`delay.DOB_CUTOFF_HZ`, as
+        the controllers; 0 = off).
     neutral_tol : float
         Eigenvalues with |λ − 1| below this are neutral (not counted in ``rho``).
 
@@ -234,8 +238,9 @@ def sampled_loop(controller, plant_model, *, dtheta0=0.0, q0=None, tau0=None,
     if dc < 0:
         raise ValueError(f"compensation must be >= 0, got {dc}")
     if dc > 0:
-        from .delay import predict_joint
+        from .delay import DOB_CUTOFF_HZ, dob_beta, dob_update, predict_joint
 
+        beta_p = dob_beta(DOB_CUTOFF_HZ if dob_cutoff_hz is None else dob_cutoff_hz, T)
         Jn = np.asarray(nom.J, float)
         om_p = np.sqrt(np.asarray(nom.K, float) / Jn)
         cs_p, sn_p = np.cos(om_p * T), np.sin(om_p * T)
@@ -327,7 +332,8 @@ def sampled_loop(controller, plant_model, *, dtheta0=0.0, q0=None, tau0=None,
     for j in range(1, d + 1):
         blocks += [f"ring{j}_theta", f"ring{j}_tau", f"ring{j}_dtheta", f"ring{j}_dtau"]
     blocks += ["prev_theta_m", "prev_tau_m", "dtheta_f", "dtau_f", "phi", "z0_hat", "z1_hat", "inj_lp", "e_prev"]
-    blocks += [f"drive{j}" for j in range(1, dc + 1)]  # predictor history: drive j = u − τ̂_f of sample k − j
+    if dc > 0:  # predictor: drive j = u − τ̂_f of sample k − j; previous delayed τ, θ̇; F̂
+        blocks += [f"drive{j}" for j in range(1, dc + 2)] + ["pred_tau_prev", "pred_dth_prev", "pred_F"]
     idx = {b: k for k, b in enumerate(blocks)}
     N = len(blocks) * n
 
@@ -361,8 +367,13 @@ def sampled_loop(controller, plant_model, *, dtheta0=0.0, q0=None, tau0=None,
         if dc > 0:
             # the controller's predictor (delay.py), linear about the operating point (q̈_d = 0)
             hist = np.array([blk(X, f"drive{j}") for j in range(dc, 0, -1)])
+            Fh = np.array([dob_update(blk(X, "pred_F")[i], blk(X, f"drive{dc + 1}")[i], blk(X, "pred_tau_prev")[i],
+                                      blk(X, "pred_dth_prev")[i], dth_m[i], Jn[i], T, beta_p) for i in range(n)])
+            blk(Y, "pred_F")[:] = Fh
+            blk(Y, "pred_tau_prev")[:] = tau_m
+            blk(Y, "pred_dth_prev")[:] = dth_m
             pr = np.array([predict_joint(th_m[i], tau_m[i], dth_m[i], dtau_m[i], 0.0, hist, i, dc, Jn[i],
-                                         Kc[i], cs_p[i], sn_p[i], om_p[i], T) for i in range(n)]).T
+                                         Kc[i], cs_p[i], sn_p[i], om_p[i], T, Fh[i]) for i in range(n)]).T
             th_m, tau_m, dth_m, dtau_m = pr[0], pr[1], pr[2], pr[3]
         # link signals from the measurements and the nominal model (SPEC §3 steps 1–4)
         qm = th_m - tau_m / Kc
@@ -406,7 +417,7 @@ def sampled_loop(controller, plant_model, *, dtheta0=0.0, q0=None, tau0=None,
         Y[:5 * n] = Phi @ X[:5 * n] + Gam @ u
         if dc > 0:
             blk(Y, "drive1")[:] = u - tf
-            for j in range(2, dc + 1):
+            for j in range(2, dc + 2):
                 blk(Y, f"drive{j}")[:] = blk(X, f"drive{j - 1}")
         return Y
 

@@ -1,0 +1,93 @@
+"""Delay compensation (control/delay.py) on the ``paper`` scenario with 0–4 samples of delay (issue 7).
+
+Run:  python benchmarks/delay_compensation.py [--duration 40] [--delays 0 1 2 3 4] [--json out.json]
+
+fig8-like periodic trajectory (5–40 s window), C2 and the default C3, each without
+(``delay_samples=0``) and with the predictor declared for the sensors' delay
+(``delay_samples=d``); e_θ / e_q RMSE [deg] per joint and the run status. The ``paper``
+scenario itself is not changed: only its sensors' ``delay_samples`` is varied.
+Also prints ρ of the sampled-data loop (control/stability.py, estimates frozen) at 0, 0.27,
+1 rad/s for each case.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import replace
+
+import numpy as np
+
+import flexjoint
+from flexjoint.control import make_controller
+from flexjoint.control.robust_gains import CHECK_LAWS
+from flexjoint.control.stability import sampled_loop
+from flexjoint.sim import Plant, get_scenario, simulate
+from flexjoint.trajectory import periodic
+
+CTRL = {"C2": ("cascaded", {}, CHECK_LAWS["C2"]), "C3": ("adaptive", {}, {})}
+
+
+def rho_table(delays, velocities=(0.0, 0.27, 1.0)):
+    m = flexjoint.load_robot("miro3")
+    sc = get_scenario("paper")
+    pm = sc.plant_model(m)
+    out = {}
+    for name, (_, _, law) in CTRL.items():
+        c = make_controller("adaptive", m, adaptation=False, **law)
+        for d in delays:
+            for comp in sorted({0, d}):
+                key = f"{name} d={d} comp={comp}"
+                out[key] = [sampled_loop(c, pm, dtheta0=v, sensors=sc.sensors, delay_samples=d,
+                                         compensation=comp).rho for v in velocities]
+                print(f"rho {key:22s} " + " ".join(f"{r:.6f}" for r in out[key]), flush=True)
+    return out
+
+
+def runs(delays, duration):
+    m = flexjoint.load_robot("miro3")
+    P = get_scenario("paper")
+    out = {}
+    for d in delays:
+        sc = replace(P, sensors=replace(P.sensors, delay_samples=d))
+        pm = sc.plant_model(m)
+        for name, (ctrl, opts, _) in CTRL.items():
+            for comp in sorted({0, d}):
+                c = make_controller(ctrl, m, delay_samples=comp, **opts)
+                t0 = time.process_time()
+                res = simulate(Plant(pm), c, periodic(m.q_home), duration, rate_hz=sc.rate_hz,
+                               sensors=sc.sensors, u_max=sc.u_max(m))
+                cpu = time.process_time() - t0
+                r = {"status": res.status, "cpu_s": cpu}
+                if res.completed:
+                    r["rmse_e_theta_deg"] = np.rad2deg(res.rmse("e_theta", 5.0, duration)).tolist()
+                    r["rmse_e_q_deg"] = np.rad2deg(res.rmse("e_q", 5.0, duration)).tolist()
+                key = f"{name} d={d} comp={comp}"
+                out[key] = r
+                print(f"run {key:22s} {r['status']:12s} e_th " + " ".join(f"{x:.5f}" for x in r.get("rmse_e_theta_deg", []))
+                      + "  e_q " + " ".join(f"{x:.5f}" for x in r.get("rmse_e_q_deg", [])) + f"  ({cpu:.1f} s CPU)",
+                      flush=True)
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=40.0)
+    ap.add_argument("--delays", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    ap.add_argument("--no-rho", action="store_true")
+    ap.add_argument("--no-runs", action="store_true")
+    ap.add_argument("--json")
+    a = ap.parse_args(argv)
+    out = {}
+    if not a.no_rho:
+        out["rho"] = rho_table(a.delays)
+    if not a.no_runs:
+        out["runs"] = runs(a.delays, a.duration)
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(out, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
