@@ -134,3 +134,37 @@ def test_very_short_run_is_assessed_without_error(miro):
     t = np.arange(30) / 3000.0
     u = np.full((30, 1), 5.0)
     assert assess(t, u, u * 10, np.array([10.0]))["status"] == "saturated"
+
+
+def test_sensor_noise_on_a_small_limit_is_not_a_burst():
+    """Broadband noise whose peaks pass 5 % of a small limit (median 1.5 %): ok; the same noise with
+    120 Hz bursts at the speed peaks: oscillating (the noise-relative burst level hides no burst)."""
+    tb = _t(30000)
+    rng = np.random.default_rng(1)
+    hf = np.convolve(rng.standard_normal(tb.size), np.ones(3) / 3, mode="same")
+    noise = 2.0 * np.sin(2 * np.pi * 0.2 * tb) + 0.18 / 0.674 * hf / hf.std()  # 12 Nm limit: median |hf| ≈ 1.5 %
+    h = assess(tb, noise[:, None], noise[:, None], 12.0)
+    assert h["status"] == "ok", h["message"]
+    assert 0.01 < h["hf_level"][0] < 0.02
+    burst = noise + 4.0 * np.sin(2 * np.pi * 120 * tb) * ((tb % 2.5) < 0.06)
+    h = assess(tb, burst[:, None], burst[:, None], 12.0)
+    assert h["status"] == "oscillating" and "bursts" in h["message"], h["message"]
+
+
+@pytest.mark.parametrize("name", ["cascaded", "adaptive"])
+def test_panda_wrist_noise_is_not_oscillation(name):
+    """panda, paper-like scenario, point-to-point: joint 7 (12 Nm) carries only sensor noise (the
+    noise-free run has no high-frequency torque) and the run is ok."""
+    import dataclasses
+
+    model = load_robot("panda")
+    sc = get_scenario("paper")
+    traj = get_trajectory("point_to_point", model.q_home, delta=np.radians([20.0, 20.0, 0.0, 20.0, 0.0, 20.0, 0.0]))
+    res = {}
+    for lab, s in (("noisy", sc.sensors),
+                   ("quiet", dataclasses.replace(sc.sensors, torque_noise_std=0.0, torque_quantum=0.0, encoder_quantum=0.0))):
+        res[lab] = simulate(Plant(sc.plant_model(model)), make_controller(name, model), traj, 6.0, rate_hz=sc.rate_hz,
+                            sensors=s, u_max=sc.u_max(model))
+    assert res["quiet"].meta["health"]["hf_level"][6] < 1e-4
+    assert res["noisy"].meta["health"]["hf_level"][6] > 3e-3  # the noise is there ...
+    assert res["noisy"].status == "ok", res["noisy"].message  # ... and is not called an oscillation

@@ -146,3 +146,24 @@ def test_recommended_form_robust_cases(change):
                    rate_hz=sc.rate_hz, sensors=sc.sensors, u_max=sc.u_max(model))
     assert res.status == "ok", res.message
     assert np.all(np.degrees(res.rmse("e_theta", 4, 8)) < 0.1)
+
+
+def test_panda_wrist_auto_kappa_prediction_agrees_with_simulation():
+    """panda, paper-like scenario, joint 7 at 1 rad/s: κ = 1000 injects 5.6 k_D on the light wrist
+    (predicted unstable, simulated oscillating); z1_kappa="auto" (κ₇ ≈ 1.1e4) is stable and ok."""
+    model = load_robot("panda")
+    sc = get_scenario("paper")
+    pm = sc.plant_model(model)
+    v = np.zeros(7)
+    v[6] = 1.0
+    traj = constant_velocity_trajectory(model.q_home, v, t_ramp=0.5, duration=3.0)
+    for opts, stable in (({"z1_kappa": 1000.0}, False), ({}, True)):
+        L = sampled_loop(make_controller("adaptive", model, adaptation=False, **opts), pm, dtheta0=v,
+                         sensors=sc.sensors)
+        assert L.stable == stable, L.rho
+        res = simulate(Plant(pm), make_controller("adaptive", model, adaptation=False, **opts), traj, 3.0,
+                       rate_hz=sc.rate_hz, sensors=sc.sensors, u_max=sc.u_max(model))
+        assert res.status == ("ok" if stable else "oscillating"), res.message
+    k = make_controller("adaptive", model).z1_kappa
+    assert k[6] > 1e4 and k[0] == 1000.0
+    assert np.all(make_controller("adaptive", load_robot("miro3")).z1_kappa == 1000.0)  # miro3 unchanged

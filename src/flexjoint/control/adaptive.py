@@ -129,6 +129,12 @@ TABLE3 = {"gamma_theta": 2.0, "gamma_q": 2.0, "gamma_0": 1000.0, "gamma_1": 1000
 
 # P rows
 _J, _K, _KI, _KP, _KD, _KT, _KS, _KQ, _LAM, _EPS, _GT, _G0, _G1, _G2 = range(14)
+_KAP = 14  # κ of z1_observer="scaled" per joint [1/s] (z1_kappa; "auto": kappa_auto)
+N_P = 15
+#: z1_kappa="auto": κ_i = max(KAPPA_REF, ι Φ₁,i Ψ_i(1 rad/s) / (KAPPA_KD_RATIO k_D,i)) — the
+#: injected velocity gain ιΦ₁Ψ/κ at 1 rad/s stays ≤ KAPPA_KD_RATIO × the joint's k_D
+KAPPA_REF = 1000.0
+KAPPA_KD_RATIO = 0.5
 # opt
 _T, _GQ, _SAT, _FRIC, _PROJ, _GPROJ, _ADAPT, _INJ, _Z1P, _INT = range(10)
 # friction-observer form (issue 7): κ of z1_observer="scaled" [1/s], low-pass α of the ẑ₁
@@ -284,7 +290,7 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I,
             if zmode == 1:
                 j1 = si
             elif zmode == 2:
-                j1 = psi / opt[_KAPPA] * si
+                j1 = psi / P[_KAP, i] * si
             else:
                 j1 = psi * si
             if opt[_LPA] > 0.0:
@@ -390,7 +396,7 @@ def _adaptive_entry0(buf, ints, meas, ref):
     """Packed-buffer entry point of :func:`_adaptive_step` (fast dispatch)."""
     n = ints[0]
     p = 10 * n
-    _adaptive_step(unpack_tree(buf, ints), seg2(buf, ints, 7, 14, n), seg2(buf, ints, 8, 7, n),
+    _adaptive_step(unpack_tree(buf, ints), seg2(buf, ints, 7, N_P, n), seg2(buf, ints, 8, 7, n),
                    seg1(buf, ints, 9, N_OPT), meas, ref, seg2(buf, ints, 10, N_X, n), seg2(buf, ints, 11, 5, p),
                    seg2(buf, ints, 12, N_D, n), seg3(buf, ints, 13, 5, 3, n), seg2(buf, ints, 16, n, n),
                    seg3(buf, ints, 18, 4, 2, n), seg1(buf, ints, 17, ints[2 + n + 17] - ints[1 + n + 17]),
@@ -398,6 +404,23 @@ def _adaptive_entry0(buf, ints, meas, ref):
                    seg2(buf, ints, 15, N_I, n), seg3(buf, ints, 19, n, 10, 10), seg2(buf, ints, 20, 5, n),
                    seg1(buf, ints, 21, 4), seg3(buf, ints, 22, 2, 4, 4), seg1(buf, ints, 23, p),
                    seg2(buf, ints, 24, 2, 10))
+
+
+def _kappa(value, iota, model, gains):
+    """Per-joint κ of the scaled ẑ₁ observer from the ``z1_kappa`` option (see the class docstring)."""
+    n = model.n
+    if isinstance(value, str):
+        if value != "auto":
+            raise ValueError(f"option z1_kappa must be a number > 0, {n} numbers or 'auto', got {value!r}")
+        fp = model.friction.packed()
+        psi1 = np.array([lugre_psi(fp, i, 1.0, 0.0) for i in range(n)])
+        return np.maximum(KAPPA_REF, iota * fp[4] * psi1 / (KAPPA_KD_RATIO * np.asarray(gains.k_D, float)))
+    a = np.asarray(value, float)
+    if a.ndim == 0:
+        return np.full(n, _check_scalar("z1_kappa", value, 0.0, lo_open=True))
+    if a.shape != (n,) or not np.all(np.isfinite(a)) or np.any(a <= 0):
+        raise ValueError(f"option z1_kappa must be a number > 0, {n} numbers > 0 or 'auto', got {value!r}")
+    return a.copy()
 
 
 def _vec(name, v, n):
@@ -472,9 +495,13 @@ class AdaptiveController(Controller):
         The scaled form keeps the corrected form's exact Lyapunov argument for every constant
         κ > 0 (V_a term ½ z̃₁ᵀKA⁻¹Φ₁κ z̃₁; the corrected form is κ = 1 s⁻¹, a choice of time
         unit) and gives the gain Φ₁Ψ/κ (see :mod:`flexjoint.control.stability`).
-    z1_kappa : float
-        κ of ``z1_observer="scaled"`` [1/s] (> 0; default 1000; κ = 1 with ι = 1 is the
-        corrected form bit for bit).
+    z1_kappa : float, (n,) or "auto"
+        κ of ``z1_observer="scaled"`` [1/s] (> 0; κ = 1 with ι = 1 is the corrected form bit for
+        bit). Default ``"auto"``: per joint κ_i = max(1000, ιΦ₁,iΨ_i(1 rad/s)/(0.5 k_D,i)), so
+        that the injected velocity gain at 1 rad/s is ≤ half the joint's k_D (the Lyapunov
+        argument holds for any constant κ_i > 0). miro3: 1000 on every joint (as before);
+        panda: 1000/1496/1000/2081/4905/3837/11217 — its light wrist (k_D,7 = 8.9) got 5.6 k_D
+        at 1 rad/s with κ = 1000, an unstable 231 Hz mode (ρ = 1.0093; auto: 0.99958).
     injection_cutoff_hz : float or None
         First-order low-pass (matched pole) of the ẑ₁ injection term before it enters the
         observer [Hz]; None (default) = off. No Lyapunov argument (the cancellation is lost).
@@ -518,7 +545,7 @@ class AdaptiveController(Controller):
                  gamma_0=1000.0, gamma_1=1000.0, gamma_2=1000.0, init_scale=1.0,
                  estimate_bounds=(0.05, 20.0), gamma_q_bound=None, adaptation=True,
                  friction_compensation=True, eps=np.inf, saturation="paper", friction_injection=0.5,
-                 z1_observer="scaled", integrator="s_theta", z1_kappa=1000.0,
+                 z1_observer="scaled", integrator="s_theta", z1_kappa="auto",
                  injection_cutoff_hz=None, injection_bound=None, psi_source="measured",
                  observer_velocity="measured", adapt_params="payload",
                  gamma_q_metric="pseudo_inertia", gamma_q_law="corrected", model_terms="adapted",
@@ -560,7 +587,8 @@ class AdaptiveController(Controller):
         self.adaptation = bool(adaptation)
         self.friction_injection = _check_scalar("friction_injection", friction_injection, 0.0, 1.0)
         self.z1_observer = _check_choice("z1_observer", z1_observer, ("corrected", "paper", "scaled"))
-        self.z1_kappa = _check_scalar("z1_kappa", z1_kappa, 0.0, lo_open=True)
+        self.z1_kappa_option = z1_kappa
+        self.z1_kappa = _kappa(z1_kappa, self.friction_injection, model, g)
         self.injection_cutoff_hz = (None if injection_cutoff_hz is None else
                                     _check_scalar("injection_cutoff_hz", injection_cutoff_hz, 0.0, lo_open=True))
         self.injection_bound = (None if injection_bound is None else
@@ -592,7 +620,7 @@ class AdaptiveController(Controller):
                         "Phi1": fr.sigma1.copy(), "Phi2": fr.sigma2.copy(),
                         "gamma_q": rbd.tree_params(model.tree)}
         p = 10 * n
-        self._pk = Packed(model.tree, [("P", (14, n)), ("fp", (7, n)), ("opt", (N_OPT,)), ("X", (N_X, n)),
+        self._pk = Packed(model.tree, [("P", (N_P, n)), ("fp", (7, n)), ("opt", (N_OPT,)), ("X", (N_X, n)),
                                        ("G3", (5, p)), ("D", (N_D, n)), ("W5", (5, 3, n)),
                                        ("Yj", (3, n, p)), ("I", (N_I, n)), ("LW", (n, n)),
                                        ("JW", (fused_jet_work_size(n),)), ("J2", (4, 2, n)),
@@ -608,7 +636,7 @@ class AdaptiveController(Controller):
         self._P[...] = np.stack([
             self.nominal["J"], np.asarray(model.K, float), g.k_I, g.k_P, g.k_D, g.k_T, g.k_S, g.k_q,
             g.lam, np.full(n, self.eps), self.Gamma["gamma_theta"], self.Gamma["gamma_0"],
-            self.Gamma["gamma_1"], self.Gamma["gamma_2"]])
+            self.Gamma["gamma_1"], self.Gamma["gamma_2"], self.z1_kappa])
         V["fp"][...] = self.fp
         self.fp = V["fp"]
         sat_mode = 0 if np.isinf(self.eps) else (1 if saturation == "paper" else 2)
@@ -618,7 +646,7 @@ class AdaptiveController(Controller):
                           1.0 if self.adaptation else 0.0, self.friction_injection,
                           {"corrected": 0.0, "paper": 1.0, "scaled": 2.0}[self.z1_observer],
                           1.0 if self.integrator == "e_theta" else 0.0,
-                          self.z1_kappa,
+                          float(np.max(self.z1_kappa)),
                           0.0 if self.injection_cutoff_hz is None else
                           1.0 - np.exp(-2.0 * np.pi * self.injection_cutoff_hz * self.T),
                           0.0 if self.injection_bound is None else self.injection_bound,
@@ -783,7 +811,9 @@ class AdaptiveController(Controller):
                         "estimate_bounds": None if self.estimate_bounds is None else list(self.estimate_bounds),
                         "gamma_q_bound": self.gamma_q_bound,
                         "friction_injection": self.friction_injection, "z1_observer": self.z1_observer,
-                        "integrator": self.integrator, "z1_kappa": self.z1_kappa,
+                        "integrator": self.integrator, "z1_kappa": (float(self.z1_kappa[0]) if np.all(self.z1_kappa == self.z1_kappa[0])
+                                     else self.z1_kappa.tolist()),
+                        "z1_kappa_option": self.z1_kappa_option if isinstance(self.z1_kappa_option, str) else None,
                         "injection_cutoff_hz": self.injection_cutoff_hz,
                         "injection_bound": self.injection_bound, "psi_source": self.psi_source,
                         "observer_velocity": self.observer_velocity,

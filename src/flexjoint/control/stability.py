@@ -435,7 +435,7 @@ def sampled_loop(controller, plant_model, *, dtheta0=0.0, q0=None, tau0=None,
     info = {"dtheta0": v0.tolist(), "q0": q0.tolist(), "tau0": tau0.tolist(), "delay_samples": d,
             "compensation": dc,
             "derivatives": sensors.derivatives, "dtheta_cutoff_hz": sensors.dtheta_cutoff_hz,
-            "dtau_cutoff_hz": sensors.dtau_cutoff_hz, "z1_observer": zform, "z1_kappa": kappa,
+            "dtau_cutoff_hz": sensors.dtau_cutoff_hz, "z1_observer": zform, "z1_kappa": np.asarray(kappa, float).tolist(),
             "friction_injection": iota, "injection_cutoff_hz": c.injection_cutoff_hz,
             "psi_source": c.psi_source, "observer_velocity": c.observer_velocity, "injected_velocity_gain": (P1 * jgain * iota).tolist()}
     return SampledLoop(A=A, blocks=tuple(blocks), poles=lam, rho=rho, neutral=lam[neutral_mask], T=T,

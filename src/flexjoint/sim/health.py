@@ -14,7 +14,13 @@ rate:
   the second half with ≥ :data:`BURST_REVERSALS` sign reversals of hf and a peak above
   :data:`BURST_LEVEL` × u_max, at least :data:`BURST_MIN_WINDOWS` of them spread over at least
   :data:`BURST_SPAN_S` (an oscillation that appears only at the speed peaks of a periodic motion;
-  the ringing after a step spans ≤ 0.16 s).
+  the ringing after a step spans ≤ 0.16 s). A burst's peak must also exceed
+  :data:`BURST_NOISE_RATIO` × the joint's median |hf| over the second half: what the sensors'
+  noise alone produces is broadband and stationary (its window peaks stay ≈ 4–6× its median), so
+  a joint with a small limit is not flagged for its noise — panda's wrist joint 7 (12 Nm) under
+  the paper-like scenario: median |hf| 0.12–0.22 Nm (C2, C3), no oscillation (noise-free runs:
+  |hf| ≤ 2e-7 of the limit, ρ < 1 at the operating point); it was "oscillating" by bursts of
+  noise peaks above 0.6 Nm in 10 (C2) and 237 (C3) windows.
 
 Calibration (miro3, 5–10 s runs of periodic, point-to-point and step in ``paper``, ``paper``
 with 5 × the torque noise, ``paper`` with 2 samples of delay and ``ideal``; C1, C2, C3 with the
@@ -38,7 +44,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["assess", "SAT_FRACTION", "OSC_LEVEL", "GROW_LEVEL", "GROW_RATIO", "HF_WINDOW_S", "BURST_LEVEL",
-           "BURST_REVERSALS", "BURST_MIN_WINDOWS", "BURST_SPAN_S"]
+           "BURST_REVERSALS", "BURST_MIN_WINDOWS", "BURST_SPAN_S", "BURST_NOISE_RATIO"]
 
 #: fraction of samples with |u_cmd| > u_max above which a run is "saturated"
 SAT_FRACTION = 0.01
@@ -57,6 +63,11 @@ BURST_REVERSALS = 3
 #: least BURST_SPAN_S (one ringing transient after a step spans a few windows only)
 BURST_MIN_WINDOWS = 5
 BURST_SPAN_S = 0.5
+#: a burst's peak must also exceed this multiple of the joint's median |hf| over the second half
+#: of the run: sensor noise fed through the gains is a broadband, stationary hf whose window
+#: peaks stay below ≈ 6× its median (Gaussian: max of 3·10⁴ samples ≈ 4.1σ, median |x| = 0.67σ);
+#: an oscillation at the speed peaks rises far above the quiet parts' median.
+BURST_NOISE_RATIO = 8.0
 
 
 def _hf_level(u, w):
@@ -67,7 +78,7 @@ def _hf_level(u, w):
     return hp
 
 
-def _burst_fraction(hp, scale, w):
+def _burst_fraction(hp, scale, w, floor=None):
     """Per joint: fraction of w-sample windows (second half of the run) holding an oscillation
     burst — at least :data:`BURST_REVERSALS` sign reversals of the high-passed u (ignoring |hf|
     below 1 % of the scale) and a peak above :data:`BURST_LEVEL` of the scale (a step edge
@@ -84,7 +95,8 @@ def _burst_fraction(hp, scale, w):
     filled = np.take_along_axis(sg, idx, axis=1)
     rev = np.sum(filled[:, 1:] * filled[:, :-1] < 0, axis=1)
     peak = np.max(np.abs(h), axis=1)
-    b = (rev >= BURST_REVERSALS) & (peak > BURST_LEVEL)
+    level = BURST_LEVEL if floor is None else np.maximum(BURST_LEVEL, floor)
+    b = (rev >= BURST_REVERSALS) & (peak > level)
     count = b.sum(axis=0)
     span = np.zeros(n, int)
     for i in range(n):
@@ -133,7 +145,7 @@ def assess(t, u, u_cmd, u_max, scale=None) -> dict:
     thresholds = {"saturated_fraction": SAT_FRACTION, "hf_level": OSC_LEVEL, "grow_level": GROW_LEVEL,
                   "grow_ratio": GROW_RATIO, "hf_window_s": HF_WINDOW_S, "burst_level": BURST_LEVEL,
                   "burst_reversals": BURST_REVERSALS, "burst_min_windows": BURST_MIN_WINDOWS,
-                  "burst_span_s": BURST_SPAN_S}
+                  "burst_span_s": BURST_SPAN_S, "burst_noise_ratio": BURST_NOISE_RATIO}
     out = {"status": "ok", "message": "", "thresholds": thresholds}
     if N < 8:
         out.update(saturated_fraction=[0.0] * n, hf_level=[0.0] * n, hf_level_early=[0.0] * n, growth=[1.0] * n,
@@ -147,7 +159,8 @@ def assess(t, u, u_cmd, u_max, scale=None) -> dict:
     q = max(N // 4, min(N // 2, int(round(0.5 / T))))
     if N >= 4 * w:
         hps = _hf_level(u, w)
-        burst, nburst, span = _burst_fraction(hps, scale, w)
+        noise_floor = BURST_NOISE_RATIO * np.median(np.abs(hps[N // 2:]), axis=0) / scale
+        burst, nburst, span = _burst_fraction(hps, scale, w, noise_floor)
         bursty = (nburst >= BURST_MIN_WINDOWS) & (span * w * T >= BURST_SPAN_S)
         hp = np.abs(hps)
         late = np.median(hp[N - q:], axis=0) / scale

@@ -1,0 +1,110 @@
+"""Delay compensation (control/delay.py): the predictor, its linearisation and simulation (issue 7)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from flexjoint import load_robot
+from flexjoint.control import make_controller
+from flexjoint.control.delay import predict_joint
+from flexjoint.control.stability import constant_velocity_trajectory, sampled_loop
+from flexjoint.sim import Plant, get_scenario, simulate
+from flexjoint.trajectory import periodic
+
+
+@pytest.fixture(scope="module")
+def miro():
+    model = load_robot("miro3")
+    sc = get_scenario("paper")
+    return model, sc, sc.plant_model(model)
+
+
+def test_predictor_exact_on_its_model():
+    """J θ̈ = w − K(θ − q) − F with q̈ = a constant and w held per sample: the d-step prediction
+    equals the exact (matrix-exponential) solution of that model."""
+    J, K, T, a, F = 0.7, 16000.0, 1.0 / 3000.0, 3.0, 1.5
+    rng = np.random.default_rng(0)
+    d = 4
+    w = rng.normal(50.0, 5.0, d)
+    # state (θ, θ̇, q, q̇) with inputs (w − F, a) held over each sample
+    A = np.array([[0, 1, 0, 0], [-K / J, 0, K / J, 0], [0, 0, 0, 1], [0, 0, 0, 0]], float)
+    B = np.array([[0, 0], [1 / J, 0], [0, 0], [0, 1]], float)
+    E = expm(np.block([[A, B], [np.zeros((2, 6))]]) * T)
+    x = np.array([0.3, 0.5, 0.3 - 40.0 / K, 0.45])
+    th, tau, dth, dtau = x[0], K * (x[0] - x[2]), x[1], K * (x[1] - x[3])
+    for j in range(d):
+        x = E[:4, :4] @ x + E[:4, 4:] @ np.array([w[j] - F, a])
+    om = np.sqrt(K / J)
+    p = predict_joint(th, tau, dth, dtau, a, w.reshape(d, 1), 0, d, J, K, np.cos(om * T), np.sin(om * T), om, T, F)
+    exact = (x[0], K * (x[0] - x[2]), x[1], K * (x[1] - x[3]))
+    np.testing.assert_allclose(p, exact, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["pid", "cascaded", "adaptive"])
+def test_zero_delay_is_unchanged(miro, name):
+    """delay_samples = 0 (the default) takes the kernel path without the predictor: bit-identical."""
+    model, sc, pm = miro
+    runs = []
+    for opts in ({}, {"delay_samples": 0}):
+        c = make_controller(name, model, **opts)
+        runs.append(simulate(Plant(pm), c, periodic(model.q_home), 0.3, rate_hz=sc.rate_hz, sensors=sc.sensors,
+                             u_max=sc.u_max(model)))
+        assert c.describe()["options"]["delay_samples"] == 0
+    assert np.array_equal(runs[0].signals["u"], runs[1].signals["u"])
+    c = make_controller("adaptive", model, adaptation=False)
+    L0 = sampled_loop(c, pm, dtheta0=0.27, sensors=sc.sensors, delay_samples=2)
+    L1 = sampled_loop(c, pm, dtheta0=0.27, sensors=sc.sensors, delay_samples=2, compensation=0)
+    assert np.array_equal(L0.A, L1.A)
+
+
+def test_option_validation(miro):
+    model = miro[0]
+    for bad in (-1, 1.5, "x"):
+        with pytest.raises(ValueError, match="delay_samples"):
+            make_controller("cascaded", model, delay_samples=bad)
+
+
+@pytest.mark.parametrize("delay, comp, stable", [
+    (3, 0, False),   # uncompensated: the ~107 Hz motor-side mode (rho 1.015)
+    (3, 3, True),
+    (0, 3, True),    # declared 3, true 0: still stable
+    (4, 3, True),    # one sample more than declared
+    (5, 3, False),   # two more: rho 1.0027
+])
+def test_compensated_prediction_agrees_with_simulation(miro, delay, comp, stable):
+    """Both sides of the true-delay boundary of a predictor declared for 3 samples (between 4 and
+    5), and of the uncompensated loop, default C3 on joints 2–3 at 0.27 rad/s, estimates frozen."""
+    model, sc, pm = miro
+    v = np.array([0.0, 0.27, 0.27])
+    L = sampled_loop(make_controller("adaptive", model, adaptation=False, delay_samples=comp), pm, dtheta0=v,
+                     sensors=sc.sensors, delay_samples=delay)
+    assert L.stable == stable, L.rho
+    traj = constant_velocity_trajectory(model.q_home, v, t_ramp=0.5, duration=4.0)
+    res = simulate(Plant(pm), make_controller("adaptive", model, adaptation=False, delay_samples=comp), traj, 4.0,
+                   rate_hz=sc.rate_hz, sensors=dataclasses.replace(sc.sensors, delay_samples=delay),
+                   u_max=sc.u_max(model))
+    late = np.degrees(np.abs(res.signals["e_theta"][res.t > 3.0])).max(axis=0)
+    if stable:
+        assert res.status == "ok", res.message
+        assert np.all(late[1:] < 0.05), late
+    else:
+        assert res.status == "oscillating", (res.status, late)
+
+
+@pytest.mark.parametrize("name", ["cascaded", "adaptive"])
+def test_three_samples_of_delay_healthy_only_with_compensation(miro, name):
+    """paper scenario with 3 samples of delay, fig8's periodic motion (8 s): C2 and the default C3
+    oscillate without the predictor and are healthy and accurate with it."""
+    model, sc, _ = miro
+    sc3 = dataclasses.replace(sc, sensors=dataclasses.replace(sc.sensors, delay_samples=3))
+    pm = sc3.plant_model(model)
+    out = {}
+    for comp in (0, 3):
+        res = simulate(Plant(pm), make_controller(name, model, delay_samples=comp), periodic(model.q_home), 8.0,
+                       rate_hz=sc3.rate_hz, sensors=sc3.sensors, u_max=sc3.u_max(model))
+        out[comp] = res
+    assert out[0].status == "oscillating", out[0].message
+    assert out[3].status == "ok", out[3].message
+    assert np.all(np.degrees(out[3].rmse("e_theta", 3.0, 8.0)) < 0.05)
