@@ -108,3 +108,17 @@ def test_three_samples_of_delay_healthy_only_with_compensation(miro, name):
     assert out[0].status == "oscillating", out[0].message
     assert out[3].status == "ok", out[3].message
     assert np.all(np.degrees(out[3].rmse("e_theta", 3.0, 8.0)) < 0.05)
+
+
+def test_runner_takes_the_declared_delay_from_the_sensors(tmp_path):
+    """controller option delay_samples = "sensors" in a run config: the runner uses the run's sensors' delay."""
+    from flexjoint.experiments.config import load_config, resolve_config
+    from flexjoint.experiments.runner import build_run
+
+    p = tmp_path / "run.toml"
+    p.write_text('robot = "miro3"\nscenario = "paper"\nduration = 0.2\n[controller]\nname = "adaptive"\n'
+                 'options = { delay_samples = "sensors" }\n[trajectory]\nname = "point_to_point"\n'
+                 '[sensors]\ndelay_samples = 3\n')
+    _, job, _, _ = resolve_config(load_config(p), str(p), tmp_path)
+    ctrl = build_run(job)[1]
+    assert ctrl.delay_samples == 3 and ctrl.describe()["options"]["delay_samples"] == 3

@@ -384,8 +384,10 @@ def resolve_config(cfg: SimConfig, source: str, base_dir: Path | None = None):
     from ..control import make_controller
 
     try:
-        make_controller(c.name, model, gains, rate_hz=cfg.rate_hz or get_scenario(scenario).rate_hz,
-                        **dict(c.options))
+        opts = dict(c.options)
+        if opts.get("delay_samples") == "sensors":  # resolved by the runner from the run's sensors
+            opts["delay_samples"] = 0
+        make_controller(c.name, model, gains, rate_hz=cfg.rate_hz or get_scenario(scenario).rate_hz, **opts)
     except (ValueError, TypeError) as e:
         raise ConfigError(f"{source}: controller: {e}") from None
     sensors = None

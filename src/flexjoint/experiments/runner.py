@@ -128,7 +128,10 @@ def build_run(job: RunJob):
         gains = job.gains
     elif job.gains is not None:
         gains = {kk: np.asarray(v, float) for kk, v in job.gains}
-    ctrl = make_controller(k.controller, nominal, gains, rate_hz=rate, **dict(k.options))
+    opts = dict(k.options)
+    if opts.get("delay_samples") == "sensors":  # the user declares the sensors' delay (control/delay.py)
+        opts["delay_samples"] = int(sensors.delay_samples)
+    ctrl = make_controller(k.controller, nominal, gains, rate_hz=rate, **opts)
     traj = k.trajectory.build(nominal.q_home)
     return plant, ctrl, traj, sc, sensors, rate, sc.u_max(plant.model)
 
