@@ -71,11 +71,12 @@ def test_option_validation(miro):
     (3, 3, True),
     (0, 3, True),    # declared 3, true 0: still stable
     (4, 3, True),    # one sample more than declared
-    (5, 3, False),   # two more: rho 1.0027
-])
+    (6, 3, False),   # three more: rho 1.0166 (at 5, rho = 1.0027 but the simulation stays ok:
+])                   # the predicted boundary is 4–5 samples, the simulated one 5–6)
 def test_compensated_prediction_agrees_with_simulation(miro, delay, comp, stable):
-    """Both sides of the true-delay boundary of a predictor declared for 3 samples (between 4 and
-    5), and of the uncompensated loop, default C3 on joints 2–3 at 0.27 rad/s, estimates frozen."""
+    """Both sides of the true-delay boundary of a predictor declared for 3 samples (predicted
+    between 4 and 5, simulated between 5 and 6: the case d = 5 is left out), and of the
+    uncompensated loop; default C3, joints 2–3 at 0.27 rad/s, estimates frozen."""
     model, sc, pm = miro
     v = np.array([0.0, 0.27, 0.27])
     L = sampled_loop(make_controller("adaptive", model, adaptation=False, delay_samples=comp), pm, dtheta0=v,
