@@ -123,19 +123,24 @@ def robust(duration, only=None):
         "delay 1 sample": (replace(P, sensors=replace(S, delay_samples=1)), _periodic(), None),
         "delay 2 samples": (replace(P, sensors=replace(S, delay_samples=2)), _periodic(), None),
         "delay 3 samples": (replace(P, sensors=replace(S, delay_samples=3)), _periodic(), None),
+        # the delay declared to the controllers: control/delay.py's predictor (option delay_samples)
+        "delay 2 samples, declared (predictor)": (replace(P, sensors=replace(S, delay_samples=2)), _periodic(), None,
+                                                  {"delay_samples": 2}),
+        "delay 3 samples, declared (predictor)": (replace(P, sensors=replace(S, delay_samples=3)), _periodic(), None,
+                                                  {"delay_samples": 3}),
         "faster periodic (5 s period)": (P, _periodic(period=5.0), None),
         "larger periodic (a = 20/40/40 deg)": (P, _periodic(a=np.deg2rad([20.0, 40.0, 40.0])), None),
         "point-to-point (15 s)": (P, p2p, None),
     }
     out = {}
-    for name, (sc, traj, pm) in cases.items():
+    for name, (sc, traj, pm, *extra) in cases.items():
         if only and name not in only:
             continue
         d = 15.0 if "point" in name else duration
         w = (0.0, 15.0) if "point" in name else (5.0, d)
         out[name] = {}
         for cname, (ctrl, opts) in CONTROLLERS.items():
-            r = _run("miro3", sc, ctrl, opts, traj, d, w, pm)
+            r = _run("miro3", sc, ctrl, {**opts, **(extra[0] if extra else {})}, traj, d, w, pm)
             out[name][cname] = r
             print(f"{name:46s} {cname:28s} {'stable' if r['stable'] else r['status'].upper():12s} e_th "
                   + " ".join(f"{x:.5f}" for x in r.get("rmse_e_theta_deg", []))

@@ -487,7 +487,7 @@ class AdaptiveController(Controller):
     z1_observer : {"corrected", "paper", "scaled"}
         ẑ̇₁ = θ̇ − Ψẑ₁ − Ψŝ_θ (SPEC §4, corrected) or the paper's ẑ̇₁ = θ̇ − Ψẑ₁ − ŝ_θ,
         or ``"scaled"`` (default): ẑ̇₁ = θ̇ − Ψẑ₁ − ι(Ψ/κ)ŝ_θ with κ = ``z1_kappa``. The default
-        (scaled, κ = 1000 1/s, ι = 0.5) was chosen by the sampled-data analysis of
+        (scaled, κ = 1000 1/s — raised per joint by ``z1_kappa="auto"`` on light joints —, ι = 0.5) was chosen by the sampled-data analysis of
         :mod:`flexjoint.control.stability` (README "Stability of C3 with measured signals").
         In motion the corrected form makes −Φ̂₁Ψẑ₁ ≈ −Φ̂₁θ̇ + Φ̂₁Ψŝ_θ: a velocity-error gain Φ₁Ψ
         (≈ 317·500 ≈ 1.6e5 Nm s/rad on miro3 joint 2 at 1 rad/s, vs k_D = 301), far beyond
