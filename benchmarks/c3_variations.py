@@ -1,6 +1,13 @@
 """C3 accuracy budget and robustness on variations of the ``paper`` scenario (issue 7).
 
-Run:  python benchmarks/c3_variations.py [--table budget|robust|all] [--duration 40] [--json out.json]
+Run:  python benchmarks/c3_variations.py [--table budget|robust|extra|all] [--duration 40] [--json out.json]
+
+``extra``: further variations (issue 7, friction adaptation): friction mismatch that differs per
+joint and per parameter, a friction with a weaker/stronger Stribeck bump, payload on body 1, a
+slower and a faster/larger periodic trajectory combined with other differences, noise ×3 together
+with 1 sample of delay, estimates started 30 % low.
+
+``--controllers``: only these columns (names of ``CONTROLLERS``).
 
 ``budget``: C3 (default options) on the periodic trajectory of fig8, with
 ONE difference of the ``paper`` scenario removed at a time (and the ``ideal`` scenario), e_θ/e_q
@@ -34,10 +41,12 @@ C3 = {}  # the shipped defaults (scaled friction observer, adapted model, payloa
 CONTROLLERS = {
     "C2": ("cascaded", {}),
     "C3": ("adaptive", C3),
+    # Table III's Γ_θ, Γ₀..₂ on the raw parameters (the C3 default before the relative metric)
+    "C3 raw friction gains": ("adaptive", {**C3, "friction_gain_metric": "raw"}),
     "C3 all bodies": ("adaptive", {**C3, "adapt_params": "all"}),
     "C3 paper's z1 observer": ("adaptive", {**C3, "z1_observer": "paper", "friction_injection": 1.0}),
     "C3 nominal model (wave 1)": ("adaptive", {**C3, "model_terms": "nominal", "gamma_q_metric": "identity",
-                                              "adapt_params": "all"}),
+                                              "adapt_params": "all", "friction_gain_metric": "raw"}),
 }
 
 
@@ -156,6 +165,42 @@ def robust(duration, only=None):
     return out
 
 
+def extra(duration, only=None):
+    """Variations that are not in ``robust`` (not tuned on; issue 7 part A)."""
+    P = get_scenario("paper")
+    S = P.sensors
+    F = P.friction
+    cases = {
+        "friction per joint x(1.3, 0.8, 1.15), sigma0 x(0.7, 1.3, 1.0)":
+            (replace(P, friction=FrictionScale(f_c=(1.3, 0.8, 1.15), f_l=F.f_l, f_v=(0.8, 1.2, 1.0),
+                                               sigma0=(0.7, 1.3, 1.0), sigma1=(1.2, 0.7, 1.0))), _periodic(), None),
+        "Coulomb x1.5 only (others nominal), no Stribeck":
+            (replace(P, friction=FrictionScale(f_c=1.5), stribeck_ratio=None), _periodic(), None),
+        "Stribeck ratio 2.5 (v_s 0.05 rad/s)": (replace(P, stribeck_ratio=2.5, v_s=0.05), _periodic(), None),
+        "payload 1.0 kg on body 1 at (0.1, 0, 0.1) m": (P, _periodic(), lambda m: replace(P, payload_kg=0.0).plant_model(
+            _mass_on_body(m, 0, 1.0, [0.1, 0.0, 0.1]))),
+        "slower periodic (20 s period)": (P, _periodic(period=20.0), None),
+        "faster + larger periodic (4 s, a = 15/30/30 deg), payload 1 kg":
+            (replace(P, payload_kg=1.0), _periodic(period=4.0, a=np.deg2rad([15.0, 30.0, 30.0])), None),
+        "torque noise x3 + delay 1 sample": (replace(P, sensors=replace(S, torque_noise_std=0.03, delay_samples=1)),
+                                             _periodic(), None),
+        "friction x1.3 + delay 2 samples": (replace(P, friction=FrictionScale(1.3, 1.3, 1.3, 1.3, 1.3),
+                                                    sensors=replace(S, delay_samples=2)), _periodic(), None),
+    }
+    out = {}
+    for name, (sc, traj, pm) in cases.items():
+        if only and name not in only:
+            continue
+        out[name] = {}
+        for cname, (ctrl, opts) in CONTROLLERS.items():
+            r = _run("miro3", sc, ctrl, opts, traj, duration, (5.0, duration), pm)
+            out[name][cname] = r
+            print(f"{name:46s} {cname:28s} {'stable' if r['stable'] else r['status'].upper():12s} e_th "
+                  + " ".join(f"{x:.5f}" for x in r.get("rmse_e_theta_deg", []))
+                  + "  e_q " + " ".join(f"{x:.5f}" for x in r.get("rmse_e_q_deg", [])), flush=True)
+    return out
+
+
 def _f(v):
     return ", ".join(f"{x:.4f}" if abs(x) >= 1e-4 or x == 0 else f"{x:.1e}" for x in v)
 
@@ -170,11 +215,13 @@ def markdown(out) -> str:
             lines.append(f"| {name.lstrip('- ')} | {r['status']} | {_f(r.get('rmse_e_theta_deg', []))} | "
                          f"{_f(r.get('rmse_e_q_deg', []))} |")
         lines.append("")
-    if "robust" in out:
+    for table in ("robust", "extra"):
+        if table not in out:
+            continue
         names = list(CONTROLLERS)
         lines += ["| variation of `paper` | " + " | ".join(names) + " | m̂ [kg] (C3) |",
                   "|---" * (len(names) + 2) + "|"]
-        for case, rs in out["robust"].items():
+        for case, rs in out[table].items():
             cells = []
             for c in names:
                 r = rs[c]
@@ -182,22 +229,33 @@ def markdown(out) -> str:
                 cells.append(v if r["stable"] else f"**{r['status']}** {v}".strip())
             m = rs.get("C3", {}).get("payload_mass_end")
             lines.append(f"| {case} | " + " | ".join(cells) + f" | {'' if m is None else f'{m:.2f}'} |")
+        lines.append("")
     return "\n".join(lines) + "\n"
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--table", choices=("budget", "robust", "all"), default="all")
+    ap.add_argument("--table", choices=("budget", "robust", "extra", "all"), default="all")
+    ap.add_argument("--controllers", nargs="*", default=None, help="only these columns (names of CONTROLLERS)")
     ap.add_argument("--duration", type=float, default=40.0)
     ap.add_argument("--only", nargs="*", default=None, help="robust: only these case names")
     ap.add_argument("--json", default=None, help="write the numbers to this JSON file")
     ap.add_argument("--markdown", default=None, help="write the README tables to this file")
     a = ap.parse_args()
+    if a.controllers:
+        bad = [c for c in a.controllers if c not in CONTROLLERS]
+        if bad:
+            ap.error(f"unknown controllers {bad}; valid: {list(CONTROLLERS)}")
+        for c in list(CONTROLLERS):
+            if c not in a.controllers:
+                del CONTROLLERS[c]
     out = {}
     if a.table in ("budget", "all"):
         out["budget"] = budget(a.duration)
     if a.table in ("robust", "all"):
         out["robust"] = robust(a.duration, a.only)
+    if a.table in ("extra", "all"):
+        out["extra"] = extra(a.duration, a.only)
     if a.json:
         with open(a.json, "w") as f:
             json.dump(out, f, indent=1)

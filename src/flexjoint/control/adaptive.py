@@ -27,6 +27,18 @@ nominal parameters and floor f_i = 0.01·m_b·(0.1 m)^k for a parameter of body 
 factors (k = 0 mass, 1 first moment, 2 inertia). ``describe()["projection"]`` says what is
 active. (τ̂̇_d uses the unprojected γ̂̇_q; at an active bound the two differ.)
 
+Gain metric of the J and friction laws (``friction_gain_metric``, issue 7): with the default
+``"relative"`` Table III's Γ_θ, Γ₀, Γ₁, Γ₂ act on the estimates *relative to their identified
+values*, ρ̂ = x̂/x_nom (x = J, Φ₀, Φ₁, Φ₂; nominal σ₀, σ₁, σ₁ + f_v): the law for ρ̂ with the
+regressor x_nom·y (a torque, in Nm) is ρ̂̇ = Γ x_nom y w, i.e. x̂̇ = Γ x_nom² y w — the effective
+gain is Γ_eff = Γ · x_nom² (miro3 joint 2: Γ₀,eff = 1000 · 5033² ≈ 2.5e10, Γ_θ,eff = 2 · 1.5² = 4.5).
+The same construction as Γ_q in the normalised pseudo-inertia metric below. ``"raw"``: Γ on the
+raw Nm/rad, Nm s/rad, kg m² (the paper's literal reading; Φ̂₀ then moves by ~1e-5 relative in
+80 s). Lyapunov: V_a's terms become ½ x̃²/Γ_eff — any constant positive diagonal gain keeps
+SPEC §4's V̇ ≤ 0 argument unchanged, and the box clipping below is the projection in that
+(diagonal) Γ_eff⁻¹ metric onto a convex set, so it never increases V_a when the true values
+lie in the box.
+
 Option ``friction_injection`` (ι ∈ [0, 1], default 1 = the paper/SPEC law): scales the ŝ_θ
 injection of the observers and of τ̂_f, i.e. ẑ̇₀ = θ̇ − Ψẑ₀ + ιŝ_θ, ẑ̇₁ = θ̇ − Ψẑ₁ − ιΨŝ_θ,
 τ̂_f = Φ̂₀ẑ₀ − Φ̂₁Ψẑ₁ + Φ̂₂(θ̇ + ιŝ_θ) (ι = 1: θ̇ + ŝ_θ = v̂_θ), and Y₂ likewise. Why: the
@@ -121,10 +133,16 @@ from .cascaded import (
     D_THD2, D_U, D_V0, D_V3, N_D, link_signals,
 )
 
-__all__ = ["AdaptiveController", "TABLE3"]
+__all__ = ["AdaptiveController", "TABLE3", "FRICTION_GAIN_RELATIVE"]
 
 #: Table III adaptation gains of the paper.
 TABLE3 = {"gamma_theta": 2.0, "gamma_q": 2.0, "gamma_0": 1000.0, "gamma_1": 1000.0, "gamma_2": 1000.0}
+#: the J/friction gain options and the nominal value each one is normalised by
+#: (``friction_gain_metric="relative"``: Γ_eff = Γ · nominal², module docstring)
+_GAIN_NOMINAL = {"gamma_theta": "J", "gamma_0": "Phi0", "gamma_1": "Phi1", "gamma_2": "Phi2"}
+#: default Γ₀ = Γ₁ = Γ₂ of ``friction_gain_metric="relative"`` (dimensionless-relative; the module
+#: docstring gives the measured onset of oscillation it keeps a margin to)
+FRICTION_GAIN_RELATIVE = 3.0
 
 # P rows
 _J, _K, _KI, _KP, _KD, _KT, _KS, _KQ, _LAM, _EPS, _GT, _G0, _G1, _G2 = range(14)
@@ -430,7 +448,9 @@ class AdaptiveController(Controller):
     rate_hz : float
         Control rate [Hz].
     gamma_theta, gamma_0, gamma_1, gamma_2 : float or (n,)
-        Adaptation gains Γ_θ, Γ₀, Γ₁, Γ₂ (Table III: 2, 1000, 1000, 1000).
+        Adaptation gains Γ_θ, Γ₀, Γ₁, Γ₂ in the metric ``friction_gain_metric``. Γ_θ: 2 (Table
+        III). Γ₀, Γ₁, Γ₂: None (default) = Table III's 1000 with ``"raw"``, 3
+        (``FRICTION_GAIN_RELATIVE``) with ``"relative"`` (module docstring: why not 1000).
     gamma_q : float
         Γ_q (Table III: 2).
     init_scale : float or mapping {"J", "friction", "gamma_q"}
@@ -489,6 +509,11 @@ class AdaptiveController(Controller):
         Project γ̂_q of the adapted bodies onto the physically consistent set (default True).
     gamma_q_init : (10n,) array or None
         Initial γ̂_q (default None: init_scale × π₀).
+    friction_gain_metric : {"relative", "raw"}
+        ``"relative"`` (default): Γ_θ, Γ₀, Γ₁, Γ₂ act on the estimates relative to their
+        identified values, Γ_eff = Γ · x_nom² (x = J, σ₀, σ₁, σ₁ + f_v per joint); ``"raw"``: the
+        paper's literal Γ on Nm/rad, Nm s/rad, kg m² (module docstring). ``adaptation_gains_effective``
+        of :meth:`describe` lists the gains the laws use.
     """
 
     name = "adaptive"
@@ -499,17 +524,17 @@ class AdaptiveController(Controller):
                "saturation", "friction_injection", "z1_observer", "integrator", "z1_kappa",
                "injection_cutoff_hz", "injection_bound", "psi_source", "observer_velocity",
                "adapt_params", "gamma_q_metric", "gamma_q_law", "model_terms", "consistency",
-               "gamma_q_init")
+               "gamma_q_init", "friction_gain_metric")
 
     def __init__(self, model, gains=None, *, rate_hz=3000.0, gamma_theta=2.0, gamma_q=2.0,
-                 gamma_0=1000.0, gamma_1=1000.0, gamma_2=1000.0, init_scale=1.0,
+                 gamma_0=None, gamma_1=None, gamma_2=None, init_scale=1.0,
                  estimate_bounds=(0.05, 20.0), gamma_q_bound=None, adaptation=True,
                  friction_compensation=True, eps=np.inf, saturation="paper", friction_injection=0.5,
                  z1_observer="scaled", integrator="s_theta", z1_kappa=1000.0,
                  injection_cutoff_hz=None, injection_bound=None, psi_source="measured",
                  observer_velocity="measured", adapt_params="payload",
                  gamma_q_metric="pseudo_inertia", gamma_q_law="corrected", model_terms="adapted",
-                 consistency=True, gamma_q_init=None):
+                 consistency=True, gamma_q_init=None, friction_gain_metric="relative"):
         super().__init__(model, rate_hz)
         n = self.n
         if gains is None:
@@ -517,8 +542,12 @@ class AdaptiveController(Controller):
         else:
             self.gains, self.gains_source = resolve_cascaded_gains(model, gains), gains_source_of(model, gains)
         g = self.gains
-        self.Gamma = {k: _vec(k, v, n) for k, v in (("gamma_theta", gamma_theta), ("gamma_0", gamma_0),
-                                                   ("gamma_1", gamma_1), ("gamma_2", gamma_2))}
+        self.friction_gain_metric = _check_choice("friction_gain_metric", friction_gain_metric,
+                                                  ("relative", "raw"))
+        fdef = TABLE3["gamma_0"] if self.friction_gain_metric == "raw" else FRICTION_GAIN_RELATIVE
+        self.Gamma = {k: _vec(k, (TABLE3[k] if k == "gamma_theta" else fdef) if v is None else v, n)
+                      for k, v in (("gamma_theta", gamma_theta), ("gamma_0", gamma_0),
+                                   ("gamma_1", gamma_1), ("gamma_2", gamma_2))}
         self.gamma_q = _check_scalar("gamma_q", gamma_q, 0.0)
         # initial scales
         if isinstance(init_scale, Mapping):
@@ -577,6 +606,11 @@ class AdaptiveController(Controller):
         self.nominal = {"J": np.asarray(model.J, float).copy(), "Phi0": fr.sigma0.copy(),
                         "Phi1": fr.sigma1.copy(), "Phi2": fr.sigma2.copy(),
                         "gamma_q": rbd.tree_params(model.tree)}
+        # effective gains of the J/friction laws (friction_gain_metric, module docstring):
+        # "relative": Γ_eff = Γ·x_nom² (Table III's Γ acts on x̂/x_nom), "raw": Γ_eff = Γ
+        self.Gamma_effective = {k: (self.Gamma[k] * self.nominal[x] ** 2
+                                    if self.friction_gain_metric == "relative" else self.Gamma[k].copy())
+                                for k, x in _GAIN_NOMINAL.items()}
         p = 10 * n
         self._pk = Packed(model.tree, [("P", (14, n)), ("fp", (7, n)), ("opt", (N_OPT,)), ("X", (N_X, n)),
                                        ("G3", (5, p)), ("D", (N_D, n)), ("W5", (5, 3, n)),
@@ -590,8 +624,7 @@ class AdaptiveController(Controller):
         self._J2, self._JW = V["J2"], V["JW"]
         self._P[...] = np.stack([
             self.nominal["J"], np.asarray(model.K, float), g.k_I, g.k_P, g.k_D, g.k_T, g.k_S, g.k_q,
-            g.lam, np.full(n, self.eps), self.Gamma["gamma_theta"], self.Gamma["gamma_0"],
-            self.Gamma["gamma_1"], self.Gamma["gamma_2"]])
+            g.lam, np.full(n, self.eps), *(self.Gamma_effective[k] for k in _GAIN_NOMINAL)])
         V["fp"][...] = self.fp
         self.fp = V["fp"]
         sat_mode = 0 if np.isinf(self.eps) else (1 if saturation == "paper" else 2)
@@ -757,6 +790,7 @@ class AdaptiveController(Controller):
             "condition25": {"rhs": c.rhs.tolist(), "k_q": c.k_q.tolist(), "margin": c.margin.tolist(),
                             "holds": bool(c.all_hold)},
             "adaptation_gains": {**{k: v.tolist() for k, v in self.Gamma.items()}, "gamma_q": self.gamma_q},
+            "adaptation_gains_effective": {k: v.tolist() for k, v in self.Gamma_effective.items()},
             "init_scale": dict(self.init_scale),
             "projection": proj or ["none"],
             "options": {"rate_hz": self.rate_hz, "adaptation": self.adaptation,
@@ -773,6 +807,7 @@ class AdaptiveController(Controller):
                         "adapt_params": self.adapt_params,
                         "gamma_q_metric": self.gamma_q_metric, "gamma_q_law": self.gamma_q_law,
                         "model_terms": self.model_terms, "consistency": self.consistency,
+                        "friction_gain_metric": self.friction_gain_metric,
                         "tool_body": self.tool_body},
             "notes": ("SPEC section 4 with corrections: dgamma_q = Gamma_q Y_q^T s_q; "
                       "dz1 = dtheta - Psi z1 - Psi s_theta. Update laws by explicit Euler at T "
