@@ -104,9 +104,9 @@ def test_friction_estimate_reduces_friction_torque_error(miro3, factor):
 
 
 def test_estimates_stay_bounded_and_physical_on_long_noisy_run(miro3):
-    """`paper` scenario with torque noise ×3, 40 s: every Ĵ, Φ̂ finite, inside the projection box
-    [0.05, 20] × identified, and in fact within [0.5, 2] × identified (physically meaningful:
-    J > 0, σ₀ > 0, σ₁ ≥ 0); the run is healthy."""
+    """`paper` scenario with torque noise ×3, 40 s: every Ĵ, Φ̂ finite and strictly inside the
+    default projection box [0.5, 2] × identified (physically meaningful: J > 0, σ₀ > 0, σ₁ > 0;
+    strictly: the box is not what keeps them there); the run is healthy."""
     P = get_scenario("paper")
     sc = replace(P, sensors=replace(P.sensors, torque_noise_std=0.03))
     c = make_controller("adaptive", miro3)
@@ -117,6 +117,24 @@ def test_estimates_stay_bounded_and_physical_on_long_noisy_run(miro3):
     for k, sig in KEYS:
         x = res[sig]
         assert np.all(np.isfinite(x))
-        assert np.all(x >= 0.05 * nom[k] - 1e-12) and np.all(x <= 20.0 * nom[k] + 1e-9)
-        assert np.all(x > 0.5 * nom[k]) and np.all(x < 2.0 * nom[k]), (sig, x.min(0), x.max(0))
+        assert np.all(x > 0.6 * nom[k]) and np.all(x < 1.6 * nom[k]), (sig, x.min(0), x.max(0))
     assert np.max(np.abs(np.rad2deg(res.rmse("e_theta", 5.0, 40.0)))) < 0.006
+    assert c.describe()["options"]["estimate_bounds"] == [0.5, 2.0]
+
+
+def test_projection_box_holds_under_delay_burst(miro3):
+    """3 samples of delay (every controller oscillates there): the estimates drift, but never leave
+    the box [0.5, 2] × identified."""
+    P = get_scenario("paper")
+    sc = replace(P, sensors=replace(P.sensors, delay_samples=3))
+    res = simulate(Plant(sc.plant_model(miro3)), make_controller("adaptive", miro3), periodic(miro3.q_home),
+                   10.0, rate_hz=sc.rate_hz, sensors=sc.sensors, u_max=sc.u_max(miro3))
+    assert res.completed
+    nom = _nominals(miro3)
+    moved = False
+    for k, sig in KEYS:
+        x = res[sig]
+        assert np.all(np.isfinite(x))
+        assert np.all(x >= 0.5 * nom[k] * (1 - 1e-6)) and np.all(x <= 2.0 * nom[k] * (1 + 1e-6)), sig
+        moved |= bool(np.any(x.max(0) > 1.5 * nom[k]) or np.any(x.min(0) < 0.7 * nom[k]))
+    assert moved  # the drift is real (so the box is what bounds it)

@@ -20,8 +20,10 @@ estimate γ̂_q — ``model_terms="adapted"``, default — or of the nominal mod
   Ĵ̇ = Γ_θ v̂̇_θ w,  Φ̂̇₀ = Γ₀ ẑ₀ w,  Φ̂̇₁ = −Γ₁ Ψ ẑ₁ w,  Φ̂̇₂ = Γ₂ v̂_θ w,  γ̂̇_q = Γ_q Y_qᵀ s_q.
 
 Projection (a documented addition, SPEC §4 "limits"): after each update the estimates are
-clipped to boxes. Default ``estimate_bounds=(0.05, 20.0)``: Ĵ, Φ̂₀, Φ̂₁, Φ̂₂ within
-[0.05, 20] × their identified values (loose: it only keeps them positive and finite);
+clipped to boxes. Default ``estimate_bounds=(0.5, 2.0)``: Ĵ, Φ̂₀, Φ̂₁, Φ̂₂ within
+[0.5, 2] × their identified values (J > 0, σ₀ > 0, σ₁ > 0, and no drift beyond a factor 2 of
+what was identified: with 3 samples of delay, where every controller oscillates, the adapted Φ̂₀
+otherwise runs to the old (0.05, 20) box's 20× and the oscillation grows 4×, measured);
 ``gamma_q_bound=None`` (default: off) or ρ > 0: γ̂_q,i ∈ π₀,i ± ρ·max(|π₀,i|, f_i) with π₀ the
 nominal parameters and floor f_i = 0.01·m_b·(0.1 m)^k for a parameter of body b with k length
 factors (k = 0 mass, 1 first moment, 2 inertia). ``describe()["projection"]`` says what is
@@ -456,7 +458,8 @@ class AdaptiveController(Controller):
     init_scale : float or mapping {"J", "friction", "gamma_q"}
         Initial estimates = scale × nominal (default 1: 100 % of the identified values).
     estimate_bounds : (lo, hi) or None
-        Box of Ĵ, Φ̂₀, Φ̂₁, Φ̂₂ relative to the identified values (default (0.05, 20)).
+        Box of Ĵ, Φ̂₀, Φ̂₁, Φ̂₂ relative to the identified values (default (0.5, 2); before issue 7
+        part A (0.05, 20)).
     gamma_q_bound : float or None
         Relative half-width ρ of the box of γ̂_q (default None: off).
     adaptation : bool
@@ -528,7 +531,7 @@ class AdaptiveController(Controller):
 
     def __init__(self, model, gains=None, *, rate_hz=3000.0, gamma_theta=2.0, gamma_q=2.0,
                  gamma_0=None, gamma_1=None, gamma_2=None, init_scale=1.0,
-                 estimate_bounds=(0.05, 20.0), gamma_q_bound=None, adaptation=True,
+                 estimate_bounds=(0.5, 2.0), gamma_q_bound=None, adaptation=True,
                  friction_compensation=True, eps=np.inf, saturation="paper", friction_injection=0.5,
                  z1_observer="scaled", integrator="s_theta", z1_kappa=1000.0,
                  injection_cutoff_hz=None, injection_bound=None, psi_source="measured",
