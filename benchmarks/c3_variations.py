@@ -1,11 +1,14 @@
 """C3 accuracy budget and robustness on variations of the ``paper`` scenario (issue 7).
 
-Run:  python benchmarks/c3_variations.py [--table budget|robust|extra|all] [--duration 40] [--json out.json]
+Run:  python benchmarks/c3_variations.py [--table budget|robust|extra|gains|all] [--duration 40] [--json out.json]
 
 ``extra``: further variations (issue 7, friction adaptation): friction mismatch that differs per
 joint and per parameter, a friction with a weaker/stronger Stribeck bump, payload on body 1, a
 slower and a faster/larger periodic trajectory combined with other differences, noise ×3 together
 with 1 sample of delay, estimates started 30 % low.
+
+``gains``: sensitivity of the default C3 to its friction adaptation gain Γ₀ = Γ₁ = Γ₂ (relative
+metric) on the fig8 trajectory, ``paper`` scenario and with 2 samples of delay.
 
 ``--controllers``: only these columns (names of ``CONTROLLERS``).
 
@@ -201,6 +204,25 @@ def extra(duration, only=None):
     return out
 
 
+GAIN_SWEEP = (1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0)
+
+
+def gains(duration):
+    """C3 with Γ₀ = Γ₁ = Γ₂ = g (``friction_gain_metric="relative"``), paper and 2 samples of delay."""
+    P = get_scenario("paper")
+    rows = {"paper": P, "delay 2 samples": replace(P, sensors=replace(P.sensors, delay_samples=2))}
+    out = {}
+    for name, sc in rows.items():
+        out[name] = {}
+        for g in GAIN_SWEEP:
+            r = _run("miro3", sc, "adaptive", {**C3, "gamma_0": g, "gamma_1": g, "gamma_2": g}, _periodic(),
+                     duration, (5.0, duration))
+            out[name][f"{g:g}"] = r
+            print(f"{name:18s} Gamma_0..2 = {g:6g} {'stable' if r['stable'] else r['status'].upper():12s} e_th "
+                  + " ".join(f"{x:.5f}" for x in r.get("rmse_e_theta_deg", [])), flush=True)
+    return out
+
+
 def _f(v):
     return ", ".join(f"{x:.4f}" if abs(x) >= 1e-4 or x == 0 else f"{x:.1e}" for x in v)
 
@@ -235,7 +257,7 @@ def markdown(out) -> str:
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--table", choices=("budget", "robust", "extra", "all"), default="all")
+    ap.add_argument("--table", choices=("budget", "robust", "extra", "gains", "all"), default="all")
     ap.add_argument("--controllers", nargs="*", default=None, help="only these columns (names of CONTROLLERS)")
     ap.add_argument("--duration", type=float, default=40.0)
     ap.add_argument("--only", nargs="*", default=None, help="robust: only these case names")
@@ -256,6 +278,8 @@ def main():
         out["robust"] = robust(a.duration, a.only)
     if a.table in ("extra", "all"):
         out["extra"] = extra(a.duration, a.only)
+    if a.table in ("gains", "all"):
+        out["gains"] = gains(a.duration)
     if a.json:
         with open(a.json, "w") as f:
             json.dump(out, f, indent=1)
