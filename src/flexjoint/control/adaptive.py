@@ -90,8 +90,13 @@ Limits (SPEC §4): Theorem 2 assumes constant parameters; Ψ ≥ 0 only, so z̃ 
 adapted q̈/q⃛ make θ̂_d depend on γ̂_q also through q̈(γ̂_q): τ̂̇_d, τ̂̈_d neglect that (small)
 dependence (∂q̈/∂γ̂ · γ̂̇). ``e_theta`` is relative to θ̂_d.
 
-Gains: cascaded gains as Controller 2 (default Table II for miro3); adaptation gains Table III:
-Γ_θ = Γ_q = 2, Γ₀ = Γ₁ = Γ₂ = 1000 (× identity). ``init_scale`` (float, or mapping with keys
+Gains: cascaded gains as Controller 2 (default Table II for miro3); adaptation gains: Γ_θ = Γ_q = 2
+(Table III) in their normalised metrics; Γ₀ = Γ₁ = Γ₂ = 3 relative (``friction_gain_metric=
+"relative"``) or Table III's 1000 raw (``"raw"``). Why 3: in the relative metric the measured onset
+of oscillation on the fig8 trajectory (``benchmarks/c3_variations.py --table gains``) lies between
+100 and 300 in the ``paper`` scenario and between 10 and 30 with 2 samples of delay (Table III's 1000
+oscillates); 3 keeps a margin ≥ 3 to the worst of them and is still slow against the 10 s
+trajectory period (Φ̂₀ changes ≈ 1.4 % per period). ``init_scale`` (float, or mapping with keys
 ``J``, ``friction``, ``gamma_q``): initial estimates = scale × identified/nominal values.
 
 Internals: ``theta_d, dtheta_d, tau_d, e_theta, e_q, s_theta, s_q, tau_f_hat, phi, J_hat,
