@@ -76,3 +76,25 @@ def test_paper_figures_are_consistent():
                 assert "torque" in title
     fig10 = get_experiments(["fig10"])[0]
     assert all(p.joints == (1, 2) for fs in fig10.figures for p in fs.panels)  # joint 1 does not move
+
+
+def test_vectorised_envelope_equals_the_per_bucket_loop():
+    from flexjoint.report.figures import _envelope_loop, envelope
+
+    rng = np.random.default_rng(0)
+    for n, mp in [(4001, 4000), (10_000, 4000), (12_345, 4000), (120_001, 4000), (999, 10), (1000, 7), (50, 2)]:
+        t = np.arange(n) / 1000.0
+        for y in (rng.standard_normal(n), rng.integers(-3, 3, n).astype(float),  # ties
+                  np.cumsum(rng.standard_normal(n)).astype(np.float32)):
+            y = y.copy()
+            if n > 100:  # NaN and inf inside buckets
+                y[rng.integers(0, n, 5)] = np.nan
+                y[rng.integers(0, n, 3)] = np.inf
+                y[rng.integers(0, n, 3)] = -np.inf
+            ta, ya = envelope(t, y, mp)
+            tb, yb = _envelope_loop(t, y, mp)
+            assert ta.size <= mp and ta.size == tb.size
+            np.testing.assert_array_equal(ta, tb)
+            np.testing.assert_array_equal(ya, yb)
+    t = np.arange(100.0)
+    assert envelope(t, t, 4000)[0] is t  # short traces are not decimated

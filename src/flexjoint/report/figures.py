@@ -416,16 +416,29 @@ def envelope(t, y, max_points: int = MAX_POINTS):
         return t, y
     nb = max_points // 2
     edges = np.linspace(0, n, nb + 1).astype(int)
-    lo = np.minimum.reduceat(y, edges[:-1])
-    hi = np.maximum.reduceat(y, edges[:-1])
-    idx = np.arange(n)
-    # positions of the extremes inside each bucket
+    starts = edges[:-1]
+    # one row per bucket (buckets differ in length by at most one sample): the short rows are
+    # padded with +inf for the argmin and -inf for the argmax, after the real samples, so a tie
+    # with the padding resolves to a real sample and a NaN is found as np.argmin/argmax find it
+    idx = starts[:, None] + np.arange(int(np.max(np.diff(edges))))[None, :]
+    pad = idx >= edges[1:, None]
+    yb = np.asarray(y)[np.minimum(idx, n - 1)]
+    imin = starts + np.argmin(np.where(pad, np.inf, yb), axis=1)
+    imax = starts + np.argmax(np.where(pad, -np.inf, yb), axis=1)
+    order = np.stack([np.minimum(imin, imax), np.maximum(imin, imax)], axis=1).ravel()
+    return t[order], y[order]
+
+
+def _envelope_loop(t, y, max_points: int = MAX_POINTS):
+    """The per-bucket Python loop that :func:`envelope` replaced (kept as the reference of its test)."""
+    n = t.size
+    if n <= max_points:
+        return t, y
+    nb = max_points // 2
+    edges = np.linspace(0, n, nb + 1).astype(int)
     imin = np.array([a + int(np.argmin(y[a:b])) for a, b in zip(edges[:-1], edges[1:])])
     imax = np.array([a + int(np.argmax(y[a:b])) for a, b in zip(edges[:-1], edges[1:])])
-    first = np.minimum(imin, imax)
-    second = np.maximum(imin, imax)
-    order = np.stack([first, second], axis=1).ravel()
-    del lo, hi, idx
+    order = np.stack([np.minimum(imin, imax), np.maximum(imin, imax)], axis=1).ravel()
     return t[order], y[order]
 
 
