@@ -98,3 +98,33 @@ def test_vectorised_envelope_equals_the_per_bucket_loop():
             np.testing.assert_array_equal(ya, yb)
     t = np.arange(100.0)
     assert envelope(t, t, 4000)[0] is t  # short traces are not decimated
+
+
+def test_run_workers_draw_the_figures_once_their_runs_are_saved(tmp_path):
+    """reproduce's follow-ups: the run pool draws each figure after its runs are saved; the PNG
+    equals the one drawn in this process from the same runs, and build_report keeps it."""
+    import matplotlib.image as mpimg
+
+    from flexjoint.experiments import expand_runs
+    from flexjoint.experiments.runner import run_jobs
+    from flexjoint.report.build import draw_figures, figure_followups, load_runs
+
+    exps = get_experiments(["fig3"])
+    jobs, mapping = expand_runs(exps, "paper", horizon=0.2)
+    fus = figure_followups(exps, mapping, tmp_path / "runs", tmp_path / "figures", "paper")
+    assert len(fus) == len(exps[0].figures) and all(f.needs == frozenset(mapping["fig3"].values()) for f in fus)
+    infos = run_jobs(jobs, tmp_path / "runs", workers=2, show_progress=False, after=fus)
+    assert [i["status"] for i in infos] == ["ok"] * len(jobs)
+    assert all(f.done and f.error is None for f in fus), [f.error for f in fus]
+    last_run = max((tmp_path / "runs" / j.run_id / "meta.json").stat().st_mtime for j in jobs)
+    for f in fus:
+        (png,) = f.result
+        assert png.stat().st_mtime >= last_run
+    runs = load_runs(tmp_path / "runs", [j.run_id for j in jobs])
+    figs = draw_figures(exps, mapping, runs, tmp_path / "runs", tmp_path / "again", "paper", drawn=fus)
+    assert figs["fig3"] == [f.result[0] for f in sorted(fus, key=lambda f: [x.name for x in exps[0].figures].index(f.args[1].name))]
+    assert not (tmp_path / "again").exists()  # nothing left to draw
+    ref = draw_figures(exps, mapping, runs, tmp_path / "runs", tmp_path / "ref", "paper")
+    for p, q in zip(figs["fig3"], ref["fig3"]):
+        assert p.name == q.name
+        np.testing.assert_array_equal(mpimg.imread(p), mpimg.imread(q))

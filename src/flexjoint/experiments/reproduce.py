@@ -56,7 +56,7 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
     flexjoint.experiments.runner.ReportInterrupted
         On Ctrl-C while the report is built (every run is saved; ``flexjoint report`` finishes it).
     """
-    from ..report.build import build_report
+    from ..report.build import build_report, figure_followups
     from ..sim import get_scenario
     from ..sim.store import atomic_write_json
     from .runner import Interrupted, ReportInterrupted, check_resources
@@ -78,12 +78,14 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
         atomic_write_json(out / "plan.json", plan)
     except KeyboardInterrupt:  # before the runs: nothing new saved
         raise Interrupted([], out / "runs", not_started=[j.run_id for j in jobs_req]) from None
+    # the run workers draw each experiment's figures as soon as its runs are saved
+    drawn = figure_followups(exps, mapping, out / "runs", out / "figures", scenario, svg=svg)
     infos = run_jobs(jobs_req, out / "runs", workers=workers, show_progress=show_progress, console=console,
-                     fresh=fresh)
-    sim_wall = time.perf_counter() - t0
+                     fresh=fresh, after=drawn)
+    sim_wall = max((i["finished_at"] for i in infos if "finished_at" in i), default=time.perf_counter()) - t0
     try:
         summary = build_report(out, exps, mapping, scenario, wall_time_s=sim_wall, t_start=t0, workers=workers,
-                               svg=svg)
+                               svg=svg, drawn=drawn)
     except KeyboardInterrupt:
         raise ReportInterrupted(out) from None
     summary["reused_runs"] = [i["run_id"] for i in infos if i.get("reused")]

@@ -6,7 +6,9 @@ Data flows one way: a job (:class:`~flexjoint.experiments.spec.RunJob`) → the 
 Parallelism: a ``ProcessPoolExecutor`` (spawn context, default 2 workers); the numba kernels are
 cached on disk (``cache=True``), so a worker pays only the cache load. Workers ignore SIGINT: on
 Ctrl-C the main process cancels what has not started, terminates its own workers, and reports the
-runs already saved (:class:`Interrupted`). A run that fails to build (unknown option, missing
+runs already saved (:class:`Interrupted`). Follow-up tasks (:class:`FollowUp`, e.g. the figures of an
+experiment) go to the same workers as soon as the runs they read are saved, so they overlap
+the remaining runs instead of waiting for all of them. A run that fails to build (unknown option, missing
 controller) or diverges is saved with ``status`` ``"error"`` / ``"diverged"`` and a message; the
 other runs go on.
 
@@ -33,7 +35,7 @@ import numpy as np
 from ..sim.health import health_scale
 from .spec import RunJob
 
-__all__ = ["DROP_SIGNALS", "Interrupted", "ReportInterrupted", "ResourceError", "build_run", "check_resources", "estimate_job",
+__all__ = ["DROP_SIGNALS", "FollowUp", "Interrupted", "ReportInterrupted", "ResourceError", "build_run", "check_resources", "estimate_job",
            "execute_job", "job_identity", "reusable", "run_jobs", "store_result"]
 
 #: not stored (derivable or raw): reference derivatives 2–4, substep counts, raw measurements
@@ -438,6 +440,21 @@ def _worker(job: RunJob, runs_dir: str) -> dict:
 
 
 @dataclass
+class FollowUp:
+    """A task for the run workers that needs some runs saved first: ``fn(*args)`` (picklable,
+    module-level) is submitted once every run id in ``needs`` has finished (any status) or was
+    reused. :func:`run_jobs` fills ``result`` (or ``error``, a message; ``done`` stays False when
+    it never ran, e.g. no pool was started, and the caller does the work itself)."""
+
+    needs: frozenset
+    fn: object
+    args: tuple = ()
+    result: object = None
+    error: str | None = None
+    done: bool = False
+
+
+@dataclass
 class _Bars:
     progress: object
     tasks: dict
@@ -457,7 +474,7 @@ def _spread_controllers(jobs):
 
 
 def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, console=None,
-             fresh: bool = False) -> list[dict]:
+             fresh: bool = False, after=()) -> list[dict]:
     """Run ``jobs``, ``workers`` at a time, saving each under ``runs_dir``.
 
     A job whose finished run is already saved with the same identity is reused, not simulated
@@ -474,11 +491,16 @@ def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, co
     console : rich.console.Console, optional
     fresh : bool
         Simulate every job, even those with a reusable saved run.
+    after : sequence of FollowUp
+        Tasks run in the worker pool as soon as the runs they need are saved (their order among
+        the runs: behind the runs already queued). Only with a pool (``workers > 1`` and more than
+        one job to run); otherwise they are left undone.
 
     Returns
     -------
     list of dict
-        One info per job (``run_id, status, message, path, wall_time_s``), in ``jobs`` order.
+        One info per job (``run_id, status, message, path, wall_time_s``; ``finished_at``, the
+        ``time.perf_counter()`` when it was saved, for the runs simulated now), in ``jobs`` order.
 
     Raises
     ------
@@ -524,6 +546,7 @@ def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, co
             prog.update(tasks[run_id], completed=1000 * k / max(N, 1))
 
         def done(info):
+            info["finished_at"] = time.perf_counter()  # follow-ups may still run after the last run
             infos[info["run_id"]] = info
             st = info["status"]
             desc = f"  {info['run_id']} [{'green' if st == 'ok' else 'red'}]{st}[/]"
@@ -548,17 +571,38 @@ def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, co
                                      initializer=_init_worker, initargs=(queue,))
             try:
                 pending = {ex.submit(_worker, j, str(runs_dir)): j for j in _spread_controllers(jobs)}
-                while pending:
+                waiting, follow = list(after), {}
+
+                known = {j.run_id for j in all_jobs}  # a need outside these is a run saved earlier (or missing)
+
+                def submit_ready():
+                    for fu in [fu for fu in waiting if all(r in infos or r not in known for r in fu.needs)]:
+                        waiting.remove(fu)
+                        try:
+                            follow[ex.submit(fu.fn, *fu.args)] = fu
+                        except Exception as e:  # noqa: BLE001 - a broken pool: the caller does it
+                            fu.error = repr(e)
+
+                submit_ready()
+                while pending or follow:
                     check_interrupt()
-                    fin, _ = wait(pending, timeout=0.1, return_when=FIRST_COMPLETED)
+                    fin, _ = wait(list(pending) + list(follow), timeout=0.1, return_when=FIRST_COMPLETED)
                     _drain(queue, upd)
                     for f in fin:
+                        if f in follow:
+                            fu = follow.pop(f)
+                            try:
+                                fu.result, fu.done = f.result(), True
+                            except Exception as e:  # noqa: BLE001 - the caller redoes it (and reports)
+                                fu.error = repr(e)
+                            continue
                         j = pending.pop(f)
                         try:
                             done(f.result())
                         except Exception as e:  # noqa: BLE001 - a crashed worker: report, go on
                             done({"run_id": j.run_id, "status": "error", "message": f"worker failed: {e!r}",
                                   "path": str(runs_dir / j.run_id), "wall_time_s": None})
+                    submit_ready()
                 _drain(queue, upd)
                 ex.shutdown(wait=True)
             except KeyboardInterrupt:

@@ -14,6 +14,7 @@ import json
 import platform
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -137,9 +138,36 @@ def _draw_one(exp, fs, mapping_e, runs_dir, fig_dir, scenario, runs=None, svg=Fa
     return draw_figure(exp, fs, rr, fig_dir, title_suffix=f"scenario {scenario}", svg=svg)
 
 
+def figure_followups(experiments, mapping, runs_dir, fig_dir, scenario, *, svg: bool = False) -> list:
+    """One :class:`~flexjoint.experiments.runner.FollowUp` per figure, for ``run_jobs(after=...)``:
+    the run workers draw an experiment's figures as soon as its runs are saved (overlapping the
+    other runs); pass the list to :func:`build_report` (``drawn``), which draws what is left."""
+    from ..experiments.runner import FollowUp
+
+    tasks = [(exp, fs) for exp in experiments for fs in exp.figures]
+    # biggest figures first (most panels x runs), as in draw_figures
+    tasks.sort(key=lambda x: -len(x[0].runs) * sum(len(p.joints) for p in x[1].panels) * x[0].duration)
+    return [FollowUp(frozenset(mapping[exp.id].values()), _draw_one,
+                     (exp, fs, mapping[exp.id], str(runs_dir), str(fig_dir), scenario, None, svg))
+            for exp, fs in tasks]
+
+
 def draw_figures(experiments, mapping, runs, runs_dir, fig_dir, scenario, *, workers: int = 1,
-                 svg: bool = False) -> dict:
-    """Draw every figure of ``experiments`` (in parallel when ``workers > 1``); ``{exp id: [paths]}``."""
+                 svg: bool = False, drawn=()) -> dict:
+    """Draw every figure of ``experiments`` (in parallel when ``workers > 1``); ``{exp id: [paths]}``.
+
+    ``drawn``: :func:`figure_followups` already run (by the run workers); those that are done
+    are not drawn again."""
+    order = {(exp.id, fs.name): i for i, (exp, fs) in enumerate((e, f) for e in experiments for f in e.figures)}
+    have = {(fu.args[0].id, fu.args[1].name): fu.result for fu in drawn if fu.done}
+    if have:
+        rest = [replace(e, figures=tuple(f for f in e.figures if (e.id, f.name) not in have)) for e in experiments]
+        figs = draw_figures(rest, mapping, runs, runs_dir, fig_dir, scenario, workers=workers, svg=svg)
+        for (eid, _), paths in have.items():
+            figs.setdefault(eid, []).extend(Path(p) for p in paths)
+        for k in figs:
+            figs[k].sort(key=lambda p: (order.get((k, p.stem[len(k) + 1:]), 0), p.suffix))
+        return figs
     tasks = [(exp, fs) for exp in experiments for fs in exp.figures]
     figs: dict[str, list[Path]] = {exp.id: [] for exp in experiments}
     if workers <= 1 or len(tasks) < 4:
@@ -167,7 +195,6 @@ def draw_figures(experiments, mapping, runs, runs_dir, fig_dir, scenario, *, wor
         for p in procs:
             p.join(timeout=2)
         raise
-    order = {(exp.id, fs.name): i for i, (exp, fs) in enumerate((e, f) for e in experiments for f in e.figures)}
     for k in figs:
         figs[k].sort(key=lambda p: (order.get((k, p.stem[len(k) + 1:]), 0), p.suffix))
     return figs
@@ -291,7 +318,7 @@ pre{white-space:pre-wrap;font-size:80%;background:#f6f6f6;padding:6px}code{font-
 def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: float | None = None,
                  t_start: float | None = None, title: str = "flexjoint — reproduction of the paper's Sec. V",
                  findings: bool = True, robot: str = "miro3", workers: int = 1,
-                 total_wall_time_s: float | None = None, runs_dir=None, svg: bool = False) -> dict:
+                 total_wall_time_s: float | None = None, runs_dir=None, svg: bool = False, drawn=()) -> dict:
     """Write ``figures/``, ``summary.json`` and ``report.html`` under ``out_dir``.
 
     Parameters
@@ -314,6 +341,8 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
         Where the runs are (default ``out_dir/runs``).
     svg : bool
         Also write every figure as SVG (default: PNG only).
+    drawn : sequence of FollowUp
+        Figures already drawn by the run workers (:func:`figure_followups`); the rest are drawn here.
 
     Returns
     -------
@@ -326,7 +355,7 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
     ids = [rid for m in mapping.values() for rid in m.values()]
     runs = load_runs(runs_dir, ids, columns=report_columns(experiments))
     summary = summarise(experiments, mapping, runs, runs_dir, scenario)
-    figs = draw_figures(experiments, mapping, runs, runs_dir, fig_dir, scenario, workers=workers, svg=svg)
+    figs = draw_figures(experiments, mapping, runs, runs_dir, fig_dir, scenario, workers=workers, svg=svg, drawn=drawn)
     summary["findings"] = evaluate_findings(summary) if findings else []
     summary["runs"] = {rid: dict(zip(("status", "message"), _run_status(runs_dir, rid, r)),
                                  wall_time_s=(r.meta.get("wall_time_s") if r is not None else None))
