@@ -292,7 +292,8 @@ def test_readme_sweep_and_scenario_examples_are_valid(tmp_path):
 
     from flexjoint.sim.scenario import Scenario
 
-    text = (Path(__file__).parent.parent / "README.md").read_text()
+    root = Path(__file__).parent.parent
+    text = "\n".join(p.read_text() for p in [root / "README.md", *sorted((root / "docs").glob("*.md"))])
     blocks = re.findall(r"```toml\n(.*?)```", text, re.S)
     sw = [b for b in blocks if b.startswith('kind = "monte_carlo"')]
     sc = [b for b in blocks if b.startswith('extends = "paper"')]
