@@ -5,8 +5,10 @@ reproduction is made in a temporary directory first). Prints, in the same run:
 
 1. ``envelope`` per call on every saved trace of the longest run (loop vs vectorised, CPU time),
    and that both give the same points;
-2. drawing every figure of the reproduction in this process (CPU and wall time; old decimation
-   vs new, alternating, best of ``--repeat``), and that the PNGs are pixel-identical.
+2. drawing every figure of the reproduction in this process (CPU and wall time, alternating,
+   best of ``--repeat``): "before" = the per-bucket loop and matplotlib's automatic title
+   placement, "after" = the vectorised decimation and a fixed title height; and that the PNGs
+   are pixel-identical.
 
 Run: ``python benchmarks/bench_figures.py --dir results``.
 """
@@ -65,12 +67,11 @@ def main() -> None:
           f"ms/trace ({res['loop'] / max(res['vectorised'], 1e-9):.0f}x); identical output: {same}")
 
     # 2. every figure, drawn serially in this process
-    new_env = F.envelope
+    new_env, new_rc = F.envelope, F._RC
     best = {}
     pngs = {}
-    F.draw_figure  # noqa: B018 - matplotlib imported above, outside the timing
-    for name, fn in (("loop", F._envelope_loop), ("vectorised", new_env)) * a.repeat:
-        F.envelope = fn
+    for name, fn, rc in (("before", F._envelope_loop, {}), ("after", new_env, new_rc)) * a.repeat:
+        F.envelope, F._RC = fn, rc
         fig_dir = Path(tempfile.mkdtemp(prefix=f"figs_{name}_"))
         c0, w0 = _clock()
         figs = draw_figures(exps, mapping, runs, d / "runs", fig_dir, plan["scenario"], workers=1)
@@ -79,14 +80,14 @@ def main() -> None:
         if b is None or c < b[0]:
             best[name] = (c, w)
         pngs[name] = sorted(p for v in figs.values() for p in v)
-    F.envelope = new_env
+    F.envelope, F._RC = new_env, new_rc
     import matplotlib.image as mpimg
 
-    ident = all(np.array_equal(mpimg.imread(p), mpimg.imread(q)) for p, q in zip(pngs["loop"], pngs["vectorised"]))
-    n = len(pngs["loop"])
-    for name in ("loop", "vectorised"):
+    ident = all(np.array_equal(mpimg.imread(p), mpimg.imread(q)) for p, q in zip(pngs["before"], pngs["after"]))
+    n = len(pngs["before"])
+    for name in ("before", "after"):
         c, w = best[name]
-        print(f"draw {n} figures serially, {name:>10} envelope: CPU {c:.2f} s, wall {w:.2f} s")
+        print(f"draw {n} figures serially, {name:>6}: CPU {c:.2f} s, wall {w:.2f} s")
     print(f"PNGs pixel-identical: {ident}")
 
 

@@ -41,6 +41,9 @@ SIGNAL_INFO = {
     "payload_com_z": (r"learned payload $\hat c_{p,z}$", "m", 1.0),
 }
 
+#: rc settings while a figure is built (see draw_figure)
+_RC = {"axes.titley": 1.0}
+
 #: points per line drawn (min/max envelope beyond that, see :func:`envelope`)
 MAX_POINTS = 4000
 
@@ -189,10 +192,14 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "", svg: bool = 
     out_dir.mkdir(parents=True, exist_ok=True)
     keys = [rs.key for rs, _ in runs]
     colors = run_colors(keys, [rs.controller for rs, _ in runs])
-    if len(runs) >= 3:
-        f = _draw_per_run(exp, fig, runs, colors)
-    else:
-        f = _draw_overlay(exp, fig, runs, colors)
+    # a fixed title height: matplotlib's automatic one (which moves a title above top-side tick
+    # labels; these figures have none, so it lands at 1.0 anyway) measures every axes of the
+    # figure at each draw — pixel-identical output, tested in benchmarks/bench_figures.py
+    with matplotlib.rc_context(_RC):
+        if len(runs) >= 3:
+            f = _draw_per_run(exp, fig, runs, colors)
+        else:
+            f = _draw_overlay(exp, fig, runs, colors)
     f.suptitle(figure_title(exp, fig, title_suffix), fontsize=10)
     for ax in f.axes:  # an offset ("+5.033e3") above a panel collides with the panel above it
         try:
