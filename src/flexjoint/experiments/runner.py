@@ -492,8 +492,8 @@ def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, co
     fresh : bool
         Simulate every job, even those with a reusable saved run.
     after : sequence of FollowUp
-        Tasks run in the worker pool as soon as the runs they need are saved (their order among
-        the runs: behind the runs already queued). Only with a pool (``workers > 1`` and more than
+        Tasks run in the worker pool as soon as the runs they need are saved (before the runs
+        not yet started: one task per worker is in flight at a time). Only with a pool (``workers > 1`` and more than
         one job to run); otherwise they are left undone.
 
     Returns
@@ -570,20 +570,33 @@ def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, co
             ex = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx,
                                      initializer=_init_worker, initargs=(queue,))
             try:
-                pending = {ex.submit(_worker, j, str(runs_dir)): j for j in _spread_controllers(jobs)}
-                waiting, follow = list(after), {}
-
+                # at most one task per worker in flight, so a follow-up whose runs are saved goes
+                # before the runs not yet started (the figures of an experiment are drawn while
+                # other runs go on, not all at the end)
+                todo, waiting, pending, follow = _spread_controllers(jobs), list(after), {}, {}
                 known = {j.run_id for j in all_jobs}  # a need outside these is a run saved earlier (or missing)
+                slots = min(workers, len(jobs))
 
-                def submit_ready():
-                    for fu in [fu for fu in waiting if all(r in infos or r not in known for r in fu.needs)]:
-                        waiting.remove(fu)
-                        try:
-                            follow[ex.submit(fu.fn, *fu.args)] = fu
-                        except Exception as e:  # noqa: BLE001 - a broken pool: the caller does it
-                            fu.error = repr(e)
+                def feed():
+                    while len(pending) + len(follow) < slots:
+                        fu = next((fu for fu in waiting if all(r in infos or r not in known for r in fu.needs)), None)
+                        if fu is not None:
+                            waiting.remove(fu)
+                            try:
+                                follow[ex.submit(fu.fn, *fu.args)] = fu
+                            except Exception as e:  # noqa: BLE001 - a broken pool: the caller does it
+                                fu.error = repr(e)
+                        elif todo:
+                            j = todo.pop(0)
+                            try:
+                                pending[ex.submit(_worker, j, str(runs_dir))] = j
+                            except Exception as e:  # noqa: BLE001 - a broken pool: report, go on
+                                done({"run_id": j.run_id, "status": "error", "message": f"worker failed: {e!r}",
+                                      "path": str(runs_dir / j.run_id), "wall_time_s": None})
+                        else:
+                            return
 
-                submit_ready()
+                feed()
                 while pending or follow:
                     check_interrupt()
                     fin, _ = wait(list(pending) + list(follow), timeout=0.1, return_when=FIRST_COMPLETED)
@@ -602,7 +615,7 @@ def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, co
                         except Exception as e:  # noqa: BLE001 - a crashed worker: report, go on
                             done({"run_id": j.run_id, "status": "error", "message": f"worker failed: {e!r}",
                                   "path": str(runs_dir / j.run_id), "wall_time_s": None})
-                    submit_ready()
+                    feed()
                 _drain(queue, upd)
                 ex.shutdown(wait=True)
             except KeyboardInterrupt:
