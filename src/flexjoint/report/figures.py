@@ -41,6 +41,9 @@ SIGNAL_INFO = {
     "payload_com_z": (r"learned payload $\hat c_{p,z}$", "m", 1.0),
 }
 
+#: rc settings while a figure is built (see draw_figure)
+_RC = {"axes.titley": 1.0}
+
 #: points per line drawn (min/max envelope beyond that, see :func:`envelope`)
 MAX_POINTS = 4000
 
@@ -189,10 +192,14 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "", svg: bool = 
     out_dir.mkdir(parents=True, exist_ok=True)
     keys = [rs.key for rs, _ in runs]
     colors = run_colors(keys, [rs.controller for rs, _ in runs])
-    if len(runs) >= 3:
-        f = _draw_per_run(exp, fig, runs, colors)
-    else:
-        f = _draw_overlay(exp, fig, runs, colors)
+    # a fixed title height: matplotlib's automatic one (which moves a title above top-side tick
+    # labels; these figures have none, so it lands at 1.0 anyway) measures every axes of the
+    # figure at each draw — pixel-identical output, tested in benchmarks/bench_figures.py
+    with matplotlib.rc_context(_RC):
+        if len(runs) >= 3:
+            f = _draw_per_run(exp, fig, runs, colors)
+        else:
+            f = _draw_overlay(exp, fig, runs, colors)
     f.suptitle(figure_title(exp, fig, title_suffix), fontsize=10)
     for ax in f.axes:  # an offset ("+5.033e3") above a panel collides with the panel above it
         try:
@@ -416,16 +423,29 @@ def envelope(t, y, max_points: int = MAX_POINTS):
         return t, y
     nb = max_points // 2
     edges = np.linspace(0, n, nb + 1).astype(int)
-    lo = np.minimum.reduceat(y, edges[:-1])
-    hi = np.maximum.reduceat(y, edges[:-1])
-    idx = np.arange(n)
-    # positions of the extremes inside each bucket
+    starts = edges[:-1]
+    # one row per bucket (buckets differ in length by at most one sample): the short rows are
+    # padded with +inf for the argmin and -inf for the argmax, after the real samples, so a tie
+    # with the padding resolves to a real sample and a NaN is found as np.argmin/argmax find it
+    idx = starts[:, None] + np.arange(int(np.max(np.diff(edges))))[None, :]
+    pad = idx >= edges[1:, None]
+    yb = np.asarray(y)[np.minimum(idx, n - 1)]
+    imin = starts + np.argmin(np.where(pad, np.inf, yb), axis=1)
+    imax = starts + np.argmax(np.where(pad, -np.inf, yb), axis=1)
+    order = np.stack([np.minimum(imin, imax), np.maximum(imin, imax)], axis=1).ravel()
+    return t[order], y[order]
+
+
+def _envelope_loop(t, y, max_points: int = MAX_POINTS):
+    """The per-bucket Python loop that :func:`envelope` replaced (kept as the reference of its test)."""
+    n = t.size
+    if n <= max_points:
+        return t, y
+    nb = max_points // 2
+    edges = np.linspace(0, n, nb + 1).astype(int)
     imin = np.array([a + int(np.argmin(y[a:b])) for a, b in zip(edges[:-1], edges[1:])])
     imax = np.array([a + int(np.argmax(y[a:b])) for a, b in zip(edges[:-1], edges[1:])])
-    first = np.minimum(imin, imax)
-    second = np.maximum(imin, imax)
-    order = np.stack([first, second], axis=1).ravel()
-    del lo, hi, idx
+    order = np.stack([np.minimum(imin, imax), np.maximum(imin, imax)], axis=1).ravel()
     return t[order], y[order]
 
 
