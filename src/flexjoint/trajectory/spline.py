@@ -11,7 +11,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import make_interp_spline
 
 from .base import NDERIV, Trajectory, TrajectoryError, _json_duration, _positive
 
@@ -95,6 +94,8 @@ class ViaPointSpline(Trajectory):
         n = p.shape[1]
         zero = np.zeros(n)
         bc = [(k, zero) for k in range(1, 5)]
+        from scipy.interpolate import make_interp_spline  # (lazy import)
+
         spl = make_interp_spline(t, p, k=self.degree, bc_type=(bc, bc))
         resid = np.max(np.abs(spl(t) - p))
         scale = max(1.0, float(np.max(np.abs(p))))

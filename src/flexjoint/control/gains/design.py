@@ -25,7 +25,6 @@ from __future__ import annotations
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from .containers import (
     _DESIGN_FIELDS,
@@ -80,6 +79,8 @@ def _check_poles(poles: Any) -> np.ndarray:
         raise GainDesignError(f"poles must be finite, got {p}")
     scale = max(1.0, float(np.max(np.abs(p))))
     cost = np.abs(p[:, None] - np.conj(p)[None, :])
+    from scipy.optimize import linear_sum_assignment  # (lazy: scipy.optimize costs ~1 s to import)
+
     r, c = linear_sum_assignment(cost)
     if cost[r, c].max() > 1e-9 * scale:
         raise GainDesignError(
