@@ -45,7 +45,11 @@ def test_predictor_exact_on_its_model():
 @pytest.mark.parametrize("name", ["pid", "cascaded", "adaptive"])
 def test_zero_delay_is_unchanged(miro, name):
     """delay_samples = 0 (the default) takes the kernel path without the predictor: bit-identical."""
+    from flexjoint.control.adaptive import DEFAULT_DELAY_SAMPLES
+
     model, sc, pm = miro
+    if name == "adaptive":
+        assert make_controller(name, model).describe()["options"]["delay_samples"] == DEFAULT_DELAY_SAMPLES == 0
     runs = []
     for opts in ({}, {"delay_samples": 0}):
         c = make_controller(name, model, **opts)
@@ -53,7 +57,7 @@ def test_zero_delay_is_unchanged(miro, name):
                              u_max=sc.u_max(model)))
         assert c.describe()["options"]["delay_samples"] == 0
     assert np.array_equal(runs[0].signals["u"], runs[1].signals["u"])
-    c = make_controller("adaptive", model, adaptation=False)
+    c = make_controller("adaptive", model, adaptation=False, delay_samples=0)
     L0 = sampled_loop(c, pm, dtheta0=0.27, sensors=sc.sensors, delay_samples=2)
     L1 = sampled_loop(c, pm, dtheta0=0.27, sensors=sc.sensors, delay_samples=2, compensation=0)
     assert np.array_equal(L0.A, L1.A)
@@ -109,6 +113,18 @@ def test_three_samples_of_delay_healthy_only_with_compensation(miro, name):
     assert out[0].status == "oscillating", out[0].message
     assert out[3].status == "ok", out[3].message
     assert np.all(np.degrees(out[3].rmse("e_theta", 3.0, 8.0)) < 0.05)
+
+
+def test_c3_with_a_two_sample_predictor_is_healthy_with_an_undeclared_delay_of_three_samples(miro):
+    """C3 with a 2-sample predictor (``delay_samples=2``) and 3 samples of true delay it is not told
+    about (where C3 without the predictor oscillates, test above): a healthy, accurate run."""
+    model, sc, _ = miro
+    sc3 = dataclasses.replace(sc, sensors=dataclasses.replace(sc.sensors, delay_samples=3))
+    res = simulate(Plant(sc3.plant_model(model)), make_controller("adaptive", model, delay_samples=2),
+                   periodic(model.q_home), 8.0,
+                   rate_hz=sc3.rate_hz, sensors=sc3.sensors, u_max=sc3.u_max(model))
+    assert res.status == "ok", res.message
+    assert np.all(np.degrees(res.rmse("e_theta", 3.0, 8.0)) < 0.05)
 
 
 def test_runner_takes_the_declared_delay_from_the_sensors(tmp_path):
