@@ -1,0 +1,510 @@
+r"""Plain (order-0) recursive Newton–Euler and composite-rigid-body kernels.
+
+RNEA τ = M(q) a + C(q, v) v + g(q) (:func:`rnea`), its parts :func:`bias` = C v + g and
+:func:`gravity_torque`, the Slotine–Li torque F = M a + C(q, w) v + g by the polarisation
+identity of SPEC §3.5 (:func:`slotine_li`: three RNEA passes sharing the rotations), and the
+joint-space inertia M(q) by CRBA (:func:`crba`). Spatial vectors are (linear, angular) at the
+joint-frame origin in joint-frame axes (Pinocchio's local frame); the base acceleration is −g.
+Work array layout (one row per joint, :data:`_NW` columns) in the banner below.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .tree import _body_inertia, _nl
+
+
+# ----------------------------------------------------------------------------------------------
+# Plain kernels. Work array layout, one row per joint:
+#   [0:9] R (row-major: joint frame -> parent frame rotation), [9:12] omega, [12:15] v_lin,
+#   [15:18] alpha, [18:21] a_lin (spatial), [21:24] f_lin, [24:27] f_ang
+# ----------------------------------------------------------------------------------------------
+_NW = 27
+
+
+@njit(cache=True)
+def _rotations(tree, q, W):
+    """W[i, 0:9] <- R0_i Rot(axis_i, q_i) for every joint."""
+    n = q.shape[0]
+    R0 = tree.R0
+    for i in range(n):
+        ax = tree.axis[i, 0]
+        ay = tree.axis[i, 1]
+        az = tree.axis[i, 2]
+        c = np.cos(q[i])
+        s = np.sin(q[i])
+        t = 1.0 - c
+        r00 = c + t * ax * ax
+        r01 = t * ax * ay - s * az
+        r02 = t * ax * az + s * ay
+        r10 = t * ax * ay + s * az
+        r11 = c + t * ay * ay
+        r12 = t * ay * az - s * ax
+        r20 = t * ax * az - s * ay
+        r21 = t * ay * az + s * ax
+        r22 = c + t * az * az
+        for r in range(3):
+            a0 = R0[i, r, 0]
+            a1 = R0[i, r, 1]
+            a2 = R0[i, r, 2]
+            W[i, 3 * r + 0] = a0 * r00 + a1 * r10 + a2 * r20
+            W[i, 3 * r + 1] = a0 * r01 + a1 * r11 + a2 * r21
+            W[i, 3 * r + 2] = a0 * r02 + a1 * r12 + a2 * r22
+
+
+@njit(cache=True)
+def _rnea_core(tree, q, v, a, grav, W, out):
+    """RNEA assuming W[:, 0:9] already holds the rotations. Writes tau to out."""
+    n = q.shape[0]
+    par = tree.parent
+    g = tree.gravity
+    for i in range(n):
+        p = par[i]
+        ax = tree.axis[i, 0]
+        ay = tree.axis[i, 1]
+        az = tree.axis[i, 2]
+        qd = v[i]
+        qdd = a[i]
+        if p < 0:
+            wpx = 0.0
+            wpy = 0.0
+            wpz = 0.0
+            ux = 0.0
+            uy = 0.0
+            uz = 0.0
+            bpx = 0.0
+            bpy = 0.0
+            bpz = 0.0
+            if grav:
+                ex = -g[0]
+                ey = -g[1]
+                ez = -g[2]
+            else:
+                ex = 0.0
+                ey = 0.0
+                ez = 0.0
+        else:
+            px = tree.p0[i, 0]
+            py = tree.p0[i, 1]
+            pz = tree.p0[i, 2]
+            wpx = W[p, 9]
+            wpy = W[p, 10]
+            wpz = W[p, 11]
+            bpx = W[p, 15]
+            bpy = W[p, 16]
+            bpz = W[p, 17]
+            # parent linear velocity / acceleration moved to the child origin (parent axes)
+            ux = W[p, 12] + wpy * pz - wpz * py
+            uy = W[p, 13] + wpz * px - wpx * pz
+            uz = W[p, 14] + wpx * py - wpy * px
+            ex = W[p, 18] + bpy * pz - bpz * py
+            ey = W[p, 19] + bpz * px - bpx * pz
+            ez = W[p, 20] + bpx * py - bpy * px
+        R00 = W[i, 0]
+        R01 = W[i, 1]
+        R02 = W[i, 2]
+        R10 = W[i, 3]
+        R11 = W[i, 4]
+        R12 = W[i, 5]
+        R20 = W[i, 6]
+        R21 = W[i, 7]
+        R22 = W[i, 8]
+        # R^T x
+        ox = R00 * wpx + R10 * wpy + R20 * wpz
+        oy = R01 * wpx + R11 * wpy + R21 * wpz
+        oz = R02 * wpx + R12 * wpy + R22 * wpz
+        vx = R00 * ux + R10 * uy + R20 * uz
+        vy = R01 * ux + R11 * uy + R21 * uz
+        vz = R02 * ux + R12 * uy + R22 * uz
+        alx = R00 * bpx + R10 * bpy + R20 * bpz
+        aly = R01 * bpx + R11 * bpy + R21 * bpz
+        alz = R02 * bpx + R12 * bpy + R22 * bpz
+        lx = R00 * ex + R10 * ey + R20 * ez
+        ly = R01 * ex + R11 * ey + R21 * ez
+        lz = R02 * ex + R12 * ey + R22 * ez
+        # S qd with S = (0, axis)
+        sx = ax * qd
+        sy = ay * qd
+        sz = az * qd
+        # alpha = R^T alpha_p + axis qdd + (R^T omega_p) x (axis qd)
+        alx += ax * qdd + oy * sz - oz * sy
+        aly += ay * qdd + oz * sx - ox * sz
+        alz += az * qdd + ox * sy - oy * sx
+        ox += sx
+        oy += sy
+        oz += sz
+        # a_lin = R^T(...) + v_lin x (axis qd)
+        lx += vy * sz - vz * sy
+        ly += vz * sx - vx * sz
+        lz += vx * sy - vy * sx
+        W[i, 9] = ox
+        W[i, 10] = oy
+        W[i, 11] = oz
+        W[i, 12] = vx
+        W[i, 13] = vy
+        W[i, 14] = vz
+        W[i, 15] = alx
+        W[i, 16] = aly
+        W[i, 17] = alz
+        W[i, 18] = lx
+        W[i, 19] = ly
+        W[i, 20] = lz
+        # body force f = I a + v x* I v, (m, h, I_o) about the joint origin
+        m, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = _body_inertia(tree, i)
+        # b = a_lin + omega x v_lin (classical acceleration of the origin)
+        bx = lx + oy * vz - oz * vy
+        by = ly + oz * vx - ox * vz
+        bz = lz + ox * vy - oy * vx
+        # omega x h
+        chx = oy * hz - oz * hy
+        chy = oz * hx - ox * hz
+        chz = ox * hy - oy * hx
+        flx = m * bx + (aly * hz - alz * hy) + (oy * chz - oz * chy)
+        fly = m * by + (alz * hx - alx * hz) + (oz * chx - ox * chz)
+        flz = m * bz + (alx * hy - aly * hx) + (ox * chy - oy * chx)
+        Iwx = ixx * ox + ixy * oy + ixz * oz
+        Iwy = ixy * ox + iyy * oy + iyz * oz
+        Iwz = ixz * ox + iyz * oy + izz * oz
+        fax = (hy * bz - hz * by) + (ixx * alx + ixy * aly + ixz * alz) + (oy * Iwz - oz * Iwy)
+        fay = (hz * bx - hx * bz) + (ixy * alx + iyy * aly + iyz * alz) + (oz * Iwx - ox * Iwz)
+        faz = (hx * by - hy * bx) + (ixz * alx + iyz * aly + izz * alz) + (ox * Iwy - oy * Iwx)
+        W[i, 21] = flx
+        W[i, 22] = fly
+        W[i, 23] = flz
+        W[i, 24] = fax
+        W[i, 25] = fay
+        W[i, 26] = faz
+    for i in range(n - 1, -1, -1):
+        out[i] = tree.axis[i, 0] * W[i, 24] + tree.axis[i, 1] * W[i, 25] + \
+            tree.axis[i, 2] * W[i, 26]
+        p = par[i]
+        if p >= 0:
+            _force_to_parent(tree, i, W, W[i, 21], W[i, 22], W[i, 23], W[i, 24], W[i, 25],
+                             W[i, 26], W, p, _nl(21))
+
+
+@njit(cache=True, inline='always')
+def _force_to_parent(tree, i, WR, flx, fly, flz, fax, fay, faz, D, p, off):
+    """D[p, off:off+6] += X*_{parent<-i} (f_lin, f_ang); rotation R_i taken from WR[i, 0:9]."""
+    R00 = WR[i, 0]
+    R01 = WR[i, 1]
+    R02 = WR[i, 2]
+    R10 = WR[i, 3]
+    R11 = WR[i, 4]
+    R12 = WR[i, 5]
+    R20 = WR[i, 6]
+    R21 = WR[i, 7]
+    R22 = WR[i, 8]
+    gx = R00 * flx + R01 * fly + R02 * flz
+    gy = R10 * flx + R11 * fly + R12 * flz
+    gz = R20 * flx + R21 * fly + R22 * flz
+    px = tree.p0[i, 0]
+    py = tree.p0[i, 1]
+    pz = tree.p0[i, 2]
+    D[p, off] += gx
+    D[p, off + 1] += gy
+    D[p, off + 2] += gz
+    D[p, off + 3] += R00 * fax + R01 * fay + R02 * faz + py * gz - pz * gy
+    D[p, off + 4] += R10 * fax + R11 * fay + R12 * faz + pz * gx - px * gz
+    D[p, off + 5] += R20 * fax + R21 * fay + R22 * faz + px * gy - py * gx
+
+
+@njit(cache=True)
+def rnea_into(tree, q, v, a, out):
+    """Inverse dynamics τ = M(q) a + C(q, v) v + g(q) into ``out`` (see :func:`rnea`)."""
+    W = np.empty((q.shape[0], _NW))
+    _rotations(tree, q, W)
+    _rnea_core(tree, q, v, a, _nl(1), W, out)
+    return out
+
+
+@njit(cache=True)
+def rnea(tree, q, v, a):
+    """Recursive Newton–Euler inverse dynamics.
+
+    Parameters
+    ----------
+    tree : Tree
+    q : (n,) float64
+        Joint positions [rad].
+    v : (n,) float64
+        Joint velocities [rad/s].
+    a : (n,) float64
+        Joint accelerations [rad/s²].
+
+    Returns
+    -------
+    (n,) float64
+        τ = M(q) a + C(q, v) v + g(q) [N m] (equals ``pinocchio.rnea``).
+    """
+    out = np.empty(q.shape[0])
+    return rnea_into(tree, q, v, a, out)
+
+
+@njit(cache=True)
+def bias_into(tree, q, v, out):
+    """Bias torque C(q, v) v + g(q) into ``out`` (see :func:`bias`)."""
+    n = q.shape[0]
+    W = np.empty((n, _NW))
+    _rotations(tree, q, W)
+    _rnea_core(tree, q, v, np.zeros(n), _nl(1), W, out)
+    return out
+
+
+@njit(cache=True)
+def bias(tree, q, v):
+    """Bias torque C(q, v) v + g(q) [N m] (``pinocchio.nonLinearEffects``).
+
+    Parameters
+    ----------
+    tree : Tree
+    q, v : (n,) float64
+        Positions [rad], velocities [rad/s].
+
+    Returns
+    -------
+    (n,) float64
+    """
+    return bias_into(tree, q, v, np.empty(q.shape[0]))
+
+
+@njit(cache=True)
+def gravity_torque_into(tree, q, out):
+    """Gravity torque g(q) into ``out`` (see :func:`gravity_torque`)."""
+    n = q.shape[0]
+    W = np.empty((n, _NW))
+    _rotations(tree, q, W)
+    z = np.zeros(n)
+    _rnea_core(tree, q, z, z, _nl(1), W, out)
+    return out
+
+
+@njit(cache=True)
+def gravity_torque(tree, q):
+    """Gravity torque g(q) = ∂V/∂q [N m] (``pinocchio.computeGeneralizedGravity``).
+
+    Parameters
+    ----------
+    tree : Tree
+    q : (n,) float64
+        Positions [rad].
+
+    Returns
+    -------
+    (n,) float64
+    """
+    return gravity_torque_into(tree, q, np.empty(q.shape[0]))
+
+
+@njit(cache=True)
+def _crba_core(tree, W, M, C):
+    """Composite-rigid-body algorithm; W[:, 0:9] holds rotations, C is (n, 10) scratch."""
+    n = M.shape[0]
+    par = tree.parent
+    for i in range(n):
+        m, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = _body_inertia(tree, i)
+        C[i, 0] = m
+        C[i, 1] = hx
+        C[i, 2] = hy
+        C[i, 3] = hz
+        C[i, 4] = ixx
+        C[i, 5] = ixy
+        C[i, 6] = iyy
+        C[i, 7] = ixz
+        C[i, 8] = iyz
+        C[i, 9] = izz
+    # composite inertias, leaves to root
+    for i in range(n - 1, -1, -1):
+        p = par[i]
+        if p < 0:
+            continue
+        m = C[i, 0]
+        R00 = W[i, 0]
+        R01 = W[i, 1]
+        R02 = W[i, 2]
+        R10 = W[i, 3]
+        R11 = W[i, 4]
+        R12 = W[i, 5]
+        R20 = W[i, 6]
+        R21 = W[i, 7]
+        R22 = W[i, 8]
+        hx = C[i, 1]
+        hy = C[i, 2]
+        hz = C[i, 3]
+        gx = R00 * hx + R01 * hy + R02 * hz
+        gy = R10 * hx + R11 * hy + R12 * hz
+        gz = R20 * hx + R21 * hy + R22 * hz
+        # R I R^T
+        I00 = C[i, 4]
+        I01 = C[i, 5]
+        I11 = C[i, 6]
+        I02 = C[i, 7]
+        I12 = C[i, 8]
+        I22 = C[i, 9]
+        # T = R I
+        T00 = R00 * I00 + R01 * I01 + R02 * I02
+        T01 = R00 * I01 + R01 * I11 + R02 * I12
+        T02 = R00 * I02 + R01 * I12 + R02 * I22
+        T10 = R10 * I00 + R11 * I01 + R12 * I02
+        T11 = R10 * I01 + R11 * I11 + R12 * I12
+        T12 = R10 * I02 + R11 * I12 + R12 * I22
+        T20 = R20 * I00 + R21 * I01 + R22 * I02
+        T21 = R20 * I01 + R21 * I11 + R22 * I12
+        T22 = R20 * I02 + R21 * I12 + R22 * I22
+        J00 = T00 * R00 + T01 * R01 + T02 * R02
+        J01 = T00 * R10 + T01 * R11 + T02 * R12
+        J02 = T00 * R20 + T01 * R21 + T02 * R22
+        J11 = T10 * R10 + T11 * R11 + T12 * R12
+        J12 = T10 * R20 + T11 * R21 + T12 * R22
+        J22 = T20 * R20 + T21 * R21 + T22 * R22
+        px = tree.p0[i, 0]
+        py = tree.p0[i, 1]
+        pz = tree.p0[i, 2]
+        # parallel axis with first moment: + m(|p|² I - p pᵀ) + 2(p·g) I - p gᵀ - g pᵀ
+        pp = px * px + py * py + pz * pz
+        pg2 = 2.0 * (px * gx + py * gy + pz * gz)
+        C[p, 0] += m
+        C[p, 1] += gx + m * px
+        C[p, 2] += gy + m * py
+        C[p, 3] += gz + m * pz
+        C[p, 4] += J00 + m * (pp - px * px) + pg2 - 2.0 * px * gx
+        C[p, 5] += J01 - m * px * py - px * gy - gx * py
+        C[p, 6] += J11 + m * (pp - py * py) + pg2 - 2.0 * py * gy
+        C[p, 7] += J02 - m * px * pz - px * gz - gx * pz
+        C[p, 8] += J12 - m * py * pz - py * gz - gy * pz
+        C[p, 9] += J22 + m * (pp - pz * pz) + pg2 - 2.0 * pz * gz
+    F = np.empty((n, 6))
+    for i in range(n):
+        ax = tree.axis[i, 0]
+        ay = tree.axis[i, 1]
+        az = tree.axis[i, 2]
+        hx = C[i, 1]
+        hy = C[i, 2]
+        hz = C[i, 3]
+        # F = I^c S: f_lin = axis x h, f_ang = I_o axis
+        flx = ay * hz - az * hy
+        fly = az * hx - ax * hz
+        flz = ax * hy - ay * hx
+        fax = C[i, 4] * ax + C[i, 5] * ay + C[i, 7] * az
+        fay = C[i, 5] * ax + C[i, 6] * ay + C[i, 8] * az
+        faz = C[i, 7] * ax + C[i, 8] * ay + C[i, 9] * az
+        M[i, i] = ax * fax + ay * fay + az * faz
+        j = i
+        while par[j] >= 0:
+            p = par[j]
+            F[p, 0] = 0.0
+            F[p, 1] = 0.0
+            F[p, 2] = 0.0
+            F[p, 3] = 0.0
+            F[p, 4] = 0.0
+            F[p, 5] = 0.0
+            _force_to_parent(tree, j, W, flx, fly, flz, fax, fay, faz, F, p, _nl(0))
+            flx = F[p, 0]
+            fly = F[p, 1]
+            flz = F[p, 2]
+            fax = F[p, 3]
+            fay = F[p, 4]
+            faz = F[p, 5]
+            Mpi = tree.axis[p, 0] * fax + tree.axis[p, 1] * fay + tree.axis[p, 2] * faz
+            M[p, i] = Mpi
+            M[i, p] = Mpi
+            j = p
+
+
+@njit(cache=True)
+def _zero_nonancestors(tree, M):
+    """Zero M[i, j] for pairs with no ancestor relation (branched trees)."""
+    n = M.shape[0]
+    par = tree.parent
+    for i in range(n):
+        for j in range(i):
+            # is j an ancestor of i?
+            k = par[i]
+            while k > j:
+                k = par[k]
+            if k != j:
+                M[i, j] = 0.0
+                M[j, i] = 0.0
+
+
+@njit(cache=True)
+def crba_into(tree, q, out):
+    """Joint-space inertia matrix M(q) into ``out`` (n, n) (see :func:`crba`)."""
+    n = q.shape[0]
+    W = np.empty((n, _NW))
+    C = np.empty((n, 10))
+    _rotations(tree, q, W)
+    _zero_nonancestors(tree, out)
+    _crba_core(tree, W, out, C)
+    return out
+
+
+@njit(cache=True)
+def crba(tree, q):
+    """Joint-space inertia matrix by the composite-rigid-body algorithm.
+
+    Parameters
+    ----------
+    tree : Tree
+    q : (n,) float64
+        Positions [rad].
+
+    Returns
+    -------
+    (n, n) float64
+        Full symmetric M(q) [kg m²] (``pinocchio.crba`` with the lower triangle filled).
+    """
+    n = q.shape[0]
+    return crba_into(tree, q, np.zeros((n, n)))
+
+
+@njit(cache=True)
+def slotine_li_into(tree, q, w, v, a, out):
+    """Slotine–Li torque F = M a + C(q,w) v + g into ``out`` (see :func:`slotine_li`).
+
+    Three plain Newton–Euler passes sharing the rotations (polarisation identity, SPEC §3.5):
+    RNEA(q, 0, a) with gravity + ¼[RNEA(q, w+v, 0) − RNEA(q, w−v, 0)] without gravity.
+    """
+    n = q.shape[0]
+    W = np.empty((n, _NW))
+    x = np.empty(n)
+    z = np.zeros(n)
+    t1 = np.empty(n)
+    t2 = np.empty(n)
+    _rotations(tree, q, W)
+    _rnea_core(tree, q, z, a, _nl(1), W, out)
+    for i in range(n):
+        x[i] = w[i] + v[i]
+    _rnea_core(tree, q, x, z, _nl(0), W, t1)
+    for i in range(n):
+        x[i] = w[i] - v[i]
+    _rnea_core(tree, q, x, z, _nl(0), W, t2)
+    for i in range(n):
+        out[i] += 0.25 * (t1[i] - t2[i])
+    return out
+
+
+@njit(cache=True)
+def slotine_li(tree, q, w, v, a):
+    """Slotine–Li inverse dynamics F(q, w, v, a) = M(q) a + C(q, w) v + g(q).
+
+    Parameters
+    ----------
+    tree : Tree
+    q : (n,) float64
+        Positions [rad].
+    w : (n,) float64
+        Velocity argument of C [rad/s].
+    v : (n,) float64
+        Velocity multiplied by C [rad/s].
+    a : (n,) float64
+        Acceleration [rad/s²].
+
+    Returns
+    -------
+    (n,) float64
+        F [N m], with C Pinocchio's Christoffel-consistent ``computeCoriolisMatrix(q, w)``.
+    """
+    return slotine_li_into(tree, q, w, v, a, np.empty(q.shape[0]))

@@ -1,0 +1,252 @@
+r"""The kinematic tree (:class:`Tree`) and its dynamic parameters π.
+
+A :class:`Tree` is a NamedTuple of arrays (numba-friendly): parent indices, joint placements
+(Pinocchio convention ``oMi = oMparent · jointPlacement_i · exp(axis_i q_i)``), rotation axes
+and the inertial data of each body. Built from a Pinocchio model
+(:func:`tree_from_pinocchio`), changed by a point mass (:func:`tree_with_point_mass`), and
+converted to and from the 10-per-body parameter vector π in Pinocchio's order
+``[m, m c_x, m c_y, m c_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz]`` (inertia about the joint
+origin, joint-frame axes) by :func:`tree_params` / :func:`tree_from_params`. Also two kernel
+helpers shared by every algorithm: :func:`_body_inertia` (m, h = m c, I_o of one body) and
+:func:`_nl` (drops numba's literal typing of constant flags).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+
+class Tree(NamedTuple):
+    """Kinematic tree of revolute joints (numba-friendly NamedTuple of arrays).
+
+    Attributes
+    ----------
+    parent : (n,) int64
+        Parent joint index, -1 for a joint attached to the base. ``parent[i] < i``.
+    R0 : (n, 3, 3) float64
+        Rotation of the joint placement (joint frame at q = 0 in the parent joint frame).
+    p0 : (n, 3) float64
+        Translation of the joint placement in the parent joint frame [m].
+    axis : (n, 3) float64
+        Unit rotation axis in the joint frame.
+    mass : (n,) float64
+        Body mass [kg].
+    com : (n, 3) float64
+        Centre of mass in the joint frame [m].
+    Ic : (n, 3, 3) float64
+        Rotational inertia about the COM, joint-frame axes [kg m²].
+    gravity : (3,) float64
+        Gravity acceleration in the base frame [m/s²], e.g. ``(0, 0, -9.81)``.
+    """
+
+    parent: np.ndarray
+    R0: np.ndarray
+    p0: np.ndarray
+    axis: np.ndarray
+    mass: np.ndarray
+    com: np.ndarray
+    Ic: np.ndarray
+    gravity: np.ndarray
+
+
+def _make_tree(parent, R0, p0, axis, mass, com, Ic, gravity) -> Tree:
+    c = np.ascontiguousarray
+    return Tree(
+        c(np.asarray(parent, dtype=np.int64)),
+        c(np.asarray(R0, dtype=np.float64)),
+        c(np.asarray(p0, dtype=np.float64)),
+        c(np.asarray(axis, dtype=np.float64)),
+        c(np.asarray(mass, dtype=np.float64)),
+        c(np.asarray(com, dtype=np.float64)),
+        c(np.asarray(Ic, dtype=np.float64)),
+        c(np.asarray(gravity, dtype=np.float64)),
+    )
+
+
+_AXES = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0),
+         "JointModelRZ": (0.0, 0.0, 1.0)}
+
+
+def tree_from_pinocchio(model) -> Tree:
+    """Build a :class:`Tree` from a Pinocchio model.
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+        Model whose joints are all ``JointModelRX/RY/RZ`` or ``JointModelRevoluteUnaligned``
+        (so ``nq == nv == njoints - 1``).
+
+    Returns
+    -------
+    Tree
+        Joint placements, axes, inertias (``model.inertias``) and ``model.gravity.linear``.
+
+    Raises
+    ------
+    ValueError
+        If a joint has another type (the message names the joint and its type).
+    """
+    n = model.njoints - 1
+    parent = np.empty(n, dtype=np.int64)
+    R0 = np.empty((n, 3, 3))
+    p0 = np.empty((n, 3))
+    axis = np.empty((n, 3))
+    mass = np.empty(n)
+    com = np.empty((n, 3))
+    Ic = np.empty((n, 3, 3))
+    for i in range(1, model.njoints):
+        j = model.joints[i]
+        kind = j.shortname()
+        if kind in _AXES:
+            ax = np.array(_AXES[kind])
+        elif kind == "JointModelRevoluteUnaligned":
+            ax = np.asarray(j.extract().axis, dtype=float)
+            ax = ax / np.linalg.norm(ax)
+        else:
+            raise ValueError(
+                f"tree_from_pinocchio: joint {i} '{model.names[i]}' has type {kind}; only "
+                "JointModelRX/RY/RZ and JointModelRevoluteUnaligned are supported")
+        if j.idx_v != i - 1 or j.idx_q != i - 1:
+            raise ValueError(f"tree_from_pinocchio: joint {i} '{model.names[i]}' has "
+                             f"idx_q={j.idx_q}, idx_v={j.idx_v}; expected {i - 1}")
+        k = i - 1
+        parent[k] = model.parents[i] - 1
+        M = model.jointPlacements[i]
+        R0[k] = M.rotation
+        p0[k] = M.translation
+        axis[k] = ax
+        Y = model.inertias[i]
+        mass[k] = Y.mass
+        com[k] = Y.lever
+        Ic[k] = Y.inertia
+    return _make_tree(parent, R0, p0, axis, mass, com, Ic, np.array(model.gravity.linear))
+
+
+def tree_with_point_mass(tree: Tree, body: int, mass: float, point) -> Tree:
+    """Return a new tree with a point mass rigidly attached to a body.
+
+    Parameters
+    ----------
+    tree : Tree
+        Original tree (not modified).
+    body : int
+        Index of the body (0-based joint index) carrying the mass.
+    mass : float
+        Point mass [kg], ``>= 0``.
+    point : (3,) array_like
+        Position of the point mass in the joint frame of ``body`` [m].
+
+    Returns
+    -------
+    Tree
+        Tree whose ``body`` has mass ``m + mass``, the combined COM and the rotational inertia
+        about the new COM (parallel-axis theorem).
+    """
+    if not 0 <= body < tree.mass.shape[0]:
+        raise ValueError(f"tree_with_point_mass: body must be in [0, {tree.mass.shape[0]}), "
+                         f"got {body}")
+    if mass < 0:
+        raise ValueError(f"tree_with_point_mass: mass must be >= 0, got {mass}")
+    point = np.asarray(point, dtype=float).reshape(3)
+    m0 = tree.mass[body]
+    c0 = tree.com[body]
+    mt = m0 + mass
+    mass_arr = tree.mass.copy()
+    com = tree.com.copy()
+    Ic = tree.Ic.copy()
+    if mt > 0:
+        cn = (m0 * c0 + mass * point) / mt
+        d1 = c0 - cn
+        d2 = point - cn
+        E = np.eye(3)
+        Ic[body] = (tree.Ic[body] + m0 * (d1 @ d1 * E - np.outer(d1, d1))
+                    + mass * (d2 @ d2 * E - np.outer(d2, d2)))
+        com[body] = cn
+    mass_arr[body] = mt
+    return tree._replace(mass=mass_arr, com=com, Ic=Ic)
+
+
+def tree_params(tree: Tree) -> np.ndarray:
+    """Dynamic parameters π of every body, Pinocchio order.
+
+    Parameters
+    ----------
+    tree : Tree
+
+    Returns
+    -------
+    (10n,) ndarray
+        Per body ``[m, m c_x, m c_y, m c_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz]`` with the
+        inertia about the joint origin [kg, kg m, kg m²]; equal to
+        ``model.inertias[i].toDynamicParameters()``.
+    """
+    n = tree.mass.shape[0]
+    pi = np.empty(10 * n)
+    for i in range(n):
+        m = tree.mass[i]
+        c = tree.com[i]
+        Io = tree.Ic[i] + m * (c @ c * np.eye(3) - np.outer(c, c))
+        pi[10 * i:10 * i + 10] = (m, m * c[0], m * c[1], m * c[2], Io[0, 0], Io[0, 1], Io[1, 1],
+                                  Io[0, 2], Io[1, 2], Io[2, 2])
+    return pi
+
+
+def tree_from_params(tree: Tree, pi) -> Tree:
+    """Inverse of :func:`tree_params`: a tree with the kinematics of ``tree`` and inertias π.
+
+    Parameters
+    ----------
+    tree : Tree
+        Supplies the kinematics (parent, placements, axes, gravity).
+    pi : (10n,) array_like
+        Dynamic parameters in :func:`tree_params` order. A body with ``m == 0`` gets
+        ``com = 0`` and ``Ic`` = the given inertia about the origin.
+
+    Returns
+    -------
+    Tree
+    """
+    n = tree.mass.shape[0]
+    pi = np.asarray(pi, dtype=float).reshape(n, 10)
+    mass = pi[:, 0].copy()
+    com = np.zeros((n, 3))
+    Ic = np.empty((n, 3, 3))
+    for i in range(n):
+        p = pi[i]
+        Io = np.array([[p[4], p[5], p[7]], [p[5], p[6], p[8]], [p[7], p[8], p[9]]])
+        if mass[i] != 0.0:
+            c = p[1:4] / mass[i]
+            com[i] = c
+            Io = Io - mass[i] * (c @ c * np.eye(3) - np.outer(c, c))
+        Ic[i] = Io
+    return tree._replace(mass=np.ascontiguousarray(mass), com=com, Ic=Ic)
+
+
+@njit(cache=True)
+def _nl(x):
+    """Integer identity that drops numba's literal type.
+
+    Numba compiles one specialisation per literal constant argument; routing constant flags
+    through ``x + 0`` makes them plain int64 so each kernel compiles once.
+    """
+    return x + 0
+
+
+@njit(cache=True, inline='always')
+def _body_inertia(tree, i):
+    """(m, h, I_o) of body i: h = m c, I_o = Ic + m(|c|² I − c cᵀ) (6 unique entries)."""
+    m = tree.mass[i]
+    cx = tree.com[i, 0]
+    cy = tree.com[i, 1]
+    cz = tree.com[i, 2]
+    Ic = tree.Ic
+    ixx = Ic[i, 0, 0] + m * (cy * cy + cz * cz)
+    iyy = Ic[i, 1, 1] + m * (cx * cx + cz * cz)
+    izz = Ic[i, 2, 2] + m * (cx * cx + cy * cy)
+    ixy = Ic[i, 0, 1] - m * cx * cy
+    ixz = Ic[i, 0, 2] - m * cx * cz
+    iyz = Ic[i, 1, 2] - m * cy * cz
+    return m, m * cx, m * cy, m * cz, ixx, ixy, iyy, ixz, iyz, izz
