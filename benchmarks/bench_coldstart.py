@@ -42,17 +42,19 @@ if _os.environ.get("FJ_COMPILE_LOG"):
             self.stack = []
 
         def on_start(self, ev):
-            self.stack.append([_time.perf_counter(), 0.0])
+            f = ev.data["dispatcher"].py_func
+            self.stack.append([_time.perf_counter(), 0.0, f"{f.__module__}.{f.__qualname__}"])
 
         def on_end(self, ev):
-            t0, child = self.stack.pop()
+            t0, child, _ = self.stack.pop()
             dt = _time.perf_counter() - t0
             if self.stack:
                 self.stack[-1][1] += dt
             d = ev.data["dispatcher"]
             f = d.py_func
             rec = {"fn": f"{f.__module__}.{f.__qualname__}", "args": str(ev.data["args"]),
-                   "total": dt, "self": dt - child, "pid": _os.getpid()}
+                   "total": dt, "self": dt - child, "pid": _os.getpid(),
+                   "parent": self.stack[-1][2] if self.stack else None}
             with open(_os.environ["FJ_COMPILE_LOG"], "a") as fh:
                 fh.write(_json.dumps(rec) + "\n")
 
@@ -132,12 +134,15 @@ def main():
               f"(count, self s; a count > 1 is several specialisations or several processes)")
         for fn, (cnt, s) in summarise(recs)[: a.top]:
             print(f"  {s:7.2f} s  x{cnt:<3d} {fn}")
+        top = [r for r in recs if r["parent"] is None and r["total"] > 0.2]
+        print(f"  compiled from Python (top level, > 0.2 s incl. nested): "
+              + ", ".join(f"{r['fn'].split('.')[-1]} {r['total']:.1f} s" for r in top))
         dup = defaultdict(int)
         for r in recs:
             dup[(r["fn"], r["args"])] += 1
         again = {k: v for k, v in dup.items() if v > 1}
         if again:
-            print(f"  same function and types compiled in more than one process: {len(again)}")
+            print(f"  same function and argument types compiled more than once (processes or overloads): {len(again)}")
             for (fn, _), v in sorted(again.items(), key=lambda kv: -kv[1])[:10]:
                 print(f"    x{v} {fn}")
     if a.json:

@@ -48,7 +48,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..sim.loop import advance
+from ..sim.loop import compiled_runner
 
 from ..robot import rbd
 from . import gains as G
@@ -309,17 +309,8 @@ def _cascaded_compiled(t, meas, ref, u, state):
         u[i] = uv[i]
 
 
-@njit(cache=True)
-def _run_cascaded(cstate, ibuf, k0, k1, t, refs, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min,
-                  noise, sparams, ring, sstate, meas, log, ilog):
-    """Cacheable compiled loop with this module's kernel (see :class:`~flexjoint.sim.loop.CompiledStep`)."""
-    for k in range(k0, k1):
-        _cascaded_compiled(t[k], meas, refs[k], u, cstate)
-        ilog[k] = ibuf
-        r = advance(k, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sparams, ring, sstate, meas, log)
-        if r >= 0:
-            return k, r
-    return k1, -1
+#: the compiled loop with this module's kernel (one runner pattern: flexjoint.sim.loop.compiled_runner)
+_run_cascaded = compiled_runner(_cascaded_compiled)
 
 
 class CascadedController(Controller):

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..sim.loop import CompiledStep, advance
+from ..sim.loop import CompiledStep, compiled_runner
 
 __all__ = ["ConstantGravityPD"]
 
@@ -26,17 +26,8 @@ def _pd_kernel(t, meas, ref, u, state):
         ibuf[0, i] = th_d
 
 
-@njit(cache=True)
-def _run_pd(cstate, ibuf, k0, k1, t, refs, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min,
-            noise, sparams, ring, sstate, meas, log, ilog):
-    """Cacheable compiled loop with this module's kernel (see :class:`~flexjoint.sim.loop.CompiledStep`)."""
-    for k in range(k0, k1):
-        _pd_kernel(t[k], meas, refs[k], u, cstate)
-        ilog[k] = ibuf
-        r = advance(k, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sparams, ring, sstate, meas, log)
-        if r >= 0:
-            return k, r
-    return k1, -1
+#: the compiled loop with this module's kernel (flexjoint.sim.loop.compiled_runner)
+_run_pd = compiled_runner(_pd_kernel)
 
 
 class ConstantGravityPD:

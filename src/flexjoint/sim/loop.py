@@ -29,7 +29,7 @@ from .health import assess as _assess, health_scale
 from .result import RunResult
 from .sensors import Measurement, SensorConfig, Sensors, sensors_measure
 
-__all__ = ["simulate", "SLOTS", "CompiledStep"]
+__all__ = ["simulate", "SLOTS", "CompiledStep", "compiled_runner"]
 
 #: slots of the per-sample state log (N, len(SLOTS), n)
 SLOTS = ("theta", "dtheta", "q", "dq", "z", "tau", "u", "u_cmd", "theta_m", "tau_m", "dtheta_m", "dtau_m", "n_sub")
@@ -79,7 +79,7 @@ def _advance(k, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, spara
     return -1
 
 
-#: the per-sample advance, public for the cacheable runners of controller modules
+#: the per-sample advance (public name kept for old imports)
 advance = _advance
 
 
@@ -93,11 +93,8 @@ class CompiledStep(NamedTuple):
     and logged; ``scalars`` lists ``(name, row)`` of scalar internals (column 0 of that row). A
     controller's Python ``step`` must call the same kernel, so both loops give identical runs.
 
-    ``runner`` (optional) is a cacheable copy of :func:`_run_compiled` with the kernel fixed
-    (signature of :func:`_run_compiled` without its first argument). numba cannot cache a
-    function that receives another jitted function as an argument, so without a runner the
-    loop is compiled anew in every process (seconds); the shipped controllers spell out one
-    (see :func:`flexjoint.control.simple._run_pd`).
+    ``runner`` (optional) is :func:`compiled_runner` of the kernel; without it the loop makes
+    it (the same thing), so a controller need not give one.
     """
 
     kernel: object
@@ -108,12 +105,11 @@ class CompiledStep(NamedTuple):
     runner: object = None
 
 
-
-@njit
-def _run_compiled(kernel, cstate, ibuf, k0, k1, t, refs, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min,
+def _run_template(cstate, ibuf, k0, k1, t, refs, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min,
                   noise, sparams, ring, sstate, meas, log, ilog):
+    """Samples k0..k1-1 of the compiled loop with the global ``kernel`` (see :func:`compiled_runner`)."""
     for k in range(k0, k1):
-        kernel(t[k], meas, refs[k], u, cstate)
+        kernel(t[k], meas, refs[k], u, cstate)  # noqa: F821 - bound per copy by compiled_runner
         ilog[k] = ibuf
         r = _advance(k, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sparams, ring, sstate, meas, log)
         if r >= 0:
@@ -121,10 +117,50 @@ def _run_compiled(kernel, cstate, ibuf, k0, k1, t, refs, x, u, u_max, tree, J, K
     return k1, -1
 
 
-def _generic_runner(kernel):
-    def run(*args):
-        return _run_compiled(kernel, *args)
+_RUNNERS: dict = {}
 
+
+def compiled_runner(kernel):
+    """The compiled loop (:func:`_run_template`) with ``kernel`` fixed: ONE runner for every controller.
+
+    Returns ``run(cstate, ibuf, k0, k1, t, refs, x, u, u_max, tree, J, K, fp, fkind, fric, T,
+    n_min, noise, sparams, ring, sstate, meas, log, ilog) -> (k, failed joint or -1)``.
+
+    numba cannot cache a function that takes a jitted function as an argument (it would compile
+    the loop anew in every process), nor a closure over one (the closure's pickle holds a random
+    id). So the runner is a copy of :func:`_run_template` whose global ``kernel`` is bound to
+    the controller's kernel and whose code object is filed under the kernel's module and name
+    (``_run_<kernel name>``): numba caches it next to that module and drops the cache when that
+    module's source changes, as for a hand-written runner there. A kernel that is not a
+    module-level function of a source file (a closure, a notebook cell) gets an uncached runner.
+    One runner per kernel per process (memoised).
+    """
+    run = _RUNNERS.get(kernel)
+    if run is not None:
+        return run
+    import inspect
+    import os
+    import sys
+    import types
+
+    py = kernel.py_func
+    mod = sys.modules.get(py.__module__)
+    src = getattr(mod, "__file__", None)
+    cacheable = (py.__closure__ is None and getattr(mod, py.__name__, None) is kernel and src is not None
+                 and os.path.exists(src) and inspect.getfile(py) == src)
+    name = "_run_" + py.__name__.strip("_")
+    code = _run_template.__code__
+    g = dict(globals())
+    g["kernel"] = kernel
+    if cacheable:
+        code = code.replace(co_filename=src, co_name=name, co_qualname=name,
+                            co_firstlineno=py.__code__.co_firstlineno)
+        g["__name__"] = py.__module__
+    fn = types.FunctionType(code, g, name)
+    fn.__qualname__ = name
+    fn.__doc__ = f"Compiled loop of {py.__module__}.{py.__name__} (flexjoint.sim.loop.compiled_runner)."
+    run = njit(cache=cacheable)(fn)
+    _RUNNERS[kernel] = run
     return run
 
 
@@ -245,7 +281,7 @@ def simulate(
     if cstep is not None:
         ilog_c = np.zeros((C,) + cstep.internals.shape)
         u = np.zeros(n)
-        run = cstep.runner if cstep.runner is not None else _generic_runner(cstep.kernel)
+        run = cstep.runner if cstep.runner is not None else compiled_runner(cstep.kernel)
     else:
         internals = getattr(controller, "internals", {}) or {}
         ilog_p = {kk: np.zeros((C,) + np.shape(v)) for kk, v in internals.items()}
