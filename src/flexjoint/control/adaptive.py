@@ -372,7 +372,7 @@ def _payload_internals(gam, PI0, MO, AB, I):
         I[r + 1 + k, 0] = (gam[o + 1 + k] - PI0[o + 1 + k]) / dm if ok else 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _adaptive_entry(buf, ints, meas, ref):
     """Packed-buffer entry point of :func:`_adaptive_step` (fast dispatch)."""
     n = ints[0]
@@ -396,7 +396,7 @@ def _vec(name, v, n):
     return a
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _adaptive_compiled(t, meas, ref, u, state):
     """Kernel of the compiled loop (:class:`flexjoint.sim.loop.CompiledStep`): same as ``step``."""
     buf, ints, uv = state

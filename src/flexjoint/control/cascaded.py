@@ -289,7 +289,7 @@ def _cascaded_step(tree, P, fp, opt, meas, ref, X, D, W5, LW, J2, J1, JW, I):
         I[I_W, 0] = Wv + 0.5 * acc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _cascaded_entry(buf, ints, meas, ref):
     """Packed-buffer entry point of :func:`_cascaded_step` (4 array arguments: fast dispatch)."""
     n = ints[0]
@@ -300,7 +300,7 @@ def _cascaded_entry(buf, ints, meas, ref):
                    seg1(buf, ints, 15, ints[2 + n + 15] - ints[1 + n + 15]), seg2(buf, ints, 13, 10, n))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _cascaded_compiled(t, meas, ref, u, state):
     """Kernel of the compiled loop (:class:`flexjoint.sim.loop.CompiledStep`): same as ``step``."""
     buf, ints, uv = state

@@ -92,7 +92,7 @@ def _pid_step(tree, P, fp, opt, meas, ref, X, W, J3, JW, I, u):
         I[6, i] = integ
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _pid_entry(buf, ints, meas, ref):
     """Packed-buffer entry point of :func:`_pid_step` (fast dispatch)."""
     n = ints[0]
@@ -102,7 +102,7 @@ def _pid_entry(buf, ints, meas, ref):
               seg2(buf, ints, 12, 7, n), seg1(buf, ints, 13, n))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _pid_compiled(t, meas, ref, u, state):
     """Kernel of the compiled loop (:class:`flexjoint.sim.loop.CompiledStep`): same as ``step``."""
     buf, ints, uv = state
