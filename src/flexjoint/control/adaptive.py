@@ -113,6 +113,7 @@ from .base import (
     fused_jet_work_size,
     gains_source_of,
     resolve_cascaded_gains,
+    runtime_flag,
     saturate_phi,
     zstep,
 )
@@ -166,7 +167,7 @@ def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB
     n = P.shape[1]
     p = G3.shape[1]
     K = P[_K]
-    link_signals(tree, K, P[_LAM], meas, ref, True, D, W5, LW, J2, JW)
+    link_signals(tree, K, P[_LAM], meas, ref, runtime_flag(True), D, W5, LW, J2, JW)
     rbd.slotine_li_regressor_jet_into(tree, W5[0], W5[1], W5[2], W5[3], Yj)
     adapt = opt[_ADAPT] != 0.0
     gam = G3[G_GAM]

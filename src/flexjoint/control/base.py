@@ -287,6 +287,17 @@ def lugre_compensation(fp, z, dtheta, tau, T, c, out_tau_f, out_psi):
         z[i] = _zstep(z[i], dtheta[i], psi, T)
 
 
+@njit(cache=True)
+def runtime_flag(x):
+    """``x != 0`` as a plain (non-literal) bool for a constant flag passed to a shared kernel.
+
+    numba compiles a kernel once per *literal* constant argument (``f(..., True)`` and
+    ``f(..., False)`` are two compiles of f, each seconds on a cold start); a flag routed
+    through this call is a runtime value, so the kernel compiles once for all callers.
+    """
+    return x != 0
+
+
 #: exact step of ż = u − Ψz over T with u, Ψ held (one implementation: the friction module's)
 zstep = _zstep = lugre_z_step_exact
 
