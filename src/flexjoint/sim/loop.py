@@ -110,7 +110,9 @@ def _run_template(cstate, ibuf, k0, k1, t, refs, x, u, u_max, tree, J, K, fp, fk
     """Samples k0..k1-1 of the compiled loop with the global ``kernel`` (see :func:`compiled_runner`)."""
     for k in range(k0, k1):
         kernel(t[k], meas, refs[k], u, cstate)  # noqa: F821 - bound per copy by compiled_runner
-        ilog[k] = ibuf
+        for a in range(ibuf.shape[0]):  # a loop, not ilog[k] = ibuf: slice assignment compiles
+            for b in range(ibuf.shape[1]):  # numba's shape-error formatting (~1 s cold)
+                ilog[k, a, b] = ibuf[a, b]
         r = _advance(k, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sparams, ring, sstate, meas, log)
         if r >= 0:
             return k, r
