@@ -105,6 +105,7 @@ def main():
     ap.add_argument("--what", default="simulate,reproduce")
     ap.add_argument("--top", type=int, default=25)
     ap.add_argument("--json", default=None, help="write all records to this file")
+    ap.add_argument("--keep", default=None, help="copy each run's summary.json into this directory")
     a = ap.parse_args()
     results = {}
     with tempfile.TemporaryDirectory(prefix="fj_cold_") as tmp:
@@ -119,6 +120,12 @@ def main():
                 out = tmp / f"out_{what}_{phase}"
                 out.mkdir()
                 res[phase] = run_once(COMMANDS[what](out), cache, tmp / "hook", tmp / f"log_{what}_{phase}.jsonl")
+                if a.keep:
+                    import shutil
+
+                    Path(a.keep).mkdir(parents=True, exist_ok=True)
+                    for s in out.glob("*/summary.json"):
+                        shutil.copy(s, Path(a.keep) / f"summary_{what}_{phase}.json")
             results[what] = res
     print(f"{'command':<10} {'phase':<5} {'wall s':>8} {'cpu s':>8} {'compiles':>9} {'compile self s':>15}")
     for what, res in results.items():

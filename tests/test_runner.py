@@ -73,8 +73,9 @@ def test_closure_kernel_gets_an_uncached_runner_with_the_python_loop_result():
 
 
 def test_shared_kernels_compile_once_for_constant_flags():
-    """A literal True/False argument would make numba compile a shared kernel once per constant;
-    the callers route such flags through runtime values (rbd._nl, base.runtime_flag)."""
+    """A literal True/False argument makes numba compile a shared kernel once per constant: the
+    callers route such flags through runtime values (rbd._nl, base.runtime_flag), except the jet
+    kernel's sym, specialised on purpose through its two named wrappers."""
     from flexjoint.control.base import fused_jet, runtime_flag
     from flexjoint.robot import rbd
 
@@ -87,5 +88,6 @@ def test_shared_kernels_compile_once_for_constant_flags():
     m = load_robot("miro3")
     n = m.n
     both(m.tree, np.zeros((3, n)), np.zeros((3, n)), np.zeros(rbd.fused_jet_work_size(n)))
-    sym_types = {str(sig[5]) for sig in fused_jet.signatures}
-    assert sym_types == {"int64"}, sym_types  # one specialisation, not one per literal
+    # the jet kernel: exactly its two deliberate specialisations (RNEA, Slotine-Li), whoever calls
+    sym_types = sorted(str(sig[5]) for sig in fused_jet.signatures)
+    assert sym_types == ["Literal[bool](False)", "Literal[bool](True)"], sym_types

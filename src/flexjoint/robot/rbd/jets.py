@@ -10,8 +10,8 @@ sin/cos recurrence), so the time derivatives are exact to rounding (no finite di
   bilinear velocity terms ½[B(w, v) + B(v, w)], algebraically equal to the polarisation
   identity ``RNEA(q,0,a) + ¼[RNEA(q,w+v,0) − RNEA(q,w−v,0)]`` of SPEC §3.5.
 
-It is written as flat loops over a caller-owned work buffer (no allocation; ``sym`` is a runtime
-flag so numba compiles it once) and is the controllers' hot path (two calls per C2 step).
+It is written as flat loops over a caller-owned work buffer (no allocation) and is the
+controllers' hot path (two calls per C2 step).
 :func:`rnea_jet_ws` / :func:`slotine_li_jet_ws` name its two uses (allocation-free, for
 compiled callers); :func:`rnea_jet`, :func:`slotine_li_jet` and :func:`link_jerk` (SPEC §3.3)
 allocate their work buffer.
@@ -104,10 +104,12 @@ def fused_jet(tree, qj, wj, vj, aj, sym, out, wk):
     tree : Tree
     qj, wj, vj, aj : (K+1, n) float64
         Jets of q [rad], w [rad/s], v [rad/s], a [rad/s²] (independent curves).
-    sym : int
-        0: ``out`` = jet of RNEA(q, w, a) (``vj`` ignored); 1: jet of the Slotine–Li torque
-        M(q) a + C(q, w) v + g(q) (module docstring). Pass a runtime value (``_nl(0)``,
-        ``_nl(1)``), not a literal, or numba compiles one specialisation per constant.
+    sym : bool
+        False: ``out`` = jet of RNEA(q, w, a) (``vj`` ignored); True: jet of the Slotine–Li
+        torque M(q) a + C(q, w) v + g(q) (module docstring). Called with the literals (by
+        :func:`rnea_jet_ws` / :func:`slotine_li_jet_ws` only), so numba compiles exactly two
+        specialisations with the dead branches removed: a runtime flag would compile once
+        (~3 s less on a cold start) but makes each jet ~9 % slower (measured, miro3).
     out : (K+1, n) float64
         Written and returned [N m].
     wk : float64 work buffer of at least :func:`jet_work_size` (n, K+1) entries.
@@ -341,13 +343,13 @@ def fused_jet(tree, qj, wj, vj, aj, sym, out, wk):
 @njit(cache=True, inline='always')
 def rnea_jet_ws(tree, qj, vj, aj, out, wk):
     """Jet of RNEA(q, v, a) into ``out`` with the work buffer ``wk`` (no allocation)."""
-    return fused_jet(tree, qj, vj, vj, aj, _nl(0), out, wk)
+    return fused_jet(tree, qj, vj, vj, aj, False, out, wk)
 
 
 @njit(cache=True, inline='always')
 def slotine_li_jet_ws(tree, qj, wj, vj, aj, out, wk):
     """Jet of M(q) a + C(q, w) v + g(q) into ``out`` with the work buffer ``wk`` (no allocation)."""
-    return fused_jet(tree, qj, wj, vj, aj, _nl(1), out, wk)
+    return fused_jet(tree, qj, wj, vj, aj, True, out, wk)
 
 
 @njit(cache=True)
