@@ -113,7 +113,7 @@ def test_fused_jet_equals_regressor_jets(robot):
     """The one jet kernel (rbd.fused_jet, used by the controllers and by rbd.slotine_li_jet /
     rbd.rnea_jet) agrees with the independent regressor path: Y_q(q, w, v, a) π = F and, with
     v = w, Y_q(q, w, w, a) π = RNEA(q, w, a), for every jet coefficient."""
-    from flexjoint.control.base import fused_jet_work_size, rnea_jet_ws, slotine_li_jet_ws
+    from flexjoint.control.base import fused_jet, fused_jet_work_size
 
     rng = np.random.default_rng(1)
     n = robot.n
@@ -121,10 +121,10 @@ def test_fused_jet_equals_regressor_jets(robot):
     wk = np.zeros(fused_jet_work_size(n))
     for K1 in (1, 2, 3):
         qj, wj, vj, aj = (rng.standard_normal((K1, n)) for _ in range(4))
-        a = slotine_li_jet_ws(robot.tree, qj, wj, vj, aj, np.zeros((K1, n)), wk)
+        a = fused_jet(robot.tree, qj, wj, vj, aj, True, np.zeros((K1, n)), wk)
         assert _rel(a, rbd.slotine_li_regressor_jet(robot.tree, qj, wj, vj, aj) @ pi) < 1e-12
         assert np.array_equal(a, rbd.slotine_li_jet(robot.tree, qj, wj, vj, aj))
-        b = rnea_jet_ws(robot.tree, qj, wj, aj, np.zeros((K1, n)), wk)
+        b = fused_jet(robot.tree, qj, wj, wj, aj, False, np.zeros((K1, n)), wk)
         assert _rel(b, rbd.slotine_li_regressor_jet(robot.tree, qj, wj, wj, aj) @ pi) < 1e-12
         assert np.array_equal(b, rbd.rnea_jet(robot.tree, qj, wj, aj))
 

@@ -75,14 +75,16 @@ def test_closure_kernel_gets_an_uncached_runner_with_the_python_loop_result():
 def test_shared_kernels_compile_once_for_constant_flags():
     """A literal True/False argument makes numba compile a shared kernel once per constant: the
     callers route such flags through runtime values (rbd._nl, base.runtime_flag), except the jet
-    kernel's sym, specialised on purpose through its two named wrappers."""
+    kernel's sym, specialised on purpose (RNEA / Slotine-Li)."""
     from flexjoint.control.base import fused_jet, runtime_flag
     from flexjoint.robot import rbd
 
     @njit
     def both(tree, q, out, wk):  # not cached: compiling it resolves the callees' signatures
-        rbd.rnea_jet_ws(tree, q, q, q, out, wk)
-        rbd.slotine_li_jet_ws(tree, q, q, q, q, out, wk)
+        fused_jet(tree, q, q, q, q, False, out, wk)
+        fused_jet(tree, q, q, q, q, True, out, wk)
+        rbd.rnea_jet_into(tree, q, q, q, out)
+        rbd.slotine_li_jet_into(tree, q, q, q, q, out)
         return runtime_flag(True), runtime_flag(False)
 
     m = load_robot("miro3")

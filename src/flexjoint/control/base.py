@@ -37,7 +37,7 @@ from numba import njit
 
 from ..robot import rbd
 #: the one Taylor-mode RNEA / Slotine–Li jet kernel (rbd.jets); controllers import it from here
-from ..robot.rbd.jets import JET_K1, fused_jet, fused_jet_work_size, rnea_jet_ws, slotine_li_jet_ws  # noqa: F401
+from ..robot.rbd.jets import JET_K1, fused_jet, fused_jet_work_size  # noqa: F401
 from ..robot.friction import lugre_psi, lugre_z_step_exact
 from . import gains as G
 

@@ -8,7 +8,7 @@ Implements SPEC §2–§3 (Remark 4) exactly, at every sample k (period T):
 4. e_q⁽ⁱ⁾ = q_d⁽ⁱ⁾ − q⁽ⁱ⁾, v_q⁽ⁱ⁾ = q_d⁽ⁱ⁺¹⁾ + Λe_q⁽ⁱ⁾, s_q⁽ⁱ⁾ = e_q⁽ⁱ⁺¹⁾ + Λe_q⁽ⁱ⁾
 5. (22) τ_d = s_m F(q, q̇, v_q, v̇_q) + K_q s_q, F = M a + C(q,w) v + g (Slotine–Li)
 6. τ̇_d, τ̈_d exact by Taylor-mode jets of F along (q, q̇, v_q, v̇_q)(t) (order 2; the math of
-   rbd.slotine_li_jet: the one jet kernel rbd.fused_jet, allocation-free as slotine_li_jet_ws);
+   rbd.slotine_li_jet: the one jet kernel rbd.fused_jet, with the controller's work buffer);
    (23) θ_d⁽ⁱ⁾ = q_d⁽ⁱ⁾ + K⁻¹τ_d⁽ⁱ⁾
 7. e_θ = θ_d − θ, ė_θ = θ̇_d − θ̇, s_θ = ė_θ + Λe_θ, v̇_θ = θ̈_d + Λė_θ, e_τ = τ_d − τ,
    ė_τ = τ̇_d − τ̇
@@ -66,9 +66,8 @@ from .base import (
     gains_source_of,
     lugre_compensation,
     resolve_cascaded_gains,
-    rnea_jet_ws,
+    fused_jet,
     saturate_phi,
-    slotine_li_jet_ws,
 )
 
 __all__ = ["CascadedController"]
@@ -96,7 +95,7 @@ def link_signals(tree, K, lam, meas, ref, exact, D, W5, LW, J2, JW):
     W5[0..3] are the order-2 jets (q, w = q̇, v = v_q, a = v̇_q) for rbd's ``*_jet`` kernels.
     q̈ and q⃛ share one CRBA + Cholesky factor (LW (n, n) = M, then its factor); J2 (4, 2, n)
     holds the order-1 jets (q, q̇), (q̇, q̈), (q̈, 0) and the RNEA jet for q⃛, SPEC §3.3, as
-    rbd.link_jerk does (jet by :func:`rbd.rnea_jet_ws` with work JW). With ``exact = False``
+    rbd.link_jerk does (jet by :func:`rbd.fused_jet` with work JW). With ``exact = False``
     q̈ = q⃛ = 0 are not computed.
     """
     n = K.shape[0]
@@ -131,7 +130,7 @@ def link_signals(tree, K, lam, meas, ref, exact, D, W5, LW, J2, JW):
             vj[1, i] = ddq[i]
             aj[0, i] = ddq[i]
             aj[1, i] = 0.0
-        rnea_jet_ws(tree, qj, vj, aj, tj, JW)
+        fused_jet(tree, qj, vj, vj, aj, False, tj, JW)
         for i in range(n):
             tmp[i] = dtau[i] - tj[1, i]
         rbd.cholesky_factored_solve_into(M, tmp, d3q)
@@ -180,7 +179,7 @@ def _cascaded_signals(tree, P, opt, meas, ref, X, D, W5, LW, J2, J1, JW, commit)
     link_signals(tree, K, P[_LAM], meas, ref, exact, D, W5, LW, J2, JW)
     ms = opt[_MS]
     if exact:
-        slotine_li_jet_ws(tree, W5[0], W5[1], W5[2], W5[3], W5[4], JW)
+        fused_jet(tree, W5[0], W5[1], W5[2], W5[3], True, W5[4], JW)
         for i in range(n):
             kq = P[_KQ, i]
             D[D_TD0, i] = ms * W5[4, 0, i] + kq * D[D_S0, i]
@@ -191,7 +190,7 @@ def _cascaded_signals(tree, P, opt, meas, ref, X, D, W5, LW, J2, J1, JW, commit)
         for k in range(5):
             for i in range(n):
                 J1[k, 0, i] = W5[k, 0, i]
-        slotine_li_jet_ws(tree, J1[0], J1[1], J1[2], J1[3], J1[4], JW)
+        fused_jet(tree, J1[0], J1[1], J1[2], J1[3], True, J1[4], JW)
         T = opt[_T]
         a = opt[_ALPHA]
         first = X[X_CNT, 0] == 0.0

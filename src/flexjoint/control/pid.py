@@ -5,7 +5,7 @@ r"""Controller 1: motor-side PID with LuGre friction compensation (baseline, SPE
 
 No link-side feedback (no use of τ except inside the friction model's h_z and Ψ). θ̇_d is the
 exact time derivative of θ_d along the reference: ġ by a first-order Taylor-mode RNEA jet of
-g(q_d(t)) with zero velocity/acceleration curves (rbd.rnea_jet_ws, the jet kernel of rbd.rnea_jet), so ė_θ is
+g(q_d(t)) with zero velocity/acceleration curves (rbd.fused_jet, the jet kernel of rbd.rnea_jet), so ė_θ is
 the true error rate (q̇_d alone would leave a velocity error K⁻¹ġ on gravity-loaded joints).
 
 Gains: by default :func:`flexjoint.control.gains.pid_gains` with ``m = diag M(q_home)`` and the
@@ -37,7 +37,7 @@ from .base import (
     fused_jet_work_size,
     lugre_compensation,
     resolve_cascaded_gains,
-    rnea_jet_ws,
+    fused_jet,
     seg1,
     seg2,
     seg3,
@@ -66,7 +66,7 @@ def _pid_step(tree, P, fp, opt, meas, ref, X, W, J3, JW, I, u):
         J3[1, 0, i] = 0.0
         J3[1, 1, i] = 0.0
     # g(q_d(t)) and its rate: RNEA jet with zero velocity and acceleration curves
-    rnea_jet_ws(tree, J3[0], J3[1], J3[1], J3[2], JW)
+    fused_jet(tree, J3[0], J3[1], J3[1], J3[1], False, J3[2], JW)
     if opt[_FRIC] != 0.0:
         lugre_compensation(fp, X[1], dth, tau, T, opt[_OBS], W[6], W[7])
     else:

@@ -66,8 +66,7 @@ from .aba import (aba, aba_into, fd_crba_workspace, fd_workspace, forward_dynami
 from .cholesky import cholesky_factor_into, cholesky_factored_solve_into, cholesky_solve_into
 from .energy import kinetic_energy, potential_energy
 from .jets import (JET_K1, fused_jet, fused_jet_work_size, jet_work_size, link_jerk, link_jerk_into,
-                   rnea_jet, rnea_jet_into, rnea_jet_ws, slotine_li_jet, slotine_li_jet_into,
-                   slotine_li_jet_ws)
+                   rnea_jet, rnea_jet_into, slotine_li_jet, slotine_li_jet_into)
 from .regressors import (regressor, slotine_li_regressor, slotine_li_regressor_jet,
                          slotine_li_regressor_jet_into)
 from .rnea_crba import (bias, bias_into, crba, crba_into, gravity_torque, gravity_torque_into, rnea,
@@ -105,8 +104,6 @@ __all__ = [
     "slotine_li_jet",
     "slotine_li_jet_into",
     "fused_jet",
-    "rnea_jet_ws",
-    "slotine_li_jet_ws",
     "fused_jet_work_size",
     "jet_work_size",
     "JET_K1",

@@ -12,9 +12,8 @@ sin/cos recurrence), so the time derivatives are exact to rounding (no finite di
 
 It is written as flat loops over a caller-owned work buffer (no allocation) and is the
 controllers' hot path (two calls per C2 step).
-:func:`rnea_jet_ws` / :func:`slotine_li_jet_ws` name its two uses (allocation-free, for
-compiled callers); :func:`rnea_jet`, :func:`slotine_li_jet` and :func:`link_jerk` (SPEC §3.3)
-allocate their work buffer.
+:func:`rnea_jet`, :func:`slotine_li_jet` and :func:`link_jerk` (SPEC §3.3) allocate their work
+buffer; compiled callers (the controllers) call :func:`fused_jet` with their own.
 """
 
 from __future__ import annotations
@@ -24,7 +23,6 @@ from numba import njit
 
 from .cholesky import cholesky_solve_into
 from .rnea_crba import _NW, _crba_core, _rotations
-from .tree import _nl
 
 
 @njit(cache=True)
@@ -106,10 +104,11 @@ def fused_jet(tree, qj, wj, vj, aj, sym, out, wk):
         Jets of q [rad], w [rad/s], v [rad/s], a [rad/s²] (independent curves).
     sym : bool
         False: ``out`` = jet of RNEA(q, w, a) (``vj`` ignored); True: jet of the Slotine–Li
-        torque M(q) a + C(q, w) v + g(q) (module docstring). Called with the literals (by
-        :func:`rnea_jet_ws` / :func:`slotine_li_jet_ws` only), so numba compiles exactly two
-        specialisations with the dead branches removed: a runtime flag would compile once
-        (~3 s less on a cold start) but makes each jet ~9 % slower (measured, miro3).
+        torque M(q) a + C(q, w) v + g(q) (module docstring). Always pass the literal
+        ``False`` / ``True``: numba then compiles exactly two specialisations with the dead
+        branches removed. A runtime flag would compile once (~3 s less on a cold start) but
+        makes each jet ~9 % slower (measured, miro3); wrapping the call in an inlined helper
+        costs ~5 %, so callers call this kernel directly.
     out : (K+1, n) float64
         Written and returned [N m].
     wk : float64 work buffer of at least :func:`jet_work_size` (n, K+1) entries.
@@ -126,7 +125,43 @@ def fused_jet(tree, qj, wj, vj, aj, sym, out, wk):
     cs = wk[o:o + 2 * K1].reshape((2, K1))
     par = tree.parent
     g = tree.gravity
-    _rotation_jets(tree, qj, R, cs)
+    # rotation jets, inline: calling _rotation_jets (the same code) costs ~4 % of a jet
+    # rotation jets R_i(t) = R0_i Rot(a_i, q_i(t)) = cos·R0(I − aaᵀ) + sin·R0[a]× + R0 a aᵀ
+    for i in range(n):
+        cs[0, 0] = np.cos(qj[0, i])
+        cs[1, 0] = np.sin(qj[0, i])
+        for k in range(1, K1):
+            sc = 0.0
+            ss = 0.0
+            for j in range(1, k + 1):
+                jq = j * qj[j, i]
+                ss += jq * cs[0, k - j]
+                sc -= jq * cs[1, k - j]
+            cs[0, k] = sc / k
+            cs[1, k] = ss / k
+        ax = tree.axis[i, 0]
+        ay = tree.axis[i, 1]
+        az = tree.axis[i, 2]
+        for r in range(3):
+            a0 = tree.R0[i, r, 0]
+            a1 = tree.R0[i, r, 1]
+            a2 = tree.R0[i, r, 2]
+            u = a0 * ax + a1 * ay + a2 * az
+            A0 = a0 - u * ax
+            A1 = a1 - u * ay
+            A2 = a2 - u * az
+            B0 = a1 * az - a2 * ay
+            B1 = a2 * ax - a0 * az
+            B2 = a0 * ay - a1 * ax
+            for k in range(K1):
+                c = cs[0, k]
+                s = cs[1, k]
+                R[i, k, r, 0] = c * A0 + s * B0
+                R[i, k, r, 1] = c * A1 + s * B1
+                R[i, k, r, 2] = c * A2 + s * B2
+            R[i, 0, r, 0] += u * ax
+            R[i, 0, r, 1] += u * ay
+            R[i, 0, r, 2] += u * az
     nsets = 2 if sym else 1
     for i in range(n):
         p = par[i]
@@ -340,22 +375,10 @@ def fused_jet(tree, qj, wj, vj, aj, sym, out, wk):
     return out
 
 
-@njit(cache=True, inline='always')
-def rnea_jet_ws(tree, qj, vj, aj, out, wk):
-    """Jet of RNEA(q, v, a) into ``out`` with the work buffer ``wk`` (no allocation)."""
-    return fused_jet(tree, qj, vj, vj, aj, False, out, wk)
-
-
-@njit(cache=True, inline='always')
-def slotine_li_jet_ws(tree, qj, wj, vj, aj, out, wk):
-    """Jet of M(q) a + C(q, w) v + g(q) into ``out`` with the work buffer ``wk`` (no allocation)."""
-    return fused_jet(tree, qj, wj, vj, aj, True, out, wk)
-
-
 @njit(cache=True)
 def rnea_jet_into(tree, qj, vj, aj, out):
     """Taylor-mode RNEA into ``out`` (K+1, n) (see :func:`rnea_jet`)."""
-    return rnea_jet_ws(tree, qj, vj, aj, out, _jet_work(qj.shape[1], qj.shape[0]))
+    return fused_jet(tree, qj, vj, vj, aj, False, out, _jet_work(qj.shape[1], qj.shape[0]))
 
 
 @njit(cache=True)
@@ -380,7 +403,7 @@ def rnea_jet(tree, qj, vj, aj):
 @njit(cache=True)
 def slotine_li_jet_into(tree, qj, wj, vj, aj, out):
     """Taylor-mode Slotine–Li torque into ``out`` (K+1, n) (see :func:`slotine_li_jet`)."""
-    return slotine_li_jet_ws(tree, qj, wj, vj, aj, out, _jet_work(qj.shape[1], qj.shape[0]))
+    return fused_jet(tree, qj, wj, vj, aj, True, out, _jet_work(qj.shape[1], qj.shape[0]))
 
 
 @njit(cache=True)
@@ -425,7 +448,7 @@ def link_jerk_into(tree, q, dq, ddq, dtau, out):
         aj[0, i] = ddq[i]
         aj[1, i] = 0.0
     tj = np.empty((2, n))
-    rnea_jet_ws(tree, qj, vj, aj, tj, _jet_work(n, 2))
+    fused_jet(tree, qj, vj, vj, aj, False, tj, _jet_work(n, 2))
     W = np.empty((n, _NW))
     C = np.empty((n, 10))
     M = np.zeros((n, n))
