@@ -112,7 +112,7 @@ from typing import Mapping
 import numpy as np
 from numba import njit
 
-from ..sim.loop import advance
+from ..sim.loop import compiled_runner
 
 from ..robot import rbd
 from ..robot.friction import lugre_psi
@@ -133,6 +133,7 @@ from .base import (
     fused_jet_work_size,
     gains_source_of,
     resolve_cascaded_gains,
+    runtime_flag,
     saturate_phi,
     zstep,
 )
@@ -204,7 +205,7 @@ def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB
     n = P.shape[1]
     p = G3.shape[1]
     K = P[_K]
-    link_signals(tree, K, P[_LAM], meas, ref, True, D, W5, LW, J2, JW)
+    link_signals(tree, K, P[_LAM], meas, ref, runtime_flag(True), D, W5, LW, J2, JW)
     rbd.slotine_li_regressor_jet_into(tree, W5[0], W5[1], W5[2], W5[3], Yj)
     adapt = opt[_ADAPT] != 0.0
     gam = G3[G_GAM]
@@ -410,7 +411,7 @@ def _payload_internals(gam, PI0, MO, AB, I):
         I[r + 1 + k, 0] = (gam[o + 1 + k] - PI0[o + 1 + k]) / dm if ok else 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _adaptive_entry(buf, ints, meas, ref):
     """Packed-buffer entry point: the delay predictor (control/delay.py) if declared, then the step."""
     dp = DL.predictor_segment(buf, ints)
@@ -463,7 +464,7 @@ def _vec(name, v, n):
     return a
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _adaptive_compiled(t, meas, ref, u, state):
     """Kernel of the compiled loop (:class:`flexjoint.sim.loop.CompiledStep`): same as ``step``."""
     buf, ints, uv = state
@@ -472,17 +473,8 @@ def _adaptive_compiled(t, meas, ref, u, state):
         u[i] = uv[i]
 
 
-@njit(cache=True)
-def _run_adaptive(cstate, ibuf, k0, k1, t, refs, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min,
-                  noise, sparams, ring, sstate, meas, log, ilog):
-    """Cacheable compiled loop with this module's kernel (see :class:`~flexjoint.sim.loop.CompiledStep`)."""
-    for k in range(k0, k1):
-        _adaptive_compiled(t[k], meas, refs[k], u, cstate)
-        ilog[k] = ibuf
-        r = advance(k, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sparams, ring, sstate, meas, log)
-        if r >= 0:
-            return k, r
-    return k1, -1
+#: the compiled loop with this module's kernel (one runner pattern: flexjoint.sim.loop.compiled_runner)
+_run_adaptive = compiled_runner(_adaptive_compiled)
 
 
 class AdaptiveController(Controller):

@@ -8,7 +8,7 @@ Implements SPEC §2–§3 (Remark 4) exactly, at every sample k (period T):
 4. e_q⁽ⁱ⁾ = q_d⁽ⁱ⁾ − q⁽ⁱ⁾, v_q⁽ⁱ⁾ = q_d⁽ⁱ⁺¹⁾ + Λe_q⁽ⁱ⁾, s_q⁽ⁱ⁾ = e_q⁽ⁱ⁺¹⁾ + Λe_q⁽ⁱ⁾
 5. (22) τ_d = s_m F(q, q̇, v_q, v̇_q) + K_q s_q, F = M a + C(q,w) v + g (Slotine–Li)
 6. τ̇_d, τ̈_d exact by Taylor-mode jets of F along (q, q̇, v_q, v̇_q)(t) (order 2; the math of
-   rbd.slotine_li_jet, evaluated by the fused local kernel base.fused_jet for speed);
+   rbd.slotine_li_jet: the one jet kernel rbd.fused_jet, with the controller's work buffer);
    (23) θ_d⁽ⁱ⁾ = q_d⁽ⁱ⁾ + K⁻¹τ_d⁽ⁱ⁾
 7. e_θ = θ_d − θ, ė_θ = θ̇_d − θ̇, s_θ = ė_θ + Λe_θ, v̇_θ = θ̈_d + Λė_θ, e_τ = τ_d − τ,
    ė_τ = τ̇_d − τ̇
@@ -48,7 +48,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..sim.loop import advance
+from ..sim.loop import compiled_runner
 
 from ..robot import rbd
 from . import delay as DL
@@ -63,11 +63,11 @@ from .base import (
     _check_choice,
     _check_scalar,
     default_cascaded_gains,
-    fused_jet,
     fused_jet_work_size,
     gains_source_of,
     lugre_compensation,
     resolve_cascaded_gains,
+    fused_jet,
     saturate_phi,
 )
 
@@ -96,7 +96,7 @@ def link_signals(tree, K, lam, meas, ref, exact, D, W5, LW, J2, JW):
     W5[0..3] are the order-2 jets (q, w = q̇, v = v_q, a = v̇_q) for rbd's ``*_jet`` kernels.
     q̈ and q⃛ share one CRBA + Cholesky factor (LW (n, n) = M, then its factor); J2 (4, 2, n)
     holds the order-1 jets (q, q̇), (q̇, q̈), (q̈, 0) and the RNEA jet for q⃛, SPEC §3.3, as
-    rbd.link_jerk does (jet by :func:`base.fused_jet` with work JW). With ``exact = False``
+    rbd.link_jerk does (jet by :func:`rbd.fused_jet` with work JW). With ``exact = False``
     q̈ = q⃛ = 0 are not computed.
     """
     n = K.shape[0]
@@ -289,7 +289,7 @@ def _cascaded_step(tree, P, fp, opt, meas, ref, X, D, W5, LW, J2, J1, JW, I):
         I[I_W, 0] = Wv + 0.5 * acc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _cascaded_entry(buf, ints, meas, ref):
     """Packed-buffer entry point: the delay predictor (control/delay.py) if declared, then the step."""
     dp = DL.predictor_segment(buf, ints)
@@ -312,7 +312,7 @@ def _cascaded_entry0(buf, ints, meas, ref):
                    seg1(buf, ints, 15, ints[2 + n + 15] - ints[1 + n + 15]), seg2(buf, ints, 13, 10, n))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _cascaded_compiled(t, meas, ref, u, state):
     """Kernel of the compiled loop (:class:`flexjoint.sim.loop.CompiledStep`): same as ``step``."""
     buf, ints, uv = state
@@ -321,17 +321,8 @@ def _cascaded_compiled(t, meas, ref, u, state):
         u[i] = uv[i]
 
 
-@njit(cache=True)
-def _run_cascaded(cstate, ibuf, k0, k1, t, refs, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min,
-                  noise, sparams, ring, sstate, meas, log, ilog):
-    """Cacheable compiled loop with this module's kernel (see :class:`~flexjoint.sim.loop.CompiledStep`)."""
-    for k in range(k0, k1):
-        _cascaded_compiled(t[k], meas, refs[k], u, cstate)
-        ilog[k] = ibuf
-        r = advance(k, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sparams, ring, sstate, meas, log)
-        if r >= 0:
-            return k, r
-    return k1, -1
+#: the compiled loop with this module's kernel (one runner pattern: flexjoint.sim.loop.compiled_runner)
+_run_cascaded = compiled_runner(_cascaded_compiled)
 
 
 class CascadedController(Controller):

@@ -5,7 +5,7 @@ r"""Controller 1: motor-side PID with LuGre friction compensation (baseline, SPE
 
 No link-side feedback (no use of τ except inside the friction model's h_z and Ψ). θ̇_d is the
 exact time derivative of θ_d along the reference: ġ by a first-order Taylor-mode RNEA jet of
-g(q_d(t)) with zero velocity/acceleration curves (base.fused_jet, = rbd.rnea_jet), so ė_θ is
+g(q_d(t)) with zero velocity/acceleration curves (rbd.fused_jet, the jet kernel of rbd.rnea_jet), so ė_θ is
 the true error rate (q̇_d alone would leave a velocity error K⁻¹ġ on gravity-loaded joints).
 
 Gains: by default :func:`flexjoint.control.gains.pid_gains` with ``m = diag M(q_home)`` and the
@@ -26,7 +26,7 @@ from typing import Mapping
 import numpy as np
 from numba import njit
 
-from ..sim.loop import advance
+from ..sim.loop import compiled_runner
 
 from . import delay as DL
 from . import gains as G
@@ -35,10 +35,10 @@ from .base import (
     Packed,
     _check_scalar,
     default_cascaded_gains,
-    fused_jet,
     fused_jet_work_size,
     lugre_compensation,
     resolve_cascaded_gains,
+    fused_jet,
     seg1,
     seg2,
     seg3,
@@ -93,7 +93,7 @@ def _pid_step(tree, P, fp, opt, meas, ref, X, W, J3, JW, I, u):
         I[6, i] = integ
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _pid_entry(buf, ints, meas, ref):
     """Packed-buffer entry point: the delay predictor (control/delay.py) if declared, then the step."""
     dp = DL.predictor_segment(buf, ints)
@@ -115,7 +115,7 @@ def _pid_entry0(buf, ints, meas, ref):
               seg2(buf, ints, 12, 7, n), seg1(buf, ints, 13, n))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _pid_compiled(t, meas, ref, u, state):
     """Kernel of the compiled loop (:class:`flexjoint.sim.loop.CompiledStep`): same as ``step``."""
     buf, ints, uv = state
@@ -124,17 +124,8 @@ def _pid_compiled(t, meas, ref, u, state):
         u[i] = uv[i]
 
 
-@njit(cache=True)
-def _run_pid(cstate, ibuf, k0, k1, t, refs, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min,
-             noise, sparams, ring, sstate, meas, log, ilog):
-    """Cacheable compiled loop with this module's kernel (see :class:`~flexjoint.sim.loop.CompiledStep`)."""
-    for k in range(k0, k1):
-        _pid_compiled(t[k], meas, refs[k], u, cstate)
-        ilog[k] = ibuf
-        r = advance(k, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sparams, ring, sstate, meas, log)
-        if r >= 0:
-            return k, r
-    return k1, -1
+#: the compiled loop with this module's kernel (one runner pattern: flexjoint.sim.loop.compiled_runner)
+_run_pid = compiled_runner(_pid_compiled)
 
 
 class PIDController(Controller):
