@@ -91,5 +91,6 @@ def test_shared_kernels_compile_once_for_constant_flags():
     n = m.n
     both(m.tree, np.zeros((3, n)), np.zeros((3, n)), np.zeros(rbd.fused_jet_work_size(n)))
     # the jet kernel: exactly its two deliberate specialisations (RNEA, Slotine-Li), whoever calls
-    sym_types = sorted(str(sig[5]) for sig in fused_jet.signatures)
+    # (a call from Python, as in test_controllers, adds a plain `bool` one in that process)
+    sym_types = sorted(str(sig[5]) for sig in fused_jet.signatures if str(sig[5]) != "bool")
     assert sym_types == ["Literal[bool](False)", "Literal[bool](True)"], sym_types

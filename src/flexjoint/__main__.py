@@ -4,7 +4,12 @@ import sys
 
 try:
     from .cli import _exit_interrupted, main
-except KeyboardInterrupt:  # Ctrl-C while the command is still loading
+except (KeyboardInterrupt, ImportError) as e:  # Ctrl-C while the command is still loading
+    c = e
+    while c is not None and not isinstance(c, KeyboardInterrupt):  # (an extension's init interrupted)
+        c = c.__cause__ or c.__context__
+    if c is None:
+        raise
     import os
 
     print("Interrupted while starting; nothing was written.", file=sys.stderr, flush=True)

@@ -44,6 +44,18 @@ def _main(version: bool = typer.Option(False, "--version", callback=_version_cb,
 _REPORTED = [False]  # a Ctrl-C message was printed (else main() prints a generic one)
 
 
+def _caused_by_ctrl_c(e: BaseException) -> bool:
+    """A Ctrl-C that landed inside a C extension's initialisation surfaces as an ImportError
+    ("initialization failed") caused by the KeyboardInterrupt."""
+    seen = set()
+    while e is not None and id(e) not in seen:
+        if isinstance(e, KeyboardInterrupt):
+            return True
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return False
+
+
 def _exit_interrupted_reported():
     """The exit (130) after a Ctrl-C whose message was printed: ``raise _exit_interrupted_reported()``."""
     _REPORTED[0] = True
@@ -61,6 +73,12 @@ def _ctrl_c(fn):
 
             install_interrupt_hook()
             return fn(*a, **kw)
+        except ImportError as e:
+            if not _caused_by_ctrl_c(e):
+                raise
+            err_console.print("[yellow]Interrupted[/] while loading modules; runs saved earlier are kept. "
+                              "Run the command again to continue.", highlight=False)
+            raise _exit_interrupted_reported() from None
         except KeyboardInterrupt:
             err_console.print("[yellow]Interrupted[/] before any run was started; runs saved earlier are kept. "
                               "Run the command again to continue.", highlight=False)
@@ -549,6 +567,10 @@ def main(argv=None) -> int:
         try:
             app(args=argv, standalone_mode=True)
         except KeyboardInterrupt:  # while typer builds the command (before its own handler)
+            raise SystemExit(130) from None
+        except ImportError as e:  # a Ctrl-C inside a C extension's import (outside the handlers)
+            if not _caused_by_ctrl_c(e):
+                raise
             raise SystemExit(130) from None
     except SystemExit as e:
         code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
