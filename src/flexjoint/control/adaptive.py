@@ -41,7 +41,7 @@ SPEC §4's V̇ ≤ 0 argument unchanged, and the box clipping below is the proje
 (diagonal) Γ_eff⁻¹ metric onto a convex set, so it never increases V_a when the true values
 lie in the box.
 
-Option ``friction_injection`` (ι ∈ [0, 1], default 1 = the paper/SPEC law): scales the ŝ_θ
+Option ``friction_injection`` (ι ∈ [0, 1]; default 0.5 with the scaled observer below; 1 = the paper/SPEC law): scales the ŝ_θ
 injection of the observers and of τ̂_f, i.e. ẑ̇₀ = θ̇ − Ψẑ₀ + ιŝ_θ, ẑ̇₁ = θ̇ − Ψẑ₁ − ιΨŝ_θ,
 τ̂_f = Φ̂₀ẑ₀ − Φ̂₁Ψẑ₁ + Φ̂₂(θ̇ + ιŝ_θ) (ι = 1: θ̇ + ŝ_θ = v̂_θ), and Y₂ likewise. Why: the
 injection adds Φ₀ (≈ σ₀ = 5000 Nm/rad on miro3 joints 2–3) to K_I and Φ₂ to K_D; with the
