@@ -168,6 +168,14 @@ C3_CHANGES = (
      "adds a velocity gain Φ₁Ψ that a 3 kHz loop with a 200 Hz velocity filter cannot carry (limit cycle at "
      "the torque limit); the sampled-data analysis (control/stability.py) chose κ, ι: stable with up to 2 "
      "samples of delay, where the paper's form oscillates"),
+    ("gains Γ_θ, Γ₀, Γ₁, Γ₂ (Table III: 2, 1000, 1000, 1000)", "on raw parameters (kg m², Nm/rad, Nm s/rad)",
+     "relative to the identified values (Γ_eff = Γ·x_nom²), Γ₀..₂ = 3; estimates kept within 0.5–2 × identified",
+     "on raw parameters Φ̂₀ moves by ~1e-5 relative in 80 s (the friction mismatch stays the largest error); "
+     "Table III's 1000 in the relative metric oscillates (onset 100–300); a constant diagonal gain keeps the "
+     "Lyapunov argument"),
+    ("κ of the scaled observer", "—", "per joint, κ = 1000 1/s capped so that the injected gain at 1 rad/s is ≤ ½ k_D "
+     "(z1_kappa=\"auto\"; miro3: 1000 on every joint)",
+     "on light joints (panda's wrist) κ = 1000 injects 5.6 k_D: a 231 Hz mode, measured and predicted"),
 )
 
 
