@@ -89,8 +89,10 @@ def test_shared_kernels_compile_once_for_constant_flags():
 
     m = load_robot("miro3")
     n = m.n
+    # (a call from Python, as in test_controllers, compiles a plain `bool` one earlier in the process)
+    before = {str(sig[5]) for sig in fused_jet.signatures}
     both(m.tree, np.zeros((3, n)), np.zeros((3, n)), np.zeros(rbd.fused_jet_work_size(n)))
-    # the jet kernel: exactly its two deliberate specialisations (RNEA, Slotine-Li), whoever calls
-    # (a call from Python, as in test_controllers, adds a plain `bool` one in that process)
-    sym_types = sorted(str(sig[5]) for sig in fused_jet.signatures if str(sig[5]) != "bool")
-    assert sym_types == ["Literal[bool](False)", "Literal[bool](True)"], sym_types
+    after = {str(sig[5]) for sig in fused_jet.signatures}
+    # the jet kernel from jitted callers: exactly its two deliberate specialisations (RNEA, Slotine-Li)
+    literal = {"Literal[bool](False)", "Literal[bool](True)"}
+    assert literal <= after and after - before <= literal, (before, after)

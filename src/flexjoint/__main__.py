@@ -2,13 +2,12 @@
 
 import sys
 
+from ._ctrlc import caused_by_ctrl_c
+
 try:
     from .cli import _exit_interrupted, main
 except (KeyboardInterrupt, ImportError) as e:  # Ctrl-C while the command is still loading
-    c = e
-    while c is not None and not isinstance(c, KeyboardInterrupt):  # (an extension's init interrupted)
-        c = c.__cause__ or c.__context__
-    if c is None:
+    if not caused_by_ctrl_c(e):
         raise
     import os
 

@@ -17,6 +17,8 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from ._ctrlc import caused_by_ctrl_c
+
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Elastic-joint robots: simulate controllers, reproduce the paper's experiments.")
 console = Console(width=None if sys.stdout.isatty() else 120)
@@ -44,18 +46,6 @@ def _main(version: bool = typer.Option(False, "--version", callback=_version_cb,
 _REPORTED = [False]  # a Ctrl-C message was printed (else main() prints a generic one)
 
 
-def _caused_by_ctrl_c(e: BaseException) -> bool:
-    """A Ctrl-C that landed inside a C extension's initialisation surfaces as an ImportError
-    ("initialization failed") caused by the KeyboardInterrupt."""
-    seen = set()
-    while e is not None and id(e) not in seen:
-        if isinstance(e, KeyboardInterrupt):
-            return True
-        seen.add(id(e))
-        e = e.__cause__ or e.__context__
-    return False
-
-
 def _exit_interrupted_reported():
     """The exit (130) after a Ctrl-C whose message was printed: ``raise _exit_interrupted_reported()``."""
     _REPORTED[0] = True
@@ -73,14 +63,11 @@ def _ctrl_c(fn):
 
             install_interrupt_hook()
             return fn(*a, **kw)
-        except ImportError as e:
-            if not _caused_by_ctrl_c(e):
+        except (KeyboardInterrupt, ImportError) as e:
+            if not caused_by_ctrl_c(e):
                 raise
-            err_console.print("[yellow]Interrupted[/] while loading modules; runs saved earlier are kept. "
-                              "Run the command again to continue.", highlight=False)
-            raise _exit_interrupted_reported() from None
-        except KeyboardInterrupt:
-            err_console.print("[yellow]Interrupted[/] before any run was started; runs saved earlier are kept. "
+            when = "while loading modules" if isinstance(e, ImportError) else "before any run was started"
+            err_console.print(f"[yellow]Interrupted[/] {when}; runs saved earlier are kept. "
                               "Run the command again to continue.", highlight=False)
             raise _exit_interrupted_reported() from None
 
@@ -566,10 +553,8 @@ def main(argv=None) -> int:
     try:
         try:
             app(args=argv, standalone_mode=True)
-        except KeyboardInterrupt:  # while typer builds the command (before its own handler)
-            raise SystemExit(130) from None
-        except ImportError as e:  # a Ctrl-C inside a C extension's import (outside the handlers)
-            if not _caused_by_ctrl_c(e):
+        except (KeyboardInterrupt, ImportError) as e:  # while typer builds the command, or inside an
+            if not caused_by_ctrl_c(e):                 # extension's import (outside the handlers)
                 raise
             raise SystemExit(130) from None
     except SystemExit as e:

@@ -40,6 +40,7 @@ from ..robot import rbd
 from ..robot.rbd.jets import JET_K1, fused_jet, fused_jet_work_size  # noqa: F401
 from ..robot.friction import lugre_psi, lugre_z_step_exact
 from . import gains as G
+from .delay import reset_segment
 
 __all__ = [
     "Controller",
@@ -375,8 +376,8 @@ class Controller:
             as_measurement_buffer(measurement, self.n)
         self._reset_state()
         dp = getattr(self, "_dp", None)
-        if dp is not None:
-            dp[2] = 0.0  # delay predictor (control/delay.py): forget the command history
+        if dp is not None:  # delay predictor: forget the command history
+            reset_segment(dp)
         for v in self.internals.values():
             v[...] = 0.0
         self.t = float(t0)

@@ -43,7 +43,7 @@ import numpy as np
 from numba import njit
 
 __all__ = ["segment_size", "init_segment", "predict", "record", "predict_joint", "predictor_segment",
-           "check_delay_samples", "dob_update", "dob_beta", "DOB_CUTOFF_HZ"]
+           "check_delay_samples", "resolve_delay_option", "dob_update", "dob_beta", "DOB_CUTOFF_HZ"]
 
 _HDR = 4
 #: cut-off of the predictor's disturbance estimate F̂ [Hz] (module docstring)
@@ -59,6 +59,15 @@ def check_delay_samples(value) -> int:
     if d != value or d < 0:
         raise ValueError(f"option delay_samples must be an integer >= 0, got {value!r}")
     return d
+
+
+def resolve_delay_option(options: dict, sensors_delay: int) -> dict:
+    """Controller options with ``delay_samples = "sensors"`` (a run config declaring the sensors'
+    delay) replaced by ``sensors_delay``; other options unchanged (a new dict)."""
+    opts = dict(options)
+    if opts.get("delay_samples") == "sensors":
+        opts["delay_samples"] = int(sensors_delay)
+    return opts
 
 
 def segment_size(n: int, d: int) -> int:

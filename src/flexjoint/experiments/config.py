@@ -334,11 +334,10 @@ def resolve_config(cfg: SimConfig, source: str, base_dir: Path | None = None):
         raise ConfigError(f"{source}: window: expected [t0, t1] with t0 < t1, got {list(window)}")
     # try building the controller now, so that a bad gain or option value is a config error
     from ..control import make_controller
+    from ..control.delay import resolve_delay_option
 
     try:
-        opts = dict(c.options)
-        if opts.get("delay_samples") == "sensors":  # resolved by the runner from the run's sensors
-            opts["delay_samples"] = 0
+        opts = resolve_delay_option(c.options, 0)  # (the runner resolves "sensors" from the run's sensors)
         make_controller(c.name, model, gains, rate_hz=cfg.rate_hz or get_scenario(scenario).rate_hz, **opts)
     except (ValueError, TypeError) as e:
         raise ConfigError(f"{source}: controller: {e}") from None

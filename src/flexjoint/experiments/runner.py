@@ -114,6 +114,7 @@ def build_run(job: RunJob):
         Unknown robot/scenario/controller/option or invalid gains/trajectory (clear messages).
     """
     from ..control import make_controller
+    from ..control.delay import resolve_delay_option
     from ..sim import SensorConfig
 
     k = job.key
@@ -130,9 +131,7 @@ def build_run(job: RunJob):
         gains = job.gains
     elif job.gains is not None:
         gains = {kk: np.asarray(v, float) for kk, v in job.gains}
-    opts = dict(k.options)
-    if opts.get("delay_samples") == "sensors":  # the user declares the sensors' delay (control/delay.py)
-        opts["delay_samples"] = int(sensors.delay_samples)
+    opts = resolve_delay_option(k.options, sensors.delay_samples)  # "sensors": the user declares the delay
     ctrl = make_controller(k.controller, nominal, gains, rate_hz=rate, **opts)
     traj = k.trajectory.build(nominal.q_home)
     return plant, ctrl, traj, sc, sensors, rate, sc.u_max(plant.model)
