@@ -332,10 +332,10 @@ def test_reproduction_runs_new_c3_beside_the_papers_law():
     paper = dict(ADAPTIVE_PAPER.options)
     assert paper == {"z1_observer": "paper", "friction_injection": 1.0, "gamma_q_law": "paper",
                      "gamma_q_metric": "identity", "adapt_params": "all", "model_terms": "nominal",
-                     "consistency": False, "friction_gain_metric": "raw"}
+                     "consistency": False, "friction_gain_metric": "raw", "delay_samples": 0}
     # the new C3 takes its rigid-body and friction-gain options from the defaults
     assert not {"adapt_params", "gamma_q_metric", "model_terms", "consistency",
-                "friction_gain_metric"} & set(dict(ADAPTIVE.options))
+                "friction_gain_metric", "delay_samples"} & set(dict(ADAPTIVE.options))
     for e in get_experiments(["fig7", "fig8", "fig10"]):
         keys = [r.key for r in e.runs]
         assert "adaptive" in keys and "adaptive_paper_law" in keys

@@ -289,7 +289,8 @@ def test_model_and_friction_scale_degrade_tracking(miro3, cascaded_ideal):
 
 
 def test_adaptive_exact_parameters_as_good_as_cascaded(miro3, cascaded_ideal):
-    res = _run(miro3, make_controller("adaptive", miro3), 10.0)
+    """C3 with exact parameters (no delay, so without the predictor, as C2) as good as C2."""
+    res = _run(miro3, make_controller("adaptive", miro3, delay_samples=0), 10.0)
     ra = res.rmse("e_theta", 5.0, 10.0)
     rc = cascaded_ideal.rmse("e_theta", 5.0, 10.0)
     assert np.all(np.rad2deg(ra) < 1e-4)
@@ -315,10 +316,13 @@ def test_adaptive_wrong_parameters_error_decreases_and_estimates_bounded(miro3):
 
 
 def test_adaptive_frozen_without_injection_is_cascaded(robot):
-    """adaptation=False, friction_injection=0: τ̂_f = σ₀ẑ − σ₁Ψẑ + σ₂θ̇ and Y_q π = F, i.e. C2."""
+    """adaptation=False, friction_injection=0: τ̂_f = σ₀ẑ − σ₁Ψẑ + σ₂θ̇ and Y_q π = F, i.e. C2 (with
+    the same delay predictor: C3's default 2 samples)."""
+    from flexjoint.control.adaptive import DEFAULT_DELAY_SAMPLES
+
     cv = Curve(robot)
     a = make_controller("adaptive", robot, adaptation=False, friction_injection=0.0)
-    c = make_controller("cascaded", robot)
+    c = make_controller("cascaded", robot, delay_samples=DEFAULT_DELAY_SAMPLES)
     for k in range(20):
         t = 0.3 + k / 3000.0
         m, r = cv.measurement(t), cv.reference(t)

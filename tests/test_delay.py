@@ -44,19 +44,24 @@ def test_predictor_exact_on_its_model():
 
 @pytest.mark.parametrize("name", ["pid", "cascaded", "adaptive"])
 def test_zero_delay_is_unchanged(miro, name):
-    """delay_samples = 0 (the default) takes the kernel path without the predictor: bit-identical."""
+    """delay_samples = 0 (the default of C1 and C2) takes the kernel path without the predictor:
+    bit-identical. C3's default is the 2-sample predictor (it changes the command)."""
     from flexjoint.control.adaptive import DEFAULT_DELAY_SAMPLES
 
     model, sc, pm = miro
     if name == "adaptive":
-        assert make_controller(name, model).describe()["options"]["delay_samples"] == DEFAULT_DELAY_SAMPLES == 0
+        assert make_controller(name, model).describe()["options"]["delay_samples"] == DEFAULT_DELAY_SAMPLES == 2
+        r2 = simulate(Plant(pm), make_controller(name, model), periodic(model.q_home), 0.3, rate_hz=sc.rate_hz,
+                      sensors=sc.sensors, u_max=sc.u_max(model))
     runs = []
-    for opts in ({}, {"delay_samples": 0}):
+    for opts in ({} if name != "adaptive" else {"delay_samples": 0}, {"delay_samples": 0}):
         c = make_controller(name, model, **opts)
         runs.append(simulate(Plant(pm), c, periodic(model.q_home), 0.3, rate_hz=sc.rate_hz, sensors=sc.sensors,
                              u_max=sc.u_max(model)))
         assert c.describe()["options"]["delay_samples"] == 0
     assert np.array_equal(runs[0].signals["u"], runs[1].signals["u"])
+    if name == "adaptive":
+        assert r2.status == "ok" and not np.array_equal(r2.signals["u"], runs[0].signals["u"])
     c = make_controller("adaptive", model, adaptation=False, delay_samples=0)
     L0 = sampled_loop(c, pm, dtheta0=0.27, sensors=sc.sensors, delay_samples=2)
     L1 = sampled_loop(c, pm, dtheta0=0.27, sensors=sc.sensors, delay_samples=2, compensation=0)

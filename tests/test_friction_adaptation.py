@@ -123,12 +123,12 @@ def test_estimates_stay_bounded_and_physical_on_long_noisy_run(miro3):
 
 
 def test_projection_box_holds_under_delay_burst(miro3):
-    """3 samples of delay (every controller oscillates there): the estimates drift, but never leave
-    the box [0.5, 2] × identified."""
+    """3 samples of delay undeclared and no predictor (every controller oscillates there): the
+    estimates drift, but never leave the box [0.5, 2] × identified."""
     P = get_scenario("paper")
     sc = replace(P, sensors=replace(P.sensors, delay_samples=3))
-    res = simulate(Plant(sc.plant_model(miro3)), make_controller("adaptive", miro3), periodic(miro3.q_home),
-                   10.0, rate_hz=sc.rate_hz, sensors=sc.sensors, u_max=sc.u_max(miro3))
+    res = simulate(Plant(sc.plant_model(miro3)), make_controller("adaptive", miro3, delay_samples=0),
+                   periodic(miro3.q_home), 10.0, rate_hz=sc.rate_hz, sensors=sc.sensors, u_max=sc.u_max(miro3))
     assert res.completed
     nom = _nominals(miro3)
     moved = False

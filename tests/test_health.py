@@ -55,7 +55,7 @@ def _run(model, sc, name, duration=5.0, traj="periodic", u_max=None, **opts):
 
 def test_unstable_spec_law_c3_is_flagged(miro):
     model, sc = miro
-    res = _run(model, sc, "adaptive", z1_observer="corrected", z1_kappa=1.0, friction_injection=1.0)
+    res = _run(model, sc, "adaptive", z1_observer="corrected", z1_kappa=1.0, friction_injection=1.0, delay_samples=0)
     assert res.status == "oscillating", res.message
     assert "joint(s) 2" in res.message or "joint(s) 3" in res.message
     h = res.meta["health"]

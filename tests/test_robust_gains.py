@@ -64,8 +64,9 @@ def test_bad_options(miro3):
 @pytest.mark.parametrize("delay, speed, stable", [(2, 1.0, True), (3, 0.3, True), (3, 1.0, False)])
 def test_robust_gains_prediction_agrees_with_simulation(miro3, delay, speed, stable):
     """Both sides of the predicted boundary of the miro3 robust design (feasible to 2 samples):
-    with 3 samples the recommended C3 form is stable at 0.3 rad/s, unstable at 1 rad/s (ρ ≈ 1.009,
-    a 109 Hz mode of joint 3); paper scenario, estimates frozen, constant velocity on joints 2–3."""
+    with 3 samples the recommended C3 form without its predictor is stable at 0.3 rad/s, unstable at
+    1 rad/s (ρ ≈ 1.009, a 109 Hz mode of joint 3); paper scenario, estimates frozen, constant velocity
+    on joints 2–3."""
     import dataclasses
 
     from flexjoint.control.robust_gains import cached_robust_gains
@@ -75,7 +76,7 @@ def test_robust_gains_prediction_agrees_with_simulation(miro3, delay, speed, sta
     sc = get_scenario("paper")
     pm = sc.plant_model(miro3)
     g = cached_robust_gains(miro3).gains
-    opts = dict(adaptation=False, z1_observer="scaled", z1_kappa=1000.0, friction_injection=0.5)
+    opts = dict(adaptation=False, z1_observer="scaled", z1_kappa=1000.0, friction_injection=0.5, delay_samples=0)
     v = np.array([0.0, speed, speed])
     L = sampled_loop(make_controller("adaptive", miro3, g, **opts), pm, dtheta0=v, sensors=sc.sensors,
                      delay_samples=delay)

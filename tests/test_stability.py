@@ -1,4 +1,8 @@
-"""The sampled-data linearisation of C3 (control/stability.py) against closed forms and simulation."""
+"""The sampled-data linearisation of C3 (control/stability.py) against closed forms and simulation.
+
+The observer-form analysis is of C3 without its delay predictor (``delay_samples=0``, the loop the
+forms were chosen on); the default C3 (2-sample predictor) is checked in test_delay.py and by the
+robust cases at the end."""
 
 import dataclasses
 
@@ -30,7 +34,7 @@ def test_reduces_to_continuous_loop_of_gains():
     pc = np.linalg.eigvals(F)
     errs = []
     for rate in (3000.0, 30000.0):
-        c = make_controller("adaptive", model, rate_hz=rate, adaptation=False, friction_injection=0.0)
+        c = make_controller("adaptive", model, delay_samples=0, rate_hz=rate, adaptation=False, friction_injection=0.0)
         L = sampled_loop(c, pm, sensors=SensorConfig(derivatives="exact"))
         p = L.continuous_poles()
         errs.append(max(np.min(np.abs(p - x)) / abs(x) for x in pc))
@@ -41,7 +45,7 @@ def test_reduces_to_continuous_loop_of_gains():
 def test_velocity_boundary_of_corrected_form(miro):
     """SPEC's corrected observer: stable at rest and slow motion, unstable at the paper's speed."""
     model, sc, pm = miro
-    c = make_controller("adaptive", model, adaptation=False, **SPEC_FORM)
+    c = make_controller("adaptive", model, delay_samples=0, adaptation=False, **SPEC_FORM)
     assert sampled_loop(c, pm, dtheta0=0.0, sensors=sc.sensors).stable
     assert not sampled_loop(c, pm, dtheta0=0.27, sensors=sc.sensors).stable
     vb = find_boundary(lambda v: sampled_loop(c, pm, dtheta0=v, sensors=sc.sensors).rho, 0.02, 0.27)
@@ -63,11 +67,11 @@ def test_prediction_agrees_with_simulation(miro, opts, delay, speed, stable):
     at 0.27 rad/s; SPEC's form at ≈ 0.108 rad/s) on joints 2–3, paper scenario, estimates frozen."""
     model, sc, pm = miro
     v = np.array([0.0, speed, speed])
-    L = sampled_loop(make_controller("adaptive", model, adaptation=False, **opts), pm, dtheta0=v,
+    L = sampled_loop(make_controller("adaptive", model, delay_samples=0, adaptation=False, **opts), pm, dtheta0=v,
                      sensors=sc.sensors, delay_samples=delay)
     assert L.stable == stable, L.rho
     traj = constant_velocity_trajectory(model.q_home, v, t_ramp=0.5, duration=4.0)
-    res = simulate(Plant(pm), make_controller("adaptive", model, adaptation=False, **opts), traj, 4.0,
+    res = simulate(Plant(pm), make_controller("adaptive", model, delay_samples=0, adaptation=False, **opts), traj, 4.0,
                    rate_hz=sc.rate_hz, sensors=dataclasses.replace(sc.sensors, delay_samples=delay),
                    u_max=sc.u_max(model))
     late = np.degrees(np.abs(res.signals["e_theta"][res.t > 3.0])).max(axis=0)
@@ -81,12 +85,12 @@ def test_prediction_agrees_with_simulation(miro, opts, delay, speed, stable):
 def test_scaled_form_margin_and_boundary(miro):
     """The recommended scaled form keeps a margin up to 1 rad/s and 2 samples of delay."""
     model, sc, pm = miro
-    c = make_controller("adaptive", model, adaptation=False, z1_observer="scaled", z1_kappa=1000.0,
+    c = make_controller("adaptive", model, delay_samples=0, adaptation=False, z1_observer="scaled", z1_kappa=1000.0,
                         friction_injection=0.5)
     for v in (0.0, 0.27, 1.0):
         for d in (0, 1, 2):
             assert sampled_loop(c, pm, dtheta0=v, sensors=sc.sensors, delay_samples=d).stable, (v, d)
-    kb = find_boundary(lambda k: sampled_loop(make_controller("adaptive", model, adaptation=False,
+    kb = find_boundary(lambda k: sampled_loop(make_controller("adaptive", model, delay_samples=0, adaptation=False,
                                                               z1_observer="scaled", z1_kappa=k), pm,
                                               dtheta0=1.0, sensors=sc.sensors).rho, 1.0, 1e4)
     assert 20 < kb < 200
@@ -124,7 +128,7 @@ def test_new_observer_options_in_both_loops():
 RECOMMENDED = dict(z1_observer="scaled", z1_kappa=1000.0, friction_injection=0.5)
 
 
-@pytest.mark.parametrize("change", ["delay2", "payload2_noise5", "friction-30", "fast_periodic"])
+@pytest.mark.parametrize("change", ["delay2", "delay3", "payload2_noise5", "friction-30", "fast_periodic"])
 def test_recommended_form_robust_cases(change):
     """Representative variations of ``paper`` the form was not tuned on (full table:
     benchmarks/bench_observer_forms.py --part robust): the run stays healthy."""
@@ -134,8 +138,8 @@ def test_recommended_form_robust_cases(change):
     model = load_robot("miro3")
     sc = get_scenario("paper")
     traj = get_trajectory("periodic", model.q_home)
-    if change == "delay2":
-        sc = dataclasses.replace(sc, sensors=dataclasses.replace(sc.sensors, delay_samples=2))
+    if change in ("delay2", "delay3"):  # not declared to the controller (its default predictor: 2)
+        sc = dataclasses.replace(sc, sensors=dataclasses.replace(sc.sensors, delay_samples=int(change[-1])))
     elif change == "payload2_noise5":
         sc = dataclasses.replace(sc, payload_kg=2.0, sensors=dataclasses.replace(sc.sensors, torque_noise_std=0.05))
     elif change == "friction-30":
@@ -158,10 +162,10 @@ def test_panda_wrist_auto_kappa_prediction_agrees_with_simulation():
     v[6] = 1.0
     traj = constant_velocity_trajectory(model.q_home, v, t_ramp=0.5, duration=3.0)
     for opts, stable in (({"z1_kappa": 1000.0}, False), ({}, True)):
-        L = sampled_loop(make_controller("adaptive", model, adaptation=False, **opts), pm, dtheta0=v,
+        L = sampled_loop(make_controller("adaptive", model, delay_samples=0, adaptation=False, **opts), pm, dtheta0=v,
                          sensors=sc.sensors)
         assert L.stable == stable, L.rho
-        res = simulate(Plant(pm), make_controller("adaptive", model, adaptation=False, **opts), traj, 3.0,
+        res = simulate(Plant(pm), make_controller("adaptive", model, delay_samples=0, adaptation=False, **opts), traj, 3.0,
                        rate_hz=sc.rate_hz, sensors=sc.sensors, u_max=sc.u_max(model))
         assert res.status == ("ok" if stable else "oscillating"), res.message
     k = make_controller("adaptive", model).z1_kappa

@@ -341,7 +341,9 @@ def simulate(
         lp = write_run_log(out / "runs" / job.run_id, model.K, out, csv=log_format == "identify-csv")
         console.print(f"Wrote the identification log {_escape(lp)}.")
     console.print(f"Wrote {_escape(out)}/(report.html, summary.json, figures/, runs/{job.run_id}/).")
-    if info["status"] in ("saturated", "oscillating"):
+    from .sim.result import NOT_FINE
+
+    if info["status"] in NOT_FINE:
         # completed, metrics computed, but not fine (flexjoint.sim.health): say so loudly
         err_console.print(f"[yellow]warning: run {info['status']}:[/] {_escape(info['message'])}")
     elif info["status"] != "ok":

@@ -152,12 +152,11 @@ _GAIN_NOMINAL = {"gamma_theta": "J", "gamma_0": "Phi0", "gamma_1": "Phi1", "gamm
 #: default Γ₀ = Γ₁ = Γ₂ of ``friction_gain_metric="relative"`` (dimensionless-relative; the module
 #: docstring gives the measured onset of oscillation it keeps a margin to)
 FRICTION_GAIN_RELATIVE = 3.0
-#: default ``delay_samples`` of C3: 0 = no predictor (the paper's law). A 2-sample predictor
-#: (``delay_samples=2``) keeps C3 stable for an *unknown* transport delay of 0-4 samples at 3 kHz
-#: (measured on miro3/paper: ok at 0-4, fig8 e_theta 0.0013/0.0036/0.0040 deg at 0 samples vs
-#: 0.0012/0.0035/0.0037 without it; without it C3 oscillates from 3 samples), but it amplifies
-#: sensor noise on light links (panda's wrist is then flagged): not the default.
-DEFAULT_DELAY_SAMPLES = 0
+#: default ``delay_samples`` of C3: a 2-sample motor-side predictor (``control/delay.py``). It keeps
+#: C3 stable for an *unknown* transport delay of 0-3 samples at 3 kHz by the sampled-data analysis
+#: (rho < 1 up to 3, 1.014 at 4; ok in simulation up to 4) where C3 without it (0 = the paper's
+#: law) becomes unstable at 3 samples (rho 1.027). docs/controllers.md gives the measured cost.
+DEFAULT_DELAY_SAMPLES = 2
 
 # P rows
 _J, _K, _KI, _KP, _KD, _KT, _KS, _KQ, _LAM, _EPS, _GT, _G0, _G1, _G2 = range(14)
@@ -562,9 +561,9 @@ class AdaptiveController(Controller):
         of :meth:`describe` lists the gains the laws use.
     delay_samples : int
         Horizon d of the motor-side predictor run before the kernel (``control/delay.py``); default
-        0 = no predictor (the paper's law). Declare the true delay when it is known (``"sensors"``
-        in a run config); d = 2 keeps C3 stable for an unknown delay of 0–4 samples on miro3 (C3
-        without it oscillates from 3) at ~7 % more e_θ and more sensor noise on light links.
+        2 (:data:`DEFAULT_DELAY_SAMPLES`): C3 stays stable for an *unknown* delay of 0–3 samples
+        (without it, 0 = the paper's law, it oscillates from 3). Declare the true delay when it is
+        known and larger (``"sensors"`` in a run config).
     """
 
     name = "adaptive"

@@ -79,11 +79,13 @@ _PARTICIPATION = 0.25
 #: Modes above this frequency [Hz] must meet the damping margin (slow real modes only the decay).
 _OSC_HZ = 5.0
 
-#: Controller laws the design is checked with: options of ``AdaptiveController`` (adaptation off).
+#: Controller laws the design is checked with: options of ``AdaptiveController`` (adaptation off),
+#: without the delay predictor (C3's default ``delay_samples = 2`` only adds margin, and C1/C2 have
+#: none by default): the gains are robust for a controller that does not know the delay.
 CHECK_LAWS = {
-    "gains": {"friction_injection": 0.0, "friction_compensation": False},
-    "C2": {"friction_injection": 0.0},
-    "C3": {"z1_observer": "scaled", "z1_kappa": 1000.0, "friction_injection": 0.5},
+    "gains": {"friction_injection": 0.0, "friction_compensation": False, "delay_samples": 0},
+    "C2": {"friction_injection": 0.0, "delay_samples": 0},
+    "C3": {"z1_observer": "scaled", "z1_kappa": 1000.0, "friction_injection": 0.5, "delay_samples": 0},
 }
 
 

@@ -43,7 +43,7 @@ ADAPTIVE = RunSpec.of("adaptive", CONTROLLER_LABELS["adaptive"], "adaptive")
 #: (``friction_gain_metric="raw"``). Shown beside C3, never instead.
 PAPER_LAW_OPTIONS = {"z1_observer": "paper", "friction_injection": 1.0, "gamma_q_law": "paper",
                      "gamma_q_metric": "identity", "adapt_params": "all", "model_terms": "nominal",
-                     "consistency": False, "friction_gain_metric": "raw"}
+                     "consistency": False, "friction_gain_metric": "raw", "delay_samples": 0}
 ADAPTIVE_PAPER = RunSpec.of("adaptive_paper_law", "C3-paper (the paper's law as written)", "adaptive",
                             **PAPER_LAW_OPTIONS)
 ALL3 = (PID, CASCADED, ADAPTIVE)

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..experiments.metrics import run_metrics
 from ..experiments.paper_numbers import NOT_LEGIBLE, PAPER
+from ..sim.result import NOT_FINE
 from ..sim.store import atomic_write_text
 from .findings import C3_CHANGES, evaluate_findings, learned_payload
 
@@ -405,10 +406,10 @@ def _html(summary, experiments, figs, runs, scenario, title, robot) -> str:
         parts.append(f"<h2 id='findings'>The paper's findings in simulation</h2><table class='findings'><tr>"
                      f"<th>claim</th><th>result</th><th>evidence</th></tr>{rows}</table>")
     parts.append(_c3_html(summary))
-    for title, sel in (("Runs that completed but are not fine (run health)", ("saturated", "oscillating")),
+    for title, sel in (("Runs that completed but are not fine (run health)", NOT_FINE),
                        ("Runs that did not complete", None)):
         bad = {rid: r for rid, r in summary["runs"].items() if r["status"] != "ok"
-               and ((r["status"] in sel) if sel else r["status"] not in ("saturated", "oscillating"))}
+               and ((r["status"] in sel) if sel else r["status"] not in NOT_FINE)}
         if bad:
             parts.append(f"<h2>{title}</h2><ul>" + "".join(
                 f"<li><code>{_e(rid)}</code>: <span class='bad'>{_e(r['status'])}</span> — {_e(r['message'])}</li>"

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..sim.result import COMPLETED
+
 __all__ = ["evaluate_findings", "CONVERGED_DEG"]
 
 #: p2p "converged to zero": mean |e_θ| over the last second below this [deg] (≈ 30 encoder counts)
@@ -20,7 +22,7 @@ def _ctrl(summary, exp, key):
         return None
     c = e["controllers"].get(key)
     # completed runs count (a saturated/oscillating run has complete metrics; its status is shown)
-    if not c or c.get("status") not in ("ok", "saturated", "oscillating") or c.get("rmse_e_theta_deg") is None:
+    if not c or c.get("status") not in COMPLETED or c.get("rmse_e_theta_deg") is None:
         return None
     return c
 
@@ -88,7 +90,7 @@ def _f_robust(summary):
         for k, c in e["controllers"].items():
             st = c.get("status")
             mx = c.get("max_abs_e_theta_deg")
-            stable = st in ("ok", "saturated") and mx is not None and max(mx) < 1.0
+            stable = st in ("ok", "saturated", "noisy") and mx is not None and max(mx) < 1.0
             ok_all &= stable
             rows.append(f"{k}: {st}" + (f", max|e_θ| {max(mx):.3g}°" if mx else "")
                         + (f" ({c.get('message')})" if c.get("message") else ""))

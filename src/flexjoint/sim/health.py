@@ -1,6 +1,6 @@
 """Run health: does a completed run say "ok" honestly? (issue 7, item 4)
 
-Two symptoms, per joint, from the commanded and applied motor torque of a run at the control
+Three symptoms, per joint, from the commanded and applied motor torque of a run at the control
 rate:
 
 * **saturated** — fraction of samples whose command exceeds the torque limit (|u_cmd| > u_max,
@@ -21,6 +21,19 @@ rate:
   the paper-like scenario: median |hf| 0.12–0.22 Nm (C2, C3), no oscillation (noise-free runs:
   |hf| ≤ 2e-7 of the limit, ρ < 1 at the operating point); it was "oscillating" by bursts of
   noise peaks above 0.6 Nm in 10 (C2) and 237 (C3) windows.
+* **noisy** — a sustained level above :data:`OSC_LEVEL` whose amplitude distribution is that of
+  sensor noise fed through the loop, not of an oscillation: a linear loop driven by Gaussian
+  sensor noise has a Gaussian hf (kurtosis 3, median |hf| / rms 0.674, even where a lightly
+  damped mode makes it narrow-band), a limit cycle a sine- or square-like one (kurtosis 1–2,
+  median/rms 0.9–1; a sine in equal-power noise 2.6). Noise-like: kurtosis within
+  :data:`NOISE_KURTOSIS` and median/rms within :data:`NOISE_RATIO_TOL` of 0.674. Such a level is
+  not an oscillation; above :data:`NOISE_LEVEL` the run is ``"noisy"`` (the command is dominated
+  by noise: its rms is then ≳ 7 % of the limit), below it ``ok``. Measured (last quarter, joint
+  with the highest level): panda's wrist, default C3, ``paper``: level 0.017–0.020, kurtosis
+  3.0, ratio 0.667–0.676; with 3× the torque noise 0.062 / 3.00 / 0.670 (C2 p2p 0.036 / 2.95 /
+  0.669); miro3 with 5× the noise 0.0023 / 3.14 / 0.671. Oscillations: C3 with 3–5 samples of
+  delay beyond its predictor 0.57–0.63 / 1.25–1.65 / 0.90–0.97; C2 with 3 samples 0.18 / 2.72 /
+  0.577 (recurring bursts: heavy tails).
 
 Calibration (miro3, 5–10 s runs of periodic, point-to-point and step in ``paper``, ``paper``
 with 5 × the torque noise, ``paper`` with 2 samples of delay and ``ideal``; C1, C2, C3 with the
@@ -44,7 +57,8 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["assess", "SAT_FRACTION", "OSC_LEVEL", "GROW_LEVEL", "GROW_RATIO", "HF_WINDOW_S", "BURST_LEVEL",
-           "BURST_REVERSALS", "BURST_MIN_WINDOWS", "BURST_SPAN_S", "BURST_NOISE_RATIO"]
+           "BURST_REVERSALS", "BURST_MIN_WINDOWS", "BURST_SPAN_S", "BURST_NOISE_RATIO", "NOISE_LEVEL",
+           "NOISE_KURTOSIS", "NOISE_RATIO_TOL", "noise_like"]
 
 #: fraction of samples with |u_cmd| > u_max above which a run is "saturated"
 SAT_FRACTION = 0.01
@@ -68,6 +82,26 @@ BURST_SPAN_S = 0.5
 #: peaks stay below ≈ 6× its median (Gaussian: max of 3·10⁴ samples ≈ 4.1σ, median |x| = 0.67σ);
 #: an oscillation at the speed peaks rises far above the quiet parts' median.
 BURST_NOISE_RATIO = 8.0
+#: a noise-like sustained level (see :func:`noise_like`) above this fraction of the scale makes a
+#: run "noisy" (below it, and above OSC_LEVEL, it is ok: sensor noise, not an oscillation)
+NOISE_LEVEL = 0.05
+#: kurtosis range and tolerance of median|hf|/rms around the Gaussian 0.6745 of a noise-like hf
+NOISE_KURTOSIS = (2.7, 3.6)
+NOISE_RATIO_TOL = 0.03
+_GAUSS_RATIO = 0.6745
+
+
+def noise_like(hp) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per column of the high-passed command ``hp`` (N, n): is its amplitude distribution that of
+    Gaussian noise (module docstring)? Returns (flags, kurtosis, median|x|/rms)."""
+    x = hp - hp.mean(axis=0)
+    m2 = np.mean(x * x, axis=0)
+    z = x / np.sqrt(np.maximum(m2, 1e-300))
+    kurt = np.mean(z ** 4, axis=0)
+    ratio = np.median(np.abs(z), axis=0)
+    ok = (m2 > 0) & (kurt >= NOISE_KURTOSIS[0]) & (kurt <= NOISE_KURTOSIS[1]) \
+        & (np.abs(ratio - _GAUSS_RATIO) <= NOISE_RATIO_TOL)
+    return ok, kurt, ratio
 
 
 def _hf_level(u, w):
@@ -132,7 +166,9 @@ def assess(t, u, u_cmd, u_max, scale=None) -> dict:
     Returns
     -------
     dict
-        ``status`` ("ok" | "saturated" | "oscillating"), ``message``, and per joint lists
+        ``status`` ("ok" | "oscillating" | "noisy" | "saturated", in this precedence), ``message``,
+        and per joint lists ``hf_kurtosis``, ``hf_median_rms`` (amplitude distribution of the last
+        quarter's hf),
         ``saturated_fraction``, ``hf_level`` (last quarter), ``hf_level_early`` (second
         quarter), ``growth``; plus the thresholds used.
     """
@@ -145,11 +181,13 @@ def assess(t, u, u_cmd, u_max, scale=None) -> dict:
     thresholds = {"saturated_fraction": SAT_FRACTION, "hf_level": OSC_LEVEL, "grow_level": GROW_LEVEL,
                   "grow_ratio": GROW_RATIO, "hf_window_s": HF_WINDOW_S, "burst_level": BURST_LEVEL,
                   "burst_reversals": BURST_REVERSALS, "burst_min_windows": BURST_MIN_WINDOWS,
-                  "burst_span_s": BURST_SPAN_S, "burst_noise_ratio": BURST_NOISE_RATIO}
+                  "burst_span_s": BURST_SPAN_S, "burst_noise_ratio": BURST_NOISE_RATIO, "noise_level": NOISE_LEVEL,
+                  "noise_kurtosis": list(NOISE_KURTOSIS), "noise_ratio_tol": NOISE_RATIO_TOL}
     out = {"status": "ok", "message": "", "thresholds": thresholds}
     if N < 8:
         out.update(saturated_fraction=[0.0] * n, hf_level=[0.0] * n, hf_level_early=[0.0] * n, growth=[1.0] * n,
-                   burst_fraction=[0.0] * n, burst_windows=[0] * n, burst_span_s=[0.0] * n)
+                   burst_fraction=[0.0] * n, burst_windows=[0] * n, burst_span_s=[0.0] * n,
+                   hf_kurtosis=[3.0] * n, hf_median_rms=[_GAUSS_RATIO] * n)
         return out
     T = float(t[1] - t[0])
     sat = np.mean(np.abs(u_cmd) > umax * (1.0 + 1e-12), axis=0)  # False where u_max = inf
@@ -167,15 +205,19 @@ def assess(t, u, u_cmd, u_max, scale=None) -> dict:
         e0 = max(0, N - 3 * q)
         early = np.median(hp[e0:max(e0 + 1, N - 2 * q)], axis=0) / scale
         growth = late / np.maximum(early, 1e-300)
-        osc = (late > OSC_LEVEL) | ((late > GROW_LEVEL) & (growth > GROW_RATIO)) | bursty
+        noisy_like, kurt, ratio = noise_like(hps[N - q:])
+        sustained = (late > OSC_LEVEL) & ~noisy_like
+        noisy = (late > NOISE_LEVEL) & noisy_like
+        osc = sustained | ((late > GROW_LEVEL) & (growth > GROW_RATIO)) | bursty
     else:  # shorter than four averaging windows: too short to judge an oscillation (saturation only)
         z = np.zeros(n)
         burst, nburst, span, late, early, growth = z, z.astype(int), z, z, z, np.ones(n)
-        bursty = osc = np.zeros(n, bool)
+        bursty = osc = noisy = np.zeros(n, bool)
+        kurt, ratio = np.full(n, 3.0), np.full(n, _GAUSS_RATIO)
     sat_bad = sat > SAT_FRACTION
     out.update(saturated_fraction=sat.tolist(), hf_level=late.tolist(), hf_level_early=early.tolist(),
                growth=growth.tolist(), burst_fraction=burst.tolist(), burst_windows=nburst.tolist(),
-               burst_span_s=(span * w * T).tolist())
+               burst_span_s=(span * w * T).tolist(), hf_kurtosis=kurt.tolist(), hf_median_rms=ratio.tolist())
     parts = []
     if np.any(osc):
         out["status"] = "oscillating"
@@ -186,6 +228,15 @@ def assess(t, u, u_cmd, u_max, scale=None) -> dict:
             f"{', bursts in %d windows of %.3g s over %.3g s' % (nburst[j], w * T, span[j] * w * T) if bursty[j] else ''})"
             for j in js)
             + f" over the last {q * T:.3g} s")
+    noisy = noisy & ~osc
+    if np.any(noisy):
+        if out["status"] == "ok":
+            out["status"] = "noisy"
+        js = np.flatnonzero(noisy)
+        parts.append("sensor noise dominates the command on joint(s) " + ", ".join(
+            f"{j + 1} (high-frequency torque {late[j] * scale[j]:.3g} Nm = {100 * late[j]:.2g} % of the limit, "
+            f"Gaussian: kurtosis {kurt[j]:.2f}, not an oscillation)" for j in js)
+            + f" over the last {q * T:.3g} s; lower the torque-loop gains (gains=\"robust\") or the sensor noise")
     if np.any(sat_bad):
         if out["status"] == "ok":
             out["status"] = "saturated"

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["RunResult"]
+__all__ = ["RunResult", "NOT_FINE", "COMPLETED"]
 
 _COL = re.compile(r"^(.*)\[(\d+)\]$")
 
@@ -39,6 +39,11 @@ def _jsonable(o):
     return o
 
 
+#: statuses of a run that completed but is not fine (:mod:`flexjoint.sim.health`)
+NOT_FINE = ("saturated", "oscillating", "noisy")
+#: statuses of a run whose every sample was simulated
+COMPLETED = ("ok",) + NOT_FINE
+
 @dataclass
 class RunResult:
     """The outcome of one simulation run.
@@ -53,9 +58,9 @@ class RunResult:
         the controller's internals.
     meta : dict
         JSON-able metadata (robot, controller, gains, scenario, rate, wall time, ...).
-    status : {"ok", "saturated", "oscillating", "diverged", "interrupted"}
-        ``saturated`` / ``oscillating``: the run completed but is not fine (see
-        :mod:`flexjoint.sim.health`; numbers in ``meta["health"]``).
+    status : {"ok", "saturated", "oscillating", "noisy", "diverged", "interrupted"}
+        ``saturated`` / ``oscillating`` / ``noisy`` (:data:`NOT_FINE`): the run completed but is
+        not fine (see :mod:`flexjoint.sim.health`; numbers in ``meta["health"]``).
     message : str
         Why a run stopped early or is not fine (empty when ``status == "ok"``).
     """
@@ -84,8 +89,8 @@ class RunResult:
 
     @property
     def completed(self) -> bool:
-        """True when every sample was simulated (``ok``, ``saturated`` or ``oscillating``)."""
-        return self.status in ("ok", "saturated", "oscillating")
+        """True when every sample was simulated (``ok`` or one of :data:`NOT_FINE`)."""
+        return self.status in COMPLETED
 
     def window(self, t0: float | None = None, t1: float | None = None) -> np.ndarray:
         """Boolean mask of samples with t0 ≤ t ≤ t1."""
