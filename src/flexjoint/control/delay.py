@@ -28,6 +28,16 @@ of the link's acceleration from q̈_d over d·T, the filters' lag of θ̇, τ̇ 
 not try to undo the filters) and the plant's J, K deviating from the nominal. With d = 0 the
 controller does not call it (bit-identical to a controller without the option).
 
+F̂, the motor force the model does not explain (friction the compensation τ̂_f misses), is a
+first-order low-pass (cut-off :data:`DOB_CUTOFF_HZ`) of w − τ − J θ̈ from the delayed data; it
+enters the oscillator's equilibrium. Its cut-off trades how fast F̂ follows the friction at a
+reversal against the delay margin (the analysis in :mod:`flexjoint.control.stability` models
+it): miro3, ``paper``, C3 with d = 2 — ρ < 1 for a true delay of 0–3 samples up to 46.6 Hz
+(50 Hz: ρ = 1.0006 at 3 samples); fig8 e_θ RMSE [deg] at 0 / 3 true samples: 5 Hz
+0.00131/0.00357/0.00400 / 0.00130/0.00353/0.00398, 20 Hz 0.00123/0.00351/0.00380 /
+0.00125/0.00348/0.00378, 50 Hz 0.00121/0.00351/0.00377 / 0.00174/0.00343/0.00371 (joint 1 near
+its boundary); 1 Hz 0.0017/0.0038/0.0050; off 0.0040/0.061/0.21. Default: 20 Hz.
+
 Before the first d commands exist (after ``reset``) the history is filled with the static
 balance w = τ + J q̈_d of the first measurement (the plant was at rest before t₀, as the
 simulator's delay line assumes).
@@ -46,8 +56,10 @@ __all__ = ["segment_size", "init_segment", "predict", "record", "predict_joint",
            "check_delay_samples", "resolve_delay_option", "dob_update", "dob_beta", "DOB_CUTOFF_HZ"]
 
 _HDR = 4
-#: cut-off of the predictor's disturbance estimate F̂ [Hz] (module docstring)
-DOB_CUTOFF_HZ = 5.0
+#: cut-off of the predictor's disturbance estimate F̂ [Hz] (module docstring: chosen by the
+#: sampled-data analysis, a factor 2.3 below the 46.6 Hz where a 2-sample predictor with 3 true
+#: samples of delay becomes unstable on miro3)
+DOB_CUTOFF_HZ = 20.0
 
 
 def check_delay_samples(value) -> int:
