@@ -89,6 +89,10 @@ def _periodic(**kw):
     return lambda m: periodic(m.q_home, **kw)
 
 
+def _p2p(**kw):
+    return lambda m: point_to_point(m.q_home, **kw)
+
+
 def budget(duration):
     P = get_scenario("paper")
     S = P.sensors
@@ -194,6 +198,14 @@ def extra(duration, only=None):
                                              _periodic(), None),
         "friction x1.3 + delay 2 samples": (replace(P, friction=FrictionScale(1.3, 1.3, 1.3, 1.3, 1.3),
                                                     sensors=replace(S, delay_samples=2)), _periodic(), None),
+        # C3's default 2-sample predictor (issue 7): combinations at the end of its analysed range
+        "friction x0.7 + delay 3 samples": (replace(P, friction=FrictionScale(0.7, 0.7, 0.7, 0.7, 0.7),
+                                                    sensors=replace(S, delay_samples=3)), _periodic(), None),
+        "payload 1.0 kg + torque noise x3 + delay 3 samples":
+            (replace(P, payload_kg=1.0, sensors=replace(S, torque_noise_std=0.03, delay_samples=3)), _periodic(), None),
+        "J x0.8 (plant) + delay 3 samples, point-to-point": (replace(P, J_scale=0.8, sensors=replace(S, delay_samples=3)),
+                                                              _p2p(), None),
+        "delay 4 samples (beyond the analysed 0-3)": (replace(P, sensors=replace(S, delay_samples=4)), _periodic(), None),
     }
     out = {}
     for name, (sc, traj, pm) in cases.items():

@@ -45,12 +45,12 @@ def test_predictor_exact_on_its_model():
 @pytest.mark.parametrize("name", ["pid", "cascaded", "adaptive"])
 def test_zero_delay_is_unchanged(miro, name):
     """delay_samples = 0 (the default of C1 and C2) takes the kernel path without the predictor:
-    bit-identical. C3's default is the 2-sample predictor (it changes the command)."""
+    bit-identical. C3's default is the 3-sample predictor (it changes the command)."""
     from flexjoint.control.adaptive import DEFAULT_DELAY_SAMPLES
 
     model, sc, pm = miro
     if name == "adaptive":
-        assert make_controller(name, model).describe()["options"]["delay_samples"] == DEFAULT_DELAY_SAMPLES == 2
+        assert make_controller(name, model).describe()["options"]["delay_samples"] == DEFAULT_DELAY_SAMPLES == 3
         r2 = simulate(Plant(pm), make_controller(name, model), periodic(model.q_home), 0.3, rate_hz=sc.rate_hz,
                       sensors=sc.sensors, u_max=sc.u_max(model))
     runs = []
@@ -120,16 +120,26 @@ def test_three_samples_of_delay_healthy_only_with_compensation(miro, name):
     assert np.all(np.degrees(out[3].rmse("e_theta", 3.0, 8.0)) < 0.05)
 
 
-def test_c3_with_a_two_sample_predictor_is_healthy_with_an_undeclared_delay_of_three_samples(miro):
-    """C3 with a 2-sample predictor (``delay_samples=2``) and 3 samples of true delay it is not told
-    about (where C3 without the predictor oscillates, test above): a healthy, accurate run."""
+def test_default_c3_is_healthy_with_an_undeclared_delay_of_three_samples(miro):
+    """The default C3 (3-sample predictor) with 3 samples of true delay it is not told about (where C3
+    without the predictor oscillates, test above): a healthy, accurate run — also when the plant's J is
+    20 % below the model's (point-to-point), where a 2-sample predictor is not enough (the analysis:
+    ρ = 1.020 for 2, 1.0001 for 3)."""
+    from flexjoint.trajectory import point_to_point
+
     model, sc, _ = miro
     sc3 = dataclasses.replace(sc, sensors=dataclasses.replace(sc.sensors, delay_samples=3))
-    res = simulate(Plant(sc3.plant_model(model)), make_controller("adaptive", model, delay_samples=2),
+    res = simulate(Plant(sc3.plant_model(model)), make_controller("adaptive", model),
                    periodic(model.q_home), 8.0,
                    rate_hz=sc3.rate_hz, sensors=sc3.sensors, u_max=sc3.u_max(model))
     assert res.status == "ok", res.message
     assert np.all(np.degrees(res.rmse("e_theta", 3.0, 8.0)) < 0.05)
+    scj = dataclasses.replace(sc3, J_scale=0.8)
+    runs = {d: simulate(Plant(scj.plant_model(model)), make_controller("adaptive", model, **opts),
+                        point_to_point(model.q_home), 6.0, rate_hz=scj.rate_hz, sensors=scj.sensors,
+                        u_max=scj.u_max(model)) for d, opts in ((3, {}), (2, {"delay_samples": 2}))}
+    assert runs[3].status == "ok", runs[3].message
+    assert runs[2].status in ("saturated", "oscillating"), runs[2].message
 
 
 def test_runner_takes_the_declared_delay_from_the_sensors(tmp_path):

@@ -1,7 +1,7 @@
 """The sampled-data linearisation of C3 (control/stability.py) against closed forms and simulation.
 
 The observer-form analysis is of C3 without its delay predictor (``delay_samples=0``, the loop the
-forms were chosen on); the default C3 (2-sample predictor) is checked in test_delay.py and by the
+forms were chosen on); the default C3 (3-sample predictor) is checked in test_delay.py and by the
 robust cases at the end."""
 
 import dataclasses
@@ -138,7 +138,7 @@ def test_recommended_form_robust_cases(change):
     model = load_robot("miro3")
     sc = get_scenario("paper")
     traj = get_trajectory("periodic", model.q_home)
-    if change in ("delay2", "delay3"):  # not declared to the controller (its default predictor: 2)
+    if change in ("delay2", "delay3"):  # not declared to the controller (its default predictor: 3)
         sc = dataclasses.replace(sc, sensors=dataclasses.replace(sc.sensors, delay_samples=int(change[-1])))
     elif change == "payload2_noise5":
         sc = dataclasses.replace(sc, payload_kg=2.0, sensors=dataclasses.replace(sc.sensors, torque_noise_std=0.05))

@@ -152,11 +152,12 @@ _GAIN_NOMINAL = {"gamma_theta": "J", "gamma_0": "Phi0", "gamma_1": "Phi1", "gamm
 #: default Γ₀ = Γ₁ = Γ₂ of ``friction_gain_metric="relative"`` (dimensionless-relative; the module
 #: docstring gives the measured onset of oscillation it keeps a margin to)
 FRICTION_GAIN_RELATIVE = 3.0
-#: default ``delay_samples`` of C3: a 2-sample motor-side predictor (``control/delay.py``). It keeps
-#: C3 stable for an *unknown* transport delay of 0-3 samples at 3 kHz by the sampled-data analysis
-#: (rho < 1 up to 3, 1.014 at 4; ok in simulation up to 4) where C3 without it (0 = the paper's
-#: law) becomes unstable at 3 samples (rho 1.027). docs/controllers.md gives the measured cost.
-DEFAULT_DELAY_SAMPLES = 2
+#: default ``delay_samples`` of C3: a 3-sample motor-side predictor (``control/delay.py``). By the
+#: sampled-data analysis (miro3, ``paper``, velocities 0-1 rad/s) it keeps C3 stable for an
+#: *unknown* transport delay of 0-3 samples also with the plant's J 20 % below the model's
+#: (rho <= 1.0001; 2 samples: 1.020, oscillating in simulation), where C3 without it (0 = the
+#: paper's law) becomes unstable at 3 samples (rho 1.027). docs/controllers.md gives the cost.
+DEFAULT_DELAY_SAMPLES = 3
 
 # P rows
 _J, _K, _KI, _KP, _KD, _KT, _KS, _KQ, _LAM, _EPS, _GT, _G0, _G1, _G2 = range(14)
@@ -561,8 +562,8 @@ class AdaptiveController(Controller):
         of :meth:`describe` lists the gains the laws use.
     delay_samples : int
         Horizon d of the motor-side predictor run before the kernel (``control/delay.py``); default
-        2 (:data:`DEFAULT_DELAY_SAMPLES`): C3 stays stable for an *unknown* delay of 0–3 samples
-        (without it, 0 = the paper's law, it oscillates from 3). Declare the true delay when it is
+        3 (:data:`DEFAULT_DELAY_SAMPLES`): C3 stays stable for an *unknown* delay of 0–3 samples,
+        also with a 20 % error of J (without it, 0 = the paper's law, it oscillates from 3). Declare the true delay when it is
         known and larger (``"sensors"`` in a run config).
     """
 

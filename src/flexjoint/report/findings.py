@@ -178,6 +178,12 @@ C3_CHANGES = (
     ("κ of the scaled observer", "—", "per joint, κ = 1000 1/s capped so that the injected gain at 1 rad/s is ≤ ½ k_D "
      "(z1_kappa=\"auto\"; miro3: 1000 on every joint)",
      "on light joints (panda's wrist) κ = 1000 injects 5.6 k_D: a 231 Hz mode, measured and predicted"),
+    ("transport delay of the measurements", "— (none assumed)",
+     "a 3-sample motor-side predictor before the law (delay_samples=3; control/delay.py): the delayed θ, τ, θ̇, τ̇ "
+     "propagated over the commands sent since, with a 20 Hz estimate of the unexplained motor force",
+     "without it the law oscillates with an undeclared delay of 3 samples (ρ = 1.027, a ~120 Hz torque-loop mode of "
+     "joint 3); with it ρ < 1 for a true delay of 0–3 samples (also with J 20 % off), and fig8 e_θ changes by "
+     "< 4 % at zero delay"),
 )
 
 
