@@ -154,3 +154,23 @@ def test_runner_takes_the_declared_delay_from_the_sensors(tmp_path):
     _, job, _, _ = resolve_config(load_config(p), str(p), tmp_path)
     ctrl = build_run(job)[1]
     assert ctrl.delay_samples == 3 and ctrl.describe()["options"]["delay_samples"] == 3
+
+
+def test_scenario_that_declares_its_delay_sets_the_controllers_default(tmp_path):
+    """``delay_declared`` (ideal): a run's controller without a delay_samples option gets the sensors'
+    delay (ideal: 0, no predictor); in ``paper`` C3 keeps its default predictor; an explicit option wins."""
+    from flexjoint.control.adaptive import DEFAULT_DELAY_SAMPLES
+    from flexjoint.experiments.config import load_config, resolve_config
+    from flexjoint.experiments.runner import build_run
+    from flexjoint.sim.scenario import Scenario
+
+    assert get_scenario("ideal").delay_declared and not get_scenario("paper").delay_declared
+    assert Scenario.from_dict(get_scenario("ideal").to_dict()).delay_declared
+    got = {}
+    for scen, opt in (("ideal", ""), ("paper", ""), ("ideal", "options = { delay_samples = 2 }\n")):
+        p = tmp_path / f"run_{scen}_{len(opt)}.toml"
+        p.write_text(f'robot = "miro3"\nscenario = "{scen}"\nduration = 0.2\n[controller]\nname = "adaptive"\n{opt}'
+                     '[trajectory]\nname = "point_to_point"\n')
+        _, job, _, _ = resolve_config(load_config(p), str(p), tmp_path)
+        got[(scen, bool(opt))] = build_run(job)[1].delay_samples
+    assert got == {("ideal", False): 0, ("paper", False): DEFAULT_DELAY_SAMPLES, ("ideal", True): 2}

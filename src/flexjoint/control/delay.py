@@ -73,11 +73,13 @@ def check_delay_samples(value) -> int:
     return d
 
 
-def resolve_delay_option(options: dict, sensors_delay: int) -> dict:
+def resolve_delay_option(options: dict, sensors_delay: int, declared: bool = False) -> dict:
     """Controller options with ``delay_samples = "sensors"`` (a run config declaring the sensors'
-    delay) replaced by ``sensors_delay``; other options unchanged (a new dict)."""
+    delay) replaced by ``sensors_delay``, and, if the scenario declares its delay (``declared``,
+    :attr:`Scenario.delay_declared`), ``delay_samples`` set to it where the options do not give
+    one; other options unchanged (a new dict)."""
     opts = dict(options)
-    if opts.get("delay_samples") == "sensors":
+    if opts.get("delay_samples") == "sensors" or (declared and "delay_samples" not in opts):
         opts["delay_samples"] = int(sensors_delay)
     return opts
 

@@ -131,7 +131,8 @@ def build_run(job: RunJob):
         gains = job.gains
     elif job.gains is not None:
         gains = {kk: np.asarray(v, float) for kk, v in job.gains}
-    opts = resolve_delay_option(k.options, sensors.delay_samples)  # "sensors": the user declares the delay
+    # "sensors": the user declares the delay; a scenario may declare it to every controller (ideal)
+    opts = resolve_delay_option(k.options, sensors.delay_samples, sc.delay_declared)
     ctrl = make_controller(k.controller, nominal, gains, rate_hz=rate, **opts)
     traj = k.trajectory.build(nominal.q_home)
     return plant, ctrl, traj, sc, sensors, rate, sc.u_max(plant.model)

@@ -128,6 +128,12 @@ class Scenario:
         joint) = that limit [Nm].
     rate_hz : float
         Control rate [Hz].
+    delay_declared : bool
+        The controllers are told the sensors' delay: in a run (``flexjoint simulate``,
+        ``reproduce``, sweeps) a controller whose ``delay_samples`` option is not given gets the
+        sensors' ``delay_samples`` (as the option ``"sensors"`` would). Default False: the
+        controllers keep their own default (C3: a 3-sample predictor for an unknown delay).
+        ``ideal`` sets it: exact sensors, and the controllers run the paper's laws exactly.
     """
 
     name: str
@@ -143,6 +149,7 @@ class Scenario:
     sensors: SensorConfig = field(default_factory=lambda: SensorConfig(derivatives="exact"))
     torque_limit: bool | float | tuple = False
     rate_hz: float = 3000.0
+    delay_declared: bool = False
 
     def __post_init__(self):
         for k in ("payload_point", "payload_inertia", "J_scale", "stribeck_ratio", "v_s", "torque_limit"):
@@ -251,6 +258,7 @@ class Scenario:
             "sensors": self.sensors.to_dict(),
             "torque_limit": self.torque_limit,
             "rate_hz": self.rate_hz,
+            "delay_declared": self.delay_declared,
         }
 
     def to_dict(self) -> dict:
@@ -265,6 +273,8 @@ class Scenario:
         d.update({"J_scale": lst(self.J_scale), "v_s": lst(self.v_s), "torque_limit": lst(self.torque_limit),
                   "rate_hz": self.rate_hz, "friction": {k: lst(v) for k, v in self.friction.__dict__.items()},
                   "sensors": self.sensors.to_dict()})
+        if self.delay_declared:
+            d["delay_declared"] = True
         return d
 
     @classmethod
@@ -330,6 +340,7 @@ class Scenario:
             sensors=sensors,
             torque_limit=f.torque_limit,
             rate_hz=float(f.rate_hz),
+            delay_declared=bool(f.delay_declared),
         )
 
 
@@ -389,6 +400,7 @@ class _ScenarioFile(_Strict):
     sensors: _SensorsFile = _SensorsFile()
     torque_limit: bool | _PosVec = False
     rate_hz: _Pos = 3000.0
+    delay_declared: bool = False
 
 
 _KEYS = {"": list(_ScenarioFile.model_fields), "friction": list(_FrictionFile.model_fields),

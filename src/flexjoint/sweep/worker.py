@@ -141,7 +141,10 @@ def run_task(task) -> dict:
         sc = task.scenario
         plant = Plant(sc.plant_model(nominal))
         gains = None if task.gains is None else {k: np.asarray(v, float) for k, v in task.gains}
-        ctrl = make_controller(task.controller_name, nominal, gains, rate_hz=sc.rate_hz, **dict(task.options))
+        from ..control.delay import resolve_delay_option
+
+        opts = resolve_delay_option(dict(task.options), sc.sensors.delay_samples, sc.delay_declared)
+        ctrl = make_controller(task.controller_name, nominal, gains, rate_hz=sc.rate_hz, **opts)
         traj = _trajectory(task.robot, task.trajectory)
         u_max = sc.u_max(plant.model)
         build_s = time.perf_counter() - wall0
