@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -51,7 +52,9 @@ def _same_model(a, b):
 
 def test_shipped_files_equal_the_old_definitions(miro):
     assert SCENARIOS["paper"] == OLD_PAPER
-    assert SCENARIOS["ideal"] == OLD_IDEAL
+    # ideal's plant and sensors are unchanged; it also declares its (zero) delay to the controllers
+    assert dataclasses.replace(SCENARIOS["ideal"], delay_declared=False) == OLD_IDEAL
+    assert SCENARIOS["ideal"].delay_declared and not SCENARIOS["paper"].delay_declared
     for old in (OLD_PAPER, OLD_IDEAL):
         new = get_scenario(old.name)
         _same_model(new.plant_model(miro), old.plant_model(miro))
