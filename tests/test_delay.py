@@ -140,6 +140,12 @@ def test_default_c3_is_healthy_with_an_undeclared_delay_of_three_samples(miro):
                         u_max=scj.u_max(model)) for d, opts in ((3, {}), (2, {"delay_samples": 2}))}
     assert runs[3].status == "ok", runs[3].message
     assert runs[2].status in ("saturated", "oscillating"), runs[2].message
+    # ... as the sampled-data analysis predicts (largest ρ over motor velocities 0–1 rad/s)
+    pmj = scj.plant_model(model)
+    lin = make_controller("adaptive", model, adaptation=False)
+    rho = {d: max(sampled_loop(lin, pmj, dtheta0=v, sensors=scj.sensors, compensation=d).rho
+                  for v in (0.0, 0.1, 0.27, 0.5, 1.0)) for d in (2, 3)}
+    assert rho[2] > 1.01 and rho[3] < 1.001, rho
 
 
 def test_runner_takes_the_declared_delay_from_the_sensors(tmp_path):
