@@ -128,3 +128,30 @@ def test_run_workers_draw_the_figures_once_their_runs_are_saved(tmp_path):
     for p, q in zip(figs["fig3"], ref["fig3"]):
         assert p.name == q.name
         np.testing.assert_array_equal(mpimg.imread(p), mpimg.imread(q))
+
+
+def test_fig7_payload_figure_draws_the_scenarios_true_payload(captured, tmp_path, monkeypatch):
+    """fig7's payload panels carry a "true value" line at the scenario's payload (0.5 kg at
+    z = 0.6 m on miro3/paper, from the plant model, not a constant of the figure code)."""
+    import flexjoint.report.build as B
+    from flexjoint.report.findings import true_payload
+
+    tp = true_payload("paper")
+    assert tp["payload_mass"] == pytest.approx(0.5) and tp["payload_com_z"] == pytest.approx(0.6)
+    assert true_payload("ideal")["payload_mass"] == 0.0
+    fig7 = get_experiments(["fig7"])[0]
+    fs = next(f for f in fig7.figures if f.name == "payload")
+    t = np.arange(2000) * 0.04
+    res = RunResult(t, {"payload_mass": 0.4 * (1 - np.exp(-t / 10)), "payload_com_z": 0.5 + 0 * t})
+    monkeypatch.setattr(B, "load_runs", lambda *a, **k: {rid: res for rid in {"r0", "r1"}})
+    mapping = {rs.key: f"r{i}" for i, rs in enumerate(fig7.runs)}
+    B._draw_one(fig7, fs, mapping, tmp_path, tmp_path, "paper")
+    f = captured[0]
+    vis = [a for a in f.axes if a.get_visible()]
+    refs = [[ln.get_ydata()[0] for ln in a.lines if ln.get_label() == "true value"] for a in vis]
+    assert refs == [[pytest.approx(0.5)], [pytest.approx(0.6)]]
+    assert "true value" in [t.get_text() for t in f.legends[0].get_texts()]
+    # without references (other figures) no such line
+    captured.clear()
+    B._draw_one(fig7, fs, mapping, tmp_path, tmp_path, "nonexistent-scenario")
+    assert not any(ln.get_label() == "true value" for a in captured[0].axes for ln in a.lines)

@@ -1,108 +1,27 @@
 r"""Controller 3: robust adaptive control (Sec. IV) with the corrections of SPEC §4.
 
-Estimates carry ``_hat``. At every sample (period T), after the link-side signals of
-Controller 2's steps 1–4 (q…q⃛ from the measurements and the rigid-body model of the *current*
-estimate γ̂_q — ``model_terms="adapted"``, default — or of the nominal model, ``"nominal"``):
+Estimates carry ``_hat``. Per sample T, after Controller 2's steps 1–4 (q…q⃛ from the measurements
+and the rigid-body model of the current γ̂_q, ``model_terms="adapted"``, or the nominal one):
 
-* regressor jet: Y_q, Ẏ_q, Ÿ_q along (q, q̇, v_q, v̇_q)(t) (rbd.slotine_li_regressor_jet, order 2;
-  Y_q π = M a + C(q, w) v + g, 10 parameters per body, Pinocchio order)
-* (44) τ̂_d = Y_q γ̂_q + K_q s_q, with the estimate derivatives inside:
-  γ̂̇_q = Γ Y_qᵀ s_q  **[corrected]**,  γ̂̈_q = Γ (Ẏ_qᵀ s_q + Y_qᵀ ṡ_q) (Γ below),
-  τ̂̇_d = Ẏγ̂ + Yγ̂̇ + K_q ṡ_q,  τ̂̈_d = Ÿγ̂ + 2Ẏγ̂̇ + Yγ̂̈ + K_q s̈_q,  θ̂_d⁽ⁱ⁾ = q_d⁽ⁱ⁾ + K⁻¹τ̂_d⁽ⁱ⁾
-* ê_θ = θ̂_d − θ, v̂_θ = θ̂̇_d + Λê_θ, ŝ_θ = ê̇_θ + Λê_θ, v̂̇_θ = θ̂̈_d + Λê̇_θ, ê_τ = τ̂_d − τ
-* φ̂ ← φ̂ + T ŝ_θ; observers (38), the second **[corrected]**, exact exponential steps with
-  Ψ (identified σ₀, f_c, f_l; measured θ̇, τ) and their inputs held over T:
-  ẑ̇₀ = θ̇ − Ψẑ₀ + ŝ_θ,   ẑ̇₁ = θ̇ − Ψẑ₁ − Ψŝ_θ
-* (37) τ̂_f = Φ̂₀ẑ₀ − Φ̂₁Ψẑ₁ + Φ̂₂v̂_θ (with the updated ẑ, as Controller 2)
-* (34) u = Ĵ v̂̇_θ + K_I S(φ̂) + K_P ê_θ + K_D ê̇_θ + K_T K⁻¹ê_τ + K_S K⁻¹ê̇_τ + τ̂_d + τ̂_f
-* (46) update laws, explicit Euler over T *after* u is computed (the estimates used in u are
-  those of the sample), with w = A⁻¹K ŝ_θ:
-  Ĵ̇ = Γ_θ v̂̇_θ w,  Φ̂̇₀ = Γ₀ ẑ₀ w,  Φ̂̇₁ = −Γ₁ Ψ ẑ₁ w,  Φ̂̇₂ = Γ₂ v̂_θ w,  γ̂̇_q = Γ_q Y_qᵀ s_q.
+* regressor jet Y_q, Ẏ_q, Ÿ_q (``rbd.slotine_li_regressor_jet``, Y_q π = M a + C(q, w) v + g);
+* (44) τ̂_d = Y_q γ̂_q + K_q s_q and its derivatives (γ̂̇_q = Γ Y_qᵀ s_q **[corrected]**),
+  θ̂_d⁽ⁱ⁾ = q_d⁽ⁱ⁾ + K⁻¹τ̂_d⁽ⁱ⁾;
+* errors ê_θ, v̂_θ, ŝ_θ, ê_τ; φ̂ ← φ̂ + T ŝ_θ; the friction observers (38, the second
+  **[corrected]**) by exact exponential steps; (37) τ̂_f;
+* (34) u = Ĵ v̂̇_θ + K_I S(φ̂) + K_P ê_θ + K_D ê̇_θ + K_T K⁻¹ê_τ + K_S K⁻¹ê̇_τ + τ̂_d + τ̂_f;
+* (46) update laws by explicit Euler *after* u, then the projections (boxes; physical
+  consistency of γ̂_q, :mod:`flexjoint.control.inertial`).
 
-Projection (a documented addition, SPEC §4 "limits"): after each update the estimates are
-clipped to boxes. Default ``estimate_bounds=(0.5, 2.0)``: Ĵ, Φ̂₀, Φ̂₁, Φ̂₂ within
-[0.5, 2] × their identified values (J > 0, σ₀ > 0, σ₁ > 0, and no drift beyond a factor 2 of
-what was identified: with 3 samples of delay, where every controller oscillates, the adapted Φ̂₀
-otherwise runs to the old (0.05, 20) box's 20× and the oscillation grows 4×, measured);
-``gamma_q_bound=None`` (default: off) or ρ > 0: γ̂_q,i ∈ π₀,i ± ρ·max(|π₀,i|, f_i) with π₀ the
-nominal parameters and floor f_i = 0.01·m_b·(0.1 m)^k for a parameter of body b with k length
-factors (k = 0 mass, 1 first moment, 2 inertia). ``describe()["projection"]`` says what is
-active. (τ̂̇_d uses the unprojected γ̂̇_q; at an active bound the two differ.)
-
-Gain metric of the J and friction laws (``friction_gain_metric``, issue 7): with the default
-``"relative"`` Table III's Γ_θ, Γ₀, Γ₁, Γ₂ act on the estimates *relative to their identified
-values*, ρ̂ = x̂/x_nom (x = J, Φ₀, Φ₁, Φ₂; nominal σ₀, σ₁, σ₁ + f_v): the law for ρ̂ with the
-regressor x_nom·y (a torque, in Nm) is ρ̂̇ = Γ x_nom y w, i.e. x̂̇ = Γ x_nom² y w — the effective
-gain is Γ_eff = Γ · x_nom² (miro3 joint 2: Γ₀,eff = 1000 · 5033² ≈ 2.5e10, Γ_θ,eff = 2 · 1.5² = 4.5).
-The same construction as Γ_q in the normalised pseudo-inertia metric below. ``"raw"``: Γ on the
-raw Nm/rad, Nm s/rad, kg m² (the paper's literal reading; Φ̂₀ then moves by ~1e-5 relative in
-80 s). Lyapunov: V_a's terms become ½ x̃²/Γ_eff — any constant positive diagonal gain keeps
-SPEC §4's V̇ ≤ 0 argument unchanged, and the box clipping below is the projection in that
-(diagonal) Γ_eff⁻¹ metric onto a convex set, so it never increases V_a when the true values
-lie in the box.
-
-Option ``friction_injection`` (ι ∈ [0, 1]; default 0.5 with the scaled observer below; 1 = the paper/SPEC law): scales the ŝ_θ
-injection of the observers and of τ̂_f, i.e. ẑ̇₀ = θ̇ − Ψẑ₀ + ιŝ_θ, ẑ̇₁ = θ̇ − Ψẑ₁ − ιΨŝ_θ,
-τ̂_f = Φ̂₀ẑ₀ − Φ̂₁Ψẑ₁ + Φ̂₂(θ̇ + ιŝ_θ) (ι = 1: θ̇ + ŝ_θ = v̂_θ), and Y₂ likewise. Why: the
-injection adds Φ₀ (≈ σ₀ = 5000 Nm/rad on miro3 joints 2–3) to K_I and Φ₂ to K_D; with the
-*filtered* velocity of the ``paper`` scenario (200 Hz low-pass) the loop is then unstable on
-joints 2–3 even with adaptation frozen (|e_θ| grows from 1e-9° to a ±200 Nm limit cycle within
-~1.5 s; with exact derivatives it is stable, as the proof says). ι = 0 gives the stable
-certainty-equivalence form (and with ``adaptation=False`` exactly Controller 2's law).
-
-Observer forms (issue 7; analysis in :mod:`flexjoint.control.stability`, study in
-``benchmarks/bench_observer_forms.py``): ``z1_observer="scaled"`` injects ι(Ψ/κ)ŝ_θ into ẑ₁.
-For every ι ∈ (0, 1] and constant κ > 0 the Lyapunov argument of SPEC §4 holds exactly, with
-the V_a terms ½z̃₀ᵀKA⁻¹Φ₀z̃₀/ι and ½z̃₁ᵀKA⁻¹Φ₁(κ/ι)z̃₁ (the Φ₂ term stays dissipative,
-−ιŝ_θᵀKA⁻¹Φ₂ŝ_θ); SPEC's corrected form is ι = 1, κ = 1 s⁻¹. κ and ι set the injected
-gains (Φ₁Ψ·ι/κ on ŝ_θ in motion) and hence the stability of the sampled, filtered loop.
-Further options: ``injection_cutoff_hz``, ``injection_bound`` (ẑ₁ injection low-passed /
-clipped), ``psi_source`` and ``observer_velocity`` (desired instead of measured signals).
-
-
-Rigid-body adaptation (issue 7; :mod:`flexjoint.control.inertial`):
-
-* ``model_terms="adapted"`` (default): the packed model tree's inertials are rebuilt from γ̂_q
-  after every update (c = h/m, I_c = I_o − m S(c)ᵀS(c)), so q̈ = M̂⁻¹(τ − Ĉq̇ − ĝ), q⃛ and τ̂_d all
-  use the same estimate. Under an unknown payload the nominal q̈ is biased at rest (≈ −1/−4 rad/s²
-  on miro3 joints 2/3 with 0.5 kg), which biases θ̂̇_d; with the adapted model that bias goes as
-  the payload is learned (no ``integrator="e_theta"`` needed).
-* ``adapt_params="payload"`` (default): only the tool body's 10 parameters adapt, i.e. a
-  10-parameter payload body rigidly attached to it (its parameters add linearly to the body's);
-  learned payload = γ̂_q − π₀ of that body (internals ``payload_mass``, ``payload_com_x/y/z``).
-  ``"all"``: every body's parameters adapt (the paper).
-* ``gamma_q_metric="pseudo_inertia"`` (default): Γ = blockdiag(Γ_q (A_bᵀA_b)⁻¹) with A_b the map
-  from π_b to the body's pseudo-inertia normalised by its nominal mass and RMS radius: Table III's
-  Γ_q = 2 is then a gain on dimensionless quantities, the same for every parameter; in raw units
-  the mass entry of the miro3 tool body gets ≈ 2·m_ref² = 32 kg², not 2. ``"identity"``: Γ = Γ_q·1
-  on the raw parameters (kg, kg m, kg m²: the paper's literal reading).
-* ``consistency=True`` (default): after every update each adapted body is projected onto
-  {P̄ ⪰ δ1} (pseudo-inertia positive definite ⇒ M̂(q) ≻ 0 ∀q) by eigenvalue clipping — the
-  Frobenius projection, which *is* the Γ⁻¹-metric projection with the pseudo-inertia metric, so
-  it never increases ‖γ̃_q‖_{Γ⁻¹} when the true parameters are consistent (Theorem 2's V stays
-  non-increasing through it). With ``gamma_q_metric="identity"`` it is not the Γ⁻¹ projection
-  and that guarantee is lost (it still keeps M̂ ≻ 0).
-* ``gamma_q_law="paper"``: the paper's weighting γ̂̇_q = Γ Y_qᵀ A⁻¹K s_q (transpose added)
-  instead of SPEC's corrected Γ Y_qᵀ s_q.
-* ``gamma_q_init``: initial γ̂_q (10n,) instead of init_scale × π₀ (tests, warm starts).
-
-Limits (SPEC §4): Theorem 2 assumes constant parameters; Ψ ≥ 0 only, so z̃ → 0 needs motion. The
-adapted q̈/q⃛ make θ̂_d depend on γ̂_q also through q̈(γ̂_q): τ̂̇_d, τ̂̈_d neglect that (small)
-dependence (∂q̈/∂γ̂ · γ̂̇). ``e_theta`` is relative to θ̂_d.
-
-Gains: cascaded gains as Controller 2 (default Table II for miro3); adaptation gains: Γ_θ = Γ_q = 2
-(Table III) in their normalised metrics; Γ₀ = Γ₁ = Γ₂ = 3 relative (``friction_gain_metric=
-"relative"``) or Table III's 1000 raw (``"raw"``). Why 3: in the relative metric the measured onset
-of oscillation on the fig8 trajectory (``benchmarks/c3_variations.py --table gains``) lies between
-100 and 300 in the ``paper`` scenario and between 10 and 30 with 2 samples of delay (Table III's 1000
-oscillates); 3 keeps a margin ≥ 3 to the worst of them and is still slow against the 10 s
-trajectory period (Φ̂₀ changes ≈ 1.4 % per period). ``init_scale`` (float, or mapping with keys
-``J``, ``friction``, ``gamma_q``): initial estimates = scale × identified/nominal values.
+The full law, the projections, the gain metrics (``friction_gain_metric``, ``gamma_q_metric``),
+the observer forms (``friction_injection``, ``z1_observer``, ``z1_kappa``), the rigid-body
+adaptation options, the limits and the choice of the default gains are in
+``docs/controllers.md`` ("C3's law in full"); the options are listed in
+:class:`AdaptiveController`.
 
 Internals: ``theta_d, dtheta_d, tau_d, e_theta, e_q, s_theta, s_q, tau_f_hat, phi, J_hat,
 Phi0_hat, Phi1_hat, Phi2_hat`` (n,) and the scalars ``payload_mass`` [kg], ``payload_com_x/y/z``
-[m] (tool joint frame; 0 until the learned mass reaches 5 % of the tool body's nominal mass). State: ``phi, z0_hat, z1_hat, J_hat, Phi0_hat, Phi1_hat,
-Phi2_hat`` (n,) and ``gamma_q_hat`` (10n,).
+[m] (tool joint frame; 0 until the learned mass reaches 5 % of the tool body's nominal mass).
+State: ``phi, z0_hat, z1_hat, J_hat, Phi0_hat, Phi1_hat, Phi2_hat`` (n,), ``gamma_q_hat`` (10n,).
 """
 
 from __future__ import annotations
@@ -147,10 +66,10 @@ __all__ = ["AdaptiveController", "TABLE3", "FRICTION_GAIN_RELATIVE"]
 #: Table III adaptation gains of the paper.
 TABLE3 = {"gamma_theta": 2.0, "gamma_q": 2.0, "gamma_0": 1000.0, "gamma_1": 1000.0, "gamma_2": 1000.0}
 #: the J/friction gain options and the nominal value each one is normalised by
-#: (``friction_gain_metric="relative"``: Γ_eff = Γ · nominal², module docstring)
+#: (``friction_gain_metric="relative"``: Γ_eff = Γ · nominal², docs/controllers.md)
 _GAIN_NOMINAL = {"gamma_theta": "J", "gamma_0": "Phi0", "gamma_1": "Phi1", "gamma_2": "Phi2"}
-#: default Γ₀ = Γ₁ = Γ₂ of ``friction_gain_metric="relative"`` (dimensionless-relative; the module
-#: docstring gives the measured onset of oscillation it keeps a margin to)
+#: default Γ₀ = Γ₁ = Γ₂ of ``friction_gain_metric="relative"`` (dimensionless-relative; docs/controllers.md,
+#: "C3's law in full", gives the measured onset of oscillation it keeps a margin to)
 FRICTION_GAIN_RELATIVE = 3.0
 #: default ``delay_samples`` of C3: 0 = no predictor (the paper's law). A 2-sample predictor
 #: (``delay_samples=2``) keeps C3 stable for an *unknown* transport delay of 0-4 samples at 3 kHz
@@ -491,7 +410,7 @@ class AdaptiveController(Controller):
     gamma_theta, gamma_0, gamma_1, gamma_2 : float or (n,)
         Adaptation gains Γ_θ, Γ₀, Γ₁, Γ₂ in the metric ``friction_gain_metric``. Γ_θ: 2 (Table
         III). Γ₀, Γ₁, Γ₂: None (default) = Table III's 1000 with ``"raw"``, 3
-        (``FRICTION_GAIN_RELATIVE``) with ``"relative"`` (module docstring: why not 1000).
+        (``FRICTION_GAIN_RELATIVE``) with ``"relative"`` (docs/controllers.md: why not 1000).
     gamma_q : float
         Γ_q (Table III: 2).
     init_scale : float or mapping {"J", "friction", "gamma_q"}
@@ -507,7 +426,7 @@ class AdaptiveController(Controller):
         Use τ̂_f (37) and adapt Φ̂.
     eps, saturation : as :class:`CascadedController`.
     friction_injection : float in [0, 1]
-        Scale ι of the ŝ_θ injection in the friction observers and τ̂_f (module docstring;
+        Scale ι of the ŝ_θ injection in the friction observers and τ̂_f (docs/controllers.md;
         1 = paper law, 0 = no injection; default 0.5, with ``z1_observer="scaled"`` the
         Lyapunov argument holds for every ι in (0, 1]).
     z1_observer : {"corrected", "paper", "scaled"}
@@ -558,7 +477,7 @@ class AdaptiveController(Controller):
     friction_gain_metric : {"relative", "raw"}
         ``"relative"`` (default): Γ_θ, Γ₀, Γ₁, Γ₂ act on the estimates relative to their
         identified values, Γ_eff = Γ · x_nom² (x = J, σ₀, σ₁, σ₁ + f_v per joint); ``"raw"``: the
-        paper's literal Γ on Nm/rad, Nm s/rad, kg m² (module docstring). ``adaptation_gains_effective``
+        paper's literal Γ on Nm/rad, Nm s/rad, kg m² (docs/controllers.md). ``adaptation_gains_effective``
         of :meth:`describe` lists the gains the laws use.
     delay_samples : int
         Horizon d of the motor-side predictor run before the kernel (``control/delay.py``); default
@@ -660,7 +579,7 @@ class AdaptiveController(Controller):
         self.nominal = {"J": np.asarray(model.J, float).copy(), "Phi0": fr.sigma0.copy(),
                         "Phi1": fr.sigma1.copy(), "Phi2": fr.sigma2.copy(),
                         "gamma_q": rbd.tree_params(model.tree)}
-        # effective gains of the J/friction laws (friction_gain_metric, module docstring):
+        # effective gains of the J/friction laws (friction_gain_metric, docs/controllers.md):
         # "relative": Γ_eff = Γ·x_nom² (Table III's Γ acts on x̂/x_nom), "raw": Γ_eff = Γ
         self.Gamma_effective = {k: (self.Gamma[k] * self.nominal[x] ** 2
                                     if self.friction_gain_metric == "relative" else self.Gamma[k].copy())

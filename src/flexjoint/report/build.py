@@ -22,7 +22,7 @@ import numpy as np
 from ..experiments.metrics import run_metrics
 from ..experiments.paper_numbers import NOT_LEGIBLE, PAPER
 from ..sim.store import atomic_write_text
-from .findings import C3_CHANGES, evaluate_findings, learned_payload
+from .findings import C3_CHANGES, evaluate_findings, learned_payload, true_payload
 
 __all__ = ["load_runs", "run_state", "summarise", "build_report", "software_versions"]
 
@@ -135,7 +135,18 @@ def _draw_one(exp, fs, mapping_e, runs_dir, fig_dir, scenario, runs=None, svg=Fa
     if runs is None:
         runs = load_runs(runs_dir, mapping_e.values(), columns=report_columns([exp]))
     rr = [(rs, runs.get(mapping_e[rs.key])) for rs in exp.runs]
-    return draw_figure(exp, fs, rr, fig_dir, title_suffix=f"scenario {scenario}", svg=svg)
+    refs = None
+    if any(p.signal.startswith("payload_") for p in fs.panels):  # C3's learned payload vs the scenario's
+        refs = _safe_call(true_payload, scenario, exp.robot)
+    return draw_figure(exp, fs, rr, fig_dir, title_suffix=f"scenario {scenario}", svg=svg, references=refs)
+
+
+def _safe_call(fn, *args):
+    """``fn(*args)``, or None when it cannot be computed (unknown scenario or robot file)."""
+    try:
+        return fn(*args)
+    except Exception:  # noqa: BLE001 - a reference line is optional
+        return None
 
 
 def figure_followups(experiments, mapping, runs_dir, fig_dir, scenario, *, svg: bool = False) -> list:
@@ -404,7 +415,7 @@ def _html(summary, experiments, figs, runs, scenario, title, robot) -> str:
             f"<td>{_e(f['evidence'])}</td></tr>" for f in summary["findings"])
         parts.append(f"<h2 id='findings'>The paper's findings in simulation</h2><table class='findings'><tr>"
                      f"<th>claim</th><th>result</th><th>evidence</th></tr>{rows}</table>")
-    parts.append(_c3_html(summary))
+    parts.append(_c3_html(summary, scenario, robot))
     for title, sel in (("Runs that completed but are not fine (run health)", ("saturated", "oscillating")),
                        ("Runs that did not complete", None)):
         bad = {rid: r for rid, r in summary["runs"].items() if r["status"] != "ok"
@@ -445,8 +456,9 @@ def _html(summary, experiments, figs, runs, scenario, title, robot) -> str:
     return "\n".join(parts)
 
 
-def _c3_html(summary) -> str:
-    """What C3 changes relative to the paper's law, and the payload it learned (fig7)."""
+def _c3_html(summary, scenario: str | None = None, robot: str = "miro3") -> str:
+    """What C3 changes relative to the paper's law, and the payload it learned (fig7) beside
+    the scenario's true payload."""
     rows = "".join(f"<tr><td>{_e(a)}</td><td>{_e(b)}</td><td>{_e(c)}</td><td>{_e(d)}</td></tr>"
                    for a, b, c, d in C3_CHANGES)
     out = ("<h2>C3: what changed relative to the paper, and why</h2><p>“C3 adaptive” is flexjoint's "
@@ -460,8 +472,12 @@ def _c3_html(summary) -> str:
         items = "; ".join(f"{k.removeprefix('payload_')}: " + (_num(v) if not isinstance(v, list) else
                                                             "(" + ", ".join(_num(x) for x in v) + ")")
                           for k, v in p.items())
+        tp = _safe_call(true_payload, scenario, robot) if scenario else None
+        truth = "" if tp is None else (
+            f" True (scenario {scenario}): mass {_num(tp['payload_mass'])}, com ("
+            + ", ".join(_num(tp[f"payload_com_{a}"]) for a in "xyz") + ").")
         out += (f"<p>Payload learned by C3 on the tool body (fig7 run; γ̂_q − π₀ of that body, mass [kg], "
-                f"centre of mass in the tool joint frame [m]): {_e(items)}.</p>")
+                f"centre of mass in the tool joint frame [m]): {_e(items)}.{_e(truth)}</p>")
     return out
 
 

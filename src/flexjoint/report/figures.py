@@ -160,7 +160,8 @@ def _short_labels(runs) -> list[str]:
     return tail if len(set(tail)) == len(tail) else [rs.label for rs, _ in runs]
 
 
-def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "", svg: bool = False) -> list[Path]:
+def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "", svg: bool = False,
+                references=None) -> list[Path]:
     """Draw one figure of an experiment from saved results.
 
     Layout: with up to two runs, one panel per (signal, joint) with the runs overlaid. With
@@ -182,6 +183,10 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "", svg: bool = 
         Context for the title (e.g. the scenario), added once.
     svg : bool
         Also write an SVG (vector, for papers; off by default: it takes about as long as the PNG).
+    references : dict, optional
+        ``{signal: true value (SI; a number, or one per joint)}``: drawn as a dotted horizontal
+        line labelled "true value" in every panel of that signal (e.g. fig7's payload, from the
+        scenario: :func:`flexjoint.report.findings.true_payload`).
 
     Returns
     -------
@@ -197,9 +202,9 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "", svg: bool = 
     # figure at each draw — pixel-identical output, tested in benchmarks/bench_figures.py
     with matplotlib.rc_context(_RC):
         if len(runs) >= 3:
-            f = _draw_per_run(exp, fig, runs, colors)
+            f = _draw_per_run(exp, fig, runs, colors, references or {})
         else:
-            f = _draw_overlay(exp, fig, runs, colors)
+            f = _draw_overlay(exp, fig, runs, colors, references or {})
     f.suptitle(figure_title(exp, fig, title_suffix), fontsize=10)
     for ax in f.axes:  # an offset ("+5.033e3") above a panel collides with the panel above it
         try:
@@ -219,7 +224,20 @@ def _columns(fig):
     return [(p, j) for p in fig.panels for j in p.joints]
 
 
-def _draw_per_run(exp, fig, runs, colors):
+def _reference(references, signal, j, scale):
+    """The true value of ``signal`` at joint j in plot units, or None."""
+    v = references.get(signal)
+    if v is None:
+        return None
+    v = np.asarray(v, float)
+    return float((v if v.ndim == 0 else v[j]) * scale)
+
+
+def _draw_reference(ax, value):
+    return ax.axhline(value, color="0.25", ls=":", lw=1.2, zorder=4, label="true value")
+
+
+def _draw_per_run(exp, fig, runs, colors, references):
     cols = _columns(fig)
     nr, nc = len(runs), len(cols)
     bars = fig.rmse_bars is not None
@@ -270,6 +288,9 @@ def _draw_per_run(exp, fig, runs, colors):
                 tt, yy, w = tr
                 ax.plot(tt, yy, color=colors[rs.key], lw=0.8)
                 ax.set_xlim(w[0], w[1])
+                ref = _reference(references, panel.signal, j, scale)
+                if ref is not None:
+                    _draw_reference(ax, ref)
                 if own[r]:
                     ax.text(0.99, 0.95, f"own scale, ×{amps[r] / med:.2g}", transform=ax.transAxes,
                             ha="right", va="top", fontsize=6.5, color="tab:red",
@@ -295,7 +316,11 @@ def _draw_per_run(exp, fig, runs, colors):
             _bars(f.add_subplot(gb[0, c]), exp, fig, runs, colors, j)
     # legend of the full labels (the rows carry the short ones)
     handles = [plt.Line2D([], [], color=colors[rs.key], lw=2) for rs, _ in runs]
-    f.legend(handles, [rs.label for rs, _ in runs], loc="lower center", ncol=min(3, len(runs)), fontsize=7.5,
+    labels = [rs.label for rs, _ in runs]
+    if any(p.signal in references for p, _ in cols):
+        handles.append(plt.Line2D([], [], color="0.25", ls=":", lw=1.2))
+        labels.append("true value")
+    f.legend(handles, labels, loc="lower center", ncol=min(3, len(labels)), fontsize=7.5,
              frameon=False, bbox_to_anchor=(0.5, 0.0))
     return f
 
@@ -331,7 +356,7 @@ def _bars(ax, exp, fig, runs, colors, j):
     ax.grid(True, axis="y", lw=0.3, alpha=0.6)
 
 
-def _draw_overlay(exp, fig, runs, colors):
+def _draw_overlay(exp, fig, runs, colors, references):
     nrows = max(len(p.joints) for p in fig.panels)
     ncols = len(fig.panels) + (1 if fig.rmse_bars else 0)
     width = [3.0] * len(fig.panels) + ([1.3] if fig.rmse_bars else [])
@@ -359,6 +384,9 @@ def _draw_overlay(exp, fig, runs, colors):
                 ax.set_xlim(w[0], w[1])
                 if yy.size and np.all(np.isfinite(yy)):
                     ranges.append((_short(rs.label), float(np.min(yy)), float(np.max(yy))))
+            ref = _reference(references, panel.signal, j, scale)
+            if ref is not None:
+                handles.setdefault("true value", _draw_reference(ax, ref))
             _clip_outlier(ax, ranges)
             lab = _label(sym, j)
             ax.set_ylabel(f"{lab} [{unit}]" if unit else lab)

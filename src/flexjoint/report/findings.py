@@ -185,3 +185,23 @@ def learned_payload(summary: dict) -> dict | None:
     if not c or "payload_mass_final_kg" not in c:
         return None
     return {k: v for k, v in c.items() if k.startswith("payload_")}
+
+
+def true_payload(scenario: str, robot: str = "miro3") -> dict:
+    """The payload the scenario puts on the tool body, in the terms of C3's learned payload.
+
+    From the plant model minus the nominal one (both ``rbd.tree_params``, tool body): ``{"payload_mass":
+    Δm [kg], "payload_com_x/y/z": Δh/Δm [m] (tool joint frame)}`` — the values the learned
+    ``payload_*`` signals of C3 converge to when the payload is learned exactly (COM 0 when Δm = 0).
+    """
+    from .. import load_robot
+    from ..robot import rbd
+    from ..sim import get_scenario
+
+    nom = load_robot(robot)
+    pl = get_scenario(scenario).plant_model(nom)
+    o = 10 * int(nom.tool_joint)
+    d = rbd.tree_params(pl.tree)[o:o + 10] - rbd.tree_params(nom.tree)[o:o + 10]
+    dm = float(d[0])
+    com = [float(d[1 + k] / dm) if dm != 0.0 else 0.0 for k in range(3)]
+    return {"payload_mass": dm, "payload_com_x": com[0], "payload_com_y": com[1], "payload_com_z": com[2]}
