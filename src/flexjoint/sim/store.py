@@ -220,7 +220,13 @@ def write_table(path, t, signals) -> None:
 
     cols = signal_columns(t, signals)
     tab = pa.table(cols).replace_schema_metadata(_schema_meta(cols))
-    pq.write_table(tab, path, compression="zstd")
+    pq.write_table(tab, path, **PARQUET_OPTIONS)
+
+
+#: Parquet writer options: zstd, no dictionary encoding (noisy float signals have no repeated
+#: values: trying a dictionary per column made writing 5x slower and the files 1.5x larger, measured
+#: on a 80 s C3 run: 0.23 s / 19.9 MB vs 0.044 s / 13.1 MB; the values are the same, lossless)
+PARQUET_OPTIONS = {"compression": "zstd", "use_dictionary": False}
 
 
 class SignalStream:
@@ -278,7 +284,7 @@ class SignalStream:
             raise ValueError(f"chunk columns {list(cols)} differ from the first chunk's {self.columns}")
         tab = pa.table(cols).replace_schema_metadata(_schema_meta(list(cols)))
         if self._writer is None:
-            self._writer = pq.ParquetWriter(self.path, tab.schema, compression="zstd")
+            self._writer = pq.ParquetWriter(self.path, tab.schema, **PARQUET_OPTIONS)
             self.columns = list(cols)
         if tab.num_rows:
             self._writer.write_table(tab)
