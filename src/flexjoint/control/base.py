@@ -497,6 +497,20 @@ def unpack_tree(buf, ints):
                     buf[o5:o5 + 9 * n].reshape((n, 3, 3)), buf[o6:o6 + 3])
 
 
+def segment_ids(names) -> range:
+    """Segment numbers of a controller's packed segments ``names`` (in the order given to
+    :class:`Packed`, after the tree's :data:`N_TREE_SEGMENTS`): module constants such as
+    ``S_P, S_X, ... = segment_ids(SEGMENTS)`` that the entry kernels pass to :func:`seg2` & co."""
+    return range(N_TREE_SEGMENTS, N_TREE_SEGMENTS + len(names))
+
+
+@njit(cache=True, inline="always")
+def seg_all(buf, ints, k):
+    """Segment k of a packed buffer, whole, as a 1-D view (not the last segment)."""
+    b = 1 + ints[0] + k
+    return buf[ints[b]:ints[b + 1]]
+
+
 @njit(cache=True, inline="always")
 def seg2(buf, ints, k, r, c):
     """Segment k of a packed buffer as an (r, c) view."""

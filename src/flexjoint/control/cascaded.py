@@ -45,6 +45,8 @@ State: ``phi`` [rad s], ``z_hat`` [rad] (+ numerical-derivative history).
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 from numba import njit
 
@@ -59,6 +61,7 @@ from .base import (
     seg1,
     seg2,
     seg3,
+    seg_all,
     unpack_tree,
     _check_choice,
     _check_scalar,
@@ -69,24 +72,74 @@ from .base import (
     resolve_cascaded_gains,
     fused_jet,
     saturate_phi,
+    segment_ids,
 )
 
 __all__ = ["CascadedController"]
 
-# P rows (per-joint parameters)
-_J, _K, _KI, _KP, _KD, _KT, _KS, _KQ, _LAM, _EPS = range(10)
-# opt entries
-_T, _MS, _FS, _SAT, _DER, _FRIC, _MON, _ALPHA, _OBS, _INT = range(10)
-X_EP, X_INIT = 6, 7  # previous e_θ per joint; [X_INIT, 0] = started flag (integrator="e_theta")
-# D rows (work)
+# Packed layout. Each 2-D segment's rows (and opt's entries) have names: the kernels take them
+# apart with the accessors below (``p.k_P[i]``, ``w.theta_d1[i]``) and read like SPEC §3; the row
+# numbers (``_KP``, ``D_THD1``) are derived from the same names, for the Python side.
+#: rows of P: per-joint parameters (gains of (16), J, K, Λ, ε of S(φ))
+Params = namedtuple("Params", "J K k_I k_P k_D k_T k_S k_q lam eps")
+#: entries of opt (scalars; flags 0.0/1.0): T, s_m, s_f, S(φ) mode, numerical derivatives,
+#: friction compensation, monitor W, α of the derivative filter, observer timing, integrator="e_theta"
+Options = namedtuple("Options", "T model_scale friction_scale saturation numerical friction monitor alpha "
+                                "observer_timing integrate_e")
+#: rows of X: state — φ, ẑ, numerical-derivative history (τ_d, filtered τ̇_d, τ̈_d, sample count in
+#: column 0), previous e_θ and the started flag (column 0) of integrator="e_theta"
+State = namedtuple("State", "phi z_hat tau_d_prev dtau_d_f ddtau_d_f count e_theta_prev started")
+#: rows of D: the signals of one sample (q…q⃛, e_q⁽⁰⁻³⁾, v_q⁽⁰⁻³⁾, s_q⁽⁰⁻²⁾, τ_d⁽⁰⁻²⁾, θ_d⁽⁰⁻²⁾, Ψ, τ̂_f,
+#: u, scratch)
+Work = namedtuple("Work", "q dq ddq d3q e_q0 e_q1 e_q2 e_q3 v_q0 v_q1 v_q2 v_q3 s_q0 s_q1 s_q2 "
+                          "tau_d0 tau_d1 tau_d2 theta_d0 theta_d1 theta_d2 psi tau_f u tmp")
+#: rows of I: internals (the first 9 are INTERNALS), W (column 0)
+Internals = namedtuple("Internals", "theta_d dtheta_d tau_d e_theta e_q s_theta s_q tau_f_hat phi W")
+#: packed segments after the tree (base.Packed), in order; S_<NAME> is each one's segment number
+SEGMENTS = ("P", "fp", "opt", "X", "D", "W5", "I", "LW", "JW", "J2", "J1", "end", "DP")
+(S_P, S_FP, S_OPT, S_X, S_D, S_W5, S_I, S_LW, S_JW, S_J2, S_J1, S_END, S_DP) = segment_ids(SEGMENTS)
+
+_J, _K, _KI, _KP, _KD, _KT, _KS, _KQ, _LAM, _EPS = range(len(Params._fields))
+_T, _MS, _FS, _SAT, _DER, _FRIC, _MON, _ALPHA, _OBS, _INT = range(len(Options._fields))
+N_P, N_OPT, N_X = len(Params._fields), len(Options._fields), len(State._fields)
+X_PHI, X_Z, X_TDP, X_DTF, X_DDTF, X_CNT, X_EP, X_INIT = range(N_X)
 (D_Q, D_DQ, D_DDQ, D_D3Q, D_E0, D_E1, D_E2, D_E3, D_V0, D_V1, D_V2, D_V3, D_S0, D_S1, D_S2,
- D_TD0, D_TD1, D_TD2, D_THD0, D_THD1, D_THD2, D_PSI, D_TF, D_U, D_TMP) = range(25)
-N_D = 25
-# X rows (state)
-X_PHI, X_Z, X_TDP, X_DTF, X_DDTF, X_CNT = range(6)
-# I rows (internals)
-INTERNALS = ("theta_d", "dtheta_d", "tau_d", "e_theta", "e_q", "s_theta", "s_q", "tau_f_hat", "phi")
-(I_THD, I_DTHD, I_TD, I_ETH, I_EQ, I_STH, I_SQ, I_TF, I_PHI, I_W) = range(10)
+ D_TD0, D_TD1, D_TD2, D_THD0, D_THD1, D_THD2, D_PSI, D_TF, D_U, D_TMP) = range(len(Work._fields))
+N_D = len(Work._fields)
+INTERNALS = Internals._fields[:9]
+(I_THD, I_DTHD, I_TD, I_ETH, I_EQ, I_STH, I_SQ, I_TF, I_PHI, I_W) = range(len(Internals._fields))
+N_I = len(Internals._fields)
+
+
+@njit(cache=True, inline="always")
+def params(P):
+    """The rows of P by name (views)."""
+    return Params(P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7], P[8], P[9])
+
+
+@njit(cache=True, inline="always")
+def options(o):
+    """The entries of opt by name."""
+    return Options(o[0], o[1], o[2], o[3], o[4], o[5], o[6], o[7], o[8], o[9])
+
+
+@njit(cache=True, inline="always")
+def state(X):
+    """The rows of X by name (views)."""
+    return State(X[0], X[1], X[2], X[3], X[4], X[5], X[6], X[7])
+
+
+@njit(cache=True, inline="always")
+def work(D):
+    """The rows of D by name (views)."""
+    return Work(D[0], D[1], D[2], D[3], D[4], D[5], D[6], D[7], D[8], D[9], D[10], D[11], D[12], D[13],
+                D[14], D[15], D[16], D[17], D[18], D[19], D[20], D[21], D[22], D[23], D[24])
+
+
+@njit(cache=True, inline="always")
+def internals(I):
+    """The rows of I by name (views)."""
+    return Internals(I[0], I[1], I[2], I[3], I[4], I[5], I[6], I[7], I[8], I[9])
 
 
 @njit(cache=True)
@@ -104,11 +157,12 @@ def link_signals(tree, K, lam, meas, ref, exact, D, W5, LW, J2, JW):
     tau = meas[1]
     dth = meas[2]
     dtau = meas[3]
-    q = D[D_Q]
-    dq = D[D_DQ]
-    ddq = D[D_DDQ]
-    d3q = D[D_D3Q]
-    tmp = D[D_TMP]
+    w = work(D)
+    q = w.q
+    dq = w.dq
+    ddq = w.ddq
+    d3q = w.d3q
+    tmp = w.tmp
     for i in range(n):
         q[i] = th[i] - tau[i] / K[i]
         dq[i] = dth[i] - dtau[i] / K[i]
@@ -145,17 +199,17 @@ def link_signals(tree, K, lam, meas, ref, exact, D, W5, LW, J2, JW):
         e2 = ref[2, i] - ddq[i]
         e3 = ref[3, i] - d3q[i]
         L = lam[i]
-        D[D_E0, i] = e0
-        D[D_E1, i] = e1
-        D[D_E2, i] = e2
-        D[D_E3, i] = e3
-        D[D_V0, i] = ref[1, i] + L * e0
-        D[D_V1, i] = ref[2, i] + L * e1
-        D[D_V2, i] = ref[3, i] + L * e2
-        D[D_V3, i] = ref[4, i] + L * e3
-        D[D_S0, i] = e1 + L * e0
-        D[D_S1, i] = e2 + L * e1
-        D[D_S2, i] = e3 + L * e2
+        w.e_q0[i] = e0
+        w.e_q1[i] = e1
+        w.e_q2[i] = e2
+        w.e_q3[i] = e3
+        w.v_q0[i] = ref[1, i] + L * e0
+        w.v_q1[i] = ref[2, i] + L * e1
+        w.v_q2[i] = ref[3, i] + L * e2
+        w.v_q3[i] = ref[4, i] + L * e3
+        w.s_q0[i] = e1 + L * e0
+        w.s_q1[i] = e2 + L * e1
+        w.s_q2[i] = e3 + L * e2
         # jets: x[k] = x^(k)/k!
         W5[0, 0, i] = q[i]
         W5[0, 1, i] = dq[i]
@@ -163,130 +217,142 @@ def link_signals(tree, K, lam, meas, ref, exact, D, W5, LW, J2, JW):
         W5[1, 0, i] = dq[i]
         W5[1, 1, i] = ddq[i]
         W5[1, 2, i] = 0.5 * d3q[i]
-        W5[2, 0, i] = D[D_V0, i]
-        W5[2, 1, i] = D[D_V1, i]
-        W5[2, 2, i] = 0.5 * D[D_V2, i]
-        W5[3, 0, i] = D[D_V1, i]
-        W5[3, 1, i] = D[D_V2, i]
-        W5[3, 2, i] = 0.5 * D[D_V3, i]
+        W5[2, 0, i] = w.v_q0[i]
+        W5[2, 1, i] = w.v_q1[i]
+        W5[2, 2, i] = 0.5 * w.v_q2[i]
+        W5[3, 0, i] = w.v_q1[i]
+        W5[3, 1, i] = w.v_q2[i]
+        W5[3, 2, i] = 0.5 * w.v_q3[i]
 
 
 @njit(cache=True)
 def _cascaded_signals(tree, P, opt, meas, ref, X, D, W5, LW, J2, J1, JW, commit):
     """Steps 1–6: q…q⃛, errors, τ_d⁽⁰⁻²⁾ and θ_d⁽⁰⁻²⁾ into D (numerical mode: uses/updates X)."""
     n = P.shape[1]
-    K = P[_K]
-    exact = opt[_DER] == 0.0
-    link_signals(tree, K, P[_LAM], meas, ref, exact, D, W5, LW, J2, JW)
-    ms = opt[_MS]
+    p = params(P)
+    o = options(opt)
+    x = state(X)
+    w = work(D)
+    K = p.K
+    exact = o.numerical == 0.0
+    link_signals(tree, K, p.lam, meas, ref, exact, D, W5, LW, J2, JW)
+    ms = o.model_scale
     if exact:
+        # F = M v̇_q + C(q, q̇) v_q + g and its derivatives along the jets (the order-2 jet W5[4])
         fused_jet(tree, W5[0], W5[1], W5[2], W5[3], True, W5[4], JW)
         for i in range(n):
-            kq = P[_KQ, i]
-            D[D_TD0, i] = ms * W5[4, 0, i] + kq * D[D_S0, i]
-            D[D_TD1, i] = ms * W5[4, 1, i] + kq * D[D_S1, i]
-            D[D_TD2, i] = ms * 2.0 * W5[4, 2, i] + kq * D[D_S2, i]
+            kq = p.k_q[i]
+            w.tau_d0[i] = ms * W5[4, 0, i] + kq * w.s_q0[i]
+            w.tau_d1[i] = ms * W5[4, 1, i] + kq * w.s_q1[i]
+            w.tau_d2[i] = ms * 2.0 * W5[4, 2, i] + kq * w.s_q2[i]
     else:
         # order-0 jet only
         for k in range(5):
             for i in range(n):
                 J1[k, 0, i] = W5[k, 0, i]
         fused_jet(tree, J1[0], J1[1], J1[2], J1[3], True, J1[4], JW)
-        T = opt[_T]
-        a = opt[_ALPHA]
-        first = X[X_CNT, 0] == 0.0
+        T = o.T
+        a = o.alpha
+        first = x.count[0] == 0.0
         for i in range(n):
-            td = ms * J1[4, 0, i] + P[_KQ, i] * D[D_S0, i]
-            D[D_TD0, i] = td
+            td = ms * J1[4, 0, i] + p.k_q[i] * w.s_q0[i]
+            w.tau_d0[i] = td
             if first:
                 y1 = 0.0
                 y2 = 0.0
             else:
-                y1o = X[X_DTF, i]
-                y1 = y1o + a * ((td - X[X_TDP, i]) / T - y1o)
-                y2 = X[X_DDTF, i] + a * ((y1 - y1o) / T - X[X_DDTF, i])
-                if X[X_CNT, 0] == 1.0:
+                y1o = x.dtau_d_f[i]
+                y1 = y1o + a * ((td - x.tau_d_prev[i]) / T - y1o)
+                y2 = x.ddtau_d_f[i] + a * ((y1 - y1o) / T - x.ddtau_d_f[i])
+                if x.count[0] == 1.0:
                     y2 = 0.0  # the first difference of τ̇_d is not defined yet
-            D[D_TD1, i] = y1
-            D[D_TD2, i] = y2
+            w.tau_d1[i] = y1
+            w.tau_d2[i] = y2
             if commit:
-                X[X_TDP, i] = td
-                X[X_DTF, i] = y1
-                X[X_DDTF, i] = y2
+                x.tau_d_prev[i] = td
+                x.dtau_d_f[i] = y1
+                x.ddtau_d_f[i] = y2
         if commit:
-            X[X_CNT, 0] += 1.0
+            x.count[0] += 1.0
     for i in range(n):
+        # (23) θ_d⁽ⁱ⁾ = q_d⁽ⁱ⁾ + K⁻¹τ_d⁽ⁱ⁾
         iK = 1.0 / K[i]
-        D[D_THD0, i] = ref[0, i] + iK * D[D_TD0, i]
-        D[D_THD1, i] = ref[1, i] + iK * D[D_TD1, i]
-        D[D_THD2, i] = ref[2, i] + iK * D[D_TD2, i]
+        w.theta_d0[i] = ref[0, i] + iK * w.tau_d0[i]
+        w.theta_d1[i] = ref[1, i] + iK * w.tau_d1[i]
+        w.theta_d2[i] = ref[2, i] + iK * w.tau_d2[i]
 
 
 @njit(cache=True)
 def _cascaded_step(tree, P, fp, opt, meas, ref, X, D, W5, LW, J2, J1, JW, I):
-    """One sample of Controller 2 (SPEC §3 steps 1–8); u into D[D_U], internals into I."""
+    """One sample of Controller 2 (SPEC §3 steps 1–8); u into D's row u, internals into I."""
     n = P.shape[1]
     _cascaded_signals(tree, P, opt, meas, ref, X, D, W5, LW, J2, J1, JW, True)
+    p = params(P)
+    o = options(opt)
+    x = state(X)
+    w = work(D)
+    out = internals(I)
     th = meas[0]
     tau = meas[1]
     dth = meas[2]
     dtau = meas[3]
-    T = opt[_T]
+    T = o.T
     # friction observer and compensation (Ψ, τ̂_f into D rows)
-    if opt[_FRIC] != 0.0:
-        lugre_compensation(fp, X[X_Z], dth, tau, T, opt[_OBS], D[D_TF], D[D_PSI])
+    if o.friction != 0.0:
+        lugre_compensation(fp, x.z_hat, dth, tau, T, o.observer_timing, w.tau_f, w.psi)
     else:
         for i in range(n):
-            D[D_TF, i] = 0.0
-    fs = opt[_FS]
-    sat = int(opt[_SAT])
+            w.tau_f[i] = 0.0
+    fs = o.friction_scale
+    sat = int(o.saturation)
     Wv = 0.0
     for i in range(n):
-        K = P[_K, i]
-        L = P[_LAM, i]
-        eth = D[D_THD0, i] - th[i]
-        deth = D[D_THD1, i] - dth[i]
+        K = p.K[i]
+        L = p.lam[i]
+        eth = w.theta_d0[i] - th[i]
+        deth = w.theta_d1[i] - dth[i]
         sth = deth + L * eth
-        dvth = D[D_THD2, i] + L * deth
-        etau = D[D_TD0, i] - tau[i]
-        detau = D[D_TD1, i] - dtau[i]
-        if opt[_INT] != 0.0:
+        dvth = w.theta_d2[i] + L * deth
+        etau = w.tau_d0[i] - tau[i]
+        detau = w.tau_d1[i] - dtau[i]
+        if o.integrate_e != 0.0:
             # φ = e_θ − e_θ(0) + Λ∫e_θ (integrator="e_theta")
-            ep = X[X_EP, i] if X[X_INIT, 0] != 0.0 else eth
-            phi = X[X_PHI, i] + (eth - ep) + T * L * eth
-            X[X_EP, i] = eth
+            ep = x.e_theta_prev[i] if x.started[0] != 0.0 else eth
+            phi = x.phi[i] + (eth - ep) + T * L * eth
+            x.e_theta_prev[i] = eth
         else:
-            phi = X[X_PHI, i] + T * sth
-        X[X_PHI, i] = phi
-        S = saturate_phi(phi, P[_EPS, i], sat)
-        tf = fs * D[D_TF, i]
-        D[D_U, i] = (P[_J, i] * dvth + P[_KI, i] * S + P[_KP, i] * eth + P[_KD, i] * deth
-                     + P[_KT, i] / K * etau + P[_KS, i] / K * detau + D[D_TD0, i] + tf)
-        I[I_THD, i] = D[D_THD0, i]
-        I[I_DTHD, i] = D[D_THD1, i]
-        I[I_TD, i] = D[D_TD0, i]
-        I[I_ETH, i] = eth
-        I[I_EQ, i] = D[D_E0, i]
-        I[I_STH, i] = sth
-        I[I_SQ, i] = D[D_S0, i]
-        I[I_TF, i] = tf
-        I[I_PHI, i] = phi
-        if opt[_MON] != 0.0:
-            a = K / (P[_KT, i] + K)
-            d = eth - D[D_E0, i]
-            e0 = D[D_E0, i]
-            Wv += (0.5 * a * P[_J, i] * sth * sth + 0.5 * K * d * d
-                   + 0.5 * a * (P[_KP, i] + L * P[_KD, i] + L * P[_KS, i]) * eth * eth
-                   + P[_KQ, i] * L * e0 * e0 + 0.5 * a * P[_KI, i] * S * S)
-    X[X_INIT, 0] = 1.0
-    if opt[_MON] != 0.0:
-        M = rbd.crba(tree, D[D_Q])
-        sq = D[D_S0]
+            phi = x.phi[i] + T * sth
+        x.phi[i] = phi
+        S = saturate_phi(phi, p.eps[i], sat)
+        tf = fs * w.tau_f[i]
+        # (16) u = J v̇_θ + K_I S(φ) + K_P e_θ + K_D ė_θ + K_T K⁻¹e_τ + K_S K⁻¹ė_τ + τ_d + s_f τ̂_f
+        w.u[i] = (p.J[i] * dvth + p.k_I[i] * S + p.k_P[i] * eth + p.k_D[i] * deth
+                  + p.k_T[i] / K * etau + p.k_S[i] / K * detau + w.tau_d0[i] + tf)
+        out.theta_d[i] = w.theta_d0[i]
+        out.dtheta_d[i] = w.theta_d1[i]
+        out.tau_d[i] = w.tau_d0[i]
+        out.e_theta[i] = eth
+        out.e_q[i] = w.e_q0[i]
+        out.s_theta[i] = sth
+        out.s_q[i] = w.s_q0[i]
+        out.tau_f_hat[i] = tf
+        out.phi[i] = phi
+        if o.monitor != 0.0:
+            a = K / (p.k_T[i] + K)
+            d = eth - w.e_q0[i]
+            e0 = w.e_q0[i]
+            Wv += (0.5 * a * p.J[i] * sth * sth + 0.5 * K * d * d
+                   + 0.5 * a * (p.k_P[i] + L * p.k_D[i] + L * p.k_S[i]) * eth * eth
+                   + p.k_q[i] * L * e0 * e0 + 0.5 * a * p.k_I[i] * S * S)
+    x.started[0] = 1.0
+    if o.monitor != 0.0:
+        M = rbd.crba(tree, w.q)
+        sq = w.s_q0
         acc = 0.0
         for i in range(n):
             for j in range(n):
                 acc += sq[i] * M[i, j] * sq[j]
-        I[I_W, 0] = Wv + 0.5 * acc
+        out.W[0] = Wv + 0.5 * acc
 
 
 @njit(cache=True, inline="always")
@@ -298,18 +364,18 @@ def _cascaded_entry(buf, ints, meas, ref):
     else:
         n = ints[0]
         _cascaded_entry0(buf, ints, DL.predict(dp, n, meas, ref), ref)
-        DL.record(dp, n, seg2(buf, ints, 11, N_D, n)[D_U], seg2(buf, ints, 13, 10, n)[I_TF])
+        DL.record(dp, n, seg2(buf, ints, S_D, N_D, n)[D_U], seg2(buf, ints, S_I, N_I, n)[I_TF])
 
 
 @njit(cache=True)
 def _cascaded_entry0(buf, ints, meas, ref):
     """Packed-buffer entry point of :func:`_cascaded_step` (4 array arguments: fast dispatch)."""
     n = ints[0]
-    _cascaded_step(unpack_tree(buf, ints), seg2(buf, ints, 7, 10, n), seg2(buf, ints, 8, 7, n),
-                   seg1(buf, ints, 9, 9), meas, ref, seg2(buf, ints, 10, 6, n),
-                   seg2(buf, ints, 11, N_D, n), seg3(buf, ints, 12, 5, 3, n), seg2(buf, ints, 14, n, n),
-                   seg3(buf, ints, 16, 4, 2, n), seg3(buf, ints, 17, 5, 1, n),
-                   seg1(buf, ints, 15, ints[2 + n + 15] - ints[1 + n + 15]), seg2(buf, ints, 13, 10, n))
+    _cascaded_step(unpack_tree(buf, ints), seg2(buf, ints, S_P, N_P, n), seg2(buf, ints, S_FP, 7, n),
+                   seg1(buf, ints, S_OPT, N_OPT), meas, ref, seg2(buf, ints, S_X, N_X, n),
+                   seg2(buf, ints, S_D, N_D, n), seg3(buf, ints, S_W5, 5, 3, n), seg2(buf, ints, S_LW, n, n),
+                   seg3(buf, ints, S_J2, 4, 2, n), seg3(buf, ints, S_J1, 5, 1, n), seg_all(buf, ints, S_JW),
+                   seg2(buf, ints, S_I, N_I, n))
 
 
 @njit(cache=True, inline="always")
@@ -396,11 +462,10 @@ class CascadedController(Controller):
         self.condition25 = G.condition25(g, model.K)
 
         n = self.n
-        self._pk = Packed(model.tree, [("P", (10, n)), ("fp", (7, n)), ("opt", (10,)), ("X", (8, n)),
-                                       ("D", (N_D, n)), ("W5", (5, 3, n)), ("I", (10, n)),
-                                       ("LW", (n, n)), ("JW", (fused_jet_work_size(n),)),
-                                       ("J2", (4, 2, n)), ("J1", (5, 1, n)), ("end", (1,)),
-                                       ("DP", (DL.segment_size(n, self.delay_samples),))])
+        shapes = {"P": (N_P, n), "fp": (7, n), "opt": (N_OPT,), "X": (N_X, n), "D": (N_D, n), "W5": (5, 3, n),
+                  "I": (N_I, n), "LW": (n, n), "JW": (fused_jet_work_size(n),), "J2": (4, 2, n), "J1": (5, 1, n),
+                  "end": (1,), "DP": (DL.segment_size(n, self.delay_samples),)}
+        self._pk = Packed(model.tree, [(k, shapes[k]) for k in SEGMENTS])
         V = self._pk.views
         self._dp = V["DP"]
         DL.init_segment(self._dp, n, self.delay_samples, self.T, model.J, model.K)
