@@ -3,7 +3,7 @@
 import numpy as np
 from numba import njit
 
-from flexjoint.control import adaptive, cascaded, pid, simple
+from flexjoint.control import adaptive, adaptive_law, cascaded, pid, simple
 from flexjoint.robot import load_robot
 from flexjoint.sim import Plant, simulate
 from flexjoint.sim.loop import CompiledStep, compiled_runner
@@ -15,7 +15,7 @@ def test_shipped_runners_are_cached_under_their_kernel_module():
     caches it there and drops the cache when that module changes)."""
     for mod, run, kernel in ((cascaded, cascaded._run_cascaded, cascaded._cascaded_compiled),
                              (pid, pid._run_pid, pid._pid_compiled),
-                             (adaptive, adaptive._run_adaptive, adaptive._adaptive_compiled),
+                             (adaptive_law, adaptive._run_adaptive, adaptive._adaptive_compiled),
                              (simple, simple._run_pd, simple._pd_kernel)):
         assert run is compiled_runner(kernel)  # one runner per kernel
         code = run.py_func.__code__

@@ -29,21 +29,21 @@ from __future__ import annotations
 from typing import Mapping
 
 import numpy as np
-from numba import njit
-
-from ..sim.loop import compiled_runner
 
 from ..robot import rbd
 from ..robot.friction import lugre_psi
 from . import delay as DL
 from . import gains as G
 from . import inertial as IN
+from .adaptive_law import (  # noqa: F401 - the kernels and the packed layout (re-exported)
+    A_DEL, A_L, A_MREF, A_ON, A_W, G_DOT, G_DDOT, G_GAM, G_HI, G_LO, INTERNALS, M_CONS, M_MODEL, M_NPROJ,
+    M_TOOL, N_I, N_OPT, N_P, N_X, PAYLOAD_INTERNALS, SEGMENTS, X_HI, X_JH, X_LO, X_LP, X_P0, X_P1, X_P2,
+    X_PHI, X_Z0, X_Z1, _R_PAY, _adaptive_compiled, _adaptive_entry, _adaptive_signals, _adaptive_step,
+    _payload_internals, _run_adaptive,
+)
 from .base import (
     Controller,
     Packed,
-    seg1,
-    seg2,
-    seg3,
     unpack_tree,
     _check_choice,
     _check_scalar,
@@ -52,14 +52,8 @@ from .base import (
     fused_jet_work_size,
     gains_source_of,
     resolve_cascaded_gains,
-    runtime_flag,
-    saturate_phi,
-    zstep,
 )
-from .cascaded import (
-    D_D3Q, D_DDQ, D_DQ, D_E0, D_Q, D_S0, D_S1, D_S2, D_TD0, D_TD1, D_TD2, D_THD0, D_THD1,
-    D_THD2, D_U, D_V0, D_V3, N_D, link_signals,
-)
+from .cascaded import D_U, N_D
 
 __all__ = ["AdaptiveController", "TABLE3", "FRICTION_GAIN_RELATIVE"]
 
@@ -78,283 +72,10 @@ FRICTION_GAIN_RELATIVE = 3.0
 #: sensor noise on light links (panda's wrist is then flagged): not the default.
 DEFAULT_DELAY_SAMPLES = 0
 
-# P rows
-_J, _K, _KI, _KP, _KD, _KT, _KS, _KQ, _LAM, _EPS, _GT, _G0, _G1, _G2 = range(14)
-_KAP = 14  # κ of z1_observer="scaled" per joint [1/s] (z1_kappa; "auto": kappa_auto)
-N_P = 15
 #: z1_kappa="auto": κ_i = max(KAPPA_REF, ι Φ₁,i Ψ_i(1 rad/s) / (KAPPA_KD_RATIO k_D,i)) — the
 #: injected velocity gain ιΦ₁Ψ/κ at 1 rad/s stays ≤ KAPPA_KD_RATIO × the joint's k_D
 KAPPA_REF = 1000.0
 KAPPA_KD_RATIO = 0.5
-# opt
-_T, _GQ, _SAT, _FRIC, _PROJ, _GPROJ, _ADAPT, _INJ, _Z1P, _INT = range(10)
-# friction-observer form (issue 7): κ of z1_observer="scaled" [1/s], low-pass α of the ẑ₁
-# injection (0 = off), bound of the ẑ₁ injection [rad/s] (0 = off), psi_source="desired" flag
-_KAPPA, _LPA, _IBND, _PSID, _OBSV = range(10, 15)
-N_OPT = 15
-X_EP, X_INIT = 15, 16  # previous e_θ per joint; [X_INIT, 0] = started flag (integrator="e_theta")
-X_LP = 17  # low-pass state of the ẑ₁ injection (injection_cutoff_hz)
-N_X = 18
-# X rows: state, then lower and upper bounds of rows 3..6
-X_PHI, X_Z0, X_Z1, X_JH, X_P0, X_P1, X_P2 = range(7)
-X_LO = 7
-X_HI = 11
-# G3 rows
-G_GAM, G_LO, G_HI, G_DOT, G_DDOT = range(5)
-N_I = 17  # rows of I: INTERNALS, then PAYLOAD_INTERNALS (column 0)
-_R_PAY = 13  # = len(INTERNALS)
-INTERNALS = ("theta_d", "dtheta_d", "tau_d", "e_theta", "e_q", "s_theta", "s_q", "tau_f_hat", "phi",
-             "J_hat", "Phi0_hat", "Phi1_hat", "Phi2_hat")
-#: scalar internals (column 0 of the I rows after INTERNALS): the payload learned on the tool body
-#: (γ̂_q − π₀ of that body): mass [kg] and centre of mass in the tool joint frame [m]
-PAYLOAD_INTERNALS = ("payload_mass", "payload_com_x", "payload_com_y", "payload_com_z")
-# AB rows (per body/joint): adapted flag, m_ref, L, delta (inertial.py), s_q weight of the law
-A_ON, A_MREF, A_L, A_DEL, A_W = range(5)
-# MO: model terms from γ̂_q (1) or nominal (0), consistency projection on, tool body, projections count
-M_MODEL, M_CONS, M_TOOL, M_NPROJ = range(4)
-
-
-@njit(cache=True)
-def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB, R2):
-    """Link signals, regressor jet, γ̂̇/γ̂̈ (into G3) and τ̂_d⁽⁰⁻²⁾, θ̂_d⁽⁰⁻²⁾ (into D).
-
-    ``tree`` carries the model C3 uses for q̈, q⃛ (the current γ̂_q, or the nominal model);
-    γ̂̇ = Γ_b Y_bᵀ (w s_q) per adapted body b with the gain blocks GB (n, 10, 10) (R2 (2, 10) work).
-    """
-    n = P.shape[1]
-    p = G3.shape[1]
-    K = P[_K]
-    link_signals(tree, K, P[_LAM], meas, ref, runtime_flag(True), D, W5, LW, J2, JW)
-    rbd.slotine_li_regressor_jet_into(tree, W5[0], W5[1], W5[2], W5[3], Yj)
-    adapt = opt[_ADAPT] != 0.0
-    gam = G3[G_GAM]
-    gd = G3[G_DOT]
-    gdd = G3[G_DDOT]
-    sq = D[D_S0]
-    dsq = D[D_S1]
-    wq = AB[A_W]
-    for bd in range(n):
-        o = 10 * bd
-        if not adapt or AB[A_ON, bd] == 0.0:
-            for c in range(10):
-                gd[o + c] = 0.0
-                gdd[o + c] = 0.0
-            continue
-        for c in range(10):
-            a = 0.0
-            b = 0.0
-            for i in range(n):
-                a += Yj[0, i, o + c] * wq[i] * sq[i]
-                b += (Yj[1, i, o + c] * sq[i] + Yj[0, i, o + c] * dsq[i]) * wq[i]
-            R2[0, c] = a
-            R2[1, c] = b
-        Gb = GB[bd]
-        for r in range(10):
-            a = 0.0
-            b = 0.0
-            for c in range(10):
-                a += Gb[r, c] * R2[0, c]
-                b += Gb[r, c] * R2[1, c]
-            gd[o + r] = a
-            gdd[o + r] = b
-    for i in range(n):
-        f0 = 0.0
-        f1 = 0.0
-        f2 = 0.0
-        for c in range(p):
-            y0 = Yj[0, i, c]
-            y1 = Yj[1, i, c]
-            g = gam[c]
-            f0 += y0 * g
-            f1 += y1 * g + y0 * gd[c]
-            f2 += 2.0 * Yj[2, i, c] * g + 2.0 * y1 * gd[c] + y0 * gdd[c]
-        kq = P[_KQ, i]
-        D[D_TD0, i] = f0 + kq * D[D_S0, i]
-        D[D_TD1, i] = f1 + kq * D[D_S1, i]
-        D[D_TD2, i] = f2 + kq * D[D_S2, i]
-        iK = 1.0 / K[i]
-        D[D_THD0, i] = ref[0, i] + iK * D[D_TD0, i]
-        D[D_THD1, i] = ref[1, i] + iK * D[D_TD1, i]
-        D[D_THD2, i] = ref[2, i] + iK * D[D_TD2, i]
-
-
-@njit(cache=True)
-def _clip(x, lo, hi):
-    if x < lo:
-        return lo
-    if x > hi:
-        return hi
-    return x
-
-
-@njit(cache=True)
-def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I, GB, AB, MO, PW, PI0, R2):
-    """One sample of Controller 3; u into D[D_U], internals into I, state X/G3 advanced."""
-    n = P.shape[1]
-    p = G3.shape[1]
-    _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB, R2)
-    th = meas[0]
-    tau = meas[1]
-    dth = meas[2]
-    dtau = meas[3]
-    T = opt[_T]
-    sat = int(opt[_SAT])
-    fric = opt[_FRIC] != 0.0
-    adapt = opt[_ADAPT] != 0.0
-    proj = opt[_PROJ] != 0.0
-    for i in range(n):
-        K = P[_K, i]
-        L = P[_LAM, i]
-        eth = D[D_THD0, i] - th[i]
-        deth = D[D_THD1, i] - dth[i]
-        vth = D[D_THD1, i] + L * eth
-        sth = deth + L * eth
-        dvth = D[D_THD2, i] + L * deth
-        etau = D[D_TD0, i] - tau[i]
-        detau = D[D_TD1, i] - dtau[i]
-        if opt[_INT] != 0.0:
-            # φ = e_θ − e_θ(0) + Λ∫e_θ (integrator="e_theta")
-            ep = X[X_EP, i] if X[X_INIT, 0] != 0.0 else eth
-            phi = X[X_PHI, i] + (eth - ep) + T * L * eth
-            X[X_EP, i] = eth
-        else:
-            phi = X[X_PHI, i] + T * sth
-        X[X_PHI, i] = phi
-        S = saturate_phi(phi, P[_EPS, i], sat)
-        Jh = X[X_JH, i]
-        tf = 0.0
-        psi = 0.0
-        vf = 0.0
-        if fric:
-            if opt[_PSID] != 0.0:
-                # psi_source="desired": Ψ from θ̂̇_d and τ̂_d instead of the measured θ̇, τ
-                psi = lugre_psi(fp, i, D[D_THD1, i], D[D_TD0, i])
-            else:
-                psi = lugre_psi(fp, i, dth[i], tau[i])
-            # observer_velocity="desired": the friction model runs on θ̂̇_d instead of the measured θ̇
-            vel = D[D_THD1, i] if opt[_OBSV] != 0.0 else dth[i]
-            si = opt[_INJ] * sth
-            z0 = zstep(X[X_Z0, i], vel + si, psi, T)
-            # ẑ̇₁ = θ̇ − Ψẑ₁ − j₁ with j₁ = Ψŝ_θ (SPEC, corrected), ŝ_θ (paper) or (Ψ/κ)ŝ_θ (scaled),
-            # then optionally low-passed and bounded (control/stability.py analyses each form)
-            zmode = int(opt[_Z1P])
-            if zmode == 1:
-                j1 = si
-            elif zmode == 2:
-                j1 = psi / P[_KAP, i] * si
-            else:
-                j1 = psi * si
-            if opt[_LPA] > 0.0:
-                j1 = X[X_LP, i] + opt[_LPA] * (j1 - X[X_LP, i])
-                X[X_LP, i] = j1
-            if opt[_IBND] > 0.0:
-                j1 = _clip(j1, -opt[_IBND], opt[_IBND])
-            z1 = zstep(X[X_Z1, i], vel - j1, psi, T)
-            X[X_Z0, i] = z0
-            X[X_Z1, i] = z1
-            vf = vel + si  # = v̂_θ for injection 1 (paper), θ̇ for 0
-            tf = X[X_P0, i] * z0 - X[X_P1, i] * psi * z1 + X[X_P2, i] * vf
-        D[D_U, i] = (Jh * dvth + P[_KI, i] * S + P[_KP, i] * eth + P[_KD, i] * deth
-                     + P[_KT, i] / K * etau + P[_KS, i] / K * detau + D[D_TD0, i] + tf)
-        if adapt:
-            w = K / (P[_KT, i] + K) * sth
-            Jn = Jh + T * P[_GT, i] * dvth * w
-            if proj:
-                Jn = _clip(Jn, X[X_LO, i], X[X_HI, i])
-            X[X_JH, i] = Jn
-            if fric:
-                a0 = X[X_P0, i] + T * P[_G0, i] * X[X_Z0, i] * w
-                a1 = X[X_P1, i] - T * P[_G1, i] * psi * X[X_Z1, i] * w
-                a2 = X[X_P2, i] + T * P[_G2, i] * vf * w
-                if proj:
-                    a0 = _clip(a0, X[X_LO + 1, i], X[X_HI + 1, i])
-                    a1 = _clip(a1, X[X_LO + 2, i], X[X_HI + 2, i])
-                    a2 = _clip(a2, X[X_LO + 3, i], X[X_HI + 3, i])
-                X[X_P0, i] = a0
-                X[X_P1, i] = a1
-                X[X_P2, i] = a2
-        I[0, i] = D[D_THD0, i]
-        I[1, i] = D[D_THD1, i]
-        I[2, i] = D[D_TD0, i]
-        I[3, i] = eth
-        I[4, i] = D[D_E0, i]
-        I[5, i] = sth
-        I[6, i] = D[D_S0, i]
-        I[7, i] = tf
-        I[8, i] = phi
-        I[9, i] = X[X_JH, i]
-        I[10, i] = X[X_P0, i]
-        I[11, i] = X[X_P1, i]
-        I[12, i] = X[X_P2, i]
-    X[X_INIT, 0] = 1.0
-    if adapt:
-        gproj = opt[_GPROJ] != 0.0
-        for c in range(p):
-            g = G3[G_GAM, c] + T * G3[G_DOT, c]
-            if gproj:
-                g = _clip(g, G3[G_LO, c], G3[G_HI, c])
-            G3[G_GAM, c] = g
-        _consistent_model(tree, G3[G_GAM], AB, MO, PW)
-    _payload_internals(G3[G_GAM], PI0, MO, AB, I)
-
-
-@njit(cache=True)
-def _consistent_model(tree, gam, AB, MO, PW):
-    """Project each adapted body's γ̂ onto the consistent set (inertial.py); sync the model tree."""
-    n = AB.shape[1]
-    for bd in range(n):
-        if AB[A_ON, bd] == 0.0:
-            continue
-        pb = gam[10 * bd:10 * bd + 10]
-        if MO[M_CONS] != 0.0:
-            if IN.project_body(pb, AB[A_MREF, bd], AB[A_L, bd], AB[A_DEL, bd], PW[0], PW[1]):
-                MO[M_NPROJ] += 1.0
-        if MO[M_MODEL] != 0.0:
-            IN.write_body_inertial(pb, bd, tree.mass, tree.com, tree.Ic)
-
-
-@njit(cache=True)
-def _payload_internals(gam, PI0, MO, AB, I):
-    """Learned payload on the tool body: Δm = m̂ − m₀, c = Δh/Δm (tool joint frame).
-
-    c is reported once Δm ≥ 5 % of the tool body's nominal mass (0 before: the centre of mass of
-    a vanishing mass is not defined and would spike where Δm crosses zero).
-    """
-    b = int(MO[M_TOOL])
-    o = 10 * b
-    r = _R_PAY
-    dm = gam[o] - PI0[o]
-    I[r, 0] = dm
-    ok = dm >= 0.05 * AB[A_MREF, b]
-    for k in range(3):
-        I[r + 1 + k, 0] = (gam[o + 1 + k] - PI0[o + 1 + k]) / dm if ok else 0.0
-
-
-@njit(cache=True, inline="always")
-def _adaptive_entry(buf, ints, meas, ref):
-    """Packed-buffer entry point: the delay predictor (control/delay.py) if declared, then the step."""
-    dp = DL.predictor_segment(buf, ints)
-    if dp[0] == 0.0:
-        _adaptive_entry0(buf, ints, meas, ref)
-    else:
-        n = ints[0]
-        _adaptive_entry0(buf, ints, DL.predict(dp, n, meas, ref), ref)
-        DL.record(dp, n, seg2(buf, ints, 12, N_D, n)[D_U], seg2(buf, ints, 15, N_I, n)[7])
-
-
-@njit(cache=True)
-def _adaptive_entry0(buf, ints, meas, ref):
-    """Packed-buffer entry point of :func:`_adaptive_step` (fast dispatch)."""
-    n = ints[0]
-    p = 10 * n
-    _adaptive_step(unpack_tree(buf, ints), seg2(buf, ints, 7, N_P, n), seg2(buf, ints, 8, 7, n),
-                   seg1(buf, ints, 9, N_OPT), meas, ref, seg2(buf, ints, 10, N_X, n), seg2(buf, ints, 11, 5, p),
-                   seg2(buf, ints, 12, N_D, n), seg3(buf, ints, 13, 5, 3, n), seg2(buf, ints, 16, n, n),
-                   seg3(buf, ints, 18, 4, 2, n), seg1(buf, ints, 17, ints[2 + n + 17] - ints[1 + n + 17]),
-                   seg3(buf, ints, 14, 3, n, p),
-                   seg2(buf, ints, 15, N_I, n), seg3(buf, ints, 19, n, 10, 10), seg2(buf, ints, 20, 5, n),
-                   seg1(buf, ints, 21, 4), seg3(buf, ints, 22, 2, 4, 4), seg1(buf, ints, 23, p),
-                   seg2(buf, ints, 24, 2, 10))
 
 
 def _kappa(value, iota, model, gains):
@@ -381,19 +102,6 @@ def _vec(name, v, n):
     if a.shape != (n,) or not np.all(np.isfinite(a)) or np.any(a < 0):
         raise ValueError(f"option {name} must be a number or {n} numbers, finite and >= 0, got {v!r}")
     return a
-
-
-@njit(cache=True, inline="always")
-def _adaptive_compiled(t, meas, ref, u, state):
-    """Kernel of the compiled loop (:class:`flexjoint.sim.loop.CompiledStep`): same as ``step``."""
-    buf, ints, uv = state
-    _adaptive_entry(buf, ints, meas, ref)
-    for i in range(u.shape[0]):
-        u[i] = uv[i]
-
-
-#: the compiled loop with this module's kernel (one runner pattern: flexjoint.sim.loop.compiled_runner)
-_run_adaptive = compiled_runner(_adaptive_compiled)
 
 
 class AdaptiveController(Controller):
@@ -585,13 +293,11 @@ class AdaptiveController(Controller):
                                     if self.friction_gain_metric == "relative" else self.Gamma[k].copy())
                                 for k, x in _GAIN_NOMINAL.items()}
         p = 10 * n
-        self._pk = Packed(model.tree, [("P", (N_P, n)), ("fp", (7, n)), ("opt", (N_OPT,)), ("X", (N_X, n)),
-                                       ("G3", (5, p)), ("D", (N_D, n)), ("W5", (5, 3, n)),
-                                       ("Yj", (3, n, p)), ("I", (N_I, n)), ("LW", (n, n)),
-                                       ("JW", (fused_jet_work_size(n),)), ("J2", (4, 2, n)),
-                                       ("GB", (n, 10, 10)), ("AB", (5, n)), ("MO", (4,)), ("PW", (2, 4, 4)),
-                                       ("PI0", (p,)), ("R2", (2, 10)), ("end", (1,)),
-                                       ("DP", (DL.segment_size(n, self.delay_samples),))])
+        shapes = {"P": (N_P, n), "fp": (7, n), "opt": (N_OPT,), "X": (N_X, n), "G3": (5, p), "D": (N_D, n),
+                  "W5": (5, 3, n), "Yj": (3, n, p), "I": (N_I, n), "LW": (n, n), "JW": (fused_jet_work_size(n),),
+                  "J2": (4, 2, n), "GB": (n, 10, 10), "AB": (5, n), "MO": (4,), "PW": (2, 4, 4), "PI0": (p,),
+                  "R2": (2, 10), "end": (1,), "DP": (DL.segment_size(n, self.delay_samples),)}
+        self._pk = Packed(model.tree, [(k, shapes[k]) for k in SEGMENTS])
         V = self._pk.views
         self._dp = V["DP"]
         DL.init_segment(self._dp, n, self.delay_samples, self.T, model.J, model.K)
