@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import threading
 import time
 from pathlib import Path
 
@@ -59,7 +60,7 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
     from ..report.build import build_report, figure_followups
     from ..sim import get_scenario
     from ..sim.store import atomic_write_json
-    from .runner import Interrupted, ReportInterrupted, check_resources
+    from .runner import Interrupted, ReportInterrupted, check_resources, reusable, start_pool
 
     t0 = time.perf_counter()
     get_scenario(scenario)  # validate early
@@ -69,6 +70,9 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
     jobs_req, _ = expand_runs(get_experiments([e.id for e in exps if not only or e.id in only]), scenario,
                               horizon=horizon, store_rate_hz=store_rate_hz)
     jobs, mapping = expand_runs(exps, scenario, horizon=horizon, store_rate_hz=store_rate_hz)
+    # the workers start now: their start-up overlaps the resource check below
+    todo = [j for j in jobs_req if fresh or reusable(j, out / "runs") is None]
+    pool = start_pool(min(workers, len(todo)), todo) if workers > 1 and len(todo) > 1 else None
     try:
         check_resources(jobs_req, out / "runs", workers=workers)
         out.mkdir(parents=True, exist_ok=True)
@@ -77,11 +81,18 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
                 "mapping": mapping}
         atomic_write_json(out / "plan.json", plan)
     except KeyboardInterrupt:  # before the runs: nothing new saved
+        if pool is not None:
+            pool.shutdown(terminate=True)
         raise Interrupted([], out / "runs", not_started=[j.run_id for j in jobs_req]) from None
+    except BaseException:
+        if pool is not None:
+            pool.shutdown(terminate=True)
+        raise
+    threading.Thread(target=_preload_report, daemon=True).start()  # while the runs go on
     # the run workers draw each experiment's figures as soon as its runs are saved
     drawn = figure_followups(exps, mapping, out / "runs", out / "figures", scenario, svg=svg)
     infos = run_jobs(jobs_req, out / "runs", workers=workers, show_progress=show_progress, console=console,
-                     fresh=fresh, after=drawn)
+                     fresh=fresh, after=drawn, pool=pool)
     sim_wall = max((i["finished_at"] for i in infos if "finished_at" in i), default=time.perf_counter()) - t0
     try:
         summary = build_report(out, exps, mapping, scenario, wall_time_s=sim_wall, t_start=t0, workers=workers,
@@ -92,6 +103,16 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
     summary["kept_experiments"] = merged
     atomic_write_json(out / "summary.json", summary, default=str)
     return summary
+
+
+def _preload_report() -> None:
+    """Import the report's Parquet reader (pyarrow.dataset, with pandas: ~0.45 s) while this process
+    waits for the runs, instead of after them."""
+    try:
+        import pyarrow.dataset  # noqa: F401
+        import pyarrow.parquet  # noqa: F401
+    except Exception:  # noqa: BLE001 - the report imports (and reports) it again
+        pass
 
 
 def _merge_plan(out: Path, exps, scenario, horizon):

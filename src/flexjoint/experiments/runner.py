@@ -35,8 +35,8 @@ import numpy as np
 from ..sim.health import health_scale
 from .spec import RunJob
 
-__all__ = ["DROP_SIGNALS", "FollowUp", "Interrupted", "ReportInterrupted", "ResourceError", "build_run", "check_resources", "estimate_job",
-           "execute_job", "job_identity", "reusable", "run_jobs", "store_result"]
+__all__ = ["DROP_SIGNALS", "FollowUp", "Interrupted", "Pool", "ReportInterrupted", "ResourceError", "build_run", "check_resources",
+           "estimate_job", "execute_job", "job_identity", "reusable", "run_jobs", "start_pool", "store_result"]
 
 #: not stored (derivable or raw): reference derivatives 2–4, substep counts, raw measurements
 DROP_SIGNALS = ("ddq_d", "d3q_d", "d4q_d", "n_sub", "u_cmd", "theta_m", "tau_m", "dtheta_m", "dtau_m")
@@ -463,6 +463,53 @@ class _Bars:
     overall: object
 
 
+@dataclass
+class Pool:
+    """Worker processes started before :func:`run_jobs` needs them (:func:`start_pool`): they boot
+    (interpreter, imports, the runs' models) while the caller checks resources. Pass it to
+    :func:`run_jobs` (``pool=``), which uses and shuts it down; :meth:`shutdown` if it is not used."""
+
+    executor: object
+    queue: object
+    workers: int
+
+    def shutdown(self, terminate: bool = False) -> None:
+        procs = list(getattr(self.executor, "_processes", {}).values())
+        self.executor.shutdown(wait=not terminate, cancel_futures=True)
+        if terminate:
+            for p in procs:  # our own worker processes only
+                if p.is_alive():
+                    p.terminate()
+            for p in procs:
+                p.join(timeout=2)
+
+
+def start_pool(workers: int, jobs=()) -> Pool:
+    """Start ``workers`` run workers now (spawn context), each importing the simulator and
+    building the models of ``jobs`` (robot, scenario) first, so that their start-up overlaps
+    what the caller does before :func:`run_jobs` (e.g. :func:`check_resources`)."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    queue = ctx.Queue()
+    ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(queue,))
+    keys = tuple(dict.fromkeys((j.key.robot, j.key.scenario) for j in jobs))
+    for _ in range(workers):  # one task each: the executor spawns a process per task while none is idle
+        ex.submit(_prestart, keys)
+    return Pool(ex, queue, workers)
+
+
+def _prestart(keys) -> None:
+    """First task of a :func:`start_pool` worker: the imports and models its runs will need."""
+    from .. import control, sim  # noqa: F401
+
+    for robot, scenario in keys:
+        try:
+            _models(robot, scenario)
+        except Exception:  # noqa: BLE001 - the run itself reports a bad robot or scenario
+            pass
+
+
 def _spread_controllers(jobs):
     """Submission order for the pool: the first job of each controller kind first, then the rest
     in the given order (longest first). On a fresh install the workers then compile *different*
@@ -476,7 +523,7 @@ def _spread_controllers(jobs):
 
 
 def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, console=None,
-             fresh: bool = False, after=()) -> list[dict]:
+             fresh: bool = False, after=(), pool: Pool | None = None) -> list[dict]:
     """Run ``jobs``, ``workers`` at a time, saving each under ``runs_dir``.
 
     A job whose finished run is already saved with the same identity is reused, not simulated
@@ -497,6 +544,9 @@ def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, co
         Tasks run in the worker pool as soon as the runs they need are saved (before the runs
         not yet started: one task per worker is in flight at a time). Only with a pool (``workers > 1`` and more than
         one job to run); otherwise they are left undone.
+    pool : Pool, optional
+        Workers already started by :func:`start_pool` (used instead of a new pool of ``workers``;
+        shut down here in every case).
 
     Returns
     -------
@@ -555,9 +605,12 @@ def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, co
             prog.update(tasks[info["run_id"]], completed=1000, description=desc)
             prog.advance(overall)
 
+        if pool is not None and (not jobs or len(jobs) <= 1):
+            pool.shutdown()  # nothing to run in parallel
+            pool = None
         if not jobs:
             pass
-        elif workers <= 1 or len(jobs) <= 1:
+        elif pool is None and (workers <= 1 or len(jobs) <= 1):
             try:
                 for j in jobs:
                     check_interrupt()
@@ -567,10 +620,13 @@ def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, co
         else:
             import multiprocessing as mp
 
-            ctx = mp.get_context("spawn")
-            queue = ctx.Queue()
-            ex = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx,
-                                     initializer=_init_worker, initargs=(queue,))
+            if pool is not None:
+                ex, queue, workers = pool.executor, pool.queue, pool.workers
+            else:
+                ctx = mp.get_context("spawn")
+                queue = ctx.Queue()
+                ex = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx,
+                                         initializer=_init_worker, initargs=(queue,))
             try:
                 # at most one task per worker in flight, so a follow-up whose runs are saved goes
                 # before the runs not yet started (the figures of an experiment are drawn while
