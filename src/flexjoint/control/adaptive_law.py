@@ -5,8 +5,8 @@ C2's link signals, the regressor jet, (44) τ̂_d and θ̂_d, the friction obser
 (37), (34) u, then the update laws (46) by explicit Euler and the projections. The Python side
 (options, validation, :class:`~flexjoint.control.adaptive.AdaptiveController`) is in
 ``control/adaptive.py``; every packed row has a name (``Params``, ``Options``, ``State``,
-``Estimates``, ``Bodies``, ``Internals``) and the kernels take the buffers apart with the accessors
-below, so ``p.k_P[i]`` is K_P of joint i and ``x.Phi0_hat[i]`` is Φ̂₀ of joint i.
+``Estimates``, ``Bodies``, ``Internals``) and the kernels index them by name, so ``P[PR.k_P, i]`` is
+K_P of joint i and ``X[XR.Phi0_hat, i]`` is Φ̂₀ of joint i.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from ..sim.loop import compiled_runner
 from . import delay as DL
 from . import inertial as IN
 from .base import runtime_flag, saturate_phi, seg1, seg2, seg3, seg_all, segment_ids, unpack_tree, zstep
-from .cascaded import N_D, link_signals, work
+from .cascaded import DR, N_D, link_signals
 
 #: rows of P: per-joint parameters — C2's gains, J, K, Λ, ε; the effective adaptation gains
 #: Γ_θ, Γ₀, Γ₁, Γ₂ (friction_gain_metric applied); κ of z1_observer="scaled" [1/s]
@@ -67,44 +67,10 @@ _R_PAY = len(INTERNALS)  # first payload row of I
 # MO entries: model terms from γ̂_q (1) or nominal (0), consistency projection on, tool body,
 # number of consistency projections so far
 M_MODEL, M_CONS, M_TOOL, M_NPROJ = range(4)
-
-
-@njit(cache=True, inline="always")
-def params(P):
-    """The rows of P by name (views)."""
-    return Params(P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7], P[8], P[9], P[10], P[11], P[12], P[13], P[14])
-
-
-@njit(cache=True, inline="always")
-def options(o):
-    """The entries of opt by name."""
-    return Options(o[0], o[1], o[2], o[3], o[4], o[5], o[6], o[7], o[8], o[9], o[10], o[11], o[12], o[13], o[14])
-
-
-@njit(cache=True, inline="always")
-def state(X):
-    """The rows of X by name (views)."""
-    return State(X[0], X[1], X[2], X[3], X[4], X[5], X[6], X[7], X[8], X[9], X[10], X[11], X[12], X[13], X[14],
-                 X[15], X[16], X[17])
-
-
-@njit(cache=True, inline="always")
-def estimates(G3):
-    """The rows of G3 by name (views)."""
-    return Estimates(G3[0], G3[1], G3[2], G3[3], G3[4])
-
-
-@njit(cache=True, inline="always")
-def bodies(AB):
-    """The rows of AB by name (views)."""
-    return Bodies(AB[0], AB[1], AB[2], AB[3], AB[4])
-
-
-@njit(cache=True, inline="always")
-def internals(I):
-    """The rows of I by name (views)."""
-    return Internals(I[0], I[1], I[2], I[3], I[4], I[5], I[6], I[7], I[8], I[9], I[10], I[11], I[12], I[13],
-                     I[14], I[15], I[16])
+#: the row numbers by name, for the kernels: ``P[PR.k_P, i]`` is K_P of joint i, ``X[XR.Phi0_hat, i]``
+#: Φ̂₀ of joint i (numba folds these global constants: the same code as literal row numbers);
+#: D's rows are C2's (``cascaded.DR``)
+PR, OI, XR, GR, AR, IR = (t(*range(len(t._fields))) for t in (Params, Options, State, Estimates, Bodies, Internals))
 
 
 @njit(cache=True)
@@ -116,25 +82,20 @@ def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB
     """
     n = P.shape[1]
     np_ = G3.shape[1]
-    p = params(P)
-    o = options(opt)
-    g = estimates(G3)
-    ab = bodies(AB)
-    w = work(D)
-    K = p.K
-    link_signals(tree, K, p.lam, meas, ref, runtime_flag(True), D, W5, LW, J2, JW)
+    K = P[PR.K]
+    link_signals(tree, K, P[PR.lam], meas, ref, runtime_flag(True), D, W5, LW, J2, JW)
     rbd.slotine_li_regressor_jet_into(tree, W5[0], W5[1], W5[2], W5[3], Yj)
-    adapt = o.adapt != 0.0
-    gam = g.gamma_q
-    gd = g.dot
-    gdd = g.ddot
-    sq = w.s_q0
-    dsq = w.s_q1
-    wq = ab.w
+    adapt = opt[OI.adapt] != 0.0
+    gam = G3[GR.gamma_q]
+    gd = G3[GR.dot]
+    gdd = G3[GR.ddot]
+    sq = D[DR.s_q0]
+    dsq = D[DR.s_q1]
+    wq = AB[AR.w]
     # γ̂̇_q = Γ Y_qᵀ s_q, γ̂̈_q = Γ (Ẏ_qᵀ s_q + Y_qᵀ ṡ_q) per adapted body (s_q weighted by w)
     for bd in range(n):
         off = 10 * bd
-        if not adapt or ab.on[bd] == 0.0:
+        if not adapt or AB[AR.on, bd] == 0.0:
             for c in range(10):
                 gd[off + c] = 0.0
                 gdd[off + c] = 0.0
@@ -168,14 +129,14 @@ def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB
             f0 += y0 * gc
             f1 += y1 * gc + y0 * gd[c]
             f2 += 2.0 * Yj[2, i, c] * gc + 2.0 * y1 * gd[c] + y0 * gdd[c]
-        kq = p.k_q[i]
-        w.tau_d0[i] = f0 + kq * w.s_q0[i]
-        w.tau_d1[i] = f1 + kq * w.s_q1[i]
-        w.tau_d2[i] = f2 + kq * w.s_q2[i]
+        kq = P[PR.k_q, i]
+        D[DR.tau_d0, i] = f0 + kq * D[DR.s_q0, i]
+        D[DR.tau_d1, i] = f1 + kq * D[DR.s_q1, i]
+        D[DR.tau_d2, i] = f2 + kq * D[DR.s_q2, i]
         iK = 1.0 / K[i]
-        w.theta_d0[i] = ref[0, i] + iK * w.tau_d0[i]
-        w.theta_d1[i] = ref[1, i] + iK * w.tau_d1[i]
-        w.theta_d2[i] = ref[2, i] + iK * w.tau_d2[i]
+        D[DR.theta_d0, i] = ref[0, i] + iK * D[DR.tau_d0, i]
+        D[DR.theta_d1, i] = ref[1, i] + iK * D[DR.tau_d1, i]
+        D[DR.theta_d2, i] = ref[2, i] + iK * D[DR.tau_d2, i]
 
 
 @njit(cache=True)
@@ -193,132 +154,125 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I,
     n = P.shape[1]
     np_ = G3.shape[1]
     _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB, R2)
-    p = params(P)
-    o = options(opt)
-    x = state(X)
-    g = estimates(G3)
-    w = work(D)
-    out = internals(I)
     th = meas[0]
     tau = meas[1]
     dth = meas[2]
     dtau = meas[3]
-    T = o.T
-    sat = int(o.saturation)
-    fric = o.friction != 0.0
-    adapt = o.adapt != 0.0
-    proj = o.project != 0.0
+    T = opt[OI.T]
+    sat = int(opt[OI.saturation])
+    fric = opt[OI.friction] != 0.0
+    adapt = opt[OI.adapt] != 0.0
+    proj = opt[OI.project] != 0.0
     for i in range(n):
-        K = p.K[i]
-        L = p.lam[i]
-        eth = w.theta_d0[i] - th[i]
-        deth = w.theta_d1[i] - dth[i]
+        K = P[PR.K, i]
+        L = P[PR.lam, i]
+        eth = D[DR.theta_d0, i] - th[i]
+        deth = D[DR.theta_d1, i] - dth[i]
         sth = deth + L * eth
-        dvth = w.theta_d2[i] + L * deth
-        etau = w.tau_d0[i] - tau[i]
-        detau = w.tau_d1[i] - dtau[i]
-        if o.integrate_e != 0.0:
+        dvth = D[DR.theta_d2, i] + L * deth
+        etau = D[DR.tau_d0, i] - tau[i]
+        detau = D[DR.tau_d1, i] - dtau[i]
+        if opt[OI.integrate_e] != 0.0:
             # φ = e_θ − e_θ(0) + Λ∫e_θ (integrator="e_theta")
-            ep = x.e_theta_prev[i] if x.started[0] != 0.0 else eth
-            phi = x.phi[i] + (eth - ep) + T * L * eth
-            x.e_theta_prev[i] = eth
+            ep = X[XR.e_theta_prev, i] if X[XR.started, 0] != 0.0 else eth
+            phi = X[XR.phi, i] + (eth - ep) + T * L * eth
+            X[XR.e_theta_prev, i] = eth
         else:
-            phi = x.phi[i] + T * sth
-        x.phi[i] = phi
-        S = saturate_phi(phi, p.eps[i], sat)
-        Jh = x.J_hat[i]
+            phi = X[XR.phi, i] + T * sth
+        X[XR.phi, i] = phi
+        S = saturate_phi(phi, P[PR.eps, i], sat)
+        Jh = X[XR.J_hat, i]
         tf = 0.0
         psi = 0.0
         vf = 0.0
         if fric:
-            if o.psi_desired != 0.0:
+            if opt[OI.psi_desired] != 0.0:
                 # psi_source="desired": Ψ from θ̂̇_d and τ̂_d instead of the measured θ̇, τ
-                psi = lugre_psi(fp, i, w.theta_d1[i], w.tau_d0[i])
+                psi = lugre_psi(fp, i, D[DR.theta_d1, i], D[DR.tau_d0, i])
             else:
                 psi = lugre_psi(fp, i, dth[i], tau[i])
             # observer_velocity="desired": the friction model runs on θ̂̇_d instead of the measured θ̇
-            vel = w.theta_d1[i] if o.velocity_desired != 0.0 else dth[i]
-            si = o.injection * sth
+            vel = D[DR.theta_d1, i] if opt[OI.velocity_desired] != 0.0 else dth[i]
+            si = opt[OI.injection] * sth
             # (38) ẑ̇₀ = θ̇ − Ψẑ₀ + ιŝ_θ
-            z0 = zstep(x.z0_hat[i], vel + si, psi, T)
+            z0 = zstep(X[XR.z0_hat, i], vel + si, psi, T)
             # ẑ̇₁ = θ̇ − Ψẑ₁ − j₁ with j₁ = Ψŝ_θ (SPEC, corrected), ŝ_θ (paper) or (Ψ/κ)ŝ_θ (scaled),
             # then optionally low-passed and bounded (control/stability.py analyses each form)
-            zmode = int(o.z1_form)
+            zmode = int(opt[OI.z1_form])
             if zmode == 1:
                 j1 = si
             elif zmode == 2:
-                j1 = psi / p.kappa[i] * si
+                j1 = psi / P[PR.kappa, i] * si
             else:
                 j1 = psi * si
-            if o.inj_alpha > 0.0:
-                j1 = x.inj_lp[i] + o.inj_alpha * (j1 - x.inj_lp[i])
-                x.inj_lp[i] = j1
-            if o.inj_bound > 0.0:
-                j1 = _clip(j1, -o.inj_bound, o.inj_bound)
-            z1 = zstep(x.z1_hat[i], vel - j1, psi, T)
-            x.z0_hat[i] = z0
-            x.z1_hat[i] = z1
+            if opt[OI.inj_alpha] > 0.0:
+                j1 = X[XR.inj_lp, i] + opt[OI.inj_alpha] * (j1 - X[XR.inj_lp, i])
+                X[XR.inj_lp, i] = j1
+            if opt[OI.inj_bound] > 0.0:
+                j1 = _clip(j1, -opt[OI.inj_bound], opt[OI.inj_bound])
+            z1 = zstep(X[XR.z1_hat, i], vel - j1, psi, T)
+            X[XR.z0_hat, i] = z0
+            X[XR.z1_hat, i] = z1
             vf = vel + si  # = v̂_θ for injection 1 (paper), θ̇ for 0
             # (37) τ̂_f = Φ̂₀ẑ₀ − Φ̂₁Ψẑ₁ + Φ̂₂v̂_θ
-            tf = x.Phi0_hat[i] * z0 - x.Phi1_hat[i] * psi * z1 + x.Phi2_hat[i] * vf
+            tf = X[XR.Phi0_hat, i] * z0 - X[XR.Phi1_hat, i] * psi * z1 + X[XR.Phi2_hat, i] * vf
         # (34) u = Ĵ v̂̇_θ + K_I S(φ̂) + K_P ê_θ + K_D ê̇_θ + K_T K⁻¹ê_τ + K_S K⁻¹ê̇_τ + τ̂_d + τ̂_f
-        w.u[i] = (Jh * dvth + p.k_I[i] * S + p.k_P[i] * eth + p.k_D[i] * deth
-                  + p.k_T[i] / K * etau + p.k_S[i] / K * detau + w.tau_d0[i] + tf)
+        D[DR.u, i] = (Jh * dvth + P[PR.k_I, i] * S + P[PR.k_P, i] * eth + P[PR.k_D, i] * deth
+                  + P[PR.k_T, i] / K * etau + P[PR.k_S, i] / K * detau + D[DR.tau_d0, i] + tf)
         if adapt:
             # (46) with w = A⁻¹K ŝ_θ: Ĵ̇ = Γ_θ v̂̇_θ w, Φ̂̇₀ = Γ₀ ẑ₀ w, Φ̂̇₁ = −Γ₁ Ψ ẑ₁ w, Φ̂̇₂ = Γ₂ v̂_θ w
-            wa = K / (p.k_T[i] + K) * sth
-            Jn = Jh + T * p.gamma_theta[i] * dvth * wa
+            wa = K / (P[PR.k_T, i] + K) * sth
+            Jn = Jh + T * P[PR.gamma_theta, i] * dvth * wa
             if proj:
-                Jn = _clip(Jn, x.J_lo[i], x.J_hi[i])
-            x.J_hat[i] = Jn
+                Jn = _clip(Jn, X[XR.J_lo, i], X[XR.J_hi, i])
+            X[XR.J_hat, i] = Jn
             if fric:
-                a0 = x.Phi0_hat[i] + T * p.gamma_0[i] * x.z0_hat[i] * wa
-                a1 = x.Phi1_hat[i] - T * p.gamma_1[i] * psi * x.z1_hat[i] * wa
-                a2 = x.Phi2_hat[i] + T * p.gamma_2[i] * vf * wa
+                a0 = X[XR.Phi0_hat, i] + T * P[PR.gamma_0, i] * X[XR.z0_hat, i] * wa
+                a1 = X[XR.Phi1_hat, i] - T * P[PR.gamma_1, i] * psi * X[XR.z1_hat, i] * wa
+                a2 = X[XR.Phi2_hat, i] + T * P[PR.gamma_2, i] * vf * wa
                 if proj:
-                    a0 = _clip(a0, x.Phi0_lo[i], x.Phi0_hi[i])
-                    a1 = _clip(a1, x.Phi1_lo[i], x.Phi1_hi[i])
-                    a2 = _clip(a2, x.Phi2_lo[i], x.Phi2_hi[i])
-                x.Phi0_hat[i] = a0
-                x.Phi1_hat[i] = a1
-                x.Phi2_hat[i] = a2
-        out.theta_d[i] = w.theta_d0[i]
-        out.dtheta_d[i] = w.theta_d1[i]
-        out.tau_d[i] = w.tau_d0[i]
-        out.e_theta[i] = eth
-        out.e_q[i] = w.e_q0[i]
-        out.s_theta[i] = sth
-        out.s_q[i] = w.s_q0[i]
-        out.tau_f_hat[i] = tf
-        out.phi[i] = phi
-        out.J_hat[i] = x.J_hat[i]
-        out.Phi0_hat[i] = x.Phi0_hat[i]
-        out.Phi1_hat[i] = x.Phi1_hat[i]
-        out.Phi2_hat[i] = x.Phi2_hat[i]
-    x.started[0] = 1.0
+                    a0 = _clip(a0, X[XR.Phi0_lo, i], X[XR.Phi0_hi, i])
+                    a1 = _clip(a1, X[XR.Phi1_lo, i], X[XR.Phi1_hi, i])
+                    a2 = _clip(a2, X[XR.Phi2_lo, i], X[XR.Phi2_hi, i])
+                X[XR.Phi0_hat, i] = a0
+                X[XR.Phi1_hat, i] = a1
+                X[XR.Phi2_hat, i] = a2
+        I[IR.theta_d, i] = D[DR.theta_d0, i]
+        I[IR.dtheta_d, i] = D[DR.theta_d1, i]
+        I[IR.tau_d, i] = D[DR.tau_d0, i]
+        I[IR.e_theta, i] = eth
+        I[IR.e_q, i] = D[DR.e_q0, i]
+        I[IR.s_theta, i] = sth
+        I[IR.s_q, i] = D[DR.s_q0, i]
+        I[IR.tau_f_hat, i] = tf
+        I[IR.phi, i] = phi
+        I[IR.J_hat, i] = X[XR.J_hat, i]
+        I[IR.Phi0_hat, i] = X[XR.Phi0_hat, i]
+        I[IR.Phi1_hat, i] = X[XR.Phi1_hat, i]
+        I[IR.Phi2_hat, i] = X[XR.Phi2_hat, i]
+    X[XR.started, 0] = 1.0
     if adapt:
         # γ̂_q ← γ̂_q + T γ̂̇_q, then the box and the consistency projection
-        gproj = o.project_gamma_q != 0.0
+        gproj = opt[OI.project_gamma_q] != 0.0
         for c in range(np_):
-            gc = g.gamma_q[c] + T * g.dot[c]
+            gc = G3[GR.gamma_q, c] + T * G3[GR.dot, c]
             if gproj:
-                gc = _clip(gc, g.lo[c], g.hi[c])
-            g.gamma_q[c] = gc
-        _consistent_model(tree, g.gamma_q, AB, MO, PW)
-    _payload_internals(g.gamma_q, PI0, MO, AB, I)
+                gc = _clip(gc, G3[GR.lo, c], G3[GR.hi, c])
+            G3[GR.gamma_q, c] = gc
+        _consistent_model(tree, G3[GR.gamma_q], AB, MO, PW)
+    _payload_internals(G3[GR.gamma_q], PI0, MO, AB, I)
 
 
 @njit(cache=True)
 def _consistent_model(tree, gam, AB, MO, PW):
     """Project each adapted body's γ̂ onto the consistent set (inertial.py); sync the model tree."""
     n = AB.shape[1]
-    ab = bodies(AB)
     for bd in range(n):
-        if ab.on[bd] == 0.0:
+        if AB[AR.on, bd] == 0.0:
             continue
         pb = gam[10 * bd:10 * bd + 10]
         if MO[M_CONS] != 0.0:
-            if IN.project_body(pb, ab.m_ref[bd], ab.L[bd], ab.delta[bd], PW[0], PW[1]):
+            if IN.project_body(pb, AB[AR.m_ref, bd], AB[AR.L, bd], AB[AR.delta, bd], PW[0], PW[1]):
                 MO[M_NPROJ] += 1.0
         if MO[M_MODEL] != 0.0:
             IN.write_body_inertial(pb, bd, tree.mass, tree.com, tree.Ic)
@@ -333,13 +287,12 @@ def _payload_internals(gam, PI0, MO, AB, I):
     """
     b = int(MO[M_TOOL])
     off = 10 * b
-    out = internals(I)
     dm = gam[off] - PI0[off]
-    out.payload_mass[0] = dm
+    I[IR.payload_mass, 0] = dm
     ok = dm >= 0.05 * AB[A_MREF, b]
-    out.payload_com_x[0] = (gam[off + 1] - PI0[off + 1]) / dm if ok else 0.0
-    out.payload_com_y[0] = (gam[off + 2] - PI0[off + 2]) / dm if ok else 0.0
-    out.payload_com_z[0] = (gam[off + 3] - PI0[off + 3]) / dm if ok else 0.0
+    I[IR.payload_com_x, 0] = (gam[off + 1] - PI0[off + 1]) / dm if ok else 0.0
+    I[IR.payload_com_y, 0] = (gam[off + 2] - PI0[off + 2]) / dm if ok else 0.0
+    I[IR.payload_com_z, 0] = (gam[off + 3] - PI0[off + 3]) / dm if ok else 0.0
 
 
 @njit(cache=True, inline="always")
@@ -351,7 +304,7 @@ def _adaptive_entry(buf, ints, meas, ref):
     else:
         n = ints[0]
         _adaptive_entry0(buf, ints, DL.predict(dp, n, meas, ref), ref)
-        DL.record(dp, n, work(seg2(buf, ints, S_D, N_D, n)).u, internals(seg2(buf, ints, S_I, N_I, n)).tau_f_hat)
+        DL.record(dp, n, seg2(buf, ints, S_D, N_D, n)[DR.u], seg2(buf, ints, S_I, N_I, n)[IR.tau_f_hat])
 
 
 @njit(cache=True)

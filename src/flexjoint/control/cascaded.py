@@ -77,9 +77,9 @@ from .base import (
 
 __all__ = ["CascadedController"]
 
-# Packed layout. Each 2-D segment's rows (and opt's entries) have names: the kernels take them
-# apart with the accessors below (``p.k_P[i]``, ``w.theta_d1[i]``) and read like SPEC §3; the row
-# numbers (``_KP``, ``D_THD1``) are derived from the same names, for the Python side.
+# Packed layout. Each 2-D segment's rows (and opt's entries) have names: the kernels index them
+# by name (``P[PR.k_P, i]``, ``D[DR.theta_d1, i]``, below) and read like SPEC §3; the row numbers
+# (``_KP``, ``D_THD1``) are derived from the same names.
 #: rows of P: per-joint parameters (gains of (16), J, K, Λ, ε of S(φ))
 Params = namedtuple("Params", "J K k_I k_P k_D k_T k_S k_q lam eps")
 #: entries of opt (scalars; flags 0.0/1.0): T, s_m, s_f, S(φ) mode, numerical derivatives,
@@ -109,37 +109,9 @@ N_D = len(Work._fields)
 INTERNALS = Internals._fields[:9]
 (I_THD, I_DTHD, I_TD, I_ETH, I_EQ, I_STH, I_SQ, I_TF, I_PHI, I_W) = range(len(Internals._fields))
 N_I = len(Internals._fields)
-
-
-@njit(cache=True, inline="always")
-def params(P):
-    """The rows of P by name (views)."""
-    return Params(P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7], P[8], P[9])
-
-
-@njit(cache=True, inline="always")
-def options(o):
-    """The entries of opt by name."""
-    return Options(o[0], o[1], o[2], o[3], o[4], o[5], o[6], o[7], o[8], o[9])
-
-
-@njit(cache=True, inline="always")
-def state(X):
-    """The rows of X by name (views)."""
-    return State(X[0], X[1], X[2], X[3], X[4], X[5], X[6], X[7])
-
-
-@njit(cache=True, inline="always")
-def work(D):
-    """The rows of D by name (views)."""
-    return Work(D[0], D[1], D[2], D[3], D[4], D[5], D[6], D[7], D[8], D[9], D[10], D[11], D[12], D[13],
-                D[14], D[15], D[16], D[17], D[18], D[19], D[20], D[21], D[22], D[23], D[24])
-
-
-@njit(cache=True, inline="always")
-def internals(I):
-    """The rows of I by name (views)."""
-    return Internals(I[0], I[1], I[2], I[3], I[4], I[5], I[6], I[7], I[8], I[9])
+#: the row numbers by name, for the kernels: ``P[PR.k_P, i]`` is K_P of joint i, ``D[DR.theta_d1, i]``
+#: is θ̇_d of joint i (numba folds these global constants: the same code as literal row numbers)
+PR, OI, XR, DR, IR = (t(*range(len(t._fields))) for t in (Params, Options, State, Work, Internals))
 
 
 @njit(cache=True)
@@ -157,12 +129,11 @@ def link_signals(tree, K, lam, meas, ref, exact, D, W5, LW, J2, JW):
     tau = meas[1]
     dth = meas[2]
     dtau = meas[3]
-    w = work(D)
-    q = w.q
-    dq = w.dq
-    ddq = w.ddq
-    d3q = w.d3q
-    tmp = w.tmp
+    q = D[DR.q]
+    dq = D[DR.dq]
+    ddq = D[DR.ddq]
+    d3q = D[DR.d3q]
+    tmp = D[DR.tmp]
     for i in range(n):
         q[i] = th[i] - tau[i] / K[i]
         dq[i] = dth[i] - dtau[i] / K[i]
@@ -199,17 +170,17 @@ def link_signals(tree, K, lam, meas, ref, exact, D, W5, LW, J2, JW):
         e2 = ref[2, i] - ddq[i]
         e3 = ref[3, i] - d3q[i]
         L = lam[i]
-        w.e_q0[i] = e0
-        w.e_q1[i] = e1
-        w.e_q2[i] = e2
-        w.e_q3[i] = e3
-        w.v_q0[i] = ref[1, i] + L * e0
-        w.v_q1[i] = ref[2, i] + L * e1
-        w.v_q2[i] = ref[3, i] + L * e2
-        w.v_q3[i] = ref[4, i] + L * e3
-        w.s_q0[i] = e1 + L * e0
-        w.s_q1[i] = e2 + L * e1
-        w.s_q2[i] = e3 + L * e2
+        D[DR.e_q0, i] = e0
+        D[DR.e_q1, i] = e1
+        D[DR.e_q2, i] = e2
+        D[DR.e_q3, i] = e3
+        D[DR.v_q0, i] = ref[1, i] + L * e0
+        D[DR.v_q1, i] = ref[2, i] + L * e1
+        D[DR.v_q2, i] = ref[3, i] + L * e2
+        D[DR.v_q3, i] = ref[4, i] + L * e3
+        D[DR.s_q0, i] = e1 + L * e0
+        D[DR.s_q1, i] = e2 + L * e1
+        D[DR.s_q2, i] = e3 + L * e2
         # jets: x[k] = x^(k)/k!
         W5[0, 0, i] = q[i]
         W5[0, 1, i] = dq[i]
@@ -217,69 +188,65 @@ def link_signals(tree, K, lam, meas, ref, exact, D, W5, LW, J2, JW):
         W5[1, 0, i] = dq[i]
         W5[1, 1, i] = ddq[i]
         W5[1, 2, i] = 0.5 * d3q[i]
-        W5[2, 0, i] = w.v_q0[i]
-        W5[2, 1, i] = w.v_q1[i]
-        W5[2, 2, i] = 0.5 * w.v_q2[i]
-        W5[3, 0, i] = w.v_q1[i]
-        W5[3, 1, i] = w.v_q2[i]
-        W5[3, 2, i] = 0.5 * w.v_q3[i]
+        W5[2, 0, i] = D[DR.v_q0, i]
+        W5[2, 1, i] = D[DR.v_q1, i]
+        W5[2, 2, i] = 0.5 * D[DR.v_q2, i]
+        W5[3, 0, i] = D[DR.v_q1, i]
+        W5[3, 1, i] = D[DR.v_q2, i]
+        W5[3, 2, i] = 0.5 * D[DR.v_q3, i]
 
 
 @njit(cache=True)
 def _cascaded_signals(tree, P, opt, meas, ref, X, D, W5, LW, J2, J1, JW, commit):
     """Steps 1–6: q…q⃛, errors, τ_d⁽⁰⁻²⁾ and θ_d⁽⁰⁻²⁾ into D (numerical mode: uses/updates X)."""
     n = P.shape[1]
-    p = params(P)
-    o = options(opt)
-    x = state(X)
-    w = work(D)
-    K = p.K
-    exact = o.numerical == 0.0
-    link_signals(tree, K, p.lam, meas, ref, exact, D, W5, LW, J2, JW)
-    ms = o.model_scale
+    K = P[PR.K]
+    exact = opt[OI.numerical] == 0.0
+    link_signals(tree, K, P[PR.lam], meas, ref, exact, D, W5, LW, J2, JW)
+    ms = opt[OI.model_scale]
     if exact:
         # F = M v̇_q + C(q, q̇) v_q + g and its derivatives along the jets (the order-2 jet W5[4])
         fused_jet(tree, W5[0], W5[1], W5[2], W5[3], True, W5[4], JW)
         for i in range(n):
-            kq = p.k_q[i]
-            w.tau_d0[i] = ms * W5[4, 0, i] + kq * w.s_q0[i]
-            w.tau_d1[i] = ms * W5[4, 1, i] + kq * w.s_q1[i]
-            w.tau_d2[i] = ms * 2.0 * W5[4, 2, i] + kq * w.s_q2[i]
+            kq = P[PR.k_q, i]
+            D[DR.tau_d0, i] = ms * W5[4, 0, i] + kq * D[DR.s_q0, i]
+            D[DR.tau_d1, i] = ms * W5[4, 1, i] + kq * D[DR.s_q1, i]
+            D[DR.tau_d2, i] = ms * 2.0 * W5[4, 2, i] + kq * D[DR.s_q2, i]
     else:
         # order-0 jet only
         for k in range(5):
             for i in range(n):
                 J1[k, 0, i] = W5[k, 0, i]
         fused_jet(tree, J1[0], J1[1], J1[2], J1[3], True, J1[4], JW)
-        T = o.T
-        a = o.alpha
-        first = x.count[0] == 0.0
+        T = opt[OI.T]
+        a = opt[OI.alpha]
+        first = X[XR.count, 0] == 0.0
         for i in range(n):
-            td = ms * J1[4, 0, i] + p.k_q[i] * w.s_q0[i]
-            w.tau_d0[i] = td
+            td = ms * J1[4, 0, i] + P[PR.k_q, i] * D[DR.s_q0, i]
+            D[DR.tau_d0, i] = td
             if first:
                 y1 = 0.0
                 y2 = 0.0
             else:
-                y1o = x.dtau_d_f[i]
-                y1 = y1o + a * ((td - x.tau_d_prev[i]) / T - y1o)
-                y2 = x.ddtau_d_f[i] + a * ((y1 - y1o) / T - x.ddtau_d_f[i])
-                if x.count[0] == 1.0:
+                y1o = X[XR.dtau_d_f, i]
+                y1 = y1o + a * ((td - X[XR.tau_d_prev, i]) / T - y1o)
+                y2 = X[XR.ddtau_d_f, i] + a * ((y1 - y1o) / T - X[XR.ddtau_d_f, i])
+                if X[XR.count, 0] == 1.0:
                     y2 = 0.0  # the first difference of τ̇_d is not defined yet
-            w.tau_d1[i] = y1
-            w.tau_d2[i] = y2
+            D[DR.tau_d1, i] = y1
+            D[DR.tau_d2, i] = y2
             if commit:
-                x.tau_d_prev[i] = td
-                x.dtau_d_f[i] = y1
-                x.ddtau_d_f[i] = y2
+                X[XR.tau_d_prev, i] = td
+                X[XR.dtau_d_f, i] = y1
+                X[XR.ddtau_d_f, i] = y2
         if commit:
-            x.count[0] += 1.0
+            X[XR.count, 0] += 1.0
     for i in range(n):
         # (23) θ_d⁽ⁱ⁾ = q_d⁽ⁱ⁾ + K⁻¹τ_d⁽ⁱ⁾
         iK = 1.0 / K[i]
-        w.theta_d0[i] = ref[0, i] + iK * w.tau_d0[i]
-        w.theta_d1[i] = ref[1, i] + iK * w.tau_d1[i]
-        w.theta_d2[i] = ref[2, i] + iK * w.tau_d2[i]
+        D[DR.theta_d0, i] = ref[0, i] + iK * D[DR.tau_d0, i]
+        D[DR.theta_d1, i] = ref[1, i] + iK * D[DR.tau_d1, i]
+        D[DR.theta_d2, i] = ref[2, i] + iK * D[DR.tau_d2, i]
 
 
 @njit(cache=True)
@@ -287,72 +254,67 @@ def _cascaded_step(tree, P, fp, opt, meas, ref, X, D, W5, LW, J2, J1, JW, I):
     """One sample of Controller 2 (SPEC §3 steps 1–8); u into D's row u, internals into I."""
     n = P.shape[1]
     _cascaded_signals(tree, P, opt, meas, ref, X, D, W5, LW, J2, J1, JW, True)
-    p = params(P)
-    o = options(opt)
-    x = state(X)
-    w = work(D)
-    out = internals(I)
     th = meas[0]
     tau = meas[1]
     dth = meas[2]
     dtau = meas[3]
-    T = o.T
+    T = opt[OI.T]
     # friction observer and compensation (Ψ, τ̂_f into D rows)
-    if o.friction != 0.0:
-        lugre_compensation(fp, x.z_hat, dth, tau, T, o.observer_timing, w.tau_f, w.psi)
+    if opt[OI.friction] != 0.0:
+        lugre_compensation(fp, X[XR.z_hat], dth, tau, T, opt[OI.observer_timing], D[DR.tau_f], D[DR.psi])
     else:
         for i in range(n):
-            w.tau_f[i] = 0.0
-    fs = o.friction_scale
-    sat = int(o.saturation)
+            D[DR.tau_f, i] = 0.0
+    fs = opt[OI.friction_scale]
+    sat = int(opt[OI.saturation])
     Wv = 0.0
     for i in range(n):
-        K = p.K[i]
-        L = p.lam[i]
-        eth = w.theta_d0[i] - th[i]
-        deth = w.theta_d1[i] - dth[i]
+        K = P[PR.K, i]
+        L = P[PR.lam, i]
+        eth = D[DR.theta_d0, i] - th[i]
+        deth = D[DR.theta_d1, i] - dth[i]
         sth = deth + L * eth
-        dvth = w.theta_d2[i] + L * deth
-        etau = w.tau_d0[i] - tau[i]
-        detau = w.tau_d1[i] - dtau[i]
-        if o.integrate_e != 0.0:
+        dvth = D[DR.theta_d2, i] + L * deth
+        etau = D[DR.tau_d0, i] - tau[i]
+        detau = D[DR.tau_d1, i] - dtau[i]
+        if opt[OI.integrate_e] != 0.0:
             # φ = e_θ − e_θ(0) + Λ∫e_θ (integrator="e_theta")
-            ep = x.e_theta_prev[i] if x.started[0] != 0.0 else eth
-            phi = x.phi[i] + (eth - ep) + T * L * eth
-            x.e_theta_prev[i] = eth
+            ep = X[XR.e_theta_prev, i] if X[XR.started, 0] != 0.0 else eth
+            phi = X[XR.phi, i] + (eth - ep) + T * L * eth
+            X[XR.e_theta_prev, i] = eth
         else:
-            phi = x.phi[i] + T * sth
-        x.phi[i] = phi
-        S = saturate_phi(phi, p.eps[i], sat)
-        tf = fs * w.tau_f[i]
+            phi = X[XR.phi, i] + T * sth
+        X[XR.phi, i] = phi
+        S = saturate_phi(phi, P[PR.eps, i], sat)
+        tf = fs * D[DR.tau_f, i]
         # (16) u = J v̇_θ + K_I S(φ) + K_P e_θ + K_D ė_θ + K_T K⁻¹e_τ + K_S K⁻¹ė_τ + τ_d + s_f τ̂_f
-        w.u[i] = (p.J[i] * dvth + p.k_I[i] * S + p.k_P[i] * eth + p.k_D[i] * deth
-                  + p.k_T[i] / K * etau + p.k_S[i] / K * detau + w.tau_d0[i] + tf)
-        out.theta_d[i] = w.theta_d0[i]
-        out.dtheta_d[i] = w.theta_d1[i]
-        out.tau_d[i] = w.tau_d0[i]
-        out.e_theta[i] = eth
-        out.e_q[i] = w.e_q0[i]
-        out.s_theta[i] = sth
-        out.s_q[i] = w.s_q0[i]
-        out.tau_f_hat[i] = tf
-        out.phi[i] = phi
-        if o.monitor != 0.0:
-            a = K / (p.k_T[i] + K)
-            d = eth - w.e_q0[i]
-            e0 = w.e_q0[i]
-            Wv += (0.5 * a * p.J[i] * sth * sth + 0.5 * K * d * d
-                   + 0.5 * a * (p.k_P[i] + L * p.k_D[i] + L * p.k_S[i]) * eth * eth
-                   + p.k_q[i] * L * e0 * e0 + 0.5 * a * p.k_I[i] * S * S)
-    x.started[0] = 1.0
-    if o.monitor != 0.0:
-        M = rbd.crba(tree, w.q)
-        sq = w.s_q0
+        D[DR.u, i] = (P[PR.J, i] * dvth + P[PR.k_I, i] * S + P[PR.k_P, i] * eth + P[PR.k_D, i] * deth
+                  + P[PR.k_T, i] / K * etau + P[PR.k_S, i] / K * detau + D[DR.tau_d0, i] + tf)
+        I[IR.theta_d, i] = D[DR.theta_d0, i]
+        I[IR.dtheta_d, i] = D[DR.theta_d1, i]
+        I[IR.tau_d, i] = D[DR.tau_d0, i]
+        I[IR.e_theta, i] = eth
+        I[IR.e_q, i] = D[DR.e_q0, i]
+        I[IR.s_theta, i] = sth
+        I[IR.s_q, i] = D[DR.s_q0, i]
+        I[IR.tau_f_hat, i] = tf
+        I[IR.phi, i] = phi
+        if opt[OI.monitor] != 0.0:
+            a = K / (P[PR.k_T, i] + K)
+            d = eth - D[DR.e_q0, i]
+            e0 = D[DR.e_q0, i]
+            Wv += (0.5 * a * P[PR.J, i] * sth * sth + 0.5 * K * d * d
+                   + 0.5 * a * (P[PR.k_P, i] + L * P[PR.k_D, i] + L * P[PR.k_S, i]) * eth * eth
+                   + P[PR.k_q, i] * L * e0 * e0 + 0.5 * a * P[PR.k_I, i] * S * S)
+    X[XR.started, 0] = 1.0
+    if opt[OI.monitor] != 0.0:
+        M = rbd.crba(tree, D[DR.q])
+        sq = D[DR.s_q0]
         acc = 0.0
         for i in range(n):
             for j in range(n):
                 acc += sq[i] * M[i, j] * sq[j]
-        out.W[0] = Wv + 0.5 * acc
+        I[IR.W, 0] = Wv + 0.5 * acc
 
 
 @njit(cache=True, inline="always")

@@ -21,6 +21,7 @@ State: ``phi`` [rad s], ``z_hat`` [rad].
 
 from __future__ import annotations
 
+from collections import namedtuple
 from typing import Mapping
 
 import numpy as np
@@ -42,25 +43,42 @@ from .base import (
     seg1,
     seg2,
     seg3,
+    seg_all,
+    segment_ids,
     unpack_tree,
 )
 
 __all__ = ["PIDController"]
 
-INTERNALS = ("theta_d", "dtheta_d", "tau_d", "e_theta", "e_q", "tau_f_hat", "phi")
-_K, _KP, _KI, _KD = range(4)
-_T, _FRIC, _FS, _OBS = range(4)
+# Packed layout: named rows (the kernel indexes them by name: ``P[PR.k_P, i]``).
+#: rows of P: per-joint stiffness K and PID gains
+Params = namedtuple("Params", "K k_P k_I k_D")
+#: entries of opt: T, friction compensation flag, s_f (friction_scale), observer timing
+Options = namedtuple("Options", "T friction friction_scale observer_timing")
+#: rows of X: state ∫e_θ (phi), ẑ
+State = namedtuple("State", "phi z_hat")
+#: rows of I: the internals
+Internals = namedtuple("Internals", "theta_d dtheta_d tau_d e_theta e_q tau_f_hat phi")
+INTERNALS = Internals._fields
+#: packed segments after the tree (base.Packed), in order; S_<NAME> is each one's segment number
+SEGMENTS = ("P", "fp", "opt", "X", "W", "I", "u", "J3", "JW", "end", "DP")
+S_P, S_FP, S_OPT, S_X, S_W, S_I, S_U, S_J3, S_JW, S_END, S_DP = segment_ids(SEGMENTS)
+_K, _KP, _KI, _KD = range(len(Params._fields))
+_T, _FRIC, _FS, _OBS = range(len(Options._fields))
+W_TF, W_PSI = 6, 7  # rows of the work W (8, n): τ̂_f, Ψ
+#: the row numbers by name, for the kernel (``P[PR.k_P, i]``; numba folds these global constants)
+PR, OI, XR, IR = (t(*range(len(t._fields))) for t in (Params, Options, State, Internals))
 
 
 @njit(cache=True)
 def _pid_step(tree, P, fp, opt, meas, ref, X, W, J3, JW, I, u):
-    """One PID sample. W (8, n) work: rows 6 τ̂_f, 7 Ψ; J3 (3, 2, n): q_d jet, zero jet, g jet."""
+    """One PID sample. W (8, n) work: rows W_TF τ̂_f, W_PSI Ψ; J3 (3, 2, n): q_d jet, zero jet, g jet."""
     n = P.shape[1]
     th = meas[0]
     tau = meas[1]
     dth = meas[2]
     dtau = meas[3]
-    T = opt[_T]
+    T = opt[OI.T]
     for i in range(n):
         J3[0, 0, i] = ref[0, i]
         J3[0, 1, i] = ref[1, i]
@@ -68,29 +86,31 @@ def _pid_step(tree, P, fp, opt, meas, ref, X, W, J3, JW, I, u):
         J3[1, 1, i] = 0.0
     # g(q_d(t)) and its rate: RNEA jet with zero velocity and acceleration curves
     fused_jet(tree, J3[0], J3[1], J3[1], J3[1], False, J3[2], JW)
-    if opt[_FRIC] != 0.0:
-        lugre_compensation(fp, X[1], dth, tau, T, opt[_OBS], W[6], W[7])
+    if opt[OI.friction] != 0.0:
+        lugre_compensation(fp, X[XR.z_hat], dth, tau, T, opt[OI.observer_timing], W[W_TF], W[W_PSI])
     else:
         for i in range(n):
-            W[6, i] = 0.0
+            W[W_TF, i] = 0.0
     for i in range(n):
-        K = P[_K, i]
+        K = P[PR.K, i]
         g = J3[2, 0, i]
+        # θ_d = q_d + K⁻¹g(q_d), θ̇_d = q̇_d + K⁻¹ġ
         thd = ref[0, i] + g / K
         dthd = ref[1, i] + J3[2, 1, i] / K
         eth = thd - th[i]
         deth = dthd - dth[i]
-        integ = X[0, i] + T * eth
-        X[0, i] = integ
-        tf = opt[_FS] * W[6, i]
-        u[i] = P[_KP, i] * eth + P[_KI, i] * integ + P[_KD, i] * deth + g + tf
-        I[0, i] = thd
-        I[1, i] = dthd
-        I[2, i] = g
-        I[3, i] = eth
-        I[4, i] = ref[0, i] - (th[i] - tau[i] / K)
-        I[5, i] = tf
-        I[6, i] = integ
+        integ = X[XR.phi, i] + T * eth
+        X[XR.phi, i] = integ
+        tf = opt[OI.friction_scale] * W[W_TF, i]
+        # u = k_P e_θ + k_I ∫e_θ + k_D ė_θ + g(q_d) + s_f τ̂_f
+        u[i] = P[PR.k_P, i] * eth + P[PR.k_I, i] * integ + P[PR.k_D, i] * deth + g + tf
+        I[IR.theta_d, i] = thd
+        I[IR.dtheta_d, i] = dthd
+        I[IR.tau_d, i] = g
+        I[IR.e_theta, i] = eth
+        I[IR.e_q, i] = ref[0, i] - (th[i] - tau[i] / K)
+        I[IR.tau_f_hat, i] = tf
+        I[IR.phi, i] = integ
 
 
 @njit(cache=True, inline="always")
@@ -102,17 +122,17 @@ def _pid_entry(buf, ints, meas, ref):
     else:
         n = ints[0]
         _pid_entry0(buf, ints, DL.predict(dp, n, meas, ref), ref)
-        DL.record(dp, n, seg1(buf, ints, 13, n), seg2(buf, ints, 12, 7, n)[5])
+        DL.record(dp, n, seg1(buf, ints, S_U, n), seg2(buf, ints, S_I, 7, n)[IR.tau_f_hat])
 
 
 @njit(cache=True)
 def _pid_entry0(buf, ints, meas, ref):
     """Packed-buffer entry point of :func:`_pid_step` (fast dispatch)."""
     n = ints[0]
-    _pid_step(unpack_tree(buf, ints), seg2(buf, ints, 7, 4, n), seg2(buf, ints, 8, 7, n),
-              seg1(buf, ints, 9, 4), meas, ref, seg2(buf, ints, 10, 2, n), seg2(buf, ints, 11, 8, n),
-              seg3(buf, ints, 14, 3, 2, n), seg1(buf, ints, 15, ints[2 + n + 15] - ints[1 + n + 15]),
-              seg2(buf, ints, 12, 7, n), seg1(buf, ints, 13, n))
+    _pid_step(unpack_tree(buf, ints), seg2(buf, ints, S_P, 4, n), seg2(buf, ints, S_FP, 7, n),
+              seg1(buf, ints, S_OPT, 4), meas, ref, seg2(buf, ints, S_X, 2, n), seg2(buf, ints, S_W, 8, n),
+              seg3(buf, ints, S_J3, 3, 2, n), seg_all(buf, ints, S_JW), seg2(buf, ints, S_I, 7, n),
+              seg1(buf, ints, S_U, n))
 
 
 @njit(cache=True, inline="always")
@@ -187,10 +207,10 @@ class PIDController(Controller):
         self.friction_compensation = bool(friction_compensation)
         self.friction_scale = _check_scalar("friction_scale", friction_scale, 0.0)
         self.observer_timing = _check_scalar("observer_timing", observer_timing, 0.0, 1.0)
-        self._pk = Packed(model.tree, [("P", (4, n)), ("fp", (7, n)), ("opt", (4,)), ("X", (2, n)),
-                                       ("W", (8, n)), ("I", (7, n)), ("u", (n,)), ("J3", (3, 2, n)),
-                                       ("JW", (fused_jet_work_size(n),)), ("end", (1,)),
-                                       ("DP", (DL.segment_size(n, self.delay_samples),))])
+        shapes = {"P": (4, n), "fp": (7, n), "opt": (4,), "X": (2, n), "W": (8, n), "I": (7, n), "u": (n,),
+                  "J3": (3, 2, n), "JW": (fused_jet_work_size(n),), "end": (1,),
+                  "DP": (DL.segment_size(n, self.delay_samples),)}
+        self._pk = Packed(model.tree, [(k, shapes[k]) for k in SEGMENTS])
         V = self._pk.views
         self._dp = V["DP"]
         DL.init_segment(self._dp, n, self.delay_samples, self.T, model.J, model.K)
