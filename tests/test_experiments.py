@@ -149,3 +149,36 @@ def test_report_command_rebuilds_same_numbers_without_simulating(quick, capsys):
     assert after["experiments"] == before["experiments"]
     assert after["wall_time_s"] == before["wall_time_s"]
     assert {p: p.stat().st_mtime for p in mtimes} == mtimes  # runs untouched
+
+
+def test_prestarted_pool_runs_the_jobs_and_is_shut_down(tmp_path):
+    """reproduce starts the workers before its resource check (runner.start_pool): run_jobs uses
+    that pool (same results as in process) and shuts it down; an unused pool is shut down too."""
+    from flexjoint.experiments.runner import start_pool
+
+    jobs, _ = expand_runs(get_experiments(["fig10"]), "paper", horizon=0.05)
+    pool = start_pool(2, jobs)
+    procs = list(pool.executor._processes.values())
+    assert len(procs) == 2  # both started before run_jobs
+    a = run_jobs(jobs, tmp_path / "a", workers=2, show_progress=False, pool=pool)
+    for p in procs:
+        p.join(timeout=10)
+    assert not any(p.is_alive() for p in procs)
+    b = run_jobs(jobs, tmp_path / "b", workers=1, show_progress=False)
+    assert [i["status"] for i in a] == [i["status"] for i in b] == ["ok"] * len(jobs)
+    for j in jobs:
+        ra, rb = RunResult.load(tmp_path / "a" / j.run_id), RunResult.load(tmp_path / "b" / j.run_id)
+        np.testing.assert_array_equal(ra.signals["e_theta"], rb.signals["e_theta"])
+    unused = start_pool(2, jobs)
+    procs = list(unused.executor._processes.values())
+    assert procs
+    unused.shutdown(terminate=True)
+    assert not any(p.is_alive() for p in procs)
+    # all runs reusable: run_jobs shuts the (unused) pool down
+    pool = start_pool(2, jobs)
+    procs = list(pool.executor._processes.values())
+    c = run_jobs(jobs, tmp_path / "a", workers=2, show_progress=False, pool=pool)
+    assert all(i.get("reused") for i in c)
+    for p in procs:
+        p.join(timeout=10)
+    assert not any(p.is_alive() for p in procs)
