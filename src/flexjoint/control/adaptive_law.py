@@ -218,7 +218,7 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I,
             tf = X[XR.Phi0_hat, i] * z0 - X[XR.Phi1_hat, i] * psi * z1 + X[XR.Phi2_hat, i] * vf
         # (34) u = Ĵ v̂̇_θ + K_I S(φ̂) + K_P ê_θ + K_D ê̇_θ + K_T K⁻¹ê_τ + K_S K⁻¹ê̇_τ + τ̂_d + τ̂_f
         D[DR.u, i] = (Jh * dvth + P[PR.k_I, i] * S + P[PR.k_P, i] * eth + P[PR.k_D, i] * deth
-                  + P[PR.k_T, i] / K * etau + P[PR.k_S, i] / K * detau + D[DR.tau_d0, i] + tf)
+                      + P[PR.k_T, i] / K * etau + P[PR.k_S, i] / K * detau + D[DR.tau_d0, i] + tf)
         if adapt:
             # (46) with w = A⁻¹K ŝ_θ: Ĵ̇ = Γ_θ v̂̇_θ w, Φ̂̇₀ = Γ₀ ẑ₀ w, Φ̂̇₁ = −Γ₁ Ψ ẑ₁ w, Φ̂̇₂ = Γ₂ v̂_θ w
             wa = K / (P[PR.k_T, i] + K) * sth

@@ -289,7 +289,7 @@ def _cascaded_step(tree, P, fp, opt, meas, ref, X, D, W5, LW, J2, J1, JW, I):
         tf = fs * D[DR.tau_f, i]
         # (16) u = J v̇_θ + K_I S(φ) + K_P e_θ + K_D ė_θ + K_T K⁻¹e_τ + K_S K⁻¹ė_τ + τ_d + s_f τ̂_f
         D[DR.u, i] = (P[PR.J, i] * dvth + P[PR.k_I, i] * S + P[PR.k_P, i] * eth + P[PR.k_D, i] * deth
-                  + P[PR.k_T, i] / K * etau + P[PR.k_S, i] / K * detau + D[DR.tau_d0, i] + tf)
+                      + P[PR.k_T, i] / K * etau + P[PR.k_S, i] / K * detau + D[DR.tau_d0, i] + tf)
         I[IR.theta_d, i] = D[DR.theta_d0, i]
         I[IR.dtheta_d, i] = D[DR.theta_d1, i]
         I[IR.tau_d, i] = D[DR.tau_d0, i]
