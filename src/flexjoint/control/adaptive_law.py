@@ -1,0 +1,334 @@
+r"""Controller 3's numba kernels: the packed layout (named rows) and one sample of the law.
+
+The law (SPEC §4 with corrections; in full in docs/controllers.md, "C3's law in full"):
+C2's link signals, the regressor jet, (44) τ̂_d and θ̂_d, the friction observers (38) and τ̂_f
+(37), (34) u, then the update laws (46) by explicit Euler and the projections. The Python side
+(options, validation, :class:`~flexjoint.control.adaptive.AdaptiveController`) is in
+``control/adaptive.py``; every packed row has a name (``Params``, ``Options``, ``State``,
+``Estimates``, ``Bodies``, ``Internals``) and the kernels index them by name, so ``P[PR.k_P, i]`` is
+K_P of joint i and ``X[XR.Phi0_hat, i]`` is Φ̂₀ of joint i.
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+from numba import njit
+
+from ..robot import rbd
+from ..robot.friction import lugre_psi
+from ..sim.loop import compiled_runner
+from . import delay as DL
+from . import inertial as IN
+from .base import runtime_flag, saturate_phi, seg1, seg2, seg3, seg_all, segment_ids, unpack_tree, zstep
+from .cascaded import DR, N_D, link_signals
+
+#: rows of P: per-joint parameters — C2's gains, J, K, Λ, ε; the effective adaptation gains
+#: Γ_θ, Γ₀, Γ₁, Γ₂ (friction_gain_metric applied); κ of z1_observer="scaled" [1/s]
+Params = namedtuple("Params", "J K k_I k_P k_D k_T k_S k_q lam eps gamma_theta gamma_0 gamma_1 gamma_2 kappa")
+#: entries of opt (scalars; flags 0.0/1.0): T, Γ_q, S(φ) mode, friction compensation, box projection
+#: of Ĵ/Φ̂, box projection of γ̂_q, adaptation, ι (friction_injection), ẑ₁ form (0 corrected, 1 paper,
+#: 2 scaled), integrator="e_theta", max κ, low-pass α of the ẑ₁ injection (0 = off), bound of the ẑ₁
+#: injection [rad/s] (0 = off), psi_source="desired", observer_velocity="desired"
+Options = namedtuple("Options", "T gamma_q saturation friction project project_gamma_q adapt injection z1_form "
+                                "integrate_e kappa_max inj_alpha inj_bound psi_desired velocity_desired")
+#: rows of X: state (φ̂, ẑ₀, ẑ₁, Ĵ, Φ̂₀, Φ̂₁, Φ̂₂), the boxes of Ĵ, Φ̂₀₋₂ (lower, then upper), the
+#: previous e_θ and the started flag (column 0) of integrator="e_theta", the ẑ₁ injection's low-pass
+State = namedtuple("State", "phi z0_hat z1_hat J_hat Phi0_hat Phi1_hat Phi2_hat J_lo Phi0_lo Phi1_lo Phi2_lo "
+                            "J_hi Phi0_hi Phi1_hi Phi2_hi e_theta_prev started inj_lp")
+#: rows of G3 (10n columns): γ̂_q, its box, γ̂̇_q, γ̂̈_q
+Estimates = namedtuple("Estimates", "gamma_q lo hi dot ddot")
+#: rows of AB (per body): adapted flag, m_ref, L, δ (inertial.py), s_q weight of the γ̂_q law
+Bodies = namedtuple("Bodies", "on m_ref L delta w")
+#: PAYLOAD_INTERNALS: scalar internals (column 0 of the I rows after INTERNALS): the payload
+#: learned on the tool body (γ̂_q − π₀ of that body): mass [kg], centre of mass (tool joint frame) [m]
+PAYLOAD_INTERNALS = ("payload_mass", "payload_com_x", "payload_com_y", "payload_com_z")
+#: rows of I: the internals (n,), then the payload (column 0)
+Internals = namedtuple("Internals", "theta_d dtheta_d tau_d e_theta e_q s_theta s_q tau_f_hat phi J_hat Phi0_hat "
+                                    "Phi1_hat Phi2_hat " + " ".join(PAYLOAD_INTERNALS))
+INTERNALS = Internals._fields[:13]
+#: packed segments after the tree (base.Packed), in order; S_<NAME> is each one's segment number
+SEGMENTS = ("P", "fp", "opt", "X", "G3", "D", "W5", "Yj", "I", "LW", "JW", "J2", "GB", "AB", "MO", "PW", "PI0",
+            "R2", "end", "DP")
+(S_P, S_FP, S_OPT, S_X, S_G3, S_D, S_W5, S_YJ, S_I, S_LW, S_JW, S_J2, S_GB, S_AB, S_MO, S_PW, S_PI0, S_R2,
+ S_END, S_DP) = segment_ids(SEGMENTS)
+
+# row numbers from the same names (Python side)
+N_P, N_OPT, N_X, N_I = len(Params._fields), len(Options._fields), len(State._fields), len(Internals._fields)
+_J, _K, _KI, _KP, _KD, _KT, _KS, _KQ, _LAM, _EPS, _GT, _G0, _G1, _G2, _KAP = range(N_P)
+(_T, _GQ, _SAT, _FRIC, _PROJ, _GPROJ, _ADAPT, _INJ, _Z1P, _INT, _KAPPA, _LPA, _IBND, _PSID,
+ _OBSV) = range(N_OPT)
+X_PHI, X_Z0, X_Z1, X_JH, X_P0, X_P1, X_P2 = range(7)
+X_LO, X_HI = State._fields.index("J_lo"), State._fields.index("J_hi")  # boxes of rows X_JH..X_P2
+X_EP, X_INIT, X_LP = range(15, N_X)
+G_GAM, G_LO, G_HI, G_DOT, G_DDOT = range(len(Estimates._fields))
+A_ON, A_MREF, A_L, A_DEL, A_W = range(len(Bodies._fields))
+_R_PAY = len(INTERNALS)  # first payload row of I
+# MO entries: model terms from γ̂_q (1) or nominal (0), consistency projection on, tool body,
+# number of consistency projections so far
+M_MODEL, M_CONS, M_TOOL, M_NPROJ = range(4)
+#: the row numbers by name, for the kernels: ``P[PR.k_P, i]`` is K_P of joint i, ``X[XR.Phi0_hat, i]``
+#: Φ̂₀ of joint i (numba folds these global constants: the same code as literal row numbers);
+#: D's rows are C2's (``cascaded.DR``)
+PR, OI, XR, GR, AR, IR = (t(*range(len(t._fields))) for t in (Params, Options, State, Estimates, Bodies, Internals))
+
+
+@njit(cache=True)
+def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB, R2):
+    """Link signals, regressor jet, γ̂̇/γ̂̈ (into G3) and τ̂_d⁽⁰⁻²⁾, θ̂_d⁽⁰⁻²⁾ (into D).
+
+    ``tree`` carries the model C3 uses for q̈, q⃛ (the current γ̂_q, or the nominal model);
+    γ̂̇ = Γ_b Y_bᵀ (w s_q) per adapted body b with the gain blocks GB (n, 10, 10) (R2 (2, 10) work).
+    """
+    n = P.shape[1]
+    np_ = G3.shape[1]
+    K = P[PR.K]
+    link_signals(tree, K, P[PR.lam], meas, ref, runtime_flag(True), D, W5, LW, J2, JW)
+    rbd.slotine_li_regressor_jet_into(tree, W5[0], W5[1], W5[2], W5[3], Yj)
+    adapt = opt[OI.adapt] != 0.0
+    gam = G3[GR.gamma_q]
+    gd = G3[GR.dot]
+    gdd = G3[GR.ddot]
+    sq = D[DR.s_q0]
+    dsq = D[DR.s_q1]
+    wq = AB[AR.w]
+    # γ̂̇_q = Γ Y_qᵀ s_q, γ̂̈_q = Γ (Ẏ_qᵀ s_q + Y_qᵀ ṡ_q) per adapted body (s_q weighted by w)
+    for bd in range(n):
+        off = 10 * bd
+        if not adapt or AB[AR.on, bd] == 0.0:
+            for c in range(10):
+                gd[off + c] = 0.0
+                gdd[off + c] = 0.0
+            continue
+        for c in range(10):
+            a = 0.0
+            b = 0.0
+            for i in range(n):
+                a += Yj[0, i, off + c] * wq[i] * sq[i]
+                b += (Yj[1, i, off + c] * sq[i] + Yj[0, i, off + c] * dsq[i]) * wq[i]
+            R2[0, c] = a
+            R2[1, c] = b
+        Gb = GB[bd]
+        for r in range(10):
+            a = 0.0
+            b = 0.0
+            for c in range(10):
+                a += Gb[r, c] * R2[0, c]
+                b += Gb[r, c] * R2[1, c]
+            gd[off + r] = a
+            gdd[off + r] = b
+    # (44) τ̂_d = Y_q γ̂_q + K_q s_q and its derivatives; θ̂_d⁽ⁱ⁾ = q_d⁽ⁱ⁾ + K⁻¹τ̂_d⁽ⁱ⁾
+    for i in range(n):
+        f0 = 0.0
+        f1 = 0.0
+        f2 = 0.0
+        for c in range(np_):
+            y0 = Yj[0, i, c]
+            y1 = Yj[1, i, c]
+            gc = gam[c]
+            f0 += y0 * gc
+            f1 += y1 * gc + y0 * gd[c]
+            f2 += 2.0 * Yj[2, i, c] * gc + 2.0 * y1 * gd[c] + y0 * gdd[c]
+        kq = P[PR.k_q, i]
+        D[DR.tau_d0, i] = f0 + kq * D[DR.s_q0, i]
+        D[DR.tau_d1, i] = f1 + kq * D[DR.s_q1, i]
+        D[DR.tau_d2, i] = f2 + kq * D[DR.s_q2, i]
+        iK = 1.0 / K[i]
+        D[DR.theta_d0, i] = ref[0, i] + iK * D[DR.tau_d0, i]
+        D[DR.theta_d1, i] = ref[1, i] + iK * D[DR.tau_d1, i]
+        D[DR.theta_d2, i] = ref[2, i] + iK * D[DR.tau_d2, i]
+
+
+@njit(cache=True)
+def _clip(x, lo, hi):
+    if x < lo:
+        return lo
+    if x > hi:
+        return hi
+    return x
+
+
+@njit(cache=True)
+def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I, GB, AB, MO, PW, PI0, R2):
+    """One sample of Controller 3; u into D's row u, internals into I, state X/G3 advanced."""
+    n = P.shape[1]
+    np_ = G3.shape[1]
+    _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB, R2)
+    th = meas[0]
+    tau = meas[1]
+    dth = meas[2]
+    dtau = meas[3]
+    T = opt[OI.T]
+    sat = int(opt[OI.saturation])
+    fric = opt[OI.friction] != 0.0
+    adapt = opt[OI.adapt] != 0.0
+    proj = opt[OI.project] != 0.0
+    for i in range(n):
+        K = P[PR.K, i]
+        L = P[PR.lam, i]
+        eth = D[DR.theta_d0, i] - th[i]
+        deth = D[DR.theta_d1, i] - dth[i]
+        sth = deth + L * eth
+        dvth = D[DR.theta_d2, i] + L * deth
+        etau = D[DR.tau_d0, i] - tau[i]
+        detau = D[DR.tau_d1, i] - dtau[i]
+        if opt[OI.integrate_e] != 0.0:
+            # φ = e_θ − e_θ(0) + Λ∫e_θ (integrator="e_theta")
+            ep = X[XR.e_theta_prev, i] if X[XR.started, 0] != 0.0 else eth
+            phi = X[XR.phi, i] + (eth - ep) + T * L * eth
+            X[XR.e_theta_prev, i] = eth
+        else:
+            phi = X[XR.phi, i] + T * sth
+        X[XR.phi, i] = phi
+        S = saturate_phi(phi, P[PR.eps, i], sat)
+        Jh = X[XR.J_hat, i]
+        tf = 0.0
+        psi = 0.0
+        vf = 0.0
+        if fric:
+            if opt[OI.psi_desired] != 0.0:
+                # psi_source="desired": Ψ from θ̂̇_d and τ̂_d instead of the measured θ̇, τ
+                psi = lugre_psi(fp, i, D[DR.theta_d1, i], D[DR.tau_d0, i])
+            else:
+                psi = lugre_psi(fp, i, dth[i], tau[i])
+            # observer_velocity="desired": the friction model runs on θ̂̇_d instead of the measured θ̇
+            vel = D[DR.theta_d1, i] if opt[OI.velocity_desired] != 0.0 else dth[i]
+            si = opt[OI.injection] * sth
+            # (38) ẑ̇₀ = θ̇ − Ψẑ₀ + ιŝ_θ
+            z0 = zstep(X[XR.z0_hat, i], vel + si, psi, T)
+            # ẑ̇₁ = θ̇ − Ψẑ₁ − j₁ with j₁ = Ψŝ_θ (SPEC, corrected), ŝ_θ (paper) or (Ψ/κ)ŝ_θ (scaled),
+            # then optionally low-passed and bounded (control/stability.py analyses each form)
+            zmode = int(opt[OI.z1_form])
+            if zmode == 1:
+                j1 = si
+            elif zmode == 2:
+                j1 = psi / P[PR.kappa, i] * si
+            else:
+                j1 = psi * si
+            if opt[OI.inj_alpha] > 0.0:
+                j1 = X[XR.inj_lp, i] + opt[OI.inj_alpha] * (j1 - X[XR.inj_lp, i])
+                X[XR.inj_lp, i] = j1
+            if opt[OI.inj_bound] > 0.0:
+                j1 = _clip(j1, -opt[OI.inj_bound], opt[OI.inj_bound])
+            z1 = zstep(X[XR.z1_hat, i], vel - j1, psi, T)
+            X[XR.z0_hat, i] = z0
+            X[XR.z1_hat, i] = z1
+            vf = vel + si  # = v̂_θ for injection 1 (paper), θ̇ for 0
+            # (37) τ̂_f = Φ̂₀ẑ₀ − Φ̂₁Ψẑ₁ + Φ̂₂v̂_θ
+            tf = X[XR.Phi0_hat, i] * z0 - X[XR.Phi1_hat, i] * psi * z1 + X[XR.Phi2_hat, i] * vf
+        # (34) u = Ĵ v̂̇_θ + K_I S(φ̂) + K_P ê_θ + K_D ê̇_θ + K_T K⁻¹ê_τ + K_S K⁻¹ê̇_τ + τ̂_d + τ̂_f
+        D[DR.u, i] = (Jh * dvth + P[PR.k_I, i] * S + P[PR.k_P, i] * eth + P[PR.k_D, i] * deth
+                      + P[PR.k_T, i] / K * etau + P[PR.k_S, i] / K * detau + D[DR.tau_d0, i] + tf)
+        if adapt:
+            # (46) with w = A⁻¹K ŝ_θ: Ĵ̇ = Γ_θ v̂̇_θ w, Φ̂̇₀ = Γ₀ ẑ₀ w, Φ̂̇₁ = −Γ₁ Ψ ẑ₁ w, Φ̂̇₂ = Γ₂ v̂_θ w
+            wa = K / (P[PR.k_T, i] + K) * sth
+            Jn = Jh + T * P[PR.gamma_theta, i] * dvth * wa
+            if proj:
+                Jn = _clip(Jn, X[XR.J_lo, i], X[XR.J_hi, i])
+            X[XR.J_hat, i] = Jn
+            if fric:
+                a0 = X[XR.Phi0_hat, i] + T * P[PR.gamma_0, i] * X[XR.z0_hat, i] * wa
+                a1 = X[XR.Phi1_hat, i] - T * P[PR.gamma_1, i] * psi * X[XR.z1_hat, i] * wa
+                a2 = X[XR.Phi2_hat, i] + T * P[PR.gamma_2, i] * vf * wa
+                if proj:
+                    a0 = _clip(a0, X[XR.Phi0_lo, i], X[XR.Phi0_hi, i])
+                    a1 = _clip(a1, X[XR.Phi1_lo, i], X[XR.Phi1_hi, i])
+                    a2 = _clip(a2, X[XR.Phi2_lo, i], X[XR.Phi2_hi, i])
+                X[XR.Phi0_hat, i] = a0
+                X[XR.Phi1_hat, i] = a1
+                X[XR.Phi2_hat, i] = a2
+        I[IR.theta_d, i] = D[DR.theta_d0, i]
+        I[IR.dtheta_d, i] = D[DR.theta_d1, i]
+        I[IR.tau_d, i] = D[DR.tau_d0, i]
+        I[IR.e_theta, i] = eth
+        I[IR.e_q, i] = D[DR.e_q0, i]
+        I[IR.s_theta, i] = sth
+        I[IR.s_q, i] = D[DR.s_q0, i]
+        I[IR.tau_f_hat, i] = tf
+        I[IR.phi, i] = phi
+        I[IR.J_hat, i] = X[XR.J_hat, i]
+        I[IR.Phi0_hat, i] = X[XR.Phi0_hat, i]
+        I[IR.Phi1_hat, i] = X[XR.Phi1_hat, i]
+        I[IR.Phi2_hat, i] = X[XR.Phi2_hat, i]
+    X[XR.started, 0] = 1.0
+    if adapt:
+        # γ̂_q ← γ̂_q + T γ̂̇_q, then the box and the consistency projection
+        gproj = opt[OI.project_gamma_q] != 0.0
+        for c in range(np_):
+            gc = G3[GR.gamma_q, c] + T * G3[GR.dot, c]
+            if gproj:
+                gc = _clip(gc, G3[GR.lo, c], G3[GR.hi, c])
+            G3[GR.gamma_q, c] = gc
+        _consistent_model(tree, G3[GR.gamma_q], AB, MO, PW)
+    _payload_internals(G3[GR.gamma_q], PI0, MO, AB, I)
+
+
+@njit(cache=True)
+def _consistent_model(tree, gam, AB, MO, PW):
+    """Project each adapted body's γ̂ onto the consistent set (inertial.py); sync the model tree."""
+    n = AB.shape[1]
+    for bd in range(n):
+        if AB[AR.on, bd] == 0.0:
+            continue
+        pb = gam[10 * bd:10 * bd + 10]
+        if MO[M_CONS] != 0.0:
+            if IN.project_body(pb, AB[AR.m_ref, bd], AB[AR.L, bd], AB[AR.delta, bd], PW[0], PW[1]):
+                MO[M_NPROJ] += 1.0
+        if MO[M_MODEL] != 0.0:
+            IN.write_body_inertial(pb, bd, tree.mass, tree.com, tree.Ic)
+
+
+@njit(cache=True)
+def _payload_internals(gam, PI0, MO, AB, I):
+    """Learned payload on the tool body: Δm = m̂ − m₀, c = Δh/Δm (tool joint frame).
+
+    c is reported once Δm ≥ 5 % of the tool body's nominal mass (0 before: the centre of mass of
+    a vanishing mass is not defined and would spike where Δm crosses zero).
+    """
+    b = int(MO[M_TOOL])
+    off = 10 * b
+    dm = gam[off] - PI0[off]
+    I[IR.payload_mass, 0] = dm
+    ok = dm >= 0.05 * AB[A_MREF, b]
+    I[IR.payload_com_x, 0] = (gam[off + 1] - PI0[off + 1]) / dm if ok else 0.0
+    I[IR.payload_com_y, 0] = (gam[off + 2] - PI0[off + 2]) / dm if ok else 0.0
+    I[IR.payload_com_z, 0] = (gam[off + 3] - PI0[off + 3]) / dm if ok else 0.0
+
+
+@njit(cache=True, inline="always")
+def _adaptive_entry(buf, ints, meas, ref):
+    """Packed-buffer entry point: the delay predictor (control/delay.py) if declared, then the step."""
+    dp = DL.predictor_segment(buf, ints)
+    if dp[0] == 0.0:
+        _adaptive_entry0(buf, ints, meas, ref)
+    else:
+        n = ints[0]
+        _adaptive_entry0(buf, ints, DL.predict(dp, n, meas, ref), ref)
+        DL.record(dp, n, seg2(buf, ints, S_D, N_D, n)[DR.u], seg2(buf, ints, S_I, N_I, n)[IR.tau_f_hat])
+
+
+@njit(cache=True)
+def _adaptive_entry0(buf, ints, meas, ref):
+    """Packed-buffer entry point of :func:`_adaptive_step` (fast dispatch)."""
+    n = ints[0]
+    p = 10 * n
+    _adaptive_step(unpack_tree(buf, ints), seg2(buf, ints, S_P, N_P, n), seg2(buf, ints, S_FP, 7, n),
+                   seg1(buf, ints, S_OPT, N_OPT), meas, ref, seg2(buf, ints, S_X, N_X, n),
+                   seg2(buf, ints, S_G3, 5, p), seg2(buf, ints, S_D, N_D, n), seg3(buf, ints, S_W5, 5, 3, n),
+                   seg2(buf, ints, S_LW, n, n), seg3(buf, ints, S_J2, 4, 2, n), seg_all(buf, ints, S_JW),
+                   seg3(buf, ints, S_YJ, 3, n, p), seg2(buf, ints, S_I, N_I, n), seg3(buf, ints, S_GB, n, 10, 10),
+                   seg2(buf, ints, S_AB, 5, n), seg1(buf, ints, S_MO, 4), seg3(buf, ints, S_PW, 2, 4, 4),
+                   seg1(buf, ints, S_PI0, p), seg2(buf, ints, S_R2, 2, 10))
+
+
+@njit(cache=True, inline="always")
+def _adaptive_compiled(t, meas, ref, u, state):
+    """Kernel of the compiled loop (:class:`flexjoint.sim.loop.CompiledStep`): same as ``step``."""
+    buf, ints, uv = state
+    _adaptive_entry(buf, ints, meas, ref)
+    for i in range(u.shape[0]):
+        u[i] = uv[i]
+
+
+#: the compiled loop with this module's kernel (one runner pattern: flexjoint.sim.loop.compiled_runner)
+_run_adaptive = compiled_runner(_adaptive_compiled)
