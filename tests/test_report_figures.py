@@ -155,3 +155,23 @@ def test_fig7_payload_figure_draws_the_scenarios_true_payload(captured, tmp_path
     captured.clear()
     B._draw_one(fig7, fs, mapping, tmp_path, tmp_path, "nonexistent-scenario")
     assert not any(ln.get_label() == "true value" for a in captured[0].axes for ln in a.lines)
+
+
+def test_fig7_summary_reports_the_learned_payload(tmp_path):
+    """fig7's summary entry of C3 carries its estimates and the learned payload (mass and centre of
+    mass over time), which the report's C3 section shows beside the true payload."""
+    from flexjoint.experiments.reproduce import reproduce
+    from flexjoint.report.findings import learned_payload
+
+    out = tmp_path / "r"
+    reproduce(out, only=["fig7"], workers=1, horizon=21.0, show_progress=False)
+    import json
+
+    s = json.loads((out / "summary.json").read_text())
+    c = s["experiments"]["fig7"]["controllers"]["adaptive"]
+    assert len(c["Phi0_hat_final"]) == 3
+    p = learned_payload(s)
+    assert p is not None and 0.2 < p["payload_mass_at_20s_kg"] < 0.8, p
+    assert len(p["payload_com_at_20s_m"]) == 3
+    html = (out / "report.html").read_text()
+    assert "Payload learned by C3 on the tool body" in html and "True (scenario paper): mass 0.5" in html

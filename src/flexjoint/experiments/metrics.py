@@ -142,8 +142,9 @@ def _estimates(result, w):
             out[f"{name}_initial"] = _lst(x[0])
             out[f"{name}_final"] = _lst(x[last])
     t = result.t
-    if "payload_mass" in result.signals:  # C3's learned payload (tool body γ̂_q − π₀)
-        for tt in (40.0, 80.0):
+    if all(k in result.signals for k in ("payload_mass", "payload_com_x", "payload_com_y", "payload_com_z")):
+        # C3's learned payload (tool body γ̂_q − π₀)
+        for tt in (20.0, 40.0, 80.0):
             if t[last] >= tt - 1e-3:
                 k = int(np.argmin(np.abs(t - tt)))
                 out[f"payload_mass_at_{tt:g}s_kg"] = float(result.signals["payload_mass"][k])

@@ -29,7 +29,8 @@ __all__ = ["load_runs", "run_state", "summarise", "build_report", "software_vers
 
 
 #: signals the report always loads (metrics and findings); the figures' signals are added
-REPORT_SIGNALS = ("e_theta", "e_q", "tau", "u", "Phi0_hat", "Phi1_hat", "Phi2_hat")
+REPORT_SIGNALS = ("e_theta", "e_q", "tau", "u", "Phi0_hat", "Phi1_hat", "Phi2_hat", "payload_mass", "payload_com_x",
+                  "payload_com_y", "payload_com_z")
 
 
 def report_columns(experiments) -> tuple[str, ...]:
