@@ -173,6 +173,8 @@ def test_prestarted_pool_runs_the_jobs_and_is_shut_down(tmp_path):
     procs = list(unused.executor._processes.values())
     assert procs
     unused.shutdown(terminate=True)
+    for p in procs:  # terminated: gone within moments (join, not a race with the OS)
+        p.join(timeout=10)
     assert not any(p.is_alive() for p in procs)
     # all runs reusable: run_jobs shuts the (unused) pool down
     pool = start_pool(2, jobs)
