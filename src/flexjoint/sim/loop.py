@@ -28,6 +28,7 @@ from .plant import Plant, plant_step
 from .health import assess as _assess, health_scale
 from .result import RunResult
 from .sensors import Measurement, SensorConfig, Sensors, sensors_measure
+from . import warmup as _warmup
 
 __all__ = ["simulate", "SLOTS", "CompiledStep", "compiled_runner"]
 
@@ -304,6 +305,10 @@ def simulate(
             nc = kc1 - kc0
             kl = 0
             if cstep is not None:
+                if kc0 == 0:  # cold cache: _advance in a helper process while this one compiles the kernel
+                    _warmup.prepare_runner(run, cstep.kernel, cstep.state, t_c, refs, meas.buf, u,
+                                           (x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise,
+                                            sens.params, sens.ring, sens.state, meas.buf, log))
                 while kl < nc:
                     kl1 = min(nc, kl + every - ((kc0 + kl) % every))
                     kl, bad = run(cstep.state, cstep.internals, kl, kl1, t_c, refs, x, u, u_max, tree, J, K, fp,
