@@ -156,28 +156,53 @@ def advance_argtypes(x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, 
                                                       sparams, ring, sstate, meas, log))
 
 
-def prepare_runner(run, kernel, cstate, t, refs, meas, u, advance_args) -> dict:
-    """Before the first call of a compiled-loop runner on a cold cache: ``_advance`` compiled in a
-    helper process while this one compiles ``kernel``; returns what it did (for tests/benchmarks).
+class _WaitingLoader:
+    """Installed as ``dispatcher._cache.load_overload`` while a helper compiles ``argtypes``: when
+    this process's compile reaches the dispatcher, it waits for the helper and loads its result
+    from the cache (falls back to numba's own loader, i.e. compiling here, if the helper failed)."""
 
-    Nothing happens when the runner is already compiled here or cached, or for uncached runners."""
-    from numba import typeof
-    from numba.core import types
+    def __init__(self, dispatcher, argtypes, pending):
+        self.cache = dispatcher._cache
+        self.orig = self.cache.load_overload
+        self.argtypes = tuple(argtypes)
+        self.pending = pending
+        self.waited = None
 
+    def __call__(self, sig, target_context):
+        if self.waited is None:
+            from numba.core import sigutils
+
+            try:
+                same = tuple(sigutils.normalize_signature(sig)[0]) == self.argtypes
+            except Exception:  # noqa: BLE001 - never in the way of numba's own loader
+                same = False
+            if same:
+                self.waited = self.pending.wait()
+        return self.orig(sig, target_context)
+
+    def remove(self):
+        if self.cache.__dict__.get("load_overload") is self:
+            del self.cache.load_overload
+
+
+def prepare_runner(run, advance_args):
+    """Before the first call of a compiled-loop runner on a cold cache: start compiling ``_advance``
+    (for the run's exact argument types) in a helper process; this process then compiles the
+    runner, whose controller kernel comes first, and, when its compile reaches ``_advance``, waits
+    for the helper and loads that from the cache. Returns a loader to :meth:`_WaitingLoader.remove`
+    after the first call (None when nothing was started: runner compiled here or cached, uncached
+    runner, switched off)."""
     from .loop import _advance
 
-    info = {"helper": False, "waited": False}
     if run.overloads or _cache_impl(run) is None or has_cache_entries(run) or not enabled():
-        return info
-    pend = compile_elsewhere(_advance, advance_argtypes(*advance_args))
+        return None
+    argtypes = advance_argtypes(*advance_args)
+    pend = compile_elsewhere(_advance, argtypes)
     if pend is None:
-        return info
-    info["helper"] = True
-    ksig = (types.float64, typeof(meas), typeof(refs[0]), typeof(u), typeof(cstate))
-    if ksig not in kernel.overloads:
-        kernel.compile(ksig)
-    info["waited"] = pend.wait()
-    return info
+        return None
+    loader = _WaitingLoader(_advance, argtypes, pend)
+    _advance._cache.load_overload = loader
+    return loader
 
 
 def _main(job_path: str) -> int:
