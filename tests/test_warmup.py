@@ -1,0 +1,80 @@
+"""Cold start (flexjoint.sim.warmup): the helper process compiles exactly the ``_advance`` signature
+the run then uses, so the run loads it from the cache and compiles it no second time."""
+
+import json
+import os
+import subprocess
+import sys
+import time
+
+import pytest
+
+from flexjoint.sim import warmup
+
+_SCRIPT = r"""
+import json
+from flexjoint.robot import load_robot
+from flexjoint.sim.plant import Plant
+from flexjoint.sim.loop import simulate, _advance
+from flexjoint.sim import warmup
+from flexjoint.control.simple import ConstantGravityPD
+from flexjoint.trajectory import periodic
+
+m = load_robot("miro3")
+res = simulate(Plant(m), ConstantGravityPD(m), periodic(m.q_home, duration=0.01), 0.01)
+d = warmup._claims_dir()
+print(json.dumps({
+    "hits": sum(_advance._cache_hits.values()), "misses": sum(_advance._cache_misses.values()),
+    "sigs": len(_advance.signatures), "status": res.status,
+    "done": sorted(p.name for p in d.iterdir() if p.suffix == ".done"),
+    "loader_left": "load_overload" in _advance._cache.__dict__,
+}))
+"""
+
+
+def _cold_run(tmp_path, **env):
+    e = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), **env)
+    p = subprocess.run([sys.executable, "-c", _SCRIPT], env=e, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def test_helper_compiles_the_advance_the_run_uses(tmp_path):
+    r = _cold_run(tmp_path)
+    assert r["status"] == "ok"
+    assert len(r["done"]) == 1  # the helper ran and finished
+    # the run found _advance in the cache (the helper's signature is the run's): no compile here
+    assert r["hits"] == 1 and r["misses"] == 0 and r["sigs"] == 1
+    assert not r["loader_left"]
+
+
+@pytest.mark.slow
+def test_without_helper_the_run_compiles_advance(tmp_path):
+    r = _cold_run(tmp_path, FLEXJOINT_PARALLEL_COMPILE="0")
+    assert r["status"] == "ok" and r["done"] == []
+    assert r["hits"] == 0 and r["misses"] == 1
+
+
+def test_pending_claims(tmp_path, monkeypatch):
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    d = warmup._claims_dir()
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    c = d / "a.claim"
+    c.write_text(str(dead.pid))
+    t0 = time.monotonic()
+    assert warmup.Pending(c).wait(timeout=30) is False  # owner gone, nothing done: give up at once
+    assert time.monotonic() - t0 < 5
+    (d / "a.done").write_text("ok")
+    assert warmup.Pending(c).wait(timeout=30) is True
+    c2 = d / "b.claim"
+    c2.write_text(str(os.getpid()))  # alive owner, never done: times out
+    assert warmup.Pending(c2).wait(timeout=0.3) is False
+
+
+def test_switch_off(monkeypatch):
+    monkeypatch.setenv("FLEXJOINT_PARALLEL_COMPILE", "0")
+    assert not warmup.enabled()
+    from flexjoint.sim.loop import _advance
+
+    assert warmup.compile_elsewhere(_advance, ()) is None
