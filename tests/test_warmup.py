@@ -42,7 +42,7 @@ def _cold_run(tmp_path, **env):
 def test_helper_compiles_the_advance_the_run_uses(tmp_path):
     r = _cold_run(tmp_path)
     assert r["status"] == "ok"
-    assert len(r["done"]) == 1  # the helper ran and finished
+    assert r["done"]  # claims were taken and finished (the helper's _advance among them)
     # the run found _advance in the cache (the helper's signature is the run's): no compile here
     assert r["hits"] == 1 and r["misses"] == 0 and r["sigs"] == 1
     assert not r["loader_left"]

@@ -305,18 +305,14 @@ def simulate(
             nc = kc1 - kc0
             kl = 0
             if cstep is not None:
-                warm = None
                 if kc0 == 0:  # cold cache: _advance in a helper process while this one compiles the kernel
-                    warm = _warmup.prepare_runner(run, (x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise,
+                    _warmup.prepare_runner(run, (x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise,
                                                         sens.params, sens.ring, sens.state, meas.buf, log))
                 while kl < nc:
                     kl1 = min(nc, kl + every - ((kc0 + kl) % every))
                     kl, bad = run(cstep.state, cstep.internals, kl, kl1, t_c, refs, x, u, u_max, tree, J, K, fp,
                                   fkind, fric, T, n_min, noise, sens.params, sens.ring, sens.state, meas.buf, log,
                                   ilog_c)
-                    if warm is not None:
-                        warm.remove()
-                        warm = None
                     k = kc0 + kl
                     if bad >= 0:
                         break

@@ -4,18 +4,21 @@ A first run with an empty numba cache is mostly compilation, and numba compiles 
 compiled loop's runner calls two independent chains: the controller's kernel and the plant's
 per-sample advance (:func:`flexjoint.sim.loop._advance`: RK4, ABA, LuGre, sensors). So on a cold
 cache :func:`prepare_runner` compiles ``_advance`` for the run's exact argument types in a helper
-process (``python -m flexjoint.sim.warmup``, writing numba's on-disk cache) while this process
-compiles the kernel; then it waits for the helper and compiles the runner, which loads
-``_advance`` from the cache instead of compiling it.
+process (:func:`_main`, writing numba's on-disk cache) while this process
+compiles the runner, kernel first; when that compile reaches ``_advance`` it waits for the helper
+and loads ``_advance`` from the cache instead of compiling it.
 
-Several processes (``reproduce``'s workers) share the work through *claims*: the first process
-that needs a (function, signature) creates a claim file and starts the helper; the others find the
-claim and wait for its ``done`` file instead of compiling the same code again. A claim whose helper
-died without finishing is ignored (the waiter then compiles it itself: slower, never wrong).
+Processes share compiles through *claims* (:func:`install`, patched into numba's cache loader for
+flexjoint's functions): on a cache miss the first process creates a claim file for the
+(function, signature) and compiles it; another process (``reproduce``'s other worker, or this
+process while the helper works) that misses the same one waits for the owner's ``done`` file and
+loads it from the cache instead of compiling the same code again. A claim whose owner died or
+whose compile failed is dropped and the waiter compiles it itself (slower, never wrong).
 
 The numba cache index is keyed on the signature, the CPU and the bytecode, not on ``NUMBA_OPT``;
 the helper inherits this process's environment, so it compiles with the same options.
 
+Importing this module (``flexjoint.sim.loop`` does) installs the claims (:func:`install`).
 ``FLEXJOINT_PARALLEL_COMPILE=0`` switches this off (everything compiles in this process).
 """
 
@@ -76,31 +79,31 @@ def has_cache_entries(dispatcher) -> bool:
         return False
 
 
-def _claim_key(dispatcher, argtypes) -> str:
-    cache = _cache_impl(dispatcher)
-    stamp = cache._cache_file._source_stamp if cache is not None else None
-    py = dispatcher.py_func
-    text = f"{py.__module__}.{py.__qualname__}|{argtypes}|{stamp}|{py.__code__.co_code.hex()}"
-    return hashlib.sha1(text.encode()).hexdigest()[:20]
+def _claim_path(cache, argtypes) -> Path:
+    """The claim file of (function of ``cache``, ``argtypes``): keyed on the index file, the source
+    stamp, the bytecode and the argument types (so an edit or another cache dir is another key)."""
+    cf = cache._cache_file
+    py = cache._py_func
+    text = f"{cf._index_path}|{cf._source_stamp}|{py.__code__.co_code.hex()}|{tuple(argtypes)}"
+    return _claims_dir() / (hashlib.sha1(text.encode()).hexdigest()[:24] + ".claim")
 
 
 class Pending:
-    """A compile running (or done) in another process; :meth:`wait` until it has reached the cache."""
+    """A compile claimed by another process; :meth:`wait` until its result is in the cache."""
 
     def __init__(self, claim: Path, proc=None):
         self.claim = claim
         self.done_file = claim.with_suffix(".done")
-        self.proc = proc
+        self.proc = proc if proc is not None else _HELPERS.get(claim)
 
     def _owner_alive(self) -> bool:
         if self.proc is not None:
             return self.proc.poll() is None
-        try:
-            pid = int(self.claim.read_text().strip() or 0)
-        except (OSError, ValueError):
-            return False
+        if not self.claim.exists():
+            return False  # released (the owner's compile failed)
+        pid = _claim_pid(self.claim)
         if pid <= 0:
-            return True  # claimed, helper not started yet
+            return True  # claimed, helper pid not written yet
         try:
             os.kill(pid, 0)
         except ProcessLookupError:
@@ -110,12 +113,10 @@ class Pending:
         return True
 
     def wait(self, timeout: float = WAIT_S) -> bool:
-        """True when the helper finished (its result is in the cache); False on failure or timeout."""
+        """True when the owner finished (its result is in the cache); False on failure or timeout."""
         t_end = time.monotonic() + timeout
         while time.monotonic() < t_end:
             if self.done_file.exists():
-                if self.proc is not None:
-                    self.proc.wait()
                 return True
             if not self._owner_alive():
                 return self.done_file.exists()
@@ -123,27 +124,154 @@ class Pending:
         return False
 
 
-def compile_elsewhere(dispatcher, argtypes) -> Pending | None:
-    """Have ``dispatcher`` compiled for ``argtypes`` in a helper process (or by the process that
-    already claimed it). None when there is nothing to do (compiled, cached, not cacheable,
-    switched off)."""
-    argtypes = tuple(argtypes)
-    if not enabled() or _cache_impl(dispatcher) is None or is_cached(dispatcher, argtypes):
-        return None
-    py = dispatcher.py_func
-    claim = _claims_dir() / (_claim_key(dispatcher, argtypes) + ".claim")
+# -- compile claims: one process compiles a (function, signature), the others wait for its cache --
+_OWNED: set = set()  # claim files this process holds (it compiles them)
+_HELPER_CMD = "import sys; from flexjoint.sim.warmup import _main; sys.exit(_main(sys.argv[1]))"
+_HELPERS: dict = {}  # claim file -> helper process started here (polled: a dead child is no zombie owner)
+_STATE = {"installed": False}
+
+
+def _ours(cache) -> bool:
+    py = getattr(cache, "_py_func", None)
+    return (enabled() and py is not None and hasattr(cache, "_cache_file")
+            and (py.__module__ or "").startswith("flexjoint"))
+
+
+def _try_claim(path: Path, pid: int, what: str = "") -> bool:
     try:
-        fd = os.open(claim, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
     except FileExistsError:
-        return Pending(claim)
+        return False
     try:
-        job = claim.with_suffix(".job")
-        job.write_bytes(pickle.dumps((py.__module__, py.__qualname__, argtypes, str(claim.with_suffix(".done")))))
-        proc = subprocess.Popen([sys.executable, "-m", "flexjoint.sim.warmup", str(job)],
-                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        os.write(fd, str(proc.pid).encode())
+        os.write(fd, f"{pid}\n{what}\n".encode())
     finally:
         os.close(fd)
+    return True
+
+
+def _claim_pid(path: Path) -> int:
+    try:
+        return int(path.read_text().split("\n", 1)[0].strip() or 0)
+    except (OSError, ValueError):
+        return 0
+
+
+def _release(path: Path) -> None:
+    _OWNED.discard(path)
+    try:
+        path.unlink()
+    except OSError:
+        pass
+
+
+def _load_overload(self, sig, target_context, _orig=None):
+    res = _orig(self, sig, target_context)
+    if res is not None or not _ours(self):
+        return res
+    try:
+        from numba.core import sigutils
+
+        path = _claim_path(self, sigutils.normalize_signature(sig)[0])
+        mine = os.environ.get("FLEXJOINT_COMPILE_CLAIM")
+        for _ in range(3):
+            if path in _OWNED or (mine and path == Path(mine)):
+                _OWNED.add(path)
+                return None  # ours: compile it here
+            if _try_claim(path, os.getpid(), f"{self._py_func.__qualname__} {sig}"):
+                _OWNED.add(path)
+                return None
+            if _claim_pid(path) == os.getpid():  # ours (never wait for oneself)
+                _OWNED.add(path)
+                return None
+            done = path.with_suffix(".done")
+            if not done.exists():
+                Pending(path).wait()
+            res = _orig(self, sig, target_context)
+            if res is not None:
+                return res
+            # done but not in the cache (cache removed, index entry lost) or the owner failed:
+            # drop the claim and compile it here
+            if done.exists():
+                _release(done)
+            _release(path)
+    except Exception:  # noqa: BLE001 - claims only save time; never in the way of a compile
+        return None
+    return None
+
+
+def _save_overload(self, sig, data, _orig=None):
+    _orig(self, sig, data)
+    if _OWNED and _ours(self):
+        try:
+            from numba.core import sigutils
+
+            path = _claim_path(self, sigutils.normalize_signature(sig)[0])
+            if path in _OWNED:
+                path.with_suffix(".done").write_text("ok")
+                _OWNED.discard(path)
+        except Exception:  # noqa: BLE001
+            pass
+
+
+def install() -> None:
+    """Compile claims for flexjoint's cached kernels in this process (idempotent): on a cache miss
+    a process claims the (function, signature) and compiles it; another process that misses the
+    same one while the claim's owner is alive waits for the owner's ``done`` and loads it from the
+    cache. A failed compile releases its claim (numba's compile event)."""
+    import functools
+
+    from numba.core import caching, event
+
+    if _STATE["installed"] or getattr(caching.Cache, "_flexjoint_claims", False):
+        return
+    caching.Cache._flexjoint_claims = True
+
+    orig_load = caching.Cache.load_overload
+    orig_save = caching.Cache.save_overload
+    caching.Cache.load_overload = functools.partialmethod(_load_overload, _orig=orig_load)
+    caching.Cache.save_overload = functools.partialmethod(_save_overload, _orig=orig_save)
+
+    class _Release(event.Listener):
+        def on_start(self, ev):
+            pass
+
+        def on_end(self, ev):
+            if getattr(ev, "_exc_details", None) is None or not _OWNED:  # (Event.is_failed is inverted)
+                return
+            d = ev.data["dispatcher"]
+            cache = getattr(d, "_cache", None)
+            if cache is not None and _ours(cache):
+                try:
+                    _release(_claim_path(cache, ev.data["args"]))
+                except Exception:  # noqa: BLE001
+                    pass
+
+    event.register("numba:compile", _Release())
+    _STATE["installed"] = True
+
+
+def compile_elsewhere(dispatcher, argtypes) -> Pending | None:
+    """Have ``dispatcher`` compiled for ``argtypes`` in a helper process (:data:`_HELPER_CMD`,
+    :func:`_main`), claimed for it here; this process's own compile of it then waits for
+    the helper (:func:`install`). None when there is nothing to do (compiled, cached, claimed by
+    another process, not cacheable, switched off)."""
+    argtypes = tuple(argtypes)
+    cache = _cache_impl(dispatcher)
+    if not enabled() or cache is None or is_cached(dispatcher, argtypes):
+        return None
+    install()
+    py = dispatcher.py_func
+    claim = _claim_path(cache, argtypes)
+    if not _try_claim(claim, 0, f"{py.__qualname__} {argtypes}"):
+        return None
+    job = claim.with_suffix(".job")
+    job.write_bytes(pickle.dumps((py.__module__, py.__qualname__, argtypes)))
+    env = dict(os.environ, FLEXJOINT_COMPILE_CLAIM=str(claim))
+    with open(claim.with_suffix(".log"), "wb") as log:
+        proc = subprocess.Popen([sys.executable, "-c", _HELPER_CMD, str(job)], env=env,
+                                stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
+    claim.write_text(f"{proc.pid}\n{py.__qualname__} {argtypes}\n")
+    _HELPERS[claim] = proc
     return Pending(claim, proc)
 
 
@@ -156,66 +284,38 @@ def advance_argtypes(x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, 
                                                       sparams, ring, sstate, meas, log))
 
 
-class _WaitingLoader:
-    """Installed as ``dispatcher._cache.load_overload`` while a helper compiles ``argtypes``: when
-    this process's compile reaches the dispatcher, it waits for the helper and loads its result
-    from the cache (falls back to numba's own loader, i.e. compiling here, if the helper failed)."""
-
-    def __init__(self, dispatcher, argtypes, pending):
-        self.cache = dispatcher._cache
-        self.orig = self.cache.load_overload
-        self.argtypes = tuple(argtypes)
-        self.pending = pending
-        self.waited = None
-
-    def __call__(self, sig, target_context):
-        if self.waited is None:
-            from numba.core import sigutils
-
-            try:
-                same = tuple(sigutils.normalize_signature(sig)[0]) == self.argtypes
-            except Exception:  # noqa: BLE001 - never in the way of numba's own loader
-                same = False
-            if same:
-                self.waited = self.pending.wait()
-        return self.orig(sig, target_context)
-
-    def remove(self):
-        if self.cache.__dict__.get("load_overload") is self:
-            del self.cache.load_overload
-
-
-def prepare_runner(run, advance_args):
+def prepare_runner(run, advance_args) -> Pending | None:
     """Before the first call of a compiled-loop runner on a cold cache: start compiling ``_advance``
     (for the run's exact argument types) in a helper process; this process then compiles the
     runner, whose controller kernel comes first, and, when its compile reaches ``_advance``, waits
-    for the helper and loads that from the cache. Returns a loader to :meth:`_WaitingLoader.remove`
-    after the first call (None when nothing was started: runner compiled here or cached, uncached
-    runner, switched off)."""
+    for the helper and loads that from the cache (:func:`install`). Returns the helper (None when
+    nothing was started: runner compiled here or cached, uncached runner, switched off, or
+    another process already compiles it)."""
     from .loop import _advance
 
     if run.overloads or _cache_impl(run) is None or has_cache_entries(run) or not enabled():
         return None
-    argtypes = advance_argtypes(*advance_args)
-    pend = compile_elsewhere(_advance, argtypes)
-    if pend is None:
-        return None
-    loader = _WaitingLoader(_advance, argtypes, pend)
-    _advance._cache.load_overload = loader
-    return loader
+    return compile_elsewhere(_advance, advance_argtypes(*advance_args))
 
 
 def _main(job_path: str) -> int:
     import importlib
 
-    module, qualname, argtypes, done = pickle.loads(Path(job_path).read_bytes())
+    install()
+    module, qualname, argtypes = pickle.loads(Path(job_path).read_bytes())
     obj = importlib.import_module(module)
     for part in qualname.split("."):
         obj = getattr(obj, part)
     obj.compile(argtypes)
-    Path(done).write_text("ok")
+    claim = Path(os.environ["FLEXJOINT_COMPILE_CLAIM"])
+    claim.with_suffix(".done").write_text("ok")  # (also when it was loaded, not compiled)
+    Path(job_path).unlink(missing_ok=True)
     return 0
 
 
-if __name__ == "__main__":
-    raise SystemExit(_main(sys.argv[1]))
+if __name__ == "__main__":  # the helper: run the package's module (one set of claims per process)
+    from flexjoint.sim import warmup as _pkg
+
+    raise SystemExit(_pkg._main(sys.argv[1]))
+elif enabled():
+    install()
