@@ -8,7 +8,10 @@ numba's event API (``numba:compile``): function, argument types, total time and 
 (total minus the compiles nested in it). Prints cold and warm wall and CPU (user+sys, children
 included) side by side, the compile count, and the top compiles by self time.
 
-Run: ``python benchmarks/bench_coldstart.py [--what simulate,reproduce] [--top 25] [--json F]``.
+Run: ``python benchmarks/bench_coldstart.py [--what simulate,reproduce] [--top 25] [--json F]
+[--env FLEXJOINT_PARALLEL_COMPILE=0]`` (the last: no helper process and no compile claims, i.e.
+one process compiles everything it needs, as before flexjoint.sim.warmup; run both in one session
+to compare on a noisy machine).
 Targets (issue 11): cold simulate ≤ 12 s and ≤ 3× warm; cold reproduce ≤ 40 s; warm
 reproduce ≤ 15 s.
 """
@@ -74,8 +77,8 @@ def _exe(cmd):
     return [str(cand) if cand.exists() else cmd[0]] + cmd[1:]
 
 
-def run_once(cmd, cache_dir, hook_dir, log):
-    env = dict(os.environ)
+def run_once(cmd, cache_dir, hook_dir, log, extra_env=None):
+    env = dict(os.environ, **(extra_env or {}))
     env["NUMBA_CACHE_DIR"] = str(cache_dir)
     env["FJ_COMPILE_LOG"] = str(log)
     env["PYTHONPATH"] = str(hook_dir) + os.pathsep + env.get("PYTHONPATH", "")
@@ -106,7 +109,11 @@ def main():
     ap.add_argument("--top", type=int, default=25)
     ap.add_argument("--json", default=None, help="write all records to this file")
     ap.add_argument("--keep", default=None, help="copy each run's summary.json into this directory")
+    ap.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
+                    help="extra environment of the measured command, e.g. FLEXJOINT_PARALLEL_COMPILE=0 "
+                         "(no helper process, no compile claims: the baseline) or NUMBA_OPT=0")
     a = ap.parse_args()
+    extra = dict(kv.split("=", 1) for kv in a.env)
     results = {}
     with tempfile.TemporaryDirectory(prefix="fj_cold_") as tmp:
         tmp = Path(tmp)
@@ -119,7 +126,7 @@ def main():
             for phase in ("cold", "warm"):
                 out = tmp / f"out_{what}_{phase}"
                 out.mkdir()
-                res[phase] = run_once(COMMANDS[what](out), cache, tmp / "hook", tmp / f"log_{what}_{phase}.jsonl")
+                res[phase] = run_once(COMMANDS[what](out), cache, tmp / "hook", tmp / f"log_{what}_{phase}.jsonl", extra)
                 if a.keep:
                     import shutil
 
@@ -127,6 +134,8 @@ def main():
                     for s in out.glob("*/summary.json"):
                         shutil.copy(s, Path(a.keep) / f"summary_{what}_{phase}.json")
             results[what] = res
+    if extra:
+        print("environment:", " ".join(a.env))
     print(f"{'command':<10} {'phase':<5} {'wall s':>8} {'cpu s':>8} {'compiles':>9} {'compile self s':>15}")
     for what, res in results.items():
         for phase in ("cold", "warm"):

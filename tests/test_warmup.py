@@ -48,6 +48,37 @@ def test_helper_compiles_the_advance_the_run_uses(tmp_path):
     assert not r["loader_left"]
 
 
+_SCRIPT_C2 = r"""
+import json
+from flexjoint.experiments.paper import get_experiments
+from flexjoint.experiments.spec import expand_runs
+from flexjoint.sim import warmup
+from flexjoint.sim.loop import _advance
+from flexjoint.robot.rbd.jets import fused_jet
+
+jobs, _ = expand_runs(get_experiments(), "paper")
+warmup._prefill_one(next(j for j in jobs if j.key.controller == "cascaded"), 4)
+lit = [s for s in fused_jet.signatures if "True" in str(s[5])]
+print(json.dumps({
+    "jet_hits": sum(fused_jet._cache_hits.values()), "jet_misses": sum(fused_jet._cache_misses.values()),
+    "n_true": len(lit), "adv_hits": sum(_advance._cache_hits.values()),
+    "adv_misses": sum(_advance._cache_misses.values()),
+}))
+"""
+
+
+@pytest.mark.slow
+def test_helper_compiles_c2s_slotine_li_jet(tmp_path):
+    """C2 (cascaded): the helper compiles fused_jet's sym=True specialisation and _advance with
+    the signatures C2's kernel uses; this process compiles only sym=False (via link_signals)."""
+    e = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    p = subprocess.run([sys.executable, "-c", _SCRIPT_C2], env=e, capture_output=True, text=True, timeout=900)
+    assert p.returncode == 0, p.stderr[-3000:]
+    r = json.loads(p.stdout.strip().splitlines()[-1])
+    assert r["n_true"] == 1 and r["jet_hits"] == 1 and r["jet_misses"] == 1
+    assert r["adv_hits"] == 1 and r["adv_misses"] == 0
+
+
 @pytest.mark.slow
 def test_without_helper_the_run_compiles_advance(tmp_path):
     r = _cold_run(tmp_path, FLEXJOINT_PARALLEL_COMPILE="0")
@@ -77,4 +108,4 @@ def test_switch_off(monkeypatch):
     assert not warmup.enabled()
     from flexjoint.sim.loop import _advance
 
-    assert warmup.compile_elsewhere(_advance, ()) is None
+    assert warmup.compile_elsewhere((_advance, ())) is None

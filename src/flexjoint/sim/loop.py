@@ -306,8 +306,8 @@ def simulate(
             kl = 0
             if cstep is not None:
                 if kc0 == 0:  # cold cache: _advance in a helper process while this one compiles the kernel
-                    _warmup.prepare_runner(run, (x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise,
-                                                        sens.params, sens.ring, sens.state, meas.buf, log))
+                    _warmup.prepare_runner(run, cstep.kernel, (x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min,
+                                                              noise, sens.params, sens.ring, sens.state, meas.buf, log))
                 while kl < nc:
                     kl1 = min(nc, kl + every - ((kc0 + kl) % every))
                     kl, bad = run(cstep.state, cstep.internals, kl, kl1, t_c, refs, x, u, u_max, tree, J, K, fp,

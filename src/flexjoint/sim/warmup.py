@@ -172,9 +172,8 @@ def _load_overload(self, sig, target_context, _orig=None):
         from numba.core import sigutils
 
         path = _claim_path(self, sigutils.normalize_signature(sig)[0])
-        mine = os.environ.get("FLEXJOINT_COMPILE_CLAIM")
         for _ in range(3):
-            if path in _OWNED or (mine and path == Path(mine)):
+            if path in _OWNED:
                 _OWNED.add(path)
                 return None  # ours: compile it here
             if _try_claim(path, os.getpid(), f"{self._py_func.__qualname__} {sig}"):
@@ -250,29 +249,37 @@ def install() -> None:
     _STATE["installed"] = True
 
 
-def compile_elsewhere(dispatcher, argtypes) -> Pending | None:
-    """Have ``dispatcher`` compiled for ``argtypes`` in a helper process (:data:`_HELPER_CMD`,
-    :func:`_main`), claimed for it here; this process's own compile of it then waits for
-    the helper (:func:`install`). None when there is nothing to do (compiled, cached, claimed by
-    another process, not cacheable, switched off)."""
-    argtypes = tuple(argtypes)
-    cache = _cache_impl(dispatcher)
-    if not enabled() or cache is None or is_cached(dispatcher, argtypes):
+def compile_elsewhere(*items) -> Pending | None:
+    """Have ``(dispatcher, argtypes)`` items compiled, in order, in one helper process
+    (:data:`_HELPER_CMD`, :func:`_main`), each claimed for it here; this process's own compile of
+    one of them then waits for the helper (:func:`install`). Items with nothing to do (compiled,
+    cached, claimed by another process, not cacheable) are skipped; None when none is left or
+    when switched off."""
+    if not enabled():
         return None
     install()
-    py = dispatcher.py_func
-    claim = _claim_path(cache, argtypes)
-    if not _try_claim(claim, 0, f"{py.__qualname__} {argtypes}"):
+    jobs, claims = [], []
+    for dispatcher, argtypes in items:
+        argtypes = tuple(argtypes)
+        cache = _cache_impl(dispatcher)
+        if cache is None or is_cached(dispatcher, argtypes):
+            continue
+        py = dispatcher.py_func
+        claim = _claim_path(cache, argtypes)
+        if _try_claim(claim, 0, f"{py.__qualname__} {argtypes}"):
+            jobs.append((py.__module__, py.__qualname__, argtypes, str(claim)))
+            claims.append(claim)
+    if not jobs:
         return None
-    job = claim.with_suffix(".job")
-    job.write_bytes(pickle.dumps((py.__module__, py.__qualname__, argtypes)))
-    env = dict(os.environ, FLEXJOINT_COMPILE_CLAIM=str(claim))
-    with open(claim.with_suffix(".log"), "wb") as log:
-        proc = subprocess.Popen([sys.executable, "-c", _HELPER_CMD, str(job)], env=env,
+    job = claims[0].with_suffix(".job")
+    job.write_bytes(pickle.dumps(jobs))
+    with open(claims[0].with_suffix(".log"), "wb") as log:
+        proc = subprocess.Popen([sys.executable, "-c", _HELPER_CMD, str(job)],
                                 stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
-    claim.write_text(f"{proc.pid}\n{py.__qualname__} {argtypes}\n")
-    _HELPERS[claim] = proc
-    return Pending(claim, proc)
+    for claim, (_m, qn, argtypes, _c) in zip(claims, jobs):
+        claim.write_text(f"{proc.pid}\n{qn} {argtypes}\n")
+        _HELPERS[claim] = proc
+    return Pending(claims[-1], proc)
 
 
 def advance_argtypes(x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sparams, ring, sstate, meas, log):
@@ -284,38 +291,108 @@ def advance_argtypes(x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, 
                                                       sparams, ring, sstate, meas, log))
 
 
-def prepare_runner(run, advance_args) -> Pending | None:
+#: kernels a controller module reaches late in its compile (after its own chain), compiled in the
+#: helper first: ``"sym_jet"`` = rbd.fused_jet with ``sym`` = literal True (C2's Slotine–Li jet)
+_HELPER_FIRST = {"flexjoint.control.cascaded": ("sym_jet",)}
+
+
+def _sym_jet_item(tree):
+    from numba import typeof
+    from numba.core import types
+
+    from ..robot.rbd.jets import fused_jet
+
+    a2 = types.Array(types.float64, 2, "C")
+    return fused_jet, (typeof(tree), a2, a2, a2, a2, types.literal(True), a2, types.Array(types.float64, 1, "C"))
+
+
+def prepare_runner(run, kernel, advance_args) -> Pending | None:
     """Before the first call of a compiled-loop runner on a cold cache: start compiling ``_advance``
-    (for the run's exact argument types) in a helper process; this process then compiles the
-    runner, whose controller kernel comes first, and, when its compile reaches ``_advance``, waits
-    for the helper and loads that from the cache (:func:`install`). Returns the helper (None when
-    nothing was started: runner compiled here or cached, uncached runner, switched off, or
-    another process already compiles it)."""
+    (for the run's exact argument types; before it, what :data:`_HELPER_FIRST` lists for the
+    kernel's module) in a helper process; this process then compiles the runner, whose controller
+    kernel comes first, and, when its compile reaches ``_advance``, waits for the helper and loads
+    that from the cache (:func:`install`). Returns the helper (None when nothing was started:
+    runner compiled here or cached, uncached runner, switched off, or another process already
+    compiles it)."""
     from .loop import _advance
 
     if run.overloads or _cache_impl(run) is None or has_cache_entries(run) or not enabled():
         return None
-    return compile_elsewhere(_advance, advance_argtypes(*advance_args))
+    items = []
+    for what in _HELPER_FIRST.get(getattr(kernel, "py_func", kernel).__module__, ()):
+        if what == "sym_jet":
+            items.append(_sym_jet_item(advance_args[3]))
+    items.append((_advance, advance_argtypes(*advance_args)))
+    return compile_elsewhere(*items)
 
 
 def _main(job_path: str) -> int:
+    """The helper process: compile the jobs of ``job_path`` in order (each claimed for this pid)."""
     import importlib
 
     install()
-    module, qualname, argtypes = pickle.loads(Path(job_path).read_bytes())
-    obj = importlib.import_module(module)
-    for part in qualname.split("."):
-        obj = getattr(obj, part)
-    obj.compile(argtypes)
-    claim = Path(os.environ["FLEXJOINT_COMPILE_CLAIM"])
-    claim.with_suffix(".done").write_text("ok")  # (also when it was loaded, not compiled)
+    jobs = pickle.loads(Path(job_path).read_bytes())
+    for module, qualname, argtypes, claim in jobs:
+        _OWNED.add(Path(claim))
+    for module, qualname, argtypes, claim in jobs:
+        obj = importlib.import_module(module)
+        for part in qualname.split("."):
+            obj = getattr(obj, part)
+        obj.compile(argtypes)
+        _OWNED.discard(Path(claim))
+        Path(claim).with_suffix(".done").write_text("ok")  # (also when it was loaded, not compiled)
     Path(job_path).unlink(missing_ok=True)
     return 0
 
 
-if __name__ == "__main__":  # the helper: run the package's module (one set of claims per process)
+# -- prefill: compile ahead of the first real run (e.g. at install / image build time) -------------
+def _prefill_one(job, samples: int) -> tuple[str, float]:
+    from ..experiments.runner import build_run
+    from .loop import simulate
+
+    t0 = time.process_time()
+    plant, ctrl, traj, _sc, sensors, rate, u_max = build_run(job)
+    simulate(plant, ctrl, traj, samples / rate, rate_hz=rate, sensors=sensors, u_max=u_max)
+    return job.run_id, time.process_time() - t0
+
+
+def prefill(jobs=None, workers: int = 2, samples: int = 16) -> list:
+    """Compile (into numba's cache) every kernel ``jobs`` use by simulating each for ``samples``
+    samples in ``workers`` processes (compile claims share the work); default jobs: those of
+    ``flexjoint reproduce`` (which include ``examples/periodic_cascaded.toml``'s). Returns
+    ``[(run_id, cpu s)]``. A later first run then loads everything from the cache."""
+    from concurrent.futures import ProcessPoolExecutor
+    import multiprocessing as mp
+
+    if jobs is None:
+        from ..experiments.paper import get_experiments
+        from ..experiments.spec import expand_runs
+
+        jobs, _ = expand_runs(get_experiments(), "paper")
+    first, rest, seen = [], [], set()
+    for j in jobs:  # one job of each controller first: the workers compile different kernels
+        (rest if j.key.controller in seen else first).append(j)
+        seen.add(j.key.controller)
+    order = first + rest
+    if workers <= 1:
+        return [_prefill_one(j, samples) for j in order]
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
+        return list(ex.map(_prefill_one, order, [samples] * len(order)))
+
+
+if __name__ == "__main__":  # run the package's module (one set of claims per process)
+    import argparse
+
     from flexjoint.sim import warmup as _pkg
 
-    raise SystemExit(_pkg._main(sys.argv[1]))
+    ap = argparse.ArgumentParser(prog="python -m flexjoint.sim.warmup",
+                                 description="Fill numba's cache with the kernels of flexjoint reproduce "
+                                             "(a later first run is then warm).")
+    ap.add_argument("--jobs", "-j", type=int, default=2, help="parallel processes")
+    a = ap.parse_args()
+    t_wall = time.perf_counter()
+    for run_id, cpu in _pkg.prefill(workers=a.jobs):
+        print(f"{cpu:7.1f} s cpu  {run_id}")
+    print(f"prefilled in {time.perf_counter() - t_wall:.1f} s wall")
 elif enabled():
     install()
