@@ -98,6 +98,11 @@ def test_pending_claims(tmp_path, monkeypatch):
     assert time.monotonic() - t0 < 5
     (d / "a.done").write_text("ok")
     assert warmup.Pending(c).wait(timeout=30) is True
+    z = subprocess.Popen([sys.executable, "-c", "pass"])  # exited, not reaped (a zombie owner)
+    time.sleep(1.0)
+    (d / "z.claim").write_text(str(z.pid))
+    assert warmup.Pending(d / "z.claim").wait(timeout=30) is False
+    z.wait()
     c2 = d / "b.claim"
     c2.write_text(str(os.getpid()))  # alive owner, never done: times out
     assert warmup.Pending(c2).wait(timeout=0.3) is False

@@ -110,7 +110,10 @@ class Pending:
             return False
         except PermissionError:
             return True
-        return True
+        try:  # a helper that exited but was not reaped yet by its parent (Linux)
+            return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+        except (OSError, IndexError):
+            return True
 
     def wait(self, timeout: float = WAIT_S) -> bool:
         """True when the owner finished (its result is in the cache); False on failure or timeout."""
@@ -273,9 +276,14 @@ def compile_elsewhere(*items) -> Pending | None:
         return None
     job = claims[0].with_suffix(".job")
     job.write_bytes(pickle.dumps(jobs))
-    with open(claims[0].with_suffix(".log"), "wb") as log:
-        proc = subprocess.Popen([sys.executable, "-c", _HELPER_CMD, str(job)],
-                                stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
+    try:
+        with open(claims[0].with_suffix(".log"), "wb") as log:
+            proc = subprocess.Popen([sys.executable, "-c", _HELPER_CMD, str(job)],
+                                    stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
+    except OSError:
+        for claim in claims:
+            _release(claim)
+        return None
     for claim, (_m, qn, argtypes, _c) in zip(claims, jobs):
         claim.write_text(f"{proc.pid}\n{qn} {argtypes}\n")
         _HELPERS[claim] = proc
