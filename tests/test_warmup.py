@@ -33,7 +33,7 @@ print(json.dumps({
 
 
 def _cold_run(tmp_path, **env):
-    e = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), **env)
+    e = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), FLEXJOINT_IDLE_CORES="1", **env)
     p = subprocess.run([sys.executable, "-c", _SCRIPT], env=e, capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr[-3000:]
     return json.loads(p.stdout.strip().splitlines()[-1])
@@ -71,7 +71,7 @@ print(json.dumps({
 def test_helper_compiles_c2s_slotine_li_jet(tmp_path):
     """C2 (cascaded): the helper compiles fused_jet's sym=True specialisation and _advance with
     the signatures C2's kernel uses; this process compiles only sym=False (via link_signals)."""
-    e = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    e = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), FLEXJOINT_IDLE_CORES="1")
     p = subprocess.run([sys.executable, "-c", _SCRIPT_C2], env=e, capture_output=True, text=True, timeout=900)
     assert p.returncode == 0, p.stderr[-3000:]
     r = json.loads(p.stdout.strip().splitlines()[-1])
@@ -106,6 +106,18 @@ def test_pending_claims(tmp_path, monkeypatch):
     c2 = d / "b.claim"
     c2.write_text(str(os.getpid()))  # alive owner, never done: times out
     assert warmup.Pending(c2).wait(timeout=0.3) is False
+
+
+def test_no_helper_without_an_idle_core(monkeypatch):
+    monkeypatch.setenv("FLEXJOINT_IDLE_CORES", "0")
+    from flexjoint.sim.loop import _advance
+
+    class Run:  # a cold, cacheable runner
+        overloads = {}
+        _cache = _advance._cache
+
+    monkeypatch.setattr(warmup, "has_cache_entries", lambda d: False)
+    assert warmup.prepare_runner(Run(), _advance, ()) is None
 
 
 def test_switch_off(monkeypatch):

@@ -19,7 +19,9 @@ The numba cache index is keyed on the signature, the CPU and the bytecode, not o
 the helper inherits this process's environment, so it compiles with the same options.
 
 Importing this module (``flexjoint.sim.loop`` does) installs the claims (:func:`install`).
-``FLEXJOINT_PARALLEL_COMPILE=0`` switches this off (everything compiles in this process).
+The helper is started only when a core is idle (:func:`idle_cores`: on a machine busy with other
+work a second compiling process only slows the first down, measured). ``FLEXJOINT_PARALLEL_COMPILE=0``
+switches helper and claims off (everything compiles in this process).
 """
 
 from __future__ import annotations
@@ -35,6 +37,26 @@ from pathlib import Path
 
 #: how long a process waits for another one's compile of a claimed signature [s]
 WAIT_S = 300.0
+
+
+#: start a helper process only when at least this many cores are idle (:func:`idle_cores`)
+MIN_IDLE_CORES = 0.8
+
+
+def idle_cores() -> float:
+    """Cores not busy over the last minute (cpu count − 1-min load average, this process excluded
+    as far as it is in the average); ``FLEXJOINT_IDLE_CORES`` overrides (tests, benchmarks)."""
+    if os.environ.get("FLEXJOINT_IDLE_CORES"):
+        return float(os.environ["FLEXJOINT_IDLE_CORES"])
+    try:
+        n = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        n = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except OSError:
+        return n - 1.0
+    return n - max(load, 1.0)
 
 
 def enabled() -> bool:
@@ -325,6 +347,8 @@ def prepare_runner(run, kernel, advance_args) -> Pending | None:
     from .loop import _advance
 
     if run.overloads or _cache_impl(run) is None or has_cache_entries(run) or not enabled():
+        return None
+    if idle_cores() < MIN_IDLE_CORES:  # a helper sharing this process's core only slows it down
         return None
     items = []
     for what in _HELPER_FIRST.get(getattr(kernel, "py_func", kernel).__module__, ()):
