@@ -40,7 +40,7 @@ WAIT_S = 300.0
 
 
 #: start a helper process only when at least this many cores are idle (:func:`idle_cores`)
-MIN_IDLE_CORES = 0.8
+MIN_IDLE_CORES = 0.5
 
 
 def idle_cores() -> float:
