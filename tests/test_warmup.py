@@ -79,6 +79,34 @@ def test_helper_compiles_c2s_slotine_li_jet(tmp_path):
     assert r["adv_hits"] == 1 and r["adv_misses"] == 0
 
 
+_SCRIPT_C3 = r"""
+import json
+from flexjoint.experiments.paper import get_experiments
+from flexjoint.experiments.spec import expand_runs
+from flexjoint.sim import warmup
+from flexjoint.sim.loop import _advance
+from flexjoint.robot.rbd import slotine_li_regressor_jet_into as rj
+
+jobs, _ = expand_runs(get_experiments(), "paper")
+warmup._prefill_one(next(j for j in jobs if j.key.controller == "adaptive"), 4)
+print(json.dumps({
+    "hits": sum(rj._cache_hits.values()), "misses": sum(rj._cache_misses.values()), "sigs": len(rj.signatures),
+    "adv_hits": sum(_advance._cache_hits.values()), "adv_misses": sum(_advance._cache_misses.values()),
+}))
+"""
+
+
+@pytest.mark.slow
+def test_helper_compiles_c3s_regressor_jet(tmp_path):
+    """C3 (adaptive): the helper compiles the regressor jet and _advance with C3's signatures."""
+    e = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), FLEXJOINT_IDLE_CORES="1")
+    p = subprocess.run([sys.executable, "-c", _SCRIPT_C3], env=e, capture_output=True, text=True, timeout=900)
+    assert p.returncode == 0, p.stderr[-3000:]
+    r = json.loads(p.stdout.strip().splitlines()[-1])
+    assert r["sigs"] == 1 and r["hits"] == 1 and r["misses"] == 0
+    assert r["adv_hits"] == 1 and r["adv_misses"] == 0
+
+
 @pytest.mark.slow
 def test_without_helper_the_run_compiles_advance(tmp_path):
     r = _cold_run(tmp_path, FLEXJOINT_PARALLEL_COMPILE="0")

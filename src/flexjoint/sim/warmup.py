@@ -323,7 +323,8 @@ def advance_argtypes(x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, 
 
 #: kernels a controller module reaches late in its compile (after its own chain), compiled in the
 #: helper first: ``"sym_jet"`` = rbd.fused_jet with ``sym`` = literal True (C2's Slotine–Li jet)
-_HELPER_FIRST = {"flexjoint.control.cascaded": ("sym_jet",)}
+#: ``"regressor_jet"`` = rbd.slotine_li_regressor_jet_into (C3's Y_q jet)
+_HELPER_FIRST = {"flexjoint.control.cascaded": ("sym_jet",), "flexjoint.control.adaptive": ("regressor_jet",)}
 
 
 def _sym_jet_item(tree):
@@ -334,6 +335,16 @@ def _sym_jet_item(tree):
 
     a2 = types.Array(types.float64, 2, "C")
     return fused_jet, (typeof(tree), a2, a2, a2, a2, types.literal(True), a2, types.Array(types.float64, 1, "C"))
+
+
+def _regressor_jet_item(tree):
+    from numba import typeof
+    from numba.core import types
+
+    from ..robot.rbd import slotine_li_regressor_jet_into
+
+    a2 = types.Array(types.float64, 2, "C")
+    return slotine_li_regressor_jet_into, (typeof(tree), a2, a2, a2, a2, types.Array(types.float64, 3, "C"))
 
 
 def prepare_runner(run, kernel, advance_args) -> Pending | None:
@@ -354,6 +365,8 @@ def prepare_runner(run, kernel, advance_args) -> Pending | None:
     for what in _HELPER_FIRST.get(getattr(kernel, "py_func", kernel).__module__, ()):
         if what == "sym_jet":
             items.append(_sym_jet_item(advance_args[3]))
+        elif what == "regressor_jet":
+            items.append(_regressor_jet_item(advance_args[3]))
     items.append((_advance, advance_argtypes(*advance_args)))
     return compile_elsewhere(*items)
 
