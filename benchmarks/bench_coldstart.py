@@ -126,7 +126,8 @@ def main():
             for phase in ("cold", "warm"):
                 out = tmp / f"out_{what}_{phase}"
                 out.mkdir()
-                res[phase] = run_once(COMMANDS[what](out), cache, tmp / "hook", tmp / f"log_{what}_{phase}.jsonl", extra)
+                res[phase] = run_once(COMMANDS[what](out), cache, tmp / "hook",
+                                      tmp / f"log_{what}_{phase}.jsonl", extra)
                 if a.keep:
                     import shutil
 

@@ -4,9 +4,12 @@ A first run with an empty numba cache is mostly compilation, and numba compiles 
 compiled loop's runner calls two independent chains: the controller's kernel and the plant's
 per-sample advance (:func:`flexjoint.sim.loop._advance`: RK4, ABA, LuGre, sensors). So on a cold
 cache :func:`prepare_runner` compiles ``_advance`` for the run's exact argument types in a helper
-process (:func:`_main`, writing numba's on-disk cache) while this process
-compiles the runner, kernel first; when that compile reaches ``_advance`` it waits for the helper
-and loads ``_advance`` from the cache instead of compiling it.
+process (:func:`_main`, writing numba's on-disk cache; before it, a kernel the controller reaches
+late, :data:`_HELPER_FIRST`) while this process compiles the runner, kernel first; when that
+compile reaches ``_advance`` it waits for the helper and loads ``_advance`` from the cache.
+
+:func:`prefill` (``python -m flexjoint.sim.warmup [-j 2]``) compiles everything ``reproduce`` uses
+ahead of time (install / image build): a first run afterwards is warm.
 
 Processes share compiles through *claims* (:func:`install`, patched into numba's cache loader for
 flexjoint's functions): on a cache miss the first process creates a claim file for the
