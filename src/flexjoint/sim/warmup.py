@@ -327,7 +327,7 @@ def advance_argtypes(x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, 
 #: kernels a controller module reaches late in its compile (after its own chain), compiled in the
 #: helper first: ``"sym_jet"`` = rbd.fused_jet with ``sym`` = literal True (C2's Slotine–Li jet)
 #: ``"regressor_jet"`` = rbd.slotine_li_regressor_jet_into (C3's Y_q jet)
-_HELPER_FIRST = {"flexjoint.control.cascaded": ("sym_jet",), "flexjoint.control.adaptive": ("regressor_jet",)}
+_HELPER_FIRST = {"flexjoint.control.cascaded": ("sym_jet",), "flexjoint.control.adaptive_law": ("regressor_jet",)}
 
 
 def _sym_jet_item(tree):
@@ -443,4 +443,10 @@ if __name__ == "__main__":  # run the package's module (one set of claims per pr
         print(f"{cpu:7.1f} s cpu  {run_id}")
     print(f"prefilled in {time.perf_counter() - t_wall:.1f} s wall")
 elif enabled():
-    install()
+    try:
+        install()
+    except Exception as _e:  # noqa: BLE001 - numba internals changed: compile as usual, without claims
+        import warnings
+
+        warnings.warn(f"flexjoint: compile claims not installed ({_e!r}); every process compiles on its own",
+                      RuntimeWarning, stacklevel=1)
