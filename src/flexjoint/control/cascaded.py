@@ -145,21 +145,7 @@ def link_signals(tree, K, lam, meas, ref, exact, D, W5, LW, J2, JW):
         for i in range(n):
             tmp[i] = tau[i] - tmp[i]
         rbd.cholesky_factored_solve_into(M, tmp, ddq)
-        qj = J2[0]
-        vj = J2[1]
-        aj = J2[2]
-        tj = J2[3]
-        for i in range(n):
-            qj[0, i] = q[i]
-            qj[1, i] = dq[i]
-            vj[0, i] = dq[i]
-            vj[1, i] = ddq[i]
-            aj[0, i] = ddq[i]
-            aj[1, i] = 0.0
-        fused_jet(tree, qj, vj, vj, aj, False, tj, JW)
-        for i in range(n):
-            tmp[i] = dtau[i] - tj[1, i]
-        rbd.cholesky_factored_solve_into(M, tmp, d3q)
+        rbd.cholesky_factored_solve_into(M, rbd.jerk_rhs_into(tree, q, dq, ddq, dtau, J2, JW, tmp), d3q)
     else:
         for i in range(n):
             ddq[i] = 0.0

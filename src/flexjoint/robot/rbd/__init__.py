@@ -65,7 +65,7 @@ from .aba import (aba, aba_into, fd_crba_workspace, fd_workspace, forward_dynami
                   forward_dynamics_crba_ws, forward_dynamics_into, forward_dynamics_ws)
 from .cholesky import cholesky_factor_into, cholesky_factored_solve_into, cholesky_solve_into
 from .energy import kinetic_energy, potential_energy
-from .jets import (JET_K1, fused_jet, fused_jet_work_size, jet_work_size, link_jerk, link_jerk_into,
+from .jets import (JET_K1, fused_jet, fused_jet_work_size, jerk_rhs_into, jet_work_size, link_jerk, link_jerk_into,
                    rnea_jet, rnea_jet_into, slotine_li_jet, slotine_li_jet_into)
 from .regressors import (regressor, slotine_li_regressor, slotine_li_regressor_jet,
                          slotine_li_regressor_jet_into)
@@ -108,6 +108,7 @@ __all__ = [
     "jet_work_size",
     "JET_K1",
     "link_jerk",
+    "jerk_rhs_into",
     "link_jerk_into",
     "regressor",
     "slotine_li_regressor",

@@ -433,13 +433,16 @@ def slotine_li_jet(tree, qj, wj, vj, aj):
     return slotine_li_jet_into(tree, qj, wj, vj, aj, np.empty(qj.shape))
 
 
-@njit(cache=True)
-def link_jerk_into(tree, q, dq, ddq, dtau, out):
-    """Link jerk q⃛ into ``out`` (see :func:`link_jerk`)."""
+@njit(cache=True, inline="always")
+def jerk_rhs_into(tree, q, dq, ddq, dtau, J2, work, rhs):
+    """Right-hand side of M q⃛ = τ̇ − d/dt(C q̇ + g) (SPEC §3.3) into ``rhs`` (n,): the order-1 jets
+    (q, q̇), (q̇, q̈), (q̈, 0) into J2[0..2] (J2 (4, 2, n)), the RNEA jet into J2[3] by
+    :func:`fused_jet` (work ``work``), rhs = τ̇ − its first coefficient."""
     n = q.shape[0]
-    qj = np.empty((2, n))
-    vj = np.empty((2, n))
-    aj = np.empty((2, n))
+    qj = J2[0]
+    vj = J2[1]
+    aj = J2[2]
+    tj = J2[3]
     for i in range(n):
         qj[0, i] = q[i]
         qj[1, i] = dq[i]
@@ -447,16 +450,22 @@ def link_jerk_into(tree, q, dq, ddq, dtau, out):
         vj[1, i] = ddq[i]
         aj[0, i] = ddq[i]
         aj[1, i] = 0.0
-    tj = np.empty((2, n))
-    fused_jet(tree, qj, vj, vj, aj, False, tj, _jet_work(n, 2))
+    fused_jet(tree, qj, vj, vj, aj, False, tj, work)
+    for i in range(n):
+        rhs[i] = dtau[i] - tj[1, i]
+    return rhs
+
+
+@njit(cache=True)
+def link_jerk_into(tree, q, dq, ddq, dtau, out):
+    """Link jerk q⃛ into ``out`` (see :func:`link_jerk`)."""
+    n = q.shape[0]
+    rhs = jerk_rhs_into(tree, q, dq, ddq, dtau, np.empty((4, 2, n)), _jet_work(n, 2), np.empty(n))
     W = np.empty((n, _NW))
     C = np.empty((n, 10))
     M = np.zeros((n, n))
     _rotations(tree, q, W)
     _crba_core(tree, W, M, C)
-    rhs = np.empty(n)
-    for i in range(n):
-        rhs[i] = dtau[i] - tj[1, i]
     return cholesky_solve_into(M, rhs, out)
 
 
