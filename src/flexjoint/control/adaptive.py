@@ -35,6 +35,7 @@ from ..robot.friction import lugre_psi
 from . import delay as DL
 from . import gains as G
 from . import inertial as IN
+from ..sim import aot as _aot
 from .adaptive_law import (  # noqa: F401 - the kernels and the packed layout (re-exported)
     A_DEL, A_L, A_MREF, A_ON, A_W, G_DOT, G_DDOT, G_GAM, G_HI, G_LO, INTERNALS, M_CONS, M_MODEL, M_NPROJ,
     M_TOOL, N_I, N_OPT, N_P, N_X, PAYLOAD_INTERNALS, SEGMENTS, X_HI, X_JH, X_LO, X_LP, X_P0, X_P1, X_P2,
@@ -85,7 +86,7 @@ def _kappa(value, iota, model, gains):
         if value != "auto":
             raise ValueError(f"option z1_kappa must be a number > 0, {n} numbers or 'auto', got {value!r}")
         fp = model.friction.packed()
-        psi1 = np.array([lugre_psi(fp, i, 1.0, 0.0) for i in range(n)])
+        psi1 = np.array([_aot.call(lugre_psi, fp, i, 1.0, 0.0) for i in range(n)])
         return np.maximum(KAPPA_REF, iota * fp[4] * psi1 / (KAPPA_KD_RATIO * np.asarray(gains.k_D, float)))
     a = np.asarray(value, float)
     if a.ndim == 0:
@@ -410,14 +411,15 @@ class AdaptiveController(Controller):
         if self.model_terms == "adapted":
             g = self._G3[G_GAM]
             for b in range(self.n):
-                IN.write_body_inertial(g[10 * b:10 * b + 10], b, self._ktree["mass"], self._ktree["com"],
-                                       self._ktree["Ic"])
+                _aot.call(IN.write_body_inertial, g[10 * b:10 * b + 10], b, self._ktree["mass"],
+                          self._ktree["com"], self._ktree["Ic"])
 
     def reset(self, t0: float = 0.0, measurement=None) -> None:
         super().reset(t0, measurement)
         X = self._X
         self._I[9], self._I[10], self._I[11], self._I[12] = X[X_JH], X[X_P0], X[X_P1], X[X_P2]
-        _payload_internals(self._G3[G_GAM], self._pk.views["PI0"], self._MO, self._pk.views["AB"], self._I)
+        _aot.call(_payload_internals, self._G3[G_GAM], self._pk.views["PI0"], self._MO, self._pk.views["AB"],
+                  self._I)
 
     def _kernel_step(self, meas, ref):
         _adaptive_entry(self._pk.buf, self._pk.ints, meas, ref)

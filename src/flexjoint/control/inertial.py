@@ -42,6 +42,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..sim import aot as _aot
+
 __all__ = ["pseudo_inertia", "params_from_pseudo_inertia", "body_scales", "pi_to_pbar_matrix",
            "frobenius_gain_blocks", "consistency_margins", "min_pseudo_inertia_eig", "is_consistent",
            "project_body", "write_body_inertial"]
@@ -181,7 +183,7 @@ def pi_to_pbar_matrix(mref: float, L: float) -> np.ndarray:
     for c in range(10):
         e = np.zeros(10)
         e[c] = 1.0
-        pseudo_inertia(e, float(mref), float(L), P)
+        _aot.call(pseudo_inertia, e, float(mref), float(L), P)
         A[:, c] = P.ravel()
     return A
 
@@ -206,6 +208,6 @@ def min_pseudo_inertia_eig(pi, mref, L) -> np.ndarray:
     P = np.empty((4, 4))
     out = np.empty(len(pi))
     for b, p in enumerate(pi):
-        pseudo_inertia(np.ascontiguousarray(p), float(mref[b]), float(L[b]), P)
+        _aot.call(pseudo_inertia, np.ascontiguousarray(p), float(mref[b]), float(L[b]), P)
         out[b] = float(np.linalg.eigvalsh(P)[0])
     return out

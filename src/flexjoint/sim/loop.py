@@ -28,6 +28,7 @@ from .plant import Plant, plant_step
 from .health import assess as _assess, health_scale
 from .result import RunResult
 from .sensors import Measurement, SensorConfig, Sensors, sensors_measure
+from . import aot as _aot
 from . import warmup as _warmup
 
 __all__ = ["simulate", "SLOTS", "CompiledStep", "compiled_runner"]
@@ -305,9 +306,15 @@ def simulate(
             nc = kc1 - kc0
             kl = 0
             if cstep is not None:
-                if kc0 == 0:  # cold cache: _advance in a helper process while this one compiles the kernel
-                    _warmup.prepare_runner(run, cstep.kernel, (x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min,
-                                                              noise, sens.params, sens.ring, sens.state, meas.buf, log))
+                if kc0 == 0:  # ahead-of-time compiled if built (sim/aot.py); else, on a cold cache,
+                    # _advance in a helper process while this one compiles the kernel
+                    run = _aot.resolve(run, (cstep.state, cstep.internals, 0, 1, t_c, refs, x, u, u_max, tree, J, K,
+                                             fp, fkind, fric, T, n_min, noise, sens.params, sens.ring, sens.state,
+                                             meas.buf, log, ilog_c))
+                    if hasattr(run, "overloads"):
+                        _warmup.prepare_runner(run, cstep.kernel, (x, u, u_max, tree, J, K, fp, fkind, fric, T,
+                                                                  n_min, noise, sens.params, sens.ring, sens.state,
+                                                                  meas.buf, log))
                 while kl < nc:
                     kl1 = min(nc, kl + every - ((kc0 + kl) % every))
                     kl, bad = run(cstep.state, cstep.internals, kl, kl1, t_c, refs, x, u, u_max, tree, J, K, fp,
@@ -426,7 +433,8 @@ def _emit(sink, kc0, m, t_c, refs, log, cstep, ilog, plant):
             signals["e_theta"] = signals["theta_d"] - signals["theta"]
         else:
             # static motor reference of a rigid-link gravity-compensated robot
-            signals["theta_d"] = _static_theta_d(plant.model.tree, np.asarray(plant.model.K), signals["q_d"])
+            args = (plant.model.tree, np.asarray(plant.model.K), signals["q_d"])
+            signals["theta_d"] = _aot.resolve(_static_theta_d, args)(*args)
             signals["e_theta"] = signals["theta_d"] - signals["theta"]
     sink(kc0, t_c[sl].copy(), signals)
 

@@ -22,6 +22,8 @@ from typing import Literal
 import numpy as np
 from numba import njit
 
+from . import aot as _aot
+
 __all__ = ["SensorConfig", "Measurement", "Sensors", "lowpass_alpha"]
 
 
@@ -216,9 +218,11 @@ class Sensors:
         """Start the chain at state ``x``: the delay line is filled with the initial sample."""
         self.state[:] = 0.0
         d = int(self.config.delay_samples)
+        args = (x, self.K, self.noise[0], self.params, self.ring, self.state, out.buf)
+        measure = _aot.resolve(sensors_measure, args)  # ahead-of-time compiled if built
         for _ in range(d + 1):
             self.state[4, 1] = 0.0
-            sensors_measure(x, self.K, self.noise[0], self.params, self.ring, self.state, out.buf)
+            measure(*args)
 
     def measure(self, x, k: int, out: Measurement) -> None:
         """Measurement at sample ``k`` of state ``x`` into ``out``."""

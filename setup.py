@@ -1,0 +1,46 @@
+"""Build step of flexjoint: the ahead-of-time compiled kernels (``flexjoint.sim.aot``).
+
+Everything else is in ``pyproject.toml``. ``build_ext`` compiles the entry points of flexjoint's
+runs with ``numba.pycc`` into ``flexjoint/_aot_*.so`` (about 2 minutes on 2 cores), so that the
+first run after ``pip install`` does not wait for numba's compiler. It is optional: if it fails
+(or ``FLEXJOINT_BUILD_KERNELS=0``), the install goes on and runs compile on first use, as numba
+always does.
+"""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from setuptools import Extension, setup
+from setuptools.command.build_ext import build_ext
+
+ROOT = Path(__file__).resolve().parent
+MODULES = ["_aot_pid", "_aot_cascaded", "_aot_adaptive"]  # = flexjoint.sim.aot.MODULES
+
+
+class BuildKernels(build_ext):
+    def run(self):
+        if os.environ.get("FLEXJOINT_BUILD_KERNELS", "1") == "0":
+            print("flexjoint: FLEXJOINT_BUILD_KERNELS=0, kernels not built (compiled on first use)")
+            return
+        out = Path(self.get_ext_fullpath(self.extensions[0].name)).parent
+        out.mkdir(parents=True, exist_ok=True)
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")]))
+        print(f"flexjoint: compiling the kernels ahead of time into {out} (about 2 min) ...", flush=True)
+        r = subprocess.run([sys.executable, "-c", "import sys; from flexjoint.sim.aot import main; sys.exit(main())",
+                            "build", "--out", str(out)], env=env, cwd=str(ROOT))
+        if r.returncode != 0:
+            print("flexjoint: WARNING: the ahead-of-time kernels did not build; runs compile on first use",
+                  flush=True)
+            for name in MODULES:  # a partial build is not shipped
+                Path(self.get_ext_fullpath(f"flexjoint.{name}")).unlink(missing_ok=True)
+
+    def get_outputs(self):
+        return [p for p in super().get_outputs() if Path(p).exists()]
+
+
+setup(
+    ext_modules=[Extension(f"flexjoint.{name}", sources=[], optional=True) for name in MODULES],
+    cmdclass={"build_ext": BuildKernels},
+)

@@ -1,0 +1,263 @@
+"""Ahead-of-time compiled kernels: a first run that does not wait for numba's compiler.
+
+numba compiles a kernel the first time it is called with new argument types; for flexjoint's
+controller + plant chains that is ~50–80 s of CPU on a cold cache (``benchmarks/bench_coldstart.py``),
+most of it numba's own typing and lowering, which no choice of numba options removes. So
+``pip install`` compiles the entry points a run calls from Python, for the argument types
+flexjoint's own runs give them, into extension modules beside this package (``numba.pycc``,
+driven by ``setup.py``'s ``build_ext``):
+
+- ``flexjoint._aot_pid``, ``flexjoint._aot_cascaded``, ``flexjoint._aot_adaptive``: the compiled
+  loop of each controller (:func:`flexjoint.sim.loop.compiled_runner` of its kernel), and the
+  small entry points around a run (:func:`flexjoint.sim.sensors.sensors_measure`, the static θ_d
+  of the logged signals).
+
+:func:`resolve` is how the simulator picks one: given a numba dispatcher and the arguments of a
+call it returns the ahead-of-time compiled function for exactly those argument types (``numba.typeof``
+of each, compared as text), or the dispatcher itself, which compiles (or loads from numba's cache)
+as before. The compiled code is the same LLVM code at the same optimisation level for the build
+machine's CPU (``target_cpu = "host"``), so runs are bit-identical to the JIT's
+(``tests/test_aot.py``).
+
+A module is used only if it was built from exactly these sources: its index holds a SHA-256 of
+every ``.py`` file of the package and the numba, llvmlite, numpy and Python versions and the host
+CPU's name and features; any difference (an edited source in an editable install, another numba,
+another machine) and it is ignored — the run falls back to the JIT, never to stale code.
+``FLEXJOINT_AOT=0`` switches it off; ``FLEXJOINT_BUILD_KERNELS=0`` skips the build at install.
+
+Build by hand (what ``setup.py`` runs):
+``python -c 'from flexjoint.sim.aot import main; main()' build --out DIR``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+#: the extension modules (``flexjoint.<name>``) and the controllers whose runs fill each
+MODULES = {"_aot_pid": "pid", "_aot_cascaded": "cascaded", "_aot_adaptive": "adaptive"}
+
+_PKG = Path(__file__).resolve().parents[1]
+_TABLE: dict | None = None  # (dispatcher name, argument types) -> compiled function
+_STATUS: dict = {}
+_RECORD: list | None = None  # build mode: resolve() notes (dispatcher, argtypes)
+
+
+def enabled() -> bool:
+    return os.environ.get("FLEXJOINT_AOT", "1") != "0"
+
+
+def source_key() -> str:
+    """What a module must have been built from: the package's sources, the toolchain, the CPU."""
+    import llvmlite
+    import llvmlite.binding as llvm
+    import numba
+    import numpy
+
+    h = hashlib.sha256()
+    for p in sorted(_PKG.rglob("*.py")):
+        h.update(p.relative_to(_PKG).as_posix().encode())
+        h.update(b"\0")
+        h.update(p.read_bytes())
+        h.update(b"\0")
+    feats = llvm.get_host_cpu_features().flatten()
+    h.update(json.dumps([numba.__version__, llvmlite.__version__, numpy.__version__, sys.version,
+                         llvm.get_host_cpu_name(), feats]).encode())
+    return h.hexdigest()
+
+
+def _name(dispatcher) -> str:
+    f = dispatcher.py_func
+    return f"{f.__module__}.{f.__qualname__}"
+
+
+def _argkey(args) -> str:
+    from numba import typeof
+
+    return repr(tuple(typeof(a) for a in args))
+
+
+def _load() -> dict:
+    global _TABLE
+    if _TABLE is not None:
+        return _TABLE
+    import importlib
+
+    table: dict = {}
+    key = None
+    for mod in MODULES:
+        try:
+            m = importlib.import_module(f"flexjoint.{mod}")
+        except ImportError:
+            _STATUS[mod] = "not built"
+            continue
+        try:
+            index = json.loads(m.index())
+        except Exception as e:  # noqa: BLE001 - a broken module is not used
+            _STATUS[mod] = f"unreadable ({e})"
+            continue
+        if key is None:
+            key = source_key()
+        if index.get("key") != key:
+            _STATUS[mod] = "stale (built from other sources, numba or CPU): not used"
+            continue
+        for e in index["exports"]:
+            table[(e["dispatcher"], e["args"])] = getattr(m, e["name"])
+        _STATUS[mod] = f"{len(index['exports'])} entry points"
+    _TABLE = table
+    return table
+
+
+def call(dispatcher, *args):
+    """``dispatcher(*args)``, ahead-of-time compiled if built (:func:`resolve`; for calls made once
+    per run from Python: the lookup costs ~1 µs per argument)."""
+    return resolve(dispatcher, args)(*args)
+
+
+def status() -> dict:
+    """``{module: what was found}`` (after the first :func:`resolve`), for ``flexjoint info``."""
+    if enabled():
+        _load()
+    return dict(_STATUS) if enabled() else {m: "switched off (FLEXJOINT_AOT=0)" for m in MODULES}
+
+
+def resolve(dispatcher, args):
+    """The ahead-of-time compiled ``dispatcher`` for these ``args`` if built, else ``dispatcher``."""
+    if _RECORD is not None:  # build: note the call, run it with the JIT
+        _RECORD.append((dispatcher, tuple(__import__("numba").typeof(a) for a in args)))
+        return dispatcher
+    if not enabled() or not hasattr(dispatcher, "py_func"):
+        return dispatcher
+    table = _load()
+    if not table:
+        return dispatcher
+    return table.get((_name(dispatcher), _argkey(args)), dispatcher)
+
+
+# -- build --------------------------------------------------------------------------------------
+def _record(controller: str) -> list:
+    """(dispatcher, argtypes) of every entry point the ``reproduce`` runs of ``controller`` call."""
+    global _RECORD
+    from ..experiments.paper import get_experiments
+    from ..experiments.runner import build_run
+    from ..experiments.spec import expand_runs
+    from .loop import simulate
+
+    jobs, _ = expand_runs(get_experiments(), "paper")
+    found: dict = {}
+    for job in jobs:
+        if job.key.controller != controller:
+            continue
+        _RECORD = []
+        try:
+            plant, ctrl, traj, _sc, sens, rate, u_max = build_run(job)
+            simulate(plant, ctrl, traj, 16 / rate, rate_hz=rate, sensors=sens, u_max=u_max)
+        finally:
+            rec, _RECORD = _RECORD, None
+        for d, types in rec:
+            found[(_name(d), repr(types))] = (d, types)
+    return list(found.values())
+
+
+def build_one(controller: str, out: str) -> float:
+    """Compile the entry points of ``controller``'s runs into the extension module file ``out``."""
+    from numba import types as nbt
+    from numba.pycc import CC
+
+    t0 = time.perf_counter()
+    entries = _record(controller)
+    name = Path(out).name.split(".")[0]
+    cc = CC(name)
+    cc.output_dir = str(Path(out).parent)
+    cc.output_file = Path(out).name
+    cc.target_cpu = "host"
+    exports = []
+    for i, (d, types) in enumerate(entries):
+        ename = f"f{i}"
+        cc.export(ename, _signature(d, types))(d.py_func)
+        exports.append({"name": ename, "dispatcher": _name(d), "args": repr(types)})
+    index = json.dumps({"key": source_key(), "exports": exports})
+    cc.export("index", nbt.unicode_type())(_const(index))
+    cc.compile()
+    return time.perf_counter() - t0
+
+
+def _signature(dispatcher, types):
+    """The full numba signature (with the return type) of ``dispatcher`` for ``types``.
+
+    By compiling it with the JIT first (into the build's numba cache): the pycc compile of the
+    export then links the compiled callees instead of compiling them again."""
+    dispatcher.compile(types)
+    return dispatcher.overloads[tuple(types)].signature
+
+
+def _const(text: str):
+    ns: dict = {}
+    exec(f"def index():\n    return {text!r}\n", ns)  # noqa: S102 - a literal, written here
+    return ns["index"]
+
+
+def build(out_dir: str, workers: int = 2) -> dict:
+    """Build every module of :data:`MODULES` into ``out_dir`` (``workers`` processes)."""
+    import subprocess
+    from concurrent.futures import ThreadPoolExecutor
+    import sysconfig
+
+    import tempfile
+
+    suffix = sysconfig.get_config_var("EXT_SUFFIX")
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ)
+    tmp = None
+    if "NUMBA_CACHE_DIR" not in env:  # one JIT cache for the builders (compile claims share it)
+        tmp = tempfile.TemporaryDirectory(prefix="flexjoint-aot-")
+        env["NUMBA_CACHE_DIR"] = tmp.name
+
+    def one(mod):
+        out = str(Path(out_dir) / f"{mod}{suffix}")
+        t0 = time.perf_counter()
+        r = subprocess.run([sys.executable, "-c", "import sys; from flexjoint.sim.aot import main; "
+                            "sys.exit(main())", "_one", MODULES[mod], out], capture_output=True, text=True, env=env)
+        return mod, r.returncode, time.perf_counter() - t0, r.stderr[-3000:]
+
+    order = ["_aot_adaptive", "_aot_cascaded", "_aot_pid"]  # longest first
+    try:
+        with ThreadPoolExecutor(max_workers=max(1, workers)) as ex:
+            results = list(ex.map(one, order))
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+    return {m: {"rc": rc, "wall_s": round(dt, 1), "stderr": err if rc else ""} for m, rc, dt, err in results}
+
+
+def main(argv=None) -> int:
+    """``build --out DIR [--jobs N]``: build every module; ``_one CONTROLLER FILE``: one module."""
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="flexjoint.sim.aot",
+                                 description="Compile flexjoint's run entry points ahead of time.")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    b = sub.add_parser("build", help="build every module into --out")
+    b.add_argument("--out", required=True)
+    b.add_argument("--jobs", "-j", type=int, default=2)
+    o = sub.add_parser("_one")
+    o.add_argument("controller")
+    o.add_argument("out")
+    a = ap.parse_args(argv)
+    if a.cmd == "_one":
+        print(f"{a.out}: {build_one(a.controller, a.out):.1f} s", flush=True)
+        return 0
+    t0 = time.perf_counter()
+    res = build(a.out, a.jobs)
+    for m, r in res.items():
+        print(f"{m}: rc {r['rc']}, {r['wall_s']} s {r['stderr']}")
+    print(f"built in {time.perf_counter() - t0:.1f} s")
+    return max(r["rc"] for r in res.values())
+
+
+if __name__ == "__main__":
+    sys.exit(main())
