@@ -26,10 +26,10 @@ class BuildKernels(build_ext):
             return
         out = Path(self.get_ext_fullpath(self.extensions[0].name)).parent
         out.mkdir(parents=True, exist_ok=True)
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")]))
+        # (pip's isolated build environment drops PYTHONPATH from sys.path: the path goes in the code)
+        code = f"import sys; sys.path.insert(0, {str(ROOT / 'src')!r}); from flexjoint.sim.aot import main; sys.exit(main())"
         print(f"flexjoint: compiling the kernels ahead of time into {out} (about 2 min) ...", flush=True)
-        r = subprocess.run([sys.executable, "-c", "import sys; from flexjoint.sim.aot import main; sys.exit(main())",
-                            "build", "--out", str(out)], env=env, cwd=str(ROOT))
+        r = subprocess.run([sys.executable, "-c", code, "build", "--out", str(out)], cwd=str(ROOT))
         if r.returncode != 0:
             print("flexjoint: WARNING: the ahead-of-time kernels did not build; runs compile on first use",
                   flush=True)

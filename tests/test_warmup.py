@@ -1,5 +1,6 @@
 """Cold start (flexjoint.sim.warmup): the helper process compiles exactly the ``_advance`` signature
-the run then uses, so the run loads it from the cache and compiles it no second time."""
+the run then uses, so the run loads it from the cache and compiles it no second time. (With the
+ahead-of-time kernels switched off, FLEXJOINT_AOT=0: with them, nothing compiles.)"""
 
 import json
 import os
@@ -33,7 +34,7 @@ print(json.dumps({
 
 
 def _cold_run(tmp_path, **env):
-    e = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), FLEXJOINT_IDLE_CORES="1", **env)
+    e = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), FLEXJOINT_IDLE_CORES="1", FLEXJOINT_AOT="0", **env)
     p = subprocess.run([sys.executable, "-c", _SCRIPT], env=e, capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr[-3000:]
     return json.loads(p.stdout.strip().splitlines()[-1])
@@ -71,7 +72,7 @@ print(json.dumps({
 def test_helper_compiles_c2s_slotine_li_jet(tmp_path):
     """C2 (cascaded): the helper compiles fused_jet's sym=True specialisation and _advance with
     the signatures C2's kernel uses; this process compiles only sym=False (via link_signals)."""
-    e = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), FLEXJOINT_IDLE_CORES="1")
+    e = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), FLEXJOINT_IDLE_CORES="1", FLEXJOINT_AOT="0")
     p = subprocess.run([sys.executable, "-c", _SCRIPT_C2], env=e, capture_output=True, text=True, timeout=900)
     assert p.returncode == 0, p.stderr[-3000:]
     r = json.loads(p.stdout.strip().splitlines()[-1])
@@ -99,7 +100,7 @@ print(json.dumps({
 @pytest.mark.slow
 def test_helper_compiles_c3s_regressor_jet(tmp_path):
     """C3 (adaptive): the helper compiles the regressor jet and _advance with C3's signatures."""
-    e = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), FLEXJOINT_IDLE_CORES="1")
+    e = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), FLEXJOINT_IDLE_CORES="1", FLEXJOINT_AOT="0")
     p = subprocess.run([sys.executable, "-c", _SCRIPT_C3], env=e, capture_output=True, text=True, timeout=900)
     assert p.returncode == 0, p.stderr[-3000:]
     r = json.loads(p.stdout.strip().splitlines()[-1])

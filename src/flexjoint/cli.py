@@ -34,6 +34,13 @@ def _version_cb(value: bool):
         except md.PackageNotFoundError:  # pragma: no cover - running from a source tree
             from . import __version__ as v
         console.print(f"flexjoint {v}", highlight=False)
+        from .sim import aot
+
+        st = aot.status()
+        built = [m for m, s in st.items() if s.endswith("entry points")]
+        line = ("ahead-of-time compiled (" + ", ".join(aot.MODULES[m] for m in built) + ")" if built else
+                "compiled by numba on first use")
+        console.print(f"kernels: {line}; " + "; ".join(f"{m}: {s}" for m, s in st.items()), highlight=False)
         raise typer.Exit(0)
 
 

@@ -20,7 +20,7 @@ machine's CPU (``target_cpu = "host"``), so runs are bit-identical to the JIT's
 (``tests/test_aot.py``).
 
 A module is used only if it was built from exactly these sources: its index holds a SHA-256 of
-every ``.py`` file of the package and the numba, llvmlite, numpy and Python versions and the host
+every ``.py`` file of the subpackages that hold kernels (``control``, ``robot``, ``sim``) and the numba, llvmlite, numpy and Python versions and the host
 CPU's name and features; any difference (an edited source in an editable install, another numba,
 another machine) and it is ignored — the run falls back to the JIT, never to stale code.
 ``FLEXJOINT_AOT=0`` switches it off; ``FLEXJOINT_BUILD_KERNELS=0`` skips the build at install.
@@ -42,6 +42,8 @@ from pathlib import Path
 MODULES = {"_aot_pid": "pid", "_aot_cascaded": "cascaded", "_aot_adaptive": "adaptive"}
 
 _PKG = Path(__file__).resolve().parents[1]
+#: the subpackages whose code the modules compile (their every .py file is in the build key)
+KERNEL_DIRS = ("control", "robot", "sim")
 _TABLE: dict | None = None  # (dispatcher name, argument types) -> compiled function
 _STATUS: dict = {}
 _RECORD: list | None = None  # build mode: resolve() notes (dispatcher, argtypes)
@@ -59,7 +61,7 @@ def source_key() -> str:
     import numpy
 
     h = hashlib.sha256()
-    for p in sorted(_PKG.rglob("*.py")):
+    for p in sorted(q for d in KERNEL_DIRS for q in (_PKG / d).rglob("*.py")):
         h.update(p.relative_to(_PKG).as_posix().encode())
         h.update(b"\0")
         h.update(p.read_bytes())
@@ -211,7 +213,7 @@ def build(out_dir: str, workers: int = 2) -> dict:
 
     suffix = sysconfig.get_config_var("EXT_SUFFIX")
     Path(out_dir).mkdir(parents=True, exist_ok=True)
-    env = dict(os.environ)
+    env = dict(os.environ, FLEXJOINT_IDLE_CORES="0")  # the builders use the cores (no warm-up helper)
     tmp = None
     if "NUMBA_CACHE_DIR" not in env:  # one JIT cache for the builders (compile claims share it)
         tmp = tempfile.TemporaryDirectory(prefix="flexjoint-aot-")
@@ -220,8 +222,10 @@ def build(out_dir: str, workers: int = 2) -> dict:
     def one(mod):
         out = str(Path(out_dir) / f"{mod}{suffix}")
         t0 = time.perf_counter()
-        r = subprocess.run([sys.executable, "-c", "import sys; from flexjoint.sim.aot import main; "
-                            "sys.exit(main())", "_one", MODULES[mod], out], capture_output=True, text=True, env=env)
+        code = (f"import sys; sys.path.insert(0, {str(_PKG.parent)!r}); from flexjoint.sim.aot import main; "
+                "sys.exit(main())")  # (a path: pip's build environment drops PYTHONPATH)
+        r = subprocess.run([sys.executable, "-c", code, "_one", MODULES[mod], out], capture_output=True, text=True,
+                           env=env)
         return mod, r.returncode, time.perf_counter() - t0, r.stderr[-3000:]
 
     order = ["_aot_adaptive", "_aot_cascaded", "_aot_pid"]  # longest first
