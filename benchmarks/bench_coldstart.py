@@ -8,7 +8,12 @@ numba's event API (``numba:compile``): function, argument types, total time and 
 (total minus the compiles nested in it). Prints cold and warm wall and CPU (user+sys, children
 included) side by side, the compile count, and the top compiles by self time.
 
-Run: ``python benchmarks/bench_coldstart.py [--what simulate,reproduce] [--top 25] [--json F]
+With the ahead-of-time kernels that ``pip install`` builds (flexjoint.sim.aot), the cold run
+compiles nothing; ``--jit`` adds each command with them switched off (``FLEXJOINT_AOT=0``: numba
+compiles everything, as before), side by side. The first line printed is ``flexjoint --version``
+(which says whether the kernels are built and current).
+
+Run: ``python benchmarks/bench_coldstart.py [--what simulate,reproduce] [--jit] [--top 25] [--json F]
 [--env FLEXJOINT_PARALLEL_COMPILE=0]`` (the last: no helper process and no compile claims, i.e.
 one process compiles everything it needs, as before flexjoint.sim.warmup; run both in one session
 to compare on a noisy machine).
@@ -112,22 +117,31 @@ def main():
     ap.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
                     help="extra environment of the measured command, e.g. FLEXJOINT_PARALLEL_COMPILE=0 "
                          "(no helper process, no compile claims: the baseline) or NUMBA_OPT=0")
+    ap.add_argument("--jit", action="store_true",
+                    help="also measure each command with the ahead-of-time kernels switched off "
+                         "(FLEXJOINT_AOT=0: numba compiles everything, the baseline), side by side")
     a = ap.parse_args()
     extra = dict(kv.split("=", 1) for kv in a.env)
+    v = subprocess.run(_exe(["flexjoint", "--version"]), capture_output=True, text=True).stdout
+    print(" ".join(v.split()))
+    whats = a.what.split(",")
+    if a.jit:
+        whats = [w2 for w in whats for w2 in (w, w + "+jit")]
     results = {}
     with tempfile.TemporaryDirectory(prefix="fj_cold_") as tmp:
         tmp = Path(tmp)
         (tmp / "hook").mkdir()
         (tmp / "hook" / "sitecustomize.py").write_text(_HOOK)
-        for what in a.what.split(","):
+        for what in whats:
+            env = dict(extra, FLEXJOINT_AOT="0") if what.endswith("+jit") else extra
             cache = tmp / f"cache_{what}"
             cache.mkdir()
             res = {}
             for phase in ("cold", "warm"):
                 out = tmp / f"out_{what}_{phase}"
                 out.mkdir()
-                res[phase] = run_once(COMMANDS[what](out), cache, tmp / "hook",
-                                      tmp / f"log_{what}_{phase}.jsonl", extra)
+                res[phase] = run_once(COMMANDS[what.split("+")[0]](out), cache, tmp / "hook",
+                                      tmp / f"log_{what}_{phase}.jsonl", env)
                 if a.keep:
                     import shutil
 
@@ -137,13 +151,13 @@ def main():
             results[what] = res
     if extra:
         print("environment:", " ".join(a.env))
-    print(f"{'command':<10} {'phase':<5} {'wall s':>8} {'cpu s':>8} {'compiles':>9} {'compile self s':>15}")
+    print(f"{'command':<14} {'phase':<5} {'wall s':>8} {'cpu s':>8} {'compiles':>9} {'compile self s':>15}")
     for what, res in results.items():
         for phase in ("cold", "warm"):
             r = res[phase]
-            print(f"{what:<10} {phase:<5} {r['wall']:8.1f} {r['cpu']:8.1f} {len(r['compiles']):9d} "
+            print(f"{what:<14} {phase:<5} {r['wall']:8.1f} {r['cpu']:8.1f} {len(r['compiles']):9d} "
                   f"{sum(c['self'] for c in r['compiles']):15.1f}")
-        print(f"{what:<10} cold/warm wall ratio {res['cold']['wall'] / res['warm']['wall']:.2f}")
+        print(f"{what:<14} cold/warm wall ratio {res['cold']['wall'] / res['warm']['wall']:.2f}")
     for what, res in results.items():
         recs = res["cold"]["compiles"]
         pids = {r["pid"] for r in recs}
