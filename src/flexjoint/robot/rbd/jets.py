@@ -25,7 +25,7 @@ from .cholesky import cholesky_solve_into
 from .rnea_crba import _NW, _crba_core, _rotations
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rotation_jets(tree, qj, Rj, cs):
     """Rj[i, k] = Taylor coefficients of R0_i Rot(axis_i, q_i(t)); cs (2, K1) scratch.
 
@@ -125,43 +125,7 @@ def fused_jet(tree, qj, wj, vj, aj, sym, out, wk):
     cs = wk[o:o + 2 * K1].reshape((2, K1))
     par = tree.parent
     g = tree.gravity
-    # rotation jets, inline: calling _rotation_jets (the same code) costs ~4 % of a jet
-    # rotation jets R_i(t) = R0_i Rot(a_i, q_i(t)) = cos·R0(I − aaᵀ) + sin·R0[a]× + R0 a aᵀ
-    for i in range(n):
-        cs[0, 0] = np.cos(qj[0, i])
-        cs[1, 0] = np.sin(qj[0, i])
-        for k in range(1, K1):
-            sc = 0.0
-            ss = 0.0
-            for j in range(1, k + 1):
-                jq = j * qj[j, i]
-                ss += jq * cs[0, k - j]
-                sc -= jq * cs[1, k - j]
-            cs[0, k] = sc / k
-            cs[1, k] = ss / k
-        ax = tree.axis[i, 0]
-        ay = tree.axis[i, 1]
-        az = tree.axis[i, 2]
-        for r in range(3):
-            a0 = tree.R0[i, r, 0]
-            a1 = tree.R0[i, r, 1]
-            a2 = tree.R0[i, r, 2]
-            u = a0 * ax + a1 * ay + a2 * az
-            A0 = a0 - u * ax
-            A1 = a1 - u * ay
-            A2 = a2 - u * az
-            B0 = a1 * az - a2 * ay
-            B1 = a2 * ax - a0 * az
-            B2 = a0 * ay - a1 * ax
-            for k in range(K1):
-                c = cs[0, k]
-                s = cs[1, k]
-                R[i, k, r, 0] = c * A0 + s * B0
-                R[i, k, r, 1] = c * A1 + s * B1
-                R[i, k, r, 2] = c * A2 + s * B2
-            R[i, 0, r, 0] += u * ax
-            R[i, 0, r, 1] += u * ay
-            R[i, 0, r, 2] += u * az
+    _rotation_jets(tree, qj, R, cs)  # (inlined in numba's IR: the same code as written out here)
     nsets = 2 if sym else 1
     for i in range(n):
         p = par[i]
