@@ -21,7 +21,7 @@ from ..sim.loop import compiled_runner
 from . import delay as DL
 from . import inertial as IN
 from .base import runtime_flag, saturate_phi, seg1, seg2, seg3, seg_all, segment_ids, unpack_tree, zstep
-from .cascaded import DR, N_D, link_signals
+from .cascaded import DR, N_D, joint_core, link_signals
 
 #: rows of P: per-joint parameters — C2's gains, J, K, Λ, ε; the effective adaptation gains
 #: Γ_θ, Γ₀, Γ₁, Γ₂ (friction_gain_metric applied); κ of z1_observer="scaled" [1/s]
@@ -154,10 +154,8 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I,
     n = P.shape[1]
     np_ = G3.shape[1]
     _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB, R2)
-    th = meas[0]
     tau = meas[1]
     dth = meas[2]
-    dtau = meas[3]
     T = opt[OI.T]
     sat = int(opt[OI.saturation])
     fric = opt[OI.friction] != 0.0
@@ -166,20 +164,8 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I,
     for i in range(n):
         K = P[PR.K, i]
         L = P[PR.lam, i]
-        eth = D[DR.theta_d0, i] - th[i]
-        deth = D[DR.theta_d1, i] - dth[i]
-        sth = deth + L * eth
-        dvth = D[DR.theta_d2, i] + L * deth
-        etau = D[DR.tau_d0, i] - tau[i]
-        detau = D[DR.tau_d1, i] - dtau[i]
-        if opt[OI.integrate_e] != 0.0:
-            # φ = e_θ − e_θ(0) + Λ∫e_θ (integrator="e_theta")
-            ep = X[XR.e_theta_prev, i] if X[XR.started, 0] != 0.0 else eth
-            phi = X[XR.phi, i] + (eth - ep) + T * L * eth
-            X[XR.e_theta_prev, i] = eth
-        else:
-            phi = X[XR.phi, i] + T * sth
-        X[XR.phi, i] = phi
+        eth, deth, sth, dvth, etau, detau, phi = joint_core(D, meas, i, L, T, X[XR.phi], X[XR.e_theta_prev],
+                                                             X[XR.started, 0] != 0.0, opt[OI.integrate_e] != 0.0)
         S = saturate_phi(phi, P[PR.eps, i], sat)
         Jh = X[XR.J_hat, i]
         tf = 0.0

@@ -235,15 +235,36 @@ def _cascaded_signals(tree, P, opt, meas, ref, X, D, W5, LW, J2, J1, JW, commit)
         D[DR.theta_d2, i] = ref[2, i] + iK * D[DR.tau_d2, i]
 
 
+@njit(cache=True, inline="always")
+def joint_core(D, meas, i, L, T, phi, e_prev, started, integrate_e):
+    """The per-joint core of C2's and C3's laws (SPEC §3): from D's desired rows and the
+    measurement (rows θ, τ, θ̇, τ̇), e_θ, ė_θ, s_θ = ė_θ + Λe_θ, v̇_θ = θ̈_d + Λė_θ, e_τ, ė_τ, and
+    the integrator φ ← φ + T s_θ (``integrate_e``: φ = e_θ − e_θ(0) + Λ∫e_θ, integrator="e_theta",
+    with ``e_prev`` the previous e_θ) written back into ``phi[i]``.
+    Returns (e_θ, ė_θ, s_θ, v̇_θ, e_τ, ė_τ, φ)."""
+    eth = D[DR.theta_d0, i] - meas[0, i]
+    deth = D[DR.theta_d1, i] - meas[2, i]
+    sth = deth + L * eth
+    dvth = D[DR.theta_d2, i] + L * deth
+    etau = D[DR.tau_d0, i] - meas[1, i]
+    detau = D[DR.tau_d1, i] - meas[3, i]
+    if integrate_e:
+        ep = e_prev[i] if started else eth
+        ph = phi[i] + (eth - ep) + T * L * eth
+        e_prev[i] = eth
+    else:
+        ph = phi[i] + T * sth
+    phi[i] = ph
+    return eth, deth, sth, dvth, etau, detau, ph
+
+
 @njit(cache=True)
 def _cascaded_step(tree, P, fp, opt, meas, ref, X, D, W5, LW, J2, J1, JW, I):
     """One sample of Controller 2 (SPEC §3 steps 1–8); u into D's row u, internals into I."""
     n = P.shape[1]
     _cascaded_signals(tree, P, opt, meas, ref, X, D, W5, LW, J2, J1, JW, True)
-    th = meas[0]
     tau = meas[1]
     dth = meas[2]
-    dtau = meas[3]
     T = opt[OI.T]
     # friction observer and compensation (Ψ, τ̂_f into D rows)
     if opt[OI.friction] != 0.0:
@@ -257,20 +278,8 @@ def _cascaded_step(tree, P, fp, opt, meas, ref, X, D, W5, LW, J2, J1, JW, I):
     for i in range(n):
         K = P[PR.K, i]
         L = P[PR.lam, i]
-        eth = D[DR.theta_d0, i] - th[i]
-        deth = D[DR.theta_d1, i] - dth[i]
-        sth = deth + L * eth
-        dvth = D[DR.theta_d2, i] + L * deth
-        etau = D[DR.tau_d0, i] - tau[i]
-        detau = D[DR.tau_d1, i] - dtau[i]
-        if opt[OI.integrate_e] != 0.0:
-            # φ = e_θ − e_θ(0) + Λ∫e_θ (integrator="e_theta")
-            ep = X[XR.e_theta_prev, i] if X[XR.started, 0] != 0.0 else eth
-            phi = X[XR.phi, i] + (eth - ep) + T * L * eth
-            X[XR.e_theta_prev, i] = eth
-        else:
-            phi = X[XR.phi, i] + T * sth
-        X[XR.phi, i] = phi
+        eth, deth, sth, dvth, etau, detau, phi = joint_core(D, meas, i, L, T, X[XR.phi], X[XR.e_theta_prev],
+                                                             X[XR.started, 0] != 0.0, opt[OI.integrate_e] != 0.0)
         S = saturate_phi(phi, P[PR.eps, i], sat)
         tf = fs * D[DR.tau_f, i]
         # (16) u = J v̇_θ + K_I S(φ) + K_P e_θ + K_D ė_θ + K_T K⁻¹e_τ + K_S K⁻¹ė_τ + τ_d + s_f τ̂_f

@@ -94,8 +94,11 @@ def _load() -> dict:
     for mod in MODULES:
         try:
             m = importlib.import_module(f"flexjoint.{mod}")
-        except ImportError:
+        except ModuleNotFoundError:
             _STATUS[mod] = "not built"
+            continue
+        except Exception as e:  # noqa: BLE001 - e.g. built against another numpy's ABI: not used
+            _STATUS[mod] = f"not loadable ({type(e).__name__}: {e})"
             continue
         try:
             index = json.loads(m.index())
