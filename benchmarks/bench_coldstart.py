@@ -10,7 +10,7 @@ included) side by side, the compile count, and the top compiles by self time.
 
 With the ahead-of-time kernels that ``pip install`` builds (flexjoint.sim.aot), the cold run
 compiles nothing; ``--jit`` adds each command with them switched off (``FLEXJOINT_AOT=0``: numba
-compiles everything, as before), side by side. The first line printed is ``flexjoint --version``
+compiles everything, as before), side by side. The first line printed is ``flexjoint --kernels``
 (which says whether the kernels are built and current).
 
 Run: ``python benchmarks/bench_coldstart.py [--what simulate,reproduce] [--jit] [--top 25] [--json F]
@@ -122,7 +122,7 @@ def main():
                          "(FLEXJOINT_AOT=0: numba compiles everything, the baseline), side by side")
     a = ap.parse_args()
     extra = dict(kv.split("=", 1) for kv in a.env)
-    v = subprocess.run(_exe(["flexjoint", "--version"]), capture_output=True, text=True).stdout
+    v = subprocess.run(_exe(["flexjoint", "--kernels"]), capture_output=True, text=True).stdout
     print(" ".join(v.split()))
     whats = a.what.split(",")
     if a.jit:

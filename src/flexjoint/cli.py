@@ -34,6 +34,11 @@ def _version_cb(value: bool):
         except md.PackageNotFoundError:  # pragma: no cover - running from a source tree
             from . import __version__ as v
         console.print(f"flexjoint {v}", highlight=False)
+        raise typer.Exit(0)
+
+
+def _kernels_cb(value: bool):
+    if value:
         from .sim import aot
 
         st = aot.status()
@@ -46,7 +51,10 @@ def _version_cb(value: bool):
 
 @app.callback()
 def _main(version: bool = typer.Option(False, "--version", callback=_version_cb, is_eager=True,
-                                       help="Print the version and exit.")):
+                                       help="Print the version and exit."),
+          kernels: bool = typer.Option(False, "--kernels", callback=_kernels_cb, is_eager=True,
+                                       help="Say whether the kernels are compiled ahead of time (pip install) "
+                                            "and in use, and exit.")):
     """Elastic-joint robots: simulate controllers, reproduce the paper's experiments."""
 
 

@@ -44,6 +44,8 @@ MODULES = {"_aot_pid": "pid", "_aot_cascaded": "cascaded", "_aot_adaptive": "ada
 _PKG = Path(__file__).resolve().parents[1]
 #: the subpackages whose code the modules compile (their every .py file is in the build key)
 KERNEL_DIRS = ("control", "robot", "sim")
+#: files there that hold no compiled code (this module, the JIT's compile sharing)
+NOT_COMPILED = ("sim/aot.py", "sim/warmup.py")
 _TABLE: dict | None = None  # (dispatcher name, argument types) -> compiled function
 _STATUS: dict = {}
 _RECORD: list | None = None  # build mode: resolve() notes (dispatcher, argtypes)
@@ -61,7 +63,8 @@ def source_key() -> str:
     import numpy
 
     h = hashlib.sha256()
-    for p in sorted(q for d in KERNEL_DIRS for q in (_PKG / d).rglob("*.py")):
+    for p in sorted(q for d in KERNEL_DIRS for q in (_PKG / d).rglob("*.py")
+                    if q.relative_to(_PKG).as_posix() not in NOT_COMPILED):
         h.update(p.relative_to(_PKG).as_posix().encode())
         h.update(b"\0")
         h.update(p.read_bytes())
@@ -124,7 +127,7 @@ def call(dispatcher, *args):
 
 
 def status() -> dict:
-    """``{module: what was found}`` (after the first :func:`resolve`), for ``flexjoint info``."""
+    """``{module: what was found}`` (after the first :func:`resolve`), for ``flexjoint --kernels``."""
     if enabled():
         _load()
     return dict(_STATUS) if enabled() else {m: "switched off (FLEXJOINT_AOT=0)" for m in MODULES}
