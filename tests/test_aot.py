@@ -103,6 +103,7 @@ def test_source_key_follows_every_kernel_source_file(tmp_path, monkeypatch):
     k0 = aot.source_key()
     assert aot.source_key() == k0
     (tmp_path / "cli.py").write_text("z = 1\n")  # not kernel code: same key
+    (tmp_path / "sim" / "aot.py").write_text("# this module\n")
     assert aot.source_key() == k0
     (tmp_path / "robot" / "a.py").write_text("x = 2\n")
     k1 = aot.source_key()
