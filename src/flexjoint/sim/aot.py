@@ -179,8 +179,11 @@ def build_one(controller: str, out: str) -> float:
     t0 = time.perf_counter()
     entries = _record(controller)
     name = Path(out).name.split(".")[0]
+    import tempfile
+
     cc = CC(name)
-    cc.output_dir = str(Path(out).parent)
+    tmp = tempfile.mkdtemp(prefix="flexjoint-aot-", dir=str(Path(out).parent))
+    cc.output_dir = tmp  # then renamed into place: a process using the old file keeps its copy
     cc.output_file = Path(out).name
     cc.target_cpu = "host"
     exports = []
@@ -190,7 +193,13 @@ def build_one(controller: str, out: str) -> float:
         exports.append({"name": ename, "dispatcher": _name(d), "args": repr(types)})
     index = json.dumps({"key": source_key(), "exports": exports})
     cc.export("index", nbt.unicode_type())(_const(index))
-    cc.compile()
+    try:
+        cc.compile()
+        os.replace(Path(tmp) / Path(out).name, out)
+    finally:
+        import shutil
+
+        shutil.rmtree(tmp, ignore_errors=True)
     return time.perf_counter() - t0
 
 
