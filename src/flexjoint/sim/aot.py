@@ -179,11 +179,7 @@ def build_one(controller: str, out: str) -> float:
     t0 = time.perf_counter()
     entries = _record(controller)
     name = Path(out).name.split(".")[0]
-    import tempfile
-
     cc = CC(name)
-    tmp = tempfile.mkdtemp(prefix="flexjoint-aot-", dir=str(Path(out).parent))
-    cc.output_dir = tmp  # then renamed into place: a process using the old file keeps its copy
     cc.output_file = Path(out).name
     cc.target_cpu = "host"
     exports = []
@@ -193,6 +189,10 @@ def build_one(controller: str, out: str) -> float:
         exports.append({"name": ename, "dispatcher": _name(d), "args": repr(types)})
     index = json.dumps({"key": source_key(), "exports": exports})
     cc.export("index", nbt.unicode_type())(_const(index))
+    import tempfile
+
+    tmp = tempfile.mkdtemp(prefix="flexjoint-aot-", dir=str(Path(out).parent))
+    cc.output_dir = tmp  # then renamed into place: a process using the old file keeps its copy
     try:
         cc.compile()
         os.replace(Path(tmp) / Path(out).name, out)
