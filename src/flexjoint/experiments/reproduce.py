@@ -57,12 +57,16 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
     flexjoint.experiments.runner.ReportInterrupted
         On Ctrl-C while the report is built (every run is saved; ``flexjoint report`` finishes it).
     """
+    from .. import _timeline as _tl
     from ..report.build import build_report, figure_followups
     from ..sim import get_scenario
     from ..sim.store import atomic_write_json
     from .runner import Interrupted, ReportInterrupted, check_resources, reusable, start_pool
 
     t0 = time.perf_counter()
+    if _tl.enabled():
+        _tl.event("cli start -> reproduce()", _tl.process_start() or time.time(), time.time(), time.process_time())
+    tl0, tc0 = time.time(), time.process_time()
     get_scenario(scenario)  # validate early
     exps = get_experiments(only)
     out = Path(out_dir)
@@ -73,8 +77,10 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
     # the workers start now: their start-up overlaps the resource check below
     todo = [j for j in jobs_req if fresh or reusable(j, out / "runs") is None]
     pool = start_pool(min(workers, len(todo)), todo) if workers > 1 and len(todo) > 1 else None
+    _tl.event("plan + pool start", tl0, time.time(), time.process_time() - tc0)
     try:
-        check_resources(jobs_req, out / "runs", workers=workers)
+        with _tl.span("check resources"):
+            check_resources(jobs_req, out / "runs", workers=workers)
         out.mkdir(parents=True, exist_ok=True)
         plan = {"kind": "paper", "scenario": scenario, "experiments": [e.id for e in exps], "horizon_s": horizon,
                 "runs": [{"run_id": j.run_id, "duration_s": j.duration, "used_by": list(j.used_by)} for j in jobs],
@@ -91,12 +97,14 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
     threading.Thread(target=_preload_report, daemon=True).start()  # while the runs go on
     # the run workers draw each experiment's figures as soon as its runs are saved
     drawn = figure_followups(exps, mapping, out / "runs", out / "figures", scenario, svg=svg)
-    infos = run_jobs(jobs_req, out / "runs", workers=workers, show_progress=show_progress, console=console,
-                     fresh=fresh, after=drawn, pool=pool)
+    with _tl.span("run_jobs"):
+        infos = run_jobs(jobs_req, out / "runs", workers=workers, show_progress=show_progress, console=console,
+                         fresh=fresh, after=drawn, pool=pool)
     sim_wall = max((i["finished_at"] for i in infos if "finished_at" in i), default=time.perf_counter()) - t0
     try:
-        summary = build_report(out, exps, mapping, scenario, wall_time_s=sim_wall, t_start=t0, workers=workers,
-                               svg=svg, drawn=drawn)
+        with _tl.span("build_report"):
+            summary = build_report(out, exps, mapping, scenario, wall_time_s=sim_wall, t_start=t0, workers=workers,
+                                   svg=svg, drawn=drawn)
     except KeyboardInterrupt:
         raise ReportInterrupted(out) from None
     summary["reused_runs"] = [i["run_id"] for i in infos if i.get("reused")]

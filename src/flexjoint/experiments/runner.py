@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import _timeline as _tl
 from ..sim.health import health_scale
 from .spec import RunJob
 
@@ -373,7 +374,8 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
     w = RunDirWriter(d)
     try:
         try:
-            plant, ctrl, traj, sc, sensors, rate, u_max = build_run(job)
+            with _tl.span("build", run=job.run_id):
+                plant, ctrl, traj, sc, sensors, rate, u_max = build_run(job)
         except Exception as e:  # noqa: BLE001 - any build failure is reported, the other runs go on
             msg = f"{type(e).__name__}: {e}"
             meta = {**_job_meta(job), "status": "error", "message": msg, "traceback": traceback.format_exc(),
@@ -393,17 +395,20 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
                               dtype=np.float32 if job.compact else None)
         assess = _health_assess()
         tap = Tap(HEALTH_SIGNALS) if assess is not None else None
-        res = simulate(plant, ctrl, traj, job.duration, rate_hz=rate, sensors=sensors, u_max=u_max,
-                       progress=cb, meta={**_job_meta(job), "scenario": sc.describe()},
-                       sink=stream if tap is None else tee(stream, tap))
-        stream.close()
+        with _tl.span("simulate", run=job.run_id):
+            res = simulate(plant, ctrl, traj, job.duration, rate_hz=rate, sensors=sensors, u_max=u_max,
+                           progress=cb, meta={**_job_meta(job), "scenario": sc.describe()},
+                           sink=stream if tap is None else tee(stream, tap))
+        with _tl.span("stream close", run=job.run_id):
+            stream.close()
         meta = dict(res.meta)
         meta.pop("streamed", None)
         meta.update(_store_meta(stride, rate, job.compact, int(res.meta["samples"])))
         status, message = res.status, res.message
         if tap is not None and status == "ok":  # the same assessment as an in-memory run
-            tt, hs = tap.result()
-            h = assess(tt, hs["u"], hs["u_cmd"], u_max, scale=health_scale(u_max, plant.model.tau_max))
+            with _tl.span("assess", run=job.run_id):
+                tt, hs = tap.result()
+                h = assess(tt, hs["u"], hs["u_cmd"], u_max, scale=health_scale(u_max, plant.model.tau_max))
             meta["health"] = h
             if h["status"] != "ok":
                 status, message = h["status"], h["message"]
@@ -428,6 +433,9 @@ def _init_worker(queue):
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
     _QUEUE = queue
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    if _tl.enabled():
+        t0 = _tl.process_start()
+        _tl.event("worker boot", t0 or time.time(), time.time(), time.process_time())
 
 
 def _worker(job: RunJob, runs_dir: str) -> dict:
@@ -502,13 +510,14 @@ def start_pool(workers: int, jobs=()) -> Pool:
 
 def _prestart(keys) -> None:
     """First task of a :func:`start_pool` worker: the imports and models its runs will need."""
-    from .. import control, sim  # noqa: F401
+    with _tl.span("worker prestart"):
+        from .. import control, sim  # noqa: F401
 
-    for robot, scenario in keys:
-        try:
-            _models(robot, scenario)
-        except Exception:  # noqa: BLE001 - the run itself reports a bad robot or scenario
-            pass
+        for robot, scenario in keys:
+            try:
+                _models(robot, scenario)
+            except Exception:  # noqa: BLE001 - the run itself reports a bad robot or scenario
+                pass
 
 
 def _spread_controllers(jobs):

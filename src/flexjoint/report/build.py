@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import _timeline as _tl
 from ..experiments.metrics import run_metrics
 from ..experiments.paper_numbers import NOT_LEGIBLE, PAPER
 from ..sim.result import NOT_FINE
@@ -134,13 +135,16 @@ def software_versions() -> dict:
 def _draw_one(exp, fs, mapping_e, runs_dir, fig_dir, scenario, runs=None, svg=False):
     from .figures import draw_figure
 
+    name = f"{exp.id}_{fs.name}"
     if runs is None:
-        runs = load_runs(runs_dir, mapping_e.values(), columns=report_columns([exp]))
+        with _tl.span("figure load", figure=name):
+            runs = load_runs(runs_dir, mapping_e.values(), columns=report_columns([exp]))
     rr = [(rs, runs.get(mapping_e[rs.key])) for rs in exp.runs]
     refs = None
     if any(p.signal.startswith("payload_") for p in fs.panels):  # C3's learned payload vs the scenario's
         refs = _safe_call(true_payload, scenario, exp.robot)
-    return draw_figure(exp, fs, rr, fig_dir, title_suffix=f"scenario {scenario}", svg=svg, references=refs)
+    with _tl.span("figure draw+save", figure=name):
+        return draw_figure(exp, fs, rr, fig_dir, title_suffix=f"scenario {scenario}", svg=svg, references=refs)
 
 
 def _safe_call(fn, *args):
@@ -366,9 +370,13 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
     runs_dir = Path(runs_dir) if runs_dir is not None else out / "runs"
     fig_dir = out / "figures"
     ids = [rid for m in mapping.values() for rid in m.values()]
-    runs = load_runs(runs_dir, ids, columns=report_columns(experiments))
-    summary = summarise(experiments, mapping, runs, runs_dir, scenario)
-    figs = draw_figures(experiments, mapping, runs, runs_dir, fig_dir, scenario, workers=workers, svg=svg, drawn=drawn)
+    with _tl.span("report load"):
+        runs = load_runs(runs_dir, ids, columns=report_columns(experiments))
+    with _tl.span("report summarise"):
+        summary = summarise(experiments, mapping, runs, runs_dir, scenario)
+    with _tl.span("report figures left"):
+        figs = draw_figures(experiments, mapping, runs, runs_dir, fig_dir, scenario, workers=workers, svg=svg,
+                            drawn=drawn)
     summary["findings"] = evaluate_findings(summary) if findings else []
     summary["runs"] = {rid: dict(zip(("status", "message"), _run_status(runs_dir, rid, r)),
                                  wall_time_s=(r.meta.get("wall_time_s") if r is not None else None))
@@ -382,7 +390,8 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
     summary["figures"] = {k: [str(p.relative_to(out)) for p in v] for k, v in figs.items()}
     summary["saved_runs"] = sum(1 for r in runs.values() if r is not None)
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=str))
-    atomic_write_text(out / "report.html", _html(summary, experiments, figs, runs, scenario, title, robot))
+    with _tl.span("report html"):
+        atomic_write_text(out / "report.html", _html(summary, experiments, figs, runs, scenario, title, robot))
     return summary
 
 

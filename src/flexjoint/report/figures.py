@@ -19,6 +19,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .. import _timeline as _tl  # noqa: E402
 from ..experiments.spec import clip_window  # noqa: E402
 
 __all__ = ["SIGNAL_INFO", "SIGNAL_TITLES", "draw_figure", "figure_title", "run_colors", "envelope"]
@@ -217,7 +218,8 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "", svg: bool = 
             pass
     base = out_dir / f"{exp.id}_{fig.name}"
     paths = [base.with_suffix(".png")] + ([base.with_suffix(".svg")] if svg else [])
-    _savefig_atomic(f, paths[0], dpi=110, pil_kwargs=PNG_OPTIONS)
+    with _tl.span("savefig", figure=base.name):
+        _savefig_atomic(f, paths[0], dpi=110, pil_kwargs=PNG_OPTIONS)
     if svg:
         _savefig_atomic(f, paths[1])
     plt.close(f)
