@@ -1,6 +1,7 @@
 """Warm ``flexjoint reproduce``: wall and CPU time, and where the wall time goes (issue 11: ≤ 15 s).
 
-Runs ``flexjoint reproduce --out <fresh dir> --no-progress`` (a fresh output directory each time,
+Runs ``flexjoint reproduce --out <fresh dir> --no-progress`` (the console script next to this
+interpreter, as a user runs it; a fresh output directory each time,
 so nothing is reused) ``--repeat`` times with ``FLEXJOINT_TIMELINE`` set (see
 :mod:`flexjoint._timeline`) and prints, per run: wall and CPU (user+sys of the command and its
 worker processes), then a per-process timeline (worker boot, each run's build / simulate / Parquet
@@ -9,8 +10,8 @@ per phase. The numba cache must already be filled (run ``python -m flexjoint.sim
 reproduce first; ``--prefill`` does one unmeasured reproduce first).
 
 Baseline in the same session (the machine is noisy): ``--src A=/path/to/other/src`` runs the
-same command with ``PYTHONPATH`` pointing at another checkout's ``src`` (``python -m flexjoint``),
-alternating with this checkout, e.g.::
+same command with ``PYTHONPATH`` pointing at another checkout's ``src`` (it comes before the
+editable install), alternating with this checkout, e.g.::
 
     python benchmarks/bench_reproduce.py --repeat 2 --src base=/tmp/base/src --prefill
 
@@ -41,7 +42,9 @@ def run_once(src: str | None, out: Path, log: Path, extra_env=None) -> dict:
     env["FLEXJOINT_TIMELINE"] = str(log)
     if src:
         env["PYTHONPATH"] = src + os.pathsep + env.get("PYTHONPATH", "")
-    cmd = [sys.executable, "-m", "flexjoint", "reproduce", "--out", str(out), "--no-progress"]
+    exe = Path(sys.executable).parent / "flexjoint"  # the console script, as a user runs it
+    cmd = ([str(exe)] if exe.exists() else [sys.executable, "-m", "flexjoint"]) + [
+        "reproduce", "--out", str(out), "--no-progress"]
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     p = subprocess.run(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)

@@ -114,10 +114,9 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
 
 
 def _preload_report() -> None:
-    """Import the report's Parquet reader (pyarrow.dataset, with pandas: ~0.45 s) while this process
-    waits for the runs, instead of after them."""
+    """Import the report's Parquet reader (pyarrow.parquet; RunResult.load needs neither
+    pyarrow.dataset nor pandas) while this process waits for the runs, instead of after them."""
     try:
-        import pyarrow.dataset  # noqa: F401
         import pyarrow.parquet  # noqa: F401
     except Exception:  # noqa: BLE001 - the report imports (and reports) it again
         pass

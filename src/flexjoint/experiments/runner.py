@@ -20,6 +20,7 @@ All numbers of the report are computed from these stored signals.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import os
@@ -503,9 +504,38 @@ def start_pool(workers: int, jobs=()) -> Pool:
     queue = ctx.Queue()
     ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(queue,))
     keys = tuple(dict.fromkeys((j.key.robot, j.key.scenario) for j in jobs))
-    for _ in range(workers):  # one task each: the executor spawns a process per task while none is idle
-        ex.submit(_prestart, keys)
+    with _light_spawn():
+        for _ in range(workers):  # one task each: the executor spawns a process per task while none is idle
+            ex.submit(_prestart, keys)
     return Pool(ex, queue, workers)
+
+
+@contextlib.contextmanager
+def _light_spawn():
+    """Processes spawned inside do not run the ``flexjoint`` console script again.
+
+    A spawned child first runs the parent's ``__main__`` file (as ``__mp_main__``); for the
+    ``flexjoint`` command that is the console script, whose ``from flexjoint.cli import main``
+    loads the whole CLI (typer, rich, the sweep and identify commands: ~0.2 s CPU per worker)
+    that a worker never uses. Only when ``__main__`` is that script (a ``main`` from
+    :mod:`flexjoint.cli` and nothing of its own is submitted to the workers) is its ``__file__``
+    hidden while the processes start; any other ``__main__`` (a user's script, pytest) is left
+    alone."""
+    import sys
+
+    m = sys.modules.get("__main__")
+    f = getattr(m, "__file__", None)
+    fn = getattr(m, "main", None)
+    if (f is None or getattr(m, "__spec__", None) is not None
+            or getattr(fn, "__module__", None) != "flexjoint.cli"
+            or any(callable(v) and getattr(v, "__module__", None) == m.__name__ for v in vars(m).values())):
+        yield
+        return
+    del m.__file__
+    try:
+        yield
+    finally:
+        m.__file__ = f
 
 
 def _prestart(keys) -> None:
@@ -664,7 +694,8 @@ def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, co
                         else:
                             return
 
-                feed()
+                with _light_spawn():  # a new executor spawns its processes on these first submits
+                    feed()
                 while pending or follow:
                     check_interrupt()
                     fin, _ = wait(list(pending) + list(follow), timeout=0.1, return_when=FIRST_COMPLETED)
@@ -685,7 +716,8 @@ def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, co
                                   "path": str(runs_dir / j.run_id), "wall_time_s": None})
                     feed()
                 _drain(queue, upd)
-                ex.shutdown(wait=True)
+                with _tl.span("pool shutdown"):  # the idle workers exit while the caller goes on (report)
+                    ex.shutdown(wait=False)
             except KeyboardInterrupt:
                 procs = list(getattr(ex, "_processes", {}).values())
                 ex.shutdown(wait=False, cancel_futures=True)

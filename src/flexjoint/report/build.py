@@ -136,15 +136,51 @@ def _draw_one(exp, fs, mapping_e, runs_dir, fig_dir, scenario, runs=None, svg=Fa
     from .figures import draw_figure
 
     name = f"{exp.id}_{fs.name}"
-    if runs is None:
+    if runs is None:  # a run worker (follow-up): runs another figure of this worker read are reused
         with _tl.span("figure load", figure=name):
-            runs = load_runs(runs_dir, mapping_e.values(), columns=report_columns([exp]))
+            runs = _load_runs_cached(runs_dir, mapping_e.values(), report_columns([exp]))
     rr = [(rs, runs.get(mapping_e[rs.key])) for rs in exp.runs]
     refs = None
     if any(p.signal.startswith("payload_") for p in fs.panels):  # C3's learned payload vs the scenario's
         refs = _safe_call(true_payload, scenario, exp.robot)
     with _tl.span("figure draw+save", figure=name):
         return draw_figure(exp, fs, rr, fig_dir, title_suffix=f"scenario {scenario}", svg=svg, references=refs)
+
+
+#: runs read by this process for its figures: {run dir: (file stamp, columns, RunResult)}, the
+#: newest last; a worker drawing several figures of the same runs (fig8 and fig9, both figures
+#: of an experiment) reads each run once
+_RUN_CACHE: dict = {}
+_RUN_CACHE_SIZE = 8
+
+
+def _stamp(d: Path):
+    try:
+        return tuple((s.st_mtime_ns, s.st_size, s.st_ino) for s in
+                     ((d / "meta.json").stat(), (d / "signals.parquet").stat()))
+    except OSError:
+        return None
+
+
+def _load_runs_cached(runs_dir, run_ids, columns) -> dict:
+    """:func:`load_runs` through :data:`_RUN_CACHE`: a run is read again when its files changed
+    (modification time, size, inode) or it lacks a requested column."""
+    out, want = {}, set(columns)
+    for rid in dict.fromkeys(run_ids):
+        d = Path(runs_dir) / rid
+        st = _stamp(d)
+        hit = _RUN_CACHE.get(str(d))
+        if st is not None and hit is not None and hit[0] == st and want <= hit[1]:
+            _RUN_CACHE[str(d)] = _RUN_CACHE.pop(str(d))  # newest last
+            out[rid] = hit[2]
+            continue
+        out[rid] = load_runs(runs_dir, [rid], columns=columns)[rid]
+        _RUN_CACHE.pop(str(d), None)
+        if st is not None and out[rid] is not None and _stamp(d) == st:
+            _RUN_CACHE[str(d)] = (st, want, out[rid])
+            while len(_RUN_CACHE) > _RUN_CACHE_SIZE:
+                _RUN_CACHE.pop(next(iter(_RUN_CACHE)))
+    return out
 
 
 def _safe_call(fn, *args):

@@ -167,13 +167,16 @@ class RunResult:
         except ValueError as e:
             raise ValueError(f"{d / 'meta.json'}: not valid JSON ({e})") from None
         try:
-            if columns is not None:
-                want = set(columns)
-                names = pq.read_schema(sig).names
-                cols = [c for c in names if c == "t" or _COL.sub(r"\1", c) in want or c in want]
-                tab = pq.read_table(sig, columns=cols)
-            else:
-                tab = pq.read_table(sig)
+            # ParquetFile, not pq.read_table: the same table without pyarrow.dataset (and pandas),
+            # ~0.3 s CPU of imports in every process that reads a run
+            with pq.ParquetFile(sig) as pf:
+                if columns is not None:
+                    want = set(columns)
+                    names = pf.schema_arrow.names
+                    cols = [c for c in names if c == "t" or _COL.sub(r"\1", c) in want or c in want]
+                    tab = pf.read(columns=cols)
+                else:
+                    tab = pf.read()
         except FileNotFoundError:
             raise FileNotFoundError(f"{sig}: not found (incomplete run directory)") from None
         except Exception as e:  # noqa: BLE001 - pyarrow raises several types for a damaged file

@@ -177,6 +177,22 @@ def file_info(schema) -> dict:
     return json.loads(raw) if raw else {}
 
 
+def _column_numpy(col) -> np.ndarray:
+    """``col.to_numpy()`` of a float column without nulls, read from its buffers (the same
+    values, and a read-only view for one chunk as pyarrow gives): pyarrow's ``to_numpy`` imports
+    pandas (~0.3 s CPU in every process that reads a run). Other columns: ``to_numpy``."""
+    import pyarrow as pa
+
+    dt = {pa.float64(): np.float64, pa.float32(): np.float32}.get(col.type)
+    if dt is None or col.null_count or not col.num_chunks or any(ch.offset for ch in col.chunks):
+        return col.to_numpy()
+    parts = [np.frombuffer(ch.buffers()[1], dtype=dt, count=len(ch)) for ch in col.chunks]
+    if len(parts) > 1:
+        return np.concatenate(parts)
+    parts[0].flags.writeable = False  # a view of pyarrow's memory, as to_numpy's zero-copy result
+    return parts[0]
+
+
 def parse_columns(tab) -> tuple[np.ndarray, dict]:
     """``(t, signals)`` of a stored table, joint signals stacked to (N, n) in joint order.
 
@@ -184,7 +200,7 @@ def parse_columns(tab) -> tuple[np.ndarray, dict]:
     it are 0-based.
     """
     base = int(file_info(tab.schema).get("joint_index_base", 0))
-    t = tab.column("t").to_numpy()
+    t = _column_numpy(tab.column("t"))
     groups: dict[str, dict[int, np.ndarray]] = {}
     scalars: dict[str, np.ndarray] = {}
     for c in tab.column_names:
@@ -192,9 +208,9 @@ def parse_columns(tab) -> tuple[np.ndarray, dict]:
             continue
         m = _COL.match(c)
         if m:
-            groups.setdefault(m.group(1), {})[int(m.group(2)) - base] = tab.column(c).to_numpy()
+            groups.setdefault(m.group(1), {})[int(m.group(2)) - base] = _column_numpy(tab.column(c))
         else:
-            scalars[c] = tab.column(c).to_numpy()
+            scalars[c] = _column_numpy(tab.column(c))
     signals = {k: np.stack([v[i] for i in sorted(v)], axis=1) for k, v in groups.items()}
     signals.update(scalars)
     return t, signals
