@@ -159,31 +159,40 @@ def reproduce(
     Resumes: finished runs already in OUT/runs with the same settings are reused (see --fresh);
     with --only, experiments already in OUT stay in its report."""
     from .experiments.paper import get_experiments
+    from .experiments.reproduce import start_workers
     from .experiments.runner import Interrupted
-    from .sim import get_scenario
 
     ids = [s for s in (only or "").split(",") if s.strip()]
     try:
         get_experiments(ids)
     except ValueError as e:
         _fail(f"--only: {e}")
+    # the workers boot while this process loads the simulator (reproduce uses or shuts them down)
+    pool = start_workers(jobs, only=ids, scenario=scenario)
     try:
-        get_scenario(scenario)
-    except ValueError as e:
-        _fail(f"--scenario: {e}")
-    if quick and horizon is None:
-        horizon = 0.3
-    if horizon is not None and horizon <= 0:
-        _fail(f"--horizon: must be > 0 seconds, got {horizon}")
-    from .experiments.reproduce import reproduce as run
-    from .experiments.runner import ReportInterrupted, ResourceError
+        from .sim import get_scenario
+
+        try:
+            get_scenario(scenario)
+        except ValueError as e:
+            _fail(f"--scenario: {e}")
+        if quick and horizon is None:
+            horizon = 0.3
+        if horizon is not None and horizon <= 0:
+            _fail(f"--horizon: must be > 0 seconds, got {horizon}")
+        from .experiments.reproduce import reproduce as run
+        from .experiments.runner import ReportInterrupted, ResourceError
+    except BaseException:
+        if pool is not None:
+            pool.shutdown(terminate=True)
+        raise
 
     resume = (f"flexjoint reproduce --out {out}" + (f" --only {','.join(ids)}" if ids else "")
               + (f" --scenario {scenario}" if scenario != "paper" else "")
               + (f" --horizon {horizon:g}" if horizon is not None else ""))
     try:
         summary = run(out, only=ids, scenario=scenario, workers=jobs, horizon=horizon, show_progress=progress,
-                      console=console, fresh=fresh, svg=svg)
+                      console=console, fresh=fresh, svg=svg, pool=pool)
     except Interrupted as e:
         _interrupted(e, resume)
     except ResourceError as e:

@@ -11,12 +11,29 @@ from .paper import get_experiments
 from .runner import run_jobs
 from .spec import expand_runs
 
-__all__ = ["reproduce"]
+__all__ = ["reproduce", "start_workers"]
+
+
+def start_workers(workers: int = 2, *, only=None, scenario: str = "paper"):
+    """Start the run workers of :func:`reproduce` now (a :class:`~flexjoint.experiments.runner.Pool`,
+    or None for ``workers <= 1``), before the caller imports the simulator: the CLI calls this
+    first thing, so that the workers boot on the second core while it validates its options,
+    loads the simulator and checks the resources. Pass the pool to :func:`reproduce` (``pool=``),
+    which uses or shuts it down; ``pool.shutdown(terminate=True)`` if it is never passed on."""
+    if workers <= 1:
+        return None
+    from .runner import start_pool
+
+    try:
+        exps = get_experiments(only)
+    except ValueError:
+        return None
+    return start_pool(workers, keys=[(e.robot, scenario) for e in exps])
 
 
 def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, horizon: float | None = None,
               store_rate_hz: float | None = 1000.0, show_progress: bool = True, console=None,
-              fresh: bool = False, svg: bool = False) -> dict:
+              fresh: bool = False, svg: bool = False, pool=None) -> dict:
     """Run the paper experiments (all, or ``only``) in ``scenario`` and write the report.
 
     Parameters
@@ -40,6 +57,9 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
         (same scenario and horizon) stay in the report (``--only`` updates, not shrinks).
     svg : bool
         Also write every figure as SVG (default: PNG only).
+    pool : flexjoint.experiments.runner.Pool, optional
+        Workers started earlier by :func:`start_workers` (used if there are runs to do in
+        parallel, else shut down here; shut down in every case).
 
     Returns
     -------
@@ -58,25 +78,36 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
         On Ctrl-C while the report is built (every run is saved; ``flexjoint report`` finishes it).
     """
     from .. import _timeline as _tl
-    from ..report.build import build_report, figure_followups
-    from ..sim import get_scenario
-    from ..sim.store import atomic_write_json
-    from .runner import Interrupted, ReportInterrupted, check_resources, reusable, start_pool
 
     t0 = time.perf_counter()
+    early = pool
     if _tl.enabled():
         _tl.event("cli start -> reproduce()", _tl.process_start() or time.time(), time.time(), time.process_time())
     tl0, tc0 = time.time(), time.process_time()
-    get_scenario(scenario)  # validate early
-    exps = get_experiments(only)
-    out = Path(out_dir)
-    exps, merged = _merge_plan(out, exps, scenario, horizon)
-    jobs_req, _ = expand_runs(get_experiments([e.id for e in exps if not only or e.id in only]), scenario,
-                              horizon=horizon, store_rate_hz=store_rate_hz)
-    jobs, mapping = expand_runs(exps, scenario, horizon=horizon, store_rate_hz=store_rate_hz)
-    # the workers start now: their start-up overlaps the resource check below
-    todo = [j for j in jobs_req if fresh or reusable(j, out / "runs") is None]
-    pool = start_pool(min(workers, len(todo)), todo) if workers > 1 and len(todo) > 1 else None
+    try:
+        from ..report.build import build_report, figure_followups, report_columns
+        from ..sim import get_scenario
+        from ..sim.store import atomic_write_json
+        from .runner import Interrupted, ReportInterrupted, check_resources, reusable, start_pool
+
+        get_scenario(scenario)  # validate early
+        exps = get_experiments(only)
+        out = Path(out_dir)
+        exps, merged = _merge_plan(out, exps, scenario, horizon)
+        jobs_req, _ = expand_runs(get_experiments([e.id for e in exps if not only or e.id in only]), scenario,
+                                  horizon=horizon, store_rate_hz=store_rate_hz)
+        jobs, mapping = expand_runs(exps, scenario, horizon=horizon, store_rate_hz=store_rate_hz)
+        todo = [j for j in jobs_req if fresh or reusable(j, out / "runs") is None]
+    except BaseException:
+        if early is not None:
+            early.shutdown(terminate=True)
+        raise
+    parallel = workers > 1 and len(todo) > 1
+    if early is not None and not parallel:  # nothing to run in parallel (e.g. every run reused)
+        early.shutdown(terminate=True)
+        early = None
+    # the workers start now (unless started earlier): their start-up overlaps the resource check below
+    pool = early if early is not None else start_pool(min(workers, len(todo)), todo) if parallel else None
     _tl.event("plan + pool start", tl0, time.time(), time.process_time() - tc0)
     try:
         with _tl.span("check resources"):
@@ -94,17 +125,23 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
         if pool is not None:
             pool.shutdown(terminate=True)
         raise
-    threading.Thread(target=_preload_report, daemon=True).start()  # while the runs go on
+    # the report's runs are read here as they are saved, while the other runs go on
+    pre = _Preload(out / "runs", [rid for m in mapping.values() for rid in m.values()], report_columns(exps),
+                   new={j.run_id for j in todo})
+    pre.start()
     # the run workers draw each experiment's figures as soon as its runs are saved
     drawn = figure_followups(exps, mapping, out / "runs", out / "figures", scenario, svg=svg)
-    with _tl.span("run_jobs"):
-        infos = run_jobs(jobs_req, out / "runs", workers=workers, show_progress=show_progress, console=console,
-                         fresh=fresh, after=drawn, pool=pool)
+    try:
+        with _tl.span("run_jobs"):
+            infos = run_jobs(jobs_req, out / "runs", workers=workers, show_progress=show_progress, console=console,
+                             fresh=fresh, after=drawn, pool=pool)
+    finally:
+        pre.finish()
     sim_wall = max((i["finished_at"] for i in infos if "finished_at" in i), default=time.perf_counter()) - t0
     try:
         with _tl.span("build_report"):
             summary = build_report(out, exps, mapping, scenario, wall_time_s=sim_wall, t_start=t0, workers=workers,
-                                   svg=svg, drawn=drawn)
+                                   svg=svg, drawn=drawn, preloaded=pre.cache)
     except KeyboardInterrupt:
         raise ReportInterrupted(out) from None
     summary["reused_runs"] = [i["run_id"] for i in infos if i.get("reused")]
@@ -113,13 +150,50 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
     return summary
 
 
-def _preload_report() -> None:
-    """Import the report's Parquet reader (pyarrow.parquet; RunResult.load needs neither
-    pyarrow.dataset nor pandas) while this process waits for the runs, instead of after them."""
-    try:
-        import pyarrow.parquet  # noqa: F401
-    except Exception:  # noqa: BLE001 - the report imports (and reports) it again
-        pass
+class _Preload(threading.Thread):
+    """Reads the report's runs (``columns``) in this process as soon as each is saved, while the
+    workers go on: at the end the report finds them in :attr:`cache` (used only where the files
+    are unchanged, :func:`flexjoint.report.build._load_runs_cached`) instead of reading all of
+    them after the last run. Also imports the Parquet reader early."""
+
+    def __init__(self, runs_dir, run_ids, columns, new=()):
+        super().__init__(daemon=True, name="flexjoint-report-preload")
+        self.runs_dir, self.left, self.columns = Path(runs_dir), list(dict.fromkeys(run_ids)), tuple(columns)
+        #: runs simulated now: read once saved after this started (not an older directory they replace)
+        self.new, self.t0 = set(new), time.time() - 1.0
+        self.cache: dict = {}
+        self._halt = threading.Event()
+
+    def _ready(self, rid, run_dir_state) -> bool:
+        d = self.runs_dir / rid
+        if run_dir_state(d)[0] != "complete":
+            return False
+        try:
+            return rid not in self.new or (d / "meta.json").stat().st_mtime >= self.t0
+        except OSError:
+            return False
+
+    def run(self) -> None:
+        try:
+            import pyarrow.parquet  # noqa: F401
+
+            from ..report.build import _load_runs_cached
+            from ..sim.store import run_dir_state
+
+            while self.left and not self._halt.is_set():
+                for rid in [r for r in self.left if self._ready(r, run_dir_state)]:
+                    if self._halt.is_set():
+                        return
+                    _load_runs_cached(self.runs_dir, [rid], self.columns, cache=self.cache, size=None)
+                    self.left.remove(rid)
+                self._halt.wait(0.2)
+        except Exception:  # noqa: BLE001 - only a head start: the report reads what is missing
+            pass
+
+    def finish(self) -> None:
+        """Stop and wait (the cache is complete for the runs saved so far, or the report reads them)."""
+        self._halt.set()
+        self.join()
 
 
 def _merge_plan(out: Path, exps, scenario, horizon):

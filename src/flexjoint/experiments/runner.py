@@ -34,7 +34,6 @@ from pathlib import Path
 import numpy as np
 
 from .. import _timeline as _tl
-from ..sim.health import health_scale
 from .spec import RunJob
 
 __all__ = ["DROP_SIGNALS", "FollowUp", "Interrupted", "Pool", "ReportInterrupted", "ResourceError", "build_run", "check_resources",
@@ -409,6 +408,8 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
         if tap is not None and status == "ok":  # the same assessment as an in-memory run
             with _tl.span("assess", run=job.run_id):
                 tt, hs = tap.result()
+                from ..sim.health import health_scale  # (lazy: importing this module stays light)
+
                 h = assess(tt, hs["u"], hs["u_cmd"], u_max, scale=health_scale(u_max, plant.model.tau_max))
             meta["health"] = h
             if h["status"] != "ok":
@@ -431,12 +432,31 @@ _QUEUE = None
 
 def _init_worker(queue):
     global _QUEUE
+    import atexit
+
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
     _QUEUE = queue
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    atexit.register(_exit_now)
     if _tl.enabled():
         t0 = _tl.process_start()
         _tl.event("worker boot", t0 or time.time(), time.time(), time.process_time())
+
+
+def _exit_now() -> None:
+    """A worker's last act (atexit): leave without the interpreter's teardown of numba, LLVM,
+    pinocchio and matplotlib (~1 s per worker, that ``reproduce`` waited for at its end). By the
+    time atexit runs, the worker has returned from the pool's loop and multiprocessing has flushed
+    its queues (every result and progress update is sent); nothing else is left to write (runs
+    and figures are committed by atomic renames as they finish)."""
+    import sys
+
+    for f in (sys.stdout, sys.stderr):
+        try:
+            f.flush()
+        except Exception:  # noqa: BLE001 - a closed stream: nothing to flush
+            pass
+    os._exit(0)
 
 
 def _worker(job: RunJob, runs_dir: str) -> dict:
@@ -494,16 +514,20 @@ class Pool:
                 p.join(timeout=2)
 
 
-def start_pool(workers: int, jobs=()) -> Pool:
+def start_pool(workers: int, jobs=(), *, keys=None) -> Pool:
     """Start ``workers`` run workers now (spawn context), each importing the simulator and
-    building the models of ``jobs`` (robot, scenario) first, so that their start-up overlaps
-    what the caller does before :func:`run_jobs` (e.g. :func:`check_resources`)."""
+    building the models of ``jobs`` (or of the ``(robot, scenario)`` pairs ``keys``) first, so
+    that their start-up overlaps what the caller does before :func:`run_jobs` (e.g.
+    :func:`check_resources`). Importing this module and calling this is light (no simulator
+    import in the caller): ``flexjoint reproduce`` starts its workers first thing."""
     import multiprocessing as mp
 
     ctx = mp.get_context("spawn")
     queue = ctx.Queue()
     ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(queue,))
-    keys = tuple(dict.fromkeys((j.key.robot, j.key.scenario) for j in jobs))
+    if keys is None:
+        keys = [(j.key.robot, j.key.scenario) for j in jobs]
+    keys = tuple(dict.fromkeys(keys))
     with _light_spawn():
         for _ in range(workers):  # one task each: the executor spawns a process per task while none is idle
             ex.submit(_prestart, keys)

@@ -162,24 +162,26 @@ def _stamp(d: Path):
         return None
 
 
-def _load_runs_cached(runs_dir, run_ids, columns) -> dict:
-    """:func:`load_runs` through :data:`_RUN_CACHE`: a run is read again when its files changed
-    (modification time, size, inode) or it lacks a requested column."""
+def _load_runs_cached(runs_dir, run_ids, columns, cache=None, size=_RUN_CACHE_SIZE) -> dict:
+    """:func:`load_runs` through ``cache`` (default :data:`_RUN_CACHE`; at most ``size`` runs,
+    None: no limit): a run is read again when its files changed (modification time, size,
+    inode) or it lacks a requested column."""
+    cache = _RUN_CACHE if cache is None else cache
     out, want = {}, set(columns)
     for rid in dict.fromkeys(run_ids):
         d = Path(runs_dir) / rid
         st = _stamp(d)
-        hit = _RUN_CACHE.get(str(d))
+        hit = cache.get(str(d))
         if st is not None and hit is not None and hit[0] == st and want <= hit[1]:
-            _RUN_CACHE[str(d)] = _RUN_CACHE.pop(str(d))  # newest last
+            cache[str(d)] = cache.pop(str(d))  # newest last
             out[rid] = hit[2]
             continue
         out[rid] = load_runs(runs_dir, [rid], columns=columns)[rid]
-        _RUN_CACHE.pop(str(d), None)
+        cache.pop(str(d), None)
         if st is not None and out[rid] is not None and _stamp(d) == st:
-            _RUN_CACHE[str(d)] = (st, want, out[rid])
-            while len(_RUN_CACHE) > _RUN_CACHE_SIZE:
-                _RUN_CACHE.pop(next(iter(_RUN_CACHE)))
+            cache[str(d)] = (st, want, out[rid])
+            while size is not None and len(cache) > size:
+                cache.pop(next(iter(cache)))
     return out
 
 
@@ -371,7 +373,8 @@ pre{white-space:pre-wrap;font-size:80%;background:#f6f6f6;padding:6px}code{font-
 def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: float | None = None,
                  t_start: float | None = None, title: str = "flexjoint — reproduction of the paper's Sec. V",
                  findings: bool = True, robot: str = "miro3", workers: int = 1,
-                 total_wall_time_s: float | None = None, runs_dir=None, svg: bool = False, drawn=()) -> dict:
+                 total_wall_time_s: float | None = None, runs_dir=None, svg: bool = False, drawn=(),
+                 preloaded: dict | None = None) -> dict:
     """Write ``figures/``, ``summary.json`` and ``report.html`` under ``out_dir``.
 
     Parameters
@@ -396,6 +399,9 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
         Also write every figure as SVG (default: PNG only).
     drawn : sequence of FollowUp
         Figures already drawn by the run workers (:func:`figure_followups`); the rest are drawn here.
+    preloaded : dict, optional
+        Runs read while they were simulated (a cache of :func:`_load_runs_cached`, e.g.
+        :class:`flexjoint.experiments.reproduce` 's preloader): used where the files are unchanged.
 
     Returns
     -------
@@ -407,7 +413,10 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
     fig_dir = out / "figures"
     ids = [rid for m in mapping.values() for rid in m.values()]
     with _tl.span("report load"):
-        runs = load_runs(runs_dir, ids, columns=report_columns(experiments))
+        if preloaded is not None:
+            runs = _load_runs_cached(runs_dir, ids, report_columns(experiments), cache=dict(preloaded), size=None)
+        else:
+            runs = load_runs(runs_dir, ids, columns=report_columns(experiments))
     with _tl.span("report summarise"):
         summary = summarise(experiments, mapping, runs, runs_dir, scenario)
     with _tl.span("report figures left"):
