@@ -80,10 +80,18 @@ def show_timeline(recs, t_start: float, full: bool) -> None:
     for k, (n, w, c) in sorted(tot.items(), key=lambda kv: -kv[1][1]):
         print(f"  {k:<26} {n:3d} {w:8.2f} {c:8.2f}")
     for p in pids[1:]:
-        rr = [r for r in recs if r["pid"] == p]
-        busy = sum(r["t1"] - r["t0"] for r in rr if r["name"] not in ("worker boot",))
-        last = max(r["t1"] for r in rr) - t_start
-        print(f"  {names[p]}: busy {busy:.2f} s in tasks, last task ends at {last:.2f} s")
+        rr = sorted((r for r in recs if r["pid"] == p), key=lambda r: r["t0"])
+        spans, busy_to = [], None  # union of the spans (nested ones merged)
+        for r in rr:
+            if spans and r["t0"] <= spans[-1][1]:
+                spans[-1][1] = max(spans[-1][1], r["t1"])
+            else:
+                spans.append([r["t0"], r["t1"]])
+        busy = sum(b - a for a, b in spans)
+        first, last = spans[0][0] - t_start, spans[-1][1] - t_start
+        cpu = sum(r.get("cpu") or 0.0 for r in rr if r["name"] not in ("savefig",))
+        print(f"  {names[p]}: alive {first:.2f} → {last:.2f} s, busy {busy:.2f} s, idle {last - first - busy:.2f} s "
+              f"between tasks, cpu in tasks {cpu:.2f} s")
 
 
 def compare(a: Path, b: Path) -> list[str]:
