@@ -193,6 +193,7 @@ def reproduce(
     try:
         summary = run(out, only=ids, scenario=scenario, workers=jobs, horizon=horizon, show_progress=progress,
                       console=console, fresh=fresh, svg=svg, pool=pool)
+        _FAST_EXIT[0] = True  # everything is written: the console script may skip the teardown
     except Interrupted as e:
         _interrupted(e, resume)
     except ResourceError as e:
@@ -561,6 +562,7 @@ app.add_typer(identify_app, name="identify")
 def main(argv=None) -> int:
     """Console-script entry point ``flexjoint``."""
     _REPORTED[0] = False
+    _FAST_EXIT[0] = False
     try:
         try:
             app(args=argv, standalone_mode=True)
@@ -578,8 +580,34 @@ def main(argv=None) -> int:
             return code
         if code == 130:
             _exit_interrupted()
+        if code == 0 and _FAST_EXIT[0]:
+            _exit_done()
         raise
     return 0
+
+
+#: set by a command whose process may leave without the interpreter's teardown (reproduce)
+_FAST_EXIT = [False]
+
+
+def _exit_done():  # pragma: no cover - the console script only (tests call main(argv))
+    """Exit 0 after a completed command, running what exit would run (non-daemon threads joined,
+    the process pool's exit hooks, every ``atexit`` handler) but not the teardown of the imported
+    modules (numba, LLVM, pinocchio, pyarrow: ~0.5 s at the end of ``reproduce``)."""
+    import atexit
+    import os
+    import threading
+
+    try:
+        threading._shutdown()  # joins threads, runs concurrent.futures' exit hook (its workers exit)
+        atexit._run_exitfuncs()
+    finally:
+        for f in (sys.stdout, sys.stderr):
+            try:
+                f.flush()
+            except Exception:  # noqa: BLE001
+                pass
+        os._exit(0)
 
 
 def _exit_interrupted():  # pragma: no cover - exercised by the real-SIGINT test in a subprocess
