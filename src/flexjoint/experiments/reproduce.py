@@ -28,7 +28,11 @@ def start_workers(workers: int = 2, *, only=None, scenario: str = "paper"):
         exps = get_experiments(only)
     except ValueError:
         return None
-    return start_pool(workers, keys=[(e.robot, scenario) for e in exps])
+    return start_pool(workers, keys=[(e.robot, scenario) for e in exps], imports=_WORKER_IMPORTS)
+
+
+#: what the workers of a reproduction import before their first run: the figures (matplotlib, ~0.7 s)
+_WORKER_IMPORTS = ("flexjoint.report.figures",)
 
 
 def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, horizon: float | None = None,
@@ -107,7 +111,8 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
         early.shutdown(terminate=True)
         early = None
     # the workers start now (unless started earlier): their start-up overlaps the resource check below
-    pool = early if early is not None else start_pool(min(workers, len(todo)), todo) if parallel else None
+    pool = early if early is not None else (start_pool(min(workers, len(todo)), todo, imports=_WORKER_IMPORTS)
+                                            if parallel else None)
     _tl.event("plan + pool start", tl0, time.time(), time.process_time() - tc0)
     try:
         with _tl.span("check resources"):

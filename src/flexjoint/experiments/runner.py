@@ -514,11 +514,12 @@ class Pool:
                 p.join(timeout=2)
 
 
-def start_pool(workers: int, jobs=(), *, keys=None) -> Pool:
+def start_pool(workers: int, jobs=(), *, keys=None, imports=()) -> Pool:
     """Start ``workers`` run workers now (spawn context), each importing the simulator and
     building the models of ``jobs`` (or of the ``(robot, scenario)`` pairs ``keys``) first, so
     that their start-up overlaps what the caller does before :func:`run_jobs` (e.g.
-    :func:`check_resources`). Importing this module and calling this is light (no simulator
+    :func:`check_resources`); ``imports``: further modules their follow-ups use (e.g. the
+    figures: matplotlib). Importing this module and calling this is light (no simulator
     import in the caller): ``flexjoint reproduce`` starts its workers first thing."""
     import multiprocessing as mp
 
@@ -530,7 +531,7 @@ def start_pool(workers: int, jobs=(), *, keys=None) -> Pool:
     keys = tuple(dict.fromkeys(keys))
     with _light_spawn():
         for _ in range(workers):  # one task each: the executor spawns a process per task while none is idle
-            ex.submit(_prestart, keys)
+            ex.submit(_prestart, keys, tuple(imports))
     return Pool(ex, queue, workers)
 
 
@@ -562,8 +563,11 @@ def _light_spawn():
         m.__file__ = f
 
 
-def _prestart(keys) -> None:
-    """First task of a :func:`start_pool` worker: the imports and models its runs will need."""
+def _prestart(keys, imports=()) -> None:
+    """First task of a :func:`start_pool` worker: the imports and models its runs will need,
+    then the modules in ``imports`` (while the caller still checks resources, a worker is idle)."""
+    import importlib
+
     with _tl.span("worker prestart"):
         from .. import control, sim  # noqa: F401
 
@@ -571,6 +575,11 @@ def _prestart(keys) -> None:
             try:
                 _models(robot, scenario)
             except Exception:  # noqa: BLE001 - the run itself reports a bad robot or scenario
+                pass
+        for m in imports:
+            try:
+                importlib.import_module(m)
+            except Exception:  # noqa: BLE001 - the task that needs it imports (and reports) it again
                 pass
 
 
