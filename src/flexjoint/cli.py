@@ -174,31 +174,41 @@ def reproduce(
     Resumes: finished runs already in OUT/runs with the same settings are reused (see --fresh);
     with --only, experiments already in OUT stay in its report."""
     from .experiments.paper import get_experiments
+    from .experiments.reproduce import start_workers
     from .experiments.runner import Interrupted
-    from .sim import get_scenario
 
     ids = [s for s in (only or "").split(",") if s.strip()]
     try:
         get_experiments(ids)
     except ValueError as e:
         _fail(f"--only: {e}")
+    # the workers boot while this process loads the simulator (reproduce uses or shuts them down)
+    pool = start_workers(jobs, only=ids, scenario=scenario)
     try:
-        get_scenario(scenario)
-    except ValueError as e:
-        _fail(f"--scenario: {e}")
-    if quick and horizon is None:
-        horizon = 0.3
-    if horizon is not None and horizon <= 0:
-        _fail(f"--horizon: must be > 0 seconds, got {horizon}")
-    from .experiments.reproduce import reproduce as run
-    from .experiments.runner import ReportInterrupted, ResourceError
+        from .sim import get_scenario
+
+        try:
+            get_scenario(scenario)
+        except ValueError as e:
+            _fail(f"--scenario: {e}")
+        if quick and horizon is None:
+            horizon = 0.3
+        if horizon is not None and horizon <= 0:
+            _fail(f"--horizon: must be > 0 seconds, got {horizon}")
+        from .experiments.reproduce import reproduce as run
+        from .experiments.runner import ReportInterrupted, ResourceError
+    except BaseException:
+        if pool is not None:
+            pool.shutdown(terminate=True)
+        raise
 
     resume = (f"flexjoint reproduce --out {out}" + (f" --only {','.join(ids)}" if ids else "")
               + (f" --scenario {scenario}" if scenario != "paper" else "")
               + (f" --horizon {horizon:g}" if horizon is not None else ""))
     try:
         summary = run(out, only=ids, scenario=scenario, workers=jobs, horizon=horizon, show_progress=progress,
-                      console=console, fresh=fresh, svg=svg)
+                      console=console, fresh=fresh, svg=svg, pool=pool)
+        _FAST_EXIT[0] = True  # everything is written: the console script may skip the teardown
     except Interrupted as e:
         _interrupted(e, resume)
     except ResourceError as e:
@@ -567,6 +577,7 @@ app.add_typer(identify_app, name="identify")
 def main(argv=None) -> int:
     """Console-script entry point ``flexjoint``."""
     _REPORTED[0] = False
+    _FAST_EXIT[0] = False
     try:
         try:
             app(args=argv, standalone_mode=True)
@@ -584,8 +595,34 @@ def main(argv=None) -> int:
             return code
         if code == 130:
             _exit_interrupted()
+        if code == 0 and _FAST_EXIT[0]:
+            _exit_done()
         raise
     return 0
+
+
+#: set by a command whose process may leave without the interpreter's teardown (reproduce)
+_FAST_EXIT = [False]
+
+
+def _exit_done():  # pragma: no cover - the console script only (tests call main(argv))
+    """Exit 0 after a completed command, running what exit would run (non-daemon threads joined,
+    the process pool's exit hooks, every ``atexit`` handler) but not the teardown of the imported
+    modules (numba, LLVM, pinocchio, pyarrow: ~0.5 s at the end of ``reproduce``)."""
+    import atexit
+    import os
+    import threading
+
+    try:
+        threading._shutdown()  # joins threads, runs concurrent.futures' exit hook (its workers exit)
+        atexit._run_exitfuncs()
+    finally:
+        for f in (sys.stdout, sys.stderr):
+            try:
+                f.flush()
+            except Exception:  # noqa: BLE001
+                pass
+        os._exit(0)
 
 
 def _exit_interrupted():  # pragma: no cover - exercised by the real-SIGINT test in a subprocess

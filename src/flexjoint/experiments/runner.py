@@ -20,6 +20,7 @@ All numbers of the report are computed from these stored signals.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import os
@@ -32,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..sim.health import health_scale
+from .. import _timeline as _tl
 from .spec import RunJob
 
 __all__ = ["DROP_SIGNALS", "FollowUp", "Interrupted", "Pool", "ReportInterrupted", "ResourceError", "build_run", "check_resources",
@@ -373,7 +374,8 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
     w = RunDirWriter(d)
     try:
         try:
-            plant, ctrl, traj, sc, sensors, rate, u_max = build_run(job)
+            with _tl.span("build", run=job.run_id):
+                plant, ctrl, traj, sc, sensors, rate, u_max = build_run(job)
         except Exception as e:  # noqa: BLE001 - any build failure is reported, the other runs go on
             msg = f"{type(e).__name__}: {e}"
             meta = {**_job_meta(job), "status": "error", "message": msg, "traceback": traceback.format_exc(),
@@ -393,17 +395,22 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
                               dtype=np.float32 if job.compact else None)
         assess = _health_assess()
         tap = Tap(HEALTH_SIGNALS) if assess is not None else None
-        res = simulate(plant, ctrl, traj, job.duration, rate_hz=rate, sensors=sensors, u_max=u_max,
-                       progress=cb, meta={**_job_meta(job), "scenario": sc.describe()},
-                       sink=stream if tap is None else tee(stream, tap))
-        stream.close()
+        with _tl.span("simulate", run=job.run_id):
+            res = simulate(plant, ctrl, traj, job.duration, rate_hz=rate, sensors=sensors, u_max=u_max,
+                           progress=cb, meta={**_job_meta(job), "scenario": sc.describe()},
+                           sink=stream if tap is None else tee(stream, tap))
+        with _tl.span("stream close", run=job.run_id):
+            stream.close()
         meta = dict(res.meta)
         meta.pop("streamed", None)
         meta.update(_store_meta(stride, rate, job.compact, int(res.meta["samples"])))
         status, message = res.status, res.message
         if tap is not None and status == "ok":  # the same assessment as an in-memory run
-            tt, hs = tap.result()
-            h = assess(tt, hs["u"], hs["u_cmd"], u_max, scale=health_scale(u_max, plant.model.tau_max))
+            with _tl.span("assess", run=job.run_id):
+                tt, hs = tap.result()
+                from ..sim.health import health_scale  # (lazy: importing this module stays light)
+
+                h = assess(tt, hs["u"], hs["u_cmd"], u_max, scale=health_scale(u_max, plant.model.tau_max))
             meta["health"] = h
             if h["status"] != "ok":
                 status, message = h["status"], h["message"]
@@ -425,9 +432,31 @@ _QUEUE = None
 
 def _init_worker(queue):
     global _QUEUE
+    import atexit
+
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
     _QUEUE = queue
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    atexit.register(_exit_now)
+    if _tl.enabled():
+        t0 = _tl.process_start()
+        _tl.event("worker boot", t0 or time.time(), time.time(), time.process_time())
+
+
+def _exit_now() -> None:
+    """A worker's last act (atexit): leave without the interpreter's teardown of numba, LLVM,
+    pinocchio and matplotlib (~1 s per worker, that ``reproduce`` waited for at its end). By the
+    time atexit runs, the worker has returned from the pool's loop and multiprocessing has flushed
+    its queues (every result and progress update is sent); nothing else is left to write (runs
+    and figures are committed by atomic renames as they finish)."""
+    import sys
+
+    for f in (sys.stdout, sys.stderr):
+        try:
+            f.flush()
+        except Exception:  # noqa: BLE001 - a closed stream: nothing to flush
+            pass
+    os._exit(0)
 
 
 def _worker(job: RunJob, runs_dir: str) -> dict:
@@ -485,30 +514,73 @@ class Pool:
                 p.join(timeout=2)
 
 
-def start_pool(workers: int, jobs=()) -> Pool:
+def start_pool(workers: int, jobs=(), *, keys=None, imports=()) -> Pool:
     """Start ``workers`` run workers now (spawn context), each importing the simulator and
-    building the models of ``jobs`` (robot, scenario) first, so that their start-up overlaps
-    what the caller does before :func:`run_jobs` (e.g. :func:`check_resources`)."""
+    building the models of ``jobs`` (or of the ``(robot, scenario)`` pairs ``keys``) first, so
+    that their start-up overlaps what the caller does before :func:`run_jobs` (e.g.
+    :func:`check_resources`); ``imports``: further modules their follow-ups use (e.g. the
+    figures: matplotlib). Importing this module and calling this is light (no simulator
+    import in the caller): ``flexjoint reproduce`` starts its workers first thing."""
     import multiprocessing as mp
 
     ctx = mp.get_context("spawn")
     queue = ctx.Queue()
     ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(queue,))
-    keys = tuple(dict.fromkeys((j.key.robot, j.key.scenario) for j in jobs))
-    for _ in range(workers):  # one task each: the executor spawns a process per task while none is idle
-        ex.submit(_prestart, keys)
+    if keys is None:
+        keys = [(j.key.robot, j.key.scenario) for j in jobs]
+    keys = tuple(dict.fromkeys(keys))
+    with _light_spawn():
+        for _ in range(workers):  # one task each: the executor spawns a process per task while none is idle
+            ex.submit(_prestart, keys, tuple(imports))
     return Pool(ex, queue, workers)
 
 
-def _prestart(keys) -> None:
-    """First task of a :func:`start_pool` worker: the imports and models its runs will need."""
-    from .. import control, sim  # noqa: F401
+@contextlib.contextmanager
+def _light_spawn():
+    """Processes spawned inside do not run the ``flexjoint`` console script again.
 
-    for robot, scenario in keys:
-        try:
-            _models(robot, scenario)
-        except Exception:  # noqa: BLE001 - the run itself reports a bad robot or scenario
-            pass
+    A spawned child first runs the parent's ``__main__`` file (as ``__mp_main__``); for the
+    ``flexjoint`` command that is the console script, whose ``from flexjoint.cli import main``
+    loads the whole CLI (typer, rich, the sweep and identify commands: ~0.2 s CPU per worker)
+    that a worker never uses. Only when ``__main__`` is that script (a ``main`` from
+    :mod:`flexjoint.cli` and nothing of its own is submitted to the workers) is its ``__file__``
+    hidden while the processes start; any other ``__main__`` (a user's script, pytest) is left
+    alone."""
+    import sys
+
+    m = sys.modules.get("__main__")
+    f = getattr(m, "__file__", None)
+    fn = getattr(m, "main", None)
+    if (f is None or getattr(m, "__spec__", None) is not None
+            or getattr(fn, "__module__", None) != "flexjoint.cli"
+            or any(callable(v) and getattr(v, "__module__", None) == m.__name__ for v in vars(m).values())):
+        yield
+        return
+    del m.__file__
+    try:
+        yield
+    finally:
+        m.__file__ = f
+
+
+def _prestart(keys, imports=()) -> None:
+    """First task of a :func:`start_pool` worker: the imports and models its runs will need,
+    then the modules in ``imports`` (while the caller still checks resources, a worker is idle)."""
+    import importlib
+
+    with _tl.span("worker prestart"):
+        from .. import control, sim  # noqa: F401
+
+        for robot, scenario in keys:
+            try:
+                _models(robot, scenario)
+            except Exception:  # noqa: BLE001 - the run itself reports a bad robot or scenario
+                pass
+        for m in imports:
+            try:
+                importlib.import_module(m)
+            except Exception:  # noqa: BLE001 - the task that needs it imports (and reports) it again
+                pass
 
 
 def _spread_controllers(jobs):
@@ -655,7 +727,8 @@ def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, co
                         else:
                             return
 
-                feed()
+                with _light_spawn():  # a new executor spawns its processes on these first submits
+                    feed()
                 while pending or follow:
                     check_interrupt()
                     fin, _ = wait(list(pending) + list(follow), timeout=0.1, return_when=FIRST_COMPLETED)
@@ -676,7 +749,8 @@ def run_jobs(jobs, runs_dir, *, workers: int = 2, show_progress: bool = True, co
                                   "path": str(runs_dir / j.run_id), "wall_time_s": None})
                     feed()
                 _drain(queue, upd)
-                ex.shutdown(wait=True)
+                with _tl.span("pool shutdown"):  # the idle workers exit while the caller goes on (report)
+                    ex.shutdown(wait=False)
             except KeyboardInterrupt:
                 procs = list(getattr(ex, "_processes", {}).values())
                 ex.shutdown(wait=False, cancel_futures=True)

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import _timeline as _tl
 from ..experiments.metrics import run_metrics
 from ..experiments.paper_numbers import NOT_LEGIBLE, PAPER
 from ..sim.result import NOT_FINE
@@ -134,13 +135,54 @@ def software_versions() -> dict:
 def _draw_one(exp, fs, mapping_e, runs_dir, fig_dir, scenario, runs=None, svg=False):
     from .figures import draw_figure
 
-    if runs is None:
-        runs = load_runs(runs_dir, mapping_e.values(), columns=report_columns([exp]))
+    name = f"{exp.id}_{fs.name}"
+    if runs is None:  # a run worker (follow-up): runs another figure of this worker read are reused
+        with _tl.span("figure load", figure=name):
+            runs = _load_runs_cached(runs_dir, mapping_e.values(), report_columns([exp]))
     rr = [(rs, runs.get(mapping_e[rs.key])) for rs in exp.runs]
     refs = None
     if any(p.signal.startswith("payload_") for p in fs.panels):  # C3's learned payload vs the scenario's
         refs = _safe_call(true_payload, scenario, exp.robot)
-    return draw_figure(exp, fs, rr, fig_dir, title_suffix=f"scenario {scenario}", svg=svg, references=refs)
+    with _tl.span("figure draw+save", figure=name):
+        return draw_figure(exp, fs, rr, fig_dir, title_suffix=f"scenario {scenario}", svg=svg, references=refs)
+
+
+#: runs read by this process for its figures: {run dir: (file stamp, columns, RunResult)}, the
+#: newest last; a worker drawing several figures of the same runs (fig8 and fig9, both figures
+#: of an experiment) reads each run once
+_RUN_CACHE: dict = {}
+_RUN_CACHE_SIZE = 8
+
+
+def _stamp(d: Path):
+    try:
+        return tuple((s.st_mtime_ns, s.st_size, s.st_ino) for s in
+                     ((d / "meta.json").stat(), (d / "signals.parquet").stat()))
+    except OSError:
+        return None
+
+
+def _load_runs_cached(runs_dir, run_ids, columns, cache=None, size=_RUN_CACHE_SIZE) -> dict:
+    """:func:`load_runs` through ``cache`` (default :data:`_RUN_CACHE`; at most ``size`` runs,
+    None: no limit): a run is read again when its files changed (modification time, size,
+    inode) or it lacks a requested column."""
+    cache = _RUN_CACHE if cache is None else cache
+    out, want = {}, set(columns)
+    for rid in dict.fromkeys(run_ids):
+        d = Path(runs_dir) / rid
+        st = _stamp(d)
+        hit = cache.get(str(d))
+        if st is not None and hit is not None and hit[0] == st and want <= hit[1]:
+            cache[str(d)] = cache.pop(str(d))  # newest last
+            out[rid] = hit[2]
+            continue
+        out[rid] = load_runs(runs_dir, [rid], columns=columns)[rid]
+        cache.pop(str(d), None)
+        if st is not None and out[rid] is not None and _stamp(d) == st:
+            cache[str(d)] = (st, want, out[rid])
+            while size is not None and len(cache) > size:
+                cache.pop(next(iter(cache)))
+    return out
 
 
 def _safe_call(fn, *args):
@@ -331,7 +373,8 @@ pre{white-space:pre-wrap;font-size:80%;background:#f6f6f6;padding:6px}code{font-
 def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: float | None = None,
                  t_start: float | None = None, title: str = "flexjoint — reproduction of the paper's Sec. V",
                  findings: bool = True, robot: str = "miro3", workers: int = 1,
-                 total_wall_time_s: float | None = None, runs_dir=None, svg: bool = False, drawn=()) -> dict:
+                 total_wall_time_s: float | None = None, runs_dir=None, svg: bool = False, drawn=(),
+                 preloaded: dict | None = None) -> dict:
     """Write ``figures/``, ``summary.json`` and ``report.html`` under ``out_dir``.
 
     Parameters
@@ -356,6 +399,9 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
         Also write every figure as SVG (default: PNG only).
     drawn : sequence of FollowUp
         Figures already drawn by the run workers (:func:`figure_followups`); the rest are drawn here.
+    preloaded : dict, optional
+        Runs read while they were simulated (a cache of :func:`_load_runs_cached`, e.g.
+        :class:`flexjoint.experiments.reproduce` 's preloader): used where the files are unchanged.
 
     Returns
     -------
@@ -366,9 +412,16 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
     runs_dir = Path(runs_dir) if runs_dir is not None else out / "runs"
     fig_dir = out / "figures"
     ids = [rid for m in mapping.values() for rid in m.values()]
-    runs = load_runs(runs_dir, ids, columns=report_columns(experiments))
-    summary = summarise(experiments, mapping, runs, runs_dir, scenario)
-    figs = draw_figures(experiments, mapping, runs, runs_dir, fig_dir, scenario, workers=workers, svg=svg, drawn=drawn)
+    with _tl.span("report load"):
+        if preloaded is not None:
+            runs = _load_runs_cached(runs_dir, ids, report_columns(experiments), cache=dict(preloaded), size=None)
+        else:
+            runs = load_runs(runs_dir, ids, columns=report_columns(experiments))
+    with _tl.span("report summarise"):
+        summary = summarise(experiments, mapping, runs, runs_dir, scenario)
+    with _tl.span("report figures left"):
+        figs = draw_figures(experiments, mapping, runs, runs_dir, fig_dir, scenario, workers=workers, svg=svg,
+                            drawn=drawn)
     summary["findings"] = evaluate_findings(summary) if findings else []
     summary["runs"] = {rid: dict(zip(("status", "message"), _run_status(runs_dir, rid, r)),
                                  wall_time_s=(r.meta.get("wall_time_s") if r is not None else None))
@@ -382,7 +435,8 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
     summary["figures"] = {k: [str(p.relative_to(out)) for p in v] for k, v in figs.items()}
     summary["saved_runs"] = sum(1 for r in runs.values() if r is not None)
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=str))
-    atomic_write_text(out / "report.html", _html(summary, experiments, figs, runs, scenario, title, robot))
+    with _tl.span("report html"):
+        atomic_write_text(out / "report.html", _html(summary, experiments, figs, runs, scenario, title, robot))
     return summary
 
 
