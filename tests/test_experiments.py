@@ -151,6 +151,26 @@ def test_report_command_rebuilds_same_numbers_without_simulating(quick, capsys):
     assert {p: p.stat().st_mtime for p in mtimes} == mtimes  # runs untouched
 
 
+def _exited(p, timeout=10.0):
+    """The worker process ``p`` has ended (within ``timeout`` s). Asked of the OS too: when the
+    executor's own thread reaps the child first, ``p.is_alive()`` can say True for a moment after
+    ``join`` returned (its waitpid got ECHILD before that thread stored the exit code)."""
+    import os
+    import time
+
+    t_end = time.monotonic() + timeout
+    while True:
+        p.join(timeout=0.05)
+        if p.exitcode is not None:
+            return True
+        try:
+            os.kill(p.pid, 0)
+        except ProcessLookupError:
+            return True  # reaped elsewhere: gone
+        if time.monotonic() > t_end:
+            return False
+
+
 def test_prestarted_pool_runs_the_jobs_and_is_shut_down(tmp_path):
     """reproduce starts the workers before its resource check (runner.start_pool): run_jobs uses
     that pool (same results as in process) and shuts it down; an unused pool is shut down too."""
@@ -161,9 +181,7 @@ def test_prestarted_pool_runs_the_jobs_and_is_shut_down(tmp_path):
     procs = list(pool.executor._processes.values())
     assert len(procs) == 2  # both started before run_jobs
     a = run_jobs(jobs, tmp_path / "a", workers=2, show_progress=False, pool=pool)
-    for p in procs:
-        p.join(timeout=10)
-    assert not any(p.is_alive() for p in procs)
+    assert all(_exited(p) for p in procs)
     b = run_jobs(jobs, tmp_path / "b", workers=1, show_progress=False)
     assert [i["status"] for i in a] == [i["status"] for i in b] == ["ok"] * len(jobs)
     for j in jobs:
@@ -173,9 +191,7 @@ def test_prestarted_pool_runs_the_jobs_and_is_shut_down(tmp_path):
     procs = list(unused.executor._processes.values())
     assert procs
     unused.shutdown(terminate=True)
-    for p in procs:  # terminated: gone within moments (join, not a race with the OS)
-        p.join(timeout=10)
-    assert not any(p.is_alive() for p in procs)
+    assert all(_exited(p) for p in procs)  # terminated: gone within moments
     # all runs reusable: run_jobs shuts the (unused) pool down
     pool = start_pool(2, jobs)
     procs = list(pool.executor._processes.values())

@@ -265,7 +265,7 @@ def test_cli_ctrl_c_keeps_finished_rows(tmp_path, flexjoint_cmd, cli_env):
     import subprocess
     import time
 
-    f = _write(tmp_path, MC.format(samples=40, duration=2.0))
+    f = _write(tmp_path, MC.format(samples=200, duration=2.0))  # 400 runs: ~25 s of work with compiled kernels
     out = tmp_path / "o"
     p = subprocess.Popen(flexjoint_cmd("sweep", f, "--out", out, "--jobs", "2", "--no-progress"),
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=cli_env)
@@ -279,7 +279,7 @@ def test_cli_ctrl_c_keeps_finished_rows(tmp_path, flexjoint_cmd, cli_env):
     assert p.returncode == 130, stderr
     assert "Interrupted." in stderr and "Traceback" not in stderr
     df = pd.read_parquet(out / "runs.parquet")
-    assert 0 < len(df) < 80 and set(df["status"]) == {"ok"}
+    assert 0 < len(df) < 400 and set(df["status"]) == {"ok"}
     assert df["rmse_e_theta_deg_2"].notna().all()
 
 
