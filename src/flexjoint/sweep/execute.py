@@ -29,6 +29,14 @@ __all__ = ["run", "SweepInterrupted", "TIMING_COLUMNS", "load_rows"]
 TIMING_COLUMNS = ("wall_time_s", "sim_wall_time_s", "build_time_s", "cpu_time_s")
 
 
+def _check_interrupt():
+    """Raise a Ctrl-C that Python dropped inside a C callback (e.g. a pyarrow destructor while a
+    row was written) and the CLI's hook remembered (:func:`flexjoint.experiments.runner.check_interrupt`)."""
+    from ..experiments.runner import check_interrupt
+
+    check_interrupt()
+
+
 class SweepInterrupted(Exception):
     """Ctrl-C during a sweep; ``table`` holds the finished rows (also written to ``runs.parquet``)."""
 
@@ -99,6 +107,7 @@ class _Dask:
         try:
             for fut in as_completed(futs):
                 on_row(fut.result())
+                _check_interrupt()
         except KeyboardInterrupt:
             self.client.cancel(futs)
             raise
@@ -133,6 +142,7 @@ class _Pool:
                     t = todo.pop(0)
                     pending[self.ex.submit(run_task, t)] = t
                 done, _ = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+                _check_interrupt()
                 for f in done:
                     t = pending.pop(f)
                     try:
@@ -163,6 +173,7 @@ class _Serial:
     def run(self, tasks, on_row, stop):
         for t in tasks:
             on_row(run_task(t))
+            _check_interrupt()
 
     def close(self):
         pass
