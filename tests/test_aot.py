@@ -126,3 +126,22 @@ def test_build_mode_records_the_calls(monkeypatch):
     (d, types), = aot._RECORD
     assert d is sensors_measure and len(types) == 7 and str(types[0]) == "array(float64, 1d, C)"
     assert str(types[1]) == "readonly array(float64, 1d, C)"
+
+
+def test_argument_key_is_numbas_type_also_when_remembered():
+    """The remembered key of an argument fingerprint is numba's type of those arguments: arrays
+    that differ in dtype, layout, writeability or class, ints by range, tuples by class."""
+    from collections import namedtuple
+
+    e = np.zeros(10)
+    ro = e.copy()
+    ro.flags.writeable = False
+    Pair = namedtuple("Pair", "a b")
+    cases = [(e,), (ro,), (e[::2],), (np.asfortranarray(np.zeros((3, 2))),), (np.zeros((3, 2)),),
+             (e.astype(np.float32),), (5,), (2**63,), (True,), (1.0,), (np.float32(1),),
+             ((e, ro),), (Pair(e, ro),), (Pair(e, e),), ("text",)]
+    for args in cases + cases:  # the second pass takes the remembered keys
+        assert aot._argkey(args) == repr(aot._argtypes(args)), args
+    # numba cannot type it: the dispatcher (which then says so itself)
+    assert aot.resolve(sensors_measure, (np.ma.zeros(3),)) is sensors_measure
+

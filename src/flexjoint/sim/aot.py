@@ -80,10 +80,42 @@ def _name(dispatcher) -> str:
     return f"{f.__module__}.{f.__qualname__}"
 
 
-def _argkey(args) -> str:
+def _argtypes(args) -> tuple:
     from numba import typeof
 
-    return repr(tuple(typeof(a) for a in args))
+    return tuple(typeof(a) for a in args)
+
+
+_KEYS: dict = {}  # argument fingerprint -> _argtypes text (numba.typeof costs ~11 µs per array)
+
+
+def _fingerprint(a):
+    """What numba's type of ``a`` depends on (finer, never coarser: both contiguity flags,
+    writeable, aligned, the class; an int's range), or ``None`` for what is not fingerprinted."""
+    import numpy as np
+
+    t = type(a)
+    if t is float or t is bool or isinstance(a, np.generic):
+        return t
+    if t is int:
+        return (int, -2**63 <= a < 2**63)  # int64, else uint64 or an error
+    if isinstance(a, np.ndarray):
+        f = a.flags
+        return (t, a.dtype, a.ndim, f.c_contiguous, f.f_contiguous, f.writeable, f.aligned)
+    if isinstance(a, tuple):
+        inner = tuple(_fingerprint(x) for x in a)
+        return None if None in inner else (t,) + inner
+    return None
+
+
+def _argkey(args) -> str:
+    fp = tuple(_fingerprint(a) for a in args)
+    if None in fp:  # something not fingerprinted: typed every time
+        return repr(_argtypes(args))
+    key = _KEYS.get(fp)
+    if key is None:
+        key = _KEYS[fp] = repr(_argtypes(args))
+    return key
 
 
 def _load() -> dict:
@@ -121,8 +153,8 @@ def _load() -> dict:
 
 
 def call(dispatcher, *args):
-    """``dispatcher(*args)``, ahead-of-time compiled if built (:func:`resolve`; for calls made once
-    per run from Python: the lookup costs ~1 µs per argument)."""
+    """``dispatcher(*args)``, ahead-of-time compiled if built (:func:`resolve`; the lookup costs a
+    few µs once the argument types were seen, numba.typeof's ~11 µs per array the first time)."""
     return resolve(dispatcher, args)(*args)
 
 
@@ -136,14 +168,18 @@ def status() -> dict:
 def resolve(dispatcher, args):
     """The ahead-of-time compiled ``dispatcher`` for these ``args`` if built, else ``dispatcher``."""
     if _RECORD is not None:  # build: note the call, run it with the JIT
-        _RECORD.append((dispatcher, tuple(__import__("numba").typeof(a) for a in args)))
+        _RECORD.append((dispatcher, _argtypes(args)))
         return dispatcher
     if not enabled() or not hasattr(dispatcher, "py_func"):
         return dispatcher
     table = _load()
     if not table:
         return dispatcher
-    return table.get((_name(dispatcher), _argkey(args)), dispatcher)
+    try:
+        key = _argkey(args)
+    except Exception:  # noqa: BLE001 - numba cannot type an argument: the dispatcher says why
+        return dispatcher
+    return table.get((_name(dispatcher), key), dispatcher)
 
 
 # -- build --------------------------------------------------------------------------------------
