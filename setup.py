@@ -16,7 +16,18 @@ from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
 
 ROOT = Path(__file__).resolve().parent
-MODULES = ["_aot_pid", "_aot_cascaded", "_aot_adaptive"]  # = flexjoint.sim.aot.MODULES
+
+def _aot_modules():
+    """flexjoint.sim.aot.MODULES, read from the file (importing the package needs its dependencies)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("_flexjoint_aot", ROOT / "src" / "flexjoint" / "sim" / "aot.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return list(mod.MODULES)
+
+
+MODULES = _aot_modules()
 
 
 class BuildKernels(build_ext):
