@@ -306,20 +306,16 @@ def simulate(
             nc = kc1 - kc0
             kl = 0
             if cstep is not None:
+                adv = (x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sens.params, sens.ring,
+                       sens.state, meas.buf, log)  # _advance's arguments, inside the runner's
                 if kc0 == 0:  # ahead-of-time compiled if built (sim/aot.py); else, on a cold cache,
                     # _advance in a helper process while this one compiles the kernel
-                    run = _aot.resolve(run, (cstep.state, cstep.internals, 0, 1, t_c, refs, x, u, u_max, tree, J, K,
-                                             fp, fkind, fric, T, n_min, noise, sens.params, sens.ring, sens.state,
-                                             meas.buf, log, ilog_c))
+                    run = _aot.resolve(run, (cstep.state, cstep.internals, 0, 1, t_c, refs, *adv, ilog_c))
                     if hasattr(run, "overloads"):
-                        _warmup.prepare_runner(run, cstep.kernel, (x, u, u_max, tree, J, K, fp, fkind, fric, T,
-                                                                  n_min, noise, sens.params, sens.ring, sens.state,
-                                                                  meas.buf, log))
+                        _warmup.prepare_runner(run, cstep.kernel, adv)
                 while kl < nc:
                     kl1 = min(nc, kl + every - ((kc0 + kl) % every))
-                    kl, bad = run(cstep.state, cstep.internals, kl, kl1, t_c, refs, x, u, u_max, tree, J, K, fp,
-                                  fkind, fric, T, n_min, noise, sens.params, sens.ring, sens.state, meas.buf, log,
-                                  ilog_c)
+                    kl, bad = run(cstep.state, cstep.internals, kl, kl1, t_c, refs, *adv, ilog_c)
                     k = kc0 + kl
                     if bad >= 0:
                         break
