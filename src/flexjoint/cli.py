@@ -610,19 +610,13 @@ def _exit_done():  # pragma: no cover - the console script only (tests call main
     the process pool's exit hooks, every ``atexit`` handler) but not the teardown of the imported
     modules (numba, LLVM, pinocchio, pyarrow: ~0.5 s at the end of ``reproduce``)."""
     import atexit
-    import os
     import threading
 
     try:
         threading._shutdown()  # joins threads, runs concurrent.futures' exit hook (its workers exit)
         atexit._run_exitfuncs()
     finally:
-        for f in (sys.stdout, sys.stderr):
-            try:
-                f.flush()
-            except Exception:  # noqa: BLE001
-                pass
-        os._exit(0)
+        _flush_and_exit(0)
 
 
 def _exit_interrupted():  # pragma: no cover - exercised by the real-SIGINT test in a subprocess
@@ -630,6 +624,11 @@ def _exit_interrupted():  # pragma: no cover - exercised by the real-SIGINT test
     CPython may otherwise turn the exit into a kill by SIGINT (status -2) when the interrupt
     first surfaced inside a nested interpreter call; everything is already written and
     flushed, so skip the interpreter's shutdown."""
+    _flush_and_exit(130)
+
+
+def _flush_and_exit(code: int):  # pragma: no cover - the console script only
+    """Flush stdout/stderr and leave the process at once with ``code`` (no interpreter teardown)."""
     import os
 
     for f in (sys.stdout, sys.stderr):
@@ -637,7 +636,7 @@ def _exit_interrupted():  # pragma: no cover - exercised by the real-SIGINT test
             f.flush()
         except Exception:  # noqa: BLE001
             pass
-    os._exit(130)
+    os._exit(code)
 
 
 if __name__ == "__main__":  # pragma: no cover
