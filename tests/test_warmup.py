@@ -33,9 +33,10 @@ print(json.dumps({
 """
 
 
-def _cold_run(tmp_path, **env):
+def _cold_run(tmp_path, script=_SCRIPT, timeout=600, **env):
+    """``script`` in a fresh process on an empty numba cache (JIT only); its last line as JSON."""
     e = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), FLEXJOINT_IDLE_CORES="1", FLEXJOINT_AOT="0", **env)
-    p = subprocess.run([sys.executable, "-c", _SCRIPT], env=e, capture_output=True, text=True, timeout=600)
+    p = subprocess.run([sys.executable, "-c", script], env=e, capture_output=True, text=True, timeout=timeout)
     assert p.returncode == 0, p.stderr[-3000:]
     return json.loads(p.stdout.strip().splitlines()[-1])
 
@@ -72,10 +73,7 @@ print(json.dumps({
 def test_helper_compiles_c2s_slotine_li_jet(tmp_path):
     """C2 (cascaded): the helper compiles fused_jet's sym=True specialisation and _advance with
     the signatures C2's kernel uses; this process compiles only sym=False (via link_signals)."""
-    e = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), FLEXJOINT_IDLE_CORES="1", FLEXJOINT_AOT="0")
-    p = subprocess.run([sys.executable, "-c", _SCRIPT_C2], env=e, capture_output=True, text=True, timeout=900)
-    assert p.returncode == 0, p.stderr[-3000:]
-    r = json.loads(p.stdout.strip().splitlines()[-1])
+    r = _cold_run(tmp_path, _SCRIPT_C2, timeout=900)
     assert r["n_true"] == 1 and r["jet_hits"] == 1 and r["jet_misses"] == 1
     assert r["adv_hits"] == 1 and r["adv_misses"] == 0
 
@@ -100,10 +98,7 @@ print(json.dumps({
 @pytest.mark.slow
 def test_helper_compiles_c3s_regressor_jet(tmp_path):
     """C3 (adaptive): the helper compiles the regressor jet and _advance with C3's signatures."""
-    e = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), FLEXJOINT_IDLE_CORES="1", FLEXJOINT_AOT="0")
-    p = subprocess.run([sys.executable, "-c", _SCRIPT_C3], env=e, capture_output=True, text=True, timeout=900)
-    assert p.returncode == 0, p.stderr[-3000:]
-    r = json.loads(p.stdout.strip().splitlines()[-1])
+    r = _cold_run(tmp_path, _SCRIPT_C3, timeout=900)
     assert r["sigs"] == 1 and r["hits"] == 1 and r["misses"] == 0
     assert r["adv_hits"] == 1 and r["adv_misses"] == 0
 
