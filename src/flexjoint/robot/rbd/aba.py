@@ -53,6 +53,7 @@ def _rot_sym(R00, R01, R02, R10, R11, R12, R20, R21, R22, a00, a01, a02, a11, a1
 @njit(cache=True, fastmath=_FM, error_model="numpy")
 def _aba_core(tree, q, v, tau, out, A):
     """ABA; A is (n, _NA) scratch. Writes q̈ to out (may not alias q, v, tau)."""
+    axis, p0, mass, com, Ic = tree.axis, tree.p0, tree.mass, tree.com, tree.Ic
     n = q.shape[0]
     par = tree.parent
     R0 = tree.R0
@@ -60,9 +61,9 @@ def _aba_core(tree, q, v, tau, out, A):
     # ---- pass 1: rotations, velocities, velocity-product accelerations, body inertias/biases
     for i in range(n):
         p = par[i]
-        ax = tree.axis[i, 0]
-        ay = tree.axis[i, 1]
-        az = tree.axis[i, 2]
+        ax = axis[i, 0]
+        ay = axis[i, 1]
+        az = axis[i, 2]
         cq = np.cos(q[i])
         sq = np.sin(q[i])
         tq = 1.0 - cq
@@ -120,9 +121,9 @@ def _aba_core(tree, q, v, tau, out, A):
             cay = 0.0
             caz = 0.0
         else:
-            px = tree.p0[i, 0]
-            py = tree.p0[i, 1]
-            pz = tree.p0[i, 2]
+            px = p0[i, 0]
+            py = p0[i, 1]
+            pz = p0[i, 2]
             wpx = A[p, 9]
             wpy = A[p, 10]
             wpz = A[p, 11]
@@ -156,7 +157,7 @@ def _aba_core(tree, q, v, tau, out, A):
         A[i, 18] = cax
         A[i, 19] = cay
         A[i, 20] = caz
-        m, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = _body_inertia(tree, i)
+        m, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = _body_inertia(mass, com, Ic, i)
         # f1 = I v: lin = m v + ω × h, ang = h × v + I_o ω ; p^A = v ×* f1
         f1x = m * vx + oy * hz - oz * hy
         f1y = m * vy + oz * hx - ox * hz
@@ -194,9 +195,9 @@ def _aba_core(tree, q, v, tau, out, A):
         A[i, 47] = izz
     # ---- pass 2: articulated inertias and bias forces, leaves to root
     for i in range(n - 1, -1, -1):
-        ax = tree.axis[i, 0]
-        ay = tree.axis[i, 1]
-        az = tree.axis[i, 2]
+        ax = axis[i, 0]
+        ay = axis[i, 1]
+        az = axis[i, 2]
         a00 = A[i, 27]
         a01 = A[i, 28]
         a02 = A[i, 29]
@@ -285,7 +286,7 @@ def _aba_core(tree, q, v, tau, out, A):
                + way * u)
         faz = (A[i, 26] + B02 * clx + B12 * cly + B22 * clz + c02 * cax + c12 * cay + c22 * caz
                + waz * u)
-        _force_to_parent(tree, i, A, flx, fly, flz, fax, fay, faz, A, p, _nl(21))
+        _force_to_parent(p0, i, A, flx, fly, flz, fax, fay, faz, A, p, _nl(21))
         # I^A_p += Xᵀ I^a X: rotate (R · Rᵀ), then shift by p (P = [p]x):
         # A' = R A Rᵀ, B' = R B Rᵀ, C' = R C Rᵀ; B_p = B' - A'P, C_p = C' + Q + Qᵀ - P A' P,
         # Q = P B'.
@@ -321,9 +322,9 @@ def _aba_core(tree, q, v, tau, out, A):
         B20 = t20 * R00 + t21 * R01 + t22 * R02
         B21 = t20 * R10 + t21 * R11 + t22 * R12
         B22 = t20 * R20 + t21 * R21 + t22 * R22
-        px = tree.p0[i, 0]
-        py = tree.p0[i, 1]
-        pz = tree.p0[i, 2]
+        px = p0[i, 0]
+        py = p0[i, 1]
+        pz = p0[i, 2]
         # E = A' P: row j = (row j of A') × p
         e00 = a01 * pz - a02 * py
         e01 = a02 * px - a00 * pz
@@ -392,9 +393,9 @@ def _aba_core(tree, q, v, tau, out, A):
             bpy = 0.0
             bpz = 0.0
         else:
-            px = tree.p0[i, 0]
-            py = tree.p0[i, 1]
-            pz = tree.p0[i, 2]
+            px = p0[i, 0]
+            py = p0[i, 1]
+            pz = p0[i, 2]
             bpx = A[p, 59]
             bpy = A[p, 60]
             bpz = A[p, 61]
@@ -413,9 +414,9 @@ def _aba_core(tree, q, v, tau, out, A):
         A[i, 56] = lx
         A[i, 57] = ly
         A[i, 58] = lz
-        A[i, 59] = alx + tree.axis[i, 0] * qdd
-        A[i, 60] = aly + tree.axis[i, 1] * qdd
-        A[i, 61] = alz + tree.axis[i, 2] * qdd
+        A[i, 59] = alx + axis[i, 0] * qdd
+        A[i, 60] = aly + axis[i, 1] * qdd
+        A[i, 61] = alz + axis[i, 2] * qdd
     return out
 
 

@@ -23,6 +23,7 @@ def kinetic_energy(tree, q, v):
     -------
     float
     """
+    mass, com, Ic = tree.mass, tree.com, tree.Ic
     n = q.shape[0]
     W = np.empty((n, _NW))
     _rotations(tree, q, W)
@@ -30,7 +31,7 @@ def kinetic_energy(tree, q, v):
     _rnea_core(tree, q, v, z, _nl(0), W, z.copy())
     T = 0.0
     for i in range(n):
-        m, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = _body_inertia(tree, i)
+        m, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = _body_inertia(mass, com, Ic, i)
         ox = W[i, 9]
         oy = W[i, 10]
         oz = W[i, 11]
@@ -59,6 +60,7 @@ def potential_energy(tree, q):
     float
         Equals ``pinocchio.computePotentialEnergy``.
     """
+    parent, p0, mass, com = tree.parent, tree.p0, tree.mass, tree.com
     n = q.shape[0]
     W = np.empty((n, _NW))
     _rotations(tree, q, W)
@@ -67,7 +69,7 @@ def potential_energy(tree, q):
     g = tree.gravity
     V = 0.0
     for i in range(n):
-        p = tree.parent[i]
+        p = parent[i]
         for r in range(3):
             for c in range(3):
                 if p < 0:
@@ -76,13 +78,13 @@ def potential_energy(tree, q):
                     oR[i, r, c] = (oR[p, r, 0] * W[i, c] + oR[p, r, 1] * W[i, 3 + c]
                                    + oR[p, r, 2] * W[i, 6 + c])
             if p < 0:
-                op[i, r] = tree.p0[i, r]
+                op[i, r] = p0[i, r]
             else:
-                op[i, r] = op[p, r] + (oR[p, r, 0] * tree.p0[i, 0] + oR[p, r, 1] * tree.p0[i, 1]
-                                       + oR[p, r, 2] * tree.p0[i, 2])
-        m = tree.mass[i]
+                op[i, r] = op[p, r] + (oR[p, r, 0] * p0[i, 0] + oR[p, r, 1] * p0[i, 1]
+                                       + oR[p, r, 2] * p0[i, 2])
+        m = mass[i]
         for r in range(3):
-            cw = op[i, r] + (oR[i, r, 0] * tree.com[i, 0] + oR[i, r, 1] * tree.com[i, 1]
-                             + oR[i, r, 2] * tree.com[i, 2])
+            cw = op[i, r] + (oR[i, r, 0] * com[i, 0] + oR[i, r, 1] * com[i, 1]
+                             + oR[i, r, 2] * com[i, 2])
             V -= m * g[r] * cw
     return V

@@ -33,6 +33,7 @@ def _rotation_jets(tree, qj, Rj, cs):
     three constant matrices with the cos/sin jets (recurrence k c_k = −Σ j q_j s_{k−j},
     k s_k = Σ j q_j c_{k−j}).
     """
+    axis, R0 = tree.axis, tree.R0
     K1 = qj.shape[0]
     n = qj.shape[1]
     for i in range(n):
@@ -47,13 +48,13 @@ def _rotation_jets(tree, qj, Rj, cs):
                 sc -= jq * cs[1, k - j]
             cs[0, k] = sc / k
             cs[1, k] = ss / k
-        ax = tree.axis[i, 0]
-        ay = tree.axis[i, 1]
-        az = tree.axis[i, 2]
+        ax = axis[i, 0]
+        ay = axis[i, 1]
+        az = axis[i, 2]
         for r in range(3):
-            a0 = tree.R0[i, r, 0]
-            a1 = tree.R0[i, r, 1]
-            a2 = tree.R0[i, r, 2]
+            a0 = R0[i, r, 0]
+            a1 = R0[i, r, 1]
+            a2 = R0[i, r, 2]
             u = a0 * ax + a1 * ay + a2 * az
             A0 = a0 - u * ax
             A1 = a1 - u * ay
@@ -113,6 +114,7 @@ def fused_jet(tree, qj, wj, vj, aj, sym, out, wk):
         Written and returned [N m].
     wk : float64 work buffer of at least :func:`jet_work_size` (n, K+1) entries.
     """
+    axis, p0, mass, com, Ic = tree.axis, tree.p0, tree.mass, tree.com, tree.Ic
     K1 = qj.shape[0]
     n = qj.shape[1]
     o = 0
@@ -129,12 +131,12 @@ def fused_jet(tree, qj, wj, vj, aj, sym, out, wk):
     nsets = 2 if sym else 1
     for i in range(n):
         p = par[i]
-        ax = tree.axis[i, 0]
-        ay = tree.axis[i, 1]
-        az = tree.axis[i, 2]
-        px = tree.p0[i, 0]
-        py = tree.p0[i, 1]
-        pz = tree.p0[i, 2]
+        ax = axis[i, 0]
+        ay = axis[i, 1]
+        az = axis[i, 2]
+        px = p0[i, 0]
+        py = p0[i, 1]
+        pz = p0[i, 2]
         if p < 0:
             for v in range(6):
                 for k in range(K1):
@@ -224,20 +226,20 @@ def fused_jet(tree, qj, wj, vj, aj, sym, out, wk):
                 V[2, i, k, 1] += ay * vj[k, i]
                 V[2, i, k, 2] += az * vj[k, i]
         # body inertia about the joint origin
-        m = tree.mass[i]
-        cx = tree.com[i, 0]
-        cy = tree.com[i, 1]
-        cz = tree.com[i, 2]
+        m = mass[i]
+        cx = com[i, 0]
+        cy = com[i, 1]
+        cz = com[i, 2]
         hx = m * cx
         hy = m * cy
         hz = m * cz
         c2 = cx * cx + cy * cy + cz * cz
-        ixx = tree.Ic[i, 0, 0] + m * (c2 - cx * cx)
-        iyy = tree.Ic[i, 1, 1] + m * (c2 - cy * cy)
-        izz = tree.Ic[i, 2, 2] + m * (c2 - cz * cz)
-        ixy = tree.Ic[i, 0, 1] - m * cx * cy
-        ixz = tree.Ic[i, 0, 2] - m * cx * cz
-        iyz = tree.Ic[i, 1, 2] - m * cy * cz
+        ixx = Ic[i, 0, 0] + m * (c2 - cx * cx)
+        iyy = Ic[i, 1, 1] + m * (c2 - cy * cy)
+        izz = Ic[i, 2, 2] + m * (c2 - cz * cz)
+        ixy = Ic[i, 0, 1] - m * cx * cy
+        ixz = Ic[i, 0, 2] - m * cx * cz
+        iyz = Ic[i, 1, 2] - m * cy * cz
         ob = 2 if sym else 0
         vb = 3 if sym else 1
         sc = 0.5 if sym else 1.0
@@ -304,16 +306,16 @@ def fused_jet(tree, qj, wj, vj, aj, sym, out, wk):
                 V[8, i, k, 2] += sc * n2
     # backward pass
     for i in range(n - 1, -1, -1):
-        ax = tree.axis[i, 0]
-        ay = tree.axis[i, 1]
-        az = tree.axis[i, 2]
+        ax = axis[i, 0]
+        ay = axis[i, 1]
+        az = axis[i, 2]
         for k in range(K1):
             out[k, i] = ax * V[8, i, k, 0] + ay * V[8, i, k, 1] + az * V[8, i, k, 2]
         p = par[i]
         if p >= 0:
-            px = tree.p0[i, 0]
-            py = tree.p0[i, 1]
-            pz = tree.p0[i, 2]
+            px = p0[i, 0]
+            py = p0[i, 1]
+            pz = p0[i, 2]
             for k in range(K1):
                 F0 = 0.0
                 F1 = 0.0

@@ -99,6 +99,7 @@ def _jet_kinematics(tree, qj, wj, vj, aj, sym, grav, Rj, V, cs):
     ½[B(w, v) + B(v, w)], which equals the polarisation identity of SPEC §3.5.
     grav = 0 drops gravity. Fills slots _OM1.._BB of V (what the body regressors read).
     """
+    p0 = tree.p0
     K1 = qj.shape[0]
     n = qj.shape[1]
     par = tree.parent
@@ -111,9 +112,9 @@ def _jet_kinematics(tree, qj, wj, vj, aj, sym, grav, Rj, V, cs):
         ax = axis[i, 0]
         ay = axis[i, 1]
         az = axis[i, 2]
-        px = tree.p0[i, 0]
-        py = tree.p0[i, 1]
-        pz = tree.p0[i, 2]
+        px = p0[i, 0]
+        py = p0[i, 1]
+        pz = p0[i, 2]
         if p < 0:
             for k in range(K1):
                 for c in range(3):
@@ -334,6 +335,7 @@ def _regressor_assemble(tree, Rj, Phi, S, out):
 
     S is (n, n, K1, 6) scratch: S[i, j] = joint j's motion subspace in frame i (lin, ang).
     """
+    axis, p0 = tree.axis, tree.p0
     n = Phi.shape[0]
     K1 = Phi.shape[1]
     par = tree.parent
@@ -343,16 +345,16 @@ def _regressor_assemble(tree, Rj, Phi, S, out):
                 out[k, r, c] = 0.0
     for i in range(n):
         p = par[i]
-        px = tree.p0[i, 0]
-        py = tree.p0[i, 1]
-        pz = tree.p0[i, 2]
+        px = p0[i, 0]
+        py = p0[i, 1]
+        pz = p0[i, 2]
         # own axis
         for k in range(K1):
             for c in range(6):
                 S[i, i, k, c] = 0.0
-        S[i, i, 0, 3] = tree.axis[i, 0]
-        S[i, i, 0, 4] = tree.axis[i, 1]
-        S[i, i, 0, 5] = tree.axis[i, 2]
+        S[i, i, 0, 3] = axis[i, 0]
+        S[i, i, 0, 4] = axis[i, 1]
+        S[i, i, 0, 5] = axis[i, 2]
         # ancestors: transform from the parent frame
         j = p
         while j >= 0:

@@ -27,12 +27,13 @@ _NW = 27
 @njit(cache=True)
 def _rotations(tree, q, W):
     """W[i, 0:9] <- R0_i Rot(axis_i, q_i) for every joint."""
+    axis = tree.axis
     n = q.shape[0]
     R0 = tree.R0
     for i in range(n):
-        ax = tree.axis[i, 0]
-        ay = tree.axis[i, 1]
-        az = tree.axis[i, 2]
+        ax = axis[i, 0]
+        ay = axis[i, 1]
+        az = axis[i, 2]
         c = np.cos(q[i])
         s = np.sin(q[i])
         t = 1.0 - c
@@ -57,14 +58,15 @@ def _rotations(tree, q, W):
 @njit(cache=True)
 def _rnea_core(tree, q, v, a, grav, W, out):
     """RNEA assuming W[:, 0:9] already holds the rotations. Writes tau to out."""
+    axis, p0, mass, com, Ic = tree.axis, tree.p0, tree.mass, tree.com, tree.Ic
     n = q.shape[0]
     par = tree.parent
     g = tree.gravity
     for i in range(n):
         p = par[i]
-        ax = tree.axis[i, 0]
-        ay = tree.axis[i, 1]
-        az = tree.axis[i, 2]
+        ax = axis[i, 0]
+        ay = axis[i, 1]
+        az = axis[i, 2]
         qd = v[i]
         qdd = a[i]
         if p < 0:
@@ -86,9 +88,9 @@ def _rnea_core(tree, q, v, a, grav, W, out):
                 ey = 0.0
                 ez = 0.0
         else:
-            px = tree.p0[i, 0]
-            py = tree.p0[i, 1]
-            pz = tree.p0[i, 2]
+            px = p0[i, 0]
+            py = p0[i, 1]
+            pz = p0[i, 2]
             wpx = W[p, 9]
             wpy = W[p, 10]
             wpz = W[p, 11]
@@ -152,7 +154,7 @@ def _rnea_core(tree, q, v, a, grav, W, out):
         W[i, 19] = ly
         W[i, 20] = lz
         # body force f = I a + v x* I v, (m, h, I_o) about the joint origin
-        m, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = _body_inertia(tree, i)
+        m, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = _body_inertia(mass, com, Ic, i)
         # b = a_lin + omega x v_lin (classical acceleration of the origin)
         bx = lx + oy * vz - oz * vy
         by = ly + oz * vx - ox * vz
@@ -177,16 +179,16 @@ def _rnea_core(tree, q, v, a, grav, W, out):
         W[i, 25] = fay
         W[i, 26] = faz
     for i in range(n - 1, -1, -1):
-        out[i] = tree.axis[i, 0] * W[i, 24] + tree.axis[i, 1] * W[i, 25] + \
-            tree.axis[i, 2] * W[i, 26]
+        out[i] = axis[i, 0] * W[i, 24] + axis[i, 1] * W[i, 25] + \
+            axis[i, 2] * W[i, 26]
         p = par[i]
         if p >= 0:
-            _force_to_parent(tree, i, W, W[i, 21], W[i, 22], W[i, 23], W[i, 24], W[i, 25],
+            _force_to_parent(p0, i, W, W[i, 21], W[i, 22], W[i, 23], W[i, 24], W[i, 25],
                              W[i, 26], W, p, _nl(21))
 
 
 @njit(cache=True, inline='always')
-def _force_to_parent(tree, i, WR, flx, fly, flz, fax, fay, faz, D, p, off):
+def _force_to_parent(p0, i, WR, flx, fly, flz, fax, fay, faz, D, p, off):
     """D[p, off:off+6] += X*_{parent<-i} (f_lin, f_ang); rotation R_i taken from WR[i, 0:9]."""
     R00 = WR[i, 0]
     R01 = WR[i, 1]
@@ -200,9 +202,9 @@ def _force_to_parent(tree, i, WR, flx, fly, flz, fax, fay, faz, D, p, off):
     gx = R00 * flx + R01 * fly + R02 * flz
     gy = R10 * flx + R11 * fly + R12 * flz
     gz = R20 * flx + R21 * fly + R22 * flz
-    px = tree.p0[i, 0]
-    py = tree.p0[i, 1]
-    pz = tree.p0[i, 2]
+    px = p0[i, 0]
+    py = p0[i, 1]
+    pz = p0[i, 2]
     D[p, off] += gx
     D[p, off + 1] += gy
     D[p, off + 2] += gz
@@ -301,10 +303,11 @@ def gravity_torque(tree, q):
 @njit(cache=True)
 def _crba_core(tree, W, M, C):
     """Composite-rigid-body algorithm; W[:, 0:9] holds rotations, C is (n, 10) scratch."""
+    axis, p0, mass, com, Ic = tree.axis, tree.p0, tree.mass, tree.com, tree.Ic
     n = M.shape[0]
     par = tree.parent
     for i in range(n):
-        m, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = _body_inertia(tree, i)
+        m, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = _body_inertia(mass, com, Ic, i)
         C[i, 0] = m
         C[i, 1] = hx
         C[i, 2] = hy
@@ -359,9 +362,9 @@ def _crba_core(tree, W, M, C):
         J11 = T10 * R10 + T11 * R11 + T12 * R12
         J12 = T10 * R20 + T11 * R21 + T12 * R22
         J22 = T20 * R20 + T21 * R21 + T22 * R22
-        px = tree.p0[i, 0]
-        py = tree.p0[i, 1]
-        pz = tree.p0[i, 2]
+        px = p0[i, 0]
+        py = p0[i, 1]
+        pz = p0[i, 2]
         # parallel axis with first moment: + m(|p|² I - p pᵀ) + 2(p·g) I - p gᵀ - g pᵀ
         pp = px * px + py * py + pz * pz
         pg2 = 2.0 * (px * gx + py * gy + pz * gz)
@@ -377,9 +380,9 @@ def _crba_core(tree, W, M, C):
         C[p, 9] += J22 + m * (pp - pz * pz) + pg2 - 2.0 * pz * gz
     F = np.empty((n, 6))
     for i in range(n):
-        ax = tree.axis[i, 0]
-        ay = tree.axis[i, 1]
-        az = tree.axis[i, 2]
+        ax = axis[i, 0]
+        ay = axis[i, 1]
+        az = axis[i, 2]
         hx = C[i, 1]
         hy = C[i, 2]
         hz = C[i, 3]
@@ -400,14 +403,14 @@ def _crba_core(tree, W, M, C):
             F[p, 3] = 0.0
             F[p, 4] = 0.0
             F[p, 5] = 0.0
-            _force_to_parent(tree, j, W, flx, fly, flz, fax, fay, faz, F, p, _nl(0))
+            _force_to_parent(p0, j, W, flx, fly, flz, fax, fay, faz, F, p, _nl(0))
             flx = F[p, 0]
             fly = F[p, 1]
             flz = F[p, 2]
             fax = F[p, 3]
             fay = F[p, 4]
             faz = F[p, 5]
-            Mpi = tree.axis[p, 0] * fax + tree.axis[p, 1] * fay + tree.axis[p, 2] * faz
+            Mpi = axis[p, 0] * fax + axis[p, 1] * fay + axis[p, 2] * faz
             M[p, i] = Mpi
             M[i, p] = Mpi
             j = p

@@ -9,6 +9,11 @@ converted to and from the 10-per-body parameter vector π in Pinocchio's order
 origin, joint-frame axes) by :func:`tree_params` / :func:`tree_from_params`. Also two kernel
 helpers shared by every algorithm: :func:`_body_inertia` (m, h = m c, I_o of one body) and
 :func:`_nl` (drops numba's literal typing of constant flags).
+
+Kernels read the tree's fields into locals once, at the top (``axis, p0 = tree.axis, tree.p0``),
+and pass arrays, not the tree, to the inlined helpers: numba takes and drops a reference for
+every ``tree.<field>`` read, so a read inside a joint loop costs two reference-count calls per
+joint (measured: ~10 % of the ABA's time on miro3).
 """
 
 from __future__ import annotations
@@ -236,13 +241,13 @@ def _nl(x):
 
 
 @njit(cache=True, inline='always')
-def _body_inertia(tree, i):
-    """(m, h, I_o) of body i: h = m c, I_o = Ic + m(|c|² I − c cᵀ) (6 unique entries)."""
-    m = tree.mass[i]
-    cx = tree.com[i, 0]
-    cy = tree.com[i, 1]
-    cz = tree.com[i, 2]
-    Ic = tree.Ic
+def _body_inertia(mass, com, Ic, i):
+    """(m, h, I_o) of body i from the tree's ``mass, com, Ic``: h = m c, I_o = Ic + m(|c|² I − c cᵀ)
+    (6 unique entries)."""
+    m = mass[i]
+    cx = com[i, 0]
+    cy = com[i, 1]
+    cz = com[i, 2]
     ixx = Ic[i, 0, 0] + m * (cy * cy + cz * cz)
     iyy = Ic[i, 1, 1] + m * (cx * cx + cz * cz)
     izz = Ic[i, 2, 2] + m * (cx * cx + cy * cy)
