@@ -161,11 +161,14 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I,
     fric = opt[OI.friction] != 0.0
     adapt = opt[OI.adapt] != 0.0
     proj = opt[OI.project] != 0.0
+    phi_x = X[XR.phi]  # rows taken once (a view made in the loop costs reference counts per joint)
+    ep_x = X[XR.e_theta_prev]
+    started = X[XR.started, 0] != 0.0
+    integrate_e = opt[OI.integrate_e] != 0.0
     for i in range(n):
         K = P[PR.K, i]
         L = P[PR.lam, i]
-        eth, deth, sth, dvth, etau, detau, phi = joint_core(D, meas, i, L, T, X[XR.phi], X[XR.e_theta_prev],
-                                                             X[XR.started, 0] != 0.0, opt[OI.integrate_e] != 0.0)
+        eth, deth, sth, dvth, etau, detau, phi = joint_core(D, meas, i, L, T, phi_x, ep_x, started, integrate_e)
         S = saturate_phi(phi, P[PR.eps, i], sat)
         Jh = X[XR.J_hat, i]
         tf = 0.0

@@ -275,11 +275,14 @@ def _cascaded_step(tree, P, fp, opt, meas, ref, X, D, W5, LW, J2, J1, JW, I):
     fs = opt[OI.friction_scale]
     sat = int(opt[OI.saturation])
     Wv = 0.0
+    phi_x = X[XR.phi]  # rows taken once (a view made in the loop costs reference counts per joint)
+    ep_x = X[XR.e_theta_prev]
+    started = X[XR.started, 0] != 0.0
+    integrate_e = opt[OI.integrate_e] != 0.0
     for i in range(n):
         K = P[PR.K, i]
         L = P[PR.lam, i]
-        eth, deth, sth, dvth, etau, detau, phi = joint_core(D, meas, i, L, T, X[XR.phi], X[XR.e_theta_prev],
-                                                             X[XR.started, 0] != 0.0, opt[OI.integrate_e] != 0.0)
+        eth, deth, sth, dvth, etau, detau, phi = joint_core(D, meas, i, L, T, phi_x, ep_x, started, integrate_e)
         S = saturate_phi(phi, P[PR.eps, i], sat)
         tf = fs * D[DR.tau_f, i]
         # (16) u = J v̇_θ + K_I S(φ) + K_P e_θ + K_D ė_θ + K_T K⁻¹e_τ + K_S K⁻¹ė_τ + τ_d + s_f τ̂_f

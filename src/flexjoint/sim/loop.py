@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit
 
 from ..robot import rbd
-from .plant import Plant, plant_step
+from .plant import Plant, plant_step_ws, plant_workspace
 from .health import assess as _assess, health_scale
 from .result import RunResult
 from .sensors import Measurement, SensorConfig, Sensors, sensors_measure
@@ -40,8 +40,10 @@ _DIVERGE_Q = 100.0  # rad: a link angle beyond this is a diverged run
 
 
 @njit(cache=True)
-def _advance(k, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sparams, ring, sstate, meas, log):
-    """Log sample k, apply saturated u over T, measure sample k+1. Returns -1 or a failed joint."""
+def _advance(k, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sparams, ring, sstate, meas, log, pw):
+    """Log sample k, apply saturated u over T, measure sample k+1. Returns -1 or a failed joint.
+
+    ``pw``: the plant's scratch (:func:`flexjoint.sim.plant.plant_workspace`), made once per run."""
     n = J.shape[0]
     for i in range(n):
         log[k, 0, i] = x[i]
@@ -70,7 +72,7 @@ def _advance(k, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, spara
         log[k, 6, i] = v
     if bad >= 0:
         return 1000 + bad  # non-finite command
-    m = plant_step(tree, J, K, fp, fkind, fric, x, ua, T, n_min)
+    m = plant_step_ws(tree, J, K, fp, fkind, fric, x, ua, T, n_min, pw)
     for i in range(n):
         log[k, 12, i] = m
     for j in range(x.shape[0]):
@@ -110,12 +112,14 @@ class CompiledStep(NamedTuple):
 def _run_template(cstate, ibuf, k0, k1, t, refs, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min,
                   noise, sparams, ring, sstate, meas, log, ilog):
     """Samples k0..k1-1 of the compiled loop with the global ``kernel`` (see :func:`compiled_runner`)."""
+    pw = plant_workspace(J.shape[0])
     for k in range(k0, k1):
         kernel(t[k], meas, refs[k], u, cstate)  # noqa: F821 - bound per copy by compiled_runner
         for a in range(ibuf.shape[0]):  # a loop, not ilog[k] = ibuf: slice assignment compiles
             for b in range(ibuf.shape[1]):  # numba's shape-error formatting (~1 s cold)
                 ilog[k, a, b] = ibuf[a, b]
-        r = _advance(k, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sparams, ring, sstate, meas, log)
+        r = _advance(k, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sparams, ring, sstate, meas, log,
+                     pw)
         if r >= 0:
             return k, r
     return k1, -1
@@ -290,6 +294,7 @@ def simulate(
         internals = getattr(controller, "internals", {}) or {}
         ilog_p = {kk: np.zeros((C,) + np.shape(v)) for kk, v in internals.items()}
         ilist = [(ilog_p[kk], v) for kk, v in internals.items()]
+        pw = plant_workspace(n)
         step = controller.step
     wall0 = time.perf_counter()
     k = 0  # global index of the next sample
@@ -330,7 +335,7 @@ def simulate(
                     for buf, v in ilist:
                         buf[kl] = v
                     bad = _advance(kl, x, np.asarray(uk, float), u_max, tree, J, K, fp, fkind, fric, T, n_min,
-                                   noise, sens.params, sens.ring, sens.state, meas.buf, log)
+                                   noise, sens.params, sens.ring, sens.state, meas.buf, log, pw)
                     if bad >= 0:
                         break
                     if progress is not None and k % every == 0:

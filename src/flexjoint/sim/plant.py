@@ -26,7 +26,7 @@ from ..robot import rbd
 from ..robot.friction import lugre_hz
 from ..robot.model import RobotModel
 
-__all__ = ["Plant", "plant_rhs", "plant_step"]
+__all__ = ["Plant", "plant_rhs", "plant_step", "plant_step_ws", "plant_workspace"]
 
 V_EPS = 1e-3  # rad/s, smoothing velocity of the Coulomb + viscous model
 
@@ -41,26 +41,27 @@ def plant_rhs(tree, J, K, fp, fkind, friction_on, x, u, dx):
 @njit(cache=True)
 def _plant_rhs_ws(tree, J, K, fp, fkind, friction_on, x, u, dx, tau, ddq, ws):
     n = J.shape[0]
-    theta = x[0:n]
-    dtheta = x[n : 2 * n]
+    # θ = x[i], θ̇ = x[n + i], q, q̇ = the views below, z = x[4n + i] (indexed, not sliced: a view
+    # costs reference counts, and this runs four times a sample)
     q = x[2 * n : 3 * n]
     dq = x[3 * n : 4 * n]
-    z = x[4 * n : 5 * n]
     for i in range(n):
-        tau[i] = K[i] * (theta[i] - q[i])
+        tau[i] = K[i] * (x[i] - q[i])
     rbd.forward_dynamics_ws(tree, q, dq, tau, ddq, ws)
     for i in range(n):
         tau_f = 0.0
         zd = 0.0
+        dth = x[n + i]
         if friction_on:
             if fkind[i] == 0:
-                h = lugre_hz(fp, i, dtheta[i], tau[i])
-                zd = dtheta[i] - fp[3, i] * abs(dtheta[i]) / h * z[i]
-                tau_f = fp[3, i] * z[i] + fp[4, i] * zd + fp[2, i] * dtheta[i]
+                z = x[4 * n + i]
+                h = lugre_hz(fp, i, dth, tau[i])
+                zd = dth - fp[3, i] * abs(dth) / h * z
+                tau_f = fp[3, i] * z + fp[4, i] * zd + fp[2, i] * dth
             else:
-                h = lugre_hz(fp, i, dtheta[i], tau[i])
-                tau_f = h * np.tanh(dtheta[i] / V_EPS) + fp[2, i] * dtheta[i]
-        dx[i] = dtheta[i]
+                h = lugre_hz(fp, i, dth, tau[i])
+                tau_f = h * np.tanh(dth / V_EPS) + fp[2, i] * dth
+        dx[i] = dth
         dx[n + i] = (u[i] - tau[i] - tau_f) / J[i]
         dx[2 * n + i] = dq[i]
         dx[3 * n + i] = ddq[i]
@@ -87,20 +88,32 @@ def _n_substeps(J, K, fp, fkind, friction_on, x, T, n_min):
 
 
 @njit(cache=True)
+def plant_workspace(n):
+    """Scratch of :func:`plant_step_ws` for ``n`` joints: the RK4 stages k₁…k₄ and the stage
+    state (5, 5n), τ and q̈ (2, n), the ABA's work (allocated once per run, not per sample)."""
+    return np.empty((5, 5 * n)), np.empty((2, n)), rbd.fd_workspace(n)
+
+
+@njit(cache=True)
 def plant_step(tree, J, K, fp, fkind, friction_on, x, u, T, n_min):
     """Advance ``x`` in place over one sample ``T`` [s] with ``u`` held; returns sub-steps used."""
+    return plant_step_ws(tree, J, K, fp, fkind, friction_on, x, u, T, n_min, plant_workspace(J.shape[0]))
+
+
+@njit(cache=True)
+def plant_step_ws(tree, J, K, fp, fkind, friction_on, x, u, T, n_min, pw):
+    """:func:`plant_step` with the scratch ``pw`` of :func:`plant_workspace`."""
     m = _n_substeps(J, K, fp, fkind, friction_on, x, T, n_min)
     h = T / m
     N = x.shape[0]
-    k1 = np.empty(N)
-    k2 = np.empty(N)
-    k3 = np.empty(N)
-    k4 = np.empty(N)
-    xt = np.empty(N)
-    n = J.shape[0]
-    tau = np.empty(n)
-    ddq = np.empty(n)
-    ws = rbd.fd_workspace(n)
+    S, td, ws = pw
+    k1 = S[0]
+    k2 = S[1]
+    k3 = S[2]
+    k4 = S[3]
+    xt = S[4]
+    tau = td[0]
+    ddq = td[1]
     for _ in range(m):
         _plant_rhs_ws(tree, J, K, fp, fkind, friction_on, x, u, k1, tau, ddq, ws)
         for j in range(N):

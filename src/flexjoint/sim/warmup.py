@@ -316,12 +316,16 @@ def compile_elsewhere(*items) -> Pending | None:
 
 
 def advance_argtypes(x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sparams, ring, sstate, meas, log):
-    """The numba argument types of ``_advance`` as the runner calls it (its own arguments, k an int64)."""
+    """The numba argument types of ``_advance`` as the runner calls it (its own arguments, k an int64,
+    and the plant's scratch the runner makes)."""
     from numba import typeof
     from numba.core import types
 
+    from .plant import plant_workspace
+
     return (types.int64,) + tuple(typeof(a) for a in (x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise,
-                                                      sparams, ring, sstate, meas, log))
+                                                      sparams, ring, sstate, meas, log,
+                                                      plant_workspace.py_func(J.shape[0])))
 
 
 #: kernels a controller module reaches late in its compile (after its own chain), compiled in the
