@@ -44,3 +44,18 @@ def flexjoint_cmd():
 def cli_env():
     """Environment for a ``flexjoint`` subprocess: this one, output unbuffered (so a test can read it live)."""
     return {**os.environ, "PYTHONUNBUFFERED": "1"}
+
+
+def _default_sigint():
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+@pytest.fixture
+def interruptible():
+    """``Popen`` keywords for a subprocess a test sends SIGINT: the child starts with Ctrl-C's
+    default action. A job a shell starts in the background (as CI may run the tests) has SIGINT
+    ignored, a child inherits that, and a Python started with SIGINT ignored never installs its
+    KeyboardInterrupt handler: it would ignore the test's signal and finish."""
+    return {"preexec_fn": _default_sigint}

@@ -150,7 +150,7 @@ def test_only_updates_instead_of_shrinking(tmp_path, cli):
     assert json.loads((out / "plan.json").read_text())["experiments"] == ["fig3", "fig6"]
 
 
-def test_real_sigint_at_several_moments(tmp_path, flexjoint_cmd, cli_env):
+def test_real_sigint_at_several_moments(tmp_path, flexjoint_cmd, cli_env, interruptible):
     """A real SIGINT, at moments spread over a whole `reproduce`, never leaves a directory that
     `report` cannot read, and the last rerun completes only the missing runs."""
     cmd = flexjoint_cmd("reproduce", *ARGS)
@@ -162,7 +162,7 @@ def test_real_sigint_at_several_moments(tmp_path, flexjoint_cmd, cli_env):
     out = tmp_path / "r"
     for frac in (0.15, 0.35, 0.55, 0.75, 0.92):
         p = subprocess.Popen(cmd + ["--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                             env=cli_env)
+                             env=cli_env, **interruptible)
         time.sleep(max(0.5, frac * total))  # (not in the first 0.2 s of interpreter start-up, see README)
         p.send_signal(signal.SIGINT)
         so, se = p.communicate(timeout=300)

@@ -259,7 +259,7 @@ def test_row_metrics_against_run_result():
         "health.saturated": True, "health.fraction_1": 0.1, "health.fraction_2": 0.2, "health.osc.amp": 1.5}
 
 
-def test_cli_ctrl_c_keeps_finished_rows(tmp_path, flexjoint_cmd, cli_env):
+def test_cli_ctrl_c_keeps_finished_rows(tmp_path, flexjoint_cmd, cli_env, interruptible):
     """A real SIGINT to `flexjoint sweep` with worker processes: exit 130, finished rows kept."""
     import signal
     import subprocess
@@ -267,15 +267,19 @@ def test_cli_ctrl_c_keeps_finished_rows(tmp_path, flexjoint_cmd, cli_env):
 
     f = _write(tmp_path, MC.format(samples=200, duration=2.0))  # 400 runs: ~25 s of work with compiled kernels
     out = tmp_path / "o"
+    here = signal.getsignal(signal.SIGINT)
     p = subprocess.Popen(flexjoint_cmd("sweep", f, "--out", out, "--jobs", "2", "--no-progress"),
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=cli_env)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=cli_env, **interruptible)
     t0 = time.monotonic()
     while not (out / "runs.parquet").exists() and p.poll() is None and time.monotonic() - t0 < 300:
         time.sleep(0.05)
+    t_sig = time.monotonic() - t0
     p.send_signal(signal.SIGINT)
     stdout, stderr = p.communicate(timeout=120)
     if p.returncode == 0:
-        pytest.skip("the sweep finished before the interrupt (machine too fast for this check)")
+        pytest.skip(f"the sweep finished before the interrupt (machine too fast for this check): signal sent "
+                    f"{t_sig:.1f} s after the start, the sweep ended {time.monotonic() - t0:.1f} s after it; "
+                    f"SIGINT handler of this process: {here!r}")
     assert p.returncode == 130, stderr
     assert "Interrupted." in stderr and "Traceback" not in stderr
     df = pd.read_parquet(out / "runs.parquet")
