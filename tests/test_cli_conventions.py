@@ -223,3 +223,22 @@ def test_help_texts_match_the_code(cli, monkeypatch):
     assert "--seed" in out and "--duration" in out and "duration [s]" in out and "--scenario" in out
     code, out = cli("reproduce", "--help")
     assert "--fresh" in out and "reused" in out
+
+
+def test_jobs_default_is_the_usable_cores(monkeypatch):
+    """`reproduce -j 0` (the default) starts one worker per usable core, at most one per run."""
+    import os
+
+    import importlib
+
+    from flexjoint import _cores
+
+    R = importlib.import_module("flexjoint.experiments.reproduce")  # (the package exports a function of that name)
+
+    if hasattr(os, "sched_getaffinity"):
+        assert _cores.usable_cores() == len(os.sched_getaffinity(0))
+    started = []
+    monkeypatch.setattr("flexjoint.experiments.runner.start_pool", lambda w, *a, **k: started.append(w) or "pool")
+    assert R.start_workers(64) == "pool" and started == [16]  # the paper reproduction has 16 runs
+    assert R.start_workers(2, only=["fig3"]) == "pool" and started[-1] == 2
+    assert R.start_workers(1) is None

@@ -161,7 +161,8 @@ def reproduce(
     out: Path = typer.Option(Path("results"), "--out", help="Output directory."),
     only: Optional[str] = typer.Option(None, "--only", help="Comma-separated experiment ids, e.g. fig8,fig10."),
     scenario: str = typer.Option("paper", "--scenario", help="Scenario: paper (default) or ideal."),
-    jobs: int = typer.Option(2, "--jobs", "-j", min=1, help="Parallel simulation processes."),
+    jobs: int = typer.Option(0, "--jobs", "-j", min=0, help="Parallel simulation processes (default 0: one per "
+                                                           "usable core, at most one per run)."),
     horizon: Optional[float] = typer.Option(None, "--horizon", help="Cap every run at this many seconds (smoke test)."),
     quick: bool = typer.Option(False, "--quick", help="Smoke test: same as --horizon 0.3."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show progress bars."),
@@ -182,6 +183,10 @@ def reproduce(
         get_experiments(ids)
     except ValueError as e:
         _fail(f"--only: {e}")
+    if jobs == 0:
+        from ._cores import usable_cores
+
+        jobs = usable_cores()
     # the workers boot while this process loads the simulator (reproduce uses or shuts them down)
     pool = start_workers(jobs, only=ids, scenario=scenario)
     try:
@@ -241,14 +246,17 @@ def reproduce(
 def report(
     out: Path = typer.Argument(..., help="A directory of saved runs: written by `flexjoint reproduce` or "
                                          "`flexjoint simulate`, or any directory holding run directories."),
-    jobs: int = typer.Option(2, "--jobs", "-j", min=1, help="Processes drawing the figures."),
+    jobs: int = typer.Option(0, "--jobs", "-j", min=0, help="Processes drawing the figures (default 0: one per "
+                                                           "usable core)."),
     svg: bool = typer.Option(False, "--svg", help="Also write every figure as SVG (default: PNG only)."),
 ):
     """Rebuild figures, summary.json and report.html from the saved runs (no simulation).
 
     Incomplete runs (interrupted while being saved) are skipped and named."""
+    from ._cores import usable_cores
     from .report.build import build_report
 
+    jobs = jobs or usable_cores()
     try:
         exps, mapping, scenario, robot, runs_dir, incomplete, prev, findings = _report_plan(out)
     except ValueError as e:

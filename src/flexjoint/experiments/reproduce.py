@@ -28,6 +28,9 @@ def start_workers(workers: int = 2, *, only=None, scenario: str = "paper"):
         exps = get_experiments(only)
     except ValueError:
         return None
+    workers = min(workers, len(expand_runs(exps, scenario)[0]))  # no idle worker beyond one per run
+    if workers <= 1:
+        return None
     return start_pool(workers, keys=[(e.robot, scenario) for e in exps], imports=_WORKER_IMPORTS)
 
 

@@ -51,10 +51,9 @@ def idle_cores() -> float:
     as far as it is in the average); ``FLEXJOINT_IDLE_CORES`` overrides (tests, benchmarks)."""
     if os.environ.get("FLEXJOINT_IDLE_CORES"):
         return float(os.environ["FLEXJOINT_IDLE_CORES"])
-    try:
-        n = len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        n = os.cpu_count() or 1
+    from .._cores import usable_cores
+
+    n = usable_cores()
     try:
         load = os.getloadavg()[0]
     except OSError:
