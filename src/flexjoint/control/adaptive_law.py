@@ -100,23 +100,25 @@ def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB
                 gd[off + c] = 0.0
                 gdd[off + c] = 0.0
             continue
+        # (each sum in the written order; the 10 sums advance together, so the CPU overlaps them
+        # instead of waiting on one dependent chain after another: same bits, ~2x less time)
         for c in range(10):
-            a = 0.0
-            b = 0.0
-            for i in range(n):
-                a += Yj[0, i, off + c] * wq[i] * sq[i]
-                b += (Yj[1, i, off + c] * sq[i] + Yj[0, i, off + c] * dsq[i]) * wq[i]
-            R2[0, c] = a
-            R2[1, c] = b
+            R2[0, c] = 0.0
+            R2[1, c] = 0.0
+        for i in range(n):
+            for c in range(10):
+                R2[0, c] += Yj[0, i, off + c] * wq[i] * sq[i]
+                R2[1, c] += (Yj[1, i, off + c] * sq[i] + Yj[0, i, off + c] * dsq[i]) * wq[i]
         Gb = GB[bd]
         for r in range(10):
-            a = 0.0
-            b = 0.0
-            for c in range(10):
-                a += Gb[r, c] * R2[0, c]
-                b += Gb[r, c] * R2[1, c]
-            gd[off + r] = a
-            gdd[off + r] = b
+            gd[off + r] = 0.0
+            gdd[off + r] = 0.0
+        for c in range(10):
+            a = R2[0, c]
+            b = R2[1, c]
+            for r in range(10):
+                gd[off + r] += Gb[r, c] * a
+                gdd[off + r] += Gb[r, c] * b
     # (44) τ̂_d = Y_q γ̂_q + K_q s_q and its derivatives; θ̂_d⁽ⁱ⁾ = q_d⁽ⁱ⁾ + K⁻¹τ̂_d⁽ⁱ⁾
     for i in range(n):
         f0 = 0.0
