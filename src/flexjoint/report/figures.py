@@ -42,8 +42,15 @@ SIGNAL_INFO = {
     "payload_com_z": (r"learned payload $\hat c_{p,z}$", "m", 1.0),
 }
 
-#: rc settings while a figure is built (see draw_figure)
+#: rc settings while a figure is built and saved (see draw_figure)
 _RC = {"axes.titley": 1.0}
+
+#: the panels' grid, as rc settings (read once per tick as it is made) instead of a ``grid()`` call per
+#: axes, which walks the axes' ticks and is stored as extra keywords replayed on every new tick
+_RC_GRID = {"axes.grid": True, "grid.linewidth": 0.3, "grid.alpha": 0.6}
+
+#: and the tick label size of the one-row-per-run layout (instead of ``tick_params`` per axes)
+_RC_PER_RUN = {**_RC_GRID, "xtick.labelsize": 7, "ytick.labelsize": 7}
 
 #: PNG encoder options: zlib level 1 (the same pixels; measured on the reproduction's 14 figures:
 #: ~0.4 s less CPU than the default level 6 for ~10 % larger files)
@@ -205,23 +212,25 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "", svg: bool = 
     # a fixed title height: matplotlib's automatic one (which moves a title above top-side tick
     # labels; these figures have none, so it lands at 1.0 anyway) measures every axes of the
     # figure at each draw — pixel-identical output, tested in benchmarks/bench_figures.py
-    with matplotlib.rc_context(_RC):
-        if len(runs) >= 3:
+    # the rc settings also hold while saving: most ticks are made when the figure is drawn
+    per_run = len(runs) >= 3
+    with matplotlib.rc_context({**_RC, **(_RC_PER_RUN if per_run else _RC_GRID)}):
+        if per_run:
             f = _draw_per_run(exp, fig, runs, colors, references or {})
         else:
             f = _draw_overlay(exp, fig, runs, colors, references or {})
-    f.suptitle(figure_title(exp, fig, title_suffix), fontsize=10)
-    for ax in f.axes:  # an offset ("+5.033e3") above a panel collides with the panel above it
-        try:
-            ax.ticklabel_format(axis="y", useOffset=False)
-        except (AttributeError, TypeError):  # log or categorical axis: no offset to switch off
-            pass
-    base = out_dir / f"{exp.id}_{fig.name}"
-    paths = [base.with_suffix(".png")] + ([base.with_suffix(".svg")] if svg else [])
-    with _tl.span("savefig", figure=base.name):
-        _savefig_atomic(f, paths[0], dpi=110, pil_kwargs=PNG_OPTIONS)
-    if svg:
-        _savefig_atomic(f, paths[1])
+        f.suptitle(figure_title(exp, fig, title_suffix), fontsize=10)
+        for ax in f.axes:  # an offset ("+5.033e3") above a panel collides with the panel above it
+            try:
+                ax.ticklabel_format(axis="y", useOffset=False)
+            except (AttributeError, TypeError):  # log or categorical axis: no offset to switch off
+                pass
+        base = out_dir / f"{exp.id}_{fig.name}"
+        paths = [base.with_suffix(".png")] + ([base.with_suffix(".svg")] if svg else [])
+        with _tl.span("savefig", figure=base.name):
+            _savefig_atomic(f, paths[0], dpi=110, pil_kwargs=PNG_OPTIONS)
+        if svg:
+            _savefig_atomic(f, paths[1])
     plt.close(f)
     return paths
 
@@ -260,9 +269,12 @@ def _draw_per_run(exp, fig, runs, colors, references):
                         hspace=0.16, wspace=0.42)
     shorts = _short_labels(runs)
     axes = np.empty((nr, nc), dtype=object)
+    rc = matplotlib.rcParams  # inside draw_figure's rc_context, which restores it
     for c in range(nc):
         for r in range(nr):
+            rc["xtick.labelbottom"] = r == nr - 1  # shared time axis: numbers on the last row only
             axes[r, c] = f.add_subplot(gs[r, c], sharex=axes[0, c] if r else None)
+    rc["xtick.labelbottom"] = True
     for c, (panel, j) in enumerate(cols):
         sym, unit, scale = _info(panel.signal)
         traces = [_trace(exp, panel, res, j, scale) for _, res in runs]
@@ -279,9 +291,7 @@ def _draw_per_run(exp, fig, runs, colors, references):
             pad = 0.08 * (hi - lo) if hi > lo else max(abs(hi), 1e-12)
             lim = (lo - pad, hi + pad)
         for r, ((rs, res), tr) in enumerate(zip(runs, traces)):
-            ax = axes[r, c]
-            ax.grid(True, lw=0.3, alpha=0.6)
-            ax.tick_params(labelsize=7)
+            ax = axes[r, c]  # grid and tick label size: from _RC_PER_RUN
             # plain tick numbers: an offset or ×10ⁿ label above the axes would collide with the row above
             ax.yaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:.6g}"))
             if tr is None:
@@ -311,15 +321,14 @@ def _draw_per_run(exp, fig, runs, colors, references):
             if r == 0:
                 lab = _label(sym, j)
                 ax.set_title(f"{lab} [{unit}]" if unit else lab, fontsize=9)
-            if r < nr - 1:
-                ax.tick_params(labelbottom=False)
-            else:
+            if r == nr - 1:
                 ax.set_xlabel("time [s]", fontsize=8)
     if bars:
         gb = f.add_gridspec(1, nc, left=1.3 / width, right=1 - 0.2 / width, top=(leg + 0.45 + bar_h) / height,
                             bottom=(leg + 0.45) / height, wspace=0.42)
+        rc["axes.grid.axis"] = "y"
         for c, j in enumerate(bj):
-            _bars(f.add_subplot(gb[0, c]), exp, fig, runs, colors, j)
+            _bars(f.add_subplot(gb[0, c]), exp, fig, runs, colors, j, styled=True)
     # legend of the full labels (the rows carry the short ones)
     handles = [plt.Line2D([], [], color=colors[rs.key], lw=2) for rs, _ in runs]
     labels = [rs.label for rs, _ in runs]
@@ -331,7 +340,8 @@ def _draw_per_run(exp, fig, runs, colors, references):
     return f
 
 
-def _bars(ax, exp, fig, runs, colors, j):
+def _bars(ax, exp, fig, runs, colors, j, styled=False):
+    """RMSE bars of joint j; ``styled``: the y grid and tick label size come from the rc settings."""
     sym, unit, scale = _info(fig.rmse_bars)
     vals, cols = [], []
     for rs, res in runs:
@@ -357,9 +367,10 @@ def _bars(ax, exp, fig, runs, colors, j):
         y = (min(pos) / 3 if log else 0) if (not np.isfinite(v) or v <= 0) else v
         ax.text(x, y, "n/a" if np.isnan(v) else f"{v:.2g}", ha="center", va="bottom", fontsize=6.5)
     ax.set_xticks(xs, labels, fontsize=7.5)
-    ax.tick_params(axis="y", labelsize=7)
+    if not styled:
+        ax.tick_params(axis="y", labelsize=7)
+        ax.xaxis.grid(False)  # the rc grid (_RC_GRID) is on both axes; bars need the y lines only
     ax.set_title(f"RMSE {_label(sym, j)} [{unit}]", fontsize=8.5)
-    ax.grid(True, axis="y", lw=0.3, alpha=0.6)
 
 
 def _draw_overlay(exp, fig, runs, colors, references):
@@ -395,8 +406,7 @@ def _draw_overlay(exp, fig, runs, colors, references):
                 handles.setdefault("true value", _draw_reference(ax, ref))
             _clip_outlier(ax, ranges)
             lab = _label(sym, j)
-            ax.set_ylabel(f"{lab} [{unit}]" if unit else lab)
-            ax.grid(True, lw=0.3, alpha=0.6)
+            ax.set_ylabel(f"{lab} [{unit}]" if unit else lab)  # grid: from _RC_GRID
             if r == len(panel.joints) - 1:
                 ax.set_xlabel("time [s]")
     if fig.rmse_bars:
