@@ -1,4 +1,4 @@
-"""Figure drawing cost: the vectorised min/max decimation against the per-bucket loop it replaced.
+"""Figure drawing cost (vectorised decimation, fixed title height, rc styling) against the straightforward code.
 
 Uses the saved runs of a ``flexjoint reproduce`` directory (``--dir``; without it a fresh
 reproduction is made in a temporary directory first). Prints, in the same run:
@@ -6,11 +6,13 @@ reproduction is made in a temporary directory first). Prints, in the same run:
 1. ``envelope`` per call on every saved trace of the longest run (loop vs vectorised, CPU time),
    and that both give the same points;
 2. drawing every figure of the reproduction in this process (CPU and wall time, alternating,
-   best of ``--repeat``): "before" = the per-bucket loop and matplotlib's automatic title
-   placement, "after" = the vectorised decimation and a fixed title height; and that the PNGs
-   are pixel-identical.
+   best of ``--repeat``), in modes: "reference" = the straightforward code (per-bucket loop,
+   matplotlib's automatic title placement, ``grid()``/``tick_params()`` per axes), "rc-off" = the
+   current code without the rc styling (``figures._RC_STYLE = False``), optionally "git:REF"
+   (``--git-ref main``: that commit's figures.py), and "after" = the current code; and that every
+   mode's PNGs are pixel-identical to "after"'s.
 
-Run: ``python benchmarks/bench_figures.py --dir results``.
+Run: ``python benchmarks/bench_figures.py --dir results [--git-ref main] [--repeat 3]``.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--dir", type=Path, default=None, help="a reproduce output directory (has plan.json, runs/)")
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--git-ref", default=None, help="also draw with this commit's figures.py (e.g. main)")
     a = ap.parse_args()
     d = a.dir
     if d is None:
@@ -66,29 +69,73 @@ def main() -> None:
           f"loop {1e3 * res['loop'] / len(traces):.2f} ms/trace, vectorised {1e3 * res['vectorised'] / len(traces):.3f} "
           f"ms/trace ({res['loop'] / max(res['vectorised'], 1e-9):.0f}x); identical output: {same}")
 
-    # 2. every figure, drawn serially in this process
-    new_env, new_rc = F.envelope, F._RC
-    best = {}
-    pngs = {}
-    for name, fn, rc in (("before", F._envelope_loop, {}), ("after", new_env, new_rc)) * a.repeat:
-        F.envelope, F._RC = fn, rc
-        fig_dir = Path(tempfile.mkdtemp(prefix=f"figs_{name}_"))
-        c0, w0 = _clock()
-        figs = draw_figures(exps, mapping, runs, d / "runs", fig_dir, plan["scenario"], workers=1)
-        c, w = time.process_time() - c0, time.perf_counter() - w0
-        b = best.get(name)
-        if b is None or c < b[0]:
-            best[name] = (c, w)
-        pngs[name] = sorted(p for v in figs.values() for p in v)
-    F.envelope, F._RC = new_env, new_rc
+    # 2. every figure, drawn serially in this process, in each mode: figure by figure, the modes
+    #    alternating, best of --repeat per figure and mode (robust to a noisy machine), summed
+    from flexjoint.report.build import _draw_one
+
+    modes = _modes(F, a.git_ref)
+    tasks = [(exp, fs) for exp in exps for fs in exp.figures]
+    dirs = {name: Path(tempfile.mkdtemp(prefix=f"figs_{name.replace(':', '_')}_")) for name in modes}
+    best = {name: np.full((len(tasks), 2), np.inf) for name in modes}
+    pngs = {name: [] for name in modes}
+    draw_figures(exps[:1], mapping, runs, d / "runs", dirs["after"], plan["scenario"], workers=1)  # warm-up
+    for i, (exp, fs) in enumerate(tasks):
+        for k in range(a.repeat):
+            for name, setup in (modes.items() if k % 2 == 0 else reversed(modes.items())):
+                restore = setup()
+                try:
+                    c0, w0 = _clock()
+                    out = _draw_one(exp, fs, mapping[exp.id], d / "runs", dirs[name], plan["scenario"], runs)
+                    c, w = time.process_time() - c0, time.perf_counter() - w0
+                finally:
+                    restore()
+                best[name][i] = np.minimum(best[name][i], (c, w))
+                if k == 0:
+                    pngs[name].extend(out)
     import matplotlib.image as mpimg
 
-    ident = all(np.array_equal(mpimg.imread(p), mpimg.imread(q)) for p, q in zip(pngs["before"], pngs["after"]))
-    n = len(pngs["before"])
-    for name in ("before", "after"):
+    n = len(pngs["after"])
+    best = {name: v.sum(axis=0) for name, v in best.items()}
+    for name in modes:
         c, w = best[name]
-        print(f"draw {n} figures serially, {name:>6}: CPU {c:.2f} s, wall {w:.2f} s")
-    print(f"PNGs pixel-identical: {ident}")
+        print(f"draw {n} figures serially, {name:>9}: CPU {c:.2f} s, wall {w:.2f} s"
+              + ("" if name == "after" else f"  (after/this CPU: {best['after'][0] / c:.2f})"))
+    for name in modes:
+        if name == "after":
+            continue
+        diff = [p.name for p, q in zip(pngs[name], pngs["after"])
+                if p.name != q.name or not np.array_equal(mpimg.imread(p), mpimg.imread(q))]
+        print(f"PNGs pixel-identical, {name} vs after: {not diff}" + (f" (differ: {diff})" if diff else ""))
+
+
+def _modes(F, git_ref):
+    """name -> set-up returning its undo. "reference": the straightforward code path (per-bucket
+    decimation loop, matplotlib's automatic title height, grid()/tick_params() per axes);
+    "rc-off": the current code with only the rc styling switched off (F._RC_STYLE); "after": the
+    current code; with --git-ref, also "git:REF": REF's figures.py loaded as a module."""
+
+    def patch(**kw):
+        def setup():
+            old = {k: getattr(F, k) for k in kw}
+            for k, v in kw.items():
+                setattr(F, k, v)
+            return lambda: [setattr(F, k, v) for k, v in old.items()]
+        return setup
+
+    modes = {"reference": patch(envelope=F._envelope_loop, _RC={}, _RC_STYLE=False),
+             "rc-off": patch(_RC_STYLE=False)}
+    if git_ref:
+        import importlib.util
+
+        src = subprocess.run(["git", "-C", str(Path(F.__file__).parent), "show", f"{git_ref}:./figures.py"],
+                             capture_output=True, text=True, check=True).stdout
+        spec = importlib.util.spec_from_loader("flexjoint.report._figures_git", loader=None)
+        G = importlib.util.module_from_spec(spec)
+        G.__package__ = "flexjoint.report"
+        exec(compile(src, f"{git_ref}:figures.py", "exec"), G.__dict__)
+        modes[f"git:{git_ref}"] = patch(draw_figure=G.draw_figure)  # build.py looks draw_figure up per call
+    modes["after"] = lambda: (lambda: None)
+    return modes
 
 
 if __name__ == "__main__":

@@ -175,3 +175,38 @@ def test_fig7_summary_reports_the_learned_payload(tmp_path):
     assert len(p["payload_com_at_20s_m"]) == 3
     html = (out / "report.html").read_text()
     assert "Payload learned by C3 on the tool body" in html and "True (scenario paper): mass 0.5" in html
+
+
+@pytest.mark.parametrize("layout", ["per_run", "overlay"])
+def test_rc_styled_figures_equal_the_straightforward_per_axes_calls(tmp_path, monkeypatch, layout):
+    """Grid, tick label size and hidden shared-x labels set through rc settings, and fixed positions
+    for empty axis labels (figures._RC_STYLE), give the same pixels as grid()/tick_params() per
+    axes with matplotlib's automatic label placement: one-row-per-run with a "no data" run, an
+    off-scale run, RMSE bars (one log-scaled) and a reference line; and the overlay with bars."""
+    import matplotlib.image as mpimg
+
+    if layout == "per_run":
+        runs = _runs([1.0, 1.2, 100.0, 0.9]) + [(RunSpec.of("k9", "C9 none", "pid"), None)]
+        fs = FigureSpec("e_q", (Panel("e_q", (0, 2)), Panel("tau", (1,))), rmse_bars="e_q")
+    else:
+        runs = _runs([1.0, 0.02])
+        fs = FigureSpec("e_q", (Panel("e_q", (0, 1, 2)), Panel("tau", (0,))), rmse_bars="e_q")
+    refs = {"tau": [0.5, -0.25, 0.1]}
+    out = {}
+    for style in (False, True):
+        monkeypatch.setattr(F, "_RC_STYLE", style)
+        (png,) = F.draw_figure(_exp(runs), fs, runs, tmp_path / str(style), title_suffix="scenario x", references=refs)
+        out[style] = mpimg.imread(png)
+    assert out[True].shape == out[False].shape and out[True].std() > 0
+    np.testing.assert_array_equal(out[True], out[False])
+    # and the rc path is the one taken (the comparison above is not between two equal code paths)
+    monkeypatch.setattr(F, "_RC_STYLE", True)
+    figs = []
+    monkeypatch.setattr(F, "_savefig_atomic", lambda f, p, **kw: figs.append(f))
+    monkeypatch.setattr(F.plt, "close", lambda f: None)
+    F.draw_figure(_exp(runs), fs, runs, tmp_path / "x", references=refs)
+    axes = figs[0].axes
+    if layout == "per_run":
+        assert all("labelsize" not in a.yaxis._major_tick_kw for a in axes)  # from rc, not tick_params
+    assert any(not a.xaxis._autolabelpos for a in axes)  # an empty x label at a fixed position
+    assert all(a.xaxis._autolabelpos for a in axes if a.get_xlabel())

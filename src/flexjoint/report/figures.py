@@ -52,6 +52,10 @@ _RC_GRID = {"axes.grid": True, "grid.linewidth": 0.3, "grid.alpha": 0.6}
 #: and the tick label size of the one-row-per-run layout (instead of ``tick_params`` per axes)
 _RC_PER_RUN = {**_RC_GRID, "xtick.labelsize": 7, "ytick.labelsize": 7}
 
+#: False: the same style through the straightforward per-axes calls (``grid``, ``tick_params``), the
+#: reference that tests/test_report_figures.py and benchmarks/bench_figures.py compare pixels against
+_RC_STYLE = True
+
 #: PNG encoder options: zlib level 1 (the same pixels; measured on the reproduction's 14 figures:
 #: ~0.4 s less CPU than the default level 6 for ~10 % larger files)
 PNG_OPTIONS = {"compress_level": 1}
@@ -214,7 +218,8 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "", svg: bool = 
     # figure at each draw — pixel-identical output, tested in benchmarks/bench_figures.py
     # the rc settings also hold while saving: most ticks are made when the figure is drawn
     per_run = len(runs) >= 3
-    with matplotlib.rc_context({**_RC, **(_RC_PER_RUN if per_run else _RC_GRID)}):
+    style = (_RC_PER_RUN if per_run else _RC_GRID) if _RC_STYLE else {}
+    with matplotlib.rc_context({**_RC, **style}):
         if per_run:
             f = _draw_per_run(exp, fig, runs, colors, references or {})
         else:
@@ -225,6 +230,8 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "", svg: bool = 
                 ax.ticklabel_format(axis="y", useOffset=False)
             except (AttributeError, TypeError):  # log or categorical axis: no offset to switch off
                 pass
+            if _RC_STYLE:
+                _fix_empty_label_positions(ax)
         base = out_dir / f"{exp.id}_{fig.name}"
         paths = [base.with_suffix(".png")] + ([base.with_suffix(".svg")] if svg else [])
         with _tl.span("savefig", figure=base.name):
@@ -233,6 +240,15 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "", svg: bool = 
             _savefig_atomic(f, paths[1])
     plt.close(f)
     return paths
+
+
+def _fix_empty_label_positions(ax) -> None:
+    """An axis without a label text gets a fixed label position: matplotlib would otherwise place
+    the (invisible) label at every draw by measuring all tick labels and the spine again (about a
+    fifth of drawing a panel; most panels of the one-row-per-run layout have no x or no y label)."""
+    for axis in (ax.xaxis, ax.yaxis):
+        if not axis.label.get_text():
+            axis.set_label_coords(0.5, 0.5)  # axes coordinates; nothing is drawn there
 
 
 def _columns(fig):
@@ -272,7 +288,8 @@ def _draw_per_run(exp, fig, runs, colors, references):
     rc = matplotlib.rcParams  # inside draw_figure's rc_context, which restores it
     for c in range(nc):
         for r in range(nr):
-            rc["xtick.labelbottom"] = r == nr - 1  # shared time axis: numbers on the last row only
+            if _RC_STYLE:  # shared time axis: numbers on the last row only
+                rc["xtick.labelbottom"] = r == nr - 1
             axes[r, c] = f.add_subplot(gs[r, c], sharex=axes[0, c] if r else None)
     rc["xtick.labelbottom"] = True
     for c, (panel, j) in enumerate(cols):
@@ -292,6 +309,11 @@ def _draw_per_run(exp, fig, runs, colors, references):
             lim = (lo - pad, hi + pad)
         for r, ((rs, res), tr) in enumerate(zip(runs, traces)):
             ax = axes[r, c]  # grid and tick label size: from _RC_PER_RUN
+            if not _RC_STYLE:
+                ax.grid(True, lw=0.3, alpha=0.6)
+                ax.tick_params(labelsize=7)
+                if r < nr - 1:
+                    ax.tick_params(labelbottom=False)
             # plain tick numbers: an offset or ×10ⁿ label above the axes would collide with the row above
             ax.yaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:.6g}"))
             if tr is None:
@@ -328,7 +350,7 @@ def _draw_per_run(exp, fig, runs, colors, references):
                             bottom=(leg + 0.45) / height, wspace=0.42)
         rc["axes.grid.axis"] = "y"
         for c, j in enumerate(bj):
-            _bars(f.add_subplot(gb[0, c]), exp, fig, runs, colors, j, styled=True)
+            _bars(f.add_subplot(gb[0, c]), exp, fig, runs, colors, j, styled=_RC_STYLE)
     # legend of the full labels (the rows carry the short ones)
     handles = [plt.Line2D([], [], color=colors[rs.key], lw=2) for rs, _ in runs]
     labels = [rs.label for rs, _ in runs]
@@ -369,7 +391,10 @@ def _bars(ax, exp, fig, runs, colors, j, styled=False):
     ax.set_xticks(xs, labels, fontsize=7.5)
     if not styled:
         ax.tick_params(axis="y", labelsize=7)
-        ax.xaxis.grid(False)  # the rc grid (_RC_GRID) is on both axes; bars need the y lines only
+        if _RC_STYLE:
+            ax.xaxis.grid(False)  # the rc grid (_RC_GRID) is on both axes; bars need the y lines only
+        else:
+            ax.grid(True, axis="y", lw=0.3, alpha=0.6)
     ax.set_title(f"RMSE {_label(sym, j)} [{unit}]", fontsize=8.5)
 
 
@@ -407,6 +432,8 @@ def _draw_overlay(exp, fig, runs, colors, references):
             _clip_outlier(ax, ranges)
             lab = _label(sym, j)
             ax.set_ylabel(f"{lab} [{unit}]" if unit else lab)  # grid: from _RC_GRID
+            if not _RC_STYLE:
+                ax.grid(True, lw=0.3, alpha=0.6)
             if r == len(panel.joints) - 1:
                 ax.set_xlabel("time [s]")
     if fig.rmse_bars:
