@@ -122,8 +122,8 @@ def _modes(F, git_ref):
             return lambda: [setattr(F, k, v) for k, v in old.items()]
         return setup
 
-    modes = {"reference": patch(envelope=F._envelope_loop, _RC={}, _RC_STYLE=False),
-             "rc-off": patch(_RC_STYLE=False)}
+    modes = {"reference": patch(envelope=F._envelope_loop, _RC={}, _RC_STYLE=False, _FAST_PNG=False),
+             "rc-off": patch(_RC_STYLE=False), "pil-png": patch(_FAST_PNG=False)}
     if git_ref:
         import importlib.util
 

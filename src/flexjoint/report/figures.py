@@ -60,6 +60,11 @@ _RC_STYLE = True
 #: ~0.4 s less CPU than the default level 6 for ~10 % larger files)
 PNG_OPTIONS = {"compress_level": 1}
 
+#: True: the PNG is written by :func:`_write_png` (every row "up"-filtered, one zlib pass at
+#: :data:`PNG_OPTIONS`' level) instead of Pillow, which tries every PNG filter on every row: the
+#: same pixels, ~3× less encoding CPU, ~5 % larger files (benchmarks/bench_figures.py)
+_FAST_PNG = True
+
 #: points per line drawn (min/max envelope beyond that, see :func:`envelope`)
 MAX_POINTS = 4000
 
@@ -235,7 +240,10 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "", svg: bool = 
         base = out_dir / f"{exp.id}_{fig.name}"
         paths = [base.with_suffix(".png")] + ([base.with_suffix(".svg")] if svg else [])
         with _tl.span("savefig", figure=base.name):
-            _savefig_atomic(f, paths[0], dpi=110, pil_kwargs=PNG_OPTIONS)
+            if _FAST_PNG:
+                _savefig_atomic(f, paths[0], dpi=110, writer=_write_png)
+            else:
+                _savefig_atomic(f, paths[0], dpi=110, pil_kwargs=PNG_OPTIONS)
         if svg:
             _savefig_atomic(f, paths[1])
     plt.close(f)
@@ -452,17 +460,53 @@ def _draw_overlay(exp, fig, runs, colors, references):
     return f
 
 
-def _savefig_atomic(f, path: Path, **kw) -> None:
-    """``savefig`` into a temporary sibling, then rename (a reader never sees half a file)."""
+def _savefig_atomic(f, path: Path, writer=None, **kw) -> None:
+    """``savefig`` into a temporary sibling, then rename (a reader never sees half a file).
+    ``writer(f, file, dpi)``: writes the file instead of ``savefig`` (see :func:`_write_png`)."""
     import os
 
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
-        f.savefig(tmp, format=path.suffix[1:], **kw)
+        if writer is None:
+            f.savefig(tmp, format=path.suffix[1:], **kw)
+        else:
+            writer(f, tmp, **kw)
         os.replace(tmp, path)
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+def _write_png(f, path, dpi) -> None:
+    """Draw ``f`` as ``savefig(path, format="png", dpi=dpi)`` does (``savefig`` into the raw RGBA
+    buffer: the same drawing, dpi, face colour) and write that buffer as an 8-bit RGBA PNG with the
+    same metadata as matplotlib's (Software text, pixels per metre), encoded here: the "up" filter
+    on every row (row minus the row above; a plot's rows repeat) and one zlib pass."""
+    import io
+    import struct
+    import zlib
+
+    f.savefig(io.BytesIO(), format="raw", dpi=dpi)
+    a = np.asarray(f.canvas.buffer_rgba())  # (h, w, 4) uint8 of the drawing just made
+    h, w, _ = a.shape
+    rows = a.reshape(h, w * 4)
+    filt = np.empty((h, w * 4 + 1), np.uint8)
+    filt[:, 0] = 2  # PNG filter type 2, "up"
+    filt[0, 1:] = rows[0]
+    np.subtract(rows[1:], rows[:-1], out=filt[1:, 1:])  # modulo 256, as the filter is defined
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    ppm = int(dpi / 0.0254 + 0.5)  # as Pillow writes matplotlib's dpi
+    software = f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/".encode("latin-1")
+    with open(path, "wb") as fh:
+        fh.write(b"\x89PNG\r\n\x1a\n")
+        fh.write(chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 6, 0, 0, 0)))  # 8 bit RGBA
+        fh.write(chunk(b"tEXt", b"Software\0" + software))
+        fh.write(chunk(b"pHYs", struct.pack(">IIB", ppm, ppm, 1)))
+        fh.write(chunk(b"IDAT", zlib.compress(filt.tobytes(), PNG_OPTIONS["compress_level"])))
+        fh.write(chunk(b"IEND", b""))
 
 
 def _clip_outlier(ax, ranges, factor: float = 20.0) -> None:
