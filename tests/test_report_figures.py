@@ -179,9 +179,9 @@ def test_fig7_summary_reports_the_learned_payload(tmp_path):
 
 @pytest.mark.parametrize("layout", ["per_run", "overlay"])
 def test_rc_styled_figures_equal_the_straightforward_per_axes_calls(tmp_path, monkeypatch, layout):
-    """Grid, tick label size and hidden shared-x labels set through rc settings, and fixed positions
-    for empty axis labels (figures._RC_STYLE), give the same pixels as grid()/tick_params() per
-    axes with matplotlib's automatic label placement: one-row-per-run with a "no data" run, an
+    """Grid, tick label size and hidden shared-x labels set through rc settings, fixed positions
+    for empty axis labels (figures._RC_STYLE) and our PNG writer (figures._FAST_PNG) give the same
+    pixels as grid()/tick_params() per axes, matplotlib's automatic label placement and Pillow: one-row-per-run with a "no data" run, an
     off-scale run, RMSE bars (one log-scaled) and a reference line; and the overlay with bars."""
     import matplotlib.image as mpimg
 
@@ -193,12 +193,21 @@ def test_rc_styled_figures_equal_the_straightforward_per_axes_calls(tmp_path, mo
         fs = FigureSpec("e_q", (Panel("e_q", (0, 1, 2)), Panel("tau", (0,))), rmse_bars="e_q")
     refs = {"tau": [0.5, -0.25, 0.1]}
     out = {}
-    for style in (False, True):
-        monkeypatch.setattr(F, "_RC_STYLE", style)
-        (png,) = F.draw_figure(_exp(runs), fs, runs, tmp_path / str(style), title_suffix="scenario x", references=refs)
-        out[style] = mpimg.imread(png)
+    from PIL import Image
+
+    info = {}
+    for fast in (False, True):  # our PNG writer (_FAST_PNG) against Pillow's, too
+        monkeypatch.setattr(F, "_RC_STYLE", fast)
+        monkeypatch.setattr(F, "_FAST_PNG", fast)
+        (png,) = F.draw_figure(_exp(runs), fs, runs, tmp_path / str(fast), title_suffix="scenario x", references=refs)
+        out[fast] = mpimg.imread(png)
+        with Image.open(png) as im:
+            im.verify()
+        with Image.open(png) as im:
+            info[fast] = (im.mode, im.size, im.info)
     assert out[True].shape == out[False].shape and out[True].std() > 0
     np.testing.assert_array_equal(out[True], out[False])
+    assert info[True] == info[False]  # RGBA, size, Software text and dpi as matplotlib writes them
     # and the rc path is the one taken (the comparison above is not between two equal code paths)
     monkeypatch.setattr(F, "_RC_STYLE", True)
     figs = []
