@@ -6,9 +6,11 @@ reproduction is made in a temporary directory first). Prints, in the same run:
 1. ``envelope`` per call on every saved trace of the longest run (loop vs vectorised, CPU time),
    and that both give the same points;
 2. drawing every figure of the reproduction in this process (CPU and wall time, alternating,
-   best of ``--repeat``), in modes: "reference" = the straightforward code (per-bucket loop,
-   matplotlib's automatic title placement, ``grid()``/``tick_params()`` per axes), "rc-off" = the
-   current code without the rc styling (``figures._RC_STYLE = False``), optionally "git:REF"
+   best of ``--repeat`` per figure, summed), in modes: "reference" = the straightforward code
+   (per-bucket loop, matplotlib's automatic title placement, ``grid()``/``tick_params()`` per
+   axes, Pillow's PNG encoder), "rc-off" = the current code without the rc styling and fixed empty
+   label positions (``figures._RC_STYLE = False``), "pil-png" = without our PNG writer
+   (``figures._FAST_PNG = False``), optionally "git:REF"
    (``--git-ref main``: that commit's figures.py), and "after" = the current code; and that every
    mode's PNGs are pixel-identical to "after"'s.
 
@@ -110,8 +112,9 @@ def main() -> None:
 
 def _modes(F, git_ref):
     """name -> set-up returning its undo. "reference": the straightforward code path (per-bucket
-    decimation loop, matplotlib's automatic title height, grid()/tick_params() per axes);
-    "rc-off": the current code with only the rc styling switched off (F._RC_STYLE); "after": the
+    decimation loop, matplotlib's automatic title height, grid()/tick_params() per axes, Pillow's
+    PNG encoder); "rc-off" / "pil-png": the current code with only F._RC_STYLE / F._FAST_PNG
+    switched off; "after": the
     current code; with --git-ref, also "git:REF": REF's figures.py loaded as a module."""
 
     def patch(**kw):
