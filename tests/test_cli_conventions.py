@@ -227,9 +227,8 @@ def test_help_texts_match_the_code(cli, monkeypatch):
 
 def test_jobs_default_is_the_usable_cores(monkeypatch):
     """`reproduce -j 0` (the default) starts one worker per usable core, at most one per run."""
-    import os
-
     import importlib
+    import os
 
     from flexjoint import _cores
 

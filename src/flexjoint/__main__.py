@@ -9,10 +9,10 @@ try:
 except (KeyboardInterrupt, ImportError) as e:  # Ctrl-C while the command is still loading
     if not caused_by_ctrl_c(e):
         raise
-    import os
+    from ._ctrlc import flush_and_exit
 
-    print("Interrupted while starting; nothing was written.", file=sys.stderr, flush=True)
-    os._exit(130)  # (sys.exit here can turn into a kill by SIGINT, status -2)
+    print("Interrupted while starting; nothing was written.", file=sys.stderr)
+    flush_and_exit(130)  # (sys.exit here can turn into a kill by SIGINT, status -2)
 
 code = main(sys.argv[1:])
 if code == 130:

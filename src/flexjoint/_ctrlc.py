@@ -1,4 +1,5 @@
-"""Is this exception a Ctrl-C? (light: usable while the CLI is still being imported)"""
+"""Is this exception a Ctrl-C, and leaving a process at once (light: usable while the CLI is still
+being imported, and in the run workers, which never import the CLI)."""
 
 
 def caused_by_ctrl_c(e: BaseException | None) -> bool:
@@ -11,3 +12,16 @@ def caused_by_ctrl_c(e: BaseException | None) -> bool:
         seen.add(id(e))
         e = e.__cause__ or e.__context__
     return False
+
+
+def flush_and_exit(code: int):  # pragma: no cover - ends the process
+    """Flush stdout/stderr and leave the process at once with ``code`` (no interpreter teardown)."""
+    import os
+    import sys
+
+    for f in (sys.stdout, sys.stderr):
+        try:
+            f.flush()
+        except Exception:  # noqa: BLE001 - a closed stream: nothing to flush
+            pass
+    os._exit(code)

@@ -17,7 +17,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from ._ctrlc import caused_by_ctrl_c
+from ._ctrlc import caused_by_ctrl_c, flush_and_exit
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Elastic-joint robots: simulate controllers, reproduce the paper's experiments.")
@@ -183,10 +183,9 @@ def reproduce(
         get_experiments(ids)
     except ValueError as e:
         _fail(f"--only: {e}")
-    if jobs == 0:
-        from ._cores import usable_cores
+    from ._cores import usable_cores
 
-        jobs = usable_cores()
+    jobs = jobs or usable_cores()
     # the workers boot while this process loads the simulator (reproduce uses or shuts them down)
     pool = start_workers(jobs, only=ids, scenario=scenario)
     try:
@@ -624,7 +623,7 @@ def _exit_done():  # pragma: no cover - the console script only (tests call main
         threading._shutdown()  # joins threads, runs concurrent.futures' exit hook (its workers exit)
         atexit._run_exitfuncs()
     finally:
-        _flush_and_exit(0)
+        flush_and_exit(0)
 
 
 def _exit_interrupted():  # pragma: no cover - exercised by the real-SIGINT test in a subprocess
@@ -632,19 +631,7 @@ def _exit_interrupted():  # pragma: no cover - exercised by the real-SIGINT test
     CPython may otherwise turn the exit into a kill by SIGINT (status -2) when the interrupt
     first surfaced inside a nested interpreter call; everything is already written and
     flushed, so skip the interpreter's shutdown."""
-    _flush_and_exit(130)
-
-
-def _flush_and_exit(code: int):  # pragma: no cover - the console script only
-    """Flush stdout/stderr and leave the process at once with ``code`` (no interpreter teardown)."""
-    import os
-
-    for f in (sys.stdout, sys.stderr):
-        try:
-            f.flush()
-        except Exception:  # noqa: BLE001
-            pass
-    os._exit(code)
+    flush_and_exit(130)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -449,14 +449,9 @@ def _exit_now() -> None:
     time atexit runs, the worker has returned from the pool's loop and multiprocessing has flushed
     its queues (every result and progress update is sent); nothing else is left to write (runs
     and figures are committed by atomic renames as they finish)."""
-    import sys
+    from .._ctrlc import flush_and_exit
 
-    for f in (sys.stdout, sys.stderr):
-        try:
-            f.flush()
-        except Exception:  # noqa: BLE001 - a closed stream: nothing to flush
-            pass
-    os._exit(0)
+    flush_and_exit(0)
 
 
 def _worker(job: RunJob, runs_dir: str) -> dict:

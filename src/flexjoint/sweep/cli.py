@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import time
 from pathlib import Path
 from typing import Optional
@@ -13,7 +12,7 @@ import typer
 def sweep_command(
     sweep_file: Path = typer.Argument(..., help="Sweep file (TOML), see the README."),
     out: Optional[Path] = typer.Option(None, "--out", help="Output directory (default: sweeps/<file name>)."),
-    jobs: int = typer.Option(0, "--jobs", "-j", min=0, help="Worker processes (default: the number of cores)."),
+    jobs: int = typer.Option(0, "--jobs", "-j", min=0, help="Worker processes (default: the usable cores)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help=(
         "Run on Dask: the address of a running scheduler (e.g. tcp://host:8786), or 'local' to start a "
         "LocalCluster with --jobs workers.")),
@@ -33,7 +32,9 @@ def sweep_command(
     except SweepError as e:
         _fail(_escape(str(e)))
     out = out or Path("sweeps") / sweep_file.stem
-    jobs = jobs or os.cpu_count() or 1
+    from .._cores import usable_cores
+
+    jobs = jobs or usable_cores()
     executor = scheduler if scheduler else None
     if scheduler:
         try:

@@ -215,7 +215,7 @@ def run(spec, executor=None, *, out=None, jobs: int | None = None, progress=None
         Directory for ``runs.parquet`` (and, with ``report``, ``summary.json``, ``figures/``,
         ``report.html``). Needed for resume and for Ctrl-C to keep rows.
     jobs : int, optional
-        Workers (default: the number of cores).
+        Workers (default: the usable cores, flexjoint._cores.usable_cores).
     progress : callable(done, total, row), optional
         Called after each run (``row`` None for rows reused from a previous run).
     save_signals : bool
@@ -245,7 +245,9 @@ def run(spec, executor=None, *, out=None, jobs: int | None = None, progress=None
         spec = parse_sweep(spec, confirm=confirm)
     if not isinstance(spec, Sweep):
         raise TypeError(f"spec: expected a Sweep, a sweep table or a path, got {type(spec).__name__}")
-    jobs = jobs or os.cpu_count() or 1
+    from .._cores import usable_cores
+
+    jobs = jobs or usable_cores()
     t_start = time.perf_counter()
     out = None if out is None else Path(out)
     path = None
