@@ -22,6 +22,7 @@ from . import delay as DL
 from . import inertial as IN
 from .base import runtime_flag, saturate_phi, seg1, seg2, seg3, seg_all, segment_ids, unpack_tree, zstep
 from .cascaded import DR, N_D, joint_core, link_signals
+from ..robot.jit import allocating, kernel
 
 #: rows of P: per-joint parameters — C2's gains, J, K, Λ, ε; the effective adaptation gains
 #: Γ_θ, Γ₀, Γ₁, Γ₂ (friction_gain_metric applied); κ of z1_observer="scaled" [1/s]
@@ -73,7 +74,13 @@ M_MODEL, M_CONS, M_TOOL, M_NPROJ = range(4)
 PR, OI, XR, GR, AR, IR = (t(*range(len(t._fields))) for t in (Params, Options, State, Estimates, Bodies, Internals))
 
 
-@njit(cache=True)
+@allocating
+def _regressor_jet(tree, W5, Yj):
+    """The Slotine–Li regressor jet Y_q, Ẏ_q along the jets W5 into Yj (rbd allocates its work)."""
+    rbd.slotine_li_regressor_jet_into(tree, W5[0], W5[1], W5[2], W5[3], Yj)
+
+
+@kernel
 def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB, R2):
     """Link signals, regressor jet, γ̂̇/γ̂̈ (into G3) and τ̂_d⁽⁰⁻²⁾, θ̂_d⁽⁰⁻²⁾ (into D).
 
@@ -84,7 +91,7 @@ def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB
     np_ = G3.shape[1]
     K = P[PR.K]
     link_signals(tree, K, P[PR.lam], meas, ref, runtime_flag(True), D, W5, LW, J2, JW)
-    rbd.slotine_li_regressor_jet_into(tree, W5[0], W5[1], W5[2], W5[3], Yj)
+    _regressor_jet(tree, W5, Yj)
     adapt = opt[OI.adapt] != 0.0
     gam = G3[GR.gamma_q]
     gd = G3[GR.dot]
@@ -141,7 +148,7 @@ def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB
         D[DR.theta_d2, i] = ref[2, i] + iK * D[DR.tau_d2, i]
 
 
-@njit(cache=True)
+@kernel
 def _clip(x, lo, hi):
     if x < lo:
         return lo
@@ -150,7 +157,7 @@ def _clip(x, lo, hi):
     return x
 
 
-@njit(cache=True)
+@kernel
 def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I, GB, AB, MO, PW, PI0, R2):
     """One sample of Controller 3; u into D's row u, internals into I, state X/G3 advanced."""
     n = P.shape[1]
@@ -254,7 +261,7 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I,
     _payload_internals(G3[GR.gamma_q], PI0, MO, AB, I)
 
 
-@njit(cache=True)
+@kernel
 def _consistent_model(tree, gam, AB, MO, PW):
     """Project each adapted body's γ̂ onto the consistent set (inertial.py); sync the model tree."""
     n = AB.shape[1]
@@ -269,7 +276,7 @@ def _consistent_model(tree, gam, AB, MO, PW):
             IN.write_body_inertial(pb, bd, tree.mass, tree.com, tree.Ic)
 
 
-@njit(cache=True)
+@kernel
 def _payload_internals(gam, PI0, MO, AB, I):
     """Learned payload on the tool body: Δm = m̂ − m₀, c = Δh/Δm (tool joint frame).
 
@@ -298,7 +305,7 @@ def _adaptive_entry(buf, ints, meas, ref):
         DL.record(dp, n, seg2(buf, ints, S_D, N_D, n)[DR.u], seg2(buf, ints, S_I, N_I, n)[IR.tau_f_hat])
 
 
-@njit(cache=True)
+@kernel
 def _adaptive_entry0(buf, ints, meas, ref):
     """Packed-buffer entry point of :func:`_adaptive_step` (fast dispatch)."""
     n = ints[0]

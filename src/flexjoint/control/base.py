@@ -41,6 +41,7 @@ from ..robot.rbd.jets import JET_K1, fused_jet, fused_jet_work_size  # noqa: F40
 from ..robot.friction import lugre_psi, lugre_z_step_exact
 from . import gains as G
 from .delay import reset_segment
+from ..robot.jit import kernel
 
 __all__ = [
     "Controller",
@@ -269,7 +270,7 @@ def saturate_phi(phi, eps, mode):
     return eps * np.tanh(phi / eps)
 
 
-@njit(cache=True)
+@kernel
 def lugre_compensation(fp, z, dtheta, tau, T, c, out_tau_f, out_psi):
     """Friction compensation (5) with the observer ż = θ̇ − Ψẑ, exact exponential update.
 
@@ -288,7 +289,7 @@ def lugre_compensation(fp, z, dtheta, tau, T, c, out_tau_f, out_psi):
         z[i] = _zstep(z[i], dtheta[i], psi, T)
 
 
-@njit(cache=True)
+@kernel
 def runtime_flag(x):
     """``x != 0`` as a plain (non-literal) bool for a constant flag passed to a shared kernel.
 
@@ -480,7 +481,7 @@ class Packed:
         self.index = {name: k for k, (name, _) in enumerate(shapes)}
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def unpack_tree(buf, ints):
     """The rbd.Tree stored in segments 0–6 of a packed buffer (views, no copy)."""
     n = ints[0]

@@ -53,6 +53,7 @@ from numba import njit
 from ..sim.loop import compiled_runner
 
 from ..robot import rbd
+from ..robot.jit import allocating, kernel
 from . import delay as DL
 from . import gains as G
 from .base import (
@@ -114,7 +115,21 @@ N_I = len(Internals._fields)
 PR, OI, XR, DR, IR = (t(*range(len(t._fields))) for t in (Params, Options, State, Work, Internals))
 
 
-@njit(cache=True)
+@allocating
+def _link_accelerations(tree, q, dq, tau, dtau, M, tmp, ddq, d3q, J2, JW):
+    """q̈ = M⁻¹(τ − C q̇ − g) and q⃛ (SPEC §3.3) into ``ddq``, ``d3q``; ``M`` (n, n) is left
+    holding the Cholesky factor of M(q). (The CRBA and the bias allocate their work arrays.)"""
+    n = q.shape[0]
+    rbd.crba_into(tree, q, M)
+    rbd.cholesky_factor_into(M)
+    rbd.bias_into(tree, q, dq, tmp)
+    for i in range(n):
+        tmp[i] = tau[i] - tmp[i]
+    rbd.cholesky_factored_solve_into(M, tmp, ddq)
+    rbd.cholesky_factored_solve_into(M, rbd.jerk_rhs_into(tree, q, dq, ddq, dtau, J2, JW, tmp), d3q)
+
+
+@kernel
 def link_signals(tree, K, lam, meas, ref, exact, D, W5, LW, J2, JW):
     """Steps 1–4 of SPEC §3 into D (q…q⃛, e_q⁽⁰⁻³⁾, v_q⁽⁰⁻³⁾, s_q⁽⁰⁻²⁾) and the jets into W5.
 
@@ -138,14 +153,7 @@ def link_signals(tree, K, lam, meas, ref, exact, D, W5, LW, J2, JW):
         q[i] = th[i] - tau[i] / K[i]
         dq[i] = dth[i] - dtau[i] / K[i]
     if exact:
-        M = LW
-        rbd.crba_into(tree, q, M)
-        rbd.cholesky_factor_into(M)
-        rbd.bias_into(tree, q, dq, tmp)
-        for i in range(n):
-            tmp[i] = tau[i] - tmp[i]
-        rbd.cholesky_factored_solve_into(M, tmp, ddq)
-        rbd.cholesky_factored_solve_into(M, rbd.jerk_rhs_into(tree, q, dq, ddq, dtau, J2, JW, tmp), d3q)
+        _link_accelerations(tree, q, dq, tau, dtau, LW, tmp, ddq, d3q, J2, JW)
     else:
         for i in range(n):
             ddq[i] = 0.0
@@ -182,7 +190,7 @@ def link_signals(tree, K, lam, meas, ref, exact, D, W5, LW, J2, JW):
         W5[3, 2, i] = 0.5 * D[DR.v_q3, i]
 
 
-@njit(cache=True)
+@kernel
 def _cascaded_signals(tree, P, opt, meas, ref, X, D, W5, LW, J2, J1, JW, commit):
     """Steps 1–6: q…q⃛, errors, τ_d⁽⁰⁻²⁾ and θ_d⁽⁰⁻²⁾ into D (numerical mode: uses/updates X)."""
     n = P.shape[1]
@@ -258,7 +266,19 @@ def joint_core(D, meas, i, L, T, phi, e_prev, started, integrate_e):
     return eth, deth, sth, dvth, etau, detau, ph
 
 
-@njit(cache=True)
+@allocating
+def _quadratic_in_mass(tree, q, s):
+    """sᵀ M(q) s (the CRBA allocates M)."""
+    n = q.shape[0]
+    M = rbd.crba(tree, q)
+    acc = 0.0
+    for i in range(n):
+        for j in range(n):
+            acc += s[i] * M[i, j] * s[j]
+    return acc
+
+
+@kernel
 def _cascaded_step(tree, P, fp, opt, meas, ref, X, D, W5, LW, J2, J1, JW, I):
     """One sample of Controller 2 (SPEC §3 steps 1–8); u into D's row u, internals into I."""
     n = P.shape[1]
@@ -306,13 +326,7 @@ def _cascaded_step(tree, P, fp, opt, meas, ref, X, D, W5, LW, J2, J1, JW, I):
                    + P[PR.k_q, i] * L * e0 * e0 + 0.5 * a * P[PR.k_I, i] * S * S)
     X[XR.started, 0] = 1.0
     if opt[OI.monitor] != 0.0:
-        M = rbd.crba(tree, D[DR.q])
-        sq = D[DR.s_q0]
-        acc = 0.0
-        for i in range(n):
-            for j in range(n):
-                acc += sq[i] * M[i, j] * sq[j]
-        I[IR.W, 0] = Wv + 0.5 * acc
+        I[IR.W, 0] = Wv + 0.5 * _quadratic_in_mass(tree, D[DR.q], D[DR.s_q0])
 
 
 @njit(cache=True, inline="always")
@@ -327,7 +341,7 @@ def _cascaded_entry(buf, ints, meas, ref):
         DL.record(dp, n, seg2(buf, ints, S_D, N_D, n)[D_U], seg2(buf, ints, S_I, N_I, n)[I_TF])
 
 
-@njit(cache=True)
+@kernel
 def _cascaded_entry0(buf, ints, meas, ref):
     """Packed-buffer entry point of :func:`_cascaded_step` (4 array arguments: fast dispatch)."""
     n = ints[0]

@@ -43,13 +43,14 @@ import numpy as np
 from numba import njit
 
 from ..sim import aot as _aot
+from ..robot.jit import allocating, kernel
 
 __all__ = ["pseudo_inertia", "params_from_pseudo_inertia", "body_scales", "pi_to_pbar_matrix",
            "frobenius_gain_blocks", "consistency_margins", "min_pseudo_inertia_eig", "is_consistent",
            "project_body", "write_body_inertial"]
 
 
-@njit(cache=True)
+@kernel
 def pseudo_inertia(p, mref, L, out):
     """Normalised pseudo-inertia P̄ (4, 4) of one body's parameters ``p`` (10,) into ``out``."""
     ixx, ixy, iyy, ixz, iyz, izz = p[4], p[5], p[6], p[7], p[8], p[9]
@@ -68,7 +69,7 @@ def pseudo_inertia(p, mref, L, out):
     out[3, 3] = p[0] / mref
 
 
-@njit(cache=True)
+@kernel
 def params_from_pseudo_inertia(P, mref, L, p):
     """Inverse of :func:`pseudo_inertia`: parameters (10,) into ``p`` from P̄ (4, 4)."""
     a2 = mref * L * L
@@ -89,7 +90,7 @@ def params_from_pseudo_inertia(P, mref, L, p):
     p[9] = tr - szz
 
 
-@njit(cache=True)
+@kernel
 def is_consistent(P, delta, W):
     """True iff P̄ − δ·1 is positive definite (Cholesky of the 4×4 into work ``W`` (4, 4))."""
     for i in range(4):
@@ -106,7 +107,7 @@ def is_consistent(P, delta, W):
     return True
 
 
-@njit(cache=True)
+@allocating
 def project_body(p, mref, L, delta, P, W):
     """Project one body's parameters ``p`` (10,) in place onto {P̄(p) ⪰ δ 1}.
 
@@ -131,7 +132,7 @@ def project_body(p, mref, L, delta, P, W):
     return True
 
 
-@njit(cache=True)
+@kernel
 def write_body_inertial(p, b, mass, com, Ic):
     """Set body ``b`` of a tree's (mass, com, Ic) arrays from its parameters ``p`` (10,).
 

@@ -29,6 +29,7 @@ from numba import njit
 
 from ..sim.loop import compiled_runner
 
+from ..robot.jit import kernel
 from . import delay as DL
 from . import gains as G
 from .base import (
@@ -70,7 +71,7 @@ W_TF, W_PSI = 6, 7  # rows of the work W (8, n): τ̂_f, Ψ
 PR, OI, XR, IR = (t(*range(len(t._fields))) for t in (Params, Options, State, Internals))
 
 
-@njit(cache=True)
+@kernel
 def _pid_step(tree, P, fp, opt, meas, ref, X, W, J3, JW, I, u):
     """One PID sample. W (8, n) work: rows W_TF τ̂_f, W_PSI Ψ; J3 (3, 2, n): q_d jet, zero jet, g jet."""
     n = P.shape[1]
@@ -125,7 +126,7 @@ def _pid_entry(buf, ints, meas, ref):
         DL.record(dp, n, seg1(buf, ints, S_U, n), seg2(buf, ints, S_I, 7, n)[IR.tau_f_hat])
 
 
-@njit(cache=True)
+@kernel
 def _pid_entry0(buf, ints, meas, ref):
     """Packed-buffer entry point of :func:`_pid_step` (fast dispatch)."""
     n = ints[0]

@@ -30,6 +30,7 @@ from .result import RunResult
 from .sensors import Measurement, SensorConfig, Sensors, sensors_measure
 from . import aot as _aot
 from . import warmup as _warmup
+from ..robot.jit import kernel
 
 __all__ = ["simulate", "SLOTS", "CompiledStep", "compiled_runner"]
 
@@ -39,7 +40,7 @@ SLOTS = ("theta", "dtheta", "q", "dq", "z", "tau", "u", "u_cmd", "theta_m", "tau
 _DIVERGE_Q = 100.0  # rad: a link angle beyond this is a diverged run
 
 
-@njit(cache=True)
+@kernel
 def _advance(k, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sparams, ring, sstate, meas, log, pw):
     """Log sample k, apply saturated u over T, measure sample k+1. Returns -1 or a failed joint.
 
@@ -57,7 +58,7 @@ def _advance(k, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, spara
         log[k, 9, i] = meas[1, i]
         log[k, 10, i] = meas[2, i]
         log[k, 11, i] = meas[3, i]
-    ua = np.empty(n)
+    ua = pw[1][2]  # the saturated input (the workspace's spare row: nothing allocated per sample)
     bad = -1
     for i in range(n):
         v = u[i]

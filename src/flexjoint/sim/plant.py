@@ -25,6 +25,8 @@ from numba import njit
 from ..robot import rbd
 from ..robot.friction import lugre_hz
 from ..robot.model import RobotModel
+from ..robot.jit import kernel
+from ..robot.rbd.aba import _aba_core
 
 __all__ = ["Plant", "plant_rhs", "plant_step", "plant_step_ws", "plant_workspace"]
 
@@ -38,7 +40,7 @@ def plant_rhs(tree, J, K, fp, fkind, friction_on, x, u, dx):
     _plant_rhs_ws(tree, J, K, fp, fkind, friction_on, x, u, dx, np.empty(n), np.empty(n), rbd.fd_workspace(n))
 
 
-@njit(cache=True)
+@kernel
 def _plant_rhs_ws(tree, J, K, fp, fkind, friction_on, x, u, dx, tau, ddq, ws):
     n = J.shape[0]
     # θ = x[i], θ̇ = x[n + i], q, q̇ = the views below, z = x[4n + i] (indexed, not sliced: a view
@@ -47,7 +49,7 @@ def _plant_rhs_ws(tree, J, K, fp, fkind, friction_on, x, u, dx, tau, ddq, ws):
     dq = x[3 * n : 4 * n]
     for i in range(n):
         tau[i] = K[i] * (x[i] - q[i])
-    rbd.forward_dynamics_ws(tree, q, dq, tau, ddq, ws)
+    _aba_core(tree, q, dq, tau, ddq, ws[0])  # rbd.forward_dynamics_ws without its return value
     for i in range(n):
         tau_f = 0.0
         zd = 0.0
@@ -68,7 +70,7 @@ def _plant_rhs_ws(tree, J, K, fp, fkind, friction_on, x, u, dx, tau, ddq, ws):
         dx[4 * n + i] = zd
 
 
-@njit(cache=True)
+@kernel
 def _n_substeps(J, K, fp, fkind, friction_on, x, T, n_min):
     n = J.shape[0]
     psi_max = 0.0
@@ -90,8 +92,9 @@ def _n_substeps(J, K, fp, fkind, friction_on, x, T, n_min):
 @njit(cache=True)
 def plant_workspace(n):
     """Scratch of :func:`plant_step_ws` for ``n`` joints: the RK4 stages k₁…k₄ and the stage
-    state (5, 5n), τ and q̈ (2, n), the ABA's work (allocated once per run, not per sample)."""
-    return np.empty((5, 5 * n)), np.empty((2, n)), rbd.fd_workspace(n)
+    state (5, 5n); τ, q̈ and the saturated input (3, n) (row 2 is the caller's: the loop's
+    applied u); the ABA's work. Allocated once per run, not per sample."""
+    return np.empty((5, 5 * n)), np.empty((3, n)), rbd.fd_workspace(n)
 
 
 @njit(cache=True)
@@ -100,7 +103,7 @@ def plant_step(tree, J, K, fp, fkind, friction_on, x, u, T, n_min):
     return plant_step_ws(tree, J, K, fp, fkind, friction_on, x, u, T, n_min, plant_workspace(J.shape[0]))
 
 
-@njit(cache=True)
+@kernel
 def plant_step_ws(tree, J, K, fp, fkind, friction_on, x, u, T, n_min, pw):
     """:func:`plant_step` with the scratch ``pw`` of :func:`plant_workspace`."""
     m = _n_substeps(J, K, fp, fkind, friction_on, x, T, n_min)

@@ -23,6 +23,7 @@ import numpy as np
 from numba import njit
 
 from . import aot as _aot
+from ..robot.jit import kernel
 
 __all__ = ["SensorConfig", "Measurement", "Sensors", "lowpass_alpha"]
 
@@ -112,7 +113,7 @@ def _quant(x, qs):
     return x
 
 
-@njit(cache=True)
+@kernel
 def sensors_measure(x, K, noise_row, params, ring, state, out):
     """One sample of the sensor chain (numba).
 

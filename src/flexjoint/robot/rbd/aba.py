@@ -14,6 +14,7 @@ from numba import njit
 from .cholesky import cholesky_solve_into
 from .rnea_crba import _NW, _crba_core, _force_to_parent, _rnea_core, _rotations
 from .tree import _body_inertia, _nl
+from ..jit import kernel
 
 
 # ----------------------------------------------------------------------------------------------
@@ -50,7 +51,7 @@ def _rot_sym(R00, R01, R02, R10, R11, R12, R20, R21, R22, a00, a01, a02, a11, a1
             t20 * R20 + t21 * R21 + t22 * R22)
 
 
-@njit(cache=True, fastmath=_FM, error_model="numpy")
+@kernel(fastmath=_FM, error_model="numpy")
 def _aba_core(tree, q, v, tau, out, A):
     """ABA; A is (n, _NA) scratch. Writes q̈ to out (may not alias q, v, tau)."""
     axis, p0, mass, com, Ic = tree.axis, tree.p0, tree.mass, tree.com, tree.Ic
@@ -417,13 +418,13 @@ def _aba_core(tree, q, v, tau, out, A):
         A[i, 59] = alx + axis[i, 0] * qdd
         A[i, 60] = aly + axis[i, 1] * qdd
         A[i, 61] = alz + axis[i, 2] * qdd
-    return out
 
 
 @njit(cache=True)
 def aba_into(tree, q, v, tau, out):
     """Forward dynamics by the articulated-body algorithm into ``out`` (see :func:`aba`)."""
-    return _aba_core(tree, q, v, tau, out, np.empty((q.shape[0], _NA)))
+    _aba_core(tree, q, v, tau, out, np.empty((q.shape[0], _NA)))
+    return out
 
 
 @njit(cache=True)
@@ -452,7 +453,8 @@ def aba(tree, q, v, tau):
 @njit(cache=True)
 def forward_dynamics_into(tree, q, v, tau, out):
     """Forward dynamics q̈ = M⁻¹(τ − C v − g) into ``out`` (ABA; see :func:`forward_dynamics`)."""
-    return _aba_core(tree, q, v, tau, out, np.empty((q.shape[0], _NA)))
+    _aba_core(tree, q, v, tau, out, np.empty((q.shape[0], _NA)))
+    return out
 
 
 @njit(cache=True)
@@ -461,7 +463,8 @@ def forward_dynamics_ws(tree, q, v, tau, out, ws):
 
     ``out`` must not alias ``q``, ``v`` or ``tau``.
     """
-    return _aba_core(tree, q, v, tau, out, ws[0])
+    _aba_core(tree, q, v, tau, out, ws[0])
+    return out
 
 
 @njit(cache=True)

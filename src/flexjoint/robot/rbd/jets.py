@@ -23,6 +23,7 @@ from numba import njit
 
 from .cholesky import cholesky_solve_into
 from .rnea_crba import _NW, _crba_core, _rotations
+from ..jit import kernel
 
 
 @njit(cache=True, inline="always")
@@ -94,7 +95,7 @@ def _jet_work(n, K1):
     return np.empty(n * K1 * 9 + 9 * n * K1 * 3 + 4 * K1 * 3 + 2 * K1)
 
 
-@njit(cache=True)
+@kernel
 def fused_jet(tree, qj, wj, vj, aj, sym, out, wk):
     """Taylor-mode RNEA / Slotine–Li torque jets in one fused Newton–Euler pass into ``out``.
 
@@ -338,13 +339,13 @@ def fused_jet(tree, qj, wj, vj, aj, sym, out, wk):
                 V[8, p, k, 0] += N0 + py * F2 - pz * F1
                 V[8, p, k, 1] += N1 + pz * F0 - px * F2
                 V[8, p, k, 2] += N2 + px * F1 - py * F0
-    return out
 
 
 @njit(cache=True)
 def rnea_jet_into(tree, qj, vj, aj, out):
     """Taylor-mode RNEA into ``out`` (K+1, n) (see :func:`rnea_jet`)."""
-    return fused_jet(tree, qj, vj, vj, aj, False, out, _jet_work(qj.shape[1], qj.shape[0]))
+    fused_jet(tree, qj, vj, vj, aj, False, out, _jet_work(qj.shape[1], qj.shape[0]))
+    return out
 
 
 @njit(cache=True)
@@ -369,7 +370,8 @@ def rnea_jet(tree, qj, vj, aj):
 @njit(cache=True)
 def slotine_li_jet_into(tree, qj, wj, vj, aj, out):
     """Taylor-mode Slotine–Li torque into ``out`` (K+1, n) (see :func:`slotine_li_jet`)."""
-    return fused_jet(tree, qj, wj, vj, aj, True, out, _jet_work(qj.shape[1], qj.shape[0]))
+    fused_jet(tree, qj, wj, vj, aj, True, out, _jet_work(qj.shape[1], qj.shape[0]))
+    return out
 
 
 @njit(cache=True)
