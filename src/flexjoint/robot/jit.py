@@ -40,8 +40,10 @@ ALLOCATING: list = []
 def kernel(fn=None, **options):
     """``@njit(cache=True, **options)`` without reference counting (see the module docstring)."""
 
+    options.setdefault("cache", True)
+
     def wrap(f):
-        d = njit(cache=True, _nrt=False, **options)(f)
+        d = njit(_nrt=False, **options)(f)
         KERNELS.append(d)
         return d
 
@@ -51,8 +53,10 @@ def kernel(fn=None, **options):
 def allocating(fn=None, **options):
     """``@njit(cache=True, **options)`` with the runtime on, for a function a kernel calls."""
 
+    options.setdefault("cache", True)
+
     def wrap(f):
-        d = njit(cache=True, _nrt=True, **options)(f)
+        d = njit(_nrt=True, **options)(f)
         ALLOCATING.append(d)
         return d
 

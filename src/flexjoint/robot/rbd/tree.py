@@ -23,6 +23,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from ..jit import kernel
+
 
 class Tree(NamedTuple):
     """Kinematic tree of revolute joints (numba-friendly NamedTuple of arrays).
@@ -230,7 +232,7 @@ def tree_from_params(tree: Tree, pi) -> Tree:
     return tree._replace(mass=np.ascontiguousarray(mass), com=com, Ic=Ic)
 
 
-@njit(cache=True)
+@kernel
 def _nl(x):
     """Integer identity that drops numba's literal type.
 
