@@ -121,10 +121,12 @@ def test_fused_jet_equals_regressor_jets(robot):
     wk = np.zeros(fused_jet_work_size(n))
     for K1 in (1, 2, 3):
         qj, wj, vj, aj = (rng.standard_normal((K1, n)) for _ in range(4))
-        a = fused_jet(robot.tree, qj, wj, vj, aj, True, np.zeros((K1, n)), wk)
+        a = np.zeros((K1, n))
+        fused_jet(robot.tree, qj, wj, vj, aj, True, a, wk)  # a kernel: writes, returns nothing
         assert _rel(a, rbd.slotine_li_regressor_jet(robot.tree, qj, wj, vj, aj) @ pi) < 1e-12
         assert np.array_equal(a, rbd.slotine_li_jet(robot.tree, qj, wj, vj, aj))
-        b = fused_jet(robot.tree, qj, wj, wj, aj, False, np.zeros((K1, n)), wk)
+        b = np.zeros((K1, n))
+        fused_jet(robot.tree, qj, wj, wj, aj, False, b, wk)
         assert _rel(b, rbd.slotine_li_regressor_jet(robot.tree, qj, wj, wj, aj) @ pi) < 1e-12
         assert np.array_equal(b, rbd.rnea_jet(robot.tree, qj, wj, aj))
 

@@ -112,7 +112,8 @@ def fused_jet(tree, qj, wj, vj, aj, sym, out, wk):
         makes each jet ~9 % slower (measured, miro3); wrapping the call in an inlined helper
         costs ~5 %, so callers call this kernel directly.
     out : (K+1, n) float64
-        Written and returned [N m].
+        Written [N m]. Not returned: this is a kernel (:mod:`flexjoint.robot.jit`), which returns
+        no array; :func:`rnea_jet_into` / :func:`slotine_li_jet_into` return theirs.
     wk : float64 work buffer of at least :func:`jet_work_size` (n, K+1) entries.
     """
     axis, p0, mass, com, Ic = tree.axis, tree.p0, tree.mass, tree.com, tree.Ic
