@@ -182,3 +182,25 @@ def test_runs_leave_the_reference_counts_of_their_arrays_as_they_were(name):
     gc.collect()
     after = [sys.getrefcount(a) for a in held]
     assert after == before
+
+
+@pytest.mark.parametrize("robot_name", ["miro3", "panda"])
+def test_work_buffer_kernels_equal_the_allocating_functions_bit_for_bit(robot_name):
+    """The allocation-free kernels of the per-sample path (work carved from a buffer of exactly
+    the documented size, filled with NaN first: nothing may be read before it is written) give
+    the very numbers of the functions that allocate their work."""
+    from flexjoint.robot import rbd
+
+    m = flexjoint.load_robot(robot_name)
+    n = m.n
+    rng = np.random.default_rng(7)
+    q, v = m.q_home + 0.3 * rng.standard_normal(n), rng.standard_normal(n)
+    M, b = np.empty((n, n)), np.empty(n)
+    wk = np.full(rbd.mass_bias_work_size(n), np.nan)
+    rbd.mass_bias_ws(m.tree, q, v, M, b, wk)
+    assert np.array_equal(M, rbd.crba(m.tree, q)) and np.array_equal(b, rbd.bias(m.tree, q, v))
+    for K1 in (1, 3):
+        qj, wj, vj, aj = (rng.standard_normal((K1, n)) for _ in range(4))
+        Y = np.full((K1, n, 10 * n), np.nan)
+        rbd.slotine_li_regressor_jet_ws(m.tree, qj, wj, vj, aj, Y, np.full(rbd.regressor_jet_work_size(n, K1), np.nan))
+        assert np.array_equal(Y, rbd.slotine_li_regressor_jet(m.tree, qj, wj, vj, aj))

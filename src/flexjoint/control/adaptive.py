@@ -54,7 +54,7 @@ from .base import (
     gains_source_of,
     resolve_cascaded_gains,
 )
-from .cascaded import D_U, N_D
+from .cascaded import D_U, N_D, link_work_size
 
 __all__ = ["AdaptiveController", "TABLE3", "FRICTION_GAIN_RELATIVE"]
 
@@ -295,7 +295,7 @@ class AdaptiveController(Controller):
                                 for k, x in _GAIN_NOMINAL.items()}
         p = 10 * n
         shapes = {"P": (N_P, n), "fp": (7, n), "opt": (N_OPT,), "X": (N_X, n), "G3": (5, p), "D": (N_D, n),
-                  "W5": (5, 3, n), "Yj": (3, n, p), "I": (N_I, n), "LW": (n, n), "JW": (fused_jet_work_size(n),),
+                  "W5": (5, 3, n), "Yj": (3, n, p), "I": (N_I, n), "LW": (n, n), "JW": (max(link_work_size(n), rbd.regressor_jet_work_size(n, 3)),),
                   "J2": (4, 2, n), "GB": (n, 10, 10), "AB": (5, n), "MO": (4,), "PW": (2, 4, 4), "PI0": (p,),
                   "R2": (2, 10), "end": (1,), "DP": (DL.segment_size(n, self.delay_samples),)}
         self._pk = Packed(model.tree, [(k, shapes[k]) for k in SEGMENTS])

@@ -22,7 +22,7 @@ from . import delay as DL
 from . import inertial as IN
 from .base import runtime_flag, saturate_phi, seg1, seg2, seg3, seg_all, segment_ids, unpack_tree, zstep
 from .cascaded import DR, N_D, joint_core, link_signals
-from ..robot.jit import allocating, kernel
+from ..robot.jit import kernel
 
 #: rows of P: per-joint parameters — C2's gains, J, K, Λ, ε; the effective adaptation gains
 #: Γ_θ, Γ₀, Γ₁, Γ₂ (friction_gain_metric applied); κ of z1_observer="scaled" [1/s]
@@ -74,12 +74,6 @@ M_MODEL, M_CONS, M_TOOL, M_NPROJ = range(4)
 PR, OI, XR, GR, AR, IR = (t(*range(len(t._fields))) for t in (Params, Options, State, Estimates, Bodies, Internals))
 
 
-@allocating
-def _regressor_jet(tree, W5, Yj):
-    """The Slotine–Li regressor jet Y_q, Ẏ_q along the jets W5 into Yj (rbd allocates its work)."""
-    rbd.slotine_li_regressor_jet_into(tree, W5[0], W5[1], W5[2], W5[3], Yj)
-
-
 @kernel
 def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB, R2):
     """Link signals, regressor jet, γ̂̇/γ̂̈ (into G3) and τ̂_d⁽⁰⁻²⁾, θ̂_d⁽⁰⁻²⁾ (into D).
@@ -91,7 +85,8 @@ def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB
     np_ = G3.shape[1]
     K = P[PR.K]
     link_signals(tree, K, P[PR.lam], meas, ref, runtime_flag(True), D, W5, LW, J2, JW)
-    _regressor_jet(tree, W5, Yj)
+    # the regressor jet's work in JW, free again after the link signals (C3's JW is sized for both)
+    rbd.slotine_li_regressor_jet_ws(tree, W5[0], W5[1], W5[2], W5[3], Yj, JW)
     adapt = opt[OI.adapt] != 0.0
     gam = G3[GR.gamma_q]
     gd = G3[GR.dot]

@@ -115,14 +115,20 @@ N_I = len(Internals._fields)
 PR, OI, XR, DR, IR = (t(*range(len(t._fields))) for t in (Params, Options, State, Work, Internals))
 
 
-@allocating
+def link_work_size(n: int) -> int:
+    """Length of the work buffer JW of :func:`link_signals` (the jets', then the CRBA's and bias's)."""
+    return max(fused_jet_work_size(n), rbd.mass_bias_work_size(n))
+
+
+@kernel
 def _link_accelerations(tree, q, dq, tau, dtau, M, tmp, ddq, d3q, J2, JW):
     """q̈ = M⁻¹(τ − C q̇ − g) and q⃛ (SPEC §3.3) into ``ddq``, ``d3q``; ``M`` (n, n) is left
-    holding the Cholesky factor of M(q). (The CRBA and the bias allocate their work arrays.)"""
+    holding the Cholesky factor of M(q). The jet work JW serves the CRBA and the bias first
+    (:func:`rbd.mass_bias_ws`: it is free until the jerk's jet uses it), so it is
+    :func:`link_work_size` long."""
     n = q.shape[0]
-    rbd.crba_into(tree, q, M)
+    rbd.mass_bias_ws(tree, q, dq, M, tmp, JW)
     rbd.cholesky_factor_into(M)
-    rbd.bias_into(tree, q, dq, tmp)
     for i in range(n):
         tmp[i] = tau[i] - tmp[i]
     rbd.cholesky_factored_solve_into(M, tmp, ddq)
@@ -437,7 +443,7 @@ class CascadedController(Controller):
 
         n = self.n
         shapes = {"P": (N_P, n), "fp": (7, n), "opt": (N_OPT,), "X": (N_X, n), "D": (N_D, n), "W5": (5, 3, n),
-                  "I": (N_I, n), "LW": (n, n), "JW": (fused_jet_work_size(n),), "J2": (4, 2, n), "J1": (5, 1, n),
+                  "I": (N_I, n), "LW": (n, n), "JW": (link_work_size(n),), "J2": (4, 2, n), "J1": (5, 1, n),
                   "end": (1,), "DP": (DL.segment_size(n, self.delay_samples),)}
         self._pk = Packed(model.tree, [(k, shapes[k]) for k in SEGMENTS])
         V = self._pk.views

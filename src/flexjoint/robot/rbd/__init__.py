@@ -67,10 +67,10 @@ from .cholesky import cholesky_factor_into, cholesky_factored_solve_into, choles
 from .energy import kinetic_energy, potential_energy
 from .jets import (JET_K1, fused_jet, fused_jet_work_size, jerk_rhs_into, jet_work_size, link_jerk, link_jerk_into,
                    rnea_jet, rnea_jet_into, slotine_li_jet, slotine_li_jet_into)
-from .regressors import (regressor, slotine_li_regressor, slotine_li_regressor_jet,
-                         slotine_li_regressor_jet_into)
-from .rnea_crba import (bias, bias_into, crba, crba_into, gravity_torque, gravity_torque_into, rnea,
-                        rnea_into, slotine_li, slotine_li_into)
+from .regressors import (regressor, regressor_jet_work_size, slotine_li_regressor, slotine_li_regressor_jet,
+                         slotine_li_regressor_jet_into, slotine_li_regressor_jet_ws)
+from .rnea_crba import (bias, bias_into, crba, crba_into, gravity_torque, gravity_torque_into, mass_bias_work_size,
+                        mass_bias_ws, rnea, rnea_into, slotine_li, slotine_li_into)
 from .tree import Tree, tree_from_params, tree_from_pinocchio, tree_params, tree_with_point_mass
 
 __all__ = [
@@ -85,6 +85,8 @@ __all__ = [
     "crba_into",
     "bias",
     "bias_into",
+    "mass_bias_ws",
+    "mass_bias_work_size",
     "gravity_torque",
     "gravity_torque_into",
     "forward_dynamics",
@@ -114,6 +116,8 @@ __all__ = [
     "slotine_li_regressor",
     "slotine_li_regressor_jet",
     "slotine_li_regressor_jet_into",
+    "slotine_li_regressor_jet_ws",
+    "regressor_jet_work_size",
     "cholesky_solve_into",
     "cholesky_factor_into",
     "cholesky_factored_solve_into",

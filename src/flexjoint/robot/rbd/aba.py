@@ -487,7 +487,7 @@ def forward_dynamics_crba_ws(tree, q, v, tau, out, ws):
     for i in range(n):
         for j in range(n):
             M[i, j] = 0.0
-    _crba_core(tree, W, M, C)
+    _crba_core(tree, W, M, C, np.empty((n, 6)))
     for i in range(n):
         b[i] = tau[i] - b[i]
     return cholesky_solve_into(M, b, out)

@@ -9,8 +9,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..jit import kernel
 
-@njit(cache=True)
+
+@kernel
 def cholesky_factor_into(M):
     """In-place Cholesky factor (lower triangle) of a symmetric positive definite matrix."""
     n = M.shape[0]
@@ -28,7 +30,7 @@ def cholesky_factor_into(M):
             M[i, j] = s * inv
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # returns out: inlined into kernels
 def cholesky_factored_solve_into(L, b, out):
     """Solve L Lᵀ x = b with the factor of :func:`cholesky_factor_into` (``out`` may alias ``b``)."""
     n = b.shape[0]

@@ -434,7 +434,7 @@ def link_jerk_into(tree, q, dq, ddq, dtau, out):
     C = np.empty((n, 10))
     M = np.zeros((n, n))
     _rotations(tree, q, W)
-    _crba_core(tree, W, M, C)
+    _crba_core(tree, W, M, C, np.empty((n, 6)))
     return cholesky_solve_into(M, rhs, out)
 
 

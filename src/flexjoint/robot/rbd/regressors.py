@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..jit import kernel
 from .jets import _rotation_jets
 from .tree import _nl
 
@@ -90,7 +91,7 @@ def _axc(V, a, i, axis, s, c, scale, K1):
         V[c, i, k, 2] += scale * sz
 
 
-@njit(cache=True)
+@kernel
 def _jet_kinematics(tree, qj, wj, vj, aj, sym, grav, Rj, V, cs):
     """Forward pass of the jet Newton–Euler: velocity and acceleration jets (no forces).
 
@@ -191,7 +192,7 @@ def _jet_work(n, K1):
     return np.empty((n, K1, 3, 3)), np.empty((_NSLOT, n, K1, 3)), np.empty((2, K1))
 
 
-@njit(cache=True)
+@kernel
 def _body_regressors(V, sym, Phi):
     """Phi[i, k] (6, 10): Taylor coefficients of the body regressor f_i = Phi_i π_i.
 
@@ -329,7 +330,7 @@ def _body_regressors(V, sym, Phi):
             Phi[i, k, 5, 9] = c25
 
 
-@njit(cache=True)
+@kernel
 def _regressor_assemble(tree, Rj, Phi, S, out):
     """out[k, j, 10 i + c] = Σ_l s_j^(i)[l] · Phi_i[k − l][:, c] for j ∈ ancestors(i) ∪ {i}.
 
@@ -412,16 +413,39 @@ def _regressor_assemble(tree, Rj, Phi, S, out):
             j = par[j]
 
 
+def regressor_jet_work_size(n: int, K1: int) -> int:
+    """Length of the float64 work buffer of :func:`slotine_li_regressor_jet_ws` (n joints, K1 rows)."""
+    return n * K1 * 9 + _NSLOT * n * K1 * 3 + 2 * K1 + n * K1 * 60 + n * n * K1 * 6
+
+
+@kernel
+def _regressor_jet_ws(tree, qj, wj, vj, aj, sym, out, wk):
+    """The regressor jet into ``out`` with its work arrays carved from ``wk`` (nothing allocated)."""
+    K1 = qj.shape[0]
+    n = qj.shape[1]
+    o = 0
+    Rj = wk[o:o + n * K1 * 9].reshape((n, K1, 3, 3))
+    o += n * K1 * 9
+    V = wk[o:o + _NSLOT * n * K1 * 3].reshape((_NSLOT, n, K1, 3))
+    o += _NSLOT * n * K1 * 3
+    cs = wk[o:o + 2 * K1].reshape((2, K1))
+    o += 2 * K1
+    Phi = wk[o:o + n * K1 * 60].reshape((n, K1, 6, 10))
+    for j in range(o, o + n * K1 * 60):
+        wk[j] = 0.0  # _body_regressors writes only the structurally non-zero entries
+    o += n * K1 * 60
+    S = wk[o:o + n * n * K1 * 6].reshape((n, n, K1, 6))
+    _jet_kinematics(tree, qj, wj, vj, aj, sym, _nl(1), Rj, V, cs)
+    _body_regressors(V, sym, Phi)
+    _regressor_assemble(tree, Rj, Phi, S, out)
+
+
 @njit(cache=True)
 def _regressor_jet_into(tree, qj, wj, vj, aj, sym, out):
     K1 = qj.shape[0]
-    n = qj.shape[1]
-    Rj, V, cs = _jet_work(n, K1)
-    _jet_kinematics(tree, qj, wj, vj, aj, sym, _nl(1), Rj, V, cs)
-    Phi = np.zeros((n, K1, 6, 10))
-    _body_regressors(V, sym, Phi)
-    S = np.empty((n, n, K1, 6))
-    _regressor_assemble(tree, Rj, Phi, S, out)
+    n = qj.shape[1]  # the work's length is regressor_jet_work_size(n, K1) (a Python function)
+    _regressor_jet_ws(tree, qj, wj, vj, aj, sym, out,
+                      np.empty(n * K1 * 9 + _NSLOT * n * K1 * 3 + 2 * K1 + n * K1 * 60 + n * n * K1 * 6))
     return out
 
 
@@ -474,6 +498,13 @@ def slotine_li_regressor(tree, q, w, v, a):
 def slotine_li_regressor_jet_into(tree, qj, wj, vj, aj, out):
     """Taylor coefficients of Y_q along jets into ``out`` (K+1, n, 10n)."""
     return _regressor_jet_into(tree, qj, wj, vj, aj, _nl(1), out)
+
+
+@kernel
+def slotine_li_regressor_jet_ws(tree, qj, wj, vj, aj, out, wk):
+    """:func:`slotine_li_regressor_jet_into` with the work ``wk`` (float64, at least
+    :func:`regressor_jet_work_size` (n, K+1) entries): nothing allocated, nothing returned."""
+    _regressor_jet_ws(tree, qj, wj, vj, aj, _nl(1), out, wk)
 
 
 @njit(cache=True)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..jit import kernel
 from .tree import _body_inertia, _nl
 
 
@@ -24,7 +25,7 @@ from .tree import _body_inertia, _nl
 _NW = 27
 
 
-@njit(cache=True)
+@kernel
 def _rotations(tree, q, W):
     """W[i, 0:9] <- R0_i Rot(axis_i, q_i) for every joint."""
     axis = tree.axis
@@ -55,7 +56,7 @@ def _rotations(tree, q, W):
             W[i, 3 * r + 2] = a0 * r02 + a1 * r12 + a2 * r22
 
 
-@njit(cache=True)
+@kernel
 def _rnea_core(tree, q, v, a, grav, W, out):
     """RNEA assuming W[:, 0:9] already holds the rotations. Writes tau to out."""
     axis, p0, mass, com, Ic = tree.axis, tree.p0, tree.mass, tree.com, tree.Ic
@@ -300,9 +301,10 @@ def gravity_torque(tree, q):
     return gravity_torque_into(tree, q, np.empty(q.shape[0]))
 
 
-@njit(cache=True)
-def _crba_core(tree, W, M, C):
-    """Composite-rigid-body algorithm; W[:, 0:9] holds rotations, C is (n, 10) scratch."""
+@kernel
+def _crba_core(tree, W, M, C, F):
+    """Composite-rigid-body algorithm; W[:, 0:9] holds rotations (only read), C (n, 10) and
+    F (n, 6) are scratch."""
     axis, p0, mass, com, Ic = tree.axis, tree.p0, tree.mass, tree.com, tree.Ic
     n = M.shape[0]
     par = tree.parent
@@ -378,7 +380,6 @@ def _crba_core(tree, W, M, C):
         C[p, 7] += J02 - m * px * pz - px * gz - gx * pz
         C[p, 8] += J12 - m * py * pz - py * gz - gy * pz
         C[p, 9] += J22 + m * (pp - pz * pz) + pg2 - 2.0 * pz * gz
-    F = np.empty((n, 6))
     for i in range(n):
         ax = axis[i, 0]
         ay = axis[i, 1]
@@ -416,7 +417,7 @@ def _crba_core(tree, W, M, C):
             j = p
 
 
-@njit(cache=True)
+@kernel
 def _zero_nonancestors(tree, M):
     """Zero M[i, j] for pairs with no ancestor relation (branched trees)."""
     n = M.shape[0]
@@ -432,6 +433,33 @@ def _zero_nonancestors(tree, M):
                 M[j, i] = 0.0
 
 
+def mass_bias_work_size(n: int) -> int:
+    """Length of the float64 work buffer of :func:`mass_bias_ws` for n joints."""
+    return n * (_NW + 10 + 6 + 1)
+
+
+@kernel
+def mass_bias_ws(tree, q, v, M, b, wk):
+    """M(q) (CRBA, full symmetric) into ``M`` and the bias C(q, v) v + g(q) into ``b``, from one
+    pass of rotations; ``wk`` float64 work of at least :func:`mass_bias_work_size` entries. The
+    same numbers as :func:`crba_into` and :func:`bias_into` (the CRBA only reads the rotations),
+    with nothing allocated."""
+    n = q.shape[0]
+    o = n * _NW
+    W = wk[0:o].reshape((n, _NW))
+    C = wk[o:o + 10 * n].reshape((n, 10))
+    o += 10 * n
+    F = wk[o:o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    z = wk[o:o + n]
+    for i in range(n):
+        z[i] = 0.0
+    _rotations(tree, q, W)
+    _zero_nonancestors(tree, M)
+    _crba_core(tree, W, M, C, F)
+    _rnea_core(tree, q, v, z, _nl(1), W, b)
+
+
 @njit(cache=True)
 def crba_into(tree, q, out):
     """Joint-space inertia matrix M(q) into ``out`` (n, n) (see :func:`crba`)."""
@@ -440,7 +468,7 @@ def crba_into(tree, q, out):
     C = np.empty((n, 10))
     _rotations(tree, q, W)
     _zero_nonancestors(tree, out)
-    _crba_core(tree, W, out, C)
+    _crba_core(tree, W, out, C, np.empty((n, 6)))
     return out
 
 
