@@ -37,27 +37,21 @@ KERNELS: list = []
 ALLOCATING: list = []
 
 
-def kernel(fn=None, **options):
-    """``@njit(cache=True, **options)`` without reference counting (see the module docstring)."""
+def _compiler(nrt: bool, registry: list):
+    def decorate(fn=None, **options):
+        options.setdefault("cache", True)
 
-    options.setdefault("cache", True)
+        def wrap(f):
+            d = njit(_nrt=nrt, **options)(f)
+            registry.append(d)
+            return d
 
-    def wrap(f):
-        d = njit(_nrt=False, **options)(f)
-        KERNELS.append(d)
-        return d
+        return wrap(fn) if fn is not None else wrap
 
-    return wrap(fn) if fn is not None else wrap
+    return decorate
 
 
-def allocating(fn=None, **options):
-    """``@njit(cache=True, **options)`` with the runtime on, for a function a kernel calls."""
-
-    options.setdefault("cache", True)
-
-    def wrap(f):
-        d = njit(_nrt=True, **options)(f)
-        ALLOCATING.append(d)
-        return d
-
-    return wrap(fn) if fn is not None else wrap
+#: ``@kernel`` / ``@kernel(**njit_options)``: ``@njit(cache=True)`` without reference counting
+kernel = _compiler(False, KERNELS)
+#: ``@allocating``: ``@njit(cache=True)`` with the runtime on, for a function a kernel calls
+allocating = _compiler(True, ALLOCATING)
