@@ -50,7 +50,6 @@ from .base import (
     _check_scalar,
     as_measurement_buffer,
     default_cascaded_gains,
-    fused_jet_work_size,
     gains_source_of,
     resolve_cascaded_gains,
 )

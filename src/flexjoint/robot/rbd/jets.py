@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+from numba.extending import register_jitable
 
 from .cholesky import cholesky_solve_into
 from .rnea_crba import _NW, _crba_core, _rotations
@@ -78,6 +79,7 @@ def _rotation_jets(tree, qj, Rj, cs):
 JET_K1 = 3
 
 
+@register_jitable  # a plain function from Python, the same formula inside compiled code
 def jet_work_size(n: int, K1: int = JET_K1) -> int:
     """Length of the float64 work buffer of :func:`fused_jet` for n joints and jets of K1 rows
     (a buffer sized for K1 serves every smaller K1)."""
@@ -92,7 +94,7 @@ def fused_jet_work_size(n: int) -> int:
 @njit(cache=True)
 def _jet_work(n, K1):
     """A work buffer of :func:`fused_jet` (same length as :func:`jet_work_size`)."""
-    return np.empty(n * K1 * 9 + 9 * n * K1 * 3 + 4 * K1 * 3 + 2 * K1)
+    return np.empty(jet_work_size(n, K1))
 
 
 @kernel

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+from numba.extending import register_jitable
 
 from ..jit import kernel
 from .jets import _rotation_jets
@@ -184,12 +185,6 @@ def _jet_kinematics(tree, qj, wj, vj, aj, sym, grav, Rj, V, cs):
             _cx(V, _OM2, i, _VL1, i, _BB, i, 0.5, K1)
         else:
             _cx(V, _OM1, i, _VL1, i, _BB, i, 1.0, K1)
-
-
-@njit(cache=True)
-def _jet_work(n, K1):
-    """Allocate the jet work arrays: rotation jets, vector-jet slots, cos/sin scratch."""
-    return np.empty((n, K1, 3, 3)), np.empty((_NSLOT, n, K1, 3)), np.empty((2, K1))
 
 
 @kernel
@@ -413,6 +408,7 @@ def _regressor_assemble(tree, Rj, Phi, S, out):
             j = par[j]
 
 
+@register_jitable  # a plain function from Python, the same formula inside compiled code
 def regressor_jet_work_size(n: int, K1: int) -> int:
     """Length of the float64 work buffer of :func:`slotine_li_regressor_jet_ws` (n joints, K1 rows)."""
     return n * K1 * 9 + _NSLOT * n * K1 * 3 + 2 * K1 + n * K1 * 60 + n * n * K1 * 6
@@ -442,10 +438,7 @@ def _regressor_jet_ws(tree, qj, wj, vj, aj, sym, out, wk):
 
 @njit(cache=True)
 def _regressor_jet_into(tree, qj, wj, vj, aj, sym, out):
-    K1 = qj.shape[0]
-    n = qj.shape[1]  # the work's length is regressor_jet_work_size(n, K1) (a Python function)
-    _regressor_jet_ws(tree, qj, wj, vj, aj, sym, out,
-                      np.empty(n * K1 * 9 + _NSLOT * n * K1 * 3 + 2 * K1 + n * K1 * 60 + n * n * K1 * 6))
+    _regressor_jet_ws(tree, qj, wj, vj, aj, sym, out, np.empty(regressor_jet_work_size(qj.shape[1], qj.shape[0])))
     return out
 
 
