@@ -1,4 +1,4 @@
-"""Build step of flexjoint: the ahead-of-time compiled kernels (``flexjoint.sim.aot``).
+"""Build step of flexjoint: the ahead-of-time compiled kernels (``flexjoint.compiler.aot``).
 
 Everything else is in ``pyproject.toml``. ``build_ext`` compiles the entry points of flexjoint's
 runs with ``numba.pycc`` into ``flexjoint/_aot_*.so`` (about 2 minutes on 2 cores), so that the
@@ -18,10 +18,10 @@ from setuptools.command.build_ext import build_ext
 ROOT = Path(__file__).resolve().parent
 
 def _aot_modules():
-    """flexjoint.sim.aot.MODULES, read from the file (importing the package needs its dependencies)."""
+    """flexjoint.compiler.aot.MODULES, read from the file (importing the package needs its dependencies)."""
     import importlib.util
 
-    spec = importlib.util.spec_from_file_location("_flexjoint_aot", ROOT / "src" / "flexjoint" / "sim" / "aot.py")
+    spec = importlib.util.spec_from_file_location("_flexjoint_aot", ROOT / "src" / "flexjoint" / "compiler" / "aot.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return list(mod.MODULES)
@@ -38,7 +38,7 @@ class BuildKernels(build_ext):
         out = Path(self.get_ext_fullpath(self.extensions[0].name)).parent
         out.mkdir(parents=True, exist_ok=True)
         # (pip's isolated build environment drops PYTHONPATH from sys.path: the path goes in the code)
-        code = f"import sys; sys.path.insert(0, {str(ROOT / 'src')!r}); from flexjoint.sim.aot import main; sys.exit(main())"
+        code = f"import sys; sys.path.insert(0, {str(ROOT / 'src')!r}); from flexjoint.compiler.aot import main; sys.exit(main())"
         print(f"flexjoint: compiling the kernels ahead of time into {out} (about 2 min) ...", flush=True)
         r = subprocess.run([sys.executable, "-c", code, "build", "--out", str(out)], cwd=str(ROOT))
         if r.returncode != 0:

@@ -8,14 +8,14 @@ numba's event API (``numba:compile``): function, argument types, total time and 
 (total minus the compiles nested in it). Prints cold and warm wall and CPU (user+sys, children
 included) side by side, the compile count, and the top compiles by self time.
 
-With the ahead-of-time kernels that ``pip install`` builds (flexjoint.sim.aot), the cold run
+With the ahead-of-time kernels that ``pip install`` builds (flexjoint.compiler.aot), the cold run
 compiles nothing; ``--jit`` adds each command with them switched off (``FLEXJOINT_AOT=0``: numba
 compiles everything, as before), side by side. The first line printed is ``flexjoint --kernels``
 (which says whether the kernels are built and current).
 
 Run: ``python benchmarks/bench_coldstart.py [--what simulate,reproduce] [--jit] [--top 25] [--json F]
 [--env FLEXJOINT_PARALLEL_COMPILE=0]`` (the last: no helper process and no compile claims, i.e.
-one process compiles everything it needs, as before flexjoint.sim.warmup; run both in one session
+one process compiles everything it needs, as before flexjoint.compiler.warmup; run both in one session
 to compare on a noisy machine).
 Targets (issue 11): cold simulate ≤ 12 s and ≤ 3× warm; cold reproduce ≤ 40 s; warm
 reproduce ≤ 15 s.

@@ -43,7 +43,7 @@ def main() -> None:
     d = a.dir
     if d is None:
         d = Path(tempfile.mkdtemp(prefix="bench_figures_")) / "results"
-        subprocess.run([sys.executable, "-m", "flexjoint.cli", "reproduce", "--out", str(d), "--no-progress"],
+        subprocess.run([sys.executable, "-m", "flexjoint", "reproduce", "--out", str(d), "--no-progress"],
                        check=True)
     import flexjoint.report.figures as F
     from flexjoint.experiments.paper import get_experiments

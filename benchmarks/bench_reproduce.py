@@ -6,7 +6,7 @@ so nothing is reused) ``--repeat`` times with ``FLEXJOINT_TIMELINE`` set (see
 :mod:`flexjoint._timeline`) and prints, per run: wall and CPU (user+sys of the command and its
 worker processes), then a per-process timeline (worker boot, each run's build / simulate / Parquet
 close / health assessment, each figure's load / draw / save, the report phases) and the totals
-per phase. The numba cache must already be filled (run ``python -m flexjoint.sim.warmup`` or one
+per phase. The numba cache must already be filled (run ``python -m flexjoint.experiments.prefill`` or one
 reproduce first; ``--prefill`` does one unmeasured reproduce first).
 
 Baseline in the same session (the machine is noisy): ``--src A=/path/to/other/src`` runs the

@@ -1,6 +1,6 @@
 """Warm ``reproduce``: figures drawn by the run workers as runs finish vs a second pool afterwards.
 
-Each measurement is a fresh process running ``flexjoint.experiments.reproduce.reproduce(out,
+Each measurement is a fresh process running ``flexjoint.report.reproduce.reproduce(out,
 fresh=True)`` (numba's cache warm: run the command once before). Variant ``after``: the figures
 are drawn in a separate process pool once every run is done (the behaviour before the
 follow-ups); ``overlap``: the run workers draw an experiment's figures as soon as its runs are
@@ -24,7 +24,7 @@ CHILD = r"""
 import json, resource, sys, time
 from pathlib import Path
 import flexjoint.report.build as B
-from flexjoint.experiments.reproduce import reproduce
+from flexjoint.report.reproduce import reproduce
 
 if __name__ == "__main__":
     variant, out, horizon = sys.argv[1], sys.argv[2], (float(sys.argv[3]) if sys.argv[3] != "none" else None)

@@ -29,7 +29,7 @@ import numpy as np
 
 from flexjoint import load_robot
 from flexjoint.control import make_controller
-from flexjoint.control.base import resonance_cascaded_gains
+from flexjoint.control.gains.defaults import resonance_cascaded_gains
 from flexjoint.control.robust_gains import cached_robust_gains
 from flexjoint.control.stability import sampled_loop
 from flexjoint.sim import Plant, get_scenario, simulate

@@ -1,4 +1,4 @@
-"""Ahead-of-time compiled kernels (flexjoint.sim.aot): used when built from these sources, for exactly
+"""Ahead-of-time compiled kernels (flexjoint.compiler.aot): used when built from these sources, for exactly
 the argument types they were built for, bit-identical to the JIT; anything else falls back to the JIT.
 
 The modules are built by ``pip install`` (setup.py). In a source tree without them the tests that
@@ -11,7 +11,7 @@ import os
 import numpy as np
 import pytest
 
-from flexjoint.sim import aot
+from flexjoint.compiler import aot
 from flexjoint.sim.loop import simulate
 from flexjoint.sim.plant import Plant
 from flexjoint.sim.scenario import get_scenario
@@ -103,7 +103,7 @@ def test_source_key_follows_every_kernel_source_file(tmp_path, monkeypatch):
     k0 = aot.source_key()
     assert aot.source_key() == k0
     (tmp_path / "cli.py").write_text("z = 1\n")  # not kernel code: same key
-    (tmp_path / "sim" / "aot.py").write_text("# this module\n")
+    (tmp_path / "compiler" / "aot.py").write_text("# this module\n")
     assert aot.source_key() == k0
     (tmp_path / "robot" / "a.py").write_text("x = 2\n")
     k1 = aot.source_key()

@@ -232,7 +232,7 @@ def test_jobs_default_is_the_usable_cores(monkeypatch):
 
     from flexjoint import _cores
 
-    R = importlib.import_module("flexjoint.experiments.reproduce")  # (the package exports a function of that name)
+    R = importlib.import_module("flexjoint.report.reproduce")
 
     if hasattr(os, "sched_getaffinity"):
         assert _cores.usable_cores() == len(os.sched_getaffinity(0))

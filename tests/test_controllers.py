@@ -17,7 +17,7 @@ import pytest
 
 import flexjoint
 from flexjoint.control import make_controller
-from flexjoint.control.base import saturate_phi
+from flexjoint.control.kernels import saturate_phi
 from flexjoint.robot import rbd
 from flexjoint.sim import Measurement, Plant, get_scenario, simulate
 from flexjoint.trajectory import periodic
@@ -113,7 +113,7 @@ def test_fused_jet_equals_regressor_jets(robot):
     """The one jet kernel (rbd.fused_jet, used by the controllers and by rbd.slotine_li_jet /
     rbd.rnea_jet) agrees with the independent regressor path: Y_q(q, w, v, a) π = F and, with
     v = w, Y_q(q, w, w, a) π = RNEA(q, w, a), for every jet coefficient."""
-    from flexjoint.control.base import fused_jet, fused_jet_work_size
+    from flexjoint.robot.rbd import fused_jet, fused_jet_work_size
 
     rng = np.random.default_rng(1)
     n = robot.n

@@ -57,7 +57,7 @@ def test_unknown_experiment_is_refused():
 
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
-    from flexjoint.experiments.reproduce import reproduce
+    from flexjoint.report.reproduce import reproduce
 
     out = tmp_path_factory.mktemp("repro")
     summary = reproduce(out, horizon=HORIZON, workers=1, show_progress=False)

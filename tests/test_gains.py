@@ -301,7 +301,7 @@ def test_jointgains_validation():
 # ---------------------------------------------------------------------------- default design
 def test_panda_default_gains_feasible_condition25_and_stable():
     import flexjoint
-    from flexjoint.control.base import DEFAULT_C25_FACTOR, default_cascaded_gains, resonance_cascaded_gains
+    from flexjoint.control.gains.defaults import DEFAULT_C25_FACTOR, default_cascaded_gains, resonance_cascaded_gains
 
     model = flexjoint.load_robot("panda")
     g, src = resonance_cascaded_gains(model)

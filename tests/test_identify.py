@@ -139,7 +139,7 @@ def _motor_log(fr: LuGreParams, J, seed=0, noise=0.01):
     excitation of miro3, a load τ(t) varying with posture, LuGre integrated at 10 kHz with the
     exact z step (the plant's kernel), u = Jθ̈ + τ + τ_f + noise, sampled at 1 kHz."""
     from flexjoint.identify.excite import friction_excitation
-    from flexjoint.trajectory_excite import segments
+    from flexjoint.trajectory.excite import segments
 
     m = load_robot("miro3")
     d = friction_excitation(m)

@@ -1,4 +1,4 @@
-"""The rules of flexjoint.robot.jit's kernels (compiled without reference counting) hold.
+"""The rules of flexjoint.compiler.kernels's kernels (compiled without reference counting) hold.
 
 A kernel that broke them would not give wrong numbers but a use after free or a leak, which
 no numeric test sees reliably; so the rules are checked on the code itself, and the reference
@@ -24,7 +24,7 @@ import flexjoint.control.adaptive  # noqa: F401  (registers the kernels of every
 import flexjoint.control.cascaded  # noqa: F401
 import flexjoint.control.pid  # noqa: F401
 import flexjoint.sim.loop  # noqa: F401
-from flexjoint.robot import jit as J
+from flexjoint.compiler import kernels as J
 
 
 def _is_inline(d) -> bool:
@@ -123,7 +123,7 @@ def test_the_call_rule_check_finds_a_plain_njit_callee():
     mod = types.ModuleType("fake_kernels")
     exec(textwrap.dedent("""
         from numba import njit
-        from flexjoint.robot.jit import kernel
+        from flexjoint.compiler.kernels import kernel
         @njit
         def helper(a):
             return a

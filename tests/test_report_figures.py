@@ -160,7 +160,7 @@ def test_fig7_payload_figure_draws_the_scenarios_true_payload(captured, tmp_path
 def test_fig7_summary_reports_the_learned_payload(tmp_path):
     """fig7's summary entry of C3 carries its estimates and the learned payload (mass and centre of
     mass over time), which the report's C3 section shows beside the true payload."""
-    from flexjoint.experiments.reproduce import reproduce
+    from flexjoint.report.reproduce import reproduce
     from flexjoint.report.findings import learned_payload
 
     out = tmp_path / "r"

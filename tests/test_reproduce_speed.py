@@ -78,19 +78,19 @@ def test_figure_run_cache_reuses_and_notices_changed_files(saved, tmp_path):
     shutil.copytree(d, runs)
     rid = jobs[0].run_id
     cache = {}
-    a = build._load_runs_cached(runs, [rid], ("e_theta",), cache=cache, size=None)[rid]
-    b = build._load_runs_cached(runs, [rid], ("e_theta",), cache=cache, size=None)[rid]
+    a = build.load_runs_cached(runs, [rid], ("e_theta",), cache=cache, size=None)[rid]
+    b = build.load_runs_cached(runs, [rid], ("e_theta",), cache=cache, size=None)[rid]
     assert a is b  # unchanged files: the same object
-    c = build._load_runs_cached(runs, [rid], ("e_theta", "tau"), cache=cache, size=None)[rid]
+    c = build.load_runs_cached(runs, [rid], ("e_theta", "tau"), cache=cache, size=None)[rid]
     assert c is not a and "tau" in c.signals  # a column it lacked: read again
     m = json.loads((runs / rid / "meta.json").read_text())
     m["status"] = "diverged"
     (runs / rid / "meta.json").write_text(json.dumps(m))  # the run changed on disk
-    e = build._load_runs_cached(runs, [rid], ("e_theta",), cache=cache, size=None)[rid]
+    e = build.load_runs_cached(runs, [rid], ("e_theta",), cache=cache, size=None)[rid]
     assert e is not c and e.status == "diverged"
     small = {}
     for r in [j.run_id for j in jobs]:
-        build._load_runs_cached(runs, [r], ("e_theta",), cache=small, size=1)
+        build.load_runs_cached(runs, [r], ("e_theta",), cache=small, size=1)
     assert len(small) == 1  # bounded
 
 
@@ -120,7 +120,7 @@ def test_early_workers_run_the_reproduction_and_exit(tmp_path):
     """reproduce(pool=start_workers(...)): the same summary as in process; the workers are gone
     (exit code 0, they skip the interpreter teardown); with every run reused the early pool is
     shut down unused."""
-    from flexjoint.experiments.reproduce import reproduce, start_workers
+    from flexjoint.report.reproduce import reproduce, start_workers
 
     pool = start_workers(2, only=["fig3"])
     procs = list(pool.executor._processes.values())

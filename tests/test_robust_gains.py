@@ -102,7 +102,7 @@ def test_panda_default_is_robust_and_stable_in_paper_like_run():
     joint (joint 7: ≈ 1 % of its 12 Nm limit, noise; sim.health's burst rule may still flag it)."""
     import dataclasses
 
-    from flexjoint.control.base import resonance_cascaded_gains
+    from flexjoint.control.gains.defaults import resonance_cascaded_gains
     from flexjoint.sim import Plant, get_scenario, simulate
     from flexjoint.sim.health import OSC_LEVEL
     from flexjoint.trajectory import get_trajectory

@@ -1,4 +1,4 @@
-"""The one compiled-loop runner (flexjoint.sim.loop.compiled_runner) and the cold-start rules."""
+"""The one compiled-loop runner (flexjoint.compiler.runner.compiled_runner) and the cold-start rules."""
 
 import numpy as np
 from numba import njit
@@ -6,18 +6,18 @@ from numba import njit
 from flexjoint.control import adaptive, adaptive_law, cascaded, pid, simple
 from flexjoint.robot import load_robot
 from flexjoint.sim import Plant, simulate
-from flexjoint.sim.loop import CompiledStep, compiled_runner
+from flexjoint.compiler.runner import CompiledStep, compiled_runner
+from flexjoint.sim.loop import runner_for
 from flexjoint.trajectory import periodic
 
 
 def test_shipped_runners_are_cached_under_their_kernel_module():
     """Each controller's runner is the one template, filed under the kernel's module (so numba
     caches it there and drops the cache when that module changes)."""
-    for mod, run, kernel in ((cascaded, cascaded._run_cascaded, cascaded._cascaded_compiled),
-                             (pid, pid._run_pid, pid._pid_compiled),
-                             (adaptive_law, adaptive._run_adaptive, adaptive._adaptive_compiled),
-                             (simple, simple._run_pd, simple._pd_kernel)):
-        assert run is compiled_runner(kernel)  # one runner per kernel
+    for mod, kernel in ((cascaded, cascaded._cascaded_compiled), (pid, pid._pid_compiled),
+                        (adaptive_law, adaptive._adaptive_compiled), (simple, simple._pd_kernel)):
+        run = runner_for(kernel)
+        assert run is runner_for(kernel)  # one runner per kernel
         code = run.py_func.__code__
         assert code.co_filename == mod.__file__
         assert run.py_func.__qualname__.startswith("_run_")
@@ -62,7 +62,7 @@ class _ClosurePD:
 def test_closure_kernel_gets_an_uncached_runner_with_the_python_loop_result():
     m = load_robot("miro3")
     c = _ClosurePD(m)
-    run = compiled_runner(c._kernel)
+    run = runner_for(c._kernel)
     assert type(run._cache).__name__ == "NullCache"
     traj = periodic(m.q_home, a=np.deg2rad([5.0, 5.0, 5.0]), c=np.zeros(3), phi=np.zeros(3), duration=0.05)
     a = simulate(Plant(m), c, traj, compiled=True)
@@ -76,7 +76,8 @@ def test_shared_kernels_compile_once_for_constant_flags():
     """A literal True/False argument makes numba compile a shared kernel once per constant: the
     callers route such flags through runtime values (rbd._nl, base.runtime_flag), except the jet
     kernel's sym, specialised on purpose (RNEA / Slotine-Li)."""
-    from flexjoint.control.base import fused_jet, runtime_flag
+    from flexjoint.control.kernels import runtime_flag
+    from flexjoint.robot.rbd import fused_jet
     from flexjoint.robot import rbd
 
     @njit

@@ -36,7 +36,7 @@ def _Once(fn, n=1):
 
 
 def _patch_phase(monkeypatch, phase):
-    import flexjoint.experiments.reproduce as rp
+    import flexjoint.report.reproduce as rp
     import flexjoint.report.build as build
     import flexjoint.report.figures as figs
     from flexjoint.sim import store

@@ -1,4 +1,4 @@
-"""Cold start (flexjoint.sim.warmup): the helper process compiles exactly the ``_advance`` signature
+"""Cold start (flexjoint.compiler.warmup): the helper process compiles exactly the ``_advance`` signature
 the run then uses, so the run loads it from the cache and compiles it no second time. (With the
 ahead-of-time kernels switched off, FLEXJOINT_AOT=0: with them, nothing compiles.)"""
 
@@ -10,14 +10,14 @@ import time
 
 import pytest
 
-from flexjoint.sim import warmup
+from flexjoint.compiler import warmup
 
 _SCRIPT = r"""
 import json
 from flexjoint.robot import load_robot
 from flexjoint.sim.plant import Plant
 from flexjoint.sim.loop import simulate, _advance
-from flexjoint.sim import warmup
+from flexjoint.compiler import warmup
 from flexjoint.control.simple import ConstantGravityPD
 from flexjoint.trajectory import periodic
 
@@ -54,12 +54,12 @@ _SCRIPT_C2 = r"""
 import json
 from flexjoint.experiments.paper import get_experiments
 from flexjoint.experiments.spec import expand_runs
-from flexjoint.sim import warmup
+from flexjoint.experiments import prefill
 from flexjoint.sim.loop import _advance
 from flexjoint.robot.rbd.jets import fused_jet
 
 jobs, _ = expand_runs(get_experiments(), "paper")
-warmup._prefill_one(next(j for j in jobs if j.key.controller == "cascaded"), 4)
+prefill._prefill_one(next(j for j in jobs if j.key.controller == "cascaded"), 4)
 lit = [s for s in fused_jet.signatures if "True" in str(s[5])]
 print(json.dumps({
     "jet_hits": sum(fused_jet._cache_hits.values()), "jet_misses": sum(fused_jet._cache_misses.values()),
@@ -82,12 +82,12 @@ _SCRIPT_C3 = r"""
 import json
 from flexjoint.experiments.paper import get_experiments
 from flexjoint.experiments.spec import expand_runs
-from flexjoint.sim import warmup
+from flexjoint.experiments import prefill
 from flexjoint.sim.loop import _advance
 from flexjoint.robot.rbd import slotine_li_regressor_jet_into as rj
 
 jobs, _ = expand_runs(get_experiments(), "paper")
-warmup._prefill_one(next(j for j in jobs if j.key.controller == "adaptive"), 4)
+prefill._prefill_one(next(j for j in jobs if j.key.controller == "adaptive"), 4)
 print(json.dumps({
     "hits": sum(rj._cache_hits.values()), "misses": sum(rj._cache_misses.values()), "sigs": len(rj.signatures),
     "adv_hits": sum(_advance._cache_hits.values()), "adv_misses": sum(_advance._cache_misses.values()),
@@ -135,13 +135,14 @@ def test_pending_claims(tmp_path, monkeypatch):
 def test_no_helper_without_an_idle_core(monkeypatch):
     monkeypatch.setenv("FLEXJOINT_IDLE_CORES", "0")
     from flexjoint.sim.loop import _advance
+    from flexjoint.sim.plant import plant_workspace
 
     class Run:  # a cold, cacheable runner
         overloads = {}
         _cache = _advance._cache
 
     monkeypatch.setattr(warmup, "has_cache_entries", lambda d: False)
-    assert warmup.prepare_runner(Run(), _advance, ()) is None
+    assert warmup.prepare_runner(Run(), _advance, _advance, plant_workspace, ()) is None
 
 
 def test_switch_off(monkeypatch):

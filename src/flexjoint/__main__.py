@@ -5,7 +5,8 @@ import sys
 from ._ctrlc import caused_by_ctrl_c
 
 try:
-    from .cli import _exit_interrupted, main
+    from .cli import main
+    from .cli.common import exit_interrupted
 except (KeyboardInterrupt, ImportError) as e:  # Ctrl-C while the command is still loading
     if not caused_by_ctrl_c(e):
         raise
@@ -16,5 +17,5 @@ except (KeyboardInterrupt, ImportError) as e:  # Ctrl-C while the command is sti
 
 code = main(sys.argv[1:])
 if code == 130:
-    _exit_interrupted()
+    exit_interrupted()
 sys.exit(code)

@@ -4,7 +4,8 @@
 ``"adaptive"`` from the nominal robot model; see :mod:`flexjoint.control.base` for the protocol.
 """
 
-from .base import Controller, default_cascaded_gains, resolve_cascaded_gains
+from .base import Controller
+from .gains.defaults import default_cascaded_gains, resolve_cascaded_gains
 from .gains import CascadedGains, condition25, place_joint_poles, place_poles
 from .registry import controller_class, controller_names, make_controller
 

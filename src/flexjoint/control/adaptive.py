@@ -35,24 +35,17 @@ from ..robot.friction import lugre_psi
 from . import delay as DL
 from . import gains as G
 from . import inertial as IN
-from ..sim import aot as _aot
+from ..compiler import aot as _aot
 from .adaptive_law import (  # noqa: F401 - the kernels and the packed layout (re-exported)
     A_DEL, A_L, A_MREF, A_ON, A_W, G_DOT, G_DDOT, G_GAM, G_HI, G_LO, INTERNALS, M_CONS, M_MODEL, M_NPROJ,
     M_TOOL, N_I, N_OPT, N_P, N_X, PAYLOAD_INTERNALS, SEGMENTS, X_HI, X_JH, X_LO, X_LP, X_P0, X_P1, X_P2,
     X_PHI, X_Z0, X_Z1, _R_PAY, _adaptive_compiled, _adaptive_entry, _adaptive_signals, _adaptive_step,
-    _payload_internals, _run_adaptive,
+    _payload_internals,
 )
-from .base import (
-    Controller,
-    Packed,
-    unpack_tree,
-    _check_choice,
-    _check_scalar,
-    as_measurement_buffer,
-    default_cascaded_gains,
-    gains_source_of,
-    resolve_cascaded_gains,
-)
+from ..compiler.packed import Packed
+from ..robot.rbd import unpack_tree
+from .base import Controller, as_measurement_buffer, check_choice, check_scalar
+from .gains.defaults import default_cascaded_gains, gains_source_of, resolve_cascaded_gains
 from .cascaded import D_U, N_D, link_work_size
 
 __all__ = ["AdaptiveController", "TABLE3", "FRICTION_GAIN_RELATIVE"]
@@ -89,7 +82,7 @@ def _kappa(value, iota, model, gains):
         return np.maximum(KAPPA_REF, iota * fp[4] * psi1 / (KAPPA_KD_RATIO * np.asarray(gains.k_D, float)))
     a = np.asarray(value, float)
     if a.ndim == 0:
-        return np.full(n, _check_scalar("z1_kappa", value, 0.0, lo_open=True))
+        return np.full(n, check_scalar("z1_kappa", value, 0.0, lo_open=True))
     if a.shape != (n,) or not np.all(np.isfinite(a)) or np.any(a <= 0):
         raise ValueError(f"option z1_kappa must be a number > 0, {n} numbers > 0 or 'auto', got {value!r}")
     return a.copy()
@@ -196,7 +189,6 @@ class AdaptiveController(Controller):
 
     name = "adaptive"
     _compiled_kernel = staticmethod(_adaptive_compiled)
-    _compiled_runner = staticmethod(_run_adaptive)
     OPTIONS = ("rate_hz", "gamma_theta", "gamma_q", "gamma_0", "gamma_1", "gamma_2", "init_scale",
                "estimate_bounds", "gamma_q_bound", "adaptation", "friction_compensation", "eps",
                "saturation", "friction_injection", "z1_observer", "integrator", "z1_kappa",
@@ -222,22 +214,22 @@ class AdaptiveController(Controller):
         else:
             self.gains, self.gains_source = resolve_cascaded_gains(model, gains), gains_source_of(model, gains)
         g = self.gains
-        self.friction_gain_metric = _check_choice("friction_gain_metric", friction_gain_metric,
+        self.friction_gain_metric = check_choice("friction_gain_metric", friction_gain_metric,
                                                   ("relative", "raw"))
         fdef = TABLE3["gamma_0"] if self.friction_gain_metric == "raw" else FRICTION_GAIN_RELATIVE
         self.Gamma = {k: _vec(k, (TABLE3[k] if k == "gamma_theta" else fdef) if v is None else v, n)
                       for k, v in (("gamma_theta", gamma_theta), ("gamma_0", gamma_0),
                                    ("gamma_1", gamma_1), ("gamma_2", gamma_2))}
-        self.gamma_q = _check_scalar("gamma_q", gamma_q, 0.0)
+        self.gamma_q = check_scalar("gamma_q", gamma_q, 0.0)
         # initial scales
         if isinstance(init_scale, Mapping):
             bad = [k for k in init_scale if k not in ("J", "friction", "gamma_q")]
             if bad:
                 raise ValueError(f"option init_scale: unknown keys {bad}; valid: J, friction, gamma_q")
-            sc = {k: _check_scalar(f"init_scale[{k!r}]", init_scale.get(k, 1.0), 0.0, lo_open=True)
+            sc = {k: check_scalar(f"init_scale[{k!r}]", init_scale.get(k, 1.0), 0.0, lo_open=True)
                   for k in ("J", "friction", "gamma_q")}
         else:
-            s = _check_scalar("init_scale", init_scale, 0.0, lo_open=True)
+            s = check_scalar("init_scale", init_scale, 0.0, lo_open=True)
             sc = {"J": s, "friction": s, "gamma_q": s}
         self.init_scale = sc
         if estimate_bounds is None:
@@ -251,23 +243,23 @@ class AdaptiveController(Controller):
                 raise ValueError(f"option estimate_bounds must satisfy 0 <= lo < hi < inf, got {estimate_bounds!r}")
             self.estimate_bounds = (lo, hi)
         self.gamma_q_bound = (None if gamma_q_bound is None else
-                              _check_scalar("gamma_q_bound", gamma_q_bound, 0.0, lo_open=True))
+                              check_scalar("gamma_q_bound", gamma_q_bound, 0.0, lo_open=True))
         self.adaptation = bool(adaptation)
-        self.friction_injection = _check_scalar("friction_injection", friction_injection, 0.0, 1.0)
-        self.z1_observer = _check_choice("z1_observer", z1_observer, ("corrected", "paper", "scaled"))
+        self.friction_injection = check_scalar("friction_injection", friction_injection, 0.0, 1.0)
+        self.z1_observer = check_choice("z1_observer", z1_observer, ("corrected", "paper", "scaled"))
         self.z1_kappa_option = z1_kappa
         self.z1_kappa = _kappa(z1_kappa, self.friction_injection, model, g)
         self.injection_cutoff_hz = (None if injection_cutoff_hz is None else
-                                    _check_scalar("injection_cutoff_hz", injection_cutoff_hz, 0.0, lo_open=True))
+                                    check_scalar("injection_cutoff_hz", injection_cutoff_hz, 0.0, lo_open=True))
         self.injection_bound = (None if injection_bound is None else
-                                _check_scalar("injection_bound", injection_bound, 0.0, lo_open=True))
-        self.psi_source = _check_choice("psi_source", psi_source, ("measured", "desired"))
-        self.observer_velocity = _check_choice("observer_velocity", observer_velocity, ("measured", "desired"))
-        self.integrator = _check_choice("integrator", integrator, ("s_theta", "e_theta"))
-        self.adapt_params = _check_choice("adapt_params", adapt_params, ("payload", "all"))
-        self.gamma_q_metric = _check_choice("gamma_q_metric", gamma_q_metric, ("pseudo_inertia", "identity"))
-        self.gamma_q_law = _check_choice("gamma_q_law", gamma_q_law, ("corrected", "paper"))
-        self.model_terms = _check_choice("model_terms", model_terms, ("adapted", "nominal"))
+                                check_scalar("injection_bound", injection_bound, 0.0, lo_open=True))
+        self.psi_source = check_choice("psi_source", psi_source, ("measured", "desired"))
+        self.observer_velocity = check_choice("observer_velocity", observer_velocity, ("measured", "desired"))
+        self.integrator = check_choice("integrator", integrator, ("s_theta", "e_theta"))
+        self.adapt_params = check_choice("adapt_params", adapt_params, ("payload", "all"))
+        self.gamma_q_metric = check_choice("gamma_q_metric", gamma_q_metric, ("pseudo_inertia", "identity"))
+        self.gamma_q_law = check_choice("gamma_q_law", gamma_q_law, ("corrected", "paper"))
+        self.model_terms = check_choice("model_terms", model_terms, ("adapted", "nominal"))
         self.consistency = bool(consistency)
         if gamma_q_init is not None:
             gi = np.asarray(gamma_q_init, float)
@@ -277,7 +269,7 @@ class AdaptiveController(Controller):
             gamma_q_init = gi.copy()
         self.gamma_q_init = gamma_q_init
         self.friction_compensation = bool(friction_compensation)
-        self.eps = _check_scalar("eps", eps, 0.0, lo_open=True, allow_inf=True)
+        self.eps = check_scalar("eps", eps, 0.0, lo_open=True, allow_inf=True)
         if saturation not in ("paper", "smooth"):
             raise ValueError(f"option saturation must be one of ['paper', 'smooth'], got {saturation!r}")
         self.saturation = saturation

@@ -17,12 +17,13 @@ from numba import njit
 
 from ..robot import rbd
 from ..robot.friction import lugre_psi
-from ..sim.loop import compiled_runner
 from . import delay as DL
 from . import inertial as IN
-from .base import runtime_flag, saturate_phi, seg1, seg2, seg3, seg_all, segment_ids, unpack_tree, zstep
+from ..compiler.packed import seg1, seg2, seg3, seg_all, segment_ids
+from ..robot.rbd import unpack_tree
+from .kernels import runtime_flag, saturate_phi, zstep
 from .cascaded import DR, N_D, joint_core, link_signals
-from ..robot.jit import kernel
+from ..compiler.kernels import kernel
 
 #: rows of P: per-joint parameters — C2's gains, J, K, Λ, ε; the effective adaptation gains
 #: Γ_θ, Γ₀, Γ₁, Γ₂ (friction_gain_metric applied); κ of z1_observer="scaled" [1/s]
@@ -48,7 +49,7 @@ PAYLOAD_INTERNALS = ("payload_mass", "payload_com_x", "payload_com_y", "payload_
 Internals = namedtuple("Internals", "theta_d dtheta_d tau_d e_theta e_q s_theta s_q tau_f_hat phi J_hat Phi0_hat "
                                     "Phi1_hat Phi2_hat " + " ".join(PAYLOAD_INTERNALS))
 INTERNALS = Internals._fields[:13]
-#: packed segments after the tree (base.Packed), in order; S_<NAME> is each one's segment number
+#: packed segments after the tree (compiler.packed.Packed), in order; S_<NAME> is each one's segment number
 SEGMENTS = ("P", "fp", "opt", "X", "G3", "D", "W5", "Yj", "I", "LW", "JW", "J2", "GB", "AB", "MO", "PW", "PI0",
             "R2", "end", "DP")
 (S_P, S_FP, S_OPT, S_X, S_G3, S_D, S_W5, S_YJ, S_I, S_LW, S_JW, S_J2, S_GB, S_AB, S_MO, S_PW, S_PI0, S_R2,
@@ -316,12 +317,8 @@ def _adaptive_entry0(buf, ints, meas, ref):
 
 @njit(cache=True, inline="always")
 def _adaptive_compiled(t, meas, ref, u, state):
-    """Kernel of the compiled loop (:class:`flexjoint.sim.loop.CompiledStep`): same as ``step``."""
+    """Kernel of the compiled loop (:class:`flexjoint.compiler.runner.CompiledStep`): same as ``step``."""
     buf, ints, uv = state
     _adaptive_entry(buf, ints, meas, ref)
     for i in range(u.shape[0]):
         u[i] = uv[i]
-
-
-#: the compiled loop with this module's kernel (one runner pattern: flexjoint.sim.loop.compiled_runner)
-_run_adaptive = compiled_runner(_adaptive_compiled)

@@ -50,31 +50,15 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from ..sim.loop import compiled_runner
-
 from ..robot import rbd
-from ..robot.jit import allocating, kernel
+from ..compiler.kernels import allocating, kernel
 from . import delay as DL
 from . import gains as G
-from .base import (
-    Controller,
-    Packed,
-    seg1,
-    seg2,
-    seg3,
-    seg_all,
-    unpack_tree,
-    _check_choice,
-    _check_scalar,
-    default_cascaded_gains,
-    fused_jet_work_size,
-    gains_source_of,
-    lugre_compensation,
-    resolve_cascaded_gains,
-    fused_jet,
-    saturate_phi,
-    segment_ids,
-)
+from ..compiler.packed import Packed, seg1, seg2, seg3, seg_all, segment_ids
+from ..robot.rbd import fused_jet, fused_jet_work_size, unpack_tree
+from .base import Controller, as_measurement_buffer, check_choice, check_scalar
+from .gains.defaults import default_cascaded_gains, gains_source_of, resolve_cascaded_gains
+from .kernels import lugre_compensation, saturate_phi
 
 __all__ = ["CascadedController"]
 
@@ -96,7 +80,7 @@ Work = namedtuple("Work", "q dq ddq d3q e_q0 e_q1 e_q2 e_q3 v_q0 v_q1 v_q2 v_q3 
                           "tau_d0 tau_d1 tau_d2 theta_d0 theta_d1 theta_d2 psi tau_f u tmp")
 #: rows of I: internals (the first 9 are INTERNALS), W (column 0)
 Internals = namedtuple("Internals", "theta_d dtheta_d tau_d e_theta e_q s_theta s_q tau_f_hat phi W")
-#: packed segments after the tree (base.Packed), in order; S_<NAME> is each one's segment number
+#: packed segments after the tree (compiler.packed.Packed), in order; S_<NAME> is each one's segment number
 SEGMENTS = ("P", "fp", "opt", "X", "D", "W5", "I", "LW", "JW", "J2", "J1", "end", "DP")
 (S_P, S_FP, S_OPT, S_X, S_D, S_W5, S_I, S_LW, S_JW, S_J2, S_J1, S_END, S_DP) = segment_ids(SEGMENTS)
 
@@ -360,15 +344,11 @@ def _cascaded_entry0(buf, ints, meas, ref):
 
 @njit(cache=True, inline="always")
 def _cascaded_compiled(t, meas, ref, u, state):
-    """Kernel of the compiled loop (:class:`flexjoint.sim.loop.CompiledStep`): same as ``step``."""
+    """Kernel of the compiled loop (:class:`flexjoint.compiler.runner.CompiledStep`): same as ``step``."""
     buf, ints, uv = state
     _cascaded_entry(buf, ints, meas, ref)
     for i in range(u.shape[0]):
         u[i] = uv[i]
-
-
-#: the compiled loop with this module's kernel (one runner pattern: flexjoint.sim.loop.compiled_runner)
-_run_cascaded = compiled_runner(_cascaded_compiled)
 
 
 class CascadedController(Controller):
@@ -380,7 +360,7 @@ class CascadedController(Controller):
         Nominal robot (its dynamics, J, K and identified friction are used).
     gains : CascadedGains or mapping, optional
         Default: the robot file's gains (miro3: Table II) or the documented pole placement of
-        :func:`flexjoint.control.base.default_cascaded_gains`.
+        :func:`flexjoint.control.gains.defaults.default_cascaded_gains`.
     rate_hz : float
         Control rate [Hz] (T = 1/rate_hz).
     derivatives : {"exact", "numerical"}
@@ -412,7 +392,6 @@ class CascadedController(Controller):
 
     name = "cascaded"
     _compiled_kernel = staticmethod(_cascaded_compiled)
-    _compiled_runner = staticmethod(_run_cascaded)
     OPTIONS = ("rate_hz", "derivatives", "derivative_cutoff_hz", "eps", "saturation", "model_scale",
                "friction_scale", "friction_compensation", "observer_timing", "monitor", "integrator",
                "delay_samples")
@@ -428,17 +407,17 @@ class CascadedController(Controller):
         else:
             self.gains, self.gains_source = resolve_cascaded_gains(model, gains), gains_source_of(model, gains)
         g = self.gains
-        self.derivatives = _check_choice("derivatives", derivatives, ("exact", "numerical"))
-        self.derivative_cutoff_hz = _check_scalar("derivative_cutoff_hz", derivative_cutoff_hz, 0.0,
+        self.derivatives = check_choice("derivatives", derivatives, ("exact", "numerical"))
+        self.derivative_cutoff_hz = check_scalar("derivative_cutoff_hz", derivative_cutoff_hz, 0.0,
                                                   lo_open=True, allow_inf=True)
-        self.eps = _check_scalar("eps", eps, 0.0, lo_open=True, allow_inf=True)
-        self.saturation = _check_choice("saturation", saturation, ("paper", "smooth"))
-        self.model_scale = _check_scalar("model_scale", model_scale, 0.0)
-        self.friction_scale = _check_scalar("friction_scale", friction_scale, 0.0)
+        self.eps = check_scalar("eps", eps, 0.0, lo_open=True, allow_inf=True)
+        self.saturation = check_choice("saturation", saturation, ("paper", "smooth"))
+        self.model_scale = check_scalar("model_scale", model_scale, 0.0)
+        self.friction_scale = check_scalar("friction_scale", friction_scale, 0.0)
         self.friction_compensation = bool(friction_compensation)
-        self.observer_timing = _check_scalar("observer_timing", observer_timing, 0.0, 1.0)
+        self.observer_timing = check_scalar("observer_timing", observer_timing, 0.0, 1.0)
         self.monitor = bool(monitor)
-        self.integrator = _check_choice("integrator", integrator, ("s_theta", "e_theta"))
+        self.integrator = check_choice("integrator", integrator, ("s_theta", "e_theta"))
         self.condition25 = G.condition25(g, model.K)
 
         n = self.n
@@ -492,8 +471,6 @@ class CascadedController(Controller):
             ``q, dq, ddq, d3q`` (link), ``e_q`` (4, n) = e_q⁽⁰⁻³⁾, ``v_q`` (4, n), ``s_q`` (3, n),
             ``tau_d`` (3, n) = τ_d, τ̇_d, τ̈_d, ``theta_d`` (3, n) = θ_d, θ̇_d, θ̈_d.
         """
-        from .base import as_measurement_buffer
-
         D = np.zeros_like(self._D)
         W5 = np.zeros_like(self._W5)
         X = self._X.copy()

@@ -116,7 +116,7 @@ def reset_segment(seg: np.ndarray) -> None:
 
 @njit(cache=True, inline="always")
 def predictor_segment(buf, ints):
-    """The predictor segment of a packed buffer (:class:`~flexjoint.control.base.Packed`): it is
+    """The predictor segment of a packed buffer (:class:`~flexjoint.compiler.packed.Packed`): it is
     always the controller's last segment, so it starts at the last offset of ``ints``."""
     return buf[ints[ints.shape[0] - 1]:]
 

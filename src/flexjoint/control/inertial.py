@@ -42,8 +42,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..sim import aot as _aot
-from ..robot.jit import allocating, kernel
+from ..compiler import aot as _aot
+from ..compiler.kernels import allocating, kernel
 
 __all__ = ["pseudo_inertia", "params_from_pseudo_inertia", "body_scales", "pi_to_pbar_matrix",
            "frobenius_gain_blocks", "consistency_margins", "min_pseudo_inertia_eig", "is_consistent",

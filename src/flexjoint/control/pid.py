@@ -27,27 +27,14 @@ from typing import Mapping
 import numpy as np
 from numba import njit
 
-from ..sim.loop import compiled_runner
-
-from ..robot.jit import kernel
+from ..compiler.kernels import kernel
 from . import delay as DL
 from . import gains as G
-from .base import (
-    Controller,
-    Packed,
-    _check_scalar,
-    default_cascaded_gains,
-    fused_jet_work_size,
-    lugre_compensation,
-    resolve_cascaded_gains,
-    fused_jet,
-    seg1,
-    seg2,
-    seg3,
-    seg_all,
-    segment_ids,
-    unpack_tree,
-)
+from ..compiler.packed import Packed, seg1, seg2, seg3, seg_all, segment_ids
+from ..robot.rbd import fused_jet, fused_jet_work_size, unpack_tree
+from .base import Controller, check_scalar
+from .gains.defaults import default_cascaded_gains, resolve_cascaded_gains
+from .kernels import lugre_compensation
 
 __all__ = ["PIDController"]
 
@@ -61,7 +48,7 @@ State = namedtuple("State", "phi z_hat")
 #: rows of I: the internals
 Internals = namedtuple("Internals", "theta_d dtheta_d tau_d e_theta e_q tau_f_hat phi")
 INTERNALS = Internals._fields
-#: packed segments after the tree (base.Packed), in order; S_<NAME> is each one's segment number
+#: packed segments after the tree (compiler.packed.Packed), in order; S_<NAME> is each one's segment number
 SEGMENTS = ("P", "fp", "opt", "X", "W", "I", "u", "J3", "JW", "end", "DP")
 S_P, S_FP, S_OPT, S_X, S_W, S_I, S_U, S_J3, S_JW, S_END, S_DP = segment_ids(SEGMENTS)
 _K, _KP, _KI, _KD = range(len(Params._fields))
@@ -138,15 +125,11 @@ def _pid_entry0(buf, ints, meas, ref):
 
 @njit(cache=True, inline="always")
 def _pid_compiled(t, meas, ref, u, state):
-    """Kernel of the compiled loop (:class:`flexjoint.sim.loop.CompiledStep`): same as ``step``."""
+    """Kernel of the compiled loop (:class:`flexjoint.compiler.runner.CompiledStep`): same as ``step``."""
     buf, ints, uv = state
     _pid_entry(buf, ints, meas, ref)
     for i in range(u.shape[0]):
         u[i] = uv[i]
-
-
-#: the compiled loop with this module's kernel (one runner pattern: flexjoint.sim.loop.compiled_runner)
-_run_pid = compiled_runner(_pid_compiled)
 
 
 class PIDController(Controller):
@@ -173,7 +156,6 @@ class PIDController(Controller):
 
     name = "pid"
     _compiled_kernel = staticmethod(_pid_compiled)
-    _compiled_runner = staticmethod(_run_pid)
     OPTIONS = ("rate_hz", "friction_compensation", "friction_scale", "observer_timing", "zeta", "delay_samples")
 
     def __init__(self, model, gains=None, *, rate_hz=3000.0, friction_compensation=True,
@@ -181,7 +163,7 @@ class PIDController(Controller):
         super().__init__(model, rate_hz)
         self.delay_samples = DL.check_delay_samples(delay_samples)
         n = self.n
-        self.zeta = _check_scalar("zeta", zeta, 0.0, lo_open=True)
+        self.zeta = check_scalar("zeta", zeta, 0.0, lo_open=True)
         if isinstance(gains, G.PIDGains):
             pg, src = gains, "user"
         elif isinstance(gains, Mapping) and set(gains) <= {"k_P", "k_I", "k_D"}:
@@ -206,8 +188,8 @@ class PIDController(Controller):
             raise ValueError(f"PID gains have n = {pg.n} joints, robot {model.name!r} has {n}")
         self.gains, self.gains_source = pg, src
         self.friction_compensation = bool(friction_compensation)
-        self.friction_scale = _check_scalar("friction_scale", friction_scale, 0.0)
-        self.observer_timing = _check_scalar("observer_timing", observer_timing, 0.0, 1.0)
+        self.friction_scale = check_scalar("friction_scale", friction_scale, 0.0)
+        self.observer_timing = check_scalar("observer_timing", observer_timing, 0.0, 1.0)
         shapes = {"P": (4, n), "fp": (7, n), "opt": (4,), "X": (2, n), "W": (8, n), "I": (7, n), "u": (n,),
                   "J3": (3, 2, n), "JW": (fused_jet_work_size(n),), "end": (1,),
                   "DP": (DL.segment_size(n, self.delay_samples),)}

@@ -1,6 +1,6 @@
 r"""Sampled-data-aware gain design: pole placement that survives the filters and 0–d samples of delay.
 
-The resonance-scaled pole-pattern design of :func:`flexjoint.control.base.default_cascaded_gains`
+The resonance-scaled pole-pattern design of :func:`flexjoint.control.gains.defaults.default_cascaded_gains`
 places the five single-joint poles (:func:`gains.place_joint_poles`) relative to the joint
 resonance ω_r = √(K(1/J + 1/m)) and checks condition (25) — both in continuous time with exact
 derivatives. A robot measures θ̇ and τ̇ by filtered backward differences (200/100 Hz in
@@ -10,7 +10,7 @@ derivatives. A robot measures θ̇ and τ̇ by filtered backward differences (20
 delay). :func:`robust_gains` adds the check that matters:
 
 Rule (deterministic). Base design per joint: the default resonance-scaled pole placement
-(:func:`flexjoint.control.base._design_default_joint`: poles ω_r·(−0.05b, −b, −cb, −d(1 ± 0.2j)),
+(:func:`flexjoint.control.gains.defaults.design_default_joint`: poles ω_r·(−0.05b, −b, −cb, −d(1 ± 0.2j)),
 all gains > 0, condition (25) with ``k_q ≥ 1.25·rhs``; Λ = 10 1/s, K_q = 5 Nm s/rad). Each joint
 then has a *derating ladder*: level β ∈ :data:`ROBUST_DERATING` (1 → 0.05) multiplies its five
 designed gains (k_I, k_P, k_D, k_T, k_S) by β. The right-hand side of (25) scales with β
@@ -222,14 +222,14 @@ def _ladder(J: float, K: float, m: float, lam: float, kq: float) -> list:
     """Derating ladder of one joint: ``[(beta, (b, c, d), JointGains, w_c), ...]``, beta descending.
 
     Base design: the default resonance-scaled pole placement
-    (:func:`flexjoint.control.base._design_default_joint`, condition (25) with factor 1.25). Level
+    (:func:`flexjoint.control.gains.defaults.design_default_joint`, condition (25) with factor 1.25). Level
     beta multiplies its five designed gains (k_I, k_P, k_D, k_T, k_S) by beta; K_q and Λ are kept.
     The right-hand side of (25) scales with beta (∝ k_S²(Λ/k_P + 1/(k_D + k_S))), so every level
     keeps (25) with at least the base design's factor, and with it the Lyapunov proof.
     """
-    from .base import DEFAULT_KQ, DEFAULT_LAM, _design_default_joint
+    from .gains.defaults import DEFAULT_KQ, DEFAULT_LAM, design_default_joint
 
-    des, pat, _, _ = _design_default_joint(J, K, m)
+    des, pat, _, _ = design_default_joint(J, K, m)
     out = []
     for beta in ROBUST_DERATING:
         g = G.JointGains(k_I=beta * des.k_I, k_P=beta * des.k_P, k_D=beta * des.k_D, k_T=beta * des.k_T,

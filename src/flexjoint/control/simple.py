@@ -3,7 +3,7 @@
     u = g(q₀) + k_P (θ₀ + (q_d − q₀) − θ) + k_D (q̇_d − θ̇),   θ₀ = q₀ + K⁻¹ g(q₀)
 
 It shows the cost of the simulator itself (no model evaluation in the loop), and how a
-controller offers a compiled step (:class:`flexjoint.sim.loop.CompiledStep`).
+controller offers a compiled step (:class:`flexjoint.compiler.runner.CompiledStep`).
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..sim.loop import CompiledStep, compiled_runner
+from ..compiler.runner import CompiledStep
 
 __all__ = ["ConstantGravityPD"]
 
@@ -24,10 +24,6 @@ def _pd_kernel(t, meas, ref, u, state):
         th_d = p[3, i] + ref[0, i] - p[4, i]
         u[i] = p[2, i] + p[0, i] * (th_d - meas[0, i]) + p[1, i] * (ref[1, i] - meas[2, i])
         ibuf[0, i] = th_d
-
-
-#: the compiled loop with this module's kernel (flexjoint.sim.loop.compiled_runner)
-_run_pd = compiled_runner(_pd_kernel)
 
 
 class ConstantGravityPD:
@@ -64,7 +60,7 @@ class ConstantGravityPD:
 
     def compiled(self) -> CompiledStep:
         """The compiled step for the fully compiled loop."""
-        return CompiledStep(_pd_kernel, (self._p, self._ibuf), self._ibuf, ("theta_d",), (), _run_pd)
+        return CompiledStep(_pd_kernel, (self._p, self._ibuf), self._ibuf, ("theta_d",))
 
     def describe(self) -> dict:
         """JSON-able description."""

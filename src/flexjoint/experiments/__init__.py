@@ -1,4 +1,4 @@
-"""The paper's experiments as data, the runner that simulates them, and the one-command reproduction.
+"""The paper's experiments as data and the runner that simulates them.
 
 - :mod:`.spec` — frozen dataclasses (Experiment, RunSpec, TrajectorySpec, FigureSpec, RunJob) and
   the expansion of experiments into unique runs;
@@ -6,18 +6,14 @@
 - :mod:`.paper_numbers` — the numbers the paper states, with their source sentences;
 - :mod:`.runner` — parallel execution, storage under ``runs/<run_id>/``;
 - :mod:`.metrics` — numbers from saved runs;
-- :mod:`.reproduce` — ``reproduce(out_dir, ...)``.
+- :mod:`.prefill` — numba's cache filled with the kernels of every run.
+
+The one-command reproduction (runs and report) is :func:`flexjoint.report.reproduce.reproduce`.
 """
 
 from .paper import EXPERIMENTS, experiment_ids, get_experiments
 from .spec import Experiment, FigureSpec, Panel, RunJob, RunKey, RunSpec, TrajectorySpec, expand_runs
 
 __all__ = ["EXPERIMENTS", "experiment_ids", "get_experiments", "Experiment", "FigureSpec", "Panel", "RunJob",
-           "RunKey", "RunSpec", "TrajectorySpec", "expand_runs", "reproduce"]
+           "RunKey", "RunSpec", "TrajectorySpec", "expand_runs"]
 
-
-def reproduce(*args, **kwargs):
-    """See :func:`flexjoint.experiments.reproduce.reproduce`."""
-    from .reproduce import reproduce as _r
-
-    return _r(*args, **kwargs)

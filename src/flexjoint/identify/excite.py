@@ -1,7 +1,7 @@
 """Excitation design: trajectories that make friction and rigid-body parameters identifiable.
 
 Both designs are written as run configurations that ``flexjoint simulate`` runs (the trajectory
-kinds ``segments`` and ``fourier`` of :mod:`flexjoint.trajectory_excite`); a real robot can run
+kinds ``segments`` and ``fourier`` of :mod:`flexjoint.trajectory.excite`); a real robot can run
 the same trajectory (``q_d`` in the run's signals, or evaluate it from the TOML).
 
 - :func:`friction_excitation`: every joint at once, constant-velocity strokes at logarithmically
@@ -25,7 +25,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from ..robot import rbd
-from ..trajectory_excite import fourier, segments
+from ..trajectory.excite import fourier, segments
 from .rigid import base_columns, stacked_regressor
 
 __all__ = ["friction_excitation", "rigid_excitation", "ExcitationDesign", "design_to_toml"]

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..robot import rbd
-from ..trajectory_excite import fourier
+from ..trajectory.excite import fourier
 from .logs import Log
 
 __all__ = ["rigid_joint_log"]

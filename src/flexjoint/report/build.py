@@ -138,7 +138,7 @@ def _draw_one(exp, fs, mapping_e, runs_dir, fig_dir, scenario, runs=None, svg=Fa
     name = f"{exp.id}_{fs.name}"
     if runs is None:  # a run worker (follow-up): runs another figure of this worker read are reused
         with _tl.span("figure load", figure=name):
-            runs = _load_runs_cached(runs_dir, mapping_e.values(), report_columns([exp]))
+            runs = load_runs_cached(runs_dir, mapping_e.values(), report_columns([exp]))
     rr = [(rs, runs.get(mapping_e[rs.key])) for rs in exp.runs]
     refs = None
     if any(p.signal.startswith("payload_") for p in fs.panels):  # C3's learned payload vs the scenario's
@@ -162,7 +162,7 @@ def _stamp(d: Path):
         return None
 
 
-def _load_runs_cached(runs_dir, run_ids, columns, cache=None, size=_RUN_CACHE_SIZE) -> dict:
+def load_runs_cached(runs_dir, run_ids, columns, cache=None, size=_RUN_CACHE_SIZE) -> dict:
     """:func:`load_runs` through ``cache`` (default :data:`_RUN_CACHE`; at most ``size`` runs,
     None: no limit): a run is read again when its files changed (modification time, size,
     inode) or it lacks a requested column."""
@@ -400,8 +400,8 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
     drawn : sequence of FollowUp
         Figures already drawn by the run workers (:func:`figure_followups`); the rest are drawn here.
     preloaded : dict, optional
-        Runs read while they were simulated (a cache of :func:`_load_runs_cached`, e.g.
-        :class:`flexjoint.experiments.reproduce` 's preloader): used where the files are unchanged.
+        Runs read while they were simulated (a cache of :func:`load_runs_cached`, e.g.
+        :mod:`flexjoint.report.reproduce`'s preloader): used where the files are unchanged.
 
     Returns
     -------
@@ -414,7 +414,7 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
     ids = [rid for m in mapping.values() for rid in m.values()]
     with _tl.span("report load"):
         if preloaded is not None:
-            runs = _load_runs_cached(runs_dir, ids, report_columns(experiments), cache=dict(preloaded), size=None)
+            runs = load_runs_cached(runs_dir, ids, report_columns(experiments), cache=dict(preloaded), size=None)
         else:
             runs = load_runs(runs_dir, ids, columns=report_columns(experiments))
     with _tl.span("report summarise"):

@@ -18,7 +18,7 @@ sits beyond the torque limit or whose torque oscillates gets ``status="saturated
 from __future__ import annotations
 
 import time
-from typing import Callable, NamedTuple
+from typing import Callable
 
 import numpy as np
 from numba import njit
@@ -28,11 +28,12 @@ from .plant import Plant, plant_step_ws, plant_workspace
 from .health import assess as _assess, health_scale
 from .result import RunResult
 from .sensors import Measurement, SensorConfig, Sensors, sensors_measure
-from . import aot as _aot
-from . import warmup as _warmup
-from ..robot.jit import kernel
+from ..compiler import aot as _aot
+from ..compiler import warmup as _warmup
+from ..compiler.kernels import kernel
+from ..compiler.runner import compiled_runner
 
-__all__ = ["simulate", "SLOTS", "CompiledStep", "compiled_runner"]
+__all__ = ["simulate", "SLOTS", "advance", "runner_for"]
 
 #: slots of the per-sample state log (N, len(SLOTS), n)
 SLOTS = ("theta", "dtheta", "q", "dq", "z", "tau", "u", "u_cmd", "theta_m", "tau_m", "dtheta_m", "dtau_m", "n_sub")
@@ -84,93 +85,13 @@ def _advance(k, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, spara
     return -1
 
 
-#: the per-sample advance (public name kept for old imports)
+#: the per-sample advance (the plant side of :func:`flexjoint.compiler.runner.compiled_runner`)
 advance = _advance
 
 
-class CompiledStep(NamedTuple):
-    """A controller's compiled step, for the fully compiled loop (optional protocol).
-
-    ``kernel(t, meas, ref, u, state)`` is a numba ``@njit`` function: ``meas`` (4, n) rows
-    θ, τ, θ̇, τ̇; ``ref`` (5, n); it writes the command into ``u`` (n,) and updates the arrays
-    of the tuple ``state`` in place (the controller's whole state). ``internals`` (m, n) is a
-    buffer the kernel writes every step, whose rows are named by ``names`` (``""``: not logged)
-    and logged; ``scalars`` lists ``(name, row)`` of scalar internals (column 0 of that row). A
-    controller's Python ``step`` must call the same kernel, so both loops give identical runs.
-
-    ``runner`` (optional) is :func:`compiled_runner` of the kernel; without it the loop makes
-    it (the same thing), so a controller need not give one.
-    """
-
-    kernel: object
-    state: tuple
-    internals: np.ndarray
-    names: tuple
-    scalars: tuple = ()
-    runner: object = None
-
-
-def _run_template(cstate, ibuf, k0, k1, t, refs, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min,
-                  noise, sparams, ring, sstate, meas, log, ilog):
-    """Samples k0..k1-1 of the compiled loop with the global ``kernel`` (see :func:`compiled_runner`)."""
-    pw = plant_workspace(J.shape[0])
-    for k in range(k0, k1):
-        kernel(t[k], meas, refs[k], u, cstate)  # noqa: F821 - bound per copy by compiled_runner
-        for a in range(ibuf.shape[0]):  # a loop, not ilog[k] = ibuf: slice assignment compiles
-            for b in range(ibuf.shape[1]):  # numba's shape-error formatting (~1 s cold)
-                ilog[k, a, b] = ibuf[a, b]
-        r = _advance(k, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sparams, ring, sstate, meas, log,
-                     pw)
-        if r >= 0:
-            return k, r
-    return k1, -1
-
-
-_RUNNERS: dict = {}
-
-
-def compiled_runner(kernel):
-    """The compiled loop (:func:`_run_template`) with ``kernel`` fixed: ONE runner for every controller.
-
-    Returns ``run(cstate, ibuf, k0, k1, t, refs, x, u, u_max, tree, J, K, fp, fkind, fric, T,
-    n_min, noise, sparams, ring, sstate, meas, log, ilog) -> (k, failed joint or -1)``.
-
-    numba cannot cache a function that takes a jitted function as an argument (it would compile
-    the loop anew in every process), nor a closure over one (the closure's pickle holds a random
-    id). So the runner is a copy of :func:`_run_template` whose global ``kernel`` is bound to
-    the controller's kernel and whose code object is filed under the kernel's module and name
-    (``_run_<kernel name>``): numba caches it next to that module and drops the cache when that
-    module's source changes, as for a hand-written runner there. A kernel that is not a
-    module-level function of a source file (a closure, a notebook cell) gets an uncached runner.
-    One runner per kernel per process (memoised).
-    """
-    run = _RUNNERS.get(kernel)
-    if run is not None:
-        return run
-    import inspect
-    import os
-    import sys
-    import types
-
-    py = kernel.py_func
-    mod = sys.modules.get(py.__module__)
-    src = getattr(mod, "__file__", None)
-    cacheable = (py.__closure__ is None and getattr(mod, py.__name__, None) is kernel and src is not None
-                 and os.path.exists(src) and inspect.getfile(py) == src)
-    name = "_run_" + py.__name__.strip("_")
-    code = _run_template.__code__
-    g = dict(globals())
-    g["kernel"] = kernel
-    if cacheable:
-        code = code.replace(co_filename=src, co_name=name, co_qualname=name,
-                            co_firstlineno=py.__code__.co_firstlineno)
-        g["__name__"] = py.__module__
-    fn = types.FunctionType(code, g, name)
-    fn.__qualname__ = name
-    fn.__doc__ = f"Compiled loop of {py.__module__}.{py.__name__} (flexjoint.sim.loop.compiled_runner)."
-    run = njit(cache=cacheable)(fn)
-    _RUNNERS[kernel] = run
-    return run
+def runner_for(kernel):
+    """The compiled loop of a controller's step ``kernel`` with this simulator's :func:`advance`."""
+    return compiled_runner(kernel, _advance, plant_workspace)
 
 
 @njit(cache=True)
@@ -230,8 +151,8 @@ def simulate(
         Extra metadata stored in the result.
     compiled : bool, optional
         Run the whole loop in numba when the controller offers ``compiled()`` returning a
-        :class:`CompiledStep` (default: whenever it does). Same results, ~10× faster, but
-        the first run in a process pays a few seconds of compilation.
+        :class:`flexjoint.compiler.runner.CompiledStep` (default: whenever it does). Same
+        results, ~10× faster, but the first run in a process pays a few seconds of compilation.
     sink : callable(k0, t, signals), optional
         Receives the run chunk by chunk (``k0`` = global index of the chunk's first sample,
         ``t`` (m,), ``signals`` dict of (m, n)/(m,) arrays), e.g. a
@@ -290,7 +211,7 @@ def simulate(
     if cstep is not None:
         ilog_c = np.zeros((C,) + cstep.internals.shape)
         u = np.zeros(n)
-        run = cstep.runner if cstep.runner is not None else compiled_runner(cstep.kernel)
+        run = cstep.runner if cstep.runner is not None else runner_for(cstep.kernel)
     else:
         internals = getattr(controller, "internals", {}) or {}
         ilog_p = {kk: np.zeros((C,) + np.shape(v)) for kk, v in internals.items()}
@@ -314,11 +235,11 @@ def simulate(
             if cstep is not None:
                 adv = (x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sens.params, sens.ring,
                        sens.state, meas.buf, log)  # _advance's arguments, inside the runner's
-                if kc0 == 0:  # ahead-of-time compiled if built (sim/aot.py); else, on a cold cache,
+                if kc0 == 0:  # ahead-of-time compiled if built (compiler/aot.py); else, on a cold cache,
                     # _advance in a helper process while this one compiles the kernel
                     run = _aot.resolve(run, (cstep.state, cstep.internals, 0, 1, t_c, refs, *adv, ilog_c))
                     if hasattr(run, "overloads"):
-                        _warmup.prepare_runner(run, cstep.kernel, adv)
+                        _warmup.prepare_runner(run, cstep.kernel, _advance, plant_workspace, adv)
                 while kl < nc:
                     kl1 = min(nc, kl + every - ((kc0 + kl) % every))
                     kl, bad = run(cstep.state, cstep.internals, kl, kl1, t_c, refs, *adv, ilog_c)

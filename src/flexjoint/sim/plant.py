@@ -25,7 +25,7 @@ from numba import njit
 from ..robot import rbd
 from ..robot.friction import lugre_hz
 from ..robot.model import RobotModel
-from ..robot.jit import kernel
+from ..compiler.kernels import kernel
 from ..robot.rbd.aba import _aba_core
 
 __all__ = ["Plant", "plant_rhs", "plant_step", "plant_step_ws", "plant_workspace"]

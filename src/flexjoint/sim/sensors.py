@@ -22,8 +22,8 @@ from typing import Literal
 import numpy as np
 from numba import njit
 
-from . import aot as _aot
-from ..robot.jit import kernel
+from ..compiler import aot as _aot
+from ..compiler.kernels import kernel
 
 __all__ = ["SensorConfig", "Measurement", "Sensors", "lowpass_alpha"]
 

@@ -24,9 +24,8 @@ Errors: anything that is not a valid C⁴ trajectory raises :class:`TrajectoryEr
 
 Modules (one idea each; import the names from ``flexjoint.trajectory``): :mod:`.base` (base
 class, smoothstep, checks), :mod:`.shipped` (periodic, point_to_point, step), :mod:`.spline`
-(via-point splines), :mod:`.callables` (user functions), :mod:`.check` (:func:`check_c4`); this
-module holds the registry :data:`TRAJECTORIES`, and :mod:`flexjoint.trajectory_excite` adds the
-excitation trajectories ``segments`` and ``fourier`` to it.
+(via-point splines), :mod:`.callables` (user functions), :mod:`.check` (:func:`check_c4`); :mod:`.excite` (the excitation trajectories ``segments`` and ``fourier`` for identification); this
+module holds the registry :data:`TRAJECTORIES`.
 """
 
 from __future__ import annotations
@@ -39,6 +38,7 @@ from numpy.typing import ArrayLike
 from .base import NDERIV, HomeTrajectory, Trajectory, TrajectoryError, deg, fade_in, smoothstep  # noqa: F401
 from .callables import CallableTrajectory
 from .check import check_c4
+from .excite import fourier, segments
 from .shipped import PeriodicTrajectory, PointToPointTrajectory, StepTrajectory, periodic, point_to_point, step
 from .spline import ViaPointSpline
 
@@ -66,7 +66,7 @@ __all__ = [
 # --------------------------------------------------------------------------------------------
 #: Shipped trajectory factories by name (read-only).
 TRAJECTORIES: Mapping[str, Callable[..., Trajectory]] = MappingProxyType(
-    {"periodic": periodic, "point_to_point": point_to_point, "step": step}
+    {"periodic": periodic, "point_to_point": point_to_point, "step": step, "fourier": fourier, "segments": segments}
 )
 
 
@@ -109,7 +109,3 @@ def get_trajectory(name: str, q_home: ArrayLike, **params: Any) -> Trajectory:
     return factory(q_home, **params)
 
 
-
-# excitation trajectories for identification (``segments``, ``fourier``): the module registers
-# them in TRAJECTORIES when it is imported (either import order works)
-from .. import trajectory_excite  # noqa: E402,F401

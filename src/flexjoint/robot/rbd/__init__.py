@@ -71,12 +71,13 @@ from .regressors import (regressor, regressor_jet_work_size, slotine_li_regresso
                          slotine_li_regressor_jet_into, slotine_li_regressor_jet_ws)
 from .rnea_crba import (bias, bias_into, crba, crba_into, gravity_torque, gravity_torque_into, mass_bias_work_size,
                         mass_bias_ws, rnea, rnea_into, slotine_li, slotine_li_into)
-from .tree import Tree, tree_from_params, tree_from_pinocchio, tree_params, tree_with_point_mass
+from .tree import Tree, tree_from_params, tree_from_pinocchio, tree_params, tree_with_point_mass, unpack_tree
 
 __all__ = [
     "Tree",
     "tree_from_pinocchio",
     "tree_with_point_mass",
+    "unpack_tree",
     "tree_params",
     "tree_from_params",
     "rnea",

@@ -14,7 +14,7 @@ from numba import njit
 from .cholesky import cholesky_solve_into
 from .rnea_crba import _NW, _crba_core, _force_to_parent, _rnea_core, _rotations
 from .tree import _body_inertia, _nl
-from ..jit import kernel
+from ...compiler.kernels import kernel
 
 
 # ----------------------------------------------------------------------------------------------

@@ -24,7 +24,7 @@ from numba.extending import register_jitable
 
 from .cholesky import cholesky_solve_into
 from .rnea_crba import _NW, _crba_core, _rotations
-from ..jit import kernel
+from ...compiler.kernels import kernel
 
 
 @njit(cache=True, inline="always")

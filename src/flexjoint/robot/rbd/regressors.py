@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 from numba.extending import register_jitable
 
-from ..jit import kernel
+from ...compiler.kernels import kernel
 from .jets import _rotation_jets
 from .tree import _nl
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..jit import kernel
+from ...compiler.kernels import kernel
 from .tree import _body_inertia, _nl
 
 

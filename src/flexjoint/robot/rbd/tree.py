@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..jit import kernel
+from ...compiler.kernels import kernel
 
 
 class Tree(NamedTuple):
@@ -257,3 +257,21 @@ def _body_inertia(mass, com, Ic, i):
     ixz = Ic[i, 0, 2] - m * cx * cz
     iyz = Ic[i, 1, 2] - m * cy * cz
     return m, m * cx, m * cy, m * cz, ixx, ixy, iyy, ixz, iyz, izz
+
+
+@njit(cache=True, inline="always")
+def unpack_tree(buf, ints):
+    """The :class:`Tree` stored in segments 0–6 of a packed buffer (:class:`flexjoint.compiler.packed.Packed`;
+    views, no copy)."""
+    n = ints[0]
+    b = 1 + n
+    o0 = ints[b]
+    o1 = ints[b + 1]
+    o2 = ints[b + 2]
+    o3 = ints[b + 3]
+    o4 = ints[b + 4]
+    o5 = ints[b + 5]
+    o6 = ints[b + 6]
+    return Tree(ints[1:1 + n], buf[o0:o0 + 9 * n].reshape((n, 3, 3)), buf[o1:o1 + 3 * n].reshape((n, 3)),
+                buf[o2:o2 + 3 * n].reshape((n, 3)), buf[o3:o3 + n], buf[o4:o4 + 3 * n].reshape((n, 3)),
+                buf[o5:o5 + 9 * n].reshape((n, 3, 3)), buf[o6:o6 + 3])

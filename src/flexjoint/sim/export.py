@@ -44,8 +44,8 @@ def export_run(run_dir, fmt: str, out=None) -> Path:
     ExportError
         Unknown format, or ``run_dir`` is not a complete run directory.
     """
-    from .sim import RunResult
-    from .sim.store import run_dir_state, signal_columns, unit_of
+    from .result import RunResult
+    from .store import run_dir_state, signal_columns, unit_of
 
     if fmt not in FORMATS:
         raise ExportError(f"--format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
@@ -61,7 +61,7 @@ def export_run(run_dir, fmt: str, out=None) -> Path:
     meta = {**res.meta, "status": res.status, "message": res.message}
     try:
         if fmt == "parquet":
-            from .sim.store import write_table
+            from .store import write_table
 
             write_table(tmp, res.t, res.signals)
         elif fmt == "csv":

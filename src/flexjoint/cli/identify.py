@@ -1,4 +1,4 @@
-"""CLI sub-apps ``flexjoint excite friction|rigid`` and ``flexjoint identify friction|rigid`` (thin).
+"""``flexjoint excite friction|rigid`` and ``flexjoint identify friction|rigid`` (thin).
 
 Exit codes as the main CLI: 0 success, 2 bad input (one message naming file, column or row).
 """
@@ -11,6 +11,8 @@ from typing import List, Optional
 
 import typer
 
+from .common import console, err_console, escape, fail
+
 excite_app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                          help="Design identification experiments: write run configs that `flexjoint simulate` runs.")
 identify_app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
@@ -18,15 +20,11 @@ identify_app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_ex
 
 
 def _console():
-    from ..cli import console, err_console
-
     return console, err_console
 
 
 def _fail(msg):
-    from ..cli import _escape, _fail as f
-
-    f(_escape(str(msg)))
+    fail(escape(str(msg)))
 
 
 def _load_model(robot):
@@ -64,8 +62,8 @@ def excite_friction(
     out: Path = typer.Option(..., "--out", help="Output directory."),
 ):
     """Constant-velocity strokes (log-spaced speeds, both directions, wide range) + presliding motions."""
-    from .excite import design_to_toml, friction_excitation
-    from .report import write_json
+    from ..identify.excite import design_to_toml, friction_excitation
+    from ..identify.report import write_json
 
     console, _ = _console()
     _check_scenario(scenario)
@@ -92,8 +90,8 @@ def excite_rigid(
     out: Path = typer.Option(..., "--out", help="Output directory."),
 ):
     """Band-limited Fourier trajectory optimised for the condition number of the base regressor."""
-    from .excite import design_to_toml, rigid_excitation
-    from .report import write_json
+    from ..identify.excite import design_to_toml, rigid_excitation
+    from ..identify.report import write_json
 
     console, _ = _console()
     _check_scenario(scenario)
@@ -112,7 +110,7 @@ def excite_rigid(
 
 
 def _load_logs(paths, n, require_motor):
-    from .logs import LogError, load_log
+    from ..identify.logs import LogError, load_log
 
     out = []
     for p in paths:
@@ -135,9 +133,9 @@ def identify_friction_cmd(
         "Delay of the logged command u against theta, tau [ms]; default: estimated from the data (0 = off).")),
 ):
     """LuGre friction with the load term per joint: static (robust LS) + dynamic (simulate and fit)."""
-    from .friction import FrictionOptions, identify_friction
-    from .logs import LogError
-    from .report import friction_figures, write_identified_robot, write_json, write_report
+    from ..identify.friction import FrictionOptions, identify_friction
+    from ..identify.logs import LogError
+    from ..identify.report import friction_figures, write_identified_robot, write_json, write_report
 
     console, _ = _console()
     model = _load_model(robot)
@@ -212,9 +210,9 @@ def identify_rigid_cmd(
     cutoff: float = typer.Option(8.0, "--cutoff-hz", min=0.5, help="Zero-phase low-pass of q and tau [Hz]."),
 ):
     """Base parameters (weighted LS), physically consistent full parameters (log-Cholesky) or a payload."""
-    from .logs import LogError
-    from .report import rigid_figures, write_identified_robot, write_json, write_report
-    from .rigid import RigidOptions, identify_rigid
+    from ..identify.logs import LogError
+    from ..identify.report import rigid_figures, write_identified_robot, write_json, write_report
+    from ..identify.rigid import RigidOptions, identify_rigid
 
     console, _ = _console()
     if not 0.0 <= holdout < 1.0:

@@ -8,7 +8,7 @@ flexjoint's own runs give them, into extension modules beside this package (``nu
 driven by ``setup.py``'s ``build_ext``):
 
 - ``flexjoint._aot_pid``, ``flexjoint._aot_cascaded``, ``flexjoint._aot_adaptive``: the compiled
-  loop of each controller (:func:`flexjoint.sim.loop.compiled_runner` of its kernel), and the
+  loop of each controller (:func:`flexjoint.compiler.runner.compiled_runner` of its kernel), and the
   small entry points around a run (:func:`flexjoint.sim.sensors.sensors_measure`, the static θ_d
   of the logged signals).
 
@@ -20,13 +20,13 @@ machine's CPU (``target_cpu = "host"``), so runs are bit-identical to the JIT's
 (``tests/test_aot.py``).
 
 A module is used only if it was built from exactly these sources: its index holds a SHA-256 of
-every ``.py`` file of the subpackages that hold kernels (``control``, ``robot``, ``sim``) and the numba, llvmlite, numpy and Python versions and the host
+every ``.py`` file of the subpackages that hold kernels (``compiler``, ``control``, ``robot``, ``sim``) and the numba, llvmlite, numpy and Python versions and the host
 CPU's name and features; any difference (an edited source in an editable install, another numba,
 another machine) and it is ignored — the run falls back to the JIT, never to stale code.
 ``FLEXJOINT_AOT=0`` switches it off; ``FLEXJOINT_BUILD_KERNELS=0`` skips the build at install.
 
 Build by hand (what ``setup.py`` runs):
-``python -c 'from flexjoint.sim.aot import main; main()' build --out DIR``.
+``python -c 'from flexjoint.compiler.aot import main; main()' build --out DIR``.
 """
 
 from __future__ import annotations
@@ -43,9 +43,9 @@ MODULES = {"_aot_pid": "pid", "_aot_cascaded": "cascaded", "_aot_adaptive": "ada
 
 _PKG = Path(__file__).resolve().parents[1]
 #: the subpackages whose code the modules compile (their every .py file is in the build key)
-KERNEL_DIRS = ("control", "robot", "sim")
+KERNEL_DIRS = ("compiler", "control", "robot", "sim")
 #: files there that hold no compiled code (this module, the JIT's compile sharing)
-NOT_COMPILED = ("sim/aot.py", "sim/warmup.py")
+NOT_COMPILED = ("compiler/aot.py", "compiler/warmup.py")
 _TABLE: dict | None = None  # (dispatcher name, argument types) -> compiled function
 _STATUS: dict = {}
 _RECORD: list | None = None  # build mode: resolve() notes (dispatcher, argtypes)
@@ -189,7 +189,7 @@ def _record(controller: str) -> list:
     from ..experiments.paper import get_experiments
     from ..experiments.runner import build_run
     from ..experiments.spec import expand_runs
-    from .loop import simulate
+    from ..sim.loop import simulate
 
     jobs, _ = expand_runs(get_experiments(), "paper")
     found: dict = {}
@@ -273,7 +273,7 @@ def build(out_dir: str, workers: int = 2) -> dict:
     def one(mod):
         out = str(Path(out_dir) / f"{mod}{suffix}")
         t0 = time.perf_counter()
-        code = (f"import sys; sys.path.insert(0, {str(_PKG.parent)!r}); from flexjoint.sim.aot import main; "
+        code = (f"import sys; sys.path.insert(0, {str(_PKG.parent)!r}); from flexjoint.compiler.aot import main; "
                 "sys.exit(main())")  # (a path: pip's build environment drops PYTHONPATH)
         r = subprocess.run([sys.executable, "-c", code, "_one", MODULES[mod], out], capture_output=True, text=True,
                            env=env)
@@ -293,7 +293,7 @@ def main(argv=None) -> int:
     """``build --out DIR [--jobs N]``: build every module; ``_one CONTROLLER FILE``: one module."""
     import argparse
 
-    ap = argparse.ArgumentParser(prog="flexjoint.sim.aot",
+    ap = argparse.ArgumentParser(prog="flexjoint.compiler.aot",
                                  description="Compile flexjoint's run entry points ahead of time.")
     sub = ap.add_subparsers(dest="cmd", required=True)
     b = sub.add_parser("build", help="build every module into --out")

@@ -1,4 +1,4 @@
-"""``flexjoint sweep SWEEP.toml --out DIR`` (registered in :mod:`flexjoint.cli`)."""
+"""``flexjoint sweep SWEEP.toml --out DIR``: controllers over many plants (monte_carlo | grid | budget)."""
 
 from __future__ import annotations
 
@@ -7,6 +7,8 @@ from pathlib import Path
 from typing import Optional
 
 import typer
+
+from .common import console, err_console, escape, exit_interrupted_reported, fail
 
 
 def sweep_command(
@@ -24,13 +26,12 @@ def sweep_command(
     """Run controllers over many plants (monte_carlo | grid | budget): runs.parquet, summary.json, figures, report.html."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-    from ..cli import _escape, _exit_interrupted_reported, _fail, console, err_console
-    from . import SweepError, SweepInterrupted, load_sweep, run
+    from ..sweep import SweepError, SweepInterrupted, load_sweep, run
 
     try:
         spec = load_sweep(sweep_file, confirm=yes)
     except SweepError as e:
-        _fail(_escape(str(e)))
+        fail(escape(str(e)))
     out = out or Path("sweeps") / sweep_file.stem
     from .._cores import usable_cores
 
@@ -40,7 +41,7 @@ def sweep_command(
         try:
             import distributed  # noqa: F401
         except ImportError:
-            _fail("--scheduler needs Dask: pip install 'flexjoint[dask]'")
+            fail("--scheduler needs Dask: pip install 'flexjoint[dask]'")
     t0 = time.perf_counter()
     bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[bad]}"),
                    TimeElapsedColumn(), TimeRemainingColumn(), console=console, disable=not progress)
@@ -50,7 +51,7 @@ def sweep_command(
 
         def prog(done, total, row):
             if row is None:
-                bar.console.print(f"Resuming: {done} of {total} runs already in {_escape(out / 'runs.parquet')}.")
+                bar.console.print(f"Resuming: {done} of {total} runs already in {escape(out / 'runs.parquet')}.")
             if row is not None and row.get("status") != "ok":
                 counts["bad"] += 1
             bar.update(task, completed=done, bad=f"[red]{counts['bad']} not ok[/]" if counts["bad"] else "")
@@ -60,10 +61,10 @@ def sweep_command(
         except SweepInterrupted as e:
             bar.stop()
             err_console.print(f"[yellow]Interrupted.[/] {len(e.table)} of {spec.n_runs} run(s) finished, saved in "
-                              f"{_escape(e.path)}; run the same command again to run only the missing ones.")
-            raise _exit_interrupted_reported()
+                              f"{escape(e.path)}; run the same command again to run only the missing ones.")
+            raise exit_interrupted_reported()
         except OSError as e:
-            _fail(f"--scheduler: cannot reach {_escape(scheduler)}: {_escape(e)}" if scheduler else _escape(str(e)))
+            fail(f"--scheduler: cannot reach {escape(scheduler)}: {escape(e)}" if scheduler else escape(str(e)))
     wall = time.perf_counter() - t0
     from rich.table import Table
 
@@ -81,10 +82,10 @@ def sweep_command(
     if "budget" in summary:
         for lab, b in summary["budget"].items():
             dj = b["dominant_joint"] - 1
-            console.print(f"[b]{_escape(lab)}[/] error budget (joint {dj + 1}: base {b['rmse_base_deg'][dj]:.4g}°, "
+            console.print(f"[b]{escape(lab)}[/] error budget (joint {dj + 1}: base {b['rmse_base_deg'][dj]:.4g}°, "
                           f"reference {b['rmse_reference_deg'][dj]:.4g}°):")
             for r in b["rows"]:
                 s1, s2 = r["share_removed"][dj], r["share_only"][dj]
                 console.print(f"  {r['difference']:<22} one at a time {100 * s1:+6.0f} %   all but one {100 * s2:+6.0f} %"
                               if s1 is not None and s2 is not None else f"  {r['difference']}: —")
-    console.print(f"Wrote {_escape(out)}/(runs.parquet, summary.json, report.html, figures/) in {wall:.1f} s.")
+    console.print(f"Wrote {escape(out)}/(runs.parquet, summary.json, report.html, figures/) in {wall:.1f} s.")

@@ -1,4 +1,5 @@
-"""One-command reproduction: expand the experiments to unique runs, run them, build the report."""
+"""One-command reproduction: expand the paper's experiments to unique runs, run them
+(:mod:`flexjoint.experiments.runner`), and build their report from the saved runs (:mod:`.build`)."""
 
 from __future__ import annotations
 
@@ -7,9 +8,9 @@ import threading
 import time
 from pathlib import Path
 
-from .paper import get_experiments
-from .runner import run_jobs
-from .spec import expand_runs
+from ..experiments.paper import get_experiments
+from ..experiments.runner import run_jobs
+from ..experiments.spec import expand_runs
 
 __all__ = ["reproduce", "start_workers"]
 
@@ -22,7 +23,7 @@ def start_workers(workers: int = 2, *, only=None, scenario: str = "paper"):
     which uses or shuts it down; ``pool.shutdown(terminate=True)`` if it is never passed on."""
     if workers <= 1:
         return None
-    from .runner import start_pool
+    from ..experiments.runner import start_pool
 
     try:
         exps = get_experiments(only)
@@ -92,10 +93,10 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
         _tl.event("cli start -> reproduce()", _tl.process_start() or time.time(), time.time(), time.process_time())
     tl0, tc0 = time.time(), time.process_time()
     try:
-        from ..report.build import build_report, figure_followups, report_columns
+        from ..experiments.runner import Interrupted, ReportInterrupted, check_resources, reusable, start_pool
         from ..sim import get_scenario
         from ..sim.store import atomic_write_json
-        from .runner import Interrupted, ReportInterrupted, check_resources, reusable, start_pool
+        from .build import build_report, figure_followups, report_columns
 
         get_scenario(scenario)  # validate early
         exps = get_experiments(only)
@@ -161,7 +162,7 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
 class _Preload(threading.Thread):
     """Reads the report's runs (``columns``) in this process as soon as each is saved, while the
     workers go on: at the end the report finds them in :attr:`cache` (used only where the files
-    are unchanged, :func:`flexjoint.report.build._load_runs_cached`) instead of reading all of
+    are unchanged, :func:`flexjoint.report.build.load_runs_cached`) instead of reading all of
     them after the last run. Also imports the Parquet reader early."""
 
     def __init__(self, runs_dir, run_ids, columns, new=()):
@@ -185,14 +186,14 @@ class _Preload(threading.Thread):
         try:
             import pyarrow.parquet  # noqa: F401
 
-            from ..report.build import _load_runs_cached
+            from .build import load_runs_cached
             from ..sim.store import run_dir_state
 
             while self.left and not self._halt.is_set():
                 for rid in [r for r in self.left if self._ready(r, run_dir_state)]:
                     if self._halt.is_set():
                         return
-                    _load_runs_cached(self.runs_dir, [rid], self.columns, cache=self.cache, size=None)
+                    load_runs_cached(self.runs_dir, [rid], self.columns, cache=self.cache, size=None)
                     self.left.remove(rid)
                 self._halt.wait(0.2)
         except Exception:  # noqa: BLE001 - only a head start: the report reads what is missing

@@ -8,8 +8,8 @@ process (:func:`_main`, writing numba's on-disk cache; before it, a kernel the c
 late, :data:`_HELPER_FIRST`) while this process compiles the runner, kernel first; when that
 compile reaches ``_advance`` it waits for the helper and loads ``_advance`` from the cache.
 
-:func:`prefill` (``python -m flexjoint.sim.warmup [-j 2]``) compiles everything ``reproduce`` uses
-ahead of time (install / image build): a first run afterwards is warm.
+:func:`flexjoint.experiments.prefill.prefill` (``python -m flexjoint.experiments.prefill [-j 2]``) compiles
+everything ``reproduce`` uses ahead of time (install / image build): a first run afterwards is warm.
 
 Processes share compiles through *claims* (:func:`install`, patched into numba's cache loader for
 flexjoint's functions): on a cache miss the first process creates a claim file for the
@@ -153,7 +153,7 @@ class Pending:
 
 # -- compile claims: one process compiles a (function, signature), the others wait for its cache --
 _OWNED: set = set()  # claim files this process holds (it compiles them)
-_HELPER_CMD = "import sys; from flexjoint.sim.warmup import _main; sys.exit(_main(sys.argv[1]))"
+_HELPER_CMD = "import sys; from flexjoint.compiler.warmup import _main; sys.exit(_main(sys.argv[1]))"
 _HELPERS: dict = {}  # claim file -> helper process started here (polled: a dead child is no zombie owner)
 _STATE = {"installed": False}
 
@@ -314,17 +314,16 @@ def compile_elsewhere(*items) -> Pending | None:
     return Pending(claims[-1], proc)
 
 
-def advance_argtypes(x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sparams, ring, sstate, meas, log):
-    """The numba argument types of ``_advance`` as the runner calls it (its own arguments, k an int64,
-    and the plant's scratch the runner makes)."""
+def advance_argtypes(workspace, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sparams, ring, sstate,
+                     meas, log):
+    """The numba argument types of the plant's advance kernel as the runner calls it (its own
+    arguments, k an int64, and the scratch ``workspace(n)`` the runner makes)."""
     from numba import typeof
     from numba.core import types
 
-    from .plant import plant_workspace
-
     return (types.int64,) + tuple(typeof(a) for a in (x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise,
                                                       sparams, ring, sstate, meas, log,
-                                                      plant_workspace.py_func(J.shape[0])))
+                                                      workspace.py_func(J.shape[0])))
 
 
 #: kernels a controller module reaches late in its compile (after its own chain), compiled in the
@@ -353,16 +352,14 @@ def _regressor_jet_item(tree):
     return slotine_li_regressor_jet_into, (typeof(tree), a2, a2, a2, a2, types.Array(types.float64, 3, "C"))
 
 
-def prepare_runner(run, kernel, advance_args) -> Pending | None:
-    """Before the first call of a compiled-loop runner on a cold cache: start compiling ``_advance``
+def prepare_runner(run, kernel, advance, workspace, advance_args) -> Pending | None:
+    """Before the first call of a compiled-loop runner on a cold cache: start compiling ``advance``
     (for the run's exact argument types; before it, what :data:`_HELPER_FIRST` lists for the
     kernel's module) in a helper process; this process then compiles the runner, whose controller
     kernel comes first, and, when its compile reaches ``_advance``, waits for the helper and loads
     that from the cache (:func:`install`). Returns the helper (None when nothing was started:
     runner compiled here or cached, uncached runner, switched off, or another process already
     compiles it)."""
-    from .loop import _advance
-
     if run.overloads or _cache_impl(run) is None or has_cache_entries(run) or not enabled():
         return None
     if idle_cores() < MIN_IDLE_CORES:  # a helper sharing this process's core only slows it down
@@ -373,7 +370,7 @@ def prepare_runner(run, kernel, advance_args) -> Pending | None:
             items.append(_sym_jet_item(advance_args[3]))
         elif what == "regressor_jet":
             items.append(_regressor_jet_item(advance_args[3]))
-    items.append((_advance, advance_argtypes(*advance_args)))
+    items.append((advance, advance_argtypes(workspace, *advance_args)))
     return compile_elsewhere(*items)
 
 
@@ -396,56 +393,7 @@ def _main(job_path: str) -> int:
     return 0
 
 
-# -- prefill: compile ahead of the first real run (e.g. at install / image build time) -------------
-def _prefill_one(job, samples: int) -> tuple[str, float]:
-    from ..experiments.runner import build_run
-    from .loop import simulate
-
-    t0 = time.process_time()
-    plant, ctrl, traj, _sc, sensors, rate, u_max = build_run(job)
-    simulate(plant, ctrl, traj, samples / rate, rate_hz=rate, sensors=sensors, u_max=u_max)
-    return job.run_id, time.process_time() - t0
-
-
-def prefill(jobs=None, workers: int = 2, samples: int = 16) -> list:
-    """Compile (into numba's cache) every kernel ``jobs`` use by simulating each for ``samples``
-    samples in ``workers`` processes (compile claims share the work); default jobs: those of
-    ``flexjoint reproduce`` (which include ``examples/periodic_cascaded.toml``'s). Returns
-    ``[(run_id, cpu s)]``. A later first run then loads everything from the cache."""
-    from concurrent.futures import ProcessPoolExecutor
-    import multiprocessing as mp
-
-    if jobs is None:
-        from ..experiments.paper import get_experiments
-        from ..experiments.spec import expand_runs
-
-        jobs, _ = expand_runs(get_experiments(), "paper")
-    first, rest, seen = [], [], set()
-    for j in jobs:  # one job of each controller first: the workers compile different kernels
-        (rest if j.key.controller in seen else first).append(j)
-        seen.add(j.key.controller)
-    order = first + rest
-    if workers <= 1:
-        return [_prefill_one(j, samples) for j in order]
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
-        return list(ex.map(_prefill_one, order, [samples] * len(order)))
-
-
-if __name__ == "__main__":  # run the package's module (one set of claims per process)
-    import argparse
-
-    from flexjoint.sim import warmup as _pkg
-
-    ap = argparse.ArgumentParser(prog="python -m flexjoint.sim.warmup",
-                                 description="Fill numba's cache with the kernels of flexjoint reproduce "
-                                             "(a later first run is then warm).")
-    ap.add_argument("--jobs", "-j", type=int, default=2, help="parallel processes")
-    a = ap.parse_args()
-    t_wall = time.perf_counter()
-    for run_id, cpu in _pkg.prefill(workers=a.jobs):
-        print(f"{cpu:7.1f} s cpu  {run_id}")
-    print(f"prefilled in {time.perf_counter() - t_wall:.1f} s wall")
-elif enabled():
+if enabled():
     try:
         install()
     except Exception as _e:  # noqa: BLE001 - numba internals changed: compile as usual, without claims

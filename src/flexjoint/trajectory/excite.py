@@ -41,8 +41,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import trajectory as _trajectory
-from .trajectory.base import NDERIV, HomeTrajectory, TrajectoryError, _json_duration, _positive, _vec, smoothstep
+from .base import NDERIV, HomeTrajectory, TrajectoryError, _json_duration, _positive, _vec, fade_in, smoothstep
 
 __all__ = ["SegmentTrajectory", "FourierTrajectory", "segments", "fourier"]
 
@@ -240,7 +239,7 @@ class FourierTrajectory(HomeTrajectory):
 
     def _evaluate_many(self, ts: NDArray[np.float64]) -> NDArray[np.float64]:
         out = self.series(ts)
-        _trajectory.fade_in(out, ts, self.ramp)
+        fade_in(out, ts, self.ramp)
         out[:, 0] += self.q_home
         return out
 
@@ -302,13 +301,3 @@ def fourier(
         x.flags.writeable = False
     return FourierTrajectory(q_home, c, A, Bc, _positive("fourier: period", period),
                              _positive("fourier: ramp", ramp), _positive("fourier: duration", duration, allow_inf=True))
-
-
-def _register() -> None:
-    """Add ``segments`` and ``fourier`` to :data:`flexjoint.trajectory.TRAJECTORIES` (idempotent)."""
-    from types import MappingProxyType
-
-    _trajectory.TRAJECTORIES = MappingProxyType({**_trajectory.TRAJECTORIES, "fourier": fourier, "segments": segments})
-
-
-_register()
