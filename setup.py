@@ -38,7 +38,7 @@ class BuildKernels(build_ext):
         out = Path(self.get_ext_fullpath(self.extensions[0].name)).parent
         out.mkdir(parents=True, exist_ok=True)
         # (pip's isolated build environment drops PYTHONPATH from sys.path: the path goes in the code)
-        code = f"import sys; sys.path.insert(0, {str(ROOT / 'src')!r}); from flexjoint.compiler.aot import main; sys.exit(main())"
+        code = f"import sys; sys.path.insert(0, {str(ROOT / 'src')!r}); from flexjoint.experiments.aot_build import main; sys.exit(main())"
         print(f"flexjoint: compiling the kernels ahead of time into {out} (about 2 min) ...", flush=True)
         r = subprocess.run([sys.executable, "-c", code, "build", "--out", str(out)], cwd=str(ROOT))
         if r.returncode != 0:

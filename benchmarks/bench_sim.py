@@ -80,7 +80,7 @@ def main():
             assert res.ok, res.message
             per = wall / res.n_samples
             base = baseline(pm, args.baseline_duration) if scen == "ideal" else float("nan")
-            print(f"{name:8s} {scen:8s} {plant.n_sub:5d} {wall:9.3f} {args.duration / wall:11.1f} {per * 1e6:10.2f} "
+            print(f"{name:8s} {scen:8s} {plant.sub_steps(sc.rate_hz):5d} {wall:9.3f} {args.duration / wall:11.1f} {per * 1e6:10.2f} "
                   f"{py_per * 1e6:14.2f} {base * 1e6:19.1f} {base / per:9.1f}")
 
 

@@ -104,7 +104,7 @@ def _returned_arguments(d):
 def test_kernels_are_registered_and_compiled_without_the_runtime():
     names = {d.py_func.__qualname__ for d in J.KERNELS}
     # the per-sample chain of a run: plant, loop, sensors, ABA, jets, each controller's step
-    for must in ("_aba_core", "plant_step_ws", "_plant_rhs_ws", "_advance", "sensors_measure", "fused_jet",
+    for must in ("aba_core", "plant_step_ws", "_plant_rhs_ws", "_advance", "sensors_measure", "fused_jet",
                  "_pid_entry0", "_cascaded_entry0", "link_signals", "_adaptive_entry0", "_adaptive_signals"):
         assert must in names
     for d in J.KERNELS:

@@ -155,3 +155,12 @@ def test_run_config_gains_robust(tmp_path):
     p.write_text(p.read_text().replace('gains = "robust"', 'gains = "fast"'))
     with pytest.raises(ConfigError, match="gains"):
         load_config(p)
+
+
+def test_design_sensors_are_the_paper_scenarios():
+    """The robust design assumes the paper scenario's sensors without reading the scenario (control
+    sits below sim): the constant must be that scenario's."""
+    from flexjoint.control.robust_gains import DESIGN_SENSORS
+    from flexjoint.sim import get_scenario
+
+    assert DESIGN_SENSORS == get_scenario("paper").sensors

@@ -217,3 +217,20 @@ def test_compiled_loop_equals_python_loop_for_paper_controllers(miro3, name):
     assert set(a.signals) == set(b.signals)
     for k in a.signals:
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def test_the_controller_owns_the_rate(miro3):
+    """One timebase: a controller built for 3 kHz in a 1 kHz loop is refused (its states would
+    integrate with the wrong period); without rate_hz the loop runs at the controller's rate, and
+    the plant's sub-steps follow from it."""
+    from flexjoint.control import make_controller
+
+    traj = periodic(miro3.q_home, duration=0.02)
+    pid = make_controller("pid", miro3, rate_hz=3000.0)
+    with pytest.raises(ValueError, match=r"rate mismatch: controller 'pid' was built for 3000 Hz .* 1000 Hz"):
+        simulate(Plant(miro3), pid, traj, 0.02, rate_hz=1000.0)
+    r = simulate(Plant(miro3), make_controller("pid", miro3, rate_hz=1000.0), traj, 0.02, compiled=False)
+    assert r.ok and r.meta["rate_hz"] == 1000.0 and r.n_samples == 20
+    plant = Plant(miro3)
+    assert r.signals["n_sub"].min() >= plant.sub_steps(1000.0) > plant.sub_steps(3000.0)
+    assert Plant(miro3, n_sub=2).sub_steps(1000.0) == 2

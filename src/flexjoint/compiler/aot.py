@@ -25,8 +25,9 @@ CPU's name and features; any difference (an edited source in an editable install
 another machine) and it is ignored — the run falls back to the JIT, never to stale code.
 ``FLEXJOINT_AOT=0`` switches it off; ``FLEXJOINT_BUILD_KERNELS=0`` skips the build at install.
 
-Build by hand (what ``setup.py`` runs):
-``python -c 'from flexjoint.compiler.aot import main; main()' build --out DIR``.
+The modules are built from registered workloads (:func:`register_workload`: the runs whose entry
+points go in; flexjoint's are the paper runs of :mod:`flexjoint.experiments.aot_build`). Build by
+hand (what ``setup.py`` runs): ``python -m flexjoint.experiments.aot_build build --out DIR``.
 """
 
 from __future__ import annotations
@@ -183,27 +184,32 @@ def resolve(dispatcher, args):
 
 
 # -- build --------------------------------------------------------------------------------------
-def _record(controller: str) -> list:
-    """(dispatcher, argtypes) of every entry point the ``reproduce`` runs of ``controller`` call."""
-    global _RECORD
-    from ..experiments.paper import get_experiments
-    from ..experiments.runner import build_run
-    from ..experiments.spec import expand_runs
-    from ..sim.loop import simulate
+#: what a module's build runs to find its entry points: controller name -> ``workload()`` (a
+#: function that runs that controller's runs, a few samples each), filled by
+#: :func:`register_workload` (the paper runs: :mod:`flexjoint.experiments.aot_build`)
+WORKLOADS: dict = {}
 
-    jobs, _ = expand_runs(get_experiments(), "paper")
+
+def register_workload(controller: str, workload) -> None:
+    """Register ``workload()``: what the build of ``controller``'s module runs (every entry point
+    it calls through :func:`resolve` is compiled into the module, for the argument types it gave)."""
+    WORKLOADS[controller] = workload
+
+
+def _record(controller: str) -> list:
+    """(dispatcher, argtypes) of every entry point the registered workload of ``controller`` calls."""
+    global _RECORD
+    if controller not in WORKLOADS:
+        raise ValueError(f"no ahead-of-time workload registered for {controller!r} "
+                         f"(registered: {', '.join(WORKLOADS) or 'none'})")
+    _RECORD = []
+    try:
+        WORKLOADS[controller]()
+    finally:
+        rec, _RECORD = _RECORD, None
     found: dict = {}
-    for job in jobs:
-        if job.key.controller != controller:
-            continue
-        _RECORD = []
-        try:
-            plant, ctrl, traj, _sc, sens, rate, u_max = build_run(job)
-            simulate(plant, ctrl, traj, 16 / rate, rate_hz=rate, sensors=sens, u_max=u_max)
-        finally:
-            rec, _RECORD = _RECORD, None
-        for d, types in rec:
-            found[(_name(d), repr(types))] = (d, types)
+    for d, types in rec:
+        found[(_name(d), repr(types))] = (d, types)
     return list(found.values())
 
 
@@ -254,8 +260,11 @@ def _const(text: str):
     return ns["index"]
 
 
-def build(out_dir: str, workers: int = 2) -> dict:
-    """Build every module of :data:`MODULES` into ``out_dir`` (``workers`` processes)."""
+def build(out_dir: str, driver: str, workers: int = 2) -> dict:
+    """Build every module of :data:`MODULES` into ``out_dir`` (``workers`` processes).
+
+    ``driver``: the module whose ``main(["_one", CONTROLLER, FILE])`` registers the workloads and
+    builds one module (:func:`build_one`) in a process of its own."""
     import subprocess
     from concurrent.futures import ThreadPoolExecutor
     import sysconfig
@@ -273,7 +282,7 @@ def build(out_dir: str, workers: int = 2) -> dict:
     def one(mod):
         out = str(Path(out_dir) / f"{mod}{suffix}")
         t0 = time.perf_counter()
-        code = (f"import sys; sys.path.insert(0, {str(_PKG.parent)!r}); from flexjoint.compiler.aot import main; "
+        code = (f"import sys; sys.path.insert(0, {str(_PKG.parent)!r}); from {driver} import main; "
                 "sys.exit(main())")  # (a path: pip's build environment drops PYTHONPATH)
         r = subprocess.run([sys.executable, "-c", code, "_one", MODULES[mod], out], capture_output=True, text=True,
                            env=env)
@@ -287,32 +296,3 @@ def build(out_dir: str, workers: int = 2) -> dict:
         if tmp is not None:
             tmp.cleanup()
     return {m: {"rc": rc, "wall_s": round(dt, 1), "stderr": err if rc else ""} for m, rc, dt, err in results}
-
-
-def main(argv=None) -> int:
-    """``build --out DIR [--jobs N]``: build every module; ``_one CONTROLLER FILE``: one module."""
-    import argparse
-
-    ap = argparse.ArgumentParser(prog="flexjoint.compiler.aot",
-                                 description="Compile flexjoint's run entry points ahead of time.")
-    sub = ap.add_subparsers(dest="cmd", required=True)
-    b = sub.add_parser("build", help="build every module into --out")
-    b.add_argument("--out", required=True)
-    b.add_argument("--jobs", "-j", type=int, default=2)
-    o = sub.add_parser("_one")
-    o.add_argument("controller")
-    o.add_argument("out")
-    a = ap.parse_args(argv)
-    if a.cmd == "_one":
-        print(f"{a.out}: {build_one(a.controller, a.out):.1f} s", flush=True)
-        return 0
-    t0 = time.perf_counter()
-    res = build(a.out, a.jobs)
-    for m, r in res.items():
-        print(f"{m}: rc {r['rc']}, {r['wall_s']} s {r['stderr']}")
-    print(f"built in {time.perf_counter() - t0:.1f} s")
-    return max(r["rc"] for r in res.values())
-
-
-if __name__ == "__main__":
-    sys.exit(main())

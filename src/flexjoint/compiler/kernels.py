@@ -30,6 +30,8 @@ from __future__ import annotations
 
 from numba import njit
 
+from .warmup import claim_compiles
+
 __all__ = ["kernel", "allocating", "KERNELS", "ALLOCATING"]
 
 #: every kernel / allocating dispatcher, for the checks of ``tests/test_kernels.py``
@@ -43,6 +45,8 @@ def _compiler(nrt: bool, registry: list):
 
         def wrap(f):
             d = njit(_nrt=nrt, **options)(f)
+            if options["cache"]:
+                claim_compiles(d)  # processes share a cold compile (compiler/warmup.py)
             registry.append(d)
             return d
 

@@ -14,6 +14,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from .warmup import claim_compiles
+
 __all__ = ["CompiledStep", "compiled_runner"]
 
 
@@ -104,5 +106,7 @@ def compiled_runner(kernel, advance, workspace):
     fn.__qualname__ = name
     fn.__doc__ = f"Compiled loop of {py.__module__}.{py.__name__} (flexjoint.compiler.runner.compiled_runner)."
     run = njit(cache=cacheable)(fn)
+    if cacheable:
+        claim_compiles(run)  # processes share a cold compile (compiler/warmup.py)
     _RUNNERS[key] = run
     return run

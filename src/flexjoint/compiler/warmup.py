@@ -5,14 +5,14 @@ compiled loop's runner calls two independent chains: the controller's kernel and
 per-sample advance (:func:`flexjoint.sim.loop._advance`: RK4, ABA, LuGre, sensors). So on a cold
 cache :func:`prepare_runner` compiles ``_advance`` for the run's exact argument types in a helper
 process (:func:`_main`, writing numba's on-disk cache; before it, a kernel the controller reaches
-late, :data:`_HELPER_FIRST`) while this process compiles the runner, kernel first; when that
+late, :data:`HELPER_FIRST`) while this process compiles the runner, kernel first; when that
 compile reaches ``_advance`` it waits for the helper and loads ``_advance`` from the cache.
 
 :func:`flexjoint.experiments.prefill.prefill` (``python -m flexjoint.experiments.prefill [-j 2]``) compiles
 everything ``reproduce`` uses ahead of time (install / image build): a first run afterwards is warm.
 
-Processes share compiles through *claims* (:func:`install`, patched into numba's cache loader for
-flexjoint's functions): on a cache miss the first process creates a claim file for the
+Processes share compiles through *claims* (:func:`claim_compiles`, in the caches of flexjoint's
+compiled functions): on a cache miss the first process creates a claim file for the
 (function, signature) and compiles it; another process (``reproduce``'s other worker, or this
 process while the helper works) that misses the same one waits for the owner's ``done`` file and
 loads it from the cache instead of compiling the same code again. A claim whose owner died or
@@ -21,7 +21,10 @@ whose compile failed is dropped and the waiter compiles it itself (slower, never
 The numba cache index is keyed on the signature, the CPU and the bytecode, not on ``NUMBA_OPT``;
 the helper inherits this process's environment, so it compiles with the same options.
 
-Importing this module (``flexjoint.sim.loop`` does) installs the claims (:func:`install`).
+The claims are on the caches of flexjoint's own compiled functions only (:func:`claim_compiles`,
+applied by the kernel decorators and the runner factory); importing this module changes nothing
+of numba.
+
 The helper is started only when a core is idle (:func:`idle_cores`: on a machine busy with other
 work a second compiling process only slows the first down, measured). ``FLEXJOINT_PARALLEL_COMPILE=0``
 switches helper and claims off (everything compiles in this process).
@@ -204,6 +207,7 @@ def _load_overload(self, sig, target_context, _orig=None):
                 _OWNED.add(path)
                 return None  # ours: compile it here
             if _try_claim(path, os.getpid(), f"{self._py_func.__qualname__} {sig}"):
+                install()
                 _OWNED.add(path)
                 return None
             if _claim_pid(path) == os.getpid():  # ours (never wait for oneself)
@@ -239,23 +243,54 @@ def _save_overload(self, sig, data, _orig=None):
             pass
 
 
+def _claiming_cache_class():
+    """numba's ``FunctionCache`` with the compile claims (built once, on first use)."""
+    cls = _STATE.get("cache_class")
+    if cls is None:
+        from numba.core import caching
+
+        base = caching.FunctionCache
+
+        class ClaimingCache(base):
+            """numba's cache of one flexjoint function, with compile claims (:func:`claim_compiles`)."""
+
+            def load_overload(self, sig, target_context):
+                return _load_overload(self, sig, target_context, _orig=base.load_overload)
+
+            def save_overload(self, sig, data):
+                return _save_overload(self, sig, data, _orig=base.save_overload)
+
+        cls = _STATE["cache_class"] = ClaimingCache
+    return cls
+
+
+def claim_compiles(dispatcher):
+    """Give ``dispatcher`` (a flexjoint ``@njit(cache=True)`` function) compile claims; returns it.
+
+    Only this dispatcher's cache changes (its class becomes a subclass of numba's
+    ``FunctionCache``): numba itself and every other numba user in the process are untouched. On a
+    cache miss a process claims the (function, signature) and compiles it; another process that
+    misses the same one while the claim's owner is alive waits for the owner's ``done`` and loads
+    it from the cache. A failed compile releases its claim (numba's compile event, :func:`install`).
+    The kernel decorators (:mod:`flexjoint.compiler.kernels`) and the compiled-loop runners
+    (:mod:`flexjoint.compiler.runner`) call it."""
+    cache = getattr(dispatcher, "_cache", None)
+    try:
+        from numba.core import caching
+
+        if type(cache) is caching.FunctionCache:
+            cache.__class__ = _claiming_cache_class()
+    except Exception:  # noqa: BLE001 - numba internals changed: compile as usual, without claims
+        pass
+    return dispatcher
+
+
 def install() -> None:
-    """Compile claims for flexjoint's cached kernels in this process (idempotent): on a cache miss
-    a process claims the (function, signature) and compiles it; another process that misses the
-    same one while the claim's owner is alive waits for the owner's ``done`` and loads it from the
-    cache. A failed compile releases its claim (numba's compile event)."""
-    import functools
-
-    from numba.core import caching, event
-
-    if _STATE["installed"] or getattr(caching.Cache, "_flexjoint_claims", False):
+    """Release the claim of a failed compile (a listener on numba's compile event; idempotent).
+    Called before this process first claims a compile."""
+    if _STATE["installed"]:
         return
-    caching.Cache._flexjoint_claims = True
-
-    orig_load = caching.Cache.load_overload
-    orig_save = caching.Cache.save_overload
-    caching.Cache.load_overload = functools.partialmethod(_load_overload, _orig=orig_load)
-    caching.Cache.save_overload = functools.partialmethod(_save_overload, _orig=orig_save)
+    from numba.core import event
 
     class _Release(event.Listener):
         def on_start(self, ev):
@@ -326,35 +361,23 @@ def advance_argtypes(workspace, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_m
                                                       workspace.py_func(J.shape[0])))
 
 
-#: kernels a controller module reaches late in its compile (after its own chain), compiled in the
-#: helper first: ``"sym_jet"`` = rbd.fused_jet with ``sym`` = literal True (C2's Slotine–Li jet)
-#: ``"regressor_jet"`` = rbd.slotine_li_regressor_jet_into (C3's Y_q jet)
-_HELPER_FIRST = {"flexjoint.control.cascaded": ("sym_jet",), "flexjoint.control.adaptive_law": ("regressor_jet",)}
+#: kernels a controller module's kernel reaches late in its compile (after its own chain), which a
+#: helper compiles first: module name -> functions ``item(tree) -> (dispatcher, argtypes)``
+#: (registered by that module, :func:`compile_first`)
+HELPER_FIRST: dict = {}
 
 
-def _sym_jet_item(tree):
-    from numba import typeof
-    from numba.core import types
-
-    from ..robot.rbd.jets import fused_jet
-
-    a2 = types.Array(types.float64, 2, "C")
-    return fused_jet, (typeof(tree), a2, a2, a2, a2, types.literal(True), a2, types.Array(types.float64, 1, "C"))
-
-
-def _regressor_jet_item(tree):
-    from numba import typeof
-    from numba.core import types
-
-    from ..robot.rbd import slotine_li_regressor_jet_into
-
-    a2 = types.Array(types.float64, 2, "C")
-    return slotine_li_regressor_jet_into, (typeof(tree), a2, a2, a2, a2, types.Array(types.float64, 3, "C"))
+def compile_first(module: str, item) -> None:
+    """Have the helper of a cold run whose kernel is in ``module`` compile ``item(tree)`` (a
+    ``(dispatcher, argtypes)`` pair) before the plant's advance (:func:`prepare_runner`)."""
+    items = HELPER_FIRST.setdefault(module, [])
+    if item not in items:
+        items.append(item)
 
 
 def prepare_runner(run, kernel, advance, workspace, advance_args) -> Pending | None:
     """Before the first call of a compiled-loop runner on a cold cache: start compiling ``advance``
-    (for the run's exact argument types; before it, what :data:`_HELPER_FIRST` lists for the
+    (for the run's exact argument types; before it, what :data:`HELPER_FIRST` lists for the
     kernel's module) in a helper process; this process then compiles the runner, whose controller
     kernel comes first, and, when its compile reaches ``_advance``, waits for the helper and loads
     that from the cache (:func:`install`). Returns the helper (None when nothing was started:
@@ -364,12 +387,7 @@ def prepare_runner(run, kernel, advance, workspace, advance_args) -> Pending | N
         return None
     if idle_cores() < MIN_IDLE_CORES:  # a helper sharing this process's core only slows it down
         return None
-    items = []
-    for what in _HELPER_FIRST.get(getattr(kernel, "py_func", kernel).__module__, ()):
-        if what == "sym_jet":
-            items.append(_sym_jet_item(advance_args[3]))
-        elif what == "regressor_jet":
-            items.append(_regressor_jet_item(advance_args[3]))
+    items = [make(advance_args[3]) for make in HELPER_FIRST.get(getattr(kernel, "py_func", kernel).__module__, ())]
     items.append((advance, advance_argtypes(workspace, *advance_args)))
     return compile_elsewhere(*items)
 
@@ -392,12 +410,3 @@ def _main(job_path: str) -> int:
     Path(job_path).unlink(missing_ok=True)
     return 0
 
-
-if enabled():
-    try:
-        install()
-    except Exception as _e:  # noqa: BLE001 - numba internals changed: compile as usual, without claims
-        import warnings
-
-        warnings.warn(f"flexjoint: compile claims not installed ({_e!r}); every process compiles on its own",
-                      RuntimeWarning, stacklevel=1)

@@ -23,6 +23,7 @@ from ..compiler.packed import seg1, seg2, seg3, seg_all, segment_ids
 from ..robot.rbd import unpack_tree
 from .kernels import runtime_flag, saturate_phi, zstep
 from .cascaded import DR, N_D, joint_core, link_signals
+from ..compiler import warmup
 from ..compiler.kernels import kernel
 
 #: rows of P: per-joint parameters — C2's gains, J, K, Λ, ε; the effective adaptation gains
@@ -322,3 +323,16 @@ def _adaptive_compiled(t, meas, ref, u, state):
     _adaptive_entry(buf, ints, meas, ref)
     for i in range(u.shape[0]):
         u[i] = uv[i]
+
+
+def _regressor_jet_item(tree):
+    """rbd.slotine_li_regressor_jet_into (C3's Y_q jet), which C3's kernel reaches late in its
+    compile: a cold run's helper compiles it first (compiler/warmup.py)."""
+    from numba import typeof
+    from numba.core import types
+
+    a2 = types.Array(types.float64, 2, "C")
+    return rbd.slotine_li_regressor_jet_into, (typeof(tree), a2, a2, a2, a2, types.Array(types.float64, 3, "C"))
+
+
+warmup.compile_first(__name__, _regressor_jet_item)

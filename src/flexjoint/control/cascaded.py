@@ -51,6 +51,7 @@ import numpy as np
 from numba import njit
 
 from ..robot import rbd
+from ..compiler import warmup
 from ..compiler.kernels import allocating, kernel
 from . import delay as DL
 from . import gains as G
@@ -349,6 +350,19 @@ def _cascaded_compiled(t, meas, ref, u, state):
     _cascaded_entry(buf, ints, meas, ref)
     for i in range(u.shape[0]):
         u[i] = uv[i]
+
+
+def _sym_jet_item(tree):
+    """rbd.fused_jet with ``sym`` = literal True (the Slotine–Li jet), which C2's kernel reaches late
+    in its compile: a cold run's helper compiles it first (compiler/warmup.py)."""
+    from numba import typeof
+    from numba.core import types
+
+    a2 = types.Array(types.float64, 2, "C")
+    return fused_jet, (typeof(tree), a2, a2, a2, a2, types.literal(True), a2, types.Array(types.float64, 1, "C"))
+
+
+warmup.compile_first(__name__, _sym_jet_item)
 
 
 class CascadedController(Controller):

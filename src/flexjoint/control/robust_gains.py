@@ -53,6 +53,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from ..robot.sensing import SensorConfig, lowpass_alpha
 from . import gains as G
 
 __all__ = [
@@ -167,8 +168,6 @@ def noise_torque(gains: G.CascadedGains, K, sensors, T: float) -> np.ndarray:
     (α/T)·√(2/(2 − α)). Noise: σ_τ² = torque_noise_std² + torque_quantum²/12, σ_θ² =
     encoder_quantum²/12 (``sensors``); terms added in quadrature.
     """
-    from ..sim.sensors import lowpass_alpha
-
     K = np.asarray(K, float)
     s_tau = np.hypot(sensors.torque_noise_std, sensors.torque_quantum / np.sqrt(12.0))
     s_th = sensors.encoder_quantum / np.sqrt(12.0)
@@ -275,7 +274,6 @@ def robust_check(model, gains: G.CascadedGains, *, plant_model=None, sensors=Non
     list of dict
         ``law, dtheta0, delay, rho, decay, min_damping, ok, failing_joints`` (0-based).
     """
-    from ..sim.sensors import SensorConfig
     from .adaptive import AdaptiveController
     from .stability import sampled_loop
 
@@ -447,22 +445,28 @@ def _model_key(model) -> tuple:
 _CACHE: dict = {}
 
 
-def cached_robust_gains(model, delay_max: int = 3) -> RobustGainsResult:
+#: the sensors the ``gains="robust"`` design assumes: the ``paper`` scenario's (200/100 Hz
+#: derivative filters, its torque noise and encoder quantum; ``tests/test_robust_gains.py``
+#: checks that they are that scenario's)
+DESIGN_SENSORS = SensorConfig(encoder_quantum=5.992112452678286e-07, torque_noise_std=0.01, torque_quantum=0.005,
+                              derivatives="filtered", dtheta_cutoff_hz=200.0, dtau_cutoff_hz=100.0, delay_samples=0,
+                              seed=1)
+
+
+def cached_robust_gains(model, delay_max: int = 3, sensors: SensorConfig = DESIGN_SENSORS) -> RobustGainsResult:
     """The ``gains="robust"`` design: the largest delay the derating family tolerates.
 
-    Sensors: the ``paper`` scenario's (200/100 Hz filters, its torque noise and encoder
-    quantum, so that the noise rule of :func:`robust_gains` applies with ``model.tau_max``).
+    Sensors: ``sensors`` (default :data:`DESIGN_SENSORS`, the ``paper`` scenario's: 200/100 Hz
+    filters, its torque noise and encoder quantum, so that the noise rule of
+    :func:`robust_gains` applies with ``model.tau_max``).
 
     For the law ``"C3"`` (recommended form), :func:`robust_gains` with ``delay_max`` = 0, 1, …
     up to ``delay_max``, stopping at the first infeasible one; the last feasible result is
     returned. If C3 is infeasible already at 0 samples (panda: joint 7), the law ``"C2"`` at
     0 samples; if that is infeasible too, the C3 result at 0 samples (``feasible=False``). Memoised
-    per robot (J, K, M(q_home), friction, q_home) and ``delay_max``.
+    per robot (J, K, M(q_home), friction, q_home), ``delay_max`` and ``sensors``.
     """
-    from ..sim.scenario import get_scenario
-
-    sensors = get_scenario("paper").sensors
-    key = (_model_key(model), int(delay_max))
+    key = (_model_key(model), int(delay_max), sensors)
     if key not in _CACHE:
         first = None
         chosen = None

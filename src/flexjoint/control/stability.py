@@ -59,7 +59,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from ..robot.friction import lugre_hz, lugre_psi
-from ..sim.sensors import SensorConfig, lowpass_alpha
+from ..robot.sensing import SensorConfig, lowpass_alpha
 from ..trajectory import CallableTrajectory
 
 __all__ = ["SampledLoop", "sampled_loop", "find_boundary", "constant_velocity_trajectory", "PLANT_BLOCKS"]

@@ -41,6 +41,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from .._errors import format_validation_errors
+from ..robot.sensing import SensorsTable
 
 __all__ = ["ConfigError", "SimConfig", "load_config", "resolve_config", "resolve_scenario"]
 
@@ -106,15 +107,8 @@ class TrajectoryCfg(_Strict):
         return self
 
 
-class SensorsCfg(_Strict):
-    encoder_quantum: NonNeg | None = None
-    torque_noise_std: NonNeg | None = None
-    torque_quantum: NonNeg | None = None
-    derivatives: Literal["filtered", "exact"] | None = None
-    dtheta_cutoff_hz: Pos | None = None
-    dtau_cutoff_hz: Pos | None = None
-    delay_samples: Annotated[int, Field(ge=0)] | None = None
-    seed: int | None = None
+#: the ``[sensors]`` table of a run configuration (the one sensor schema, :mod:`flexjoint.robot.sensing`)
+SensorsCfg = SensorsTable
 
 
 class SimConfig(_Strict):

@@ -174,12 +174,12 @@ def _store_meta(stride, rate_hz, compact, full_samples) -> dict:
 def job_identity(job: RunJob) -> dict:
     """What must match for a saved run to be reused (:func:`reusable`): the run's key and its
     storage settings (JSON-able). The duration is compared separately (longer is fine)."""
-    from ..sim.result import _jsonable
+    from ..sim.result import jsonable
 
     k = job.key
     # a scenario from a file or an inline table is identified by its values (a changed file is a new run)
     sc = k.scenario if isinstance(k.scenario, str) else k.scenario.describe()
-    return _jsonable({"robot": k.robot, "scenario": sc, "plant_robot": job.plant_robot,
+    return jsonable({"robot": k.robot, "scenario": sc, "plant_robot": job.plant_robot,
                       "keep": list(job.keep), "trajectory": [k.trajectory.name,
                       [list(p) for p in k.trajectory.params]], "controller": k.controller,
                       "options": [list(o) for o in k.options], "rate_hz": job.rate_hz,

@@ -33,7 +33,7 @@ from ..compiler import warmup as _warmup
 from ..compiler.kernels import kernel
 from ..compiler.runner import compiled_runner
 
-__all__ = ["simulate", "SLOTS", "advance", "runner_for"]
+__all__ = ["simulate", "control_rate", "DEFAULT_RATE_HZ", "SLOTS", "advance", "runner_for"]
 
 #: slots of the per-sample state log (N, len(SLOTS), n)
 SLOTS = ("theta", "dtheta", "q", "dq", "z", "tau", "u", "u_cmd", "theta_m", "tau_m", "dtheta_m", "dtau_m", "n_sub")
@@ -110,7 +110,7 @@ def simulate(
     trajectory,
     duration: float | None = None,
     *,
-    rate_hz: float = 3000.0,
+    rate_hz: float | None = None,
     sensors: SensorConfig | None = None,
     u_max=None,
     x0: np.ndarray | None = None,
@@ -135,8 +135,13 @@ def simulate(
         Gives the reference ``(5, n)`` (q_d … q_d⁽⁴⁾) at every sample.
     duration : float, optional
         Simulated time [s]; defaults to ``trajectory.duration``.
-    rate_hz : float
-        Control rate [Hz] (paper robot: 3000).
+    rate_hz : float, optional
+        Control rate [Hz]. Default: the controller's own (``controller.rate_hz``: a controller
+        owns its period, which integrates its states), or :data:`DEFAULT_RATE_HZ` for a
+        controller without one. Given with a controller that has a rate, it must be that rate
+        (else ``ValueError``: a controller run at another rate than it was built for would
+        integrate its states with the wrong period). The plant's RK4 sub-steps follow from it
+        (:meth:`Plant.sub_steps`).
     sensors : SensorConfig, optional
         Sensor chain; default: exact sensors with exact derivatives.
     u_max : float or array_like, optional
@@ -172,8 +177,7 @@ def simulate(
         duration = trajectory.duration
     if not np.isfinite(duration) or duration <= 0:
         raise ValueError(f"duration must be a positive number of seconds, got {duration}")
-    if rate_hz <= 0:
-        raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
+    rate_hz = control_rate(controller, rate_hz)
     if getattr(trajectory, "n", n) != n:
         raise ValueError(f"trajectory has {trajectory.n} joints, robot has {n}")
     T = 1.0 / rate_hz
@@ -200,7 +204,7 @@ def simulate(
         sink = collect
     log = np.zeros((C, len(SLOTS), n))
     tree, J, K, fp, fkind, fric = plant.args()
-    n_min = plant.n_sub
+    n_min = plant.sub_steps(rate_hz)
     status, message = "ok", ""
     every = max(1, N // 100)
     k_done = N
@@ -324,6 +328,31 @@ def simulate(
         if h["status"] != "ok":
             status, message = h["status"], h["message"]
     return RunResult(t=tt, signals=signals, meta=info, status=status, message=message)
+
+
+#: the control rate of a controller that has none of its own [Hz] (the paper robot's)
+DEFAULT_RATE_HZ = 3000.0
+
+
+def control_rate(controller, rate_hz: float | None = None) -> float:
+    """The rate [Hz] a run of ``controller`` goes at: its own (``controller.rate_hz``), which
+    ``rate_hz`` (if given) must equal; ``rate_hz`` or :data:`DEFAULT_RATE_HZ` for a controller
+    without a rate. Raises ``ValueError`` on a mismatch or a rate that is not > 0."""
+    own = getattr(controller, "rate_hz", None)
+    if rate_hz is not None:
+        try:
+            r = float(rate_hz)
+        except (TypeError, ValueError):
+            raise ValueError(f"rate_hz must be a number of Hz, got {rate_hz!r}") from None
+        if not np.isfinite(r) or r <= 0:
+            raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
+        if own is not None and r != float(own):
+            name = getattr(controller, "name", type(controller).__name__)
+            raise ValueError(f"rate mismatch: controller {name!r} was built for {float(own):g} Hz (its states "
+                             f"integrate with T = 1/{float(own):g} s) but the loop runs at rate_hz = {r:g} Hz; build "
+                             f"the controller with rate_hz={r:g}, or leave rate_hz out (the controller's rate is used)")
+        return rate_hz
+    return DEFAULT_RATE_HZ if own is None else own
 
 
 #: samples per chunk of the loop (memory of a run ≈ this × ~(40 + internals) × n × 8 bytes)

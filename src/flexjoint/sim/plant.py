@@ -26,7 +26,7 @@ from ..robot import rbd
 from ..robot.friction import lugre_hz
 from ..robot.model import RobotModel
 from ..compiler.kernels import kernel
-from ..robot.rbd.aba import _aba_core
+from ..robot.rbd.aba import aba_core
 
 __all__ = ["Plant", "plant_rhs", "plant_step", "plant_step_ws", "plant_workspace"]
 
@@ -49,7 +49,7 @@ def _plant_rhs_ws(tree, J, K, fp, fkind, friction_on, x, u, dx, tau, ddq, ws):
     dq = x[3 * n : 4 * n]
     for i in range(n):
         tau[i] = K[i] * (x[i] - q[i])
-    _aba_core(tree, q, dq, tau, ddq, ws[0])  # rbd.forward_dynamics_ws without its return value
+    aba_core(tree, q, dq, tau, ddq, ws[0])  # rbd.forward_dynamics_ws without its return value
     for i in range(n):
         tau_f = 0.0
         zd = 0.0
@@ -149,24 +149,33 @@ class Plant:
     friction : bool
         Friction on (default) or off (for energy checks).
     n_sub : int or None
-        Minimum number of RK4 sub-steps per sample (raised automatically for stiff friction).
-        ``None`` (default): chosen from the fastest elastic mode ω_max at the home posture so
-        that ω_max·h ≤ 0.15 at 3 kHz (RK4's energy error per period then stays ~1e-7).
-    rate_hz : float
-        The control rate the automatic ``n_sub`` is chosen for [Hz].
+        Minimum number of RK4 sub-steps per control period (raised automatically for stiff
+        friction). ``None`` (default): derived from the period the plant is run at
+        (:meth:`sub_steps`): the fewest giving ω_max·h ≤ 0.15 for the fastest elastic mode
+        ω_max at the home posture (RK4's energy error per period then stays ~1e-7).
+
+    The control period is not a parameter of the plant: the simulator gives it, from the
+    controller (:func:`flexjoint.sim.simulate`).
     """
 
     model: RobotModel
     friction: bool = True
     n_sub: int | None = None
-    rate_hz: float = 3000.0
 
     def __post_init__(self):
-        if self.n_sub is None:
-            object.__setattr__(self, "n_sub", max(1, int(np.ceil(self.omega_max() / self.rate_hz / 0.15))))
-        if self.n_sub < 1:
-            raise ValueError(f"n_sub must be >= 1, got {self.n_sub}")
+        if self.n_sub is not None and (int(self.n_sub) != self.n_sub or self.n_sub < 1):
+            raise ValueError(f"n_sub must be an integer >= 1, got {self.n_sub}")
         object.__setattr__(self, "_fp", self.model.friction.packed())
+        object.__setattr__(self, "_omega", None)
+
+    def sub_steps(self, rate_hz: float) -> int:
+        """RK4 sub-steps per control period at ``rate_hz`` [Hz]: ``n_sub`` if given, else the
+        fewest with ω_max·h ≤ 0.15 (at least 1)."""
+        if self.n_sub is not None:
+            return int(self.n_sub)
+        if self._omega is None:
+            object.__setattr__(self, "_omega", self.omega_max())
+        return max(1, int(np.ceil(self._omega / rate_hz / 0.15)))
 
     def omega_max(self, q=None) -> float:
         """Highest natural frequency of the undamped elastic robot linearised at ``q`` [rad/s]."""
@@ -208,7 +217,7 @@ class Plant:
 
     def step(self, x, u, T) -> int:
         """Advance state ``x`` (in place) over ``T`` seconds with ``u`` held; returns sub-steps."""
-        return plant_step(*self.args(), x, np.asarray(u, float), float(T), self.n_sub)
+        return plant_step(*self.args(), x, np.asarray(u, float), float(T), self.sub_steps(1.0 / T))
 
     def split(self, x):
         """(theta, dtheta, q, dq, z) views of a state (or of a time-first array of states)."""

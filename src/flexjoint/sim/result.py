@@ -16,18 +16,19 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["RunResult", "NOT_FINE", "COMPLETED"]
+__all__ = ["RunResult", "NOT_FINE", "COMPLETED", "jsonable"]
 
 _COL = re.compile(r"^(.*)\[(\d+)\]$")
 
 
-def _jsonable(o):
+def jsonable(o):
+    """``o`` with numpy arrays and scalars as lists and Python numbers, keys as strings (for JSON)."""
     if isinstance(o, dict):
-        return {str(k): _jsonable(v) for k, v in o.items()}
+        return {str(k): jsonable(v) for k, v in o.items()}
     if isinstance(o, (list, tuple)):
-        return [_jsonable(v) for v in o]
+        return [jsonable(v) for v in o]
     if isinstance(o, np.ndarray):
-        return _jsonable(o.tolist())
+        return jsonable(o.tolist())
     if isinstance(o, (np.floating,)):
         o = float(o)
     if isinstance(o, float) and not np.isfinite(o):
@@ -137,7 +138,7 @@ class RunResult:
         meta = dict(self.meta)
         meta["status"] = self.status
         meta["message"] = self.message
-        return atomic_write_json(Path(directory) / "meta.json", _jsonable(meta))
+        return atomic_write_json(Path(directory) / "meta.json", jsonable(meta))
 
     @classmethod
     def load(cls, directory, columns=None) -> "RunResult":

@@ -35,14 +35,14 @@ from __future__ import annotations
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .._errors import format_validation_errors
 from ..robot.model import RobotModel
-from .sensors import SensorConfig
+from ..robot.sensing import SensorConfig, SensorsTable
 
 __all__ = ["Scenario", "FrictionScale", "ScenarioError", "get_scenario", "load_scenario", "SCENARIOS",
            "scenario_names", "SCENARIO_DIR"]
@@ -313,7 +313,7 @@ class Scenario:
                     merged[k] = v
             table = merged
         try:
-            f = _ScenarioFile.model_validate(table)
+            f = ScenarioFile.model_validate(table)
         except ValidationError as e:
             raise ScenarioError(_format(source, prefix, e)) from None
         if f.payload_inertia is not None:
@@ -375,18 +375,9 @@ class _FrictionFile(_Strict):
     sigma1: _NonNegVec = 1.0
 
 
-class _SensorsFile(_Strict):
-    encoder_quantum: _NonNeg | None = None
-    torque_noise_std: _NonNeg | None = None
-    torque_quantum: _NonNeg | None = None
-    derivatives: Literal["filtered", "exact"] | None = None
-    dtheta_cutoff_hz: _Pos | None = None
-    dtau_cutoff_hz: _Pos | None = None
-    delay_samples: Annotated[int, Field(ge=0)] | None = None
-    seed: int | None = None
+class ScenarioFile(_Strict):
+    """A scenario file (TOML) as read, before :class:`Scenario` is made from it."""
 
-
-class _ScenarioFile(_Strict):
     name: str | None = None
     description: str = ""
     payload_kg: _NonNeg = 0.0
@@ -397,14 +388,14 @@ class _ScenarioFile(_Strict):
     friction: _FrictionFile = _FrictionFile()
     stribeck_ratio: _PosVec | None = None
     v_s: _PosVec = 0.02
-    sensors: _SensorsFile = _SensorsFile()
+    sensors: SensorsTable = SensorsTable()
     torque_limit: bool | _PosVec = False
     rate_hz: _Pos = 3000.0
     delay_declared: bool = False
 
 
-_KEYS = {"": list(_ScenarioFile.model_fields), "friction": list(_FrictionFile.model_fields),
-         "sensors": list(_SensorsFile.model_fields)}
+_KEYS = {"": list(ScenarioFile.model_fields), "friction": list(_FrictionFile.model_fields),
+         "sensors": list(SensorsTable.model_fields)}
 
 
 def _valid_keys(loc):

@@ -16,94 +16,14 @@ Noise comes only from a ``numpy.random.Generator`` seeded with ``seed``: runs ar
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Literal
-
 import numpy as np
 from numba import njit
 
 from ..compiler import aot as _aot
 from ..compiler.kernels import kernel
+from ..robot.sensing import Measurement, SensorConfig, lowpass_alpha
 
 __all__ = ["SensorConfig", "Measurement", "Sensors", "lowpass_alpha"]
-
-
-@dataclass(frozen=True)
-class SensorConfig:
-    """Sensor and filter settings (defaults: ideal sensors with the paper's filters).
-
-    Parameters
-    ----------
-    encoder_quantum : float
-        Motor-position resolution [rad, link side]; 0 = none. Paper robot: 2π/(2¹⁶·160).
-    torque_noise_std : float
-        Standard deviation of white torque-sensor noise [Nm]; 0 = none.
-    torque_quantum : float
-        Torque-sensor resolution [Nm]; 0 = none.
-    derivatives : {"filtered", "exact"}
-        Filtered backward differences (as on the robot) or the exact derivatives (verification).
-    dtheta_cutoff_hz, dtau_cutoff_hz : float
-        First-order low-pass cut-offs [Hz] of the velocity and torque-rate estimates (paper: 200, 100).
-    delay_samples : int
-        Transport delay of the measurements [samples].
-    seed : int
-        Seed of the noise generator.
-    """
-
-    encoder_quantum: float = 0.0
-    torque_noise_std: float = 0.0
-    torque_quantum: float = 0.0
-    derivatives: Literal["filtered", "exact"] = "filtered"
-    dtheta_cutoff_hz: float = 200.0
-    dtau_cutoff_hz: float = 100.0
-    delay_samples: int = 0
-    seed: int = 0
-
-    def __post_init__(self):
-        for name in ("encoder_quantum", "torque_noise_std", "torque_quantum"):
-            v = getattr(self, name)
-            if not np.isfinite(v) or v < 0:
-                raise ValueError(f"sensors.{name} must be finite and >= 0, got {v}")
-        for name in ("dtheta_cutoff_hz", "dtau_cutoff_hz"):
-            v = getattr(self, name)
-            if not np.isfinite(v) or v <= 0:
-                raise ValueError(f"sensors.{name} must be > 0 Hz, got {v}")
-        if self.derivatives not in ("filtered", "exact"):
-            raise ValueError(f"sensors.derivatives must be 'filtered' or 'exact', got {self.derivatives!r}")
-        if int(self.delay_samples) != self.delay_samples or self.delay_samples < 0:
-            raise ValueError(f"sensors.delay_samples must be an integer >= 0, got {self.delay_samples}")
-
-    def to_dict(self) -> dict:
-        """JSON-able dict."""
-        return dict(self.__dict__)
-
-
-def lowpass_alpha(cutoff_hz: float, T: float) -> float:
-    """Gain α of the matched-pole first-order low-pass ``y += α (x − y)`` at period ``T`` [s]."""
-    return 1.0 - np.exp(-2.0 * np.pi * cutoff_hz * T)
-
-
-class Measurement:
-    """What the controller sees at one sample: views into one (4, n) buffer.
-
-    Attributes ``theta`` [rad], ``tau`` [Nm], ``dtheta`` [rad/s], ``dtau`` [Nm/s], ``t`` [s].
-    The simulator overwrites the buffer every sample: a controller must copy what it keeps.
-    """
-
-    __slots__ = ("buf", "theta", "tau", "dtheta", "dtau", "t")
-
-    def __init__(self, n: int):
-        self.buf = np.zeros((4, n))
-        self.theta, self.tau, self.dtheta, self.dtau = self.buf
-        self.t = 0.0
-
-    @classmethod
-    def from_arrays(cls, theta, tau, dtheta, dtau, t=0.0) -> "Measurement":
-        """A measurement holding copies of the given arrays."""
-        m = cls(np.size(theta))
-        m.buf[0], m.buf[1], m.buf[2], m.buf[3] = theta, tau, dtheta, dtau
-        m.t = t
-        return m
 
 
 @njit(cache=True, inline="always")

@@ -337,8 +337,8 @@ def write_report(spec, df, out, *, wall_time_s=None, executor="", reused=0) -> d
     except Exception:  # noqa: BLE001
         pass
     figs = draw_figures(spec, df, out / "figures")
-    from ..sim.result import _jsonable
+    from ..sim.result import jsonable
 
-    (out / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2, default=str))
+    (out / "summary.json").write_text(json.dumps(jsonable(summary), indent=2, default=str))
     (out / "report.html").write_text(_html(spec, df, summary, figs, budget))
     return summary

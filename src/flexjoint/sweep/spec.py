@@ -325,7 +325,7 @@ def parse_sweep(raw: dict, *, source: str = "sweep", base_dir=None, confirm: boo
     from ..experiments.config import ConfigError, SimConfig, resolve_config, resolve_scenario
     from ..experiments.paper import CONTROLLER_LABELS
     from ..sim import SensorConfig
-    from ..sim.scenario import Scenario, _ScenarioFile, get_scenario
+    from ..sim.scenario import Scenario, ScenarioFile, get_scenario
 
     base_dir = Path(base_dir or ".")
     try:
@@ -367,7 +367,7 @@ def parse_sweep(raw: dict, *, source: str = "sweep", base_dir=None, confirm: boo
     duration, window = exp.duration, tuple(exp.window)
 
     # -- what varies ------------------------------------------------------------------------
-    sc_keys = {"": set(_ScenarioFile.model_fields) - {"name", "description", "friction", "sensors"},
+    sc_keys = {"": set(ScenarioFile.model_fields) - {"name", "description", "friction", "sensors"},
                "friction": {"f_c", "f_l", "f_v", "sigma0", "sigma1", "*"},
                "sensors": set(SensorConfig.__dataclass_fields__)}
     classes = [controller_class(name) for _, name, _, _ in controllers]

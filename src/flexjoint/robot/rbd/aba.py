@@ -52,8 +52,9 @@ def _rot_sym(R00, R01, R02, R10, R11, R12, R20, R21, R22, a00, a01, a02, a11, a1
 
 
 @kernel(fastmath=_FM, error_model="numpy")
-def _aba_core(tree, q, v, tau, out, A):
-    """ABA; A is (n, _NA) scratch. Writes q̈ to out (may not alias q, v, tau)."""
+def aba_core(tree, q, v, tau, out, A):
+    """The ABA kernel (the plant's forward dynamics); A is (n, _NA) scratch. Writes q̈ to out (may
+    not alias q, v, tau)."""
     axis, p0, mass, com, Ic = tree.axis, tree.p0, tree.mass, tree.com, tree.Ic
     n = q.shape[0]
     par = tree.parent
@@ -423,7 +424,7 @@ def _aba_core(tree, q, v, tau, out, A):
 @njit(cache=True)
 def aba_into(tree, q, v, tau, out):
     """Forward dynamics by the articulated-body algorithm into ``out`` (see :func:`aba`)."""
-    _aba_core(tree, q, v, tau, out, np.empty((q.shape[0], _NA)))
+    aba_core(tree, q, v, tau, out, np.empty((q.shape[0], _NA)))
     return out
 
 
@@ -453,7 +454,7 @@ def aba(tree, q, v, tau):
 @njit(cache=True)
 def forward_dynamics_into(tree, q, v, tau, out):
     """Forward dynamics q̈ = M⁻¹(τ − C v − g) into ``out`` (ABA; see :func:`forward_dynamics`)."""
-    _aba_core(tree, q, v, tau, out, np.empty((q.shape[0], _NA)))
+    aba_core(tree, q, v, tau, out, np.empty((q.shape[0], _NA)))
     return out
 
 
@@ -463,7 +464,7 @@ def forward_dynamics_ws(tree, q, v, tau, out, ws):
 
     ``out`` must not alias ``q``, ``v`` or ``tau``.
     """
-    _aba_core(tree, q, v, tau, out, ws[0])
+    aba_core(tree, q, v, tau, out, ws[0])
     return out
 
 
