@@ -17,7 +17,7 @@ Run: ``python benchmarks/bench_coldstart.py [--what simulate,reproduce] [--jit] 
 [--env FLEXJOINT_PARALLEL_COMPILE=0]`` (the last: no helper process and no compile claims, i.e.
 one process compiles everything it needs, as before flexjoint.sim.warmup; run both in one session
 to compare on a noisy machine).
-Targets (issue 11): cold simulate ≤ 12 s and ≤ 3× warm; cold reproduce ≤ 40 s; warm
+Targets: cold simulate ≤ 12 s and ≤ 3× warm; cold reproduce ≤ 40 s; warm
 reproduce ≤ 15 s.
 """
 
@@ -181,4 +181,7 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    from _results import capture
+
+    with capture("bench_coldstart"):
+        main()

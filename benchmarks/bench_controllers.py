@@ -183,4 +183,7 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    from _results import capture
+
+    with capture("bench_controllers"):
+        main()

@@ -142,4 +142,7 @@ def _modes(F, git_ref):
 
 
 if __name__ == "__main__":
-    main()
+    from _results import capture
+
+    with capture("bench_figures"):
+        main()

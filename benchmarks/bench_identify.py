@@ -176,4 +176,7 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    from _results import capture
+
+    with capture("bench_identify"):
+        main()

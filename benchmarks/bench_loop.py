@@ -89,4 +89,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from _results import capture
+
+    with capture("bench_loop"):
+        main()

@@ -241,4 +241,7 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    from _results import capture
+
+    with capture("bench_rbd"):
+        main()

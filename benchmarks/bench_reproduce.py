@@ -1,4 +1,4 @@
-"""Warm ``flexjoint reproduce``: wall and CPU time, and where the wall time goes (issue 11: ≤ 15 s).
+"""Warm ``flexjoint reproduce``: wall and CPU time, and where the wall time goes (target: ≤ 15 s).
 
 Runs ``flexjoint reproduce --out <fresh dir> --no-progress`` (the console script next to this
 interpreter, as a user runs it; a fresh output directory each time,
@@ -167,8 +167,11 @@ def main():
         w = [r["wall"] for r in rs]
         c = [r["user"] + r["sys"] for r in rs]
         print(f"{name:<10} {len(rs):4d} {min(w):9.2f} {sum(w) / len(w):10.2f} {min(c):8.2f} {sum(c) / len(c):9.2f}")
-    print("target (issue 11): warm reproduce ≤ 15 s wall")
+    print("target: warm reproduce ≤ 15 s wall")
 
 
 if __name__ == "__main__":
-    main()
+    from _results import capture
+
+    with capture("bench_reproduce"):
+        main()

@@ -73,4 +73,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from _results import capture
+
+    with capture("bench_reproduce_figures"):
+        main()

@@ -85,4 +85,7 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    from _results import capture
+
+    with capture("bench_sim"):
+        main()

@@ -70,4 +70,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from _results import capture
+
+    with capture("bench_stream"):
+        main()

@@ -131,7 +131,7 @@ RECOMMENDED = dict(z1_observer="scaled", z1_kappa=1000.0, friction_injection=0.5
 @pytest.mark.parametrize("change", ["delay2", "delay3", "payload2_noise5", "friction-30", "fast_periodic"])
 def test_recommended_form_robust_cases(change):
     """Representative variations of ``paper`` the form was not tuned on (full table:
-    benchmarks/bench_observer_forms.py --part robust): the run stays healthy."""
+    studies/observer_forms.py --part robust): the run stays healthy."""
     from flexjoint.sim.scenario import FrictionScale
     from flexjoint.trajectory import get_trajectory
 

@@ -520,7 +520,7 @@ def _c3_html(summary, scenario: str | None = None, robot: str = "miro3") -> str:
     out = ("<h2>C3: what changed relative to the paper, and why</h2><p>“C3 adaptive” is flexjoint's "
            "Controller 3; “C3-paper (the paper's law as written)” runs the paper's equations as written beside it. Where C3's "
            "remaining error comes from (one scenario difference at a time) is measured by "
-           "<code>benchmarks/c3_variations.py --table budget</code> (docs/controllers.md, section “C3 learns the robot”): "
+           "<code>studies/c3_variations.py --table budget</code> (studies/README.md, “C3's error budget”): "
            "with the payload learned, mostly the friction mismatch and the Stribeck bump.</p>"
            f"<table><tr><th>topic</th><th>paper</th><th>flexjoint C3</th><th>why</th></tr>{rows}</table>")
     p = learned_payload(summary)

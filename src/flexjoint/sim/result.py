@@ -190,6 +190,9 @@ class RunResult:
     def to_pandas(self, signals=None, *, joint_names: bool = False):
         """A :class:`pandas.DataFrame` indexed by time ``t`` [s], one column per joint signal.
 
+        Columns are ``name[j]`` with joints numbered from 1 (the same as the stored files); the
+        SI unit of each column is in ``df.attrs["units"]``.
+
         Parameters
         ----------
         signals : iterable of str, optional
@@ -197,9 +200,6 @@ class RunResult:
         joint_names : bool
             Name columns ``tau[joint2]`` by the robot's joint names (``meta["joint_names"]`` when
             stored) instead of ``tau[2]``.
-
-        Columns are ``name[j]`` with joints numbered from 1 (the same as the stored files); the
-        SI unit of each column is in ``df.attrs["units"]``.
         """
         try:
             import pandas as pd

@@ -1,6 +1,6 @@
-"""The default C3 on random variations of ``paper`` that no table and no choice used (issue 7).
+"""The default C3 on random variations of ``paper`` that no table and no choice used.
 
-Run:  python benchmarks/c3_random_variations.py [--seed 7] [--runs 12] [--duration 30] [--controller adaptive]
+Run:  python studies/c3_random_variations.py [--seed 7] [--runs 12] [--duration 30] [--controller adaptive]
 
 Each run draws, independently: payload U(0, 1.5) kg at the tool, the plant's J × U(0.85, 1.15)
 per joint, the five friction factors (f_c, f_l, f_v, σ₀, σ₁) × U(0.7, 1.3), the torque noise

@@ -1,4 +1,4 @@
-"""C3's friction-observer forms: predicted stability, accuracy on fig8, robustness (issue 7).
+"""C3's friction-observer forms: predicted stability, accuracy on fig8, robustness.
 
 Three tables, printed (not a timing benchmark; a study that takes a few minutes):
 
@@ -13,7 +13,7 @@ Three tables, printed (not a timing benchmark; a study that takes a few minutes)
    1–3 samples of delay, a 2× faster and a larger periodic, point-to-point, and panda.
    Stable = the run completes with ``status == "ok"`` (no saturation, no oscillation).
 
-Usage: ``python benchmarks/bench_observer_forms.py [--part analysis|fig8|robust|all] [--quick]``
+Usage: ``python studies/observer_forms.py [--part analysis|fig8|robust|all] [--quick]``
 (``--quick``: 10 s runs instead of 40/20 s).
 """
 

@@ -1,8 +1,8 @@
-"""C3 accuracy budget and robustness on variations of the ``paper`` scenario (issue 7).
+"""C3 accuracy budget and robustness on variations of the ``paper`` scenario.
 
-Run:  python benchmarks/c3_variations.py [--table budget|robust|extra|gains|all] [--duration 40] [--json out.json]
+Run:  python studies/c3_variations.py [--table budget|robust|extra|gains|all] [--duration 40] [--json out.json]
 
-``extra``: further variations (issue 7, friction adaptation): friction mismatch that differs per
+``extra``: further variations (friction adaptation): friction mismatch that differs per
 joint and per parameter, a friction with a weaker/stronger Stribeck bump, payload on body 1, a
 slower and a faster/larger periodic trajectory combined with other differences, noise ×3 together
 with 1 sample of delay, estimates started 30 % low.
@@ -178,7 +178,7 @@ def robust(duration, only=None):
 
 
 def extra(duration, only=None):
-    """Variations that are not in ``robust`` (not tuned on; issue 7 part A)."""
+    """Variations that are not in ``robust`` (not tuned on)."""
     P = get_scenario("paper")
     S = P.sensors
     F = P.friction
@@ -198,7 +198,7 @@ def extra(duration, only=None):
                                              _periodic(), None),
         "friction x1.3 + delay 2 samples": (replace(P, friction=FrictionScale(1.3, 1.3, 1.3, 1.3, 1.3),
                                                     sensors=replace(S, delay_samples=2)), _periodic(), None),
-        # C3's default 2-sample predictor (issue 7): combinations at the end of its analysed range
+        # C3's default predictor: combinations at the end of its analysed range
         "friction x0.7 + delay 3 samples": (replace(P, friction=FrictionScale(0.7, 0.7, 0.7, 0.7, 0.7),
                                                     sensors=replace(S, delay_samples=3)), _periodic(), None),
         "payload 1.0 kg + torque noise x3 + delay 3 samples":

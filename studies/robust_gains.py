@@ -1,4 +1,4 @@
-"""Sampled-data-aware gains (``gains="robust"``) against the defaults: prediction and simulation (issue 7C).
+"""Sampled-data-aware gains (``gains="robust"``) against the defaults: prediction and simulation.
 
 Not a timing benchmark: a study printed as two tables (a few minutes on one core).
 
@@ -15,7 +15,7 @@ Not a timing benchmark: a study printed as two tables (a few minutes on one core
    default options; for miro3 and panda (panda: ``paper``'s differences applied to panda,
    built in Python, its own torque limits).
 
-Usage: ``python benchmarks/bench_robust_gains.py [--part analysis|sim|all] [--robot miro3|panda|both]
+Usage: ``python studies/robust_gains.py [--part analysis|sim|all] [--robot miro3|panda|both]
 [--duration 10]``.
 """
 

@@ -1,6 +1,6 @@
-"""Cheaper levers against 3 samples of delay, by analysis and simulation (issue 7; compare delay_compensation.py).
+"""Cheaper levers against 3 samples of delay, by analysis and simulation (compare delay_compensation.py).
 
-Run:  python benchmarks/delay_levers.py [--duration 40]
+Run:  python studies/delay_levers.py [--duration 40]
 
 miro3, ``paper`` scenario with ``delay_samples = 3`` (only that changed), C2 and the default C3,
 no predictor: ρ of the sampled-data loop (estimates frozen) at 0.27 and 1 rad/s and fig8's e_θ

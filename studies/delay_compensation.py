@@ -1,7 +1,7 @@
-"""Delay compensation (control/delay.py) on the ``paper`` scenario with 0–4 samples of delay (issue 7).
+"""Delay compensation (control/delay.py) on the ``paper`` scenario with 0–4 samples of delay.
 
-Run:  python benchmarks/delay_compensation.py [--duration 40] [--delays 0 1 2 3 4] [--json out.json]
-      python benchmarks/delay_compensation.py --mismatch [--horizons 0 1 2 3]   (declared vs true delay)
+Run:  python studies/delay_compensation.py [--duration 40] [--delays 0 1 2 3 4] [--json out.json]
+      python studies/delay_compensation.py --mismatch [--horizons 0 1 2 3]   (declared vs true delay)
 
 fig8-like periodic trajectory (5–40 s window), C2 and the default C3, each without
 (``delay_samples=0``) and with the predictor declared for the sensors' delay

@@ -1,0 +1,71 @@
+site_name: flexjoint
+site_description: Modelling, simulation and control of elastic-joint robots
+docs_dir: docs
+site_dir: site
+strict: true
+
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - navigation.top
+    - content.code.copy
+    - search.highlight
+
+markdown_extensions:
+  - admonition
+  - attr_list
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.details
+  - pymdownx.superfences
+  - pymdownx.highlight
+  - pymdownx.inlinehilite
+
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [src]
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: true
+            show_submodules: false
+            members_order: source
+            merge_init_into_class: true
+            show_signature_annotations: true
+            separate_signature: true
+            filters: ["!^_"]
+
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
+
+nav:
+  - Home: index.md
+  - User guide:
+      - Reproducing the paper: reproduction.md
+      - Controllers: controllers.md
+      - Robots and run configurations: cli.md
+      - Scenarios and sweeps: scenarios-and-sweeps.md
+      - Results and runs: results-and-runs.md
+      - Identification: identification.md
+  - Design: DESIGN.md
+  - API reference:
+      - Overview: api/index.md
+      - flexjoint: api/flexjoint.md
+      - flexjoint.robot: api/robot.md
+      - flexjoint.trajectory: api/trajectory.md
+      - flexjoint.control: api/control.md
+      - flexjoint.sim: api/sim.md
+      - flexjoint.experiments: api/experiments.md
+      - flexjoint.sweep: api/sweep.md
+      - flexjoint.identify: api/identify.md
+      - flexjoint.report: api/report.md
