@@ -124,8 +124,7 @@ class AdaptiveController(Controller):
     init_scale : float or mapping {"J", "friction", "gamma_q"}
         Initial estimates = scale × nominal (default 1: 100 % of the identified values).
     estimate_bounds : (lo, hi) or None
-        Box of Ĵ, Φ̂₀, Φ̂₁, Φ̂₂ relative to the identified values (default (0.5, 2); before issue 7
-        part A (0.05, 20)).
+        Box of Ĵ, Φ̂₀, Φ̂₁, Φ̂₂ relative to the identified values (default (0.5, 2)).
     gamma_q_bound : float or None
         Relative half-width ρ of the box of γ̂_q (default None: off).
     adaptation : bool
@@ -152,8 +151,8 @@ class AdaptiveController(Controller):
         κ of ``z1_observer="scaled"`` [1/s] (> 0; κ = 1 with ι = 1 is the corrected form bit for
         bit). Default ``"auto"``: per joint κ_i = max(1000, ιΦ₁,iΨ_i(1 rad/s)/(0.5 k_D,i)), so
         that the injected velocity gain at 1 rad/s is ≤ half the joint's k_D (the Lyapunov
-        argument holds for any constant κ_i > 0). miro3: 1000 on every joint (as before);
-        panda: 1000/1496/1000/2081/4905/3837/11217 — its light wrist (k_D,7 = 8.9) got 5.6 k_D
+        argument holds for any constant κ_i > 0). miro3: 1000 on every joint;
+        panda: 1000/1496/1000/2081/4905/3837/11217 — its light wrist (k_D,7 = 8.9) would get 5.6 k_D
         at 1 rad/s with κ = 1000, an unstable 231 Hz mode (ρ = 1.0093; auto: 0.99958).
     injection_cutoff_hz : float or None
         First-order low-pass (matched pole) of the ẑ₁ injection term before it enters the

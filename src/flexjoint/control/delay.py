@@ -1,4 +1,4 @@
-r"""Compensation of a declared measurement delay: a motor-side state predictor (issue 7).
+r"""Compensation of a declared measurement delay: a motor-side state predictor.
 
 With a transport delay of d samples (``SensorConfig.delay_samples``) the controller at sample k
 sees the motor-side signals of sample k − d. The cascaded laws close a fast torque loop

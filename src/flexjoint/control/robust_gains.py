@@ -15,7 +15,7 @@ all gains > 0, condition (25) with ``k_q ≥ 1.25·rhs``; Λ = 10 1/s, K_q = 5 N
 then has a *derating ladder*: level β ∈ :data:`ROBUST_DERATING` (1 → 0.05) multiplies its five
 designed gains (k_I, k_P, k_D, k_T, k_S) by β. The right-hand side of (25) scales with β
 (∝ k_S²(Λ/k_P + 1/(k_D + k_S))), so every level keeps (25) — and with it the continuous-time
-Lyapunov proof — with at least the base factor; the poles are no longer the placed ones (they
+Lyapunov proof — with at least the base factor; the poles then differ from the placed ones (they
 are reported). Why derating and not a slower pole pattern: with positive gains the five poles
 cannot be placed much below the resonance (a slower fast pair needs k_T < 0 or breaks (25)); a
 scan of 720 patterns (5 bandwidths × 9 fast pairs × 4 mid ratios × 4 K_q up to 320; 86 meet (25)

@@ -1,4 +1,4 @@
-r"""Stability of Controller 3 as it runs: the extended, sampled-data linearisation (issue 7).
+r"""Stability of Controller 3 as it runs: the extended, sampled-data linearisation.
 
 :func:`flexjoint.control.gains.closed_loop_matrix` is the continuous 5n-state loop of the
 paper's proof (exact model, exact derivatives, friction exactly compensated). What a robot

@@ -29,7 +29,7 @@ CONTROLLER_LABELS = {"pid": "C1 PID", "cascaded": "C2 cascaded", "adaptive": "C3
 
 PID = RunSpec.of("pid", CONTROLLER_LABELS["pid"], "pid")
 CASCADED = RunSpec.of("cascaded", CONTROLLER_LABELS["cascaded"], "cascaded")
-#: C3 as flexjoint ships it (issue 7): the adapted model γ̂_q in every model term (q̈, q⃛, τ̂_d),
+#: C3 as flexjoint ships it: the adapted model γ̂_q in every model term (q̈, q⃛, τ̂_d),
 #: the payload learned on the tool body in the pseudo-inertia metric with the consistency
 #: projection (control/inertial.py), and the scaled friction observer (ẑ̇₁ = θ̇ − Ψẑ₁ − ι(Ψ/κ)ŝ_θ,
 #: κ = 1000 1/s, ι = 0.5: SPEC's Lyapunov argument holds exactly and the sampled, filtered loop is

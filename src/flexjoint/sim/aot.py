@@ -15,7 +15,7 @@ driven by ``setup.py``'s ``build_ext``):
 :func:`resolve` is how the simulator picks one: given a numba dispatcher and the arguments of a
 call it returns the ahead-of-time compiled function for exactly those argument types (``numba.typeof``
 of each, compared as text), or the dispatcher itself, which compiles (or loads from numba's cache)
-as before. The compiled code is the same LLVM code at the same optimisation level for the build
+as usual. The compiled code is the same LLVM code at the same optimisation level for the build
 machine's CPU (``target_cpu = "host"``), so runs are bit-identical to the JIT's
 (``tests/test_aot.py``).
 

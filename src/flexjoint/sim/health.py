@@ -1,4 +1,4 @@
-"""Run health: does a completed run say "ok" honestly? (issue 7, item 4)
+"""Run health: does a completed run say "ok" honestly?
 
 Three symptoms, per joint, from the commanded and applied motor torque of a run at the control
 rate:

@@ -141,7 +141,7 @@ class RunResult:
 
     @classmethod
     def load(cls, directory, columns=None) -> "RunResult":
-        """Read a result written by :meth:`save` (also files of older versions: 0-based joints).
+        """Read a result written by :meth:`save` (also files with 0-based joint names).
 
         Parameters
         ----------
