@@ -275,7 +275,21 @@ def _toml_val(v):
 
 def design_to_toml(design: ExcitationDesign, robot: str, scenario: str = "paper", controller: str = "cascaded",
                    title: str = "") -> str:
-    """A ``flexjoint simulate`` run configuration for a design (all trajectory values in rad, s)."""
+    """A ``flexjoint simulate`` run configuration for a design (all trajectory values in rad, s).
+
+    Parameters
+    ----------
+    design : ExcitationDesign
+        The designed excitation (:func:`friction_excitation` or :func:`rigid_excitation`).
+    robot : str
+        Robot of the run configuration (shipped name or robot file path).
+    scenario : str
+        Scenario of the run (default ``"paper"``).
+    controller : str
+        Controller that tracks the excitation (default ``"cascaded"``).
+    title : str
+        Comment line at the top of the file (default: a generic one).
+    """
     lines = [f"# {title}" if title else "# excitation for identification (flexjoint excite)",
              "# trajectory values in rad and s (offsets relative to the robot's q_home)",
              f"robot = {_toml_val(robot)}",

@@ -138,7 +138,13 @@ class FrictionResult:
     u_delay_cost: dict = field(default_factory=dict)
 
     def table(self, key="values") -> dict:
-        """``{param: [per joint]}`` of ``values`` or ``se`` (NaN → None for JSON)."""
+        """``{param: [per joint]}`` of ``values`` or ``se`` (NaN → None for JSON).
+
+        Parameters
+        ----------
+        key : {"values", "se"}
+            The identified values or their standard errors.
+        """
         out = {}
         for p in PARAMS:
             vals = [getattr(j, key)[p] for j in self.joints]

@@ -84,7 +84,13 @@ class Log:
         return {"median_dt_s": med, "jitter_rel": float(np.std(d) / med), "max_gap_steps": float(d.max() / med)}
 
     def slice(self, mask) -> "Log":
-        """The samples where ``mask`` holds (a new Log)."""
+        """The samples where ``mask`` holds (a new Log).
+
+        Parameters
+        ----------
+        mask : (N,) bool or index array
+            The samples to keep.
+        """
         def s(x):
             return None if x is None else x[mask]
         return Log(self.t[mask], self.q[mask], self.tau[mask], s(self.dq), s(self.theta), s(self.dtheta), s(self.u),
@@ -94,6 +100,11 @@ class Log:
         """Linear interpolation onto a uniform grid (default: 1 / median step) over [t_0, t_N].
 
         Real loggers jitter and drop samples; filters and differences need a uniform step.
+
+        Parameters
+        ----------
+        rate_hz : float, optional
+            Rate of the uniform grid [Hz] (default: 1 / the median time step).
         """
         med = float(np.median(np.diff(self.t)))
         T = 1.0 / rate_hz if rate_hz else med
@@ -227,7 +238,15 @@ def load_log(path, n: int | None = None, *, require_motor: bool = False) -> Log:
 
 
 def write_log(path, log: Log) -> Path:
-    """Write a :class:`Log` as CSV or Parquet (by suffix) in the documented format."""
+    """Write a :class:`Log` as CSV or Parquet (by suffix) in the documented format.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        Output file; ``.csv`` writes CSV, anything else Parquet.
+    log : Log
+        The log to write.
+    """
     import pyarrow as pa
 
     path = Path(path)
@@ -256,6 +275,13 @@ def log_from_run(result, K) -> Log:
     Only measured signals: motor angle θ (encoder, quantised) and torque τ (sensor, noisy) as the
     controller saw them, the filtered velocities the controller used, the applied motor torque u,
     and q = θ − τ/K, q̇ = θ̇ − τ̇/K (SPEC Remarks 2–3). The plant's true states are not used.
+
+    Parameters
+    ----------
+    result : RunResult
+        A simulated run (:func:`flexjoint.sim.simulate` or :meth:`RunResult.load`).
+    K : float or (n,) array_like
+        Joint stiffness [N m/rad], to form q = θ − τ/K.
     """
     s = result.signals
     K = np.asarray(K, float)

@@ -27,7 +27,13 @@ __all__ = ["write_identified_robot", "write_json", "write_report", "jsonable"]
 
 
 def jsonable(o):
-    """NaN/inf → None, numpy → Python, recursively."""
+    """NaN/inf → None, numpy → Python, recursively.
+
+    Parameters
+    ----------
+    o : object
+        A value made of dicts, lists, tuples, numpy arrays and scalars.
+    """
     if isinstance(o, dict):
         return {str(k): jsonable(v) for k, v in o.items()}
     if isinstance(o, (list, tuple)):
@@ -45,7 +51,15 @@ def jsonable(o):
 
 
 def write_json(path, data) -> Path:
-    """Write JSON (NaN → null)."""
+    """Write JSON (NaN → null).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        Output file.
+    data : object
+        JSON-able data (numpy values and NaN are converted by :func:`jsonable`).
+    """
     path = Path(path)
     path.write_text(json.dumps(jsonable(data), indent=2))
     return path
@@ -90,6 +104,8 @@ def write_identified_robot(model, out_dir, *, pi=None, friction: dict | None = N
         None/NaN entry keeps the model's value.
     J : array_like (n,), optional
         Identified motor inertias (None/NaN entries keep the model's).
+    name_suffix : str
+        Appended to the robot's name for the written files (default ``"_identified"``).
 
     Returns
     -------
@@ -260,7 +276,19 @@ def rigid_figures(out_dir, result) -> list[tuple[str, Path]]:
 
 
 def write_report(out_dir, title: str, data: dict, figures) -> Path:
-    """A self-contained ``report.html``: the JSON's main tables and the figures (embedded)."""
+    """A self-contained ``report.html``: the JSON's main tables and the figures (embedded).
+
+    Parameters
+    ----------
+    out_dir : str or pathlib.Path
+        Directory the report is written into.
+    title : str
+        Title of the page.
+    data : dict
+        The contents of ``identification.json``.
+    figures : iterable of (str, pathlib.Path)
+        Caption and PNG file of each figure (embedded in the page).
+    """
     out_dir = Path(out_dir)
     parts = [f"<h1>{html.escape(title)}</h1>"]
     fr = data.get("friction")

@@ -50,7 +50,15 @@ def _stack(tree, q, dq, ddq, out):
 
 
 def stacked_regressor(tree, q, dq, ddq) -> np.ndarray:
-    """Stacked regressor (N·n, 10n): rows k·n … k·n + n − 1 are Y(q_k, q̇_k, q̈_k)."""
+    """Stacked regressor (N·n, 10n): rows k·n … k·n + n − 1 are Y(q_k, q̇_k, q̈_k).
+
+    Parameters
+    ----------
+    tree : Tree
+        The robot's kinematic tree (``RobotModel.tree``).
+    q, dq, ddq : (N, n) float64
+        Link positions [rad], velocities [rad/s] and accelerations [rad/s²] of N samples.
+    """
     q = np.ascontiguousarray(q, float)
     N, n = q.shape
     out = np.empty((N * n, 10 * n))
@@ -69,6 +77,13 @@ def base_map(tree, tol=1e-8):
     """Structural base parameters: (independent column indices, K_d, dependent indices).
 
     β = π[ind] + K_d π[dep] is the vector of base parameters (Y π = Y[:, ind] β for every state).
+
+    Parameters
+    ----------
+    tree : Tree
+        The robot's kinematic tree (``RobotModel.tree``).
+    tol : float
+        Relative tolerance of the rank decision (singular values of a random regressor).
     """
     from scipy.linalg import qr
 
@@ -83,7 +98,13 @@ def base_map(tree, tol=1e-8):
 
 
 def base_columns(tree) -> np.ndarray:
-    """Indices of the structurally independent regressor columns (sorted)."""
+    """Indices of the structurally independent regressor columns (sorted).
+
+    Parameters
+    ----------
+    tree : Tree
+        The robot's kinematic tree (``RobotModel.tree``).
+    """
     return base_map(tree)[0]
 
 
@@ -91,7 +112,13 @@ def base_columns(tree) -> np.ndarray:
 # physical consistency: pseudo-inertia and log-Cholesky
 # --------------------------------------------------------------------------------------------
 def params_to_pseudo(p) -> np.ndarray:
-    """Pseudo-inertia (4, 4) of one body's 10 parameters."""
+    """Pseudo-inertia (4, 4) of one body's 10 parameters.
+
+    Parameters
+    ----------
+    p : (10,) float64
+        One body's inertial parameters in Pinocchio's order (m, h, I).
+    """
     m, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = p
     I = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
     S = 0.5 * np.trace(I) * np.eye(3) - I
@@ -103,14 +130,26 @@ def params_to_pseudo(p) -> np.ndarray:
 
 
 def pseudo_to_params(P) -> np.ndarray:
-    """10 parameters of a pseudo-inertia."""
+    """10 parameters of a pseudo-inertia.
+
+    Parameters
+    ----------
+    P : (4, 4) float64
+        A pseudo-inertia matrix.
+    """
     S = P[:3, :3]
     I = np.trace(S) * np.eye(3) - S
     return np.array([P[3, 3], P[0, 3], P[1, 3], P[2, 3], I[0, 0], I[0, 1], I[1, 1], I[0, 2], I[1, 2], I[2, 2]])
 
 
 def logchol_to_params(th) -> np.ndarray:
-    """Body parameters from log-Cholesky coordinates θ = (α, d₁, d₂, d₃, s₁₂, s₂₃, s₁₃, t₁, t₂, t₃)."""
+    """Body parameters from log-Cholesky coordinates θ = (α, d₁, d₂, d₃, s₁₂, s₂₃, s₁₃, t₁, t₂, t₃).
+
+    Parameters
+    ----------
+    th : (10,) float64
+        Log-Cholesky coordinates θ.
+    """
     a, d1, d2, d3, s12, s23, s13, t1, t2, t3 = th
     a, d1, d2, d3 = (min(max(x, -40.0), 40.0) for x in (a, d1, d2, d3))  # no overflow in trial steps
     U = np.array([[np.exp(d1), s12, s13, t1], [0, np.exp(d2), s23, t2], [0, 0, np.exp(d3), t3], [0, 0, 0, 1.0]])
@@ -119,7 +158,15 @@ def logchol_to_params(th) -> np.ndarray:
 
 
 def params_to_logchol(p, floor=1e-9) -> np.ndarray:
-    """Inverse of :func:`logchol_to_params` (a tiny multiple of the identity makes P ≻ 0 if needed)."""
+    """Inverse of :func:`logchol_to_params` (a tiny multiple of the identity makes P ≻ 0 if needed).
+
+    Parameters
+    ----------
+    p : (10,) float64
+        One body's inertial parameters.
+    floor : float
+        Multiple of the identity added when P is not positive definite.
+    """
     P = params_to_pseudo(p)
     w = np.linalg.eigvalsh(P)
     if w[0] <= floor * max(w[-1], 1.0):

@@ -35,7 +35,19 @@ def lowpass(x: np.ndarray, dt: float, cutoff_hz: float, order: int = 4) -> np.nd
 
 
 def derivatives(x: np.ndarray, dt: float, cutoff_hz: float, order: int = 2) -> list[np.ndarray]:
-    """``[x_f, ẋ_f, ẍ_f, ...]`` up to ``order``: the low-passed signal and its central differences."""
+    """``[x_f, ẋ_f, ẍ_f, ...]`` up to ``order``: the low-passed signal and its central differences.
+
+    Parameters
+    ----------
+    x : (N, ...) ndarray
+        Uniformly sampled signal, time first.
+    dt : float
+        Sample time [s].
+    cutoff_hz : float
+        Cut-off of the zero-phase low-pass [Hz].
+    order : int
+        Highest derivative (default 2).
+    """
     xf = lowpass(x, dt, cutoff_hz)
     out = [xf]
     for _ in range(order):

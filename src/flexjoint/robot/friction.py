@@ -98,7 +98,14 @@ class LuGreParams:
         return self.sigma1 + self.f_v
 
     def scaled(self, *, f_c=1.0, f_l=1.0, f_v=1.0, sigma0=1.0, sigma1=1.0) -> "LuGreParams":
-        """Return a copy with each parameter multiplied by the given factor (f_s scales with f_c)."""
+        """Return a copy with each parameter multiplied by the given factor (f_s scales with f_c).
+
+        Parameters
+        ----------
+        f_c, f_l, f_v, sigma0, sigma1 : float
+            Factors of the Coulomb level, load term, viscous friction, bristle stiffness and bristle
+            damping (1 = unchanged).
+        """
         return replace(
             self,
             f_c=self.f_c * f_c,
@@ -125,7 +132,19 @@ class LuGreParams:
 
 @njit(cache=True, inline="always")
 def lugre_hz(fp, i, dtheta, tau):
-    """h_z of joint ``i`` [Nm] from packed params ``fp`` (7, n), velocity [rad/s], torque [Nm]."""
+    """h_z of joint ``i`` [Nm] from packed params ``fp`` (7, n), velocity [rad/s], torque [Nm].
+
+    Parameters
+    ----------
+    fp : (7, n) float64
+        Packed LuGre parameters of every joint (``LuGreParams.packed``).
+    i : int
+        Joint index (0-based).
+    dtheta : float
+        Motor velocity θ̇ [rad/s].
+    tau : float
+        Joint torque τ [N m] (load term f_l|τ|).
+    """
     f_c = fp[0, i]
     f_s = fp[5, i]
     h = f_c + fp[1, i] * abs(tau)
@@ -137,26 +156,78 @@ def lugre_hz(fp, i, dtheta, tau):
 
 @njit(cache=True, inline="always")
 def lugre_psi(fp, i, dtheta, tau):
-    """Ψ of joint ``i`` [1/s] (eq. 8)."""
+    """Ψ of joint ``i`` [1/s] (eq. 8).
+
+    Parameters
+    ----------
+    fp : (7, n) float64
+        Packed LuGre parameters of every joint.
+    i : int
+        Joint index (0-based).
+    dtheta : float
+        Motor velocity θ̇ [rad/s].
+    tau : float
+        Joint torque τ [N m].
+    """
     return fp[3, i] * abs(dtheta) / lugre_hz(fp, i, dtheta, tau)
 
 
 @njit(cache=True, inline="always")
 def lugre_zdot(fp, i, z, dtheta, tau):
-    """ż of joint ``i`` [rad/s] (eq. 6)."""
+    """ż of joint ``i`` [rad/s] (eq. 6).
+
+    Parameters
+    ----------
+    fp : (7, n) float64
+        Packed LuGre parameters of every joint.
+    i : int
+        Joint index (0-based).
+    z : float
+        Bristle state [rad].
+    dtheta : float
+        Motor velocity θ̇ [rad/s].
+    tau : float
+        Joint torque τ [N m].
+    """
     return dtheta - lugre_psi(fp, i, dtheta, tau) * z
 
 
 @njit(cache=True, inline="always")
 def lugre_tau_f(fp, i, z, dtheta, tau):
-    """Friction torque τ_f of joint ``i`` [Nm] (eq. 5)."""
+    """Friction torque τ_f of joint ``i`` [Nm] (eq. 5).
+
+    Parameters
+    ----------
+    fp : (7, n) float64
+        Packed LuGre parameters of every joint.
+    i : int
+        Joint index (0-based).
+    z : float
+        Bristle state [rad].
+    dtheta : float
+        Motor velocity θ̇ [rad/s].
+    tau : float
+        Joint torque τ [N m].
+    """
     zd = dtheta - lugre_psi(fp, i, dtheta, tau) * z
     return fp[3, i] * z + fp[4, i] * zd + fp[2, i] * dtheta
 
 
 @njit(cache=True, inline="always")
 def lugre_z_step_exact(z, dtheta, psi, T):
-    """Exact step of ż = θ̇ − Ψz over ``T`` with θ̇, Ψ held (unconditionally stable)."""
+    """Exact step of ż = θ̇ − Ψz over ``T`` with θ̇, Ψ held (unconditionally stable).
+
+    Parameters
+    ----------
+    z : float
+        Bristle state at the start of the step [rad].
+    dtheta : float
+        Motor velocity θ̇, held over the step [rad/s].
+    psi : float
+        Ψ, held over the step [1/s].
+    T : float
+        Step length [s].
+    """
     x = psi * T
     if x < 1e-8:
         # series of (1 - e^{-x})/psi = T (1 - x/2 + ...)

@@ -184,6 +184,15 @@ def fade_in(out: NDArray[np.float64], ts: NDArray[np.float64], ramp: float) -> N
 
     b = 0 for t ≤ 0, b = 1 for t ≥ ramp; in between the Leibniz rule
     (b s)⁽ᵏ⁾ = Σⱼ C(k, j) b⁽ʲ⁾ s⁽ᵏ⁻ʲ⁾ = T @ s with T[k, m] = C(k, m) b⁽ᵏ⁻ᵐ⁾.
+
+    Parameters
+    ----------
+    out : (N, 5, n) float64
+        Jets s, ṡ, …, s⁽⁴⁾ of the curve at the times ``ts``; multiplied in place.
+    ts : (N,) float64
+        Times [s].
+    ramp : float
+        Duration of the fade-in [s].
     """
     x = ts / ramp
     out[x <= 0.0] = 0.0

@@ -422,7 +422,21 @@ def _aba_core(tree, q, v, tau, out, A):
 
 @njit(cache=True)
 def aba_into(tree, q, v, tau, out):
-    """Forward dynamics by the articulated-body algorithm into ``out`` (see :func:`aba`)."""
+    """Forward dynamics by the articulated-body algorithm into ``out`` (see :func:`aba`).
+
+    Parameters
+    ----------
+    tree : Tree
+        The robot's kinematic tree (``RobotModel.tree``).
+    q : (n,) float64
+        Joint positions [rad].
+    v : (n,) float64
+        Joint velocities [rad/s].
+    tau : (n,) float64
+        Joint torques [N m].
+    out : (n,) float64
+        Receives q̈ [rad/s²].
+    """
     _aba_core(tree, q, v, tau, out, np.empty((q.shape[0], _NA)))
     return out
 
@@ -452,7 +466,21 @@ def aba(tree, q, v, tau):
 
 @njit(cache=True)
 def forward_dynamics_into(tree, q, v, tau, out):
-    """Forward dynamics q̈ = M⁻¹(τ − C v − g) into ``out`` (ABA; see :func:`forward_dynamics`)."""
+    """Forward dynamics q̈ = M⁻¹(τ − C v − g) into ``out`` (ABA; see :func:`forward_dynamics`).
+
+    Parameters
+    ----------
+    tree : Tree
+        The robot's kinematic tree (``RobotModel.tree``).
+    q : (n,) float64
+        Joint positions [rad].
+    v : (n,) float64
+        Joint velocities [rad/s].
+    tau : (n,) float64
+        Joint torques [N m].
+    out : (n,) float64
+        Receives q̈ [rad/s²].
+    """
     _aba_core(tree, q, v, tau, out, np.empty((q.shape[0], _NA)))
     return out
 
@@ -462,6 +490,21 @@ def forward_dynamics_ws(tree, q, v, tau, out, ws):
     """Allocation-free forward dynamics (ABA) for hot loops; ``ws`` from :func:`fd_workspace`.
 
     ``out`` must not alias ``q``, ``v`` or ``tau``.
+
+    Parameters
+    ----------
+    tree : Tree
+        The robot's kinematic tree (``RobotModel.tree``).
+    q : (n,) float64
+        Joint positions [rad].
+    v : (n,) float64
+        Joint velocities [rad/s].
+    tau : (n,) float64
+        Joint torques [N m].
+    out : (n,) float64
+        Receives q̈ [rad/s²].
+    ws : tuple
+        Scratch arrays from :func:`fd_workspace`.
     """
     _aba_core(tree, q, v, tau, out, ws[0])
     return out
@@ -469,7 +512,13 @@ def forward_dynamics_ws(tree, q, v, tau, out, ws):
 
 @njit(cache=True)
 def fd_workspace(n):
-    """Scratch arrays of :func:`forward_dynamics_ws` for ``n`` joints (a 1-tuple)."""
+    """Scratch arrays of :func:`forward_dynamics_ws` for ``n`` joints (a 1-tuple).
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+    """
     return (np.empty((n, _NA)),)
 
 
@@ -479,6 +528,21 @@ def forward_dynamics_crba_ws(tree, q, v, tau, out, ws):
 
     The previous implementation of :func:`forward_dynamics_ws`, kept as an independent check
     and as the benchmark baseline (ABA is about 2x faster for n = 3..7).
+
+    Parameters
+    ----------
+    tree : Tree
+        The robot's kinematic tree (``RobotModel.tree``).
+    q : (n,) float64
+        Joint positions [rad].
+    v : (n,) float64
+        Joint velocities [rad/s].
+    tau : (n,) float64
+        Joint torques [N m].
+    out : (n,) float64
+        Receives q̈ [rad/s²].
+    ws : tuple
+        Scratch arrays from :func:`fd_crba_workspace`.
     """
     n = q.shape[0]
     W, C, M, b, z = ws
@@ -495,7 +559,13 @@ def forward_dynamics_crba_ws(tree, q, v, tau, out, ws):
 
 @njit(cache=True)
 def fd_crba_workspace(n):
-    """Scratch arrays of :func:`forward_dynamics_crba_ws` for ``n`` joints."""
+    """Scratch arrays of :func:`forward_dynamics_crba_ws` for ``n`` joints.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+    """
     return (np.empty((n, _NW)), np.empty((n, 10)), np.zeros((n, n)), np.empty(n), np.zeros(n))
 
 

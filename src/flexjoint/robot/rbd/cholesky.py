@@ -14,7 +14,13 @@ from ..jit import kernel
 
 @kernel
 def cholesky_factor_into(M):
-    """In-place Cholesky factor (lower triangle) of a symmetric positive definite matrix."""
+    """In-place Cholesky factor (lower triangle) of a symmetric positive definite matrix.
+
+    Parameters
+    ----------
+    M : (n, n) float64
+        Symmetric positive definite; its lower triangle is overwritten with the factor L.
+    """
     n = M.shape[0]
     for j in range(n):
         d = M[j, j]
@@ -32,7 +38,17 @@ def cholesky_factor_into(M):
 
 @njit(cache=True, inline="always")  # returns out: inlined into kernels
 def cholesky_factored_solve_into(L, b, out):
-    """Solve L Lᵀ x = b with the factor of :func:`cholesky_factor_into` (``out`` may alias ``b``)."""
+    """Solve L Lᵀ x = b with the factor of :func:`cholesky_factor_into` (``out`` may alias ``b``).
+
+    Parameters
+    ----------
+    L : (n, n) float64
+        The factor from :func:`cholesky_factor_into` (lower triangle).
+    b : (n,) float64
+        Right-hand side.
+    out : (n,) float64
+        Receives x (may be ``b``).
+    """
     n = b.shape[0]
     for i in range(n):
         s = b[i]

@@ -82,12 +82,26 @@ JET_K1 = 3
 @register_jitable  # a plain function from Python, the same formula inside compiled code
 def jet_work_size(n: int, K1: int = JET_K1) -> int:
     """Length of the float64 work buffer of :func:`fused_jet` for n joints and jets of K1 rows
-    (a buffer sized for K1 serves every smaller K1)."""
+    (a buffer sized for K1 serves every smaller K1).
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+    K1 : int
+        Rows of the jets (order + 1).
+    """
     return n * K1 * 9 + 9 * n * K1 * 3 + 4 * K1 * 3 + 2 * K1
 
 
 def fused_jet_work_size(n: int) -> int:
-    """Length of the work buffer of :func:`fused_jet` for n joints, jets up to order 2."""
+    """Length of the work buffer of :func:`fused_jet` for n joints, jets up to order 2.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+    """
     return jet_work_size(n, JET_K1)
 
 
@@ -346,7 +360,18 @@ def fused_jet(tree, qj, wj, vj, aj, sym, out, wk):
 
 @njit(cache=True)
 def rnea_jet_into(tree, qj, vj, aj, out):
-    """Taylor-mode RNEA into ``out`` (K+1, n) (see :func:`rnea_jet`)."""
+    """Taylor-mode RNEA into ``out`` (K+1, n) (see :func:`rnea_jet`).
+
+    Parameters
+    ----------
+    tree : Tree
+        The robot's kinematic tree (``RobotModel.tree``).
+    qj, vj, aj : (K+1, n) float64
+        Normalised Taylor coefficients of position [rad], velocity [rad/s] and acceleration
+        [rad/s²] curves, as in :func:`rnea_jet`.
+    out : (K+1, n) float64
+        Receives the Taylor coefficients of τ(t) [N m].
+    """
     fused_jet(tree, qj, vj, vj, aj, False, out, _jet_work(qj.shape[1], qj.shape[0]))
     return out
 
@@ -372,7 +397,17 @@ def rnea_jet(tree, qj, vj, aj):
 
 @njit(cache=True)
 def slotine_li_jet_into(tree, qj, wj, vj, aj, out):
-    """Taylor-mode Slotine–Li torque into ``out`` (K+1, n) (see :func:`slotine_li_jet`)."""
+    """Taylor-mode Slotine–Li torque into ``out`` (K+1, n) (see :func:`slotine_li_jet`).
+
+    Parameters
+    ----------
+    tree : Tree
+        The robot's kinematic tree (``RobotModel.tree``).
+    qj, wj, vj, aj : (K+1, n) float64
+        Normalised Taylor coefficients of q, w, v, a, as in :func:`slotine_li_jet`.
+    out : (K+1, n) float64
+        Receives the Taylor coefficients of F(t) [N m].
+    """
     fused_jet(tree, qj, wj, vj, aj, True, out, _jet_work(qj.shape[1], qj.shape[0]))
     return out
 
@@ -408,7 +443,25 @@ def slotine_li_jet(tree, qj, wj, vj, aj):
 def jerk_rhs_into(tree, q, dq, ddq, dtau, J2, work, rhs):
     """Right-hand side of M q⃛ = τ̇ − d/dt(C q̇ + g) (SPEC §3.3) into ``rhs`` (n,): the order-1 jets
     (q, q̇), (q̇, q̈), (q̈, 0) into J2[0..2] (J2 (4, 2, n)), the RNEA jet into J2[3] by
-    :func:`fused_jet` (work ``work``), rhs = τ̇ − its first coefficient."""
+    :func:`fused_jet` (work ``work``), rhs = τ̇ − its first coefficient.
+
+    Parameters
+    ----------
+    tree : Tree
+        The robot's kinematic tree (``RobotModel.tree``).
+    q : (n,) float64
+        Joint positions [rad].
+    dq, ddq : (n,) float64
+        Link velocity [rad/s] and acceleration [rad/s²].
+    dtau : (n,) float64
+        Rate of the joint torque τ̇ [N m/s].
+    J2 : (4, 2, n) float64
+        Work for the order-1 jets.
+    work : float64 array
+        Work of :func:`fused_jet` (at least :func:`jet_work_size` (n, 2) entries).
+    rhs : (n,) float64
+        Receives the right-hand side [N m/s].
+    """
     n = q.shape[0]
     qj = J2[0]
     vj = J2[1]
@@ -429,7 +482,21 @@ def jerk_rhs_into(tree, q, dq, ddq, dtau, J2, work, rhs):
 
 @njit(cache=True)
 def link_jerk_into(tree, q, dq, ddq, dtau, out):
-    """Link jerk q⃛ into ``out`` (see :func:`link_jerk`)."""
+    """Link jerk q⃛ into ``out`` (see :func:`link_jerk`).
+
+    Parameters
+    ----------
+    tree : Tree
+        The robot's kinematic tree (``RobotModel.tree``).
+    q : (n,) float64
+        Joint positions [rad].
+    dq, ddq : (n,) float64
+        Link velocity [rad/s] and acceleration [rad/s²].
+    dtau : (n,) float64
+        Rate of the joint torque τ̇ [N m/s].
+    out : (n,) float64
+        Receives q⃛ [rad/s³].
+    """
     n = q.shape[0]
     rhs = jerk_rhs_into(tree, q, dq, ddq, dtau, np.empty((4, 2, n)), _jet_work(n, 2), np.empty(n))
     W = np.empty((n, _NW))

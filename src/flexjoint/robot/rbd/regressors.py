@@ -410,7 +410,15 @@ def _regressor_assemble(tree, Rj, Phi, S, out):
 
 @register_jitable  # a plain function from Python, the same formula inside compiled code
 def regressor_jet_work_size(n: int, K1: int) -> int:
-    """Length of the float64 work buffer of :func:`slotine_li_regressor_jet_ws` (n joints, K1 rows)."""
+    """Length of the float64 work buffer of :func:`slotine_li_regressor_jet_ws` (n joints, K1 rows).
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+    K1 : int
+        Rows of the jets (order + 1).
+    """
     return n * K1 * 9 + _NSLOT * n * K1 * 3 + 2 * K1 + n * K1 * 60 + n * n * K1 * 6
 
 
@@ -489,14 +497,36 @@ def slotine_li_regressor(tree, q, w, v, a):
 
 @njit(cache=True)
 def slotine_li_regressor_jet_into(tree, qj, wj, vj, aj, out):
-    """Taylor coefficients of Y_q along jets into ``out`` (K+1, n, 10n)."""
+    """Taylor coefficients of Y_q along jets into ``out`` (K+1, n, 10n).
+
+    Parameters
+    ----------
+    tree : Tree
+        The robot's kinematic tree (``RobotModel.tree``).
+    qj, wj, vj, aj : (K+1, n) float64
+        Jets as in :func:`slotine_li_jet`.
+    out : (K+1, n, 10n) float64
+        Receives ``Y_q^(k) / k!``.
+    """
     return _regressor_jet_into(tree, qj, wj, vj, aj, _nl(1), out)
 
 
 @kernel
 def slotine_li_regressor_jet_ws(tree, qj, wj, vj, aj, out, wk):
     """:func:`slotine_li_regressor_jet_into` with the work ``wk`` (float64, at least
-    :func:`regressor_jet_work_size` (n, K+1) entries): nothing allocated, nothing returned."""
+    :func:`regressor_jet_work_size` (n, K+1) entries): nothing allocated, nothing returned.
+
+    Parameters
+    ----------
+    tree : Tree
+        The robot's kinematic tree (``RobotModel.tree``).
+    qj, wj, vj, aj : (K+1, n) float64
+        Jets as in :func:`slotine_li_jet`.
+    out : (K+1, n, 10n) float64
+        Receives ``Y_q^(k) / k!``.
+    wk : float64 array
+        Work buffer of at least :func:`regressor_jet_work_size` (n, K+1) entries.
+    """
     _regressor_jet_ws(tree, qj, wj, vj, aj, _nl(1), out, wk)
 
 

@@ -216,7 +216,21 @@ def _force_to_parent(p0, i, WR, flx, fly, flz, fax, fay, faz, D, p, off):
 
 @njit(cache=True)
 def rnea_into(tree, q, v, a, out):
-    """Inverse dynamics τ = M(q) a + C(q, v) v + g(q) into ``out`` (see :func:`rnea`)."""
+    """Inverse dynamics τ = M(q) a + C(q, v) v + g(q) into ``out`` (see :func:`rnea`).
+
+    Parameters
+    ----------
+    tree : Tree
+        The robot's kinematic tree (``RobotModel.tree``).
+    q : (n,) float64
+        Joint positions [rad].
+    v : (n,) float64
+        Joint velocities [rad/s].
+    a : (n,) float64
+        Joint accelerations [rad/s²].
+    out : (n,) float64
+        Receives τ [N m].
+    """
     W = np.empty((q.shape[0], _NW))
     _rotations(tree, q, W)
     _rnea_core(tree, q, v, a, _nl(1), W, out)
@@ -248,7 +262,19 @@ def rnea(tree, q, v, a):
 
 @njit(cache=True)
 def bias_into(tree, q, v, out):
-    """Bias torque C(q, v) v + g(q) into ``out`` (see :func:`bias`)."""
+    """Bias torque C(q, v) v + g(q) into ``out`` (see :func:`bias`).
+
+    Parameters
+    ----------
+    tree : Tree
+        The robot's kinematic tree (``RobotModel.tree``).
+    q : (n,) float64
+        Joint positions [rad].
+    v : (n,) float64
+        Joint velocities [rad/s].
+    out : (n,) float64
+        Receives C(q, v) v + g(q) [N m].
+    """
     n = q.shape[0]
     W = np.empty((n, _NW))
     _rotations(tree, q, W)
@@ -275,7 +301,17 @@ def bias(tree, q, v):
 
 @njit(cache=True)
 def gravity_torque_into(tree, q, out):
-    """Gravity torque g(q) into ``out`` (see :func:`gravity_torque`)."""
+    """Gravity torque g(q) into ``out`` (see :func:`gravity_torque`).
+
+    Parameters
+    ----------
+    tree : Tree
+        The robot's kinematic tree (``RobotModel.tree``).
+    q : (n,) float64
+        Joint positions [rad].
+    out : (n,) float64
+        Receives g(q) [N m].
+    """
     n = q.shape[0]
     W = np.empty((n, _NW))
     _rotations(tree, q, W)
@@ -434,7 +470,13 @@ def _zero_nonancestors(tree, M):
 
 
 def mass_bias_work_size(n: int) -> int:
-    """Length of the float64 work buffer of :func:`mass_bias_ws` for n joints."""
+    """Length of the float64 work buffer of :func:`mass_bias_ws` for n joints.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+    """
     return n * (_NW + 10 + 6 + 1)
 
 
@@ -443,7 +485,23 @@ def mass_bias_ws(tree, q, v, M, b, wk):
     """M(q) (CRBA, full symmetric) into ``M`` and the bias C(q, v) v + g(q) into ``b``, from one
     pass of rotations; ``wk`` float64 work of at least :func:`mass_bias_work_size` entries. The
     same numbers as :func:`crba_into` and :func:`bias_into` (the CRBA only reads the rotations),
-    with nothing allocated."""
+    with nothing allocated.
+
+    Parameters
+    ----------
+    tree : Tree
+        The robot's kinematic tree (``RobotModel.tree``).
+    q : (n,) float64
+        Joint positions [rad].
+    v : (n,) float64
+        Joint velocities [rad/s].
+    M : (n, n) float64
+        Receives M(q) [kg m²].
+    b : (n,) float64
+        Receives C(q, v) v + g(q) [N m].
+    wk : (>= mass_bias_work_size(n),) float64
+        Work buffer.
+    """
     n = q.shape[0]
     o = n * _NW
     W = wk[0:o].reshape((n, _NW))
@@ -462,7 +520,17 @@ def mass_bias_ws(tree, q, v, M, b, wk):
 
 @njit(cache=True)
 def crba_into(tree, q, out):
-    """Joint-space inertia matrix M(q) into ``out`` (n, n) (see :func:`crba`)."""
+    """Joint-space inertia matrix M(q) into ``out`` (n, n) (see :func:`crba`).
+
+    Parameters
+    ----------
+    tree : Tree
+        The robot's kinematic tree (``RobotModel.tree``).
+    q : (n,) float64
+        Joint positions [rad].
+    out : (n, n) float64
+        Receives M(q) [kg m²].
+    """
     n = q.shape[0]
     W = np.empty((n, _NW))
     C = np.empty((n, 10))
@@ -497,6 +565,21 @@ def slotine_li_into(tree, q, w, v, a, out):
 
     Three plain Newton–Euler passes sharing the rotations (polarisation identity, SPEC §3.5):
     RNEA(q, 0, a) with gravity + ¼[RNEA(q, w+v, 0) − RNEA(q, w−v, 0)] without gravity.
+
+    Parameters
+    ----------
+    tree : Tree
+        The robot's kinematic tree (``RobotModel.tree``).
+    q : (n,) float64
+        Joint positions [rad].
+    w : (n,) float64
+        Velocity argument of C [rad/s].
+    v : (n,) float64
+        Velocity multiplied by C [rad/s].
+    a : (n,) float64
+        Acceleration [rad/s²].
+    out : (n,) float64
+        Receives F [N m].
     """
     n = q.shape[0]
     W = np.empty((n, _NW))
