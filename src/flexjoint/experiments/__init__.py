@@ -17,7 +17,13 @@ __all__ = ["EXPERIMENTS", "experiment_ids", "get_experiments", "Experiment", "Fi
 
 
 def reproduce(*args, **kwargs):
-    """See :func:`flexjoint.experiments.reproduce.reproduce`."""
+    """See :func:`flexjoint.experiments.reproduce.reproduce`.
+
+    Parameters
+    ----------
+    *args, **kwargs
+        Passed on to :func:`flexjoint.experiments.reproduce.reproduce` (imported on first call).
+    """
     from .reproduce import reproduce as _r
 
     return _r(*args, **kwargs)

@@ -168,6 +168,11 @@ def _valid_keys(loc):
 def load_config(path) -> SimConfig:
     """Read and validate a TOML run configuration.
 
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The TOML run configuration.
+
     Raises
     ------
     ConfigError
@@ -214,6 +219,17 @@ def resolve_scenario(value, source: str, base_dir: Path | None, model=None):
 
     With ``model``, the scenario is also checked against the robot (per-joint lengths, payload body).
 
+    Parameters
+    ----------
+    value : str or dict
+        The config's ``scenario``: a shipped name, a path to a scenario file, or an inline table.
+    source : str
+        The config file, named in messages.
+    base_dir : pathlib.Path or None
+        Directory relative paths are resolved against (the config's).
+    model : RobotModel, optional
+        The robot the scenario is checked against.
+
     Raises
     ------
     ConfigError
@@ -245,6 +261,15 @@ def resolve_scenario(value, source: str, base_dir: Path | None, model=None):
 
 def resolve_config(cfg: SimConfig, source: str, base_dir: Path | None = None):
     """Check a config against the robot, controller and trajectory it names; build the run.
+
+    Parameters
+    ----------
+    cfg : SimConfig
+        A validated run configuration (:func:`load_config`).
+    source : str
+        The config file, named in messages.
+    base_dir : pathlib.Path, optional
+        Directory relative paths are resolved against (the config's).
 
     Returns
     -------

@@ -171,6 +171,11 @@ def experiment_ids() -> list[str]:
 def get_experiments(only=None) -> tuple[Experiment, ...]:
     """The experiments with the given ids (all when ``only`` is None or empty).
 
+    Parameters
+    ----------
+    only : sequence of str, optional
+        Experiment ids (``fig3`` … ``fig10``).
+
     Raises
     ------
     ValueError

@@ -65,6 +65,14 @@ PAPER: dict[str, dict] = {
 
 
 def paper_rmse_e_theta_deg(exp_id: str, controller: str) -> str:
-    """The paper's e_θ RMSE for a table cell: its number/claim as text, or why there is none."""
+    """The paper's e_θ RMSE for a table cell: its number/claim as text, or why there is none.
+
+    Parameters
+    ----------
+    exp_id : str
+        Experiment id (``fig8``, ``fig10``).
+    controller : str
+        Controller name (``pid``, ``cascaded``, ``adaptive``, ...).
+    """
     v = PAPER.get(exp_id, {}).get("rmse_e_theta_deg", {}).get(controller)
     return NOT_LEGIBLE if v is None else str(v)

@@ -19,7 +19,17 @@ def start_workers(workers: int = 2, *, only=None, scenario: str = "paper"):
     or None for ``workers <= 1``), before the caller imports the simulator: the CLI calls this
     first thing, so that the workers boot on the second core while it validates its options,
     loads the simulator and checks the resources. Pass the pool to :func:`reproduce` (``pool=``),
-    which uses or shuts it down; ``pool.shutdown(terminate=True)`` if it is never passed on."""
+    which uses or shuts it down; ``pool.shutdown(terminate=True)`` if it is never passed on.
+
+    Parameters
+    ----------
+    workers : int
+        Number of worker processes.
+    only : sequence of str, optional
+        Experiment ids that will run (no more workers than runs are started).
+    scenario : str
+        Scenario of the runs.
+    """
     if workers <= 1:
         return None
     from .runner import start_pool
@@ -67,6 +77,10 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
     pool : flexjoint.experiments.runner.Pool, optional
         Workers started earlier by :func:`start_workers` (used if there are runs to do in
         parallel, else shut down here; shut down in every case).
+    show_progress : bool
+        Show progress bars (rich) for the runs.
+    console : rich.console.Console, optional
+        Console for the progress bars and messages.
 
     Returns
     -------

@@ -28,6 +28,11 @@ def find_runs(directory) -> tuple[Path, list[str], list[tuple[str, str]]]:
     Looks in ``directory/runs`` when it exists, else in ``directory`` itself; hidden
     directories (a writer's temporaries) are ignored.
 
+    Parameters
+    ----------
+    directory : str or pathlib.Path
+        A ``reproduce`` or ``simulate`` output directory, or a directory of run directories.
+
     Raises
     ------
     NoRunsError
@@ -51,7 +56,15 @@ def find_runs(directory) -> tuple[Path, list[str], list[tuple[str, str]]]:
 
 
 def experiment_from_runs(runs_dir, run_ids) -> tuple[Experiment, dict, str, str]:
-    """One experiment showing ``run_ids``: ``(experiment, mapping, scenario, robot)``."""
+    """One experiment showing ``run_ids``: ``(experiment, mapping, scenario, robot)``.
+
+    Parameters
+    ----------
+    runs_dir : pathlib.Path
+        Directory holding the run directories.
+    run_ids : sequence of str
+        The runs to show.
+    """
     from .paper import CONTROLLER_LABELS
 
     metas = {}

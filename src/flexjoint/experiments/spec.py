@@ -48,7 +48,15 @@ class TrajectorySpec:
 
     @classmethod
     def of(cls, name: str, **params: Any) -> "TrajectorySpec":
-        """Build from keyword parameters."""
+        """Build from keyword parameters.
+
+        Parameters
+        ----------
+        name : str
+            Trajectory name (see :data:`flexjoint.trajectory.TRAJECTORIES`).
+        **params
+            Its parameters (SI units; ``*_deg`` in degrees).
+        """
         return cls(name, _frozen_items(params))
 
     def kwargs(self) -> dict[str, Any]:
@@ -56,7 +64,13 @@ class TrajectorySpec:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.params}
 
     def build(self, q_home):
-        """The :class:`flexjoint.trajectory.Trajectory` for a robot's home posture."""
+        """The :class:`flexjoint.trajectory.Trajectory` for a robot's home posture.
+
+        Parameters
+        ----------
+        q_home : (n,) array_like
+            The robot's home posture [rad].
+        """
         from .. import trajectory as tr
 
         if self.name == "file":
@@ -89,7 +103,19 @@ class RunSpec:
 
     @classmethod
     def of(cls, key: str, label: str, controller: str, **options: Any) -> "RunSpec":
-        """Build from keyword options."""
+        """Build from keyword options.
+
+        Parameters
+        ----------
+        key : str
+            Short key of the run within its experiment.
+        label : str
+            Label in legends and tables.
+        controller : str
+            Controller name (:func:`flexjoint.control.make_controller`).
+        **options
+            Controller options.
+        """
         return cls(key, label, controller, _frozen_items(options))
 
 
@@ -226,7 +252,13 @@ def _fmt(v: Any) -> str:
 
 
 def run_id_of(key: RunKey) -> str:
-    """A readable, unique directory name, e.g. ``periodic-cascaded-model_scale0.8``."""
+    """A readable, unique directory name, e.g. ``periodic-cascaded-model_scale0.8``.
+
+    Parameters
+    ----------
+    key : RunKey
+        The run's full key.
+    """
     parts = [key.trajectory.name, key.controller]
     parts += [f"{k}{_fmt(v)}" for k, v in key.options]
     return "-".join(parts).replace("/", "_").replace(" ", "")
@@ -245,6 +277,8 @@ def expand_runs(experiments, scenario: str, *, horizon: float | None = None,
         Cap every run's duration at this many seconds (smoke tests).
     store_rate_hz : float or None
         Stored-signal rate of every run.
+    compact : bool
+        Store fewer signals as float32 (see :class:`RunJob`).
 
     Returns
     -------

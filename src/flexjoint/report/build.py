@@ -48,7 +48,17 @@ def report_columns(experiments) -> tuple[str, ...]:
 def load_runs(runs_dir, run_ids, columns=None) -> dict:
     """``{run_id: RunResult or None}`` (None: no readable signals, e.g. a run that failed to build,
     was never run, or is incomplete; :func:`run_state` says why). Never raises for a bad run.
-    ``columns``: only these signals (default all)."""
+    ``columns``: only these signals (default all).
+
+    Parameters
+    ----------
+    runs_dir : pathlib.Path
+        Directory holding the run directories.
+    run_ids : iterable of str
+        The runs to load.
+    columns : iterable of str, optional
+        Only these signals (default all).
+    """
     from ..sim import RunResult
     from ..sim.store import run_dir_state
 
@@ -65,7 +75,15 @@ def load_runs(runs_dir, run_ids, columns=None) -> dict:
 
 
 def run_state(runs_dir, rid) -> tuple[str, str]:
-    """``(state, reason)`` of a saved run (see :func:`flexjoint.sim.store.run_dir_state`)."""
+    """``(state, reason)`` of a saved run (see :func:`flexjoint.sim.store.run_dir_state`).
+
+    Parameters
+    ----------
+    runs_dir : pathlib.Path
+        Directory holding the run directories.
+    rid : str
+        Run id.
+    """
     from ..sim.store import run_dir_state
 
     return run_dir_state(Path(runs_dir) / rid)
@@ -88,7 +106,21 @@ def _run_status(runs_dir, rid, res):
 
 
 def summarise(experiments, mapping, runs, runs_dir, scenario: str) -> dict:
-    """The ``summary.json`` content (without wall time) from loaded runs."""
+    """The ``summary.json`` content (without wall time) from loaded runs.
+
+    Parameters
+    ----------
+    experiments : sequence of Experiment
+        The experiments to summarise.
+    mapping : dict
+        ``{exp id: {run key: run_id}}`` (from ``expand_runs``).
+    runs : dict
+        ``{run_id: RunResult or None}`` (from :func:`load_runs`).
+    runs_dir : pathlib.Path
+        Directory of the runs (for the state of missing ones).
+    scenario : str
+        Scenario name.
+    """
     exps = {}
     for exp in experiments:
         ctrls = {}
@@ -402,6 +434,12 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
     preloaded : dict, optional
         Runs read while they were simulated (a cache of :func:`_load_runs_cached`, e.g.
         :class:`flexjoint.experiments.reproduce` 's preloader): used where the files are unchanged.
+    title : str
+        Title of the report.
+    robot : str
+        Robot of the runs (for the scenario and gains tables).
+    total_wall_time_s : float, optional
+        Wall time of the original command, kept when a report is rebuilt [s].
 
     Returns
     -------

@@ -85,7 +85,15 @@ _KEY_COLORS = {"pid": "tab:blue", "cascaded": "tab:green", "adaptive": "tab:red"
 
 
 def run_colors(keys, controllers) -> dict:
-    """A colour per run: fixed per controller for C1/C2/C3; a sequence for variants of one."""
+    """A colour per run: fixed per controller for C1/C2/C3; a sequence for variants of one.
+
+    Parameters
+    ----------
+    keys : sequence of str
+        Run keys of one figure, in legend order.
+    controllers : sequence of str
+        The controller of each key.
+    """
     if all(k in _KEY_COLORS for k in keys):
         return {k: _KEY_COLORS[k] for k in keys}
     if len(set(controllers)) == len(controllers):
@@ -118,7 +126,17 @@ OFF_SCALE = 3.0
 
 def figure_title(exp, fig, title_suffix: str = "") -> str:
     """Two lines: what is plotted (from the panels' signals, so it cannot disagree with the
-    axes) and the context (trajectory, scenario)."""
+    axes) and the context (trajectory, scenario).
+
+    Parameters
+    ----------
+    exp : Experiment
+        The experiment the figure belongs to.
+    fig : FigureSpec
+        The figure.
+    title_suffix : str
+        Appended to the context line (e.g. the scenario).
+    """
     seen, parts = set(), []
     for p in fig.panels:
         t = SIGNAL_TITLES.get(p.signal, p.signal)
@@ -532,6 +550,15 @@ def envelope(t, y, max_points: int = MAX_POINTS):
     The samples are cut into ``max_points // 2`` buckets; each bucket contributes its minimum and
     its maximum in time order, so peaks and the oscillation envelope look as in the full data
     (a line plot cannot show more detail at figure resolution anyway).
+
+    Parameters
+    ----------
+    t : (N,) ndarray
+        Times.
+    y : (N,) ndarray
+        Values.
+    max_points : int
+        Largest number of points returned.
     """
     n = t.size
     if n <= max_points:

@@ -139,7 +139,13 @@ def _f_p2p(summary):
 
 
 def evaluate_findings(summary: dict) -> list[dict]:
-    """The four findings of the paper checked against a summary (see the module docstring)."""
+    """The four findings of the paper checked against a summary (see the module docstring).
+
+    Parameters
+    ----------
+    summary : dict
+        The content of ``summary.json``.
+    """
     return [_f_periodic(summary), _f_step(summary), _f_robust(summary), _f_p2p(summary)]
 
 

@@ -38,7 +38,15 @@ def _check_interrupt():
 
 
 class SweepInterrupted(Exception):
-    """Ctrl-C during a sweep; ``table`` holds the finished rows (also written to ``runs.parquet``)."""
+    """Ctrl-C during a sweep; ``table`` holds the finished rows (also written to ``runs.parquet``).
+
+    Parameters
+    ----------
+    table : list of dict
+        The finished rows.
+    path : pathlib.Path or None
+        Where they were written.
+    """
 
     def __init__(self, table, path):
         super().__init__("interrupted by the user")
@@ -69,7 +77,13 @@ def _write(rows, path: Path):
 
 
 def load_rows(path) -> list[dict]:
-    """The rows of an existing ``runs.parquet`` (empty list if none)."""
+    """The rows of an existing ``runs.parquet`` (empty list if none).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The ``runs.parquet`` file.
+    """
     import pandas as pd
 
     p = Path(path)
@@ -224,6 +238,10 @@ def run(spec, executor=None, *, out=None, jobs: int | None = None, progress=None
         Reuse matching rows of ``out/runs.parquet``.
     report : bool
         Write summary, figures and report (needs ``out``).
+    flush_s : float
+        Write the finished rows to ``runs.parquet`` at most this often [s].
+    confirm : bool
+        Allow more than :data:`~flexjoint.sweep.spec.MAX_RUNS` runs.
 
     Returns
     -------

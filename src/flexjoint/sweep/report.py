@@ -48,7 +48,15 @@ def _stats(x):
 
 
 def summarise(spec, df) -> dict:
-    """Per controller: counts by status, statistics of the RMSEs (ok runs) and of the worst joint."""
+    """Per controller: counts by status, statistics of the RMSEs (ok runs) and of the worst joint.
+
+    Parameters
+    ----------
+    spec : Sweep
+        The sweep.
+    df : pandas.DataFrame
+        Its table (one row per run).
+    """
     n = _n_joints(df) if len(df) else spec.n
     out = {}
     for label, *_ in spec.controllers:
@@ -77,6 +85,13 @@ def budget_table(spec, df) -> dict:
     ``only`` = E(reference with only this difference of the base) − E(reference) ("all but
     one"). Shares are these over ``total``. Rows are ordered by ``removed`` on the *dominant
     joint* (the joint with the largest base error).
+
+    Parameters
+    ----------
+    spec : Sweep
+        A ``kind = "budget"`` sweep.
+    df : pandas.DataFrame
+        Its table.
     """
     n = _n_joints(df)
     res = {}
@@ -118,7 +133,17 @@ def _fig_to(fig, path: Path):
 
 
 def draw_figures(spec, df, fig_dir) -> list[Path]:
-    """Draw the sweep's figures into ``fig_dir``; returns their paths."""
+    """Draw the sweep's figures into ``fig_dir``; returns their paths.
+
+    Parameters
+    ----------
+    spec : Sweep
+        The sweep.
+    df : pandas.DataFrame
+        Its table.
+    fig_dir : pathlib.Path
+        Output directory of the figures.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -320,7 +345,23 @@ def _html(spec, df, summary, figs, budget) -> str:
 
 
 def write_report(spec, df, out, *, wall_time_s=None, executor="", reused=0) -> dict:
-    """Write ``summary.json``, ``figures/`` and ``report.html`` into ``out``; return the summary."""
+    """Write ``summary.json``, ``figures/`` and ``report.html`` into ``out``; return the summary.
+
+    Parameters
+    ----------
+    spec : Sweep
+        The sweep.
+    df : pandas.DataFrame
+        Its table.
+    out : pathlib.Path
+        Output directory.
+    wall_time_s : float, optional
+        Wall time of the sweep [s].
+    executor : str
+        How the runs were executed (shown in the report).
+    reused : int
+        Number of rows reused from a previous run.
+    """
     out = Path(out)
     summary = {"kind": spec.kind, "source": spec.source, "runs": int(len(df)), "cases": len(spec.cases),
                "controllers": summarise(spec, df), "wall_time_s": wall_time_s, "executor": executor,

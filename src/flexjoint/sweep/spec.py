@@ -249,7 +249,13 @@ class Sweep:
         return len(self.cases) * len(self.controllers)
 
     def tasks(self, signals_dir=None) -> list[RunTask]:
-        """All runs, plant-major (every controller of case 0, then case 1, ...)."""
+        """All runs, plant-major (every controller of case 0, then case 1, ...).
+
+        Parameters
+        ----------
+        signals_dir : pathlib.Path, optional
+            Where each run saves its signals (``--save-signals``); None: no signals saved.
+        """
         from ..sim.scenario import Scenario
 
         out = []
@@ -276,7 +282,15 @@ class Sweep:
 
 
 def load_sweep(path, *, confirm: bool = False) -> Sweep:
-    """Read and validate a sweep file; expand it (see :func:`parse_sweep`)."""
+    """Read and validate a sweep file; expand it (see :func:`parse_sweep`).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The sweep file (TOML).
+    confirm : bool
+        Allow more than :data:`MAX_RUNS` runs.
+    """
     path = Path(path)
     try:
         text = path.read_text()
@@ -313,6 +327,8 @@ def parse_sweep(raw: dict, *, source: str = "sweep", base_dir=None, confirm: boo
         Relative paths (robot, scenario, trajectory file) are relative to it.
     confirm : bool
         Allow more than :data:`MAX_RUNS` runs.
+    text : str
+        The file's text (shown in the report).
 
     Raises
     ------

@@ -56,7 +56,13 @@ def _trajectory(robot: str, tspec):
 
 
 def health_columns(health) -> dict:
-    """Flatten ``result.meta["health"]`` (if the simulator provides one) into ``health.*`` columns."""
+    """Flatten ``result.meta["health"]`` (if the simulator provides one) into ``health.*`` columns.
+
+    Parameters
+    ----------
+    health : dict or None
+        ``result.meta["health"]``.
+    """
     out = {}
 
     def walk(prefix, v):
@@ -83,6 +89,17 @@ def row_metrics(res, window, u_max, rate_hz) -> dict:
     ``time_at_limit_s_j`` (time the *commanded* |u_j| was at or beyond u_max_j, whole run) and
     ``time_at_limit_s`` (any joint), joints numbered from 1. A run that stopped before the window
     gets NaN errors.
+
+    Parameters
+    ----------
+    res : RunResult
+        The run.
+    window : (float, float)
+        Metric window [s].
+    u_max : (n,) array_like
+        Torque limits [N m].
+    rate_hz : float
+        Control rate [Hz].
     """
     n = len(u_max)
     out = {}
@@ -125,7 +142,13 @@ def row_metrics(res, window, u_max, rate_hz) -> dict:
 
 def run_task(task) -> dict:
     """Simulate one :class:`~flexjoint.sweep.spec.RunTask` and return its row (never raises for a
-    bad run: ``status = "error"`` with the message)."""
+    bad run: ``status = "error"`` with the message).
+
+    Parameters
+    ----------
+    task : RunTask
+        The run to simulate.
+    """
     wall0 = time.perf_counter()
     cpu0 = time.process_time()
     row = {"run": task.index, "plant": task.plant, "controller": task.controller,
