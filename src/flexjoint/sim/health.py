@@ -93,7 +93,13 @@ _GAUSS_RATIO = 0.6745
 
 def noise_like(hp) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per column of the high-passed command ``hp`` (N, n): is its amplitude distribution that of
-    Gaussian noise (module docstring)? Returns (flags, kurtosis, median|x|/rms)."""
+    Gaussian noise (module docstring)? Returns (flags, kurtosis, median|x|/rms).
+
+    Parameters
+    ----------
+    hp : (N, n) ndarray
+        High-passed command (u minus its moving average) [N m].
+    """
     x = hp - hp.mean(axis=0)
     m2 = np.mean(x * x, axis=0)
     z = x / np.sqrt(np.maximum(m2, 1e-300))

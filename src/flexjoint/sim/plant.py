@@ -35,7 +35,27 @@ V_EPS = 1e-3  # rad/s, smoothing velocity of the Coulomb + viscous model
 
 @njit(cache=True)
 def plant_rhs(tree, J, K, fp, fkind, friction_on, x, u, dx):
-    """Write ẋ into ``dx`` for state ``x`` and held input ``u`` (see module docstring)."""
+    """Write ẋ into ``dx`` for state ``x`` and held input ``u`` (see module docstring).
+
+    Parameters
+    ----------
+    tree : Tree
+        The robot's kinematic tree.
+    J, K : (n,) float64
+        Motor inertia [kg m², link side] and joint stiffness [N m/rad].
+    fp : (7, n) float64
+        Packed LuGre parameters (``LuGreParams.packed``).
+    fkind : (n,) int
+        Friction model per joint: 0 = LuGre, otherwise Coulomb + viscous.
+    friction_on : bool
+        False switches friction off (energy checks).
+    x : (5n,) float64
+        State ``[theta, dtheta, q, dq, z]``.
+    u : (n,) float64
+        Motor torque, held over the sample [N m].
+    dx : (5n,) float64
+        Receives ẋ.
+    """
     n = J.shape[0]
     _plant_rhs_ws(tree, J, K, fp, fkind, friction_on, x, u, dx, np.empty(n), np.empty(n), rbd.fd_workspace(n))
 
@@ -93,19 +113,71 @@ def _n_substeps(J, K, fp, fkind, friction_on, x, T, n_min):
 def plant_workspace(n):
     """Scratch of :func:`plant_step_ws` for ``n`` joints: the RK4 stages k₁…k₄ and the stage
     state (5, 5n); τ, q̈ and the saturated input (3, n) (row 2 is the caller's: the loop's
-    applied u); the ABA's work. Allocated once per run, not per sample."""
+    applied u); the ABA's work. Allocated once per run, not per sample.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+    """
     return np.empty((5, 5 * n)), np.empty((3, n)), rbd.fd_workspace(n)
 
 
 @njit(cache=True)
 def plant_step(tree, J, K, fp, fkind, friction_on, x, u, T, n_min):
-    """Advance ``x`` in place over one sample ``T`` [s] with ``u`` held; returns sub-steps used."""
+    """Advance ``x`` in place over one sample ``T`` [s] with ``u`` held; returns sub-steps used.
+
+    Parameters
+    ----------
+    tree : Tree
+        The robot's kinematic tree.
+    J, K : (n,) float64
+        Motor inertia [kg m², link side] and joint stiffness [N m/rad].
+    fp : (7, n) float64
+        Packed LuGre parameters (``LuGreParams.packed``).
+    fkind : (n,) int
+        Friction model per joint: 0 = LuGre, otherwise Coulomb + viscous.
+    friction_on : bool
+        False switches friction off (energy checks).
+    x : (5n,) float64
+        State ``[theta, dtheta, q, dq, z]``, advanced in place.
+    u : (n,) float64
+        Motor torque, held over the sample [N m].
+    T : float
+        Sample time [s].
+    n_min : int
+        Minimum number of RK4 sub-steps (raised for stiff friction).
+    """
     return plant_step_ws(tree, J, K, fp, fkind, friction_on, x, u, T, n_min, plant_workspace(J.shape[0]))
 
 
 @kernel
 def plant_step_ws(tree, J, K, fp, fkind, friction_on, x, u, T, n_min, pw):
-    """:func:`plant_step` with the scratch ``pw`` of :func:`plant_workspace`."""
+    """:func:`plant_step` with the scratch ``pw`` of :func:`plant_workspace`.
+
+    Parameters
+    ----------
+    tree : Tree
+        The robot's kinematic tree.
+    J, K : (n,) float64
+        Motor inertia [kg m², link side] and joint stiffness [N m/rad].
+    fp : (7, n) float64
+        Packed LuGre parameters (``LuGreParams.packed``).
+    fkind : (n,) int
+        Friction model per joint: 0 = LuGre, otherwise Coulomb + viscous.
+    friction_on : bool
+        False switches friction off (energy checks).
+    x : (5n,) float64
+        State ``[theta, dtheta, q, dq, z]``, advanced in place.
+    u : (n,) float64
+        Motor torque, held over the sample [N m].
+    T : float
+        Sample time [s].
+    n_min : int
+        Minimum number of RK4 sub-steps (raised for stiff friction).
+    pw : tuple
+        Scratch from :func:`plant_workspace`.
+    """
     m = _n_substeps(J, K, fp, fkind, friction_on, x, T, n_min)
     h = T / m
     N = x.shape[0]
@@ -169,7 +241,13 @@ class Plant:
         object.__setattr__(self, "_fp", self.model.friction.packed())
 
     def omega_max(self, q=None) -> float:
-        """Highest natural frequency of the undamped elastic robot linearised at ``q`` [rad/s]."""
+        """Highest natural frequency of the undamped elastic robot linearised at ``q`` [rad/s].
+
+        Parameters
+        ----------
+        q : (n,) array_like, optional
+            Link angles of the linearisation [rad] (default: the home posture).
+        """
         m = self.model
         q = m.q_home if q is None else q
         M = m.M(q)
@@ -189,7 +267,17 @@ class Plant:
         return (m.tree, np.asarray(m.J), np.asarray(m.K), self._fp, m.friction_kind, self.friction)
 
     def initial_state(self, q0=None, dq0=None, equilibrium=True) -> np.ndarray:
-        """State at link angles ``q0`` (default home), at rest, θ in static equilibrium, z = 0."""
+        """State at link angles ``q0`` (default home), at rest, θ in static equilibrium, z = 0.
+
+        Parameters
+        ----------
+        q0 : (n,) array_like, optional
+            Link angles [rad] (default: the home posture).
+        dq0 : (n,) array_like, optional
+            Initial link and motor velocity [rad/s] (default 0).
+        equilibrium : bool
+            θ in static equilibrium with gravity (default) or θ = q.
+        """
         m = self.model
         q0 = m.q_home if q0 is None else np.asarray(q0, float)
         x = np.zeros(5 * m.n)
@@ -201,28 +289,66 @@ class Plant:
         return x
 
     def derivative(self, t, x, u) -> np.ndarray:
-        """ẋ(t, x, u) (for reference integrators such as scipy's solve_ivp)."""
+        """ẋ(t, x, u) (for reference integrators such as scipy's solve_ivp).
+
+        Parameters
+        ----------
+        t : float
+            Time [s] (unused: the plant is time-invariant).
+        x : (5n,) ndarray
+            State.
+        u : (n,) ndarray
+            Motor torque [N m].
+        """
         dx = np.empty_like(np.asarray(x, float))
         plant_rhs(*self.args(), np.asarray(x, float), np.asarray(u, float), dx)
         return dx
 
     def step(self, x, u, T) -> int:
-        """Advance state ``x`` (in place) over ``T`` seconds with ``u`` held; returns sub-steps."""
+        """Advance state ``x`` (in place) over ``T`` seconds with ``u`` held; returns sub-steps.
+
+        Parameters
+        ----------
+        x : (5n,) ndarray
+            State, advanced in place.
+        u : (n,) ndarray
+            Motor torque, held [N m].
+        T : float
+            Duration [s].
+        """
         return plant_step(*self.args(), x, np.asarray(u, float), float(T), self.n_sub)
 
     def split(self, x):
-        """(theta, dtheta, q, dq, z) views of a state (or of a time-first array of states)."""
+        """(theta, dtheta, q, dq, z) views of a state (or of a time-first array of states).
+
+        Parameters
+        ----------
+        x : (5n,) or (N, 5n) ndarray
+            A state (or a time-first array of states).
+        """
         n = self.n
         x = np.asarray(x)
         return tuple(x[..., k * n : (k + 1) * n] for k in range(5))
 
     def joint_torque(self, x) -> np.ndarray:
-        """τ = K (θ − q) [Nm]."""
+        """τ = K (θ − q) [Nm].
+
+        Parameters
+        ----------
+        x : (5n,) or (N, 5n) ndarray
+            A state (or a time-first array of states).
+        """
         th, _, q, _, _ = self.split(x)
         return self.model.K * (th - q)
 
     def energy(self, x) -> float:
-        """Total mechanical energy [J]: motor and link kinetic, spring, gravity (friction excluded)."""
+        """Total mechanical energy [J]: motor and link kinetic, spring, gravity (friction excluded).
+
+        Parameters
+        ----------
+        x : (5n,) or (N, 5n) ndarray
+            A state (or a time-first array of states).
+        """
         th, dth, q, dq, _ = self.split(x)
         m = self.model
         return float(

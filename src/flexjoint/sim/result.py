@@ -93,13 +93,27 @@ class RunResult:
         return self.status in COMPLETED
 
     def window(self, t0: float | None = None, t1: float | None = None) -> np.ndarray:
-        """Boolean mask of samples with t0 ≤ t ≤ t1."""
+        """Boolean mask of samples with t0 ≤ t ≤ t1.
+
+        Parameters
+        ----------
+        t0, t1 : float, optional
+            Start and end of the window [s] (default: the whole run).
+        """
         lo = -np.inf if t0 is None else t0
         hi = np.inf if t1 is None else t1
         return (self.t >= lo - 1e-12) & (self.t <= hi + 1e-12)
 
     def rmse(self, name: str, t0: float | None = None, t1: float | None = None) -> np.ndarray:
-        """Root-mean-square of a signal over [t0, t1], per joint (same unit as the signal)."""
+        """Root-mean-square of a signal over [t0, t1], per joint (same unit as the signal).
+
+        Parameters
+        ----------
+        name : str
+            Signal name (e.g. ``"e_theta"``).
+        t0, t1 : float, optional
+            Window [s] (default: the whole run).
+        """
         m = self.window(t0, t1)
         if not np.any(m):
             raise ValueError(f"no samples in the window [{t0}, {t1}] s (run covers {self.t[0]}..{self.t[-1]} s)")
@@ -107,7 +121,15 @@ class RunResult:
         return np.sqrt(np.mean(x**2, axis=0))
 
     def max_abs(self, name: str, t0=None, t1=None) -> np.ndarray:
-        """Maximum absolute value over [t0, t1], per joint."""
+        """Maximum absolute value over [t0, t1], per joint.
+
+        Parameters
+        ----------
+        name : str
+            Signal name.
+        t0, t1 : float, optional
+            Window [s] (default: the whole run).
+        """
         return np.max(np.abs(self.signals[name][self.window(t0, t1)]), axis=0)
 
     # -- persistence ------------------------------------------------------------------------
@@ -118,6 +140,11 @@ class RunResult:
         complete (:class:`flexjoint.sim.store.RunDirWriter`): it is complete or absent, and a
         previous version is replaced. Columns: ``t``, ``name[j]`` with joints numbered from 1,
         units in the Parquet metadata (:mod:`flexjoint.sim.store`).
+
+        Parameters
+        ----------
+        directory : str or pathlib.Path
+            The run directory to write.
         """
         from .store import RunDirWriter, write_table
 
@@ -131,7 +158,13 @@ class RunResult:
             raise
 
     def save_meta(self, directory) -> Path:
-        """Write only ``meta.json`` (with status and message) into ``directory`` (atomic file)."""
+        """Write only ``meta.json`` (with status and message) into ``directory`` (atomic file).
+
+        Parameters
+        ----------
+        directory : str or pathlib.Path
+            The run directory.
+        """
         from .store import atomic_write_json
 
         meta = dict(self.meta)

@@ -214,7 +214,13 @@ class Scenario:
                        source=f"{m.source} + payload {self.payload_kg} kg on body {body + 1}")
 
     def plant_model(self, nominal: RobotModel) -> RobotModel:
-        """The true robot of this scenario, derived from the controllers' nominal model."""
+        """The true robot of this scenario, derived from the controllers' nominal model.
+
+        Parameters
+        ----------
+        nominal : RobotModel
+            The model the controllers know.
+        """
         m = nominal
         n = m.n
         if self.payload_kg or self.payload_inertia is not None:
@@ -233,7 +239,13 @@ class Scenario:
         return m.with_friction(fr)
 
     def u_max(self, model: RobotModel) -> np.ndarray:
-        """Torque limit applied by the simulator [Nm] (inf where none)."""
+        """Torque limit applied by the simulator [Nm] (inf where none).
+
+        Parameters
+        ----------
+        model : RobotModel
+            The robot (its file's torque limits).
+        """
         tl = self.torque_limit
         if tl is True:
             return np.asarray(model.tau_max)
@@ -418,6 +430,11 @@ def _format(source: str, prefix: str, err: ValidationError) -> str:
 def load_scenario(path) -> Scenario:
     """Read and validate a scenario TOML file.
 
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The scenario file.
+
     Raises
     ------
     ScenarioError
@@ -444,7 +461,15 @@ def scenario_names() -> list[str]:
 
 def get_scenario(name: Any, base_dir=None) -> Scenario:
     """A scenario: a shipped one by name (``ideal``, ``paper``), a path to a scenario ``.toml``
-    (relative to ``base_dir``), or a :class:`Scenario` (returned as is)."""
+    (relative to ``base_dir``), or a :class:`Scenario` (returned as is).
+
+    Parameters
+    ----------
+    name : str, pathlib.Path or Scenario
+        A shipped name, a path to a scenario file, or a scenario.
+    base_dir : pathlib.Path, optional
+        Directory a relative path is resolved against (default: the working directory).
+    """
     if isinstance(name, Scenario):
         return name
     if isinstance(name, str) and name in SCENARIOS:

@@ -79,7 +79,15 @@ class SensorConfig:
 
 
 def lowpass_alpha(cutoff_hz: float, T: float) -> float:
-    """Gain α of the matched-pole first-order low-pass ``y += α (x − y)`` at period ``T`` [s]."""
+    """Gain α of the matched-pole first-order low-pass ``y += α (x − y)`` at period ``T`` [s].
+
+    Parameters
+    ----------
+    cutoff_hz : float
+        Cut-off frequency [Hz] (``inf``: α = 1, no filter).
+    T : float
+        Sample time [s].
+    """
     return 1.0 - np.exp(-2.0 * np.pi * cutoff_hz * T)
 
 
@@ -88,6 +96,11 @@ class Measurement:
 
     Attributes ``theta`` [rad], ``tau`` [Nm], ``dtheta`` [rad/s], ``dtau`` [Nm/s], ``t`` [s].
     The simulator overwrites the buffer every sample: a controller must copy what it keeps.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
     """
 
     __slots__ = ("buf", "theta", "tau", "dtheta", "dtau", "t")
@@ -99,7 +112,21 @@ class Measurement:
 
     @classmethod
     def from_arrays(cls, theta, tau, dtheta, dtau, t=0.0) -> "Measurement":
-        """A measurement holding copies of the given arrays."""
+        """A measurement holding copies of the given arrays.
+
+        Parameters
+        ----------
+        theta : (n,) array_like
+            Motor angle [rad].
+        tau : (n,) array_like
+            Joint torque [N m].
+        dtheta : (n,) array_like
+            Motor velocity [rad/s].
+        dtau : (n,) array_like
+            Torque rate [N m/s].
+        t : float
+            Time [s].
+        """
         m = cls(np.size(theta))
         m.buf[0], m.buf[1], m.buf[2], m.buf[3] = theta, tau, dtheta, dtau
         m.t = t
@@ -216,7 +243,15 @@ class Sensors:
         self.n = n
 
     def reset(self, x, out: Measurement) -> None:
-        """Start the chain at state ``x``: the delay line is filled with the initial sample."""
+        """Start the chain at state ``x``: the delay line is filled with the initial sample.
+
+        Parameters
+        ----------
+        x : (5n,) ndarray
+            Plant state at the start.
+        out : Measurement
+            Receives the first measurement.
+        """
         self.state[:] = 0.0
         d = int(self.config.delay_samples)
         args = (x, self.K, self.noise[0], self.params, self.ring, self.state, out.buf)
@@ -226,7 +261,17 @@ class Sensors:
             measure(*args)
 
     def measure(self, x, k: int, out: Measurement) -> None:
-        """Measurement at sample ``k`` of state ``x`` into ``out``."""
+        """Measurement at sample ``k`` of state ``x`` into ``out``.
+
+        Parameters
+        ----------
+        x : (5n,) ndarray
+            Plant state.
+        k : int
+            Sample index (selects the noise row).
+        out : Measurement
+            Receives the measurement.
+        """
         sensors_measure(x, self.K, self.noise[k], self.params, self.ring, self.state, out.buf)
 
     def noise_block(self, k0: int, k1: int) -> np.ndarray:
@@ -234,6 +279,11 @@ class Sensors:
 
         Blocks must be requested in order, each starting at or before the end of the previous
         one (overlapping by the one row a chunk's last sample needs for the next measurement).
+
+        Parameters
+        ----------
+        k0, k1 : int
+            First and last sample index.
         """
         rng, nxt = self._stream
         k1 = min(k1, self._n_samples - 1)

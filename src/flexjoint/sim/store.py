@@ -50,7 +50,13 @@ SIGNAL_UNITS = {
 
 
 def unit_of(signal: str) -> str:
-    """SI unit of a signal name ("" when unknown)."""
+    """SI unit of a signal name ("" when unknown).
+
+    Parameters
+    ----------
+    signal : str
+        Signal name (``tau``, ``e_theta``, ...).
+    """
     return SIGNAL_UNITS.get(signal, "")
 
 
@@ -60,7 +66,15 @@ def _tmp_sibling(path: Path) -> Path:
 
 
 def atomic_write_text(path, text: str) -> Path:
-    """Write ``text`` to ``path`` atomically (temporary sibling, fsync, ``os.replace``)."""
+    """Write ``text`` to ``path`` atomically (temporary sibling, fsync, ``os.replace``).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file.
+    text : str
+        Its content.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = _tmp_sibling(path)
@@ -77,13 +91,29 @@ def atomic_write_text(path, text: str) -> Path:
 
 
 def atomic_write_json(path, obj, **kw) -> Path:
-    """:func:`atomic_write_text` of ``json.dumps(obj, indent=2, **kw)``."""
+    """:func:`atomic_write_text` of ``json.dumps(obj, indent=2, **kw)``.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file.
+    obj : object
+        JSON-serialisable data.
+    **kw
+        Passed to :func:`json.dumps`.
+    """
     return atomic_write_text(path, json.dumps(obj, indent=2, **kw))
 
 
 # -- run directories ----------------------------------------------------------------------------
 def is_run_dir(d) -> bool:
-    """A visible directory (not a writer's hidden temporary)."""
+    """A visible directory (not a writer's hidden temporary).
+
+    Parameters
+    ----------
+    d : pathlib.Path
+        A directory entry.
+    """
     d = Path(d)
     return d.is_dir() and not d.name.startswith(".")
 
@@ -91,7 +121,13 @@ def is_run_dir(d) -> bool:
 def run_dir_state(d) -> tuple[str, str]:
     """``(state, reason)`` of a run directory: ``"complete"`` (meta.json readable, and
     signals.parquet readable unless the run failed before producing samples), ``"incomplete"``
-    (with the reason) or ``"absent"``."""
+    (with the reason) or ``"absent"``.
+
+    Parameters
+    ----------
+    d : pathlib.Path
+        The run directory.
+    """
     d = Path(d)
     if not d.exists():
         return "absent", f"{d} does not exist"
@@ -122,6 +158,11 @@ class RunDirWriter:
     Files go into :attr:`tmp` (a hidden sibling of ``directory``); :meth:`commit` replaces
     ``directory`` by it (a previous version is moved aside first and removed after), :meth:`abort`
     removes it. Stale temporaries of the same run left by an interrupted writer are removed.
+
+    Parameters
+    ----------
+    directory : str or pathlib.Path
+        The run directory to write.
     """
 
     def __init__(self, directory):
@@ -150,7 +191,15 @@ class RunDirWriter:
 
 # -- columns ------------------------------------------------------------------------------------
 def signal_columns(t, signals: dict) -> dict:
-    """``{column: 1-D array}``: ``t`` then ``name[j]`` (j = 1..n) per joint signal."""
+    """``{column: 1-D array}``: ``t`` then ``name[j]`` (j = 1..n) per joint signal.
+
+    Parameters
+    ----------
+    t : (N,) ndarray
+        Times [s].
+    signals : dict
+        ``{name: (N,) or (N, n) array}``.
+    """
     cols = {"t": np.asarray(t)}
     for name, x in signals.items():
         x = np.asarray(x)
@@ -198,6 +247,11 @@ def parse_columns(tab) -> tuple[np.ndarray, dict]:
 
     Files with the ``flexjoint`` metadata use its ``joint_index_base`` (1); older files without
     it are 0-based.
+
+    Parameters
+    ----------
+    tab : pyarrow.Table
+        A table read from a signals file.
     """
     base = int(file_info(tab.schema).get("joint_index_base", 0))
     t = _column_numpy(tab.column("t"))
@@ -218,7 +272,15 @@ def parse_columns(tab) -> tuple[np.ndarray, dict]:
 
 def read_signals(path, columns=None) -> tuple[np.ndarray, dict]:
     """``(t, signals)`` of a stored ``signals.parquet`` (e.g. a stream just closed, before the
-    run's ``meta.json`` exists: for a post-run assessment); ``columns``: signal names or all."""
+    run's ``meta.json`` exists: for a post-run assessment); ``columns``: signal names or all.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The ``signals.parquet`` file.
+    columns : iterable of str, optional
+        Signal names to read (default all).
+    """
     import pyarrow.parquet as pq
 
     if columns is None:
@@ -230,7 +292,17 @@ def read_signals(path, columns=None) -> tuple[np.ndarray, dict]:
 
 
 def write_table(path, t, signals) -> None:
-    """Write a whole table (``t`` + signals) to a Parquet file (zstd) with units metadata."""
+    """Write a whole table (``t`` + signals) to a Parquet file (zstd) with units metadata.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The Parquet file.
+    t : (N,) ndarray
+        Times [s].
+    signals : dict
+        ``{name: (N,) or (N, n) array}``.
+    """
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -282,6 +354,15 @@ class SignalStream:
 
         Samples before :attr:`next_k` (already written: a chunk given again after an interrupted
         write) are skipped, so the file never holds a sample twice.
+
+        Parameters
+        ----------
+        k0 : int
+            Global index of the first sample of the chunk.
+        t : (N,) ndarray
+            Times of the chunk [s].
+        signals : dict
+            ``{name: (N, n) array}`` of the chunk.
         """
         import pyarrow as pa
         import pyarrow.parquet as pq
@@ -320,7 +401,13 @@ class SignalStream:
 class Tap:
     """A ``simulate`` sink keeping some signals at the full control rate (e.g. ``u`` and
     ``u_cmd`` for a post-run health assessment) while another sink streams the rest; memory
-    ``len(names) × n × 8`` bytes per sample. Skips samples already received."""
+    ``len(names) × n × 8`` bytes per sample. Skips samples already received.
+
+    Parameters
+    ----------
+    names : iterable of str
+        The signals to keep.
+    """
 
     def __init__(self, names):
         self.names = tuple(names)
@@ -342,7 +429,13 @@ class Tap:
 
 
 def tee(*sinks):
-    """One ``simulate`` sink that gives every chunk to each of ``sinks`` in turn."""
+    """One ``simulate`` sink that gives every chunk to each of ``sinks`` in turn.
+
+    Parameters
+    ----------
+    *sinks : callable
+        ``simulate`` sinks (``sink(k0, t, signals)``).
+    """
     def sink(k0, t, signals):
         for s in sinks:
             s(k0, t, signals)
