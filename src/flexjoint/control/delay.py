@@ -63,7 +63,13 @@ DOB_CUTOFF_HZ = 20.0
 
 
 def check_delay_samples(value) -> int:
-    """Validate the ``delay_samples`` option (an integer ≥ 0)."""
+    """Validate the ``delay_samples`` option (an integer ≥ 0).
+
+    Parameters
+    ----------
+    value : int
+        The option's value.
+    """
     try:
         d = int(value)
     except (TypeError, ValueError):
@@ -77,7 +83,17 @@ def resolve_delay_option(options: dict, sensors_delay: int, declared: bool = Fal
     """Controller options with ``delay_samples = "sensors"`` (a run config declaring the sensors'
     delay) replaced by ``sensors_delay``, and, if the scenario declares its delay (``declared``,
     :attr:`Scenario.delay_declared`), ``delay_samples`` set to it where the options do not give
-    one; other options unchanged (a new dict)."""
+    one; other options unchanged (a new dict).
+
+    Parameters
+    ----------
+    options : dict
+        Controller options of a run config.
+    sensors_delay : int
+        The run's sensor delay [samples].
+    declared : bool
+        The scenario declares its delay to the controllers.
+    """
     opts = dict(options)
     if opts.get("delay_samples") == "sensors" or (declared and "delay_samples" not in opts):
         opts["delay_samples"] = int(sensors_delay)
@@ -85,12 +101,36 @@ def resolve_delay_option(options: dict, sensors_delay: int, declared: bool = Fal
 
 
 def segment_size(n: int, d: int) -> int:
-    """Length of the predictor segment for n joints and d samples of delay."""
+    """Length of the predictor segment for n joints and d samples of delay.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+    d : int
+        Predictor horizon [samples].
+    """
     return _HDR + 5 * n + (d + 1) * n + 3 * n + 4 * n
 
 
 def init_segment(seg: np.ndarray, n: int, d: int, T: float, J, K, dob_cutoff_hz: float = DOB_CUTOFF_HZ) -> None:
-    """Write the constants of the predictor into ``seg`` (length :func:`segment_size`)."""
+    """Write the constants of the predictor into ``seg`` (length :func:`segment_size`).
+
+    Parameters
+    ----------
+    seg : (segment_size(n, d),) float64
+        The predictor segment to fill.
+    n : int
+        Number of joints.
+    d : int
+        Predictor horizon [samples].
+    T : float
+        Control period [s].
+    J, K : (n,) array_like
+        The controller's nominal motor inertia [kg m²] and joint stiffness [N m/rad].
+    dob_cutoff_hz : float
+        Cut-off of the disturbance estimate F̂ [Hz] (0 = off).
+    """
     J = np.asarray(J, float)
     K = np.asarray(K, float)
     seg[...] = 0.0
@@ -105,7 +145,15 @@ def init_segment(seg: np.ndarray, n: int, d: int, T: float, J, K, dob_cutoff_hz:
 
 
 def dob_beta(fc: float, T: float) -> float:
-    """Matched-pole factor of the first-order low-pass of F̂ (0 = estimate off)."""
+    """Matched-pole factor of the first-order low-pass of F̂ (0 = estimate off).
+
+    Parameters
+    ----------
+    fc : float
+        Cut-off [Hz] (0 = off).
+    T : float
+        Control period [s].
+    """
     return 0.0 if fc <= 0.0 else float(1.0 - np.exp(-2.0 * np.pi * fc * T))
 
 
@@ -117,7 +165,15 @@ def reset_segment(seg: np.ndarray) -> None:
 @njit(cache=True, inline="always")
 def predictor_segment(buf, ints):
     """The predictor segment of a packed buffer (:class:`~flexjoint.control.base.Packed`): it is
-    always the controller's last segment, so it starts at the last offset of ``ints``."""
+    always the controller's last segment, so it starts at the last offset of ``ints``.
+
+    Parameters
+    ----------
+    buf : float64 array
+        The controller's packed buffer.
+    ints : int array
+        Its segment offsets.
+    """
     return buf[ints[ints.shape[0] - 1]:]
 
 
@@ -125,13 +181,53 @@ def predictor_segment(buf, ints):
 def dob_update(Fh, w_old, tau_prev, dth_prev, dth_now, J, T, beta):
     """F̂ ← F̂ + β(w − τ − J θ̈ − F̂): the motor's force not explained by the drive, from the
     delayed τ and the difference of the delayed (filtered) θ̇ over the sample the drive ``w_old``
-    was held."""
+    was held.
+
+    Parameters
+    ----------
+    Fh : float
+        Current estimate F̂ [N m].
+    w_old : float
+        Drive u − τ̂_f held over the sample [N m].
+    tau_prev : float
+        Delayed joint torque of the previous sample [N m].
+    dth_prev, dth_now : float
+        Delayed motor velocity of the previous and of this sample [rad/s].
+    J : float
+        Motor inertia [kg m²].
+    T : float
+        Control period [s].
+    beta : float
+        Low-pass factor (:func:`dob_beta`).
+    """
     return Fh + beta * (w_old - tau_prev - J * (dth_now - dth_prev) / T - Fh)
 
 
 @njit(cache=True)
 def predict_joint(th, tau, dth, dtau, acc, hist, i, d, J, K, c, s, om, T, Fh):
-    """Predicted (θ, τ, θ̇, τ̇) of joint i after the d held drives ``hist[0..d-1, i]`` (module docstring)."""
+    """Predicted (θ, τ, θ̇, τ̇) of joint i after the d held drives ``hist[0..d-1, i]`` (module docstring).
+
+    Parameters
+    ----------
+    th, tau, dth, dtau : float
+        The delayed measurement of the joint: θ [rad], τ [N m], θ̇ [rad/s], τ̇ [N m/s].
+    acc : float
+        Reference link acceleration q̈_d [rad/s²].
+    hist : (d, n) float64
+        The drives w held since the measurement, oldest first [N m].
+    i : int
+        Joint index (0-based).
+    d : int
+        Number of samples to predict.
+    J, K : float
+        Motor inertia [kg m²] and joint stiffness [N m/rad].
+    c, s, om : float
+        cos ωT, sin ωT and ω = √(K/J) [rad/s].
+    T : float
+        Control period [s].
+    Fh : float
+        Disturbance estimate F̂ [N m].
+    """
     q0 = th - tau / K
     dq0 = dth - dtau / K
     de = tau / K
@@ -148,7 +244,19 @@ def predict_joint(th, tau, dth, dtau, acc, hist, i, d, J, K, c, s, om, T, Fh):
 
 @njit(cache=True)
 def predict(seg, n, meas, ref):
-    """The predicted measurement (4, n) (a view into ``seg``) from the delayed ``meas`` (4, n)."""
+    """The predicted measurement (4, n) (a view into ``seg``) from the delayed ``meas`` (4, n).
+
+    Parameters
+    ----------
+    seg : float64 array
+        The predictor segment.
+    n : int
+        Number of joints.
+    meas : (4, n) float64
+        The delayed measurement (θ, τ, θ̇, τ̇).
+    ref : (5, n) float64
+        The reference jets (row 2: q̈_d).
+    """
     d = int(seg[0])
     T = seg[1]
     beta = seg[3]
@@ -189,7 +297,19 @@ def predict(seg, n, meas, ref):
 
 @njit(cache=True)
 def record(seg, n, u, tf):
-    """Push the drive w = u − τ̂_f of this sample into the history (no-op if d = 0)."""
+    """Push the drive w = u − τ̂_f of this sample into the history (no-op if d = 0).
+
+    Parameters
+    ----------
+    seg : float64 array
+        The predictor segment.
+    n : int
+        Number of joints.
+    u : (n,) float64
+        The command of this sample [N m].
+    tf : (n,) float64
+        The friction compensation τ̂_f in it [N m].
+    """
     d = int(seg[0])
     if d == 0:
         return

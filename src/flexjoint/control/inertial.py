@@ -52,7 +52,19 @@ __all__ = ["pseudo_inertia", "params_from_pseudo_inertia", "body_scales", "pi_to
 
 @kernel
 def pseudo_inertia(p, mref, L, out):
-    """Normalised pseudo-inertia P̄ (4, 4) of one body's parameters ``p`` (10,) into ``out``."""
+    """Normalised pseudo-inertia P̄ (4, 4) of one body's parameters ``p`` (10,) into ``out``.
+
+    Parameters
+    ----------
+    p : (10,) float64
+        The body's inertial parameters (Pinocchio order).
+    mref : float
+        Reference mass of the body [kg] (:func:`body_scales`).
+    L : float
+        Reference length of the body [m].
+    out : (4, 4) float64
+        Receives P̄.
+    """
     ixx, ixy, iyy, ixz, iyz, izz = p[4], p[5], p[6], p[7], p[8], p[9]
     ht = 0.5 * (ixx + iyy + izz)
     s2 = 1.0 / (mref * L * L)
@@ -71,7 +83,19 @@ def pseudo_inertia(p, mref, L, out):
 
 @kernel
 def params_from_pseudo_inertia(P, mref, L, p):
-    """Inverse of :func:`pseudo_inertia`: parameters (10,) into ``p`` from P̄ (4, 4)."""
+    """Inverse of :func:`pseudo_inertia`: parameters (10,) into ``p`` from P̄ (4, 4).
+
+    Parameters
+    ----------
+    P : (4, 4) float64
+        A normalised pseudo-inertia.
+    mref : float
+        Reference mass of the body [kg] (:func:`body_scales`).
+    L : float
+        Reference length of the body [m].
+    p : (10,) float64
+        Receives the parameters.
+    """
     a2 = mref * L * L
     a1 = mref * L
     sxx = P[0, 0] * a2
@@ -92,7 +116,17 @@ def params_from_pseudo_inertia(P, mref, L, p):
 
 @kernel
 def is_consistent(P, delta, W):
-    """True iff P̄ − δ·1 is positive definite (Cholesky of the 4×4 into work ``W`` (4, 4))."""
+    """True iff P̄ − δ·1 is positive definite (Cholesky of the 4×4 into work ``W`` (4, 4)).
+
+    Parameters
+    ----------
+    P : (4, 4) float64
+        A normalised pseudo-inertia.
+    delta : float
+        Margin δ.
+    W : (4, 4) float64
+        Work array.
+    """
     for i in range(4):
         for j in range(i + 1):
             s = P[i, j] - (delta if i == j else 0.0)
@@ -113,6 +147,19 @@ def project_body(p, mref, L, delta, P, W):
 
     Frobenius projection of the normalised pseudo-inertia (eigenvalue clipping); ``P``, ``W``
     are (4, 4) work arrays. Returns True if ``p`` was changed.
+
+    Parameters
+    ----------
+    p : (10,) float64
+        The body's parameters, changed in place.
+    mref : float
+        Reference mass of the body [kg] (:func:`body_scales`).
+    L : float
+        Reference length of the body [m].
+    delta : float
+        Margin δ (:func:`consistency_margins`).
+    P, W : (4, 4) float64
+        Work arrays.
     """
     pseudo_inertia(p, mref, L, P)
     if is_consistent(P, delta, W):
@@ -138,6 +185,19 @@ def write_body_inertial(p, b, mass, com, Ic):
 
     Inverse of ``rbd.tree_params`` for one body: c = h/m, I_c = I_o − m(|c|²1 − c cᵀ). A body
     with m ≤ 0 (never after :func:`project_body`) gets c = 0 and I_c = I_o.
+
+    Parameters
+    ----------
+    p : (10,) float64
+        The body's parameters.
+    b : int
+        Body index (0-based).
+    mass : (n,) float64
+        The tree's masses [kg], written at ``b``.
+    com : (n, 3) float64
+        The tree's centres of mass [m], written at ``b``.
+    Ic : (n, 3, 3) float64
+        The tree's inertias about the centres of mass [kg m²], written at ``b``.
     """
     m = p[0]
     mass[b] = m
@@ -165,6 +225,11 @@ def body_scales(pi0) -> tuple[np.ndarray, np.ndarray]:
 
     m_ref = nominal mass, L = √(tr Σ₀/m₀) (RMS distance of the mass from the joint origin);
     a massless body gets (1 kg, 0.1 m), a body with tr Σ₀ ≤ 0 gets L = 0.1 m.
+
+    Parameters
+    ----------
+    pi0 : (10n,) float64
+        The nominal inertial parameters.
     """
     pi0 = np.asarray(pi0, float).reshape(-1, 10)
     mref = np.empty(len(pi0))
@@ -178,7 +243,15 @@ def body_scales(pi0) -> tuple[np.ndarray, np.ndarray]:
 
 
 def pi_to_pbar_matrix(mref: float, L: float) -> np.ndarray:
-    """The (16, 10) matrix A with vec(P̄(π)) = A π (row-major vec)."""
+    """The (16, 10) matrix A with vec(P̄(π)) = A π (row-major vec).
+
+    Parameters
+    ----------
+    mref : float
+        Reference mass of the body [kg] (:func:`body_scales`).
+    L : float
+        Reference length of the body [m].
+    """
     A = np.empty((16, 10))
     P = np.empty((4, 4))
     for c in range(10):
@@ -190,7 +263,15 @@ def pi_to_pbar_matrix(mref: float, L: float) -> np.ndarray:
 
 
 def frobenius_gain_blocks(gamma_q: float, mref, L) -> np.ndarray:
-    """Per-body gain blocks Γ_b = Γ_q (AᵀA)⁻¹, shape (n, 10, 10) (module docstring)."""
+    """Per-body gain blocks Γ_b = Γ_q (AᵀA)⁻¹, shape (n, 10, 10) (module docstring).
+
+    Parameters
+    ----------
+    gamma_q : float
+        Table III's Γ_q.
+    mref, L : (n,) float64
+        Reference mass [kg] and length [m] per body (:func:`body_scales`).
+    """
     out = np.empty((len(mref), 10, 10))
     for b in range(len(mref)):
         A = pi_to_pbar_matrix(mref[b], L[b])
@@ -199,12 +280,28 @@ def frobenius_gain_blocks(gamma_q: float, mref, L) -> np.ndarray:
 
 
 def consistency_margins(pi0, mref, L) -> np.ndarray:
-    """δ_b = max(10⁻³ λ_min(P̄(π₀,b)), 10⁻⁹) per body."""
+    """δ_b = max(10⁻³ λ_min(P̄(π₀,b)), 10⁻⁹) per body.
+
+    Parameters
+    ----------
+    pi0 : (10n,) float64
+        The nominal inertial parameters.
+    mref, L : (n,) float64
+        Reference mass [kg] and length [m] per body.
+    """
     return np.maximum(1e-3 * min_pseudo_inertia_eig(pi0, mref, L), 1e-9)
 
 
 def min_pseudo_inertia_eig(pi, mref, L) -> np.ndarray:
-    """λ_min of every body's normalised pseudo-inertia for parameters ``pi`` (10n,) (tests, reports)."""
+    """λ_min of every body's normalised pseudo-inertia for parameters ``pi`` (10n,) (tests, reports).
+
+    Parameters
+    ----------
+    pi : (10n,) float64
+        Inertial parameters of every body.
+    mref, L : (n,) float64
+        Reference mass [kg] and length [m] per body.
+    """
     pi = np.asarray(pi, float).reshape(-1, 10)
     P = np.empty((4, 4))
     out = np.empty(len(pi))

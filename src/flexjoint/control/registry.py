@@ -25,7 +25,13 @@ def controller_names() -> list[str]:
 
 
 def controller_class(name: str):
-    """The class registered under ``name`` (``ValueError`` listing the names if unknown)."""
+    """The class registered under ``name`` (``ValueError`` listing the names if unknown).
+
+    Parameters
+    ----------
+    name : str
+        Registered controller name (``pid``, ``cascaded``, ``adaptive``, ...).
+    """
     if name not in CONTROLLERS:
         raise ValueError(f"unknown controller {name!r}; registered controllers: {', '.join(CONTROLLERS)}")
     mod, cls = CONTROLLERS[name]

@@ -143,6 +143,11 @@ class RobustGainsResult:
 def loop_margins(loop) -> tuple[float, float, np.ndarray]:
     """Decay rate [1/s], smallest damping ratio and per-pole pass mask inputs of a SampledLoop.
 
+    Parameters
+    ----------
+    loop : SampledLoop
+        From :func:`flexjoint.control.stability.sampled_loop`.
+
     Returns
     -------
     (decay, min_damping, poles)
@@ -166,6 +171,17 @@ def noise_torque(gains: G.CascadedGains, K, sensors, T: float) -> np.ndarray:
     difference followed by the matched-pole low-pass y += α(x' − y) has white-noise RMS gain
     (α/T)·√(2/(2 − α)). Noise: σ_τ² = torque_noise_std² + torque_quantum²/12, σ_θ² =
     encoder_quantum²/12 (``sensors``); terms added in quadrature.
+
+    Parameters
+    ----------
+    gains : CascadedGains
+        The gains.
+    K : (n,) array_like
+        Joint stiffness [N m/rad].
+    sensors : SensorConfig
+        Noise and quantisation of the sensors, and their filters.
+    T : float
+        Control period [s].
     """
     from ..sim.sensors import lowpass_alpha
 
@@ -210,6 +226,15 @@ def crossover(J: float, K: float, gains_j) -> float:
     Above the joint resonance the link barely moves, τ̇ ≈ Kθ̇, and the law feeds back
     (k_D + k_S)θ̇ and (k_P + k_T + K)θ on the motor inertia J: ω_c solves
     J²ω⁴ = (k_D + k_S)²ω² + (k_P + k_T + K)².
+
+    Parameters
+    ----------
+    J : float
+        Motor inertia [kg m²].
+    K : float
+        Joint stiffness [N m/rad].
+    gains_j : JointGains
+        The joint's gains.
     """
     kv = float(gains_j.k_D + gains_j.k_S)
     kp = float(gains_j.k_P + gains_j.k_T + K)
@@ -458,6 +483,13 @@ def cached_robust_gains(model, delay_max: int = 3) -> RobustGainsResult:
     returned. If C3 is infeasible already at 0 samples (panda: joint 7), the law ``"C2"`` at
     0 samples; if that is infeasible too, the C3 result at 0 samples (``feasible=False``). Memoised
     per robot (J, K, M(q_home), friction, q_home) and ``delay_max``.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The robot.
+    delay_max : int
+        Largest delay to design for [samples].
     """
     from ..sim.scenario import get_scenario
 

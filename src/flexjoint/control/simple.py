@@ -55,10 +55,28 @@ class ConstantGravityPD:
         self._u = np.zeros(n)
 
     def reset(self, t0, measurement):
-        """No state to reset."""
+        """No state to reset.
+
+        Parameters
+        ----------
+        t0 : float
+            Start time [s].
+        measurement : Measurement
+            The first measurement.
+        """
 
     def step(self, t, measurement, reference):
-        """Motor torque [Nm] at time ``t``."""
+        """Motor torque [Nm] at time ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        measurement : Measurement
+            This sample's measurement.
+        reference : (5, n) ndarray
+            Reference jets q_d … q_d⁽⁴⁾ (only q_d, q̇_d are used).
+        """
         _pd_kernel(t, measurement.buf, reference, self._u, (self._p, self._ibuf))
         return self._u
 

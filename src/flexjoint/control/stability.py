@@ -456,6 +456,8 @@ def find_boundary(rho_of: Callable[[float], float], lo: float, hi: float, *, tol
         Relative (``log=True``, bisection in log space; lo, hi > 0) or absolute tolerance.
     log : bool
         Bisect in log space.
+    max_iter : int
+        Largest number of bisection steps.
 
     Returns
     -------

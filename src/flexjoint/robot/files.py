@@ -123,7 +123,15 @@ def _num(x):
 
 
 def format_validation_error(source: str, err: ValidationError) -> str:
-    """Turn a pydantic error into ``file: field message, got value`` lines."""
+    """Turn a pydantic error into ``file: field message, got value`` lines.
+
+    Parameters
+    ----------
+    source : str
+        The file, named in each line.
+    err : pydantic.ValidationError
+        The error.
+    """
     lines = []
     for e in err.errors():
         where = _loc(e["loc"])
@@ -143,7 +151,13 @@ def format_validation_error(source: str, err: ValidationError) -> str:
 
 
 def read_robot_file(path: Path) -> RobotFile:
-    """Parse and validate a robot TOML file (structure only; URDF checks happen in the loader)."""
+    """Parse and validate a robot TOML file (structure only; URDF checks happen in the loader).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The robot ``.toml`` file.
+    """
     path = Path(path)
     if not path.is_file():
         raise RobotFileError(f"{path}: robot file not found")

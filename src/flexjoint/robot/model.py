@@ -100,35 +100,75 @@ class RobotModel:
         return self.pin_model.createData()
 
     def M(self, q) -> np.ndarray:
-        """Mass matrix M(q) [kg m²], shape (n, n)."""
+        """Mass matrix M(q) [kg m²], shape (n, n).
+
+        Parameters
+        ----------
+        q : (n,) array_like
+            Link angles [rad].
+        """
         d = self._data()
         Mu = pin.crba(self.pin_model, d, np.asarray(q, float))
         return np.triu(Mu) + np.triu(Mu, 1).T
 
     def C(self, q, dq) -> np.ndarray:
-        """Christoffel-consistent Coriolis matrix C(q, q̇) [Nm s/rad], shape (n, n)."""
+        """Christoffel-consistent Coriolis matrix C(q, q̇) [Nm s/rad], shape (n, n).
+
+        Parameters
+        ----------
+        q : (n,) array_like
+            Link angles [rad].
+        dq : (n,) array_like
+            Link velocities [rad/s].
+        """
         d = self._data()
         return pin.computeCoriolisMatrix(self.pin_model, d, np.asarray(q, float), np.asarray(dq, float)).copy()
 
     def g(self, q) -> np.ndarray:
-        """Gravity torque g(q) [Nm], shape (n,)."""
+        """Gravity torque g(q) [Nm], shape (n,).
+
+        Parameters
+        ----------
+        q : (n,) array_like
+            Link angles [rad].
+        """
         d = self._data()
         return pin.computeGeneralizedGravity(self.pin_model, d, np.asarray(q, float)).copy()
 
     def theta_equilibrium(self, q) -> np.ndarray:
-        """Motor angle of static equilibrium at link angle q: θ = q + K⁻¹ g(q) [rad]."""
+        """Motor angle of static equilibrium at link angle q: θ = q + K⁻¹ g(q) [rad].
+
+        Parameters
+        ----------
+        q : (n,) array_like
+            Link angles [rad].
+        """
         q = np.asarray(q, float)
         return q + self.g(q) / self.K
 
     def tool_position(self, q) -> np.ndarray:
-        """Tool point in the world frame [m]."""
+        """Tool point in the world frame [m].
+
+        Parameters
+        ----------
+        q : (n,) array_like
+            Link angles [rad].
+        """
         d = self._data()
         pin.forwardKinematics(self.pin_model, d, np.asarray(q, float))
         return d.oMi[self.tool_joint + 1].act(self.tool_point).copy()
 
     # -- variants (new immutable models) -------------------------------------------------------
     def with_payload(self, mass: float, point=None) -> "RobotModel":
-        """A model with a point mass ``mass`` [kg] at the tool point (or ``point`` in the tool joint frame)."""
+        """A model with a point mass ``mass`` [kg] at the tool point (or ``point`` in the tool joint frame).
+
+        Parameters
+        ----------
+        mass : float
+            Payload mass [kg].
+        point : (3,) array_like, optional
+            Its position in the tool joint frame [m] (default: the tool point).
+        """
         if mass < 0:
             raise ValueError(f"payload mass must be >= 0, got {mass}")
         p = self.tool_point if point is None else np.asarray(point, float)
@@ -144,20 +184,38 @@ class RobotModel:
         )
 
     def with_friction(self, friction: LuGreParams) -> "RobotModel":
-        """A model with other friction parameters."""
+        """A model with other friction parameters.
+
+        Parameters
+        ----------
+        friction : LuGreParams
+            The new friction parameters.
+        """
         if friction.n != self.n:
             raise ValueError(f"friction has {friction.n} joints, robot has {self.n}")
         return replace(self, friction=friction)
 
     def with_J(self, J) -> "RobotModel":
-        """A model with other motor inertias J [kg m²]."""
+        """A model with other motor inertias J [kg m²].
+
+        Parameters
+        ----------
+        J : (n,) array_like
+            Motor inertias [kg m², link side], positive.
+        """
         J = _ro(J)
         if J.shape != (self.n,) or np.any(J <= 0):
             raise ValueError(f"J must be {self.n} positive values, got {J.tolist()}")
         return replace(self, J=J)
 
     def with_K(self, K) -> "RobotModel":
-        """A model with other joint stiffnesses K [Nm/rad]."""
+        """A model with other joint stiffnesses K [Nm/rad].
+
+        Parameters
+        ----------
+        K : (n,) array_like
+            Joint stiffnesses [N m/rad], positive.
+        """
         K = _ro(K)
         if K.shape != (self.n,) or np.any(K <= 0):
             raise ValueError(f"K must be {self.n} positive values, got {K.tolist()}")

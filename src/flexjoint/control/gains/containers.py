@@ -177,7 +177,13 @@ class CascadedGains:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "CascadedGains":
-        """Inverse of :meth:`to_dict`; unknown or missing keys raise ``ValueError``."""
+        """Inverse of :meth:`to_dict`; unknown or missing keys raise ``ValueError``.
+
+        Parameters
+        ----------
+        d : mapping
+            As written by :meth:`to_dict`.
+        """
         missing = [f for f in GAIN_FIELDS if f not in d]
         extra = [k for k in d if k not in GAIN_FIELDS]
         if missing or extra:
@@ -213,12 +219,24 @@ class CascadedGains:
         }
 
     def joint(self, i: int) -> "JointGains":
-        """Scalar gains of joint ``i`` (0-based)."""
+        """Scalar gains of joint ``i`` (0-based).
+
+        Parameters
+        ----------
+        i : int
+            Joint index (0-based).
+        """
         return JointGains(**{f: float(getattr(self, f)[i]) for f in GAIN_FIELDS})
 
     @classmethod
     def from_joints(cls, joints: Sequence["JointGains"]) -> "CascadedGains":
-        """Stack per-joint :class:`JointGains` (or :class:`JointPoleDesign`) into arrays."""
+        """Stack per-joint :class:`JointGains` (or :class:`JointPoleDesign`) into arrays.
+
+        Parameters
+        ----------
+        joints : sequence of JointGains or JointPoleDesign
+            One entry per joint.
+        """
         return cls(**{f: np.array([getattr(j, f) for j in joints], float) for f in GAIN_FIELDS})
 
 
