@@ -71,7 +71,15 @@ class SensorConfig:
 
 
 def lowpass_alpha(cutoff_hz: float, T: float) -> float:
-    """Gain α of the matched-pole first-order low-pass ``y += α (x − y)`` at period ``T`` [s]."""
+    """Gain α of the matched-pole first-order low-pass ``y += α (x − y)`` at period ``T`` [s].
+
+    Parameters
+    ----------
+    cutoff_hz : float
+        Cut-off frequency [Hz] (``inf``: α = 1, no filter).
+    T : float
+        Sample time [s].
+    """
     return 1.0 - np.exp(-2.0 * np.pi * cutoff_hz * T)
 
 
@@ -80,6 +88,11 @@ class Measurement:
 
     Attributes ``theta`` [rad], ``tau`` [Nm], ``dtheta`` [rad/s], ``dtau`` [Nm/s], ``t`` [s].
     The simulator overwrites the buffer every sample: a controller must copy what it keeps.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
     """
 
     __slots__ = ("buf", "theta", "tau", "dtheta", "dtau", "t")
@@ -91,7 +104,21 @@ class Measurement:
 
     @classmethod
     def from_arrays(cls, theta, tau, dtheta, dtau, t=0.0) -> "Measurement":
-        """A measurement holding copies of the given arrays."""
+        """A measurement holding copies of the given arrays.
+
+        Parameters
+        ----------
+        theta : (n,) array_like
+            Motor angle [rad].
+        tau : (n,) array_like
+            Joint torque [N m].
+        dtheta : (n,) array_like
+            Motor velocity [rad/s].
+        dtau : (n,) array_like
+            Torque rate [N m/s].
+        t : float
+            Time [s].
+        """
         m = cls(np.size(theta))
         m.buf[0], m.buf[1], m.buf[2], m.buf[3] = theta, tau, dtheta, dtau
         m.t = t

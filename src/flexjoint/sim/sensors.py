@@ -136,7 +136,15 @@ class Sensors:
         self.n = n
 
     def reset(self, x, out: Measurement) -> None:
-        """Start the chain at state ``x``: the delay line is filled with the initial sample."""
+        """Start the chain at state ``x``: the delay line is filled with the initial sample.
+
+        Parameters
+        ----------
+        x : (5n,) ndarray
+            Plant state at the start.
+        out : Measurement
+            Receives the first measurement.
+        """
         self.state[:] = 0.0
         d = int(self.config.delay_samples)
         args = (x, self.K, self.noise[0], self.params, self.ring, self.state, out.buf)
@@ -146,7 +154,17 @@ class Sensors:
             measure(*args)
 
     def measure(self, x, k: int, out: Measurement) -> None:
-        """Measurement at sample ``k`` of state ``x`` into ``out``."""
+        """Measurement at sample ``k`` of state ``x`` into ``out``.
+
+        Parameters
+        ----------
+        x : (5n,) ndarray
+            Plant state.
+        k : int
+            Sample index (selects the noise row).
+        out : Measurement
+            Receives the measurement.
+        """
         sensors_measure(x, self.K, self.noise[k], self.params, self.ring, self.state, out.buf)
 
     def noise_block(self, k0: int, k1: int) -> np.ndarray:
@@ -154,6 +172,11 @@ class Sensors:
 
         Blocks must be requested in order, each starting at or before the end of the previous
         one (overlapping by the one row a chunk's last sample needs for the next measurement).
+
+        Parameters
+        ----------
+        k0, k1 : int
+            First and last sample index.
         """
         rng, nxt = self._stream
         k1 = min(k1, self._n_samples - 1)
