@@ -59,7 +59,8 @@ def _report_plan(out: Path):
             from ..experiments.paper import get_experiments
 
             exps = get_experiments(plan["experiments"])
-            return exps, plan["mapping"], plan["scenario"], "miro3", runs_dir, incomplete, prev, True
+            robot = plan.get("robot") or exps[0].robot  # (one robot for the report: the paper's experiments')
+            return exps, plan["mapping"], plan["scenario"], robot, runs_dir, incomplete, prev, True
     except (OSError, ValueError, KeyError, TypeError):
         pass
     if not complete:

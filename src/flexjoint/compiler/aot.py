@@ -192,7 +192,15 @@ WORKLOADS: dict = {}
 
 def register_workload(controller: str, workload) -> None:
     """Register ``workload()``: what the build of ``controller``'s module runs (every entry point
-    it calls through :func:`resolve` is compiled into the module, for the argument types it gave)."""
+    it calls through :func:`resolve` is compiled into the module, for the argument types it gave).
+
+    Parameters
+    ----------
+    controller : str
+        The controller of a module of :data:`MODULES`.
+    workload : callable
+        ``workload()``: runs a few samples of that controller's runs.
+    """
     WORKLOADS[controller] = workload
 
 

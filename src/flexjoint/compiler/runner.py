@@ -16,7 +16,7 @@ from numba import njit
 
 from .warmup import claim_compiles
 
-__all__ = ["CompiledStep", "compiled_runner"]
+__all__ = ["CompiledStep", "compiled_runner", "bound_copy"]
 
 
 class CompiledStep(NamedTuple):
@@ -79,34 +79,68 @@ def compiled_runner(kernel, advance, workspace):
     module's source changes. A kernel that is not a module-level function of a source file (a
     closure, a notebook cell) gets an uncached runner. One runner per (kernel, advance,
     workspace) per process (memoised).
+
+    Parameters
+    ----------
+    kernel : numba dispatcher
+        The controller's step kernel.
+    advance : numba dispatcher
+        The plant's per-sample kernel.
+    workspace : numba dispatcher
+        Makes ``advance``'s scratch for ``n`` joints.
     """
     key = (kernel, advance, workspace)
     run = _RUNNERS.get(key)
     if run is not None:
         return run
-    import inspect
-    import os
-    import sys
-    import types
-
-    py = kernel.py_func
-    mod = sys.modules.get(py.__module__)
-    src = getattr(mod, "__file__", None)
-    cacheable = (py.__closure__ is None and getattr(mod, py.__name__, None) is kernel and src is not None
-                 and os.path.exists(src) and inspect.getfile(py) == src)
-    name = "_run_" + py.__name__.strip("_")
-    code = _run_template.__code__
-    g = dict(globals())
-    g.update(kernel=kernel, advance=advance, workspace=workspace)
-    if cacheable:
-        code = code.replace(co_filename=src, co_name=name, co_qualname=name,
-                            co_firstlineno=py.__code__.co_firstlineno)
-        g["__name__"] = py.__module__
-    fn = types.FunctionType(code, g, name)
-    fn.__qualname__ = name
-    fn.__doc__ = f"Compiled loop of {py.__module__}.{py.__name__} (flexjoint.compiler.runner.compiled_runner)."
+    fn, cacheable = bound_copy(_run_template, kernel, "_run_" + kernel.py_func.__name__.strip("_"),
+                               {"kernel": kernel, "advance": advance, "workspace": workspace})
+    fn.__doc__ = (f"Compiled loop of {kernel.py_func.__module__}.{kernel.py_func.__name__} "
+                  "(flexjoint.compiler.runner.compiled_runner).")
     run = njit(cache=cacheable)(fn)
     if cacheable:
         claim_compiles(run)  # processes share a cold compile (compiler/warmup.py)
     _RUNNERS[key] = run
     return run
+
+
+def bound_copy(template, home, name: str, bound: dict):
+    """A copy of the Python function ``template`` whose globals ``bound`` are fixed, filed as
+    ``name`` under the module of ``home`` (a numba dispatcher) when that can be cached there.
+
+    numba caches a function by its file, qualified name and bytecode, so the copy caches next to
+    ``home``'s module and is dropped with that module's cache when its source changes (as a
+    hand-written copy there would be). Returns ``(function, cacheable)``: not cacheable when
+    ``home`` is not a module-level function of a source file (a closure, a notebook cell); the
+    copy then keeps the template's module.
+
+    Parameters
+    ----------
+    template : function
+        The Python function to copy.
+    home : numba dispatcher
+        A module-level compiled function of the module the copy is filed under.
+    name : str
+        The copy's name (and qualified name).
+    bound : dict
+        Globals of the copy that replace the template's.
+    """
+    import inspect
+    import os
+    import sys
+    import types
+
+    py = home.py_func
+    mod = sys.modules.get(py.__module__)
+    src = getattr(mod, "__file__", None)
+    cacheable = (py.__closure__ is None and getattr(mod, py.__name__, None) is home and src is not None
+                 and os.path.exists(src) and inspect.getfile(py) == src)
+    code = template.__code__
+    g = dict(template.__globals__)
+    g.update(bound)
+    if cacheable:
+        code = code.replace(co_filename=src, co_name=name, co_qualname=name, co_firstlineno=py.__code__.co_firstlineno)
+        g["__name__"] = py.__module__
+    fn = types.FunctionType(code, g, name)
+    fn.__qualname__ = name
+    return fn, cacheable

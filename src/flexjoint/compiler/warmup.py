@@ -273,7 +273,13 @@ def claim_compiles(dispatcher):
     misses the same one while the claim's owner is alive waits for the owner's ``done`` and loads
     it from the cache. A failed compile releases its claim (numba's compile event, :func:`install`).
     The kernel decorators (:mod:`flexjoint.compiler.kernels`) and the compiled-loop runners
-    (:mod:`flexjoint.compiler.runner`) call it."""
+    (:mod:`flexjoint.compiler.runner`) call it.
+
+    Parameters
+    ----------
+    dispatcher : numba dispatcher
+        A function compiled with ``cache=True``.
+    """
     cache = getattr(dispatcher, "_cache", None)
     try:
         from numba.core import caching
@@ -369,7 +375,15 @@ HELPER_FIRST: dict = {}
 
 def compile_first(module: str, item) -> None:
     """Have the helper of a cold run whose kernel is in ``module`` compile ``item(tree)`` (a
-    ``(dispatcher, argtypes)`` pair) before the plant's advance (:func:`prepare_runner`)."""
+    ``(dispatcher, argtypes)`` pair) before the plant's advance (:func:`prepare_runner`).
+
+    Parameters
+    ----------
+    module : str
+        The module of a controller's step kernel.
+    item : callable
+        ``item(tree) -> (dispatcher, argtypes)``.
+    """
     items = HELPER_FIRST.setdefault(module, [])
     if item not in items:
         items.append(item)

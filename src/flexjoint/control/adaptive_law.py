@@ -13,15 +13,14 @@ from __future__ import annotations
 
 from collections import namedtuple
 
-from numba import njit
 
 from ..robot import rbd
 from ..robot.friction import lugre_psi
-from . import delay as DL
 from . import inertial as IN
 from ..compiler.packed import seg1, seg2, seg3, seg_all, segment_ids
 from ..robot.rbd import unpack_tree
 from .kernels import runtime_flag, saturate_phi, zstep
+from .packed_step import packed_entry_points
 from .cascaded import DR, N_D, joint_core, link_signals
 from ..compiler import warmup
 from ..compiler.kernels import kernel
@@ -290,18 +289,6 @@ def _payload_internals(gam, PI0, MO, AB, I):
     I[IR.payload_com_z, 0] = (gam[off + 3] - PI0[off + 3]) / dm if ok else 0.0
 
 
-@njit(cache=True, inline="always")
-def _adaptive_entry(buf, ints, meas, ref):
-    """Packed-buffer entry point: the delay predictor (control/delay.py) if declared, then the step."""
-    dp = DL.predictor_segment(buf, ints)
-    if dp[0] == 0.0:
-        _adaptive_entry0(buf, ints, meas, ref)
-    else:
-        n = ints[0]
-        _adaptive_entry0(buf, ints, DL.predict(dp, n, meas, ref), ref)
-        DL.record(dp, n, seg2(buf, ints, S_D, N_D, n)[DR.u], seg2(buf, ints, S_I, N_I, n)[IR.tau_f_hat])
-
-
 @kernel
 def _adaptive_entry0(buf, ints, meas, ref):
     """Packed-buffer entry point of :func:`_adaptive_step` (fast dispatch)."""
@@ -316,13 +303,9 @@ def _adaptive_entry0(buf, ints, meas, ref):
                    seg1(buf, ints, S_PI0, p), seg2(buf, ints, S_R2, 2, 10))
 
 
-@njit(cache=True, inline="always")
-def _adaptive_compiled(t, meas, ref, u, state):
-    """Kernel of the compiled loop (:class:`flexjoint.compiler.runner.CompiledStep`): same as ``step``."""
-    buf, ints, uv = state
-    _adaptive_entry(buf, ints, meas, ref)
-    for i in range(u.shape[0]):
-        u[i] = uv[i]
+#: the step with the delay predictor, and the compiled loop's kernel (one factory: control/packed_step.py)
+_adaptive_entry, _adaptive_compiled = packed_entry_points(_adaptive_entry0, "_adaptive", u=(S_D, N_D, DR.u),
+                                                          tau_f_hat=(S_I, N_I, IR.tau_f_hat))
 
 
 def _regressor_jet_item(tree):

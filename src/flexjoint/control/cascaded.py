@@ -46,6 +46,7 @@ State: ``phi`` [rad s], ``z_hat`` [rad] (+ numerical-derivative history).
 from __future__ import annotations
 
 from collections import namedtuple
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
@@ -57,11 +58,13 @@ from . import delay as DL
 from . import gains as G
 from ..compiler.packed import Packed, seg1, seg2, seg3, seg_all, segment_ids
 from ..robot.rbd import fused_jet, fused_jet_work_size, unpack_tree
-from .base import Controller, as_measurement_buffer, check_choice, check_scalar
+from .base import Controller, as_measurement_buffer
 from .gains.defaults import default_cascaded_gains, gains_source_of, resolve_cascaded_gains
 from .kernels import lugre_compensation, saturate_phi
+from .options import ControllerOptions, option
+from .packed_step import packed_entry_points
 
-__all__ = ["CascadedController"]
+__all__ = ["CascadedController", "CascadedOptions"]
 
 # Packed layout. Each 2-D segment's rows (and opt's entries) have names: the kernels index them
 # by name (``P[PR.k_P, i]``, ``D[DR.theta_d1, i]``, below) and read like SPEC §3; the row numbers
@@ -320,18 +323,6 @@ def _cascaded_step(tree, P, fp, opt, meas, ref, X, D, W5, LW, J2, J1, JW, I):
         I[IR.W, 0] = Wv + 0.5 * _quadratic_in_mass(tree, D[DR.q], D[DR.s_q0])
 
 
-@njit(cache=True, inline="always")
-def _cascaded_entry(buf, ints, meas, ref):
-    """Packed-buffer entry point: the delay predictor (control/delay.py) if declared, then the step."""
-    dp = DL.predictor_segment(buf, ints)
-    if dp[0] == 0.0:
-        _cascaded_entry0(buf, ints, meas, ref)
-    else:
-        n = ints[0]
-        _cascaded_entry0(buf, ints, DL.predict(dp, n, meas, ref), ref)
-        DL.record(dp, n, seg2(buf, ints, S_D, N_D, n)[D_U], seg2(buf, ints, S_I, N_I, n)[I_TF])
-
-
 @kernel
 def _cascaded_entry0(buf, ints, meas, ref):
     """Packed-buffer entry point of :func:`_cascaded_step` (4 array arguments: fast dispatch)."""
@@ -343,13 +334,9 @@ def _cascaded_entry0(buf, ints, meas, ref):
                    seg2(buf, ints, S_I, N_I, n))
 
 
-@njit(cache=True, inline="always")
-def _cascaded_compiled(t, meas, ref, u, state):
-    """Kernel of the compiled loop (:class:`flexjoint.compiler.runner.CompiledStep`): same as ``step``."""
-    buf, ints, uv = state
-    _cascaded_entry(buf, ints, meas, ref)
-    for i in range(u.shape[0]):
-        u[i] = uv[i]
+#: the step with the delay predictor, and the compiled loop's kernel (one factory: control/packed_step.py)
+_cascaded_entry, _cascaded_compiled = packed_entry_points(_cascaded_entry0, "_cascaded", u=(S_D, N_D, D_U),
+                                                          tau_f_hat=(S_I, N_I, I_TF))
 
 
 def _sym_jet_item(tree):
@@ -365,6 +352,34 @@ def _sym_jet_item(tree):
 warmup.compile_first(__name__, _sym_jet_item)
 
 
+@dataclass(frozen=True)
+class CascadedOptions(ControllerOptions):
+    """Options of :class:`CascadedController` (Controller 2)."""
+
+    rate_hz: float = option(3000.0, "control rate; T = 1/rate_hz integrates every state", unit="Hz", lo=0.0,
+                            lo_open=True)
+    derivatives: str = option("exact", "how dtau_d, ddtau_d are obtained: exact Taylor-mode RNEA jets, or "
+                                        "filtered backward differences of tau_d", choices=("exact", "numerical"))
+    derivative_cutoff_hz: float = option(100.0, "low-pass cut-off of the numerical derivatives (inf: none)",
+                                         unit="Hz", lo=0.0, lo_open=True, allow_inf=True)
+    eps: float = option(np.inf, "epsilon of the integrator saturation S(phi) (inf: no saturation, S(phi) = phi)",
+                        unit="rad s", lo=0.0, lo_open=True, allow_inf=True)
+    saturation: str = option("paper", "kind of S(phi) for a finite eps: the paper's cut-off or a smooth "
+                                      "eps tanh(phi/eps)", choices=("paper", "smooth"))
+    model_scale: float = option(1.0, "factor on F, the model part of tau_d (paper Fig. 5: 1.0, 0.8, 0.6, 0.4)",
+                                lo=0.0)
+    friction_scale: float = option(1.0, "factor on tau_f_hat (paper Fig. 6: 1.0, 0.7, 0.3, 0)", lo=0.0)
+    friction_compensation: bool = option(True, "add tau_f_hat (LuGre with observer)")
+    observer_timing: float = option(1.0, "where in the hold interval z_hat is evaluated for tau_f_hat "
+                                         "(0: the sample, 1: the updated state, the SPEC order)", lo=0.0, hi=1.0)
+    monitor: bool = option(False, "log the Lyapunov function W (internal 'W')")
+    integrator: str = option("s_theta", "how phi is formed: phi += T s_theta (the paper), or "
+                                        "e_theta - e_theta(0) + lam int e_theta (no steady-state error with a "
+                                        "wrong model)", choices=("s_theta", "e_theta"))
+    delay_samples: int = option(0, "measurement delay the controller predicts over (control/delay.py)",
+                                unit="samples", lo=0, integer=True)
+
+
 class CascadedController(Controller):
     """Controller 2 of the paper (cascaded state feedback with integrator terms), SPEC §2–§3.
 
@@ -375,63 +390,44 @@ class CascadedController(Controller):
     gains : CascadedGains or mapping, optional
         Default: the robot file's gains (miro3: Table II) or the documented pole placement of
         :func:`flexjoint.control.gains.defaults.default_cascaded_gains`.
-    rate_hz : float
-        Control rate [Hz] (T = 1/rate_hz).
-    derivatives : {"exact", "numerical"}
-        How τ̇_d, τ̈_d are obtained (module docstring).
-    derivative_cutoff_hz : float
-        Low-pass cut-off of the numerical derivatives [Hz] (``inf`` = none).
-    eps : float
-        ε of S(φ) [rad s] (``inf`` = no saturation: S(φ) = φ).
-    saturation : {"paper", "smooth"}
-        Kind of S(φ) for finite ``eps``.
-    model_scale : float
-        Factor on F (the model part of τ_d), paper Fig. 5 (1.0, 0.8, 0.6, 0.4).
-    friction_scale : float
-        Factor on τ̂_f, paper Fig. 6 (1.0, 0.7, 0.3, 0).
-    friction_compensation : bool
-        Add τ̂_f (LuGre with observer).
-    observer_timing : float
-        Where in the hold interval ẑ is evaluated for τ̂_f, in [0, 1] (default 1: SPEC order).
-    monitor : bool
-        Log the Lyapunov function W (internal ``"W"``).
-    integrator : {"s_theta", "e_theta"}
-        How φ is formed: ``"s_theta"`` (default, the paper): φ ← φ + T s_θ with
-        s_θ = ė_θ + Λe_θ and ė_θ = θ̇_d − θ̇ from the model-based θ̇_d (SPEC §3);
-        ``"e_theta"``: φ = e_θ − e_θ(0) + Λ∫e_θ, identical when ė_θ is exact. With a wrong
-        model (an unknown payload) the model-based q̈ is not zero at rest, θ̇_d carries a
-        constant bias, and ``"s_theta"`` settles at e_θ = −bias/Λ (a steady-state error);
-        ``"e_theta"`` removes it.
+    options : CascadedOptions, optional
+        The options (default: :class:`CascadedOptions`' defaults; each field documents itself).
+    **kwargs
+        Options by name (the :class:`CascadedOptions` fields), replacing those of ``options``.
+
+    Notes
+    -----
+    ``integrator``: ``"s_theta"`` (default, the paper): φ ← φ + T s_θ with s_θ = ė_θ + Λe_θ and
+    ė_θ = θ̇_d − θ̇ from the model-based θ̇_d (SPEC §3); ``"e_theta"``: φ = e_θ − e_θ(0) + Λ∫e_θ,
+    identical when ė_θ is exact. With a wrong model (an unknown payload) the model-based q̈ is not
+    zero at rest, θ̇_d carries a constant bias, and ``"s_theta"`` settles at e_θ = −bias/Λ (a
+    steady-state error); ``"e_theta"`` removes it.
     """
 
     name = "cascaded"
     _compiled_kernel = staticmethod(_cascaded_compiled)
-    OPTIONS = ("rate_hz", "derivatives", "derivative_cutoff_hz", "eps", "saturation", "model_scale",
-               "friction_scale", "friction_compensation", "observer_timing", "monitor", "integrator",
-               "delay_samples")
+    options_class = CascadedOptions
+    OPTIONS = CascadedOptions.names()
 
-    def __init__(self, model, gains=None, *, rate_hz=3000.0, derivatives="exact",
-                 derivative_cutoff_hz=100.0, eps=np.inf, saturation="paper", model_scale=1.0,
-                 friction_scale=1.0, friction_compensation=True, observer_timing=1.0,
-                 monitor=False, integrator="s_theta", delay_samples=0):
-        super().__init__(model, rate_hz)
-        self.delay_samples = DL.check_delay_samples(delay_samples)
+    def __init__(self, model, gains=None, options: CascadedOptions | None = None, **kwargs):
+        o = self.options = CascadedOptions.from_kwargs(options, **kwargs)
+        super().__init__(model, o.rate_hz)
+        self.delay_samples = o.delay_samples
         if gains is None:
             self.gains, self.gains_source = default_cascaded_gains(model)
         else:
             self.gains, self.gains_source = resolve_cascaded_gains(model, gains), gains_source_of(model, gains)
         g = self.gains
-        self.derivatives = check_choice("derivatives", derivatives, ("exact", "numerical"))
-        self.derivative_cutoff_hz = check_scalar("derivative_cutoff_hz", derivative_cutoff_hz, 0.0,
-                                                  lo_open=True, allow_inf=True)
-        self.eps = check_scalar("eps", eps, 0.0, lo_open=True, allow_inf=True)
-        self.saturation = check_choice("saturation", saturation, ("paper", "smooth"))
-        self.model_scale = check_scalar("model_scale", model_scale, 0.0)
-        self.friction_scale = check_scalar("friction_scale", friction_scale, 0.0)
-        self.friction_compensation = bool(friction_compensation)
-        self.observer_timing = check_scalar("observer_timing", observer_timing, 0.0, 1.0)
-        self.monitor = bool(monitor)
-        self.integrator = check_choice("integrator", integrator, ("s_theta", "e_theta"))
+        self.derivatives = o.derivatives
+        self.derivative_cutoff_hz = o.derivative_cutoff_hz
+        self.eps = o.eps
+        self.saturation = o.saturation
+        self.model_scale = o.model_scale
+        self.friction_scale = o.friction_scale
+        self.friction_compensation = o.friction_compensation
+        self.observer_timing = o.observer_timing
+        self.monitor = o.monitor
+        self.integrator = o.integrator
         self.condition25 = G.condition25(g, model.K)
 
         n = self.n
@@ -504,21 +500,11 @@ class CascadedController(Controller):
             "gains_source": self.gains_source,
             "condition25": {"rhs": c.rhs.tolist(), "k_q": c.k_q.tolist(),
                             "margin": c.margin.tolist(), "holds": bool(c.all_hold)},
-            "options": {
-                "rate_hz": self.rate_hz,
-                "derivatives": self.derivatives,
-                "derivative_cutoff_hz": (None if np.isinf(self.derivative_cutoff_hz)
-                                         else self.derivative_cutoff_hz),
-                "eps": None if np.isinf(self.eps) else self.eps,
-                "saturation": "none (S = phi)" if np.isinf(self.eps) else self.saturation,
-                "model_scale": self.model_scale,
-                "friction_scale": self.friction_scale,
-                "friction_compensation": self.friction_compensation,
-                "observer_timing": self.observer_timing,
-                "monitor": self.monitor,
-                "integrator": self.integrator,
-                "delay_samples": self.delay_samples,
-            },
+            "options": {**self.options.to_dict(),  # (JSON: inf as None; S(phi) = phi when eps is inf)
+                        "derivative_cutoff_hz": (None if np.isinf(self.derivative_cutoff_hz)
+                                                 else self.derivative_cutoff_hz),
+                        "eps": None if np.isinf(self.eps) else self.eps,
+                        "saturation": "none (S = phi)" if np.isinf(self.eps) else self.saturation},
             "notes": ("tau_d, dtau_d, ddtau_d exact by Taylor-mode RNEA jets" if self.derivatives == "exact"
                       else "dtau_d, ddtau_d by filtered backward differences of tau_d"),
         }

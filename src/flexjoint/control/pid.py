@@ -22,21 +22,23 @@ State: ``phi`` [rad s], ``z_hat`` [rad].
 from __future__ import annotations
 
 from collections import namedtuple
+from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
-from numba import njit
 
 from ..compiler.kernels import kernel
 from . import delay as DL
 from . import gains as G
 from ..compiler.packed import Packed, seg1, seg2, seg3, seg_all, segment_ids
 from ..robot.rbd import fused_jet, fused_jet_work_size, unpack_tree
-from .base import Controller, check_scalar
+from .base import Controller
 from .gains.defaults import default_cascaded_gains, resolve_cascaded_gains
 from .kernels import lugre_compensation
+from .options import ControllerOptions, option
+from .packed_step import packed_entry_points
 
-__all__ = ["PIDController"]
+__all__ = ["PIDController", "PIDOptions"]
 
 # Packed layout: named rows (the kernel indexes them by name: ``P[PR.k_P, i]``).
 #: rows of P: per-joint stiffness K and PID gains
@@ -101,18 +103,6 @@ def _pid_step(tree, P, fp, opt, meas, ref, X, W, J3, JW, I, u):
         I[IR.phi, i] = integ
 
 
-@njit(cache=True, inline="always")
-def _pid_entry(buf, ints, meas, ref):
-    """Packed-buffer entry point: the delay predictor (control/delay.py) if declared, then the step."""
-    dp = DL.predictor_segment(buf, ints)
-    if dp[0] == 0.0:
-        _pid_entry0(buf, ints, meas, ref)
-    else:
-        n = ints[0]
-        _pid_entry0(buf, ints, DL.predict(dp, n, meas, ref), ref)
-        DL.record(dp, n, seg1(buf, ints, S_U, n), seg2(buf, ints, S_I, 7, n)[IR.tau_f_hat])
-
-
 @kernel
 def _pid_entry0(buf, ints, meas, ref):
     """Packed-buffer entry point of :func:`_pid_step` (fast dispatch)."""
@@ -123,13 +113,23 @@ def _pid_entry0(buf, ints, meas, ref):
               seg1(buf, ints, S_U, n))
 
 
-@njit(cache=True, inline="always")
-def _pid_compiled(t, meas, ref, u, state):
-    """Kernel of the compiled loop (:class:`flexjoint.compiler.runner.CompiledStep`): same as ``step``."""
-    buf, ints, uv = state
-    _pid_entry(buf, ints, meas, ref)
-    for i in range(u.shape[0]):
-        u[i] = uv[i]
+#: the step with the delay predictor, and the compiled loop's kernel (one factory: control/packed_step.py)
+_pid_entry, _pid_compiled = packed_entry_points(_pid_entry0, "_pid", u=(S_U, 1, 0), tau_f_hat=(S_I, 7, IR.tau_f_hat))
+
+
+@dataclass(frozen=True)
+class PIDOptions(ControllerOptions):
+    """Options of :class:`PIDController` (Controller 1)."""
+
+    rate_hz: float = option(3000.0, "control rate; T = 1/rate_hz integrates every state", unit="Hz", lo=0.0,
+                            lo_open=True)
+    friction_compensation: bool = option(True, "add the LuGre friction compensation s_f tau_f_hat")
+    friction_scale: float = option(1.0, "factor s_f on tau_f_hat", lo=0.0)
+    observer_timing: float = option(1.0, "where in the hold interval z_hat is evaluated for tau_f_hat "
+                                         "(0: the sample, 1: the updated state)", lo=0.0, hi=1.0)
+    zeta: float = option(1.0, "damping ratio of the gain rule's dominant pair", lo=0.0, lo_open=True)
+    delay_samples: int = option(0, "measurement delay the controller predicts over (control/delay.py)",
+                                unit="samples", lo=0, integer=True)
 
 
 class PIDController(Controller):
@@ -142,28 +142,25 @@ class PIDController(Controller):
     gains : PIDGains, mapping {k_P, k_I, k_D}, CascadedGains, or None
         PID gains; a :class:`CascadedGains` (or None: the cascaded defaults) is taken as the
         reference of the :func:`gains.pid_gains` rule.
-    rate_hz : float
-        Control rate [Hz].
-    friction_compensation : bool
-        Add τ̂_f.
-    friction_scale : float
-        Factor on τ̂_f.
-    observer_timing : float
-        As in :class:`CascadedController` (default 1).
-    zeta : float
-        Damping ratio of the rule's dominant pair (default 1).
+    options : PIDOptions, optional
+        The options (default: :class:`PIDOptions`' defaults).
+    **kwargs
+        Options by name (:class:`PIDOptions` fields: ``rate_hz``, ``friction_compensation``,
+        ``friction_scale``, ``observer_timing``, ``zeta``, ``delay_samples``), replacing those of
+        ``options``.
     """
 
     name = "pid"
     _compiled_kernel = staticmethod(_pid_compiled)
-    OPTIONS = ("rate_hz", "friction_compensation", "friction_scale", "observer_timing", "zeta", "delay_samples")
+    options_class = PIDOptions
+    OPTIONS = PIDOptions.names()
 
-    def __init__(self, model, gains=None, *, rate_hz=3000.0, friction_compensation=True,
-                 friction_scale=1.0, observer_timing=1.0, zeta=1.0, delay_samples=0):
-        super().__init__(model, rate_hz)
-        self.delay_samples = DL.check_delay_samples(delay_samples)
+    def __init__(self, model, gains=None, options: PIDOptions | None = None, **kwargs):
+        o = self.options = PIDOptions.from_kwargs(options, **kwargs)
+        super().__init__(model, o.rate_hz)
+        self.delay_samples = o.delay_samples
         n = self.n
-        self.zeta = check_scalar("zeta", zeta, 0.0, lo_open=True)
+        self.zeta = o.zeta
         if isinstance(gains, G.PIDGains):
             pg, src = gains, "user"
         elif isinstance(gains, Mapping) and set(gains) <= {"k_P", "k_I", "k_D"}:
@@ -187,9 +184,9 @@ class PIDController(Controller):
         if pg.n != n:
             raise ValueError(f"PID gains have n = {pg.n} joints, robot {model.name!r} has {n}")
         self.gains, self.gains_source = pg, src
-        self.friction_compensation = bool(friction_compensation)
-        self.friction_scale = check_scalar("friction_scale", friction_scale, 0.0)
-        self.observer_timing = check_scalar("observer_timing", observer_timing, 0.0, 1.0)
+        self.friction_compensation = o.friction_compensation
+        self.friction_scale = o.friction_scale
+        self.observer_timing = o.observer_timing
         shapes = {"P": (4, n), "fp": (7, n), "opt": (4,), "X": (2, n), "W": (8, n), "I": (7, n), "u": (n,),
                   "J3": (3, 2, n), "JW": (fused_jet_work_size(n),), "end": (1,),
                   "DP": (DL.segment_size(n, self.delay_samples),)}
@@ -223,9 +220,7 @@ class PIDController(Controller):
             "robot": self.model.name,
             "gains": self.gains.to_dict(),
             "gains_source": self.gains_source,
-            "options": {"rate_hz": self.rate_hz, "friction_compensation": self.friction_compensation,
-                        "friction_scale": self.friction_scale, "observer_timing": self.observer_timing,
-                        "zeta": self.zeta, "delay_samples": self.delay_samples},
+            "options": self.options.to_dict(),
             "notes": "theta_d = q_d + K^-1 g(q_d); dtheta_d = dq_d + K^-1 dg/dt exact (RNEA jet); "
                      "no link-side feedback",
         }

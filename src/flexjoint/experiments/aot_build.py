@@ -21,7 +21,15 @@ __all__ = ["paper_workload", "main"]
 
 
 def paper_workload(controller: str, samples: int = 16) -> None:
-    """Simulate ``samples`` samples of every ``reproduce`` run of ``controller`` (paper scenario)."""
+    """Simulate ``samples`` samples of every ``reproduce`` run of ``controller`` (paper scenario).
+
+    Parameters
+    ----------
+    controller : str
+        ``"pid"``, ``"cascaded"`` or ``"adaptive"``.
+    samples : int
+        Samples per run.
+    """
     from ..sim.loop import simulate
     from .paper import get_experiments
     from .runner import build_run
@@ -40,7 +48,13 @@ for _controller in dict.fromkeys(aot.MODULES.values()):
 
 
 def main(argv=None) -> int:
-    """``build --out DIR [--jobs N]``: build every module; ``_one CONTROLLER FILE``: one module."""
+    """``build --out DIR [--jobs N]``: build every module; ``_one CONTROLLER FILE``: one module.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default: the command line's).
+    """
     import argparse
 
     ap = argparse.ArgumentParser(prog="python -m flexjoint.experiments.aot_build",

@@ -143,7 +143,3 @@ class SensorsTable(BaseModel):
     dtau_cutoff_hz: _Pos | None = None
     delay_samples: Annotated[int, Field(ge=0)] | None = None
     seed: int | None = None
-
-    def given(self) -> dict:
-        """The fields given (not ``None``)."""
-        return {k: v for k, v in self.model_dump().items() if v is not None}

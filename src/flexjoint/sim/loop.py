@@ -90,7 +90,13 @@ advance = _advance
 
 
 def runner_for(kernel):
-    """The compiled loop of a controller's step ``kernel`` with this simulator's :func:`advance`."""
+    """The compiled loop of a controller's step ``kernel`` with this simulator's :func:`advance`.
+
+    Parameters
+    ----------
+    kernel : numba dispatcher
+        The controller's step kernel (:class:`flexjoint.compiler.runner.CompiledStep`).
+    """
     return compiled_runner(kernel, _advance, plant_workspace)
 
 
@@ -337,7 +343,15 @@ DEFAULT_RATE_HZ = 3000.0
 def control_rate(controller, rate_hz: float | None = None) -> float:
     """The rate [Hz] a run of ``controller`` goes at: its own (``controller.rate_hz``), which
     ``rate_hz`` (if given) must equal; ``rate_hz`` or :data:`DEFAULT_RATE_HZ` for a controller
-    without a rate. Raises ``ValueError`` on a mismatch or a rate that is not > 0."""
+    without a rate. Raises ``ValueError`` on a mismatch or a rate that is not > 0.
+
+    Parameters
+    ----------
+    controller : object
+        The controller (its ``rate_hz``, if it has one, is its own rate [Hz]).
+    rate_hz : float, optional
+        The rate asked for [Hz].
+    """
     own = getattr(controller, "rate_hz", None)
     if rate_hz is not None:
         try:

@@ -242,7 +242,13 @@ class Plant:
 
     def sub_steps(self, rate_hz: float) -> int:
         """RK4 sub-steps per control period at ``rate_hz`` [Hz]: ``n_sub`` if given, else the
-        fewest with ω_max·h ≤ 0.15 (at least 1)."""
+        fewest with ω_max·h ≤ 0.15 (at least 1).
+
+        Parameters
+        ----------
+        rate_hz : float
+            The control rate [Hz].
+        """
         if self.n_sub is not None:
             return int(self.n_sub)
         if self._omega is None:

@@ -22,7 +22,13 @@ _COL = re.compile(r"^(.*)\[(\d+)\]$")
 
 
 def jsonable(o):
-    """``o`` with numpy arrays and scalars as lists and Python numbers, keys as strings (for JSON)."""
+    """``o`` with numpy arrays and scalars as lists and Python numbers, keys as strings (for JSON).
+
+    Parameters
+    ----------
+    o : object
+        A dict, list, tuple, array or scalar (nested).
+    """
     if isinstance(o, dict):
         return {str(k): jsonable(v) for k, v in o.items()}
     if isinstance(o, (list, tuple)):

@@ -13,7 +13,7 @@ from numba import njit
 
 from .cholesky import cholesky_solve_into
 from .rnea_crba import _NW, _crba_core, _force_to_parent, _rnea_core, _rotations
-from .tree import _body_inertia, _nl
+from .tree import _body_inertia, _nl, joint_rotation
 from ...compiler.kernels import kernel
 
 
@@ -66,36 +66,7 @@ def aba_core(tree, q, v, tau, out, A):
         ax = axis[i, 0]
         ay = axis[i, 1]
         az = axis[i, 2]
-        cq = np.cos(q[i])
-        sq = np.sin(q[i])
-        tq = 1.0 - cq
-        r00 = cq + tq * ax * ax
-        r01 = tq * ax * ay - sq * az
-        r02 = tq * ax * az + sq * ay
-        r10 = tq * ax * ay + sq * az
-        r11 = cq + tq * ay * ay
-        r12 = tq * ay * az - sq * ax
-        r20 = tq * ax * az - sq * ay
-        r21 = tq * ay * az + sq * ax
-        r22 = cq + tq * az * az
-        b0 = R0[i, 0, 0]
-        b1 = R0[i, 0, 1]
-        b2 = R0[i, 0, 2]
-        R00 = b0 * r00 + b1 * r10 + b2 * r20
-        R01 = b0 * r01 + b1 * r11 + b2 * r21
-        R02 = b0 * r02 + b1 * r12 + b2 * r22
-        b0 = R0[i, 1, 0]
-        b1 = R0[i, 1, 1]
-        b2 = R0[i, 1, 2]
-        R10 = b0 * r00 + b1 * r10 + b2 * r20
-        R11 = b0 * r01 + b1 * r11 + b2 * r21
-        R12 = b0 * r02 + b1 * r12 + b2 * r22
-        b0 = R0[i, 2, 0]
-        b1 = R0[i, 2, 1]
-        b2 = R0[i, 2, 2]
-        R20 = b0 * r00 + b1 * r10 + b2 * r20
-        R21 = b0 * r01 + b1 * r11 + b2 * r21
-        R22 = b0 * r02 + b1 * r12 + b2 * r22
+        R00, R01, R02, R10, R11, R12, R20, R21, R22 = joint_rotation(R0, axis, i, q[i])
         A[i, 0] = R00
         A[i, 1] = R01
         A[i, 2] = R02

@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 
 from ...compiler.kernels import kernel
-from .tree import _body_inertia, _nl
+from .tree import _body_inertia, _nl, joint_rotation
 
 
 # ----------------------------------------------------------------------------------------------
@@ -32,28 +32,9 @@ def _rotations(tree, q, W):
     n = q.shape[0]
     R0 = tree.R0
     for i in range(n):
-        ax = axis[i, 0]
-        ay = axis[i, 1]
-        az = axis[i, 2]
-        c = np.cos(q[i])
-        s = np.sin(q[i])
-        t = 1.0 - c
-        r00 = c + t * ax * ax
-        r01 = t * ax * ay - s * az
-        r02 = t * ax * az + s * ay
-        r10 = t * ax * ay + s * az
-        r11 = c + t * ay * ay
-        r12 = t * ay * az - s * ax
-        r20 = t * ax * az - s * ay
-        r21 = t * ay * az + s * ax
-        r22 = c + t * az * az
-        for r in range(3):
-            a0 = R0[i, r, 0]
-            a1 = R0[i, r, 1]
-            a2 = R0[i, r, 2]
-            W[i, 3 * r + 0] = a0 * r00 + a1 * r10 + a2 * r20
-            W[i, 3 * r + 1] = a0 * r01 + a1 * r11 + a2 * r21
-            W[i, 3 * r + 2] = a0 * r02 + a1 * r12 + a2 * r22
+        R = joint_rotation(R0, axis, i, q[i])
+        for k in range(9):
+            W[i, k] = R[k]
 
 
 @kernel

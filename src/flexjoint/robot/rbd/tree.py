@@ -242,6 +242,57 @@ def _nl(x):
     return x + 0
 
 
+@njit(cache=True, inline="always")
+def joint_rotation(R0, axis, i, qi):
+    """R0_i Rot(axis_i, q_i) (Rodrigues' formula): joint frame -> parent frame, row-major 9-tuple.
+
+    Parameters
+    ----------
+    R0 : (n, 3, 3) float64
+        Joint placements' rotations (``Tree.R0``).
+    axis : (n, 3) float64
+        Unit joint axes (``Tree.axis``).
+    i : int
+        Joint.
+    qi : float
+        Its angle [rad].
+    """
+    ax = axis[i, 0]
+    ay = axis[i, 1]
+    az = axis[i, 2]
+    c = np.cos(qi)
+    s = np.sin(qi)
+    t = 1.0 - c
+    r00 = c + t * ax * ax
+    r01 = t * ax * ay - s * az
+    r02 = t * ax * az + s * ay
+    r10 = t * ax * ay + s * az
+    r11 = c + t * ay * ay
+    r12 = t * ay * az - s * ax
+    r20 = t * ax * az - s * ay
+    r21 = t * ay * az + s * ax
+    r22 = c + t * az * az
+    b0 = R0[i, 0, 0]
+    b1 = R0[i, 0, 1]
+    b2 = R0[i, 0, 2]
+    R00 = b0 * r00 + b1 * r10 + b2 * r20
+    R01 = b0 * r01 + b1 * r11 + b2 * r21
+    R02 = b0 * r02 + b1 * r12 + b2 * r22
+    b0 = R0[i, 1, 0]
+    b1 = R0[i, 1, 1]
+    b2 = R0[i, 1, 2]
+    R10 = b0 * r00 + b1 * r10 + b2 * r20
+    R11 = b0 * r01 + b1 * r11 + b2 * r21
+    R12 = b0 * r02 + b1 * r12 + b2 * r22
+    b0 = R0[i, 2, 0]
+    b1 = R0[i, 2, 1]
+    b2 = R0[i, 2, 2]
+    R20 = b0 * r00 + b1 * r10 + b2 * r20
+    R21 = b0 * r01 + b1 * r11 + b2 * r21
+    R22 = b0 * r02 + b1 * r12 + b2 * r22
+    return R00, R01, R02, R10, R11, R12, R20, R21, R22
+
+
 @njit(cache=True, inline='always')
 def _body_inertia(mass, com, Ic, i):
     """(m, h, I_o) of body i from the tree's ``mass, com, Ic``: h = m c, I_o = Ic + m(|c|² I − c cᵀ)
