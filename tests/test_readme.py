@@ -55,3 +55,9 @@ def test_library_example_runs():
     rmse = res.rmse("e_theta", 5, 10)
     assert rmse.shape == (namespace["model"].n,)
     assert np.all(np.isfinite(rmse)) and np.all(rmse < np.deg2rad(0.1))
+
+
+def test_docs_home_shows_the_same_example():
+    index = (ROOT / "docs" / "index.md").read_text(encoding="utf-8")
+    readme_example = [b for b in _code_blocks(README, "python") if "simulate(" in b]
+    assert [b for b in _code_blocks(index, "python") if "simulate(" in b] == readme_example
