@@ -122,7 +122,7 @@ def machine() -> str:
 
 
 def record(name: str, body: str, *, command: str | None = None, load_before: str | None = None,
-           path: Path | None = None) -> Path:
+           commit: str | None = None, path: Path | None = None) -> Path:
     """Replace the section ``name`` of the results file with ``body`` (Markdown).
 
     Parameters
@@ -135,6 +135,8 @@ def record(name: str, body: str, *, command: str | None = None, load_before: str
         The command line that produced it (default: this process's).
     load_before : str, optional
         The load average when the benchmark started (the one at the end is added).
+    commit : str, optional
+        The checkout's commit when the benchmark started (default: now).
     path : pathlib.Path, optional
         The results file (default ``benchmarks/RESULTS.md`` or ``$FLEXJOINT_BENCH_RESULTS``).
 
@@ -150,7 +152,7 @@ def record(name: str, body: str, *, command: str | None = None, load_before: str
     load = f"{load_before} at the start, {_load()} at the end" if load_before else _load()
     section = (f"<!-- begin {name} -->\n## {name}\n\n"
                f"- date: {now}\n- machine: {machine()}\n- load average (1/5/15 min): {load}\n"
-               f"- versions: {_versions()}\n- commit: {_commit()}\n- command: `{command}`\n\n"
+               f"- versions: {_versions()}\n- commit: {commit or _commit()}\n- command: `{command}`\n\n"
                f"{body.rstrip()}\n<!-- end {name} -->\n")
     text = path.read_text(encoding="utf-8") if path.exists() else _HEADER
     pattern = re.compile(rf"<!-- begin {re.escape(name)} -->\n.*?<!-- end {re.escape(name)} -->\n",
@@ -203,7 +205,7 @@ def capture(name: str):
     if os.environ.get("FLEXJOINT_BENCH_RECORD", "1") == "0":
         yield
         return
-    load_before = _load()
+    load_before, commit = _load(), _commit()
     tee = _Tee(sys.stdout)
     old, sys.stdout = sys.stdout, tee
     try:
@@ -211,5 +213,5 @@ def capture(name: str):
     finally:
         sys.stdout = old
     out = tee.buf.getvalue().strip("\n")
-    written = record(name, f"```text\n{out}\n```", load_before=load_before)
+    written = record(name, f"```text\n{out}\n```", load_before=load_before, commit=commit)
     print(f"(recorded in {_relative(str(written))}, section {name})")
