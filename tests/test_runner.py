@@ -2,6 +2,7 @@
 
 import numpy as np
 from numba import njit
+from numba.core.caching import FunctionCache
 
 from flexjoint.control import adaptive, adaptive_law, cascaded, pid, simple
 from flexjoint.robot import load_robot
@@ -21,7 +22,7 @@ def test_shipped_runners_are_cached_under_their_kernel_module():
         code = run.py_func.__code__
         assert code.co_filename == mod.__file__
         assert run.py_func.__qualname__.startswith("_run_")
-        assert type(run._cache).__name__ == "FunctionCache"  # cache=True took
+        assert isinstance(run._cache, FunctionCache)  # cache=True took (with compile claims: a subclass)
         assert code.co_code == compiled_runner.__globals__["_run_template"].__code__.co_code
 
 

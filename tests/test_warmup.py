@@ -151,3 +151,27 @@ def test_switch_off(monkeypatch):
     from flexjoint.sim.loop import _advance
 
     assert warmup.compile_elsewhere((_advance, ())) is None
+
+
+def test_numba_itself_is_not_patched():
+    """The compile claims live in the caches of flexjoint's own compiled functions: importing the
+    simulator and the controllers changes nothing of numba's classes or of another user's cache."""
+    import inspect
+
+    from numba import njit
+    from numba.core import caching
+
+    import flexjoint.control.cascaded  # noqa: F401
+    from flexjoint.sim.loop import _advance
+
+    for cls in (caching.Cache, caching.FunctionCache):
+        for name in ("load_overload", "save_overload"):
+            assert inspect.getmodule(getattr(cls, name)).__name__.startswith("numba"), (cls, name)
+    assert not getattr(caching.Cache, "_flexjoint_claims", False)
+
+    @njit(cache=True)
+    def mine(x):
+        return x + 1
+
+    assert type(mine._cache) is caching.FunctionCache  # a user's function: numba's own cache
+    assert isinstance(_advance._cache, caching.FunctionCache) and type(_advance._cache) is not caching.FunctionCache
