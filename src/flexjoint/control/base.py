@@ -74,8 +74,10 @@ def check_scalar(name: str, value, lo=None, hi=None, *, lo_open=False, allow_inf
 class Controller:
     """Base class of the flexjoint controllers (see the module docstring for the protocol).
 
-    Subclasses set ``name``, allocate their arrays in ``__init__`` and implement ``_kernel_step``
-    (the call of their numba kernel) and ``_reset_state``.
+    Subclasses set ``name``, ``_entry`` and ``_compiled_kernel`` (their packed-buffer step and
+    compiled-loop kernel, :func:`flexjoint.control.packed_step.packed_entry_points`), allocate
+    their arrays in ``__init__`` (one :class:`flexjoint.compiler.packed.Packed` as ``_pk``) and
+    implement ``_reset_state``.
 
     Parameters
     ----------
@@ -127,6 +129,12 @@ class Controller:
 
     #: numba kernel ``(t, meas, ref, u, state)`` of the compiled loop (set by subclasses)
     _compiled_kernel = None
+    #: numba entry ``(buf, ints, meas, ref)`` of one step on the packed buffer (set by subclasses;
+    #: both made by :func:`flexjoint.control.packed_step.packed_entry_points`)
+    _entry = None
+
+    def _kernel_step(self, meas, ref):
+        type(self)._entry(self._pk.buf, self._pk.ints, meas, ref)
 
     def compiled(self):
         """The step as a :class:`flexjoint.compiler.runner.CompiledStep` for the fully compiled loop.
@@ -160,6 +168,11 @@ class Controller:
     def describe(self) -> dict:
         """JSON-able description: name, gains, options, notes."""
         raise NotImplementedError
+
+    def _describe_head(self) -> dict:
+        """The first entries of every ``describe()``: name, class, robot, gains and their source."""
+        return {"name": self.name, "class": type(self).__name__, "robot": self.model.name,
+                "gains": self.gains.to_dict(), "gains_source": self.gains_source}
 
     def __repr__(self) -> str:
         return f"<{type(self).__name__} {self.name!r} on {self.model.name!r}, {self.rate_hz:g} Hz>"

@@ -61,7 +61,7 @@ from ..robot.rbd import fused_jet, fused_jet_work_size, unpack_tree
 from .base import Controller, as_measurement_buffer
 from .gains.defaults import default_cascaded_gains, gains_source_of, resolve_cascaded_gains
 from .kernels import lugre_compensation, saturate_phi
-from .options import ControllerOptions, option
+from .options import ControllerOptions, delay_option, option, rate_option
 from .packed_step import packed_entry_points
 
 __all__ = ["CascadedController", "CascadedOptions"]
@@ -356,8 +356,7 @@ warmup.compile_first(__name__, _sym_jet_item)
 class CascadedOptions(ControllerOptions):
     """Options of :class:`CascadedController` (Controller 2)."""
 
-    rate_hz: float = option(3000.0, "control rate; T = 1/rate_hz integrates every state", unit="Hz", lo=0.0,
-                            lo_open=True)
+    rate_hz: float = rate_option()
     derivatives: str = option("exact", "how dtau_d, ddtau_d are obtained: exact Taylor-mode RNEA jets, or "
                                         "filtered backward differences of tau_d", choices=("exact", "numerical"))
     derivative_cutoff_hz: float = option(100.0, "low-pass cut-off of the numerical derivatives (inf: none)",
@@ -376,8 +375,7 @@ class CascadedOptions(ControllerOptions):
     integrator: str = option("s_theta", "how phi is formed: phi += T s_theta (the paper), or "
                                         "e_theta - e_theta(0) + lam int e_theta (no steady-state error with a "
                                         "wrong model)", choices=("s_theta", "e_theta"))
-    delay_samples: int = option(0, "measurement delay the controller predicts over (control/delay.py)",
-                                unit="samples", lo=0, integer=True)
+    delay_samples: int = delay_option()
 
 
 class CascadedController(Controller):
@@ -406,6 +404,7 @@ class CascadedController(Controller):
 
     name = "cascaded"
     _compiled_kernel = staticmethod(_cascaded_compiled)
+    _entry = staticmethod(_cascaded_entry)
     options_class = CascadedOptions
     OPTIONS = CascadedOptions.names()
 
@@ -469,9 +468,6 @@ class CascadedController(Controller):
         self._W5[...] = 0.0
         self._I[...] = 0.0
 
-    def _kernel_step(self, meas, ref):
-        _cascaded_entry(self._pk.buf, self._pk.ints, meas, ref)
-
     def derivatives_at(self, measurement, reference) -> dict[str, np.ndarray]:
         """Signals of SPEC §3 steps 1–6 at one sample, without changing the state (for tests).
 
@@ -493,11 +489,7 @@ class CascadedController(Controller):
         """JSON-able description (name, gains, options, condition (25), notes)."""
         c = self.condition25
         return {
-            "name": self.name,
-            "class": type(self).__name__,
-            "robot": self.model.name,
-            "gains": self.gains.to_dict(),
-            "gains_source": self.gains_source,
+            **self._describe_head(),
             "condition25": {"rhs": c.rhs.tolist(), "k_q": c.k_q.tolist(),
                             "margin": c.margin.tolist(), "holds": bool(c.all_hold)},
             "options": {**self.options.to_dict(),  # (JSON: inf as None; S(phi) = phi when eps is inf)

@@ -21,7 +21,7 @@ import dataclasses
 import math
 from typing import Any
 
-__all__ = ["ControllerOptions", "option", "OptionError"]
+__all__ = ["ControllerOptions", "option", "OptionError", "rate_option", "delay_option"]
 
 
 class OptionError(ValueError):
@@ -154,3 +154,20 @@ class ControllerOptions:
                 e["lo_open"] = m["lo_open"]
             out[f.name] = e
         return out
+
+
+def rate_option(default: float = 3000.0):
+    """The ``rate_hz`` field every controller has: its control rate (a controller owns its period).
+
+    Parameters
+    ----------
+    default : float
+        Default rate [Hz].
+    """
+    return option(default, "control rate; T = 1/rate_hz integrates every state", unit="Hz", lo=0.0, lo_open=True)
+
+
+def delay_option():
+    """The ``delay_samples`` field of a controller with the delay predictor of :mod:`.delay`."""
+    return option(0, "measurement delay the controller predicts over (control/delay.py)", unit="samples", lo=0,
+                  integer=True)

@@ -35,7 +35,7 @@ from ..robot.rbd import fused_jet, fused_jet_work_size, unpack_tree
 from .base import Controller
 from .gains.defaults import default_cascaded_gains, resolve_cascaded_gains
 from .kernels import lugre_compensation
-from .options import ControllerOptions, option
+from .options import ControllerOptions, delay_option, option, rate_option
 from .packed_step import packed_entry_points
 
 __all__ = ["PIDController", "PIDOptions"]
@@ -121,15 +121,13 @@ _pid_entry, _pid_compiled = packed_entry_points(_pid_entry0, "_pid", u=(S_U, 1, 
 class PIDOptions(ControllerOptions):
     """Options of :class:`PIDController` (Controller 1)."""
 
-    rate_hz: float = option(3000.0, "control rate; T = 1/rate_hz integrates every state", unit="Hz", lo=0.0,
-                            lo_open=True)
+    rate_hz: float = rate_option()
     friction_compensation: bool = option(True, "add the LuGre friction compensation s_f tau_f_hat")
     friction_scale: float = option(1.0, "factor s_f on tau_f_hat", lo=0.0)
     observer_timing: float = option(1.0, "where in the hold interval z_hat is evaluated for tau_f_hat "
                                          "(0: the sample, 1: the updated state)", lo=0.0, hi=1.0)
     zeta: float = option(1.0, "damping ratio of the gain rule's dominant pair", lo=0.0, lo_open=True)
-    delay_samples: int = option(0, "measurement delay the controller predicts over (control/delay.py)",
-                                unit="samples", lo=0, integer=True)
+    delay_samples: int = delay_option()
 
 
 class PIDController(Controller):
@@ -152,6 +150,7 @@ class PIDController(Controller):
 
     name = "pid"
     _compiled_kernel = staticmethod(_pid_compiled)
+    _entry = staticmethod(_pid_entry)
     options_class = PIDOptions
     OPTIONS = PIDOptions.names()
 
@@ -209,17 +208,10 @@ class PIDController(Controller):
         self._W[...] = 0.0
         self._u[...] = 0.0
 
-    def _kernel_step(self, meas, ref):
-        _pid_entry(self._pk.buf, self._pk.ints, meas, ref)
-
     def describe(self) -> dict:
         """JSON-able description (name, gains with the rule text, options)."""
         return {
-            "name": self.name,
-            "class": type(self).__name__,
-            "robot": self.model.name,
-            "gains": self.gains.to_dict(),
-            "gains_source": self.gains_source,
+            **self._describe_head(),
             "options": self.options.to_dict(),
             "notes": "theta_d = q_d + K^-1 g(q_d); dtheta_d = dq_d + K^-1 dg/dt exact (RNEA jet); "
                      "no link-side feedback",
