@@ -211,7 +211,7 @@ def test_place_joint_poles_importable():
 
 def test_help_texts_match_the_code(cli, monkeypatch):
     monkeypatch.setenv("COLUMNS", "200")
-    from flexjoint.control import base
+    from flexjoint.control.gains import defaults as base
 
     code, out = cli("gains", "--help")
     assert code == 0
