@@ -146,7 +146,7 @@ def predict_joint(th, tau, dth, dtau, acc, hist, i, d, J, K, c, s, om, T, Fh):
     return (q0 + dq0 * h + 0.5 * acc * h * h + de, K * de, dq0 + acc * h + dde, K * dde)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def predict(seg, n, meas, ref):
     """The predicted measurement (4, n) (a view into ``seg``) from the delayed ``meas`` (4, n)."""
     d = int(seg[0])
@@ -187,7 +187,7 @@ def predict(seg, n, meas, ref):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def record(seg, n, u, tf):
     """Push the drive w = u − τ̂_f of this sample into the history (no-op if d = 0)."""
     d = int(seg[0])

@@ -1,0 +1,237 @@
+"""``flexjoint deploy``: a run configuration's controller as a standalone C library.
+
+What is written to ``DIR`` (docs/deploy.md explains the whole path):
+
+- ``libflexjoint_controller.so``: the controller's step compiled from the simulator's kernels
+  (:mod:`flexjoint.deploy.kernelobj`) linked with ``csrc/flexjoint_controller.c``;
+- ``flexjoint_controller.h``: its C API;
+- ``controller.params`` (+ ``trajectory.f64``): gains, model, options, filter settings and the
+  built-in trajectory, in the format of :mod:`flexjoint.deploy.params`;
+- ``flexjoint-rt``: the real-time UDP runner (``csrc/flexjoint_rt.c``), when it builds;
+- ``README.md``: how to call the library.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["DeployError", "Deployment", "deploy", "deploy_controller", "kernel_key", "robot_sha256",
+           "CSRC", "LIBRARY", "HEADER", "PARAMS", "TRAJECTORY", "RUNNER"]
+
+CSRC = Path(__file__).with_name("csrc")
+LIBRARY = "libflexjoint_controller.so"
+HEADER = "flexjoint_controller.h"
+PARAMS = "controller.params"
+TRAJECTORY = "trajectory.f64"
+RUNNER = "flexjoint-rt"
+
+
+class DeployError(ValueError):
+    """A configuration cannot be deployed, or the C toolchain failed (the message says which)."""
+
+
+@dataclass(frozen=True)
+class Deployment:
+    """What :func:`deploy` wrote."""
+
+    out: Path
+    library: Path
+    header: Path
+    params: Path
+    runner: Path | None
+    controller: str
+    robot: str
+    n: int
+    rate_hz: float
+    trajectory_samples: int
+    build_s: float
+
+
+def _package_root() -> Path:
+    return Path(__file__).resolve().parent.parent
+
+
+def kernel_key() -> str:
+    """SHA-256 of every source the compiled step depends on, numba/llvmlite versions and the host CPU.
+
+    A params file carries the key of the library it was written for; a library refuses a params
+    file of another key (another flexjoint version: the packed layout may differ)."""
+    import llvmlite
+    import numba
+    import llvmlite.binding as llvm
+
+    h = hashlib.sha256()
+    root = _package_root()
+    for sub in ("compiler", "control", "robot", "sim", "deploy"):
+        d = root / sub
+        if not d.is_dir():
+            continue
+        for p in sorted(d.rglob("*.py")):
+            h.update(str(p.relative_to(root)).encode())
+            h.update(p.read_bytes())
+    h.update((CSRC / "flexjoint_controller.c").read_bytes())
+    h.update(f"{numba.__version__} {llvmlite.__version__} {np.__version__} {sys.version}".encode())
+    h.update(llvm.get_host_cpu_name().encode())
+    h.update(llvm.get_host_cpu_features().flatten().encode())
+    return h.hexdigest()
+
+
+def robot_sha256(model) -> str:
+    """Identity of a nominal robot model: SHA-256 of its name, tree, J, K and friction parameters."""
+    h = hashlib.sha256(model.name.encode())
+    t = model.tree
+    for f in ("parent", "R0", "p0", "axis", "mass", "com", "Ic", "gravity"):
+        h.update(np.ascontiguousarray(getattr(t, f)).tobytes())
+    for a in (model.J, model.K, model.friction.packed()):
+        h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+    return h.hexdigest()
+
+
+def _cache_dir() -> Path:
+    d = os.environ.get("FLEXJOINT_DEPLOY_CACHE")
+    if d:
+        p = Path(d)
+    else:
+        p = Path(tempfile.gettempdir()) / f"flexjoint-{os.getuid()}" / "deploy"
+    p.mkdir(parents=True, exist_ok=True)
+    return p
+
+
+def kernel_object(kernel, key: str) -> Path:
+    """The object file of ``kernel``'s deployed step (built once per kernel and key, then cached)."""
+    py = kernel.py_func
+    name = f"{py.__module__}.{py.__name__}".replace(".", "_")
+    path = _cache_dir() / f"{name}-{key[:20]}.o"
+    if path.exists():
+        return path
+    from .kernelobj import emit_object, make_step
+
+    disp, sig = make_step(kernel)
+    tmp = path.with_suffix(f".tmp{os.getpid()}")
+    emit_object(disp, sig, tmp)
+    os.replace(tmp, path)
+    return path
+
+
+def _cc() -> str:
+    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    if not cc:
+        raise DeployError("no C compiler: install gcc (or set CC)")
+    return cc
+
+
+def _run(cmd, what):
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise DeployError(f"{what} failed ({' '.join(map(str, cmd))}):\n{r.stderr.strip()}")
+
+
+def _cstr(s: str) -> str:
+    return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def link_library(obj: Path, out: Path, *, robot: str, robot_sha: str, controller: str, key: str) -> Path:
+    """Link the kernel object with the C part into ``out/libflexjoint_controller.so``."""
+    lib = out / LIBRARY
+    tmp = out / (LIBRARY + ".tmp")
+    cmd = [_cc(), "-O2", "-fPIC", "-shared", "-std=c11", "-D_GNU_SOURCE", "-Wall", "-o", str(tmp),
+           f"-DFJ_ROBOT={_cstr(robot)}", f"-DFJ_ROBOT_SHA={_cstr(robot_sha)}", f"-DFJ_CONTROLLER={_cstr(controller)}",
+           f"-DFJ_KERNEL_KEY={_cstr(key)}", "-I", str(CSRC), str(CSRC / "flexjoint_controller.c"), str(obj),
+           "-Wl,--no-undefined", "-Wl,-z,now", "-lm", "-lc"]
+    _run(cmd, "linking the controller library")
+    os.replace(tmp, lib)
+    return lib
+
+
+def deploy_controller(ctrl, model, out, *, sensors, trajectory=None, duration=None, controller_name=None,
+                      config_text: str | None = None) -> Deployment:
+    """Deploy a constructed controller (and optionally its trajectory) into ``out``.
+
+    Parameters
+    ----------
+    ctrl : Controller
+        A flexjoint controller with a compiled step (pid, cascaded, adaptive).
+    model : RobotModel
+        Its nominal model (the robot identity written into the library and the params).
+    out : path
+        Output directory (created).
+    sensors : SensorConfig
+        The scenario's sensors: the library applies their *processing* (filtered differences of
+        θ and τ with ``dtheta_cutoff_hz`` / ``dtau_cutoff_hz``); ``derivatives="exact"`` is refused.
+    trajectory : Trajectory, optional
+        The built-in trajectory (``fj_step(..., ref=NULL, ...)``), sampled at the controller's
+        period over ``duration``; None: the caller always passes ``ref``.
+    """
+    import time
+
+    from . import params as PF
+
+    t0 = time.perf_counter()
+    if sensors.derivatives != "filtered":
+        raise DeployError(f"sensors.derivatives = {sensors.derivatives!r}: a deployed controller differentiates its "
+                          "measurements (filtered differences); use a scenario with derivatives = 'filtered' "
+                          "(e.g. paper)")
+    if ctrl.model is not model and robot_sha256(ctrl.model) != robot_sha256(model):
+        raise DeployError("the controller was built for another robot model")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    cstep = ctrl.compiled()
+    name = controller_name or getattr(ctrl, "name", type(ctrl).__name__)
+    key = kernel_key()
+    rsha = robot_sha256(model)
+    ctrl.reset(0.0)
+    obj = kernel_object(cstep.kernel, key)
+    link_library(obj, out, robot=model.name, robot_sha=rsha, controller=name, key=key)
+    shutil.copyfile(CSRC / "flexjoint_controller.h", out / HEADER)
+    samples = 0
+    if trajectory is not None:
+        if duration is None:
+            duration = trajectory.duration
+        if duration is None or not np.isfinite(duration) or duration <= 0:
+            raise DeployError("the built-in trajectory needs a finite duration (give duration in the config)")
+        samples = int(round(duration * ctrl.rate_hz))
+    PF.write_params(out / PARAMS, ctrl, cstep, model=model, robot_sha=rsha, key=key, name=name, sensors=sensors,
+                    trajectory=trajectory, samples=samples, config_text=config_text)
+    runner = None
+    try:
+        from .runtime import build_runner
+
+        runner = build_runner(out)
+    except (ImportError, DeployError) as e:  # the library stands alone; the runner is optional
+        print(f"warning: flexjoint-rt not built: {e}", file=sys.stderr)
+    from .readme import write_readme
+
+    write_readme(out, ctrl=ctrl, model=model, name=name)
+    return Deployment(out, out / LIBRARY, out / HEADER, out / PARAMS, runner, name, model.name, int(model.n),
+                      float(ctrl.rate_hz), samples, time.perf_counter() - t0)
+
+
+def deploy(config, out) -> Deployment:
+    """``flexjoint deploy CONFIG.toml --out DIR``: the configuration's controller, its measurement
+    processing and its trajectory as a C library in ``DIR`` (see the module docstring).
+
+    Raises
+    ------
+    flexjoint.experiments.config.ConfigError
+        Invalid configuration (names the file and field).
+    DeployError
+        Not deployable (exact derivatives, no finite duration) or the C toolchain failed.
+    """
+    from ..experiments.config import load_config, resolve_config
+    from ..experiments.runner import build_run
+
+    config = Path(config)
+    cfg = load_config(config)
+    exp, job, mapping, model = resolve_config(cfg, str(config), base_dir=config.resolve().parent)
+    plant, ctrl, traj, sc, sensors, rate, u_max = build_run(job)
+    return deploy_controller(ctrl, ctrl.model, out, sensors=sensors, trajectory=traj, duration=job.duration,
+                             controller_name=job.key.controller, config_text=config.read_text())
