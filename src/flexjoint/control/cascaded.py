@@ -53,7 +53,7 @@ from numba import njit
 from ..sim.loop import compiled_runner
 
 from ..robot import rbd
-from ..robot.jit import allocating, kernel
+from ..robot.jit import kernel
 from . import delay as DL
 from . import gains as G
 from .base import (
@@ -272,11 +272,14 @@ def joint_core(D, meas, i, L, T, phi, e_prev, started, integrate_e):
     return eth, deth, sth, dvth, etau, detau, ph
 
 
-@allocating
-def _quadratic_in_mass(tree, q, s):
-    """sᵀ M(q) s (the CRBA allocates M)."""
+@kernel
+def _quadratic_in_mass(tree, q, dq, s, M, b, wk):
+    """sᵀ M(q) s, with M(q) by :func:`rbd.mass_bias_ws` into the work ``M`` (n, n), ``b`` (n,), ``wk``.
+
+    Called at the end of a step, when the link work (the Cholesky factor of M), the bias row
+    and the jet work are free again."""
     n = q.shape[0]
-    M = rbd.crba(tree, q)
+    rbd.mass_bias_ws(tree, q, dq, M, b, wk)
     acc = 0.0
     for i in range(n):
         for j in range(n):
@@ -332,7 +335,7 @@ def _cascaded_step(tree, P, fp, opt, meas, ref, X, D, W5, LW, J2, J1, JW, I):
                    + P[PR.k_q, i] * L * e0 * e0 + 0.5 * a * P[PR.k_I, i] * S * S)
     X[XR.started, 0] = 1.0
     if opt[OI.monitor] != 0.0:
-        I[IR.W, 0] = Wv + 0.5 * _quadratic_in_mass(tree, D[DR.q], D[DR.s_q0])
+        I[IR.W, 0] = Wv + 0.5 * _quadratic_in_mass(tree, D[DR.q], D[DR.dq], D[DR.s_q0], LW, D[DR.tmp], JW)
 
 
 @njit(cache=True, inline="always")

@@ -43,7 +43,7 @@ import numpy as np
 from numba import njit
 
 from ..sim import aot as _aot
-from ..robot.jit import allocating, kernel
+from ..robot.jit import kernel
 
 __all__ = ["pseudo_inertia", "params_from_pseudo_inertia", "body_scales", "pi_to_pbar_matrix",
            "frobenius_gain_blocks", "consistency_margins", "min_pseudo_inertia_eig", "is_consistent",
@@ -107,23 +107,78 @@ def is_consistent(P, delta, W):
     return True
 
 
-@allocating
+#: sweeps of the cyclic Jacobi eigen-solver of :func:`project_body` (a 4 × 4 matrix converges in ~5)
+JACOBI_SWEEPS = 30
+
+
+@kernel
+def symmetric_eigen4(A, V):
+    """Eigen-decomposition of the symmetric 4 × 4 ``A`` in place (cyclic Jacobi rotations).
+
+    On return ``A`` is diagonal to rounding (its diagonal: the eigenvalues) and ``V`` holds the
+    eigenvectors as columns (A_in = V diag(A) Vᵀ). Allocation-free and LAPACK-free, so the
+    projection runs in a kernel and in the deployed C library alike (Golub & Van Loan, Alg. 8.5.3).
+    """
+    for i in range(4):
+        for j in range(4):
+            V[i, j] = 1.0 if i == j else 0.0
+    for _ in range(JACOBI_SWEEPS):
+        off = 0.0
+        dia = 0.0
+        for i in range(4):
+            dia += A[i, i] * A[i, i]
+            for j in range(i + 1, 4):
+                off += A[i, j] * A[i, j]
+        if off <= 1e-36 * dia or off == 0.0:
+            break
+        for p in range(3):
+            for q in range(p + 1, 4):
+                apq = A[p, q]
+                if apq == 0.0:
+                    continue
+                tau = (A[q, q] - A[p, p]) / (2.0 * apq)
+                if tau >= 0.0:
+                    t = 1.0 / (tau + np.sqrt(1.0 + tau * tau))
+                else:
+                    t = -1.0 / (-tau + np.sqrt(1.0 + tau * tau))
+                c = 1.0 / np.sqrt(1.0 + t * t)
+                s = t * c
+                for k in range(4):
+                    akp = A[k, p]
+                    akq = A[k, q]
+                    A[k, p] = c * akp - s * akq
+                    A[k, q] = s * akp + c * akq
+                for k in range(4):
+                    apk = A[p, k]
+                    aqk = A[q, k]
+                    A[p, k] = c * apk - s * aqk
+                    A[q, k] = s * apk + c * aqk
+                for k in range(4):
+                    vkp = V[k, p]
+                    vkq = V[k, q]
+                    V[k, p] = c * vkp - s * vkq
+                    V[k, q] = s * vkp + c * vkq
+
+
+@kernel
 def project_body(p, mref, L, delta, P, W):
     """Project one body's parameters ``p`` (10,) in place onto {P̄(p) ⪰ δ 1}.
 
-    Frobenius projection of the normalised pseudo-inertia (eigenvalue clipping); ``P``, ``W``
-    are (4, 4) work arrays. Returns True if ``p`` was changed.
+    Frobenius projection of the normalised pseudo-inertia (eigenvalue clipping, eigenvectors
+    by :func:`symmetric_eigen4`); ``P``, ``W`` are (4, 4) work arrays. Returns True if ``p`` was
+    changed.
     """
     pseudo_inertia(p, mref, L, P)
     if is_consistent(P, delta, W):
         return False
-    lam, V = np.linalg.eigh(P)
+    symmetric_eigen4(P, W)
+    lam = (P[0, 0], P[1, 1], P[2, 2], P[3, 3])
     for i in range(4):
         for j in range(4):
             s = 0.0
             for k in range(4):
                 lk = lam[k] if lam[k] > delta else delta
-                s += V[i, k] * lk * V[j, k]
+                s += W[i, k] * lk * W[j, k]
             P[i, j] = s
     for i in range(4):  # exact symmetry
         for j in range(i):

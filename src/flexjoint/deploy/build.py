@@ -71,14 +71,14 @@ def kernel_key() -> str:
 
     h = hashlib.sha256()
     root = _package_root()
-    for sub in ("compiler", "control", "robot", "sim", "deploy"):
+    files = [root / "deploy" / "kernelobj.py"]
+    for sub in ("compiler", "control", "robot", "sim"):
         d = root / sub
-        if not d.is_dir():
-            continue
-        for p in sorted(d.rglob("*.py")):
-            h.update(str(p.relative_to(root)).encode())
-            h.update(p.read_bytes())
-    h.update((CSRC / "flexjoint_controller.c").read_bytes())
+        if d.is_dir():
+            files += sorted(d.rglob("*.py"))
+    for p in files:
+        h.update(str(p.relative_to(root)).encode())
+        h.update(p.read_bytes())
     h.update(f"{numba.__version__} {llvmlite.__version__} {np.__version__} {sys.version}".encode())
     h.update(llvm.get_host_cpu_name().encode())
     h.update(llvm.get_host_cpu_features().flatten().encode())

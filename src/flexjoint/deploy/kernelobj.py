@@ -48,9 +48,7 @@ def as_array2(typingctx, ptr, r, c):
 
 
 
-@njit(cache=True, inline="always")
-def filtered_difference(y, x, x_prev, alpha, T):
-    return y + alpha * ((x - x_prev) / T - y)
+from ..sim.sensors import filtered_difference  # noqa: E402 - the simulator's measurement processing
 
 
 def make_step(kernel):

@@ -1,10 +1,111 @@
-"""``DIR/README.md`` of a deployment."""
+"""``DIR/README.md`` of a deployment: how to call the library from C, from ros2_control, and check it."""
+
 from __future__ import annotations
 
 from pathlib import Path
 
+__all__ = ["write_readme", "C_EXAMPLE"]
+
+#: the C example of the README (tests compile it against a deployed library)
+C_EXAMPLE = r"""#include <stdio.h>
+#include "flexjoint_controller.h"
+
+/* your robot's I/O: replace these two with your driver's calls */
+static void read_robot(double *theta, double *tau, int n) { for (int i = 0; i < n; i++) theta[i] = tau[i] = 0.0; }
+static void write_robot(const double *u, int n) { (void)u; (void)n; }
+
+int main(void) {
+    fj_controller *c = fj_create("controller.params");
+    if (!c) { fprintf(stderr, "fj_create: %s\n", fj_last_error()); return 1; }
+    int n = fj_n_joints(c);
+    double T = fj_period(c), theta[64], tau[64], u[64];
+    read_robot(theta, tau, n);
+    fj_reset(c, 0.0, theta, tau);                 /* the robot at rest */
+    for (long k = 0; k < 3000; k++) {             /* your loop: one call per period T */
+        read_robot(theta, tau, n);
+        int rc = fj_step(c, k * T, theta, tau, NULL, u);  /* NULL: the built-in trajectory */
+        if (rc != 0) {                            /* u is 0 (the safe value); stop the robot */
+            fprintf(stderr, "fj_step: %s\n", fj_last_error());
+            break;
+        }
+        write_robot(u, n);
+    }
+    fj_destroy(c);
+    return 0;
+}
+"""
+
+ROS2 = r"""class FlexjointController : public controller_interface::ControllerInterface {
+  fj_controller *c_ = nullptr;
+  std::vector<double> theta_, tau_, u_;
+  long k_ = 0;
+ public:
+  controller_interface::CallbackReturn on_configure(const rclcpp_lifecycle::State &) override {
+    c_ = fj_create(get_node()->get_parameter("params").as_string().c_str());  // allocates here
+    if (!c_) { RCLCPP_ERROR(get_node()->get_logger(), "%s", fj_last_error()); return CallbackReturn::ERROR; }
+    theta_.resize(fj_n_joints(c_)); tau_.resize(theta_.size()); u_.resize(theta_.size());
+    return CallbackReturn::SUCCESS;
+  }
+  controller_interface::CallbackReturn on_activate(const rclcpp_lifecycle::State &) override {
+    read_state(); fj_reset(c_, 0.0, theta_.data(), tau_.data()); k_ = 0;
+    return CallbackReturn::SUCCESS;
+  }
+  controller_interface::return_type update(const rclcpp::Time &, const rclcpp::Duration &) override {
+    read_state();                                // motor position (link side) + joint torque interfaces
+    int rc = fj_step(c_, k_++ * fj_period(c_), theta_.data(), tau_.data(), nullptr, u_.data());
+    for (size_t i = 0; i < u_.size(); ++i) command_interfaces_[i].set_value(u_[i]);  // effort (motor torque)
+    return rc == 0 ? controller_interface::return_type::OK : controller_interface::return_type::ERROR;
+  }
+  // command_interface_configuration(): "<joint>/effort"; state_interface_configuration():
+  // "<joint>/motor_position", "<joint>/torque" (names depend on your hardware interface)
+};"""
+
 
 def write_readme(out, *, ctrl, model, name) -> Path:
+    """Write ``out/README.md``."""
+    n = int(model.n)
+    rate = float(ctrl.rate_hz)
+    text = f"""# Deployed flexjoint controller: `{name}` on `{model.name}`
+
+{n} joints, {rate:g} Hz (period {1e6 / rate:.4g} µs). Files:
+
+| file | what |
+|---|---|
+| `libflexjoint_controller.so` | the controller, its measurement processing (filtered differences of θ and τ, the delay predictor) and the built-in trajectory; needs only libc and libm |
+| `flexjoint_controller.h` | the C API |
+| `controller.params` (+ `trajectory.f64`) | gains, model, options, filter settings, trajectory (read by `fj_create`; retuning = a new params file) |
+| `flexjoint-rt` | real-time runner speaking flexjoint's UDP robot protocol (`./flexjoint-rt --robot HOST:PORT --duration S --stats stats.json`) |
+
+Units: `theta` motor angles [rad, link side], `tau` joint torques [Nm], `u` motor torque command [Nm];
+`ref` = NULL (built-in trajectory) or 5·n doubles (q_d and 4 derivatives, derivative-major).
+Call `fj_step` once per period with `t = t0 + k·T`; it allocates nothing and takes no lock.
+On a negative return code `u` is 0 (zero torque): stop the robot.
+
+## From your own C/C++ loop
+
+```c
+{C_EXAMPLE}```
+
+Build: `cc -O2 -o myloop myloop.c -I. -L. -lflexjoint_controller -Wl,-rpath,'$ORIGIN' -lm`
+
+## From ros2_control (a sketch)
+
+```cpp
+#include "flexjoint_controller.h"
+{ROS2}
+```
+
+## Check it
+
+- `nm -D --undefined-only libflexjoint_controller.so` lists only libc/libm symbols; `ldd` shows no libpython.
+- From Python: `flexjoint.deploy.load(".")` gives `reset(t0, theta, tau)` and `step(t, theta, tau, ref=None)`.
+- Replay a simulation: `flexjoint simulate CONFIG.toml --log-measurements` (with `store_rate_hz = 0`),
+  then `fj_reset` with its first `theta_meas`/`tau_meas` sample and `fj_step` on every sample: the
+  library's `u` equals the logged `u` bit for bit wherever the run did not saturate.
+- Against the simulated robot: `flexjoint robot-sim CONFIG.toml --port 5555 --out run/` in one shell,
+  `./flexjoint-rt --robot 127.0.0.1:5555 --duration 10 --stats stats.json` in another; then
+  `flexjoint report run/`.
+"""
     p = Path(out) / "README.md"
-    p.write_text(f"# {name} on {model.name}\n")
+    p.write_text(text)
     return p

@@ -40,7 +40,12 @@ __all__ = ["DROP_SIGNALS", "FollowUp", "Interrupted", "Pool", "ReportInterrupted
            "estimate_job", "execute_job", "job_identity", "reusable", "run_jobs", "start_pool", "store_result"]
 
 #: not stored (derivable or raw): reference derivatives 2–4, substep counts, raw measurements
-DROP_SIGNALS = ("ddq_d", "d3q_d", "d4q_d", "n_sub", "u_cmd", "theta_m", "tau_m", "dtheta_m", "dtau_m")
+DROP_SIGNALS = ("ddq_d", "d3q_d", "d4q_d", "n_sub", "u_cmd", "theta_m", "tau_m", "dtheta_m", "dtau_m", "theta_meas",
+                "tau_meas")
+#: what the controller received at each control sample (``flexjoint simulate --log-measurements``:
+#: ``RunJob.keep`` = these), the motor angle and joint torque as measured (quantised, noisy,
+#: delayed) before the controller's own processing; the same values as ``theta_m``, ``tau_m``
+MEASUREMENT_SIGNALS = ("theta_meas", "tau_meas")
 #: also dropped in compact storage (the reproduction): velocities and sliding variables
 COMPACT_DROP = ("dq", "dtheta", "dq_d", "dtheta_d", "s_theta", "s_q")
 
@@ -240,9 +245,10 @@ def estimate_job(job: RunJob) -> dict:
     samples = int(round(job.duration * rate))
     stride = _stride(job.store_rate_hz, rate)
     rows = -(-samples // stride)
-    drop = set(DROP_SIGNALS + (COMPACT_DROP if job.compact else ()))
+    drop = set(DROP_SIGNALS + (COMPACT_DROP if job.compact else ())) - set(job.keep)
     names = {s: n for s in SLOTS if s != "n_sub"}
-    names.update({s: n for s in ("q_d", "dq_d", "ddq_d", "d3q_d", "d4q_d", "e_q", "e_theta", "theta_d")})
+    names.update({s: n for s in ("q_d", "dq_d", "ddq_d", "d3q_d", "d4q_d", "e_q", "e_theta", "theta_d")
+                  + MEASUREMENT_SIGNALS})
     for k, v in (getattr(ctrl, "internals", {}) or {}).items():
         names[k] = n if np.ndim(v) >= 1 else 1
     cols = 1 + sum(w for s, w in names.items() if s not in drop)
@@ -395,10 +401,12 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
                               dtype=np.float32 if job.compact else None)
         assess = _health_assess()
         tap = Tap(HEALTH_SIGNALS) if assess is not None else None
+        sink = stream if tap is None else tee(stream, tap)
+        if any(m in job.keep for m in MEASUREMENT_SIGNALS):
+            sink = _with_measurements(sink)
         with _tl.span("simulate", run=job.run_id):
             res = simulate(plant, ctrl, traj, job.duration, rate_hz=rate, sensors=sensors, u_max=u_max,
-                           progress=cb, meta={**_job_meta(job), "scenario": sc.describe()},
-                           sink=stream if tap is None else tee(stream, tap))
+                           progress=cb, meta={**_job_meta(job), "scenario": sc.describe()}, sink=sink)
         with _tl.span("stream close", run=job.run_id):
             stream.close()
         meta = dict(res.meta)
@@ -424,6 +432,18 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
         raise KeyboardInterrupt
     return {"run_id": job.run_id, "status": res.status, "message": res.message, "path": str(d),
             "wall_time_s": time.perf_counter() - t0}
+
+
+def _with_measurements(sink):
+    """``sink`` receiving also :data:`MEASUREMENT_SIGNALS` (the measured θ, τ under their own names)."""
+
+    def add(k0, t, signals):
+        signals = dict(signals)
+        signals["theta_meas"] = signals["theta_m"]
+        signals["tau_meas"] = signals["tau_m"]
+        sink(k0, t, signals)
+
+    return add
 
 
 # -- worker process -------------------------------------------------------------------------------

@@ -25,7 +25,7 @@ from numba import njit
 from . import aot as _aot
 from ..robot.jit import kernel
 
-__all__ = ["SensorConfig", "Measurement", "Sensors", "lowpass_alpha"]
+__all__ = ["SensorConfig", "Measurement", "Sensors", "lowpass_alpha", "filtered_difference"]
 
 
 @dataclass(frozen=True)
@@ -113,6 +113,15 @@ def _quant(x, qs):
     return x
 
 
+@njit(cache=True, inline="always")
+def filtered_difference(y, x, x_prev, alpha, T):
+    """One step of the filtered backward difference: ``y + α((x − x_prev)/T − y)``.
+
+    The measurement processing of the sensor chain (θ̇ from θ, τ̇ from τ); the deployed
+    controller library (:mod:`flexjoint.deploy`) runs this same function on the robot's θ, τ."""
+    return y + alpha * ((x - x_prev) / T - y)
+
+
 @kernel
 def sensors_measure(x, K, noise_row, params, ring, state, out):
     """One sample of the sensor chain (numba).
@@ -152,8 +161,8 @@ def sensors_measure(x, K, noise_row, params, ring, state, out):
                 state[2, i] = ring[j, 2, i]
                 state[3, i] = ring[j, 3, i]
             else:
-                state[2, i] += a_th * ((th_m - state[0, i]) / T - state[2, i])
-                state[3, i] += a_tau * ((tau_m - state[1, i]) / T - state[3, i])
+                state[2, i] = filtered_difference(state[2, i], th_m, state[0, i], a_th, T)
+                state[3, i] = filtered_difference(state[3, i], tau_m, state[1, i], a_tau, T)
             dth = state[2, i]
             dtau = state[3, i]
         state[0, i] = th_m

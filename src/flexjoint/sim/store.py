@@ -39,11 +39,11 @@ _COL = re.compile(r"^(.*)\[(\d+)\]$")
 SIGNAL_UNITS = {
     "t": "s",
     "q": "rad", "theta": "rad", "q_d": "rad", "theta_d": "rad", "e_q": "rad", "e_theta": "rad", "z": "rad",
-    "theta_m": "rad", "z0_hat": "rad", "z1_hat": "rad",
+    "theta_m": "rad", "theta_meas": "rad", "z0_hat": "rad", "z1_hat": "rad",
     "dq": "rad/s", "dtheta": "rad/s", "dq_d": "rad/s", "dtheta_d": "rad/s", "dtheta_m": "rad/s",
     "s_theta": "rad/s", "s_q": "rad/s",
     "ddq_d": "rad/s^2", "d3q_d": "rad/s^3", "d4q_d": "rad/s^4",
-    "tau": "Nm", "u": "Nm", "u_cmd": "Nm", "tau_m": "Nm", "tau_d": "Nm", "tau_f_hat": "Nm", "dtau_m": "Nm/s",
+    "tau": "Nm", "u": "Nm", "u_cmd": "Nm", "tau_m": "Nm", "tau_meas": "Nm", "tau_d": "Nm", "tau_f_hat": "Nm", "dtau_m": "Nm/s",
     "Phi0_hat": "Nm/rad", "Phi1_hat": "Nm s/rad", "Phi2_hat": "Nm s/rad",
     "n_sub": "1",
 }

@@ -86,14 +86,16 @@ static int tok_long(tok_t *t, const char *what, long *out) {
     return 0;
 }
 
-static int tok_double(tok_t *t, const char *what, double *out) {
+static int tok_number(tok_t *t, const char *what, double *out, int finite) {
     char *s = next_tok(t), *e;
     if (!s) { set_err("%s:%d: %s: expected a number, got the end of the file", t->path, t->line, what); return -1; }
     double v = strtod(s, &e);
-    if (*e || !isfinite(v)) { set_err("%s:%d: %s: expected a finite number, got '%.40s'", t->path, t->line, what, s); return -1; }
+    if (*e || (finite && !isfinite(v))) { set_err("%s:%d: %s: expected a finite number, got '%.40s'", t->path, t->line, what, s); return -1; }
     *out = v;
     return 0;
 }
+
+static int tok_double(tok_t *t, const char *what, double *out) { return tok_number(t, what, out, 1); }
 
 static int tok_word(tok_t *t, const char *what, char *out, size_t size) {
     char *s = next_tok(t);
@@ -237,7 +239,7 @@ fj_controller *fj_create(const char *params_path) {
             for (long i = 0; i < size; i++) {
                 char what[160];
                 snprintf(what, sizeof what, "segment %s value %ld", w, i);
-                if (tok_double(&t, what, &c->buf0[off + i])) return fail(c, text);
+                if (tok_number(&t, what, &c->buf0[off + i], 0)) return fail(c, text);  /* inf: e.g. an unset bound */
             }
         } else if (!strcmp(s, "trajectory")) {
             if (tok_word(&t, "trajectory", w, sizeof w)) return fail(c, text);

@@ -1,0 +1,269 @@
+/* flexjoint-rt -- real-time runner of a deployed flexjoint controller (docs/deploy.md).
+ *
+ *   flexjoint-rt --robot HOST:PORT [--params FILE] [--duration S] [--stats FILE.json]
+ *                [--max-losses K] [--connect-timeout S]
+ *
+ * Sends HELLO to the robot until its first STATE arrives (fj_reset with it), then runs at the
+ * controller's period on an absolute CLOCK_MONOTONIC clock_nanosleep, half a period after the
+ * robot's first STATE: each cycle takes the newest well-formed STATE, calls fj_step and sends
+ * the COMMAND. A STATE that is not there in time is lost: the runner steps the controller on the
+ * last measurement (its clock and trajectory stay on time) and sends the last command again;
+ * after K consecutive losses (default 20) it trips: zero torque, a STOP packet, exit code 3.
+ * Exit 0 after a full --duration; 2 bad arguments / params; 4 controller error.
+ */
+#define _GNU_SOURCE
+#include <arpa/inet.h>
+#include <errno.h>
+#include <math.h>
+#include <netdb.h>
+#include <poll.h>
+#include <sched.h>
+#include <signal.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/mman.h>
+#include <sys/socket.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "flexjoint_controller.h"
+#include "fj_protocol.h"
+
+#define MAXN 64
+static volatile sig_atomic_t stop_requested = 0;
+static void on_signal(int s) { (void)s; stop_requested = 1; }
+
+static int64_t now_ns(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (int64_t)ts.tv_sec * 1000000000LL + ts.tv_nsec;
+}
+static void sleep_until(int64_t t) {
+    struct timespec ts = {t / 1000000000LL, t % 1000000000LL};
+    while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, NULL) == EINTR && !stop_requested) {}
+}
+static int cmp_double(const void *a, const void *b) {
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+static void percentiles(double *v, long m, FILE *f, const char *name, int last) {
+    double p50 = 0, p99 = 0, p999 = 0, mx = 0;
+    if (m > 0) {
+        qsort(v, (size_t)m, sizeof *v, cmp_double);
+        p50 = v[(long)(0.50 * (m - 1))];
+        p99 = v[(long)(0.99 * (m - 1))];
+        p999 = v[(long)(0.999 * (m - 1))];
+        mx = v[m - 1];
+    }
+    fprintf(f, "  \"%s\": {\"p50\": %.3f, \"p99\": %.3f, \"p999\": %.3f, \"max\": %.3f}%s\n", name, p50, p99, p999, mx,
+            last ? "" : ",");
+}
+static void usage(void) {
+    fprintf(stderr, "usage: flexjoint-rt --robot HOST:PORT [--params FILE] [--duration S] [--stats FILE.json] "
+                    "[--max-losses K] [--connect-timeout S]\n");
+}
+
+int main(int argc, char **argv) {
+    const char *robot = NULL, *params = NULL, *stats = NULL;
+    double duration = 0.0, connect_timeout = 60.0;
+    long max_losses = 20;
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        const char *v = i + 1 < argc ? argv[i + 1] : NULL;
+        if (!strcmp(a, "--robot") && v) { robot = v; i++; }
+        else if (!strcmp(a, "--params") && v) { params = v; i++; }
+        else if (!strcmp(a, "--stats") && v) { stats = v; i++; }
+        else if (!strcmp(a, "--duration") && v) { duration = atof(v); i++; }
+        else if (!strcmp(a, "--max-losses") && v) { max_losses = atol(v); i++; }
+        else if (!strcmp(a, "--connect-timeout") && v) { connect_timeout = atof(v); i++; }
+        else if (!strcmp(a, "--help") || !strcmp(a, "-h")) { usage(); return 0; }
+        else { fprintf(stderr, "flexjoint-rt: unknown or incomplete argument '%s'\n", a); usage(); return 2; }
+    }
+    if (!robot) { fprintf(stderr, "flexjoint-rt: --robot HOST:PORT is required\n"); usage(); return 2; }
+    if (!(duration > 0)) { fprintf(stderr, "flexjoint-rt: --duration S (> 0) is required\n"); return 2; }
+    if (max_losses < 1) { fprintf(stderr, "flexjoint-rt: --max-losses must be >= 1\n"); return 2; }
+    char ppath[4096];
+    if (!params) {
+        char exe[4096];
+        ssize_t l = readlink("/proc/self/exe", exe, sizeof exe - 1);
+        if (l <= 0) { fprintf(stderr, "flexjoint-rt: cannot find my directory; give --params\n"); return 2; }
+        exe[l] = 0;
+        char *s = strrchr(exe, '/');
+        if (s) *s = 0;
+        snprintf(ppath, sizeof ppath, "%s/controller.params", exe);
+        params = ppath;
+    }
+    fj_controller *c = fj_create(params);
+    if (!c) { fprintf(stderr, "flexjoint-rt: %s\n", fj_last_error()); return 2; }
+    int n = fj_n_joints(c);
+    double T = fj_period(c);
+    int64_t Tns = (int64_t)llround(T * 1e9);
+    long ncycles = (long)llround(duration / T);
+
+    /* robot address */
+    char host[256];
+    const char *colon = strrchr(robot, ':');
+    if (!colon || colon == robot || (size_t)(colon - robot) >= sizeof host) {
+        fprintf(stderr, "flexjoint-rt: --robot: expected HOST:PORT, got '%s'\n", robot); return 2;
+    }
+    memcpy(host, robot, (size_t)(colon - robot));
+    host[colon - robot] = 0;
+    struct addrinfo hints = {0}, *ai;
+    hints.ai_family = AF_INET;
+    hints.ai_socktype = SOCK_DGRAM;
+    if (getaddrinfo(host, colon + 1, &hints, &ai) != 0) {
+        fprintf(stderr, "flexjoint-rt: --robot: cannot resolve '%s'\n", robot); return 2;
+    }
+    int sock = socket(AF_INET, SOCK_DGRAM, 0);
+    if (sock < 0 || connect(sock, ai->ai_addr, ai->ai_addrlen) != 0) {
+        fprintf(stderr, "flexjoint-rt: socket: %s\n", strerror(errno)); return 2;
+    }
+    freeaddrinfo(ai);
+
+    /* real-time setup: memory locked and prefaulted, SCHED_FIFO when permitted */
+    double *step_us = calloc((size_t)ncycles + 1, sizeof(double));
+    double *wake_us = calloc((size_t)ncycles + 1, sizeof(double));
+    if (!step_us || !wake_us) { fprintf(stderr, "flexjoint-rt: out of memory\n"); return 2; }
+    memset(step_us, 0, ((size_t)ncycles + 1) * sizeof(double));
+    memset(wake_us, 0, ((size_t)ncycles + 1) * sizeof(double));
+    int locked = mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
+    if (!locked) fprintf(stderr, "flexjoint-rt: mlockall not permitted (%s): memory not locked\n", strerror(errno));
+    { volatile char stack[256 * 1024]; memset((char *)stack, 0, sizeof stack); }
+    struct sched_param sp = {.sched_priority = 80};
+    int fifo = sched_setscheduler(0, SCHED_FIFO, &sp) == 0;
+    if (!fifo) fprintf(stderr, "flexjoint-rt: SCHED_FIFO not permitted (%s): running with normal scheduling\n",
+                       strerror(errno));
+    signal(SIGINT, on_signal);
+    signal(SIGTERM, on_signal);
+
+    unsigned char out[FJP_HDR + 16 * MAXN], in[2048];
+    double theta[MAXN], tau[MAXN], u[MAXN], u_held[MAXN], zero[MAXN];
+    memset(u_held, 0, sizeof u_held);
+    memset(zero, 0, sizeof zero);
+    fjp_header h;
+    long malformed = 0, duplicate = 0, reordered = 0, lost = 0, late = 0, missed = 0, errors = 0;
+    uint32_t hello_seq = 0;
+
+    /* connect: HELLO every 100 ms until the first STATE */
+    int64_t t_end = now_ns() + (int64_t)(connect_timeout * 1e9), first_ns = 0;
+    uint32_t last_seq = 0;
+    int got = 0;
+    while (!got && !stop_requested) {
+        if (now_ns() > t_end) {
+            fprintf(stderr, "flexjoint-rt: no STATE from %s within %.0f s\n", robot, connect_timeout);
+            return 3;
+        }
+        size_t len = fjp_pack(out, FJP_HELLO, hello_seq++, n, 0, T, NULL, NULL);
+        send(sock, out, len, 0);
+        struct pollfd pf = {sock, POLLIN, 0};
+        if (poll(&pf, 1, 100) > 0) {
+            ssize_t r = recv(sock, in, sizeof in, 0);
+            if (r < 0) continue;  /* e.g. ECONNREFUSED: the robot is not up yet */
+            if (fjp_parse(in, (size_t)r, n, &h) != 0) { malformed++; continue; }
+            if (h.type != FJP_STATE) continue;
+            first_ns = now_ns();
+            memcpy(theta, in + FJP_HDR, 8 * (size_t)n);
+            memcpy(tau, in + FJP_HDR + 8 * n, 8 * (size_t)n);
+            last_seq = h.seq;
+            got = 1;
+        }
+    }
+    if (!got) return 130;
+    double t0 = 0.0;
+    if (fj_reset(c, t0, theta, tau) != 0) { fprintf(stderr, "flexjoint-rt: fj_reset: %s\n", fj_last_error()); return 4; }
+    printf("flexjoint-rt: %s on %s, %d joints, %.6g Hz, %.3f s; SCHED_FIFO %s, memory %s\n", fj_controller_name(c),
+           fj_robot_name(c), n, 1.0 / T, duration, fifo ? "on" : "off", locked ? "locked" : "not locked");
+    fflush(stdout);
+
+    int64_t start = first_ns; /* cycle k's deadline: start + k T (the robot's STATE k arrives at ~first_ns + k T - T/2) */
+    long consecutive = 0, k;
+    int tripped = 0, ctrl_error = 0;
+    for (k = 0; k < ncycles && !stop_requested; k++) {
+        int64_t deadline = start + k * Tns;
+        if (k > 0) sleep_until(deadline);
+        int64_t woke = now_ns();
+        wake_us[k] = (woke - deadline) / 1e3;
+        if (wake_us[k] < 0) wake_us[k] = 0;
+        /* the newest fresh STATE: drain the socket, then wait up to a quarter period */
+        int fresh = k == 0;
+        int64_t wait_until = deadline + Tns / 4;
+        for (;;) {
+            ssize_t r = recv(sock, in, sizeof in, MSG_DONTWAIT);
+            if (r < 0) {
+                if (fresh) break;
+                int64_t left = wait_until - now_ns();
+                if (left <= 0) break;
+                struct pollfd pf = {sock, POLLIN, 0};
+                struct timespec ts = {0, left};
+                if (ppoll(&pf, 1, &ts, NULL) <= 0) break;
+                continue;
+            }
+            if (fjp_parse(in, (size_t)r, n, &h) != 0) { malformed++; continue; }
+            if (h.type != FJP_STATE) continue;
+            if (h.seq == last_seq) { duplicate++; continue; }
+            if ((int32_t)(h.seq - last_seq) < 0) { reordered++; continue; }
+            memcpy(theta, in + FJP_HDR, 8 * (size_t)n);
+            memcpy(tau, in + FJP_HDR + 8 * n, 8 * (size_t)n);
+            if ((int32_t)(h.seq - last_seq) > 1 && k > 0) late += (long)(h.seq - last_seq - 1);
+            last_seq = h.seq;
+            fresh = 1;
+        }
+        int64_t t_step0 = now_ns();
+        int rc = fj_step(c, t0 + k * T, theta, tau, NULL, u);
+        int64_t t_step1 = now_ns();
+        step_us[k] = (t_step1 - t_step0) / 1e3;
+        if (rc != 0) {
+            fprintf(stderr, "flexjoint-rt: fj_step at cycle %ld: %s; zero torque\n", k, fj_last_error());
+            ctrl_error = 1;
+            break;
+        }
+        if (fresh) {
+            consecutive = 0;
+            memcpy(u_held, u, sizeof(double) * (size_t)n);
+        } else {
+            lost++;
+            if (++consecutive >= max_losses) { tripped = 1; break; }
+        }
+        size_t len = fjp_pack(out, FJP_COMMAND, last_seq, n, 0, t0 + k * T, u_held, NULL);
+        send(sock, out, len, 0);
+        if (now_ns() > deadline + Tns) missed++;
+    }
+    long cycles = k;
+    int code = tripped ? FJP_STOP_TRIP : ctrl_error ? FJP_STOP_ERROR : FJP_STOP_DONE;
+    if (tripped || ctrl_error) {
+        size_t len = fjp_pack(out, FJP_COMMAND, last_seq, n, 0, t0 + k * T, zero, NULL);
+        send(sock, out, len, 0);
+    }
+    size_t len = fjp_pack(out, FJP_STOP, hello_seq++, n, code, t0 + k * T, NULL, NULL);
+    send(sock, out, len, 0);
+    if (tripped)
+        fprintf(stderr, "flexjoint-rt: TRIP at cycle %ld (t = %.4f s): %ld consecutive STATE packets lost "
+                        "(limit %ld); zero torque sent\n", cycles, t0 + cycles * T, consecutive, max_losses);
+    if (stats) {
+        FILE *f = fopen(stats, "w");
+        if (!f) { fprintf(stderr, "flexjoint-rt: --stats %s: %s\n", stats, strerror(errno)); }
+        else {
+            fprintf(f, "{\n  \"controller\": \"%s\", \"robot\": \"%s\", \"n\": %d, \"period_s\": %.9g,\n",
+                    fj_controller_name(c), fj_robot_name(c), n, T);
+            fprintf(f, "  \"sched_fifo\": %s, \"memory_locked\": %s, \"max_losses\": %ld,\n", fifo ? "true" : "false",
+                    locked ? "true" : "false", max_losses);
+            fprintf(f, "  \"status\": \"%s\",\n", tripped ? "tripped" : ctrl_error ? "controller_error" :
+                                                  stop_requested ? "interrupted" : "ok");
+            fprintf(f, "  \"cycles\": %ld, \"missed\": %ld, \"lost\": %ld, \"skipped_states\": %ld, \"malformed\": %ld, "
+                       "\"duplicate\": %ld, \"reordered\": %ld, \"errors\": %ld,\n",
+                    cycles, missed, lost, late, malformed, duplicate, reordered, errors);
+            percentiles(step_us, cycles, f, "step_us", 0);
+            percentiles(wake_us, cycles, f, "wake_latency_us", 1);
+            fprintf(f, "}\n");
+            fclose(f);
+        }
+    }
+    fj_destroy(c);
+    if (tripped) return 3;
+    if (ctrl_error) return 4;
+    if (stop_requested) return 130;
+    printf("flexjoint-rt: done, %ld cycles, %ld missed, %ld lost\n", cycles, missed, lost);
+    return 0;
+}

@@ -1,0 +1,30 @@
+"""Build ``flexjoint-rt``, the real-time UDP runner, from its shipped C source (``csrc/flexjoint_rt.c``).
+
+The runner links the deployed library next to it (``-rpath $ORIGIN``); the robot protocol is
+``csrc/fj_protocol.h`` (docs/deploy.md). Constants shared with :mod:`flexjoint.deploy.robot_sim`:
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from .build import CSRC, LIBRARY, RUNNER, DeployError, _cc, _run
+
+__all__ = ["build_runner", "MAX_LOSSES"]
+
+#: k: the runner trips after this many consecutive lost STATE packets (``--max-losses``)
+MAX_LOSSES = 20
+
+
+def build_runner(out) -> Path:
+    """Compile ``out/flexjoint-rt`` against ``out/libflexjoint_controller.so``."""
+    out = Path(out)
+    if not (out / LIBRARY).exists():
+        raise DeployError(f"{out / LIBRARY}: missing (deploy the library first)")
+    tmp = out / (RUNNER + ".tmp")
+    cmd = [_cc(), "-O2", "-std=c11", "-D_GNU_SOURCE", "-Wall", "-I", str(CSRC), "-o", str(tmp),
+           str(CSRC / "flexjoint_rt.c"), "-L", str(out), "-l:" + LIBRARY, "-Wl,-rpath,$ORIGIN", "-lm"]
+    _run(cmd, "building flexjoint-rt")
+    os.replace(tmp, out / RUNNER)
+    return out / RUNNER

@@ -1,0 +1,306 @@
+"""The deployed C library (flexjoint.deploy): symbols, API checks, params identity, bit-for-bit replay.
+
+One library per controller is built per session (``deployed`` fixture; the kernel objects are
+cached in $TMPDIR/flexjoint-<uid>/deploy by their kernel key). The 10 s replays on miro3 and
+panda are ``-m slow``; the default run replays 0.3 s on miro3 through ctypes and a C host.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
+                                reason="no C compiler")
+
+CONTROLLERS = ("pid", "cascaded", "adaptive")
+SHORT = 0.3
+
+
+def _config(path: Path, controller: str, robot: str = "miro3", duration: float = SHORT) -> Path:
+    path.write_text(textwrap.dedent(f"""\
+        robot = "{robot}"
+        scenario = "paper"
+        duration = {duration}
+        store_rate_hz = 0
+        [controller]
+        name = "{controller}"
+        [trajectory]
+        name = "periodic"
+        """))
+    return path
+
+
+def _deploy_and_simulate(tmp: Path, controller: str, robot: str, duration: float):
+    from flexjoint.deploy import deploy
+    from flexjoint.experiments.config import load_config, resolve_config
+    from flexjoint.experiments.runner import build_run
+    from flexjoint.sim import simulate
+
+    cfg = _config(tmp / f"{controller}_{robot}.toml", controller, robot, duration)
+    dep = deploy(cfg, tmp / f"dep_{controller}_{robot}")
+    exp, job, mapping, model = resolve_config(load_config(cfg), str(cfg), base_dir=tmp)
+    plant, ctrl, traj, sc, sensors, rate, u_max = build_run(job)
+    res = simulate(plant, ctrl, traj, job.duration, rate_hz=rate, sensors=sensors, u_max=u_max)
+    return dep, res, u_max
+
+
+@pytest.fixture(scope="session")
+def deployed(tmp_path_factory):
+    """{controller: (Deployment, RunResult, u_max)} on miro3, SHORT seconds, paper scenario."""
+    tmp = tmp_path_factory.mktemp("deploy")
+    return {c: _deploy_and_simulate(tmp, c, "miro3", SHORT) for c in CONTROLLERS}
+
+
+def _undefined(lib: Path) -> list[str]:
+    out = subprocess.run(["nm", "-D", "--undefined-only", str(lib)], capture_output=True, text=True, check=True).stdout
+    return [ln.split()[-1] for ln in out.splitlines() if ln.strip()]
+
+
+LIBC_LIBM = {"calloc", "malloc", "free", "memcpy", "memset", "memmove", "strcmp", "strlen", "strrchr", "strtod",
+             "strtol", "strerror", "snprintf", "vsnprintf", "fopen", "fclose", "fread", "fseek", "ftell", "lround",
+             "__errno_location", "__tls_get_addr", "__cxa_finalize", "__gmon_start__", "_ITM_deregisterTMCloneTable",
+             "_ITM_registerTMCloneTable", "__stack_chk_fail",
+             "sin", "cos", "tan", "exp", "log", "pow", "sqrt", "tanh", "atan2", "fabs", "floor", "ceil", "round",
+             "rint", "fmod", "expm1", "log1p", "asin", "acos", "atan", "sinh", "cosh", "hypot", "cbrt"}
+
+
+def _check_symbols(lib: Path):
+    und = [s.split("@")[0] for s in _undefined(lib)]
+    bad = [s for s in und if s.startswith(("Py", "_Py", "numba", "NRT", "nrt"))]
+    assert bad == [], bad
+    assert set(und) <= LIBC_LIBM, sorted(set(und) - LIBC_LIBM)
+    ldd = subprocess.run(["ldd", str(lib)], capture_output=True, text=True).stdout
+    assert "python" not in ldd.lower()
+    libs = {ln.split()[0] for ln in ldd.splitlines() if "=>" in ln}
+    assert libs <= {"libm.so.6", "libc.so.6"}, libs
+
+
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_library_needs_only_libc_and_libm(deployed, controller):
+    dep = deployed[controller][0]
+    _check_symbols(dep.library)
+    exported = subprocess.run(["nm", "-D", "--defined-only", str(dep.library)], capture_output=True, text=True).stdout
+    for f in ("fj_create", "fj_last_error", "fj_n_joints", "fj_period", "fj_reset", "fj_step", "fj_destroy"):
+        assert f" {f}" in exported
+    assert "attempt_nocopy_reshape" not in exported  # the kernel's helper is hidden
+
+
+def test_the_symbol_check_can_fail(tmp_path):
+    # a library calling a Python API function must fail the check
+    src = tmp_path / "bad.c"
+    src.write_text("extern int PyGILState_Ensure(void); int f(void) { return PyGILState_Ensure(); }\n")
+    lib = tmp_path / "libbad.so"
+    subprocess.run(["cc", "-shared", "-fPIC", "-o", str(lib), str(src)], check=True)
+    with pytest.raises(AssertionError):
+        _check_symbols(lib)
+
+
+def _replay_check(dep, res, u_max, U, codes):
+    S = res.signals
+    assert (codes == 0).all(), np.unique(codes)
+    unsat = ~(np.abs(S["u_cmd"]) >= u_max).any(axis=1)
+    assert unsat.sum() > 0.9 * len(unsat)
+    same = (U == S["u_cmd"]).all(axis=1)
+    bad = np.flatnonzero(unsat & ~same)
+    assert bad.size == 0, (f"{bad.size} unsaturated samples differ, first k={bad[0]}: "
+                           f"{U[bad[0]]} vs {S['u_cmd'][bad[0]]}")
+
+
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_replay_through_ctypes_is_bit_identical(deployed, controller):
+    from flexjoint.deploy import load
+
+    dep, res, u_max = deployed[controller]
+    c = load(dep.out)
+    assert (c.n, c.name, c.robot) == (3, controller, "miro3")
+    assert c.period == 1.0 / 3000.0
+    U, codes = c.replay(res.t, res.signals["theta_m"], res.signals["tau_m"])
+    _replay_check(dep, res, u_max, U, codes)
+
+
+HOST = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include "flexjoint_controller.h"
+/* replay: argv[1] params, argv[2] input (N, 1 + 2n doubles: t, theta, tau), argv[3] output (N, n) */
+int main(int argc, char **argv) {
+    fj_controller *c = fj_create(argv[1]);
+    if (!c) { fprintf(stderr, "%s\n", fj_last_error()); return 2; }
+    int n = fj_n_joints(c);
+    FILE *in = fopen(argv[2], "rb"), *out = fopen(argv[3], "wb");
+    double row[1 + 2 * 64], u[64];
+    long k = 0;
+    while (fread(row, sizeof(double), 1 + 2 * n, in) == (size_t)(1 + 2 * n)) {
+        if (k == 0 && fj_reset(c, row[0], row + 1, row + 1 + n) != 0) return 3;
+        int rc = fj_step(c, row[0], row + 1, row + 1 + n, NULL, u);
+        if (rc != 0) { fprintf(stderr, "k=%ld rc=%d %s\n", k, rc, fj_last_error()); return 4; }
+        fwrite(u, sizeof(double), n, out);
+        k++;
+    }
+    fclose(in); fclose(out); fj_destroy(c);
+    return 0;
+}
+"""
+
+
+def build_host(tmp_path: Path, dep_dir: Path) -> Path:
+    src = tmp_path / "host.c"
+    src.write_text(HOST)
+    exe = tmp_path / "host"
+    subprocess.run(["cc", "-O2", "-o", str(exe), str(src), "-I", str(dep_dir), "-L", str(dep_dir),
+                    "-lflexjoint_controller", f"-Wl,-rpath,{dep_dir}", "-lm"], check=True)
+    return exe
+
+
+def replay_c(tmp_path, dep, res):
+    exe = build_host(tmp_path, dep.out)
+    n = res.signals["theta_m"].shape[1]
+    rows = np.column_stack([res.t, res.signals["theta_m"], res.signals["tau_m"]]).astype("<f8")
+    rows.tofile(tmp_path / "in.f64")
+    subprocess.run([str(exe), str(dep.params), str(tmp_path / "in.f64"), str(tmp_path / "out.f64")], check=True)
+    return np.fromfile(tmp_path / "out.f64", "<f8").reshape(-1, n)
+
+
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_replay_from_a_c_host_is_bit_identical(deployed, controller, tmp_path):
+    dep, res, u_max = deployed[controller]
+    U = replay_c(tmp_path, dep, res)
+    _replay_check(dep, res, u_max, U, np.zeros(len(U), int))
+
+
+def test_step_checks_its_inputs(deployed):
+    from flexjoint.deploy import load
+    from flexjoint.deploy.library import ERRORS
+
+    dep, res, _ = deployed["pid"]
+    c = load(dep.out)
+    th, ta = res.signals["theta_m"], res.signals["tau_m"]
+    T = c.period
+    rc, u = c.step_code(0.0, th[0], ta[0])
+    assert ERRORS[rc] == "FJ_ERESET" and (u == 0).all()
+    c.reset(0.0, th[0], ta[0])
+    assert ERRORS[c.step_code(0.0, th[0], ta[0])[0]] == "FJ_OK"
+    bad = th[1].copy()
+    bad[1] = np.nan
+    rc, u = c.step_code(T, bad, ta[1])
+    assert ERRORS[rc] == "FJ_ENONFINITE" and (u == 0).all() and "finite" in c.last_error()
+    assert ERRORS[c.step_code(0.0, th[1], ta[1])[0]] == "FJ_ETIME"  # backwards
+    assert ERRORS[c.step_code(3 * T, th[1], ta[1])[0]] == "FJ_ESKIP"
+    assert ERRORS[c.step_code(1.5 * T, th[1], ta[1])[0]] == "FJ_ETIME"  # off the grid
+    assert ERRORS[c.step_code(T, th[1], ta[1], ref=np.full((5, 3), np.inf))[0]] == "FJ_ENONFINITE"
+    # the failed calls changed nothing: the next sample is still the replay's
+    rc, u = c.step_code(T, th[1], ta[1])
+    assert rc == 0 and (u == res.signals["u_cmd"][1]).all()
+
+
+def test_an_explicit_reference_equals_the_built_in_one(deployed):
+    from flexjoint.deploy import load
+
+    dep, res, _ = deployed["cascaded"]
+    S = res.signals
+    ref = np.stack([S["q_d"], S["dq_d"], S["ddq_d"], S["d3q_d"], S["d4q_d"]], axis=1)
+    a, b = load(dep.out), load(dep.out)
+    a.reset(0.0, S["theta_m"][0], S["tau_m"][0])
+    b.reset(0.0, S["theta_m"][0], S["tau_m"][0])
+    for k in range(0, 200):
+        t = res.t[k]
+        assert (a.step(t, S["theta_m"][k], S["tau_m"][k]) == b.step(t, S["theta_m"][k], S["tau_m"][k], ref[k])).all()
+
+
+def _edit(src: Path, dst: Path, old: str, new: str) -> Path:
+    text = src.read_text()
+    assert old in text
+    dst.write_text(text.replace(old, new, 1))
+    return dst
+
+
+def test_params_of_another_version_or_robot_are_refused(deployed, tmp_path):
+    from flexjoint.deploy import LibraryError, load
+
+    dep = deployed["pid"][0]
+    shutil.copy(dep.out / "trajectory.f64", tmp_path / "trajectory.f64")
+    p = _edit(dep.params, tmp_path / "v2.params", "flexjoint-controller-params 1", "flexjoint-controller-params 2")
+    with pytest.raises(LibraryError, match="format version 2, this library reads version 1"):
+        load(dep.out, p)
+    p = _edit(dep.params, tmp_path / "robot.params", "robot miro3 ", "robot panda ")
+    with pytest.raises(LibraryError, match="params for robot 'panda'.*built for robot 'miro3'"):
+        load(dep.out, p)
+    text = dep.params.read_text()
+    key = text.split("\ncontroller pid ", 1)[1].split()[0]
+    p = _edit(dep.params, tmp_path / "key.params", key, "0" * 64)
+    with pytest.raises(LibraryError, match="kernel version 000000000000"):
+        load(dep.out, p)
+    other = deployed["cascaded"][0]  # a params file of another controller
+    shutil.copy(other.out / "trajectory.f64", tmp_path / "trajectory.f64")
+    shutil.copy(other.params, tmp_path / "c2.params")
+    with pytest.raises(LibraryError, match="controller 'cascaded'.*runs 'pid'"):
+        load(dep.out, tmp_path / "c2.params")
+    # a changed trajectory table is detected
+    shutil.copy(dep.params, tmp_path / "ok.params")
+    tb = np.fromfile(dep.out / "trajectory.f64", "<f8")
+    tb[10] += 1e-9
+    tb.tofile(tmp_path / "trajectory.f64")
+    with pytest.raises(LibraryError, match="checksum"):
+        load(dep.out, tmp_path / "ok.params")
+
+
+def test_fj_step_allocates_nothing(deployed, tmp_path):
+    # the host defines malloc/calloc/realloc/free (counting, then glibc's): the library's calls
+    # resolve to them, so any allocation inside fj_step is counted
+    dep = deployed["adaptive"][0]
+    pre = tmp_path / "count.c"
+    pre.write_text(textwrap.dedent(r"""
+        #include <stddef.h>
+        extern void *__libc_malloc(size_t); extern void *__libc_calloc(size_t, size_t);
+        extern void *__libc_realloc(void *, size_t); extern void __libc_free(void *);
+        long fj_test_allocs = 0; int fj_test_counting = 0;
+        void *malloc(size_t n) { fj_test_allocs += fj_test_counting; return __libc_malloc(n); }
+        void *calloc(size_t a, size_t b) { fj_test_allocs += fj_test_counting; return __libc_calloc(a, b); }
+        void *realloc(void *p, size_t n) { fj_test_allocs += fj_test_counting; return __libc_realloc(p, n); }
+        void free(void *p) { fj_test_allocs += fj_test_counting; __libc_free(p); }
+        """))
+    host = tmp_path / "h.c"
+    host.write_text(textwrap.dedent(r"""
+        #include <stdio.h>
+        #include "flexjoint_controller.h"
+        extern long fj_test_allocs; extern int fj_test_counting;
+        int main(int argc, char **argv) {
+            fj_controller *c = fj_create(argv[1]);
+            if (!c) { fprintf(stderr, "%s\n", fj_last_error()); return 2; }
+            double th[3] = {0}, tau[3] = {0}, u[3];
+            fj_reset(c, 0.0, th, tau);
+            fj_test_counting = 1;
+            int rc = 0;
+            for (int k = 0; k < 1000; k++) rc |= fj_step(c, k * fj_period(c), th, tau, NULL, u);
+            fj_test_counting = 0;
+            long during = fj_test_allocs;
+            fj_destroy(c);  /* frees: counted only when counting, i.e. not now */
+            void *p = malloc(8); fj_test_counting = 1; free(p); fj_test_counting = 0;
+            printf("%ld %d %ld\n", during, rc, fj_test_allocs);  /* the counter itself works: 1 */
+            return 0;
+        }"""))
+    exe = tmp_path / "h"
+    subprocess.run(["cc", "-O1", "-o", str(exe), str(host), str(pre), "-I", str(dep.out), "-L", str(dep.out),
+                    "-lflexjoint_controller", f"-Wl,-rpath,{dep.out}", "-lm"], check=True)
+    out = subprocess.run([str(exe), str(dep.params)], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["0", "0", "1"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ["miro3", "panda"])
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_replay_10_s_bit_identical(tmp_path, controller, robot):
+    from flexjoint.deploy import load
+
+    dep, res, u_max = _deploy_and_simulate(tmp_path, controller, robot, 10.0)
+    _check_symbols(dep.library)
+    U, codes = load(dep.out).replay(res.t, res.signals["theta_m"], res.signals["tau_m"])
+    _replay_check(dep, res, u_max, U, codes)
+    _replay_check(dep, res, u_max, replay_c(tmp_path, dep, res), np.zeros(len(U), int))
