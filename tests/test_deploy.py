@@ -58,24 +58,25 @@ def deployed(tmp_path_factory):
     return {c: _deploy_and_simulate(tmp, c, "miro3", SHORT) for c in CONTROLLERS}
 
 
-def _undefined(lib: Path) -> list[str]:
+def _undefined(lib: Path) -> list[tuple[str, str]]:
+    """(kind, symbol@version) of every undefined dynamic symbol of ``lib``."""
     out = subprocess.run(["nm", "-D", "--undefined-only", str(lib)], capture_output=True, text=True, check=True).stdout
-    return [ln.split()[-1] for ln in out.splitlines() if ln.strip()]
+    return [tuple(ln.split()[-2:]) for ln in out.splitlines() if ln.strip()]
 
 
-LIBC_LIBM = {"calloc", "malloc", "free", "memcpy", "memset", "memmove", "strcmp", "strlen", "strrchr", "strtod",
-             "strtol", "strerror", "snprintf", "vsnprintf", "fopen", "fclose", "fread", "fseek", "ftell", "lround",
-             "__errno_location", "__tls_get_addr", "__cxa_finalize", "__gmon_start__", "_ITM_deregisterTMCloneTable",
-             "_ITM_registerTMCloneTable", "__stack_chk_fail",
-             "sin", "cos", "tan", "exp", "log", "pow", "sqrt", "tanh", "atan2", "fabs", "floor", "ceil", "round",
-             "rint", "fmod", "expm1", "log1p", "asin", "acos", "atan", "sinh", "cosh", "hypot", "cbrt"}
+#: weak references every gcc-built shared object has (none is required at run time)
+WEAK_OK = {"_ITM_deregisterTMCloneTable", "_ITM_registerTMCloneTable", "__gmon_start__", "__cxa_finalize"}
 
 
 def _check_symbols(lib: Path):
-    und = [s.split("@")[0] for s in _undefined(lib)]
-    bad = [s for s in und if s.startswith(("Py", "_Py", "numba", "NRT", "nrt"))]
+    """Only glibc symbols (libc, libm, ld.so: versioned GLIBC_*), no Python/numba runtime, no libpython."""
+    und = _undefined(lib)
+    names = [s.split("@")[0] for _, s in und]
+    bad = [s for s in names if s.startswith(("Py", "_Py", "numba", "NRT", "nrt"))]
     assert bad == [], bad
-    assert set(und) <= LIBC_LIBM, sorted(set(und) - LIBC_LIBM)
+    strong = [s for kind, s in und if kind == "U"]
+    assert all("@GLIBC_" in s for s in strong), [s for s in strong if "@GLIBC_" not in s]
+    assert {s.split("@")[0] for kind, s in und if kind != "U"} <= WEAK_OK
     ldd = subprocess.run(["ldd", str(lib)], capture_output=True, text=True).stdout
     assert "python" not in ldd.lower()
     libs = {ln.split()[0] for ln in ldd.splitlines() if "=>" in ln}
@@ -97,6 +98,11 @@ def test_the_symbol_check_can_fail(tmp_path):
     src = tmp_path / "bad.c"
     src.write_text("extern int PyGILState_Ensure(void); int f(void) { return PyGILState_Ensure(); }\n")
     lib = tmp_path / "libbad.so"
+    subprocess.run(["cc", "-shared", "-fPIC", "-o", str(lib), str(src)], check=True)
+    with pytest.raises(AssertionError):
+        _check_symbols(lib)
+    # and one needing a symbol of another library (unversioned, not glibc's)
+    src.write_text("extern int fj_elsewhere(void); int f(void) { return fj_elsewhere(); }\n")
     subprocess.run(["cc", "-shared", "-fPIC", "-o", str(lib), str(src)], check=True)
     with pytest.raises(AssertionError):
         _check_symbols(lib)
@@ -281,16 +287,18 @@ def test_fj_step_allocates_nothing(deployed, tmp_path):
             for (int k = 0; k < 1000; k++) rc |= fj_step(c, k * fj_period(c), th, tau, NULL, u);
             fj_test_counting = 0;
             long during = fj_test_allocs;
-            fj_destroy(c);  /* frees: counted only when counting, i.e. not now */
-            void *p = malloc(8); fj_test_counting = 1; free(p); fj_test_counting = 0;
-            printf("%ld %d %ld\n", during, rc, fj_test_allocs);  /* the counter itself works: 1 */
+            fj_test_counting = 1;
+            fj_destroy(c);  /* the library's frees are counted: the interposition works */
+            fj_test_counting = 0;
+            printf("%ld %d %ld\n", during, rc, fj_test_allocs - during);
             return 0;
         }"""))
     exe = tmp_path / "h"
     subprocess.run(["cc", "-O1", "-o", str(exe), str(host), str(pre), "-I", str(dep.out), "-L", str(dep.out),
                     "-lflexjoint_controller", f"-Wl,-rpath,{dep.out}", "-lm"], check=True)
     out = subprocess.run([str(exe), str(dep.params)], capture_output=True, text=True, check=True).stdout
-    assert out.split() == ["0", "0", "1"]
+    during, rc, freed = map(int, out.split())
+    assert (during, rc) == (0, 0) and freed >= 5
 
 
 @pytest.mark.slow

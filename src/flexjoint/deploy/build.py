@@ -86,7 +86,18 @@ def kernel_key() -> str:
 
 
 def robot_sha256(model) -> str:
-    """Identity of a nominal robot model: SHA-256 of its name, tree, J, K and friction parameters."""
+    """Identity of a nominal robot model: SHA-256 of its name, tree, J, K and friction parameters.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The controller's nominal robot.
+
+    Returns
+    -------
+    str
+        64 hex digits.
+    """
     h = hashlib.sha256(model.name.encode())
     t = model.tree
     for f in ("parent", "R0", "p0", "axis", "mass", "com", "Ic", "gravity"):
@@ -170,6 +181,16 @@ def deploy_controller(ctrl, model, out, *, sensors, trajectory=None, duration=No
     trajectory : Trajectory, optional
         The built-in trajectory (``fj_step(..., ref=NULL, ...)``), sampled at the controller's
         period over ``duration``; None: the caller always passes ``ref``.
+    duration : float, optional
+        Length of the built-in trajectory [s] (default: the trajectory's).
+    controller_name : str, optional
+        Name written into the library and params (default: ``ctrl.name``).
+    config_text : str, optional
+        The configuration, copied into the params file as a comment.
+
+    Returns
+    -------
+    Deployment
     """
     import time
 
@@ -218,6 +239,17 @@ def deploy_controller(ctrl, model, out, *, sensors, trajectory=None, duration=No
 def deploy(config, out) -> Deployment:
     """``flexjoint deploy CONFIG.toml --out DIR``: the configuration's controller, its measurement
     processing and its trajectory as a C library in ``DIR`` (see the module docstring).
+
+    Parameters
+    ----------
+    config : path
+        A run configuration (as for ``flexjoint simulate``).
+    out : path
+        The output directory (created).
+
+    Returns
+    -------
+    Deployment
 
     Raises
     ------

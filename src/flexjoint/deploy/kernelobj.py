@@ -1,4 +1,24 @@
-"""Compile a controller's step into a position-independent object file (no Python, no numba runtime)."""
+"""A controller's step as a position-independent object file: no Python, no numba runtime.
+
+:func:`make_step` wraps a controller's compiled step (the shared packed-buffer interface,
+``kernel(t, meas, ref, u, (buf, ints, u_view))``) in one numba function over raw pointers that
+first runs the simulator's measurement processing (:func:`flexjoint.sim.sensors.filtered_difference`)
+and then the step; it is compiled with the runtime off (``_nrt=False``) and
+``error_model="numpy"``. :func:`emit_object` gives it a C entry point :data:`ENTRY` that returns
+numba's status as an integer (numba's ``cfunc`` wrapper would report an error through the Python
+C API), keeps only that symbol, removes the dead Python wrappers of the callees, renames the numba
+helpers the kernels call to their copies in ``csrc/flexjoint_controller.c`` (:data:`RENAMED`) and
+emits a PIC object for the host CPU with the CPU features numba's JIT uses.
+
+C signature of the entry::
+
+    int64_t fj__kernel_step(double t, const double *theta, const double *tau, const double *ref,
+                            double *u, double *meas, double *filt, const double *fpar, double *buf,
+                            int64_t nbuf, int64_t *ints, int64_t nints, int64_t uoff, int64_t n);
+
+``meas`` (4, n) work, ``filt`` (4, n) filter state (θ, τ of the previous sample; θ̇, τ̇),
+``fpar`` = (α_θ̇, α_τ̇, T); returns 0, or −1 if numba's function reported an error.
+"""
 from __future__ import annotations
 
 import numpy as np
@@ -6,6 +26,8 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 from numba.np.arrayobj import make_array, populate_array
+
+__all__ = ["ENTRY", "RENAMED", "make_step", "emit_object"]
 
 
 def _array_codegen(arrty):
@@ -29,7 +51,7 @@ def _array_codegen(arrty):
 
 
 @intrinsic
-def as_array1(typingctx, ptr, n):
+def _as_array1(typingctx, ptr, n):
     """A 1-D C array (n,) over the memory at ``ptr`` (no copy, no owner, no checks)."""
     if not isinstance(ptr, types.CPointer):
         return None
@@ -38,7 +60,7 @@ def as_array1(typingctx, ptr, n):
 
 
 @intrinsic
-def as_array2(typingctx, ptr, r, c):
+def _as_array2(typingctx, ptr, r, c):
     """A 2-D C array (r, c) over the memory at ``ptr`` (no copy, no owner, no checks)."""
     if not isinstance(ptr, types.CPointer):
         return None
@@ -52,19 +74,31 @@ from ..sim.sensors import filtered_difference  # noqa: E402 - the simulator's me
 
 
 def make_step(kernel):
+    """The deployable step of a controller's compiled-loop ``kernel``, compiled for raw pointers.
+
+    Parameters
+    ----------
+    kernel : numba dispatcher
+        ``CompiledStep.kernel`` of a controller (``kernel(t, meas, ref, u, (buf, ints, u_view))``).
+
+    Returns
+    -------
+    (dispatcher, tuple)
+        The compiled numba function and its argument types.
+    """
     f64p = types.CPointer(types.float64)
     i64p = types.CPointer(types.int64)
 
     def fj_kernel_step(t, theta_p, tau_p, ref_p, u_p, meas_p, filt_p, fpar_p, buf_p, nbuf, ints_p, nints, uoff, n):
-        theta = as_array1(theta_p, n)
-        tau = as_array1(tau_p, n)
-        ref = as_array2(ref_p, 5, n)
-        u = as_array1(u_p, n)
-        meas = as_array2(meas_p, 4, n)
-        filt = as_array2(filt_p, 4, n)
-        fpar = as_array1(fpar_p, 3)
-        buf = as_array1(buf_p, nbuf)
-        ints = as_array1(ints_p, nints)
+        theta = _as_array1(theta_p, n)
+        tau = _as_array1(tau_p, n)
+        ref = _as_array2(ref_p, 5, n)
+        u = _as_array1(u_p, n)
+        meas = _as_array2(meas_p, 4, n)
+        filt = _as_array2(filt_p, 4, n)
+        fpar = _as_array1(fpar_p, 3)
+        buf = _as_array1(buf_p, nbuf)
+        ints = _as_array1(ints_p, nints)
         a_th = fpar[0]
         a_tau = fpar[1]
         T = fpar[2]
@@ -93,6 +127,22 @@ RENAMED = {"numba_attempt_nocopy_reshape": "fj__attempt_nocopy_reshape"}
 
 
 def emit_object(disp, sig, path):
+    """Write the object file of :func:`make_step`'s function with the C entry :data:`ENTRY`.
+
+    Parameters
+    ----------
+    disp : numba dispatcher
+        From :func:`make_step` (compiled once).
+    sig : tuple
+        Its argument types (from :func:`make_step`).
+    path : path
+        The object file to write.
+
+    Returns
+    -------
+    llvmlite.binding.ModuleRef
+        The final LLVM module (for inspection).
+    """
     from llvmlite import ir
     import llvmlite.binding as llvm
 

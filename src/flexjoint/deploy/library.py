@@ -87,7 +87,15 @@ class DeployedController:
         self._tau[:] = tau
 
     def reset(self, t0: float, theta, tau) -> int:
-        """``fj_reset``; returns its code (raises :class:`LibraryError` on a negative one)."""
+        """``fj_reset``; returns its code (raises :class:`LibraryError` on a negative one).
+
+        Parameters
+        ----------
+        t0 : float
+            Start time [s].
+        theta, tau : (n,) array_like
+            The first measurement: motor angles [rad], joint torques [Nm] (the robot at rest).
+        """
         self._load(theta, tau)
         rc = self.lib.fj_reset(self._h, float(t0), _ptr(self._th), _ptr(self._tau))
         if rc < 0:
@@ -95,7 +103,17 @@ class DeployedController:
         return rc
 
     def step_code(self, t: float, theta, tau, ref=None) -> tuple[int, np.ndarray]:
-        """``fj_step``: (return code, u copy); never raises."""
+        """``fj_step``: (return code, u copy); never raises.
+
+        Parameters
+        ----------
+        t : float
+            Sample time t0 + k·T [s].
+        theta, tau : (n,) array_like
+            Measured motor angles [rad] and joint torques [Nm].
+        ref : (5, n) array_like, optional
+            Reference q_d … q_d⁽⁴⁾; None: the built-in trajectory.
+        """
         self._load(theta, tau)
         rp = None
         if ref is not None:
@@ -105,14 +123,32 @@ class DeployedController:
         return rc, self._u.copy()
 
     def step(self, t: float, theta, tau, ref=None) -> np.ndarray:
-        """``fj_step``; returns u (n,) [Nm]; raises :class:`LibraryError` on a negative code."""
+        """``fj_step``; returns u (n,) [Nm]; raises :class:`LibraryError` on a negative code.
+
+        Parameters
+        ----------
+        t : float
+            Sample time t0 + k·T [s].
+        theta, tau : (n,) array_like
+            Measured motor angles [rad] and joint torques [Nm].
+        ref : (5, n) array_like, optional
+            Reference q_d … q_d⁽⁴⁾; None: the built-in trajectory.
+        """
         rc, u = self.step_code(t, theta, tau, ref)
         if rc < 0:
             raise LibraryError(f"fj_step: {ERRORS.get(rc, rc)}: {self.last_error()}")
         return u
 
     def replay(self, t, theta, tau) -> tuple[np.ndarray, np.ndarray]:
-        """``fj_reset(t[0], theta[0], tau[0])`` then ``fj_step`` over every sample: (u (N, n), codes (N,))."""
+        """``fj_reset(t[0], theta[0], tau[0])`` then ``fj_step`` over every sample: (u (N, n), codes (N,)).
+
+        Parameters
+        ----------
+        t : (N,) array_like
+            Sample times [s].
+        theta, tau : (N, n) array_like
+            The measurements the controller received (``theta_meas``, ``tau_meas``).
+        """
         N = len(t)
         U = np.zeros((N, self.n))
         codes = np.zeros(N, np.int64)
@@ -145,5 +181,17 @@ class DeployedController:
 
 
 def load(directory, params=None) -> DeployedController:
-    """The controller of a ``flexjoint deploy`` directory, through ctypes (see :class:`DeployedController`)."""
+    """The controller of a ``flexjoint deploy`` directory, through ctypes (see :class:`DeployedController`).
+
+    Parameters
+    ----------
+    directory : path
+        A ``flexjoint deploy`` output directory.
+    params : path, optional
+        Another params file (default ``directory/controller.params``).
+
+    Returns
+    -------
+    DeployedController
+    """
     return DeployedController(directory, params)

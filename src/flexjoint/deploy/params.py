@@ -41,7 +41,13 @@ VERSION = 1
 
 
 def table_checksum(table: np.ndarray) -> str:
-    """The trajectory table's checksum (16 hex digits, see the module docstring)."""
+    """The trajectory table's checksum (16 hex digits, see the module docstring).
+
+    Parameters
+    ----------
+    table : ndarray
+        The table (float64).
+    """
     w = np.ascontiguousarray(table, dtype="<f8").view("<u8").ravel()
     m = (2 * np.arange(w.size, dtype=np.uint64) + np.uint64(1))
     with np.errstate(over="ignore"):
@@ -58,7 +64,29 @@ def _row_names(module, seg: str, rows: int):
 
 def write_params(path, ctrl, cstep, *, model, robot_sha, key, name, sensors, trajectory=None, samples=0,
                  config_text=None) -> Path:
-    """Write ``path`` (and the trajectory table next to it) for ``ctrl`` right after its reset."""
+    """Write ``path`` (and the trajectory table next to it) for ``ctrl`` right after its reset.
+
+    Parameters
+    ----------
+    path : path
+        The params file.
+    ctrl : Controller
+        The controller (reset).
+    cstep : CompiledStep
+        ``ctrl.compiled()``: its packed buffer, index array and command view.
+    model : RobotModel
+        The nominal robot.
+    robot_sha, key, name : str
+        Robot identity, kernel key, controller name.
+    sensors : SensorConfig
+        The filter cut-offs of the measurement processing.
+    trajectory : Trajectory, optional
+        The built-in trajectory.
+    samples : int
+        Its length in samples (0: none).
+    config_text : str, optional
+        The configuration, copied as a comment.
+    """
     from ..control.base import TREE_FIELDS
     from ..sim.sensors import lowpass_alpha
 
@@ -121,7 +149,13 @@ def write_params(path, ctrl, cstep, *, model, robot_sha, key, name, sensors, tra
 
 
 def read_params_header(path) -> dict:
-    """The identity lines of a params file (format, robot, controller, n, period) as a dict."""
+    """The identity lines of a params file (format, robot, controller, n, period) as a dict.
+
+    Parameters
+    ----------
+    path : path
+        A params file.
+    """
     out = {}
     for ln in Path(path).read_text().splitlines():
         ln = ln.split("#", 1)[0].split()

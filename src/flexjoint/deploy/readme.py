@@ -62,7 +62,19 @@ ROS2 = r"""class FlexjointController : public controller_interface::ControllerIn
 
 
 def write_readme(out, *, ctrl, model, name) -> Path:
-    """Write ``out/README.md``."""
+    """Write ``out/README.md``.
+
+    Parameters
+    ----------
+    out : path
+        The deployment directory.
+    ctrl : Controller
+        The deployed controller (its rate).
+    model : RobotModel
+        Its robot (name, n).
+    name : str
+        The controller's name.
+    """
     n = int(model.n)
     rate = float(ctrl.rate_hz)
     text = f"""# Deployed flexjoint controller: `{name}` on `{model.name}`

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
 __all__ = ["RobotSim", "run_robot_sim", "WAIT_S", "HOLD_PERIODS", "BRAKE_HZ", "BRAKE_S", "pack", "parse",
            "HELLO", "STATE", "COMMAND", "STOP"]
@@ -48,15 +49,39 @@ BRAKE_HZ = 20.0
 BRAKE_S = 0.5
 
 
-def _fnv1a(b: bytes) -> int:
+@njit(cache=True)
+def _fnv1a_skip(b, n, s0, s1):
+    """FNV-1a (32 bit) of bytes ``b[:n]`` with ``b[s0:s1]`` read as zeros (the checksum field)."""
     h = 2166136261
-    for x in b:
+    for i in range(n):
+        x = 0 if s0 <= i < s1 else b[i]
         h = ((h ^ x) * 16777619) & 0xFFFFFFFF
     return h
 
 
+def _fnv1a(b: bytes) -> int:
+    a = np.frombuffer(b, np.uint8)
+    return int(_fnv1a_skip(a, a.size, 0, 0))
+
+
 def pack(type_: int, seq: int, n: int, t: float, *vectors, code: int = 0) -> bytes:
-    """One datagram of the robot protocol (header + the vectors as little-endian doubles)."""
+    """One datagram of the robot protocol (header + the vectors as little-endian doubles).
+
+    Parameters
+    ----------
+    type_ : int
+        HELLO, STATE, COMMAND or STOP.
+    seq : int
+        Sequence number.
+    n : int
+        Joints.
+    t : float
+        Time field [s] (HELLO: the period).
+    *vectors : (n,) array_like
+        The payload (STATE: θ, τ; COMMAND: u).
+    code : int
+        STOP reason.
+    """
     payload = b"".join(np.ascontiguousarray(v, "<f8").tobytes() for v in vectors)
     head = HDR.pack(MAGIC, VERSION, type_, seq & 0xFFFFFFFF, n, code, float(t), 0, 0)
     c = _fnv1a(head + payload)
@@ -64,7 +89,15 @@ def pack(type_: int, seq: int, n: int, t: float, *vectors, code: int = 0) -> byt
 
 
 def parse(data: bytes, n: int):
-    """``(type, seq, code, t, payload (m,) array)`` of a well-formed datagram for n joints, else None."""
+    """``(type, seq, code, t, payload (m,) array)`` of a well-formed datagram for n joints, else None.
+
+    Parameters
+    ----------
+    data : bytes
+        A received datagram.
+    n : int
+        Joints.
+    """
     if len(data) < HDR.size:
         return None
     magic, ver, type_, seq, nn, code, t, check, _ = HDR.unpack_from(data)
@@ -73,9 +106,27 @@ def parse(data: bytes, n: int):
     m = 2 * n if type_ == STATE else n if type_ == COMMAND else 0
     if len(data) != HDR.size + 8 * m:
         return None
-    if _fnv1a(data[:24] + b"\0\0\0\0" + data[28:]) != check:
+    if int(_fnv1a_skip(np.frombuffer(data, np.uint8), len(data), 24, 28)) != check:
         return None
     return type_, seq, code, t, np.frombuffer(data, "<f8", m, HDR.size)
+
+
+class _StatePacker:
+    """STATE datagrams into one preallocated buffer (no allocation per packet)."""
+
+    def __init__(self, n):
+        self.n = n
+        self.buf = bytearray(HDR.size + 16 * n)
+        self.u8 = np.frombuffer(self.buf, np.uint8)
+        self.f64 = np.frombuffer(self.buf, "<f8")
+
+    def pack(self, seq, t, theta, tau):
+        n = self.n
+        HDR.pack_into(self.buf, 0, MAGIC, VERSION, STATE, seq & 0xFFFFFFFF, n, 0, float(t), 0, 0)
+        self.f64[4:4 + n] = theta
+        self.f64[4 + n:4 + 2 * n] = tau
+        struct.pack_into("<I", self.buf, 24, int(_fnv1a_skip(self.u8, self.u8.size, 24, 28)))
+        return self.buf
 
 
 @dataclass
@@ -90,7 +141,15 @@ class Counts:
 
 
 class RobotSim:
-    """The plant, sensors and trajectory of a run configuration, stepped one period at a time."""
+    """The plant, sensors and trajectory of a run configuration, stepped one period at a time.
+
+    Parameters
+    ----------
+    config : path
+        A run configuration.
+    duration : float, optional
+        Run length [s] (default: the configuration's).
+    """
 
     def __init__(self, config, duration=None):
         from ..experiments.config import load_config, resolve_config
@@ -124,7 +183,15 @@ class RobotSim:
         self.brake_k, self.brake_d = J * wb * wb, 2.0 * J * wb
 
     def step(self, j: int, u) -> int:
-        """Log sample j, apply ``u`` over [t_j, t_j+1), measure sample j+1; -1 or a failed joint."""
+        """Log sample j, apply ``u`` over [t_j, t_j+1), measure sample j+1; -1 or a failed joint.
+
+        Parameters
+        ----------
+        j : int
+            Sample number.
+        u : (n,) ndarray
+            Motor torque command [Nm] (saturated here).
+        """
         from ..sim.loop import advance
 
         tree, J, K, fp, fkind, fric = self.args
@@ -133,12 +200,29 @@ class RobotSim:
                        self.pw)
 
     def brake_command(self, theta_lock):
+        """The brake's motor torque: a critically damped lock at ``theta_lock``.
+
+        Parameters
+        ----------
+        theta_lock : (n,) ndarray
+            Motor angles where the brake engaged [rad].
+        """
         n = self.n
         th, dth = self.x[:n], self.x[n:2 * n]
         return self.brake_k * (theta_lock - th) - self.brake_d * dth
 
     def result(self, samples: int, status: str, message: str, meta: dict):
-        """The run as a :class:`flexjoint.sim.RunResult` (the simulator's signal names)."""
+        """The run as a :class:`flexjoint.sim.RunResult` (the simulator's signal names).
+
+        Parameters
+        ----------
+        samples : int
+            Samples run.
+        status, message : str
+            How the run ended.
+        meta : dict
+            robot-sim's counts, stored as ``meta["robot_sim"]``.
+        """
         from ..robot import rbd
         from ..sim import RunResult
         from ..sim.loop import SLOTS
@@ -173,9 +257,57 @@ class RobotSim:
         return RunResult(t=t, signals=sig, meta=info, status=status, message=message)
 
 
+def realtime_setup(priority: int = 70) -> dict:
+    """SCHED_FIFO (``priority``) and locked memory for this process, when permitted; says which.
+
+    Parameters
+    ----------
+    priority : int
+        SCHED_FIFO priority.
+    """
+    import ctypes
+    import os
+
+    got = {"sched_fifo": False, "memory_locked": False}
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        got["sched_fifo"] = True
+    except (OSError, AttributeError) as e:
+        got["sched_fifo_error"] = str(e)
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.mlockall(3) == 0:  # MCL_CURRENT | MCL_FUTURE
+            got["memory_locked"] = True
+        else:
+            got["memory_locked_error"] = os.strerror(ctypes.get_errno())
+    except (OSError, AttributeError) as e:
+        got["memory_locked_error"] = str(e)
+    return got
+
+
 def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float = WAIT_S, host="127.0.0.1",
-                  log=print) -> dict:
-    """Serve the robot of ``config`` on UDP ``host:port`` (see the module docstring); returns the meta."""
+                  log=print, realtime: bool = True) -> dict:
+    """Serve the robot of ``config`` on UDP ``host:port`` (see the module docstring); returns the meta.
+
+    Parameters
+    ----------
+    config : path
+        A run configuration: robot, scenario (plant and sensors), trajectory, rate.
+    port : int
+        UDP port.
+    duration : float, optional
+        Run length from the controller's first packet [s] (default: the configuration's).
+    out : path, optional
+        Write ``out/runs/<id>/`` and the report there.
+    wait_s : float
+        Wait for the controller's first packet [s] (≥ 30).
+    host : str
+        Address to bind.
+    log : callable(str)
+        Progress messages.
+    realtime : bool
+        Ask for SCHED_FIFO and locked memory.
+    """
     if wait_s < 30.0:
         raise ValueError(f"wait_s must be >= 30 s, got {wait_s}")
     rs = RobotSim(config, duration)
@@ -212,7 +344,14 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
             peer = addr
     sock.setblocking(False)
     waited = time.monotonic() - t_wait
-    seq_state = 0
+    rt = realtime_setup() if realtime else {}
+    if realtime and not rt.get("sched_fifo"):
+        log(f"robot-sim: SCHED_FIFO not permitted ({rt.get('sched_fifo_error')}): normal scheduling")
+    if realtime and not rt.get("memory_locked"):
+        log(f"robot-sim: mlockall not permitted ({rt.get('memory_locked_error')}): memory not locked")
+    packer = _StatePacker(n)
+    packer.pack(1, 0.0, rs.meas.buf[0], rs.meas.buf[1])  # (compiles the checksum now)
+    parse(pack(COMMAND, 0, n, 0.0, np.zeros(n)), n)
     sock.sendto(pack(STATE, 0, n, 0.0, rs.meas.buf[0], rs.meas.buf[1]), peer)
     sent0 = time.monotonic_ns()
     start = sent0 + int(round(T * 1e9))
@@ -222,6 +361,7 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
     silent = 0
     status, message = "ok", ""
     brake_from = None
+    stop_done = None
     theta_lock = None
     late_ticks = 0
     tick_us = np.zeros(N)
@@ -251,6 +391,9 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
                     continue
                 typ, seq, code, t_pkt, payload = p
                 if typ == STOP:
+                    if code == 1 and j >= N - HOLD_PERIODS:  # the controller's run ended with this one
+                        stop_done = j
+                        continue
                     if brake_from is None:
                         brake_from = j
                         message = (f"the controller sent STOP ({STOP_REASONS.get(code, code)}) at t = {j * T:.4f} s; "
@@ -269,7 +412,7 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
                 u[:] = payload
                 counts.commands += 1
                 fresh = True
-            if not fresh and brake_from is None:
+            if not fresh and brake_from is None and stop_done is None:
                 silent += 1
                 counts.held += 1
                 if silent >= HOLD_PERIODS:
@@ -294,7 +437,7 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
                 status, message = "diverged", f"plant diverged at joint {bad % 1000 + 1}, t = {j * T:.4f} s"
                 break
             if j < N:
-                sock.sendto(pack(STATE, j, n, j * T, rs.meas.buf[0], rs.meas.buf[1]), peer)
+                sock.sendto(packer.pack(j, j * T, rs.meas.buf[0], rs.meas.buf[1]), peer)
             tick_us[j - 1] = (time.monotonic_ns() - woke) / 1e3
     except KeyboardInterrupt:
         status, message = "interrupted", f"interrupted by the user at t = {j * T:.4f} s"
@@ -304,9 +447,11 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
         sock.close()
     if status == "controller_lost" and not message:
         message = "the controller stopped"
+    if status == "ok" and stop_done is not None:
+        message = f"the controller finished its run at t = {stop_done * T:.4f} s (STOP), {N - stop_done} samples before the end"
     samples = j
-    meta = {"port": int(port), "waited_s": round(waited, 3), "hold_periods": HOLD_PERIODS, "brake_hz": BRAKE_HZ,
-            "brake_s": BRAKE_S, "braked_from_sample": brake_from, "commands": counts.commands,
+    meta = {"port": int(port), "waited_s": round(waited, 3), **rt, "hold_periods": HOLD_PERIODS, "brake_hz": BRAKE_HZ,
+            "brake_s": BRAKE_S, "braked_from_sample": brake_from, "stop_done_sample": stop_done, "commands": counts.commands,
             "malformed": counts.malformed, "duplicate": counts.duplicate, "reordered": counts.reordered,
             "held_periods": counts.held, "late_ticks": late_ticks,
             "tick_us_p50": float(np.percentile(tick_us[:samples], 50)) if samples else None,

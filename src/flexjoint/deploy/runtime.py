@@ -18,7 +18,18 @@ MAX_LOSSES = 20
 
 
 def build_runner(out) -> Path:
-    """Compile ``out/flexjoint-rt`` against ``out/libflexjoint_controller.so``."""
+    """Compile ``out/flexjoint-rt`` against ``out/libflexjoint_controller.so``.
+
+    Parameters
+    ----------
+    out : path
+        The deployment directory.
+
+    Returns
+    -------
+    Path
+        The runner.
+    """
     out = Path(out)
     if not (out / LIBRARY).exists():
         raise DeployError(f"{out / LIBRARY}: missing (deploy the library first)")

@@ -145,7 +145,24 @@ def filtered_difference(y, x, x_prev, alpha, T):
     """One step of the filtered backward difference: ``y + α((x − x_prev)/T − y)``.
 
     The measurement processing of the sensor chain (θ̇ from θ, τ̇ from τ); the deployed
-    controller library (:mod:`flexjoint.deploy`) runs this same function on the robot's θ, τ."""
+    controller library (:mod:`flexjoint.deploy`) runs this same function on the robot's θ, τ.
+
+    Parameters
+    ----------
+    y : float
+        The previous filtered derivative.
+    x, x_prev : float
+        The signal at this and at the previous sample.
+    alpha : float
+        Low-pass gain (:func:`lowpass_alpha`).
+    T : float
+        Sample period [s].
+
+    Returns
+    -------
+    float
+        The filtered derivative at this sample.
+    """
     return y + alpha * ((x - x_prev) / T - y)
 
 

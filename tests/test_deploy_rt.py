@@ -1,0 +1,223 @@
+"""flexjoint-rt and robot-sim: the protocol's checks and the faults (robot or runner killed).
+
+The controller runs at 200 Hz here (T = 5 ms) so that the Python stand-ins for a robot or a
+controller answer well within the runner's receive window on a loaded machine; the timing of a
+3 kHz run is the benchmark's (benchmarks/bench_deploy.py), not a test's.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flexjoint.deploy.robot_sim import COMMAND, HELLO, STATE, STOP, pack, parse
+
+pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
+                                reason="no C compiler")
+
+RATE = 200.0
+
+
+def _free_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    p = s.getsockname()[1]
+    s.close()
+    return p
+
+
+@pytest.fixture(scope="module")
+def dep200(tmp_path_factory):
+    from flexjoint.deploy import deploy
+
+    tmp = tmp_path_factory.mktemp("rt")
+    cfg = tmp / "pid200.toml"
+    cfg.write_text(textwrap.dedent(f"""\
+        robot = "miro3"
+        scenario = "paper"
+        duration = 3.0
+        rate_hz = {RATE}
+        [controller]
+        name = "pid"
+        [trajectory]
+        name = "periodic"
+        """))
+    d = deploy(cfg, tmp / "dep")
+    assert d.runner is not None and d.runner.exists()
+    return d, cfg
+
+
+FAKE_ROBOT = r"""
+import socket, sys, time, numpy as np
+from flexjoint.deploy.robot_sim import pack, parse, HELLO, STATE, COMMAND
+port, n, n_states, mode = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); s.bind(("127.0.0.1", port))
+print("listening", flush=True)
+th, tau = np.zeros(n), np.zeros(n)
+while True:
+    d, peer = s.recvfrom(4096)
+    p = parse(d, n)
+    if p and p[0] == HELLO:
+        break
+s.sendto(pack(STATE, 0, n, 0.0, th, tau), peer)
+sent = 1
+commands = 0
+while sent < n_states:
+    d = s.recv(4096)
+    p = parse(d, n)
+    if p is None or p[0] != COMMAND or p[1] != sent - 1:
+        continue
+    commands += 1
+    state = pack(STATE, sent, n, 0.0, th, tau)
+    s.sendto(state, peer)
+    if mode == "noisy" and sent >= 3:
+        s.sendto(state[:-3], peer)                                   # malformed: short
+        bad = bytearray(state); bad[40] ^= 1; s.sendto(bytes(bad), peer)  # malformed: checksum
+        s.sendto(state, peer)                                        # duplicate
+        s.sendto(pack(STATE, sent - 2, n, 0.0, th, tau), peer)       # reordered (older)
+    sent += 1
+print("sent", sent, commands, flush=True)
+time.sleep(3600)   # silent until killed
+"""
+
+
+def _start_fake_robot(tmp_path, port, n_states, mode):
+    script = tmp_path / "fake_robot.py"
+    script.write_text(FAKE_ROBOT)
+    p = subprocess.Popen([sys.executable, str(script), str(port), "3", str(n_states), mode], stdout=subprocess.PIPE,
+                         text=True)
+    assert p.stdout.readline().strip() == "listening"
+    return p
+
+
+def test_runner_counts_and_rejects_bad_packets_then_trips_when_the_robot_is_killed(dep200, tmp_path):
+    d, _ = dep200
+    port = _free_port()
+    robot = _start_fake_robot(tmp_path, port, 200, "noisy")
+    stats = tmp_path / "stats.json"
+    rt = subprocess.Popen([str(d.runner), "--robot", f"127.0.0.1:{port}", "--duration", "30", "--stats", str(stats),
+                           "--connect-timeout", "20"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = robot.stdout.readline().split()
+    assert line[0] == "sent"
+    t_kill = time.monotonic()
+    robot.send_signal(signal.SIGKILL)  # the robot process dies
+    robot.wait()
+    out, err = rt.communicate(timeout=30)
+    dt = time.monotonic() - t_kill
+    assert rt.returncode == 3, (out, err)
+    assert "TRIP" in err and "20 consecutive STATE packets lost" in err
+    s = json.loads(stats.read_text())
+    assert s["status"] == "tripped" and s["max_losses"] == 20
+    # every bad packet the robot sent after sample 3 is counted (a few of the last ones may be
+    # drained only after the trip): 2 malformed, 1 duplicate, 1 reordered per state
+    ns = 200 - 3
+    assert 2 * ns - 8 <= s["malformed"] <= 2 * ns
+    assert ns - 4 <= s["duplicate"] <= ns
+    assert ns - 4 <= s["reordered"] <= ns
+    # it tripped within k periods of the robot's last packet (+ a generous scheduling margin)
+    assert s["lost"] >= 20
+    assert dt < 20 / RATE + 2.0
+    for k in ("step_us", "wake_latency_us"):
+        assert set(s[k]) == {"p50", "p99", "p999", "max"}
+
+
+def test_runner_refuses_params_of_another_robot(dep200, tmp_path):
+    d, _ = dep200
+    text = d.params.read_text().replace("robot miro3 ", "robot panda ", 1)
+    (tmp_path / "p.params").write_text(text)
+    shutil.copy(d.out / "trajectory.f64", tmp_path / "trajectory.f64")
+    r = subprocess.run([str(d.runner), "--robot", "127.0.0.1:9", "--duration", "1", "--params",
+                        str(tmp_path / "p.params")], capture_output=True, text=True)
+    assert r.returncode == 2 and "params for robot 'panda'" in r.stderr
+
+
+def test_runner_arguments(dep200):
+    d, _ = dep200
+    r = subprocess.run([str(d.runner), "--duration", "1"], capture_output=True, text=True)
+    assert r.returncode == 2 and "--robot HOST:PORT is required" in r.stderr
+    r = subprocess.run([str(d.runner), "--robot", "nohostport", "--duration", "1"], capture_output=True, text=True)
+    assert r.returncode == 2 and "expected HOST:PORT" in r.stderr
+
+
+def _robot_sim(cfg, port, out, duration):
+    code = (f"import json; from flexjoint.deploy.robot_sim import run_robot_sim; "
+            f"print(json.dumps(run_robot_sim({str(cfg)!r}, {port}, duration={duration}, out={str(out)!r}, wait_s=60)))")
+    p = subprocess.Popen([sys.executable, "-u", "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = p.stdout.readline()  # "robot-sim: ... waiting"
+    assert "waiting" in line, line + p.stderr.read()
+    return p
+
+
+def test_robot_sim_holds_brakes_and_records_when_the_runner_is_killed(dep200, tmp_path):
+    d, cfg = dep200
+    port = _free_port()
+    rs = _robot_sim(cfg, port, tmp_path / "out", 3.0)
+    rt = subprocess.Popen([str(d.runner), "--robot", f"127.0.0.1:{port}", "--duration", "3", "--max-losses", "1000"],
+                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert "flexjoint-rt:" in rt.stdout.readline()
+    time.sleep(1.0)
+    rt.send_signal(signal.SIGKILL)  # the runner dies mid-run
+    rt.wait()
+    out, err = rs.communicate(timeout=60)
+    info = json.loads(out.strip().splitlines()[-1])
+    assert info["status"] == "controller_lost", info
+    assert "stopped talking" in info["message"] and "braked" in info["message"]
+    assert info["braked_from_sample"] is not None and info["commands"] > 0.5 * RATE
+    from flexjoint.sim import RunResult
+
+    res = RunResult.load(Path(info["run_dir"]))
+    assert res.status == "controller_lost" and "stopped talking" in res.message
+    assert res.meta["robot_sim"]["braked_from_sample"] == info["braked_from_sample"]
+    # braked: the motors stopped (velocity ~ 0 at the end)
+    assert np.abs(res.signals["dtheta"][-1]).max() < 0.05
+    assert "e_theta" in res.signals and res.signals["e_theta"].shape[1] == 3
+    assert (tmp_path / "out" / "summary.json").exists()
+
+
+def test_robot_sim_counts_and_rejects_bad_commands(dep200, tmp_path):
+    _, cfg = dep200
+    port = _free_port()
+    rs = _robot_sim(cfg, port, None, 0.5)
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.settimeout(10)
+    n, T = 3, 1.0 / RATE
+    s.sendto(pack(HELLO, 0, n, 0.5), ("127.0.0.1", port))  # wrong period: refused, no answer
+    s.sendto(pack(HELLO, 1, n, T), ("127.0.0.1", port))
+    u = np.zeros(n)
+    sent_bad = 0
+    seq_seen = []
+    while True:
+        try:
+            d = s.recv(4096)
+        except (socket.timeout, ConnectionRefusedError):
+            break
+        p = parse(d, n)
+        if p is None or p[0] != STATE:
+            continue
+        k = p[1]
+        seq_seen.append(k)
+        c = pack(COMMAND, k, n, k * T, u)
+        s.sendto(c, ("127.0.0.1", port))
+        if k >= 2:
+            s.sendto(c + b"x", ("127.0.0.1", port))                       # malformed
+            s.sendto(c, ("127.0.0.1", port))                              # duplicate
+            s.sendto(pack(COMMAND, k - 2, n, 0.0, u), ("127.0.0.1", port))  # reordered
+            sent_bad += 1
+        if k >= int(0.5 * RATE) - 1:
+            break
+    out, err = rs.communicate(timeout=60)
+    info = json.loads(out.strip().splitlines()[-1])
+    assert seq_seen[:3] == [0, 1, 2]
+    assert info["malformed"] >= sent_bad - 3 and info["duplicate"] >= sent_bad - 3
+    assert info["reordered"] >= sent_bad - 3
+    assert info["malformed"] <= sent_bad and info["duplicate"] <= sent_bad and info["reordered"] <= sent_bad
