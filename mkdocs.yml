@@ -57,6 +57,7 @@ nav:
       - Scenarios and sweeps: scenarios-and-sweeps.md
       - Results and runs: results-and-runs.md
       - Identification: identification.md
+      - Deploying a controller: deploy.md
   - Design: DESIGN.md
   - API reference:
       - Overview: api/index.md
@@ -68,4 +69,5 @@ nav:
       - flexjoint.experiments: api/experiments.md
       - flexjoint.sweep: api/sweep.md
       - flexjoint.identify: api/identify.md
+      - flexjoint.deploy: api/deploy.md
       - flexjoint.report: api/report.md
