@@ -65,6 +65,7 @@ def main(argv=None):
     ap.add_argument("--robot", default="miro3")
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--port", type=int, default=5611)
+    ap.add_argument("--spin-us", type=float, default=0.0, help="robot-sim: spin this long before each tick")
     ap.add_argument("--work", default=None, help="working directory (default: a temporary one)")
     a = ap.parse_args(argv)
     from flexjoint.deploy import deploy
@@ -95,7 +96,7 @@ def main(argv=None):
     code = textwrap.dedent(f"""
         import json, sys
         from flexjoint.deploy.robot_sim import run_robot_sim
-        info = run_robot_sim({str(cfg)!r}, {a.port}, out={str(rs_out)!r}, wait_s=120)
+        info = run_robot_sim({str(cfg)!r}, {a.port}, out={str(rs_out)!r}, wait_s=120, spin_us={a.spin_us})
         print(json.dumps(info))
         """)
     rs = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)

@@ -23,6 +23,11 @@ CONTROLLERS = ("pid", "cascaded", "adaptive")
 SHORT = 0.3
 
 
+#: periodic trajectory parameters per robot (miro3: the paper's defaults)
+TRAJECTORY_PARAMS = {"miro3": "", "panda": "params = { period = 8.0, a_deg = [10, 10, 10, 10, 10, 10, 10], "
+                                           "c = [0, 0, 0, 0, 0, 0, 0], phi = [0, 0, 0, 0, 0, 0, 0] }"}
+
+
 def _config(path: Path, controller: str, robot: str = "miro3", duration: float = SHORT) -> Path:
     path.write_text(textwrap.dedent(f"""\
         robot = "{robot}"
@@ -33,7 +38,7 @@ def _config(path: Path, controller: str, robot: str = "miro3", duration: float =
         name = "{controller}"
         [trajectory]
         name = "periodic"
-        """))
+        """) + TRAJECTORY_PARAMS[robot] + "\n")
     return path
 
 
@@ -312,3 +317,19 @@ def test_replay_10_s_bit_identical(tmp_path, controller, robot):
     U, codes = load(dep.out).replay(res.t, res.signals["theta_m"], res.signals["tau_m"])
     _replay_check(dep, res, u_max, U, codes)
     _replay_check(dep, res, u_max, replay_c(tmp_path, dep, res), np.zeros(len(U), int))
+
+
+def test_readme_c_example_compiles_and_runs(deployed, tmp_path):
+    from flexjoint.deploy.readme import C_EXAMPLE
+
+    dep = deployed["pid"][0]
+    readme = (dep.out / "README.md").read_text()
+    assert C_EXAMPLE in readme and "ros2_control" in readme
+    assert len(C_EXAMPLE.strip().splitlines()) <= 32
+    src = tmp_path / "myloop.c"
+    src.write_text(C_EXAMPLE)
+    exe = tmp_path / "myloop"
+    subprocess.run(["cc", "-O2", "-Wall", "-Werror", "-o", str(exe), str(src), "-I", str(dep.out), "-L", str(dep.out),
+                    "-lflexjoint_controller", f"-Wl,-rpath,{dep.out}", "-lm"], check=True)
+    r = subprocess.run([str(exe)], cwd=dep.out, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr

@@ -286,7 +286,7 @@ def realtime_setup(priority: int = 70) -> dict:
 
 
 def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float = WAIT_S, host="127.0.0.1",
-                  log=print, realtime: bool = True) -> dict:
+                  log=print, realtime: bool = True, spin_us: float = 0.0) -> dict:
     """Serve the robot of ``config`` on UDP ``host:port`` (see the module docstring); returns the meta.
 
     Parameters
@@ -307,6 +307,8 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
         Progress messages.
     realtime : bool
         Ask for SCHED_FIFO and locked memory.
+    spin_us : float
+        Sleep until this long before each deadline, then spin (less wake-up jitter, more CPU).
     """
     if wait_s < 30.0:
         raise ValueError(f"wait_s must be >= 30 s, got {wait_s}")
@@ -356,6 +358,7 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
     sent0 = time.monotonic_ns()
     start = sent0 + int(round(T * 1e9))
     Tns = int(round(T * 1e9))
+    spin_ns = int(max(0.0, min(spin_us, 0.9 * T * 1e6)) * 1e3)
     u = np.zeros(n)
     last_seq = -1
     silent = 0
@@ -372,8 +375,10 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
         while j < N:
             deadline = start + j * Tns
             now = time.monotonic_ns()
-            if deadline > now:
-                time.sleep((deadline - now) / 1e9)
+            if deadline - spin_ns > now:
+                time.sleep((deadline - spin_ns - now) / 1e9)
+            while time.monotonic_ns() < deadline:  # (spin_ns > 0: the last part spinning)
+                pass
             woke = time.monotonic_ns()
             if woke - deadline > Tns:
                 late_ticks += 1
