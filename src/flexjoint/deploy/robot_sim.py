@@ -9,8 +9,8 @@ It speaks the robot protocol of ``csrc/fj_protocol.h`` (docs/deploy.md) on 127.0
    COMMAND, applies it (saturated at the torque limit) over [t_j, t_j+1) exactly as the simulator's
    loop does (:func:`flexjoint.sim.loop.advance`: RK4 plant, sensors with their quantisation,
    noise, delay), and sends STATE j+1 (the measured θ, τ);
-3. when no new COMMAND arrives it holds the last one; after :data:`HOLD_PERIODS` periods without
-   one (or on a STOP packet) it *brakes*: the motors are locked where they are by a stiff,
+3. when no new COMMAND arrives it holds the last one; after max(:data:`HOLD_PERIODS` periods,
+   :data:`HOLD_TIME_S`) without one (60 periods at 3 kHz; or on a STOP packet) it *brakes*: the motors are locked where they are by a stiff,
    critically damped motor-side spring (:data:`BRAKE_HZ`, saturated at the torque limit) for
    :data:`BRAKE_S` seconds, then the run ends with status ``controller_lost`` and a message
    saying when and why;
@@ -41,8 +41,10 @@ STOP_REASONS = {1: "the runner finished its duration", 2: "the runner tripped", 
 HDR = struct.Struct("<IHHIHHdII")  # magic version type seq n code t check pad (32 bytes)
 #: default wait for the controller's first packet [s]
 WAIT_S = 60.0
-#: periods without a new COMMAND before braking
+#: hold the last command this long without a new COMMAND before braking: max(20 periods, 20 ms),
+#: the runner's trip rule (flexjoint.deploy.runtime.max_losses)
 HOLD_PERIODS = 20
+HOLD_TIME_S = 0.020
 #: brake: motor-side lock, natural frequency [Hz] (critically damped)
 BRAKE_HZ = 20.0
 #: time braked before the run ends [s]
@@ -359,6 +361,7 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
     start = sent0 + int(round(T * 1e9))
     Tns = int(round(T * 1e9))
     spin_ns = int(max(0.0, min(spin_us, 0.9 * T * 1e6)) * 1e3)
+    hold = max(HOLD_PERIODS, int(round(HOLD_TIME_S / T)))
     u = np.zeros(n)
     last_seq = -1
     silent = 0
@@ -396,7 +399,7 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
                     continue
                 typ, seq, code, t_pkt, payload = p
                 if typ == STOP:
-                    if code == 1 and j >= N - HOLD_PERIODS:  # the controller's run ended with this one
+                    if code == 1 and j >= N - hold:  # the controller's run ended with this one
                         stop_done = j
                         continue
                     if brake_from is None:
@@ -420,10 +423,10 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
             if not fresh and brake_from is None and stop_done is None:
                 silent += 1
                 counts.held += 1
-                if silent >= HOLD_PERIODS:
+                if silent >= hold:
                     brake_from = j
                     message = (f"the controller stopped talking: no COMMAND after t = {(j - silent) * T:.4f} s "
-                               f"(last seq {last_seq}); held the last command for {HOLD_PERIODS} periods, then braked "
+                               f"(last seq {last_seq}); held the last command for {hold} periods, then braked "
                                f"at t = {j * T:.4f} s")
             elif fresh:
                 silent = 0
@@ -455,7 +458,7 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
     if status == "ok" and stop_done is not None:
         message = f"the controller finished its run at t = {stop_done * T:.4f} s (STOP), {N - stop_done} samples before the end"
     samples = j
-    meta = {"port": int(port), "waited_s": round(waited, 3), **rt, "hold_periods": HOLD_PERIODS, "brake_hz": BRAKE_HZ,
+    meta = {"port": int(port), "waited_s": round(waited, 3), **rt, "hold_periods": hold, "brake_hz": BRAKE_HZ,
             "brake_s": BRAKE_S, "braked_from_sample": brake_from, "stop_done_sample": stop_done, "commands": counts.commands,
             "malformed": counts.malformed, "duplicate": counts.duplicate, "reordered": counts.reordered,
             "held_periods": counts.held, "late_ticks": late_ticks,

@@ -11,10 +11,23 @@ from pathlib import Path
 
 from .build import CSRC, LIBRARY, RUNNER, DeployError, _cc, _run
 
-__all__ = ["build_runner", "MAX_LOSSES"]
+__all__ = ["build_runner", "max_losses", "LOSS_TIME_S", "MIN_LOSSES"]
 
-#: k: the runner trips after this many consecutive lost STATE packets (``--max-losses``)
-MAX_LOSSES = 20
+#: the runner trips after k consecutive lost STATE packets, k = max(MIN_LOSSES, LOSS_TIME_S / T)
+#: (``--max-losses`` overrides): Franka's rule of 20 lost packets at 1 kHz, i.e. 20 ms; 60 at 3 kHz
+LOSS_TIME_S = 0.020
+MIN_LOSSES = 20
+
+
+def max_losses(period_s: float) -> int:
+    """The runner's default k for a controller period ``period_s``.
+
+    Parameters
+    ----------
+    period_s : float
+        Controller period [s].
+    """
+    return max(MIN_LOSSES, int(round(LOSS_TIME_S / period_s)))
 
 
 def build_runner(out) -> Path:

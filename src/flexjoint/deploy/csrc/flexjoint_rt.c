@@ -8,7 +8,8 @@
  * robot's first STATE: each cycle takes the newest well-formed STATE, calls fj_step and sends
  * the COMMAND. A STATE that is not there in time is lost: the runner steps the controller on the
  * last measurement (its clock and trajectory stay on time) and sends the last command again;
- * after K consecutive losses (default 20) it trips: zero torque, a STOP packet, exit code 3.
+ * after K consecutive losses it trips: zero torque, a STOP packet, exit code 3. Default K: the
+ * periods in 20 ms, at least 20 (Franka's rule of 20 lost packets at 1 kHz): 60 at 3 kHz.
  * Exit 0 after a full --duration; 2 bad arguments / params; 4 controller error.
  */
 #define _GNU_SOURCE
@@ -68,7 +69,7 @@ static void usage(void) {
 int main(int argc, char **argv) {
     const char *robot = NULL, *params = NULL, *stats = NULL;
     double duration = 0.0, connect_timeout = 60.0;
-    long max_losses = 20;
+    long max_losses = 0;  /* 0: the default, max(20, 20 ms / T) */
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         const char *v = i + 1 < argc ? argv[i + 1] : NULL;
@@ -83,7 +84,7 @@ int main(int argc, char **argv) {
     }
     if (!robot) { fprintf(stderr, "flexjoint-rt: --robot HOST:PORT is required\n"); usage(); return 2; }
     if (!(duration > 0)) { fprintf(stderr, "flexjoint-rt: --duration S (> 0) is required\n"); return 2; }
-    if (max_losses < 1) { fprintf(stderr, "flexjoint-rt: --max-losses must be >= 1\n"); return 2; }
+    if (max_losses < 0) { fprintf(stderr, "flexjoint-rt: --max-losses must be >= 1\n"); return 2; }
     char ppath[4096];
     if (!params) {
         char exe[4096];
@@ -101,6 +102,10 @@ int main(int argc, char **argv) {
     double T = fj_period(c);
     int64_t Tns = (int64_t)llround(T * 1e9);
     long ncycles = (long)llround(duration / T);
+    if (max_losses == 0) {  /* Franka's rule: 20 lost packets at 1 kHz = 20 ms; here at least 20 periods */
+        max_losses = (long)llround(0.020 / T);
+        if (max_losses < 20) max_losses = 20;
+    }
 
     /* robot address */
     char host[256];
