@@ -266,7 +266,7 @@ def test_unsupported_joint_raises():
     model = pin.Model()
     j = model.addJoint(0, pin.JointModelRX(), pin.SE3.Identity(), "ok")
     model.addJoint(j, pin.JointModelPZ(), pin.SE3.Identity(), "slider")
-    with pytest.raises(ValueError, match="slider.*JointModelPZ"):
+    with pytest.raises(ValueError, match="slider.*is prismatic"):
         rbd.tree_from_pinocchio(model)
     model = pin.Model()
     model.addJoint(0, pin.JointModelRUBX(), pin.SE3.Identity(), "wheel")

@@ -7,9 +7,11 @@ friction model. Errors name the file, the field and the expected value, e.g.
 
 Schema (see ``src/flexjoint/robot/data/miro3.toml`` for a commented example)::
 
-    [robot]   name, urdf, description?, tool_link?, tool_point? [m], q_home_deg | q_home [rad],
-              gravity? [m/s^2], q_min_deg?/q_max_deg? (override URDF limits)
-    [[joints]] name, motor_inertia [kg m^2], stiffness [Nm/rad], torque_limit [Nm],
+    [robot]   name, urdf (a URDF or MJCF file), description?, tool_link?, tool_point? [m],
+              q_home_deg | q_home [rad], gravity? [m/s^2], q_min_deg?/q_max_deg? (override the
+              file's limits), locked_joints?, locked_positions? [rad or m]
+    [[joints]] name, motor_inertia [kg m^2] (optional for an MJCF file with armature),
+              stiffness [Nm/rad], torque_limit? [Nm], velocity_limit? [rad/s] (default: the file's),
               friction = {model = "lugre", f_c, f_l, f_v, sigma0, sigma1, f_s?, v_s?}
                        | {model = "coulomb_viscous", f_c, f_v}  (LuGre with tiny bristles)
     [gains]?  k_I, k_P, k_D, kT_over_k, kS_over_k, k_q, lam  (lists, one per joint)
@@ -62,9 +64,10 @@ FrictionSpec = Annotated[Union[LuGreSpec, CoulombViscousSpec], Field(discriminat
 
 class JointSpec(_Strict):
     name: str
-    motor_inertia: Pos
+    motor_inertia: Pos | None = None
     stiffness: Pos
-    torque_limit: Pos = math.inf
+    torque_limit: Pos | None = None
+    velocity_limit: Pos | None = None
     friction: FrictionSpec
 
 
@@ -79,6 +82,8 @@ class RobotSection(_Strict):
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
     q_min_deg: list[float] | None = None
     q_max_deg: list[float] | None = None
+    locked_joints: list[str] = []
+    locked_positions: list[float] | None = None
 
 
 class GainsSection(_Strict):

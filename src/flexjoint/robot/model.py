@@ -23,6 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import rbd
+from .description import DescriptionError, read_rigid_model
 from .files import RobotFileError, read_robot_file
 from .friction import LuGreParams
 
@@ -60,7 +61,14 @@ class RobotModel:
     tau_max : ndarray (n,)
         Motor torque limit |u| ≤ tau_max [Nm] (inf = none).
     q_min, q_max, q_home : ndarray (n,)
-        Joint limits and working posture [rad].
+        Joint limits (±inf for a continuous joint) and working posture [rad].
+    dq_max : ndarray (n,)
+        Link velocity limit [rad/s] (the URDF's, or the robot file's ``velocity_limit``; inf = none).
+    joint_kinds : tuple of str
+        Per joint, the description file's word (``revolute``, ``continuous``, ``hinge``).
+    locked : tuple of (str, float)
+        Joints of the description file locked rigid (``robot.locked_joints``, mimic joints) and
+        their positions.
     tool_joint : int
         Index (0-based) of the joint whose body carries the tool point.
     tool_point : ndarray (3,)
@@ -94,6 +102,15 @@ class RobotModel:
     description: str = ""
     source: str = ""
     payload: float = 0.0
+    dq_max: np.ndarray | None = field(default=None, repr=False)
+    joint_kinds: tuple = ()
+    locked: tuple = ()
+
+    def __post_init__(self):
+        if self.dq_max is None:
+            object.__setattr__(self, "dq_max", _ro(np.full(self.n, np.inf)))
+        if not self.joint_kinds:
+            object.__setattr__(self, "joint_kinds", ("revolute",) * self.n)
 
     # -- rigid-body dynamics through Pinocchio (reference implementation) --------------------
     def _data(self):
@@ -204,6 +221,29 @@ def _resolve(name_or_path) -> Path:
     )
 
 
+def resolve_description_path(urdf: str, base: Path, where: str = "robot.urdf") -> Path:
+    """The file a robot file's ``urdf`` names: a path relative to the robot file, or
+    ``package://NAME/rest`` (ROS convention) looked up in each folder of ``ROS_PACKAGE_PATH``
+    (``<dir>/NAME/rest``) and in the ``share/NAME`` folder of pip-installed ROS-style data packages
+    (``cmeel.prefix/share/NAME`` on ``sys.path``, as ``pip install example-robot-data`` installs it).
+    """
+    import os
+    import sys
+
+    if not urdf.startswith("package://"):
+        return (base / urdf).resolve()
+    pkg, _, rest = urdf[len("package://"):].partition("/")
+    roots = [Path(d) for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
+    roots += [Path(p) / "cmeel.prefix" / "share" for p in sys.path if p]
+    for r in roots:
+        cand = r / pkg / rest
+        if cand.is_file():
+            return cand.resolve()
+    hint = " (pip install 'flexjoint[robots]' installs it)" if pkg == "example-robot-data" else ""
+    raise RobotFileError(f"{where}: package {pkg!r} of {urdf!r} not found: not in ROS_PACKAGE_PATH nor installed "
+                         f"with pip{hint}")
+
+
 def load_robot(name_or_path) -> RobotModel:
     """Load a shipped robot by name (``"miro3"``, ``"panda"``) or a robot file by path.
 
@@ -224,21 +264,30 @@ def load_robot(name_or_path) -> RobotModel:
     path = _resolve(name_or_path)
     rf = read_robot_file(path)
     fname = path.name
-    urdf = (path.parent / rf.robot.urdf).resolve()
+    urdf = resolve_description_path(rf.robot.urdf, path.parent, where=f"{fname}: robot.urdf")
     if not urdf.is_file():
         raise RobotFileError(f"{fname}: robot.urdf names {rf.robot.urdf!r}, which does not exist (looked at {urdf})")
     try:
-        pm = pin.buildModelFromUrdf(str(urdf))
-    except Exception as e:  # pinocchio raises generic errors
-        raise RobotFileError(f"{fname}: robot.urdf {rf.robot.urdf!r} could not be parsed: {e}") from None
+        rigid = read_rigid_model(urdf, locked_joints=rf.robot.locked_joints,
+                                 locked_positions=rf.robot.locked_positions, where=f"{fname}: robot.urdf")
+    except DescriptionError as e:
+        raise RobotFileError(str(e)) from None
+    pm = rigid.model
     pm.gravity = pin.Motion(np.array(rf.robot.gravity, float), np.zeros(3))
-    urdf_names = [pm.names[i] for i in range(1, pm.njoints)]
+    urdf_names = list(rigid.names)
     names = [j.name for j in rf.joints]
     if names != urdf_names:
+        locked_names = [x for x, _ in rigid.locked]
+        for k, x in enumerate(names):
+            if x in locked_names:
+                raise RobotFileError(f"{fname}: joints[{k}].name {x!r} is locked (robot.locked_joints); "
+                                     "remove its [[joints]] table")
         missing = [x for x in names if x not in urdf_names]
         if missing:
             raise RobotFileError(f"{fname}: joints[{names.index(missing[0])}].name {missing[0]!r} is not a joint of {rf.robot.urdf} (its movable joints: {urdf_names})")
-        raise RobotFileError(f"{fname}: joints must list the URDF's movable joints in order {urdf_names}, got {names}")
+        extra = [x for x in urdf_names if x not in names]
+        hint = (f"; to keep {extra} rigid, add robot.locked_joints = {extra}" if extra else "")
+        raise RobotFileError(f"{fname}: joints must list the URDF's movable joints in order {urdf_names}, got {names}{hint}")
     try:
         tree = rbd.tree_from_pinocchio(pm)
     except ValueError as e:
@@ -260,8 +309,8 @@ def load_robot(name_or_path) -> RobotModel:
             fr[k].append(v)
     friction = LuGreParams(**fr)
 
-    lo = np.array(pm.lowerPositionLimit, float)
-    hi = np.array(pm.upperPositionLimit, float)
+    lo = np.array(rigid.q_min, float)
+    hi = np.array(rigid.q_max, float)
     if rf.robot.q_min_deg is not None:
         lo = np.deg2rad(rf.robot.q_min_deg)
     if rf.robot.q_max_deg is not None:
@@ -270,13 +319,17 @@ def load_robot(name_or_path) -> RobotModel:
         q_home = np.deg2rad(rf.robot.q_home_deg)
     elif rf.robot.q_home is not None:
         q_home = np.array(rf.robot.q_home, float)
-    else:
-        q_home = np.zeros(n)
+    else:  # 0 where the limits allow it, else the middle of the range
+        q_home = np.where((lo <= 0.0) & (hi >= 0.0), 0.0, 0.5 * (np.nan_to_num(lo) + np.nan_to_num(hi)))
+    for i in range(n):
+        if not lo[i] < hi[i]:
+            raise RobotFileError(f"{fname}: joint {i + 1} {names[i]!r}: lower limit {np.rad2deg(lo[i]):.3f} deg is not "
+                                 f"below the upper limit {np.rad2deg(hi[i]):.3f} deg (robot.q_min_deg/q_max_deg)")
     bad = np.nonzero((q_home < lo - 1e-12) | (q_home > hi + 1e-12))[0]
     if bad.size:
         i = int(bad[0])
         raise RobotFileError(
-            f"{fname}: robot.q_home[{i}] = {np.rad2deg(q_home[i]):.3f} deg is outside the joint limits "
+            f"{fname}: robot.q_home[{i}] ({names[i]!r}) = {np.rad2deg(q_home[i]):.3f} deg is outside the joint limits "
             f"[{np.rad2deg(lo[i]):.3f}, {np.rad2deg(hi[i]):.3f}] deg"
         )
 
@@ -292,6 +345,25 @@ def load_robot(name_or_path) -> RobotModel:
         if tool_joint < 0:
             raise RobotFileError(f"{fname}: robot.tool_link {rf.robot.tool_link!r} is fixed to the base")
 
+    J = []
+    for k, j in enumerate(rf.joints):
+        if j.motor_inertia is not None:
+            J.append(j.motor_inertia)  # the TOML wins; an MJCF armature is then not counted at all
+        elif rigid.armature[k] > 0:
+            J.append(float(rigid.armature[k]))
+        else:
+            raise RobotFileError(f"{fname}: joints[{k}].motor_inertia is required but missing"
+                                 + (f" ({rf.robot.urdf} gives joint {j.name!r} no armature)" if rigid.fmt == "mjcf" else ""))
+    tau_max = [j.torque_limit if j.torque_limit is not None else float(rigid.tau_max[k]) for k, j in enumerate(rf.joints)]
+    dq_max = [j.velocity_limit if j.velocity_limit is not None else float(rigid.dq_max[k]) for k, j in enumerate(rf.joints)]
+    Mh = pin.crba(pm, pm.createData(), np.asarray(q_home, float))
+    Mh = np.triu(Mh) + np.triu(Mh, 1).T
+    if not np.all(np.linalg.eigvalsh(Mh) > 1e-12 * max(1.0, float(np.abs(Mh).max()))):
+        light = [names[i] for i in range(n) if Mh[i, i] <= 1e-12]
+        raise RobotFileError(f"{fname}: {rf.robot.urdf}: the mass matrix at q_home is singular"
+                             + (f" (no mass or inertia moves with {light}: give their links an <inertial>)" if light else
+                                " (give every moving link an <inertial> with mass and inertia)"))
+
     gains = None
     if rf.gains is not None:
         gains = MappingProxyType({k: _ro(v) for k, v in rf.gains.model_dump().items()})
@@ -300,11 +372,14 @@ def load_robot(name_or_path) -> RobotModel:
         name=rf.robot.name,
         n=n,
         joint_names=tuple(names),
-        J=_ro([j.motor_inertia for j in rf.joints]),
+        J=_ro(J),
         K=_ro([j.stiffness for j in rf.joints]),
         friction=friction,
         friction_kind=np.array(kind, dtype=np.int64),
-        tau_max=_ro([j.torque_limit for j in rf.joints]),
+        tau_max=_ro(tau_max),
+        dq_max=_ro(dq_max),
+        joint_kinds=rigid.kinds,
+        locked=rigid.locked,
         q_min=_ro(lo),
         q_max=_ro(hi),
         q_home=_ro(q_home),

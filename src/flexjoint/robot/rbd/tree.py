@@ -113,9 +113,12 @@ def tree_from_pinocchio(model) -> Tree:
             ax = np.asarray(j.extract().axis, dtype=float)
             ax = ax / np.linalg.norm(ax)
         else:
+            from ..description import joint_kind
+
             raise ValueError(
-                f"tree_from_pinocchio: joint {i} '{model.names[i]}' has type {kind}; only "
-                "JointModelRX/RY/RZ and JointModelRevoluteUnaligned are supported")
+                f"joint {i} '{model.names[i]}' is {joint_kind(kind)}; only revolute joints (one angle "
+                "each) are supported: load the file with load_robot (continuous joints become unbounded "
+                "revolute ones) or lock the joint (robot.locked_joints)")
         if j.idx_v != i - 1 or j.idx_q != i - 1:
             raise ValueError(f"tree_from_pinocchio: joint {i} '{model.names[i]}' has "
                              f"idx_q={j.idx_q}, idx_v={j.idx_v}; expected {i - 1}")
