@@ -278,11 +278,27 @@ def test_from_position_accuracy_and_refusal():
 
 
 # ---------------------------------------------------------------- construction errors, registry
-def test_periodic_needs_parameters_for_other_n():
-    with pytest.raises(TrajectoryError, match=r"n = 7.*pass a, c and phi"):
-        periodic(Q7)
-    with pytest.raises(TrajectoryError, match="delta"):
-        point_to_point(Q7)
+def test_defaults_for_any_n_follow_the_limits():
+    p = periodic(Q7)  # no limits known: 15 deg on every joint, in phase, no offset
+    np.testing.assert_allclose(p.a, np.deg2rad(15.0))
+    assert np.all(p.c == 0) and np.all(p.phi == 0)
+    q_min = Q7 - np.deg2rad([90, 10, 90, 90, 0, 90, 90])
+    q_max = Q7 + np.deg2rad([90, 90, 20, 90, 90, 90, 90])
+    p = get_trajectory("periodic", Q7, q_min=q_min, q_max=q_max)
+    np.testing.assert_allclose(np.rad2deg(p.a), [15, 4, 8, 15, 0, 15, 15])  # 0.4 x room, at most 15
+    r = p.evaluate_many(np.linspace(0, p.duration, 2001))[:, 0]
+    assert np.all(r >= q_min - 1e-12) and np.all(r <= q_max + 1e-12)
+    m = get_trajectory("point_to_point", Q7, q_min=q_min, q_max=q_max)
+    np.testing.assert_allclose(np.rad2deg(m.delta), [20, 20, -20, 20, 20, 20, 20])  # towards the farther limit
+    assert point_to_point(Q7).delta.tolist() == [np.deg2rad(20.0)] * 7
+    # n = 3 keeps the paper's values whatever the limits
+    np.testing.assert_allclose(get_trajectory("periodic", Q3, q_min=Q3 - 0.01, q_max=Q3 + 0.01).a, np.deg2rad([10, 25, 25]))
+    from flexjoint.trajectory import trajectory_parameters
+
+    assert trajectory_parameters("periodic") == ["a", "c", "phi", "period", "ramp", "duration"]
+
+
+def test_construction_errors():
     with pytest.raises(TrajectoryError, match="length n = 3"):
         periodic(Q3, a=[0.1, 0.2])
     with pytest.raises(TrajectoryError, match="ramp"):

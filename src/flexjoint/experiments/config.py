@@ -317,7 +317,7 @@ def resolve_config(cfg: SimConfig, source: str, base_dir: Path | None = None):
     else:
         tspec = TrajectorySpec.of(t.name, **_traj_params(source, t.params, n))
     try:
-        traj = tspec.build(model.q_home)
+        traj = tspec.build(model.q_home, model.q_min, model.q_max)
     except TrajectoryError as e:
         raise ConfigError(f"{source}: trajectory: {e}") from None
     except (TypeError, ValueError) as e:

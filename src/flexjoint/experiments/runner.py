@@ -135,7 +135,7 @@ def build_run(job: RunJob):
     # "sensors": the user declares the delay; a scenario may declare it to every controller (ideal)
     opts = resolve_delay_option(k.options, sensors.delay_samples, sc.delay_declared)
     ctrl = make_controller(k.controller, nominal, gains, rate_hz=rate, **opts)
-    traj = k.trajectory.build(nominal.q_home)
+    traj = k.trajectory.build(nominal.q_home, nominal.q_min, nominal.q_max)
     return plant, ctrl, traj, sc, sensors, rate, sc.u_max(plant.model)
 
 

@@ -55,15 +55,16 @@ class TrajectorySpec:
         """Parameters as a dict (tuples become lists where a vector is meant)."""
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.params}
 
-    def build(self, q_home):
-        """The :class:`flexjoint.trajectory.Trajectory` for a robot's home posture."""
+    def build(self, q_home, q_min=None, q_max=None):
+        """The :class:`flexjoint.trajectory.Trajectory` for a robot's home posture (and its
+        position limits [rad], which size the defaults of ``periodic``/``point_to_point``)."""
         from .. import trajectory as tr
 
         if self.name == "file":
             kw = self.kwargs()
             path = kw.pop("path")
             return tr.ViaPointSpline.from_file(path, **kw)
-        return tr.get_trajectory(self.name, q_home, **self.kwargs())
+        return tr.get_trajectory(self.name, q_home, q_min=q_min, q_max=q_max, **self.kwargs())
 
 
 @dataclass(frozen=True)

@@ -52,7 +52,7 @@ class _CachedTrajectory:
 @functools.lru_cache(maxsize=8)
 def _trajectory(robot: str, tspec):
     m = _nominal(robot)
-    return _CachedTrajectory(tspec.build(m.q_home), m.n)
+    return _CachedTrajectory(tspec.build(m.q_home, m.q_min, m.q_max), m.n)
 
 
 def health_columns(health) -> dict:

@@ -57,6 +57,7 @@ __all__ = [
     "step",
     "check_c4",
     "get_trajectory",
+    "trajectory_parameters",
     "TRAJECTORIES",
 ]
 
@@ -70,7 +71,20 @@ TRAJECTORIES: Mapping[str, Callable[..., Trajectory]] = MappingProxyType(
 )
 
 
-def get_trajectory(name: str, q_home: ArrayLike, **params: Any) -> Trajectory:
+#: keyword arguments a run passes from the robot file (not user parameters of a trajectory)
+ROBOT_KEYWORDS = ("q_min", "q_max")
+
+
+def trajectory_parameters(name: str) -> list[str]:
+    """The user parameters of a shipped trajectory (its factory's keywords after ``q_home``)."""
+    import inspect
+
+    factory = TRAJECTORIES[name]
+    return [p for p in list(inspect.signature(factory).parameters)[1:] if p not in ROBOT_KEYWORDS]
+
+
+def get_trajectory(name: str, q_home: ArrayLike, *, q_min: ArrayLike | None = None,
+                   q_max: ArrayLike | None = None, **params: Any) -> Trajectory:
     """Build a shipped trajectory by name.
 
     Parameters
@@ -79,6 +93,9 @@ def get_trajectory(name: str, q_home: ArrayLike, **params: Any) -> Trajectory:
         Trajectory kind.
     q_home : array_like, shape (n,)
         Home configuration [rad].
+    q_min, q_max : array_like, shape (n,), optional
+        The robot's position limits [rad]; factories that take them size their defaults by
+        them (:func:`periodic`, :func:`point_to_point` for n ≠ 3).
     **params
         Keyword parameters of the factory (SI units, rad).
 
@@ -99,14 +116,16 @@ def get_trajectory(name: str, q_home: ArrayLike, **params: Any) -> Trajectory:
         ) from None
     import inspect
 
-    accepted = list(inspect.signature(factory).parameters)[1:]
+    accepted = trajectory_parameters(name)
     unknown = sorted(set(params) - set(accepted))
     if unknown:
         raise TrajectoryError(
             f"trajectory {name!r}: unknown parameter(s) {', '.join(unknown)}; accepted: "
             f"{', '.join(accepted)}"
         )
-    return factory(q_home, **params)
+    sig = inspect.signature(factory).parameters
+    limits = {k: v for k, v in (("q_min", q_min), ("q_max", q_max)) if k in sig and v is not None}
+    return factory(q_home, **params, **limits)
 
 
 

@@ -16,6 +16,21 @@ from numpy.typing import ArrayLike, NDArray
 
 from .base import NDERIV, HomeTrajectory, TrajectoryError, _json_duration, _positive, _vec, deg, fade_in, smoothstep
 
+#: Defaults of :func:`periodic` and :func:`point_to_point` for a robot with n ≠ 3 joints: amplitude
+#: and displacement [rad], capped at ROOM_FRACTION of the room between q_home and the limits.
+GENERIC_AMPLITUDE = float(np.deg2rad(15.0))
+GENERIC_MOVE = float(np.deg2rad(20.0))
+ROOM_FRACTION = 0.4
+
+
+def _room(q_home, q_min, q_max):
+    """Distances [rad] from q_home down to q_min and up to q_max (inf where no limit is given)."""
+    n = q_home.size
+    lo = np.full(n, np.inf) if q_min is None else q_home - np.broadcast_to(np.asarray(q_min, float), (n,))
+    hi = np.full(n, np.inf) if q_max is None else np.broadcast_to(np.asarray(q_max, float), (n,)) - q_home
+    return np.maximum(lo, 0.0), np.maximum(hi, 0.0)
+
+
 @dataclass(frozen=True, eq=False)
 class PeriodicTrajectory(HomeTrajectory):
     """q_d(t) = q_home + b(t/ramp)·(c + a ⊙ sin(ωt + φ)), ω = 2π/period (paper Fig. 4a).
@@ -176,6 +191,9 @@ def periodic(
     period: float = 10.0,
     ramp: float = 3.0,
     duration: float = 40.0,
+    *,
+    q_min: ArrayLike | None = None,
+    q_max: ArrayLike | None = None,
 ) -> PeriodicTrajectory:
     """Periodic trajectory of paper Fig. 4a, faded in by the C⁴ smoothstep.
 
@@ -186,17 +204,22 @@ def periodic(
     q_home : array_like, shape (n,)
         Home configuration [rad].
     a : array_like, shape (n,), optional
-        Amplitude [rad]; default (10°, 25°, 25°) (n = 3 only).
+        Amplitude [rad]; default for n = 3 the paper's (10°, 25°, 25°); for any other n,
+        per joint ``min(15°, 0.4·room)``, room = the distance from q_home to the nearer
+        position limit (``q_min``/``q_max``; none given or a continuous joint: 15°).
     c : array_like, shape (n,), optional
-        Offset [rad]; default (0°, −5°, −5°) (n = 3 only).
+        Offset [rad]; default (0°, −5°, −5°) for n = 3, else 0.
     phi : array_like, shape (n,), optional
-        Phase [rad]; default (0, 0, π/3) (n = 3 only).
+        Phase [rad]; default (0, 0, π/3) for n = 3, else 0.
     period : float, default 10.0
         Period [s].
     ramp : float, default 3.0
         Fade-in length [s]; C⁴ blend at t = 0 and t = ramp.
     duration : float, default 40.0
         Recommended run length [s] (80 s for paper Fig. 7).
+    q_min, q_max : array_like, shape (n,), optional
+        The robot's position limits [rad] (set by the run from the robot file, not a user
+        parameter): the defaults for n ≠ 3 stay within 40 % of the room to them.
 
     Returns
     -------
@@ -205,23 +228,20 @@ def periodic(
     Raises
     ------
     TrajectoryError
-        On n ≠ 3 with a default left in place, wrong lengths, NaN, non-positive times.
+        On wrong lengths, NaN, non-positive times.
     """
     q_home = _vec("periodic: q_home", q_home)
     n = q_home.size
-    defaults = {"a": deg(10, 25, 25), "c": deg(0, -5, -5), "phi": np.array([0, 0, np.pi / 3])}
+    if n == 3:
+        defaults = {"a": deg(10, 25, 25), "c": deg(0, -5, -5), "phi": np.array([0, 0, np.pi / 3])}
+    else:
+        lo, hi = _room(q_home, q_min, q_max)
+        defaults = {"a": np.minimum(GENERIC_AMPLITUDE, ROOM_FRACTION * np.minimum(lo, hi)),
+                    "c": np.zeros(n), "phi": np.zeros(n)}
     given = {"a": a, "c": c, "phi": phi}
     vals = {}
     for key, val in given.items():
-        if val is None:
-            if n != 3:
-                missing = [k for k, v in given.items() if v is None]
-                raise TrajectoryError(
-                    f"periodic: the default {', '.join(missing)} are the paper's values for "
-                    f"n = 3 joints, but q_home has n = {n}; pass a, c and phi of length {n} [rad]"
-                )
-            val = defaults[key]
-        vals[key] = _vec(f"periodic: {key}", val, n)
+        vals[key] = _vec(f"periodic: {key}", defaults[key] if val is None else val, n)
     return PeriodicTrajectory(
         q_home,
         vals["a"],
@@ -239,6 +259,9 @@ def point_to_point(
     t_start: float = 0.5,
     t_move: float = 2.5,
     duration: float = 15.0,
+    *,
+    q_min: ArrayLike | None = None,
+    q_max: ArrayLike | None = None,
 ) -> PointToPointTrajectory:
     """Point-to-point motion of paper Fig. 4b: q_d = q_home + delta·b((t − t_start)/t_move).
 
@@ -247,13 +270,18 @@ def point_to_point(
     q_home : array_like, shape (n,)
         Start configuration [rad].
     delta : array_like, shape (n,), optional
-        Displacement [rad]; default (0°, 30°, 30°) (n = 3 only).
+        Displacement [rad]; default for n = 3 the paper's (0°, 30°, 30°); for any other n,
+        per joint ``min(20°, 0.4·room)`` towards the farther position limit (room = the
+        distance from q_home to it; positive direction on a tie or without limits).
     t_start : float, default 0.5
         Start of the motion [s] (finite, may be negative).
     t_move : float, default 2.5
         Length of the motion [s].
     duration : float, default 15.0
         Recommended run length [s].
+    q_min, q_max : array_like, shape (n,), optional
+        The robot's position limits [rad] (set by the run from the robot file, not a user
+        parameter), for the default ``delta`` when n ≠ 3.
 
     Returns
     -------
@@ -262,17 +290,18 @@ def point_to_point(
     Raises
     ------
     TrajectoryError
-        On n ≠ 3 without ``delta``, wrong lengths, NaN, non-positive ``t_move``.
+        On wrong lengths, NaN, non-positive ``t_move``.
     """
     q_home = _vec("point_to_point: q_home", q_home)
     n = q_home.size
     if delta is None:
-        if n != 3:
-            raise TrajectoryError(
-                f"point_to_point: the default delta (0°, 30°, 30°) is for n = 3 joints, but "
-                f"q_home has n = {n}; pass delta of length {n} [rad]"
-            )
-        delta = deg(0, 30, 30)
+        if n == 3:
+            delta = deg(0, 30, 30)
+        else:
+            lo, hi = _room(q_home, q_min, q_max)
+            up = hi >= lo
+            delta = np.where(up, np.minimum(GENERIC_MOVE, ROOM_FRACTION * hi),
+                             -np.minimum(GENERIC_MOVE, ROOM_FRACTION * lo))
     if not math.isfinite(float(t_start)):
         raise TrajectoryError(f"point_to_point: t_start must be finite, got {t_start!r}")
     return PointToPointTrajectory(
