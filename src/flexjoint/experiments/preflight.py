@@ -1,0 +1,122 @@
+"""Checks made before a run is simulated: gains the tool chose itself, and the reference's limits.
+
+:func:`preflight` builds a run as the runner will (:func:`~flexjoint.experiments.runner.build_run`)
+and returns what would make it pointless or unsafe:
+
+* **gains**: when the controller (cascaded or adaptive) runs on gains the tool chose (no
+  ``[gains]`` table in the robot file, no gains in the run, or ``gains = "robust"``), the
+  sampled, filtered, delayed loop of the run (:func:`flexjoint.control.feasibility.loop_verdict`:
+  the run's rate, the scenario's plant, sensors and delay, at rest and at the reference's peak
+  motor velocities) must be stable;
+* **limits**: the reference within the run's duration must respect the robot's position,
+  velocity and torque limits (:func:`flexjoint.trajectory.limits.reference_violations`).
+
+``simulate``, ``sweep`` and ``reproduce --robot`` stop with exit 2 and these messages unless
+``--force`` is given; ``deploy`` calls :func:`gains_verdict` (same check, no trajectory needed).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Preflight", "preflight", "gains_verdict", "PreflightError"]
+
+
+class PreflightError(ValueError):
+    """A run refused before it starts; the message has one line per problem."""
+
+
+@dataclass(frozen=True)
+class Preflight:
+    """Outcome of :func:`preflight`.
+
+    Attributes
+    ----------
+    gains : LoopVerdict or None
+        The loop check (None: user gains or a controller without the check).
+    limits : list of LimitViolation
+    """
+
+    gains: object | None
+    limits: list = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return (self.gains is None or self.gains.stable) and not self.limits
+
+    def messages(self, run: str = "") -> list[str]:
+        """One line per problem, prefixed with ``run`` (e.g. the run id)."""
+        pre = f"{run}: " if run else ""
+        out = []
+        if self.gains is not None and not self.gains.stable:
+            out.append(pre + self.gains.message())
+        out += [pre + v.message() + "; change the trajectory's parameters or the robot file's limits "
+                "(or run anyway with --force)" for v in self.limits]
+        return out
+
+    def raise_if_failed(self, run: str = "") -> None:
+        if not self.ok:
+            raise PreflightError("\n".join(self.messages(run)))
+
+
+def _tool_chosen(job, nominal) -> bool:
+    if isinstance(job.gains, str):
+        return True  # a named design ("robust")
+    return job.gains is None and nominal.default_gains is None
+
+
+def gains_verdict(controller, plant_model, sensors, reference_velocity=None):
+    """The loop check of :func:`preflight` for a controller as built (for ``deploy``).
+
+    Parameters
+    ----------
+    controller : CascadedController or AdaptiveController
+    plant_model : RobotModel
+        The true robot (a scenario's plant, or the nominal model for a real robot).
+    sensors : SensorConfig
+        Filters and transport delay of the loop.
+    reference_velocity : array_like (n,), optional
+        Peak motor velocity of the reference [rad/s]; default 0.3 and 1 rad/s are checked too.
+
+    Returns
+    -------
+    LoopVerdict
+    """
+    from ..control.feasibility import loop_verdict
+
+    n = controller.n
+    if reference_velocity is None:
+        vels = [np.zeros(n), np.full(n, 0.3), np.full(n, 1.0)]
+    else:
+        v = np.abs(np.broadcast_to(np.asarray(reference_velocity, float), (n,)))
+        vels = [np.zeros(n), v] if np.any(v > 0) else [np.zeros(n)]
+    return loop_verdict(controller, plant_model, sensors, velocities=vels)
+
+
+def preflight(job, *, check_gains: bool = True, check_limits: bool = True) -> Preflight:
+    """Check one run before simulating it (module docstring).
+
+    Parameters
+    ----------
+    job : RunJob
+    check_gains, check_limits : bool
+
+    Returns
+    -------
+    Preflight
+    """
+    from ..control.feasibility import CHECKED_CONTROLLERS
+    from ..trajectory.limits import reference_violations
+    from .runner import _models, build_run
+
+    plant, ctrl, traj, sc, sensors, rate, u_max = build_run(job)
+    nominal = _models(job.key.robot, job.key.scenario)[0]
+    verdict = None
+    if check_gains and ctrl.name in CHECKED_CONTROLLERS and _tool_chosen(job, nominal):
+        ts = np.linspace(0.0, float(job.duration), int(min(4000, max(2, job.duration * 100))) + 1)
+        vpeak = np.abs(traj.evaluate_many(ts)[:, 1]).max(axis=0)
+        verdict = gains_verdict(ctrl, plant.model, sensors, reference_velocity=vpeak)
+    limits = reference_violations(nominal, traj, float(job.duration)) if check_limits else []
+    return Preflight(verdict, limits)
