@@ -42,7 +42,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from .._errors import format_validation_errors
 
-__all__ = ["ConfigError", "SimConfig", "load_config", "resolve_config", "resolve_scenario"]
+__all__ = ["ConfigError", "SimConfig", "load_config", "resolve_config", "resolve_scenario", "stacking_warning"]
 
 
 class ConfigError(ValueError):
@@ -211,6 +211,49 @@ def _traj_params(source, params, n):
         else:
             out[k] = v
     return out
+
+
+def stacking_warning(model, scenario, plant_robot=None) -> str | None:
+    """A warning when a scenario changes the plant of an identified robot (``None`` if not).
+
+    A robot file written by ``flexjoint identify`` (``robot.identified_from``) carries the
+    identified J and friction; a scenario that adds a payload or scales J or friction builds its
+    plant *from these values*, so its changes stack on the identification instead of describing
+    the robot that was measured. ``plant_robot`` (the robot the plant is built from) avoids it.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The controllers' robot.
+    scenario : str or Scenario
+    plant_robot : str, optional
+        The run's ``plant_robot``.
+
+    Returns
+    -------
+    str or None
+    """
+    from ..sim.scenario import get_scenario
+
+    if not getattr(model, "identified_from", "") or plant_robot is not None:
+        return None
+    sc = get_scenario(scenario)
+    changes = []
+    if sc.payload_kg:
+        changes.append(f"a {sc.payload_kg:g} kg payload")
+    if np.any(np.asarray(sc.J_scale, float) != 1.0):
+        changes.append(f"J x {sc.J_scale}")
+    fr = {k: getattr(sc.friction, k) for k in ("f_c", "f_l", "f_v", "sigma0", "sigma1")}
+    scaled = {k: v for k, v in fr.items() if np.any(np.asarray(v, float) != 1.0)}
+    if scaled:
+        changes.append("friction " + ", ".join(f"{k} x {v}" for k, v in scaled.items()))
+    if sc.stribeck_ratio is not None:
+        changes.append(f"f_s = {sc.stribeck_ratio} f_c")
+    if not changes:
+        return None
+    return (f"robot {model.name!r} holds parameters identified on {model.identified_from!r}; scenario {sc.name!r} "
+            f"builds its plant from them and stacks {'; '.join(changes)} on the identified values. To simulate the "
+            f"measured robot as the plant, set plant_robot = {model.identified_from!r} in the run file")
 
 
 def resolve_scenario(value, source: str, base_dir: Path | None, model=None):

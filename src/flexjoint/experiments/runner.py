@@ -250,8 +250,8 @@ def estimate_job(job: RunJob) -> dict:
     item = 4 if job.compact else 8
     disk = int(rows * (8 + (cols - 1) * item) * 1.1)  # +10 %: Parquet pages/metadata (noisy floats hardly compress)
     chunk = min(samples, CHUNK_SAMPLES) * all_cols * 8 * 3
-    if _health_assess() is not None:  # u and u_cmd at the control rate, and the assessment's copies
-        chunk += samples * len(HEALTH_SIGNALS) * n * 8 * 3
+    if _health_assess() is not None:  # u, u_cmd and q at the control rate, and the assessment's copies
+        chunk += samples * (len(HEALTH_SIGNALS) + 1) * n * 8 * 3
     report = rows * (8 + (cols - 1) * item) + rows * n * 8 * 4
     return {"samples": samples, "stored_rows": rows, "stored_columns": cols, "disk_bytes": disk,
             "memory_bytes": int(max(chunk, report) + 3e8), "rate_hz": rate, "stored_rate_hz": rate / stride}
@@ -394,7 +394,7 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
                               drop=tuple(d for d in DROP_SIGNALS + (COMPACT_DROP if job.compact else ()) if d not in job.keep),
                               dtype=np.float32 if job.compact else None)
         assess = _health_assess()
-        tap = Tap(HEALTH_SIGNALS) if assess is not None else None
+        tap = Tap(HEALTH_SIGNALS + ("q",)) if assess is not None else None
         with _tl.span("simulate", run=job.run_id):
             res = simulate(plant, ctrl, traj, job.duration, rate_hz=rate, sensors=sensors, u_max=u_max,
                            progress=cb, meta={**_job_meta(job), "scenario": sc.describe()},
@@ -414,6 +414,17 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
             meta["health"] = h
             if h["status"] != "ok":
                 status, message = h["status"], h["message"]
+            if "q" in hs:
+                from ..trajectory.limits import link_limit_violation
+
+                v = link_limit_violation(plant.model, tt, hs["q"])
+                if v is not None:
+                    meta["link_limit"] = {"joint": v.joint, "name": v.name, "t": v.t, "q_deg": v.value,
+                                          "limit_deg": v.limit}
+                    if status == "ok":
+                        status = "limit"
+                        message = (f"joint {v.joint} ({v.name}): the link angle reaches {v.value:.6g} deg at "
+                                   f"t = {v.t:.4g} s, past its position limit {v.limit:.6g} deg")
         res = RunResult(np.zeros(0), {}, meta=meta, status=status, message=message)
         res.save_meta(w.tmp)
         w.commit()

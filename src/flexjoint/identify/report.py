@@ -157,6 +157,7 @@ def write_identified_robot(model, out_dir, *, pi=None, friction: dict | None = N
     rob["urdf"] = urdf_name
     rob["name"] = f"{model.name}{name_suffix}"
     rob["description"] = f"{model.name} with identified parameters (flexjoint identify)"
+    rob["identified_from"] = getattr(model, "identified_from", "") or model.name
     lines = ["# written by `flexjoint identify`: identified parameters (see identification.json)", "[robot]"]
     for k, v in rob.items():
         lines.append(f"{k} = {_tv(v)}")

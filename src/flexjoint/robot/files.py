@@ -9,7 +9,8 @@ Schema (see ``src/flexjoint/robot/data/miro3.toml`` for a commented example)::
 
     [robot]   name, urdf (a URDF or MJCF file), description?, tool_link?, tool_point? [m],
               q_home_deg | q_home [rad], gravity? [m/s^2], q_min_deg?/q_max_deg? (override the
-              file's limits), locked_joints?, locked_positions? [rad or m]
+              file's limits), locked_joints?, locked_positions? [rad or m],
+              identified_from? (set by ``flexjoint identify``)
     [[joints]] name, motor_inertia [kg m^2] (optional for an MJCF file with armature),
               stiffness [Nm/rad], torque_limit? [Nm], velocity_limit? [rad/s] (default: the file's),
               friction = {model = "lugre", f_c, f_l, f_v, sigma0, sigma1, f_s?, v_s?}
@@ -84,6 +85,7 @@ class RobotSection(_Strict):
     q_max_deg: list[float] | None = None
     locked_joints: list[str] = []
     locked_positions: list[float] | None = None
+    identified_from: str | None = None
 
 
 class GainsSection(_Strict):

@@ -69,6 +69,8 @@ class RobotModel:
     locked : tuple of (str, float)
         Joints of the description file locked rigid (``robot.locked_joints``, mimic joints) and
         their positions.
+    identified_from : str
+        The robot whose measurements gave these parameters (``flexjoint identify``), or "".
     tool_joint : int
         Index (0-based) of the joint whose body carries the tool point.
     tool_point : ndarray (3,)
@@ -105,6 +107,7 @@ class RobotModel:
     dq_max: np.ndarray | None = field(default=None, repr=False)
     joint_kinds: tuple = ()
     locked: tuple = ()
+    identified_from: str = ""
 
     def __post_init__(self):
         if self.dq_max is None:
@@ -438,6 +441,7 @@ def load_robot(name_or_path) -> RobotModel:
         dq_max=_ro(dq_max),
         joint_kinds=rigid.kinds,
         locked=rigid.locked,
+        identified_from=rf.robot.identified_from or "",
         q_min=_ro(lo),
         q_max=_ro(hi),
         q_home=_ro(q_home),

@@ -39,8 +39,9 @@ def _jsonable(o):
     return o
 
 
-#: statuses of a run that completed but is not fine (:mod:`flexjoint.sim.health`)
-NOT_FINE = ("saturated", "oscillating", "noisy")
+#: statuses of a run that completed but is not fine (:mod:`flexjoint.sim.health`; ``limit``: a
+#: link angle left the robot's position limits)
+NOT_FINE = ("saturated", "oscillating", "noisy", "limit")
 #: statuses of a run whose every sample was simulated
 COMPLETED = ("ok",) + NOT_FINE
 
@@ -58,9 +59,11 @@ class RunResult:
         the controller's internals.
     meta : dict
         JSON-able metadata (robot, controller, gains, scenario, rate, wall time, ...).
-    status : {"ok", "saturated", "oscillating", "noisy", "diverged", "interrupted"}
-        ``saturated`` / ``oscillating`` / ``noisy`` (:data:`NOT_FINE`): the run completed but is
-        not fine (see :mod:`flexjoint.sim.health`; numbers in ``meta["health"]``).
+    status : {"ok", "saturated", "oscillating", "noisy", "limit", "diverged", "interrupted"}
+        ``saturated`` / ``oscillating`` / ``noisy`` / ``limit`` (:data:`NOT_FINE`): the run
+        completed but is not fine (see :mod:`flexjoint.sim.health`; numbers in
+        ``meta["health"]``; ``limit``: a link angle q left the robot's position limits, the
+        first such sample in ``meta["link_limit"]``).
     message : str
         Why a run stopped early or is not fine (empty when ``status == "ok"``).
     """
