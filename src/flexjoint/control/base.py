@@ -133,7 +133,10 @@ def default_cascaded_gains(model) -> tuple[G.CascadedGains, str]:
     ``k_q ≥ 1.25 · rhs`` is taken. If no pattern meets that, the feasible pattern with the
     largest ratio k_q / rhs is taken and the source text says so (and whether (25) then holds
     at all). The full linearised loop at q_home is checked afterwards; the source text states
-    the result and the slowest pole.
+    the result and the slowest pole. When the robust design is infeasible (a joint fails on every
+    derating level), those joints get the rigid-link design of
+    :mod:`flexjoint.control.rigid_gains` and the others keep the robust design's levels; runs
+    check the sampled loop of these gains before simulating (:mod:`flexjoint.control.feasibility`).
 
     Returns
     -------
@@ -151,6 +154,12 @@ def default_cascaded_gains(model) -> tuple[G.CascadedGains, str]:
         r = None
     if r is not None and r.feasible:
         return r.gains, "default for robots without a [gains] table: " + r.text
+    if r is not None:  # infeasible joints: the rigid-link design (control/rigid_gains.py)
+        from ..sim.scenario import get_scenario
+        from .rigid_gains import with_rigid_fallback
+
+        g, text, _ = with_rigid_fallback(model, r, get_scenario("paper").sensors, r.options.get("rate_hz", 3000.0))
+        return g, "default for robots without a [gains] table: " + text
     g, text = resonance_cascaded_gains(model)
     return g, text + ("; the robust (sampled-data) design is infeasible for this robot" if r is not None else "")
 
