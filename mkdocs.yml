@@ -54,9 +54,17 @@ nav:
       - Reproducing the paper: reproduction.md
       - Controllers: controllers.md
       - Robots and run configurations: cli.md
+      - Your own robot, end to end: robots.md
       - Scenarios and sweeps: scenarios-and-sweeps.md
       - Results and runs: results-and-runs.md
       - Identification: identification.md
+  - File reference:
+      - Overview: reference/index.md
+      - Robot file: reference/robot-file.md
+      - Run file: reference/run-file.md
+      - Scenario file: reference/scenario-file.md
+      - Sweep file: reference/sweep-file.md
+      - Trajectories: reference/trajectories.md
   - Design: DESIGN.md
   - API reference:
       - Overview: api/index.md
