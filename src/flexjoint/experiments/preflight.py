@@ -6,8 +6,8 @@ and returns what would make it pointless or unsafe:
 * **gains**: when the controller (cascaded or adaptive) runs on gains the tool chose (no
   ``[gains]`` table in the robot file, no gains in the run, or ``gains = "robust"``), the
   sampled, filtered, delayed loop of the run (:func:`flexjoint.control.feasibility.loop_verdict`:
-  the run's rate, the scenario's plant, sensors and delay, at rest and at the reference's peak
-  motor velocities) must be stable;
+  the run's rate, the scenario's plant, sensors and delay; at rest at q_home and at postures and
+  velocities along the reference, :func:`reference_verdict`) must be stable;
 * **limits**: the reference within the run's duration must respect the robot's position,
   velocity and torque limits (:func:`flexjoint.trajectory.limits.reference_violations`).
 
@@ -17,11 +17,11 @@ and returns what would make it pointless or unsafe:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-__all__ = ["Preflight", "preflight", "gains_verdict", "PreflightError"]
+__all__ = ["Preflight", "preflight", "gains_verdict", "reference_verdict", "PreflightError"]
 
 
 class PreflightError(ValueError):
@@ -95,6 +95,45 @@ def gains_verdict(controller, plant_model, sensors, reference_velocity=None):
     return loop_verdict(controller, plant_model, sensors, velocities=vels)
 
 
+#: postures along the reference at which the loop is checked (besides rest at q_home)
+POSTURES = 12
+
+
+def reference_verdict(controller, plant_model, sensors, trajectory, duration: float):
+    """The loop check along a reference: rest at q_home, and :data:`POSTURES` instants spread over
+    the run by the golden ratio (the reference's posture and velocity there), the worst of them.
+
+    Parameters
+    ----------
+    controller : CascadedController or AdaptiveController
+    plant_model : RobotModel
+    sensors : SensorConfig
+    trajectory : Trajectory
+    duration : float
+        Run length [s].
+
+    Returns
+    -------
+    LoopVerdict
+        The worst point's verdict; ``checks`` holds every point (``t`` [s], ``rho``).
+    """
+    from ..control.feasibility import loop_verdict
+
+    n = controller.n
+    worst = loop_verdict(controller, plant_model, sensors, velocities=[np.zeros(n)])
+    checks = [{"t": None, "rho": worst.rho}]
+    # golden-ratio spacing: no common period with the reference's (evenly spaced instants would
+    # see a periodic reference at a few of its phases only)
+    ts = float(duration) * np.mod(0.5 + 0.6180339887498949 * np.arange(POSTURES), 1.0)
+    R = trajectory.evaluate_many(ts)
+    for k, t in enumerate(ts):
+        v = loop_verdict(controller, plant_model, sensors, velocities=[R[k, 1]], q0=R[k, 0])
+        checks.append({"t": float(t), "rho": v.rho})
+        if v.rho > worst.rho:
+            worst = v if v.stable else replace(v, reason=v.reason + f" (at the reference's posture of t = {t:.3g} s)")
+    return replace(worst, checks=checks)
+
+
 def preflight(job, *, check_gains: bool = True, check_limits: bool = True) -> Preflight:
     """Check one run before simulating it (module docstring).
 
@@ -115,8 +154,6 @@ def preflight(job, *, check_gains: bool = True, check_limits: bool = True) -> Pr
     nominal = _models(job.key.robot, job.key.scenario)[0]
     verdict = None
     if check_gains and ctrl.name in CHECKED_CONTROLLERS and _tool_chosen(job, nominal):
-        ts = np.linspace(0.0, float(job.duration), int(min(4000, max(2, job.duration * 100))) + 1)
-        vpeak = np.abs(traj.evaluate_many(ts)[:, 1]).max(axis=0)
-        verdict = gains_verdict(ctrl, plant.model, sensors, reference_velocity=vpeak)
+        verdict = reference_verdict(ctrl, plant.model, sensors, traj, float(job.duration))
     limits = reference_violations(nominal, traj, float(job.duration)) if check_limits else []
     return Preflight(verdict, limits)

@@ -242,6 +242,8 @@ class Sweep:
     controllers: list
     cases: list
     paths: list
+    #: the base run of each controller as a RunJob (for the checks before a sweep starts)
+    base_jobs: list = field(default_factory=list)
 
     @property
     def n_runs(self) -> int:
@@ -351,7 +353,7 @@ def parse_sweep(raw: dict, *, source: str = "sweep", base_dir=None, confirm: boo
 
     # -- the base run, once per controller (robot, scenario, trajectory, options, gains) --------
     base_raw = {k: v for k, v in raw["base"].items()}
-    controllers, labels = [], set()
+    controllers, labels, base_jobs = [], set(), []
     model = exp = job = None
     for i, c in enumerate(f.controllers):
         ctrl_raw = raw["controllers"][i]
@@ -372,6 +374,7 @@ def parse_sweep(raw: dict, *, source: str = "sweep", base_dir=None, confirm: boo
                              "a distinct label")
         labels.add(label)
         controllers.append((label, c.name, tuple(sorted(c.options.items())), job.gains))
+        base_jobs.append(job)
     n = model.n
     sc = get_scenario(job.key.scenario)
     if cfg.sensors is not None:  # fold the run config's [sensors] and rate_hz into the scenario
@@ -637,7 +640,7 @@ def parse_sweep(raw: dict, *, source: str = "sweep", base_dir=None, confirm: boo
                     raise SweepError(f"{source}: vary: case {i} ({vv}) is invalid for {label_c}: {e}") from None
     return Sweep(kind=kind, source=source, text=text, file=f, robot=job.key.robot, n=n,
                  trajectory=job.key.trajectory, duration=float(duration), window=window, base_scenario=sc,
-                 reference_scenario=ref_sc, controllers=controllers, cases=cases, paths=paths)
+                 reference_scenario=ref_sc, controllers=controllers, cases=cases, paths=paths, base_jobs=base_jobs)
 
 
 def _differs(group: str, a: dict, b: dict) -> bool:
