@@ -58,6 +58,7 @@ nav:
       - Scenarios and sweeps: scenarios-and-sweeps.md
       - Results and runs: results-and-runs.md
       - Identification: identification.md
+      - Deploying a controller: deploy.md
   - File reference:
       - Overview: reference/index.md
       - Robot file: reference/robot-file.md
@@ -76,4 +77,5 @@ nav:
       - flexjoint.experiments: api/experiments.md
       - flexjoint.sweep: api/sweep.md
       - flexjoint.identify: api/identify.md
+      - flexjoint.deploy: api/deploy.md
       - flexjoint.report: api/report.md
