@@ -44,10 +44,17 @@ class Preflight:
 
     @property
     def ok(self) -> bool:
+        """No problem found."""
         return (self.gains is None or self.gains.stable) and not self.limits
 
     def messages(self, run: str = "") -> list[str]:
-        """One line per problem, prefixed with ``run`` (e.g. the run id)."""
+        """One line per problem.
+
+        Parameters
+        ----------
+        run : str
+            Prefix of every line (e.g. the run id or the config file); none if empty.
+        """
         pre = f"{run}: " if run else ""
         out = []
         if self.gains is not None and not self.gains.stable:
@@ -57,6 +64,13 @@ class Preflight:
         return out
 
     def raise_if_failed(self, run: str = "") -> None:
+        """Raise :class:`PreflightError` with :meth:`messages` unless :attr:`ok`.
+
+        Parameters
+        ----------
+        run : str
+            Prefix of every line.
+        """
         if not self.ok:
             raise PreflightError("\n".join(self.messages(run)))
 

@@ -49,6 +49,7 @@ class LimitViolation:
     limit: float
 
     def message(self) -> str:
+        """One line naming the joint (1-based), the time, the value and the limit."""
         unit = {"position": "deg", "velocity": "deg/s", "torque": "Nm"}[self.kind]
         what = {"position": "reaches", "velocity": "moves at", "torque": "needs about"}[self.kind]
         side = "upper" if self.value > 0 or self.kind != "position" else "lower"
@@ -132,8 +133,22 @@ def reference_violations(model, trajectory, duration: float, *, kinds=("position
 
 
 def link_limit_violation(model, t, q) -> LimitViolation | None:
-    """The first sample of a simulated link angle signal ``q`` (N, n) [rad] outside the position
-    limits of ``model`` (earliest over the joints), or None."""
+    """The first sample of a simulated link angle signal outside the position limits, or None.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The robot (its ``q_min``, ``q_max``).
+    t : array_like (N,)
+        Sample times [s].
+    q : array_like (N, n)
+        Link angles [rad].
+
+    Returns
+    -------
+    LimitViolation or None
+        The earliest sample past a limit over all joints.
+    """
     q = np.asarray(q, float)
     t = np.asarray(t, float)
     if q.size == 0:
