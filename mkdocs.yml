@@ -54,9 +54,18 @@ nav:
       - Reproducing the paper: reproduction.md
       - Controllers: controllers.md
       - Robots and run configurations: cli.md
+      - Your own robot, end to end: robots.md
       - Scenarios and sweeps: scenarios-and-sweeps.md
       - Results and runs: results-and-runs.md
       - Identification: identification.md
+      - Deploying a controller: deploy.md
+  - File reference:
+      - Overview: reference/index.md
+      - Robot file: reference/robot-file.md
+      - Run file: reference/run-file.md
+      - Scenario file: reference/scenario-file.md
+      - Sweep file: reference/sweep-file.md
+      - Trajectories: reference/trajectories.md
   - Design: DESIGN.md
   - API reference:
       - Overview: api/index.md
@@ -68,4 +77,5 @@ nav:
       - flexjoint.experiments: api/experiments.md
       - flexjoint.sweep: api/sweep.md
       - flexjoint.identify: api/identify.md
+      - flexjoint.deploy: api/deploy.md
       - flexjoint.report: api/report.md
