@@ -71,7 +71,14 @@ app.add_typer(_identify.identify_app, name="identify")
 
 
 def main(argv=None) -> int:
-    """Console-script entry point ``flexjoint``."""
+    """Console-script entry point ``flexjoint``.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default: the command line's; given, the exit code is returned instead of
+        leaving the process).
+    """
     REPORTED[0] = False
     FAST_EXIT[0] = False
     try:

@@ -29,7 +29,13 @@ def exit_interrupted_reported():
 
 
 def ctrl_c(fn):
-    """Ctrl-C in a phase of a command without its own message: a note and exit 130, no traceback."""
+    """Ctrl-C in a phase of a command without its own message: a note and exit 130, no traceback.
+
+    Parameters
+    ----------
+    fn : callable
+        The command function (a decorator: returns it wrapped).
+    """
     import functools
 
     @functools.wraps(fn)
@@ -51,18 +57,42 @@ def ctrl_c(fn):
 
 
 def fail(msg: str, code: int = 2):
+    """Print ``error: msg`` on stderr and leave with ``code`` (2: bad input).
+
+    Parameters
+    ----------
+    msg : str
+        One line naming the file, field or option and what is expected (rich markup).
+    code : int
+        Exit status.
+    """
     err_console.print(f"[bold red]error:[/] {msg}", highlight=False, markup=True, soft_wrap=True)
     raise typer.Exit(code)
 
 
 def escape(s: str) -> str:
+    """``s`` with rich markup escaped (a path or a message printed as it is).
+
+    Parameters
+    ----------
+    s : object
+        What to print (converted with ``str``).
+    """
     from rich.markup import escape
 
     return escape(str(s))
 
 
 def interrupted(exc, resume: str):
-    """Ctrl-C during the runs: what is kept and how to continue (exit 130)."""
+    """Ctrl-C during the runs: what is kept and how to continue (exit 130).
+
+    Parameters
+    ----------
+    exc : flexjoint.experiments.runner.Interrupted
+        The interruption (finished, partial and not started runs).
+    resume : str
+        The command that continues.
+    """
     done = [i for i in exc.finished]
     err_console.print(f"[yellow]Interrupted.[/] {len(done)} run(s) finished and saved under "
                       f"{escape(exc.runs_dir)}:", highlight=False)
@@ -79,13 +109,30 @@ def interrupted(exc, resume: str):
 
 
 def interrupted_late(what: str, resume: str):
-    """Ctrl-C after the runs (while building the report): every run is saved (exit 130)."""
+    """Ctrl-C after the runs (while building the report): every run is saved (exit 130).
+
+    Parameters
+    ----------
+    what : str
+        What was being done ("building the report").
+    resume : str
+        The command that finishes it.
+    """
     err_console.print(f"[yellow]Interrupted[/] while {what}. Every run is saved; the report is incomplete. "
                       f"Finish it with: {escape(resume)}", highlight=False)
     raise exit_interrupted_reported()
 
 
 def rmse_table(summary, exp_id):
+    """The table of RMSEs of experiment ``exp_id`` in ``summary`` (None if it has none).
+
+    Parameters
+    ----------
+    summary : dict
+        A report summary (``summary.json``).
+    exp_id : str
+        The experiment (``fig8``, ``run``, ...).
+    """
     from ..experiments.paper_numbers import NOT_LEGIBLE, PAPER
 
     e = summary["experiments"].get(exp_id)

@@ -30,6 +30,13 @@ class Packed:
     fields (:data:`TREE_FIELDS`), then the controller's segments in the order given. ``views``
     maps each segment name to a view of ``buf`` with its natural shape (write into it, never
     rebind it).
+
+    Parameters
+    ----------
+    tree : Tree
+        The kinematic tree stored first (:data:`TREE_FIELDS`).
+    segments : sequence of (str, tuple)
+        The controller's segments: name and shape, in order.
     """
 
     def __init__(self, tree, segments):
@@ -50,33 +57,85 @@ class Packed:
 def segment_ids(names) -> range:
     """Segment numbers of a controller's packed segments ``names`` (in the order given to
     :class:`Packed`, after the tree's :data:`N_TREE_SEGMENTS`): module constants such as
-    ``S_P, S_X, ... = segment_ids(SEGMENTS)`` that the entry kernels pass to :func:`seg2` & co."""
+    ``S_P, S_X, ... = segment_ids(SEGMENTS)`` that the entry kernels pass to :func:`seg2` & co.
+
+    Parameters
+    ----------
+    names : sequence of str
+        The controller's segment names.
+    """
     return range(N_TREE_SEGMENTS, N_TREE_SEGMENTS + len(names))
 
 
 @njit(cache=True, inline="always")
 def seg_all(buf, ints, k):
-    """Segment k of a packed buffer, whole, as a 1-D view (not the last segment)."""
+    """Segment k of a packed buffer, whole, as a 1-D view (not the last segment).
+
+    Parameters
+    ----------
+    buf : (N,) float64
+        The packed buffer.
+    ints : (M,) int64
+        Its index array (``[n, parent (n), offsets]``).
+    k : int
+        Segment number.
+    """
     b = 1 + ints[0] + k
     return buf[ints[b]:ints[b + 1]]
 
 
 @njit(cache=True, inline="always")
 def seg2(buf, ints, k, r, c):
-    """Segment k of a packed buffer as an (r, c) view."""
+    """Segment k of a packed buffer as an (r, c) view.
+
+    Parameters
+    ----------
+    buf : (N,) float64
+        The packed buffer.
+    ints : (M,) int64
+        Its index array (``[n, parent (n), offsets]``).
+    k : int
+        Segment number.
+    r, c : int
+        Its shape.
+    """
     o = ints[1 + ints[0] + k]
     return buf[o:o + r * c].reshape((r, c))
 
 
 @njit(cache=True, inline="always")
 def seg1(buf, ints, k, r):
-    """Segment k of a packed buffer as an (r,) view."""
+    """Segment k of a packed buffer as an (r,) view.
+
+    Parameters
+    ----------
+    buf : (N,) float64
+        The packed buffer.
+    ints : (M,) int64
+        Its index array (``[n, parent (n), offsets]``).
+    k : int
+        Segment number.
+    r : int
+        Its length.
+    """
     o = ints[1 + ints[0] + k]
     return buf[o:o + r]
 
 
 @njit(cache=True, inline="always")
 def seg3(buf, ints, k, a, b, c):
-    """Segment k of a packed buffer as an (a, b, c) view."""
+    """Segment k of a packed buffer as an (a, b, c) view.
+
+    Parameters
+    ----------
+    buf : (N,) float64
+        The packed buffer.
+    ints : (M,) int64
+        Its index array (``[n, parent (n), offsets]``).
+    k : int
+        Segment number.
+    a, b, c : int
+        Its shape.
+    """
     o = ints[1 + ints[0] + k]
     return buf[o:o + a * b * c].reshape((a, b, c))

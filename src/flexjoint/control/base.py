@@ -34,12 +34,21 @@ import numpy as np
 
 from ..compiler.runner import CompiledStep
 from .delay import reset_segment
+from .options import check_choice, check_scalar  # noqa: F401 - (also used by the subclasses)
 
 __all__ = ["Controller", "as_measurement_buffer", "check_choice", "check_scalar"]
 
 
 def as_measurement_buffer(measurement, n: int) -> np.ndarray:
-    """The (4, n) ``[theta, tau, dtheta, dtau]`` buffer of a measurement (no copy if possible)."""
+    """The (4, n) ``[theta, tau, dtheta, dtau]`` buffer of a measurement (no copy if possible).
+
+    Parameters
+    ----------
+    measurement : Measurement or object
+        Anything with ``buf`` (4, n) or ``theta, tau, dtheta, dtau`` (n,).
+    n : int
+        Number of joints.
+    """
     buf = getattr(measurement, "buf", None)
     if buf is not None and buf.shape == (4, n) and buf.dtype == np.float64:
         return buf
@@ -49,26 +58,6 @@ def as_measurement_buffer(measurement, n: int) -> np.ndarray:
     b[2] = measurement.dtheta
     b[3] = measurement.dtau
     return b
-
-
-def check_choice(name: str, value, choices):
-    if value not in choices:
-        raise ValueError(f"option {name} must be one of {list(choices)}, got {value!r}")
-    return value
-
-
-def check_scalar(name: str, value, lo=None, hi=None, *, lo_open=False, allow_inf=False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"option {name} must be a number, got {value!r}") from None
-    if np.isnan(v) or (np.isinf(v) and not allow_inf):
-        raise ValueError(f"option {name} must be finite, got {value!r}")
-    if lo is not None and (v < lo or (lo_open and v == lo)):
-        raise ValueError(f"option {name} must be {'>' if lo_open else '>='} {lo}, got {v}")
-    if hi is not None and v > hi:
-        raise ValueError(f"option {name} must be <= {hi}, got {v}")
-    return v
 
 
 class Controller:
@@ -105,7 +94,15 @@ class Controller:
 
     # -- protocol ----------------------------------------------------------------------------
     def reset(self, t0: float = 0.0, measurement=None) -> None:
-        """Restore the initial state; ``measurement`` (optional) is checked for its shape only."""
+        """Restore the initial state; ``measurement`` (optional) is checked for its shape only.
+
+        Parameters
+        ----------
+        t0 : float
+            Start time [s].
+        measurement : Measurement, optional
+            The first measurement (its shape is checked).
+        """
         if measurement is not None:
             as_measurement_buffer(measurement, self.n)
         self._reset_state()
@@ -117,7 +114,17 @@ class Controller:
         self.t = float(t0)
 
     def step(self, t: float, measurement, reference) -> np.ndarray:
-        """One control sample; returns the motor torque u (n,) [Nm] (a new array)."""
+        """One control sample; returns the motor torque u (n,) [Nm] (a new array).
+
+        Parameters
+        ----------
+        t : float
+            Time of the sample [s] (recorded only).
+        measurement : Measurement
+            θ, τ, θ̇, τ̇ (n,) of the sample.
+        reference : (5, n) array_like
+            q_d and its derivatives up to the 4th.
+        """
         r = reference
         if r.shape != self._rshape or r.dtype != np.float64:
             r = np.asarray(r, dtype=float)

@@ -17,7 +17,17 @@ __all__ = ["saturate_phi", "lugre_compensation", "runtime_flag", "zstep"]
 
 @njit(cache=True, inline="always")
 def saturate_phi(phi, eps, mode):
-    """S(φ) of (17): mode 0 → φ; 1 (paper) → φ if |φ| ≤ ε else 0; 2 (smooth) → ε tanh(φ/ε)."""
+    """S(φ) of (17): mode 0 → φ; 1 (paper) → φ if |φ| ≤ ε else 0; 2 (smooth) → ε tanh(φ/ε).
+
+    Parameters
+    ----------
+    phi : float
+        φ [rad s].
+    eps : float
+        ε [rad s].
+    mode : int
+        0, 1 or 2 (above).
+    """
     if mode == 0:
         return phi
     if mode == 1:
@@ -34,6 +44,25 @@ def lugre_compensation(fp, z, dtheta, tau, T, c, out_tau_f, out_psi):
     with θ̇, Ψ held (``c = 0``: the observer state of the sample; ``c = ½``: the mean over the
     hold interval [t_k, t_k+1); ``c = 1``: the updated state, the controllers' default); then
     ẑ ← ẑ(t_k + T). Writes τ̂_f and Ψ per joint.
+
+    Parameters
+    ----------
+    fp : (7, n) float64
+        Packed friction parameters (:meth:`flexjoint.robot.LuGreParams.packed`).
+    z : (n,) float64
+        Observer state ẑ [rad], advanced in place.
+    dtheta : (n,) float64
+        Measured motor velocity [rad/s].
+    tau : (n,) float64
+        Measured joint torque [N m].
+    T : float
+        Sample period [s].
+    c : float
+        Where in the hold interval ẑ is evaluated, in [0, 1].
+    out_tau_f : (n,) float64
+        Receives τ̂_f [N m].
+    out_psi : (n,) float64
+        Receives Ψ [1/s].
     """
     n = z.shape[0]
     for i in range(n):
@@ -51,6 +80,11 @@ def runtime_flag(x):
     numba compiles a kernel once per *literal* constant argument (``f(..., True)`` and
     ``f(..., False)`` are two compiles of f, each seconds on a cold start); a flag routed
     through this call is a runtime value, so the kernel compiles once for all callers.
+
+    Parameters
+    ----------
+    x : int or bool
+        The flag.
     """
     return x != 0
 

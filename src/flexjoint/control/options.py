@@ -21,7 +21,7 @@ import dataclasses
 import math
 from typing import Any
 
-__all__ = ["ControllerOptions", "option", "OptionError", "rate_option", "delay_option"]
+__all__ = ["ControllerOptions", "option", "OptionError", "rate_option", "delay_option", "check_scalar", "check_choice"]
 
 
 class OptionError(ValueError):
@@ -57,6 +57,52 @@ def option(default: Any, doc: str, *, unit: str = "", lo: float | None = None, h
     return dataclasses.field(default=default, metadata={"flexjoint": meta})
 
 
+def check_choice(name: str, value, choices):
+    """``value`` if it is one of ``choices``, else :class:`OptionError` naming the option.
+
+    Parameters
+    ----------
+    name : str
+        The option.
+    value : object
+        Its value.
+    choices : sequence
+        The allowed values.
+    """
+    if value not in choices:
+        raise OptionError(f"option {name} must be one of {list(choices)}, got {value!r}")
+    return value
+
+
+def check_scalar(name: str, value, lo=None, hi=None, *, lo_open=False, allow_inf=False) -> float:
+    """``value`` as a float within the bounds, else :class:`OptionError` naming the option.
+
+    Parameters
+    ----------
+    name : str
+        The option.
+    value : object
+        Its value (anything ``float`` takes).
+    lo, hi : float, optional
+        Bounds (``lo`` excluded when ``lo_open``).
+    lo_open : bool
+        ``lo`` itself is not allowed.
+    allow_inf : bool
+        ``inf`` is allowed.
+    """
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise OptionError(f"option {name} must be a number, got {value!r}") from None
+    if math.isnan(v) or (math.isinf(v) and not allow_inf):
+        raise OptionError(f"option {name} must be finite, got {value!r}")
+    if lo is not None and (v < lo or (lo_open and v == lo)):
+        raise OptionError(f"option {name} must be {'>' if lo_open else '>='} {lo}, got {v}")
+    if hi is not None and v > hi:
+        raise OptionError(f"option {name} must be <= {hi}, got {v}")
+    return v
+
+
 def _kind(f) -> str:
     m = f.metadata["flexjoint"]
     if m["choices"] is not None:
@@ -73,9 +119,7 @@ def _check(f, value):
     name = f.name
     kind = _kind(f)
     if kind == "choice":
-        if value not in m["choices"]:
-            raise OptionError(f"option {name} must be one of {list(m['choices'])}, got {value!r}")
-        return value
+        return check_choice(name, value, m["choices"])
     if kind == "bool":
         return bool(value)
     if kind == "int":
@@ -89,18 +133,7 @@ def _check(f, value):
             raise OptionError(f"option {name} must be {what}" + (f" and <= {m['hi']:g}" if m["hi"] is not None else "")
                               + f", got {value!r}")
         return d
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise OptionError(f"option {name} must be a number, got {value!r}") from None
-    if math.isnan(v) or (math.isinf(v) and not m["allow_inf"]):
-        raise OptionError(f"option {name} must be finite, got {value!r}")
-    lo, hi = m["lo"], m["hi"]
-    if lo is not None and (v < lo or (m["lo_open"] and v == lo)):
-        raise OptionError(f"option {name} must be {'>' if m['lo_open'] else '>='} {lo}, got {v}")
-    if hi is not None and v > hi:
-        raise OptionError(f"option {name} must be <= {hi}, got {v}")
-    return v
+    return check_scalar(name, value, m["lo"], m["hi"], lo_open=m["lo_open"], allow_inf=m["allow_inf"])
 
 
 @dataclasses.dataclass(frozen=True)

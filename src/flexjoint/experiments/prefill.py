@@ -23,7 +23,17 @@ def prefill(jobs=None, workers: int = 2, samples: int = 16) -> list:
     """Compile (into numba's cache) every kernel ``jobs`` use by simulating each for ``samples``
     samples in ``workers`` processes (compile claims share the work); default jobs: those of
     ``flexjoint reproduce`` (which include ``examples/periodic_cascaded.toml``'s). Returns
-    ``[(run_id, cpu s)]``. A later first run then loads everything from the cache."""
+    ``[(run_id, cpu s)]``. A later first run then loads everything from the cache.
+
+    Parameters
+    ----------
+    jobs : sequence of RunJob, optional
+        The runs (default: ``flexjoint reproduce``'s).
+    workers : int
+        Processes.
+    samples : int
+        Samples simulated per run.
+    """
     from concurrent.futures import ProcessPoolExecutor
     import multiprocessing as mp
 

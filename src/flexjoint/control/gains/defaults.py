@@ -52,6 +52,13 @@ def design_default_joint(J: float, K: float, m: float):
 
     Returns ``(JointPoleDesign, (b, c, d), ratio, meets_margin)``; ``ratio`` = k_q / rhs(25).
     Raises :class:`GainDesignError` if no pattern of the family gives positive gains.
+
+    Parameters
+    ----------
+    J, K : float
+        Motor inertia [kg m²] and joint stiffness [N m/rad].
+    m : float
+        Link inertia seen by the joint, ``M_ii(q_home)`` [kg m²].
     """
     wr = float(np.sqrt(K * (1.0 / J + 1.0 / m)))
     best = None  # fallback: feasible design with the largest (25) ratio
@@ -100,6 +107,11 @@ def default_cascaded_gains(model) -> tuple[CascadedGains, str]:
     :mod:`flexjoint.control.rigid_gains` and the others keep the robust design's levels; runs
     check the sampled loop of these gains before simulating (:mod:`flexjoint.control.feasibility`).
 
+    Parameters
+    ----------
+    model : RobotModel
+        The nominal robot.
+
     Returns
     -------
     (CascadedGains, str)
@@ -131,6 +143,11 @@ def resonance_cascaded_gains(model) -> tuple[CascadedGains, str]:
 
     Used by :func:`default_cascaded_gains` when the robust design is infeasible, and as the base
     design of :mod:`flexjoint.control.robust_gains`.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The nominal robot.
     """
     M = model.M(model.q_home)
     md = np.diag(M)
@@ -166,7 +183,15 @@ def resonance_cascaded_gains(model) -> tuple[CascadedGains, str]:
 
 def gains_source_of(model, gains: Any) -> str:
     """``describe()["gains_source"]`` of user-given ``gains``: ``"user"``, or the design's text
-    for a named design (``"robust"``)."""
+    for a named design (``"robust"``).
+
+    Parameters
+    ----------
+    model : RobotModel
+        The nominal robot.
+    gains : object
+        The gains as given (a name, a mapping or :class:`CascadedGains`).
+    """
     if isinstance(gains, str) and gains == "robust":
         from ..robust_gains import cached_robust_gains
 

@@ -53,8 +53,19 @@ def _rot_sym(R00, R01, R02, R10, R11, R12, R20, R21, R22, a00, a01, a02, a11, a1
 
 @kernel(fastmath=_FM, error_model="numpy")
 def aba_core(tree, q, v, tau, out, A):
-    """The ABA kernel (the plant's forward dynamics); A is (n, _NA) scratch. Writes q̈ to out (may
-    not alias q, v, tau)."""
+    """The ABA kernel (the plant's forward dynamics): writes q̈ into ``out``.
+
+    Parameters
+    ----------
+    tree : Tree
+        The kinematic tree.
+    q, v, tau : (n,) float64
+        Joint positions [rad], velocities [rad/s] and torques [N m] (not aliased by ``out``).
+    out : (n,) float64
+        Receives q̈ [rad/s²].
+    A : (n, 62) float64
+        Scratch.
+    """
     axis, p0, mass, com, Ic = tree.axis, tree.p0, tree.mass, tree.com, tree.Ic
     n = q.shape[0]
     par = tree.parent

@@ -316,7 +316,15 @@ def _body_inertia(mass, com, Ic, i):
 @njit(cache=True, inline="always")
 def unpack_tree(buf, ints):
     """The :class:`Tree` stored in segments 0–6 of a packed buffer (:class:`flexjoint.compiler.packed.Packed`;
-    views, no copy)."""
+    views, no copy).
+
+    Parameters
+    ----------
+    buf : (N,) float64
+        The packed buffer.
+    ints : (M,) int64
+        Its index array.
+    """
     n = ints[0]
     b = 1 + n
     o0 = ints[b]
