@@ -96,7 +96,7 @@ def test_figure_run_cache_reuses_and_notices_changed_files(saved, tmp_path):
 
 def test_light_spawn_hides_only_the_console_script(monkeypatch):
     from flexjoint import cli
-    from flexjoint.experiments.runner import _light_spawn
+    from flexjoint.experiments.pool import _light_spawn
 
     script = types.ModuleType("__main__")
     script.__file__ = "/venv/bin/flexjoint"

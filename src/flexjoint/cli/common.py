@@ -41,7 +41,7 @@ def ctrl_c(fn):
     @functools.wraps(fn)
     def wrapper(*a, **kw):
         try:
-            from ..experiments.runner import install_interrupt_hook  # (heavy: numpy, numba; Ctrl-C may land here)
+            from ..experiments.interrupts import install_interrupt_hook  # (Ctrl-C may land here)
 
             install_interrupt_hook()
             return fn(*a, **kw)

@@ -32,7 +32,7 @@ def paper_workload(controller: str, samples: int = 16) -> None:
     """
     from ..sim.loop import simulate
     from .paper import get_experiments
-    from .runner import build_run
+    from .jobs import build_run
     from .spec import expand_runs
 
     jobs, _ = expand_runs(get_experiments(), "paper")

@@ -11,7 +11,7 @@ import time
 
 def _prefill_one(job, samples: int) -> tuple[str, float]:
     from ..sim.loop import simulate
-    from .runner import build_run
+    from .jobs import build_run
 
     t0 = time.process_time()
     plant, ctrl, traj, _sc, sensors, rate, u_max = build_run(job)

@@ -162,7 +162,7 @@ def preflight(job, *, check_gains: bool = True, check_limits: bool = True) -> Pr
     """
     from ..control.feasibility import CHECKED_CONTROLLERS
     from ..trajectory.limits import reference_violations
-    from .runner import _models, build_run
+    from .jobs import _models, build_run
 
     plant, ctrl, traj, sc, sensors, rate, u_max = build_run(job)
     nominal = _models(job.key.robot, job.key.scenario)[0]

@@ -32,7 +32,7 @@ TIMING_COLUMNS = ("wall_time_s", "sim_wall_time_s", "build_time_s", "cpu_time_s"
 def _check_interrupt():
     """Raise a Ctrl-C that Python dropped inside a C callback (e.g. a pyarrow destructor while a
     row was written) and the CLI's hook remembered (:func:`flexjoint.experiments.runner.check_interrupt`)."""
-    from ..experiments.runner import check_interrupt
+    from ..experiments.interrupts import check_interrupt
 
     check_interrupt()
 
