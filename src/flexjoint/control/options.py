@@ -30,7 +30,7 @@ class OptionError(ValueError):
 
 def option(default: Any, doc: str, *, unit: str = "", lo: float | None = None, hi: float | None = None,
            lo_open: bool = False, allow_inf: bool = False, choices: tuple | None = None,
-           integer: bool = False):
+           integer: bool = False, nullable: bool = False, validate=None, kind: str | None = None):
     """A field of a :class:`ControllerOptions` dataclass.
 
     Parameters
@@ -51,9 +51,17 @@ def option(default: Any, doc: str, *, unit: str = "", lo: float | None = None, h
         The allowed values of a string option.
     integer : bool
         A whole number (stored as ``int``).
+    nullable : bool
+        ``None`` is allowed (it means "off" or "derived"; the doc says which).
+    validate : callable, optional
+        ``validate(name, value) -> value`` for a value that is not a plain number, flag or choice
+        (a per-joint vector, a table, "auto"): returns the value to store or raises
+        :class:`OptionError`.
+    kind : str, optional
+        The schema's name of such a value's type (with ``validate``), e.g. ``"float or (n,)"``.
     """
     meta = {"doc": doc, "unit": unit, "lo": lo, "hi": hi, "lo_open": lo_open, "allow_inf": allow_inf,
-            "choices": choices, "integer": integer}
+            "choices": choices, "integer": integer, "nullable": nullable, "validate": validate, "kind": kind}
     return dataclasses.field(default=default, metadata={"flexjoint": meta})
 
 
@@ -105,6 +113,8 @@ def check_scalar(name: str, value, lo=None, hi=None, *, lo_open=False, allow_inf
 
 def _kind(f) -> str:
     m = f.metadata["flexjoint"]
+    if m["validate"] is not None:
+        return m["kind"] or "custom"
     if m["choices"] is not None:
         return "choice"
     if isinstance(f.default, bool):
@@ -118,6 +128,10 @@ def _check(f, value):
     m = f.metadata["flexjoint"]
     name = f.name
     kind = _kind(f)
+    if value is None and m["nullable"]:
+        return None
+    if m["validate"] is not None:
+        return m["validate"](name, value)
     if kind == "choice":
         return check_choice(name, value, m["choices"])
     if kind == "bool":
@@ -179,7 +193,8 @@ class ControllerOptions:
         out = {}
         for f in dataclasses.fields(cls):
             m = f.metadata["flexjoint"]
-            e = {"type": _kind(f), "default": f.default, "unit": m["unit"], "doc": m["doc"]}
+            e = {"type": _kind(f) + (" or None" if m["nullable"] else ""), "default": f.default, "unit": m["unit"],
+                 "doc": m["doc"]}
             for k in ("lo", "hi", "choices"):
                 if m[k] is not None:
                     e[k] = list(m[k]) if k == "choices" else m[k]
