@@ -28,7 +28,7 @@ TRAJECTORY_PARAMS = {"miro3": "", "panda": "params = { period = 8.0, a_deg = [10
                                            "c = [0, 0, 0, 0, 0, 0, 0], phi = [0, 0, 0, 0, 0, 0, 0] }"}
 
 
-def _config(path: Path, controller: str, robot: str = "miro3", duration: float = SHORT) -> Path:
+def _config(path: Path, controller: str, robot: str = "miro3", duration: float = SHORT, options: str = "") -> Path:
     path.write_text(textwrap.dedent(f"""\
         robot = "{robot}"
         scenario = "paper"
@@ -36,20 +36,20 @@ def _config(path: Path, controller: str, robot: str = "miro3", duration: float =
         store_rate_hz = 0
         [controller]
         name = "{controller}"
-        [trajectory]
-        name = "periodic"
-        """) + TRAJECTORY_PARAMS[robot] + "\n")
+        """) + (f"options = {{ {options} }}\n" if options else "") + '[trajectory]\nname = "periodic"\n'
+        + TRAJECTORY_PARAMS[robot] + "\n")
     return path
 
 
-def _deploy_and_simulate(tmp: Path, controller: str, robot: str, duration: float):
+def _deploy_and_simulate(tmp: Path, controller: str, robot: str, duration: float, options: str = ""):
     from flexjoint.deploy import deploy
     from flexjoint.experiments.config import load_config, resolve_config
     from flexjoint.experiments.runner import build_run
     from flexjoint.sim import simulate
 
-    cfg = _config(tmp / f"{controller}_{robot}.toml", controller, robot, duration)
-    dep = deploy(cfg, tmp / f"dep_{controller}_{robot}")
+    tag = f"{controller}_{robot}" + (f"_{abs(hash(options))}" if options else "")
+    cfg = _config(tmp / f"{tag}.toml", controller, robot, duration, options)
+    dep = deploy(cfg, tmp / f"dep_{tag}")
     exp, job, mapping, model = resolve_config(load_config(cfg), str(cfg), base_dir=tmp)
     plant, ctrl, traj, sc, sensors, rate, u_max = build_run(job)
     res = simulate(plant, ctrl, traj, job.duration, rate_hz=rate, sensors=sensors, u_max=u_max)
@@ -333,3 +333,17 @@ def test_readme_c_example_compiles_and_runs(deployed, tmp_path):
                     "-lflexjoint_controller", f"-Wl,-rpath,{dep.out}", "-lm"], check=True)
     r = subprocess.run([str(exe)], cwd=dep.out, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+
+
+@pytest.mark.parametrize("controller, options", [
+    ("adaptive", "delay_samples = 2, consistency = true, adapt_params = \"all\""),
+    ("cascaded", "monitor = true, delay_samples = 1, derivatives = \"numerical\""),
+    ("pid", "friction_compensation = false"),
+])
+def test_replay_with_options_is_bit_identical(tmp_path, controller, options):
+    # options are runtime values in the packed buffer: the same compiled library runs them
+    from flexjoint.deploy import load
+
+    dep, res, u_max = _deploy_and_simulate(tmp_path, controller, "miro3", 0.2, options)
+    U, codes = load(dep.out).replay(res.t, res.signals["theta_m"], res.signals["tau_m"])
+    _replay_check(dep, res, u_max, U, codes)
