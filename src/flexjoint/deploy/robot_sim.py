@@ -5,10 +5,12 @@ It speaks the robot protocol of ``csrc/fj_protocol.h`` (docs/deploy.md) on 127.0
 1. waits (``wait_s``, default :data:`WAIT_S` = 60 s, at least 30 s) for the controller's first
    packet (HELLO from ``flexjoint-rt``), answers with STATE 0 — the measurement of the robot at
    rest at home — and counts its duration from then;
-2. every period T (absolute deadlines on the monotonic clock): takes the newest well-formed
-   COMMAND, applies it (saturated at the torque limit) over [t_j, t_j+1) exactly as the simulator's
-   loop does (:func:`flexjoint.sim.loop.advance`: RK4 plant, sensors with their quantisation,
-   noise, delay), and sends STATE j+1 (the measured θ, τ);
+2. sample j: takes the newest well-formed COMMAND, applies it (saturated at the torque limit) over
+   [t_j, t_j+1) exactly as the simulator's loop does (:func:`flexjoint.sim.loop.advance`: RK4
+   plant, sensors with their quantisation, noise, delay), and sends STATE j+1 (the measured θ, τ).
+   Sample j starts when the COMMAND answering STATE j arrives, at the latest 1.5 T after sample
+   j−1 started (T while it holds): the robot follows the controller's period and keeps its own
+   when the controller is late or silent (``clock="own"``: every T on the robot's own clock);
 3. when no new COMMAND arrives it holds the last one; after max(:data:`HOLD_PERIODS` periods,
    :data:`HOLD_TIME_S`) without one (60 periods at 3 kHz; or on a STOP packet) it *brakes*: the motors are locked where they are by a stiff,
    critically damped motor-side spring (:data:`BRAKE_HZ`, saturated at the torque limit) for
@@ -22,6 +24,7 @@ It speaks the robot protocol of ``csrc/fj_protocol.h`` (docs/deploy.md) on 127.0
 from __future__ import annotations
 
 import gc
+import select
 import socket
 import struct
 import time
@@ -288,7 +291,7 @@ def realtime_setup(priority: int = 70) -> dict:
 
 
 def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float = WAIT_S, host="127.0.0.1",
-                  log=print, realtime: bool = True, spin_us: float = 0.0) -> dict:
+                  log=print, realtime: bool = True, spin_us: float = 0.0, clock: str = "controller") -> dict:
     """Serve the robot of ``config`` on UDP ``host:port`` (see the module docstring); returns the meta.
 
     Parameters
@@ -310,10 +313,19 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
     realtime : bool
         Ask for SCHED_FIFO and locked memory.
     spin_us : float
-        Sleep until this long before each deadline, then spin (less wake-up jitter, more CPU).
+        ``clock="own"``: sleep until this long before each deadline, then spin (less wake-up
+        jitter, more CPU).
+    clock : {"controller", "own"}
+        ``"controller"`` (default): sample j starts when the COMMAND answering STATE j arrives, at
+        the latest 1.5 T after sample j−1 started (T when it is already holding): the robot follows
+        the controller's clock and holds on its own when the controller is late or silent.
+        ``"own"``: sample j starts at t₀ + jT on the robot's own clock.
     """
     if wait_s < 30.0:
         raise ValueError(f"wait_s must be >= 30 s, got {wait_s}")
+    if clock not in ("controller", "own"):
+        raise ValueError(f"clock must be 'controller' or 'own', got {clock!r}")
+    lock = clock == "controller"
     rs = RobotSim(config, duration)
     n, T, N = rs.n, rs.T, rs.N
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -375,22 +387,31 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
     gc_was = gc.isenabled()
     gc.disable()
     try:
+        prev_start = sent0
+        prev_fresh = True
         while j < N:
-            deadline = start + j * Tns
-            now = time.monotonic_ns()
-            if deadline - spin_ns > now:
-                time.sleep((deadline - spin_ns - now) / 1e9)
-            while time.monotonic_ns() < deadline:  # (spin_ns > 0: the last part spinning)
-                pass
-            woke = time.monotonic_ns()
-            if woke - deadline > Tns:
-                late_ticks += 1
+            if lock:  # sample j starts when COMMAND j arrives, at the latest 1.5 T (then T) after sample j-1
+                deadline = prev_start + Tns + (Tns // 2 if prev_fresh else 0)
+            else:
+                deadline = start + j * Tns
+                now = time.monotonic_ns()
+                if deadline - spin_ns > now:
+                    time.sleep((deadline - spin_ns - now) / 1e9)
+                while time.monotonic_ns() < deadline:  # (spin_ns > 0: the last part spinning)
+                    pass
             fresh = False
+            answered = False
             while True:
                 try:
                     data = sock.recv(4096)
                 except BlockingIOError:
-                    break
+                    if not lock or answered or brake_from is not None or stop_done is not None:
+                        break
+                    left = deadline - time.monotonic_ns()
+                    if left <= 0:
+                        break
+                    select.select([sock], [], [], left / 1e9)
+                    continue
                 except OSError:
                     break
                 p = parse(data, n)
@@ -420,6 +441,12 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
                 u[:] = payload
                 counts.commands += 1
                 fresh = True
+                answered = answered or seq == j
+            woke = time.monotonic_ns()
+            if woke - deadline > Tns:
+                late_ticks += 1
+            prev_start = woke if lock else deadline
+            prev_fresh = fresh
             if not fresh and brake_from is None and stop_done is None:
                 silent += 1
                 counts.held += 1
@@ -461,7 +488,7 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
     meta = {"port": int(port), "waited_s": round(waited, 3), **rt, "hold_periods": hold, "brake_hz": BRAKE_HZ,
             "brake_s": BRAKE_S, "braked_from_sample": brake_from, "stop_done_sample": stop_done, "commands": counts.commands,
             "malformed": counts.malformed, "duplicate": counts.duplicate, "reordered": counts.reordered,
-            "held_periods": counts.held, "late_ticks": late_ticks,
+            "held_periods": counts.held, "late_ticks": late_ticks, "clock": clock,
             "tick_us_p50": float(np.percentile(tick_us[:samples], 50)) if samples else None,
             "tick_us_p99": float(np.percentile(tick_us[:samples], 99)) if samples else None}
     if status == "ok" and brake_from is not None:
