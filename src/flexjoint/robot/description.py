@@ -60,7 +60,13 @@ _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevolute
 
 
 def joint_kind(shortname: str) -> str:
-    """The user's word for a Pinocchio joint class (``JointModelRUBZ`` → ``continuous``)."""
+    """The user's word for a Pinocchio joint class (``JointModelRUBZ`` → ``continuous``).
+
+    Parameters
+    ----------
+    shortname : str
+        Pinocchio's ``JointModel.shortname()`` (e.g. ``JointModelRZ``).
+    """
     return _KIND.get(shortname, "unsupported")
 
 

@@ -76,7 +76,13 @@ ROBOT_KEYWORDS = ("q_min", "q_max")
 
 
 def trajectory_parameters(name: str) -> list[str]:
-    """The user parameters of a shipped trajectory (its factory's keywords after ``q_home``)."""
+    """The user parameters of a shipped trajectory (its factory's keywords after ``q_home``).
+
+    Parameters
+    ----------
+    name : str
+        A shipped trajectory's name (see :data:`TRAJECTORIES`).
+    """
     import inspect
 
     factory = TRAJECTORIES[name]
