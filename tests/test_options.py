@@ -67,3 +67,17 @@ def test_controllers_take_the_dataclass_or_names(miro3):
     assert d["model_scale"] == 0.6 and d["eps"] is None and d["saturation"] == "none (S = phi)"
     with pytest.raises(ValueError, match="unknown option"):
         make_controller("cascaded", miro3, zeta=1.0)
+
+
+def test_flexjoint_controllers_lists_the_options_of_the_dataclasses(cli):
+    import json
+
+    r = cli("controllers", "cascaded", "--json")
+    assert r.code == 0
+    schema = json.loads(r.out)["controllers"]["cascaded"]
+    assert list(schema) == list(CascadedOptions.names())
+    assert schema["integrator"]["choices"] == ["s_theta", "e_theta"] and schema["eps"]["default"] == "inf"
+    code, text = cli("controllers", "pid")
+    assert code == 0 and "friction_scale" in text and "damping ratio" in text
+    code, text = cli("controllers", "nope")
+    assert code == 2 and "unknown controller 'nope'" in text

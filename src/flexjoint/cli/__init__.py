@@ -1,4 +1,5 @@
-"""Command line: ``flexjoint reproduce | simulate | sweep | report | export | excite | identify | robots | gains``
+"""Command line: ``flexjoint reproduce | simulate | sweep | report | export | excite | identify | robots |
+controllers | gains``
 (thin: parse, validate, call).
 
 Exit codes: 0 success; 1 a run failed or diverged (``simulate``); 2 bad input (one message naming
@@ -12,6 +13,7 @@ import sys
 import typer
 
 from .._ctrlc import caused_by_ctrl_c
+from . import controllers as _controllers
 from . import export as _export
 from . import gains as _gains
 from . import identify as _identify
@@ -63,6 +65,7 @@ app.command()(ctrl_c(_reproduce.reproduce))
 app.command()(ctrl_c(_report.report))
 app.command()(ctrl_c(_simulate.simulate))
 app.command()(_robots.robots)
+app.command()(_controllers.controllers)
 app.command()(_gains.gains)
 app.command()(_export.export)
 app.command(name="sweep")(_sweep.sweep_command)

@@ -1,0 +1,57 @@
+"""``flexjoint controllers``: the controllers and their options (from the typed option dataclasses)."""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Optional
+
+import typer
+from rich.table import Table
+
+from .common import console, escape, fail
+
+
+def _default_text(v) -> str:
+    if isinstance(v, float) and math.isinf(v):
+        return "inf"
+    return "—" if v is None else str(v)
+
+
+def controllers(
+    name: Optional[str] = typer.Argument(None, help="A controller (pid, cascaded, adaptive); default: all."),
+    json_out: bool = typer.Option(False, "--json", help="Machine-readable output (the options' schema)."),
+):
+    """List the controllers and their options: name, type, default, unit, bounds and what each does.
+
+    These are the keys of a run configuration's ``[controller.options]`` and of ``make_controller``."""
+    from ..control import controller_class, controller_names
+
+    names = controller_names()
+    if name is not None:
+        if name not in names:
+            fail(f"unknown controller {escape(name)!r}; expected one of {', '.join(names)}")
+        names = [name]
+    out = {}
+    for nm in names:
+        cls = controller_class(nm)
+        oc = getattr(cls, "options_class", None)
+        out[nm] = (oc.schema() if oc is not None else
+                   {o: {"type": "", "default": None, "unit": "", "doc": "(see the class docstring)"} for o in cls.OPTIONS})
+    if json_out:
+        print(json.dumps({"controllers": out}, indent=2, default=_default_text))
+        return
+    for nm, schema in out.items():
+        tab = Table(title=f"{nm} options")
+        for c in ("option", "type", "default", "unit", "range", "what it does"):
+            tab.add_column(c)
+        for o, e in schema.items():
+            rng = ""
+            if "choices" in e:
+                rng = " | ".join(map(str, e["choices"]))
+            elif "lo" in e or "hi" in e:
+                lo = e.get("lo")
+                rng = (f"{'(' if e.get('lo_open') else '['}{'' if lo is None else f'{lo:g}'}, "
+                       f"{'' if e.get('hi') is None else format(e['hi'], 'g')}{']' if e.get('hi') is not None else ')'}")
+            tab.add_row(o, e["type"], _default_text(e["default"]), e["unit"], rng, escape(e["doc"]))
+        console.print(tab)
