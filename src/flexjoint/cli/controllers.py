@@ -39,7 +39,9 @@ def controllers(
         out[nm] = (oc.schema() if oc is not None else
                    {o: {"type": "", "default": None, "unit": "", "doc": "(see the class docstring)"} for o in cls.OPTIONS})
     if json_out:
-        print(json.dumps({"controllers": out}, indent=2, default=_default_text))
+        clean = {nm: {o: {k: ("inf" if isinstance(v, float) and math.isinf(v) else v) for k, v in e.items()}
+                      for o, e in schema.items()} for nm, schema in out.items()}
+        print(json.dumps({"controllers": clean}, indent=2, default=str))
         return
     for nm, schema in out.items():
         tab = Table(title=f"{nm} options")
