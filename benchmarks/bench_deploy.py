@@ -142,4 +142,8 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from _results import capture
+
+    with capture("bench_deploy"):
+        main()

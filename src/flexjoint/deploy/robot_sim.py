@@ -8,9 +8,10 @@ It speaks the robot protocol of ``csrc/fj_protocol.h`` (docs/deploy.md) on 127.0
 2. sample j: takes the newest well-formed COMMAND, applies it (saturated at the torque limit) over
    [t_j, t_j+1) exactly as the simulator's loop does (:func:`flexjoint.sim.loop.advance`: RK4
    plant, sensors with their quantisation, noise, delay), and sends STATE j+1 (the measured θ, τ).
-   Sample j starts when the COMMAND answering STATE j arrives, at the latest 1.5 T after sample
-   j−1 started (T while it holds): the robot follows the controller's period and keeps its own
-   when the controller is late or silent (``clock="own"``: every T on the robot's own clock);
+   Sample j starts when a COMMAND of the controller's cycle j arrives (its ``t`` = jT; also the
+   runner's repeated command after a lost STATE), at the latest 1.5 T after sample j−1 started
+   (T while it holds): the robot follows the controller's period and keeps its own when the
+   controller is late or silent (``clock="own"``: every T on the robot's own clock);
 3. when no new COMMAND arrives it holds the last one; after max(:data:`HOLD_PERIODS` periods,
    :data:`HOLD_TIME_S`) without one (60 periods at 3 kHz; or on a STOP packet) it *brakes*: the motors are locked where they are by a stiff,
    critically damped motor-side spring (:data:`BRAKE_HZ`, saturated at the torque limit) for
@@ -316,9 +317,10 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
         ``clock="own"``: sleep until this long before each deadline, then spin (less wake-up
         jitter, more CPU).
     clock : {"controller", "own"}
-        ``"controller"`` (default): sample j starts when the COMMAND answering STATE j arrives, at
-        the latest 1.5 T after sample j−1 started (T when it is already holding): the robot follows
-        the controller's clock and holds on its own when the controller is late or silent.
+        ``"controller"`` (default): sample j starts when a COMMAND of the controller's cycle j
+        (``t`` = jT) arrives, at the latest 1.5 T after sample j−1 started (T when it is already
+        holding): the robot follows the controller's clock and holds on its own when the
+        controller is late or silent.
         ``"own"``: sample j starts at t₀ + jT on the robot's own clock.
     """
     if wait_s < 30.0:
@@ -389,6 +391,7 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
     try:
         prev_start = sent0
         prev_fresh = True
+        ctrl_k = -1
         while j < N:
             if lock:  # sample j starts when COMMAND j arrives, at the latest 1.5 T (then T) after sample j-1
                 deadline = prev_start + Tns + (Tns // 2 if prev_fresh else 0)
@@ -400,7 +403,7 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
                 while time.monotonic_ns() < deadline:  # (spin_ns > 0: the last part spinning)
                     pass
             fresh = False
-            answered = False
+            answered = ctrl_k >= j  # (behind the controller: catch up at once)
             while True:
                 try:
                     data = sock.recv(4096)
@@ -431,17 +434,20 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
                 if typ != COMMAND:
                     counts.other += 1
                     continue
-                if seq == last_seq:
-                    counts.duplicate += 1
-                    continue
-                if last_seq >= 0 and ((seq - last_seq) & 0xFFFFFFFF) >= 0x80000000:
+                if last_seq >= 0 and seq != last_seq and ((seq - last_seq) & 0xFFFFFFFF) >= 0x80000000:
                     counts.reordered += 1
                     continue
-                last_seq = seq
-                u[:] = payload
-                counts.commands += 1
-                fresh = True
-                answered = answered or seq == j
+                # the controller's cycle (its t = t0 + kT): a command of cycle >= j starts sample j,
+                # also the runner's repeated last command when it lost a STATE (it stays on time)
+                ctrl_k = max(ctrl_k, int(round(t_pkt / T)))
+                if seq == last_seq:
+                    counts.duplicate += 1
+                else:
+                    last_seq = seq
+                    u[:] = payload
+                    counts.commands += 1
+                    fresh = True
+                answered = answered or ctrl_k >= j
             woke = time.monotonic_ns()
             if woke - deadline > Tns:
                 late_ticks += 1
