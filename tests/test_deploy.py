@@ -59,7 +59,13 @@ def _deploy_and_simulate(tmp: Path, controller: str, robot: str, duration: float
 @pytest.fixture(scope="session")
 def deployed(tmp_path_factory):
     """{controller: (Deployment, RunResult, u_max)} on miro3, SHORT seconds, paper scenario."""
+    from flexjoint import load_robot
+    from flexjoint.control import make_controller
+    from flexjoint.deploy.build import prebuild
+
     tmp = tmp_path_factory.mktemp("deploy")
+    m = load_robot("miro3")  # the three objects compiled in parallel (2 processes), once per kernel key
+    prebuild([make_controller(c, m).compiled().kernel for c in CONTROLLERS], jobs=2)
     return {c: _deploy_and_simulate(tmp, c, "miro3", SHORT) for c in CONTROLLERS}
 
 

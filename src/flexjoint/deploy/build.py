@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["DeployError", "Deployment", "deploy", "deploy_controller", "kernel_key", "robot_sha256",
+__all__ = ["DeployError", "Deployment", "deploy", "deploy_controller", "kernel_key", "robot_sha256", "prebuild",
            "CSRC", "LIBRARY", "HEADER", "PARAMS", "TRAJECTORY", "RUNNER"]
 
 CSRC = Path(__file__).with_name("csrc")
@@ -119,9 +119,7 @@ def _cache_dir() -> Path:
 
 def kernel_object(kernel, key: str) -> Path:
     """The object file of ``kernel``'s deployed step (built once per kernel and key, then cached)."""
-    py = kernel.py_func
-    name = f"{py.__module__}.{py.__name__}".replace(".", "_")
-    path = _cache_dir() / f"{name}-{key[:20]}.o"
+    path = _object_path(kernel, key)
     if path.exists():
         return path
     from .kernelobj import emit_object, make_step
@@ -131,6 +129,50 @@ def kernel_object(kernel, key: str) -> Path:
     emit_object(disp, sig, tmp)
     os.replace(tmp, path)
     return path
+
+
+def _object_path(kernel, key: str) -> Path:
+    py = kernel.py_func
+    name = f"{py.__module__}.{py.__name__}".replace(".", "_")
+    return _cache_dir() / f"{name}-{key[:20]}.o"
+
+
+def _build_by_name(module: str, name: str, key: str) -> str:
+    import importlib
+
+    return str(kernel_object(getattr(importlib.import_module(module), name), key))
+
+
+def prebuild(kernels, jobs: int = 2) -> list[Path]:
+    """Build the objects of several controllers' kernels in parallel processes (fills the cache).
+
+    Parameters
+    ----------
+    kernels : sequence of numba dispatchers
+        ``CompiledStep.kernel`` of each controller (module-level functions).
+    jobs : int
+        Worker processes.
+
+    Returns
+    -------
+    list of Path
+        The object files, in the order given.
+    """
+    import concurrent.futures as cf
+    import importlib
+    import multiprocessing as mp
+
+    key = kernel_key()
+    todo = []
+    for k in kernels:
+        py = k.py_func
+        mod = importlib.import_module(py.__module__)
+        if not _object_path(k, key).exists() and getattr(mod, py.__name__, None) is k:
+            todo.append((py.__module__, py.__name__))
+    if len(todo) > 1 and jobs > 1:
+        with cf.ProcessPoolExecutor(min(jobs, len(todo)), mp_context=mp.get_context("spawn")) as ex:
+            list(ex.map(_build_by_name, *zip(*todo), [key] * len(todo)))
+    return [kernel_object(k, key) for k in kernels]
 
 
 def _cc() -> str:
