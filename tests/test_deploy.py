@@ -215,6 +215,12 @@ def test_step_checks_its_inputs(deployed):
     # the failed calls changed nothing: the next sample is still the replay's
     rc, u = c.step_code(T, th[1], ta[1])
     assert rc == 0 and (u == res.signals["u_cmd"][1]).all()
+    # a held period (lost measurement) advances the clock: the next step is at 3T, not 2T
+    assert c.hold(2 * T) == 0
+    assert ERRORS[c.step_code(2 * T, th[2], ta[2])[0]] == "FJ_ETIME"
+    assert ERRORS[c.hold(4 * T)] == "FJ_ESKIP"
+    rc, u = c.step_code(3 * T, th[3], ta[3])
+    assert rc == 0 and np.isfinite(u).all()
 
 
 def test_an_explicit_reference_equals_the_built_in_one(deployed):

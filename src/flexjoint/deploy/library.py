@@ -35,6 +35,8 @@ def _bind(lib):
     lib.fj_step.argtypes = [ctypes.c_void_p, ctypes.c_double, _dp, _dp, _dp, _dp]
     lib.fj_destroy.restype = None
     lib.fj_destroy.argtypes = [ctypes.c_void_p]
+    lib.fj_hold.restype = ctypes.c_int
+    lib.fj_hold.argtypes = [ctypes.c_void_p, ctypes.c_double]
     lib.fj_trajectory_samples.restype = ctypes.c_long
     lib.fj_trajectory_samples.argtypes = [ctypes.c_void_p]
     lib.fj_controller_name.restype = ctypes.c_char_p
@@ -121,6 +123,16 @@ class DeployedController:
             rp = _ptr(self._ref)
         rc = self.lib.fj_step(self._h, float(t), _ptr(self._th), _ptr(self._tau), rp, _ptr(self._u))
         return rc, self._u.copy()
+
+    def hold(self, t: float) -> int:
+        """``fj_hold``: a period without a measurement (state held, clock advanced); its code.
+
+        Parameters
+        ----------
+        t : float
+            Sample time t0 + k·T [s] of the missing measurement.
+        """
+        return int(self.lib.fj_hold(self._h, float(t)))
 
     def step(self, t: float, theta, tau, ref=None) -> np.ndarray:
         """``fj_step``; returns u (n,) [Nm]; raises :class:`LibraryError` on a negative code.

@@ -329,6 +329,34 @@ int fj_reset(fj_controller *c, double t0, const double *theta, const double *tau
     return FJ_OK;
 }
 
+/* t on the grid and the next sample: 0, else an error code (err_msg set) */
+static int check_time(fj_controller *c, double t) {
+    if (!isfinite(t)) { err_msg = "t is not finite"; return FJ_ENONFINITE; }
+    double kf = (t - c->t0) / c->T;
+    long k = lround(kf);
+    if (fabs(kf - (double)k) > 0.25 || k <= c->k_prev) {
+        err_msg = k <= c->k_prev ? "time is not after the previous sample" : "t is off the period grid t0 + k*T";
+        return FJ_ETIME;
+    }
+    if (k != c->k_prev + 1) { err_msg = "a period was skipped"; return FJ_ESKIP; }
+    return 0;
+}
+
+int fj_hold(fj_controller *c, double t) {
+    if (!c) { err_msg = "fj_hold: NULL argument"; return FJ_EARG; }
+    if (!c->started) { err_msg = "fj_hold: call fj_reset first"; return FJ_ERESET; }
+    int rc = check_time(c, t);
+    if (rc != 0) return rc;
+    int n = c->n;
+    for (int i = 0; i < n; i++) {  /* the previous sample, one period on: the next difference stays a velocity */
+        c->filt[i] += c->T * c->filt[2 * n + i];
+        c->filt[n + i] += c->T * c->filt[3 * n + i];
+    }
+    c->k_prev++;
+    c->t_prev = t;
+    return FJ_OK;
+}
+
 int fj_step(fj_controller *c, double t, const double *theta, const double *tau, const double *ref, double *u) {
     if (!c || !theta || !tau || !u) { err_msg = "fj_step: NULL argument"; if (c && u) fj_safe_command(c, u); return FJ_EARG; }
     int n = c->n;

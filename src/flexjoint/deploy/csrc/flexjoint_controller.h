@@ -43,6 +43,10 @@ const char *fj_controller_name(const fj_controller *c);
 const char *fj_robot_name(const fj_controller *c);
 long   fj_trajectory_samples(const fj_controller *c); /* samples of the built-in trajectory (0: none) */
 void   fj_safe_command(const fj_controller *c, double *u); /* the safe value: u = 0 */
+/* a period without a measurement (a lost packet): the controller's state is held (no integration,
+ * no adaptation), its clock advances to t (the next fj_step is at t + T) and the filtered
+ * differences extrapolate the last measurement by one period; the caller holds its last u */
+int    fj_hold(fj_controller *c, double t);
 
 #ifdef __cplusplus
 }

@@ -6,8 +6,8 @@
  * Sends HELLO to the robot until its first STATE arrives (fj_reset with it), then runs at the
  * controller's period on an absolute CLOCK_MONOTONIC clock_nanosleep, half a period after the
  * robot's first STATE: each cycle takes the newest well-formed STATE, calls fj_step and sends
- * the COMMAND. A STATE that is not there in time is lost: the runner steps the controller on the
- * last measurement (its clock and trajectory stay on time) and sends the last command again;
+ * the COMMAND. A STATE that is not there in time is lost: the runner calls fj_hold (the
+ * controller's state held, its clock and trajectory on time) and sends the last command again;
  * after K consecutive losses it trips: zero torque, a STOP packet, exit code 3. Default K: the
  * periods in 20 ms, at least 20 (Franka's rule of 20 lost packets at 1 kHz): 60 at 3 kHz.
  * Exit 0 after a full --duration; 2 bad arguments / params; 4 controller error.
@@ -183,7 +183,7 @@ int main(int argc, char **argv) {
     fflush(stdout);
 
     int64_t start = first_ns; /* cycle k's deadline: start + k T (the robot's STATE k arrives at ~first_ns + k T - T/2) */
-    long consecutive = 0, k;
+    long consecutive = 0, k, nstep = 0;
     int tripped = 0, ctrl_error = 0;
     for (k = 0; k < ncycles && !stop_requested; k++) {
         int64_t deadline = start + k * Tns;
@@ -215,10 +215,14 @@ int main(int argc, char **argv) {
             last_seq = h.seq;
             fresh = 1;
         }
-        int64_t t_step0 = now_ns();
-        int rc = fj_step(c, t0 + k * T, theta, tau, NULL, u);
-        int64_t t_step1 = now_ns();
-        step_us[k] = (t_step1 - t_step0) / 1e3;
+        int rc;
+        if (fresh) {
+            int64_t t_step0 = now_ns();
+            rc = fj_step(c, t0 + k * T, theta, tau, NULL, u);
+            step_us[nstep++] = (now_ns() - t_step0) / 1e3;
+        } else {
+            rc = fj_hold(c, t0 + k * T);  /* no measurement: the controller's state held, its clock on */
+        }
         if (rc != 0) {
             fprintf(stderr, "flexjoint-rt: fj_step at cycle %ld: %s; zero torque\n", k, fj_last_error());
             ctrl_error = 1;
@@ -259,7 +263,7 @@ int main(int argc, char **argv) {
             fprintf(f, "  \"cycles\": %ld, \"missed\": %ld, \"lost\": %ld, \"skipped_states\": %ld, \"malformed\": %ld, "
                        "\"duplicate\": %ld, \"reordered\": %ld, \"errors\": %ld,\n",
                     cycles, missed, lost, late, malformed, duplicate, reordered, errors);
-            percentiles(step_us, cycles, f, "step_us", 0);
+            percentiles(step_us, nstep, f, "step_us", 0);
             percentiles(wake_us, cycles, f, "wake_latency_us", 1);
             fprintf(f, "}\n");
             fclose(f);
