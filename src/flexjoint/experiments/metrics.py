@@ -29,7 +29,7 @@ import numpy as np
 
 from .spec import clip_window
 
-__all__ = ["run_metrics", "METRIC_NAMES"]
+__all__ = ["run_metrics", "METRIC_NAMES", "stored_rms"]
 
 METRIC_NAMES = ("rmse_e_theta_deg", "rmse_e_q_deg", "max_abs_e_theta_deg", "max_abs_e_q_deg",
                 "final_abs_e_theta_deg", "final_abs_e_q_deg")
@@ -61,8 +61,10 @@ def run_metrics(result, window, extras=()) -> dict:
 
     Parameters
     ----------
-    result : RunResult
-        A loaded run.
+    result : RunResult or StoredRun
+        A loaded run, or a run read chunk-wise from its files
+        (:class:`flexjoint.sim.result.StoredRun`: the same numbers up to rounding, at a memory
+        that does not grow with the run's duration).
     window : (t0, t1)
         Window [s]; clipped to the run (whole run if nothing is left).
     extras : iterable of str
@@ -73,6 +75,10 @@ def run_metrics(result, window, extras=()) -> dict:
     dict
         JSON-able; ``None`` values where a run has no samples in the window.
     """
+    from ..sim.result import StoredRun
+
+    if isinstance(result, StoredRun):
+        return _stored_metrics(result, window, extras)
     t = result.t
     t_end = float(t[-1]) if t.size else 0.0
     w = clip_window(tuple(window), t_end) if t.size else tuple(window)
@@ -169,4 +175,124 @@ _EXTRAS = {
     "torque_ripple": _torque_ripple,
     "estimates": _estimates,
     "convergence": _convergence,
+}
+
+
+# -- the same metrics, chunk-wise from the files (StoredRun) ---------------------------------------
+def _stored_core(run, names, w):
+    """``{sig: {"rmse", "max_abs", "final_abs"} or None}`` of each signal over ``w`` in one pass."""
+    acc = {n: None for n in names}
+    cnt = 0
+    for _, t, sig in run.chunks(names, w[0], w[1]):
+        cnt += t.size
+        for n in names:
+            xm = np.rad2deg(np.asarray(sig[n], dtype=float))
+            a = acc[n]
+            s2, mx = np.sum(xm**2, axis=0), np.max(np.abs(xm), axis=0)
+            acc[n] = [s2, mx, np.abs(xm[-1])] if a is None else [a[0] + s2, np.maximum(a[1], mx), np.abs(xm[-1])]
+    return {n: None if a is None else {"rmse": _lst(np.sqrt(a[0] / cnt)), "max_abs": _lst(a[1]),
+                                       "final_abs": _lst(a[2])} for n, a in acc.items()}
+
+
+def stored_rms(run, name, window, scale: float = 1.0):
+    """RMS of ``scale`` × a stored signal over ``window`` per column, chunk-wise (NaN without samples)."""
+    s2, cnt = 0.0, 0
+    for _, t, sig in run.chunks([name], window[0], window[1]):
+        x = np.asarray(sig[name], dtype=float) * scale
+        s2 = s2 + np.sum(x**2, axis=0)
+        cnt += t.size
+    return np.sqrt(s2 / cnt) if cnt else np.nan
+
+
+def _stored_metrics(run, window, extras) -> dict:
+    t_end = run.t_end
+    w = clip_window(tuple(window), t_end) if run.n_samples else tuple(window)
+    out: dict = {"window_s": [float(w[0]), float(w[1])], "t_end_s": t_end}
+    names = [s for s in ("e_theta", "e_q") if s in run]
+    core = _stored_core(run, names, w) if run.n_samples else {}
+    for sig in ("e_theta", "e_q"):
+        c = core.get(sig)
+        for k in ("rmse", "max_abs", "final_abs"):
+            out[f"{k}_{sig}_deg"] = None if c is None else c[k]
+    for name in extras:
+        try:
+            out.update(_STORED_EXTRAS[name](run, w))
+        except (KeyError, ValueError, IndexError):
+            pass
+    return out
+
+
+def _stored_step_oscillation(run, w):
+    # the two windows the in-memory version reads (4.0–4.4 s and the last 0.2 s), as one short result
+    te = run.t_end
+    if te - 0.2 <= 4.4 + 1e-3:
+        sub = run.window(min(4.0, te - 0.2), te, ["tau"])
+    else:
+        a, b = run.window(4.0, 4.4, ["tau"]), run.window(te - 0.2, te, ["tau"])
+        sub = a.__class__(t=np.concatenate([a.t, b.t]), signals={"tau": np.concatenate([a["tau"], b["tau"]])})
+    if sub.t.size == 0 or sub.t[-1] < te - 1e-9:
+        return {}
+    return _step_oscillation(sub, w)
+
+
+def _stored_convergence(run, w):
+    return _convergence(run.window(max(w[0], w[1] - 1.0), w[1], ["e_theta", "e_q"]), w)
+
+
+def _stored_estimates(run, w):
+    # the rows the in-memory version reads: the first, the last in the window, those nearest 20/40/80 s
+    names = ["Phi0_hat", "Phi1_hat", "Phi2_hat", "payload_mass", "payload_com_x", "payload_com_y", "payload_com_z"]
+    dt = max(0.01, 2.0 * run.t_end / max(1, run.n_samples - 1))
+    t0 = run.first_time()
+    spans = [(t0, t0), (w[1] - dt, w[1])] + [(tt - dt, tt + dt) for tt in (20.0, 40.0, 80.0)]
+    parts = [run.window(a, b, names) for a, b in sorted(spans)]
+    t = np.concatenate([p.t for p in parts])
+    t, idx = np.unique(t, return_index=True)
+    sig = {n: np.concatenate([p[n] for p in parts])[idx] for n in parts[0].signals}
+    return _estimates(parts[0].__class__(t=t, signals=sig), w)
+
+
+def _stored_torque_ripple(run, w):
+    # the moving average of the in-memory version, computed over a buffer that holds each chunk
+    # and n rows on either side of the rows finished with it: every row the metric uses gets the
+    # same sum as over the whole array
+    if run.n_samples < 3 or "tau" not in run:
+        return {}
+    first = next(run.chunks(["tau"]), None)
+    if first is None or first[1].size < 3:
+        return {}
+    dt = float(np.median(np.diff(first[1])))
+    n = max(1, int(round(0.05 / dt)))
+    N = run.n_samples
+    if N < n:
+        return {}
+    s2, cnt, done = 0.0, 0, 0
+    b0, bt, bx = 0, np.zeros(0), None  # the buffer: global rows [b0, b0 + len(bt))
+    for i0, t, sig in run.chunks(["tau"]):
+        x = np.asarray(sig["tau"], dtype=float)
+        bt = np.concatenate([bt, t])
+        bx = x if bx is None else np.concatenate([bx, x])
+        end = i0 + t.size
+        hi = end if end >= N else end - n  # rows whose average needs no later row
+        if hi > done:
+            ripple = bx - _moving_average(bx, n)
+            lo_l, hi_l = done - b0, hi - b0
+            gi = np.arange(done, hi)
+            m = _mask(bt[lo_l:hi_l], w) & (gi >= n) & (gi < N - n)
+            if np.any(m):
+                s2 = s2 + np.sum(ripple[lo_l:hi_l][m] ** 2, axis=0)
+                cnt += int(np.sum(m))
+            done = hi
+        cut = max(0, done - n - b0)  # keep n rows before the first unfinished one
+        b0, bt, bx = b0 + cut, bt[cut:], bx[cut:]
+    if not cnt:
+        return {}
+    return {"tau_ripple_rms_Nm": _lst(np.sqrt(s2 / cnt))}
+
+
+_STORED_EXTRAS = {
+    "step_oscillation": _stored_step_oscillation,
+    "torque_ripple": _stored_torque_ripple,
+    "estimates": _stored_estimates,
+    "convergence": _stored_convergence,
 }

@@ -109,6 +109,17 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
         if early is not None:
             early.shutdown(terminate=True)
         raise
+    if not todo and not fresh:  # every run is saved: is the report too?
+        from ..report.build import report_up_to_date
+
+        done = report_up_to_date(out, mapping, scenario, svg=svg)
+        if done is not None:
+            if early is not None:
+                early.shutdown(terminate=True)
+            done["reused_runs"] = [j.run_id for j in jobs_req]
+            done["kept_experiments"] = merged
+            done["report_up_to_date"] = True
+            return done
     parallel = workers > 1 and len(todo) > 1
     if early is not None and not parallel:  # nothing to run in parallel (e.g. every run reused)
         early.shutdown(terminate=True)

@@ -250,9 +250,14 @@ def estimate_job(job: RunJob) -> dict:
     item = 4 if job.compact else 8
     disk = int(rows * (8 + (cols - 1) * item) * 1.1)  # +10 %: Parquet pages/metadata (noisy floats hardly compress)
     chunk = min(samples, CHUNK_SAMPLES) * all_cols * 8 * 3
-    if _health_assess() is not None:  # u and u_cmd at the control rate, and the assessment's copies
-        chunk += samples * len(HEALTH_SIGNALS) * n * 8 * 3
-    report = rows * (8 + (cols - 1) * item) + rows * n * 8 * 4
+    if _health_assess() is not None:  # u and u_cmd at the control rate of a segment, and the assessment's copies
+        from ..sim.health import SEGMENT_S
+
+        chunk += min(samples, int(2 * SEGMENT_S * rate)) * len(HEALTH_SIGNALS) * n * 8 * 3
+    # the report loads a run of up to LOAD_LIMIT values, a longer one is read chunk-wise
+    from ..sim.result import LOAD_LIMIT
+
+    report = min(rows * (8 + (cols - 1) * item) + rows * n * 8 * 4, LOAD_LIMIT * 8 * 2)
     return {"samples": samples, "stored_rows": rows, "stored_columns": cols, "disk_bytes": disk,
             "memory_bytes": int(max(chunk, report) + 3e8), "rate_hz": rate, "stored_rate_hz": rate / stride}
 
@@ -367,7 +372,7 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
         ``run_id, status, message, path, wall_time_s``.
     """
     from ..sim import RunResult
-    from ..sim.store import RunDirWriter, SignalStream, Tap, tee
+    from ..sim.store import RunDirWriter, SignalStream, tee
 
     d = Path(runs_dir) / job.run_id
     t0 = time.perf_counter()
@@ -394,7 +399,12 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
                               drop=tuple(d for d in DROP_SIGNALS + (COMPACT_DROP if job.compact else ()) if d not in job.keep),
                               dtype=np.float32 if job.compact else None)
         assess = _health_assess()
-        tap = Tap(HEALTH_SIGNALS) if assess is not None else None
+        tap = None
+        if assess is not None:
+            from ..sim.health import HealthMonitor, health_scale  # (lazy: importing this module stays light)
+
+            tap = HealthMonitor(int(round(job.duration * rate)), rate, u_max,
+                                scale=health_scale(u_max, plant.model.tau_max))
         with _tl.span("simulate", run=job.run_id):
             res = simulate(plant, ctrl, traj, job.duration, rate_hz=rate, sensors=sensors, u_max=u_max,
                            progress=cb, meta={**_job_meta(job), "scenario": sc.describe()},
@@ -407,10 +417,7 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
         status, message = res.status, res.message
         if tap is not None and status == "ok":  # the same assessment as an in-memory run
             with _tl.span("assess", run=job.run_id):
-                tt, hs = tap.result()
-                from ..sim.health import health_scale  # (lazy: importing this module stays light)
-
-                h = assess(tt, hs["u"], hs["u_cmd"], u_max, scale=health_scale(u_max, plant.model.tau_max))
+                h = tap.result()
             meta["health"] = h
             if h["status"] != "ok":
                 status, message = h["status"], h["message"]

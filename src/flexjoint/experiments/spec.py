@@ -225,11 +225,25 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+#: longest run ID (a directory name that paths, shells and file browsers handle comfortably)
+RUN_ID_MAX = 80
+
+
 def run_id_of(key: RunKey) -> str:
-    """A readable, unique directory name, e.g. ``periodic-cascaded-model_scale0.8``."""
+    """A readable, unique directory name, e.g. ``periodic-cascaded-model_scale0.8``.
+
+    At most :data:`RUN_ID_MAX` characters: a longer name (many or long options) keeps its first
+    characters and ends in ``-h`` and 10 hex digits of a hash of the whole name (unique as the
+    whole name is)."""
+    import hashlib
+
     parts = [key.trajectory.name, key.controller]
     parts += [f"{k}{_fmt(v)}" for k, v in key.options]
-    return "-".join(parts).replace("/", "_").replace(" ", "")
+    rid = "-".join(parts).replace("/", "_").replace(" ", "")
+    if len(rid) <= RUN_ID_MAX:
+        return rid
+    h = hashlib.sha1(rid.encode()).hexdigest()[:10]
+    return f"{rid[:RUN_ID_MAX - 12].rstrip('-')}-h{h}"
 
 
 def expand_runs(experiments, scenario: str, *, horizon: float | None = None,

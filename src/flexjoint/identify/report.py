@@ -46,9 +46,9 @@ def jsonable(o):
 
 def write_json(path, data) -> Path:
     """Write JSON (NaN → null)."""
-    path = Path(path)
-    path.write_text(json.dumps(jsonable(data), indent=2))
-    return path
+    from ..sim.store import atomic_write_text
+
+    return atomic_write_text(Path(path), json.dumps(jsonable(data), indent=2))
 
 
 def _tv(v):
@@ -169,8 +169,9 @@ def write_identified_robot(model, out_dir, *, pi=None, friction: dict | None = N
         lines.append("[gains]")
         for k, v in raw["gains"].items():
             lines.append(f"{k} = {_tv(v)}")
-    path = out_dir / "identified.toml"
-    path.write_text("\n".join(lines) + "\n")
+    from ..sim.store import atomic_write_text
+
+    path = atomic_write_text(out_dir / "identified.toml", "\n".join(lines) + "\n")
     # check: it loads and carries exactly the identified parameters
     m2 = load_robot(path)
     err = float(np.max(np.abs(np.asarray(rbd.tree_params(m2.tree)) - pi)))
@@ -214,7 +215,7 @@ def friction_figures(out_dir, result) -> list[tuple[str, Path]]:
         a.grid(True, alpha=0.3)
         a.legend(fontsize=7)
     p = Path(out_dir) / "friction_stribeck.png"
-    fig.savefig(p, dpi=100, bbox_inches="tight")
+    _savefig(fig, p)
     figs.append(("Stribeck curves: steady-state friction against motor velocity", p))
     plt.close(fig)
     fig, ax = plt.subplots(n, 1, figsize=(10, 2.3 * n), squeeze=False, sharex=True)
@@ -227,7 +228,7 @@ def friction_figures(out_dir, result) -> list[tuple[str, Path]]:
         a.grid(True, alpha=0.3)
     ax[-1, 0].set_xlabel("t [s] (first log)")
     p = Path(out_dir) / "friction_residuals.png"
-    fig.savefig(p, dpi=100, bbox_inches="tight")
+    _savefig(fig, p)
     figs.append(("Residuals y − model of u − τ = Jθ̈ + τ_f", p))
     plt.close(fig)
     return figs
@@ -254,9 +255,22 @@ def rigid_figures(out_dir, result) -> list[tuple[str, Path]]:
     ax[0, 0].legend(fontsize=7, ncol=3)
     ax[-1, 0].set_xlabel("t [s]")
     p = Path(out_dir) / "rigid_validation.png"
-    fig.savefig(p, dpi=100, bbox_inches="tight")
+    _savefig(fig, p)
     plt.close(fig)
     return [(f"Joint torque on the {result.validation['on']}", p)]
+
+
+def _savefig(fig, path: Path) -> None:
+    """``savefig`` into a temporary sibling, then rename (a reader never sees half a file)."""
+    import os
+
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        fig.savefig(tmp, format=path.suffix[1:], dpi=100, bbox_inches="tight")
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
 
 
 def write_report(out_dir, title: str, data: dict, figures) -> Path:
@@ -297,6 +311,6 @@ def write_report(out_dir, title: str, data: dict, figures) -> Path:
         {k: v for k, v in jsonable(data).items() if k not in ("curves",)}, indent=1)[:20000]) + "</pre>")
     doc = ("<!doctype html><html><head><meta charset='utf-8'><title>" + html.escape(title) + "</title></head><body "
            "style='font-family:sans-serif;max-width:1100px;margin:auto'>" + "\n".join(parts) + "</body></html>")
-    path = out_dir / "report.html"
-    path.write_text(doc)
-    return path
+    from ..sim.store import atomic_write_text
+
+    return atomic_write_text(out_dir / "report.html", doc)

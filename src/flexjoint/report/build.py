@@ -22,11 +22,11 @@ import numpy as np
 from .. import _timeline as _tl
 from ..experiments.metrics import run_metrics
 from ..experiments.paper_numbers import NOT_LEGIBLE, PAPER
-from ..sim.result import NOT_FINE
+from ..sim.result import LOAD_LIMIT, NOT_FINE
 from ..sim.store import atomic_write_text
 from .findings import C3_CHANGES, evaluate_findings, learned_payload, true_payload
 
-__all__ = ["load_runs", "run_state", "summarise", "build_report", "software_versions"]
+__all__ = ["load_runs", "run_state", "summarise", "build_report", "software_versions", "report_up_to_date"]
 
 
 #: signals the report always loads (metrics and findings); the figures' signals are added
@@ -45,20 +45,26 @@ def report_columns(experiments) -> tuple[str, ...]:
     return tuple(cols)
 
 
-def load_runs(runs_dir, run_ids, columns=None) -> dict:
-    """``{run_id: RunResult or None}`` (None: no readable signals, e.g. a run that failed to build,
-    was never run, or is incomplete; :func:`run_state` says why). Never raises for a bad run.
-    ``columns``: only these signals (default all)."""
+def load_runs(runs_dir, run_ids, columns=None, *, load_limit: int | None = None) -> dict:
+    """``{run_id: RunResult, StoredRun or None}`` (None: no readable signals, e.g. a run that failed
+    to build, was never run, or is incomplete; :func:`run_state` says why). Never raises for a bad
+    run. ``columns``: only these signals (default all). A run of more than ``load_limit`` stored
+    values (default :data:`LOAD_LIMIT`) is returned as a :class:`~flexjoint.sim.result.StoredRun`,
+    which the metrics and the figures read chunk-wise."""
     from ..sim import RunResult
+    from ..sim.result import StoredRun
     from ..sim.store import run_dir_state
 
+    limit = LOAD_LIMIT if load_limit is None else load_limit  # (a module global: tests lower it)
     out = {}
     for rid in dict.fromkeys(run_ids):
         d = Path(runs_dir) / rid
         out[rid] = None
         if run_dir_state(d)[0] == "complete" and (d / "signals.parquet").exists():
             try:
-                out[rid] = RunResult.load(d, columns=columns)
+                lazy = StoredRun(d, columns=columns)
+                size = lazy.n_samples * (1 + sum(max(1, w) for w in lazy.widths.values()))
+                out[rid] = lazy if size > limit else RunResult.load(d, columns=columns)
             except (OSError, ValueError):
                 out[rid] = None
     return out
@@ -98,7 +104,7 @@ def summarise(experiments, mapping, runs, runs_dir, scenario: str) -> dict:
             st, msg = _run_status(runs_dir, rid, res)
             entry = {"label": rs.label, "controller": rs.controller, "options": dict(rs.options),
                      "run_id": rid, "status": st, "message": msg}
-            if res is not None and res.t.size:
+            if res is not None and res.n_samples:
                 entry.update(run_metrics(res, exp.window, exp.extra_metrics))
             else:
                 entry.update({k: None for k in ("rmse_e_theta_deg", "rmse_e_q_deg", "max_abs_e_theta_deg",
@@ -143,8 +149,10 @@ def _draw_one(exp, fs, mapping_e, runs_dir, fig_dir, scenario, runs=None, svg=Fa
     refs = None
     if any(p.signal.startswith("payload_") for p in fs.panels):  # C3's learned payload vs the scenario's
         refs = _safe_call(true_payload, scenario, exp.robot)
+    absent = {rs.key: _run_status(runs_dir, mapping_e[rs.key], None)[0] for rs, res in rr if res is None}
     with _tl.span("figure draw+save", figure=name):
-        return draw_figure(exp, fs, rr, fig_dir, title_suffix=f"scenario {scenario}", svg=svg, references=refs)
+        return draw_figure(exp, fs, rr, fig_dir, title_suffix=f"scenario {scenario}", svg=svg, references=refs,
+                           absent=absent)
 
 
 #: runs read by this process for its figures: {run dir: (file stamp, columns, RunResult)}, the
@@ -367,7 +375,12 @@ caption{text-align:left;font-weight:600;padding:3px 0}img{max-width:100%;border:
 figcaption{font-size:80%;color:#555}details{margin:.5em 0}summary{cursor:pointer;font-weight:600}
 table.findings td{vertical-align:top}.toc{font-size:95%}
 .bad{color:#b00;font-weight:600}.yes{color:#070;font-weight:600}.no{color:#b00;font-weight:600}
+.na{color:#a60;font-weight:600}
 pre{white-space:pre-wrap;font-size:80%;background:#f6f6f6;padding:6px}code{font-size:85%}"""
+
+
+#: CSS class of a finding's result: holds (green), does not hold (red), not evaluated (amber)
+_HOLDS_CLASS = {True: "yes", False: "no", None: "na"}
 
 
 def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: float | None = None,
@@ -437,6 +450,62 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=str))
     with _tl.span("report html"):
         atomic_write_text(out / "report.html", _html(summary, experiments, figs, runs, scenario, title, robot))
+    # what the report was built from (runs, code, options) and what it wrote: a later command with
+    # nothing new to show finds it up to date (report_up_to_date) instead of building it again
+    summary["report_stamp"] = _report_stamp(out, runs_dir, mapping, scenario, svg, title, findings, figs)
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=str))
+    return summary
+
+
+def _file_stamp(p: Path):
+    try:
+        st = p.stat()
+        return [st.st_mtime_ns, st.st_size]
+    except OSError:
+        return None
+
+
+def _code_stamp() -> str:
+    """A hash of the package's source files (name, modification time, size): a report built by
+    other code (another version, or an edited checkout) is not up to date."""
+    import hashlib
+
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha1()
+    for f in sorted(root.rglob("*.py")):
+        st = _file_stamp(f)
+        h.update(f"{f.relative_to(root)}:{st}".encode())
+    return h.hexdigest()
+
+
+def _report_stamp(out: Path, runs_dir: Path, mapping, scenario, svg, title, findings, figs=None) -> dict:
+    files = ["report.html"] + ([str(p.relative_to(out)) for v in figs.values() for p in v] if figs else [])
+    ids = [rid for m in mapping.values() for rid in m.values()]
+    return {"code": _code_stamp(), "svg": bool(svg), "title": title, "findings": bool(findings),
+            "scenario": scenario, "mapping": mapping,
+            "runs": {rid: [_file_stamp(runs_dir / rid / "meta.json"), _file_stamp(runs_dir / rid / "signals.parquet")]
+                     for rid in dict.fromkeys(ids)},
+            "files": {f: _file_stamp(out / f) for f in files}}
+
+
+def report_up_to_date(out_dir, mapping, scenario: str, *, svg: bool = False, runs_dir=None,
+                      title: str = "flexjoint — reproduction of the paper's Sec. V", findings: bool = True):
+    """The summary of ``out_dir/summary.json`` if the report there was built from the runs of
+    ``mapping`` as they are now (files unchanged), by this code, with the same options, and its
+    files (report.html, figures) are as it wrote them; else None. Reads file times only (no run)."""
+    out = Path(out_dir)
+    runs_dir = Path(runs_dir) if runs_dir is not None else out / "runs"
+    try:
+        summary = json.loads((out / "summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+    old = summary.get("report_stamp")
+    if not isinstance(old, dict):
+        return None
+    now = _report_stamp(out, runs_dir, json.loads(json.dumps(mapping)), scenario, svg, title, findings)
+    now["files"] = {f: _file_stamp(out / f) for f in old.get("files", {})}
+    if now != old or "report.html" not in now["files"] or any(v is None for v in now["files"].values()):
+        return None
     return summary
 
 
@@ -466,7 +535,7 @@ def _html(summary, experiments, figs, runs, scenario, title, robot) -> str:
              "θ̂_d); e_q = q_d − q is the link-side error a user of the robot sees.</p>"]
     if summary.get("findings"):
         rows = "".join(
-            f"<tr><td>{_e(f['claim'])}</td><td class='{'yes' if f['holds'] else 'no'}'>"
+            f"<tr><td>{_e(f['claim'])}</td><td class='{_HOLDS_CLASS[f['holds']]}'>"
             f"{'holds' if f['holds'] else ('does not hold' if f['holds'] is False else 'not evaluated')}</td>"
             f"<td>{_e(f['evidence'])}</td></tr>" for f in summary["findings"])
         parts.append(f"<h2 id='findings'>The paper's findings in simulation</h2><table class='findings'><tr>"

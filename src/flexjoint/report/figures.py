@@ -20,9 +20,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .. import _timeline as _tl  # noqa: E402
+from ..experiments.metrics import stored_rms  # noqa: E402
 from ..experiments.spec import clip_window  # noqa: E402
+from ..sim.result import StoredRun  # noqa: E402
 
-__all__ = ["SIGNAL_INFO", "SIGNAL_TITLES", "draw_figure", "figure_title", "run_colors", "envelope"]
+__all__ = ["SIGNAL_INFO", "SIGNAL_TITLES", "draw_figure", "figure_title", "run_colors", "envelope", "stored_envelope",
+           "no_data_text"]
 
 #: signal -> (symbol, unit, scale from SI)
 SIGNAL_INFO = {
@@ -155,11 +158,18 @@ def _window(exp, panel, t_end):
     return clip_window(panel.window or (0.0, exp.duration), t_end)
 
 
+def _t_end(res) -> float:
+    return float(res.t_end) if isinstance(res, StoredRun) else float(res.t[-1])
+
+
 def _trace(exp, panel, res, j, scale):
     """(t, y) of a run's signal in the panel's window (min/max envelope), or None."""
-    if res is None or res.t.size == 0 or panel.signal not in res.signals:
+    if res is None or res.n_samples == 0 or panel.signal not in res.signals:
         return None
-    w = _window(exp, panel, float(res.t[-1]))
+    w = _window(exp, panel, _t_end(res))
+    if isinstance(res, StoredRun):
+        tt, yy = stored_envelope(res, panel.signal, j, w, scale)
+        return tt, yy, w
     m = (res.t >= w[0] - 1e-9) & (res.t <= w[1] + 1e-9)
     x = res.signals[panel.signal]
     y = np.asarray((x[m, j] if x.ndim == 2 else x[m]) * scale, float)
@@ -182,7 +192,7 @@ def _short_labels(runs) -> list[str]:
 
 
 def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "", svg: bool = False,
-                references=None) -> list[Path]:
+                references=None, absent=None) -> list[Path]:
     """Draw one figure of an experiment from saved results.
 
     Layout: with up to two runs, one panel per (signal, joint) with the runs overlaid. With
@@ -208,6 +218,10 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "", svg: bool = 
         ``{signal: true value (SI; a number, or one per joint)}``: drawn as a dotted horizontal
         line labelled "true value" in every panel of that signal (e.g. fig7's payload, from the
         scenario: :func:`flexjoint.report.findings.true_payload`).
+    absent : dict, optional
+        ``{run key: status}`` of the runs without data (``missing``, ``incomplete``,
+        ``interrupted``, ``error``, ...): a panel without any trace says "no data (runs missing:
+        C1, C2)" instead of showing empty axes.
 
     Returns
     -------
@@ -226,9 +240,9 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "", svg: bool = 
     style = (_RC_PER_RUN if per_run else _RC_GRID) if _RC_STYLE else {}
     with matplotlib.rc_context({**_RC, **style}):
         if per_run:
-            f = _draw_per_run(exp, fig, runs, colors, references or {})
+            f = _draw_per_run(exp, fig, runs, colors, references or {}, absent or {})
         else:
-            f = _draw_overlay(exp, fig, runs, colors, references or {})
+            f = _draw_overlay(exp, fig, runs, colors, references or {}, absent or {})
         f.suptitle(figure_title(exp, fig, title_suffix), fontsize=10)
         for ax in f.axes:  # an offset ("+5.033e3") above a panel collides with the panel above it
             try:
@@ -276,7 +290,30 @@ def _draw_reference(ax, value):
     return ax.axhline(value, color="0.25", ls=":", lw=1.2, zorder=4, label="true value")
 
 
-def _draw_per_run(exp, fig, runs, colors, references):
+#: statuses of a run that has no data yet (it was not run, or not to its end)
+_NOT_RUN = ("missing", "incomplete", "interrupted")
+
+
+def no_data_text(runs, absent, signal=None) -> str:
+    """What a panel without any trace says: ``no data (runs missing: C1, C2)``, or which runs
+    failed (``no data (runs failed: C2 error)``), or that they lack the signal."""
+    missing = [_short(rs.label) for rs, res in runs if res is None and absent.get(rs.key, "missing") in _NOT_RUN]
+    failed = [f"{_short(rs.label)} {absent[rs.key]}" for rs, res in runs
+              if res is None and absent.get(rs.key, "missing") not in _NOT_RUN]
+    parts = ([f"runs missing: {', '.join(missing)}"] if missing else []) + (
+        [f"runs failed: {', '.join(failed)}"] if failed else [])
+    if not parts and signal is not None:
+        parts = [f"no {signal} saved"]
+    return "no data" + (f" ({'; '.join(parts)})" if parts else "")
+
+
+def _no_data(ax, text) -> None:
+    ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=8, color="0.4", wrap=True)
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+def _draw_per_run(exp, fig, runs, colors, references, absent):
     cols = _columns(fig)
     nr, nc = len(runs), len(cols)
     bars = fig.rmse_bars is not None
@@ -328,6 +365,8 @@ def _draw_per_run(exp, fig, runs, colors, references):
                 why = "no data" if res is None else f"no {panel.signal}" if panel.signal not in res.signals else "empty"
                 if res is not None and res.status != "ok":
                     why += f" ({res.status})"
+                elif res is None:
+                    why += f" (run {absent.get(rs.key, 'missing')})"
                 ax.text(0.5, 0.5, why, transform=ax.transAxes, ha="center", va="center", fontsize=8, color="0.4")
                 ax.set_yticks([])
             else:
@@ -358,7 +397,7 @@ def _draw_per_run(exp, fig, runs, colors, references):
                             bottom=(leg + 0.45) / height, wspace=0.42)
         rc["axes.grid.axis"] = "y"
         for c, j in enumerate(bj):
-            _bars(f.add_subplot(gb[0, c]), exp, fig, runs, colors, j, styled=_RC_STYLE)
+            _bars(f.add_subplot(gb[0, c]), exp, fig, runs, colors, j, styled=_RC_STYLE, absent=absent)
     # legend of the full labels (the rows carry the short ones)
     handles = [plt.Line2D([], [], color=colors[rs.key], lw=2) for rs, _ in runs]
     labels = [rs.label for rs, _ in runs]
@@ -370,13 +409,16 @@ def _draw_per_run(exp, fig, runs, colors, references):
     return f
 
 
-def _bars(ax, exp, fig, runs, colors, j, styled=False):
+def _bars(ax, exp, fig, runs, colors, j, styled=False, absent=None):
     """RMSE bars of joint j; ``styled``: the y grid and tick label size come from the rc settings."""
     sym, unit, scale = _info(fig.rmse_bars)
     vals, cols = [], []
     for rs, res in runs:
         v = np.nan
-        if res is not None and res.t.size and fig.rmse_bars in res.signals:
+        if isinstance(res, StoredRun) and res.n_samples and fig.rmse_bars in res:
+            r = stored_rms(res, fig.rmse_bars, clip_window(exp.window, res.t_end), scale)
+            v = float(np.atleast_1d(r)[j]) if np.ndim(r) else float(r)
+        elif res is not None and res.t.size and fig.rmse_bars in res.signals:
             w = clip_window(exp.window, float(res.t[-1]))
             m = (res.t >= w[0] - 1e-9) & (res.t <= w[1] + 1e-9)
             if np.any(m):
@@ -396,6 +438,10 @@ def _bars(ax, exp, fig, runs, colors, j, styled=False):
     for x, v in zip(xs, vals):
         y = (min(pos) / 3 if log else 0) if (not np.isfinite(v) or v <= 0) else v
         ax.text(x, y, "n/a" if np.isnan(v) else f"{v:.2g}", ha="center", va="bottom", fontsize=6.5)
+    if not pos and not any(np.isfinite(v) for v in vals):
+        ax.text(0.5, 0.5, no_data_text(runs, absent or {}), transform=ax.transAxes, ha="center", va="center",
+                fontsize=7, color="0.4", wrap=True)
+        ax.set_yticks([])
     ax.set_xticks(xs, labels, fontsize=7.5)
     if not styled:
         ax.tick_params(axis="y", labelsize=7)
@@ -406,12 +452,15 @@ def _bars(ax, exp, fig, runs, colors, j, styled=False):
     ax.set_title(f"RMSE {_label(sym, j)} [{unit}]", fontsize=8.5)
 
 
-def _draw_overlay(exp, fig, runs, colors, references):
+def _draw_overlay(exp, fig, runs, colors, references, absent):
     nrows = max(len(p.joints) for p in fig.panels)
     ncols = len(fig.panels) + (1 if fig.rmse_bars else 0)
     width = [3.0] * len(fig.panels) + ([1.3] if fig.rmse_bars else [])
     width_in = max(7.0, 4.2 * len(fig.panels) + (2.6 if fig.rmse_bars else 0))
-    f, axes = plt.subplots(nrows, ncols, figsize=(width_in, 2.3 * nrows + 1.2),
+    # RMSE bars carry a title above and run labels below: 0.3 in more between rows, so that a bar
+    # panel's title clears the run labels of the one above it
+    gap = 0.45 + (0.3 if fig.rmse_bars else 0.0)
+    f, axes = plt.subplots(nrows, ncols, figsize=(width_in, 2.3 * nrows + 1.2 + (gap - 0.45) * (nrows - 1)),
                            squeeze=False, gridspec_kw={"width_ratios": width})
     handles = {}
     for c, panel in enumerate(fig.panels):
@@ -434,7 +483,9 @@ def _draw_overlay(exp, fig, runs, colors, references):
                 ax.set_xlim(w[0], w[1])
                 if yy.size and np.all(np.isfinite(yy)):
                     ranges.append((_short(rs.label), float(np.min(yy)), float(np.max(yy))))
-            ref = _reference(references, panel.signal, j, scale)
+            if not ax.lines:  # no run has data for this panel: say why instead of empty 0–1 axes
+                _no_data(ax, no_data_text(runs, absent, panel.signal))
+            ref = _reference(references, panel.signal, j, scale) if ax.lines else None
             if ref is not None:
                 handles.setdefault("true value", _draw_reference(ax, ref))
             _clip_outlier(ax, ranges)
@@ -450,13 +501,13 @@ def _draw_overlay(exp, fig, runs, colors, references):
             if r >= len(bj):
                 axes[r, -1].set_visible(False)
                 continue
-            _bars(axes[r, -1], exp, fig, runs, colors, bj[r])
+            _bars(axes[r, -1], exp, fig, runs, colors, bj[r], absent=absent)
     if handles:
         f.legend(list(handles.values()), [h.get_label() for h in handles.values()], loc="lower center",
                  ncol=min(4, len(handles)), fontsize=8, frameon=False)
     wi, hi = f.get_size_inches()
     f.subplots_adjust(left=1.0 / wi, right=1 - 0.15 / wi, top=1 - 0.75 / hi, bottom=(0.95 if handles else 0.6) / hi,
-                      wspace=1.45 / (wi / ncols), hspace=0.45 / (hi / nrows))
+                      wspace=1.45 / (wi / ncols), hspace=gap / (hi / nrows))
     return f
 
 
@@ -549,6 +600,52 @@ def envelope(t, y, max_points: int = MAX_POINTS):
     imax = starts + np.argmax(np.where(pad, -np.inf, yb), axis=1)
     order = np.stack([np.minimum(imin, imax), np.maximum(imin, imax)], axis=1).ravel()
     return t[order], y[order]
+
+
+def stored_envelope(run, name, j, window, scale: float = 1.0, max_points: int = MAX_POINTS):
+    """:func:`envelope` of ``scale`` × column ``j`` of a stored signal over ``window``, read
+    chunk-wise from the run's files (:class:`flexjoint.sim.result.StoredRun`): the same points as
+    :func:`envelope` of the whole column, at a memory that does not grow with the run."""
+    t0, t1 = window
+    n = sum(t.size for _, t, _ in run.chunks([], t0, t1))
+    if n <= max_points:
+        r = run.window(t0, t1, [name])
+        x = r.signals[name]
+        return r.t, np.asarray((x[:, j] if x.ndim == 2 else x) * scale, float)
+    nb = max_points // 2
+    edges = np.linspace(0, n, nb + 1).astype(int)
+    best = {"min": (np.full(nb, np.inf), np.zeros(nb, int), np.zeros(nb)),
+            "max": (np.full(nb, -np.inf), np.zeros(nb, int), np.zeros(nb))}
+    seen = np.zeros(nb, bool)
+    k = 0  # rows of the window before this chunk
+    for _, t, sig in run.chunks([name], t0, t1):
+        x = sig[name]
+        y = np.asarray((x[:, j] if x.ndim == 2 else x) * scale, float)
+        # buckets that this chunk's rows [k, k + m) touch, and each one's part of the chunk
+        b_lo = int(np.searchsorted(edges, k, side="right")) - 1
+        b_hi = int(np.searchsorted(edges, k + y.size, side="left"))
+        for b in range(max(0, b_lo), min(nb, b_hi)):
+            a, c = max(edges[b], k) - k, min(edges[b + 1], k + y.size) - k
+            if c <= a:
+                continue
+            seg = y[a:c]
+            for kind, pick in (("min", np.argmin), ("max", np.argmax)):
+                val, idx, tim = best[kind]
+                i = int(pick(seg))
+                v = seg[i]
+                # the first extreme wins a tie (as np.argmin over the bucket); a NaN wins (as np.argmin)
+                better = (not seen[b]) or (v < val[b] if kind == "min" else v > val[b]) or (
+                    np.isnan(v) and not np.isnan(val[b]))
+                if better and not (seen[b] and np.isnan(val[b])):
+                    val[b], idx[b], tim[b] = v, k + a + i, t[a + i]
+            seen[b] = True
+        k += y.size
+    vmin, imin, tmin = best["min"]
+    vmax, imax, tmax = best["max"]
+    first = imin <= imax
+    tt = np.stack([np.where(first, tmin, tmax), np.where(first, tmax, tmin)], axis=1).ravel()
+    yy = np.stack([np.where(first, vmin, vmax), np.where(first, vmax, vmin)], axis=1).ravel()
+    return tt, yy
 
 
 def _envelope_loop(t, y, max_points: int = MAX_POINTS):

@@ -79,6 +79,11 @@ def _f_step(summary):
     return {"id": "step_damping", "claim": claim, "holds": bool(holds), "evidence": ev}
 
 
+#: statuses of a run that has no result yet (missing, being saved, stopped by Ctrl-C): a finding
+#: that needs it is "not evaluated", never "does not hold"
+NOT_RUN = ("missing", "incomplete", "interrupted")
+
+
 def _f_robust(summary):
     claim = "C2 (cascaded) stays stable for every fig5/fig6 variant (τ̂_d 40–100 %, τ̂_f 0–100 %)"
     rows, ok_all, missing = [], True, []
@@ -90,6 +95,10 @@ def _f_robust(summary):
         for k, c in e["controllers"].items():
             st = c.get("status")
             mx = c.get("max_abs_e_theta_deg")
+            if st in NOT_RUN:  # no result: neither stable nor unstable
+                missing.append(f"{exp} {k}")
+                rows.append(f"{k}: {st}")
+                continue
             stable = st in ("ok", "saturated", "noisy") and mx is not None and max(mx) < 1.0
             ok_all &= stable
             rows.append(f"{k}: {st}" + (f", max|e_θ| {max(mx):.3g}°" if mx else "")
@@ -97,7 +106,13 @@ def _f_robust(summary):
     if missing and not rows:
         return {"id": "robustness", "claim": claim, "holds": None, "evidence": "fig5/fig6 not run"}
     ev = "; ".join(rows) + ". Stable = run completed and max |e_θ| < 1° in the window."
-    return {"id": "robustness", "claim": claim, "holds": bool(ok_all) if not missing else None, "evidence": ev}
+    if not ok_all:  # a variant that ran and is unstable settles it, whatever is missing
+        return {"id": "robustness", "claim": claim, "holds": False, "evidence": ev
+                + (f" Not run: {', '.join(missing)}." if missing else "")}
+    if missing:
+        return {"id": "robustness", "claim": claim, "holds": None,
+                "evidence": f"runs missing: {', '.join(missing)}. " + ev}
+    return {"id": "robustness", "claim": claim, "holds": True, "evidence": ev}
 
 
 def _f_p2p(summary):

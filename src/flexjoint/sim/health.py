@@ -58,7 +58,7 @@ import numpy as np
 
 __all__ = ["assess", "SAT_FRACTION", "OSC_LEVEL", "GROW_LEVEL", "GROW_RATIO", "HF_WINDOW_S", "BURST_LEVEL",
            "BURST_REVERSALS", "BURST_MIN_WINDOWS", "BURST_SPAN_S", "BURST_NOISE_RATIO", "NOISE_LEVEL",
-           "NOISE_KURTOSIS", "NOISE_RATIO_TOL", "noise_like"]
+           "NOISE_KURTOSIS", "NOISE_RATIO_TOL", "noise_like", "SEGMENT_S", "HealthMonitor"]
 
 #: fraction of samples with |u_cmd| > u_max above which a run is "saturated"
 SAT_FRACTION = 0.01
@@ -245,3 +245,120 @@ def assess(t, u, u_cmd, u_max, scale=None) -> dict:
             f"{j + 1} ({100 * sat[j]:.3g} % of the time)" for j in js))
     out["message"] = "; ".join(parts)
     return out
+
+
+#: a run longer than twice this is assessed in consecutive segments of [SEGMENT_S, 2 SEGMENT_S) [s]
+#: (:class:`HealthMonitor`): the assessment's memory stays that of a 400 s run (u and u_cmd at
+#: the control rate and its copies: ~0.3 GB for 3 joints at 3 kHz) whatever the duration
+SEGMENT_S = 200.0
+
+
+class HealthMonitor:
+    """A ``simulate`` sink that assesses a streamed run's health at flat memory.
+
+    It keeps ``u`` and ``u_cmd`` at the control rate for the current segment only. A run of up
+    to 2 × ``segment_s`` is one segment: :meth:`result` is then exactly :func:`assess` of the
+    whole run. A longer run is cut into segments of [``segment_s``, 2 ``segment_s``), each
+    assessed by :func:`assess`; the run is ``oscillating`` (or ``noisy``) if a segment is (the
+    message names the segment's time span), ``saturated`` by the fraction of saturated samples
+    over the whole run; the per-joint numbers are the worst segment's (highest ``hf_level``),
+    with ``segments`` listing each segment's span, status and level.
+
+    Parameters
+    ----------
+    n_samples : int
+        Control samples the run will have (duration × rate).
+    rate_hz : float
+    u_max, scale : array_like (n,)
+        As :func:`assess`.
+    segment_s : float
+        Segment length [s] (default :data:`SEGMENT_S`).
+    """
+
+    def __init__(self, n_samples: int, rate_hz: float, u_max, scale=None, segment_s: float = SEGMENT_S):
+        self.u_max, self.scale = u_max, scale
+        S = max(8, int(round(segment_s * rate_hz)))
+        nseg = max(1, int(n_samples) // S)
+        #: global sample index where each segment starts (and the last one ends)
+        self.bounds = np.linspace(0, int(n_samples), nseg + 1).astype(int)
+        self.next_k = 0
+        self._t, self._u, self._c = [], [], []
+        self._start = 0  # global index of the first buffered sample
+        self._segs: list[tuple[float, float, dict]] = []
+        self._sat = None
+        self._count = 0
+
+    def __call__(self, k0: int, t, signals: dict) -> None:
+        skip = max(0, self.next_k - int(k0))
+        if skip >= len(t):
+            return
+        self._t.append(np.asarray(t)[skip:])
+        self._u.append(np.asarray(signals["u"])[skip:])
+        self._c.append(np.asarray(signals["u_cmd"])[skip:])
+        self.next_k = int(k0) + len(t)
+        # segments that are complete (all but the last: it takes whatever the run has at its end)
+        while len(self._segs) < len(self.bounds) - 2 and self.next_k >= self.bounds[len(self._segs) + 1]:
+            self._cut(int(self.bounds[len(self._segs) + 1]))
+
+    def _take(self, end: int):
+        t, u, c = np.concatenate(self._t), np.concatenate(self._u), np.concatenate(self._c)
+        n = end - self._start
+        self._t, self._u, self._c = [t[n:]], [u[n:]], [c[n:]]
+        self._start = end
+        return t[:n], u[:n], c[:n]
+
+    def _cut(self, end: int) -> None:
+        t, u, c = self._take(end)
+        self._assess(t, u, c)
+
+    def _assess(self, t, u, c) -> None:
+        if t.size == 0:
+            return
+        h = assess(t, u, c, self.u_max, scale=self.scale)
+        self._segs.append((float(t[0]), float(t[-1]), h))
+        uc = np.asarray(c, float).reshape(t.size, -1)
+        umax = np.broadcast_to(np.asarray(self.u_max, float), (uc.shape[1],))
+        cnt = np.sum(np.abs(uc) > umax * (1.0 + 1e-12), axis=0)
+        self._sat = cnt if self._sat is None else self._sat + cnt
+        self._count += t.size
+
+    def result(self) -> dict:
+        """The assessment of the samples received (call once, after the run)."""
+        if self._t:
+            self._cut(self.next_k)
+        if not self._segs:
+            return assess(np.zeros(0), np.zeros((0, 1)), np.zeros((0, 1)), self.u_max, scale=self.scale)
+        if len(self._segs) == 1:
+            return self._segs[0][2]
+        return self._combine()
+
+    def _combine(self) -> dict:
+        segs = self._segs
+        hs = [h for _, _, h in segs]
+        n = len(hs[0]["hf_level"])
+        lev = np.array([h["hf_level"] for h in hs])  # (segments, n)
+        worst = np.argmax(lev, axis=0)
+        out = {"status": "ok", "message": "", "thresholds": hs[0]["thresholds"]}
+        for k in ("hf_level", "hf_level_early", "growth", "burst_fraction", "burst_windows", "burst_span_s",
+                  "hf_kurtosis", "hf_median_rms"):
+            out[k] = [hs[worst[j]][k][j] for j in range(n)]
+        sat = (self._sat / max(1, self._count)).astype(float)
+        out["saturated_fraction"] = sat.tolist()
+        out["segments"] = [{"t_s": [a, b], "status": h["status"], "hf_level": h["hf_level"]} for a, b, h in segs]
+        out["segment_s"] = [float(segs[0][1] - segs[0][0]), float(max(b - a for a, b, _ in segs))]
+        parts = []
+        for status in ("oscillating", "noisy"):
+            bad = [(a, b, h) for a, b, h in segs if h["status"] == status]
+            if bad and out["status"] == "ok":
+                out["status"] = status
+            for a, b, h in bad:
+                parts += [f"{p} (segment {a:.6g}–{b:.6g} s)" for p in h["message"].split("; ")
+                          if p and not p.startswith("command beyond the torque limit")]
+        sat_bad = sat > SAT_FRACTION
+        if np.any(sat_bad):
+            if out["status"] == "ok":
+                out["status"] = "saturated"
+            parts.append("command beyond the torque limit on joint(s) " + ", ".join(
+                f"{j + 1} ({100 * sat[j]:.3g} % of the time)" for j in np.flatnonzero(sat_bad)))
+        out["message"] = "; ".join(parts)
+        return out

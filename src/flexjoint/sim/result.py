@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["RunResult", "NOT_FINE", "COMPLETED"]
+__all__ = ["RunResult", "StoredRun", "NOT_FINE", "COMPLETED"]
 
 _COL = re.compile(r"^(.*)\[(\d+)\]$")
 
@@ -43,6 +43,11 @@ def _jsonable(o):
 NOT_FINE = ("saturated", "oscillating", "noisy")
 #: statuses of a run whose every sample was simulated
 COMPLETED = ("ok",) + NOT_FINE
+
+#: the report loads a run of up to this many stored values (rows × columns read: ~0.4 GB as
+#: float64; the paper's runs are below it) and reads a longer one chunk-wise (:class:`StoredRun`),
+#: so that its memory does not grow with the duration
+LOAD_LIMIT = 50_000_000
 
 @dataclass
 class RunResult:
@@ -248,7 +253,8 @@ class RunResult:
         if missing:
             raise KeyError(f"no signal {missing[0]!r}; available: {', '.join(sorted(self.signals))}")
         if ax is None:
-            fig, axes = plt.subplots(len(signals), 1, sharex=True, squeeze=False,
+            # constrained layout: the time label, the y labels and the title stay inside the figure
+            fig, axes = plt.subplots(len(signals), 1, sharex=True, squeeze=False, layout="constrained",
                                      figsize=(7.0, 2.2 * len(signals) + 0.6))
             axes = axes[:, 0]
         else:
@@ -273,3 +279,171 @@ class RunResult:
         if title:
             fig.suptitle(f"{title} ({self.status})", fontsize=10)
         return fig
+
+
+class StoredRun:
+    """A saved run read chunk-wise from its files: the report's view of a run too long to load.
+
+    Holds the run's metadata and the row-group index of ``signals.parquet`` (first and last time
+    of each row group), never its signals: :meth:`chunks` reads the rows of a time window a few
+    row groups at a time, :meth:`window` reads a short window into a :class:`RunResult`. Memory
+    stays flat whatever the run's duration (the report's metrics and figures use these,
+    :mod:`flexjoint.experiments.metrics` and :mod:`flexjoint.report.figures`).
+
+    Attributes
+    ----------
+    directory : Path
+    meta : dict
+        As :attr:`RunResult.meta`.
+    status, message : str
+        As :attr:`RunResult.status` / :attr:`RunResult.message`.
+    n_samples : int
+        Stored rows N.
+    t_end : float
+        Time of the last stored row [s] (0 when empty).
+    widths : dict[str, int]
+        Signal name -> number of joints (0 for a scalar signal).
+    """
+
+    #: rows read per step of :meth:`chunks` (a batch of row groups; 2**18 rows × a few columns: a few MB)
+    BATCH_ROWS = 1 << 18
+
+    def __init__(self, directory, columns=None):
+        import pyarrow.parquet as pq
+
+        from .store import file_info
+
+        d = Path(directory)
+        self.directory = d
+        try:
+            meta = json.loads((d / "meta.json").read_text())
+        except FileNotFoundError:
+            raise FileNotFoundError(f"{d / 'meta.json'}: not found (incomplete run directory)") from None
+        except ValueError as e:
+            raise ValueError(f"{d / 'meta.json'}: not valid JSON ({e})") from None
+        self.status = meta.pop("status", "ok")
+        self.message = meta.pop("message", "")
+        self.meta = meta
+        sig = d / "signals.parquet"
+        try:
+            md = pq.ParquetFile(sig).metadata
+            schema = pq.read_schema(sig)
+        except FileNotFoundError:
+            raise FileNotFoundError(f"{sig}: not found (incomplete run directory)") from None
+        except Exception as e:  # noqa: BLE001 - pyarrow raises several types for a damaged file
+            raise ValueError(f"{sig}: unreadable ({type(e).__name__}: {e})") from None
+        self._path = sig
+        self._base = int(file_info(schema).get("joint_index_base", 0))
+        want = None if columns is None else set(columns)
+        self._cols: dict[str, list[str]] = {}  # signal -> its columns in joint order ([name] for a scalar)
+        joints: dict[str, dict[int, str]] = {}
+        for c in schema.names:
+            if c == "t":
+                continue
+            m = _COL.match(c)
+            name = m.group(1) if m else c
+            if want is not None and name not in want:
+                continue
+            if m:
+                joints.setdefault(name, {})[int(m.group(2)) - self._base] = c
+            else:
+                self._cols[name] = [c]
+        for name, js in joints.items():
+            self._cols[name] = [js[i] for i in sorted(js)]
+        self.widths = {k: (0 if not _COL.match(v[0]) else len(v)) for k, v in self._cols.items()}
+        it = schema.names.index("t")
+        # row groups: (first row, rows, t min, t max); t is increasing, so the stats bound each group
+        self._groups = []
+        row = 0
+        for g in range(md.num_row_groups):
+            rg = md.row_group(g)
+            st = rg.column(it).statistics
+            if rg.num_rows:
+                lo, hi = (st.min, st.max) if st is not None and st.has_min_max else (-np.inf, np.inf)
+                self._groups.append((g, row, rg.num_rows, float(lo), float(hi)))
+            row += rg.num_rows
+        self.n_samples = row
+        self.t_end = 0.0
+        if self._groups:
+            hi = self._groups[-1][4]
+            self.t_end = hi if np.isfinite(hi) else float(self._read([self._groups[-1][0]], [])[0][-1])
+
+    # the parts of RunResult's interface the report uses
+    @property
+    def signals(self) -> dict:
+        """``{name: None}`` of the stored signals (membership tests only; values via :meth:`chunks`)."""
+        return dict.fromkeys(self._cols)
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._cols
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    @property
+    def completed(self) -> bool:
+        return self.status in COMPLETED
+
+    def _read(self, groups, names):
+        import pyarrow.parquet as pq
+
+        from .store import _column_numpy
+
+        cols = ["t"] + [c for n in names for c in self._cols[n]]
+        with pq.ParquetFile(self._path) as pf:
+            tab = pf.read_row_groups(groups, columns=cols)
+        t = np.asarray(_column_numpy(tab.column("t")), dtype=float)
+        out = {}
+        for n in names:
+            parts = [_column_numpy(tab.column(c)) for c in self._cols[n]]
+            out[n] = parts[0] if self.widths[n] == 0 else np.stack(parts, axis=1)
+        return t, out
+
+    def chunks(self, names, t0: float = -np.inf, t1: float = np.inf, *, batch_rows: int | None = None):
+        """Yield ``(i0, t, {name: array})`` for the stored rows with t0 ≤ t ≤ t1 (±1e-9 s), in order.
+
+        ``i0`` is the global row index of the chunk's first row; arrays are ``(m, n)`` (joint
+        signals) or ``(m,)`` (scalars), in the stored dtype. At most about ``batch_rows`` rows
+        (default :data:`BATCH_ROWS`) are in memory at a time.
+        """
+        names = [n for n in names if n in self._cols]
+        batch_rows = batch_rows or self.BATCH_ROWS
+        sel = [g for g in self._groups if g[4] >= t0 - 1e-9 and g[3] <= t1 + 1e-9]
+        k = 0
+        while k < len(sel):
+            batch = [sel[k]]
+            rows = sel[k][2]
+            k += 1
+            while k < len(sel) and rows + sel[k][2] <= batch_rows and sel[k][1] == batch[-1][1] + batch[-1][2]:
+                batch.append(sel[k])
+                rows += sel[k][2]
+                k += 1
+            t, sig = self._read([g[0] for g in batch], names)
+            m = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
+            if not np.any(m):
+                continue
+            a, b = int(np.argmax(m)), int(m.size - np.argmax(m[::-1]))  # t increases: one run of rows
+            yield batch[0][1] + a, t[a:b], {n: v[a:b] for n, v in sig.items()}
+
+    def window(self, t0: float, t1: float, names=None) -> RunResult:
+        """The rows with t0 ≤ t ≤ t1 of ``names`` (default all) as a :class:`RunResult` (for short windows)."""
+        names = list(self._cols) if names is None else [n for n in names if n in self._cols]
+        ts, parts = [], []
+        for _, t, sig in self.chunks(names, t0, t1):
+            ts.append(t)
+            parts.append(sig)
+        if not ts:
+            t = np.zeros(0)
+            sig = {n: np.zeros((0, self.widths[n]) if self.widths[n] else 0) for n in names}
+        else:
+            t = np.concatenate(ts)
+            sig = {n: np.concatenate([p[n] for p in parts]) for n in names}
+        return RunResult(t=t, signals=sig, meta=self.meta, status=self.status, message=self.message)
+
+    def first_time(self) -> float:
+        """Time of the first stored row [s] (0 when empty)."""
+        if not self._groups:
+            return 0.0
+        lo = self._groups[0][3]
+        return lo if np.isfinite(lo) else float(self._read([self._groups[0][0]], [])[0][0])

@@ -10,8 +10,8 @@ See :mod:`flexjoint.sweep.spec` (file format), :mod:`flexjoint.sweep.execute` (e
 resume), :mod:`flexjoint.sweep.report` (summary, figures, report.html).
 """
 
-from .execute import TIMING_COLUMNS, SweepInterrupted, run
+from .execute import TIMING_COLUMNS, SweepInterrupted, SweepOutputError, run
 from .spec import MAX_RUNS, RunTask, Sweep, SweepError, load_sweep, parse_sweep
 
-__all__ = ["run", "load_sweep", "parse_sweep", "Sweep", "RunTask", "SweepError", "SweepInterrupted",
+__all__ = ["run", "load_sweep", "parse_sweep", "Sweep", "RunTask", "SweepError", "SweepInterrupted", "SweepOutputError",
            "TIMING_COLUMNS", "MAX_RUNS"]

@@ -23,7 +23,7 @@ import numpy as np
 
 from .worker import run_task
 
-__all__ = ["run", "SweepInterrupted", "TIMING_COLUMNS", "load_rows"]
+__all__ = ["run", "SweepInterrupted", "SweepOutputError", "TIMING_COLUMNS", "load_rows"]
 
 #: columns that depend on the machine, not on the sweep (left out when comparing tables)
 TIMING_COLUMNS = ("wall_time_s", "sim_wall_time_s", "build_time_s", "cpu_time_s")
@@ -60,11 +60,34 @@ def _frame(rows):
     return df.reset_index(drop=True)
 
 
+class SweepOutputError(OSError):
+    """``runs.parquet`` could not be written (read-only, full disk, ...): the finished rows were
+    saved in :attr:`saved` instead (a temporary directory), so no finished run is lost."""
+
+    def __init__(self, path, saved, rows: int, cause: OSError):
+        super().__init__(cause.errno, f"{path}: cannot write ({cause.strerror or cause}); the {rows} finished "
+                                      f"run(s) are saved in {saved}")
+        self.path, self.saved = path, saved
+
+
 def _write(rows, path: Path):
+    """Write the rows to ``path`` atomically (a temporary sibling, then renamed); if that fails,
+    into a new temporary directory instead (:class:`SweepOutputError` says where)."""
     df = _frame(rows)
     tmp = path.with_suffix(".parquet.tmp")
-    df.to_parquet(tmp, index=False)
-    os.replace(tmp, path)
+    try:
+        df.to_parquet(tmp, index=False)
+        os.replace(tmp, path)
+    except OSError as e:
+        from .._outputs import fallback_dir
+
+        try:
+            tmp.unlink(missing_ok=True)
+        except OSError:
+            pass
+        saved = fallback_dir("sweep") / path.name
+        df.to_parquet(saved, index=False)
+        raise SweepOutputError(path, saved, len(df), e) from None
     return df
 
 

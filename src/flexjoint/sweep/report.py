@@ -110,7 +110,15 @@ def budget_table(spec, df) -> dict:
 
 
 def _fig_to(fig, path: Path):
-    fig.savefig(path, dpi=110)
+    import os
+
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")  # then renamed: never half a file
+    try:
+        fig.savefig(tmp, format=path.suffix[1:], dpi=110)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
     import matplotlib.pyplot as plt
 
     plt.close(fig)
@@ -339,6 +347,8 @@ def write_report(spec, df, out, *, wall_time_s=None, executor="", reused=0) -> d
     figs = draw_figures(spec, df, out / "figures")
     from ..sim.result import _jsonable
 
-    (out / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2, default=str))
-    (out / "report.html").write_text(_html(spec, df, summary, figs, budget))
+    from ..sim.store import atomic_write_text
+
+    atomic_write_text(out / "summary.json", json.dumps(_jsonable(summary), indent=2, default=str))
+    atomic_write_text(out / "report.html", _html(spec, df, summary, figs, budget))
     return summary
