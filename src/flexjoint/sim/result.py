@@ -98,13 +98,27 @@ class RunResult:
         return self.status in COMPLETED
 
     def window(self, t0: float | None = None, t1: float | None = None) -> np.ndarray:
-        """Boolean mask of samples with t0 ≤ t ≤ t1."""
+        """Boolean mask of samples with t0 ≤ t ≤ t1.
+
+        Parameters
+        ----------
+        t0, t1 : float, optional
+            Start and end of the window [s] (default: the whole run).
+        """
         lo = -np.inf if t0 is None else t0
         hi = np.inf if t1 is None else t1
         return (self.t >= lo - 1e-12) & (self.t <= hi + 1e-12)
 
     def rmse(self, name: str, t0: float | None = None, t1: float | None = None) -> np.ndarray:
-        """Root-mean-square of a signal over [t0, t1], per joint (same unit as the signal)."""
+        """Root-mean-square of a signal over [t0, t1], per joint (same unit as the signal).
+
+        Parameters
+        ----------
+        name : str
+            Signal name (e.g. ``"e_theta"``).
+        t0, t1 : float, optional
+            Window [s] (default: the whole run).
+        """
         m = self.window(t0, t1)
         if not np.any(m):
             raise ValueError(f"no samples in the window [{t0}, {t1}] s (run covers {self.t[0]}..{self.t[-1]} s)")
@@ -112,7 +126,15 @@ class RunResult:
         return np.sqrt(np.mean(x**2, axis=0))
 
     def max_abs(self, name: str, t0=None, t1=None) -> np.ndarray:
-        """Maximum absolute value over [t0, t1], per joint."""
+        """Maximum absolute value over [t0, t1], per joint.
+
+        Parameters
+        ----------
+        name : str
+            Signal name.
+        t0, t1 : float, optional
+            Window [s] (default: the whole run).
+        """
         return np.max(np.abs(self.signals[name][self.window(t0, t1)]), axis=0)
 
     # -- persistence ------------------------------------------------------------------------
@@ -123,6 +145,11 @@ class RunResult:
         complete (:class:`flexjoint.sim.store.RunDirWriter`): it is complete or absent, and a
         previous version is replaced. Columns: ``t``, ``name[j]`` with joints numbered from 1,
         units in the Parquet metadata (:mod:`flexjoint.sim.store`).
+
+        Parameters
+        ----------
+        directory : str or pathlib.Path
+            The run directory to write.
         """
         from .store import RunDirWriter, write_table
 
@@ -136,7 +163,13 @@ class RunResult:
             raise
 
     def save_meta(self, directory) -> Path:
-        """Write only ``meta.json`` (with status and message) into ``directory`` (atomic file)."""
+        """Write only ``meta.json`` (with status and message) into ``directory`` (atomic file).
+
+        Parameters
+        ----------
+        directory : str or pathlib.Path
+            The run directory.
+        """
         from .store import atomic_write_json
 
         meta = dict(self.meta)
@@ -146,7 +179,7 @@ class RunResult:
 
     @classmethod
     def load(cls, directory, columns=None) -> "RunResult":
-        """Read a result written by :meth:`save` (also files of older versions: 0-based joints).
+        """Read a result written by :meth:`save` (also files with 0-based joint names).
 
         Parameters
         ----------
@@ -195,6 +228,9 @@ class RunResult:
     def to_pandas(self, signals=None, *, joint_names: bool = False):
         """A :class:`pandas.DataFrame` indexed by time ``t`` [s], one column per joint signal.
 
+        Columns are ``name[j]`` with joints numbered from 1 (the same as the stored files); the
+        SI unit of each column is in ``df.attrs["units"]``.
+
         Parameters
         ----------
         signals : iterable of str, optional
@@ -202,9 +238,6 @@ class RunResult:
         joint_names : bool
             Name columns ``tau[joint2]`` by the robot's joint names (``meta["joint_names"]`` when
             stored) instead of ``tau[2]``.
-
-        Columns are ``name[j]`` with joints numbered from 1 (the same as the stored files); the
-        SI unit of each column is in ``df.attrs["units"]``.
         """
         try:
             import pandas as pd
