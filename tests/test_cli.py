@@ -39,7 +39,7 @@ BAD_CASES = {
     "unknown controller option": (GOOD.replace('name = "cascaded"', 'name = "cascaded"\noptions = { turbo = true }'),
                                   ["controller.options", "turbo"]),
     "unknown trajectory": (GOOD.replace('name = "point_to_point"', 'name = "zigzag"'), ["trajectory", "zigzag", "periodic"]),
-    "non-positive gain": (GOOD + '[controller.gains]\nk_P = [1.0, -5.0, 2.0]\n', ["controller.gains.k_P[1]", "> 0", "-5"]),
+    "non-positive gain": (GOOD + '[controller.gains]\nk_P = [1.0, -5.0, 2.0]\n', ["controller.gains.k_P[2]", "> 0", "-5"]),
     "zero gain pid": (GOOD.replace('"cascaded"', '"pid"') + '[controller.gains]\nk_P = 0\nk_I = 1\nk_D = 1\n',
                       ["controller.gains.k_P", "> 0"]),
     "missing controller": (GOOD.replace('[controller]\nname = "cascaded"\n', ''), ["controller", "missing"]),

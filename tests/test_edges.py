@@ -158,3 +158,64 @@ def test_run_result_plot_keeps_its_labels_inside(tmp_path):
         for lab in labels:
             e = lab.get_window_extent(r)
             assert e.x0 >= box.x0 and e.y0 >= box.y0 and e.x1 <= box.x1 and e.y1 <= box.y1, lab.get_text()
+
+
+RUN = """
+robot = "miro3"
+scenario = "ideal"
+duration = 0.2
+[controller]
+name = "cascaded"
+[trajectory]
+name = "point_to_point"
+"""
+
+
+@pytest.mark.parametrize("old,new,field", [
+    ("duration = 0.2", 'duration = "5"', "duration"),
+    ("duration = 0.2", "duration = true", "duration"),
+    ('name = "point_to_point"', 'name = "point_to_point"\n[sensors]\nseed = "3"', "sensors.seed"),
+    ('name = "point_to_point"', 'name = "point_to_point"\n[sensors]\ndelay_samples = 1.5', "sensors.delay_samples"),
+])
+def test_config_types_are_strict(tmp_path, old, new, field):
+    """A string, a boolean or a fraction where a number or an integer is expected is an error
+    naming the field (lax parsing read "5" as 5 seconds)."""
+    from flexjoint.experiments.config import ConfigError, load_config
+
+    p = tmp_path / "run.toml"
+    p.write_text(RUN.replace(old, new))
+    with pytest.raises(ConfigError, match=rf"run\.toml: {field}: expected"):
+        load_config(p)
+    p.write_text(RUN.replace("duration = 0.2", "duration = 2"))  # an integer is a number
+    assert load_config(p).duration == 2.0
+
+
+def test_scenario_and_sweep_files_are_strict(tmp_path):
+    from flexjoint.sim.scenario import ScenarioError, load_scenario
+
+    p = tmp_path / "sc.toml"
+    p.write_text('name = "x"\npayload_kg = "0.5"\n')
+    with pytest.raises(ScenarioError, match="payload_kg"):
+        load_scenario(p)
+    p.write_text('name = "x"\npayload_kg = 1\n')
+    assert load_scenario(p).payload_kg == 1.0
+
+
+def test_messages_count_joints_from_1(tmp_path):
+    """Errors name list entries and joints from 1: the second k_P value is k_P[2] (joint 2)."""
+    from flexjoint.control.gains.containers import CascadedGains
+    from flexjoint.experiments.config import ConfigError, load_config, resolve_config
+    from flexjoint.trajectory import TrajectoryError, get_trajectory
+
+    p = tmp_path / "run.toml"
+    p.write_text(RUN + "[controller.gains]\nk_P = [1.0, -5.0, 2.0]\n")
+    with pytest.raises(ConfigError, match=r"controller\.gains\.k_P\[2\]: must be > 0, got -5\.0"):
+        load_config(p)
+    g = {k: [1.0, 1.0, 1.0] for k in ("k_I", "k_P", "k_D", "k_T", "k_S", "k_q", "lam")}
+    g["k_D"] = [1.0, 1.0, -2.0]
+    with pytest.raises(ValueError, match=r"k_D\[3\] \(joint 3\) must be > 0"):
+        CascadedGains(**{k: np.array(v) for k, v in g.items()})
+    with pytest.raises(TrajectoryError, match=r"joint number in 1\.\.3"):
+        get_trajectory("step", np.zeros(3), joint=0)
+    p.write_text(RUN.replace('name = "point_to_point"', 'name = "step"\nparams = { joint = 3 }'))
+    exp, job, *_ = resolve_config(load_config(p), "run.toml", base_dir=tmp_path)  # the third joint: valid

@@ -106,21 +106,21 @@ def test_missing_field(tmp_path):
     p = _copy(tmp_path)
     _edit(p, "stiffness = 6500.0\n", "")
     msg = _err(p)
-    assert "miro3.toml" in msg and "joints[1].stiffness" in msg and "required" in msg
+    assert "miro3.toml" in msg and "joints[2].stiffness" in msg and "required" in msg
 
 
 def test_negative_stiffness(tmp_path):
     p = _copy(tmp_path)
     _edit(p, "stiffness = 16000.0", "stiffness = -6500")
     msg = _err(p)
-    assert "miro3.toml: joints[2].stiffness must be > 0, got -6500" in msg
+    assert "miro3.toml: joints[3].stiffness must be > 0, got -6500" in msg
 
 
 def test_unknown_key(tmp_path):
     p = _copy(tmp_path)
     _edit(p, "stiffness = 14000.0", "stiffness = 14000.0\nstifness = 3.0")
     msg = _err(p)
-    assert "joints[0].stifness" in msg and "not a known key" in msg
+    assert "joints[1].stifness" in msg and "not a known key" in msg
 
 
 def test_wrong_length(tmp_path):
@@ -143,17 +143,17 @@ def test_missing_urdf(tmp_path):
 def test_wrong_type_and_friction_model(tmp_path):
     p = _copy(tmp_path)
     _edit(p, "motor_inertia = 0.42", 'motor_inertia = "heavy"')
-    assert "joints[0].motor_inertia" in _err(p)
+    assert "joints[1].motor_inertia" in _err(p)
     p = _copy(tmp_path)
     _edit(p, 'model = "lugre"', 'model = "dahl"')
-    assert "joints[0].friction" in _err(p)
+    assert "joints[1].friction" in _err(p)
 
 
 def test_joint_name_not_in_urdf(tmp_path):
     p = _copy(tmp_path)
     _edit(p, 'name = "joint2"', 'name = "elbow"')
     msg = _err(p)
-    assert "joints[1].name 'elbow' is not a joint of miro3.urdf" in msg
+    assert "joints[2].name 'elbow' is not a joint of miro3.urdf" in msg
 
 
 def test_unknown_robot_name():

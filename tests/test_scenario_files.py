@@ -124,7 +124,7 @@ def test_payload_body_point_inertia_against_pinocchio(miro):
     ("payload_kg = -1.0\n", r"bad\.toml: payload_kg: must be >= 0"),
     ("J_scale = 0.0\n", r"bad\.toml: J_scale: must be > 0"),
     ("wrong = 1\n", r"bad\.toml: wrong: unknown key; valid keys here: name, description"),
-    ("[friction]\nf_c = [1.0, -2.0, 1.0]\n", r"bad\.toml: friction\.f_c\[1\]: must be > 0"),
+    ("[friction]\nf_c = [1.0, -2.0, 1.0]\n", r"bad\.toml: friction\.f_c\[2\]: must be > 0"),
     ("[sensors]\nderivatives = \"magic\"\n", r"bad\.toml: sensors\.derivatives"),
     ("[sensors]\ndelay_samples = -1\n", r"bad\.toml: sensors\.delay_samples: must be >= 0"),
     ("payload_inertia = [[1, 2, 0], [0, 1, 0], [0, 0, 1]]\n", r"bad\.toml: payload_inertia: must be symmetric"),

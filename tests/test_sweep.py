@@ -210,9 +210,9 @@ def test_budget_run_writes_the_table(tmp_path):
     (lambda t: t.replace("samples = 2", "samples = 0"), r"s\.toml: samples: must be >= 1, got 0"),
     (lambda t: t.replace('dist = "loguniform"', 'dist = "lognormal"'), r'vary\."scenario\.sensors\.torque_noise_std"\.dist'),
     (lambda t: t.replace("seed = 3", "seed = 3\nsampels = 4"), r"s\.toml: sampels: unknown key; valid keys here: kind, samples"),
-    (lambda t: t.replace('name = "cascaded"', 'name = "cascaded"\noptions = { bogus = 1.0 }'), r"s\.toml: controllers\[0\]\.options: unknown option"),
+    (lambda t: t.replace('name = "cascaded"', 'name = "cascaded"\noptions = { bogus = 1.0 }'), r"s\.toml: controllers\[1\]\.options: unknown option"),
     (lambda t: t.replace('"scenario.J_scale"', '"controller.options.z1_observer"'), r"not an option of C2 cascaded"),
-    (lambda t: t.replace('name = "cascaded"', 'name = "adaptive"'), r"controllers\[1\]\.label: 'C3 adaptive' is used twice"),
+    (lambda t: t.replace('name = "cascaded"', 'name = "adaptive"'), r"controllers\[2\]\.label: 'C3 adaptive' is used twice"),
     (lambda t: t.replace('trajectory = { name = "periodic" }', 'trajectory = { name = "spiral" }'), r"s\.toml: base\.trajectory"),
     (lambda t: t.replace('low = 0.0, high = 1.5', 'low = -1.0, high = 1.5'), r"gives an invalid scenario: .*payload_kg: must be >= 0"),
 ])

@@ -287,14 +287,18 @@ def test_periodic_needs_parameters_for_other_n():
         periodic(Q3, a=[0.1, 0.2])
     with pytest.raises(TrajectoryError, match="ramp"):
         periodic(Q3, ramp=0.0)
+    with pytest.raises(TrajectoryError, match=r"joint must be a joint number in 1\.\.3"):
+        step(Q3, joint=4)  # joints are numbered from 1
     with pytest.raises(TrajectoryError, match="joint"):
-        step(Q3, joint=3)
+        step(Q3, joint=0)
 
 
 def test_registry():
     assert get_trajectory("periodic", Q3, duration=80.0).duration == 80.0
     assert get_trajectory("point_to_point", Q3).describe()["kind"] == "point_to_point"
-    assert get_trajectory("step", Q3, joint=1).joint == 1
+    assert get_trajectory("step", Q3, joint=2).joint == 2
+    np.testing.assert_allclose(get_trajectory("step", Q3, joint=2).evaluate(4.5)[0] - Q3,
+                               [0.0, np.deg2rad(2.0), 0.0], atol=1e-15)  # joint 2 is the second
     with pytest.raises(TrajectoryError, match="known trajectories: fourier, periodic, point_to_point, segments, step"):
         get_trajectory("circle", Q3)
     with pytest.raises(TrajectoryError, match="unknown parameter"):

@@ -38,12 +38,30 @@ def clean_loc(loc: Iterable[Any]) -> tuple:
         "[" in p or p.startswith(("constrained", "function")) or p in ("float", "int", "bool", "str")))
 
 
+def _bound(v) -> str:
+    """A bound as written in the schema (``0``, not the ``0.0`` strict validation reports)."""
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
 def loc_str(loc: Iterable[Any]) -> str:
-    """``a.b[2].c`` for a cleaned ``loc``; a key that contains a dot is quoted (``vary."x.y"``)."""
+    """``a.b[2].c`` for a cleaned ``loc``; a key that contains a dot is quoted (``vary."x.y"``).
+
+    List entries are numbered from 1, as joints are everywhere in flexjoint: ``k_P[2]`` is the
+    second value of ``k_P`` (joint 2), ``joints[1]`` the first ``[[joints]]`` table.
+
+    Parameters
+    ----------
+    loc : iterable
+        A cleaned pydantic error location (keys and 0-based list indices).
+
+    Returns
+    -------
+    str
+    """
     s = ""
     for p in loc:
         if isinstance(p, int):
-            s += f"[{p}]"
+            s += f"[{p + 1}]"
         else:
             p = str(p)
             s += ("." if s else "") + (f'"{p}"' if "." in p else p)
@@ -101,9 +119,9 @@ def format_validation_errors(
         elif t == "missing":
             lines.append(f"{head} required key is missing")
         elif t == "greater_than":
-            lines.append(f"{head} must be > {e['ctx']['gt']}, got {e.get('input')!r}")
+            lines.append(f"{head} must be > {_bound(e['ctx']['gt'])}, got {e.get('input')!r}")
         elif t == "greater_than_equal":
-            lines.append(f"{head} must be >= {e['ctx']['ge']}, got {e.get('input')!r}")
+            lines.append(f"{head} must be >= {_bound(e['ctx']['ge'])}, got {e.get('input')!r}")
         elif t == "too_short" and e.get("ctx", {}).get("actual_length") == 0:
             lines.append(f"{head} must not be empty")
         elif t in ("too_short", "too_long"):

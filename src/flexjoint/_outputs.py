@@ -17,7 +17,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-__all__ = ["OutputError", "check_output_dir", "check_output_file", "fallback_dir"]
+__all__ = ["OutputError", "check_output_dir", "check_output_file", "fallback_dir", "is_output_error"]
 
 
 class OutputError(ValueError):
@@ -67,6 +67,20 @@ def check_output_dir(path, *, what: str = "--out", need_bytes: float = 0) -> Pat
 
     Nothing is created (a probe file is written and removed in the deepest existing directory).
 
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The output directory.
+    what : str
+        How the message names the path (the option, e.g. ``--out``).
+    need_bytes : float
+        Free disk space needed [bytes] (0: not checked).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
     Raises
     ------
     OutputError
@@ -83,6 +97,20 @@ def check_output_file(path, *, what: str = "--out", need_bytes: float = 0) -> Pa
     """Check that the file ``path`` can be written (created or replaced): not a directory, its
     parents directories (or creatable), the directory writable, ``need_bytes`` free.
 
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The output file.
+    what : str
+        How the message names the path.
+    need_bytes : float
+        Free disk space needed [bytes] (0: not checked).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
     Raises
     ------
     OutputError
@@ -97,12 +125,31 @@ def check_output_file(path, *, what: str = "--out", need_bytes: float = 0) -> Pa
 
 
 def fallback_dir(kind: str) -> Path:
-    """A new directory in the system's temporary directory (``flexjoint-<kind>-*``), where a
-    finished result is saved when its output directory failed while writing."""
+    """A new directory in the system's temporary directory, for a finished result whose output
+    directory failed while it was written.
+
+    Parameters
+    ----------
+    kind : str
+        Part of the name: ``flexjoint-<kind>-*``.
+
+    Returns
+    -------
+    pathlib.Path
+    """
     return Path(tempfile.mkdtemp(prefix=f"flexjoint-{kind}-"))
 
 
 def is_output_error(e: BaseException) -> bool:
-    """An ``OSError`` of writing (read-only, no space, permissions, a file in the way)."""
+    """Whether ``e`` is an ``OSError`` of writing (read-only, no space, permissions, a file in the way).
+
+    Parameters
+    ----------
+    e : BaseException
+
+    Returns
+    -------
+    bool
+    """
     return isinstance(e, OSError) and e.errno in (errno.EROFS, errno.ENOSPC, errno.EACCES, errno.EPERM, errno.EEXIST,
                                                   errno.ENOTDIR, errno.EISDIR, errno.EDQUOT)

@@ -195,7 +195,24 @@ def _stored_core(run, names, w):
 
 
 def stored_rms(run, name, window, scale: float = 1.0):
-    """RMS of ``scale`` × a stored signal over ``window`` per column, chunk-wise (NaN without samples)."""
+    """RMS of ``scale`` × a stored signal over ``window`` per column, chunk-wise.
+
+    Parameters
+    ----------
+    run : flexjoint.sim.result.StoredRun
+        The saved run.
+    name : str
+        Signal name.
+    window : (float, float)
+        Time window [s].
+    scale : float
+        Factor applied to the signal (e.g. rad to deg).
+
+    Returns
+    -------
+    ndarray or float
+        Per joint (a float for a scalar signal); NaN without samples in the window.
+    """
     s2, cnt = 0.0, 0
     for _, t, sig in run.chunks([name], window[0], window[1]):
         x = np.asarray(sig[name], dtype=float) * scale

@@ -404,7 +404,7 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
             from ..sim.health import HealthMonitor, health_scale  # (lazy: importing this module stays light)
 
             tap = HealthMonitor(int(round(job.duration * rate)), rate, u_max,
-                                scale=health_scale(u_max, plant.model.tau_max))
+                                scale=health_scale(u_max, plant.model.tau_max), assess_fn=assess)
         with _tl.span("simulate", run=job.run_id):
             res = simulate(plant, ctrl, traj, job.duration, rate_hz=rate, sensors=sensors, u_max=u_max,
                            progress=cb, meta={**_job_meta(job), "scenario": sc.describe()},

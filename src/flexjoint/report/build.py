@@ -530,9 +530,34 @@ def _report_stamp(out: Path, runs_dir: Path, mapping, scenario, svg, title, find
 
 def report_up_to_date(out_dir, mapping, scenario: str, *, svg: bool = False, runs_dir=None,
                       title: str = "flexjoint — reproduction of the paper's Sec. V", findings: bool = True):
-    """The summary of ``out_dir/summary.json`` if the report there was built from the runs of
-    ``mapping`` as they are now (files unchanged), by this code, with the same options, and its
-    files (report.html, figures) are as it wrote them; else None. Reads file times only (no run)."""
+    """The summary of ``out_dir/summary.json`` if the report there is up to date, else None.
+
+    Up to date: built from the runs of ``mapping`` with their files unchanged since, by this
+    code, with the same options, and its files (report.html, figures) untouched. Reads file
+    times only (no run, no figure).
+
+    Parameters
+    ----------
+    out_dir : pathlib.Path
+        The output directory (``summary.json``, ``report.html``, ``figures/``).
+    mapping : dict
+        ``{exp id: {run key: run_id}}`` of the report wanted.
+    scenario : str
+        The scenario of the report wanted.
+    svg : bool
+        Whether SVG figures are wanted.
+    runs_dir : pathlib.Path, optional
+        Where the runs are (default ``out_dir/runs``).
+    title : str
+        The report's title.
+    findings : bool
+        Whether the paper's findings are evaluated.
+
+    Returns
+    -------
+    dict or None
+        The saved summary, or None when the report must be built.
+    """
     out = Path(out_dir)
     runs_dir = Path(runs_dir) if runs_dir is not None else out / "runs"
     try:

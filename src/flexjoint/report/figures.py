@@ -313,8 +313,23 @@ _NOT_RUN = ("missing", "incomplete", "interrupted")
 
 
 def no_data_text(runs, absent, signal=None) -> str:
-    """What a panel without any trace says: ``no data (runs missing: C1, C2)``, or which runs
-    failed (``no data (runs failed: C2 error)``), or that they lack the signal."""
+    """What a panel without any trace says.
+
+    Parameters
+    ----------
+    runs : list of (RunSpec, RunResult or None)
+        The figure's runs.
+    absent : dict
+        ``{run key: status}`` of the runs without data.
+    signal : str, optional
+        The panel's signal (named when every run has data but not this signal).
+
+    Returns
+    -------
+    str
+        ``no data (runs missing: C1, C2)``, ``no data (runs failed: C2 error)`` or
+        ``no data (no tau saved)``.
+    """
     missing = [_short(rs.label) for rs, res in runs if res is None and absent.get(rs.key, "missing") in _NOT_RUN]
     failed = [f"{_short(rs.label)} {absent[rs.key]}" for rs, res in runs
               if res is None and absent.get(rs.key, "missing") not in _NOT_RUN]
@@ -630,9 +645,31 @@ def envelope(t, y, max_points: int = MAX_POINTS):
 
 
 def stored_envelope(run, name, j, window, scale: float = 1.0, max_points: int = MAX_POINTS):
-    """:func:`envelope` of ``scale`` × column ``j`` of a stored signal over ``window``, read
-    chunk-wise from the run's files (:class:`flexjoint.sim.result.StoredRun`): the same points as
-    :func:`envelope` of the whole column, at a memory that does not grow with the run."""
+    """:func:`envelope` of ``scale`` × column ``j`` of a stored signal over ``window``, chunk-wise.
+
+    The same points as :func:`envelope` of the whole column, at a memory that does not grow with
+    the run.
+
+    Parameters
+    ----------
+    run : flexjoint.sim.result.StoredRun
+        The saved run.
+    name : str
+        Signal name.
+    j : int
+        Joint index (0-based column; ignored for a scalar signal).
+    window : (float, float)
+        Time window [s].
+    scale : float
+        Factor applied to the signal.
+    max_points : int
+        Points of the envelope at most.
+
+    Returns
+    -------
+    t, y : ndarray
+        The points to draw.
+    """
     t0, t1 = window
     n = sum(t.size for _, t, _ in run.chunks([], t0, t1))
     if n <= max_points:

@@ -107,10 +107,11 @@ class RobotFile(_Strict):
 
 
 def _loc(loc) -> str:
+    # list entries numbered from 1, as joints everywhere: joints[1] is the first [[joints]] table
     out = ""
     for p in loc:
         if isinstance(p, int):
-            out += f"[{p}]"
+            out += f"[{p + 1}]"
         elif p in ("lugre", "coulomb_viscous"):
             continue  # discriminated-union tag: not part of the user's path
         else:

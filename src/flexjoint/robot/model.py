@@ -295,7 +295,7 @@ def load_robot(name_or_path) -> RobotModel:
     if names != urdf_names:
         missing = [x for x in names if x not in urdf_names]
         if missing:
-            raise RobotFileError(f"{fname}: joints[{names.index(missing[0])}].name {missing[0]!r} is not a joint of {rf.robot.urdf} (its movable joints: {urdf_names})")
+            raise RobotFileError(f"{fname}: joints[{names.index(missing[0]) + 1}].name {missing[0]!r} is not a joint of {rf.robot.urdf} (its movable joints: {urdf_names})")
         raise RobotFileError(f"{fname}: joints must list the URDF's movable joints in order {urdf_names}, got {names}")
     try:
         tree = rbd.tree_from_pinocchio(pm)
@@ -334,7 +334,7 @@ def load_robot(name_or_path) -> RobotModel:
     if bad.size:
         i = int(bad[0])
         raise RobotFileError(
-            f"{fname}: robot.q_home[{i}] = {np.rad2deg(q_home[i]):.3f} deg is outside the joint limits "
+            f"{fname}: robot.q_home[{i + 1}] = {np.rad2deg(q_home[i]):.3f} deg is outside the joint limits "
             f"[{np.rad2deg(lo[i]):.3f}, {np.rad2deg(hi[i]):.3f}] deg"
         )
 

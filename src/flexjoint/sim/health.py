@@ -279,10 +279,14 @@ class HealthMonitor:
         As :func:`assess`.
     segment_s : float
         Segment length [s] (default :data:`SEGMENT_S`).
+    assess_fn : callable, optional
+        The assessment of one segment (default :func:`assess`).
     """
 
-    def __init__(self, n_samples: int, rate_hz: float, u_max, scale=None, segment_s: float = SEGMENT_S):
+    def __init__(self, n_samples: int, rate_hz: float, u_max, scale=None, segment_s: float = SEGMENT_S,
+                 assess_fn=None):
         self.u_max, self.scale = u_max, scale
+        self._fn = assess if assess_fn is None else assess_fn
         S = max(8, int(round(segment_s * rate_hz)))
         nseg = max(1, int(n_samples) // S)
         #: global sample index where each segment starts (and the last one ends)
@@ -320,7 +324,7 @@ class HealthMonitor:
     def _assess(self, t, u, c) -> None:
         if t.size == 0:
             return
-        h = assess(t, u, c, self.u_max, scale=self.scale)
+        h = self._fn(t, u, c, self.u_max, scale=self.scale)
         self._segs.append((float(t[0]), float(t[-1]), h))
         uc = np.asarray(c, float).reshape(t.size, -1)
         umax = np.broadcast_to(np.asarray(self.u_max, float), (uc.shape[1],))
@@ -333,7 +337,7 @@ class HealthMonitor:
         if self._t:
             self._cut(self.next_k)
         if not self._segs:
-            return assess(np.zeros(0), np.zeros((0, 1)), np.zeros((0, 1)), self.u_max, scale=self.scale)
+            return self._fn(np.zeros(0), np.zeros((0, 1)), np.zeros((0, 1)), self.u_max, scale=self.scale)
         if len(self._segs) == 1:
             return self._segs[0][2]
         return self._combine()

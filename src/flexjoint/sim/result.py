@@ -342,6 +342,15 @@ class StoredRun:
     BATCH_ROWS = 1 << 18
 
     def __init__(self, directory, columns=None):
+        """Read the run's ``meta.json`` and the row-group index of its ``signals.parquet``.
+
+        Parameters
+        ----------
+        directory : pathlib.Path
+            The run directory.
+        columns : iterable of str, optional
+            Only these signals (default all).
+        """
         import pyarrow.parquet as pq
 
         from .store import file_info
@@ -437,8 +446,20 @@ class StoredRun:
         """Yield ``(i0, t, {name: array})`` for the stored rows with t0 ≤ t ≤ t1 (±1e-9 s), in order.
 
         ``i0`` is the global row index of the chunk's first row; arrays are ``(m, n)`` (joint
-        signals) or ``(m,)`` (scalars), in the stored dtype. At most about ``batch_rows`` rows
-        (default :data:`BATCH_ROWS`) are in memory at a time.
+        signals) or ``(m,)`` (scalars), in the stored dtype.
+
+        Parameters
+        ----------
+        names : iterable of str
+            Signals to read (unknown names are skipped; none: ``t`` only).
+        t0, t1 : float
+            Time window [s].
+        batch_rows : int, optional
+            Rows in memory at a time, about (default :data:`BATCH_ROWS`).
+
+        Yields
+        ------
+        (int, ndarray, dict)
         """
         names = [n for n in names if n in self._cols]
         batch_rows = batch_rows or self.BATCH_ROWS
@@ -460,7 +481,19 @@ class StoredRun:
             yield batch[0][1] + a, t[a:b], {n: v[a:b] for n, v in sig.items()}
 
     def window(self, t0: float, t1: float, names=None) -> RunResult:
-        """The rows with t0 ≤ t ≤ t1 of ``names`` (default all) as a :class:`RunResult` (for short windows)."""
+        """The rows with t0 ≤ t ≤ t1 as a :class:`RunResult` (for short windows).
+
+        Parameters
+        ----------
+        t0, t1 : float
+            Time window [s].
+        names : iterable of str, optional
+            Signals (default all).
+
+        Returns
+        -------
+        RunResult
+        """
         names = list(self._cols) if names is None else [n for n in names if n in self._cols]
         ts, parts = [], []
         for _, t, sig in self.chunks(names, t0, t1):

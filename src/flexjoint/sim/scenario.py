@@ -376,7 +376,9 @@ _NonNegVec = _NonNeg | list[_NonNeg]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # strict: a string, a boolean or a float where a number, a flag or an integer is expected is an
+    # error (lax parsing would read "5" as 5, 1 as true, 2.0 as 2); an integer is a number
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
 
 
 class _FrictionFile(_Strict):

@@ -68,7 +68,9 @@ class SweepError(ValueError):
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # strict: a string, a boolean or a float where a number, a flag or an integer is expected is an
+    # error (lax parsing would read "5" as 5, 1 as true, 2.0 as 2); an integer is a number
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
 
 
 Scalar = bool | int | float | str
@@ -310,7 +312,7 @@ def _fix_msg(msg: str, source: str, i: int | None) -> str:
         return msg
     rest = msg[len(pre):]
     if rest.startswith("controller"):
-        return pre + f"controllers[{i}]" + rest[len("controller"):]
+        return pre + f"controllers[{i + 1}]" + rest[len("controller"):]
     return pre + "base." + rest
 
 
@@ -368,7 +370,7 @@ def parse_sweep(raw: dict, *, source: str = "sweep", base_dir=None, confirm: boo
             raise SweepError("\n".join(_fix_msg(m, source, i) for m in str(e).splitlines())) from None
         label = c.label or CONTROLLER_LABELS.get(c.name, c.name)
         if label in labels:
-            raise SweepError(f"{source}: controllers[{i}].label: {label!r} is used twice; give each controller "
+            raise SweepError(f"{source}: controllers[{i + 1}].label: {label!r} is used twice; give each controller "
                              "a distinct label")
         labels.add(label)
         controllers.append((label, c.name, tuple(sorted(c.options.items())), job.gains))

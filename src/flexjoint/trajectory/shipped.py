@@ -133,7 +133,7 @@ class StepTrajectory(HomeTrajectory):
     q_home : ndarray, shape (n,)
         Set-point before the step [rad].
     joint : int
-        0-based joint index (the paper's "joint 1" is ``joint=0``).
+        The stepped joint, numbered from 1 (the paper's "joint 1" is ``joint=1``).
     amplitude : float
         Step height [rad].
     t_step : float
@@ -152,7 +152,7 @@ class StepTrajectory(HomeTrajectory):
     def _evaluate_many(self, ts: NDArray[np.float64]) -> NDArray[np.float64]:
         out = np.zeros((ts.size, NDERIV, self.n))
         out[:, 0] = self.q_home
-        out[:, 0, self.joint] += np.where(ts >= self.t_step, self.amplitude, 0.0)
+        out[:, 0, self.joint - 1] += np.where(ts >= self.t_step, self.amplitude, 0.0)
         return out
 
     def describe(self) -> dict[str, Any]:
@@ -286,7 +286,7 @@ def point_to_point(
 
 def step(
     q_home: ArrayLike,
-    joint: int = 0,
+    joint: int = 1,
     amplitude: float = float(np.deg2rad(2.0)),
     t_step: float = 4.0,
     duration: float = 5.0,
@@ -297,8 +297,8 @@ def step(
     ----------
     q_home : array_like, shape (n,)
         Set-point before the step [rad].
-    joint : int, default 0
-        0-based index of the stepped joint (paper: joint 1).
+    joint : int, default 1
+        The stepped joint, numbered from 1 like every joint in flexjoint (paper: joint 1).
     amplitude : float, default deg(2)
         Step height [rad].
     t_step : float, default 4.0
@@ -311,9 +311,9 @@ def step(
     StepTrajectory
     """
     q_home = _vec("step: q_home", q_home)
-    if not isinstance(joint, (int, np.integer)) or not 0 <= joint < q_home.size:
+    if isinstance(joint, bool) or not isinstance(joint, (int, np.integer)) or not 1 <= joint <= q_home.size:
         raise TrajectoryError(
-            f"step: joint must be an integer index in 0..{q_home.size - 1}, got {joint!r}"
+            f"step: joint must be a joint number in 1..{q_home.size} (joints are numbered from 1), got {joint!r}"
         )
     amp, ts_ = float(amplitude), float(t_step)
     if not (math.isfinite(amp) and math.isfinite(ts_)):

@@ -64,9 +64,9 @@ def _positive_vector(name: str, x: Any, n: int | None = None) -> np.ndarray:
         raise ValueError(f"{name} must have shape ({n},), got {a.shape}")
     for i, v in enumerate(a):
         if not np.isfinite(v):
-            raise ValueError(f"{name}[{i}] must be finite, got {v}")
+            raise ValueError(f"{name}[{i + 1}] (joint {i + 1}) must be finite, got {v}")
         if not v > 0:
-            raise ValueError(f"{name}[{i}] must be > 0, got {v:g}")
+            raise ValueError(f"{name}[{i + 1}] (joint {i + 1}) must be > 0, got {v:g}")
     return a
 
 
