@@ -60,7 +60,7 @@ def test_simulate_overrides_are_applied(tmp_path, cli):
     assert m["duration"] == 0.1 and m["scenario_name"] == "paper" and m["sensors"]["seed"] == 42
 
 
-@pytest.mark.parametrize("duration", ["1e9", "1e5"])
+@pytest.mark.parametrize("duration", ["1e9"])
 def test_run_that_cannot_fit_is_refused_up_front(tmp_path, cli, duration):
     cfg = _cfg(tmp_path, GOOD.replace("duration = 0.2", f"duration = {duration}"))
     code, out = cli("simulate", str(cfg), "--out", str(tmp_path / "o"), "--no-progress")
@@ -68,6 +68,18 @@ def test_run_that_cannot_fit_is_refused_up_front(tmp_path, cli, duration):
     assert "Traceback" not in out
     assert "run.toml: duration / store_rate_hz:" in out and "GB" in out and "store_rate_hz" in out
     assert not (tmp_path / "o" / "runs").exists() or not any((tmp_path / "o" / "runs").iterdir())
+
+
+def test_memory_estimate_is_flat_in_the_duration():
+    """The report reads a long run chunk-wise and the health assessment works in segments: the
+    memory a run needs does not grow with its duration (its disk does)."""
+    from flexjoint.experiments.runner import estimate_job
+    from flexjoint.experiments.spec import RunJob, RunKey, TrajectorySpec
+
+    k = RunKey("miro3", "paper", TrajectorySpec.of("periodic"), "cascaded")
+    e4, e5 = (estimate_job(RunJob("x", k, d, store_rate_hz=1000.0, compact=False)) for d in (1e4, 1e5))
+    assert e5["memory_bytes"] == e4["memory_bytes"] < 1.5e9
+    assert e5["disk_bytes"] == pytest.approx(10 * e4["disk_bytes"], rel=1e-3)
 
 
 def test_estimate_grows_with_duration_and_store_rate():

@@ -44,10 +44,10 @@ NOT_FINE = ("saturated", "oscillating", "noisy")
 #: statuses of a run whose every sample was simulated
 COMPLETED = ("ok",) + NOT_FINE
 
-#: the report loads a run of up to this many stored values (rows × columns read: ~0.4 GB as
-#: float64; the paper's runs are below it) and reads a longer one chunk-wise (:class:`StoredRun`),
-#: so that its memory does not grow with the duration
-LOAD_LIMIT = 50_000_000
+#: the report loads a run of up to this many stored values (rows × columns read: 0.16 GB as
+#: float64; the paper's runs hold at most 3.2e6) and reads a longer one chunk-wise
+#: (:class:`StoredRun`), so that its memory does not grow with the duration
+LOAD_LIMIT = 20_000_000
 
 @dataclass
 class RunResult:
