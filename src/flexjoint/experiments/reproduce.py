@@ -124,7 +124,7 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
             early.shutdown(terminate=True)
         raise
     if not todo and not fresh:  # every run is saved: is the report too?
-        from ..report.build import report_up_to_date
+        from .._stamp import report_up_to_date
 
         done = report_up_to_date(out, mapping, scenario, svg=svg)
         if done is not None:

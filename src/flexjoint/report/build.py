@@ -26,7 +26,7 @@ from ..sim.result import LOAD_LIMIT, NOT_FINE
 from ..sim.store import atomic_write_text
 from .findings import C3_CHANGES, evaluate_findings, learned_payload, true_payload
 
-__all__ = ["load_runs", "run_state", "summarise", "build_report", "software_versions", "report_up_to_date"]
+__all__ = ["load_runs", "run_state", "summarise", "build_report", "software_versions"]
 
 
 #: signals the report always loads (metrics and findings); the figures' signals are added
@@ -492,85 +492,11 @@ def build_report(out_dir, experiments, mapping, scenario: str, *, wall_time_s: f
         atomic_write_text(out / "report.html", _html(summary, experiments, figs, runs, scenario, title, robot))
     # what the report was built from (runs, code, options) and what it wrote: a later command with
     # nothing new to show finds it up to date (report_up_to_date) instead of building it again
-    summary["report_stamp"] = _report_stamp(out, runs_dir, mapping, scenario, svg, title, findings, figs)
+    from .._stamp import report_stamp
+
+    summary["report_stamp"] = report_stamp(out, runs_dir, mapping, scenario, svg=svg, title=title, findings=findings,
+                                           files=[str(p.relative_to(out)) for v in figs.values() for p in v])
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=str))
-    return summary
-
-
-def _file_stamp(p: Path):
-    try:
-        st = p.stat()
-        return [st.st_mtime_ns, st.st_size]
-    except OSError:
-        return None
-
-
-def _code_stamp() -> str:
-    """A hash of the package's source files (name, modification time, size): a report built by
-    other code (another version, or an edited checkout) is not up to date."""
-    import hashlib
-
-    root = Path(__file__).resolve().parents[1]
-    h = hashlib.sha1()
-    for f in sorted(root.rglob("*.py")):
-        st = _file_stamp(f)
-        h.update(f"{f.relative_to(root)}:{st}".encode())
-    return h.hexdigest()
-
-
-def _report_stamp(out: Path, runs_dir: Path, mapping, scenario, svg, title, findings, figs=None) -> dict:
-    files = ["report.html"] + ([str(p.relative_to(out)) for v in figs.values() for p in v] if figs else [])
-    ids = [rid for m in mapping.values() for rid in m.values()]
-    return {"code": _code_stamp(), "svg": bool(svg), "title": title, "findings": bool(findings),
-            "scenario": scenario, "mapping": mapping,
-            "runs": {rid: [_file_stamp(runs_dir / rid / "meta.json"), _file_stamp(runs_dir / rid / "signals.parquet")]
-                     for rid in dict.fromkeys(ids)},
-            "files": {f: _file_stamp(out / f) for f in files}}
-
-
-def report_up_to_date(out_dir, mapping, scenario: str, *, svg: bool = False, runs_dir=None,
-                      title: str = "flexjoint — reproduction of the paper's Sec. V", findings: bool = True):
-    """The summary of ``out_dir/summary.json`` if the report there is up to date, else None.
-
-    Up to date: built from the runs of ``mapping`` with their files unchanged since, by this
-    code, with the same options, and its files (report.html, figures) untouched. Reads file
-    times only (no run, no figure).
-
-    Parameters
-    ----------
-    out_dir : pathlib.Path
-        The output directory (``summary.json``, ``report.html``, ``figures/``).
-    mapping : dict
-        ``{exp id: {run key: run_id}}`` of the report wanted.
-    scenario : str
-        The scenario of the report wanted.
-    svg : bool
-        Whether SVG figures are wanted.
-    runs_dir : pathlib.Path, optional
-        Where the runs are (default ``out_dir/runs``).
-    title : str
-        The report's title.
-    findings : bool
-        Whether the paper's findings are evaluated.
-
-    Returns
-    -------
-    dict or None
-        The saved summary, or None when the report must be built.
-    """
-    out = Path(out_dir)
-    runs_dir = Path(runs_dir) if runs_dir is not None else out / "runs"
-    try:
-        summary = json.loads((out / "summary.json").read_text())
-    except (OSError, ValueError):
-        return None
-    old = summary.get("report_stamp")
-    if not isinstance(old, dict):
-        return None
-    now = _report_stamp(out, runs_dir, json.loads(json.dumps(mapping)), scenario, svg, title, findings)
-    now["files"] = {f: _file_stamp(out / f) for f in old.get("files", {})}
-    if now != old or "report.html" not in now["files"] or any(v is None for v in now["files"].values()):
-        return None
     return summary
 
 
