@@ -62,6 +62,18 @@ def test_reproduce_with_nothing_to_redo_keeps_the_report(tmp_path):
     st = html.stat().st_mtime_ns
     s2 = reproduce(tmp_path, **kw)
     assert s2.get("report_up_to_date") is True and html.stat().st_mtime_ns == st
+    # the command line's check before it imports the simulator says the same, in a fresh process
+    import subprocess
+    import sys
+
+    code = ("import sys; from flexjoint.experiments.uptodate import saved_reproduction as s; "
+            f"r = s({str(tmp_path)!r}, only=['fig3'], horizon=0.05); "
+            "print(r is not None and r['report_up_to_date'], 'numba' in sys.modules, 'pyarrow' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["True", "False", "False"], out
+    from flexjoint.experiments.uptodate import saved_reproduction
+
+    assert saved_reproduction(tmp_path, only=["fig3"], horizon=0.05, svg=True) is None  # other options
     assert s2["experiments"] == json.loads(json.dumps(s1["experiments"]))
     assert sorted(s2["reused_runs"]) == sorted(s1["runs"])
     assert not reproduce(tmp_path, **kw, svg=True).get("report_up_to_date")  # other options: built again

@@ -10,6 +10,7 @@ from pathlib import Path
 from .paper import get_experiments
 from .runner import run_jobs
 from .spec import expand_runs
+from .uptodate import merge_plan
 
 __all__ = ["reproduce", "start_workers"]
 
@@ -114,7 +115,7 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
         get_scenario(scenario)  # validate early
         exps = get_experiments(only)
         out = Path(out_dir)
-        exps, merged = _merge_plan(out, exps, scenario, horizon)
+        exps, merged = merge_plan(out, exps, scenario, horizon)
         jobs_req, _ = expand_runs(get_experiments([e.id for e in exps if not only or e.id in only]), scenario,
                                   horizon=horizon, store_rate_hz=store_rate_hz)
         jobs, mapping = expand_runs(exps, scenario, horizon=horizon, store_rate_hz=store_rate_hz)
@@ -227,25 +228,3 @@ class _Preload(threading.Thread):
         """Stop and wait (the cache is complete for the runs saved so far, or the report reads them)."""
         self._halt.set()
         self.join()
-
-
-def _merge_plan(out: Path, exps, scenario, horizon):
-    """Experiments of an earlier ``plan.json`` in ``out`` (same scenario and horizon) are kept
-    beside the requested ones, so ``--only`` updates a directory instead of shrinking it.
-    Returns ``(experiments in paper order, ids kept from the earlier plan)``."""
-    f = out / "plan.json"
-    try:
-        prev = json.loads(f.read_text())
-    except (OSError, ValueError):
-        return exps, []
-    if prev.get("kind", "paper") != "paper" or prev.get("scenario") != scenario or prev.get("horizon_s") != horizon:
-        return exps, []
-    want = {e.id for e in exps}
-    try:
-        old = [i for i in get_experiments(prev.get("experiments", [])) if i.id not in want]
-    except ValueError:
-        return exps, []
-    if not old:
-        return exps, []
-    ids = want | {e.id for e in old}
-    return tuple(e for e in get_experiments(None) if e.id in ids), [e.id for e in old]

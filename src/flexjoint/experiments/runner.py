@@ -179,7 +179,7 @@ def _store_meta(stride, rate_hz, compact, full_samples) -> dict:
 def job_identity(job: RunJob) -> dict:
     """What must match for a saved run to be reused (:func:`reusable`): the run's key and its
     storage settings (JSON-able). The duration is compared separately (longer is fine)."""
-    from ..sim.result import _jsonable
+    from .._json import jsonable as _jsonable  # (light: no simulator import)
 
     k = job.key
     # a scenario from a file or an inline table is identified by its values (a changed file is a new run)

@@ -21,22 +21,7 @@ __all__ = ["RunResult", "StoredRun", "NOT_FINE", "COMPLETED"]
 _COL = re.compile(r"^(.*)\[(\d+)\]$")
 
 
-def _jsonable(o):
-    if isinstance(o, dict):
-        return {str(k): _jsonable(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_jsonable(v) for v in o]
-    if isinstance(o, np.ndarray):
-        return _jsonable(o.tolist())
-    if isinstance(o, (np.floating,)):
-        o = float(o)
-    if isinstance(o, float) and not np.isfinite(o):
-        return None if np.isnan(o) else ("inf" if o > 0 else "-inf")
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, (np.bool_,)):
-        return bool(o)
-    return o
+from .._json import jsonable as _jsonable  # noqa: E402 - (one definition, light)
 
 
 #: statuses of a run that completed but is not fine (:mod:`flexjoint.sim.health`)
