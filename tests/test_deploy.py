@@ -23,7 +23,12 @@ CONTROLLERS = ("pid", "cascaded", "adaptive")
 SHORT = 0.3
 
 
-def _config(path: Path, controller: str, robot: str = "miro3", duration: float = SHORT) -> Path:
+#: periodic trajectory parameters per robot (miro3: the paper's defaults)
+TRAJECTORY_PARAMS = {"miro3": "", "panda": "params = { period = 8.0, a_deg = [10, 10, 10, 10, 10, 10, 10], "
+                                           "c = [0, 0, 0, 0, 0, 0, 0], phi = [0, 0, 0, 0, 0, 0, 0] }"}
+
+
+def _config(path: Path, controller: str, robot: str = "miro3", duration: float = SHORT, options: str = "") -> Path:
     path.write_text(textwrap.dedent(f"""\
         robot = "{robot}"
         scenario = "paper"
@@ -31,20 +36,20 @@ def _config(path: Path, controller: str, robot: str = "miro3", duration: float =
         store_rate_hz = 0
         [controller]
         name = "{controller}"
-        [trajectory]
-        name = "periodic"
-        """))
+        """) + (f"options = {{ {options} }}\n" if options else "") + '[trajectory]\nname = "periodic"\n'
+        + TRAJECTORY_PARAMS[robot] + "\n")
     return path
 
 
-def _deploy_and_simulate(tmp: Path, controller: str, robot: str, duration: float):
+def _deploy_and_simulate(tmp: Path, controller: str, robot: str, duration: float, options: str = ""):
     from flexjoint.deploy import deploy
     from flexjoint.experiments.config import load_config, resolve_config
     from flexjoint.experiments.runner import build_run
     from flexjoint.sim import simulate
 
-    cfg = _config(tmp / f"{controller}_{robot}.toml", controller, robot, duration)
-    dep = deploy(cfg, tmp / f"dep_{controller}_{robot}")
+    tag = f"{controller}_{robot}" + (f"_{abs(hash(options))}" if options else "")
+    cfg = _config(tmp / f"{tag}.toml", controller, robot, duration, options)
+    dep = deploy(cfg, tmp / f"dep_{tag}")
     exp, job, mapping, model = resolve_config(load_config(cfg), str(cfg), base_dir=tmp)
     plant, ctrl, traj, sc, sensors, rate, u_max = build_run(job)
     res = simulate(plant, ctrl, traj, job.duration, rate_hz=rate, sensors=sensors, u_max=u_max)
@@ -312,3 +317,33 @@ def test_replay_10_s_bit_identical(tmp_path, controller, robot):
     U, codes = load(dep.out).replay(res.t, res.signals["theta_m"], res.signals["tau_m"])
     _replay_check(dep, res, u_max, U, codes)
     _replay_check(dep, res, u_max, replay_c(tmp_path, dep, res), np.zeros(len(U), int))
+
+
+def test_readme_c_example_compiles_and_runs(deployed, tmp_path):
+    from flexjoint.deploy.readme import C_EXAMPLE
+
+    dep = deployed["pid"][0]
+    readme = (dep.out / "README.md").read_text()
+    assert C_EXAMPLE in readme and "ros2_control" in readme
+    assert len(C_EXAMPLE.strip().splitlines()) <= 32
+    src = tmp_path / "myloop.c"
+    src.write_text(C_EXAMPLE)
+    exe = tmp_path / "myloop"
+    subprocess.run(["cc", "-O2", "-Wall", "-Werror", "-o", str(exe), str(src), "-I", str(dep.out), "-L", str(dep.out),
+                    "-lflexjoint_controller", f"-Wl,-rpath,{dep.out}", "-lm"], check=True)
+    r = subprocess.run([str(exe)], cwd=dep.out, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+
+
+@pytest.mark.parametrize("controller, options", [
+    ("adaptive", "delay_samples = 2, consistency = true, adapt_params = \"all\""),
+    ("cascaded", "monitor = true, delay_samples = 1, derivatives = \"numerical\""),
+    ("pid", "friction_compensation = false"),
+])
+def test_replay_with_options_is_bit_identical(tmp_path, controller, options):
+    # options are runtime values in the packed buffer: the same compiled library runs them
+    from flexjoint.deploy import load
+
+    dep, res, u_max = _deploy_and_simulate(tmp_path, controller, "miro3", 0.2, options)
+    U, codes = load(dep.out).replay(res.t, res.signals["theta_m"], res.signals["tau_m"])
+    _replay_check(dep, res, u_max, U, codes)

@@ -5,12 +5,15 @@ It speaks the robot protocol of ``csrc/fj_protocol.h`` (docs/deploy.md) on 127.0
 1. waits (``wait_s``, default :data:`WAIT_S` = 60 s, at least 30 s) for the controller's first
    packet (HELLO from ``flexjoint-rt``), answers with STATE 0 — the measurement of the robot at
    rest at home — and counts its duration from then;
-2. every period T (absolute deadlines on the monotonic clock): takes the newest well-formed
-   COMMAND, applies it (saturated at the torque limit) over [t_j, t_j+1) exactly as the simulator's
-   loop does (:func:`flexjoint.sim.loop.advance`: RK4 plant, sensors with their quantisation,
-   noise, delay), and sends STATE j+1 (the measured θ, τ);
-3. when no new COMMAND arrives it holds the last one; after :data:`HOLD_PERIODS` periods without
-   one (or on a STOP packet) it *brakes*: the motors are locked where they are by a stiff,
+2. sample j: takes the newest well-formed COMMAND, applies it (saturated at the torque limit) over
+   [t_j, t_j+1) exactly as the simulator's loop does (:func:`flexjoint.sim.loop.advance`: RK4
+   plant, sensors with their quantisation, noise, delay), and sends STATE j+1 (the measured θ, τ).
+   Sample j starts when a COMMAND of the controller's cycle j arrives (its ``t`` = jT; also the
+   runner's repeated command after a lost STATE), at the latest 1.5 T after sample j−1 started
+   (T while it holds): the robot follows the controller's period and keeps its own when the
+   controller is late or silent (``clock="own"``: every T on the robot's own clock);
+3. when no new COMMAND arrives it holds the last one; after max(:data:`HOLD_PERIODS` periods,
+   :data:`HOLD_TIME_S`) without one (60 periods at 3 kHz; or on a STOP packet) it *brakes*: the motors are locked where they are by a stiff,
    critically damped motor-side spring (:data:`BRAKE_HZ`, saturated at the torque limit) for
    :data:`BRAKE_S` seconds, then the run ends with status ``controller_lost`` and a message
    saying when and why;
@@ -22,6 +25,7 @@ It speaks the robot protocol of ``csrc/fj_protocol.h`` (docs/deploy.md) on 127.0
 from __future__ import annotations
 
 import gc
+import select
 import socket
 import struct
 import time
@@ -41,8 +45,10 @@ STOP_REASONS = {1: "the runner finished its duration", 2: "the runner tripped", 
 HDR = struct.Struct("<IHHIHHdII")  # magic version type seq n code t check pad (32 bytes)
 #: default wait for the controller's first packet [s]
 WAIT_S = 60.0
-#: periods without a new COMMAND before braking
+#: hold the last command this long without a new COMMAND before braking: max(20 periods, 20 ms),
+#: the runner's trip rule (flexjoint.deploy.runtime.max_losses)
 HOLD_PERIODS = 20
+HOLD_TIME_S = 0.020
 #: brake: motor-side lock, natural frequency [Hz] (critically damped)
 BRAKE_HZ = 20.0
 #: time braked before the run ends [s]
@@ -286,7 +292,7 @@ def realtime_setup(priority: int = 70) -> dict:
 
 
 def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float = WAIT_S, host="127.0.0.1",
-                  log=print, realtime: bool = True) -> dict:
+                  log=print, realtime: bool = True, spin_us: float = 0.0, clock: str = "controller") -> dict:
     """Serve the robot of ``config`` on UDP ``host:port`` (see the module docstring); returns the meta.
 
     Parameters
@@ -307,9 +313,21 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
         Progress messages.
     realtime : bool
         Ask for SCHED_FIFO and locked memory.
+    spin_us : float
+        ``clock="own"``: sleep until this long before each deadline, then spin (less wake-up
+        jitter, more CPU).
+    clock : {"controller", "own"}
+        ``"controller"`` (default): sample j starts when a COMMAND of the controller's cycle j
+        (``t`` = jT) arrives, at the latest 1.5 T after sample j−1 started (T when it is already
+        holding): the robot follows the controller's clock and holds on its own when the
+        controller is late or silent.
+        ``"own"``: sample j starts at t₀ + jT on the robot's own clock.
     """
     if wait_s < 30.0:
         raise ValueError(f"wait_s must be >= 30 s, got {wait_s}")
+    if clock not in ("controller", "own"):
+        raise ValueError(f"clock must be 'controller' or 'own', got {clock!r}")
+    lock = clock == "controller"
     rs = RobotSim(config, duration)
     n, T, N = rs.n, rs.T, rs.N
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -356,6 +374,8 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
     sent0 = time.monotonic_ns()
     start = sent0 + int(round(T * 1e9))
     Tns = int(round(T * 1e9))
+    spin_ns = int(max(0.0, min(spin_us, 0.9 * T * 1e6)) * 1e3)
+    hold = max(HOLD_PERIODS, int(round(HOLD_TIME_S / T)))
     u = np.zeros(n)
     last_seq = -1
     silent = 0
@@ -369,20 +389,32 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
     gc_was = gc.isenabled()
     gc.disable()
     try:
+        prev_start = sent0
+        prev_fresh = True
+        ctrl_k = -1
         while j < N:
-            deadline = start + j * Tns
-            now = time.monotonic_ns()
-            if deadline > now:
-                time.sleep((deadline - now) / 1e9)
-            woke = time.monotonic_ns()
-            if woke - deadline > Tns:
-                late_ticks += 1
+            if lock:  # sample j starts when COMMAND j arrives, at the latest 1.5 T (then T) after sample j-1
+                deadline = prev_start + Tns + (Tns // 2 if prev_fresh else 0)
+            else:
+                deadline = start + j * Tns
+                now = time.monotonic_ns()
+                if deadline - spin_ns > now:
+                    time.sleep((deadline - spin_ns - now) / 1e9)
+                while time.monotonic_ns() < deadline:  # (spin_ns > 0: the last part spinning)
+                    pass
             fresh = False
+            answered = ctrl_k >= j  # (behind the controller: catch up at once)
             while True:
                 try:
                     data = sock.recv(4096)
                 except BlockingIOError:
-                    break
+                    if not lock or answered or brake_from is not None or stop_done is not None:
+                        break
+                    left = deadline - time.monotonic_ns()
+                    if left <= 0:
+                        break
+                    select.select([sock], [], [], left / 1e9)
+                    continue
                 except OSError:
                     break
                 p = parse(data, n)
@@ -391,7 +423,7 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
                     continue
                 typ, seq, code, t_pkt, payload = p
                 if typ == STOP:
-                    if code == 1 and j >= N - HOLD_PERIODS:  # the controller's run ended with this one
+                    if code == 1 and j >= N - hold:  # the controller's run ended with this one
                         stop_done = j
                         continue
                     if brake_from is None:
@@ -402,23 +434,32 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
                 if typ != COMMAND:
                     counts.other += 1
                     continue
-                if seq == last_seq:
-                    counts.duplicate += 1
-                    continue
-                if last_seq >= 0 and ((seq - last_seq) & 0xFFFFFFFF) >= 0x80000000:
+                if last_seq >= 0 and seq != last_seq and ((seq - last_seq) & 0xFFFFFFFF) >= 0x80000000:
                     counts.reordered += 1
                     continue
-                last_seq = seq
-                u[:] = payload
-                counts.commands += 1
-                fresh = True
+                # the controller's cycle (its t = t0 + kT): a command of cycle >= j starts sample j,
+                # also the runner's repeated last command when it lost a STATE (it stays on time)
+                ctrl_k = max(ctrl_k, int(round(t_pkt / T)))
+                if seq == last_seq:
+                    counts.duplicate += 1
+                else:
+                    last_seq = seq
+                    u[:] = payload
+                    counts.commands += 1
+                    fresh = True
+                answered = answered or ctrl_k >= j
+            woke = time.monotonic_ns()
+            if woke - deadline > Tns:
+                late_ticks += 1
+            prev_start = woke if lock else deadline
+            prev_fresh = fresh
             if not fresh and brake_from is None and stop_done is None:
                 silent += 1
                 counts.held += 1
-                if silent >= HOLD_PERIODS:
+                if silent >= hold:
                     brake_from = j
                     message = (f"the controller stopped talking: no COMMAND after t = {(j - silent) * T:.4f} s "
-                               f"(last seq {last_seq}); held the last command for {HOLD_PERIODS} periods, then braked "
+                               f"(last seq {last_seq}); held the last command for {hold} periods, then braked "
                                f"at t = {j * T:.4f} s")
             elif fresh:
                 silent = 0
@@ -450,10 +491,10 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
     if status == "ok" and stop_done is not None:
         message = f"the controller finished its run at t = {stop_done * T:.4f} s (STOP), {N - stop_done} samples before the end"
     samples = j
-    meta = {"port": int(port), "waited_s": round(waited, 3), **rt, "hold_periods": HOLD_PERIODS, "brake_hz": BRAKE_HZ,
+    meta = {"port": int(port), "waited_s": round(waited, 3), **rt, "hold_periods": hold, "brake_hz": BRAKE_HZ,
             "brake_s": BRAKE_S, "braked_from_sample": brake_from, "stop_done_sample": stop_done, "commands": counts.commands,
             "malformed": counts.malformed, "duplicate": counts.duplicate, "reordered": counts.reordered,
-            "held_periods": counts.held, "late_ticks": late_ticks,
+            "held_periods": counts.held, "late_ticks": late_ticks, "clock": clock,
             "tick_us_p50": float(np.percentile(tick_us[:samples], 50)) if samples else None,
             "tick_us_p99": float(np.percentile(tick_us[:samples], 99)) if samples else None}
     if status == "ok" and brake_from is not None:

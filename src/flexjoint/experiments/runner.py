@@ -140,7 +140,7 @@ def build_run(job: RunJob):
     # "sensors": the user declares the delay; a scenario may declare it to every controller (ideal)
     opts = resolve_delay_option(k.options, sensors.delay_samples, sc.delay_declared)
     ctrl = make_controller(k.controller, nominal, gains, rate_hz=rate, **opts)
-    traj = k.trajectory.build(nominal.q_home)
+    traj = k.trajectory.build(nominal.q_home, nominal.q_min, nominal.q_max)
     return plant, ctrl, traj, sc, sensors, rate, sc.u_max(plant.model)
 
 
@@ -356,6 +356,24 @@ def _job_meta(job: RunJob) -> dict:
     }
 
 
+class _LinkLimitWatch:
+    """A ``simulate`` sink: the first sample of ``q`` past the position limits
+    (:func:`flexjoint.trajectory.limits.link_limit_violation` of each chunk until one is found: the
+    same earliest sample as over the whole run, at the memory of one chunk)."""
+
+    def __init__(self, model):
+        self.model, self.violation, self.next_k = model, None, 0
+
+    def __call__(self, k0, t, signals) -> None:
+        skip = max(0, self.next_k - int(k0))
+        self.next_k = max(self.next_k, int(k0) + len(t))
+        if self.violation is not None or skip >= len(t) or "q" not in signals:
+            return
+        from ..trajectory.limits import link_limit_violation
+
+        self.violation = link_limit_violation(self.model, np.asarray(t)[skip:], np.asarray(signals["q"])[skip:])
+
+
 def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
     """Build, simulate and save one run; never raises for a bad run (status ``error``).
 
@@ -411,7 +429,8 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
 
             tap = HealthMonitor(int(round(job.duration * rate)), rate, u_max,
                                 scale=health_scale(u_max, plant.model.tau_max), assess_fn=assess)
-        sink = stream if tap is None else tee(stream, tap)
+        limits = _LinkLimitWatch(plant.model) if assess is not None else None
+        sink = stream if tap is None else tee(stream, tap, limits)
         if any(m in job.keep for m in MEASUREMENT_SIGNALS):
             sink = _with_measurements(sink)
         with _tl.span("simulate", run=job.run_id):
@@ -429,6 +448,14 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
             meta["health"] = h
             if h["status"] != "ok":
                 status, message = h["status"], h["message"]
+            v = limits.violation
+            if v is not None:
+                meta["link_limit"] = {"joint": v.joint, "name": v.name, "t": v.t, "q_deg": v.value,
+                                      "limit_deg": v.limit}
+                if status == "ok":
+                    status = "limit"
+                    message = (f"joint {v.joint} ({v.name}): the link angle reaches {v.value:.6g} deg at "
+                               f"t = {v.t:.4g} s, past its position limit {v.limit:.6g} deg")
         res = RunResult(np.zeros(0), {}, meta=meta, status=status, message=message)
         res.save_meta(w.tmp)
         w.commit()

@@ -63,13 +63,16 @@ class TrajectorySpec:
         """Parameters as a dict (tuples become lists where a vector is meant)."""
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.params}
 
-    def build(self, q_home):
+    def build(self, q_home, q_min=None, q_max=None):
         """The :class:`flexjoint.trajectory.Trajectory` for a robot's home posture.
 
         Parameters
         ----------
         q_home : (n,) array_like
             The robot's home posture [rad].
+        q_min, q_max : (n,) array_like, optional
+            The robot's position limits [rad]; they size the defaults of ``periodic`` and
+            ``point_to_point`` for n != 3.
         """
         from .. import trajectory as tr
 
@@ -77,7 +80,7 @@ class TrajectorySpec:
             kw = self.kwargs()
             path = kw.pop("path")
             return tr.ViaPointSpline.from_file(path, **kw)
-        return tr.get_trajectory(self.name, q_home, **self.kwargs())
+        return tr.get_trajectory(self.name, q_home, q_min=q_min, q_max=q_max, **self.kwargs())
 
 
 @dataclass(frozen=True)
