@@ -83,13 +83,13 @@ def test_locked_positions_and_messages_in_user_words(tmp_path):
     with pytest.raises(RobotFileError, match="'g2' mimics 'g1'"):
         load_robot(_write(tmp_path, 'locked_joints = ["g2"]', joints=("j1", "j2", "g1")))
     # unknown locked joint
-    with pytest.raises(RobotFileError, match=r"locked_joints\[0\] 'nope' is not a movable joint"):
+    with pytest.raises(RobotFileError, match=r"locked_joints\[1\] 'nope' is not a movable joint"):
         load_robot(_write(tmp_path, 'locked_joints = ["nope"]'))
     # locked position outside the limits
     with pytest.raises(RobotFileError, match="outside its limits"):
         load_robot(_write(tmp_path, 'locked_joints = ["g1"]\nlocked_positions = [0.5]'))
     # a locked joint still listed under [[joints]]
-    with pytest.raises(RobotFileError, match=r"joints\[2\].name 'g1' is locked"):
+    with pytest.raises(RobotFileError, match=r"joints\[3\].name 'g1' is locked"):
         load_robot(_write(tmp_path, 'locked_joints = ["g1"]', joints=("j1", "j2", "g1")))
 
 
@@ -157,7 +157,7 @@ def test_mjcf_armature_is_J_and_counted_once(tmp_path):
 
 
 def test_mjcf_without_armature_needs_motor_inertia(tmp_path):
-    with pytest.raises(RobotFileError, match=r"joints\[0\].motor_inertia is required.*no armature"):
+    with pytest.raises(RobotFileError, match=r"joints\[1\].motor_inertia is required.*no armature"):
         load_robot(_write(tmp_path, urdf_name="arm.xml", urdf=MJCF.replace('<default><joint armature="0.15"/></default>', ""),
                           j_extra=""))
 
