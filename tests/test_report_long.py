@@ -52,6 +52,8 @@ def test_stored_run_reads_windows_and_chunks(run_dir):
     np.testing.assert_array_equal(w.t, full.t[m])
     np.testing.assert_array_equal(w["tau"], full["tau"][m])
     np.testing.assert_array_equal(w["payload_mass"], full["payload_mass"][m])
+    assert lazy.count(10.0, 10.5) == int(m.sum()) and lazy.count() == full.n_samples
+    assert lazy.count(3.3, 61.7) == int(full.window(3.3, 61.7).sum())
     rows = [(i0, t.size) for i0, t, _ in lazy.chunks(["tau"], batch_rows=5000)]
     assert rows[0][0] == 0 and sum(r for _, r in rows) == full.n_samples and len(rows) > 10
     assert all(a + n == b for (a, n), (b, _) in zip(rows, rows[1:]))  # consecutive global rows

@@ -671,7 +671,7 @@ def stored_envelope(run, name, j, window, scale: float = 1.0, max_points: int = 
         The points to draw.
     """
     t0, t1 = window
-    n = sum(t.size for _, t, _ in run.chunks([], t0, t1))
+    n = run.count(t0, t1)
     if n <= max_points:
         r = run.window(t0, t1, [name])
         x = r.signals[name]

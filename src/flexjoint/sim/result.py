@@ -30,10 +30,10 @@ NOT_FINE = ("saturated", "oscillating", "noisy", "limit")
 #: statuses of a run whose every sample was simulated
 COMPLETED = ("ok",) + NOT_FINE
 
-#: the report loads a run of up to this many stored values (rows × columns read: 0.16 GB as
+#: the report loads a run of up to this many stored values (rows × columns read: 64 MB as
 #: float64; the paper's runs hold at most 3.2e6) and reads a longer one chunk-wise
 #: (:class:`StoredRun`), so that its memory does not grow with the duration
-LOAD_LIMIT = 20_000_000
+LOAD_LIMIT = 8_000_000
 
 @dataclass
 class RunResult:
@@ -415,14 +415,46 @@ class StoredRun:
     def completed(self) -> bool:
         return self.status in COMPLETED
 
-    def _read(self, groups, names):
-        import pyarrow.parquet as pq
+    def _file(self):
+        """The open Parquet file (opened once: its footer indexes every row group and column)."""
+        if getattr(self, "_pf", None) is None:
+            import pyarrow.parquet as pq
 
+            self._pf = pq.ParquetFile(self._path)
+        return self._pf
+
+    def __getstate__(self):  # picklable (a figure worker gets it): the open file stays behind
+        return {k: v for k, v in self.__dict__.items() if k != "_pf"}
+
+    def count(self, t0: float = -np.inf, t1: float = np.inf) -> int:
+        """Rows with t0 ≤ t ≤ t1 (±1e-9 s): from the row-group index, reading ``t`` only for the
+        row groups that the window cuts.
+
+        Parameters
+        ----------
+        t0, t1 : float
+            Time window [s].
+
+        Returns
+        -------
+        int
+        """
+        n = 0
+        for g, _, rows, lo, hi in self._groups:
+            if hi < t0 - 1e-9 or lo > t1 + 1e-9:
+                continue
+            if lo >= t0 - 1e-9 and hi <= t1 + 1e-9:
+                n += rows
+            else:
+                t = self._read([g], [])[0]
+                n += int(np.count_nonzero((t >= t0 - 1e-9) & (t <= t1 + 1e-9)))
+        return n
+
+    def _read(self, groups, names):
         from .store import _column_numpy
 
         cols = ["t"] + [c for n in names for c in self._cols[n]]
-        with pq.ParquetFile(self._path) as pf:
-            tab = pf.read_row_groups(groups, columns=cols)
+        tab = self._file().read_row_groups(groups, columns=cols)
         t = np.asarray(_column_numpy(tab.column("t")), dtype=float)
         out = {}
         for n in names:
