@@ -70,7 +70,19 @@ def _frame(rows):
 
 class SweepOutputError(OSError):
     """``runs.parquet`` could not be written (read-only, full disk, ...): the finished rows were
-    saved in :attr:`saved` instead (a temporary directory), so no finished run is lost."""
+    saved in :attr:`saved` instead (a temporary directory), so no finished run is lost.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The ``runs.parquet`` that could not be written.
+    saved : pathlib.Path
+        Where the rows were saved instead.
+    rows : int
+        Number of finished rows.
+    cause : OSError
+        The error of the write.
+    """
 
     def __init__(self, path, saved, rows: int, cause: OSError):
         super().__init__(cause.errno, f"{path}: cannot write ({cause.strerror or cause}); the {rows} finished "
