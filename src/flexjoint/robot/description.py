@@ -197,7 +197,7 @@ def read_rigid_model(path, *, locked_joints=(), locked_positions=None, where: st
     known = set(names)
     for k, nm in enumerate(locked_joints):
         if nm not in known:
-            raise DescriptionError(f"{where}: robot.locked_joints[{k}] {nm!r} is not a movable joint of {path.name} "
+            raise DescriptionError(f"{where}: robot.locked_joints[{k + 1}] {nm!r} is not a movable joint of {path.name} "
                                    f"(its movable joints: {names})")
     # mimic joints follow their master: locked with it, refused if the master stays movable
     lock = dict(zip(locked_joints, locked_positions if locked_positions is not None else [None] * len(locked_joints)))
