@@ -59,7 +59,13 @@ def _deploy_and_simulate(tmp: Path, controller: str, robot: str, duration: float
 @pytest.fixture(scope="session")
 def deployed(tmp_path_factory):
     """{controller: (Deployment, RunResult, u_max)} on miro3, SHORT seconds, paper scenario."""
+    from flexjoint import load_robot
+    from flexjoint.control import make_controller
+    from flexjoint.deploy.build import prebuild
+
     tmp = tmp_path_factory.mktemp("deploy")
+    m = load_robot("miro3")  # the three objects compiled in parallel (2 processes), once per kernel key
+    prebuild([make_controller(c, m).compiled().kernel for c in CONTROLLERS], jobs=2)
     return {c: _deploy_and_simulate(tmp, c, "miro3", SHORT) for c in CONTROLLERS}
 
 
@@ -209,6 +215,12 @@ def test_step_checks_its_inputs(deployed):
     # the failed calls changed nothing: the next sample is still the replay's
     rc, u = c.step_code(T, th[1], ta[1])
     assert rc == 0 and (u == res.signals["u_cmd"][1]).all()
+    # a held period (lost measurement) advances the clock: the next step is at 3T, not 2T
+    assert c.hold(2 * T) == 0
+    assert ERRORS[c.step_code(2 * T, th[2], ta[2])[0]] == "FJ_ETIME"
+    assert ERRORS[c.hold(4 * T)] == "FJ_ESKIP"
+    rc, u = c.step_code(3 * T, th[3], ta[3])
+    assert rc == 0 and np.isfinite(u).all()
 
 
 def test_an_explicit_reference_equals_the_built_in_one(deployed):

@@ -52,9 +52,14 @@ def estimate_job(job: RunJob) -> dict:
     item = 4 if job.compact else 8
     disk = int(rows * (8 + (cols - 1) * item) * 1.1)  # +10 %: Parquet pages/metadata (noisy floats hardly compress)
     chunk = min(samples, CHUNK_SAMPLES) * all_cols * 8 * 3
-    if _health_assess() is not None:  # u, u_cmd and q at the control rate, and the assessment's copies
-        chunk += samples * (len(HEALTH_SIGNALS) + 1) * n * 8 * 3
-    report = rows * (8 + (cols - 1) * item) + rows * n * 8 * 4
+    if _health_assess() is not None:  # u and u_cmd at the control rate of a segment, and the assessment's copies
+        from ..sim.health import SEGMENT_S
+
+        chunk += min(samples, int(2 * SEGMENT_S * rate)) * len(HEALTH_SIGNALS) * n * 8 * 3
+    # the report loads a run of up to LOAD_LIMIT values, a longer one is read chunk-wise
+    from ..sim.result import LOAD_LIMIT
+
+    report = min(rows * (8 + (cols - 1) * item) + rows * n * 8 * 4, LOAD_LIMIT * 8 * 2)
     return {"samples": samples, "stored_rows": rows, "stored_columns": cols, "disk_bytes": disk,
             "memory_bytes": int(max(chunk, report) + 3e8), "rate_hz": rate, "stored_rate_hz": rate / stride}
 
