@@ -58,7 +58,13 @@ def build_run(job: RunJob):
 
 def start_offset(job: RunJob) -> tuple[float, int]:
     """``(max |q_d(0) − q_home| [deg], joint index)``: how far the reference starts from the
-    posture the simulated robot starts in (at rest at q_home)."""
+    posture the simulated robot starts in (at rest at q_home).
+
+    Parameters
+    ----------
+    job : RunJob
+        The run.
+    """
     plant, ctrl, traj, *_ = build_run(job)
     q0 = np.asarray(plant.model.q_home, float)
     d = np.rad2deg(np.abs(np.asarray(traj.evaluate(0.0))[0] - q0))
