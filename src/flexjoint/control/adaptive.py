@@ -32,6 +32,7 @@ import numpy as np
 
 from ..robot import rbd
 from ..robot.friction import lugre_psi
+from . import composite as CM
 from . import delay as DL
 from . import gains as G
 from . import inertial as IN
@@ -76,6 +77,16 @@ DEFAULT_DELAY_SAMPLES = 3
 #: injected velocity gain ιΦ₁Ψ/κ at 1 rad/s stays ≤ KAPPA_KD_RATIO × the joint's k_D
 KAPPA_REF = 1000.0
 KAPPA_KD_RATIO = 0.5
+
+#: the composite law's options and their defaults (``adaptation_law="composite"``; the law, its
+#: Lyapunov argument and the measurements behind each value: control/composite.py and
+#: docs/controllers.md, "Composite adaptation")
+COMPOSITE_DEFAULTS = {
+    "composite_filter_hz": 5.0,    # a/2π of the prediction-error filter H = a²/(s + a)² [Hz]
+    "composite_rate": 500.0,       # R = rate/τ_ref² (τ_ref: m_ref g L link side, f_c motor side) [1/s]
+    "composite_forgetting": 1.0,   # λ₀ of the bounded-gain forgetting [1/s]
+    "composite_gate": 0.05,        # v_g of the excitation gate [rad/s]
+}
 
 
 def _kappa(value, iota, model, gains):
@@ -187,6 +198,15 @@ class AdaptiveController(Controller):
         identified values, Γ_eff = Γ · x_nom² (x = J, σ₀, σ₁, σ₁ + f_v per joint); ``"raw"``: the
         paper's literal Γ on Nm/rad, Nm s/rad, kg m² (docs/controllers.md). ``adaptation_gains_effective``
         of :meth:`describe` lists the gains the laws use.
+    adaptation_law : {"composite", "gradient"}
+        ``"composite"`` (default): the tracking-error laws (46) plus the torque prediction errors
+        of the link and motor equations, with a least-squares gain P(t) (bounded-gain
+        forgetting, excitation gate) in place of the constant Γ (control/composite.py: the law
+        and its Lyapunov argument). ``"gradient"``: SPEC §4's laws with the constant gains (the
+        paper's structure; C3-paper uses it).
+    composite_filter_hz, composite_rate, composite_forgetting, composite_gate : float
+        The composite law's filter bandwidth [Hz], information rate [1/s], forgetting λ₀ [1/s]
+        and excitation-gate velocity [rad/s] (:data:`COMPOSITE_DEFAULTS`).
     delay_samples : int
         Horizon d of the motor-side predictor run before the kernel (``control/delay.py``); default
         3 (:data:`DEFAULT_DELAY_SAMPLES`): C3 stays stable for an *unknown* delay of 0–3 samples,
@@ -202,7 +222,8 @@ class AdaptiveController(Controller):
                "saturation", "friction_injection", "z1_observer", "integrator", "z1_kappa",
                "injection_cutoff_hz", "injection_bound", "psi_source", "observer_velocity",
                "adapt_params", "gamma_q_metric", "gamma_q_law", "model_terms", "consistency",
-               "gamma_q_init", "friction_gain_metric", "delay_samples")
+               "gamma_q_init", "friction_gain_metric", "delay_samples", "adaptation_law",
+               *COMPOSITE_DEFAULTS)
 
     def __init__(self, model, gains=None, *, rate_hz=3000.0, gamma_theta=2.0, gamma_q=2.0,
                  gamma_0=None, gamma_1=None, gamma_2=None, init_scale=1.0,
@@ -213,7 +234,11 @@ class AdaptiveController(Controller):
                  observer_velocity="measured", adapt_params="payload",
                  gamma_q_metric="pseudo_inertia", gamma_q_law="corrected", model_terms="adapted",
                  consistency=True, gamma_q_init=None, friction_gain_metric="relative",
-                 delay_samples=DEFAULT_DELAY_SAMPLES):
+                 delay_samples=DEFAULT_DELAY_SAMPLES, adaptation_law="composite",
+                 composite_filter_hz=COMPOSITE_DEFAULTS["composite_filter_hz"],
+                 composite_rate=COMPOSITE_DEFAULTS["composite_rate"],
+                 composite_forgetting=COMPOSITE_DEFAULTS["composite_forgetting"],
+                 composite_gate=COMPOSITE_DEFAULTS["composite_gate"]):
         super().__init__(model, rate_hz)
         self.delay_samples = DL.check_delay_samples(delay_samples)
         n = self.n
@@ -282,6 +307,12 @@ class AdaptiveController(Controller):
             raise ValueError(f"option saturation must be one of ['paper', 'smooth'], got {saturation!r}")
         self.saturation = saturation
         self.condition25 = G.condition25(g, model.K)
+        self.adaptation_law = _check_choice("adaptation_law", adaptation_law, ("composite", "gradient"))
+        self.composite = {
+            "composite_filter_hz": _check_scalar("composite_filter_hz", composite_filter_hz, 0.0, lo_open=True),
+            "composite_rate": _check_scalar("composite_rate", composite_rate, 0.0, lo_open=True),
+            "composite_forgetting": _check_scalar("composite_forgetting", composite_forgetting, 0.0),
+            "composite_gate": _check_scalar("composite_gate", composite_gate, 0.0, lo_open=True)}
 
         fr = model.friction
         self.nominal = {"J": np.asarray(model.J, float).copy(), "Phi0": fr.sigma0.copy(),
@@ -296,7 +327,10 @@ class AdaptiveController(Controller):
         shapes = {"P": (N_P, n), "fp": (7, n), "opt": (N_OPT,), "X": (N_X, n), "G3": (5, p), "D": (N_D, n),
                   "W5": (5, 3, n), "Yj": (3, n, p), "I": (N_I, n), "LW": (n, n), "JW": (max(link_work_size(n), rbd.regressor_jet_work_size(n, 3)),),
                   "J2": (4, 2, n), "GB": (n, 10, 10), "AB": (5, n), "MO": (4,), "PW": (2, 4, 4), "PI0": (p,),
-                  "R2": (2, 10), "end": (1,), "DP": (DL.segment_size(n, self.delay_samples),)}
+                  "R2": (2, 10), "CO": (CM.N_CO,), "CR": (1, n), "CF": (CM.N_CF, n), "PQ": (p, p), "PL": (p, p),
+                  "PL0": (p, p), "PT": (p, p), "PF": (n, 4, 4), "PFL": (n, 4, 4), "WY": (1, n, p), "CJ": (3, 1, n),
+                  "CV": (4, p),
+                  "AIX": (p,), "end": (1,), "DP": (DL.segment_size(n, self.delay_samples),)}
         self._pk = Packed(model.tree, [(k, shapes[k]) for k in SEGMENTS])
         V = self._pk.views
         self._dp = V["DP"]
@@ -336,6 +370,7 @@ class AdaptiveController(Controller):
             self._G3[G_LO] = pi0 - half
             self._G3[G_HI] = pi0 + half
         self._setup_gamma_q(model, V, pi0)
+        self._setup_composite(model, V)
         self._u = self._D[D_U]
         self._make_internals(INTERNALS, V["I"])
         for k, nm in enumerate(PAYLOAD_INTERNALS):
@@ -366,10 +401,49 @@ class AdaptiveController(Controller):
         V["PI0"][...] = pi0
         self._MO = V["MO"]
         self._MO[M_MODEL] = 1.0 if self.model_terms == "adapted" else 0.0
-        self._MO[M_CONS] = 1.0 if self.consistency else 0.0
+        self._MO[M_CONS] = (0.0 if not self.consistency else 2.0 if self.adaptation_law == "composite" else 1.0)
         self._MO[M_TOOL] = self.tool_body
         self._ktree = {f: V[f] for f in ("mass", "com", "Ic")}
         self._ktree0 = {f: V[f].copy() for f in ("mass", "com", "Ic")}
+
+    def _setup_composite(self, model, V):
+        """Constants of the composite law (control/composite.py): filter, weights, P₀ blocks."""
+        n = self.n
+        o = self.composite
+        on = self.adaptation_law == "composite"
+        a = 2.0 * np.pi * o["composite_filter_hz"]
+        Ad, Bd = CM.svf_matrices(a, self.T)
+        adapted = [b for b in range(n) if V["AB"][A_ON, b] != 0.0]
+        m = 10 * len(adapted)
+        mref, L = self.body_scale["m_ref"], self.body_scale["L"]
+        gnorm = float(np.linalg.norm(np.asarray(model.tree.gravity, float))) or 9.81
+        tau_ref = max(mref[b] * gnorm * L[b] for b in adapted)
+        rq, rm = CM.composite_rates(o["composite_rate"], tau_ref, model.friction.f_c)
+        self.composite_weights = {"R_link": rq, "R_motor": rm, "tau_ref_link": tau_ref}
+        V["CO"][...] = [1.0 if on else 0.0, Ad[0, 0], Ad[0, 1], Ad[1, 0], Ad[1, 1], Bd[0], Bd[1], a * a, 2 * a,
+                        o["composite_forgetting"], rq, o["composite_gate"], m, 1.0, 1.0]
+        V["CR"][0] = rm
+        aix = V["AIX"]
+        aix[...] = 0.0
+        aix[:m] = np.concatenate([10 * b + np.arange(10) for b in adapted]).astype(float)
+        P0 = np.zeros((m, m))
+        for k, b in enumerate(adapted):
+            P0[10 * k:10 * k + 10, 10 * k:10 * k + 10] = V["GB"][b]
+        self._P0_link = P0
+        V["PL0"][...] = 0.0
+        V["PL0"][:m, :m] = np.linalg.inv(P0) if m else P0
+        self._P0_motor = np.stack([np.diag([self.Gamma_effective[k][i] for k in _GAIN_NOMINAL]) for i in range(n)])
+
+    def _reset_composite(self):
+        V = self._pk.views
+        for k in ("CF", "WY", "CJ", "CV", "PT"):
+            V[k][...] = 0.0
+        m = self._P0_link.shape[0]
+        V["PQ"][...] = 0.0
+        V["PQ"][:m, :m] = self._P0_link
+        V["PL"][...] = V["PL0"]
+        V["PF"][...] = self._P0_motor
+        V["PFL"][...] = np.linalg.inv(self._P0_motor)
 
     def model_tree(self):
         """The rbd.Tree C3 currently uses for q̈, q⃛ (views: built from γ̂_q, or the nominal model)."""
@@ -407,6 +481,7 @@ class AdaptiveController(Controller):
         for f, v in self._ktree0.items():
             self._ktree[f][...] = v
         self._MO[M_NPROJ] = 0.0
+        self._reset_composite()
         if self.model_terms == "adapted":
             g = self._G3[G_GAM]
             for b in range(self.n):
@@ -446,7 +521,7 @@ class AdaptiveController(Controller):
         _adaptive_signals(tree, self._P, self._opt, as_measurement_buffer(measurement, self.n),
                           np.ascontiguousarray(reference, float), G3, D, W5, np.zeros_like(self._LW),
                           np.zeros_like(self._J2), np.zeros_like(self._JW), Yj, V["GB"], V["AB"],
-                          np.zeros((2, 10)))
+                          np.zeros((2, 10)), V["CO"], V["PQ"], V["CV"].copy())
         out = _signals_dict(D)
         Yj[2] *= 2.0
         out.update(Y=Yj, gamma_q_dot=G3[G_DOT].copy(), gamma_q_ddot=G3[G_DDOT].copy())
@@ -493,7 +568,8 @@ class AdaptiveController(Controller):
                         "gamma_q_metric": self.gamma_q_metric, "gamma_q_law": self.gamma_q_law,
                         "model_terms": self.model_terms, "consistency": self.consistency,
                         "friction_gain_metric": self.friction_gain_metric,
-                        "tool_body": self.tool_body, "delay_samples": self.delay_samples},
+                        "tool_body": self.tool_body, "delay_samples": self.delay_samples,
+                        "adaptation_law": self.adaptation_law, **self.composite},
             "notes": ("SPEC section 4 with corrections: dgamma_q = Gamma_q Y_q^T s_q; "
                       "dz1 = dtheta - Psi z1 - Psi s_theta. Update laws by explicit Euler at T "
                       "(after u), observers by exact exponential steps; q'', q''' from the "

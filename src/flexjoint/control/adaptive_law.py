@@ -18,6 +18,7 @@ from numba import njit
 from ..robot import rbd
 from ..robot.friction import lugre_psi
 from ..sim.loop import compiled_runner
+from . import composite as CM
 from . import delay as DL
 from . import inertial as IN
 from .base import runtime_flag, saturate_phi, seg1, seg2, seg3, seg_all, segment_ids, unpack_tree, zstep
@@ -49,10 +50,11 @@ Internals = namedtuple("Internals", "theta_d dtheta_d tau_d e_theta e_q s_theta 
                                     "Phi1_hat Phi2_hat " + " ".join(PAYLOAD_INTERNALS))
 INTERNALS = Internals._fields[:13]
 #: packed segments after the tree (base.Packed), in order; S_<NAME> is each one's segment number
+#: (the composite law's segments CO … AIX: control/composite.py)
 SEGMENTS = ("P", "fp", "opt", "X", "G3", "D", "W5", "Yj", "I", "LW", "JW", "J2", "GB", "AB", "MO", "PW", "PI0",
-            "R2", "end", "DP")
+            "R2", "CO", "CR", "CF", "PQ", "PL", "PL0", "PT", "PF", "PFL", "WY", "CJ", "CV", "AIX", "end", "DP")
 (S_P, S_FP, S_OPT, S_X, S_G3, S_D, S_W5, S_YJ, S_I, S_LW, S_JW, S_J2, S_GB, S_AB, S_MO, S_PW, S_PI0, S_R2,
- S_END, S_DP) = segment_ids(SEGMENTS)
+ S_CO, S_CR, S_CF, S_PQ, S_PL, S_PL0, S_PT, S_PF, S_PFL, S_WY, S_CJ, S_CV, S_AIX, S_END, S_DP) = segment_ids(SEGMENTS)
 
 # row numbers from the same names (Python side)
 N_P, N_OPT, N_X, N_I = len(Params._fields), len(Options._fields), len(State._fields), len(Internals._fields)
@@ -65,7 +67,8 @@ X_EP, X_INIT, X_LP = range(15, N_X)
 G_GAM, G_LO, G_HI, G_DOT, G_DDOT = range(len(Estimates._fields))
 A_ON, A_MREF, A_L, A_DEL, A_W = range(len(Bodies._fields))
 _R_PAY = len(INTERNALS)  # first payload row of I
-# MO entries: model terms from γ̂_q (1) or nominal (0), consistency projection on, tool body,
+# MO entries: model terms from γ̂_q (1) or nominal (0), consistency projection (0 off, 1 Frobenius
+# projection of P̄, 2 second moments only: the composite law), tool body,
 # number of consistency projections so far
 M_MODEL, M_CONS, M_TOOL, M_NPROJ = range(4)
 #: the row numbers by name, for the kernels: ``P[PR.k_P, i]`` is K_P of joint i, ``X[XR.Phi0_hat, i]``
@@ -75,11 +78,14 @@ PR, OI, XR, GR, AR, IR = (t(*range(len(t._fields))) for t in (Params, Options, S
 
 
 @kernel
-def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB, R2):
+def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB, R2, CO, PQ, CV):
     """Link signals, regressor jet, γ̂̇/γ̂̈ (into G3) and τ̂_d⁽⁰⁻²⁾, θ̂_d⁽⁰⁻²⁾ (into D).
 
     ``tree`` carries the model C3 uses for q̈, q⃛ (the current γ̂_q, or the nominal model);
-    γ̂̇ = Γ_b Y_bᵀ (w s_q) per adapted body b with the gain blocks GB (n, 10, 10) (R2 (2, 10) work).
+    gradient law: γ̂̇ = Γ_b Y_bᵀ (w s_q) per adapted body b with the gain blocks GB (n, 10, 10)
+    (R2 (2, 10) work); composite law (CO on, control/composite.py): r = Y_aᵀ(w s_q) of the adapted
+    parameters into CV[0], γ̂̇_a = P(r − CV[1]) with CV[1] = Wᵀ R ε of this sample, γ̂̈_a ≈ P CV[2],
+    CV[2] = Ẏ_aᵀ(w s_q) + Y_aᵀ(w ṡ_q) (Ṗ and the prediction term's derivative neglected).
     """
     n = P.shape[1]
     np_ = G3.shape[1]
@@ -94,6 +100,8 @@ def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB
     sq = D[DR.s_q0]
     dsq = D[DR.s_q1]
     wq = AB[AR.w]
+    comp = CO[CM.CO_.on] != 0.0
+    ja = 0  # local index of the adapted parameters (composite law)
     # γ̂̇_q = Γ Y_qᵀ s_q, γ̂̈_q = Γ (Ẏ_qᵀ s_q + Y_qᵀ ṡ_q) per adapted body (s_q weighted by w)
     for bd in range(n):
         off = 10 * bd
@@ -111,6 +119,12 @@ def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB
             for c in range(10):
                 R2[0, c] += Yj[0, i, off + c] * wq[i] * sq[i]
                 R2[1, c] += (Yj[1, i, off + c] * sq[i] + Yj[0, i, off + c] * dsq[i]) * wq[i]
+        if comp:
+            for c in range(10):
+                CV[0, ja + c] = R2[0, c]
+                CV[2, ja + c] = R2[1, c]
+            ja += 10
+            continue
         Gb = GB[bd]
         for r in range(10):
             gd[off + r] = 0.0
@@ -121,6 +135,22 @@ def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB
             for r in range(10):
                 gd[off + r] += Gb[r, c] * a
                 gdd[off + r] += Gb[r, c] * b
+    if comp and adapt:
+        # γ̂̇_a = P (r − Wᵀ R ε), γ̂̈_a ≈ P (Ẏᵀ w s_q + Yᵀ w ṡ_q), scattered to the adapted columns
+        ja = 0
+        ma = int(CO[CM.CO_.m])
+        for bd in range(n):
+            if AB[AR.on, bd] == 0.0:
+                continue
+            for r in range(10):
+                a = 0.0
+                b = 0.0
+                for l in range(ma):
+                    a += PQ[ja + r, l] * (CV[0, l] - CV[1, l])
+                    b += PQ[ja + r, l] * CV[2, l]
+                gd[10 * bd + r] = a
+                gdd[10 * bd + r] = b
+            ja += 10
     # (44) τ̂_d = Y_q γ̂_q + K_q s_q and its derivatives; θ̂_d⁽ⁱ⁾ = q_d⁽ⁱ⁾ + K⁻¹τ̂_d⁽ⁱ⁾
     for i in range(n):
         f0 = 0.0
@@ -153,11 +183,19 @@ def _clip(x, lo, hi):
 
 
 @kernel
-def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I, GB, AB, MO, PW, PI0, R2):
-    """One sample of Controller 3; u into D's row u, internals into I, state X/G3 advanced."""
+def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I, GB, AB, MO, PW, PI0, R2,
+                   raw, CO, CR, CF, PQ, PL, PL0, PT, PF, PFL, WY, CJ, CV, AIX):
+    """One sample of Controller 3; u into D's row u, internals into I, state X/G3 advanced.
+
+    ``meas`` is what the law sees (the delay predictor's output when declared), ``raw`` the
+    measurement itself, which the composite law's prediction errors use (control/composite.py).
+    """
     n = P.shape[1]
     np_ = G3.shape[1]
-    _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB, R2)
+    comp = CO[CM.CO_.on] != 0.0 and opt[OI.adapt] != 0.0
+    if comp:
+        CM.link_prediction(tree, P[PR.K], CO, CF, raw, WY, CJ, JW, G3[GR.gamma_q], AIX, CV)
+    _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB, R2, CO, PQ, CV)
     tau = meas[1]
     dth = meas[2]
     T = opt[OI.T]
@@ -169,6 +207,10 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I,
     ep_x = X[XR.e_theta_prev]
     started = X[XR.started, 0] != 0.0
     integrate_e = opt[OI.integrate_e] != 0.0
+    comp_m = comp and CO[CM.CO_.motor] != 0.0 and fric
+    dx = R2[0]  # free after the signals: the composite step of one joint's (Ĵ, Φ̂₀, Φ̂₁, Φ̂₂)
+    e4 = R2[1, 0:4]  # and its work (PW is free until the consistency projection)
+    L4 = PW[0]
     for i in range(n):
         K = P[PR.K, i]
         L = P[PR.lam, i]
@@ -215,11 +257,32 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I,
         if adapt:
             # (46) with w = A⁻¹K ŝ_θ: Ĵ̇ = Γ_θ v̂̇_θ w, Φ̂̇₀ = Γ₀ ẑ₀ w, Φ̂̇₁ = −Γ₁ Ψ ẑ₁ w, Φ̂̇₂ = Γ₂ v̂_θ w
             wa = K / (P[PR.k_T, i] + K) * sth
-            Jn = Jh + T * P[PR.gamma_theta, i] * dvth * wa
-            if proj:
-                Jn = _clip(Jn, X[XR.J_lo, i], X[XR.J_hi, i])
-            X[XR.J_hat, i] = Jn
-            if fric:
+            if comp_m:
+                # composite law (control/composite.py): P_i (tracking terms − W_mᵀ R ε_m), forgetting
+                CM.motor_prediction(CO, CF, fp, raw, i, T, Jh, X[XR.Phi0_hat, i], X[XR.Phi1_hat, i],
+                                    X[XR.Phi2_hat, i])
+                CM.motor_update(CO, CF, CR, PF, PFL, i, T, dvth * wa, X[XR.z0_hat, i] * wa,
+                                -psi * X[XR.z1_hat, i] * wa, vf * wa, P[PR.gamma_theta, i], P[PR.gamma_0, i],
+                                P[PR.gamma_1, i], P[PR.gamma_2, i], dx, L4, e4)
+                Jn = Jh + dx[0]
+                a0 = X[XR.Phi0_hat, i] + dx[1]
+                a1 = X[XR.Phi1_hat, i] + dx[2]
+                a2 = X[XR.Phi2_hat, i] + dx[3]
+                if proj:
+                    Jn = _clip(Jn, X[XR.J_lo, i], X[XR.J_hi, i])
+                    a0 = _clip(a0, X[XR.Phi0_lo, i], X[XR.Phi0_hi, i])
+                    a1 = _clip(a1, X[XR.Phi1_lo, i], X[XR.Phi1_hi, i])
+                    a2 = _clip(a2, X[XR.Phi2_lo, i], X[XR.Phi2_hi, i])
+                X[XR.J_hat, i] = Jn
+                X[XR.Phi0_hat, i] = a0
+                X[XR.Phi1_hat, i] = a1
+                X[XR.Phi2_hat, i] = a2
+            else:
+                Jn = Jh + T * P[PR.gamma_theta, i] * dvth * wa
+                if proj:
+                    Jn = _clip(Jn, X[XR.J_lo, i], X[XR.J_hi, i])
+                X[XR.J_hat, i] = Jn
+            if fric and not comp_m:
                 a0 = X[XR.Phi0_hat, i] + T * P[PR.gamma_0, i] * X[XR.z0_hat, i] * wa
                 a1 = X[XR.Phi1_hat, i] - T * P[PR.gamma_1, i] * psi * X[XR.z1_hat, i] * wa
                 a2 = X[XR.Phi2_hat, i] + T * P[PR.gamma_2, i] * vf * wa
@@ -245,14 +308,25 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I,
         I[IR.Phi2_hat, i] = X[XR.Phi2_hat, i]
     X[XR.started, 0] = 1.0
     if adapt:
-        # γ̂_q ← γ̂_q + T γ̂̇_q, then the box and the consistency projection
         gproj = opt[OI.project_gamma_q] != 0.0
-        for c in range(np_):
-            gc = G3[GR.gamma_q, c] + T * G3[GR.dot, c]
+        if comp:
+            # composite law: least-squares step of the adapted γ̂_q (control/composite.py)
+            CM.link_update(CO, CF, WY, PQ, PL, PL0, AIX, PT, CV, G3[GR.gamma_q], T)
             if gproj:
-                gc = _clip(gc, G3[GR.lo, c], G3[GR.hi, c])
-            G3[GR.gamma_q, c] = gc
+                for c in range(np_):
+                    G3[GR.gamma_q, c] = _clip(G3[GR.gamma_q, c], G3[GR.lo, c], G3[GR.hi, c])
+        else:
+            # γ̂_q ← γ̂_q + T γ̂̇_q, then the box and the consistency projection
+            for c in range(np_):
+                gc = G3[GR.gamma_q, c] + T * G3[GR.dot, c]
+                if gproj:
+                    gc = _clip(gc, G3[GR.lo, c], G3[GR.hi, c])
+                G3[GR.gamma_q, c] = gc
         _consistent_model(tree, G3[GR.gamma_q], AB, MO, PW)
+    if comp:
+        for i in range(n):
+            CF[CM.CF_.u_prev, i] = D[DR.u, i]
+        CF[CM.CF_.started, 0] = 1.0
     _payload_internals(G3[GR.gamma_q], PI0, MO, AB, I)
 
 
@@ -264,8 +338,12 @@ def _consistent_model(tree, gam, AB, MO, PW):
         if AB[AR.on, bd] == 0.0:
             continue
         pb = gam[10 * bd:10 * bd + 10]
-        if MO[M_CONS] != 0.0:
+        if MO[M_CONS] == 1.0:
             if IN.project_body(pb, AB[AR.m_ref, bd], AB[AR.L, bd], AB[AR.delta, bd], PW[0], PW[1]):
+                MO[M_NPROJ] += 1.0
+        elif MO[M_CONS] == 2.0:  # composite law: only the second moments change (inertial.py)
+            if IN.project_body_second_moments(pb, AB[AR.m_ref, bd], AB[AR.L, bd], AB[AR.delta, bd], PW[0],
+                                              PW[1]):
                 MO[M_NPROJ] += 1.0
         if MO[M_MODEL] != 0.0:
             IN.write_body_inertial(pb, bd, tree.mass, tree.com, tree.Ic)
@@ -293,15 +371,15 @@ def _adaptive_entry(buf, ints, meas, ref):
     """Packed-buffer entry point: the delay predictor (control/delay.py) if declared, then the step."""
     dp = DL.predictor_segment(buf, ints)
     if dp[0] == 0.0:
-        _adaptive_entry0(buf, ints, meas, ref)
+        _adaptive_entry0(buf, ints, meas, ref, meas)
     else:
         n = ints[0]
-        _adaptive_entry0(buf, ints, DL.predict(dp, n, meas, ref), ref)
+        _adaptive_entry0(buf, ints, DL.predict(dp, n, meas, ref), ref, meas)
         DL.record(dp, n, seg2(buf, ints, S_D, N_D, n)[DR.u], seg2(buf, ints, S_I, N_I, n)[IR.tau_f_hat])
 
 
 @kernel
-def _adaptive_entry0(buf, ints, meas, ref):
+def _adaptive_entry0(buf, ints, meas, ref, raw):
     """Packed-buffer entry point of :func:`_adaptive_step` (fast dispatch)."""
     n = ints[0]
     p = 10 * n
@@ -311,7 +389,12 @@ def _adaptive_entry0(buf, ints, meas, ref):
                    seg2(buf, ints, S_LW, n, n), seg3(buf, ints, S_J2, 4, 2, n), seg_all(buf, ints, S_JW),
                    seg3(buf, ints, S_YJ, 3, n, p), seg2(buf, ints, S_I, N_I, n), seg3(buf, ints, S_GB, n, 10, 10),
                    seg2(buf, ints, S_AB, 5, n), seg1(buf, ints, S_MO, 4), seg3(buf, ints, S_PW, 2, 4, 4),
-                   seg1(buf, ints, S_PI0, p), seg2(buf, ints, S_R2, 2, 10))
+                   seg1(buf, ints, S_PI0, p), seg2(buf, ints, S_R2, 2, 10), raw,
+                   seg1(buf, ints, S_CO, CM.N_CO), seg2(buf, ints, S_CR, 1, n), seg2(buf, ints, S_CF, CM.N_CF, n),
+                   seg2(buf, ints, S_PQ, p, p), seg2(buf, ints, S_PL, p, p), seg2(buf, ints, S_PL0, p, p),
+                   seg2(buf, ints, S_PT, p, p), seg3(buf, ints, S_PF, n, 4, 4), seg3(buf, ints, S_PFL, n, 4, 4),
+                   seg3(buf, ints, S_WY, 1, n, p), seg3(buf, ints, S_CJ, 3, 1, n), seg2(buf, ints, S_CV, 4, p),
+                   seg1(buf, ints, S_AIX, p))
 
 
 @njit(cache=True, inline="always")

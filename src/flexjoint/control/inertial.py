@@ -47,7 +47,7 @@ from ..robot.jit import allocating, kernel
 
 __all__ = ["pseudo_inertia", "params_from_pseudo_inertia", "body_scales", "pi_to_pbar_matrix",
            "frobenius_gain_blocks", "consistency_margins", "min_pseudo_inertia_eig", "is_consistent",
-           "project_body", "write_body_inertial"]
+           "project_body", "project_body_second_moments", "write_body_inertial"]
 
 
 @kernel
@@ -126,6 +126,44 @@ def project_body(p, mref, L, delta, P, W):
                 s += V[i, k] * lk * V[j, k]
             P[i, j] = s
     for i in range(4):  # exact symmetry
+        for j in range(i):
+            P[i, j] = P[j, i] = 0.5 * (P[i, j] + P[j, i])
+    params_from_pseudo_inertia(P, mref, L, p)
+    return True
+
+
+@allocating
+def project_body_second_moments(p, mref, L, delta, P, W):
+    """Make one body's parameters ``p`` (10,) consistent, {P̄(p) ⪰ δ 1}, by changing only its
+    second moments Σ: mass and first moments are kept (the composite law's projection).
+
+    P̄ − δ1 ⪰ 0 iff m̄ > δ and C = S̄ − δ1 − h̄h̄ᵀ/(m̄ − δ) ⪰ 0 (Schur complement; S̄, h̄, m̄ the blocks
+    of P̄). C is replaced by its eigenvalue clipping at 0 (the Frobenius-nearest PSD matrix), i.e. Σ
+    is raised by the least amount that makes the body physically consistent. Why not the
+    Frobenius projection of the whole P̄ (:func:`project_body`): the torque data identify m and h
+    quickly and Σ hardly (it enters only with q̈), so a growing payload estimate makes P̄
+    indefinite at every sample, and clipping all of P̄ moves the identified m, h against the data
+    each time. Falls back to :func:`project_body` when m̄ ≤ 2δ. Returns True if ``p`` was changed.
+    """
+    pseudo_inertia(p, mref, L, P)
+    if is_consistent(P, delta, W):
+        return False
+    md = P[3, 3] - delta
+    if md <= delta:
+        return project_body(p, mref, L, delta, P, W)
+    C = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            C[i, j] = P[i, j] - P[i, 3] * P[j, 3] / md - (delta if i == j else 0.0)
+    lam, V = np.linalg.eigh(C)
+    for i in range(3):
+        for j in range(3):
+            s = 0.0
+            for k in range(3):
+                lk = lam[k] if lam[k] > 0.0 else 0.0
+                s += V[i, k] * lk * V[j, k]
+            P[i, j] = s + P[i, 3] * P[j, 3] / md + (delta if i == j else 0.0)
+    for i in range(3):  # exact symmetry
         for j in range(i):
             P[i, j] = P[j, i] = 0.5 * (P[i, j] + P[j, i])
     params_from_pseudo_inertia(P, mref, L, p)

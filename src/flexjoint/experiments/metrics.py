@@ -29,10 +29,32 @@ import numpy as np
 
 from .spec import clip_window
 
-__all__ = ["run_metrics", "METRIC_NAMES"]
+__all__ = ["run_metrics", "METRIC_NAMES", "settling_time"]
 
 METRIC_NAMES = ("rmse_e_theta_deg", "rmse_e_q_deg", "max_abs_e_theta_deg", "max_abs_e_q_deg",
                 "final_abs_e_theta_deg", "final_abs_e_q_deg")
+
+
+def settling_time(t, x, band: float = 0.02, scale: float | None = None) -> float:
+    """When the signal ``x`` (N,) enters, for good, the band ±``band``·s around its final value.
+
+    s = max(|x_final|, ``scale``) (``scale`` for signals whose final value may be ~0, e.g. a
+    learned payload of 0 kg); the result is the first time from which |x − x_final| ≤ band·s
+    until the end, relative to ``t[0]`` [s] (0: always inside; NaN for an empty signal).
+    """
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    if x.size == 0:
+        return float("nan")
+    fin = x[-1]
+    s = max(abs(fin), 0.0 if scale is None else float(scale))
+    if s == 0.0:
+        s = float(np.max(np.abs(x))) or 1.0
+    out = np.flatnonzero(np.abs(x - fin) > band * s)
+    if out.size == 0:
+        return 0.0
+    k = out[-1] + 1
+    return float(t[min(k, t.size - 1)] - t[0])
 
 
 def _lst(x) -> list[float]:

@@ -34,16 +34,20 @@ CASCADED = RunSpec.of("cascaded", CONTROLLER_LABELS["cascaded"], "cascaded")
 #: projection (control/inertial.py), and the scaled friction observer (ẑ̇₁ = θ̇ − Ψẑ₁ − ι(Ψ/κ)ŝ_θ,
 #: κ = 1000 1/s, ι = 0.5: SPEC's Lyapunov argument holds exactly and the sampled, filtered loop is
 #: stable, see control/stability.py), and the J/friction gains relative to the identified values
-#: (``friction_gain_metric="relative"``, Γ₀..₂ = 3) — all of them the controller's defaults.
+#: (``friction_gain_metric="relative"``, Γ₀..₂ = 3) as the prior gain of the composite law, which
+#: adds the torque prediction errors of the link and motor equations with a least-squares gain
+#: (``adaptation_law="composite"``, control/composite.py) — all of them the controller's defaults.
 ADAPTIVE = RunSpec.of("adaptive", CONTROLLER_LABELS["adaptive"], "adaptive")
 #: The paper's Controller 3 as written (Sec. IV): its observers (38) with ẑ̇₁ = θ̇ − Ψẑ₁ − ŝ_θ and
 #: the full ŝ_θ injection, its update law γ̂̇_q = Γ_q Y_qᵀ A⁻¹K s_q (the transpose added so that
 #: it type-checks) with Γ_q = 2 on the raw parameters of every body, no projection of γ̂_q, and
 #: q̈, q⃛ from the nominal model (Remark 4), and Table III's Γ_θ, Γ₀..₂ on the raw parameters
-#: (``friction_gain_metric="raw"``). Shown beside C3, never instead.
+#: (``friction_gain_metric="raw"``), and the gradient laws (46) with constant gains (no prediction
+#: errors: ``adaptation_law="gradient"``). Shown beside C3, never instead.
 PAPER_LAW_OPTIONS = {"z1_observer": "paper", "friction_injection": 1.0, "gamma_q_law": "paper",
                      "gamma_q_metric": "identity", "adapt_params": "all", "model_terms": "nominal",
-                     "consistency": False, "friction_gain_metric": "raw", "delay_samples": 0}
+                     "consistency": False, "friction_gain_metric": "raw", "delay_samples": 0,
+                     "adaptation_law": "gradient"}
 ADAPTIVE_PAPER = RunSpec.of("adaptive_paper_law", "C3-paper (the paper's law as written)", "adaptive",
                             **PAPER_LAW_OPTIONS)
 ALL3 = (PID, CASCADED, ADAPTIVE)

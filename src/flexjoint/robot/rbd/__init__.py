@@ -67,7 +67,7 @@ from .cholesky import cholesky_factor_into, cholesky_factored_solve_into, choles
 from .energy import kinetic_energy, potential_energy
 from .jets import (JET_K1, fused_jet, fused_jet_work_size, jerk_rhs_into, jet_work_size, link_jerk, link_jerk_into,
                    rnea_jet, rnea_jet_into, slotine_li_jet, slotine_li_jet_into)
-from .regressors import (regressor, regressor_jet_work_size, slotine_li_regressor, slotine_li_regressor_jet,
+from .regressors import (regressor, regressor_jet_work_size, regressor_ws, slotine_li_regressor, slotine_li_regressor_jet,
                          slotine_li_regressor_jet_into, slotine_li_regressor_jet_ws)
 from .rnea_crba import (bias, bias_into, crba, crba_into, gravity_torque, gravity_torque_into, mass_bias_work_size,
                         mass_bias_ws, rnea, rnea_into, slotine_li, slotine_li_into)
@@ -113,6 +113,7 @@ __all__ = [
     "jerk_rhs_into",
     "link_jerk_into",
     "regressor",
+    "regressor_ws",
     "slotine_li_regressor",
     "slotine_li_regressor_jet",
     "slotine_li_regressor_jet_into",

@@ -500,6 +500,14 @@ def slotine_li_regressor_jet_ws(tree, qj, wj, vj, aj, out, wk):
     _regressor_jet_ws(tree, qj, wj, vj, aj, _nl(1), out, wk)
 
 
+@kernel
+def regressor_ws(tree, qj, vj, aj, out, wk):
+    """Joint-torque regressor Y(q, v, a) (RNEA with gravity) of the jets ``qj, vj, aj`` (K+1, n)
+    into ``out`` (K+1, n, 10n), work ``wk`` (at least :func:`regressor_jet_work_size` (n, K+1)
+    entries): nothing allocated, nothing returned (K = 0: ``out[0]`` equals :func:`regressor`)."""
+    _regressor_jet_ws(tree, qj, vj, vj, aj, _nl(0), out, wk)
+
+
 @njit(cache=True)
 def slotine_li_regressor_jet(tree, qj, wj, vj, aj):
     """Taylor coefficients of t ↦ Y_q(q(t), w(t), v(t), a(t)).

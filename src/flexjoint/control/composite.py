@@ -1,0 +1,313 @@
+r"""Composite adaptation of Controller 3: torque prediction errors + least squares with bounded gain.
+
+C3's tracking-error laws (SPEC §4, (46)) learn only as fast as the tracking errors they feed on,
+which shrink as the estimates improve: the payload's mass is found in seconds, its centre of mass
+and the friction in tens of seconds. The robot *measures* the joint torque τ, and two equations
+are linear in the unknown parameters and need no acceleration once both sides are filtered:
+
+* link side, τ = M(q)q̈ + C(q, q̇)q̇ + g(q) = Y(q, q̇, q̈) γ_q (the rigid-body parameters);
+* motor side, u − τ = J θ̈ + τ_f = [θ̈, z, −Ψz, θ̇]·[J, Φ₀, Φ₁, Φ₂] (LuGre (10) with z₀ = z₁ = z).
+
+Filtering (state-variable filter)
+---------------------------------
+Every signal x goes through the same critically damped low-pass H(s) = a²/(s + a)² (ZOH-exact
+discretisation at T), whose states give the filtered signal *and its first two derivatives*
+exactly: x_f, ẋ_f, ẍ_f = a²(x − x_f) − 2aẋ_f. So the link prediction error is
+
+    ε = Y(q_f, q̇_f, q̈_f) γ̂_q − τ_f        (n,) [Nm], q = θ − K⁻¹τ from the raw measurements,
+
+with W = Y(q_f, q̇_f, q̈_f) the RNEA regressor of the filtered motion; H[Y(q, q̇, q̈)γ] and
+Y(H[q], …)γ differ by O((ω/a)²) of the torque's variation at motion frequency ω (5 Hz filter, the
+10 s fig8 period: 4·10⁻⁵). The motor prediction error per joint is
+
+    ε_m = W_m x̂ − (u − τ)_f,   W_m = [θ̈_f, (z_m)_f, −(Ψz_m)_f, θ̇_f],   x̂ = [Ĵ, Φ̂₀, Φ̂₁, Φ̂₂],
+
+with z_m the LuGre state of the identified model (ż_m = θ̇ − Ψz_m, the measured θ̇ and τ, no
+injection) and u the command of the previous sample (the one held over it). Ĵθ̈_f enters ε_m as a
+known term, but J is not regressed (its column of W_m is 0 in the law: Ĵ keeps SPEC's tracking
+law with Γ_θ): on fig8 θ̈ is small (J θ̈ ≈ 0.6 Nm on joint 2) and correlates with what the
+friction model cannot represent (the Stribeck bump), and regressing it made Ĵ wander by 10–45 %
+in 45 s, the wrong way (the plant's J is 1.1 × nominal; measured).
+
+The law (Slotine & Li's composite adaptation; least squares with forgetting toward the prior)
+--------------------------------------------------------------------------------------------
+For each parameter vector (γ̂_q of the adapted bodies; x̂ per joint) with its tracking
+regressor term r (Y_qᵀ s_q for γ̂_q; [v̂̇_θ, ẑ₀, −Ψẑ₁, v̂_θ]ᵀ A⁻¹K ŝ_θ for x̂, exactly SPEC's (46)):
+
+    γ̂̇ = P (r − Wᵀ R ε),   P = Λ⁻¹,   Λ̇ = Wᵀ R W − λ (Λ − Λ₀),   Λ(0) = Λ₀ = Γ⁻¹,
+
+with Γ the gradient law's gain (Table III's Γ in its normalised metric: pseudo-inertia for γ_q,
+relative for J and friction), R ⪰ 0 the weight of the prediction error and λ = λ₀·g ≥ 0 the
+forgetting rate, g ∈ [0, 1] the excitation gate. Λ is the information matrix: it starts at the
+gradient law's Γ⁻¹, grows with the data W, and forgets back *toward Λ₀* (not toward 0).
+
+Lyapunov argument. Replace SPEC §4's ½γ̃ᵀΓ⁻¹γ̃ in V by ½γ̃ᵀΛγ̃ (γ̃ = γ̂ − γ, γ constant). Then
+
+    d/dt ½γ̃ᵀΛγ̃ = γ̃ᵀr − γ̃ᵀWᵀRε + ½γ̃ᵀWᵀRWγ̃ − ½λγ̃ᵀ(Λ − Λ₀)γ̃.
+
+The γ̃ᵀr term cancels the tracking cross term exactly as Γ's did (ΛP = 1, for any symmetric
+P ≻ 0), and with ε = Wγ̃ (the filtered equation) the rest is
+−½γ̃ᵀWᵀRWγ̃ − ½λγ̃ᵀ(Λ − Λ₀)γ̃ ≤ 0, because Λ ⪰ Λ₀ at all times (Λ − Λ₀ obeys
+d/dt(Λ − Λ₀) = WᵀRW − λ(Λ − Λ₀), starts at 0 and so stays ⪰ 0). So V̇ ≤ 0 keeps every
+conclusion of Theorem 2 and adds ∫‖Wγ̃‖²_R dt < ∞ (the prediction errors go to zero), for any
+λ(t) ≥ 0 and R(t) ⪰ 0 — which is what lets the excitation gate scale both. Bounded gain: Λ ⪰ Λ₀
+means P ⪯ Γ: in no direction is the law faster than the gradient law, and in directions the data
+do not excite P returns to Γ (no covariance wind-up; with the plain exponential forgetting
+Λ̇ = WᵀRW − λΛ, P grew without bound along the Φ₁ + Φ₂ direction that steady sliding does not
+excite, and Φ̂₁, Φ̂₂ drifted together by 30–50 % in 60 s — measured, fig8, before this form). In
+excited directions Λ ≈ Λ₀ + (1/λ)·mean(WᵀRW): the convergence rate is set by the data, the same in
+every parameter direction whatever its units (the least-squares metric).
+
+The excitation gate g: the motor-side equation is weighted by g_i = min(1, (θ̇_f,i/v_g)²) (R_i
+and λ_i), i.e. switched off near standstill, where the stiction state of the plant is not the
+model's z_m (an estimate fed by it at rest would learn the presliding mismatch, not the friction);
+the link side keeps its information at rest (gravity identifies mass and first moments there) but
+forgets only in proportion to g = min(1, ‖q̇_f‖²/v_g²). At standstill λ = 0 on both sides: Λ
+cannot shrink, P cannot grow, and the estimates stay.
+
+Discrete time (what the kernels do at every sample, after u): Λ⁺ = (1 − Tλ)Λ + TλΛ₀ + T WᵀRW,
+P⁺ = (Λ⁺)⁻¹ (Cholesky; m = 10 per adapted body, 4 per joint), γ̂⁺ = γ̂ + T P⁺(r − WᵀRε). For the
+prediction part this is the exact regularised least-squares step: γ̃⁺ = P⁺((1 − Tλ)Λ + TλΛ₀)γ̃,
+a contraction in the Λ metric (no step-size limit). Projections after the step (the (0.5, 2) box
+of Ĵ, Φ̂; physical consistency of γ̂_q, which for this law changes only the second moments,
+:func:`flexjoint.control.inertial.project_body_second_moments`) are not projections in the Λ
+metric: they are safety bounds outside the argument while active. The consistency projection acts
+in the first seconds while a payload's mass and first moments are learned faster than its
+second moments (``consistency_projections`` of the controller counts it: ≈ 5300 samples in the
+first 4 s of fig8 with 1.1 kg, none after).
+
+Layout: the composite segments of C3's packed buffer (adaptive_law.SEGMENTS): ``CO`` scalars
+(rows of :data:`CompositeOptions`), ``CR`` per-joint motor weights, ``CF`` filter states and
+per-sample signals (rows :data:`CompositeState`), ``PQ``, ``PL``, ``PL0`` (10n, 10n) the link P,
+Λ and Λ₀ (their leading m × m blocks; adapted parameters in the order of ``AIX``), ``PT``
+(10n, 10n) Cholesky work, ``PF``, ``PFL`` (n, 4, 4) the motor P and Λ per joint, ``WY``
+(1, n, 10n) the regressor W, ``CJ`` (3, 1, n) the filtered jets, ``CV`` (4, 10n) the tracking
+term r, Wᵀ R ε, the second-derivative term (local order) and a solve vector.
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numpy as np
+
+from ..robot import rbd
+from ..robot.friction import lugre_psi
+from ..robot.jit import kernel
+from .base import zstep
+
+#: scalars of CO: composite on, the filter's ZOH matrices (Ad 2×2 row-major, Bd), a², 2a,
+#: λ₀ [1/s], R of the link side [1/(N m s)], v_g [rad/s], m (adapted link parameters),
+#: motor side on, Φ₁ regressed (1) or not (0)
+CompositeOptions = namedtuple("CompositeOptions", "on a00 a01 a10 a11 b0 b1 a2 a2x lam0 rq vgate m motor phi1")
+#: rows of CF (n columns): filter states (x_f, ẋ_f) of q, τ, θ, z_m, Ψz_m, u − τ; z_m; the previous
+#: u; ε (link), ε_m (motor); W_m (4 rows); the started flag (column 0); the gates (link in column 0
+#: of ``gate_q``, motor per joint); the previous q and θ (the second derivative's half-sample correction, :func:`_svf_dd`)
+CompositeState = namedtuple("CompositeState", "q q1 tau tau1 th th1 z z1 pz pz1 ut ut1 zm u_prev eps eps_m "
+                                              "wm0 wm1 wm2 wm3 started gate_q gate_m q_prev th_prev")
+N_CO = len(CompositeOptions._fields)
+N_CF = len(CompositeState._fields)
+CO_ = CompositeOptions(*range(N_CO))
+CF_ = CompositeState(*range(N_CF))
+
+__all__ = ["CompositeOptions", "CompositeState", "N_CO", "N_CF", "svf_matrices", "link_prediction",
+           "motor_prediction", "motor_update", "link_update", "composite_rates"]
+
+
+def svf_matrices(a: float, T: float) -> tuple[np.ndarray, np.ndarray]:
+    """ZOH-exact discretisation of ẋ = [[0, 1], [−a², −2a]] x + [0, a²] u (H = a²/(s + a)²)."""
+    e = np.exp(-a * T)
+    Ad = e * np.array([[1.0 + a * T, T], [-a * a * T, 1.0 - a * T]])
+    A = np.array([[0.0, 1.0], [-a * a, -2.0 * a]])
+    Bd = np.linalg.solve(A, (Ad - np.eye(2)) @ np.array([0.0, a * a]))
+    return Ad, Bd
+
+
+@kernel
+def _svf(CO, X, r, i, u):
+    """One step of the state-variable filter in rows r, r+1 of X (column i) with input u."""
+    x1 = X[r, i]
+    x2 = X[r + 1, i]
+    X[r, i] = CO[CO_.a00] * x1 + CO[CO_.a01] * x2 + CO[CO_.b0] * u
+    X[r + 1, i] = CO[CO_.a10] * x1 + CO[CO_.a11] * x2 + CO[CO_.b1] * u
+
+
+@kernel
+def _svf_dd(CO, X, r, i, u, u_prev):
+    """ẍ_f of the filter in rows r, r+1 (column i) after its step with input u.
+
+    The ZOH step holds u over the sample just ended, so the filter states lead the continuous
+    signal's by half a sample; a²(u − x_f) − 2aẋ_f alone then misses ẍ_f by a²u̇T/2 (0.05 rad/s²
+    on fig8 at 5 Hz, i.e. ≈ 0.1 Nm of M q̈: the largest error of the prediction). Evaluating the
+    input half a sample ahead, u + ½(u − u_prev), removes it (measured along fig8 with exact
+    signals: max |ε| 0.12 → 0.0025 Nm on joint 2).
+    """
+    return CO[CO_.a2] * (u + 0.5 * (u - u_prev) - X[r, i]) - CO[CO_.a2x] * X[r + 1, i]
+
+
+@kernel
+def link_prediction(tree, K, CO, CF, raw, WY, CJ, JW, gam, AIX, CV):
+    """Filters of q and τ, W = Y(q_f, q̇_f, q̈_f) into WY, ε = Wγ̂ − τ_f, Wᵀ R ε (adapted) into CV[1].
+
+    Also starts every filter of CF at its input on the first sample (x_f = x, ẋ_f = 0).
+    """
+    n = K.shape[0]
+    np_ = gam.shape[0]
+    th = raw[0]
+    tau = raw[1]
+    started = CF[CF_.started, 0] != 0.0
+    g2 = 0.0
+    for i in range(n):
+        q = th[i] - tau[i] / K[i]
+        if not started:
+            CF[CF_.q, i] = q
+            CF[CF_.q1, i] = 0.0
+            CF[CF_.tau, i] = tau[i]
+            CF[CF_.tau1, i] = 0.0
+            CF[CF_.th, i] = th[i]
+            for r in (CF_.th1, CF_.z, CF_.z1, CF_.pz, CF_.pz1, CF_.ut, CF_.ut1, CF_.zm):
+                CF[r, i] = 0.0
+            CF[CF_.u_prev, i] = tau[i]
+            CF[CF_.q_prev, i] = q
+            CF[CF_.th_prev, i] = th[i]
+        else:
+            _svf(CO, CF, CF_.q, i, q)
+            _svf(CO, CF, CF_.tau, i, tau[i])
+        CJ[0, 0, i] = CF[CF_.q, i]
+        CJ[1, 0, i] = CF[CF_.q1, i]
+        CJ[2, 0, i] = _svf_dd(CO, CF, CF_.q, i, q, CF[CF_.q_prev, i])
+        CF[CF_.q_prev, i] = q
+        g2 += CF[CF_.q1, i] * CF[CF_.q1, i]
+    vg = CO[CO_.vgate]
+    CF[CF_.gate_q, 0] = min(1.0, g2 / (vg * vg))
+    rbd.regressor_ws(tree, CJ[0], CJ[1], CJ[2], WY, JW)
+    for i in range(n):
+        e = -CF[CF_.tau, i]
+        for c in range(np_):
+            e += WY[0, i, c] * gam[c]
+        CF[CF_.eps, i] = e
+    m = int(CO[CO_.m])
+    rq = CO[CO_.rq]
+    for j in range(m):
+        c = int(AIX[j])
+        s = 0.0
+        for i in range(n):
+            s += WY[0, i, c] * CF[CF_.eps, i]
+        CV[1, j] = rq * s
+
+
+@kernel
+def motor_prediction(CO, CF, fp, raw, i, T, xj, x0, x1, x2):
+    """Joint i: model LuGre state z_m, the filters of θ, z_m, Ψz_m, u − τ; W_m and ε_m into CF.
+
+    ``xj, x0, x1, x2`` are joint i's current Ĵ, Φ̂₀, Φ̂₁, Φ̂₂.
+    """
+    th = raw[0, i]
+    tau = raw[1, i]
+    dth = raw[2, i]
+    psi = lugre_psi(fp, i, dth, tau)
+    zm = zstep(CF[CF_.zm, i], dth, psi, T)
+    CF[CF_.zm, i] = zm
+    if CF[CF_.started, 0] != 0.0:
+        _svf(CO, CF, CF_.th, i, th)
+        _svf(CO, CF, CF_.z, i, zm)
+        _svf(CO, CF, CF_.pz, i, psi * zm)
+        _svf(CO, CF, CF_.ut, i, CF[CF_.u_prev, i] - tau)
+    w0 = _svf_dd(CO, CF, CF_.th, i, th, CF[CF_.th_prev, i])
+    CF[CF_.th_prev, i] = th
+    w1 = CF[CF_.z, i]
+    w2 = -CF[CF_.pz, i]
+    w3 = CF[CF_.th1, i]
+    CF[CF_.wm0, i] = w0
+    CF[CF_.wm1, i] = w1
+    CF[CF_.wm2, i] = w2
+    CF[CF_.wm3, i] = w3
+    CF[CF_.eps_m, i] = w0 * xj + w1 * x0 + w2 * x1 + w3 * x2 - CF[CF_.ut, i]
+    vg = CO[CO_.vgate]
+    CF[CF_.gate_m, i] = min(1.0, CF[CF_.th1, i] * CF[CF_.th1, i] / (vg * vg))
+
+
+@kernel
+def _spd_inverse(A, L, e, out):
+    """out = A⁻¹ for a symmetric positive definite A (m, m): Cholesky factor into L, m solves
+    (e: (m,) work). All arguments are (m, m) / (m,) views of the caller's buffers."""
+    m = A.shape[0]
+    for j in range(m):
+        for k in range(m):
+            L[j, k] = A[j, k]
+    rbd.cholesky_factor_into(L)
+    for j in range(m):
+        for k in range(m):
+            e[k] = 0.0
+        e[j] = 1.0
+        rbd.cholesky_factored_solve_into(L, e, out[j])  # row j of A⁻¹ (= column j: symmetric)
+
+
+@kernel
+def motor_update(CO, CF, CR, PF, PFL, i, T, y0, y1, y2, y3, d0, d1, d2, d3, dx, L4, e4):
+    """Composite step of joint i's (Ĵ, Φ̂₀, Φ̂₁, Φ̂₂) into ``dx`` (4,): information update
+    Λ ← (1 − Tλ)Λ + TλΛ₀ + T r W_mᵀW_m, P = Λ⁻¹, dx = T P (y − r W_mᵀ ε_m), with the tracking
+    terms y = [v̂̇_θ, ẑ₀, −Ψẑ₁, v̂_θ] · A⁻¹Kŝ_θ and Λ₀ = diag(1/d0, …, 1/d3) (d = Γ_eff of joint i);
+    r and λ are scaled by the excitation gate of the joint (module docstring)."""
+    g = CF[CF_.gate_m, i]
+    r = CR[0, i] * g
+    lam = CO[CO_.lam0] * g
+    Lm = PFL[i]
+    if r > 0.0 or lam > 0.0:
+        w0 = 0.0  # Ĵ: known term of the prediction, not regressed (module docstring)
+        w1 = CF[CF_.wm1, i]
+        w2 = CF[CF_.wm2, i] * CO[CO_.phi1]
+        w3 = CF[CF_.wm3, i]
+        f = 1.0 - T * lam
+        for a in range(4):
+            wa = w0 if a == 0 else (w1 if a == 1 else (w2 if a == 2 else w3))
+            for b in range(4):
+                wb = w0 if b == 0 else (w1 if b == 1 else (w2 if b == 2 else w3))
+                Lm[a, b] = f * Lm[a, b] + T * r * wa * wb
+        Lm[0, 0] += T * lam / d0
+        Lm[1, 1] += T * lam / d1
+        Lm[2, 2] += T * lam / d2
+        Lm[3, 3] += T * lam / d3
+        _spd_inverse(Lm, L4, e4, PF[i])
+    Pi = PF[i]
+    re = r * CF[CF_.eps_m, i]
+    z0 = y0
+    z1 = y1 - re * CF[CF_.wm1, i]
+    z2 = y2 - re * CF[CF_.wm2, i] * CO[CO_.phi1]
+    z3 = y3 - re * CF[CF_.wm3, i]
+    for a in range(4):
+        dx[a] = T * (Pi[a, 0] * z0 + Pi[a, 1] * z1 + Pi[a, 2] * z2 + Pi[a, 3] * z3)
+
+
+@kernel
+def link_update(CO, CF, WY, PQ, PL, PL0, AIX, PT, CV, gam, T):
+    """Composite step of the adapted γ̂_q (in place): Λ ← (1 − Tλ)Λ + TλΛ₀ + T R W_aᵀW_a,
+    P = Λ⁻¹ (into PQ), γ̂_a += T P (r − Wᵀ R ε) with r = CV[0], Wᵀ R ε = CV[1] (module docstring)."""
+    n = WY.shape[1]
+    m = int(CO[CO_.m])
+    rq = CO[CO_.rq]
+    lam = CO[CO_.lam0] * CF[CF_.gate_q, 0]
+    f = 1.0 - T * lam
+    for j in range(m):
+        cj = int(AIX[j])
+        for l in range(j + 1):
+            cl = int(AIX[l])
+            s = 0.0
+            for i in range(n):
+                s += WY[0, i, cj] * WY[0, i, cl]
+            v = f * PL[j, l] + T * lam * PL0[j, l] + T * rq * s
+            PL[j, l] = v
+            PL[l, j] = v
+    _spd_inverse(PL[:m, :m], PT[:m, :m], CV[3, :m], PQ[:m, :m])
+    for j in range(m):
+        s = 0.0
+        for l in range(m):
+            s += PQ[j, l] * (CV[0, l] - CV[1, l])
+        gam[int(AIX[j])] += T * s
+
+
+def composite_rates(rate: float, tau_ref_q: float, h_ref) -> tuple[float, np.ndarray]:
+    """R of the link side (scalar) and of each joint's motor side from the dimensionless ``rate``
+    [1/s]: R = rate / τ_ref² with the link torque scale τ_ref = m_ref g L of the adapted bodies and
+    the identified Coulomb level f_c of each joint [N m]."""
+    return rate / tau_ref_q ** 2, rate / np.asarray(h_ref, float) ** 2
