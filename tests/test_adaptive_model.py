@@ -273,10 +273,11 @@ def test_adapted_model_removes_p2p_bias_without_integrator(miro3):
 
 
 def test_payload_learned_in_paper_scenario(miro3):
-    """paper scenario, fig8 trajectory, 40 s: the learned payload approaches the true 0.5 kg at the
-    tool point (0, 0, 0.6) m, and C3 meets the 0.006° e_θ RMSE on joints 2 and 3."""
+    """paper scenario, fig8 trajectory, 40 s, the gradient law: the learned payload approaches the
+    true 0.5 kg at the tool point (0, 0, 0.6) m, and C3 meets the 0.006° e_θ RMSE on joints 2 and 3
+    (the composite law's convergence: tests/test_composite.py)."""
     sc = get_scenario("paper")
-    c = make_controller("adaptive", miro3, z1_observer="paper")
+    c = make_controller("adaptive", miro3, z1_observer="paper", adaptation_law="gradient")
     res = simulate(Plant(sc.plant_model(miro3)), c, periodic(miro3.q_home), 40.0, sensors=sc.sensors,
                    u_max=sc.u_max(miro3))
     m = res["payload_mass"]
@@ -332,7 +333,8 @@ def test_reproduction_runs_new_c3_beside_the_papers_law():
     paper = dict(ADAPTIVE_PAPER.options)
     assert paper == {"z1_observer": "paper", "friction_injection": 1.0, "gamma_q_law": "paper",
                      "gamma_q_metric": "identity", "adapt_params": "all", "model_terms": "nominal",
-                     "consistency": False, "friction_gain_metric": "raw", "delay_samples": 0}
+                     "consistency": False, "friction_gain_metric": "raw", "delay_samples": 0,
+                     "adaptation_law": "gradient"}
     # the new C3 takes its rigid-body and friction-gain options from the defaults
     assert not {"adapt_params", "gamma_q_metric", "model_terms", "consistency",
                 "friction_gain_metric", "delay_samples"} & set(dict(ADAPTIVE.options))

@@ -290,21 +290,32 @@ def test_model_and_friction_scale_degrade_tracking(miro3, cascaded_ideal):
     assert np.linalg.norm(r_f.rmse("e_theta", 5.0, 10.0)) > 3 * base
 
 
-def test_adaptive_exact_parameters_as_good_as_cascaded(miro3, cascaded_ideal):
-    """C3 with exact parameters (no delay, so without the predictor, as C2) as good as C2."""
-    res = _run(miro3, make_controller("adaptive", miro3, delay_samples=0), 10.0)
+@pytest.mark.parametrize("law, factor", [("gradient", 1.5), ("composite", 2.5)])
+def test_adaptive_exact_parameters_as_good_as_cascaded(miro3, cascaded_ideal, law, factor):
+    """C3 with exact parameters (no delay, so without the predictor, as C2) as good as C2. The
+    composite law regresses a filtered equation that holds to ~0.002 Nm (control/composite.py), so
+    with exact parameters its estimates wander by that much: e_θ ≈ 2 × C2's, 4e-5° (measured)."""
+    res = _run(miro3, make_controller("adaptive", miro3, delay_samples=0, adaptation_law=law), 10.0)
     ra = res.rmse("e_theta", 5.0, 10.0)
     rc = cascaded_ideal.rmse("e_theta", 5.0, 10.0)
     assert np.all(np.rad2deg(ra) < 1e-4)
-    assert np.linalg.norm(ra) <= 1.5 * np.linalg.norm(rc)
+    assert np.linalg.norm(ra) <= factor * np.linalg.norm(rc)
     assert np.all(np.rad2deg(res.rmse("e_q", 5.0, 10.0)) < 1e-4)
 
 
-def test_adaptive_wrong_parameters_error_decreases_and_estimates_bounded(miro3):
-    """Estimates 30 % low; Table III gains. Same phase of the 10 s period: [5,10] vs [15,20] s."""
-    c = make_controller("adaptive", miro3, init_scale=0.7)
+@pytest.mark.parametrize("law", ["gradient", "composite"])
+def test_adaptive_wrong_parameters_error_decreases_and_estimates_bounded(miro3, law):
+    """Estimates 30 % low; Table III gains. Same phase of the 10 s period: [5,10] vs [15,20] s.
+    Gradient law: the error falls from the first window to the second. Composite law: it has
+    learned before the first window (e_θ, e_q ≤ 2.6e-4° there; the gradient law 0.013/0.015°, measured), so the second is
+    no worse."""
+    c = make_controller("adaptive", miro3, init_scale=0.7, adaptation_law=law)
     res = _run(miro3, c, 20.0)
-    for name, factor in (("e_theta", 0.95), ("e_q", 0.8)):
+    if law == "composite":
+        for name in ("e_theta", "e_q"):
+            assert np.all(np.rad2deg(res.rmse(name, 5.0, 10.0)) < 5e-4), name
+    for name, factor in ((("e_theta", 0.95), ("e_q", 0.8)) if law == "gradient" else
+                         (("e_theta", 1.1), ("e_q", 1.1))):
         first = np.linalg.norm(res.rmse(name, 5.0, 10.0))
         last = np.linalg.norm(res.rmse(name, 15.0, 20.0))
         assert last < factor * first, (name, first, last)

@@ -68,10 +68,10 @@ def _true_friction(res, fr, T):
     return fr.sigma0 * z + fr.sigma1 * dz + fr.f_v * res["dtheta"]
 
 
-def _friction_run(miro3, fs, metric, duration=20.0):
+def _friction_run(miro3, fs, metric, duration=20.0, law="gradient"):
     sc = replace(get_scenario("ideal"), friction=fs)
     pm = sc.plant_model(miro3)
-    c = make_controller("adaptive", miro3, friction_gain_metric=metric)
+    c = make_controller("adaptive", miro3, friction_gain_metric=metric, adaptation_law=law)
     res = simulate(Plant(pm), c, periodic(miro3.q_home), duration, sensors=sc.sensors, u_max=sc.u_max(miro3))
     assert res.status == "ok", res.message
     err = _true_friction(res, pm.friction, 1.0 / 3000.0) - res["tau_f_hat"]
@@ -93,6 +93,11 @@ def test_friction_estimate_reduces_friction_torque_error(miro3, factor):
     the second period is more than twice as large (measured at ×1.3: 0.71/0.97 Nm vs 2.56/2.67 Nm)."""
     fs = FrictionScale(f_c=factor, sigma0=factor)
     res, first, last = _friction_run(miro3, fs, "relative")
+    # the composite law (default) learns from the motor equation within the first period: its
+    # error there is already below a quarter of the gradient law's second-period error (measured
+    # at ×1.3: 0.090/0.097 Nm on joints 2/3) and stays
+    rc, fc, lc = _friction_run(miro3, fs, "relative", law="composite")
+    assert np.all(fc[1:] < 0.25 * last[1:]) and np.all(lc[1:] < 0.25 * last[1:]), (fc, lc, last)
     p0 = res["Phi0_hat"]
     rel_change = p0[-1] / p0[0] - 1.0
     assert np.all(np.sign(rel_change[1:]) == np.sign(factor - 1.0)), rel_change
@@ -109,7 +114,7 @@ def test_estimates_stay_bounded_and_physical_on_long_noisy_run(miro3):
     strictly: the box is not what keeps them there); the run is healthy."""
     P = get_scenario("paper")
     sc = replace(P, sensors=replace(P.sensors, torque_noise_std=0.03))
-    c = make_controller("adaptive", miro3)
+    c = make_controller("adaptive", miro3, adaptation_law="gradient")
     res = simulate(Plant(sc.plant_model(miro3)), c, periodic(miro3.q_home), 40.0, rate_hz=sc.rate_hz,
                    sensors=sc.sensors, u_max=sc.u_max(miro3))
     assert res.status == "ok", res.message

@@ -414,7 +414,7 @@ class AdaptiveController(Controller):
         a = 2.0 * np.pi * o["composite_filter_hz"]
         Ad, Bd = CM.svf_matrices(a, self.T)
         adapted = [b for b in range(n) if V["AB"][A_ON, b] != 0.0]
-        m = 10 * len(adapted)
+        m = 10 * len(adapted) if self.gamma_q > 0 else 0  # Γ_q = 0: γ̂_q frozen
         mref, L = self.body_scale["m_ref"], self.body_scale["L"]
         gnorm = float(np.linalg.norm(np.asarray(model.tree.gravity, float))) or 9.81
         tau_ref = max(mref[b] * gnorm * L[b] for b in adapted)
@@ -433,6 +433,8 @@ class AdaptiveController(Controller):
         V["PL0"][...] = 0.0
         V["PL0"][:m, :m] = np.linalg.inv(P0) if m else P0
         self._P0_motor = np.stack([np.diag([self.Gamma_effective[k][i] for k in _GAIN_NOMINAL]) for i in range(n)])
+        d = np.einsum("ijj->ij", self._P0_motor)
+        self._L0_motor = np.stack([np.diag(np.where(di > 0, 1.0 / np.where(di > 0, di, 1.0), 1.0)) for di in d])
 
     def _reset_composite(self):
         V = self._pk.views
@@ -443,7 +445,7 @@ class AdaptiveController(Controller):
         V["PQ"][:m, :m] = self._P0_link
         V["PL"][...] = V["PL0"]
         V["PF"][...] = self._P0_motor
-        V["PFL"][...] = np.linalg.inv(self._P0_motor)
+        V["PFL"][...] = self._L0_motor
 
     def model_tree(self):
         """The rbd.Tree C3 currently uses for q̈, q⃛ (views: built from γ̂_q, or the nominal model)."""

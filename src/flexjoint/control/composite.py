@@ -248,35 +248,44 @@ def motor_update(CO, CF, CR, PF, PFL, i, T, y0, y1, y2, y3, d0, d1, d2, d3, dx, 
     """Composite step of joint i's (Ĵ, Φ̂₀, Φ̂₁, Φ̂₂) into ``dx`` (4,): information update
     Λ ← (1 − Tλ)Λ + TλΛ₀ + T r W_mᵀW_m, P = Λ⁻¹, dx = T P (y − r W_mᵀ ε_m), with the tracking
     terms y = [v̂̇_θ, ẑ₀, −Ψẑ₁, v̂_θ] · A⁻¹Kŝ_θ and Λ₀ = diag(1/d0, …, 1/d3) (d = Γ_eff of joint i);
-    r and λ are scaled by the excitation gate of the joint (module docstring)."""
+    r and λ are scaled by the excitation gate of the joint (module docstring). A parameter with
+    Γ_eff = 0 is frozen (its W_m column and step are 0; Λ's diagonal entry 1 keeps Λ invertible)."""
     g = CF[CF_.gate_m, i]
     r = CR[0, i] * g
-    lam = CO[CO_.lam0] * g
+    lam = min(CO[CO_.lam0] * g, 1.0 / T)  # Tλ ≤ 1: Λ' a convex combination of Λ and Λ₀
     Lm = PFL[i]
     if r > 0.0 or lam > 0.0:
         w0 = 0.0  # Ĵ: known term of the prediction, not regressed (module docstring)
-        w1 = CF[CF_.wm1, i]
-        w2 = CF[CF_.wm2, i] * CO[CO_.phi1]
-        w3 = CF[CF_.wm3, i]
+        w1 = CF[CF_.wm1, i] if d1 > 0.0 else 0.0
+        w2 = CF[CF_.wm2, i] * CO[CO_.phi1] if d2 > 0.0 else 0.0
+        w3 = CF[CF_.wm3, i] if d3 > 0.0 else 0.0
         f = 1.0 - T * lam
         for a in range(4):
             wa = w0 if a == 0 else (w1 if a == 1 else (w2 if a == 2 else w3))
             for b in range(4):
                 wb = w0 if b == 0 else (w1 if b == 1 else (w2 if b == 2 else w3))
                 Lm[a, b] = f * Lm[a, b] + T * r * wa * wb
-        Lm[0, 0] += T * lam / d0
-        Lm[1, 1] += T * lam / d1
-        Lm[2, 2] += T * lam / d2
-        Lm[3, 3] += T * lam / d3
+        Lm[0, 0] += T * lam / (d0 if d0 > 0.0 else 1.0)
+        Lm[1, 1] += T * lam / (d1 if d1 > 0.0 else 1.0)
+        Lm[2, 2] += T * lam / (d2 if d2 > 0.0 else 1.0)
+        Lm[3, 3] += T * lam / (d3 if d3 > 0.0 else 1.0)
         _spd_inverse(Lm, L4, e4, PF[i])
     Pi = PF[i]
     re = r * CF[CF_.eps_m, i]
     z0 = y0
-    z1 = y1 - re * CF[CF_.wm1, i]
-    z2 = y2 - re * CF[CF_.wm2, i] * CO[CO_.phi1]
-    z3 = y3 - re * CF[CF_.wm3, i]
+    z1 = y1 - re * CF[CF_.wm1, i] if d1 > 0.0 else 0.0
+    z2 = y2 - re * CF[CF_.wm2, i] * CO[CO_.phi1] if d2 > 0.0 else 0.0
+    z3 = y3 - re * CF[CF_.wm3, i] if d3 > 0.0 else 0.0
     for a in range(4):
         dx[a] = T * (Pi[a, 0] * z0 + Pi[a, 1] * z1 + Pi[a, 2] * z2 + Pi[a, 3] * z3)
+    if d0 <= 0.0:
+        dx[0] = 0.0
+    if d1 <= 0.0:
+        dx[1] = 0.0
+    if d2 <= 0.0:
+        dx[2] = 0.0
+    if d3 <= 0.0:
+        dx[3] = 0.0
 
 
 @kernel
@@ -286,7 +295,7 @@ def link_update(CO, CF, WY, PQ, PL, PL0, AIX, PT, CV, gam, T):
     n = WY.shape[1]
     m = int(CO[CO_.m])
     rq = CO[CO_.rq]
-    lam = CO[CO_.lam0] * CF[CF_.gate_q, 0]
+    lam = min(CO[CO_.lam0] * CF[CF_.gate_q, 0], 1.0 / T)  # Tλ ≤ 1 (as motor_update)
     f = 1.0 - T * lam
     for j in range(m):
         cj = int(AIX[j])

@@ -1,0 +1,258 @@
+"""C3's composite adaptation (control/composite.py): filters, regressor, the least-squares step's
+Lyapunov properties, convergence and no drift on a hold."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+import pytest
+
+import flexjoint
+from flexjoint.control import composite as CM
+from flexjoint.control import make_controller
+from flexjoint.robot import rbd
+from flexjoint.sim import Plant, get_scenario, simulate
+from flexjoint.trajectory import periodic
+from flexjoint.trajectory.base import Trajectory, fade_in
+
+T = 1.0 / 3000.0
+
+
+@pytest.fixture(scope="module")
+def miro3():
+    return flexjoint.load_robot("miro3")
+
+
+def _co(a):
+    Ad, Bd = CM.svf_matrices(a, T)
+    co = np.zeros(CM.N_CO)
+    co[CM.CO_.a00:CM.CO_.a11 + 1] = Ad.ravel()
+    co[CM.CO_.b0], co[CM.CO_.b1] = Bd
+    co[CM.CO_.a2], co[CM.CO_.a2x] = a * a, 2 * a
+    return co
+
+
+def test_svf_matrices_are_the_exact_discretisation():
+    from scipy.linalg import expm
+
+    a = 2 * np.pi * 5.0
+    A = np.array([[0.0, 1.0], [-a * a, -2 * a]])
+    B = np.array([0.0, a * a])
+    M = expm(np.block([[A, B[:, None]], [np.zeros((1, 3))]]) * T)
+    Ad, Bd = CM.svf_matrices(a, T)
+    np.testing.assert_allclose(Ad, M[:2, :2], rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(Bd, M[:2, 2], rtol=1e-10, atol=1e-14)
+
+
+def test_filter_states_are_derivatives_of_the_filtered_signal():
+    """ẋ_f and ẍ_f of the state-variable filter (with the half-sample correction) are the time
+    derivatives of x_f by finite differences; without the correction ẍ_f is off by a²u̇T/2."""
+    a = 2 * np.pi * 5.0
+    co = _co(a)
+    ts = np.arange(6000) * T
+    u = np.sin(1.3 * ts) + 0.4 * np.cos(0.7 * ts)
+    X = np.zeros((2, 1))
+    X[0, 0] = u[0]
+    x1, x2, x3, x3raw = [], [], [], []
+    for k in range(ts.size):
+        if k:
+            CM._svf(co, X, 0, 0, u[k])
+        x1.append(X[0, 0])
+        x2.append(X[1, 0])
+        x3.append(CM._svf_dd(co, X, 0, 0, u[k], u[k - 1] if k else u[0]))
+        x3raw.append(a * a * (u[k] - X[0, 0]) - 2 * a * X[1, 0])
+    x1, x2, x3, x3raw = map(np.asarray, (x1, x2, x3, x3raw))
+    k = slice(3000, 5990)
+    d1 = np.gradient(x1, T)[k]
+    d2 = np.gradient(x2, T)[k]
+    assert np.max(np.abs(d1 - x2[k])) < 1e-3 * np.max(np.abs(x2[k]))
+    err = np.max(np.abs(d2 - x3[k]))
+    assert err < 1e-3 * np.max(np.abs(x3[k]))
+    assert np.max(np.abs(d2 - x3raw[k])) > 20 * err  # the correction is what makes it consistent
+
+
+def test_regressor_ws_equals_regressor_and_rnea(miro3):
+    rng = np.random.default_rng(4)
+    tr = miro3.tree
+    n = miro3.n
+    q, v, a = (rng.standard_normal(n) for _ in range(3))
+    out = np.zeros((1, n, 10 * n))
+    wk = np.zeros(rbd.regressor_jet_work_size(n, 1))
+    rbd.regressor_ws(tr, q[None], v[None], a[None], out, wk)
+    np.testing.assert_allclose(out[0], rbd.regressor(tr, q, v, a), rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(out[0] @ rbd.tree_params(tr), rbd.rnea(tr, q, v, a), rtol=1e-12, atol=1e-12)
+
+
+def _spd(rng, m, scale):
+    A = rng.standard_normal((m, m))
+    return (A @ A.T + m * np.eye(m)) * scale
+
+
+@pytest.mark.parametrize("lam0", [0.0, 1.0, 200.0])
+def test_link_step_decreases_the_lyapunov_term(lam0):
+    """One least-squares step with exact data (ε = Wγ̃, no tracking term): ½γ̃ᵀΛγ̃ does not
+    increase (Λ⁺ after, Λ before), Λ⁺ ⪰ Λ₀ (so P ⪯ Γ), and P = Λ⁻¹ (control/composite.py)."""
+    rng = np.random.default_rng(1)
+    n, m = 3, 10
+    p = 10 * n
+    L0 = _spd(rng, m, 0.1)
+    Lam = L0 + _spd(rng, m, 0.5)
+    co = np.zeros(CM.N_CO)
+    co[CM.CO_.m], co[CM.CO_.rq], co[CM.CO_.lam0] = m, 3.0, lam0
+    cf = np.zeros((CM.N_CF, n))
+    cf[CM.CF_.gate_q, 0] = 1.0
+    aix = np.zeros(p)
+    aix[:m] = 20 + np.arange(10)
+    WY = np.zeros((1, n, p))
+    WY[0] = 5 * rng.standard_normal((n, p))
+    gt = rng.standard_normal(p)  # γ̃ on the adapted columns only
+    gt[:20] = 0.0
+    cf[CM.CF_.eps] = WY[0] @ gt
+    PL, PL0 = np.zeros((p, p)), np.zeros((p, p))
+    PL[:m, :m], PL0[:m, :m] = Lam, L0
+    PQ, PT = np.zeros((p, p)), np.zeros((p, p))
+    CV = np.zeros((4, p))
+    CV[1, :m] = co[CM.CO_.rq] * WY[0][:, 20:30].T @ cf[CM.CF_.eps]
+    g = gt.copy()
+    CM.link_update(co, cf, WY, PQ, PL, PL0, aix, PT, CV, g, 50 * T)  # a large step: no step-size limit
+    V0 = gt[20:] @ Lam @ gt[20:]
+    V1 = g[20:] @ PL[:m, :m] @ g[20:]
+    assert V1 < V0
+    assert np.min(np.linalg.eigvalsh(PL[:m, :m] - L0)) > -1e-12
+    np.testing.assert_allclose(PQ[:m, :m] @ PL[:m, :m], np.eye(m), atol=1e-9)
+    assert np.all(g[:20] == 0.0)
+
+
+def test_motor_step_decreases_the_lyapunov_term_and_freezes_zero_gains():
+    rng = np.random.default_rng(2)
+    n = 3
+    d = np.array([0.0, 7.6e7, 3.0e5, 3.3e5])  # Γ_eff of (J, Φ₀, Φ₁, Φ₂); Γ_θ = 0: Ĵ frozen
+    co = np.zeros(CM.N_CO)
+    co[CM.CO_.lam0], co[CM.CO_.phi1] = 1.0, 1.0
+    cf = np.zeros((CM.N_CF, n))
+    cf[CM.CF_.gate_m] = 1.0
+    w = np.array([0.3, 2e-3, -0.2, 0.21])
+    for k, r in enumerate((CM.CF_.wm0, CM.CF_.wm1, CM.CF_.wm2, CM.CF_.wm3)):
+        cf[r, 1] = w[k]
+    xt = np.array([0.0, 500.0, 20.0, -15.0])  # x̂ − x on the regressed parameters
+    cf[CM.CF_.eps_m, 1] = w[1:] @ xt[1:]
+    cr = np.full((1, n), 0.45)
+    L0 = np.diag([1.0, *(1.0 / d[1:])])
+    PFL = np.zeros((n, 4, 4))
+    PFL[1] = L0 + np.outer(w * [0, 1, 1, 1], w * [0, 1, 1, 1]) * 2.0
+    PF = np.zeros((n, 4, 4))
+    dx = np.zeros(4)
+    CM.motor_update(co, cf, cr, PF, PFL, 1, 20 * T, 0.0, 0.0, 0.0, 0.0, *d, dx, np.zeros((4, 4)), np.zeros(4))
+    assert dx[0] == 0.0
+    x1 = xt + dx
+    V0 = xt[1:] @ (L0[1:, 1:] + 2.0 * np.outer(w[1:], w[1:])) @ xt[1:]
+    V1 = x1[1:] @ PFL[1][1:, 1:] @ x1[1:]
+    assert V1 < V0
+    assert np.min(np.linalg.eigvalsh(PFL[1] - L0)) > -1e-9 * np.abs(PFL[1]).max()
+
+
+@dataclass(frozen=True, eq=False)
+class _ThenHold(Trajectory):
+    base: object
+    t_stop: float
+    ramp: float
+    duration: float
+
+    @property
+    def n(self):
+        return self.base.n
+
+    def _evaluate_many(self, ts):
+        out = self.base.evaluate_many(ts)
+        out[:, 0] -= self.base.q_home
+        late = out.copy()
+        fade_in(late, ts - self.t_stop, self.ramp)
+        out -= late
+        out[:, 0] += self.base.q_home
+        return out
+
+    def describe(self):
+        return {"kind": "then_hold"}
+
+
+def _paper_run(miro3, payload, traj, duration, **opts):
+    sc = replace(get_scenario("paper"), payload_kg=payload)
+    c = make_controller("adaptive", miro3, **opts)
+    res = simulate(Plant(sc.plant_model(miro3)), c, traj, duration, rate_hz=sc.rate_hz, sensors=sc.sensors,
+                   u_max=sc.u_max(miro3))
+    return c, res
+
+
+def _at(res, t):
+    return int(np.searchsorted(res.t, t) - 1)
+
+
+def test_payload_and_friction_learned_in_seconds_then_held(miro3):
+    """`paper` scenario, 1.1 kg at the tool point, fig8 for 12 s, then 3 s to rest and 5 s holding
+    still. Payload mass within 5 % at 5 s (measured 1.101 kg), centre of mass within 2 cm at 12 s;
+    Φ̂₀ of joints 2–3 within 2 % of their 12 s value from 3 s on (they reach the plant's Coulomb
+    level 1.2 × nominal within a second); e_θ RMSE 5–12 s below 0.003° on joints 2–3 (0.0015
+    measured; the gradient law: 0.005/0.011° over 5–25 s). Over the hold no estimate moves by 0.1 %
+    (measured < 0.01 %), Λ ⪰ Λ₀ (P ⪯ Γ) and the consistency projection has stopped acting."""
+    base = periodic(miro3.q_home, duration=12.0)
+    traj = _ThenHold(base, 12.0, 3.0, 20.0)
+    c, res = _paper_run(miro3, 1.1, traj, 20.0)
+    assert res.status == "ok", res.message
+    m = res["payload_mass"]
+    assert abs(m[_at(res, 5.0)] - 1.1) < 0.05 * 1.1, m[_at(res, 5.0)]
+    k12 = _at(res, 12.0)
+    assert abs(res["payload_com_z"][k12] - 0.6) < 0.02 and abs(res["payload_com_x"][k12]) < 0.02
+    p0 = res["Phi0_hat"][:, 1:]
+    assert np.all(np.abs(p0[_at(res, 3.0):k12] / p0[k12] - 1.0) < 0.02)
+    assert np.all(np.abs(p0[k12] / c.nominal["Phi0"][1:] - 1.2) < 0.03)
+    assert np.all(np.rad2deg(res.rmse("e_theta", 5.0, 12.0))[1:] < 0.003)
+    kh = _at(res, 15.0)
+    for key in ("J_hat", "Phi0_hat", "Phi1_hat", "Phi2_hat"):
+        x = res[key][kh:]
+        assert np.all(np.ptp(x, axis=0) < 1e-3 * np.abs(x[0])), key
+    assert np.ptp(m[kh:]) < 1e-3 * 1.1
+    V = c._pk.views
+    mm = c._P0_link.shape[0]
+    assert np.min(np.linalg.eigvalsh(V["PL"][:mm, :mm] - V["PL0"][:mm, :mm])) > -1e-9 * np.abs(V["PL0"]).max()
+    nproj = c._MO[3]
+    c2, res2 = _paper_run(miro3, 1.1, traj, 15.0)
+    assert c2._MO[3] == nproj  # no projection after 15 s (the payload's second moments caught up)
+
+
+def test_composite_estimates_bounded_on_noisy_run(miro3):
+    """`paper` scenario with torque noise ×3, 20 s: healthy, e_θ < 0.006°; Ĵ, Φ̂₀, Φ̂₂ strictly
+    inside [0.6, 1.6] × identified. Φ̂₁ is the weakly excited direction (in sliding −Ψz ≈ −θ̇, only
+    the reversals tell Φ₁ from Φ₂) that absorbs what the model cannot represent (the Stribeck bump):
+    it goes to 0.5–0.75 × identified, on joint 1 to the box's lower bound 0.5, and Φ̂₂ with it
+    (measured)."""
+    P = get_scenario("paper")
+    sc = replace(P, sensors=replace(P.sensors, torque_noise_std=0.03))
+    c = make_controller("adaptive", miro3)
+    res = simulate(Plant(sc.plant_model(miro3)), c, periodic(miro3.q_home), 20.0, rate_hz=sc.rate_hz,
+                   sensors=sc.sensors, u_max=sc.u_max(miro3))
+    assert res.status == "ok", res.message
+    assert np.max(np.rad2deg(res.rmse("e_theta", 5.0, 20.0))) < 0.006
+    nom = c.nominal
+    for sig, key in (("J_hat", "J"), ("Phi0_hat", "Phi0")):
+        x = res[sig]
+        assert np.all(np.isfinite(x)) and np.all(x > 0.6 * nom[key]) and np.all(x < 1.6 * nom[key]), sig
+    for sig, key in (("Phi1_hat", "Phi1"), ("Phi2_hat", "Phi2")):
+        x = res[sig]
+        assert np.all(np.isfinite(x)) and np.all(x >= 0.5 * nom[key] - 1e-9) and np.all(x < 1.6 * nom[key]), sig
+    # what sliding identifies, Φ̂₂ − Φ̂₁ (the viscous f_v), is the plant's (0.85 × identified) within 25 %
+    fv = res["Phi2_hat"][-1] - res["Phi1_hat"][-1]
+    assert np.all(np.abs(fv[1:] / (0.85 * miro3.friction.f_v[1:]) - 1.0) < 0.25), fv
+
+
+def test_gradient_law_leaves_the_composite_state_alone(miro3):
+    """adaptation_law="gradient": the composite segments are not touched (P stays Γ)."""
+    c = make_controller("adaptive", miro3, adaptation_law="gradient")
+    sc = get_scenario("paper")
+    simulate(Plant(sc.plant_model(miro3)), c, periodic(miro3.q_home), 0.2, rate_hz=sc.rate_hz,
+             sensors=sc.sensors, u_max=sc.u_max(miro3))
+    V = c._pk.views
+    mm = c._P0_link.shape[0]
+    np.testing.assert_array_equal(V["PQ"][:mm, :mm], c._P0_link)
+    assert np.all(V["CF"] == 0.0)
+    assert c.describe()["options"]["adaptation_law"] == "gradient"
