@@ -149,8 +149,26 @@ def test_fig7_payload_figure_draws_the_scenarios_true_payload(captured, tmp_path
     f = captured[0]
     vis = [a for a in f.axes if a.get_visible()]
     refs = [[ln.get_ydata()[0] for ln in a.lines if ln.get_label() == "true value"] for a in vis]
-    assert refs == [[pytest.approx(0.5)], [pytest.approx(0.6)]]
+    assert refs == [[pytest.approx(0.5)], [pytest.approx(0.0)], [pytest.approx(0.6)]]  # mass, com x, com z
     assert "true value" in [t.get_text() for t in f.legends[0].get_texts()]
+    # the settling time of the mass trace 0.4(1 − e^{−t/10}) (into ±2 % of its value at 80 s) is
+    # marked: it enters the band where e^{−t/10} ≤ 0.02·(1 − e^{−8}) + e^{−8}
+    ts = [ln.get_xdata()[0] for ln in vis[0].lines if ln.get_label().startswith("settled")]
+    expect = -10 * np.log(0.02 * (1 - np.exp(-8.0)) + np.exp(-8.0))
+    assert ts and all(abs(x - expect) < 0.1 for x in ts), (ts, expect)
+    # the convergence figure: every estimate of every joint with the plant's value
+    fc = next(f for f in fig7.figures if f.name == "convergence")
+    res2 = RunResult(t, {k: np.ones((t.size, 3)) for k in ("J_hat", "Phi0_hat", "Phi1_hat", "Phi2_hat")})
+    monkeypatch.setattr(B, "load_runs", lambda *a, **k: {rid: res2 for rid in {"r0", "r1"}})
+    captured.clear()
+    B._draw_one(fig7, fc, mapping, tmp_path, tmp_path, "paper")
+    vis = [a for a in captured[0].axes if a.get_visible()]
+    refs = [[ln.get_ydata()[0] for ln in a.lines if ln.get_label() == "true value"] for a in vis]
+    from flexjoint.report.findings import true_estimates
+    te = true_estimates("paper")
+    assert len(vis) == 12 and te["J_hat"][1] == pytest.approx(1.1 * 1.5)
+    # axes row by row (joints), columns J, Φ₀, Φ₁, Φ₂
+    assert refs[0] == [pytest.approx(te["J_hat"][0])] and refs[5] == [pytest.approx(te["Phi0_hat"][1])]
     # without references (other figures) no such line
     captured.clear()
     B._draw_one(fig7, fs, mapping, tmp_path, tmp_path, "nonexistent-scenario")

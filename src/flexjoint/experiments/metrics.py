@@ -18,8 +18,12 @@ Extra metrics (``Experiment.extra_metrics``):
   the settling time after the step: the last time |τ₁ − τ_ss| > 1 Nm, minus 4 s.
 - ``torque_ripple`` (fig9): RMS of τ minus its 50 ms centred moving average over the window
   [Nm], per joint: the oscillatory part of the link torque.
-- ``estimates`` (fig7): first and last values of Φ̂₀, Φ̂₁, Φ̂₂ per joint (if logged); C3's learned
-  payload mass [kg] and centre of mass [m] at 40 s and 80 s and the final mass (if logged).
+- ``estimates`` (fig7): first and last values of Ĵ, Φ̂₀, Φ̂₁, Φ̂₂ per joint (if logged); C3's learned
+  payload mass [kg] and centre of mass [m] at 20, 40 and 80 s and the final mass (if logged); the
+  settling time of every estimate, ``<name>_settling_time_s`` (per joint for Ĵ, Φ̂; one number for
+  the payload's mass and centre of mass): from the run's start until the estimate stays within
+  ±2 % of its value at the window's end (:func:`settling_time`; the band of the payload mass is at
+  least ±2 g, of a centre-of-mass coordinate ±2 mm, so that a payload of 0 kg has one).
 - ``convergence`` (fig10): mean |e_θ| and |e_q| over the last 1 s of the window [deg].
 """
 
@@ -30,6 +34,9 @@ import numpy as np
 from .spec import clip_window
 
 __all__ = ["run_metrics", "METRIC_NAMES", "settling_time"]
+
+#: band of the estimates' settling times (fraction of the final value)
+SETTLING_BAND = 0.02
 
 METRIC_NAMES = ("rmse_e_theta_deg", "rmse_e_q_deg", "max_abs_e_theta_deg", "max_abs_e_q_deg",
                 "final_abs_e_theta_deg", "final_abs_e_q_deg")
@@ -158,12 +165,14 @@ def _estimates(result, w):
     out = {}
     m = _mask(result.t, w)
     last = np.flatnonzero(m)[-1]
-    for name in ("Phi0_hat", "Phi1_hat", "Phi2_hat"):
+    t = result.t
+    for name in ("J_hat", "Phi0_hat", "Phi1_hat", "Phi2_hat"):
         if name in result.signals:
             x = result.signals[name]
             out[f"{name}_initial"] = _lst(x[0])
             out[f"{name}_final"] = _lst(x[last])
-    t = result.t
+            out[f"{name}_settling_time_s"] = [settling_time(t[:last + 1], x[:last + 1, j], SETTLING_BAND)
+                                              for j in range(x.shape[1])]
     if all(k in result.signals for k in ("payload_mass", "payload_com_x", "payload_com_y", "payload_com_z")):
         # C3's learned payload (tool body γ̂_q − π₀)
         for tt in (20.0, 40.0, 80.0):
@@ -172,6 +181,11 @@ def _estimates(result, w):
                 out[f"payload_mass_at_{tt:g}s_kg"] = float(result.signals["payload_mass"][k])
                 out[f"payload_com_at_{tt:g}s_m"] = [float(result.signals[f"payload_com_{a}"][k]) for a in "xyz"]
         out["payload_mass_final_kg"] = float(result.signals["payload_mass"][last])
+        out["payload_mass_settling_time_s"] = settling_time(t[:last + 1], result.signals["payload_mass"][:last + 1],
+                                                            SETTLING_BAND, scale=0.1)
+        for a in "xyz":
+            out[f"payload_com_{a}_settling_time_s"] = settling_time(
+                t[:last + 1], result.signals[f"payload_com_{a}"][:last + 1], SETTLING_BAND, scale=0.1)
     return out
 
 

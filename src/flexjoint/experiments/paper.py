@@ -118,11 +118,16 @@ EXPERIMENTS: tuple[Experiment, ...] = (
         window=(5.0, 80.0),
         figures=(FigureSpec("estimates", (Panel("Phi0_hat", (1, 2)), Panel("Phi1_hat", (1, 2)),
                                           Panel("Phi2_hat", (1, 2)))),
-                 FigureSpec("payload", (Panel("payload_mass", (0,)), Panel("payload_com_z", (0,))))),
+                 FigureSpec("payload", (Panel("payload_mass", (0,)), Panel("payload_com_x", (0,)),
+                                        Panel("payload_com_z", (0,))), settling=True),
+                 FigureSpec("convergence", (Panel("J_hat", (0, 1, 2)), Panel("Phi0_hat", (0, 1, 2)),
+                                            Panel("Phi1_hat", (0, 1, 2)), Panel("Phi2_hat", (0, 1, 2))),
+                            settling=True)),
         extra_metrics=("estimates",),
         description=("Paper: estimates start at 100 % of the identified values and adapt slowly. Also shown: the "
-                     "payload C3 has learned on the tool body (mass and height of its centre of mass in the tool "
-                     "joint frame; true 0.5 kg at z = 0.6 m), from γ̂_q − π₀ of that body."),
+                     "payload C3 has learned on the tool body (mass and centre of mass in the tool joint frame; "
+                     "true 0.5 kg at (0, 0, 0.6) m), from γ̂_q − π₀ of that body, and every estimate against the "
+                     "plant's value with its settling time (into ±2 % of its final value)."),
     ),
     Experiment(
         id="fig8",

@@ -125,11 +125,15 @@ class FigureSpec:
     rmse_bars : str or None
         If set, an extra column with the RMSE bar chart of that signal (per joint, per run),
         over the experiment's metric window.
+    settling : bool
+        Mark each trace's settling time (±2 % of its final value,
+        :func:`flexjoint.experiments.metrics.settling_time`) with a vertical line (estimates).
     """
 
     name: str
     panels: tuple[Panel, ...]
     rmse_bars: str | None = None
+    settling: bool = False
 
 
 @dataclass(frozen=True)

@@ -24,13 +24,13 @@ from ..experiments.metrics import run_metrics
 from ..experiments.paper_numbers import NOT_LEGIBLE, PAPER
 from ..sim.result import NOT_FINE
 from ..sim.store import atomic_write_text
-from .findings import C3_CHANGES, evaluate_findings, learned_payload, true_payload
+from .findings import C3_CHANGES, evaluate_findings, learned_payload, true_estimates, true_payload
 
 __all__ = ["load_runs", "run_state", "summarise", "build_report", "software_versions"]
 
 
 #: signals the report always loads (metrics and findings); the figures' signals are added
-REPORT_SIGNALS = ("e_theta", "e_q", "tau", "u", "Phi0_hat", "Phi1_hat", "Phi2_hat", "payload_mass", "payload_com_x",
+REPORT_SIGNALS = ("e_theta", "e_q", "tau", "u", "J_hat", "Phi0_hat", "Phi1_hat", "Phi2_hat", "payload_mass", "payload_com_x",
                   "payload_com_y", "payload_com_z")
 
 
@@ -141,8 +141,9 @@ def _draw_one(exp, fs, mapping_e, runs_dir, fig_dir, scenario, runs=None, svg=Fa
             runs = _load_runs_cached(runs_dir, mapping_e.values(), report_columns([exp]))
     rr = [(rs, runs.get(mapping_e[rs.key])) for rs in exp.runs]
     refs = None
-    if any(p.signal.startswith("payload_") for p in fs.panels):  # C3's learned payload vs the scenario's
-        refs = _safe_call(true_payload, scenario, exp.robot)
+    if any(p.signal.startswith("payload_") or p.signal in ("J_hat", "Phi0_hat", "Phi1_hat", "Phi2_hat")
+           for p in fs.panels):  # C3's estimates vs the scenario's plant
+        refs = _safe_call(true_estimates, scenario, exp.robot)
     with _tl.span("figure draw+save", figure=name):
         return draw_figure(exp, fs, rr, fig_dir, title_suffix=f"scenario {scenario}", svg=svg, references=refs)
 

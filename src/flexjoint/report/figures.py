@@ -38,7 +38,9 @@ SIGNAL_INFO = {
     "Phi0_hat": (r"$\hat\Phi_{0}$ joint %d", "Nm/rad", 1.0),
     "Phi1_hat": (r"$\hat\Phi_{1}$ joint %d", "Nm s/rad", 1.0),
     "Phi2_hat": (r"$\hat\Phi_{2}$ joint %d", "Nm s/rad", 1.0),
+    "J_hat": (r"$\hat J$ joint %d", "kg m²", 1.0),
     "payload_mass": (r"learned payload $\hat m_p$", "kg", 1.0),
+    "payload_com_x": (r"learned payload $\hat c_{p,x}$", "m", 1.0),
     "payload_com_z": (r"learned payload $\hat c_{p,z}$", "m", 1.0),
 }
 
@@ -109,6 +111,7 @@ SIGNAL_TITLES = {
     "Phi0_hat": r"$\hat\Phi_0$",
     "Phi1_hat": r"$\hat\Phi_1$",
     "Phi2_hat": r"$\hat\Phi_2$",
+    "J_hat": r"$\hat J$",
 }
 
 #: a run is drawn on its own y scale when the range of its trace is this many times the median
@@ -276,6 +279,18 @@ def _draw_reference(ax, value):
     return ax.axhline(value, color="0.25", ls=":", lw=1.2, zorder=4, label="true value")
 
 
+def _draw_settling(ax, tt, yy, color, k, signal):
+    """A vertical line at the trace's settling time (into ±2 % of its last value, as the
+    ``estimates`` metric: a payload's band at least 2 g / 2 mm) and the time."""
+    from ..experiments.metrics import SETTLING_BAND, settling_time
+
+    ts = tt[0] + settling_time(tt, yy, SETTLING_BAND, scale=0.1 if signal.startswith("payload_") else None)
+    h = ax.axvline(ts, color=color, ls=":", lw=1.0, zorder=2, label="settled (±2 % of final)")
+    ax.text(ts, 0.97 - 0.12 * k, f" {ts - tt[0]:.1f} s", transform=ax.get_xaxis_transform(), color=color,
+            fontsize=7, va="top")
+    return h
+
+
 def _draw_per_run(exp, fig, runs, colors, references):
     cols = _columns(fig)
     nr, nc = len(runs), len(cols)
@@ -434,6 +449,8 @@ def _draw_overlay(exp, fig, runs, colors, references):
                 ax.set_xlim(w[0], w[1])
                 if yy.size and np.all(np.isfinite(yy)):
                     ranges.append((_short(rs.label), float(np.min(yy)), float(np.max(yy))))
+                if fig.settling and yy.size:
+                    handles.setdefault("settled", _draw_settling(ax, tt, yy, colors[rs.key], k, panel.signal))
             ref = _reference(references, panel.signal, j, scale)
             if ref is not None:
                 handles.setdefault("true value", _draw_reference(ax, ref))

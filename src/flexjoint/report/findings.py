@@ -195,6 +195,25 @@ def learned_payload(summary: dict) -> dict | None:
     return {k: v for k, v in c.items() if k.startswith("payload_")}
 
 
+def true_estimates(scenario: str, robot: str = "miro3") -> dict:
+    """The plant's values of everything C3 estimates, in the terms of its signals.
+
+    ``J_hat`` (the plant's J), ``Phi0_hat`` (σ₀), ``Phi1_hat`` (σ₁), ``Phi2_hat`` (σ₁ + f_v), per
+    joint, and :func:`true_payload`'s entries. The plant's LuGre may have a Stribeck bump the model
+    has not (``paper``): Φ̂₀ then settles at the plant's *Coulomb* level (Φ̂₀ẑ₀ ≈ Φ̂₀/σ₀,nom · h_z in
+    sliding), not at its σ₀, and Φ̂₁, Φ̂₂ at a least-squares fit of what the model cannot represent;
+    the line is the plant's parameter, for comparison.
+    """
+    from .. import load_robot
+    from ..sim import get_scenario
+
+    nom = load_robot(robot)
+    pl = get_scenario(scenario).plant_model(nom)
+    fr = pl.friction
+    return {"J_hat": [float(x) for x in pl.J], "Phi0_hat": fr.sigma0.tolist(), "Phi1_hat": fr.sigma1.tolist(),
+            "Phi2_hat": fr.sigma2.tolist(), **true_payload(scenario, robot)}
+
+
 def true_payload(scenario: str, robot: str = "miro3") -> dict:
     """The payload the scenario puts on the tool body, in the terms of C3's learned payload.
 
