@@ -1,4 +1,4 @@
-r"""Stability of Controller 3 as it runs: the extended, sampled-data linearisation (issue 7).
+r"""Stability of Controller 3 as it runs: the extended, sampled-data linearisation.
 
 :func:`flexjoint.control.gains.closed_loop_matrix` is the continuous 5n-state loop of the
 paper's proof (exact model, exact derivatives, friction exactly compensated). What a robot
@@ -456,6 +456,8 @@ def find_boundary(rho_of: Callable[[float], float], lo: float, hi: float, *, tol
         Relative (``log=True``, bisection in log space; lo, hi > 0) or absolute tolerance.
     log : bool
         Bisect in log space.
+    max_iter : int
+        Largest number of bisection steps.
 
     Returns
     -------

@@ -42,7 +42,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from .._errors import format_validation_errors
 
-__all__ = ["ConfigError", "SimConfig", "load_config", "resolve_config", "resolve_scenario"]
+__all__ = ["ConfigError", "SimConfig", "load_config", "resolve_config", "resolve_scenario", "stacking_warning"]
 
 
 class ConfigError(ValueError):
@@ -168,6 +168,11 @@ def _valid_keys(loc):
 def load_config(path) -> SimConfig:
     """Read and validate a TOML run configuration.
 
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The TOML run configuration.
+
     Raises
     ------
     ConfigError
@@ -208,11 +213,65 @@ def _traj_params(source, params, n):
     return out
 
 
+def stacking_warning(model, scenario, plant_robot=None) -> str | None:
+    """A warning when a scenario changes the plant of an identified robot (``None`` if not).
+
+    A robot file written by ``flexjoint identify`` (``robot.identified_from``) carries the
+    identified J and friction; a scenario that adds a payload or scales J or friction builds its
+    plant *from these values*, so its changes stack on the identification instead of describing
+    the robot that was measured. ``plant_robot`` (the robot the plant is built from) avoids it.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The controllers' robot.
+    scenario : str or Scenario
+    plant_robot : str, optional
+        The run's ``plant_robot``.
+
+    Returns
+    -------
+    str or None
+    """
+    from ..sim.scenario import get_scenario
+
+    if not getattr(model, "identified_from", "") or plant_robot is not None:
+        return None
+    sc = get_scenario(scenario)
+    changes = []
+    if sc.payload_kg:
+        changes.append(f"a {sc.payload_kg:g} kg payload")
+    if np.any(np.asarray(sc.J_scale, float) != 1.0):
+        changes.append(f"J x {sc.J_scale}")
+    fr = {k: getattr(sc.friction, k) for k in ("f_c", "f_l", "f_v", "sigma0", "sigma1")}
+    scaled = {k: v for k, v in fr.items() if np.any(np.asarray(v, float) != 1.0)}
+    if scaled:
+        changes.append("friction " + ", ".join(f"{k} x {v}" for k, v in scaled.items()))
+    if sc.stribeck_ratio is not None:
+        changes.append(f"f_s = {sc.stribeck_ratio} f_c")
+    if not changes:
+        return None
+    return (f"robot {model.name!r} holds parameters identified on {model.identified_from!r}; scenario {sc.name!r} "
+            f"builds its plant from them and stacks {'; '.join(changes)} on the identified values. To simulate the "
+            f"measured robot as the plant, set plant_robot = {model.identified_from!r} in the run file")
+
+
 def resolve_scenario(value, source: str, base_dir: Path | None, model=None):
     """The scenario of a run config: a shipped name (returned as the name), or a
     :class:`~flexjoint.sim.Scenario` from a path (relative to ``base_dir``) or an inline table.
 
     With ``model``, the scenario is also checked against the robot (per-joint lengths, payload body).
+
+    Parameters
+    ----------
+    value : str or dict
+        The config's ``scenario``: a shipped name, a path to a scenario file, or an inline table.
+    source : str
+        The config file, named in messages.
+    base_dir : pathlib.Path or None
+        Directory relative paths are resolved against (the config's).
+    model : RobotModel, optional
+        The robot the scenario is checked against.
 
     Raises
     ------
@@ -245,6 +304,15 @@ def resolve_scenario(value, source: str, base_dir: Path | None, model=None):
 
 def resolve_config(cfg: SimConfig, source: str, base_dir: Path | None = None):
     """Check a config against the robot, controller and trajectory it names; build the run.
+
+    Parameters
+    ----------
+    cfg : SimConfig
+        A validated run configuration (:func:`load_config`).
+    source : str
+        The config file, named in messages.
+    base_dir : pathlib.Path, optional
+        Directory relative paths are resolved against (the config's).
 
     Returns
     -------
@@ -317,7 +385,7 @@ def resolve_config(cfg: SimConfig, source: str, base_dir: Path | None = None):
     else:
         tspec = TrajectorySpec.of(t.name, **_traj_params(source, t.params, n))
     try:
-        traj = tspec.build(model.q_home)
+        traj = tspec.build(model.q_home, model.q_min, model.q_max)
     except TrajectoryError as e:
         raise ConfigError(f"{source}: trajectory: {e}") from None
     except (TypeError, ValueError) as e:

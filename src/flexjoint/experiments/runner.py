@@ -40,7 +40,12 @@ __all__ = ["DROP_SIGNALS", "FollowUp", "Interrupted", "Pool", "ReportInterrupted
            "estimate_job", "execute_job", "job_identity", "reusable", "run_jobs", "start_pool", "store_result"]
 
 #: not stored (derivable or raw): reference derivatives 2–4, substep counts, raw measurements
-DROP_SIGNALS = ("ddq_d", "d3q_d", "d4q_d", "n_sub", "u_cmd", "theta_m", "tau_m", "dtheta_m", "dtau_m")
+DROP_SIGNALS = ("ddq_d", "d3q_d", "d4q_d", "n_sub", "u_cmd", "theta_m", "tau_m", "dtheta_m", "dtau_m", "theta_meas",
+                "tau_meas")
+#: what the controller received at each control sample (``flexjoint simulate --log-measurements``:
+#: ``RunJob.keep`` = these), the motor angle and joint torque as measured (quantised, noisy,
+#: delayed) before the controller's own processing; the same values as ``theta_m``, ``tau_m``
+MEASUREMENT_SIGNALS = ("theta_meas", "tau_meas")
 #: also dropped in compact storage (the reproduction): velocities and sliding variables
 COMPACT_DROP = ("dq", "dtheta", "dq_d", "dtheta_d", "s_theta", "s_q")
 
@@ -135,7 +140,7 @@ def build_run(job: RunJob):
     # "sensors": the user declares the delay; a scenario may declare it to every controller (ideal)
     opts = resolve_delay_option(k.options, sensors.delay_samples, sc.delay_declared)
     ctrl = make_controller(k.controller, nominal, gains, rate_hz=rate, **opts)
-    traj = k.trajectory.build(nominal.q_home)
+    traj = k.trajectory.build(nominal.q_home, nominal.q_min, nominal.q_max)
     return plant, ctrl, traj, sc, sensors, rate, sc.u_max(plant.model)
 
 
@@ -240,9 +245,10 @@ def estimate_job(job: RunJob) -> dict:
     samples = int(round(job.duration * rate))
     stride = _stride(job.store_rate_hz, rate)
     rows = -(-samples // stride)
-    drop = set(DROP_SIGNALS + (COMPACT_DROP if job.compact else ()))
+    drop = set(DROP_SIGNALS + (COMPACT_DROP if job.compact else ())) - set(job.keep)
     names = {s: n for s in SLOTS if s != "n_sub"}
-    names.update({s: n for s in ("q_d", "dq_d", "ddq_d", "d3q_d", "d4q_d", "e_q", "e_theta", "theta_d")})
+    names.update({s: n for s in ("q_d", "dq_d", "ddq_d", "d3q_d", "d4q_d", "e_q", "e_theta", "theta_d")
+                  + MEASUREMENT_SIGNALS})
     for k, v in (getattr(ctrl, "internals", {}) or {}).items():
         names[k] = n if np.ndim(v) >= 1 else 1
     cols = 1 + sum(w for s, w in names.items() if s not in drop)
@@ -250,8 +256,8 @@ def estimate_job(job: RunJob) -> dict:
     item = 4 if job.compact else 8
     disk = int(rows * (8 + (cols - 1) * item) * 1.1)  # +10 %: Parquet pages/metadata (noisy floats hardly compress)
     chunk = min(samples, CHUNK_SAMPLES) * all_cols * 8 * 3
-    if _health_assess() is not None:  # u and u_cmd at the control rate, and the assessment's copies
-        chunk += samples * len(HEALTH_SIGNALS) * n * 8 * 3
+    if _health_assess() is not None:  # u, u_cmd and q at the control rate, and the assessment's copies
+        chunk += samples * (len(HEALTH_SIGNALS) + 1) * n * 8 * 3
     report = rows * (8 + (cols - 1) * item) + rows * n * 8 * 4
     return {"samples": samples, "stored_rows": rows, "stored_columns": cols, "disk_bytes": disk,
             "memory_bytes": int(max(chunk, report) + 3e8), "rate_hz": rate, "stored_rate_hz": rate / stride}
@@ -394,11 +400,13 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
                               drop=tuple(d for d in DROP_SIGNALS + (COMPACT_DROP if job.compact else ()) if d not in job.keep),
                               dtype=np.float32 if job.compact else None)
         assess = _health_assess()
-        tap = Tap(HEALTH_SIGNALS) if assess is not None else None
+        tap = Tap(HEALTH_SIGNALS + ("q",)) if assess is not None else None
+        sink = stream if tap is None else tee(stream, tap)
+        if any(m in job.keep for m in MEASUREMENT_SIGNALS):
+            sink = _with_measurements(sink)
         with _tl.span("simulate", run=job.run_id):
             res = simulate(plant, ctrl, traj, job.duration, rate_hz=rate, sensors=sensors, u_max=u_max,
-                           progress=cb, meta={**_job_meta(job), "scenario": sc.describe()},
-                           sink=stream if tap is None else tee(stream, tap))
+                           progress=cb, meta={**_job_meta(job), "scenario": sc.describe()}, sink=sink)
         with _tl.span("stream close", run=job.run_id):
             stream.close()
         meta = dict(res.meta)
@@ -414,6 +422,17 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
             meta["health"] = h
             if h["status"] != "ok":
                 status, message = h["status"], h["message"]
+            if "q" in hs:
+                from ..trajectory.limits import link_limit_violation
+
+                v = link_limit_violation(plant.model, tt, hs["q"])
+                if v is not None:
+                    meta["link_limit"] = {"joint": v.joint, "name": v.name, "t": v.t, "q_deg": v.value,
+                                          "limit_deg": v.limit}
+                    if status == "ok":
+                        status = "limit"
+                        message = (f"joint {v.joint} ({v.name}): the link angle reaches {v.value:.6g} deg at "
+                                   f"t = {v.t:.4g} s, past its position limit {v.limit:.6g} deg")
         res = RunResult(np.zeros(0), {}, meta=meta, status=status, message=message)
         res.save_meta(w.tmp)
         w.commit()
@@ -424,6 +443,18 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
         raise KeyboardInterrupt
     return {"run_id": job.run_id, "status": res.status, "message": res.message, "path": str(d),
             "wall_time_s": time.perf_counter() - t0}
+
+
+def _with_measurements(sink):
+    """``sink`` receiving also :data:`MEASUREMENT_SIGNALS` (the measured θ, τ under their own names)."""
+
+    def add(k0, t, signals):
+        signals = dict(signals)
+        signals["theta_meas"] = signals["theta_m"]
+        signals["tau_meas"] = signals["tau_m"]
+        sink(k0, t, signals)
+
+    return add
 
 
 # -- worker process -------------------------------------------------------------------------------

@@ -48,22 +48,39 @@ class TrajectorySpec:
 
     @classmethod
     def of(cls, name: str, **params: Any) -> "TrajectorySpec":
-        """Build from keyword parameters."""
+        """Build from keyword parameters.
+
+        Parameters
+        ----------
+        name : str
+            Trajectory name (see :data:`flexjoint.trajectory.TRAJECTORIES`).
+        **params
+            Its parameters (SI units; ``*_deg`` in degrees).
+        """
         return cls(name, _frozen_items(params))
 
     def kwargs(self) -> dict[str, Any]:
         """Parameters as a dict (tuples become lists where a vector is meant)."""
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.params}
 
-    def build(self, q_home):
-        """The :class:`flexjoint.trajectory.Trajectory` for a robot's home posture."""
+    def build(self, q_home, q_min=None, q_max=None):
+        """The :class:`flexjoint.trajectory.Trajectory` for a robot's home posture.
+
+        Parameters
+        ----------
+        q_home : (n,) array_like
+            The robot's home posture [rad].
+        q_min, q_max : (n,) array_like, optional
+            The robot's position limits [rad]; they size the defaults of ``periodic`` and
+            ``point_to_point`` for n != 3.
+        """
         from .. import trajectory as tr
 
         if self.name == "file":
             kw = self.kwargs()
             path = kw.pop("path")
             return tr.ViaPointSpline.from_file(path, **kw)
-        return tr.get_trajectory(self.name, q_home, **self.kwargs())
+        return tr.get_trajectory(self.name, q_home, q_min=q_min, q_max=q_max, **self.kwargs())
 
 
 @dataclass(frozen=True)
@@ -89,7 +106,19 @@ class RunSpec:
 
     @classmethod
     def of(cls, key: str, label: str, controller: str, **options: Any) -> "RunSpec":
-        """Build from keyword options."""
+        """Build from keyword options.
+
+        Parameters
+        ----------
+        key : str
+            Short key of the run within its experiment.
+        label : str
+            Label in legends and tables.
+        controller : str
+            Controller name (:func:`flexjoint.control.make_controller`).
+        **options
+            Controller options.
+        """
         return cls(key, label, controller, _frozen_items(options))
 
 
@@ -230,7 +259,13 @@ def _fmt(v: Any) -> str:
 
 
 def run_id_of(key: RunKey) -> str:
-    """A readable, unique directory name, e.g. ``periodic-cascaded-model_scale0.8``."""
+    """A readable, unique directory name, e.g. ``periodic-cascaded-model_scale0.8``.
+
+    Parameters
+    ----------
+    key : RunKey
+        The run's full key.
+    """
     parts = [key.trajectory.name, key.controller]
     parts += [f"{k}{_fmt(v)}" for k, v in key.options]
     return "-".join(parts).replace("/", "_").replace(" ", "")
@@ -249,6 +284,8 @@ def expand_runs(experiments, scenario: str, *, horizon: float | None = None,
         Cap every run's duration at this many seconds (smoke tests).
     store_rate_hz : float or None
         Stored-signal rate of every run.
+    compact : bool
+        Store fewer signals as float32 (see :class:`RunJob`).
 
     Returns
     -------

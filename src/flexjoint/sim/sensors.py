@@ -25,7 +25,7 @@ from numba import njit
 from . import aot as _aot
 from ..robot.jit import kernel
 
-__all__ = ["SensorConfig", "Measurement", "Sensors", "lowpass_alpha"]
+__all__ = ["SensorConfig", "Measurement", "Sensors", "lowpass_alpha", "filtered_difference"]
 
 
 @dataclass(frozen=True)
@@ -79,7 +79,15 @@ class SensorConfig:
 
 
 def lowpass_alpha(cutoff_hz: float, T: float) -> float:
-    """Gain α of the matched-pole first-order low-pass ``y += α (x − y)`` at period ``T`` [s]."""
+    """Gain α of the matched-pole first-order low-pass ``y += α (x − y)`` at period ``T`` [s].
+
+    Parameters
+    ----------
+    cutoff_hz : float
+        Cut-off frequency [Hz] (``inf``: α = 1, no filter).
+    T : float
+        Sample time [s].
+    """
     return 1.0 - np.exp(-2.0 * np.pi * cutoff_hz * T)
 
 
@@ -88,6 +96,11 @@ class Measurement:
 
     Attributes ``theta`` [rad], ``tau`` [Nm], ``dtheta`` [rad/s], ``dtau`` [Nm/s], ``t`` [s].
     The simulator overwrites the buffer every sample: a controller must copy what it keeps.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
     """
 
     __slots__ = ("buf", "theta", "tau", "dtheta", "dtau", "t")
@@ -99,7 +112,21 @@ class Measurement:
 
     @classmethod
     def from_arrays(cls, theta, tau, dtheta, dtau, t=0.0) -> "Measurement":
-        """A measurement holding copies of the given arrays."""
+        """A measurement holding copies of the given arrays.
+
+        Parameters
+        ----------
+        theta : (n,) array_like
+            Motor angle [rad].
+        tau : (n,) array_like
+            Joint torque [N m].
+        dtheta : (n,) array_like
+            Motor velocity [rad/s].
+        dtau : (n,) array_like
+            Torque rate [N m/s].
+        t : float
+            Time [s].
+        """
         m = cls(np.size(theta))
         m.buf[0], m.buf[1], m.buf[2], m.buf[3] = theta, tau, dtheta, dtau
         m.t = t
@@ -111,6 +138,32 @@ def _quant(x, qs):
     if qs > 0.0:
         return qs * np.round(x / qs)
     return x
+
+
+@njit(cache=True, inline="always")
+def filtered_difference(y, x, x_prev, alpha, T):
+    """One step of the filtered backward difference: ``y + α((x − x_prev)/T − y)``.
+
+    The measurement processing of the sensor chain (θ̇ from θ, τ̇ from τ); the deployed
+    controller library (:mod:`flexjoint.deploy`) runs this same function on the robot's θ, τ.
+
+    Parameters
+    ----------
+    y : float
+        The previous filtered derivative.
+    x, x_prev : float
+        The signal at this and at the previous sample.
+    alpha : float
+        Low-pass gain (:func:`lowpass_alpha`).
+    T : float
+        Sample period [s].
+
+    Returns
+    -------
+    float
+        The filtered derivative at this sample.
+    """
+    return y + alpha * ((x - x_prev) / T - y)
 
 
 @kernel
@@ -152,8 +205,8 @@ def sensors_measure(x, K, noise_row, params, ring, state, out):
                 state[2, i] = ring[j, 2, i]
                 state[3, i] = ring[j, 3, i]
             else:
-                state[2, i] += a_th * ((th_m - state[0, i]) / T - state[2, i])
-                state[3, i] += a_tau * ((tau_m - state[1, i]) / T - state[3, i])
+                state[2, i] = filtered_difference(state[2, i], th_m, state[0, i], a_th, T)
+                state[3, i] = filtered_difference(state[3, i], tau_m, state[1, i], a_tau, T)
             dth = state[2, i]
             dtau = state[3, i]
         state[0, i] = th_m
@@ -216,7 +269,15 @@ class Sensors:
         self.n = n
 
     def reset(self, x, out: Measurement) -> None:
-        """Start the chain at state ``x``: the delay line is filled with the initial sample."""
+        """Start the chain at state ``x``: the delay line is filled with the initial sample.
+
+        Parameters
+        ----------
+        x : (5n,) ndarray
+            Plant state at the start.
+        out : Measurement
+            Receives the first measurement.
+        """
         self.state[:] = 0.0
         d = int(self.config.delay_samples)
         args = (x, self.K, self.noise[0], self.params, self.ring, self.state, out.buf)
@@ -226,7 +287,17 @@ class Sensors:
             measure(*args)
 
     def measure(self, x, k: int, out: Measurement) -> None:
-        """Measurement at sample ``k`` of state ``x`` into ``out``."""
+        """Measurement at sample ``k`` of state ``x`` into ``out``.
+
+        Parameters
+        ----------
+        x : (5n,) ndarray
+            Plant state.
+        k : int
+            Sample index (selects the noise row).
+        out : Measurement
+            Receives the measurement.
+        """
         sensors_measure(x, self.K, self.noise[k], self.params, self.ring, self.state, out.buf)
 
     def noise_block(self, k0: int, k1: int) -> np.ndarray:
@@ -234,6 +305,11 @@ class Sensors:
 
         Blocks must be requested in order, each starting at or before the end of the previous
         one (overlapping by the one row a chunk's last sample needs for the next measurement).
+
+        Parameters
+        ----------
+        k0, k1 : int
+            First and last sample index.
         """
         rng, nxt = self._stream
         k1 = min(k1, self._n_samples - 1)

@@ -242,6 +242,8 @@ class Sweep:
     controllers: list
     cases: list
     paths: list
+    #: the base run of each controller as a RunJob (for the checks before a sweep starts)
+    base_jobs: list = field(default_factory=list)
 
     @property
     def n_runs(self) -> int:
@@ -249,7 +251,13 @@ class Sweep:
         return len(self.cases) * len(self.controllers)
 
     def tasks(self, signals_dir=None) -> list[RunTask]:
-        """All runs, plant-major (every controller of case 0, then case 1, ...)."""
+        """All runs, plant-major (every controller of case 0, then case 1, ...).
+
+        Parameters
+        ----------
+        signals_dir : pathlib.Path, optional
+            Where each run saves its signals (``--save-signals``); None: no signals saved.
+        """
         from ..sim.scenario import Scenario
 
         out = []
@@ -276,7 +284,15 @@ class Sweep:
 
 
 def load_sweep(path, *, confirm: bool = False) -> Sweep:
-    """Read and validate a sweep file; expand it (see :func:`parse_sweep`)."""
+    """Read and validate a sweep file; expand it (see :func:`parse_sweep`).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The sweep file (TOML).
+    confirm : bool
+        Allow more than :data:`MAX_RUNS` runs.
+    """
     path = Path(path)
     try:
         text = path.read_text()
@@ -313,6 +329,8 @@ def parse_sweep(raw: dict, *, source: str = "sweep", base_dir=None, confirm: boo
         Relative paths (robot, scenario, trajectory file) are relative to it.
     confirm : bool
         Allow more than :data:`MAX_RUNS` runs.
+    text : str
+        The file's text (shown in the report).
 
     Raises
     ------
@@ -335,7 +353,7 @@ def parse_sweep(raw: dict, *, source: str = "sweep", base_dir=None, confirm: boo
 
     # -- the base run, once per controller (robot, scenario, trajectory, options, gains) --------
     base_raw = {k: v for k, v in raw["base"].items()}
-    controllers, labels = [], set()
+    controllers, labels, base_jobs = [], set(), []
     model = exp = job = None
     for i, c in enumerate(f.controllers):
         ctrl_raw = raw["controllers"][i]
@@ -356,6 +374,7 @@ def parse_sweep(raw: dict, *, source: str = "sweep", base_dir=None, confirm: boo
                              "a distinct label")
         labels.add(label)
         controllers.append((label, c.name, tuple(sorted(c.options.items())), job.gains))
+        base_jobs.append(job)
     n = model.n
     sc = get_scenario(job.key.scenario)
     if cfg.sensors is not None:  # fold the run config's [sensors] and rate_hz into the scenario
@@ -621,7 +640,7 @@ def parse_sweep(raw: dict, *, source: str = "sweep", base_dir=None, confirm: boo
                     raise SweepError(f"{source}: vary: case {i} ({vv}) is invalid for {label_c}: {e}") from None
     return Sweep(kind=kind, source=source, text=text, file=f, robot=job.key.robot, n=n,
                  trajectory=job.key.trajectory, duration=float(duration), window=window, base_scenario=sc,
-                 reference_scenario=ref_sc, controllers=controllers, cases=cases, paths=paths)
+                 reference_scenario=ref_sc, controllers=controllers, cases=cases, paths=paths, base_jobs=base_jobs)
 
 
 def _differs(group: str, a: dict, b: dict) -> bool:
