@@ -36,6 +36,7 @@ import numpy as np
 
 import flexjoint
 from flexjoint.control import make_controller
+from flexjoint.experiments.paper import PAPER_LAW_OPTIONS
 from flexjoint.sim import Plant, get_scenario, simulate
 from flexjoint.sim.scenario import FrictionScale
 from flexjoint.trajectory import periodic, point_to_point
@@ -44,6 +45,10 @@ C3 = {}  # the shipped defaults (scaled friction observer, adapted model, payloa
 CONTROLLERS = {
     "C2": ("cascaded", {}),
     "C3": ("adaptive", C3),
+    # the gradient laws (46) with constant gains: C3's default before the composite law
+    "C3 gradient law": ("adaptive", {**C3, "adaptation_law": "gradient"}),
+    # the paper's law as written (the reproduction's C3-paper)
+    "C3-paper": ("adaptive", dict(PAPER_LAW_OPTIONS)),
     # Table III's Γ_θ, Γ₀..₂ on the raw parameters (the C3 default before the relative metric)
     "C3 raw friction gains": ("adaptive", {**C3, "friction_gain_metric": "raw"}),
     "C3 all bodies": ("adaptive", {**C3, "adapt_params": "all"}),

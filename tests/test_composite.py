@@ -256,3 +256,39 @@ def test_gradient_law_leaves_the_composite_state_alone(miro3):
     np.testing.assert_array_equal(V["PQ"][:mm, :mm], c._P0_link)
     assert np.all(V["CF"] == 0.0)
     assert c.describe()["options"]["adaptation_law"] == "gradient"
+
+
+def test_second_moment_projection_keeps_mass_and_first_moments(miro3):
+    """A payload estimate with mass and first moments but no second moments (what the data give
+    first) is made consistent by raising Σ only: m, h unchanged, P̄ ⪰ δ1 after, and Σ's change is
+    the PSD clipping of the Schur complement (numpy eigh), i.e. the least in Frobenius norm."""
+    from flexjoint.control import inertial as IN
+
+    pi0 = rbd.tree_params(miro3.tree)
+    mref, L = IN.body_scales(pi0)
+    b = 2
+    delta = float(IN.consistency_margins(pi0, mref, L)[b])
+    p = pi0[10 * b:10 * b + 10].copy()
+    p[0] += 1.1
+    p[3] += 1.1 * 0.6  # 1.1 kg at z = 0.6 m, without its 1.1·0.36 kg m² of second moment
+    Pb = np.zeros((4, 4))
+    IN.pseudo_inertia(p, mref[b], L[b], Pb)
+    assert not IN.is_consistent(Pb, delta, np.zeros((4, 4)))
+    q = p.copy()
+    P, W = np.zeros((4, 4)), np.zeros((4, 4))
+    assert IN.project_body_second_moments(q, mref[b], L[b], delta, P, W)
+    np.testing.assert_array_equal(q[:4], p[:4])
+    assert IN.min_pseudo_inertia_eig(np.tile(q, 3), np.full(3, mref[b]), np.full(3, L[b]))[0] >= delta * (1 - 1e-9)
+    # reference: numpy
+    P0 = np.zeros((4, 4))
+    IN.pseudo_inertia(p, mref[b], L[b], P0)
+    md = P0[3, 3] - delta
+    C = P0[:3, :3] - np.outer(P0[:3, 3], P0[:3, 3]) / md - delta * np.eye(3)
+    lam, V = np.linalg.eigh(C)
+    S = V @ np.diag(np.maximum(lam, 0)) @ V.T + np.outer(P0[:3, 3], P0[:3, 3]) / md + delta * np.eye(3)
+    P1 = np.zeros((4, 4))
+    IN.pseudo_inertia(q, mref[b], L[b], P1)
+    np.testing.assert_allclose(P1[:3, :3], S, atol=1e-10)
+    q2 = q.copy()  # on the set's boundary now: projecting again changes nothing (to rounding)
+    IN.project_body_second_moments(q2, mref[b], L[b], delta, P, W)
+    np.testing.assert_allclose(q2, q, rtol=1e-12, atol=1e-14)

@@ -234,18 +234,20 @@ def project_body(p, mref, L, delta, P, W):
     return True
 
 
-@allocating
+@kernel
 def project_body_second_moments(p, mref, L, delta, P, W):
     """Make one body's parameters ``p`` (10,) consistent, {P̄(p) ⪰ δ 1}, by changing only its
     second moments Σ: mass and first moments are kept (the composite law's projection).
 
     P̄ − δ1 ⪰ 0 iff m̄ > δ and C = S̄ − δ1 − h̄h̄ᵀ/(m̄ − δ) ⪰ 0 (Schur complement; S̄, h̄, m̄ the blocks
-    of P̄). C is replaced by its eigenvalue clipping at 0 (the Frobenius-nearest PSD matrix), i.e. Σ
-    is raised by the least amount that makes the body physically consistent. Why not the
-    Frobenius projection of the whole P̄ (:func:`project_body`): the torque data identify m and h
-    quickly and Σ hardly (it enters only with q̈), so a growing payload estimate makes P̄
-    indefinite at every sample, and clipping all of P̄ moves the identified m, h against the data
-    each time. Falls back to :func:`project_body` when m̄ ≤ 2δ. Returns True if ``p`` was changed.
+    of P̄). C is replaced by its eigenvalue clipping at 0 (the Frobenius-nearest PSD matrix;
+    eigenvectors by :func:`symmetric_eigen4` on C ⊕ 1), i.e. Σ is raised by the least amount that
+    makes the body physically consistent. Why not the Frobenius projection of the whole P̄
+    (:func:`project_body`): the torque data identify m and h quickly and Σ hardly (it enters only
+    with q̈), so a growing payload estimate makes P̄ indefinite at every sample, and clipping all
+    of P̄ moves the identified m, h against the data each time (measured: the payload mass at 5 s
+    2.0 kg instead of 1.1 kg). Falls back to :func:`project_body` when m̄ ≤ 2δ. ``P``, ``W`` are
+    (4, 4) work arrays. Returns True if ``p`` was changed.
     """
     pseudo_inertia(p, mref, L, P)
     if is_consistent(P, delta, W):
@@ -253,21 +255,36 @@ def project_body_second_moments(p, mref, L, delta, P, W):
     md = P[3, 3] - delta
     if md <= delta:
         return project_body(p, mref, L, delta, P, W)
-    C = np.empty((3, 3))
-    for i in range(3):
+    h0 = P[0, 3]
+    h1 = P[1, 3]
+    h2 = P[2, 3]
+    m = P[3, 3]
+    for i in range(3):  # P ← C ⊕ 1
+        hi = h0 if i == 0 else (h1 if i == 1 else h2)
         for j in range(3):
-            C[i, j] = P[i, j] - P[i, 3] * P[j, 3] / md - (delta if i == j else 0.0)
-    lam, V = np.linalg.eigh(C)
+            hj = h0 if j == 0 else (h1 if j == 1 else h2)
+            P[i, j] = P[i, j] - hi * hj / md - (delta if i == j else 0.0)
+        P[i, 3] = 0.0
+        P[3, i] = 0.0
+    P[3, 3] = 1.0
+    symmetric_eigen4(P, W)
+    lam = (P[0, 0], P[1, 1], P[2, 2], P[3, 3])
     for i in range(3):
+        hi = h0 if i == 0 else (h1 if i == 1 else h2)
         for j in range(3):
+            hj = h0 if j == 0 else (h1 if j == 1 else h2)
             s = 0.0
-            for k in range(3):
+            for k in range(4):
                 lk = lam[k] if lam[k] > 0.0 else 0.0
-                s += V[i, k] * lk * V[j, k]
-            P[i, j] = s + P[i, 3] * P[j, 3] / md + (delta if i == j else 0.0)
+                s += W[i, k] * lk * W[j, k]
+            P[i, j] = s + hi * hj / md + (delta if i == j else 0.0)
     for i in range(3):  # exact symmetry
         for j in range(i):
             P[i, j] = P[j, i] = 0.5 * (P[i, j] + P[j, i])
+    P[0, 3] = P[3, 0] = h0
+    P[1, 3] = P[3, 1] = h1
+    P[2, 3] = P[3, 2] = h2
+    P[3, 3] = m
     params_from_pseudo_inertia(P, mref, L, p)
     return True
 

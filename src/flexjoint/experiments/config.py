@@ -302,6 +302,17 @@ def resolve_scenario(value, source: str, base_dir: Path | None, model=None):
     return sc
 
 
+def _adaptive_figures(joints):
+    """C3's convergence view in ``simulate``: every estimate against the plant's value with its
+    settling time (as fig7), and the learned payload."""
+    from .spec import FigureSpec, Panel
+
+    return (FigureSpec("convergence", (Panel("J_hat", joints), Panel("Phi0_hat", joints), Panel("Phi1_hat", joints),
+                                       Panel("Phi2_hat", joints)), settling=True),
+            FigureSpec("payload", (Panel("payload_mass", (0,)), Panel("payload_com_x", (0,)),
+                                   Panel("payload_com_z", (0,))), settling=True))
+
+
 def resolve_config(cfg: SimConfig, source: str, base_dir: Path | None = None):
     """Check a config against the robot, controller and trajectory it names; build the run.
 
@@ -423,7 +434,9 @@ def resolve_config(cfg: SimConfig, source: str, base_dir: Path | None = None):
         trajectory=tspec, duration=float(duration), runs=(rs,), window=window,
         figures=(FigureSpec("e_theta", (Panel("e_theta", joints),), rmse_bars="e_theta"),
                  FigureSpec("e_q", (Panel("e_q", joints),), rmse_bars="e_q"),
-                 FigureSpec("tau", (Panel("tau", joints), Panel("u", joints)))),
+                 FigureSpec("tau", (Panel("tau", joints), Panel("u", joints))))
+        + (_adaptive_figures(joints) if c.name == "adaptive" else ()),
+        extra_metrics=("estimates",) if c.name == "adaptive" else (),
         robot=robot,
     )
     job = RunJob(rid, key, float(duration), rate_hz=cfg.rate_hz,

@@ -1,6 +1,6 @@
 """C3's convergence on the ``paper`` scenario: payload sweep, settling, and a hold at the end.
 
-Run:  python benchmarks/c3_convergence.py [--payloads 0 0.5 1.1 1.5] [--duration 60] [--hold 20]
+Run:  python studies/c3_convergence.py [--payloads 0 0.5 1.1 1.5] [--duration 60] [--hold 20]
       [--controller C3|C3-gradient|C3-paper] [--json out.json] [--options "{...}"]
 
 The fig8 (periodic) trajectory of the ``paper`` scenario with the payload at the tool point
