@@ -142,7 +142,7 @@ def test_fig7_payload_figure_draws_the_scenarios_true_payload(captured, tmp_path
     fig7 = get_experiments(["fig7"])[0]
     fs = next(f for f in fig7.figures if f.name == "payload")
     t = np.arange(2000) * 0.04
-    res = RunResult(t, {"payload_mass": 0.4 * (1 - np.exp(-t / 10)), "payload_com_z": 0.5 + 0 * t})
+    res = RunResult(t, {"payload_mass": 0.4 * (1 - np.exp(-t / 10)), "payload_com_x": 0 * t, "payload_com_z": 0.5 + 0 * t})
     monkeypatch.setattr(B, "load_runs", lambda *a, **k: {rid: res for rid in {"r0", "r1"}})
     mapping = {rs.key: f"r{i}" for i, rs in enumerate(fig7.runs)}
     B._draw_one(fig7, fs, mapping, tmp_path, tmp_path, "paper")

@@ -179,7 +179,7 @@ def _store_meta(stride, rate_hz, compact, full_samples) -> dict:
 def job_identity(job: RunJob) -> dict:
     """What must match for a saved run to be reused (:func:`reusable`): the run's key and its
     storage settings (JSON-able). The duration is compared separately (longer is fine)."""
-    from ..sim.result import _jsonable
+    from .._json import jsonable as _jsonable  # (light: no simulator import)
 
     k = job.key
     # a scenario from a file or an inline table is identified by its values (a changed file is a new run)
@@ -256,9 +256,14 @@ def estimate_job(job: RunJob) -> dict:
     item = 4 if job.compact else 8
     disk = int(rows * (8 + (cols - 1) * item) * 1.1)  # +10 %: Parquet pages/metadata (noisy floats hardly compress)
     chunk = min(samples, CHUNK_SAMPLES) * all_cols * 8 * 3
-    if _health_assess() is not None:  # u, u_cmd and q at the control rate, and the assessment's copies
-        chunk += samples * (len(HEALTH_SIGNALS) + 1) * n * 8 * 3
-    report = rows * (8 + (cols - 1) * item) + rows * n * 8 * 4
+    if _health_assess() is not None:  # u and u_cmd at the control rate of a segment, and the assessment's copies
+        from ..sim.health import SEGMENT_S
+
+        chunk += min(samples, int(2 * SEGMENT_S * rate)) * len(HEALTH_SIGNALS) * n * 8 * 3
+    # the report loads a run of up to LOAD_LIMIT values, a longer one is read chunk-wise
+    from ..sim.result import LOAD_LIMIT
+
+    report = min(rows * (8 + (cols - 1) * item) + rows * n * 8 * 4, LOAD_LIMIT * 8 * 2)
     return {"samples": samples, "stored_rows": rows, "stored_columns": cols, "disk_bytes": disk,
             "memory_bytes": int(max(chunk, report) + 3e8), "rate_hz": rate, "stored_rate_hz": rate / stride}
 
@@ -351,6 +356,24 @@ def _job_meta(job: RunJob) -> dict:
     }
 
 
+class _LinkLimitWatch:
+    """A ``simulate`` sink: the first sample of ``q`` past the position limits
+    (:func:`flexjoint.trajectory.limits.link_limit_violation` of each chunk until one is found: the
+    same earliest sample as over the whole run, at the memory of one chunk)."""
+
+    def __init__(self, model):
+        self.model, self.violation, self.next_k = model, None, 0
+
+    def __call__(self, k0, t, signals) -> None:
+        skip = max(0, self.next_k - int(k0))
+        self.next_k = max(self.next_k, int(k0) + len(t))
+        if self.violation is not None or skip >= len(t) or "q" not in signals:
+            return
+        from ..trajectory.limits import link_limit_violation
+
+        self.violation = link_limit_violation(self.model, np.asarray(t)[skip:], np.asarray(signals["q"])[skip:])
+
+
 def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
     """Build, simulate and save one run; never raises for a bad run (status ``error``).
 
@@ -373,7 +396,7 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
         ``run_id, status, message, path, wall_time_s``.
     """
     from ..sim import RunResult
-    from ..sim.store import RunDirWriter, SignalStream, Tap, tee
+    from ..sim.store import RunDirWriter, SignalStream, tee
 
     d = Path(runs_dir) / job.run_id
     t0 = time.perf_counter()
@@ -400,8 +423,14 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
                               drop=tuple(d for d in DROP_SIGNALS + (COMPACT_DROP if job.compact else ()) if d not in job.keep),
                               dtype=np.float32 if job.compact else None)
         assess = _health_assess()
-        tap = Tap(HEALTH_SIGNALS + ("q",)) if assess is not None else None
-        sink = stream if tap is None else tee(stream, tap)
+        tap = None
+        if assess is not None:
+            from ..sim.health import HealthMonitor, health_scale  # (lazy: importing this module stays light)
+
+            tap = HealthMonitor(int(round(job.duration * rate)), rate, u_max,
+                                scale=health_scale(u_max, plant.model.tau_max), assess_fn=assess)
+        limits = _LinkLimitWatch(plant.model) if assess is not None else None
+        sink = stream if tap is None else tee(stream, tap, limits)
         if any(m in job.keep for m in MEASUREMENT_SIGNALS):
             sink = _with_measurements(sink)
         with _tl.span("simulate", run=job.run_id):
@@ -415,24 +444,18 @@ def execute_job(job: RunJob, runs_dir, progress=None) -> dict:
         status, message = res.status, res.message
         if tap is not None and status == "ok":  # the same assessment as an in-memory run
             with _tl.span("assess", run=job.run_id):
-                tt, hs = tap.result()
-                from ..sim.health import health_scale  # (lazy: importing this module stays light)
-
-                h = assess(tt, hs["u"], hs["u_cmd"], u_max, scale=health_scale(u_max, plant.model.tau_max))
+                h = tap.result()
             meta["health"] = h
             if h["status"] != "ok":
                 status, message = h["status"], h["message"]
-            if "q" in hs:
-                from ..trajectory.limits import link_limit_violation
-
-                v = link_limit_violation(plant.model, tt, hs["q"])
-                if v is not None:
-                    meta["link_limit"] = {"joint": v.joint, "name": v.name, "t": v.t, "q_deg": v.value,
-                                          "limit_deg": v.limit}
-                    if status == "ok":
-                        status = "limit"
-                        message = (f"joint {v.joint} ({v.name}): the link angle reaches {v.value:.6g} deg at "
-                                   f"t = {v.t:.4g} s, past its position limit {v.limit:.6g} deg")
+            v = limits.violation
+            if v is not None:
+                meta["link_limit"] = {"joint": v.joint, "name": v.name, "t": v.t, "q_deg": v.value,
+                                      "limit_deg": v.limit}
+                if status == "ok":
+                    status = "limit"
+                    message = (f"joint {v.joint} ({v.name}): the link angle reaches {v.value:.6g} deg at "
+                               f"t = {v.t:.4g} s, past its position limit {v.limit:.6g} deg")
         res = RunResult(np.zeros(0), {}, meta=meta, status=status, message=message)
         res.save_meta(w.tmp)
         w.commit()
