@@ -37,6 +37,16 @@ def _entry_template(buf, ints, meas, ref):
         DL.record(dp, n, seg2(buf, ints, S_U, U_ROWS, n)[U_ROW], seg2(buf, ints, S_I, I_ROWS, n)[TF_ROW])  # noqa: F821
 
 
+def _entry_template_raw(buf, ints, meas, ref):
+    dp = DL.predictor_segment(buf, ints)
+    if dp[0] == 0.0:
+        entry0(buf, ints, meas, ref, meas)  # noqa: F821 - bound per copy
+    else:
+        n = ints[0]
+        entry0(buf, ints, DL.predict(dp, n, meas, ref), ref, meas)  # noqa: F821
+        DL.record(dp, n, seg2(buf, ints, S_U, U_ROWS, n)[U_ROW], seg2(buf, ints, S_I, I_ROWS, n)[TF_ROW])  # noqa: F821
+
+
 def _compiled_template(t, meas, ref, u, state):
     buf, ints, uv = state
     entry(buf, ints, meas, ref)  # noqa: F821 - bound per copy
@@ -44,7 +54,7 @@ def _compiled_template(t, meas, ref, u, state):
         u[i] = uv[i]
 
 
-def packed_entry_points(entry0, prefix: str, *, u: tuple, tau_f_hat: tuple):
+def packed_entry_points(entry0, prefix: str, *, u: tuple, tau_f_hat: tuple, raw: bool = False):
     """``(entry, compiled)`` of a packed-buffer controller whose step kernel is ``entry0``.
 
     Parameters
@@ -57,10 +67,13 @@ def packed_entry_points(entry0, prefix: str, *, u: tuple, tau_f_hat: tuple):
     u, tau_f_hat : tuple of int
         ``(segment, rows, row)``: where the command and τ̂_f are, as row ``row`` of the
         ``(rows, n)`` segment number ``segment``.
+    raw : bool
+        ``entry0(buf, ints, meas, ref, raw)`` also takes the measurement as measured (``meas``
+        is the predicted one when a delay is declared).
     """
     s_u, u_rows, u_row = u
     s_i, i_rows, tf_row = tau_f_hat
-    fn, cacheable = bound_copy(_entry_template, entry0, f"{prefix}_entry",
+    fn, cacheable = bound_copy(_entry_template_raw if raw else _entry_template, entry0, f"{prefix}_entry",
                                {"entry0": entry0, "S_U": int(s_u), "U_ROWS": int(u_rows), "U_ROW": int(u_row),
                                 "S_I": int(s_i), "I_ROWS": int(i_rows), "TF_ROW": int(tf_row)})
     fn.__doc__ = "Packed-buffer entry point: the delay predictor (control/delay.py) if declared, then the step."
