@@ -166,13 +166,10 @@ def test_real_sigint_at_several_moments(tmp_path, flexjoint_cmd, cli_env, interr
         time.sleep(max(0.5, frac * total))  # (not in the first 0.2 s of interpreter start-up, see README)
         p.send_signal(signal.SIGINT)
         so, se = p.communicate(timeout=300)
-        if p.returncode == -signal.SIGINT:
-            # the signal came after the command had finished (during the interpreter's own
-            # shutdown, where Python restores the default SIGINT action): everything was written
-            assert "Wrote" in so and (out / "report.html").exists(), (frac, so, se)
-        else:
-            assert p.returncode in (0, 130), (frac, so, se)
-        assert "Traceback" not in so + se, se
+        # every phase, also after the command's work (its exit): 0 or 130 with a message, never
+        # killed by the signal (-2), no leaked-semaphore warning of the resource tracker
+        assert p.returncode in (0, 130), (frac, so, se)
+        assert "Traceback" not in so + se and "leaked semaphore" not in se, se
         if p.returncode == 130:
             assert "Interrupted" in se
         if (out / "runs").exists() and any(not q.name.startswith(".") for q in (out / "runs").iterdir()):

@@ -25,6 +25,7 @@ from . import sweep as _sweep
 from .common import FAST_EXIT, REPORTED, ctrl_c, console, err_console, exit_done, exit_interrupted
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  rich_markup_mode=None,  # plain help: "[s]" stays "[s]", no markup in help texts
                   help="Elastic-joint robots: simulate controllers, reproduce the paper's experiments.")
 
 
@@ -101,9 +102,7 @@ def main(argv=None) -> int:
             return code
         if code == 130:
             exit_interrupted()
-        if code == 0 and FAST_EXIT[0]:
-            exit_done()
-        raise
+        exit_done(code)  # every command: no interpreter teardown for a late Ctrl-C to land in
     return 0
 
 

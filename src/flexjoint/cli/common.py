@@ -11,7 +11,7 @@ from rich.table import Table
 
 from .._ctrlc import caused_by_ctrl_c, flush_and_exit
 
-__all__ = ["console", "err_console", "fail", "escape", "ctrl_c", "exit_interrupted_reported", "interrupted",
+__all__ = ["console", "err_console", "fail", "warn", "check_out_dir", "escape", "ctrl_c", "exit_interrupted_reported", "interrupted",
            "interrupted_late", "rmse_table", "exit_interrupted", "exit_done", "REPORTED", "FAST_EXIT"]
 
 console = Console(width=None if sys.stdout.isatty() else 120)
@@ -56,31 +56,69 @@ def ctrl_c(fn):
     return wrapper
 
 
-def fail(msg: str, code: int = 2):
-    """Print ``error: msg`` on stderr and leave with ``code`` (2: bad input).
+def fail(msg, code: int = 2):
+    """Print ``error: MSG`` (one line, to stderr) and leave with ``code`` (default 2: bad input).
+
+    The message is plain text, shown as written: brackets in it (``flexjoint[dask]``, a value
+    ``[1, 2]``) are escaped here, never read as markup; callers do not escape.
 
     Parameters
     ----------
-    msg : str
-        One line naming the file, field or option and what is expected (rich markup).
+    msg : object
+        The message (``str(msg)``).
     code : int
-        Exit status.
+        Exit code.
     """
-    err_console.print(f"[bold red]error:[/] {msg}", highlight=False, markup=True, soft_wrap=True)
+    err_console.print(f"[bold red]error:[/] {escape(msg)}", highlight=False, soft_wrap=True)
     raise typer.Exit(code)
 
 
-def escape(s: str) -> str:
-    """``s`` with rich markup escaped (a path or a message printed as it is).
+def warn(msg) -> None:
+    """Print ``warning: MSG`` to stderr (plain text, escaped like :func:`fail`).
+
+    Parameters
+    ----------
+    msg : object
+        The message.
+    """
+    err_console.print(f"[yellow]warning:[/] {escape(msg)}", highlight=False, soft_wrap=True)
+
+
+def escape(s) -> str:
+    """``str(s)`` with rich markup escaped (for text inside a message that has markup of its own).
 
     Parameters
     ----------
     s : object
-        What to print (converted with ``str``).
-    """
-    from rich.markup import escape
 
-    return escape(str(s))
+    Returns
+    -------
+    str
+    """
+    from rich.markup import escape as _esc
+
+    return _esc(str(s))
+
+
+def check_out_dir(path, *, what: str = "--out", need_bytes: float = 0) -> None:
+    """Leave with one message (exit 2) unless ``path`` is a directory this process can write,
+    checked before any work (:func:`flexjoint._outputs.check_output_dir`).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The output directory (need not exist).
+    what : str
+        How the message names it.
+    need_bytes : float
+        Free disk space needed [bytes].
+    """
+    from .._outputs import OutputError, check_output_dir
+
+    try:
+        check_output_dir(path, what=what, need_bytes=need_bytes)
+    except OutputError as e:
+        fail(e)
 
 
 def interrupted(exc, resume: str):
@@ -163,18 +201,43 @@ def rmse_table(summary, exp_id):
     return tab
 
 
-def exit_done():  # pragma: no cover - the console script only (tests call main(argv))
-    """Exit 0 after a completed command, running what exit would run (non-daemon threads joined,
-    the process pool's exit hooks, every ``atexit`` handler) but not the teardown of the imported
-    modules (numba, LLVM, pinocchio, pyarrow: ~0.5 s at the end of ``reproduce``)."""
+def exit_done(code: int = 0):  # pragma: no cover - the console script only (tests call main(argv))
+    """Leave with ``code`` after a command, running what exit would run (non-daemon threads
+    joined, the process pool's exit hooks, every ``atexit`` handler) but not the teardown of the
+    imported modules (numba, LLVM, pinocchio, pyarrow: ~0.5 s at the end of ``reproduce``).
+
+    From here on a Ctrl-C cannot kill the process half-way (status -2, no message): it is noted,
+    the exit goes on, and the process leaves with 130 and one line saying that everything the
+    command wrote is complete.
+
+    Parameters
+    ----------
+    code : int
+        The command's exit code.
+    """
     import atexit
+    import signal
     import threading
 
+    hit = []
+    try:
+        signal.signal(signal.SIGINT, lambda *_: hit.append(True))
+    except (ValueError, OSError):  # not the main thread: keep the default
+        pass
     try:
         threading._shutdown()  # joins threads, runs concurrent.futures' exit hook (its workers exit)
         atexit._run_exitfuncs()
+    except KeyboardInterrupt:
+        hit.append(True)
     finally:
-        flush_and_exit(0)
+        if hit and code != 130:
+            try:
+                err_console.print("[yellow]Interrupted[/] (Ctrl-C) after the command had finished: what it wrote "
+                                  "is complete.", highlight=False)
+            except Exception:  # noqa: BLE001 - a closed stream: leave anyway
+                pass
+            code = 130
+        flush_and_exit(code)
 
 
 def exit_interrupted():  # pragma: no cover - exercised by the real-SIGINT test in a subprocess

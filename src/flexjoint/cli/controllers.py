@@ -20,7 +20,7 @@ def _default_text(v) -> str:
 
 def controllers(
     name: Optional[str] = typer.Argument(None, help="A controller (pid, cascaded, adaptive); default: all."),
-    json_out: bool = typer.Option(False, "--json", help="Machine-readable output (the options' schema)."),
+    json_out: bool = typer.Option(False, "--json/--no-json", help="Machine-readable output (the options' schema)."),
 ):
     """List the controllers and their options: name, type, default, unit, bounds and what each does.
 
@@ -30,7 +30,7 @@ def controllers(
     names = controller_names()
     if name is not None:
         if name not in names:
-            fail(f"unknown controller {escape(name)!r}; expected one of {', '.join(names)}")
+            fail(f"unknown controller {name!r}; expected one of {', '.join(names)}")
         names = [name]
     out = {}
     for nm in names:

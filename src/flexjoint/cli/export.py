@@ -13,7 +13,7 @@ from .common import console, escape, fail
 def export(
     run_dir: Path = typer.Argument(..., help="A saved run directory, e.g. results/runs/periodic-cascaded."),
     fmt: str = typer.Option("csv", "--format", "-f", help="csv | mat | parquet"),
-    out: Optional[Path] = typer.Option(None, "--out", help="Output file (default: RUN_DIR/<run>.<format>)."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Output file (default: <run>.<format> in the working directory)."),
 ):
     """Export a saved run's signals (t and one column per signal and joint, joints numbered from 1, SI units)
     to CSV, MATLAB .mat or Parquet."""
@@ -22,5 +22,5 @@ def export(
     try:
         p = export_run(run_dir, fmt, out)
     except ExportError as e:
-        fail(escape(str(e)))
+        fail(e)
     console.print(f"Wrote {escape(p)}", highlight=False)

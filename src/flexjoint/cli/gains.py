@@ -32,18 +32,18 @@ def _parse_poles(specs: List[str], n: int):
 def gains(
     robot: str = typer.Option("miro3", "--robot", help="Shipped robot name or robot .toml path."),
     poles: Optional[List[str]] = typer.Option(None, "--poles", help=(
-        "5 comma-separated closed-loop poles \\[rad/s] for pole placement, e.g. '-10,-60,-150,-300+80j,-300-80j'; "
+        "5 comma-separated closed-loop poles [rad/s] for pole placement, e.g. '-10,-60,-150,-300+80j,-300-80j'; "
         "once for all joints or repeated once per joint. Default: the robot file's gains (miro3: Table II) or, "
         "without any, per joint the first pattern w_r*(-0.05b, -b, -cb, -d(1±0.2j)), w_r = sqrt(K(1/J+1/m)), "
         "of a deterministic search over b, d, c giving positive gains and condition (25) with a 1.25 margin "
         "(flexjoint.control.default_cascaded_gains).")),
-    relative: bool = typer.Option(False, "--relative", help=(
+    relative: bool = typer.Option(False, "--relative/--no-relative", help=(
         "--poles are multiples of each joint's resonance w_r = sqrt(K(1/J+1/m)), m = M_ii(q_home) "
         "(one pattern fits every joint), e.g. '-0.01,-0.1,-0.3,-1.6+0.32j,-1.6-0.32j'.")),
     lam: float = typer.Option(10.0, "--lam", help="Λ [1/s] for --poles."),
     kq: float = typer.Option(5.0, "--kq", help="K_q [Nm s/rad] for --poles."),
-    json_out: bool = typer.Option(False, "--json", help="Print JSON."),
-    robust: bool = typer.Option(False, "--robust", help=(
+    json_out: bool = typer.Option(False, "--json/--no-json", help="Print JSON."),
+    robust: bool = typer.Option(False, "--robust/--no-robust", help=(
         "Sampled-data-aware design (control/robust_gains.py): rho < 1 with a margin for the paper's 200/100 Hz "
         "filters and 0..--delay samples of delay; prints rho per delay.")),
     delay: int = typer.Option(3, "--delay", help="Largest delay [samples] for --robust."),
@@ -58,7 +58,7 @@ def gains(
     try:
         model = load_robot(robot)
     except Exception as e:  # noqa: BLE001 - any load failure is a bad input
-        fail(f"--robot: {escape(e)}")
+        fail(f"--robot: {e}")
     M = model.M(model.q_home)
     if poles:
         if lam <= 0 or kq <= 0:
@@ -71,7 +71,7 @@ def gains(
         try:
             g = G.place_poles(model.J, model.K, np.diag(M), P, lam=lam, kq=kq)
         except ValueError as e:
-            fail(f"--poles: {escape(e)}")
+            fail(f"--poles: {e}")
         source = (f"pole placement at q_home with the given poles{' x joint resonance' if relative else ''}, "
                   f"lam = {lam:g}, k_q = {kq:g}")
     elif robust:

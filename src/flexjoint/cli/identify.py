@@ -11,11 +11,13 @@ from typing import List, Optional
 
 import typer
 
-from .common import console, err_console, escape, fail
+from .common import check_out_dir, console, err_console, escape, fail
 
 excite_app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                         rich_markup_mode=None,
                          help="Design identification experiments: write run configs that `flexjoint simulate` runs.")
 identify_app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                           rich_markup_mode=None,
                            help="Identify friction or rigid-body parameters from measured logs.")
 
 
@@ -24,7 +26,7 @@ def _console():
 
 
 def _fail(msg):
-    fail(escape(str(msg)))
+    fail(msg)
 
 
 def _load_model(robot):
@@ -57,30 +59,32 @@ def _check_scenario(scenario):
 @excite_app.command("friction")
 def excite_friction(
     robot: str = typer.Option("miro3", "--robot", help="Shipped robot name or robot .toml path."),
-    scenario: str = typer.Option("paper", "--scenario", help="Scenario of the run config (paper | ideal)."),
+    scenario: str = typer.Option("paper", "--scenario", help="Scenario of the run config: paper, ideal or a scenario .toml path."),
     controller: str = typer.Option("cascaded", "--controller", help="Controller tracking the excitation."),
     out: Path = typer.Option(..., "--out", help="Output directory."),
 ):
     """Constant-velocity strokes (log-spaced speeds, both directions, wide range) + presliding motions."""
     from ..identify.excite import design_to_toml, friction_excitation
+    from ..sim.store import atomic_write_text
     from ..identify.report import write_json
 
     console, _ = _console()
+    check_out_dir(out)
     _check_scenario(scenario)
     model = _load_model(robot)
     d = friction_excitation(model)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "friction.toml").write_text(design_to_toml(d, _robot_ref(robot, out), scenario, controller,
+    atomic_write_text(out / "friction.toml", design_to_toml(d, _robot_ref(robot, out), scenario, controller,
                                                       title=f"friction excitation of {model.name} (flexjoint excite friction)"))
     write_json(out / "friction_design.json", {"duration_s": d.duration, "identifiability": d.identifiability})
-    console.print(f"Wrote {out / 'friction.toml'} ({d.duration:.1f} s) and friction_design.json; run it with "
-                  f"`flexjoint simulate {out / 'friction.toml'} --log-format identify --out RUN`.")
+    console.print(f"Wrote {escape(out / 'friction.toml')} ({d.duration:.1f} s) and friction_design.json; run it with "
+                  f"`flexjoint simulate {escape(out / 'friction.toml')} --log-format identify --out RUN`.")
 
 
 @excite_app.command("rigid")
 def excite_rigid(
     robot: str = typer.Option("miro3", "--robot", help="Shipped robot name or robot .toml path."),
-    scenario: str = typer.Option("paper", "--scenario", help="Scenario of the run config (paper | ideal)."),
+    scenario: str = typer.Option("paper", "--scenario", help="Scenario of the run config: paper, ideal or a scenario .toml path."),
     controller: str = typer.Option("cascaded", "--controller", help="Controller tracking the excitation."),
     harmonics: int = typer.Option(5, "--harmonics", min=1, help="Harmonics per joint."),
     period: float = typer.Option(8.0, "--period", min=0.5, help="Fundamental period [s]."),
@@ -91,22 +95,40 @@ def excite_rigid(
 ):
     """Band-limited Fourier trajectory optimised for the condition number of the base regressor."""
     from ..identify.excite import design_to_toml, rigid_excitation
+    from ..sim.store import atomic_write_text
     from ..identify.report import write_json
 
     console, _ = _console()
+    check_out_dir(out)
     _check_scenario(scenario)
     model = _load_model(robot)
     t0 = time.perf_counter()
     with console.status("optimising the excitation (condition number of the base regressor)..."):
         d = rigid_excitation(model, harmonics=harmonics, period=period, periods=periods, iters=iters, seed=seed)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "rigid.toml").write_text(design_to_toml(d, _robot_ref(robot, out), scenario, controller,
+    atomic_write_text(out / "rigid.toml", design_to_toml(d, _robot_ref(robot, out), scenario, controller,
                                                    title=f"rigid-body excitation of {model.name} (flexjoint excite rigid)"))
     write_json(out / "rigid_design.json", {"duration_s": d.duration, "identifiability": d.identifiability})
     idf = d.identifiability
-    console.print(f"Wrote {out / 'rigid.toml'} ({d.duration:.1f} s): {idf['base_parameters']} base parameters, "
+    console.print(f"Wrote {escape(out / 'rigid.toml')} ({d.duration:.1f} s): {idf['base_parameters']} base parameters, "
                   f"scaled condition number {idf['condition_number_scaled']:.3g} "
                   f"(start {idf['condition_number_start']:.3g}), {time.perf_counter() - t0:.1f} s.")
+
+
+def _save(out: Path, write) -> Path:
+    """``write(out)``; if writing fails (the directory became read-only, the disk is full), the
+    finished result is written into a new temporary directory instead and the command fails with
+    one message naming both: a finished fit is never lost."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        write(out)
+        return out
+    except OSError as e:
+        from .._outputs import fallback_dir
+
+        saved = fallback_dir("identify")
+        write(saved)
+        fail(f"--out {out}: cannot write the result ({e.strerror or e}); it is saved in {saved} instead")
 
 
 def _load_logs(paths, n, require_motor):
@@ -123,11 +145,13 @@ def _load_logs(paths, n, require_motor):
 
 @identify_app.command("friction")
 def identify_friction_cmd(
-    logs: List[Path] = typer.Argument(..., help="One or more logs (CSV or Parquet, see README)."),
+    logs: List[Path] = typer.Argument(..., help="One or more logs (CSV or Parquet; the columns: docs/identification.md)."),
     robot: str = typer.Option("miro3", "--robot", help="Shipped robot name or robot .toml path."),
     out: Path = typer.Option(..., "--out", help="Output directory."),
-    fix_J: bool = typer.Option(False, "--fix-J", help="Use the robot file's J instead of identifying it."),
-    no_stribeck: bool = typer.Option(False, "--no-stribeck", help="Keep f_s = f_c (no Stribeck bump)."),
+    fix_J: bool = typer.Option(False, "--fix-J/--fit-J", help="Use the robot file's J instead of identifying it "
+                                                               "(default: identify J)."),
+    stribeck: bool = typer.Option(True, "--stribeck/--no-stribeck", help="Identify a Stribeck bump (f_s, v_s); "
+                                                                         "--no-stribeck keeps f_s = f_c."),
     cutoff: float = typer.Option(40.0, "--cutoff-hz", min=1.0, help="Zero-phase low-pass of the signals [Hz]."),
     u_delay_ms: Optional[float] = typer.Option(None, "--u-delay-ms", help=(
         "Delay of the logged command u against theta, tau [ms]; default: estimated from the data (0 = off).")),
@@ -138,10 +162,11 @@ def identify_friction_cmd(
     from ..identify.report import friction_figures, write_identified_robot, write_json, write_report
 
     console, _ = _console()
+    check_out_dir(out)  # before the fit: a finished fit never meets an unwritable directory
     model = _load_model(robot)
     lg = _load_logs(logs, model.n, True)
     t0 = time.perf_counter()
-    opt = FrictionOptions(cutoff_hz=cutoff, fit_J=not fix_J, stribeck=not no_stribeck,
+    opt = FrictionOptions(cutoff_hz=cutoff, fit_J=not fix_J, stribeck=stribeck,
                           u_delay=None if u_delay_ms is None else 1e-3 * u_delay_ms)
     with console.status("identifying friction...") as st:
         try:
@@ -149,7 +174,6 @@ def identify_friction_cmd(
                                     progress=lambda k, n: st.update(f"identifying friction: joint {k}/{n} done"))
         except LogError as e:
             _fail(e)
-    out.mkdir(parents=True, exist_ok=True)
     vals = res.table("values")
     notes = [f"joint {i + 1}: {x}" for i, j in enumerate(res.joints) for x in j.notes]
     data = {
@@ -170,12 +194,16 @@ def identify_friction_cmd(
         "curves": [j.curve for j in res.joints],
         "wall_time_s": time.perf_counter() - t0,
     }
-    write_identified_robot(model, out, pi=None, friction=vals, J=vals["J"] if opt.fit_J else None)
-    write_json(out / "identification.json", data)
-    figs = friction_figures(out, res)
-    write_report(out, f"flexjoint identify friction — {model.name}", data, figs)
+
+    def write(dest):
+        write_identified_robot(model, dest, pi=None, friction=vals, J=vals["J"] if opt.fit_J else None)
+        write_json(dest / "identification.json", data)
+        write_report(dest, f"flexjoint identify friction — {model.name}", data, friction_figures(dest, res))
+
+    out = _save(out, write)
     _print_friction(console, data)
-    console.print(f"Wrote {out}/(identified.toml, identification.json, report.html) in {data['wall_time_s']:.1f} s.")
+    console.print(f"Wrote {escape(out)}/(identified.toml, identification.json, report.html) in "
+                  f"{data['wall_time_s']:.1f} s.")
 
 
 def _print_friction(console, data):
@@ -200,11 +228,12 @@ def _print_friction(console, data):
 
 @identify_app.command("rigid")
 def identify_rigid_cmd(
-    log: Path = typer.Argument(..., help="Log (CSV or Parquet, see README)."),
+    log: Path = typer.Argument(..., help="Log (CSV or Parquet; the columns: docs/identification.md)."),
     robot: str = typer.Option("miro3", "--robot", help="Shipped robot name or robot .toml path."),
     out: Path = typer.Option(..., "--out", help="Output directory."),
     holdout: float = typer.Option(0.0, "--holdout", help="Last fraction of the log kept for validation, 0 <= F < 1."),
-    payload_only: bool = typer.Option(False, "--payload-only", help="Identify only a point-mass payload at the tool."),
+    payload_only: bool = typer.Option(False, "--payload-only/--full", help=(
+        "Identify only a point-mass payload at the tool (default --full: the rigid-body parameters).")),
     joint_terms: str = typer.Option("auto", "--joint-terms", help=(
         "Per-joint Coulomb+viscous+offset terms: auto (only for logs without motor columns), none, friction.")),
     cutoff: float = typer.Option(8.0, "--cutoff-hz", min=0.5, help="Zero-phase low-pass of q and tau [Hz]."),
@@ -215,6 +244,7 @@ def identify_rigid_cmd(
     from ..identify.rigid import RigidOptions, identify_rigid
 
     console, _ = _console()
+    check_out_dir(out)  # before the fit
     if not 0.0 <= holdout < 1.0:
         _fail(f"--holdout: must be a fraction in [0, 1), got {holdout}")
     if joint_terms not in ("auto", "none", "friction"):
@@ -229,13 +259,15 @@ def identify_rigid_cmd(
             res = identify_rigid(lg, model, opt)
         except LogError as e:
             _fail(e)
-    out.mkdir(parents=True, exist_ok=True)
     data = {"robot": model.name, "logs": [str(log)], "kind": "rigid", **res.to_dict(),
             "log_timing": lg.dt_stats(), "wall_time_s": time.perf_counter() - t0}
-    write_identified_robot(model, out, pi=res.pi)
-    write_json(out / "identification.json", data)
-    figs = rigid_figures(out, res)
-    write_report(out, f"flexjoint identify rigid — {model.name}", data, figs)
+
+    def write(dest):
+        write_identified_robot(model, dest, pi=res.pi)
+        write_json(dest / "identification.json", data)
+        write_report(dest, f"flexjoint identify rigid — {model.name}", data, rigid_figures(dest, res))
+
+    out = _save(out, write)
     v = data["validation"]
     console.print(f"torque NRMSE per joint ({v['on']}): identified "
                   + ", ".join(f"{100 * x:.3g} %" for x in v["nrmse_per_joint"]) + "; nominal "
@@ -245,4 +277,5 @@ def identify_rigid_cmd(
         console.print(f"payload: {pl} (standard error {res.payload_se:.2g} kg) at the tool point")
     for x in res.notes:
         console.print(f"  note: {x}", highlight=False, markup=False)
-    console.print(f"Wrote {out}/(identified.toml, identification.json, report.html) in {data['wall_time_s']:.1f} s.")
+    console.print(f"Wrote {escape(out)}/(identified.toml, identification.json, report.html) in "
+                  f"{data['wall_time_s']:.1f} s.")

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from .common import console, err_console, escape, fail, interrupted_late
+from .common import check_out_dir, console, err_console, escape, fail, interrupted_late
 
 
 def report(
@@ -15,7 +15,7 @@ def report(
                                          "`flexjoint simulate`, or any directory holding run directories."),
     jobs: int = typer.Option(0, "--jobs", "-j", min=0, help="Processes drawing the figures (default 0: one per "
                                                            "usable core)."),
-    svg: bool = typer.Option(False, "--svg", help="Also write every figure as SVG (default: PNG only)."),
+    svg: bool = typer.Option(False, "--svg/--no-svg", help="Also write every figure as SVG (default: PNG only)."),
 ):
     """Rebuild figures, summary.json and report.html from the saved runs (no simulation).
 
@@ -24,10 +24,14 @@ def report(
     from ..report.build import build_report
 
     jobs = jobs or usable_cores()
+    if not out.is_dir():
+        fail(f"{out}: not a directory; expected a directory of saved runs (written by `flexjoint reproduce` or "
+             "`flexjoint simulate`)")
+    check_out_dir(out, what="OUT")  # it rewrites summary.json, report.html and figures/ there
     try:
         exps, mapping, scenario, robot, runs_dir, incomplete, prev, findings = _report_plan(out)
     except ValueError as e:
-        fail(escape(str(e)))
+        fail(e)
     for rid, why in incomplete:
         err_console.print(f"[yellow]skipped incomplete run[/] {escape(rid)}: {escape(why)}", highlight=False)
     try:

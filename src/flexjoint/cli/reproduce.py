@@ -7,36 +7,49 @@ from typing import Optional
 
 import typer
 
-from .common import FAST_EXIT, console, escape, fail, interrupted, interrupted_late, rmse_table
+from .common import FAST_EXIT, check_out_dir, console, escape, fail, interrupted, interrupted_late, rmse_table
 
 
 def reproduce(
     out: Path = typer.Option(Path("results"), "--out", help="Output directory."),
     only: Optional[str] = typer.Option(None, "--only", help="Comma-separated experiment ids, e.g. fig8,fig10."),
-    scenario: str = typer.Option("paper", "--scenario", help="Scenario: paper (default) or ideal."),
+    scenario: str = typer.Option("paper", "--scenario", help="Scenario: paper (default), ideal or a scenario .toml path."),
     jobs: int = typer.Option(0, "--jobs", "-j", min=0, help="Parallel simulation processes (default 0: one per "
                                                            "usable core, at most one per run)."),
     horizon: Optional[float] = typer.Option(None, "--horizon", help="Cap every run at this many seconds (smoke test)."),
-    quick: bool = typer.Option(False, "--quick", help="Smoke test: same as --horizon 0.3."),
+    quick: bool = typer.Option(False, "--quick/--no-quick", help="Smoke test: same as --horizon 0.3."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show progress bars."),
-    fresh: bool = typer.Option(False, "--fresh", help="Simulate every run again (default: reuse finished runs "
+    fresh: bool = typer.Option(False, "--fresh/--no-fresh", help="Simulate every run again (default: reuse finished runs "
                                                        "saved in OUT with the same settings, i.e. resume)."),
-    svg: bool = typer.Option(False, "--svg", help="Also write every figure as SVG (default: PNG only)."),
+    svg: bool = typer.Option(False, "--svg/--no-svg", help="Also write every figure as SVG (default: PNG only)."),
 ):
     """Reproduce the paper's experiments (fig3, fig5–fig10): runs, figures, report.html, summary.json.
 
     Resumes: finished runs already in OUT/runs with the same settings are reused (see --fresh);
     with --only, experiments already in OUT stay in its report."""
     from ..experiments.paper import get_experiments
-    from ..report.reproduce import start_workers
-    from ..experiments.runner import Interrupted
 
     ids = [s for s in (only or "").split(",") if s.strip()]
     try:
         get_experiments(ids)
     except ValueError as e:
         fail(f"--only: {e}")
+    if quick and horizon is None:
+        horizon = 0.3
+    if horizon is not None and horizon <= 0:
+        fail(f"--horizon: must be > 0 seconds, got {horizon}")
+    check_out_dir(out)  # before any work: a file in the way or a read-only directory is one message
+    if not fresh:  # nothing to redo: the saved summary, without the simulator or a worker
+        from ..experiments.uptodate import saved_reproduction
+
+        done = saved_reproduction(out, only=ids, scenario=scenario, horizon=horizon, svg=svg)
+        if done is not None:
+            _print_summary(out, done)
+            FAST_EXIT[0] = True
+            return
     from .._cores import usable_cores
+    from ..experiments.runner import Interrupted
+    from ..report.reproduce import start_workers
 
     jobs = jobs or usable_cores()
     # the workers boot while this process loads the simulator (reproduce uses or shuts them down)
@@ -48,10 +61,6 @@ def reproduce(
             get_scenario(scenario)
         except ValueError as e:
             fail(f"--scenario: {e}")
-        if quick and horizon is None:
-            horizon = 0.3
-        if horizon is not None and horizon <= 0:
-            fail(f"--horizon: must be > 0 seconds, got {horizon}")
         from ..report.reproduce import reproduce as run
         from ..experiments.runner import ReportInterrupted, ResourceError
     except BaseException:
@@ -69,10 +78,18 @@ def reproduce(
     except Interrupted as e:
         interrupted(e, resume)
     except ResourceError as e:
-        fail(escape(str(e)))
+        fail(e)
     except ReportInterrupted:
         interrupted_late("building the report", f"flexjoint report {out}")
-    if summary.get("reused_runs"):
+    _print_summary(out, summary)
+
+
+def _print_summary(out: Path, summary: dict) -> None:
+    """What a reproduction printed: reuse, the RMSE tables, the findings, runs not ok, the files."""
+    if summary.get("report_up_to_date"):
+        console.print(f"Nothing to redo: the {len(summary.get('reused_runs', []))} run(s) and the report in "
+                      f"{escape(out)} are up to date (--fresh simulates again).", highlight=False)
+    elif summary.get("reused_runs"):
         console.print(f"Reused {len(summary['reused_runs'])} finished run(s) saved in {escape(out / 'runs')} "
                       "(--fresh simulates them again).", highlight=False)
     if summary.get("kept_experiments"):
@@ -87,7 +104,8 @@ def reproduce(
         console.print(f"• {escape(f['claim'])}: {mark}")
     bad = {k: v for k, v in summary["runs"].items() if v["status"] != "ok"}
     for k, v in bad.items():
-        console.print(f"[red]run {k}: {v['status']}[/] — {escape(v['message'])}")
-    console.print(f"Wrote {escape(out / 'report.html')}, {escape(out / 'summary.json')}, figures in "
-                  f"{escape(out / 'figures')}, signals in {escape(out / 'runs')} "
-                  f"({summary['wall_time_s']:.1f} s).")
+        console.print(f"[red]run {escape(k)}: {escape(v['status'])}[/] — {escape(v['message'])}")
+    took = "" if summary.get("report_up_to_date") else f" ({summary['wall_time_s']:.1f} s)"
+    verb = "Up to date:" if summary.get("report_up_to_date") else "Wrote"
+    console.print(f"{verb} {escape(out / 'report.html')}, {escape(out / 'summary.json')}, figures in "
+                  f"{escape(out / 'figures')}, signals in {escape(out / 'runs')}{took}.")

@@ -10,7 +10,7 @@ from rich.table import Table
 from .common import console
 
 
-def robots(json_out: bool = typer.Option(False, "--json", help="Machine-readable output.")):
+def robots(json_out: bool = typer.Option(False, "--json/--no-json", help="Machine-readable output.")):
     """List the shipped robots."""
     from .. import load_robot, shipped_robots
 

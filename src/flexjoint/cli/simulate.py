@@ -8,21 +8,21 @@ from typing import Optional
 
 import typer
 
-from .common import (console, err_console, escape, exit_interrupted_reported, fail, interrupted_late,
-                     rmse_table)
+from .common import (check_out_dir, console, err_console, escape, exit_interrupted_reported, fail, interrupted_late,
+                     rmse_table, warn)
 
 
 def simulate(
-    config: Path = typer.Argument(..., help="Run configuration (TOML), see the README."),
+    config: Path = typer.Argument(..., help="Run configuration (TOML); its keys: docs/reference/run-file.md."),
     out: Optional[Path] = typer.Option(None, "--out", help="Output directory (default: runs/<config name>)."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar."),
     log_format: Optional[str] = typer.Option(None, "--log-format", help=(
         "Also write the measured signals as a log for `flexjoint identify`: 'identify' (RUN/identify.parquet) "
         "or 'identify-csv' (RUN/identify.csv).")),
     seed: Optional[int] = typer.Option(None, "--seed", help="Override sensors.seed (the noise seed)."),
-    duration: Optional[float] = typer.Option(None, "--duration", help="Override duration \\[s] (> 0)."),
+    duration: Optional[float] = typer.Option(None, "--duration", help="Override duration [s] (> 0)."),
     scenario: Optional[str] = typer.Option(None, "--scenario", help="Override scenario (a name: paper, ideal, or a scenario .toml path)."),
-    svg: bool = typer.Option(False, "--svg", help="Also write every figure as SVG (default: PNG only)."),
+    svg: bool = typer.Option(False, "--svg/--no-svg", help="Also write every figure as SVG (default: PNG only)."),
 ):
     """Simulate one run from a TOML configuration; write its signals, figures, summary.json, report.html.
 
@@ -33,15 +33,16 @@ def simulate(
     from ..report.build import build_report
 
     t0 = time.perf_counter()
+    check_out_dir(out or Path("runs") / config.stem)  # before any work
     try:
         cfg = load_config(config)
     except ConfigError as e:
-        fail(escape(str(e)))
+        fail(e)
     cfg = _overrides(cfg, seed, duration, scenario)
     try:
         exp, job, mapping, model = resolve_config(cfg, str(config), base_dir=config.resolve().parent)
     except ConfigError as e:
-        fail(escape(str(e)))
+        fail(e)
     out = out or Path("runs") / config.stem
     if log_format not in (None, "identify", "identify-csv"):
         fail(f"--log-format: expected 'identify' or 'identify-csv', got {log_format!r}")
@@ -52,12 +53,11 @@ def simulate(
     try:
         check_resources([job], out / "runs")
     except ResourceError as e:
-        fail(f"{escape(config)}: duration / store_rate_hz: {escape(e)}")
+        fail(f"{config}: duration / store_rate_hz: {e}")
     gap, j = start_offset(job)
     if gap > START_GAP_DEG:
-        err_console.print(f"[yellow]warning:[/] the reference starts {gap:.3g}° away from the robot's initial "
-                          f"posture at joint {j + 1} (q_d(0) vs q_home): expect a large, saturated initial "
-                          "transient; start the trajectory at q_home (or ramp into it)", highlight=False)
+        warn(f"the reference starts {gap:.3g}° away from the robot's initial posture at joint {j + 1} (q_d(0) vs "
+             "q_home): expect a large, saturated initial transient; start the trajectory at q_home (or ramp into it)")
     try:
         infos = run_jobs([job], out / "runs", workers=1, show_progress=progress, console=console, fresh=True)
     except Interrupted as e:
@@ -113,7 +113,7 @@ def _overrides(cfg, seed, duration, scenario):
         try:
             get_scenario(scenario)
         except ValueError as e:
-            fail(f"--scenario: {escape(e)}")
+            fail(f"--scenario: {e}")
         upd["scenario"] = scenario
     if seed is not None:
         from ..experiments.config import SensorsCfg

@@ -8,30 +8,32 @@ from typing import Optional
 
 import typer
 
-from .common import console, err_console, escape, exit_interrupted_reported, fail
+from .common import check_out_dir, console, err_console, escape, exit_interrupted_reported, fail
 
 
 def sweep_command(
-    sweep_file: Path = typer.Argument(..., help="Sweep file (TOML), see the README."),
+    sweep_file: Path = typer.Argument(..., help="Sweep file (TOML); its keys: docs/reference/sweep-file.md."),
     out: Optional[Path] = typer.Option(None, "--out", help="Output directory (default: sweeps/<file name>)."),
     jobs: int = typer.Option(0, "--jobs", "-j", min=0, help="Worker processes (default: the usable cores)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help=(
         "Run on Dask: the address of a running scheduler (e.g. tcp://host:8786), or 'local' to start a "
         "LocalCluster with --jobs workers.")),
-    save_signals: bool = typer.Option(False, "--save-signals", help="Also store every run's signals (1 kHz, float32)."),
-    yes: bool = typer.Option(False, "--yes", help="Allow sweeps of more than 10,000 runs."),
-    fresh: bool = typer.Option(False, "--fresh", help="Ignore rows of a previous run in DIR (default: resume)."),
+    save_signals: bool = typer.Option(False, "--save-signals/--no-save-signals", help="Also store every run's signals (1 kHz, float32)."),
+    yes: bool = typer.Option(False, "--yes/--no-yes", help="Allow sweeps of more than 10,000 runs."),
+    fresh: bool = typer.Option(False, "--fresh/--no-fresh", help="Ignore rows of a previous run in DIR (default: resume)."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar."),
 ):
     """Run controllers over many plants (monte_carlo | grid | budget): runs.parquet, summary.json, figures, report.html."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-    from ..sweep import SweepError, SweepInterrupted, load_sweep, run
+    from ..sweep import SweepError, SweepInterrupted, SweepOutputError, load_sweep, run
 
+    check_out_dir(out or Path("sweeps") / sweep_file.stem)  # before any run: a finished sweep never meets an
+    # unwritable directory
     try:
         spec = load_sweep(sweep_file, confirm=yes)
     except SweepError as e:
-        fail(escape(str(e)))
+        fail(e)
     out = out or Path("sweeps") / sweep_file.stem
     from .._cores import usable_cores
 
@@ -63,8 +65,11 @@ def sweep_command(
             err_console.print(f"[yellow]Interrupted.[/] {len(e.table)} of {spec.n_runs} run(s) finished, saved in "
                               f"{escape(e.path)}; run the same command again to run only the missing ones.")
             raise exit_interrupted_reported()
+        except SweepOutputError as e:
+            bar.stop()
+            fail(e)
         except OSError as e:
-            fail(f"--scheduler: cannot reach {escape(scheduler)}: {escape(e)}" if scheduler else escape(str(e)))
+            fail(f"--scheduler: cannot reach {scheduler}: {e}" if scheduler else e)
     wall = time.perf_counter() - t0
     from rich.table import Table
 

@@ -98,7 +98,7 @@ def saved_reproduction(out, *, only=None, scenario: str = "paper", horizon=None,
     done = report_up_to_date(out, mapping, scenario, svg=svg)
     if done is None:
         return None
-    from .runner import job_identity
+    from .storage import job_identity
 
     if not all(_finished(j, out / "runs", job_identity) for j in jobs_req):
         return None
