@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-__all__ = ["merge_plan", "saved_reproduction"]
+__all__ = ["merge_plan", "saved_reproduction", "record"]
 
 
 def merge_plan(out: Path, exps, scenario, horizon):
@@ -105,4 +105,26 @@ def saved_reproduction(out, *, only=None, scenario: str = "paper", horizon=None,
     done["reused_runs"] = [j.run_id for j in jobs_req]
     done["kept_experiments"] = merged
     done["report_up_to_date"] = True
+    record(out, done)
     return done
+
+
+def record(out, summary: dict) -> None:
+    """Write ``summary`` (with this command's ``reused_runs``) to ``out/summary.json`` atomically:
+    the one file a reproduction with nothing to redo writes (the report's stamp does not cover it).
+
+    Parameters
+    ----------
+    out : pathlib.Path
+    summary : dict
+    """
+    import os
+
+    path = Path(out) / "summary.json"
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        tmp.write_text(json.dumps(summary, indent=2, default=str))
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()

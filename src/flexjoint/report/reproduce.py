@@ -134,6 +134,9 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
             done["reused_runs"] = [j.run_id for j in jobs_req]
             done["kept_experiments"] = merged
             done["report_up_to_date"] = True
+            from ..experiments.uptodate import record
+
+            record(out, done)
             return done
     parallel = workers > 1 and len(todo) > 1
     if early is not None and not parallel:  # nothing to run in parallel (e.g. every run reused)
