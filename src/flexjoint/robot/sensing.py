@@ -133,7 +133,9 @@ class SensorsTable(BaseModel):
     """A ``[sensors]`` table of a scenario or run configuration: the :class:`SensorConfig` fields,
     each optional (``None``: not given; unknown keys are refused)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # strict: a string, a boolean or a float where a number, a flag or an integer is expected is an
+    # error (lax parsing would read "5" as 5, 1 as true, 2.0 as 2); an integer is a number
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
 
     encoder_quantum: _NonNeg | None = None
     torque_noise_std: _NonNeg | None = None
