@@ -54,11 +54,6 @@ int main(int argc, char **argv) {
 """
 
 
-def rmse(x, t, t0):
-    m = t >= t0
-    return np.sqrt(np.mean(x[m] ** 2, axis=0))
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--controller", default="adaptive")
@@ -129,11 +124,25 @@ def main(argv=None):
         return thd - res.signals["theta"]
 
     t0 = min(2.0, 0.2 * a.duration)
+    # the window: from t0 to where the robot braked (a trip) or the end, the same in both runs
+    bk = rs_info.get("braked_from_sample")
+    t1 = (bk * live.meta["rate_hz"] ** -1) if bk is not None else float(live.t[-1]) + 1.0
+    if t1 <= t0 + 0.5:
+        t0 = 0.0
+    if t1 <= 0.5:
+        print("\nthe robot braked before 0.5 s: no RMSE")
+        print(f"\nwork directory: {work}")
+        return
+
+    def rmse(x, t, lo):
+        m = (t >= lo) & (t < t1)
+        return np.sqrt(np.mean(x[m] ** 2, axis=0))
+
     e_off = rmse(e_theta_static(off), off.t, t0)
     e_rt = rmse(live.signals["e_theta"], live.t, t0)
     q_off = rmse(off.signals["e_q"], off.t, t0)
     q_rt = rmse(live.signals["e_q"], live.t, t0)
-    print(f"\nRMSE after t = {t0:g} s [deg]      " + "  ".join(f"joint {i + 1:d}" for i in range(model.n)))
+    print(f"\nRMSE over [{t0:g}, {min(t1, a.duration):.3f}) s [deg]  " + "  ".join(f"joint {i + 1:d}" for i in range(model.n)))
     for name, v in (("e_theta offline", e_off), ("e_theta real time", e_rt), ("e_q offline", q_off),
                     ("e_q real time", q_rt)):
         print(f"  {name:28s}" + "  ".join(f"{x:7.4f}" for x in np.degrees(v)))
