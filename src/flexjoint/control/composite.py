@@ -115,7 +115,15 @@ __all__ = ["CompositeOptions", "CompositeState", "N_CO", "N_CF", "svf_matrices",
 
 
 def svf_matrices(a: float, T: float) -> tuple[np.ndarray, np.ndarray]:
-    """ZOH-exact discretisation of ẋ = [[0, 1], [−a², −2a]] x + [0, a²] u (H = a²/(s + a)²)."""
+    """ZOH-exact discretisation of ẋ = [[0, 1], [−a², −2a]] x + [0, a²] u (H = a²/(s + a)²).
+
+    Parameters
+    ----------
+    a : float
+        Filter pole [rad/s].
+    T : float
+        Sample time [s].
+    """
     e = np.exp(-a * T)
     Ad = e * np.array([[1.0 + a * T, T], [-a * a * T, 1.0 - a * T]])
     A = np.array([[0.0, 1.0], [-a * a, -2.0 * a]])
@@ -150,6 +158,31 @@ def link_prediction(tree, K, CO, CF, raw, WY, CJ, JW, gam, AIX, CV):
     """Filters of q and τ, W = Y(q_f, q̇_f, q̈_f) into WY, ε = Wγ̂ − τ_f, Wᵀ R ε (adapted) into CV[1].
 
     Also starts every filter of CF at its input on the first sample (x_f = x, ẋ_f = 0).
+
+    Parameters
+    ----------
+    tree : Tree
+        The controller's model tree.
+    K : (n,) float64
+        Joint stiffness [N m/rad].
+    CO : float64 array
+        Composite scalars (rows :data:`CompositeOptions`).
+    CF : (N_CF, n) float64
+        Filter states and per-sample signals (rows :data:`CompositeState`).
+    raw : (4, n) float64
+        The raw measurement θ [rad], τ [N m], θ̇ [rad/s], τ̇ [N m/s].
+    WY : (1, n, 10n) float64
+        Receives the regressor W.
+    CJ : (3, 1, n) float64
+        Receives the filtered jets (q_f, q̇_f, q̈_f).
+    JW : float64 array
+        Work of the regressor jet.
+    gam : (10n,) float64
+        The estimate γ̂_q.
+    AIX : float64 array
+        Indices of the adapted parameters in γ̂_q.
+    CV : (4, 10n) float64
+        Vectors of the law; row 1 receives Wᵀ R ε.
     """
     n = K.shape[0]
     np_ = gam.shape[0]
@@ -201,6 +234,23 @@ def motor_prediction(CO, CF, fp, raw, i, T, xj, x0, x1, x2):
     """Joint i: model LuGre state z_m, the filters of θ, z_m, Ψz_m, u − τ; W_m and ε_m into CF.
 
     ``xj, x0, x1, x2`` are joint i's current Ĵ, Φ̂₀, Φ̂₁, Φ̂₂.
+
+    Parameters
+    ----------
+    CO : float64 array
+        Composite scalars (rows :data:`CompositeOptions`).
+    CF : (N_CF, n) float64
+        Filter states and per-sample signals (rows :data:`CompositeState`).
+    fp : (7, n) float64
+        Identified LuGre parameters (packed).
+    raw : (4, n) float64
+        The raw measurement θ [rad], τ [N m], θ̇ [rad/s], τ̇ [N m/s].
+    i : int
+        Joint index (0-based).
+    T : float
+        Control period [s].
+    xj, x0, x1, x2 : float
+        Joint i's current Ĵ, Φ̂₀, Φ̂₁, Φ̂₂.
     """
     th = raw[0, i]
     tau = raw[1, i]
@@ -249,7 +299,31 @@ def motor_update(CO, CF, CR, PF, PFL, i, T, y0, y1, y2, y3, d0, d1, d2, d3, dx, 
     Λ ← (1 − Tλ)Λ + TλΛ₀ + T r W_mᵀW_m, P = Λ⁻¹, dx = T P (y − r W_mᵀ ε_m), with the tracking
     terms y = [v̂̇_θ, ẑ₀, −Ψẑ₁, v̂_θ] · A⁻¹Kŝ_θ and Λ₀ = diag(1/d0, …, 1/d3) (d = Γ_eff of joint i);
     r and λ are scaled by the excitation gate of the joint (module docstring). A parameter with
-    Γ_eff = 0 is frozen (its W_m column and step are 0; Λ's diagonal entry 1 keeps Λ invertible)."""
+    Γ_eff = 0 is frozen (its W_m column and step are 0; Λ's diagonal entry 1 keeps Λ invertible).
+
+    Parameters
+    ----------
+    CO : float64 array
+        Composite scalars (rows :data:`CompositeOptions`).
+    CF : (N_CF, n) float64
+        Filter states and per-sample signals (rows :data:`CompositeState`).
+    CR : (1, n) float64
+        Motor-side weights R per joint.
+    PF, PFL : (n, 4, 4) float64
+        The motor P and Λ per joint (updated).
+    i : int
+        Joint index (0-based).
+    T : float
+        Control period [s].
+    y0, y1, y2, y3 : float
+        The tracking terms y (see above).
+    d0, d1, d2, d3 : float
+        Γ_eff of Ĵ, Φ̂₀, Φ̂₁, Φ̂₂ of the joint (0 freezes the parameter).
+    dx : (4,) float64
+        Receives the step.
+    L4, e4 : float64 arrays
+        Work of the 4 × 4 inversion.
+    """
     g = CF[CF_.gate_m, i]
     r = CR[0, i] * g
     lam = min(CO[CO_.lam0] * g, 1.0 / T)  # Tλ ≤ 1: Λ' a convex combination of Λ and Λ₀
@@ -291,7 +365,29 @@ def motor_update(CO, CF, CR, PF, PFL, i, T, y0, y1, y2, y3, d0, d1, d2, d3, dx, 
 @kernel
 def link_update(CO, CF, WY, PQ, PL, PL0, AIX, PT, CV, gam, T):
     """Composite step of the adapted γ̂_q (in place): Λ ← (1 − Tλ)Λ + TλΛ₀ + T R W_aᵀW_a,
-    P = Λ⁻¹ (into PQ), γ̂_a += T P (r − Wᵀ R ε) with r = CV[0], Wᵀ R ε = CV[1] (module docstring)."""
+    P = Λ⁻¹ (into PQ), γ̂_a += T P (r − Wᵀ R ε) with r = CV[0], Wᵀ R ε = CV[1] (module docstring).
+
+    Parameters
+    ----------
+    CO : float64 array
+        Composite scalars (rows :data:`CompositeOptions`).
+    CF : (N_CF, n) float64
+        Filter states and per-sample signals (rows :data:`CompositeState`).
+    WY : (1, n, 10n) float64
+        The regressor W.
+    PQ, PL, PL0 : (10n, 10n) float64
+        The link P (written), Λ (updated) and Λ₀.
+    AIX : float64 array
+        Indices of the adapted parameters in γ̂_q.
+    PT : (10n, 10n) float64
+        Cholesky work.
+    CV : (4, 10n) float64
+        r (row 0), Wᵀ R ε (row 1) and work.
+    gam : (10n,) float64
+        The estimate γ̂_q, updated in place.
+    T : float
+        Control period [s].
+    """
     n = WY.shape[1]
     m = int(CO[CO_.m])
     rq = CO[CO_.rq]
@@ -318,5 +414,15 @@ def link_update(CO, CF, WY, PQ, PL, PL0, AIX, PT, CV, gam, T):
 def composite_rates(rate: float, tau_ref_q: float, h_ref) -> tuple[float, np.ndarray]:
     """R of the link side (scalar) and of each joint's motor side from the dimensionless ``rate``
     [1/s]: R = rate / τ_ref² with the link torque scale τ_ref = m_ref g L of the adapted bodies and
-    the identified Coulomb level f_c of each joint [N m]."""
+    the identified Coulomb level f_c of each joint [N m].
+
+    Parameters
+    ----------
+    rate : float
+        The dimensionless adaptation rate [1/s].
+    tau_ref_q : float
+        Link torque scale τ_ref [N m].
+    h_ref : (n,) array_like
+        Identified Coulomb level f_c per joint [N m].
+    """
     return rate / tau_ref_q ** 2, rate / np.asarray(h_ref, float) ** 2

@@ -248,6 +248,19 @@ def project_body_second_moments(p, mref, L, delta, P, W):
     of P̄ moves the identified m, h against the data each time (measured: the payload mass at 5 s
     2.0 kg instead of 1.1 kg). Falls back to :func:`project_body` when m̄ ≤ 2δ. ``P``, ``W`` are
     (4, 4) work arrays. Returns True if ``p`` was changed.
+
+    Parameters
+    ----------
+    p : (10,) float64
+        The body's parameters, changed in place.
+    mref : float
+        Reference mass of the body [kg].
+    L : float
+        Reference length of the body [m].
+    delta : float
+        Margin δ.
+    P, W : (4, 4) float64
+        Work arrays.
     """
     pseudo_inertia(p, mref, L, P)
     if is_consistent(P, delta, W):

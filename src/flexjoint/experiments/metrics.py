@@ -48,6 +48,17 @@ def settling_time(t, x, band: float = 0.02, scale: float | None = None) -> float
     s = max(|x_final|, ``scale``) (``scale`` for signals whose final value may be ~0, e.g. a
     learned payload of 0 kg); the result is the first time from which |x − x_final| ≤ band·s
     until the end, relative to ``t[0]`` [s] (0: always inside; NaN for an empty signal).
+
+    Parameters
+    ----------
+    t : (N,) array_like
+        Times [s].
+    x : (N,) array_like
+        The signal.
+    band : float
+        Half-width of the band relative to s.
+    scale : float, optional
+        Lower bound of s (for final values near 0).
     """
     t = np.asarray(t, dtype=float)
     x = np.asarray(x, dtype=float)

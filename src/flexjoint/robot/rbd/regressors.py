@@ -534,7 +534,19 @@ def slotine_li_regressor_jet_ws(tree, qj, wj, vj, aj, out, wk):
 def regressor_ws(tree, qj, vj, aj, out, wk):
     """Joint-torque regressor Y(q, v, a) (RNEA with gravity) of the jets ``qj, vj, aj`` (K+1, n)
     into ``out`` (K+1, n, 10n), work ``wk`` (at least :func:`regressor_jet_work_size` (n, K+1)
-    entries): nothing allocated, nothing returned (K = 0: ``out[0]`` equals :func:`regressor`)."""
+    entries): nothing allocated, nothing returned (K = 0: ``out[0]`` equals :func:`regressor`).
+
+    Parameters
+    ----------
+    tree : Tree
+        The robot's kinematic tree.
+    qj, vj, aj : (K+1, n) float64
+        Jets of position [rad], velocity [rad/s] and acceleration [rad/s²].
+    out : (K+1, n, 10n) float64
+        Receives the regressor jets.
+    wk : float64 array
+        Work buffer (at least :func:`regressor_jet_work_size` (n, K+1) entries).
+    """
     _regressor_jet_ws(tree, qj, vj, vj, aj, _nl(0), out, wk)
 
 
