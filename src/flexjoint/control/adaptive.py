@@ -10,7 +10,10 @@ and the rigid-body model of the current γ̂_q, ``model_terms="adapted"``, or th
   **[corrected]**) by exact exponential steps; (37) τ̂_f;
 * (34) u = Ĵ v̂̇_θ + K_I S(φ̂) + K_P ê_θ + K_D ê̇_θ + K_T K⁻¹ê_τ + K_S K⁻¹ê̇_τ + τ̂_d + τ̂_f;
 * (46) update laws by explicit Euler *after* u, then the projections (boxes; physical
-  consistency of γ̂_q, :mod:`flexjoint.control.inertial`).
+  consistency of γ̂_q, :mod:`flexjoint.control.inertial`). With ``adaptation_law="composite"``
+  (default) the laws also use the torque prediction errors of the link and motor equations, with a
+  least-squares gain in place of the constant Γ (:mod:`flexjoint.control.composite`: the law and
+  its Lyapunov argument).
 
 The full law, the projections, the gain metrics (``friction_gain_metric``, ``gamma_q_metric``),
 the observer forms (``friction_injection``, ``z1_observer``, ``z1_kappa``), the rigid-body
@@ -85,7 +88,7 @@ COMPOSITE_DEFAULTS = {
     "composite_filter_hz": 5.0,    # a/2π of the prediction-error filter H = a²/(s + a)² [Hz]
     "composite_rate": 500.0,       # R = rate/τ_ref² (τ_ref: m_ref g L link side, f_c motor side) [1/s]
     "composite_forgetting": 1.0,   # λ₀ of the bounded-gain forgetting [1/s]
-    "composite_gate": 0.05,        # v_g of the excitation gate [rad/s]
+    "composite_gate": 0.15,        # v_g of the excitation gate [rad/s]
 }
 
 
@@ -578,5 +581,9 @@ class AdaptiveController(Controller):
                       + "; gamma_q of " + ("the tool body (payload)" if self.adapt_params == "payload" else "every body")
                       + (" in the normalised pseudo-inertia metric" if self.gamma_q_metric == "pseudo_inertia"
                          else " with Gamma_q * identity")
-                      + ("; projected onto physically consistent inertias" if self.consistency else "")),
+                      + ("; projected onto physically consistent inertias" if self.consistency else "")
+                      + ("; composite adaptation: the link and motor torque prediction errors (filtered, "
+                         "5 Hz) through a least-squares gain P = Lambda^-1 with Lambda >= Gamma^-1 "
+                         "(control/composite.py)" if self.adaptation_law == "composite" else
+                         "; gradient laws with constant gains")),
         }

@@ -60,7 +60,8 @@ every parameter direction whatever its units (the least-squares metric).
 
 The excitation gate g: the motor-side equation is weighted by g_i = min(1, (θ̇_f,i/v_g)²) (R_i
 and λ_i), i.e. switched off near standstill, where the stiction state of the plant is not the
-model's z_m (an estimate fed by it at rest would learn the presliding mismatch, not the friction);
+model's z_m (an estimate fed by it at rest would learn the presliding mismatch, not the friction)
+and where a Stribeck bump, which the model has not, lives (v_g = 0.15 rad/s: docs/controllers.md);
 the link side keeps its information at rest (gravity identifies mass and first moments there) but
 forgets only in proportion to g = min(1, ‖q̇_f‖²/v_g²). At standstill λ = 0 on both sides: Λ
 cannot shrink, P cannot grow, and the estimates stay.
