@@ -45,7 +45,7 @@ C3 = {}  # the shipped defaults (scaled friction observer, adapted model, payloa
 CONTROLLERS = {
     "C2": ("cascaded", {}),
     "C3": ("adaptive", C3),
-    # the gradient laws (46) with constant gains: C3's default before the composite law
+    # the gradient laws (46) with constant gains
     "C3 gradient law": ("adaptive", {**C3, "adaptation_law": "gradient"}),
     # the paper's law as written (the reproduction's C3-paper)
     "C3-paper": ("adaptive", dict(PAPER_LAW_OPTIONS)),

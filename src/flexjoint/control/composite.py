@@ -54,7 +54,7 @@ conclusion of Theorem 2 and adds ∫‖Wγ̃‖²_R dt < ∞ (the prediction err
 means P ⪯ Γ: in no direction is the law faster than the gradient law, and in directions the data
 do not excite P returns to Γ (no covariance wind-up; with the plain exponential forgetting
 Λ̇ = WᵀRW − λΛ, P grew without bound along the Φ₁ + Φ₂ direction that steady sliding does not
-excite, and Φ̂₁, Φ̂₂ drifted together by 30–50 % in 60 s — measured, fig8, before this form). In
+excite, and Φ̂₁, Φ̂₂ drifted together by 30–50 % in 60 s — measured on fig8 with that form). In
 excited directions Λ ≈ Λ₀ + (1/λ)·mean(WᵀRW): the convergence rate is set by the data, the same in
 every parameter direction whatever its units (the least-squares metric).
 
