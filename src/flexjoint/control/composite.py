@@ -54,13 +54,14 @@ conclusion of Theorem 2 and adds ∫‖Wγ̃‖²_R dt < ∞ (the prediction err
 means P ⪯ Γ: in no direction is the law faster than the gradient law, and in directions the data
 do not excite P returns to Γ (no covariance wind-up; with the plain exponential forgetting
 Λ̇ = WᵀRW − λΛ, P grew without bound along the Φ₁ + Φ₂ direction that steady sliding does not
-excite, and Φ̂₁, Φ̂₂ drifted together by 30–50 % in 60 s — measured, fig8, before this form). In
+excite, and Φ̂₁, Φ̂₂ drifted together by 30–50 % in 60 s — measured on fig8 with that form). In
 excited directions Λ ≈ Λ₀ + (1/λ)·mean(WᵀRW): the convergence rate is set by the data, the same in
 every parameter direction whatever its units (the least-squares metric).
 
 The excitation gate g: the motor-side equation is weighted by g_i = min(1, (θ̇_f,i/v_g)²) (R_i
 and λ_i), i.e. switched off near standstill, where the stiction state of the plant is not the
-model's z_m (an estimate fed by it at rest would learn the presliding mismatch, not the friction);
+model's z_m (an estimate fed by it at rest would learn the presliding mismatch, not the friction)
+and where a Stribeck bump, which the model has not, lives (v_g = 0.15 rad/s: docs/controllers.md);
 the link side keeps its information at rest (gravity identifies mass and first moments there) but
 forgets only in proportion to g = min(1, ‖q̇_f‖²/v_g²). At standstill λ = 0 on both sides: Λ
 cannot shrink, P cannot grow, and the estimates stay.
