@@ -221,3 +221,15 @@ def test_robot_sim_counts_and_rejects_bad_commands(dep200, tmp_path):
     assert info["malformed"] >= sent_bad - 3 and info["duplicate"] >= sent_bad - 3
     assert info["reordered"] >= sent_bad - 3
     assert info["malformed"] <= sent_bad and info["duplicate"] <= sent_bad and info["reordered"] <= sent_bad
+
+
+def test_module_command_line_refuses_bad_input(dep200, tmp_path):
+    from flexjoint.deploy.__main__ import main
+
+    _, cfg = dep200
+    assert main(["robot-sim", str(cfg), "--port", "0"]) == 2
+    assert main(["robot-sim", str(cfg), "--port", "5999", "--wait", "10"]) == 2
+    assert main(["deploy", str(tmp_path / "nope.toml"), "--out", str(tmp_path / "d")]) == 2
+    bad = tmp_path / "ideal.toml"
+    bad.write_text(cfg.read_text().replace('scenario = "paper"', 'scenario = "ideal"'))
+    assert main(["deploy", str(bad), "--out", str(tmp_path / "d")]) == 2
