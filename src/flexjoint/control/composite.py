@@ -29,6 +29,10 @@ law with Γ_θ): on fig8 θ̈ is small (J θ̈ ≈ 0.6 Nm on joint 2) and correl
 friction model cannot represent (the Stribeck bump), and regressing it made Ĵ wander by 10–45 %
 in 45 s, the wrong way (the plant's J is 1.1 × nominal; measured).
 
+Both prediction errors use the raw measurement (not the delay predictor's output) and the last
+command: with an undeclared transport delay of d samples the command is dT newer than the
+measurement (1 ms at d = 3), a small shift against the filter's time constant 1/a = 32 ms.
+
 The law (Slotine & Li's composite adaptation; least squares with forgetting toward the prior)
 --------------------------------------------------------------------------------------------
 For each parameter vector (γ̂_q of the adapted bodies; x̂ per joint) with its tracking
