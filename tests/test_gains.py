@@ -72,13 +72,13 @@ def test_table2_and_dict_roundtrip():
 def test_validation_messages():
     g = table2_gains(K3).to_dict()
     g["k_P"] = [8443.0, -3.0, 7714.0]
-    with pytest.raises(ValueError, match=r"k_P\[1\] must be > 0, got -3"):
+    with pytest.raises(ValueError, match=r"k_P\[2\] \(joint 2\) must be > 0, got -3"):
         CascadedGains.from_dict(g)
     g["k_P"] = [1.0, 2.0]
     with pytest.raises(ValueError, match="same shape"):
         CascadedGains.from_dict(g)
     g["k_P"] = [1.0, np.nan, 3.0]
-    with pytest.raises(ValueError, match=r"k_P\[1\] must be finite"):
+    with pytest.raises(ValueError, match=r"k_P\[2\] \(joint 2\) must be finite"):
         CascadedGains.from_dict(g)
     with pytest.raises(ValueError):
         table2_gains(K3).k_P[0] = 1.0  # read-only
