@@ -70,6 +70,7 @@ nav:
   - API reference:
       - Overview: api/index.md
       - flexjoint: api/flexjoint.md
+      - flexjoint.compiler: api/compiler.md
       - flexjoint.robot: api/robot.md
       - flexjoint.trajectory: api/trajectory.md
       - flexjoint.control: api/control.md

@@ -192,23 +192,8 @@ def command(path: str = typer.Argument(..., help="The file."), n: int = typer.Op
     assert undocumented(src) == [("command", 2, ["n"])]
 
 
-#: Functions whose parameters are still being documented (qualified names, so that a module move
-#: does not matter). Remove a name when its docstring is done; do not add new ones.
-PENDING = frozenset({
-    "AdaptiveController.derivatives_at", "AdaptiveController.reset", "CascadedController.__init__",
-    "CascadedController.derivatives_at", "Controller.reset", "Controller.step", "FourierTrajectory.series",
-    "Interrupted.__init__", "PIDController.__init__", "Packed.__init__", "Pending.__init__", "Pending.wait",
-    "Pool.shutdown", "ReportInterrupted.__init__", "advance_argtypes", "as_measurement_buffer", "build",
-    "build_one", "build_run", "call", "check_resources", "compile_elsewhere", "compiled_runner",
-    "default_cascaded_gains", "estimate_job", "has_cache_entries", "is_cached", "job_identity", "main",
-    "prefill", "prepare_runner", "resolve", "resonance_cascaded_gains", "reusable", "start_pool",
-    "store_result", "unpack_tree",
-})
-
-
 def test_every_public_function_documents_its_parameters():
     found, _ = _survey()
-    found = [f for f in found if f[1] not in PENDING]
     lines = [f"{path}:{line}: {qualname}: {', '.join(missing)}" for path, qualname, line, missing in found]
     assert not lines, (f"{len(lines)} public functions do not document every parameter "
                        "(numpydoc 'Parameters' section):\n" + "\n".join(lines))

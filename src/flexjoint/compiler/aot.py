@@ -155,7 +155,15 @@ def _load() -> dict:
 
 def call(dispatcher, *args):
     """``dispatcher(*args)``, ahead-of-time compiled if built (:func:`resolve`; the lookup costs a
-    few µs once the argument types were seen, numba.typeof's ~11 µs per array the first time)."""
+    few µs once the argument types were seen, numba.typeof's ~11 µs per array the first time).
+
+    Parameters
+    ----------
+    dispatcher : numba dispatcher
+        The jitted function.
+    *args
+        Its arguments.
+    """
     return resolve(dispatcher, args)(*args)
 
 
@@ -167,7 +175,15 @@ def status() -> dict:
 
 
 def resolve(dispatcher, args):
-    """The ahead-of-time compiled ``dispatcher`` for these ``args`` if built, else ``dispatcher``."""
+    """The ahead-of-time compiled ``dispatcher`` for these ``args`` if built, else ``dispatcher``.
+
+    Parameters
+    ----------
+    dispatcher : numba dispatcher
+        The jitted function.
+    args : tuple
+        The arguments of the call.
+    """
     if _RECORD is not None:  # build: note the call, run it with the JIT
         _RECORD.append((dispatcher, _argtypes(args)))
         return dispatcher
@@ -222,7 +238,15 @@ def _record(controller: str) -> list:
 
 
 def build_one(controller: str, out: str) -> float:
-    """Compile the entry points of ``controller``'s runs into the extension module file ``out``."""
+    """Compile the entry points of ``controller``'s runs into the extension module file ``out``.
+
+    Parameters
+    ----------
+    controller : str
+        Controller whose runs' entry points are compiled.
+    out : str
+        The extension module file to write.
+    """
     from numba import types as nbt
     from numba.pycc import CC
 
@@ -272,7 +296,18 @@ def build(out_dir: str, driver: str, workers: int = 2) -> dict:
     """Build every module of :data:`MODULES` into ``out_dir`` (``workers`` processes).
 
     ``driver``: the module whose ``main(["_one", CONTROLLER, FILE])`` registers the workloads and
-    builds one module (:func:`build_one`) in a process of its own."""
+    builds one module (:func:`build_one`) in a process of its own.
+
+    Parameters
+    ----------
+    out_dir : str
+        Directory the modules are written into (the package directory).
+    driver : str
+        Module whose ``main(["_one", CONTROLLER, FILE])`` registers the workloads and builds one
+        module (e.g. ``flexjoint.experiments.aot_build``).
+    workers : int
+        Number of build processes.
+    """
     import subprocess
     from concurrent.futures import ThreadPoolExecutor
     import sysconfig

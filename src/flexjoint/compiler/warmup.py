@@ -81,7 +81,15 @@ def _cache_impl(dispatcher):
 
 
 def is_cached(dispatcher, argtypes) -> bool:
-    """Whether ``dispatcher`` has ``argtypes`` compiled in this process or in numba's on-disk cache."""
+    """Whether ``dispatcher`` has ``argtypes`` compiled in this process or in numba's on-disk cache.
+
+    Parameters
+    ----------
+    dispatcher : numba dispatcher
+        The jitted function.
+    argtypes : tuple of numba types
+        The signature.
+    """
     argtypes = tuple(argtypes)
     if argtypes in dispatcher.overloads:
         return True
@@ -96,7 +104,13 @@ def is_cached(dispatcher, argtypes) -> bool:
 
 
 def has_cache_entries(dispatcher) -> bool:
-    """Whether numba's on-disk cache holds any (fresh) overload of ``dispatcher``."""
+    """Whether numba's on-disk cache holds any (fresh) overload of ``dispatcher``.
+
+    Parameters
+    ----------
+    dispatcher : numba dispatcher
+        The jitted function.
+    """
     cache = _cache_impl(dispatcher)
     if cache is None:
         return False
@@ -116,7 +130,15 @@ def _claim_path(cache, argtypes) -> Path:
 
 
 class Pending:
-    """A compile claimed by another process; :meth:`wait` until its result is in the cache."""
+    """A compile claimed by another process; :meth:`wait` until its result is in the cache.
+
+    Parameters
+    ----------
+    claim : pathlib.Path
+        The claim file of the compile.
+    proc : subprocess.Popen, optional
+        The helper process that owns it, if started here.
+    """
 
     def __init__(self, claim: Path, proc=None):
         self.claim = claim
@@ -143,7 +165,13 @@ class Pending:
             return True
 
     def wait(self, timeout: float = WAIT_S) -> bool:
-        """True when the owner finished (its result is in the cache); False on failure or timeout."""
+        """True when the owner finished (its result is in the cache); False on failure or timeout.
+
+        Parameters
+        ----------
+        timeout : float
+            Longest wait [s].
+        """
         t_end = time.monotonic() + timeout
         while time.monotonic() < t_end:
             if self.done_file.exists():
@@ -322,7 +350,13 @@ def compile_elsewhere(*items) -> Pending | None:
     (:data:`_HELPER_CMD`, :func:`_main`), each claimed for it here; this process's own compile of
     one of them then waits for the helper (:func:`install`). Items with nothing to do (compiled,
     cached, claimed by another process, not cacheable) are skipped; None when none is left or
-    when switched off."""
+    when switched off.
+
+    Parameters
+    ----------
+    *items : (dispatcher, argtypes)
+        The compiles to hand to the helper, in order.
+    """
     if not enabled():
         return None
     install()
@@ -358,7 +392,16 @@ def compile_elsewhere(*items) -> Pending | None:
 def advance_argtypes(workspace, x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sparams, ring, sstate,
                      meas, log):
     """The numba argument types of the plant's advance kernel as the runner calls it (its own
-    arguments, k an int64, and the scratch ``workspace(n)`` the runner makes)."""
+    arguments, k an int64, and the scratch ``workspace(n)`` the runner makes).
+
+    Parameters
+    ----------
+    workspace : callable
+        ``workspace(n)`` makes the plant's scratch.
+    x, u, u_max, tree, J, K, fp, fkind, fric, T, n_min, noise, sparams, ring, sstate, meas, log
+        The arguments the runner passes to the plant's advance kernel (see
+        :func:`flexjoint.compiler.runner.compiled_runner`).
+    """
     from numba import typeof
     from numba.core import types
 
@@ -396,7 +439,21 @@ def prepare_runner(run, kernel, advance, workspace, advance_args) -> Pending | N
     kernel comes first, and, when its compile reaches ``_advance``, waits for the helper and loads
     that from the cache (:func:`install`). Returns the helper (None when nothing was started:
     runner compiled here or cached, uncached runner, switched off, or another process already
-    compiles it)."""
+    compiles it).
+
+    Parameters
+    ----------
+    run : callable
+        The runner (:func:`flexjoint.compiler.runner.compiled_runner`).
+    kernel : numba dispatcher
+        The controller's step kernel.
+    advance : numba dispatcher
+        The plant's advance kernel.
+    workspace : numba dispatcher
+        The plant's scratch factory.
+    advance_args : tuple
+        The arguments the runner will pass to ``advance``.
+    """
     if run.overloads or _cache_impl(run) is None or has_cache_entries(run) or not enabled():
         return None
     if idle_cores() < MIN_IDLE_CORES:  # a helper sharing this process's core only slows it down

@@ -485,6 +485,15 @@ class AdaptiveController(Controller):
                           self._ktree["com"], self._ktree["Ic"])
 
     def reset(self, t0: float = 0.0, measurement=None) -> None:
+        """Restore the initial state and estimates (:meth:`Controller.reset`).
+
+        Parameters
+        ----------
+        t0 : float
+            Start time [s].
+        measurement : Measurement, optional
+            The first measurement (checked for its shape).
+        """
         super().reset(t0, measurement)
         X = self._X
         self._I[9], self._I[10], self._I[11], self._I[12] = X[X_JH], X[X_P0], X[X_P1], X[X_P2]
@@ -496,6 +505,13 @@ class AdaptiveController(Controller):
 
     def derivatives_at(self, measurement, reference) -> dict[str, np.ndarray]:
         """Signals at one sample with the current estimates, without changing the state (tests).
+
+        Parameters
+        ----------
+        measurement : Measurement or (4, n) array_like
+            θ [rad], τ [N m], θ̇ [rad/s], τ̇ [N m/s] of the sample.
+        reference : (5, n) array_like
+            Reference jets q_d, q̇_d, …, q_d⁽⁴⁾ [rad, rad/s, ...].
 
         Returns
         -------

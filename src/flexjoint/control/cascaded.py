@@ -474,6 +474,13 @@ class CascadedController(Controller):
     def derivatives_at(self, measurement, reference) -> dict[str, np.ndarray]:
         """Signals of SPEC §3 steps 1–6 at one sample, without changing the state (for tests).
 
+        Parameters
+        ----------
+        measurement : Measurement or (4, n) array_like
+            θ [rad], τ [N m], θ̇ [rad/s], τ̇ [N m/s] of the sample.
+        reference : (5, n) array_like
+            Reference jets q_d, q̇_d, …, q_d⁽⁴⁾ [rad, rad/s, ...].
+
         Returns
         -------
         dict

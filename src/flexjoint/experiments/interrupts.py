@@ -37,7 +37,13 @@ def check_interrupt() -> None:
 
 
 class ReportInterrupted(Exception):
-    """Ctrl-C while the report of saved runs was built (every run is saved)."""
+    """Ctrl-C while the report of saved runs was built (every run is saved).
+
+    Parameters
+    ----------
+    out_dir : pathlib.Path
+        The output directory.
+    """
 
     def __init__(self, out_dir):
         super().__init__("interrupted while building the report")
@@ -45,7 +51,19 @@ class ReportInterrupted(Exception):
 
 
 class Interrupted(Exception):
-    """Ctrl-C during :func:`run_jobs`; ``finished`` lists the infos of the runs already saved."""
+    """Ctrl-C during :func:`run_jobs`; ``finished`` lists the infos of the runs already saved.
+
+    Parameters
+    ----------
+    finished : list of dict
+        Infos of the runs already saved.
+    runs_dir : pathlib.Path
+        Where the runs are.
+    partial : sequence
+        Runs interrupted while running.
+    not_started : sequence
+        Runs not started.
+    """
 
     def __init__(self, finished, runs_dir, partial=(), not_started=()):
         super().__init__("interrupted by the user")

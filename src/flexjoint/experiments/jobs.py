@@ -26,6 +26,11 @@ def _models(robot: str, scenario: str):
 def build_run(job: RunJob):
     """Everything a run needs: ``(plant, controller, trajectory, scenario, sensors, rate_hz, u_max)``.
 
+    Parameters
+    ----------
+    job : RunJob
+        The run.
+
     Raises
     ------
     ValueError, ImportError

@@ -83,6 +83,13 @@ class Pool:
     workers: int
 
     def shutdown(self, terminate: bool = False) -> None:
+        """Stop the pool: cancel the tasks not started and end the workers.
+
+        Parameters
+        ----------
+        terminate : bool
+            Terminate the worker processes at once instead of waiting for them.
+        """
         procs = list(getattr(self.executor, "_processes", {}).values())
         self.executor.shutdown(wait=not terminate, cancel_futures=True)
         if terminate:
@@ -99,7 +106,19 @@ def start_pool(workers: int, jobs=(), *, keys=None, imports=()) -> Pool:
     that their start-up overlaps what the caller does before :func:`run_jobs` (e.g.
     :func:`check_resources`); ``imports``: further modules their follow-ups use (e.g. the
     figures: matplotlib). Importing this module and calling this is light (no simulator
-    import in the caller): ``flexjoint reproduce`` starts its workers first thing."""
+    import in the caller): ``flexjoint reproduce`` starts its workers first thing.
+
+    Parameters
+    ----------
+    workers : int
+        Number of worker processes.
+    jobs : sequence of RunJob
+        Jobs whose models the workers build first.
+    keys : sequence of (str, str), optional
+        ``(robot, scenario)`` pairs instead of ``jobs``.
+    imports : sequence of str
+        Further modules each worker imports.
+    """
     import multiprocessing as mp
 
     ctx = mp.get_context("spawn")

@@ -25,6 +25,11 @@ def _gb(b: float) -> str:
 def estimate_job(job: RunJob) -> dict:
     """Memory and disk a job needs, before running it.
 
+    Parameters
+    ----------
+    job : RunJob
+        The run.
+
     Returns
     -------
     dict
@@ -79,6 +84,15 @@ def _available_memory() -> float:
 
 def check_resources(jobs, runs_dir, *, workers: int = 1) -> list[dict]:
     """Estimate every job (:func:`estimate_job`) and refuse what cannot fit.
+
+    Parameters
+    ----------
+    jobs : sequence of RunJob
+        The runs.
+    runs_dir : pathlib.Path
+        Where they are written (its file system's free space counts).
+    workers : int
+        Runs at once.
 
     Raises
     ------

@@ -44,6 +44,23 @@ def store_result(result, directory, *, store_rate_hz=None, rate_hz=None, extra_m
     ``compact=True`` also drops :data:`COMPACT_DROP` and stores float32 (7 significant digits:
     ~1e-7 relative, far below the errors reported); every number is computed from what is stored.
     (:func:`execute_job` streams instead, with the same stored content.)
+
+    Parameters
+    ----------
+    result : RunResult
+        The run's result.
+    directory : pathlib.Path
+        The run directory to write.
+    store_rate_hz : float, optional
+        Rate of the stored signals [Hz] (default: every sample).
+    rate_hz : float, optional
+        Control rate of the run [Hz].
+    extra_meta : dict, optional
+        Entries added to ``meta.json``.
+    compact : bool
+        Drop :data:`COMPACT_DROP` and store float32.
+    keep : sequence of str
+        Signals kept although storage normally drops them.
     """
     from ..sim import RunResult
 
@@ -72,7 +89,13 @@ def _store_meta(stride, rate_hz, compact, full_samples) -> dict:
 
 def job_identity(job: RunJob) -> dict:
     """What must match for a saved run to be reused (:func:`reusable`): the run's key and its
-    storage settings (JSON-able). The duration is compared separately (longer is fine)."""
+    storage settings (JSON-able). The duration is compared separately (longer is fine).
+
+    Parameters
+    ----------
+    job : RunJob
+        The run.
+    """
     from .._json import jsonable as _jsonable  # (light: no simulator import)
 
     k = job.key
@@ -94,6 +117,13 @@ def reusable(job: RunJob, runs_dir) -> dict | None:
     Reused: a complete run directory whose ``meta.json`` has the same :func:`job_identity`, a
     duration ≥ the job's, and a final status (not ``interrupted``, not ``error``: a run that
     failed to build is retried).
+
+    Parameters
+    ----------
+    job : RunJob
+        The run.
+    runs_dir : pathlib.Path
+        Where saved runs are.
     """
     from ..sim.store import run_dir_state
 

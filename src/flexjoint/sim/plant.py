@@ -214,6 +214,9 @@ def plant_step_ws(tree, J, K, fp, fkind, friction_on, x, u, T, n_min, pw):
 class Plant:
     """The true robot: an elastic-joint model integrated between control samples.
 
+    The control period is not a parameter of the plant: the simulator gives it, from the
+    controller (:func:`flexjoint.sim.simulate`).
+
     Parameters
     ----------
     model : RobotModel
@@ -225,9 +228,6 @@ class Plant:
         friction). ``None`` (default): derived from the period the plant is run at
         (:meth:`sub_steps`): the fewest giving ω_max·h ≤ 0.15 for the fastest elastic mode
         ω_max at the home posture (RK4's energy error per period then stays ~1e-7).
-
-    The control period is not a parameter of the plant: the simulator gives it, from the
-    controller (:func:`flexjoint.sim.simulate`).
     """
 
     model: RobotModel

@@ -221,7 +221,13 @@ class FourierTrajectory(HomeTrajectory):
     duration: float
 
     def series(self, ts: NDArray[np.float64]) -> NDArray[np.float64]:
-        """The un-faded series s⁽ᵏ⁾(t), k = 0..4, shape (N, 5, n) [rad/sᵏ]."""
+        """The un-faded series s⁽ᵏ⁾(t), k = 0..4, shape (N, 5, n) [rad/sᵏ].
+
+        Parameters
+        ----------
+        ts : (N,) float64
+            Times [s].
+        """
         H = self.a.shape[1]
         w = 2.0 * np.pi / self.period
         h = np.arange(1, H + 1)
