@@ -86,12 +86,11 @@ def reproduce(
 
 def _print_summary(out: Path, summary: dict) -> None:
     """What a reproduction printed: reuse, the RMSE tables, the findings, runs not ok, the files."""
-    if summary.get("report_up_to_date"):
-        console.print(f"Nothing to redo: the {len(summary.get('reused_runs', []))} run(s) and the report in "
-                      f"{escape(out)} are up to date (--fresh simulates again).", highlight=False)
-    elif summary.get("reused_runs"):
+    if summary.get("reused_runs"):
         console.print(f"Reused {len(summary['reused_runs'])} finished run(s) saved in {escape(out / 'runs')} "
                       "(--fresh simulates them again).", highlight=False)
+    if summary.get("report_up_to_date"):
+        console.print(f"Nothing to redo: the report in {escape(out)} is up to date with these runs.", highlight=False)
     if summary.get("kept_experiments"):
         console.print(f"Kept the earlier experiment(s) {', '.join(summary['kept_experiments'])} of {escape(out)} "
                       "in the report.", highlight=False)

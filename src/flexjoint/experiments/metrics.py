@@ -309,11 +309,76 @@ def _stored_estimates(run, w):
     dt = max(0.01, 2.0 * run.t_end / max(1, run.n_samples - 1))
     t0 = run.first_time()
     spans = [(t0, t0), (w[1] - dt, w[1])] + [(tt - dt, tt + dt) for tt in (20.0, 40.0, 80.0)]
+    names = ["J_hat"] + names
     parts = [run.window(a, b, names) for a, b in sorted(spans)]
     t = np.concatenate([p.t for p in parts])
     t, idx = np.unique(t, return_index=True)
     sig = {n: np.concatenate([p[n] for p in parts])[idx] for n in parts[0].signals}
-    return _estimates(parts[0].__class__(t=t, signals=sig), w)
+    out = _estimates(parts[0].__class__(t=t, signals=sig), w)
+    # settling times need every row up to the window's last one: streamed, the same comparisons
+    m = _mask(t, w)
+    if not np.any(m):
+        return out
+    last = int(np.flatnonzero(m)[-1])
+    t_last = float(t[last])
+    todo = {}  # key -> (signal, column or None, final value, band·s)
+    for name in ("J_hat", "Phi0_hat", "Phi1_hat", "Phi2_hat"):
+        if name in sig and f"{name}_settling_time_s" in out:
+            x = sig[name]
+            for j in range(x.shape[1]):
+                todo[(name, j)] = (name, j, float(x[last, j]), None)
+    for name in ("payload_mass", "payload_com_x", "payload_com_y", "payload_com_z"):
+        if name in sig and f"{name}_settling_time_s" in out:
+            todo[(name, None)] = (name, None, float(sig[name][last]), 0.1)
+    if not todo:
+        return out
+    res = _stored_settling(run, todo, t_last)
+    for name in ("J_hat", "Phi0_hat", "Phi1_hat", "Phi2_hat"):
+        if f"{name}_settling_time_s" in out:
+            out[f"{name}_settling_time_s"] = [res[(name, j)] for j in range(len(out[f"{name}_settling_time_s"]))]
+    for name in ("payload_mass", "payload_com_x", "payload_com_y", "payload_com_z"):
+        if (name, None) in res:
+            out[f"{name}_settling_time_s"] = res[(name, None)]
+    return out
+
+
+def _stored_settling(run, todo, t_last):
+    """:func:`settling_time` of each ``todo`` entry over the rows up to ``t_last``, chunk-wise."""
+    names = sorted({v[0] for v in todo.values()})
+    t0 = run.first_time()
+    s_of = {}
+    for key, (name, j, fin, scale) in todo.items():
+        s_ = max(abs(fin), 0.0 if scale is None else float(scale))
+        s_of[key] = s_
+    if any(v == 0.0 for v in s_of.values()):  # a final value of 0: the band of max |x| (a pre-pass)
+        mx = {k: 0.0 for k in todo}
+        for _, t, sig in run.chunks(names, -np.inf, t_last):
+            for key, (name, j, fin, scale) in todo.items():
+                x = np.asarray(sig[name] if j is None else sig[name][:, j], dtype=float)
+                mx[key] = max(mx[key], float(np.max(np.abs(x))) if x.size else 0.0)
+        for k in s_of:
+            if s_of[k] == 0.0:
+                s_of[k] = mx[k] or 1.0
+    t_next = {k: None for k in todo}   # time of the row after the last one outside the band
+    pending = set()                     # keys whose next row is in the next chunk
+    last_t = None
+    for _, t, sig in run.chunks(names, -np.inf, t_last):
+        for k in pending:
+            t_next[k] = float(t[0])
+        pending = set()
+        for key, (name, j, fin, scale) in todo.items():
+            x = np.asarray(sig[name] if j is None else sig[name][:, j], dtype=float)
+            o = np.flatnonzero(np.abs(x - fin) > SETTLING_BAND * s_of[key])
+            if o.size:
+                k = int(o[-1]) + 1
+                if k < t.size:
+                    t_next[key] = float(t[k])
+                else:
+                    pending.add(key)
+        last_t = float(t[-1]) if t.size else last_t
+    for k in pending:  # the last row itself was outside: the in-memory version takes t[N - 1]
+        t_next[k] = last_t
+    return {k: (0.0 if v is None else v - t0) for k, v in t_next.items()}
 
 
 def _stored_torque_ripple(run, w):
