@@ -182,7 +182,7 @@ C3_CHANGES = (
      "one dimensionless meaning for every parameter; the consistency projection is then the Γ⁻¹-metric "
      "projection, which keeps Theorem 2's Lyapunov argument"),
     ("physical consistency", "none (γ̂_q may leave the set of real bodies)",
-     "projection onto positive definite pseudo-inertias after every update",
+     "projection onto positive definite pseudo-inertias after every update (composite law: of the second moments)",
      "M̂(q) ≻ 0 for every q; in the paper scenario the unprojected estimate becomes physically impossible within 0.2 s"),
     ("friction observers (38)", "ẑ̇₀ = θ̇ − Ψẑ₀ + ŝ_θ, ẑ̇₁ = θ̇ − Ψẑ₁ − ŝ_θ (SPEC's correction: − Ψŝ_θ)",
      "scaled: ẑ̇₀ = θ̇ − Ψẑ₀ + ιŝ_θ, ẑ̇₁ = θ̇ − Ψẑ₁ − ι(Ψ/κ)ŝ_θ with κ = 1000 1/s, ι = 0.5 "
@@ -196,6 +196,14 @@ C3_CHANGES = (
      "on raw parameters Φ̂₀ moves by ~1e-5 relative in 80 s (the friction mismatch stays the largest error); "
      "Table III's 1000 in the relative metric oscillates (onset 100–300); a constant diagonal gain keeps the "
      "Lyapunov argument"),
+    ("what the laws learn from", "the tracking errors only (46), constant gains",
+     "also the measured joint torque: the filtered link and motor prediction errors with a least-squares gain "
+     "P = Λ⁻¹, Λ ⪰ Γ⁻¹ (composite adaptation, control/composite.py; the consistency projection then changes "
+     "only the second moments)",
+     "the tracking errors shrink as the estimates improve, so the gradient laws converge in tens of seconds "
+     "(fig8 with 1.1 kg: e_θ 0.0049/0.0105° on joints 2/3 over 5–25 s); with the prediction errors the payload "
+     "and the Coulomb friction are learned within ~2 s (0.0016°) and nothing drifts over a hold; V gains "
+     "−½γ̃ᵀWᵀRWγ̃ ≤ 0"),
     ("κ of the scaled observer", "—", "per joint, κ = 1000 1/s capped so that the injected gain at 1 rad/s is ≤ ½ k_D "
      "(z1_kappa=\"auto\"; miro3: 1000 on every joint)",
      "on light joints (panda's wrist) κ = 1000 injects 5.6 k_D: a 231 Hz mode, measured and predicted"),
