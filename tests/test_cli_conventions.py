@@ -223,7 +223,7 @@ def test_place_joint_poles_importable():
 
 def test_help_texts_match_the_code(cli, monkeypatch):
     monkeypatch.setenv("COLUMNS", "200")
-    from flexjoint.control import base
+    from flexjoint.control.gains import defaults as base
 
     code, out = cli("gains", "--help")
     assert code == 0
@@ -244,7 +244,7 @@ def test_jobs_default_is_the_usable_cores(monkeypatch):
 
     from flexjoint import _cores
 
-    R = importlib.import_module("flexjoint.experiments.reproduce")  # (the package exports a function of that name)
+    R = importlib.import_module("flexjoint.report.reproduce")
 
     if hasattr(os, "sched_getaffinity"):
         assert _cores.usable_cores() == len(os.sched_getaffinity(0))

@@ -53,7 +53,7 @@ def test_long_run_ids_are_capped_and_unique():
 def test_reproduce_with_nothing_to_redo_keeps_the_report(tmp_path):
     """A second reproduce finds every run and the report up to date: it writes nothing; a run
     whose files changed makes it build the report again."""
-    from flexjoint.experiments.reproduce import reproduce
+    from flexjoint.report.reproduce import reproduce
 
     kw = dict(only=["fig3"], horizon=0.05, workers=1, show_progress=False)
     s1 = reproduce(tmp_path, **kw)
@@ -94,7 +94,7 @@ def test_a_partial_run_dir_reports_missing_runs(tmp_path):
     import shutil
 
     from flexjoint.cli import main
-    from flexjoint.experiments.reproduce import reproduce
+    from flexjoint.report.reproduce import reproduce
 
     s = reproduce(tmp_path, only=["fig5", "fig6"], horizon=0.05, workers=1, show_progress=False)
     assert {x["id"]: x for x in s["findings"]}["robustness"]["holds"] is True

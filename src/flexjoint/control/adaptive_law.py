@@ -13,17 +13,18 @@ from __future__ import annotations
 
 from collections import namedtuple
 
-from numba import njit
 
 from ..robot import rbd
 from ..robot.friction import lugre_psi
-from ..sim.loop import compiled_runner
 from . import composite as CM
-from . import delay as DL
 from . import inertial as IN
-from .base import runtime_flag, saturate_phi, seg1, seg2, seg3, seg_all, segment_ids, unpack_tree, zstep
+from ..compiler.packed import seg1, seg2, seg3, seg_all, segment_ids
+from ..robot.rbd import unpack_tree
+from .kernels import runtime_flag, saturate_phi, zstep
+from .packed_step import packed_entry_points
 from .cascaded import DR, N_D, joint_core, link_signals
-from ..robot.jit import kernel
+from ..compiler import warmup
+from ..compiler.kernels import kernel
 
 #: rows of P: per-joint parameters — C2's gains, J, K, Λ, ε; the effective adaptation gains
 #: Γ_θ, Γ₀, Γ₁, Γ₂ (friction_gain_metric applied); κ of z1_observer="scaled" [1/s]
@@ -49,7 +50,7 @@ PAYLOAD_INTERNALS = ("payload_mass", "payload_com_x", "payload_com_y", "payload_
 Internals = namedtuple("Internals", "theta_d dtheta_d tau_d e_theta e_q s_theta s_q tau_f_hat phi J_hat Phi0_hat "
                                     "Phi1_hat Phi2_hat " + " ".join(PAYLOAD_INTERNALS))
 INTERNALS = Internals._fields[:13]
-#: packed segments after the tree (base.Packed), in order; S_<NAME> is each one's segment number
+#: packed segments after the tree (compiler.packed.Packed), in order; S_<NAME> is each one's segment number
 #: (the composite law's segments CO … AIX: control/composite.py)
 SEGMENTS = ("P", "fp", "opt", "X", "G3", "D", "W5", "Yj", "I", "LW", "JW", "J2", "GB", "AB", "MO", "PW", "PI0",
             "R2", "CO", "CR", "CF", "PQ", "PL", "PL0", "PT", "PF", "PFL", "WY", "CJ", "CV", "AIX", "end", "DP")
@@ -366,18 +367,6 @@ def _payload_internals(gam, PI0, MO, AB, I):
     I[IR.payload_com_z, 0] = (gam[off + 3] - PI0[off + 3]) / dm if ok else 0.0
 
 
-@njit(cache=True, inline="always")
-def _adaptive_entry(buf, ints, meas, ref):
-    """Packed-buffer entry point: the delay predictor (control/delay.py) if declared, then the step."""
-    dp = DL.predictor_segment(buf, ints)
-    if dp[0] == 0.0:
-        _adaptive_entry0(buf, ints, meas, ref, meas)
-    else:
-        n = ints[0]
-        _adaptive_entry0(buf, ints, DL.predict(dp, n, meas, ref), ref, meas)
-        DL.record(dp, n, seg2(buf, ints, S_D, N_D, n)[DR.u], seg2(buf, ints, S_I, N_I, n)[IR.tau_f_hat])
-
-
 @kernel
 def _adaptive_entry0(buf, ints, meas, ref, raw):
     """Packed-buffer entry point of :func:`_adaptive_step` (fast dispatch)."""
@@ -397,14 +386,19 @@ def _adaptive_entry0(buf, ints, meas, ref, raw):
                    seg1(buf, ints, S_AIX, p))
 
 
-@njit(cache=True, inline="always")
-def _adaptive_compiled(t, meas, ref, u, state):
-    """Kernel of the compiled loop (:class:`flexjoint.sim.loop.CompiledStep`): same as ``step``."""
-    buf, ints, uv = state
-    _adaptive_entry(buf, ints, meas, ref)
-    for i in range(u.shape[0]):
-        u[i] = uv[i]
+#: the step with the delay predictor, and the compiled loop's kernel (one factory: control/packed_step.py)
+_adaptive_entry, _adaptive_compiled = packed_entry_points(_adaptive_entry0, "_adaptive", u=(S_D, N_D, DR.u),
+                                                          tau_f_hat=(S_I, N_I, IR.tau_f_hat), raw=True)
 
 
-#: the compiled loop with this module's kernel (one runner pattern: flexjoint.sim.loop.compiled_runner)
-_run_adaptive = compiled_runner(_adaptive_compiled)
+def _regressor_jet_item(tree):
+    """rbd.slotine_li_regressor_jet_into (C3's Y_q jet), which C3's kernel reaches late in its
+    compile: a cold run's helper compiles it first (compiler/warmup.py)."""
+    from numba import typeof
+    from numba.core import types
+
+    a2 = types.Array(types.float64, 2, "C")
+    return rbd.slotine_li_regressor_jet_into, (typeof(tree), a2, a2, a2, a2, types.Array(types.float64, 3, "C"))
+
+
+warmup.compile_first(__name__, _regressor_jet_item)

@@ -1,6 +1,6 @@
 r"""Sampled-data-aware gain design: pole placement that survives the filters and 0–d samples of delay.
 
-The resonance-scaled pole-pattern design of :func:`flexjoint.control.base.default_cascaded_gains`
+The resonance-scaled pole-pattern design of :func:`flexjoint.control.gains.defaults.default_cascaded_gains`
 places the five single-joint poles (:func:`gains.place_joint_poles`) relative to the joint
 resonance ω_r = √(K(1/J + 1/m)) and checks condition (25) — both in continuous time with exact
 derivatives. A robot measures θ̇ and τ̇ by filtered backward differences (200/100 Hz in
@@ -10,7 +10,7 @@ derivatives. A robot measures θ̇ and τ̇ by filtered backward differences (20
 delay). :func:`robust_gains` adds the check that matters:
 
 Rule (deterministic). Base design per joint: the default resonance-scaled pole placement
-(:func:`flexjoint.control.base._design_default_joint`: poles ω_r·(−0.05b, −b, −cb, −d(1 ± 0.2j)),
+(:func:`flexjoint.control.gains.defaults.design_default_joint`: poles ω_r·(−0.05b, −b, −cb, −d(1 ± 0.2j)),
 all gains > 0, condition (25) with ``k_q ≥ 1.25·rhs``; Λ = 10 1/s, K_q = 5 Nm s/rad). Each joint
 then has a *derating ladder*: level β ∈ :data:`ROBUST_DERATING` (1 → 0.05) multiplies its five
 designed gains (k_I, k_P, k_D, k_T, k_S) by β. The right-hand side of (25) scales with β
@@ -53,6 +53,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from ..robot.sensing import SensorConfig, lowpass_alpha
 from . import gains as G
 
 __all__ = [
@@ -183,8 +184,6 @@ def noise_torque(gains: G.CascadedGains, K, sensors, T: float) -> np.ndarray:
     T : float
         Control period [s].
     """
-    from ..sim.sensors import lowpass_alpha
-
     K = np.asarray(K, float)
     s_tau = np.hypot(sensors.torque_noise_std, sensors.torque_quantum / np.sqrt(12.0))
     s_th = sensors.encoder_quantum / np.sqrt(12.0)
@@ -247,14 +246,14 @@ def _ladder(J: float, K: float, m: float, lam: float, kq: float) -> list:
     """Derating ladder of one joint: ``[(beta, (b, c, d), JointGains, w_c), ...]``, beta descending.
 
     Base design: the default resonance-scaled pole placement
-    (:func:`flexjoint.control.base._design_default_joint`, condition (25) with factor 1.25). Level
+    (:func:`flexjoint.control.gains.defaults.design_default_joint`, condition (25) with factor 1.25). Level
     beta multiplies its five designed gains (k_I, k_P, k_D, k_T, k_S) by beta; K_q and Λ are kept.
     The right-hand side of (25) scales with beta (∝ k_S²(Λ/k_P + 1/(k_D + k_S))), so every level
     keeps (25) with at least the base design's factor, and with it the Lyapunov proof.
     """
-    from .base import DEFAULT_KQ, DEFAULT_LAM, _design_default_joint
+    from .gains.defaults import DEFAULT_KQ, DEFAULT_LAM, design_default_joint
 
-    des, pat, _, _ = _design_default_joint(J, K, m)
+    des, pat, _, _ = design_default_joint(J, K, m)
     out = []
     for beta in ROBUST_DERATING:
         g = G.JointGains(k_I=beta * des.k_I, k_P=beta * des.k_P, k_D=beta * des.k_D, k_T=beta * des.k_T,
@@ -300,7 +299,6 @@ def robust_check(model, gains: G.CascadedGains, *, plant_model=None, sensors=Non
     list of dict
         ``law, dtheta0, delay, rho, decay, min_damping, ok, failing_joints`` (0-based).
     """
-    from ..sim.sensors import SensorConfig
     from .adaptive import AdaptiveController
     from .stability import sampled_loop
 
@@ -472,17 +470,26 @@ def _model_key(model) -> tuple:
 _CACHE: dict = {}
 
 
-def cached_robust_gains(model, delay_max: int = 3) -> RobustGainsResult:
+#: the sensors the ``gains="robust"`` design assumes: the ``paper`` scenario's (200/100 Hz
+#: derivative filters, its torque noise and encoder quantum; ``tests/test_robust_gains.py``
+#: checks that they are that scenario's)
+DESIGN_SENSORS = SensorConfig(encoder_quantum=5.992112452678286e-07, torque_noise_std=0.01, torque_quantum=0.005,
+                              derivatives="filtered", dtheta_cutoff_hz=200.0, dtau_cutoff_hz=100.0, delay_samples=0,
+                              seed=1)
+
+
+def cached_robust_gains(model, delay_max: int = 3, sensors: SensorConfig = DESIGN_SENSORS) -> RobustGainsResult:
     """The ``gains="robust"`` design: the largest delay the derating family tolerates.
 
-    Sensors: the ``paper`` scenario's (200/100 Hz filters, its torque noise and encoder
-    quantum, so that the noise rule of :func:`robust_gains` applies with ``model.tau_max``).
+    Sensors: ``sensors`` (default :data:`DESIGN_SENSORS`, the ``paper`` scenario's: 200/100 Hz
+    filters, its torque noise and encoder quantum, so that the noise rule of
+    :func:`robust_gains` applies with ``model.tau_max``).
 
     For the law ``"C3"`` (recommended form), :func:`robust_gains` with ``delay_max`` = 0, 1, …
     up to ``delay_max``, stopping at the first infeasible one; the last feasible result is
     returned. If C3 is infeasible already at 0 samples (panda: joint 7), the law ``"C2"`` at
     0 samples; if that is infeasible too, the C3 result at 0 samples (``feasible=False``). Memoised
-    per robot (J, K, M(q_home), friction, q_home) and ``delay_max``.
+    per robot (J, K, M(q_home), friction, q_home), ``delay_max`` and ``sensors``.
 
     Parameters
     ----------
@@ -490,11 +497,10 @@ def cached_robust_gains(model, delay_max: int = 3) -> RobustGainsResult:
         The robot.
     delay_max : int
         Largest delay to design for [samples].
+    sensors : SensorConfig
+        The sensors the design assumes.
     """
-    from ..sim.scenario import get_scenario
-
-    sensors = get_scenario("paper").sensors
-    key = (_model_key(model), int(delay_max))
+    key = (_model_key(model), int(delay_max), sensors)
     if key not in _CACHE:
         first = None
         chosen = None

@@ -386,7 +386,7 @@ def write_report(spec, df, out, *, wall_time_s=None, executor="", reused=0) -> d
     except Exception:  # noqa: BLE001
         pass
     figs = draw_figures(spec, df, out / "figures")
-    from ..sim.result import _jsonable
+    from .._json import jsonable as _jsonable
 
     from ..sim.store import atomic_write_text
 
