@@ -80,7 +80,7 @@ KAPPA_KD_RATIO = 0.5
 COMPOSITE_DEFAULTS = {
     "composite_filter_hz": 5.0,    # a/2π of the prediction-error filter H = a²/(s + a)² [Hz]
     "composite_rate": 500.0,       # R = rate/τ_ref² (τ_ref: m_ref g L link side, f_c motor side) [1/s]
-    "composite_forgetting": 1.0,   # λ₀ of the bounded-gain forgetting [1/s]
+    "composite_forgetting": 1.0,   # λ₀ of the forgetting toward the prior Λ₀ [1/s]
     "composite_gate": 0.15,        # v_g of the excitation gate [rad/s]
 }
 
