@@ -21,7 +21,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-__all__ = ["Preflight", "preflight", "gains_verdict", "reference_verdict", "PreflightError"]
+__all__ = ["Preflight", "preflight", "gains_verdict", "reference_verdict", "design_verdicts", "PreflightError"]
 
 
 class PreflightError(ValueError):
@@ -146,6 +146,39 @@ def reference_verdict(controller, plant_model, sensors, trajectory, duration: fl
         if v.rho > worst.rho:
             worst = v if v.stable else replace(v, reason=v.reason + f" (at the reference's posture of t = {t:.3g} s)")
     return replace(worst, checks=checks)
+
+
+def design_verdicts(model, scenario="paper", rate_hz=None, gains=None) -> dict:
+    """The loop check of gains on a robot, without a reference (for ``flexjoint gains``).
+
+    Parameters
+    ----------
+    model : RobotModel
+        The nominal robot.
+    scenario : str or Scenario
+        Plant, sensors and delay of the check (default ``paper``).
+    rate_hz : float, optional
+        Control rate (default: the scenario's).
+    gains : optional
+        Gains as :func:`flexjoint.control.make_controller` takes them (default: the robot's).
+
+    Returns
+    -------
+    dict
+        ``{"cascaded": LoopVerdict, "adaptive": LoopVerdict}`` at rest, 0.3 and 1 rad/s, at q_home.
+    """
+    from ..control import make_controller
+    from ..control.delay import resolve_delay_option
+    from ..sim import get_scenario
+
+    sc = get_scenario(scenario)
+    rate = float(rate_hz or sc.rate_hz)
+    out = {}
+    for name in ("cascaded", "adaptive"):
+        opts = resolve_delay_option({}, sc.sensors.delay_samples, sc.delay_declared)
+        ctrl = make_controller(name, model, gains, rate_hz=rate, **opts)
+        out[name] = gains_verdict(ctrl, sc.plant_model(model), sc.sensors)
+    return out
 
 
 def preflight(job, *, check_gains: bool = True, check_limits: bool = True) -> Preflight:
