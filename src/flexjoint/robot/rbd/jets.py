@@ -24,7 +24,7 @@ from numba.extending import register_jitable
 
 from .cholesky import cholesky_solve_into
 from .rnea_crba import _NW, _crba_core, _rotations
-from ..jit import kernel
+from ...compiler.kernels import kernel
 
 
 @njit(cache=True, inline="always")
@@ -128,7 +128,7 @@ def fused_jet(tree, qj, wj, vj, aj, sym, out, wk):
         makes each jet ~9 % slower (measured, miro3); wrapping the call in an inlined helper
         costs ~5 %, so callers call this kernel directly.
     out : (K+1, n) float64
-        Written [N m]. Not returned: this is a kernel (:mod:`flexjoint.robot.jit`), which returns
+        Written [N m]. Not returned: this is a kernel (:mod:`flexjoint.compiler.kernels`), which returns
         no array; :func:`rnea_jet_into` / :func:`slotine_li_jet_into` return theirs.
     wk : float64 work buffer of at least :func:`jet_work_size` (n, K+1) entries.
     """

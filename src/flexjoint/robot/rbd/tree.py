@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..jit import kernel
+from ...compiler.kernels import kernel
 
 
 class Tree(NamedTuple):
@@ -245,6 +245,57 @@ def _nl(x):
     return x + 0
 
 
+@njit(cache=True, inline="always")
+def joint_rotation(R0, axis, i, qi):
+    """R0_i Rot(axis_i, q_i) (Rodrigues' formula): joint frame -> parent frame, row-major 9-tuple.
+
+    Parameters
+    ----------
+    R0 : (n, 3, 3) float64
+        Joint placements' rotations (``Tree.R0``).
+    axis : (n, 3) float64
+        Unit joint axes (``Tree.axis``).
+    i : int
+        Joint.
+    qi : float
+        Its angle [rad].
+    """
+    ax = axis[i, 0]
+    ay = axis[i, 1]
+    az = axis[i, 2]
+    c = np.cos(qi)
+    s = np.sin(qi)
+    t = 1.0 - c
+    r00 = c + t * ax * ax
+    r01 = t * ax * ay - s * az
+    r02 = t * ax * az + s * ay
+    r10 = t * ax * ay + s * az
+    r11 = c + t * ay * ay
+    r12 = t * ay * az - s * ax
+    r20 = t * ax * az - s * ay
+    r21 = t * ay * az + s * ax
+    r22 = c + t * az * az
+    b0 = R0[i, 0, 0]
+    b1 = R0[i, 0, 1]
+    b2 = R0[i, 0, 2]
+    R00 = b0 * r00 + b1 * r10 + b2 * r20
+    R01 = b0 * r01 + b1 * r11 + b2 * r21
+    R02 = b0 * r02 + b1 * r12 + b2 * r22
+    b0 = R0[i, 1, 0]
+    b1 = R0[i, 1, 1]
+    b2 = R0[i, 1, 2]
+    R10 = b0 * r00 + b1 * r10 + b2 * r20
+    R11 = b0 * r01 + b1 * r11 + b2 * r21
+    R12 = b0 * r02 + b1 * r12 + b2 * r22
+    b0 = R0[i, 2, 0]
+    b1 = R0[i, 2, 1]
+    b2 = R0[i, 2, 2]
+    R20 = b0 * r00 + b1 * r10 + b2 * r20
+    R21 = b0 * r01 + b1 * r11 + b2 * r21
+    R22 = b0 * r02 + b1 * r12 + b2 * r22
+    return R00, R01, R02, R10, R11, R12, R20, R21, R22
+
+
 @njit(cache=True, inline='always')
 def _body_inertia(mass, com, Ic, i):
     """(m, h, I_o) of body i from the tree's ``mass, com, Ic``: h = m c, I_o = Ic + m(|c|² I − c cᵀ)
@@ -260,3 +311,21 @@ def _body_inertia(mass, com, Ic, i):
     ixz = Ic[i, 0, 2] - m * cx * cz
     iyz = Ic[i, 1, 2] - m * cy * cz
     return m, m * cx, m * cy, m * cz, ixx, ixy, iyy, ixz, iyz, izz
+
+
+@njit(cache=True, inline="always")
+def unpack_tree(buf, ints):
+    """The :class:`Tree` stored in segments 0–6 of a packed buffer (:class:`flexjoint.compiler.packed.Packed`;
+    views, no copy)."""
+    n = ints[0]
+    b = 1 + n
+    o0 = ints[b]
+    o1 = ints[b + 1]
+    o2 = ints[b + 2]
+    o3 = ints[b + 3]
+    o4 = ints[b + 4]
+    o5 = ints[b + 5]
+    o6 = ints[b + 6]
+    return Tree(ints[1:1 + n], buf[o0:o0 + 9 * n].reshape((n, 3, 3)), buf[o1:o1 + 3 * n].reshape((n, 3)),
+                buf[o2:o2 + 3 * n].reshape((n, 3)), buf[o3:o3 + n], buf[o4:o4 + 3 * n].reshape((n, 3)),
+                buf[o5:o5 + 9 * n].reshape((n, 3, 3)), buf[o6:o6 + 3])
