@@ -180,7 +180,7 @@ PAGES = {
               "limits and friction. Example: `examples/robots/ur5/ur5.toml`."),
     "run": ("run-file.md", "Run file (`flexjoint simulate CONFIG.toml`)", "flexjoint.experiments.config", "SimConfig",
             "One run: robot, scenario, controller, trajectory. Example: `examples/robots/ur5/run.toml`."),
-    "scenario": ("scenario-file.md", "Scenario file", "flexjoint.sim.scenario", "_ScenarioFile",
+    "scenario": ("scenario-file.md", "Scenario file", "flexjoint.sim.scenario", "ScenarioFile",
                  "How the plant differs from the nominal model, and the sensors. Shipped: `paper`, `ideal`."),
     "sweep": ("sweep-file.md", "Sweep file (`flexjoint sweep FILE.toml`)", "flexjoint.sweep.spec", "SweepFile",
               "Many runs: a base run, the controllers, what varies. Examples: `examples/sweeps/`."),

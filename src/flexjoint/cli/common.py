@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 
 import typer
@@ -12,10 +13,15 @@ from rich.table import Table
 from .._ctrlc import caused_by_ctrl_c, flush_and_exit
 
 __all__ = ["console", "err_console", "fail", "escape", "ctrl_c", "exit_interrupted_reported", "interrupted",
-           "interrupted_late", "rmse_table", "exit_interrupted", "exit_done", "REPORTED", "FAST_EXIT"]
+           "interrupted_late", "rmse_table", "fmt_num", "exit_interrupted", "exit_done", "REPORTED", "FAST_EXIT"]
 
-console = Console(width=None if sys.stdout.isatty() else 120)
-err_console = Console(stderr=True, width=None if sys.stderr.isatty() else 120)
+def _width(stream):
+    """Console width: the terminal's, else ``COLUMNS`` if set, else 120 (a pipe or a file)."""
+    return None if stream.isatty() or os.environ.get("COLUMNS", "").isdigit() else 120
+
+
+console = Console(width=_width(sys.stdout))
+err_console = Console(stderr=True, width=_width(sys.stderr))
 
 #: set by a command whose process may leave without the interpreter's teardown (reproduce)
 FAST_EXIT = [False]
@@ -85,34 +91,95 @@ def interrupted_late(what: str, resume: str):
     raise exit_interrupted_reported()
 
 
-def rmse_table(summary, exp_id):
+def fmt_num(v) -> str:
+    """A number for a table, never cut: 4 significant digits, scientific notation below 1e-3 and
+    from 1e5 (``1.100e-05``), ``—`` for a missing value.
+
+    Parameters
+    ----------
+    v : float or None
+    """
+    if v is None:
+        return "—"
+    v = float(v)
+    a = abs(v)
+    if a != a or a == float("inf"):
+        return str(v)
+    if a != 0 and (a < 1e-3 or a >= 1e5):
+        return f"{v:.3e}"
+    return f"{v:.4g}"
+
+
+def _num_col(tab, name):
+    tab.add_column(name, justify="right", no_wrap=True, overflow="fold")
+
+
+def rmse_table(summary, exp_id, width=None):
+    """The RMSE table of one experiment of a ``summary.json``; None if it has no such experiment.
+
+    One column per joint and signal while the table fits ``width`` (default: the console's), else
+    one row per joint (columns: runs × e_θ, e_q) and the statuses in the caption: numbers are never
+    cut (:func:`fmt_num`).
+
+    Parameters
+    ----------
+    summary : dict
+        The ``summary.json`` content.
+    exp_id : str
+        Experiment id (``run`` for ``simulate``).
+    width : int, optional
+        Width to fit [characters].
+    """
     from ..experiments.paper_numbers import NOT_LEGIBLE, PAPER
 
     e = summary["experiments"].get(exp_id)
     if not e:
         return None
     n = max((len(c["rmse_e_theta_deg"]) for c in e["controllers"].values() if c.get("rmse_e_theta_deg")), default=3)
-    tab = Table(title=f"{exp_id}: RMSE over {e['window_s'][0]:g}–{e['window_s'][1]:g} s [deg]")
-    tab.add_column("run")
-    for j in range(n):
-        tab.add_column(f"e_θ{j + 1}", justify="right")
-    for j in range(n):
-        tab.add_column(f"e_q{j + 1}", justify="right")
+    width = console.width if width is None else width
+    ctrls = list(e["controllers"].items())
+    cells = {k: [fmt_num(v) for v in ((c.get("rmse_e_theta_deg") or [None] * n) + (c.get("rmse_e_q_deg") or [None] * n))]
+             for k, c in ctrls}
     paper = "rmse_e_theta_deg" in PAPER.get(exp_id, {})
-    if paper:
-        tab.add_column("paper e_θ")
-    tab.add_column("status")
-    for k, c in e["controllers"].items():
-        et = c.get("rmse_e_theta_deg") or [None] * n
-        eq = c.get("rmse_e_q_deg") or [None] * n
-        row = [c["label"]] + [("—" if v is None else f"{v:.4g}") for v in et + eq]
+    title = f"{exp_id}: RMSE over {e['window_s'][0]:g}–{e['window_s'][1]:g} s [deg]"
+    label_w = max([3] + [len(c["label"]) for _, c in ctrls])
+    num_w = max([5] + [len(x) for v in cells.values() for x in v])
+    status_w = max([6] + [len(c["status"]) for _, c in ctrls])
+    wide = 4 + label_w + 2 * n * (num_w + 3) + (12 if paper else 0) + status_w + 3
+    tab = Table(title=title)
+    if wide <= width:
+        tab.add_column("run", no_wrap=True, overflow="fold")
+        for j in range(n):
+            _num_col(tab, f"e_θ{j + 1}")
+        for j in range(n):
+            _num_col(tab, f"e_q{j + 1}")
         if paper:
-            pv = PAPER[exp_id]["rmse_e_theta_deg"].get(k, "—")
-            row.append("n/l" if pv is None else str(pv))
-        row.append(c["status"] if c["status"] == "ok" else f"[red]{c['status']}[/]")
-        tab.add_row(*row)
+            tab.add_column("paper e_θ")
+        tab.add_column("status", no_wrap=True)
+        for k, c in ctrls:
+            row = [c["label"]] + cells[k]
+            if paper:
+                pv = PAPER[exp_id]["rmse_e_theta_deg"].get(k, "—")
+                row.append("n/l" if pv is None else str(pv))
+            row.append(c["status"] if c["status"] == "ok" else f"[red]{c['status']}[/]")
+            tab.add_row(*row)
+        if paper:
+            tab.caption = f"paper: n/l = {NOT_LEGIBLE}"
+        return tab
+    # one row per joint
+    tab.add_column("joint", justify="right", no_wrap=True)
+    for k, c in ctrls:
+        _num_col(tab, f"{c['label']} e_θ")
+        _num_col(tab, f"{c['label']} e_q")
+    for j in range(n):
+        tab.add_row(str(j + 1), *[x for k, _ in ctrls for x in (cells[k][j], cells[k][n + j])])
+    caption = "status: " + ", ".join(f"{c['label']} {c['status'] if c['status'] == 'ok' else '[red]' + c['status'] + '[/]'}"
+                                     for _, c in ctrls)
     if paper:
-        tab.caption = f"paper: n/l = {NOT_LEGIBLE}"
+        caption += "; paper e_θ: " + ", ".join(
+            f"{c['label']} {'n/l' if PAPER[exp_id]['rmse_e_theta_deg'].get(k, '—') is None else PAPER[exp_id]['rmse_e_theta_deg'].get(k, '—')}"
+            for k, c in ctrls) + f" (n/l = {NOT_LEGIBLE})"
+    tab.caption = caption
     return tab
 
 

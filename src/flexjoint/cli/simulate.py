@@ -23,11 +23,19 @@ def simulate(
     duration: Optional[float] = typer.Option(None, "--duration", help="Override duration \\[s] (> 0)."),
     scenario: Optional[str] = typer.Option(None, "--scenario", help="Override scenario (a name: paper, ideal, or a scenario .toml path)."),
     svg: bool = typer.Option(False, "--svg", help="Also write every figure as SVG (default: PNG only)."),
+    force: bool = typer.Option(False, "--force", help=(
+        "Run even if the checks before the run fail (the reference past the robot's limits, or the tool's "
+        "own gains unstable in the run's sampled loop); the problems are printed as warnings.")),
+    json_out: bool = typer.Option(False, "--json", help="Print the run's summary (status, message, metrics) as JSON "
+                                                         "instead of the table."),
 ):
     """Simulate one run from a TOML configuration; write its signals, figures, summary.json, report.html.
 
     The signals are streamed to disk at store_rate_hz while the run goes (flat memory); a run
-    that would not fit in memory or on disk is refused before it starts (exit 2)."""
+    that would not fit in memory or on disk is refused before it starts (exit 2), and so is a run
+    whose reference passes the robot's position, velocity or torque limits, or whose gains the tool
+    chose itself and the run's sampled loop (rate, filters, delay) would not keep stable (see
+    --force)."""
     from ..experiments.config import ConfigError, load_config, resolve_config
     from ..experiments.runner import Interrupted, ResourceError, check_resources, run_jobs, start_offset
     from ..report.build import build_report
@@ -53,6 +61,24 @@ def simulate(
         check_resources([job], out / "runs")
     except ResourceError as e:
         fail(f"{escape(config)}: duration / store_rate_hz: {escape(e)}")
+    from ..experiments.config import stacking_warning
+    from ..experiments.preflight import preflight
+
+    warn = stacking_warning(model, job.key.scenario, cfg.plant_robot)
+    if warn:
+        err_console.print(f"[yellow]warning:[/] {escape(warn)}", highlight=False)
+    try:
+        pf = preflight(job)
+    except (ValueError, TypeError) as e:
+        fail(f"{escape(config)}: {escape(e)}")
+    if not pf.ok:
+        lines = pf.messages(str(config))
+        if not force:
+            fail(escape("\n".join(lines)))
+        for line in lines:
+            err_console.print(f"[yellow]warning (--force):[/] {escape(line)}", highlight=False)
+    if json_out:
+        progress = False
     gap, j = start_offset(job)
     if gap > START_GAP_DEG:
         err_console.print(f"[yellow]warning:[/] the reference starts {gap:.3g}° away from the robot's initial "
@@ -72,16 +98,28 @@ def simulate(
                                svg=svg)
     except KeyboardInterrupt:
         interrupted_late("building the report", f"flexjoint report {out}")
-    t = rmse_table(summary, "run")
-    if t is not None:
-        console.print(t)
     info = infos[0]
+    if json_out:
+        import json
+
+        c = next(iter(summary["experiments"]["run"]["controllers"].values()), {})
+        typer.echo(json.dumps({**c, "status": info["status"], "message": info["message"], "run_id": job.run_id,
+                               "out": str(out), "robot": model.name, "scenario": str(job.key.scenario),
+                               "checks": {"gains": None if pf.gains is None else {
+                                   "stable": pf.gains.stable, "rho": pf.gains.rho, "source": pf.gains.gains_source},
+                                   "limits": [v.message() for v in pf.limits]}}, indent=1))
+    else:
+        t = rmse_table(summary, "run")
+        if t is not None:
+            console.print(t)
     if log_format and info["status"] == "ok":
         from ..identify.logs import write_run_log
 
         lp = write_run_log(out / "runs" / job.run_id, model.K, out, csv=log_format == "identify-csv")
-        console.print(f"Wrote the identification log {escape(lp)}.")
-    console.print(f"Wrote {escape(out)}/(report.html, summary.json, figures/, runs/{job.run_id}/).")
+        if not json_out:
+            console.print(f"Wrote the identification log {escape(lp)}.")
+    if not json_out:
+        console.print(f"Wrote {escape(out)}/(report.html, summary.json, figures/, runs/{job.run_id}/).")
     from ..sim.result import NOT_FINE
 
     if info["status"] in NOT_FINE:
