@@ -47,6 +47,9 @@ def gains(
         "Sampled-data-aware design (control/robust_gains.py): rho < 1 with a margin for the paper's 200/100 Hz "
         "filters and 0..--delay samples of delay; prints rho per delay.")),
     delay: int = typer.Option(3, "--delay", help="Largest delay [samples] for --robust."),
+    scenario: str = typer.Option("paper", "--scenario", help=(
+        "Scenario of the sampled-loop check shown last (plant, filters, delay, rate): the check a run makes "
+        "before it starts with gains the tool chose (there along the run's reference).")),
 ):
     """Gains of the cascaded controller, condition (25) and the poles of the linearised loop at q_home."""
     import numpy as np
@@ -88,6 +91,15 @@ def gains(
     if robust and not poles:
         rep["robust"] = rg.to_dict()
     rep = {"robot": model.name, "gains_source": source, "posture_deg": np.rad2deg(model.q_home).tolist(), **rep}
+    from ..experiments.preflight import design_verdicts
+
+    try:
+        verdicts = design_verdicts(model, scenario, gains=g)
+    except ValueError as e:
+        fail(f"--scenario: {escape(e)}")
+    rep["sampled_loop"] = {"scenario": scenario, **{k: {"stable": v.stable, "rho": v.rho, "checks": v.checks,
+                                                         "reason": v.reason, "suggestion": v.suggestion}
+                                                     for k, v in verdicts.items()}}
     if json_out:
         print(json.dumps(rep, indent=2))
         _warn_gains(rep)
@@ -112,6 +124,11 @@ def gains(
                       "laws " + ", ".join(r["options"]["laws"]) + ") per delay: "
                       + ", ".join(f"d={d}: {v:.6f}" for d, v in r["rho_by_delay"].items())
                       + f"; margin: decay >= {r['options']['min_decay']:g} 1/s, damping >= {r['options']['min_damping']:g}")
+    for name, v in verdicts.items():
+        console.print(f"Sampled loop of {name} in scenario {escape(scenario)} (rest, 0.3 and 1 rad/s at q_home; a run "
+                      f"checks along its reference): "
+                      + (f"stable, rho = {v.rho:.6f}" if v.stable else f"[red]UNSTABLE[/], rho = {v.rho:.6f}: a run "
+                         f"with these gains is refused; {escape(v.suggestion)}"), highlight=False)
     _warn_gains(rep)
 
 

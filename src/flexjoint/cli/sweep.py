@@ -22,8 +22,14 @@ def sweep_command(
     yes: bool = typer.Option(False, "--yes", help="Allow sweeps of more than 10,000 runs."),
     fresh: bool = typer.Option(False, "--fresh", help="Ignore rows of a previous run in DIR (default: resume)."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar."),
+    force: bool = typer.Option(False, "--force", help=(
+        "Run even if the checks of the base run fail (its reference past the robot's limits, or the tool's own "
+        "gains unstable in its sampled loop).")),
 ):
-    """Run controllers over many plants (monte_carlo | grid | budget): runs.parquet, summary.json, figures, report.html."""
+    """Run controllers over many plants (monte_carlo | grid | budget): runs.parquet, summary.json, figures, report.html.
+
+    Before anything runs, the base run of every controller is checked as `flexjoint simulate` checks a run
+    (reference limits; gains the tool chose on the sampled loop): exit 2 unless --force."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     from ..sweep import SweepError, SweepInterrupted, load_sweep, run
@@ -32,6 +38,17 @@ def sweep_command(
         spec = load_sweep(sweep_file, confirm=yes)
     except SweepError as e:
         fail(escape(str(e)))
+    from ..experiments.preflight import preflight
+
+    problems = []
+    for job, (label, *_rest) in zip(spec.base_jobs, spec.controllers):
+        pf = preflight(job)
+        problems += pf.messages(f"{sweep_file}: base run of {label}")
+    if problems:
+        if not force:
+            fail(escape("\n".join(problems)))
+        for line in problems:
+            err_console.print(f"[yellow]warning (--force):[/] {escape(line)}", highlight=False)
     out = out or Path("sweeps") / sweep_file.stem
     from .._cores import usable_cores
 

@@ -287,6 +287,24 @@ def resolve_description_path(urdf: str, base: Path, where: str = "robot.urdf") -
     ``package://NAME/rest`` (ROS convention) looked up in each folder of ``ROS_PACKAGE_PATH``
     (``<dir>/NAME/rest``) and in the ``share/NAME`` folder of pip-installed ROS-style data packages
     (``cmeel.prefix/share/NAME`` on ``sys.path``, as ``pip install example-robot-data`` installs it).
+
+    Parameters
+    ----------
+    urdf : str
+        The robot file's ``robot.urdf`` value.
+    base : Path
+        Folder of the robot file.
+    where : str
+        Prefix of error messages.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    RobotFileError
+        A ``package://`` package that is not found.
     """
     import os
     import sys
