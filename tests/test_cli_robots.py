@@ -76,3 +76,45 @@ def test_reference_past_a_limit_is_refused_then_forced(cli, tmp_path):
     assert code == 0, text
     c = json.loads((tmp_path / "out" / "summary.json").read_text())["experiments"]["run"]["controllers"]["pid"]
     assert c["status"] == "limit" and "joint 2 (elbow): the link angle reaches" in c["message"]
+
+
+def test_gains_shows_the_check_a_run_makes(cli):
+    r = cli("gains", "--robot", TWO_LINK, "--json")
+    assert r.code == 0, r
+    d = json.loads(r.out)
+    assert d["sampled_loop"]["scenario"] == "paper"
+    for name in ("cascaded", "adaptive"):
+        assert d["sampled_loop"][name]["stable"] is True and d["sampled_loop"][name]["rho"] < 1.0
+
+
+def test_identified_robot_with_a_changing_scenario_warns(tmp_path):
+    from flexjoint import load_robot
+    from flexjoint.experiments.config import stacking_warning
+
+    text = TWO_LINK.read_text().replace('name = "two_link"', 'name = "two_link_identified"\nidentified_from = "two_link"', 1)
+    (tmp_path / "two_link.urdf").write_text((TWO_LINK.parent / "two_link.urdf").read_text())
+    p = tmp_path / "identified.toml"
+    p.write_text(text)
+    m = load_robot(p)
+    w = stacking_warning(m, "paper")
+    assert w is not None and "identified on 'two_link'" in w and "0.5 kg payload" in w and "plant_robot = 'two_link'" in w
+    assert stacking_warning(m, "paper", plant_robot="two_link") is None
+    assert stacking_warning(m, "ideal") is None
+    assert stacking_warning(load_robot(TWO_LINK), "paper") is None
+
+
+EXAMPLES = ROOT / "examples" / "robots"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ["ur5", "panda", "kinova"])
+def test_example_robot_runs_finish_ok(cli, tmp_path, robot):
+    from flexjoint.robot.model import resolve_description_path
+
+    try:
+        resolve_description_path("package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf", ROOT)
+    except Exception:
+        pytest.skip("example-robot-data not installed (pip install 'flexjoint[robots]')")
+    r = cli("simulate", EXAMPLES / robot / "run.toml", "--out", tmp_path / robot, "--json")
+    assert r.code == 0, r
+    assert json.loads(r.out)["status"] == "ok"
