@@ -21,7 +21,7 @@ import dataclasses
 import math
 from typing import Any
 
-__all__ = ["ControllerOptions", "option", "OptionError"]
+__all__ = ["ControllerOptions", "option", "OptionError", "rate_option", "delay_option", "check_scalar", "check_choice"]
 
 
 class OptionError(ValueError):
@@ -30,7 +30,7 @@ class OptionError(ValueError):
 
 def option(default: Any, doc: str, *, unit: str = "", lo: float | None = None, hi: float | None = None,
            lo_open: bool = False, allow_inf: bool = False, choices: tuple | None = None,
-           integer: bool = False):
+           integer: bool = False, nullable: bool = False, validate=None, kind: str | None = None):
     """A field of a :class:`ControllerOptions` dataclass.
 
     Parameters
@@ -51,14 +51,70 @@ def option(default: Any, doc: str, *, unit: str = "", lo: float | None = None, h
         The allowed values of a string option.
     integer : bool
         A whole number (stored as ``int``).
+    nullable : bool
+        ``None`` is allowed (it means "off" or "derived"; the doc says which).
+    validate : callable, optional
+        ``validate(name, value) -> value`` for a value that is not a plain number, flag or choice
+        (a per-joint vector, a table, "auto"): returns the value to store or raises
+        :class:`OptionError`.
+    kind : str, optional
+        The schema's name of such a value's type (with ``validate``), e.g. ``"float or (n,)"``.
     """
     meta = {"doc": doc, "unit": unit, "lo": lo, "hi": hi, "lo_open": lo_open, "allow_inf": allow_inf,
-            "choices": choices, "integer": integer}
+            "choices": choices, "integer": integer, "nullable": nullable, "validate": validate, "kind": kind}
     return dataclasses.field(default=default, metadata={"flexjoint": meta})
+
+
+def check_choice(name: str, value, choices):
+    """``value`` if it is one of ``choices``, else :class:`OptionError` naming the option.
+
+    Parameters
+    ----------
+    name : str
+        The option.
+    value : object
+        Its value.
+    choices : sequence
+        The allowed values.
+    """
+    if value not in choices:
+        raise OptionError(f"option {name} must be one of {list(choices)}, got {value!r}")
+    return value
+
+
+def check_scalar(name: str, value, lo=None, hi=None, *, lo_open=False, allow_inf=False) -> float:
+    """``value`` as a float within the bounds, else :class:`OptionError` naming the option.
+
+    Parameters
+    ----------
+    name : str
+        The option.
+    value : object
+        Its value (anything ``float`` takes).
+    lo, hi : float, optional
+        Bounds (``lo`` excluded when ``lo_open``).
+    lo_open : bool
+        ``lo`` itself is not allowed.
+    allow_inf : bool
+        ``inf`` is allowed.
+    """
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise OptionError(f"option {name} must be a number, got {value!r}") from None
+    if math.isnan(v) or (math.isinf(v) and not allow_inf):
+        raise OptionError(f"option {name} must be finite, got {value!r}")
+    if lo is not None and (v < lo or (lo_open and v == lo)):
+        raise OptionError(f"option {name} must be {'>' if lo_open else '>='} {lo}, got {v}")
+    if hi is not None and v > hi:
+        raise OptionError(f"option {name} must be <= {hi}, got {v}")
+    return v
 
 
 def _kind(f) -> str:
     m = f.metadata["flexjoint"]
+    if m["validate"] is not None:
+        return m["kind"] or "custom"
     if m["choices"] is not None:
         return "choice"
     if isinstance(f.default, bool):
@@ -72,10 +128,12 @@ def _check(f, value):
     m = f.metadata["flexjoint"]
     name = f.name
     kind = _kind(f)
+    if value is None and m["nullable"]:
+        return None
+    if m["validate"] is not None:
+        return m["validate"](name, value)
     if kind == "choice":
-        if value not in m["choices"]:
-            raise OptionError(f"option {name} must be one of {list(m['choices'])}, got {value!r}")
-        return value
+        return check_choice(name, value, m["choices"])
     if kind == "bool":
         return bool(value)
     if kind == "int":
@@ -89,18 +147,7 @@ def _check(f, value):
             raise OptionError(f"option {name} must be {what}" + (f" and <= {m['hi']:g}" if m["hi"] is not None else "")
                               + f", got {value!r}")
         return d
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise OptionError(f"option {name} must be a number, got {value!r}") from None
-    if math.isnan(v) or (math.isinf(v) and not m["allow_inf"]):
-        raise OptionError(f"option {name} must be finite, got {value!r}")
-    lo, hi = m["lo"], m["hi"]
-    if lo is not None and (v < lo or (m["lo_open"] and v == lo)):
-        raise OptionError(f"option {name} must be {'>' if m['lo_open'] else '>='} {lo}, got {v}")
-    if hi is not None and v > hi:
-        raise OptionError(f"option {name} must be <= {hi}, got {v}")
-    return v
+    return check_scalar(name, value, m["lo"], m["hi"], lo_open=m["lo_open"], allow_inf=m["allow_inf"])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -146,7 +193,8 @@ class ControllerOptions:
         out = {}
         for f in dataclasses.fields(cls):
             m = f.metadata["flexjoint"]
-            e = {"type": _kind(f), "default": f.default, "unit": m["unit"], "doc": m["doc"]}
+            e = {"type": _kind(f) + (" or None" if m["nullable"] else ""), "default": f.default, "unit": m["unit"],
+                 "doc": m["doc"]}
             for k in ("lo", "hi", "choices"):
                 if m[k] is not None:
                     e[k] = list(m[k]) if k == "choices" else m[k]
@@ -154,3 +202,20 @@ class ControllerOptions:
                 e["lo_open"] = m["lo_open"]
             out[f.name] = e
         return out
+
+
+def rate_option(default: float = 3000.0):
+    """The ``rate_hz`` field every controller has: its control rate (a controller owns its period).
+
+    Parameters
+    ----------
+    default : float
+        Default rate [Hz].
+    """
+    return option(default, "control rate; T = 1/rate_hz integrates every state", unit="Hz", lo=0.0, lo_open=True)
+
+
+def delay_option():
+    """The ``delay_samples`` field of a controller with the delay predictor of :mod:`.delay`."""
+    return option(0, "measurement delay the controller predicts over (control/delay.py)", unit="samples", lo=0,
+                  integer=True)
