@@ -79,6 +79,11 @@ def _f_step(summary):
     return {"id": "step_damping", "claim": claim, "holds": bool(holds), "evidence": ev}
 
 
+#: statuses of a run that has no result yet (missing, being saved, stopped by Ctrl-C): a finding
+#: that needs it is "not evaluated", never "does not hold"
+NOT_RUN = ("missing", "incomplete", "interrupted")
+
+
 def _f_robust(summary):
     claim = "C2 (cascaded) stays stable for every fig5/fig6 variant (τ̂_d 40–100 %, τ̂_f 0–100 %)"
     rows, ok_all, missing = [], True, []
@@ -90,6 +95,10 @@ def _f_robust(summary):
         for k, c in e["controllers"].items():
             st = c.get("status")
             mx = c.get("max_abs_e_theta_deg")
+            if st in NOT_RUN:  # no result: neither stable nor unstable
+                missing.append(f"{exp} {k}")
+                rows.append(f"{k}: {st}")
+                continue
             stable = st in ("ok", "saturated", "noisy") and mx is not None and max(mx) < 1.0
             ok_all &= stable
             rows.append(f"{k}: {st}" + (f", max|e_θ| {max(mx):.3g}°" if mx else "")
@@ -97,7 +106,13 @@ def _f_robust(summary):
     if missing and not rows:
         return {"id": "robustness", "claim": claim, "holds": None, "evidence": "fig5/fig6 not run"}
     ev = "; ".join(rows) + ". Stable = run completed and max |e_θ| < 1° in the window."
-    return {"id": "robustness", "claim": claim, "holds": bool(ok_all) if not missing else None, "evidence": ev}
+    if not ok_all:  # a variant that ran and is unstable settles it, whatever is missing
+        return {"id": "robustness", "claim": claim, "holds": False, "evidence": ev
+                + (f" Not run: {', '.join(missing)}." if missing else "")}
+    if missing:
+        return {"id": "robustness", "claim": claim, "holds": None,
+                "evidence": f"runs missing: {', '.join(missing)}. " + ev}
+    return {"id": "robustness", "claim": claim, "holds": True, "evidence": ev}
 
 
 def _f_p2p(summary):
@@ -199,6 +214,25 @@ def learned_payload(summary: dict) -> dict | None:
     if not c or "payload_mass_final_kg" not in c:
         return None
     return {k: v for k, v in c.items() if k.startswith("payload_")}
+
+
+def true_estimates(scenario: str, robot: str = "miro3") -> dict:
+    """The plant's values of everything C3 estimates, in the terms of its signals.
+
+    ``J_hat`` (the plant's J), ``Phi0_hat`` (σ₀), ``Phi1_hat`` (σ₁), ``Phi2_hat`` (σ₁ + f_v), per
+    joint, and :func:`true_payload`'s entries. The plant's LuGre may have a Stribeck bump the model
+    has not (``paper``): Φ̂₀ then settles at the plant's *Coulomb* level (Φ̂₀ẑ₀ ≈ Φ̂₀/σ₀,nom · h_z in
+    sliding), not at its σ₀, and Φ̂₁, Φ̂₂ at a least-squares fit of what the model cannot represent;
+    the line is the plant's parameter, for comparison.
+    """
+    from .. import load_robot
+    from ..sim import get_scenario
+
+    nom = load_robot(robot)
+    pl = get_scenario(scenario).plant_model(nom)
+    fr = pl.friction
+    return {"J_hat": [float(x) for x in pl.J], "Phi0_hat": fr.sigma0.tolist(), "Phi1_hat": fr.sigma1.tolist(),
+            "Phi2_hat": fr.sigma2.tolist(), **true_payload(scenario, robot)}
 
 
 def true_payload(scenario: str, robot: str = "miro3") -> dict:

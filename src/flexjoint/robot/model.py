@@ -359,11 +359,11 @@ def load_robot(name_or_path) -> RobotModel:
         locked_names = [x for x, _ in rigid.locked]
         for k, x in enumerate(names):
             if x in locked_names:
-                raise RobotFileError(f"{fname}: joints[{k}].name {x!r} is locked (robot.locked_joints); "
+                raise RobotFileError(f"{fname}: joints[{k + 1}].name {x!r} is locked (robot.locked_joints); "
                                      "remove its [[joints]] table")
         missing = [x for x in names if x not in urdf_names]
         if missing:
-            raise RobotFileError(f"{fname}: joints[{names.index(missing[0])}].name {missing[0]!r} is not a joint of {rf.robot.urdf} (its movable joints: {urdf_names})")
+            raise RobotFileError(f"{fname}: joints[{names.index(missing[0]) + 1}].name {missing[0]!r} is not a joint of {rf.robot.urdf} (its movable joints: {urdf_names})")
         extra = [x for x in urdf_names if x not in names]
         hint = (f"; to keep {extra} rigid, add robot.locked_joints = {extra}" if extra else "")
         raise RobotFileError(f"{fname}: joints must list the URDF's movable joints in order {urdf_names}, got {names}{hint}")
@@ -408,7 +408,7 @@ def load_robot(name_or_path) -> RobotModel:
     if bad.size:
         i = int(bad[0])
         raise RobotFileError(
-            f"{fname}: robot.q_home[{i}] ({names[i]!r}) = {np.rad2deg(q_home[i]):.3f} deg is outside the joint limits "
+            f"{fname}: robot.q_home[{i + 1}] ({names[i]!r}) = {np.rad2deg(q_home[i]):.3f} deg is outside the joint limits "
             f"[{np.rad2deg(lo[i]):.3f}, {np.rad2deg(hi[i]):.3f}] deg"
         )
 
@@ -431,7 +431,7 @@ def load_robot(name_or_path) -> RobotModel:
         elif rigid.armature[k] > 0:
             J.append(float(rigid.armature[k]))
         else:
-            raise RobotFileError(f"{fname}: joints[{k}].motor_inertia is required but missing"
+            raise RobotFileError(f"{fname}: joints[{k + 1}].motor_inertia is required but missing"
                                  + (f" ({rf.robot.urdf} gives joint {j.name!r} no armature)" if rigid.fmt == "mjcf" else ""))
     tau_max = [j.torque_limit if j.torque_limit is not None else float(rigid.tau_max[k]) for k, j in enumerate(rf.joints)]
     dq_max = [j.velocity_limit if j.velocity_limit is not None else float(rigid.dq_max[k]) for k, j in enumerate(rf.joints)]
