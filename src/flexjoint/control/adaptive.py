@@ -10,7 +10,10 @@ and the rigid-body model of the current γ̂_q, ``model_terms="adapted"``, or th
   **[corrected]**) by exact exponential steps; (37) τ̂_f;
 * (34) u = Ĵ v̂̇_θ + K_I S(φ̂) + K_P ê_θ + K_D ê̇_θ + K_T K⁻¹ê_τ + K_S K⁻¹ê̇_τ + τ̂_d + τ̂_f;
 * (46) update laws by explicit Euler *after* u, then the projections (boxes; physical
-  consistency of γ̂_q, :mod:`flexjoint.control.inertial`).
+  consistency of γ̂_q, :mod:`flexjoint.control.inertial`). With ``adaptation_law="composite"``
+  (default) the laws also use the torque prediction errors of the link and motor equations, with a
+  least-squares gain in place of the constant Γ (:mod:`flexjoint.control.composite`: the law and
+  its Lyapunov argument).
 
 The full law, the projections, the gain metrics (``friction_gain_metric``, ``gamma_q_metric``),
 the observer forms (``friction_injection``, ``z1_observer``, ``z1_kappa``), the rigid-body
@@ -78,7 +81,7 @@ COMPOSITE_DEFAULTS = {
     "composite_filter_hz": 5.0,    # a/2π of the prediction-error filter H = a²/(s + a)² [Hz]
     "composite_rate": 500.0,       # R = rate/τ_ref² (τ_ref: m_ref g L link side, f_c motor side) [1/s]
     "composite_forgetting": 1.0,   # λ₀ of the bounded-gain forgetting [1/s]
-    "composite_gate": 0.05,        # v_g of the excitation gate [rad/s]
+    "composite_gate": 0.15,        # v_g of the excitation gate [rad/s]
 }
 
 
@@ -482,6 +485,15 @@ class AdaptiveController(Controller):
                           self._ktree["com"], self._ktree["Ic"])
 
     def reset(self, t0: float = 0.0, measurement=None) -> None:
+        """Restore the initial state and estimates (:meth:`Controller.reset`).
+
+        Parameters
+        ----------
+        t0 : float
+            Start time [s].
+        measurement : Measurement, optional
+            The first measurement (checked for its shape).
+        """
         super().reset(t0, measurement)
         X = self._X
         self._I[9], self._I[10], self._I[11], self._I[12] = X[X_JH], X[X_P0], X[X_P1], X[X_P2]
@@ -493,6 +505,13 @@ class AdaptiveController(Controller):
 
     def derivatives_at(self, measurement, reference) -> dict[str, np.ndarray]:
         """Signals at one sample with the current estimates, without changing the state (tests).
+
+        Parameters
+        ----------
+        measurement : Measurement or (4, n) array_like
+            θ [rad], τ [N m], θ̇ [rad/s], τ̇ [N m/s] of the sample.
+        reference : (5, n) array_like
+            Reference jets q_d, q̇_d, …, q_d⁽⁴⁾ [rad, rad/s, ...].
 
         Returns
         -------
@@ -570,5 +589,9 @@ class AdaptiveController(Controller):
                       + "; gamma_q of " + ("the tool body (payload)" if self.adapt_params == "payload" else "every body")
                       + (" in the normalised pseudo-inertia metric" if self.gamma_q_metric == "pseudo_inertia"
                          else " with Gamma_q * identity")
-                      + ("; projected onto physically consistent inertias" if self.consistency else "")),
+                      + ("; projected onto physically consistent inertias" if self.consistency else "")
+                      + ("; composite adaptation: the link and motor torque prediction errors (filtered, "
+                         "5 Hz) through a least-squares gain P = Lambda^-1 with Lambda >= Gamma^-1 "
+                         "(control/composite.py)" if self.adaptation_law == "composite" else
+                         "; gradient laws with constant gains")),
         }
