@@ -98,8 +98,8 @@ import numpy as np
 
 from ..robot import rbd
 from ..robot.friction import lugre_psi
-from ..robot.jit import kernel
-from .base import zstep
+from ..compiler.kernels import kernel
+from .kernels import zstep
 
 #: scalars of CO: composite on, the filter's ZOH matrices (Ad 2×2 row-major, Bd), a², 2a,
 #: λ₀ [1/s], R of the link side [1/(N m s)], v_g [rad/s], m (adapted link parameters),

@@ -1,6 +1,6 @@
 r"""Gains for joints whose link resonance the sampled loop cannot reach: the rigid-link design.
 
-The resonance-scaled pole placement (:func:`flexjoint.control.base.default_cascaded_gains`) and
+The resonance-scaled pole placement (:func:`flexjoint.control.gains.defaults.default_cascaded_gains`) and
 its sampled-data derating (:mod:`flexjoint.control.robust_gains`) place the fast pole pair near
 the joint resonance ω_r = √(K(1/J + 1/m)): the loop damps the elastic mode actively. With a
 light link (a wrist roll: m = M_ii ≪ J) ω_r is close to the link's own resonance √(K/m), often

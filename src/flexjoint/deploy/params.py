@@ -87,7 +87,7 @@ def write_params(path, ctrl, cstep, *, model, robot_sha, key, name, sensors, tra
     config_text : str, optional
         The configuration, copied as a comment.
     """
-    from ..control.base import TREE_FIELDS
+    from ..compiler.packed import TREE_FIELDS
     from ..sim.sensors import lowpass_alpha
 
     path = Path(path)

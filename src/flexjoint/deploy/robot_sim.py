@@ -181,6 +181,7 @@ class RobotSim:
         self.sens.reset(self.x, self.meas)
         self.args = plant.args()
         self.pw = plant_workspace(self.n)
+        self.n_sub = plant.sub_steps(self.rate)
         from ..sim.loop import SLOTS
 
         self.log = np.zeros((self.N, len(SLOTS), self.n))
@@ -201,7 +202,7 @@ class RobotSim:
         from ..sim.loop import advance
 
         tree, J, K, fp, fkind, fric = self.args
-        return advance(j, self.x, u, self.u_max, tree, J, K, fp, fkind, fric, self.T, self.plant.n_sub,
+        return advance(j, self.x, u, self.u_max, tree, J, K, fp, fkind, fric, self.T, self.n_sub,
                        self.sens.noise, self.sens.params, self.sens.ring, self.sens.state, self.meas.buf, self.log,
                        self.pw)
 

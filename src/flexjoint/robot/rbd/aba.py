@@ -13,8 +13,8 @@ from numba import njit
 
 from .cholesky import cholesky_solve_into
 from .rnea_crba import _NW, _crba_core, _force_to_parent, _rnea_core, _rotations
-from .tree import _body_inertia, _nl
-from ..jit import kernel
+from .tree import _body_inertia, _nl, joint_rotation
+from ...compiler.kernels import kernel
 
 
 # ----------------------------------------------------------------------------------------------
@@ -52,8 +52,20 @@ def _rot_sym(R00, R01, R02, R10, R11, R12, R20, R21, R22, a00, a01, a02, a11, a1
 
 
 @kernel(fastmath=_FM, error_model="numpy")
-def _aba_core(tree, q, v, tau, out, A):
-    """ABA; A is (n, _NA) scratch. Writes q̈ to out (may not alias q, v, tau)."""
+def aba_core(tree, q, v, tau, out, A):
+    """The ABA kernel (the plant's forward dynamics): writes q̈ into ``out``.
+
+    Parameters
+    ----------
+    tree : Tree
+        The kinematic tree.
+    q, v, tau : (n,) float64
+        Joint positions [rad], velocities [rad/s] and torques [N m] (not aliased by ``out``).
+    out : (n,) float64
+        Receives q̈ [rad/s²].
+    A : (n, 62) float64
+        Scratch.
+    """
     axis, p0, mass, com, Ic = tree.axis, tree.p0, tree.mass, tree.com, tree.Ic
     n = q.shape[0]
     par = tree.parent
@@ -65,36 +77,7 @@ def _aba_core(tree, q, v, tau, out, A):
         ax = axis[i, 0]
         ay = axis[i, 1]
         az = axis[i, 2]
-        cq = np.cos(q[i])
-        sq = np.sin(q[i])
-        tq = 1.0 - cq
-        r00 = cq + tq * ax * ax
-        r01 = tq * ax * ay - sq * az
-        r02 = tq * ax * az + sq * ay
-        r10 = tq * ax * ay + sq * az
-        r11 = cq + tq * ay * ay
-        r12 = tq * ay * az - sq * ax
-        r20 = tq * ax * az - sq * ay
-        r21 = tq * ay * az + sq * ax
-        r22 = cq + tq * az * az
-        b0 = R0[i, 0, 0]
-        b1 = R0[i, 0, 1]
-        b2 = R0[i, 0, 2]
-        R00 = b0 * r00 + b1 * r10 + b2 * r20
-        R01 = b0 * r01 + b1 * r11 + b2 * r21
-        R02 = b0 * r02 + b1 * r12 + b2 * r22
-        b0 = R0[i, 1, 0]
-        b1 = R0[i, 1, 1]
-        b2 = R0[i, 1, 2]
-        R10 = b0 * r00 + b1 * r10 + b2 * r20
-        R11 = b0 * r01 + b1 * r11 + b2 * r21
-        R12 = b0 * r02 + b1 * r12 + b2 * r22
-        b0 = R0[i, 2, 0]
-        b1 = R0[i, 2, 1]
-        b2 = R0[i, 2, 2]
-        R20 = b0 * r00 + b1 * r10 + b2 * r20
-        R21 = b0 * r01 + b1 * r11 + b2 * r21
-        R22 = b0 * r02 + b1 * r12 + b2 * r22
+        R00, R01, R02, R10, R11, R12, R20, R21, R22 = joint_rotation(R0, axis, i, q[i])
         A[i, 0] = R00
         A[i, 1] = R01
         A[i, 2] = R02
@@ -437,7 +420,7 @@ def aba_into(tree, q, v, tau, out):
     out : (n,) float64
         Receives q̈ [rad/s²].
     """
-    _aba_core(tree, q, v, tau, out, np.empty((q.shape[0], _NA)))
+    aba_core(tree, q, v, tau, out, np.empty((q.shape[0], _NA)))
     return out
 
 
@@ -481,7 +464,7 @@ def forward_dynamics_into(tree, q, v, tau, out):
     out : (n,) float64
         Receives q̈ [rad/s²].
     """
-    _aba_core(tree, q, v, tau, out, np.empty((q.shape[0], _NA)))
+    aba_core(tree, q, v, tau, out, np.empty((q.shape[0], _NA)))
     return out
 
 
@@ -506,7 +489,7 @@ def forward_dynamics_ws(tree, q, v, tau, out, ws):
     ws : tuple
         Scratch arrays from :func:`fd_workspace`.
     """
-    _aba_core(tree, q, v, tau, out, ws[0])
+    aba_core(tree, q, v, tau, out, ws[0])
     return out
 
 

@@ -8,7 +8,7 @@ flexjoint's own runs give them, into extension modules beside this package (``nu
 driven by ``setup.py``'s ``build_ext``):
 
 - ``flexjoint._aot_pid``, ``flexjoint._aot_cascaded``, ``flexjoint._aot_adaptive``: the compiled
-  loop of each controller (:func:`flexjoint.sim.loop.compiled_runner` of its kernel), and the
+  loop of each controller (:func:`flexjoint.compiler.runner.compiled_runner` of its kernel), and the
   small entry points around a run (:func:`flexjoint.sim.sensors.sensors_measure`, the static θ_d
   of the logged signals).
 
@@ -20,13 +20,14 @@ machine's CPU (``target_cpu = "host"``), so runs are bit-identical to the JIT's
 (``tests/test_aot.py``).
 
 A module is used only if it was built from exactly these sources: its index holds a SHA-256 of
-every ``.py`` file of the subpackages that hold kernels (``control``, ``robot``, ``sim``) and the numba, llvmlite, numpy and Python versions and the host
+every ``.py`` file of the subpackages that hold kernels (``compiler``, ``control``, ``robot``, ``sim``) and the numba, llvmlite, numpy and Python versions and the host
 CPU's name and features; any difference (an edited source in an editable install, another numba,
 another machine) and it is ignored — the run falls back to the JIT, never to stale code.
 ``FLEXJOINT_AOT=0`` switches it off; ``FLEXJOINT_BUILD_KERNELS=0`` skips the build at install.
 
-Build by hand (what ``setup.py`` runs):
-``python -c 'from flexjoint.sim.aot import main; main()' build --out DIR``.
+The modules are built from registered workloads (:func:`register_workload`: the runs whose entry
+points go in; flexjoint's are the paper runs of :mod:`flexjoint.experiments.aot_build`). Build by
+hand (what ``setup.py`` runs): ``python -m flexjoint.experiments.aot_build build --out DIR``.
 """
 
 from __future__ import annotations
@@ -43,9 +44,9 @@ MODULES = {"_aot_pid": "pid", "_aot_cascaded": "cascaded", "_aot_adaptive": "ada
 
 _PKG = Path(__file__).resolve().parents[1]
 #: the subpackages whose code the modules compile (their every .py file is in the build key)
-KERNEL_DIRS = ("control", "robot", "sim")
+KERNEL_DIRS = ("compiler", "control", "robot", "sim")
 #: files there that hold no compiled code (this module, the JIT's compile sharing)
-NOT_COMPILED = ("sim/aot.py", "sim/warmup.py")
+NOT_COMPILED = ("compiler/aot.py", "compiler/warmup.py")
 _TABLE: dict | None = None  # (dispatcher name, argument types) -> compiled function
 _STATUS: dict = {}
 _RECORD: list | None = None  # build mode: resolve() notes (dispatcher, argtypes)
@@ -154,7 +155,15 @@ def _load() -> dict:
 
 def call(dispatcher, *args):
     """``dispatcher(*args)``, ahead-of-time compiled if built (:func:`resolve`; the lookup costs a
-    few µs once the argument types were seen, numba.typeof's ~11 µs per array the first time)."""
+    few µs once the argument types were seen, numba.typeof's ~11 µs per array the first time).
+
+    Parameters
+    ----------
+    dispatcher : numba dispatcher
+        The jitted function.
+    *args
+        Its arguments.
+    """
     return resolve(dispatcher, args)(*args)
 
 
@@ -166,7 +175,15 @@ def status() -> dict:
 
 
 def resolve(dispatcher, args):
-    """The ahead-of-time compiled ``dispatcher`` for these ``args`` if built, else ``dispatcher``."""
+    """The ahead-of-time compiled ``dispatcher`` for these ``args`` if built, else ``dispatcher``.
+
+    Parameters
+    ----------
+    dispatcher : numba dispatcher
+        The jitted function.
+    args : tuple
+        The arguments of the call.
+    """
     if _RECORD is not None:  # build: note the call, run it with the JIT
         _RECORD.append((dispatcher, _argtypes(args)))
         return dispatcher
@@ -183,32 +200,53 @@ def resolve(dispatcher, args):
 
 
 # -- build --------------------------------------------------------------------------------------
-def _record(controller: str) -> list:
-    """(dispatcher, argtypes) of every entry point the ``reproduce`` runs of ``controller`` call."""
-    global _RECORD
-    from ..experiments.paper import get_experiments
-    from ..experiments.runner import build_run
-    from ..experiments.spec import expand_runs
-    from .loop import simulate
+#: what a module's build runs to find its entry points: controller name -> ``workload()`` (a
+#: function that runs that controller's runs, a few samples each), filled by
+#: :func:`register_workload` (the paper runs: :mod:`flexjoint.experiments.aot_build`)
+WORKLOADS: dict = {}
 
-    jobs, _ = expand_runs(get_experiments(), "paper")
+
+def register_workload(controller: str, workload) -> None:
+    """Register ``workload()``: what the build of ``controller``'s module runs (every entry point
+    it calls through :func:`resolve` is compiled into the module, for the argument types it gave).
+
+    Parameters
+    ----------
+    controller : str
+        The controller of a module of :data:`MODULES`.
+    workload : callable
+        ``workload()``: runs a few samples of that controller's runs.
+    """
+    WORKLOADS[controller] = workload
+
+
+def _record(controller: str) -> list:
+    """(dispatcher, argtypes) of every entry point the registered workload of ``controller`` calls."""
+    global _RECORD
+    if controller not in WORKLOADS:
+        raise ValueError(f"no ahead-of-time workload registered for {controller!r} "
+                         f"(registered: {', '.join(WORKLOADS) or 'none'})")
+    _RECORD = []
+    try:
+        WORKLOADS[controller]()
+    finally:
+        rec, _RECORD = _RECORD, None
     found: dict = {}
-    for job in jobs:
-        if job.key.controller != controller:
-            continue
-        _RECORD = []
-        try:
-            plant, ctrl, traj, _sc, sens, rate, u_max = build_run(job)
-            simulate(plant, ctrl, traj, 16 / rate, rate_hz=rate, sensors=sens, u_max=u_max)
-        finally:
-            rec, _RECORD = _RECORD, None
-        for d, types in rec:
-            found[(_name(d), repr(types))] = (d, types)
+    for d, types in rec:
+        found[(_name(d), repr(types))] = (d, types)
     return list(found.values())
 
 
 def build_one(controller: str, out: str) -> float:
-    """Compile the entry points of ``controller``'s runs into the extension module file ``out``."""
+    """Compile the entry points of ``controller``'s runs into the extension module file ``out``.
+
+    Parameters
+    ----------
+    controller : str
+        Controller whose runs' entry points are compiled.
+    out : str
+        The extension module file to write.
+    """
     from numba import types as nbt
     from numba.pycc import CC
 
@@ -254,8 +292,22 @@ def _const(text: str):
     return ns["index"]
 
 
-def build(out_dir: str, workers: int = 2) -> dict:
-    """Build every module of :data:`MODULES` into ``out_dir`` (``workers`` processes)."""
+def build(out_dir: str, driver: str, workers: int = 2) -> dict:
+    """Build every module of :data:`MODULES` into ``out_dir`` (``workers`` processes).
+
+    ``driver``: the module whose ``main(["_one", CONTROLLER, FILE])`` registers the workloads and
+    builds one module (:func:`build_one`) in a process of its own.
+
+    Parameters
+    ----------
+    out_dir : str
+        Directory the modules are written into (the package directory).
+    driver : str
+        Module whose ``main(["_one", CONTROLLER, FILE])`` registers the workloads and builds one
+        module (e.g. ``flexjoint.experiments.aot_build``).
+    workers : int
+        Number of build processes.
+    """
     import subprocess
     from concurrent.futures import ThreadPoolExecutor
     import sysconfig
@@ -273,7 +325,7 @@ def build(out_dir: str, workers: int = 2) -> dict:
     def one(mod):
         out = str(Path(out_dir) / f"{mod}{suffix}")
         t0 = time.perf_counter()
-        code = (f"import sys; sys.path.insert(0, {str(_PKG.parent)!r}); from flexjoint.sim.aot import main; "
+        code = (f"import sys; sys.path.insert(0, {str(_PKG.parent)!r}); from {driver} import main; "
                 "sys.exit(main())")  # (a path: pip's build environment drops PYTHONPATH)
         r = subprocess.run([sys.executable, "-c", code, "_one", MODULES[mod], out], capture_output=True, text=True,
                            env=env)
@@ -287,32 +339,3 @@ def build(out_dir: str, workers: int = 2) -> dict:
         if tmp is not None:
             tmp.cleanup()
     return {m: {"rc": rc, "wall_s": round(dt, 1), "stderr": err if rc else ""} for m, rc, dt, err in results}
-
-
-def main(argv=None) -> int:
-    """``build --out DIR [--jobs N]``: build every module; ``_one CONTROLLER FILE``: one module."""
-    import argparse
-
-    ap = argparse.ArgumentParser(prog="flexjoint.sim.aot",
-                                 description="Compile flexjoint's run entry points ahead of time.")
-    sub = ap.add_subparsers(dest="cmd", required=True)
-    b = sub.add_parser("build", help="build every module into --out")
-    b.add_argument("--out", required=True)
-    b.add_argument("--jobs", "-j", type=int, default=2)
-    o = sub.add_parser("_one")
-    o.add_argument("controller")
-    o.add_argument("out")
-    a = ap.parse_args(argv)
-    if a.cmd == "_one":
-        print(f"{a.out}: {build_one(a.controller, a.out):.1f} s", flush=True)
-        return 0
-    t0 = time.perf_counter()
-    res = build(a.out, a.jobs)
-    for m, r in res.items():
-        print(f"{m}: rc {r['rc']}, {r['wall_s']} s {r['stderr']}")
-    print(f"built in {time.perf_counter() - t0:.1f} s")
-    return max(r["rc"] for r in res.values())
-
-
-if __name__ == "__main__":
-    sys.exit(main())

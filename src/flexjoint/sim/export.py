@@ -48,8 +48,8 @@ def export_run(run_dir, fmt: str, out=None) -> Path:
     ExportError
         Unknown format, ``run_dir`` is not a complete run directory, or ``out`` cannot be written.
     """
-    from ._outputs import OutputError, check_output_file
-    from .sim.store import run_dir_state
+    from .._outputs import OutputError, check_output_file
+    from .store import run_dir_state
 
     if fmt not in FORMATS:
         raise ExportError(f"--format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
@@ -69,7 +69,7 @@ def export_run(run_dir, fmt: str, out=None) -> Path:
     try:
         {"parquet": _parquet, "csv": _csv, "mat": _mat}[fmt](d, tmp, meta)
         if fmt == "csv":
-            from .sim.store import atomic_write_text
+            from .store import atomic_write_text
 
             atomic_write_text(out.with_name(out.stem + ".meta.json"), json.dumps(meta, indent=2, default=str))
         os.replace(tmp, out)
@@ -84,7 +84,7 @@ def export_run(run_dir, fmt: str, out=None) -> Path:
 def _parquet(d: Path, tmp: Path, meta: dict) -> None:
     import pyarrow.parquet as pq
 
-    from .sim.store import PARQUET_OPTIONS
+    from .store import PARQUET_OPTIONS
 
     with pq.ParquetFile(d / "signals.parquet") as pf:
         md = dict(pf.schema_arrow.metadata or {})
@@ -98,7 +98,7 @@ def _parquet(d: Path, tmp: Path, meta: dict) -> None:
 def _csv(d: Path, tmp: Path, meta: dict) -> None:
     import pyarrow.parquet as pq
 
-    from .sim.store import _column_numpy, unit_of
+    from .store import _column_numpy, unit_of
 
     with pq.ParquetFile(d / "signals.parquet") as pf:
         names = pf.schema_arrow.names
@@ -115,8 +115,8 @@ def _csv(d: Path, tmp: Path, meta: dict) -> None:
 def _mat(d: Path, tmp: Path, meta: dict) -> None:
     from scipy.io import savemat
 
-    from .sim import RunResult
-    from .sim.store import unit_of
+    from .result import RunResult
+    from .store import unit_of
 
     res = RunResult.load(d)
     mdict = {"t": res.t.reshape(-1, 1)}

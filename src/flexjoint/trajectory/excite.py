@@ -41,8 +41,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import trajectory as _trajectory
-from .trajectory.base import NDERIV, HomeTrajectory, TrajectoryError, _json_duration, _positive, _vec, smoothstep
+from .base import NDERIV, HomeTrajectory, TrajectoryError, _json_duration, _positive, _vec, fade_in, smoothstep
 
 __all__ = ["SegmentTrajectory", "FourierTrajectory", "segments", "fourier"]
 
@@ -222,7 +221,13 @@ class FourierTrajectory(HomeTrajectory):
     duration: float
 
     def series(self, ts: NDArray[np.float64]) -> NDArray[np.float64]:
-        """The un-faded series s⁽ᵏ⁾(t), k = 0..4, shape (N, 5, n) [rad/sᵏ]."""
+        """The un-faded series s⁽ᵏ⁾(t), k = 0..4, shape (N, 5, n) [rad/sᵏ].
+
+        Parameters
+        ----------
+        ts : (N,) float64
+            Times [s].
+        """
         H = self.a.shape[1]
         w = 2.0 * np.pi / self.period
         h = np.arange(1, H + 1)
@@ -240,7 +245,7 @@ class FourierTrajectory(HomeTrajectory):
 
     def _evaluate_many(self, ts: NDArray[np.float64]) -> NDArray[np.float64]:
         out = self.series(ts)
-        _trajectory.fade_in(out, ts, self.ramp)
+        fade_in(out, ts, self.ramp)
         out[:, 0] += self.q_home
         return out
 
@@ -302,13 +307,3 @@ def fourier(
         x.flags.writeable = False
     return FourierTrajectory(q_home, c, A, Bc, _positive("fourier: period", period),
                              _positive("fourier: ramp", ramp), _positive("fourier: duration", duration, allow_inf=True))
-
-
-def _register() -> None:
-    """Add ``segments`` and ``fourier`` to :data:`flexjoint.trajectory.TRAJECTORIES` (idempotent)."""
-    from types import MappingProxyType
-
-    _trajectory.TRAJECTORIES = MappingProxyType({**_trajectory.TRAJECTORIES, "fourier": fourier, "segments": segments})
-
-
-_register()
