@@ -14,11 +14,13 @@ import typer
 
 from .._ctrlc import caused_by_ctrl_c
 from . import controllers as _controllers
+from . import deploy as _deploy
 from . import export as _export
 from . import gains as _gains
 from . import identify as _identify
 from . import report as _report
 from . import reproduce as _reproduce
+from . import robot_sim as _robot_sim
 from . import robots as _robots
 from . import simulate as _simulate
 from . import sweep as _sweep
@@ -68,6 +70,8 @@ app.command()(_robots.robots)
 app.command()(_controllers.controllers)
 app.command()(_gains.gains)
 app.command()(_export.export)
+app.command(name="deploy")(ctrl_c(_deploy.deploy))
+app.command(name="robot-sim")(_robot_sim.robot_sim)
 app.command(name="sweep")(_sweep.sweep_command)
 app.add_typer(_identify.excite_app, name="excite")
 app.add_typer(_identify.identify_app, name="identify")

@@ -23,6 +23,10 @@ def simulate(
     duration: Optional[float] = typer.Option(None, "--duration", help="Override duration \\[s] (> 0)."),
     scenario: Optional[str] = typer.Option(None, "--scenario", help="Override scenario (a name: paper, ideal, or a scenario .toml path)."),
     svg: bool = typer.Option(False, "--svg", help="Also write every figure as SVG (default: PNG only)."),
+    log_measurements: bool = typer.Option(False, "--log-measurements", help=(
+        "Also store theta_meas[i], tau_meas[i] (what the controller received at each control sample) and "
+        "u_cmd[i] in signals.parquet; with store_rate_hz = 0 every sample (a replay of the deployed "
+        "library, docs/deploy.md).")),
 ):
     """Simulate one run from a TOML configuration; write its signals, figures, summary.json, report.html.
 
@@ -49,6 +53,12 @@ def simulate(
         from dataclasses import replace as _replace
 
         job = _replace(job, keep=("theta_m", "tau_m", "dtheta_m", "dtau_m"))
+    if log_measurements:
+        from dataclasses import replace as _replace
+
+        from ..experiments.runner import MEASUREMENT_SIGNALS
+
+        job = _replace(job, keep=tuple(job.keep) + MEASUREMENT_SIGNALS + ("u_cmd",))
     try:
         check_resources([job], out / "runs")
     except ResourceError as e:
