@@ -74,6 +74,7 @@ def test_post_run_assessment_sees_the_same_full_rate_signals_streamed_or_in_memo
     """The hook for the run-health assessment (flexjoint.sim.health, issue 7): a streamed run
     (runner) gives it the same full-rate u, u_cmd as an in-memory run (simulate), and its
     verdict becomes the saved status."""
+    import flexjoint.experiments.execute as execute
     import flexjoint.experiments.runner as runner
     import flexjoint.sim.loop as loop
     from flexjoint.experiments.spec import RunJob, RunKey, TrajectorySpec
@@ -84,7 +85,7 @@ def test_post_run_assessment_sees_the_same_full_rate_signals_streamed_or_in_memo
         seen.append((np.array(t), np.array(u), np.array(u_cmd)))
         return {"status": "saturated", "message": "fake verdict", "n": int(len(t))}
 
-    monkeypatch.setattr(runner, "_health_assess", lambda: fake_assess)
+    monkeypatch.setattr(execute, "_health_assess", lambda: fake_assess)  # (the hook execute_job calls)
     monkeypatch.setattr(loop, "_assess", fake_assess)
     job = RunJob("r", RunKey("miro3", "paper", TrajectorySpec.of("periodic"), "cascaded"), 0.2, store_rate_hz=1000.0)
     info = runner.execute_job(job, tmp_path)
