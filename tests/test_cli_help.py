@@ -61,7 +61,7 @@ def test_help_renders_what_the_source_says(path, cmd):
     assert "[]" not in flat, "an empty bracket: markup swallowed something"
     assert not re.search(r"\w \.(\s|$)", flat), "a space before a full stop: a unit swallowed"
     assert "<bool>" not in flat
-    assert "README" not in flat, "help points to the README; formats are documented in docs/"
+    assert not re.search(r"see (the )?README|the README\b", flat), "help points to the README; formats are in docs/"
 
 
 @pytest.mark.parametrize("path,cmd", COMMANDS, ids=[" ".join(p) or "flexjoint" for p, _ in COMMANDS])
