@@ -6,7 +6,7 @@ from ._ctrlc import caused_by_ctrl_c
 
 try:
     from .cli import main
-    from .cli.common import exit_interrupted
+    from .cli.common import exit_done, exit_interrupted
 except (KeyboardInterrupt, ImportError) as e:  # Ctrl-C while the command is still loading
     if not caused_by_ctrl_c(e):
         raise
@@ -18,4 +18,4 @@ except (KeyboardInterrupt, ImportError) as e:  # Ctrl-C while the command is sti
 code = main(sys.argv[1:])
 if code == 130:
     exit_interrupted()
-sys.exit(code)
+exit_done(code)  # no interpreter teardown: a Ctrl-C now gives a message and 130, never a kill (-2)

@@ -100,7 +100,8 @@ def simulate(
         kept = f" The samples up to the interrupt are saved in {escape(out / 'runs' / job.run_id)} (status " \
                f"interrupted); view them with: flexjoint report {escape(out)}." if e.partial else ""
         err_console.print(f"[yellow]Interrupted.[/]{kept} Run again with: flexjoint simulate {escape(config)}"
-                          + (f" --out {escape(out)}" if out != Path("runs") / config.stem else ""), highlight=False)
+                          + (f" --out {escape(out)}" if out != Path("runs") / config.stem else ""), highlight=False,
+                          soft_wrap=True)
         raise exit_interrupted_reported()
     try:
         summary = build_report(out, [exp], mapping, job.key.scenario, wall_time_s=time.perf_counter() - t0,
