@@ -305,7 +305,8 @@ def _stored_convergence(run, w):
 
 def _stored_estimates(run, w):
     # the rows the in-memory version reads: the first, the last in the window, those nearest 20/40/80 s
-    names = ["Phi0_hat", "Phi1_hat", "Phi2_hat", "payload_mass", "payload_com_x", "payload_com_y", "payload_com_z"]
+    names = ["J_hat", "Phi0_hat", "Phi1_hat", "Phi2_hat", "payload_mass", "payload_com_x", "payload_com_y",
+             "payload_com_z"]
     dt = max(0.01, 2.0 * run.t_end / max(1, run.n_samples - 1))
     t0 = run.first_time()
     spans = [(t0, t0), (w[1] - dt, w[1])] + [(tt - dt, tt + dt) for tt in (20.0, 40.0, 80.0)]
@@ -313,7 +314,40 @@ def _stored_estimates(run, w):
     t = np.concatenate([p.t for p in parts])
     t, idx = np.unique(t, return_index=True)
     sig = {n: np.concatenate([p[n] for p in parts])[idx] for n in parts[0].signals}
-    return _estimates(parts[0].__class__(t=t, signals=sig), w)
+    out = _estimates(parts[0].__class__(t=t, signals=sig), w)
+    # the settling times need every row up to the window's end: one pass over the chunks
+    keys = [k for k in out if k.endswith("_settling_time_s")]
+    if keys:
+        names = [k[:-len("_settling_time_s")] for k in keys]
+        fin = {n: np.atleast_1d(np.asarray(sig[n][np.searchsorted(t, w[1] + 1e-9) - 1], float)) for n in names}
+        band = {n: SETTLING_BAND * np.maximum(np.abs(fin[n]), 0.1 if n.startswith("payload_") else 0.0)
+                for n in names}
+        settle = {n: np.full(fin[n].shape, np.nan) for n in names}  # NaN: not outside yet
+        pending = {n: np.zeros(fin[n].shape, bool) for n in names}
+        t_first = t_last = None
+        for _, tc, sc in run.chunks(names, -np.inf, w[1]):
+            if tc.size == 0:
+                continue
+            t_first = tc[0] if t_first is None else t_first
+            t_last = tc[-1]
+            for n in names:
+                x = np.asarray(sc[n], float).reshape(tc.size, -1)
+                for j in range(x.shape[1]):
+                    if pending[n][j]:
+                        settle[n][j] = tc[0]
+                        pending[n][j] = False
+                    outside = np.flatnonzero(np.abs(x[:, j] - fin[n][j]) > band[n][j])
+                    if outside.size:
+                        k = outside[-1] + 1
+                        if k < tc.size:
+                            settle[n][j] = tc[k]
+                        else:
+                            pending[n][j] = True
+        for n, key in zip(names, keys):
+            v = [0.0 if np.isnan(x) and not p else float((t_last if p else x) - t_first)
+                 for x, p in zip(settle[n], pending[n])]
+            out[key] = v if isinstance(out[key], list) else v[0]
+    return out
 
 
 def _stored_torque_ripple(run, w):
