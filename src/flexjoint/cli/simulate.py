@@ -23,6 +23,10 @@ def simulate(
     duration: Optional[float] = typer.Option(None, "--duration", help="Override duration \\[s] (> 0)."),
     scenario: Optional[str] = typer.Option(None, "--scenario", help="Override scenario (a name: paper, ideal, or a scenario .toml path)."),
     svg: bool = typer.Option(False, "--svg", help="Also write every figure as SVG (default: PNG only)."),
+    log_measurements: bool = typer.Option(False, "--log-measurements", help=(
+        "Also store theta_meas[i], tau_meas[i] (what the controller received at each control sample) and "
+        "u_cmd[i] in signals.parquet; with store_rate_hz = 0 every sample (a replay of the deployed "
+        "library, docs/deploy.md).")),
     force: bool = typer.Option(False, "--force", help=(
         "Run even if the checks before the run fail (the reference past the robot's limits, or the tool's "
         "own gains unstable in the run's sampled loop); the problems are printed as warnings.")),
@@ -57,6 +61,12 @@ def simulate(
         from dataclasses import replace as _replace
 
         job = _replace(job, keep=("theta_m", "tau_m", "dtheta_m", "dtau_m"))
+    if log_measurements:
+        from dataclasses import replace as _replace
+
+        from ..experiments.runner import MEASUREMENT_SIGNALS
+
+        job = _replace(job, keep=tuple(job.keep) + MEASUREMENT_SIGNALS + ("u_cmd",))
     try:
         check_resources([job], out / "runs")
     except ResourceError as e:
