@@ -88,6 +88,7 @@ def reproduce(
     bad = {k: v for k, v in summary["runs"].items() if v["status"] != "ok"}
     for k, v in bad.items():
         console.print(f"[red]run {k}: {v['status']}[/] — {escape(v['message'])}")
+    wall = summary.get("wall_time_s")  # (None: a report rebuilt after an interrupted reproduction)
     console.print(f"Wrote {escape(out / 'report.html')}, {escape(out / 'summary.json')}, figures in "
-                  f"{escape(out / 'figures')}, signals in {escape(out / 'runs')} "
-                  f"({summary['wall_time_s']:.1f} s).")
+                  f"{escape(out / 'figures')}, signals in {escape(out / 'runs')}"
+                  + (f" ({wall:.1f} s)." if wall is not None else "."))
