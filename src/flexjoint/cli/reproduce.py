@@ -104,7 +104,8 @@ def _print_summary(out: Path, summary: dict) -> None:
     bad = {k: v for k, v in summary["runs"].items() if v["status"] != "ok"}
     for k, v in bad.items():
         console.print(f"[red]run {escape(k)}: {escape(v['status'])}[/] — {escape(v['message'])}")
-    took = "" if summary.get("report_up_to_date") else f" ({summary['wall_time_s']:.1f} s)"
+    wall = summary.get("wall_time_s")  # (None: a report rebuilt after an interrupted reproduction)
+    took = "" if summary.get("report_up_to_date") or wall is None else f" ({wall:.1f} s)"
     verb = "Up to date:" if summary.get("report_up_to_date") else "Wrote"
     console.print(f"{verb} {escape(out / 'report.html')}, {escape(out / 'summary.json')}, figures in "
                   f"{escape(out / 'figures')}, signals in {escape(out / 'runs')}{took}.")
