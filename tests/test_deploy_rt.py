@@ -151,7 +151,7 @@ def test_runner_arguments(dep200):
 
 def _robot_sim(cfg, port, out, duration):
     code = (f"import json; from flexjoint.deploy.robot_sim import run_robot_sim; "
-            f"print(json.dumps(run_robot_sim({str(cfg)!r}, {port}, duration={duration}, out={str(out)!r}, wait_s=60)))")
+            f"print(json.dumps(run_robot_sim({str(cfg)!r}, {port}, duration={duration}, out={(None if out is None else str(out))!r}, wait_s=60)))")
     p = subprocess.Popen([sys.executable, "-u", "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     line = p.stdout.readline()  # "robot-sim: ... waiting"
     assert "waiting" in line, line + p.stderr.read()
