@@ -167,3 +167,18 @@ def test_coulomb_viscous_joint(tmp_path):
           'friction = { model = "coulomb_viscous", f_c = 2.451, f_v = 9.2123 }')
     m = flexjoint.load_robot(p)
     assert m.friction_kind.tolist() == [1, 0, 0]
+
+
+def test_numbers_are_strict(tmp_path):
+    """A string or a boolean where a number is expected is refused, naming the field (lax parsing
+    read "6500" as 6500 and true as 1); an integer is a number."""
+    p = _copy(tmp_path)
+    _edit(p, "stiffness = 14000.0", 'stiffness = "14000"')
+    msg = _err(p)
+    assert "joints[1].stiffness" in msg
+    p = _copy(tmp_path)
+    _edit(p, "stiffness = 14000.0", "stiffness = true")
+    assert "joints[1].stiffness" in _err(p)
+    p = _copy(tmp_path)
+    _edit(p, "stiffness = 14000.0", "stiffness = 14000")
+    assert flexjoint.load_robot(p).K[0] == 14000.0

@@ -39,7 +39,9 @@ NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # strict: a string or a boolean where a number is expected is an error (lax parsing would read
+    # "6500" as 6500 and true as 1); an integer is a number
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
 
 
 class LuGreSpec(_Strict):
@@ -86,6 +88,12 @@ class RobotSection(_Strict):
     locked_joints: list[str] = []
     locked_positions: list[float] | None = None
     identified_from: str | None = None
+
+    @field_validator("tool_point", "gravity", mode="before")
+    @classmethod
+    def _vector3(cls, v):
+        # TOML gives arrays as lists; strict mode takes a tuple only (its entries stay strict)
+        return tuple(v) if isinstance(v, list) else v
 
 
 class GainsSection(_Strict):
