@@ -118,3 +118,29 @@ def test_example_robot_runs_finish_ok(cli, tmp_path, robot):
     r = cli("simulate", EXAMPLES / robot / "run.toml", "--out", tmp_path / robot, "--json")
     assert r.code == 0, r
     assert json.loads(r.out)["status"] == "ok"
+
+
+@pytest.mark.parametrize("width", [60, 80, 100, 140, 220])
+def test_rmse_table_never_cuts_a_number(width):
+    """A reproduce-like table (4 runs with long labels, 3 joints) and a 7-joint one show every
+    number in full at any width, as a pipe would print them."""
+    import io
+
+    from rich.console import Console
+
+    from flexjoint.cli.common import fmt_num, rmse_table
+
+    for n in (3, 7):
+        vals = [1.234567e-5 * (j + 1) for j in range(n)]
+        ctrls = {f"c{i}": {"label": f"C{i} a rather long label for run number {i}", "status": "ok",
+                           "rmse_e_theta_deg": [v * (i + 1) for v in vals], "rmse_e_q_deg": [v * 3 for v in vals]}
+                 for i in range(4)}
+        summary = {"experiments": {"fig8": {"window_s": [5.0, 40.0], "controllers": ctrls}}}
+        buf = io.StringIO()
+        con = Console(file=buf, width=width, force_terminal=False)
+        con.print(rmse_table(summary, "fig8", width=width))
+        out = buf.getvalue()
+        assert max(len(line) for line in out.splitlines()) <= width
+        for c in ctrls.values():
+            for v in c["rmse_e_theta_deg"] + c["rmse_e_q_deg"]:
+                assert fmt_num(v) in out, (width, n, fmt_num(v), out)

@@ -195,8 +195,8 @@ def rmse_table(summary, exp_id, width=None):
     """The RMSE table of one experiment of a ``summary.json``; None if it has no such experiment.
 
     One column per joint and signal while the table fits ``width`` (default: the console's), else
-    one row per joint (columns: runs × e_θ, e_q) and the statuses in the caption: numbers are never
-    cut (:func:`fmt_num`).
+    one row per run and signal with a column per joint, else (very narrow) one row per run, signal
+    and joint: numbers are never cut (:func:`fmt_num`).
 
     Parameters
     ----------
@@ -243,19 +243,42 @@ def rmse_table(summary, exp_id, width=None):
         if paper:
             tab.caption = f"paper: n/l = {NOT_LEGIBLE}"
         return tab
-    # one row per joint
+    status = {k: (c["status"] if c["status"] == "ok" else f"[red]{c['status']}[/]") for k, c in ctrls}
+    caption = f"paper: n/l = {NOT_LEGIBLE}" if paper else None
+    paper_of = {k: ("n/l" if PAPER[exp_id]["rmse_e_theta_deg"].get(k, "—") is None
+                    else str(PAPER[exp_id]["rmse_e_theta_deg"].get(k, "—"))) for k, _ in ctrls} if paper else {}
+    # one row per run and signal, one column per joint (the run's label wraps; numbers are never cut)
+    if 4 + 12 + 8 + n * (num_w + 3) + (12 if paper else 0) + status_w + 3 <= width:
+        tab.add_column("run", overflow="fold", min_width=12)
+        tab.add_column("signal", no_wrap=True)
+        for j in range(n):
+            tab.add_column(f"joint {j + 1}", justify="right", no_wrap=True, min_width=num_w)
+        if paper:
+            tab.add_column("paper e_θ", no_wrap=True)
+        tab.add_column("status", no_wrap=True)
+        for k, c in ctrls:
+            for i, sig in enumerate(("e_θ", "e_q")):
+                row = [c["label"] if i == 0 else "", sig] + cells[k][i * n:(i + 1) * n]
+                if paper:
+                    row.append(paper_of[k] if i == 0 else "")
+                row.append(status[k] if i == 0 else "")
+                tab.add_row(*row)
+        tab.caption = caption
+        return tab
+    # narrowest: one row per run, signal and joint
+    tab.add_column("run", overflow="fold")
+    tab.add_column("signal", no_wrap=True)
     tab.add_column("joint", justify="right", no_wrap=True)
+    tab.add_column("RMSE", justify="right", no_wrap=True, min_width=num_w)
+    tab.add_column("status", overflow="fold")
     for k, c in ctrls:
-        _num_col(tab, f"{c['label']} e_θ")
-        _num_col(tab, f"{c['label']} e_q")
-    for j in range(n):
-        tab.add_row(str(j + 1), *[x for k, _ in ctrls for x in (cells[k][j], cells[k][n + j])])
-    caption = "status: " + ", ".join(f"{c['label']} {c['status'] if c['status'] == 'ok' else '[red]' + c['status'] + '[/]'}"
-                                     for _, c in ctrls)
+        for i, sig in enumerate(("e_θ", "e_q")):
+            for j in range(n):
+                first = i == 0 and j == 0
+                tab.add_row(c["label"] if first else "", sig if j == 0 else "", str(j + 1), cells[k][i * n + j],
+                            status[k] if first else "")
     if paper:
-        caption += "; paper e_θ: " + ", ".join(
-            f"{c['label']} {'n/l' if PAPER[exp_id]['rmse_e_theta_deg'].get(k, '—') is None else PAPER[exp_id]['rmse_e_theta_deg'].get(k, '—')}"
-            for k, c in ctrls) + f" (n/l = {NOT_LEGIBLE})"
+        caption += "; paper e_θ: " + ", ".join(f"{c['label']} {paper_of[k]}" for k, c in ctrls)
     tab.caption = caption
     return tab
 
