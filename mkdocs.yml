@@ -66,6 +66,7 @@ nav:
       - Scenario file: reference/scenario-file.md
       - Sweep file: reference/sweep-file.md
       - Trajectories: reference/trajectories.md
+      - Controller options: reference/controller-options.md
   - Design: DESIGN.md
   - API reference:
       - Overview: api/index.md

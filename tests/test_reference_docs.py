@@ -36,3 +36,13 @@ def test_reference_pages_are_fresh_and_name_every_key():
     for name in TRAJECTORIES:
         for p in trajectory_parameters(name):
             assert f"| `{p}` |" in traj.split(f"## `{name}`")[1].split("## ")[0]
+
+
+def test_controller_options_page_lists_every_option():
+    from flexjoint.control import controller_class, controller_names
+
+    text = (ROOT / "docs" / "reference" / "controller-options.md").read_text()
+    for name in controller_names():
+        section = text.split(f"## `{name}`")[1].split("\n## ")[0]
+        for o in controller_class(name).options_class.names():
+            assert f"| `{o}` |" in section, (name, o)

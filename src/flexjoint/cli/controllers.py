@@ -34,10 +34,7 @@ def controllers(
         names = [name]
     out = {}
     for nm in names:
-        cls = controller_class(nm)
-        oc = getattr(cls, "options_class", None)
-        out[nm] = (oc.schema() if oc is not None else
-                   {o: {"type": "", "default": None, "unit": "", "doc": "(see the class docstring)"} for o in cls.OPTIONS})
+        out[nm] = controller_class(nm).options_class.schema()
     if json_out:
         clean = {nm: {o: {k: ("inf" if isinstance(v, float) and math.isinf(v) else v) for k, v in e.items()}
                       for o, e in schema.items()} for nm, schema in out.items()}

@@ -18,8 +18,8 @@ and the rigid-body model of the current γ̂_q, ``model_terms="adapted"``, or th
 The full law, the projections, the gain metrics (``friction_gain_metric``, ``gamma_q_metric``),
 the observer forms (``friction_injection``, ``z1_observer``, ``z1_kappa``), the rigid-body
 adaptation options, the limits and the choice of the default gains are in
-``docs/controllers.md`` ("C3's law in full"); the options are listed in
-:class:`AdaptiveController`.
+``docs/controllers.md`` ("C3's law in full"); the options, their defaults and units are
+:class:`AdaptiveOptions`.
 
 Internals: ``theta_d, dtheta_d, tau_d, e_theta, e_q, s_theta, s_q, tau_f_hat, phi, J_hat,
 Phi0_hat, Phi1_hat, Phi2_hat`` (n,) and the scalars ``payload_mass`` [kg], ``payload_com_x/y/z``
@@ -29,6 +29,7 @@ State: ``phi, z0_hat, z1_hat, J_hat, Phi0_hat, Phi1_hat, Phi2_hat`` (n,), ``gamm
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
@@ -48,11 +49,12 @@ from .adaptive_law import (  # noqa: F401 - the kernels and the packed layout (r
 )
 from ..compiler.packed import Packed
 from ..robot.rbd import unpack_tree
-from .base import Controller, as_measurement_buffer, check_choice, check_scalar
+from .base import Controller, as_measurement_buffer
+from .options import ControllerOptions, OptionError, check_scalar, delay_option, option, rate_option
 from .gains.defaults import default_cascaded_gains, gains_source_of, resolve_cascaded_gains
 from .cascaded import D_U, N_D, link_work_size
 
-__all__ = ["AdaptiveController", "TABLE3", "FRICTION_GAIN_RELATIVE"]
+__all__ = ["AdaptiveController", "AdaptiveOptions", "TABLE3", "FRICTION_GAIN_RELATIVE"]
 
 #: Table III adaptation gains of the paper.
 TABLE3 = {"gamma_theta": 2.0, "gamma_q": 2.0, "gamma_0": 1000.0, "gamma_1": 1000.0, "gamma_2": 1000.0}
@@ -86,29 +88,222 @@ COMPOSITE_DEFAULTS = {
 
 
 def _kappa(value, iota, model, gains):
-    """Per-joint κ of the scaled ẑ₁ observer from the ``z1_kappa`` option (see the class docstring)."""
+    """Per-joint κ of the scaled ẑ₁ observer from the ``z1_kappa`` option (see :class:`AdaptiveOptions`)."""
     n = model.n
-    if isinstance(value, str):
-        if value != "auto":
-            raise ValueError(f"option z1_kappa must be a number > 0, {n} numbers or 'auto', got {value!r}")
+    if isinstance(value, str):  # "auto" (the only string AdaptiveOptions lets through)
         fp = model.friction.packed()
         psi1 = np.array([_aot.call(lugre_psi, fp, i, 1.0, 0.0) for i in range(n)])
         return np.maximum(KAPPA_REF, iota * fp[4] * psi1 / (KAPPA_KD_RATIO * np.asarray(gains.k_D, float)))
     a = np.asarray(value, float)
     if a.ndim == 0:
-        return np.full(n, check_scalar("z1_kappa", value, 0.0, lo_open=True))
-    if a.shape != (n,) or not np.all(np.isfinite(a)) or np.any(a <= 0):
-        raise ValueError(f"option z1_kappa must be a number > 0, {n} numbers > 0 or 'auto', got {value!r}")
+        return np.full(n, float(a))
+    if a.shape != (n,):
+        raise ValueError(f"option z1_kappa must be a number > 0, {n} numbers > 0 or 'auto', got {list(value)!r}")
     return a.copy()
 
 
 def _vec(name, v, n):
+    """An option of one number or one per joint (validated by :class:`AdaptiveOptions`) as (n,)."""
     a = np.asarray(v, float)
     if a.ndim == 0:
         a = np.full(n, float(a))
-    if a.shape != (n,) or not np.all(np.isfinite(a)) or np.any(a < 0):
-        raise ValueError(f"option {name} must be a number or {n} numbers, finite and >= 0, got {v!r}")
+    if a.shape != (n,):
+        raise ValueError(f"option {name} must be a number or {n} numbers, finite and >= 0, got {list(v)!r}")
     return a
+
+
+# -- validators of the options that are not a plain number, flag or choice (AdaptiveOptions) ----------
+def _per_joint_gain(name, v):
+    """A number >= 0 or one per joint (finite): a float or a tuple of floats."""
+    try:
+        a = np.asarray(v, float)
+    except (TypeError, ValueError):
+        a = None
+    if a is None or a.ndim > 1 or not np.all(np.isfinite(a)) or np.any(a < 0):
+        raise OptionError(f"option {name} must be a number or one per joint, finite and >= 0, got {v!r}")
+    return float(a) if a.ndim == 0 else tuple(a.tolist())
+
+
+def _z1_kappa(name, v):
+    """``"auto"``, a number > 0 or one per joint (> 0): the string, a float or a tuple of floats."""
+    msg = f"option z1_kappa must be a number > 0, one per joint or 'auto', got {v!r}"
+    if isinstance(v, str):
+        if v != "auto":
+            raise OptionError(msg)
+        return v
+    try:
+        a = np.asarray(v, float)
+    except (TypeError, ValueError):
+        raise OptionError(msg) from None
+    if a.ndim == 0:
+        return check_scalar(name, v, 0.0, lo_open=True)
+    if a.ndim != 1 or not np.all(np.isfinite(a)) or np.any(a <= 0):
+        raise OptionError(msg)
+    return tuple(a.tolist())
+
+
+_INIT_KEYS = ("J", "friction", "gamma_q")
+
+
+def _init_scale(name, v):
+    """A number > 0, or a mapping of some of J, friction, gamma_q to numbers > 0."""
+    if isinstance(v, Mapping):
+        bad = [k for k in v if k not in _INIT_KEYS]
+        if bad:
+            raise OptionError(f"option init_scale: unknown keys {bad}; valid: J, friction, gamma_q")
+        return {k: check_scalar(f"init_scale[{k!r}]", v[k], 0.0, lo_open=True) for k in _INIT_KEYS if k in v}
+    return check_scalar(name, v, 0.0, lo_open=True)
+
+
+def _estimate_bounds(name, v):
+    """``(lo, hi)`` with 0 <= lo < hi < inf, as a tuple of floats."""
+    try:
+        lo, hi = (float(x) for x in v)
+    except (TypeError, ValueError):
+        raise OptionError(f"option estimate_bounds must be (lo, hi) or None, got {v!r}") from None
+    if not (0 <= lo < hi) or not np.isfinite(hi):
+        raise OptionError(f"option estimate_bounds must satisfy 0 <= lo < hi < inf, got {v!r}")
+    return (lo, hi)
+
+
+def _gamma_q_init(name, v):
+    """Finite numbers, 10 per body: a tuple of floats (the count is checked against the robot)."""
+    try:
+        gi = np.asarray(v, float)
+    except (TypeError, ValueError):
+        raise OptionError(f"option gamma_q_init must be finite numbers, 10 per body (rbd.tree_params order), "
+                          f"got {v!r}") from None
+    if gi.ndim != 1 or not np.all(np.isfinite(gi)):
+        raise OptionError(f"option gamma_q_init must be finite numbers, 10 per body (rbd.tree_params order), "
+                          f"got shape {gi.shape}")
+    return tuple(gi.tolist())
+
+
+def _composite_option(name, doc, unit, lo_open=True):
+    return option(COMPOSITE_DEFAULTS[name], doc, unit=unit, lo=0.0, lo_open=lo_open)
+
+
+@dataclass(frozen=True)
+class AdaptiveOptions(ControllerOptions):
+    """Options of :class:`AdaptiveController` (Controller 3). Each field documents itself
+    (``flexjoint controllers adaptive``); the reasons behind the defaults are in the notes.
+
+    Notes
+    -----
+    ``gamma_theta``, ``gamma_0``, ``gamma_1``, ``gamma_2`` act in the metric
+    ``friction_gain_metric``: ``"relative"`` (default) on the estimates relative to their
+    identified values, Γ_eff = Γ · x_nom² (x = J, σ₀, σ₁, σ₁ + f_v per joint); ``"raw"``: the
+    paper's literal Γ on Nm/rad, Nm s/rad, kg m² (docs/controllers.md). Γ₀, Γ₁, Γ₂ = None are
+    Table III's 1000 with ``"raw"`` and :data:`FRICTION_GAIN_RELATIVE` (3) with ``"relative"``;
+    ``adaptation_gains_effective`` of :meth:`AdaptiveController.describe` lists the gains the laws use.
+
+    ``z1_observer``: ẑ̇₁ = θ̇ − Ψẑ₁ − Ψŝ_θ (``"corrected"``, SPEC §4), the paper's
+    ẑ̇₁ = θ̇ − Ψẑ₁ − ŝ_θ (``"paper"``), or ``"scaled"`` (default): ẑ̇₁ = θ̇ − Ψẑ₁ − ι(Ψ/κ)ŝ_θ with
+    κ = ``z1_kappa`` and ι = ``friction_injection``. The default (scaled, κ = 1000 1/s — raised per
+    joint by ``z1_kappa="auto"`` on light joints —, ι = 0.5) comes from the sampled-data analysis of
+    :mod:`flexjoint.control.stability`. In motion the corrected form makes −Φ̂₁Ψẑ₁ ≈ −Φ̂₁θ̇ + Φ̂₁Ψŝ_θ:
+    a velocity-error gain Φ₁Ψ (≈ 317·500 ≈ 1.6e5 Nm s/rad on miro3 joint 2 at 1 rad/s, vs
+    k_D = 301), far beyond what a 3 kHz loop with filtered velocity tolerates; the paper's form
+    gives Φ₁ instead. The scaled form keeps the corrected form's exact Lyapunov argument for every
+    constant κ > 0 (V_a term ½ z̃₁ᵀKA⁻¹Φ₁κ z̃₁; the corrected form is κ = 1 s⁻¹, a choice of time
+    unit) and gives the gain Φ₁Ψ/κ; with ι = 1 and κ = 1 it is the corrected form bit for bit.
+
+    ``z1_kappa="auto"``: per joint κ_i = max(1000, ιΦ₁,iΨ_i(1 rad/s)/(0.5 k_D,i)), so that the
+    injected velocity gain at 1 rad/s is ≤ half the joint's k_D. miro3: 1000 on every joint;
+    panda: 1000/1496/1000/2081/4905/3837/11217 — its light wrist (k_D,7 = 8.9) would get 5.6 k_D
+    at 1 rad/s with κ = 1000, an unstable 231 Hz mode (ρ = 1.0093; auto: 0.99958).
+
+    ``injection_cutoff_hz`` and ``injection_bound`` have no Lyapunov argument (the cancellation is
+    lost; the bound's holds while unclipped). With ``psi_source = observer_velocity = "desired"``,
+    τ̂_f is a feedforward of the desired motion plus the ŝ_θ injections (full "desired compensation").
+
+    ``adaptation_law="composite"`` (default): the tracking-error laws (46) plus the torque
+    prediction errors of the link and motor equations, with a least-squares gain P(t)
+    (bounded-gain forgetting, excitation gate) in place of the constant Γ (control/composite.py:
+    the law and its Lyapunov argument); ``"gradient"``: SPEC §4's laws with the constant gains
+    (the paper's structure; C3-paper uses it).
+
+    ``delay_samples`` = 3 (:data:`DEFAULT_DELAY_SAMPLES`): C3 stays stable for an *unknown* delay of
+    0–3 samples, also with a 20 % error of J (without the predictor, 0 = the paper's law, it
+    oscillates from 3). Declare the true delay when it is known and larger (``"sensors"`` in a run
+    config).
+    """
+
+    rate_hz: float = rate_option()
+    gamma_theta: float = option(TABLE3["gamma_theta"], "adaptation gain Gamma_theta of J_hat (Table III: 2), "
+                                "a number or one per joint, in the metric friction_gain_metric",
+                                validate=_per_joint_gain, kind="float or (n,)")
+    gamma_q: float = option(TABLE3["gamma_q"], "adaptation gain Gamma_q of gamma_q_hat (Table III: 2)", lo=0.0)
+    gamma_0: float | None = option(None, "adaptation gain Gamma_0 of Phi0_hat, a number or one per joint "
+                                   "(None: 1000 with friction_gain_metric 'raw', 3 with 'relative')",
+                                   nullable=True, validate=_per_joint_gain, kind="float or (n,)")
+    gamma_1: float | None = option(None, "adaptation gain Gamma_1 of Phi1_hat (None: as gamma_0)", nullable=True,
+                                   validate=_per_joint_gain, kind="float or (n,)")
+    gamma_2: float | None = option(None, "adaptation gain Gamma_2 of Phi2_hat (None: as gamma_0)", nullable=True,
+                                   validate=_per_joint_gain, kind="float or (n,)")
+    init_scale: float = option(1.0, "initial estimates = init_scale x identified values (a number, or a "
+                               "table of J, friction, gamma_q)", validate=_init_scale, kind="float or mapping")
+    estimate_bounds: tuple | None = option((0.5, 2.0), "box of J_hat, Phi0_hat, Phi1_hat, Phi2_hat relative to "
+                                           "the identified values (lo, hi); None: off", nullable=True,
+                                           validate=_estimate_bounds, kind="(lo, hi)")
+    gamma_q_bound: float | None = option(None, "relative half-width rho of the box of gamma_q_hat; None: off",
+                                         lo=0.0, lo_open=True, nullable=True)
+    adaptation: bool = option(True, "run the update laws (false freezes every estimate at its initial value)")
+    friction_compensation: bool = option(True, "use tau_f_hat (37) and adapt Phi_hat")
+    eps: float = option(np.inf, "epsilon of the integrator saturation S(phi) (inf: no saturation, S(phi) = phi)",
+                        unit="rad s", lo=0.0, lo_open=True, allow_inf=True)
+    saturation: str = option("paper", "kind of S(phi) for a finite eps: the paper's cut-off or a smooth "
+                                      "eps tanh(phi/eps)", choices=("paper", "smooth"))
+    friction_injection: float = option(0.5, "scale iota of the s_theta injection in the friction observers and "
+                                            "tau_f_hat (1: the paper's law, 0: none)", lo=0.0, hi=1.0)
+    z1_observer: str = option("scaled", "form of the z1_hat observer: dz1 = dtheta - Psi z1 - Psi s_theta "
+                                        "(corrected), - s_theta (paper) or - iota (Psi/kappa) s_theta (scaled)",
+                              choices=("corrected", "paper", "scaled"))
+    integrator: str = option("s_theta", "how phi_hat is formed, as CascadedOptions.integrator",
+                             choices=("s_theta", "e_theta"))
+    z1_kappa: float | str = option("auto", "kappa of z1_observer 'scaled' (> 0, a number or one per joint); "
+                                           "auto: max(1000, iota Phi1 Psi(1 rad/s) / (0.5 k_D)) per joint",
+                                   unit="1/s", validate=_z1_kappa, kind="float, (n,) or 'auto'")
+    injection_cutoff_hz: float | None = option(None, "first-order low-pass (matched pole) of the z1_hat injection "
+                                                     "term; None: off", unit="Hz", lo=0.0, lo_open=True,
+                                               nullable=True)
+    injection_bound: float | None = option(None, "clip the z1_hat injection term to +/- bound; None: off",
+                                           unit="rad/s", lo=0.0, lo_open=True, nullable=True)
+    psi_source: str = option("measured", "Psi of the observers, tau_f_hat and Phi1_hat's law from the measured "
+                                         "dtheta, tau or the desired dtheta_hat_d, tau_hat_d",
+                             choices=("measured", "desired"))
+    observer_velocity: str = option("measured", "velocity driving the observers and the Phi2_hat term of "
+                                                "tau_f_hat: the measured dtheta or dtheta_hat_d",
+                                    choices=("measured", "desired"))
+    adapt_params: str = option("payload", "adapt the tool body's rigid-body parameters only (a payload on it) or "
+                                          "every body's", choices=("payload", "all"))
+    gamma_q_metric: str = option("pseudo_inertia", "Gamma_q per body in the normalised pseudo-inertia metric, or "
+                                                   "Gamma_q * identity on the raw parameters",
+                                 choices=("pseudo_inertia", "identity"))
+    gamma_q_law: str = option("corrected", "dgamma_q = Gamma Y_q^T s_q (SPEC) or the paper's "
+                                           "Gamma Y_q^T A^-1 K s_q", choices=("corrected", "paper"))
+    model_terms: str = option("adapted", "q'', q''' from the model of the current gamma_q_hat or the nominal one",
+                              choices=("adapted", "nominal"))
+    consistency: bool = option(True, "project gamma_q_hat of the adapted bodies onto physically consistent "
+                                     "inertias")
+    gamma_q_init: tuple | None = option(None, "initial gamma_q_hat, 10 per body (rbd.tree_params order); "
+                                              "None: init_scale x the nominal parameters", nullable=True,
+                                        validate=_gamma_q_init, kind="(10n,)")
+    friction_gain_metric: str = option("relative", "metric of gamma_theta, gamma_0..2: relative to the identified "
+                                                   "values (Gamma x_nom^2) or raw (the paper's units)",
+                                       choices=("relative", "raw"))
+    delay_samples: int = delay_option(DEFAULT_DELAY_SAMPLES)
+    adaptation_law: str = option("composite", "the update laws: composite (tracking and prediction errors, "
+                                              "least-squares gain) or gradient (SPEC section 4, constant gains)",
+                                 choices=("composite", "gradient"))
+    composite_filter_hz: float = _composite_option("composite_filter_hz", "bandwidth a/2pi of the composite law's "
+                                                   "prediction-error filter a^2/(s + a)^2", "Hz")
+    composite_rate: float = _composite_option("composite_rate", "information rate R = rate/tau_ref^2 of the "
+                                              "composite law", "1/s")
+    composite_forgetting: float = _composite_option("composite_forgetting", "forgetting lambda_0 of the composite "
+                                                    "law toward the prior", "1/s", lo_open=False)
+    composite_gate: float = _composite_option("composite_gate", "excitation-gate velocity v_g of the composite law",
+                                              "rad/s")
 
 
 class AdaptiveController(Controller):
@@ -120,193 +315,68 @@ class AdaptiveController(Controller):
         Nominal robot: J, K, identified friction, rigid-body parameters π₀ (initial γ̂_q).
     gains : CascadedGains or mapping, optional
         Cascaded gains (default as :class:`CascadedController`).
-    rate_hz : float
-        Control rate [Hz].
-    gamma_theta, gamma_0, gamma_1, gamma_2 : float or (n,)
-        Adaptation gains Γ_θ, Γ₀, Γ₁, Γ₂ in the metric ``friction_gain_metric``. Γ_θ: 2 (Table
-        III). Γ₀, Γ₁, Γ₂: None (default) = Table III's 1000 with ``"raw"``, 3
-        (``FRICTION_GAIN_RELATIVE``) with ``"relative"`` (docs/controllers.md: why not 1000).
-    gamma_q : float
-        Γ_q (Table III: 2).
-    init_scale : float or mapping {"J", "friction", "gamma_q"}
-        Initial estimates = scale × nominal (default 1: 100 % of the identified values).
-    estimate_bounds : (lo, hi) or None
-        Box of Ĵ, Φ̂₀, Φ̂₁, Φ̂₂ relative to the identified values (default (0.5, 2)).
-    gamma_q_bound : float or None
-        Relative half-width ρ of the box of γ̂_q (default None: off).
-    adaptation : bool
-        Run the update laws (False freezes all estimates at their initial values).
-    friction_compensation : bool
-        Use τ̂_f (37) and adapt Φ̂.
-    eps, saturation : as :class:`CascadedController`.
-    friction_injection : float in [0, 1]
-        Scale ι of the ŝ_θ injection in the friction observers and τ̂_f (docs/controllers.md;
-        1 = paper law, 0 = no injection; default 0.5, with ``z1_observer="scaled"`` the
-        Lyapunov argument holds for every ι in (0, 1]).
-    z1_observer : {"corrected", "paper", "scaled"}
-        ẑ̇₁ = θ̇ − Ψẑ₁ − Ψŝ_θ (SPEC §4, corrected) or the paper's ẑ̇₁ = θ̇ − Ψẑ₁ − ŝ_θ,
-        or ``"scaled"`` (default): ẑ̇₁ = θ̇ − Ψẑ₁ − ι(Ψ/κ)ŝ_θ with κ = ``z1_kappa``. The default
-        (scaled, κ = 1000 1/s — raised per joint by ``z1_kappa="auto"`` on light joints —, ι = 0.5) was chosen by the sampled-data analysis of
-        :mod:`flexjoint.control.stability` (README "Stability of C3 with measured signals").
-        In motion the corrected form makes −Φ̂₁Ψẑ₁ ≈ −Φ̂₁θ̇ + Φ̂₁Ψŝ_θ: a velocity-error gain Φ₁Ψ
-        (≈ 317·500 ≈ 1.6e5 Nm s/rad on miro3 joint 2 at 1 rad/s, vs k_D = 301), far beyond
-        what a 3 kHz loop with filtered velocity tolerates; the paper's form gives Φ₁ instead.
-        The scaled form keeps the corrected form's exact Lyapunov argument for every constant
-        κ > 0 (V_a term ½ z̃₁ᵀKA⁻¹Φ₁κ z̃₁; the corrected form is κ = 1 s⁻¹, a choice of time
-        unit) and gives the gain Φ₁Ψ/κ (see :mod:`flexjoint.control.stability`).
-    z1_kappa : float, (n,) or "auto"
-        κ of ``z1_observer="scaled"`` [1/s] (> 0; κ = 1 with ι = 1 is the corrected form bit for
-        bit). Default ``"auto"``: per joint κ_i = max(1000, ιΦ₁,iΨ_i(1 rad/s)/(0.5 k_D,i)), so
-        that the injected velocity gain at 1 rad/s is ≤ half the joint's k_D (the Lyapunov
-        argument holds for any constant κ_i > 0). miro3: 1000 on every joint;
-        panda: 1000/1496/1000/2081/4905/3837/11217 — its light wrist (k_D,7 = 8.9) would get 5.6 k_D
-        at 1 rad/s with κ = 1000, an unstable 231 Hz mode (ρ = 1.0093; auto: 0.99958).
-    injection_cutoff_hz : float or None
-        First-order low-pass (matched pole) of the ẑ₁ injection term before it enters the
-        observer [Hz]; None (default) = off. No Lyapunov argument (the cancellation is lost).
-    injection_bound : float or None
-        Clip the ẑ₁ injection term to ±bound [rad/s]; None (default) = off. Lyapunov argument
-        only while unclipped.
-    psi_source : {"measured", "desired"}
-        Ψ of the observers, τ̂_f and Φ̂₁'s law from the measured θ̇, τ (default) or from the
-        desired θ̂̇_d, τ̂_d ("desired compensation").
-    observer_velocity : {"measured", "desired"}
-        Velocity that drives the observers and the Φ̂₂ term of τ̂_f (and Y₂): the measured θ̇
-        (default) or θ̂̇_d. With ``psi_source="desired"`` too, τ̂_f is a feedforward of the
-        desired motion plus the ŝ_θ injections (full "desired compensation").
-    integrator : {"s_theta", "e_theta"}
-        As :class:`CascadedController` (``"e_theta"``: φ̂ = ê_θ − ê_θ(0) + Λ∫ê_θ).
-    adapt_params : {"payload", "all"}
-        Adapt only the tool body's parameters (a payload on it, default) or every body's.
-    gamma_q_metric : {"pseudo_inertia", "identity"}
-        Γ_q per body in the normalised pseudo-inertia metric (default) or Γ_q·1 on raw parameters.
-    gamma_q_law : {"corrected", "paper"}
-        γ̂̇_q = Γ Y_qᵀ s_q (SPEC, default) or the paper's Γ Y_qᵀ A⁻¹K s_q.
-    model_terms : {"adapted", "nominal"}
-        q̈, q⃛ from the model of the current γ̂_q (default) or from the nominal model.
-    consistency : bool
-        Project γ̂_q of the adapted bodies onto the physically consistent set (default True).
-    gamma_q_init : (10n,) array or None
-        Initial γ̂_q (default None: init_scale × π₀).
-    friction_gain_metric : {"relative", "raw"}
-        ``"relative"`` (default): Γ_θ, Γ₀, Γ₁, Γ₂ act on the estimates relative to their
-        identified values, Γ_eff = Γ · x_nom² (x = J, σ₀, σ₁, σ₁ + f_v per joint); ``"raw"``: the
-        paper's literal Γ on Nm/rad, Nm s/rad, kg m² (docs/controllers.md). ``adaptation_gains_effective``
-        of :meth:`describe` lists the gains the laws use.
-    adaptation_law : {"composite", "gradient"}
-        ``"composite"`` (default): the tracking-error laws (46) plus the torque prediction errors
-        of the link and motor equations, with a least-squares gain P(t) (bounded-gain
-        forgetting, excitation gate) in place of the constant Γ (control/composite.py: the law
-        and its Lyapunov argument). ``"gradient"``: SPEC §4's laws with the constant gains (the
-        paper's structure; C3-paper uses it).
-    composite_filter_hz, composite_rate, composite_forgetting, composite_gate : float
-        The composite law's filter bandwidth [Hz], information rate [1/s], forgetting λ₀ [1/s]
-        and excitation-gate velocity [rad/s] (:data:`COMPOSITE_DEFAULTS`).
-    delay_samples : int
-        Horizon d of the motor-side predictor run before the kernel (``control/delay.py``); default
-        3 (:data:`DEFAULT_DELAY_SAMPLES`): C3 stays stable for an *unknown* delay of 0–3 samples,
-        also with a 20 % error of J (without it, 0 = the paper's law, it oscillates from 3). Declare the true delay when it is
-        known and larger (``"sensors"`` in a run config).
+    options : AdaptiveOptions, optional
+        The options (default: :class:`AdaptiveOptions`' defaults; each field documents itself).
+    **kwargs
+        Options by name (the :class:`AdaptiveOptions` fields), replacing those of ``options``.
     """
 
     name = "adaptive"
     _compiled_kernel = staticmethod(_adaptive_compiled)
-    OPTIONS = ("rate_hz", "gamma_theta", "gamma_q", "gamma_0", "gamma_1", "gamma_2", "init_scale",
-               "estimate_bounds", "gamma_q_bound", "adaptation", "friction_compensation", "eps",
-               "saturation", "friction_injection", "z1_observer", "integrator", "z1_kappa",
-               "injection_cutoff_hz", "injection_bound", "psi_source", "observer_velocity",
-               "adapt_params", "gamma_q_metric", "gamma_q_law", "model_terms", "consistency",
-               "gamma_q_init", "friction_gain_metric", "delay_samples", "adaptation_law",
-               *COMPOSITE_DEFAULTS)
+    options_class = AdaptiveOptions
+    OPTIONS = AdaptiveOptions.names()
 
-    def __init__(self, model, gains=None, *, rate_hz=3000.0, gamma_theta=2.0, gamma_q=2.0,
-                 gamma_0=None, gamma_1=None, gamma_2=None, init_scale=1.0,
-                 estimate_bounds=(0.5, 2.0), gamma_q_bound=None, adaptation=True,
-                 friction_compensation=True, eps=np.inf, saturation="paper", friction_injection=0.5,
-                 z1_observer="scaled", integrator="s_theta", z1_kappa="auto",
-                 injection_cutoff_hz=None, injection_bound=None, psi_source="measured",
-                 observer_velocity="measured", adapt_params="payload",
-                 gamma_q_metric="pseudo_inertia", gamma_q_law="corrected", model_terms="adapted",
-                 consistency=True, gamma_q_init=None, friction_gain_metric="relative",
-                 delay_samples=DEFAULT_DELAY_SAMPLES, adaptation_law="composite",
-                 composite_filter_hz=COMPOSITE_DEFAULTS["composite_filter_hz"],
-                 composite_rate=COMPOSITE_DEFAULTS["composite_rate"],
-                 composite_forgetting=COMPOSITE_DEFAULTS["composite_forgetting"],
-                 composite_gate=COMPOSITE_DEFAULTS["composite_gate"]):
-        super().__init__(model, rate_hz)
-        self.delay_samples = DL.check_delay_samples(delay_samples)
+    def __init__(self, model, gains=None, options: AdaptiveOptions | None = None, **kwargs):
+        o = self.options = AdaptiveOptions.from_kwargs(options, **kwargs)
+        super().__init__(model, o.rate_hz)
+        self.delay_samples = o.delay_samples
         n = self.n
         if gains is None:
             self.gains, self.gains_source = default_cascaded_gains(model)
         else:
             self.gains, self.gains_source = resolve_cascaded_gains(model, gains), gains_source_of(model, gains)
         g = self.gains
-        self.friction_gain_metric = check_choice("friction_gain_metric", friction_gain_metric,
-                                                  ("relative", "raw"))
+        self.friction_gain_metric = o.friction_gain_metric
         fdef = TABLE3["gamma_0"] if self.friction_gain_metric == "raw" else FRICTION_GAIN_RELATIVE
         self.Gamma = {k: _vec(k, (TABLE3[k] if k == "gamma_theta" else fdef) if v is None else v, n)
-                      for k, v in (("gamma_theta", gamma_theta), ("gamma_0", gamma_0),
-                                   ("gamma_1", gamma_1), ("gamma_2", gamma_2))}
-        self.gamma_q = check_scalar("gamma_q", gamma_q, 0.0)
+                      for k, v in (("gamma_theta", o.gamma_theta), ("gamma_0", o.gamma_0),
+                                   ("gamma_1", o.gamma_1), ("gamma_2", o.gamma_2))}
+        self.gamma_q = o.gamma_q
         # initial scales
-        if isinstance(init_scale, Mapping):
-            bad = [k for k in init_scale if k not in ("J", "friction", "gamma_q")]
-            if bad:
-                raise ValueError(f"option init_scale: unknown keys {bad}; valid: J, friction, gamma_q")
-            sc = {k: check_scalar(f"init_scale[{k!r}]", init_scale.get(k, 1.0), 0.0, lo_open=True)
-                  for k in ("J", "friction", "gamma_q")}
+        if isinstance(o.init_scale, Mapping):
+            self.init_scale = {k: o.init_scale.get(k, 1.0) for k in _INIT_KEYS}
         else:
-            s = check_scalar("init_scale", init_scale, 0.0, lo_open=True)
-            sc = {"J": s, "friction": s, "gamma_q": s}
-        self.init_scale = sc
-        if estimate_bounds is None:
-            self.estimate_bounds = None
-        else:
-            try:
-                lo, hi = (float(x) for x in estimate_bounds)
-            except (TypeError, ValueError):
-                raise ValueError(f"option estimate_bounds must be (lo, hi) or None, got {estimate_bounds!r}") from None
-            if not (0 <= lo < hi) or not np.isfinite(hi):
-                raise ValueError(f"option estimate_bounds must satisfy 0 <= lo < hi < inf, got {estimate_bounds!r}")
-            self.estimate_bounds = (lo, hi)
-        self.gamma_q_bound = (None if gamma_q_bound is None else
-                              check_scalar("gamma_q_bound", gamma_q_bound, 0.0, lo_open=True))
-        self.adaptation = bool(adaptation)
-        self.friction_injection = check_scalar("friction_injection", friction_injection, 0.0, 1.0)
-        self.z1_observer = check_choice("z1_observer", z1_observer, ("corrected", "paper", "scaled"))
-        self.z1_kappa_option = z1_kappa
-        self.z1_kappa = _kappa(z1_kappa, self.friction_injection, model, g)
-        self.injection_cutoff_hz = (None if injection_cutoff_hz is None else
-                                    check_scalar("injection_cutoff_hz", injection_cutoff_hz, 0.0, lo_open=True))
-        self.injection_bound = (None if injection_bound is None else
-                                check_scalar("injection_bound", injection_bound, 0.0, lo_open=True))
-        self.psi_source = check_choice("psi_source", psi_source, ("measured", "desired"))
-        self.observer_velocity = check_choice("observer_velocity", observer_velocity, ("measured", "desired"))
-        self.integrator = check_choice("integrator", integrator, ("s_theta", "e_theta"))
-        self.adapt_params = check_choice("adapt_params", adapt_params, ("payload", "all"))
-        self.gamma_q_metric = check_choice("gamma_q_metric", gamma_q_metric, ("pseudo_inertia", "identity"))
-        self.gamma_q_law = check_choice("gamma_q_law", gamma_q_law, ("corrected", "paper"))
-        self.model_terms = check_choice("model_terms", model_terms, ("adapted", "nominal"))
-        self.consistency = bool(consistency)
-        if gamma_q_init is not None:
-            gi = np.asarray(gamma_q_init, float)
-            if gi.shape != (10 * n,) or not np.all(np.isfinite(gi)):
+            self.init_scale = {k: o.init_scale for k in _INIT_KEYS}
+        self.estimate_bounds = o.estimate_bounds
+        self.gamma_q_bound = o.gamma_q_bound
+        self.adaptation = o.adaptation
+        self.friction_injection = o.friction_injection
+        self.z1_observer = o.z1_observer
+        self.z1_kappa_option = o.z1_kappa
+        self.z1_kappa = _kappa(o.z1_kappa, self.friction_injection, model, g)
+        self.injection_cutoff_hz = o.injection_cutoff_hz
+        self.injection_bound = o.injection_bound
+        self.psi_source = o.psi_source
+        self.observer_velocity = o.observer_velocity
+        self.integrator = o.integrator
+        self.adapt_params = o.adapt_params
+        self.gamma_q_metric = o.gamma_q_metric
+        self.gamma_q_law = o.gamma_q_law
+        self.model_terms = o.model_terms
+        self.consistency = o.consistency
+        self.gamma_q_init = None
+        if o.gamma_q_init is not None:
+            gi = np.asarray(o.gamma_q_init, float)
+            if gi.shape != (10 * n,):
                 raise ValueError(f"option gamma_q_init must be {10 * n} finite numbers (10 per body, "
                                  f"rbd.tree_params order), got shape {gi.shape}")
-            gamma_q_init = gi.copy()
-        self.gamma_q_init = gamma_q_init
-        self.friction_compensation = bool(friction_compensation)
-        self.eps = check_scalar("eps", eps, 0.0, lo_open=True, allow_inf=True)
-        if saturation not in ("paper", "smooth"):
-            raise ValueError(f"option saturation must be one of ['paper', 'smooth'], got {saturation!r}")
-        self.saturation = saturation
+            self.gamma_q_init = gi
+        self.friction_compensation = o.friction_compensation
+        self.eps = o.eps
+        self.saturation = o.saturation
         self.condition25 = G.condition25(g, model.K)
-        self.adaptation_law = check_choice("adaptation_law", adaptation_law, ("composite", "gradient"))
-        self.composite = {
-            "composite_filter_hz": check_scalar("composite_filter_hz", composite_filter_hz, 0.0, lo_open=True),
-            "composite_rate": check_scalar("composite_rate", composite_rate, 0.0, lo_open=True),
-            "composite_forgetting": check_scalar("composite_forgetting", composite_forgetting, 0.0),
-            "composite_gate": check_scalar("composite_gate", composite_gate, 0.0, lo_open=True)}
+        self.adaptation_law = o.adaptation_law
+        self.composite = {k: getattr(o, k) for k in COMPOSITE_DEFAULTS}
 
         fr = model.friction
         self.nominal = {"J": np.asarray(model.J, float).copy(), "Phi0": fr.sigma0.copy(),
@@ -337,7 +407,7 @@ class AdaptiveController(Controller):
             g.lam, np.full(n, self.eps), *(self.Gamma_effective[k] for k in _GAIN_NOMINAL), self.z1_kappa])
         V["fp"][...] = self.fp
         self.fp = V["fp"]
-        sat_mode = 0 if np.isinf(self.eps) else (1 if saturation == "paper" else 2)
+        sat_mode = 0 if np.isinf(self.eps) else (1 if self.saturation == "paper" else 2)
         self._opt[...] = [self.T, self.gamma_q, sat_mode, 1.0 if self.friction_compensation else 0.0,
                           0.0 if self.estimate_bounds is None else 1.0,
                           0.0 if self.gamma_q_bound is None else 1.0,
@@ -563,25 +633,15 @@ class AdaptiveController(Controller):
             "adaptation_gains_effective": {k: v.tolist() for k, v in self.Gamma_effective.items()},
             "init_scale": dict(self.init_scale),
             "projection": proj or ["none"],
-            "options": {"rate_hz": self.rate_hz, "adaptation": self.adaptation,
-                        "friction_compensation": self.friction_compensation,
+            # the options as given (AdaptiveOptions) with the values the controller derived from them
+            "options": {**self.options.to_dict(),
                         "eps": None if np.isinf(self.eps) else self.eps,
                         "saturation": "none (S = phi)" if np.isinf(self.eps) else self.saturation,
                         "estimate_bounds": None if self.estimate_bounds is None else list(self.estimate_bounds),
-                        "gamma_q_bound": self.gamma_q_bound,
-                        "friction_injection": self.friction_injection, "z1_observer": self.z1_observer,
-                        "integrator": self.integrator, "z1_kappa": (float(self.z1_kappa[0]) if np.all(self.z1_kappa == self.z1_kappa[0])
+                        "z1_kappa": (float(self.z1_kappa[0]) if np.all(self.z1_kappa == self.z1_kappa[0])
                                      else self.z1_kappa.tolist()),
                         "z1_kappa_option": self.z1_kappa_option if isinstance(self.z1_kappa_option, str) else None,
-                        "injection_cutoff_hz": self.injection_cutoff_hz,
-                        "injection_bound": self.injection_bound, "psi_source": self.psi_source,
-                        "observer_velocity": self.observer_velocity,
-                        "adapt_params": self.adapt_params,
-                        "gamma_q_metric": self.gamma_q_metric, "gamma_q_law": self.gamma_q_law,
-                        "model_terms": self.model_terms, "consistency": self.consistency,
-                        "friction_gain_metric": self.friction_gain_metric,
-                        "tool_body": self.tool_body, "delay_samples": self.delay_samples,
-                        "adaptation_law": self.adaptation_law, **self.composite},
+                        "tool_body": self.tool_body},
             "notes": ("SPEC section 4 with corrections: dgamma_q = Gamma_q Y_q^T s_q; "
                       "dz1 = dtheta - Psi z1 - Psi s_theta. Update laws by explicit Euler at T "
                       "(after u), observers by exact exponential steps; q'', q''' from the "

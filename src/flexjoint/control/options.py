@@ -215,7 +215,13 @@ def rate_option(default: float = 3000.0):
     return option(default, "control rate; T = 1/rate_hz integrates every state", unit="Hz", lo=0.0, lo_open=True)
 
 
-def delay_option():
-    """The ``delay_samples`` field of a controller with the delay predictor of :mod:`.delay`."""
-    return option(0, "measurement delay the controller predicts over (control/delay.py)", unit="samples", lo=0,
-                  integer=True)
+def delay_option(default: int = 0):
+    """The ``delay_samples`` field of a controller with the delay predictor of :mod:`.delay`.
+
+    Parameters
+    ----------
+    default : int
+        Default horizon [samples].
+    """
+    return option(default, "measurement delay the controller predicts over (control/delay.py)", unit="samples",
+                  lo=0, integer=True)
