@@ -45,6 +45,7 @@ State: ``phi`` [rad s], ``z_hat`` [rad] (+ numerical-derivative history).
 
 from __future__ import annotations
 
+import dataclasses
 from collections import namedtuple
 from dataclasses import dataclass
 
@@ -59,7 +60,7 @@ from . import gains as G
 from ..compiler.packed import Packed, seg1, seg2, seg3, seg_all, segment_ids
 from ..robot.rbd import fused_jet, fused_jet_work_size, unpack_tree
 from .base import Controller, as_measurement_buffer
-from .gains.defaults import default_cascaded_gains, gains_source_of, resolve_cascaded_gains
+from .gains.defaults import default_cascaded_gains, default_predictor_samples, gains_source_of, resolve_cascaded_gains
 from .kernels import lugre_compensation, saturate_phi
 from .options import ControllerOptions, delay_option, option, rate_option
 from .packed_step import packed_entry_points
@@ -393,6 +394,10 @@ class CascadedController(Controller):
         :func:`flexjoint.control.gains.defaults.default_cascaded_gains`.
     options : CascadedOptions, optional
         The options (default: :class:`CascadedOptions`' defaults; each field documents itself).
+        With the default gains and neither ``options`` nor a ``delay_samples`` keyword,
+        ``delay_samples`` is the horizon the default design assumes
+        (:func:`flexjoint.control.gains.defaults.default_predictor_samples`: 0 unless a joint's
+        elastic mode lies above the derivative filters).
     **kwargs
         Options by name (the :class:`CascadedOptions` fields), replacing those of ``options``.
 
@@ -414,11 +419,17 @@ class CascadedController(Controller):
     def __init__(self, model, gains=None, options: CascadedOptions | None = None, **kwargs):
         o = self.options = CascadedOptions.from_kwargs(options, **kwargs)
         super().__init__(model, o.rate_hz)
-        self.delay_samples = o.delay_samples
         if gains is None:
             self.gains, self.gains_source = default_cascaded_gains(model)
+            if options is None and "delay_samples" not in kwargs:
+                # the default design may rely on the predictor's phase lead (control/rigid_gains.py)
+                pred = default_predictor_samples(model)
+                if pred:
+                    o = self.options = dataclasses.replace(o, delay_samples=pred)
+                    self.gains_source += f"; cascaded controller: delay_samples = {pred} (the design's predictor)"
         else:
             self.gains, self.gains_source = resolve_cascaded_gains(model, gains), gains_source_of(model, gains)
+        self.delay_samples = o.delay_samples
         g = self.gains
         self.derivatives = o.derivatives
         self.derivative_cutoff_hz = o.derivative_cutoff_hz

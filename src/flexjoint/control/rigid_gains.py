@@ -22,6 +22,27 @@ The elastic mode then keeps the damping the plant gives it (friction on the moto
 so the design margin of :mod:`~flexjoint.control.robust_gains` (damping ≥ 0.05) is not met; what
 a run needs — a stable sampled loop, ρ < 1 — is checked before every run
 (:mod:`flexjoint.control.feasibility`), and the design text says which joints use this rule.
+
+**A mode above the derivative filters** (ω_r > 2π f_c; a very light link, e.g. a wrist roll
+with m ≈ 10⁻³ kg m² on K = 3000 Nm/rad: ω_r/2π ≈ 315 Hz). The plant's own damping of such a
+mode is tiny (ζ ≈ 0.005: the motor, J ≫ m, hardly moves in it), and the load-dependent LuGre
+friction (h_z = f_c + f_l|τ|, modulated by the mode's torque through the bristle damping σ₁)
+feeds it about as much again, with a sign set by sgn(θ̇ τ): the sampled loop is unstable at
+some postures and velocities whatever the rigid-link gains (ρ up to 1.0044 on the Kinova
+example; no positive k_D, k_T, k_S tried, 0.1–10× each, makes it stable). Such a joint gets
+*active damping of the mode without moving it*: with the link nearly still against the motor,
+τ̈ + (k_S/J)τ̇ + ω_r²τ ≈ 0, so
+
+    k_S = 2 ζ_m ω_r J,  ζ_m = :data:`MODE_DAMPING` = 0.04,
+
+and a motor damping of k_D = 1.6 I ω_b + 0.5(σ₁ + f_v) (:data:`MODE_FRICTION_MARGIN`; with
+0.2 a ~17 Hz motor mode at a velocity near the Stribeck velocity is unstable). The filtered
+τ̇ (100 Hz in ``paper``) has almost no phase lead left at the mode (its lag cancels the
+difference's lead there), so k_S damps only with the controller's 3-sample motor-side predictor
+(:mod:`flexjoint.control.delay`, :data:`MODE_PREDICTOR_SAMPLES`; C3's default), which supplies
+the lead: the design asks the controller for it (:func:`flexjoint.control.gains.defaults.default_predictor_samples`), and the
+cascaded controller then runs it too when its gains are the default design's. The lead is
+spent by a transport delay the predictor is not told about (Kinova, 1 true sample: ρ ≈ 1.01).
 """
 
 from __future__ import annotations
@@ -30,7 +51,8 @@ import numpy as np
 
 from . import gains as G
 
-__all__ = ["rigid_link_joint_gains", "rigid_link_bandwidth", "with_rigid_fallback"]
+__all__ = ["rigid_link_joint_gains", "rigid_link_bandwidth", "with_rigid_fallback", "mode_above_filters",
+           "MODE_DAMPING", "MODE_FRICTION_MARGIN", "MODE_PREDICTOR_SAMPLES"]
 
 #: ω_b = 2π f_c / BANDWIDTH_DIVISOR (f_c the slowest derivative filter)
 BANDWIDTH_DIVISOR = 20.0
@@ -40,6 +62,12 @@ LAM = 10.0
 KQ_MAX = 5.0
 #: share of the joint's viscous friction σ₁ + f_v added to k_D: the friction model error covered
 FRICTION_MARGIN = 0.2
+#: damping ratio the design adds to an elastic mode above the derivative filters (k_S = 2 ζ_m ω_r J)
+MODE_DAMPING = 0.04
+#: share of σ₁ + f_v added to k_D of such a joint
+MODE_FRICTION_MARGIN = 0.5
+#: horizon [samples] of the controller's motor-side predictor that gives k_S its phase lead there
+MODE_PREDICTOR_SAMPLES = 3
 
 
 def rigid_link_bandwidth(sensors, rate_hz: float) -> float:
@@ -62,7 +90,8 @@ def rigid_link_bandwidth(sensors, rate_hz: float) -> float:
     return 2.0 * np.pi * fc / BANDWIDTH_DIVISOR
 
 
-def rigid_link_joint_gains(J: float, K: float, m: float, wb: float, damping: float = 0.0) -> G.JointGains:
+def rigid_link_joint_gains(J: float, K: float, m: float, wb: float, damping: float = 0.0,
+                           mode_damping: float = 0.0) -> G.JointGains:
     """The rigid-link gains of one joint (module docstring).
 
     Parameters
@@ -72,7 +101,11 @@ def rigid_link_joint_gains(J: float, K: float, m: float, wb: float, damping: flo
     wb : float
         Bandwidth ω_b [rad/s].
     damping : float
-        Added to k_D [Nm s/rad] (:func:`with_rigid_fallback`: 20 % of the joint's σ₁ + f_v).
+        Added to k_D [Nm s/rad] (:func:`with_rigid_fallback`: 20 % of the joint's σ₁ + f_v, 50 %
+        for a mode above the filters).
+    mode_damping : float
+        ζ_m: damping ratio added to the elastic mode, k_S = max(10⁻³ K/ω_b, 2 ζ_m ω_r J),
+        ω_r = √(K(1/J + 1/m)) (0: none, k_S = 10⁻³ K/ω_b).
 
     Returns
     -------
@@ -80,11 +113,31 @@ def rigid_link_joint_gains(J: float, K: float, m: float, wb: float, damping: flo
     """
     inertia = J + m
     kp = inertia * wb * wb
+    ks = TORQUE_FEEDBACK * K / wb
+    if mode_damping > 0.0:
+        ks = max(ks, 2.0 * mode_damping * float(np.sqrt(K * (1.0 / J + 1.0 / m))) * J)
     return G.JointGains(k_I=0.2 * wb * kp, k_P=kp, k_D=1.6 * inertia * wb + damping, k_T=TORQUE_FEEDBACK * K,
-                        k_S=TORQUE_FEEDBACK * K / wb, k_q=min(KQ_MAX, LAM * m), lam=LAM)
+                        k_S=ks, k_q=min(KQ_MAX, LAM * m), lam=LAM)
 
 
-def with_rigid_fallback(model, result, sensors, rate_hz: float = 3000.0) -> tuple[G.CascadedGains, str, tuple]:
+def mode_above_filters(J: float, K: float, m: float, sensors) -> bool:
+    """Whether the joint's elastic mode ω_r = √(K(1/J + 1/m)) lies above the slowest derivative
+    filter (ω_r > 2π min(dtheta_cutoff_hz, dtau_cutoff_hz); never with exact derivatives).
+
+    Parameters
+    ----------
+    J, K, m : float
+        Motor inertia [kg m²], stiffness [Nm/rad], link inertia M_ii(q_home) [kg m²].
+    sensors : SensorConfig
+        Derivative filters of the loop.
+    """
+    if sensors.derivatives == "exact":
+        return False
+    fc = min(sensors.dtheta_cutoff_hz, sensors.dtau_cutoff_hz)
+    return bool(np.sqrt(K * (1.0 / J + 1.0 / m)) > 2.0 * np.pi * fc)
+
+
+def with_rigid_fallback(model, result, sensors, rate_hz: float = 3000.0) -> tuple[G.CascadedGains, str, tuple, int]:
     """An infeasible robust design with its failing joints on the rigid-link design.
 
     Parameters
@@ -100,18 +153,25 @@ def with_rigid_fallback(model, result, sensors, rate_hz: float = 3000.0) -> tupl
 
     Returns
     -------
-    (CascadedGains, str, tuple of int)
-        The gains, a description, and the 0-based joints on the rigid-link design.
+    (CascadedGains, str, tuple of int, int)
+        The gains, a description, the 0-based joints on the rigid-link design, and the horizon
+        [samples] of the motor-side predictor the gains assume (:data:`MODE_PREDICTOR_SAMPLES`
+        if a joint's mode lies above the filters, else 0).
     """
     failing = sorted(set().union(*(c["failing_joints"] for c in result.checks)))
     md = np.diag(np.asarray(model.M(model.q_home), float))
     wb = rigid_link_bandwidth(sensors, rate_hz)
-    joints = []
+    joints, above = [], []
     g = result.gains
     for i in range(model.n):
         if i in failing:
-            damping = FRICTION_MARGIN * float(model.friction.sigma1[i] + model.friction.f_v[i])
-            joints.append(rigid_link_joint_gains(float(model.J[i]), float(model.K[i]), float(md[i]), wb, damping))
+            Ji, Ki, mi = float(model.J[i]), float(model.K[i]), float(md[i])
+            hi = mode_above_filters(Ji, Ki, mi, sensors)
+            share = MODE_FRICTION_MARGIN if hi else FRICTION_MARGIN
+            damping = share * float(model.friction.sigma1[i] + model.friction.f_v[i])
+            joints.append(rigid_link_joint_gains(Ji, Ki, mi, wb, damping, MODE_DAMPING if hi else 0.0))
+            if hi:
+                above.append(i)
         else:
             joints.append(G.JointGains(k_I=g.k_I[i], k_P=g.k_P[i], k_D=g.k_D[i], k_T=g.k_T[i], k_S=g.k_S[i],
                                        k_q=g.k_q[i], lam=g.lam[i]))
@@ -119,6 +179,11 @@ def with_rigid_fallback(model, result, sensors, rate_hz: float = 3000.0) -> tupl
             f"(their resonance, sqrt(K(1/J+1/m)) = "
             + ", ".join(f"{np.sqrt(model.K[j] * (1 / model.J[j] + 1 / md[j])) / (2 * np.pi):.0f} Hz" for j in failing)
             + f", is beyond the filtered loop): rigid-link design there (I = J + m, w_b = {wb:.3g} rad/s, "
-            f"k_D + {FRICTION_MARGIN:g}(sigma1 + f_v), k_T = {TORQUE_FEEDBACK:g} K: the elastic mode keeps the plant's own damping); the other joints keep "
-            f"the robust design's derating levels; stability is checked on each run's sampled loop")
-    return G.CascadedGains.from_joints(joints), text, tuple(failing)
+            f"k_D + {FRICTION_MARGIN:g}(sigma1 + f_v), k_T = {TORQUE_FEEDBACK:g} K: the elastic mode keeps the plant's own damping)"
+            + (f"; joint(s) {', '.join(str(j + 1) for j in above)}: mode above the "
+               f"{min(sensors.dtheta_cutoff_hz, sensors.dtau_cutoff_hz):g} Hz derivative filter, damped actively "
+               f"(k_S = 2*{MODE_DAMPING:g}*w_r*J, k_D + {MODE_FRICTION_MARGIN:g}(sigma1 + f_v), with the controller's "
+               f"{MODE_PREDICTOR_SAMPLES}-sample motor-side predictor)" if above else "")
+            + "; the other joints keep the robust design's derating levels; stability is checked on each run's "
+            "sampled loop")
+    return G.CascadedGains.from_joints(joints), text, tuple(failing), MODE_PREDICTOR_SAMPLES if above else 0

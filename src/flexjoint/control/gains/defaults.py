@@ -16,7 +16,7 @@ from .containers import GAIN_FIELDS, CascadedGains, GainDesignError
 from .design import place_joint_poles
 from .linear import closed_loop_poles
 
-__all__ = ["default_cascaded_gains", "resonance_cascaded_gains", "resolve_cascaded_gains", "gains_source_of",
+__all__ = ["default_cascaded_gains", "default_predictor_samples", "resonance_cascaded_gains", "resolve_cascaded_gains", "gains_source_of",
            "design_default_joint", "PANDA_POLE_PATTERN", "DEFAULT_LAM", "DEFAULT_KQ", "DEFAULT_C25_FACTOR"]
 
 #: Legacy fixed normalised pole pattern (poles = ω_r · pattern). No longer used by
@@ -104,8 +104,10 @@ def default_cascaded_gains(model) -> tuple[CascadedGains, str]:
     at all). The full linearised loop at q_home is checked afterwards; the source text states
     the result and the slowest pole. When the robust design is infeasible (a joint fails on every
     derating level), those joints get the rigid-link design of
-    :mod:`flexjoint.control.rigid_gains` and the others keep the robust design's levels; runs
-    check the sampled loop of these gains before simulating (:mod:`flexjoint.control.feasibility`).
+    :mod:`flexjoint.control.rigid_gains` and the others keep the robust design's levels; a joint
+    whose elastic mode lies above the derivative filters gets active damping of that mode there
+    (k_S = 2 ζ_m ω_r J with the controller's 3-sample predictor: :func:`default_predictor_samples`);
+    runs check the sampled loop of these gains before simulating (:mod:`flexjoint.control.feasibility`).
 
     Parameters
     ----------
@@ -117,9 +119,31 @@ def default_cascaded_gains(model) -> tuple[CascadedGains, str]:
     (CascadedGains, str)
         The gains and a one-line description of the rule and its outcome (for ``describe()``).
     """
+    g, text, _ = _default_design(model)
+    return g, text
+
+
+def default_predictor_samples(model) -> int:
+    """Horizon [samples] of the motor-side predictor (:mod:`flexjoint.control.delay`) the default
+    gains of ``model`` assume: 0, or :data:`flexjoint.control.rigid_gains.MODE_PREDICTOR_SAMPLES`
+    when a joint on the rigid-link design has its elastic mode above the derivative filters (that
+    joint's k_S damps the mode only with the predictor's phase lead). The cascaded controller runs
+    the predictor with this horizon when its gains are the default design's and its options do not
+    give ``delay_samples``.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The nominal robot.
+    """
+    return _default_design(model)[2]
+
+
+def _default_design(model) -> tuple[CascadedGains, str, int]:
+    """``(gains, text, predictor samples)`` of :func:`default_cascaded_gains`."""
     if model.default_gains is not None:
         return resolve_cascaded_gains(model, dict(model.default_gains)), (
-            f"{model.name} robot file [gains] table")
+            f"{model.name} robot file [gains] table"), 0
     from ..robust_gains import cached_robust_gains
 
     try:
@@ -127,15 +151,15 @@ def default_cascaded_gains(model) -> tuple[CascadedGains, str]:
     except GainDesignError:
         r = None
     if r is not None and r.feasible:
-        return r.gains, "default for robots without a [gains] table: " + r.text
+        return r.gains, "default for robots without a [gains] table: " + r.text, 0
     if r is not None:  # infeasible joints: the rigid-link design (control/rigid_gains.py)
         from ..robust_gains import DESIGN_SENSORS
         from ..rigid_gains import with_rigid_fallback
 
-        g, text, _ = with_rigid_fallback(model, r, DESIGN_SENSORS, r.options.get("rate_hz", 3000.0))
-        return g, "default for robots without a [gains] table: " + text
+        g, text, _, pred = with_rigid_fallback(model, r, DESIGN_SENSORS, r.options.get("rate_hz", 3000.0))
+        return g, "default for robots without a [gains] table: " + text, pred
     g, text = resonance_cascaded_gains(model)
-    return g, text + ("; the robust (sampled-data) design is infeasible for this robot" if r is not None else "")
+    return g, text + ("; the robust (sampled-data) design is infeasible for this robot" if r is not None else ""), 0
 
 
 def resonance_cascaded_gains(model) -> tuple[CascadedGains, str]:
