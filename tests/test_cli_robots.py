@@ -63,6 +63,17 @@ def test_infeasible_default_gains_are_refused_before_anything_runs(cli, tmp_path
     assert not (out / "runs").exists()  # nothing simulated
 
 
+def test_deploy_refuses_infeasible_default_gains_before_compiling(cli, tmp_path):
+    cfg = _cfg(tmp_path, f'robot = "{TWO_LINK}"\nscenario = "paper"\nrate_hz = 250.0\nduration = 1.0\n'
+                         '[controller]\nname = "cascaded"\n[trajectory]\nname = "point_to_point"\n'
+                         'params = { delta_deg = [20.0, -30.0], t_move = 2.0 }\n')
+    out = tmp_path / "dep"
+    code, text = cli("deploy", cfg, "--out", out)
+    assert code == 2
+    assert "unstable sampled loop at 250 Hz" in text and "--robust --delay" in text
+    assert not out.exists()  # nothing compiled or written
+
+
 def test_reference_past_a_limit_is_refused_then_forced(cli, tmp_path):
     # two_link: q_home = (-30, 60) deg, elbow limit 2.5 rad = 143.24 deg; +100 deg goes past it
     cfg = _cfg(tmp_path, f'robot = "{TWO_LINK}"\nscenario = "ideal"\nduration = 5.0\n[controller]\nname = "pid"\n'
@@ -144,3 +155,28 @@ def test_rmse_table_never_cuts_a_number(width):
         for c in ctrls.values():
             for v in c["rmse_e_theta_deg"] + c["rmse_e_q_deg"]:
                 assert fmt_num(v) in out, (width, n, fmt_num(v), out)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("controller", ["cascaded", "adaptive"])
+@pytest.mark.parametrize("trajectory", ["periodic", "point_to_point"])
+def test_kinova_paper_runs_finish_ok_with_the_default_design(cli, tmp_path, controller, trajectory):
+    """The Kinova example (continuous joints, a 315 Hz wrist-roll mode) in ``paper`` with gains the
+    tool chose: the check before the run passes and the run finishes ok; `flexjoint gains` agrees."""
+    from flexjoint.robot.model import resolve_description_path
+
+    try:
+        resolve_description_path("package://example-robot-data/robots/kinova_description/robots/kinova.urdf", ROOT)
+    except Exception:
+        pytest.skip("example-robot-data not installed (pip install 'flexjoint[robots]')")
+    robot = EXAMPLES / "kinova" / "kinova.toml"
+    cfg = _cfg(tmp_path, f'robot = "{robot}"\nscenario = "paper"\n[controller]\nname = "{controller}"\n'
+                         f'[trajectory]\nname = "{trajectory}"\n')
+    r = cli("simulate", cfg, "--out", tmp_path / "out", "--json", "--no-progress")
+    assert r.code == 0, r
+    d = json.loads(r.out)
+    assert d["status"] == "ok", d["message"]
+    assert d["checks"]["gains"]["stable"] is True and d["checks"]["gains"]["rho"] < 1.0
+    g = cli("gains", "--robot", robot, "--json")
+    assert g.code == 0, g
+    assert json.loads(g.out)["sampled_loop"][controller]["stable"] is True

@@ -86,7 +86,13 @@ def gains(
                           progress=None if json_out else (lambda s: console.print(f"[dim]{escape(s)}[/]")))
         g, source = rg.gains, rg.text
     else:
+        from ..control.gains.defaults import default_predictor_samples
+
         g, source = default_cascaded_gains(model)
+        pred = default_predictor_samples(model)
+        if pred:
+            source += (f"; the cascaded controller runs the {pred}-sample motor-side predictor with these gains "
+                       "(delay_samples, control/delay.py)")
     rep = G.gains_report(model.J, model.K, M, g, model.joint_names)
     if robust and not poles:
         rep["robust"] = rg.to_dict()
@@ -94,7 +100,8 @@ def gains(
     from ..experiments.preflight import design_verdicts
 
     try:
-        verdicts = design_verdicts(model, scenario, gains=g)
+        # the default design: the controllers as a run builds them (with the predictor the design assumes)
+        verdicts = design_verdicts(model, scenario, gains=g if (poles or robust) else None)
     except ValueError as e:
         fail(f"--scenario: {e}")
     rep["sampled_loop"] = {"scenario": scenario, **{k: {"stable": v.stable, "rho": v.rho, "checks": v.checks,

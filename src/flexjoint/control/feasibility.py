@@ -9,9 +9,8 @@ velocities the reference asks for. The adaptive controller is analysed as built 
 frozen, as the analysis always does); the cascaded controller as Controller 2 (the same law with
 adaptation off and no friction injection: :data:`~flexjoint.control.robust_gains.CHECK_LAWS`
 ``"C2"``). A loop with a pole outside the unit circle (ρ ≥ 1) at any operating point is
-*unstable*: a run would diverge, and the callers (``simulate``, ``sweep``, ``reproduce
---robot``, ``deploy``) refuse it before simulating, with :attr:`LoopVerdict.reason` and
-:attr:`LoopVerdict.suggestion`.
+*unstable*: a run would diverge, and the callers (``simulate``, ``sweep``, ``deploy``) refuse it
+before simulating, with :attr:`LoopVerdict.reason` and :attr:`LoopVerdict.suggestion`.
 
 The check applies to gains the tool chose itself (no ``[gains]`` table, no ``gains =`` in the
 run); gains a user gave are the user's, and the check is not made (``flexjoint gains`` shows

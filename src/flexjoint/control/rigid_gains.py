@@ -42,7 +42,7 @@ difference's lead there), so k_S damps only with the controller's 3-sample motor
 (:mod:`flexjoint.control.delay`, :data:`MODE_PREDICTOR_SAMPLES`; C3's default), which supplies
 the lead: the design asks the controller for it (:func:`flexjoint.control.gains.defaults.default_predictor_samples`), and the
 cascaded controller then runs it too when its gains are the default design's. The lead is
-spent by a transport delay the predictor is not told about (Kinova, 1 true sample: ρ ≈ 1.01).
+spent by a transport delay the predictor is not told about (Kinova, 1 true sample: ρ 1.006–1.016).
 """
 
 from __future__ import annotations

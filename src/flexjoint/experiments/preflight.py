@@ -11,8 +11,10 @@ and returns what would make it pointless or unsafe:
 * **limits**: the reference within the run's duration must respect the robot's position,
   velocity and torque limits (:func:`flexjoint.trajectory.limits.reference_violations`).
 
-``simulate``, ``sweep`` and ``reproduce --robot`` stop with exit 2 and these messages unless
-``--force`` is given; ``deploy`` calls :func:`gains_verdict` (same check, no trajectory needed).
+``simulate``, ``sweep`` and ``deploy`` stop with exit 2 and these messages unless ``--force`` is
+given (``deploy`` checks the run its configuration describes: the loop a robot would have with the
+scenario's sensors, and the built-in trajectory's limits). :func:`gains_verdict` is the same loop
+check for a controller as built, without a trajectory.
 """
 
 from __future__ import annotations
@@ -82,7 +84,7 @@ def _tool_chosen(job, nominal) -> bool:
 
 
 def gains_verdict(controller, plant_model, sensors, reference_velocity=None):
-    """The loop check of :func:`preflight` for a controller as built (for ``deploy``).
+    """The loop check of :func:`preflight` for a controller as built, without a reference.
 
     Parameters
     ----------
