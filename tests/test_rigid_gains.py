@@ -45,7 +45,7 @@ def test_mode_damping_sets_k_s_from_the_two_mass_relation():
     damped = rigid_link_joint_gains(J, K, m, wb, mode_damping=MODE_DAMPING)
     wr = np.sqrt(K * (1 / J + 1 / m))
     assert damped.k_S == pytest.approx(2 * MODE_DAMPING * wr * J)
-    assert damped.k_S > 50 * plain.k_S  # 7.9 against 1e-3 K / w_b = 0.095 Nm s/rad
+    assert damped.k_S > 50 * plain.k_S  # 19.8 against 1e-3 K / w_b = 0.095 Nm s/rad
     for f in ("k_I", "k_P", "k_D", "k_T", "k_q", "lam"):  # only k_S changes
         assert getattr(damped, f) == getattr(plain, f)
     assert MODE_FRICTION_MARGIN > FRICTION_MARGIN and MODE_PREDICTOR_SAMPLES == 3

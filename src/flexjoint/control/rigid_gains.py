@@ -33,7 +33,7 @@ example; no positive k_D, k_T, k_S tried, 0.1–10× each, makes it stable). Suc
 *active damping of the mode without moving it*: with the link nearly still against the motor,
 τ̈ + (k_S/J)τ̇ + ω_r²τ ≈ 0, so
 
-    k_S = 2 ζ_m ω_r J,  ζ_m = :data:`MODE_DAMPING` = 0.04,
+    k_S = 2 ζ_m ω_r J,  ζ_m = :data:`MODE_DAMPING` = 0.1,
 
 and a motor damping of k_D = 1.6 I ω_b + 0.5(σ₁ + f_v) (:data:`MODE_FRICTION_MARGIN`; with
 0.2 a ~17 Hz motor mode at a velocity near the Stribeck velocity is unstable). The filtered
@@ -63,7 +63,7 @@ KQ_MAX = 5.0
 #: share of the joint's viscous friction σ₁ + f_v added to k_D: the friction model error covered
 FRICTION_MARGIN = 0.2
 #: damping ratio the design adds to an elastic mode above the derivative filters (k_S = 2 ζ_m ω_r J)
-MODE_DAMPING = 0.04
+MODE_DAMPING = 0.1
 #: share of σ₁ + f_v added to k_D of such a joint
 MODE_FRICTION_MARGIN = 0.5
 #: horizon [samples] of the controller's motor-side predictor that gives k_S its phase lead there
