@@ -45,9 +45,11 @@ def main() -> None:
         d = Path(tempfile.mkdtemp(prefix="bench_figures_")) / "results"
         subprocess.run([sys.executable, "-m", "flexjoint", "reproduce", "--out", str(d), "--no-progress"],
                        check=True)
+    import flexjoint.report.envelope as E
     import flexjoint.report.figures as F
     from flexjoint.experiments.paper import get_experiments
-    from flexjoint.report.build import draw_figures, load_runs, report_columns
+    from flexjoint.report.figure_jobs import draw_figures
+    from flexjoint.report.runs import load_runs, report_columns
 
     plan = json.loads((d / "plan.json").read_text())
     exps = get_experiments(plan["experiments"])
@@ -59,7 +61,7 @@ def main() -> None:
     longest = max((r for r in runs.values() if r is not None), key=lambda r: r.t.size)
     traces = [x[:, j] if x.ndim == 2 else x for x in longest.signals.values() for j in range(x.shape[1] if x.ndim == 2 else 1)]
     res = {}
-    for name, fn in (("loop", F._envelope_loop), ("vectorised", F.envelope)) * a.repeat:
+    for name, fn in (("loop", E._envelope_loop), ("vectorised", E.envelope)) * a.repeat:
         c0, _ = _clock()
         out = [fn(longest.t, np.asarray(y, float)) for y in traces]
         c = time.process_time() - c0
@@ -67,15 +69,15 @@ def main() -> None:
         res[name + "_out"] = out
     same = all(np.array_equal(p[0], q[0]) and np.array_equal(p[1], q[1], equal_nan=True)
                for p, q in zip(res["loop_out"], res["vectorised_out"]))
-    print(f"envelope: {len(traces)} traces of {longest.t.size} samples -> {F.MAX_POINTS} points: "
+    print(f"envelope: {len(traces)} traces of {longest.t.size} samples -> {E.MAX_POINTS} points: "
           f"loop {1e3 * res['loop'] / len(traces):.2f} ms/trace, vectorised {1e3 * res['vectorised'] / len(traces):.3f} "
           f"ms/trace ({res['loop'] / max(res['vectorised'], 1e-9):.0f}x); identical output: {same}")
 
     # 2. every figure, drawn serially in this process, in each mode: figure by figure, the modes
     #    alternating, best of --repeat per figure and mode (robust to a noisy machine), summed
-    from flexjoint.report.build import _draw_one
+    from flexjoint.report.figure_jobs import _draw_one
 
-    modes = _modes(F, a.git_ref)
+    modes = _modes(F, E, a.git_ref)
     tasks = [(exp, fs) for exp in exps for fs in exp.figures]
     dirs = {name: Path(tempfile.mkdtemp(prefix=f"figs_{name.replace(':', '_')}_")) for name in modes}
     best = {name: np.full((len(tasks), 2), np.inf) for name in modes}
@@ -110,7 +112,7 @@ def main() -> None:
         print(f"PNGs pixel-identical, {name} vs after: {not diff}" + (f" (differ: {diff})" if diff else ""))
 
 
-def _modes(F, git_ref):
+def _modes(F, E, git_ref):
     """name -> set-up returning its undo. "reference": the straightforward code path (per-bucket
     decimation loop, matplotlib's automatic title height, grid()/tick_params() per axes, Pillow's
     PNG encoder); "rc-off" / "pil-png": the current code with only F._RC_STYLE / F._FAST_PNG
@@ -125,7 +127,7 @@ def _modes(F, git_ref):
             return lambda: [setattr(F, k, v) for k, v in old.items()]
         return setup
 
-    modes = {"reference": patch(envelope=F._envelope_loop, _RC={}, _RC_STYLE=False, _FAST_PNG=False),
+    modes = {"reference": patch(envelope=E._envelope_loop, _RC={}, _RC_STYLE=False, _FAST_PNG=False),
              "rc-off": patch(_RC_STYLE=False), "pil-png": patch(_FAST_PNG=False)}
     if git_ref:
         import importlib.util
@@ -136,7 +138,7 @@ def _modes(F, git_ref):
         G = importlib.util.module_from_spec(spec)
         G.__package__ = "flexjoint.report"
         exec(compile(src, f"{git_ref}:figures.py", "exec"), G.__dict__)
-        modes[f"git:{git_ref}"] = patch(draw_figure=G.draw_figure)  # build.py looks draw_figure up per call
+        modes[f"git:{git_ref}"] = patch(draw_figure=G.draw_figure)  # figure_jobs.py looks draw_figure up per call
     modes["after"] = lambda: (lambda: None)
     return modes
 

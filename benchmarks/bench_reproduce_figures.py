@@ -23,13 +23,13 @@ from pathlib import Path
 CHILD = r"""
 import json, resource, sys, time
 from pathlib import Path
-import flexjoint.report.build as B
+import flexjoint.report.figure_jobs as FJ
 from flexjoint.report.reproduce import reproduce
 
 if __name__ == "__main__":
     variant, out, horizon = sys.argv[1], sys.argv[2], (float(sys.argv[3]) if sys.argv[3] != "none" else None)
     if variant == "after":
-        B.figure_followups = lambda *a, **k: []
+        FJ.figure_followups = lambda *a, **k: []
     w0 = time.perf_counter()
     s = reproduce(out, fresh=True, show_progress=False, horizon=horizon)
     w = time.perf_counter() - w0

@@ -79,7 +79,7 @@ def test_paper_figures_are_consistent():
 
 
 def test_vectorised_envelope_equals_the_per_bucket_loop():
-    from flexjoint.report.figures import _envelope_loop, envelope
+    from flexjoint.report.envelope import _envelope_loop, envelope
 
     rng = np.random.default_rng(0)
     for n, mp in [(4001, 4000), (10_000, 4000), (12_345, 4000), (120_001, 4000), (999, 10), (1000, 7), (50, 2)]:
@@ -107,7 +107,8 @@ def test_run_workers_draw_the_figures_once_their_runs_are_saved(tmp_path):
 
     from flexjoint.experiments import expand_runs
     from flexjoint.experiments.runner import run_jobs
-    from flexjoint.report.build import draw_figures, figure_followups, load_runs
+    from flexjoint.report.figure_jobs import draw_figures, figure_followups
+    from flexjoint.report.runs import load_runs
 
     exps = get_experiments(["fig3"])
     jobs, mapping = expand_runs(exps, "paper", horizon=0.2)
@@ -133,7 +134,8 @@ def test_run_workers_draw_the_figures_once_their_runs_are_saved(tmp_path):
 def test_fig7_payload_figure_draws_the_scenarios_true_payload(captured, tmp_path, monkeypatch):
     """fig7's payload panels carry a "true value" line at the scenario's payload (0.5 kg at
     z = 0.6 m on miro3/paper, from the plant model, not a constant of the figure code)."""
-    import flexjoint.report.build as B
+    import flexjoint.report.figure_jobs as FJ
+    import flexjoint.report.runs as RR
     from flexjoint.report.findings import true_payload
 
     tp = true_payload("paper")
@@ -143,9 +145,9 @@ def test_fig7_payload_figure_draws_the_scenarios_true_payload(captured, tmp_path
     fs = next(f for f in fig7.figures if f.name == "payload")
     t = np.arange(2000) * 0.04
     res = RunResult(t, {"payload_mass": 0.4 * (1 - np.exp(-t / 10)), "payload_com_x": 0 * t, "payload_com_z": 0.5 + 0 * t})
-    monkeypatch.setattr(B, "load_runs", lambda *a, **k: {rid: res for rid in {"r0", "r1"}})
+    monkeypatch.setattr(RR, "load_runs", lambda *a, **k: {rid: res for rid in {"r0", "r1"}})
     mapping = {rs.key: f"r{i}" for i, rs in enumerate(fig7.runs)}
-    B._draw_one(fig7, fs, mapping, tmp_path, tmp_path, "paper")
+    FJ._draw_one(fig7, fs, mapping, tmp_path, tmp_path, "paper")
     f = captured[0]
     vis = [a for a in f.axes if a.get_visible()]
     refs = [[ln.get_ydata()[0] for ln in a.lines if ln.get_label() == "true value"] for a in vis]
@@ -159,9 +161,9 @@ def test_fig7_payload_figure_draws_the_scenarios_true_payload(captured, tmp_path
     # the convergence figure: every estimate of every joint with the plant's value
     fc = next(f for f in fig7.figures if f.name == "convergence")
     res2 = RunResult(t, {k: np.ones((t.size, 3)) for k in ("J_hat", "Phi0_hat", "Phi1_hat", "Phi2_hat")})
-    monkeypatch.setattr(B, "load_runs", lambda *a, **k: {rid: res2 for rid in {"r0", "r1"}})
+    monkeypatch.setattr(RR, "load_runs", lambda *a, **k: {rid: res2 for rid in {"r0", "r1"}})
     captured.clear()
-    B._draw_one(fig7, fc, mapping, tmp_path, tmp_path, "paper")
+    FJ._draw_one(fig7, fc, mapping, tmp_path, tmp_path, "paper")
     vis = [a for a in captured[0].axes if a.get_visible()]
     refs = [[ln.get_ydata()[0] for ln in a.lines if ln.get_label() == "true value"] for a in vis]
     from flexjoint.report.findings import true_estimates
@@ -171,7 +173,7 @@ def test_fig7_payload_figure_draws_the_scenarios_true_payload(captured, tmp_path
     assert refs[0] == [pytest.approx(te["J_hat"][0])] and refs[5] == [pytest.approx(te["Phi0_hat"][1])]
     # without references (other figures) no such line
     captured.clear()
-    B._draw_one(fig7, fs, mapping, tmp_path, tmp_path, "nonexistent-scenario")
+    FJ._draw_one(fig7, fs, mapping, tmp_path, tmp_path, "nonexistent-scenario")
     assert not any(ln.get_label() == "true value" for a in captured[0].axes for ln in a.lines)
 
 

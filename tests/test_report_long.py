@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from flexjoint.experiments.metrics import run_metrics
-from flexjoint.report import figures as F
+from flexjoint.report import envelope as E
 from flexjoint.sim import RunResult
 from flexjoint.sim.result import StoredRun
 from flexjoint.sim.store import SignalStream
@@ -76,8 +76,8 @@ def test_stored_envelope_is_the_envelope(run_dir):
     lazy.BATCH_ROWS = 3000  # many chunks, buckets cut across chunks
     for w, j in (((0.0, 90.0), 2), ((3.3, 61.7), 0), ((4.0, 4.4), 1)):
         m = full.window(*w)
-        et, ey = F.envelope(full.t[m], np.asarray(full["e_q"][m, j] * 57.0, float))
-        lt, ly = F.stored_envelope(lazy, "e_q", j, w, 57.0)
+        et, ey = E.envelope(full.t[m], np.asarray(full["e_q"][m, j] * 57.0, float))
+        lt, ly = E.stored_envelope(lazy, "e_q", j, w, 57.0)
         np.testing.assert_array_equal(lt, et)
         np.testing.assert_array_equal(ly, ey)
 
@@ -87,7 +87,7 @@ def test_report_of_a_run_too_big_to_load(tmp_path, run_dir, monkeypatch):
     import shutil
 
     from flexjoint.experiments.spec import Experiment, FigureSpec, Panel, RunSpec, TrajectorySpec
-    from flexjoint.report import build
+    from flexjoint.report import build, runs
 
     exp = Experiment(id="run", title="long", trajectory=TrajectorySpec.of("periodic"), duration=90.0,
                      runs=(RunSpec.of("cascaded", "C2 cascaded", "cascaded"),), window=(5.0, 90.0),
@@ -96,8 +96,8 @@ def test_report_of_a_run_too_big_to_load(tmp_path, run_dir, monkeypatch):
     shutil.copytree(run_dir, tmp_path / "b" / "runs" / "r")
     mapping = {"run": {"cascaded": "r"}}
     s_mem = build.build_report(tmp_path / "a", [exp], mapping, "paper", findings=False)
-    monkeypatch.setattr(build, "LOAD_LIMIT", 1000)  # (build reads its module global)
-    assert isinstance(build.load_runs(tmp_path / "b" / "runs", ["r"])["r"], StoredRun)
+    monkeypatch.setattr(runs, "LOAD_LIMIT", 1000)  # (load_runs reads its module global)
+    assert isinstance(runs.load_runs(tmp_path / "b" / "runs", ["r"])["r"], StoredRun)
     s_lazy = build.build_report(tmp_path / "b", [exp], mapping, "paper", findings=False)
     a, b = s_mem["experiments"]["run"]["controllers"]["cascaded"], s_lazy["experiments"]["run"]["controllers"]["cascaded"]
     np.testing.assert_allclose(b["rmse_e_theta_deg"], a["rmse_e_theta_deg"], rtol=1e-12)

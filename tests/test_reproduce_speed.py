@@ -71,26 +71,26 @@ def test_load_reads_the_same_arrays_without_pandas(saved):
 def test_figure_run_cache_reuses_and_notices_changed_files(saved, tmp_path):
     import shutil
 
-    from flexjoint.report import build
+    from flexjoint.report import runs as build_runs
 
     d, jobs, _ = saved
     runs = tmp_path / "runs"
     shutil.copytree(d, runs)
     rid = jobs[0].run_id
     cache = {}
-    a = build.load_runs_cached(runs, [rid], ("e_theta",), cache=cache, size=None)[rid]
-    b = build.load_runs_cached(runs, [rid], ("e_theta",), cache=cache, size=None)[rid]
+    a = build_runs.load_runs_cached(runs, [rid], ("e_theta",), cache=cache, size=None)[rid]
+    b = build_runs.load_runs_cached(runs, [rid], ("e_theta",), cache=cache, size=None)[rid]
     assert a is b  # unchanged files: the same object
-    c = build.load_runs_cached(runs, [rid], ("e_theta", "tau"), cache=cache, size=None)[rid]
+    c = build_runs.load_runs_cached(runs, [rid], ("e_theta", "tau"), cache=cache, size=None)[rid]
     assert c is not a and "tau" in c.signals  # a column it lacked: read again
     m = json.loads((runs / rid / "meta.json").read_text())
     m["status"] = "diverged"
     (runs / rid / "meta.json").write_text(json.dumps(m))  # the run changed on disk
-    e = build.load_runs_cached(runs, [rid], ("e_theta",), cache=cache, size=None)[rid]
+    e = build_runs.load_runs_cached(runs, [rid], ("e_theta",), cache=cache, size=None)[rid]
     assert e is not c and e.status == "diverged"
     small = {}
     for r in [j.run_id for j in jobs]:
-        build.load_runs_cached(runs, [r], ("e_theta",), cache=small, size=1)
+        build_runs.load_runs_cached(runs, [r], ("e_theta",), cache=small, size=1)
     assert len(small) == 1  # bounded
 
 

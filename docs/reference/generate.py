@@ -184,7 +184,7 @@ PAGES = {
             "One run: robot, scenario, controller, trajectory. Example: `examples/robots/ur5/run.toml`."),
     "scenario": ("scenario-file.md", "Scenario file", "flexjoint.sim.scenario", "ScenarioFile",
                  "How the plant differs from the nominal model, and the sensors. Shipped: `paper`, `ideal`."),
-    "sweep": ("sweep-file.md", "Sweep file (`flexjoint sweep FILE.toml`)", "flexjoint.sweep.spec", "SweepFile",
+    "sweep": ("sweep-file.md", "Sweep file (`flexjoint sweep FILE.toml`)", "flexjoint.sweep.schema", "SweepFile",
               "Many runs: a base run, the controllers, what varies. Examples: `examples/sweeps/`."),
 }
 

@@ -23,9 +23,10 @@ from .. import _timeline as _tl  # noqa: E402
 from ..experiments.metrics import stored_rms  # noqa: E402
 from ..experiments.spec import clip_window  # noqa: E402
 from ..sim.result import StoredRun  # noqa: E402
+from .envelope import envelope, stored_envelope  # noqa: E402
+from .png import PNG_OPTIONS, write_png  # noqa: E402
 
-__all__ = ["SIGNAL_INFO", "SIGNAL_TITLES", "draw_figure", "figure_title", "run_colors", "envelope", "stored_envelope",
-           "no_data_text"]
+__all__ = ["SIGNAL_INFO", "SIGNAL_TITLES", "draw_figure", "figure_title", "run_colors", "no_data_text"]
 
 #: signal -> (symbol, unit, scale from SI)
 SIGNAL_INFO = {
@@ -61,17 +62,10 @@ _RC_PER_RUN = {**_RC_GRID, "xtick.labelsize": 7, "ytick.labelsize": 7}
 #: reference that tests/test_report_figures.py and benchmarks/bench_figures.py compare pixels against
 _RC_STYLE = True
 
-#: PNG encoder options: zlib level 1 (the same pixels; measured on the reproduction's 14 figures:
-#: ~0.4 s less CPU than the default level 6 for ~10 % larger files)
-PNG_OPTIONS = {"compress_level": 1}
-
-#: True: the PNG is written by :func:`_write_png` (every row "up"-filtered, one zlib pass at
-#: :data:`PNG_OPTIONS`' level) instead of Pillow, which tries every PNG filter on every row: the
-#: same pixels, ~3× less encoding CPU, ~5 % larger files (benchmarks/bench_figures.py)
+#: True: the PNG is written by :func:`flexjoint.report.png.write_png` (every row "up"-filtered, one
+#: zlib pass) instead of Pillow, which tries every PNG filter on every row: the same pixels, ~3× less
+#: encoding CPU, ~5 % larger files (benchmarks/bench_figures.py)
 _FAST_PNG = True
-
-#: points per line drawn (min/max envelope beyond that, see :func:`envelope`)
-MAX_POINTS = 4000
 
 _CTRL_COLORS = {"pid": "tab:blue", "cascaded": "tab:green", "adaptive": "tab:red"}
 
@@ -276,7 +270,7 @@ def draw_figure(exp, fig, runs, out_dir, *, title_suffix: str = "", svg: bool = 
         paths = [base.with_suffix(".png")] + ([base.with_suffix(".svg")] if svg else [])
         with _tl.span("savefig", figure=base.name):
             if _FAST_PNG:
-                _savefig_atomic(f, paths[0], dpi=110, writer=_write_png)
+                _savefig_atomic(f, paths[0], dpi=110, writer=write_png)
             else:
                 _savefig_atomic(f, paths[0], dpi=110, pil_kwargs=PNG_OPTIONS)
         if svg:
@@ -563,7 +557,7 @@ def _draw_overlay(exp, fig, runs, colors, references, absent):
 
 def _savefig_atomic(f, path: Path, writer=None, **kw) -> None:
     """``savefig`` into a temporary sibling, then rename (a reader never sees half a file).
-    ``writer(f, file, dpi)``: writes the file instead of ``savefig`` (see :func:`_write_png`)."""
+    ``writer(f, file, dpi)``: writes the file instead of ``savefig`` (see :func:`.png.write_png`)."""
     import os
 
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
@@ -576,38 +570,6 @@ def _savefig_atomic(f, path: Path, writer=None, **kw) -> None:
     finally:
         if tmp.exists():
             tmp.unlink()
-
-
-def _write_png(f, path, dpi) -> None:
-    """Draw ``f`` as ``savefig(path, format="png", dpi=dpi)`` does (``savefig`` into the raw RGBA
-    buffer: the same drawing, dpi, face colour) and write that buffer as an 8-bit RGBA PNG with the
-    same metadata as matplotlib's (Software text, pixels per metre), encoded here: the "up" filter
-    on every row (row minus the row above; a plot's rows repeat) and one zlib pass."""
-    import io
-    import struct
-    import zlib
-
-    f.savefig(io.BytesIO(), format="raw", dpi=dpi)
-    a = np.asarray(f.canvas.buffer_rgba())  # (h, w, 4) uint8 of the drawing just made
-    h, w, _ = a.shape
-    rows = a.reshape(h, w * 4)
-    filt = np.empty((h, w * 4 + 1), np.uint8)
-    filt[:, 0] = 2  # PNG filter type 2, "up"
-    filt[0, 1:] = rows[0]
-    np.subtract(rows[1:], rows[:-1], out=filt[1:, 1:])  # modulo 256, as the filter is defined
-
-    def chunk(kind: bytes, data: bytes) -> bytes:
-        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
-
-    ppm = int(dpi / 0.0254 + 0.5)  # as Pillow writes matplotlib's dpi
-    software = f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/".encode("latin-1")
-    with open(path, "wb") as fh:
-        fh.write(b"\x89PNG\r\n\x1a\n")
-        fh.write(chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 6, 0, 0, 0)))  # 8 bit RGBA
-        fh.write(chunk(b"tEXt", b"Software\0" + software))
-        fh.write(chunk(b"pHYs", struct.pack(">IIB", ppm, ppm, 1)))
-        fh.write(chunk(b"IDAT", zlib.compress(filt.tobytes(), PNG_OPTIONS["compress_level"])))
-        fh.write(chunk(b"IEND", b""))
 
 
 def _clip_outlier(ax, ranges, factor: float = 20.0) -> None:
@@ -625,121 +587,6 @@ def _clip_outlier(ax, ranges, factor: float = 20.0) -> None:
     ax.set_ylim(lo - pad, hi + pad)
     ax.text(0.01, 0.97, f"{lab0} off scale (max |·| = {a0:.3g})", transform=ax.transAxes, fontsize=7,
             va="top", ha="left", color="0.3")
-
-
-def envelope(t, y, max_points: int = MAX_POINTS):
-    """Min/max decimation for drawing: at most ``max_points`` points, every local extreme kept.
-
-    The samples are cut into ``max_points // 2`` buckets; each bucket contributes its minimum and
-    its maximum in time order, so peaks and the oscillation envelope look as in the full data
-    (a line plot cannot show more detail at figure resolution anyway).
-
-    Parameters
-    ----------
-    t : (N,) ndarray
-        Times.
-    y : (N,) ndarray
-        Values.
-    max_points : int
-        Largest number of points returned.
-    """
-    n = t.size
-    if n <= max_points:
-        return t, y
-    nb = max_points // 2
-    edges = np.linspace(0, n, nb + 1).astype(int)
-    starts = edges[:-1]
-    # one row per bucket (buckets differ in length by at most one sample): the short rows are
-    # padded with +inf for the argmin and -inf for the argmax, after the real samples, so a tie
-    # with the padding resolves to a real sample and a NaN is found as np.argmin/argmax find it
-    idx = starts[:, None] + np.arange(int(np.max(np.diff(edges))))[None, :]
-    pad = idx >= edges[1:, None]
-    yb = np.asarray(y)[np.minimum(idx, n - 1)]
-    imin = starts + np.argmin(np.where(pad, np.inf, yb), axis=1)
-    imax = starts + np.argmax(np.where(pad, -np.inf, yb), axis=1)
-    order = np.stack([np.minimum(imin, imax), np.maximum(imin, imax)], axis=1).ravel()
-    return t[order], y[order]
-
-
-def stored_envelope(run, name, j, window, scale: float = 1.0, max_points: int = MAX_POINTS):
-    """:func:`envelope` of ``scale`` × column ``j`` of a stored signal over ``window``, chunk-wise.
-
-    The same points as :func:`envelope` of the whole column, at a memory that does not grow with
-    the run.
-
-    Parameters
-    ----------
-    run : flexjoint.sim.result.StoredRun
-        The saved run.
-    name : str
-        Signal name.
-    j : int
-        Joint index (0-based column; ignored for a scalar signal).
-    window : (float, float)
-        Time window [s].
-    scale : float
-        Factor applied to the signal.
-    max_points : int
-        Points of the envelope at most.
-
-    Returns
-    -------
-    t, y : ndarray
-        The points to draw.
-    """
-    t0, t1 = window
-    n = run.count(t0, t1)
-    if n <= max_points:
-        r = run.window(t0, t1, [name])
-        x = r.signals[name]
-        return r.t, np.asarray((x[:, j] if x.ndim == 2 else x) * scale, float)
-    nb = max_points // 2
-    edges = np.linspace(0, n, nb + 1).astype(int)
-    best = {"min": (np.full(nb, np.inf), np.zeros(nb, int), np.zeros(nb)),
-            "max": (np.full(nb, -np.inf), np.zeros(nb, int), np.zeros(nb))}
-    seen = np.zeros(nb, bool)
-    k = 0  # rows of the window before this chunk
-    for _, t, sig in run.chunks([name], t0, t1):
-        x = sig[name]
-        y = np.asarray((x[:, j] if x.ndim == 2 else x) * scale, float)
-        # buckets that this chunk's rows [k, k + m) touch, and each one's part of the chunk
-        b_lo = int(np.searchsorted(edges, k, side="right")) - 1
-        b_hi = int(np.searchsorted(edges, k + y.size, side="left"))
-        for b in range(max(0, b_lo), min(nb, b_hi)):
-            a, c = max(edges[b], k) - k, min(edges[b + 1], k + y.size) - k
-            if c <= a:
-                continue
-            seg = y[a:c]
-            for kind, pick in (("min", np.argmin), ("max", np.argmax)):
-                val, idx, tim = best[kind]
-                i = int(pick(seg))
-                v = seg[i]
-                # the first extreme wins a tie (as np.argmin over the bucket); a NaN wins (as np.argmin)
-                better = (not seen[b]) or (v < val[b] if kind == "min" else v > val[b]) or (
-                    np.isnan(v) and not np.isnan(val[b]))
-                if better and not (seen[b] and np.isnan(val[b])):
-                    val[b], idx[b], tim[b] = v, k + a + i, t[a + i]
-            seen[b] = True
-        k += y.size
-    vmin, imin, tmin = best["min"]
-    vmax, imax, tmax = best["max"]
-    first = imin <= imax
-    tt = np.stack([np.where(first, tmin, tmax), np.where(first, tmax, tmin)], axis=1).ravel()
-    yy = np.stack([np.where(first, vmin, vmax), np.where(first, vmax, vmin)], axis=1).ravel()
-    return tt, yy
-
-
-def _envelope_loop(t, y, max_points: int = MAX_POINTS):
-    """The per-bucket Python loop that :func:`envelope` replaced (kept as the reference of its test)."""
-    n = t.size
-    if n <= max_points:
-        return t, y
-    nb = max_points // 2
-    edges = np.linspace(0, n, nb + 1).astype(int)
-    imin = np.array([a + int(np.argmin(y[a:b])) for a, b in zip(edges[:-1], edges[1:])])
-    imax = np.array([a + int(np.argmax(y[a:b])) for a, b in zip(edges[:-1], edges[1:])])
-    order = np.stack([np.minimum(imin, imax), np.maximum(imin, imax)], axis=1).ravel()
-    return t[order], y[order]
 
 
 _SUB = str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉")

@@ -110,7 +110,9 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
         from ..experiments.runner import Interrupted, ReportInterrupted, check_resources, reusable, start_pool
         from ..sim import get_scenario
         from ..sim.store import atomic_write_json
-        from .build import build_report, figure_followups, report_columns
+        from .build import build_report
+        from .figure_jobs import figure_followups
+        from .runs import report_columns
 
         get_scenario(scenario)  # validate early
         exps = get_experiments(only)
@@ -190,7 +192,7 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
 class _Preload(threading.Thread):
     """Reads the report's runs (``columns``) in this process as soon as each is saved, while the
     workers go on: at the end the report finds them in :attr:`cache` (used only where the files
-    are unchanged, :func:`flexjoint.report.build.load_runs_cached`) instead of reading all of
+    are unchanged, :func:`flexjoint.report.runs.load_runs_cached`) instead of reading all of
     them after the last run. Also imports the Parquet reader early."""
 
     def __init__(self, runs_dir, run_ids, columns, new=()):
@@ -214,7 +216,7 @@ class _Preload(threading.Thread):
         try:
             import pyarrow.parquet  # noqa: F401
 
-            from .build import load_runs_cached
+            from .runs import load_runs_cached
             from ..sim.store import run_dir_state
 
             while self.left and not self._halt.is_set():

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import abc
 import math
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -205,6 +206,64 @@ def fade_in(out: NDArray[np.float64], ts: NDArray[np.float64], ramp: float) -> N
             for m in range(k + 1):
                 T[:, k, m] = math.comb(k, m) * B[k - m]
         out[r] = T @ out[r]
+
+
+@dataclass(frozen=True, eq=False)
+class FadedSeriesTrajectory(HomeTrajectory):
+    """q_d(t) = q_home + b(t/ramp)·s(t): a curve s(t) (:meth:`series`) faded in by the C⁴ smoothstep
+    b (q_d = q_home for t ≤ 0; derivatives by the Leibniz rule, :func:`fade_in`).
+
+    The base of the periodic and the Fourier-series trajectories: ``q_home`` comes first, each
+    subclass adds the coefficients of its series, ``period``, ``ramp`` and ``duration`` are
+    keywords (:func:`series_timing` validates them).
+
+    Parameters
+    ----------
+    q_home : ndarray, shape (n,)
+        Home configuration [rad].
+    period : float
+        Period of the series (fundamental) [s].
+    ramp : float
+        Length of the smoothstep fade-in [s].
+    duration : float
+        Recommended run length [s].
+    """
+
+    q_home: NDArray[np.float64]
+    period: float = field(kw_only=True)
+    ramp: float = field(kw_only=True)
+    duration: float = field(kw_only=True)
+
+    def series(self, ts: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The un-faded series s⁽ᵏ⁾(t) − relative to q_home −, k = 0..4, shape (N, 5, n) [rad/sᵏ].
+
+        Parameters
+        ----------
+        ts : (N,) float64
+            Times [s].
+        """
+        raise NotImplementedError
+
+    def _evaluate_many(self, ts: NDArray[np.float64]) -> NDArray[np.float64]:
+        out = self.series(ts)
+        fade_in(out, ts, self.ramp)
+        out[:, 0] += self.q_home
+        return out
+
+
+def series_timing(name: str, period, ramp, duration) -> dict[str, float]:
+    """``{period, ramp, duration}`` of a :class:`FadedSeriesTrajectory`, validated: period and ramp
+    finite and > 0, duration > 0 (``inf`` allowed); else :class:`TrajectoryError` naming the factory.
+
+    Parameters
+    ----------
+    name : str
+        The factory (``"periodic"``, ``"fourier"``), named in messages.
+    period, ramp, duration : float
+        The values [s].
+    """
+    return {"period": _positive(f"{name}: period", period), "ramp": _positive(f"{name}: ramp", ramp),
+            "duration": _positive(f"{name}: duration", duration, allow_inf=True)}
 
 
 def _json_duration(d: float) -> float | None:

@@ -41,7 +41,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .base import NDERIV, HomeTrajectory, TrajectoryError, _json_duration, _positive, _vec, fade_in, smoothstep
+from .base import (NDERIV, FadedSeriesTrajectory, HomeTrajectory, TrajectoryError, _json_duration, _positive, _vec,
+                   series_timing, smoothstep)
 
 __all__ = ["SegmentTrajectory", "FourierTrajectory", "segments", "fourier"]
 
@@ -195,30 +196,22 @@ def segments(
 
 
 @dataclass(frozen=True, eq=False)
-class FourierTrajectory(HomeTrajectory):
-    """q_d = q_home + b(t/ramp)·(c + Σ_h a_h sin(hωt) + b_h cos(hωt)); build with :func:`fourier`.
+class FourierTrajectory(FadedSeriesTrajectory):
+    """q_d = q_home + b(t/ramp)·(c + Σ_h a_h sin(hωt) + b_h cos(hωt)); build with :func:`fourier`
+    (:class:`~flexjoint.trajectory.base.FadedSeriesTrajectory`: ``q_home``, ``period`` = the
+    fundamental period, ``ramp``, ``duration``).
 
     Parameters
     ----------
-    q_home, c : ndarray (n,)
-        Home [rad] and offset [rad].
+    c : ndarray (n,)
+        Offset [rad].
     a, b : ndarray (n, H)
         Sine and cosine coefficients [rad] of harmonics h = 1..H.
-    period : float
-        Fundamental period [s].
-    ramp : float
-        Smoothstep fade-in [s].
-    duration : float
-        Recommended run length [s].
     """
 
-    q_home: NDArray[np.float64]
     c: NDArray[np.float64]
     a: NDArray[np.float64]
     b: NDArray[np.float64]
-    period: float
-    ramp: float
-    duration: float
 
     def series(self, ts: NDArray[np.float64]) -> NDArray[np.float64]:
         """The un-faded series s⁽ᵏ⁾(t), k = 0..4, shape (N, 5, n) [rad/sᵏ].
@@ -241,12 +234,6 @@ class FourierTrajectory(HomeTrajectory):
             # sin(x + kπ/2) = S ck + C sk ; cos(x + kπ/2) = C ck − S sk
             out[:, k] = (S * ck + C * sk) @ (self.a * f).T + (C * ck - S * sk) @ (self.b * f).T
         out[:, 0] += self.c
-        return out
-
-    def _evaluate_many(self, ts: NDArray[np.float64]) -> NDArray[np.float64]:
-        out = self.series(ts)
-        fade_in(out, ts, self.ramp)
-        out[:, 0] += self.q_home
         return out
 
     def describe(self) -> dict[str, Any]:
@@ -305,5 +292,4 @@ def fourier(
     A, Bc = A.reshape(n, H), Bc.reshape(n, H)
     for x in (A, Bc):
         x.flags.writeable = False
-    return FourierTrajectory(q_home, c, A, Bc, _positive("fourier: period", period),
-                             _positive("fourier: ramp", ramp), _positive("fourier: duration", duration, allow_inf=True))
+    return FourierTrajectory(q_home, c, A, Bc, **series_timing("fourier", period, ramp, duration))

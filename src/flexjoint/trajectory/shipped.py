@@ -14,7 +14,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .base import NDERIV, HomeTrajectory, TrajectoryError, _json_duration, _positive, _vec, deg, fade_in, smoothstep
+from .base import (NDERIV, FadedSeriesTrajectory, HomeTrajectory, TrajectoryError, _json_duration, _positive, _vec, deg,
+                   series_timing, smoothstep)
 
 #: Defaults of :func:`periodic` and :func:`point_to_point` for a robot with n ≠ 3 joints: amplitude
 #: and displacement [rad], capped at ROOM_FRACTION of the room between q_home and the limits.
@@ -32,33 +33,32 @@ def _room(q_home, q_min, q_max):
 
 
 @dataclass(frozen=True, eq=False)
-class PeriodicTrajectory(HomeTrajectory):
+class PeriodicTrajectory(FadedSeriesTrajectory):
     """q_d(t) = q_home + b(t/ramp)·(c + a ⊙ sin(ωt + φ)), ω = 2π/period (paper Fig. 4a).
 
     Build with :func:`periodic`.  Derivatives by the Leibniz rule
-    q_d⁽ᵏ⁾ = Σⱼ C(k, j)·b⁽ʲ⁾(t/ramp)/rampʲ · s⁽ᵏ⁻ʲ⁾(t), s = c + a ⊙ sin(ωt + φ).
+    q_d⁽ᵏ⁾ = Σⱼ C(k, j)·b⁽ʲ⁾(t/ramp)/rampʲ · s⁽ᵏ⁻ʲ⁾(t), s = c + a ⊙ sin(ωt + φ)
+    (:class:`~flexjoint.trajectory.base.FadedSeriesTrajectory`: ``q_home``, ``period``, ``ramp``,
+    ``duration``).
 
     Parameters
     ----------
-    q_home, a, c, phi : ndarray, shape (n,)
-        Home [rad], amplitude [rad], offset [rad], phase [rad].
-    period : float
-        Period of the sinusoid [s].
-    ramp : float
-        Length of the smoothstep fade-in [s]; q_d = q_home for t ≤ 0.
-    duration : float
-        Recommended run length [s].
+    a, c, phi : ndarray, shape (n,)
+        Amplitude [rad], offset [rad], phase [rad].
     """
 
-    q_home: NDArray[np.float64]
     a: NDArray[np.float64]
     c: NDArray[np.float64]
     phi: NDArray[np.float64]
-    period: float
-    ramp: float
-    duration: float
 
-    def _evaluate_many(self, ts: NDArray[np.float64]) -> NDArray[np.float64]:
+    def series(self, ts: NDArray[np.float64]) -> NDArray[np.float64]:
+        """s⁽ᵏ⁾(t) = q_d⁽ᵏ⁾ − q_home for t ≥ ramp, k = 0..4, shape (N, 5, n) [rad/sᵏ].
+
+        Parameters
+        ----------
+        ts : (N,) float64
+            Times [s].
+        """
         w = 2.0 * np.pi / self.period
         n = self.n
         # s⁽ᵏ⁾ = a ωᵏ sin(ωt + φ + kπ/2) = sin(ωt)·a ωᵏ cos(φ + kπ/2) + cos(ωt)·a ωᵏ sin(φ + kπ/2)
@@ -72,11 +72,7 @@ class PeriodicTrajectory(HomeTrajectory):
         wt = w * ts
         basis = np.stack([np.sin(wt), np.cos(wt), np.ones_like(ts)], axis=1)  # (N, 3)
         # einsum, not BLAS: a K = 3 product is memory-bound and BLAS threads only add overhead.
-        out = np.einsum("Np,pq->Nq", basis, W.reshape(3, -1)).reshape(ts.size, NDERIV, n)
-        # Here out = s⁽ᵏ⁾ = q_d⁽ᵏ⁾ − q_home for t ≥ ramp (b = 1, b⁽ʲ⁾ = 0).
-        fade_in(out, ts, self.ramp)
-        out[:, 0] += self.q_home
-        return out
+        return np.einsum("Np,pq->Nq", basis, W.reshape(3, -1)).reshape(ts.size, NDERIV, n)
 
     def describe(self) -> dict[str, Any]:
         """JSON-able parameters (rad, s); see :meth:`Trajectory.describe`."""
@@ -242,15 +238,7 @@ def periodic(
     vals = {}
     for key, val in given.items():
         vals[key] = _vec(f"periodic: {key}", defaults[key] if val is None else val, n)
-    return PeriodicTrajectory(
-        q_home,
-        vals["a"],
-        vals["c"],
-        vals["phi"],
-        _positive("periodic: period", period),
-        _positive("periodic: ramp", ramp),
-        _positive("periodic: duration", duration, allow_inf=True),
-    )
+    return PeriodicTrajectory(q_home, vals["a"], vals["c"], vals["phi"], **series_timing("periodic", period, ramp, duration))
 
 
 def point_to_point(

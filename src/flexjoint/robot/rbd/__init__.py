@@ -9,7 +9,8 @@ Layout
 module          what it holds
 ==============  ===================================================================
 ``tree``        :class:`Tree` and its dynamic parameters π (``tree_params`` …)
-``rnea_crba``   plain RNEA, bias, gravity, Slotine–Li by polarisation, CRBA
+``rnea``        plain RNEA, bias, gravity, Slotine–Li by polarisation
+``crba``        joint-space inertia M(q) (CRBA), M and the bias from one pass
 ``aba``         forward dynamics (articulated-body algorithm; CRBA variant)
 ``cholesky``    small dense Cholesky factor / solves
 ``energy``      kinetic and potential energy
@@ -69,8 +70,8 @@ from .jets import (JET_K1, fused_jet, fused_jet_work_size, jerk_rhs_into, jet_wo
                    rnea_jet, rnea_jet_into, slotine_li_jet, slotine_li_jet_into)
 from .regressors import (regressor, regressor_jet_work_size, regressor_ws, slotine_li_regressor, slotine_li_regressor_jet,
                          slotine_li_regressor_jet_into, slotine_li_regressor_jet_ws)
-from .rnea_crba import (bias, bias_into, crba, crba_into, gravity_torque, gravity_torque_into, mass_bias_work_size,
-                        mass_bias_ws, rnea, rnea_into, slotine_li, slotine_li_into)
+from .crba import crba, crba_into, mass_bias_work_size, mass_bias_ws
+from .rnea import bias, bias_into, gravity_torque, gravity_torque_into, rnea, rnea_into, slotine_li, slotine_li_into
 from .tree import Tree, tree_from_params, tree_from_pinocchio, tree_params, tree_with_point_mass, unpack_tree
 
 __all__ = [

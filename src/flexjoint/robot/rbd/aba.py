@@ -12,8 +12,9 @@ import numpy as np
 from numba import njit
 
 from .cholesky import cholesky_solve_into
-from .rnea_crba import _NW, _crba_core, _force_to_parent, _rnea_core, _rotations
-from .tree import _body_inertia, _nl, joint_rotation
+from .crba import _crba_core
+from .rnea import _NW, _force_to_parent, _rnea_core, _rotations
+from .tree import _body_inertia, _nl, in_child_axes, joint_rotation, parent_velocity
 from ...compiler.kernels import kernel
 
 
@@ -105,21 +106,9 @@ def aba_core(tree, q, v, tau, out, A):
             cay = 0.0
             caz = 0.0
         else:
-            px = p0[i, 0]
-            py = p0[i, 1]
-            pz = p0[i, 2]
-            wpx = A[p, 9]
-            wpy = A[p, 10]
-            wpz = A[p, 11]
-            ux = A[p, 12] + wpy * pz - wpz * py
-            uy = A[p, 13] + wpz * px - wpx * pz
-            uz = A[p, 14] + wpx * py - wpy * px
-            ox = R00 * wpx + R10 * wpy + R20 * wpz
-            oy = R01 * wpx + R11 * wpy + R21 * wpz
-            oz = R02 * wpx + R12 * wpy + R22 * wpz
-            vx = R00 * ux + R10 * uy + R20 * uz
-            vy = R01 * ux + R11 * uy + R21 * uz
-            vz = R02 * ux + R12 * uy + R22 * uz
+            wpx, wpy, wpz, ux, uy, uz = parent_velocity(A, p, p0, i)
+            ox, oy, oz, vx, vy, vz = in_child_axes(R00, R01, R02, R10, R11, R12, R20, R21, R22,
+                                                   wpx, wpy, wpz, ux, uy, uz)
             clx = vy * sz - vz * sy
             cly = vz * sx - vx * sz
             clz = vx * sy - vy * sx

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .rnea_crba import _NW, _rnea_core, _rotations
+from .rnea import _NW, _rnea_core, _rotations
 from .tree import _body_inertia, _nl
 
 

@@ -23,7 +23,8 @@ from numba import njit
 from numba.extending import register_jitable
 
 from .cholesky import cholesky_solve_into
-from .rnea_crba import _NW, _crba_core, _rotations
+from .crba import _crba_core
+from .rnea import _NW, _rotations
 from ...compiler.kernels import kernel
 
 

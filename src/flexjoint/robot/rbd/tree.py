@@ -246,6 +246,62 @@ def _nl(x):
 
 
 @njit(cache=True, inline="always")
+def parent_velocity(W, p, p0, i):
+    """The parent's angular velocity ω_p and its linear velocity moved to joint i's origin,
+    u = v_p + ω_p × p0_i, both in the parent's axes: the start of every velocity pass.
+
+    ``W[p, 9:12]`` holds ω_p and ``W[p, 12:15]`` v_p (the parent origin's linear velocity) in the
+    work layouts of :mod:`.rnea` and :mod:`.aba`. The loads and products are in the order the
+    kernels were written with: an inlined reordering changes how LLVM vectorises and contracts
+    them (last-bit differences under ``fastmath={"contract"}``).
+
+    Parameters
+    ----------
+    W : (n, >= 15) float64
+        The work array (one row per joint).
+    p : int
+        Parent joint.
+    p0 : (n, 3) float64
+        Joint origins in their parents' frames (``Tree.p0``) [m].
+    i : int
+        Joint.
+
+    Returns
+    -------
+    wpx, wpy, wpz, ux, uy, uz : float
+        ω_p [rad/s] and u [m/s].
+    """
+    px = p0[i, 0]
+    py = p0[i, 1]
+    pz = p0[i, 2]
+    wpx = W[p, 9]
+    wpy = W[p, 10]
+    wpz = W[p, 11]
+    ux = W[p, 12] + wpy * pz - wpz * py
+    uy = W[p, 13] + wpz * px - wpx * pz
+    uz = W[p, 14] + wpx * py - wpy * px
+    return wpx, wpy, wpz, ux, uy, uz
+
+
+@njit(cache=True, inline="always")
+def in_child_axes(R00, R01, R02, R10, R11, R12, R20, R21, R22, wx, wy, wz, ux, uy, uz):
+    """Rᵀw, Rᵀu: a motion vector (angular w, linear u at the child's origin, parent axes) in the
+    child's axes, R the child -> parent rotation (row-major, :func:`joint_rotation`).
+
+    Parameters
+    ----------
+    R00, R01, R02, R10, R11, R12, R20, R21, R22 : float
+        The rotation, row by row.
+    wx, wy, wz : float
+        Angular part, parent axes.
+    ux, uy, uz : float
+        Linear part at the child's origin, parent axes (:func:`parent_velocity`).
+    """
+    return (R00 * wx + R10 * wy + R20 * wz, R01 * wx + R11 * wy + R21 * wz, R02 * wx + R12 * wy + R22 * wz,
+            R00 * ux + R10 * uy + R20 * uz, R01 * ux + R11 * uy + R21 * uz, R02 * ux + R12 * uy + R22 * uz)
+
+
+@njit(cache=True, inline="always")
 def joint_rotation(R0, axis, i, qi):
     """R0_i Rot(axis_i, q_i) (Rodrigues' formula): joint frame -> parent frame, row-major 9-tuple.
 
