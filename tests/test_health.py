@@ -109,7 +109,9 @@ def test_no_torque_limit_is_judged_against_rated_torque(miro):
     """Without a torque limit the levels are relative to the robot's rated torque: the sensor
     noise on the lightly loaded joint 1 (max |u| ≈ 4 Nm) is not an oscillation."""
     model, sc = miro
-    res = _run(model, sc, "cascaded", duration=5.0, u_max=np.inf)
+    # (no limit as an array: a scalar u_max is another argument type than the prebuilt runner's,
+    # which would make this run wait for numba's compiler)
+    res = _run(model, sc, "cascaded", duration=5.0, u_max=np.full(model.n, np.inf))
     assert res.status == "ok", res.message
     h = res.meta["health"]
     assert max(h["hf_level"]) < 0.005

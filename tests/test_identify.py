@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from numba import njit
 
 from flexjoint import load_robot
 from flexjoint.identify.friction import FrictionOptions, identify_friction
@@ -134,6 +135,17 @@ def test_excite_configs_are_valid_run_configs(tmp_path, cli):
 
 
 # -- friction ----------------------------------------------------------------------------------
+@njit(cache=True)
+def _lugre_z_path(dth, psi, dt):
+    """LuGre's z at every sample from z = 0, stepped with the plant's exact z step (θ̇, Ψ held over
+    each step): z[k + 1] = lugre_z_step_exact(z[k], θ̇[k], Ψ[k], dt)."""
+    z = np.zeros(dth.shape)
+    for k in range(dth.shape[0] - 1):
+        for i in range(dth.shape[1]):
+            z[k + 1, i] = lugre_z_step_exact(z[k, i], dth[k, i], psi[k, i], dt)
+    return z
+
+
 def _motor_log(fr: LuGreParams, J, seed=0, noise=0.01):
     """Motor-side data generated independently of the identification code: θ(t) from the friction
     excitation of miro3, a load τ(t) varying with posture, LuGre integrated at 10 kHz with the
@@ -148,19 +160,13 @@ def _motor_log(fr: LuGreParams, J, seed=0, noise=0.01):
     tf = np.arange(0, d.duration, dt)
     r = tr.evaluate_many(tf)
     th, dth, ddth = r[:, 0], r[:, 1], r[:, 2]
-    n = 3
     tau = 8.0 * np.sin(th - m.q_home) + np.array([0.5, 6.0, 3.0]) * np.cos(2 * th)  # varies with posture
-    fp = fr.packed()
-    z = np.zeros(n)
-    tauf = np.empty_like(th)
-    for k in range(tf.size):
-        for i in range(n):
-            x = dth[k, i] / fp[6, i]
-            h = fp[0, i] + (fp[5, i] - fp[0, i]) * np.exp(-x * x) + fp[1, i] * abs(tau[k, i])
-            psi = fp[3, i] * abs(dth[k, i]) / h
-            zd = dth[k, i] - psi * z[i]
-            tauf[k, i] = fp[3, i] * z[i] + fp[4, i] * zd + fp[2, i] * dth[k, i]
-            z[i] = lugre_z_step_exact(z[i], dth[k, i], psi, dt)
+    fp = fr.packed()[:, None, :]  # (field, 1, joint): broadcast over the samples
+    x = dth / fp[6]
+    h = fp[0] + (fp[5] - fp[0]) * np.exp(-x * x) + fp[1] * np.abs(tau)
+    psi = fp[3] * np.abs(dth) / h
+    z = _lugre_z_path(dth, psi, dt)
+    tauf = fp[3] * z + fp[4] * (dth - psi * z) + fp[2] * dth
     u = J * ddth + tau + tauf
     rng = np.random.default_rng(seed)
     s = slice(None, None, 10)
