@@ -43,16 +43,16 @@ from . import inertial as IN
 from ..compiler import aot as _aot
 from .adaptive_law import (  # noqa: F401 - the kernels and the packed layout (re-exported)
     A_DEL, A_L, A_MREF, A_ON, A_W, G_DOT, G_DDOT, G_GAM, G_HI, G_LO, INTERNALS, M_CONS, M_MODEL, M_NPROJ,
-    M_TOOL, N_I, N_OPT, N_P, N_X, PAYLOAD_INTERNALS, SEGMENTS, X_HI, X_JH, X_LO, X_LP, X_P0, X_P1, X_P2,
+    LAYOUT, M_TOOL, N_I, N_OPT, N_P, N_X, PAYLOAD_INTERNALS, SEGMENTS, X_HI, X_JH, X_LO, X_LP, X_P0, X_P1, X_P2,
     X_PHI, X_Z0, X_Z1, _R_PAY, _adaptive_compiled, _adaptive_entry, _adaptive_signals, _adaptive_step,
     _payload_internals,
 )
-from ..compiler.packed import Packed
+from ..compiler.packed import Packed, layout_shapes
 from ..robot.rbd import unpack_tree
 from .base import Controller, as_measurement_buffer
 from .options import ControllerOptions, OptionError, check_scalar, delay_option, option, rate_option
 from .gains.defaults import default_cascaded_gains, gains_source_of, resolve_cascaded_gains
-from .cascaded import D_U, N_D, link_work_size
+from .cascaded import D_U, link_work_size
 
 __all__ = ["AdaptiveController", "AdaptiveOptions", "TABLE3", "FRICTION_GAIN_RELATIVE"]
 
@@ -387,15 +387,9 @@ class AdaptiveController(Controller):
         self.Gamma_effective = {k: (self.Gamma[k] * self.nominal[x] ** 2
                                     if self.friction_gain_metric == "relative" else self.Gamma[k].copy())
                                 for k, x in _GAIN_NOMINAL.items()}
-        p = 10 * n
-        shapes = {"P": (N_P, n), "fp": (7, n), "opt": (N_OPT,), "X": (N_X, n), "G3": (5, p), "D": (N_D, n),
-                  "W5": (5, 3, n), "Yj": (3, n, p), "I": (N_I, n), "LW": (n, n), "JW": (max(link_work_size(n), rbd.regressor_jet_work_size(n, 3)),),
-                  "J2": (4, 2, n), "GB": (n, 10, 10), "AB": (5, n), "MO": (4,), "PW": (2, 4, 4), "PI0": (p,),
-                  "R2": (2, 10), "CO": (CM.N_CO,), "CR": (1, n), "CF": (CM.N_CF, n), "PQ": (p, p), "PL": (p, p),
-                  "PL0": (p, p), "PT": (p, p), "PF": (n, 4, 4), "PFL": (n, 4, 4), "WY": (1, n, p), "CJ": (3, 1, n),
-                  "CV": (4, p),
-                  "AIX": (p,), "end": (1,), "DP": (DL.segment_size(n, self.delay_samples),)}
-        self._pk = Packed(model.tree, [(k, shapes[k]) for k in SEGMENTS])
+        self._pk = Packed(model.tree, layout_shapes(
+            LAYOUT, n, JW=(max(link_work_size(n), rbd.regressor_jet_work_size(n, 3)),),
+            DP=(DL.segment_size(n, self.delay_samples),)))
         V = self._pk.views
         self._dp = V["DP"]
         DL.init_segment(self._dp, n, self.delay_samples, self.T, model.J, model.K)

@@ -18,7 +18,7 @@ from ..robot import rbd
 from ..robot.friction import lugre_psi
 from . import composite as CM
 from . import inertial as IN
-from ..compiler.packed import seg1, seg2, seg3, seg_all, segment_ids
+from ..compiler.packed import N, N10, layout, seg_all, segment_ids, view1, view2, view3
 from ..robot.rbd import unpack_tree
 from .kernels import runtime_flag, saturate_phi, zstep
 from .packed_step import packed_entry_points
@@ -50,10 +50,16 @@ PAYLOAD_INTERNALS = ("payload_mass", "payload_com_x", "payload_com_y", "payload_
 Internals = namedtuple("Internals", "theta_d dtheta_d tau_d e_theta e_q s_theta s_q tau_f_hat phi J_hat Phi0_hat "
                                     "Phi1_hat Phi2_hat " + " ".join(PAYLOAD_INTERNALS))
 INTERNALS = Internals._fields[:13]
-#: packed segments after the tree (compiler.packed.Packed), in order; S_<NAME> is each one's segment number
-#: (the composite law's segments CO … AIX: control/composite.py)
-SEGMENTS = ("P", "fp", "opt", "X", "G3", "D", "W5", "Yj", "I", "LW", "JW", "J2", "GB", "AB", "MO", "PW", "PI0",
-            "R2", "CO", "CR", "CF", "PQ", "PL", "PL0", "PT", "PF", "PFL", "WY", "CJ", "CV", "AIX", "end", "DP")
+#: the packed segments after the tree (compiler.packed.Packed), in order, and their shapes (N: n
+#: joints, N10: 10 n rigid-body parameters; (): sized at allocation); S_<NAME> is each one's segment
+#: number (the composite law's segments CO … AIX: control/composite.py)
+LAYOUT = layout("AdaptiveLayout", P=(len(Params._fields), N), fp=(7, N), opt=(len(Options._fields),),
+                X=(len(State._fields), N), G3=(len(Estimates._fields), N10), D=(N_D, N), W5=(5, 3, N), Yj=(3, N, N10),
+                I=(len(Internals._fields), N), LW=(N, N), JW=(), J2=(4, 2, N), GB=(N, 10, 10),
+                AB=(len(Bodies._fields), N), MO=(4,), PW=(2, 4, 4), PI0=(N10,), R2=(2, 10), CO=(CM.N_CO,), CR=(1, N),
+                CF=(CM.N_CF, N), PQ=(N10, N10), PL=(N10, N10), PL0=(N10, N10), PT=(N10, N10), PF=(N, 4, 4),
+                PFL=(N, 4, 4), WY=(1, N, N10), CJ=(3, 1, N), CV=(4, N10), AIX=(N10,), end=(1,), DP=())
+SEGMENTS = LAYOUT._fields
 (S_P, S_FP, S_OPT, S_X, S_G3, S_D, S_W5, S_YJ, S_I, S_LW, S_JW, S_J2, S_GB, S_AB, S_MO, S_PW, S_PI0, S_R2,
  S_CO, S_CR, S_CF, S_PQ, S_PL, S_PL0, S_PT, S_PF, S_PFL, S_WY, S_CJ, S_CV, S_AIX, S_END, S_DP) = segment_ids(SEGMENTS)
 
@@ -370,25 +376,24 @@ def _payload_internals(gam, PI0, MO, AB, I):
 @kernel
 def _adaptive_entry0(buf, ints, meas, ref, raw):
     """Packed-buffer entry point of :func:`_adaptive_step` (fast dispatch)."""
-    n = ints[0]
-    p = 10 * n
-    _adaptive_step(unpack_tree(buf, ints), seg2(buf, ints, S_P, N_P, n), seg2(buf, ints, S_FP, 7, n),
-                   seg1(buf, ints, S_OPT, N_OPT), meas, ref, seg2(buf, ints, S_X, N_X, n),
-                   seg2(buf, ints, S_G3, 5, p), seg2(buf, ints, S_D, N_D, n), seg3(buf, ints, S_W5, 5, 3, n),
-                   seg2(buf, ints, S_LW, n, n), seg3(buf, ints, S_J2, 4, 2, n), seg_all(buf, ints, S_JW),
-                   seg3(buf, ints, S_YJ, 3, n, p), seg2(buf, ints, S_I, N_I, n), seg3(buf, ints, S_GB, n, 10, 10),
-                   seg2(buf, ints, S_AB, 5, n), seg1(buf, ints, S_MO, 4), seg3(buf, ints, S_PW, 2, 4, 4),
-                   seg1(buf, ints, S_PI0, p), seg2(buf, ints, S_R2, 2, 10), raw,
-                   seg1(buf, ints, S_CO, CM.N_CO), seg2(buf, ints, S_CR, 1, n), seg2(buf, ints, S_CF, CM.N_CF, n),
-                   seg2(buf, ints, S_PQ, p, p), seg2(buf, ints, S_PL, p, p), seg2(buf, ints, S_PL0, p, p),
-                   seg2(buf, ints, S_PT, p, p), seg3(buf, ints, S_PF, n, 4, 4), seg3(buf, ints, S_PFL, n, 4, 4),
-                   seg3(buf, ints, S_WY, 1, n, p), seg3(buf, ints, S_CJ, 3, 1, n), seg2(buf, ints, S_CV, 4, p),
-                   seg1(buf, ints, S_AIX, p))
+    L = LAYOUT
+    _adaptive_step(unpack_tree(buf, ints), view2(buf, ints, S_P, L.P), view2(buf, ints, S_FP, L.fp),
+                   view1(buf, ints, S_OPT, L.opt), meas, ref, view2(buf, ints, S_X, L.X),
+                   view2(buf, ints, S_G3, L.G3), view2(buf, ints, S_D, L.D), view3(buf, ints, S_W5, L.W5),
+                   view2(buf, ints, S_LW, L.LW), view3(buf, ints, S_J2, L.J2), seg_all(buf, ints, S_JW),
+                   view3(buf, ints, S_YJ, L.Yj), view2(buf, ints, S_I, L.I), view3(buf, ints, S_GB, L.GB),
+                   view2(buf, ints, S_AB, L.AB), view1(buf, ints, S_MO, L.MO), view3(buf, ints, S_PW, L.PW),
+                   view1(buf, ints, S_PI0, L.PI0), view2(buf, ints, S_R2, L.R2), raw,
+                   view1(buf, ints, S_CO, L.CO), view2(buf, ints, S_CR, L.CR), view2(buf, ints, S_CF, L.CF),
+                   view2(buf, ints, S_PQ, L.PQ), view2(buf, ints, S_PL, L.PL), view2(buf, ints, S_PL0, L.PL0),
+                   view2(buf, ints, S_PT, L.PT), view3(buf, ints, S_PF, L.PF), view3(buf, ints, S_PFL, L.PFL),
+                   view3(buf, ints, S_WY, L.WY), view3(buf, ints, S_CJ, L.CJ), view2(buf, ints, S_CV, L.CV),
+                   view1(buf, ints, S_AIX, L.AIX))
 
 
 #: the step with the delay predictor, and the compiled loop's kernel (one factory: control/packed_step.py)
-_adaptive_entry, _adaptive_compiled = packed_entry_points(_adaptive_entry0, "_adaptive", u=(S_D, N_D, DR.u),
-                                                          tau_f_hat=(S_I, N_I, IR.tau_f_hat), raw=True)
+_adaptive_entry, _adaptive_compiled = packed_entry_points(_adaptive_entry0, "_adaptive", LAYOUT, u=("D", DR.u),
+                                                          tau_f_hat=("I", IR.tau_f_hat), raw=True)
 
 
 def _regressor_jet_item(tree):

@@ -56,7 +56,7 @@ from ..compiler import warmup
 from ..compiler.kernels import kernel
 from . import delay as DL
 from . import gains as G
-from ..compiler.packed import Packed, seg1, seg2, seg3, seg_all, segment_ids
+from ..compiler.packed import N, Packed, layout, layout_shapes, seg_all, segment_ids, view1, view2, view3
 from ..robot.rbd import fused_jet, fused_jet_work_size, unpack_tree
 from .base import Controller, as_measurement_buffer
 from .gains.defaults import default_cascaded_gains, gains_source_of, resolve_cascaded_gains
@@ -84,10 +84,6 @@ Work = namedtuple("Work", "q dq ddq d3q e_q0 e_q1 e_q2 e_q3 v_q0 v_q1 v_q2 v_q3 
                           "tau_d0 tau_d1 tau_d2 theta_d0 theta_d1 theta_d2 psi tau_f u tmp")
 #: rows of I: internals (the first 9 are INTERNALS), W (column 0)
 Internals = namedtuple("Internals", "theta_d dtheta_d tau_d e_theta e_q s_theta s_q tau_f_hat phi W")
-#: packed segments after the tree (compiler.packed.Packed), in order; S_<NAME> is each one's segment number
-SEGMENTS = ("P", "fp", "opt", "X", "D", "W5", "I", "LW", "JW", "J2", "J1", "end", "DP")
-(S_P, S_FP, S_OPT, S_X, S_D, S_W5, S_I, S_LW, S_JW, S_J2, S_J1, S_END, S_DP) = segment_ids(SEGMENTS)
-
 _J, _K, _KI, _KP, _KD, _KT, _KS, _KQ, _LAM, _EPS = range(len(Params._fields))
 _T, _MS, _FS, _SAT, _DER, _FRIC, _MON, _ALPHA, _OBS, _INT = range(len(Options._fields))
 N_P, N_OPT, N_X = len(Params._fields), len(Options._fields), len(State._fields)
@@ -98,6 +94,12 @@ N_D = len(Work._fields)
 INTERNALS = Internals._fields[:9]
 (I_THD, I_DTHD, I_TD, I_ETH, I_EQ, I_STH, I_SQ, I_TF, I_PHI, I_W) = range(len(Internals._fields))
 N_I = len(Internals._fields)
+#: the packed segments after the tree (compiler.packed.Packed), in order, and their shapes (N: n
+#: joints; (): sized at allocation); S_<NAME> is each one's segment number
+LAYOUT = layout("CascadedLayout", P=(N_P, N), fp=(7, N), opt=(N_OPT,), X=(N_X, N), D=(N_D, N), W5=(5, 3, N),
+                I=(N_I, N), LW=(N, N), JW=(), J2=(4, 2, N), J1=(5, 1, N), end=(1,), DP=())
+SEGMENTS = LAYOUT._fields
+(S_P, S_FP, S_OPT, S_X, S_D, S_W5, S_I, S_LW, S_JW, S_J2, S_J1, S_END, S_DP) = segment_ids(SEGMENTS)
 #: the row numbers by name, for the kernels: ``P[PR.k_P, i]`` is K_P of joint i, ``D[DR.theta_d1, i]``
 #: is θ̇_d of joint i (numba folds these global constants: the same code as literal row numbers)
 PR, OI, XR, DR, IR = (t(*range(len(t._fields))) for t in (Params, Options, State, Work, Internals))
@@ -329,17 +331,17 @@ def _cascaded_step(tree, P, fp, opt, meas, ref, X, D, W5, LW, J2, J1, JW, I):
 @kernel
 def _cascaded_entry0(buf, ints, meas, ref):
     """Packed-buffer entry point of :func:`_cascaded_step` (4 array arguments: fast dispatch)."""
-    n = ints[0]
-    _cascaded_step(unpack_tree(buf, ints), seg2(buf, ints, S_P, N_P, n), seg2(buf, ints, S_FP, 7, n),
-                   seg1(buf, ints, S_OPT, N_OPT), meas, ref, seg2(buf, ints, S_X, N_X, n),
-                   seg2(buf, ints, S_D, N_D, n), seg3(buf, ints, S_W5, 5, 3, n), seg2(buf, ints, S_LW, n, n),
-                   seg3(buf, ints, S_J2, 4, 2, n), seg3(buf, ints, S_J1, 5, 1, n), seg_all(buf, ints, S_JW),
-                   seg2(buf, ints, S_I, N_I, n))
+    L = LAYOUT
+    _cascaded_step(unpack_tree(buf, ints), view2(buf, ints, S_P, L.P), view2(buf, ints, S_FP, L.fp),
+                   view1(buf, ints, S_OPT, L.opt), meas, ref, view2(buf, ints, S_X, L.X),
+                   view2(buf, ints, S_D, L.D), view3(buf, ints, S_W5, L.W5), view2(buf, ints, S_LW, L.LW),
+                   view3(buf, ints, S_J2, L.J2), view3(buf, ints, S_J1, L.J1), seg_all(buf, ints, S_JW),
+                   view2(buf, ints, S_I, L.I))
 
 
 #: the step with the delay predictor, and the compiled loop's kernel (one factory: control/packed_step.py)
-_cascaded_entry, _cascaded_compiled = packed_entry_points(_cascaded_entry0, "_cascaded", u=(S_D, N_D, D_U),
-                                                          tau_f_hat=(S_I, N_I, I_TF))
+_cascaded_entry, _cascaded_compiled = packed_entry_points(_cascaded_entry0, "_cascaded", LAYOUT, u=("D", D_U),
+                                                          tau_f_hat=("I", I_TF))
 
 
 def _sym_jet_item(tree):
@@ -433,10 +435,8 @@ class CascadedController(Controller):
         self.condition25 = G.condition25(g, model.K)
 
         n = self.n
-        shapes = {"P": (N_P, n), "fp": (7, n), "opt": (N_OPT,), "X": (N_X, n), "D": (N_D, n), "W5": (5, 3, n),
-                  "I": (N_I, n), "LW": (n, n), "JW": (link_work_size(n),), "J2": (4, 2, n), "J1": (5, 1, n),
-                  "end": (1,), "DP": (DL.segment_size(n, self.delay_samples),)}
-        self._pk = Packed(model.tree, [(k, shapes[k]) for k in SEGMENTS])
+        self._pk = Packed(model.tree, layout_shapes(LAYOUT, n, JW=(link_work_size(n),),
+                                                    DP=(DL.segment_size(n, self.delay_samples),)))
         V = self._pk.views
         self._dp = V["DP"]
         DL.init_segment(self._dp, n, self.delay_samples, self.T, model.J, model.K)

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from ..compiler.packed import seg2
+from ..compiler.packed import layout_rows, seg2
 from ..compiler.runner import bound_copy
 from . import delay as DL
 
@@ -54,7 +54,7 @@ def _compiled_template(t, meas, ref, u, state):
         u[i] = uv[i]
 
 
-def packed_entry_points(entry0, prefix: str, *, u: tuple, tau_f_hat: tuple, raw: bool = False):
+def packed_entry_points(entry0, prefix: str, table, *, u: tuple, tau_f_hat: tuple, raw: bool = False):
     """``(entry, compiled)`` of a packed-buffer controller whose step kernel is ``entry0``.
 
     Parameters
@@ -64,15 +64,17 @@ def packed_entry_points(entry0, prefix: str, *, u: tuple, tau_f_hat: tuple, raw:
     prefix : str
         Name prefix of the two functions in ``entry0``'s module (``"_pid"``: ``_pid_entry``,
         ``_pid_compiled``); assign them to those module names.
-    u, tau_f_hat : tuple of int
-        ``(segment, rows, row)``: where the command and τ̂_f are, as row ``row`` of the
-        ``(rows, n)`` segment number ``segment``.
+    table : namedtuple
+        The controller's segments and shapes (:func:`flexjoint.compiler.packed.layout`).
+    u, tau_f_hat : tuple of (str, int)
+        ``(segment, row)``: where the command and τ̂_f are, as row ``row`` of a segment of rows of
+        length n (a ``(rows, N)`` shape, or ``(N,)`` as row 0).
     raw : bool
         ``entry0(buf, ints, meas, ref, raw)`` also takes the measurement as measured (``meas``
         is the predicted one when a delay is declared).
     """
-    s_u, u_rows, u_row = u
-    s_i, i_rows, tf_row = tau_f_hat
+    (s_u, u_rows), u_row = layout_rows(table, u[0]), u[1]
+    (s_i, i_rows), tf_row = layout_rows(table, tau_f_hat[0]), tau_f_hat[1]
     fn, cacheable = bound_copy(_entry_template_raw if raw else _entry_template, entry0, f"{prefix}_entry",
                                {"entry0": entry0, "S_U": int(s_u), "U_ROWS": int(u_rows), "U_ROW": int(u_row),
                                 "S_I": int(s_i), "I_ROWS": int(i_rows), "TF_ROW": int(tf_row)})

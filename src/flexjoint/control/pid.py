@@ -30,7 +30,7 @@ import numpy as np
 from ..compiler.kernels import kernel
 from . import delay as DL
 from . import gains as G
-from ..compiler.packed import Packed, seg1, seg2, seg3, seg_all, segment_ids
+from ..compiler.packed import N, Packed, layout, layout_shapes, seg_all, segment_ids, view1, view2, view3
 from ..robot.rbd import fused_jet, fused_jet_work_size, unpack_tree
 from .base import Controller
 from .gains.defaults import default_cascaded_gains, resolve_cascaded_gains
@@ -50,12 +50,16 @@ State = namedtuple("State", "phi z_hat")
 #: rows of I: the internals
 Internals = namedtuple("Internals", "theta_d dtheta_d tau_d e_theta e_q tau_f_hat phi")
 INTERNALS = Internals._fields
-#: packed segments after the tree (compiler.packed.Packed), in order; S_<NAME> is each one's segment number
-SEGMENTS = ("P", "fp", "opt", "X", "W", "I", "u", "J3", "JW", "end", "DP")
+W_TF, W_PSI = 6, 7  # rows of the work W (8, n): τ̂_f, Ψ
+#: the packed segments after the tree (compiler.packed.Packed), in order, and their shapes (N: n
+#: joints; (): sized at allocation); S_<NAME> is each one's segment number
+LAYOUT = layout("PIDLayout", P=(len(Params._fields), N), fp=(7, N), opt=(len(Options._fields),),
+                X=(len(State._fields), N), W=(8, N), I=(len(INTERNALS), N), u=(N,), J3=(3, 2, N), JW=(), end=(1,),
+                DP=())
+SEGMENTS = LAYOUT._fields
 S_P, S_FP, S_OPT, S_X, S_W, S_I, S_U, S_J3, S_JW, S_END, S_DP = segment_ids(SEGMENTS)
 _K, _KP, _KI, _KD = range(len(Params._fields))
 _T, _FRIC, _FS, _OBS = range(len(Options._fields))
-W_TF, W_PSI = 6, 7  # rows of the work W (8, n): τ̂_f, Ψ
 #: the row numbers by name, for the kernel (``P[PR.k_P, i]``; numba folds these global constants)
 PR, OI, XR, IR = (t(*range(len(t._fields))) for t in (Params, Options, State, Internals))
 
@@ -106,15 +110,15 @@ def _pid_step(tree, P, fp, opt, meas, ref, X, W, J3, JW, I, u):
 @kernel
 def _pid_entry0(buf, ints, meas, ref):
     """Packed-buffer entry point of :func:`_pid_step` (fast dispatch)."""
-    n = ints[0]
-    _pid_step(unpack_tree(buf, ints), seg2(buf, ints, S_P, 4, n), seg2(buf, ints, S_FP, 7, n),
-              seg1(buf, ints, S_OPT, 4), meas, ref, seg2(buf, ints, S_X, 2, n), seg2(buf, ints, S_W, 8, n),
-              seg3(buf, ints, S_J3, 3, 2, n), seg_all(buf, ints, S_JW), seg2(buf, ints, S_I, 7, n),
-              seg1(buf, ints, S_U, n))
+    L = LAYOUT
+    _pid_step(unpack_tree(buf, ints), view2(buf, ints, S_P, L.P), view2(buf, ints, S_FP, L.fp),
+              view1(buf, ints, S_OPT, L.opt), meas, ref, view2(buf, ints, S_X, L.X), view2(buf, ints, S_W, L.W),
+              view3(buf, ints, S_J3, L.J3), seg_all(buf, ints, S_JW), view2(buf, ints, S_I, L.I),
+              view1(buf, ints, S_U, L.u))
 
 
 #: the step with the delay predictor, and the compiled loop's kernel (one factory: control/packed_step.py)
-_pid_entry, _pid_compiled = packed_entry_points(_pid_entry0, "_pid", u=(S_U, 1, 0), tau_f_hat=(S_I, 7, IR.tau_f_hat))
+_pid_entry, _pid_compiled = packed_entry_points(_pid_entry0, "_pid", LAYOUT, u=("u", 0), tau_f_hat=("I", IR.tau_f_hat))
 
 
 @dataclass(frozen=True)
@@ -186,10 +190,8 @@ class PIDController(Controller):
         self.friction_compensation = o.friction_compensation
         self.friction_scale = o.friction_scale
         self.observer_timing = o.observer_timing
-        shapes = {"P": (4, n), "fp": (7, n), "opt": (4,), "X": (2, n), "W": (8, n), "I": (7, n), "u": (n,),
-                  "J3": (3, 2, n), "JW": (fused_jet_work_size(n),), "end": (1,),
-                  "DP": (DL.segment_size(n, self.delay_samples),)}
-        self._pk = Packed(model.tree, [(k, shapes[k]) for k in SEGMENTS])
+        self._pk = Packed(model.tree, layout_shapes(LAYOUT, n, JW=(fused_jet_work_size(n),),
+                                                    DP=(DL.segment_size(n, self.delay_samples),)))
         V = self._pk.views
         self._dp = V["DP"]
         DL.init_segment(self._dp, n, self.delay_samples, self.T, model.J, model.K)
