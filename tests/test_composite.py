@@ -152,6 +152,50 @@ def test_motor_step_decreases_the_lyapunov_term_and_freezes_zero_gains():
     assert np.min(np.linalg.eigvalsh(PFL[1] - L0)) > -1e-9 * np.abs(PFL[1]).max()
 
 
+def test_directional_forgetting_forgets_only_along_the_regressor():
+    """Motor side, directional forgetting: Δ = Λ − Λ₀ loses the fraction Tλ along w only
+    (wᵀΔ⁺w = (1 − Tλ)wᵀΔw + T r|w|⁴), a direction v with vᵀΔw = vᵀw = 0 keeps vᵀΔv exactly
+    (the uniform form shrinks it by 1 − Tλ), Λ⁺ ⪰ Λ₀ and the Lyapunov term decreases."""
+    rng = np.random.default_rng(5)
+    n = 3
+    d = np.array([0.0, 7.6e7, 3.0e5, 3.3e5])
+    L0 = np.diag([1.0, *(1.0 / d[1:])])
+    w = np.array([0.0, 2e-3, -0.2, 0.21])
+    B = rng.normal(size=(3, 3)) * np.sqrt(np.diag(L0)[1:])[:, None] * 50.0
+    Dl = np.zeros((4, 4))
+    Dl[1:, 1:] = B @ B.T
+    v = np.zeros(4)
+    v[1:] = np.cross(Dl[1:, 1:] @ w[1:], w[1:])
+    xt = np.array([0.0, 400.0, 25.0, -10.0])
+    h = 20 * T
+    lam, rr = 40.0, 0.45
+    out = {}
+    for mode in (1.0, 0.0):
+        co = np.zeros(CM.N_CO)
+        co[CM.CO_.lam0], co[CM.CO_.phi1], co[CM.CO_.dirf] = lam, 1.0, mode
+        cf = np.zeros((CM.N_CF, n))
+        cf[CM.CF_.gate_m] = 1.0
+        for k, r in enumerate((CM.CF_.wm0, CM.CF_.wm1, CM.CF_.wm2, CM.CF_.wm3)):
+            cf[r, 1] = w[k]
+        cf[CM.CF_.eps_m, 1] = w[1:] @ xt[1:]
+        PFL = np.zeros((n, 4, 4))
+        PFL[1] = L0 + Dl
+        PF = np.zeros((n, 4, 4))
+        PF[1] = np.linalg.inv(PFL[1])
+        dx = np.zeros(4)
+        CM.motor_update(co, cf, np.full((1, n), rr), PF, PFL, 1, h, 0.0, 0.0, 0.0, 0.0, *d, dx, np.zeros((4, 4)),
+                        np.zeros(4))
+        D1 = PFL[1] - L0
+        out[mode] = v @ D1 @ v
+        if mode == 1.0:
+            np.testing.assert_allclose(w @ D1 @ w, (1 - h * lam) * (w @ Dl @ w) + h * rr * (w @ w) ** 2, rtol=1e-9)
+            assert np.min(np.linalg.eigvalsh(D1)) > -1e-9 * np.abs(D1).max()
+            x1 = xt + dx
+            assert x1[1:] @ PFL[1][1:, 1:] @ x1[1:] < xt[1:] @ (L0 + Dl)[1:, 1:] @ xt[1:]
+    np.testing.assert_allclose(out[1.0], v @ Dl @ v, rtol=1e-9)
+    np.testing.assert_allclose(out[0.0], (1 - h * lam) * (v @ Dl @ v), rtol=1e-9)
+
+
 @dataclass(frozen=True, eq=False)
 class _ThenHold(Trajectory):
     base: object

@@ -304,6 +304,10 @@ class AdaptiveOptions(ControllerOptions):
                                                     "law toward the prior", "1/s", lo_open=False)
     composite_gate: float = _composite_option("composite_gate", "excitation-gate velocity v_g of the composite law",
                                               "rad/s")
+    composite_forgetting_mode: str = option("directional", "forgetting of the motor-side information: only along "
+                                                           "the current regressor (directional) or in every "
+                                                           "direction (uniform)",
+                                            choices=("directional", "uniform"))
 
 
 class AdaptiveController(Controller):
@@ -376,7 +380,7 @@ class AdaptiveController(Controller):
         self.saturation = o.saturation
         self.condition25 = G.condition25(g, model.K)
         self.adaptation_law = o.adaptation_law
-        self.composite = {k: getattr(o, k) for k in COMPOSITE_DEFAULTS}
+        self.composite = {k: getattr(o, k) for k in (*COMPOSITE_DEFAULTS, "composite_forgetting_mode")}
 
         fr = model.friction
         self.nominal = {"J": np.asarray(model.J, float).copy(), "Phi0": fr.sigma0.copy(),
@@ -485,7 +489,8 @@ class AdaptiveController(Controller):
         rq, rm = CM.composite_rates(o["composite_rate"], tau_ref, model.friction.f_c)
         self.composite_weights = {"R_link": rq, "R_motor": rm, "tau_ref_link": tau_ref}
         V["CO"][...] = [1.0 if on else 0.0, Ad[0, 0], Ad[0, 1], Ad[1, 0], Ad[1, 1], Bd[0], Bd[1], a * a, 2 * a,
-                        o["composite_forgetting"], rq, o["composite_gate"], m, 1.0, 1.0]
+                        o["composite_forgetting"], rq, o["composite_gate"], m, 1.0, 1.0,
+                        1.0 if o["composite_forgetting_mode"] == "directional" else 0.0]
         V["CR"][0] = rm
         aix = V["AIX"]
         aix[...] = 0.0

@@ -38,29 +38,51 @@ The law (Slotine & Li's composite adaptation; least squares with forgetting towa
 For each parameter vector (γ̂_q of the adapted bodies; x̂ per joint) with its tracking
 regressor term r (Y_qᵀ s_q for γ̂_q; [v̂̇_θ, ẑ₀, −Ψẑ₁, v̂_θ]ᵀ A⁻¹K ŝ_θ for x̂, exactly SPEC's (46)):
 
-    γ̂̇ = P (r − Wᵀ R ε),   P = Λ⁻¹,   Λ̇ = Wᵀ R W − λ (Λ − Λ₀),   Λ(0) = Λ₀ = Γ⁻¹,
+    γ̂̇ = P (r − Wᵀ R ε),   P = Λ⁻¹,   Λ = Λ₀ + Δ,   Δ̇ = Wᵀ R W − F,   Δ(0) = 0,   Λ₀ = Γ⁻¹,
 
 with Γ the gradient law's gain (Table III's Γ in its normalised metric: pseudo-inertia for γ_q,
-relative for J and friction), R ⪰ 0 the weight of the prediction error and λ = λ₀·g ≥ 0 the
-forgetting rate, g ∈ [0, 1] the excitation gate. Λ is the information matrix: it starts at the
-gradient law's Γ⁻¹, grows with the data W, and forgets back *toward Λ₀* (not toward 0).
+relative for J and friction), R ⪰ 0 the weight of the prediction error and F ⪰ 0 the forgetting,
+at the rate λ = λ₀·g ≥ 0 with g ∈ [0, 1] the excitation gate. Λ is the information matrix: it
+starts at the gradient law's Γ⁻¹, grows with the data W, and forgets back *toward Λ₀* (not
+toward 0). Two forgettings:
+
+* uniform (the link side; the motor side with ``composite_forgetting_mode="uniform"``):
+  F = λΔ, every direction forgets at the rate λ;
+* directional (the motor side, default): F = λ (Δw)(Δw)ᵀ / (wᵀΔw) for the regressor row w
+  (F = 0 when wᵀΔw = 0). Only the information along the direction the data excite now is
+  forgotten; a vector v with vᵀΔw = 0 keeps vᵀΔv. This is what the friction regressor needs
+  (below).
+
+Why the motor side forgets directionally. In x = (Φ₀, Φ₁, Φ₂) the regressor is
+[z, −Ψz, θ̇]; since −Ψz = ż − θ̇ it is z·e₁ + ż·e₂ + θ̇·(e₃ − e₂): (Φ₀, Φ₁, f_v = Φ₂ − Φ₁) have the
+regressors (z, ż, θ̇). In steady sliding ż = 0, so the Φ₁ and Φ₂ columns are collinear
+(cos = 1.00000 between −(Ψz)_f and θ̇_f while |θ̇| > 0.15 rad/s on fig8) and the data give Φ₀ and
+f_v only; the combination Φ₁ + Φ₂ at constant f_v (σ₁, the weakest eigenvector of the information,
+(0.72, 0.69) in the relative metric) is excited only in presliding, where ż ≠ 0: at the velocity
+reversals, |θ̇| < 0.03 rad/s, where σ₁ż carries 3.9 Nm rms on miro3 joint 2 against 0.08 Nm in
+sliding. The reversals of fig8 are 5 s apart; with uniform forgetting at λ₀ = 1/s the σ₁
+information a reversal gives is gone within a second or two of sliding, P returns to Γ along σ₁,
+and every reversal moves Φ̂₁, Φ̂₂ again (they span 3.5–6 % over 45–60 s of fig8, 1.1 kg). With directional
+forgetting the sliding data, which excite only (Φ₀, f_v), forget only there, the σ₁ information
+accumulates over the reversals, and between reversals and at rest the estimates stay.
 
 Lyapunov argument. Replace SPEC §4's ½γ̃ᵀΓ⁻¹γ̃ in V by ½γ̃ᵀΛγ̃ (γ̃ = γ̂ − γ, γ constant). Then
 
-    d/dt ½γ̃ᵀΛγ̃ = γ̃ᵀr − γ̃ᵀWᵀRε + ½γ̃ᵀWᵀRWγ̃ − ½λγ̃ᵀ(Λ − Λ₀)γ̃.
+    d/dt ½γ̃ᵀΛγ̃ = γ̃ᵀr − γ̃ᵀWᵀRε + ½γ̃ᵀWᵀRWγ̃ − ½γ̃ᵀFγ̃.
 
 The γ̃ᵀr term cancels the tracking cross term exactly as Γ's did (ΛP = 1, for any symmetric
-P ≻ 0), and with ε = Wγ̃ (the filtered equation) the rest is
-−½γ̃ᵀWᵀRWγ̃ − ½λγ̃ᵀ(Λ − Λ₀)γ̃ ≤ 0, because Λ ⪰ Λ₀ at all times (Λ − Λ₀ obeys
-d/dt(Λ − Λ₀) = WᵀRW − λ(Λ − Λ₀), starts at 0 and so stays ⪰ 0). So V̇ ≤ 0 keeps every
-conclusion of Theorem 2 and adds ∫‖Wγ̃‖²_R dt < ∞ (the prediction errors go to zero), for any
-λ(t) ≥ 0 and R(t) ⪰ 0 — which is what lets the excitation gate scale both. Bounded gain: Λ ⪰ Λ₀
-means P ⪯ Γ: in no direction is the law faster than the gradient law, and in directions the data
-do not excite P returns to Γ (no covariance wind-up; with the plain exponential forgetting
-Λ̇ = WᵀRW − λΛ, P grew without bound along the Φ₁ + Φ₂ direction that steady sliding does not
-excite, and Φ̂₁, Φ̂₂ drifted together by 30–50 % in 60 s — measured on fig8 with that form). In
-excited directions Λ ≈ Λ₀ + (1/λ)·mean(WᵀRW): the convergence rate is set by the data, the same in
-every parameter direction whatever its units (the least-squares metric).
+P ≻ 0), and with ε = Wγ̃ (the filtered equation) the rest is −½γ̃ᵀWᵀRWγ̃ − ½γ̃ᵀFγ̃ ≤ 0 for any
+F ⪰ 0. Both forgettings are ⪰ 0 and keep Δ ⪰ 0, i.e. Λ ⪰ Λ₀: uniform because Δ̇ = WᵀRW − λΔ
+starts at 0; directional because its step Δ − TF = Δ^{1/2}(1 − Tλ Π)Δ^{1/2}, Π the projector on
+Δ^{1/2}w, is ⪰ 0 for Tλ ≤ 1. So V̇ ≤ 0 keeps every conclusion of Theorem 2 and adds
+∫‖Wγ̃‖²_R dt < ∞ (the prediction errors go to zero), for any λ(t) ≥ 0 and R(t) ⪰ 0 — which is what
+lets the excitation gate scale both. Bounded gain: Λ ⪰ Λ₀ means P ⪯ Γ: in no direction is the law
+faster than the gradient law, and in directions the data do not excite P stays at or below Γ (no
+covariance wind-up; with the plain exponential forgetting Λ̇ = WᵀRW − λΛ, P grew without bound
+along the Φ₁ + Φ₂ direction that steady sliding does not excite, and Φ̂₁, Φ̂₂ drifted together by
+30–50 % in 60 s — measured on fig8 with that form). In excited directions Λ ≈ Λ₀ + (1/λ)·mean(WᵀRW):
+the convergence rate is set by the data, the same in every parameter direction whatever its units
+(the least-squares metric).
 
 The excitation gate g: the motor-side equation is weighted by g_i = min(1, (θ̇_f,i/v_g)²) (R_i
 and λ_i), i.e. switched off near standstill, where the stiction state of the plant is not the
@@ -70,9 +92,10 @@ the link side keeps its information at rest (gravity identifies mass and first m
 forgets only in proportion to g = min(1, ‖q̇_f‖²/v_g²). At standstill λ = 0 on both sides: Λ
 cannot shrink, P cannot grow, and the estimates stay.
 
-Discrete time (what the kernels do at every sample, after u): Λ⁺ = (1 − Tλ)Λ + TλΛ₀ + T WᵀRW,
-P⁺ = (Λ⁺)⁻¹ (Cholesky; m = 10 per adapted body, 4 per joint), γ̂⁺ = γ̂ + T P⁺(r − WᵀRε). For the
-prediction part this is the exact regularised least-squares step: γ̃⁺ = P⁺((1 − Tλ)Λ + TλΛ₀)γ̃,
+Discrete time (what the kernels do at every sample, after u): Λ⁺ = Λ − TF + T WᵀRW (uniform:
+(1 − Tλ)Λ + TλΛ₀ + T WᵀRW), P⁺ = (Λ⁺)⁻¹ (Cholesky; m = 10 per adapted body, 4 per joint),
+γ̂⁺ = γ̂ + T P⁺(r − WᵀRε). For the prediction part this is the exact regularised least-squares
+step: γ̃⁺ = P⁺(Λ − TF)γ̃, and with A = Λ − TF ⪰ 0, γ̃⁺ᵀΛ⁺γ̃⁺ = γ̃ᵀA(A + TWᵀRW)⁻¹Aγ̃ ≤ γ̃ᵀAγ̃ ≤ γ̃ᵀΛγ̃:
 a contraction in the Λ metric (no step-size limit). Projections after the step (the (0.5, 2) box
 of Ĵ, Φ̂; physical consistency of γ̂_q, which for this law changes only the second moments,
 :func:`flexjoint.control.inertial.project_body_second_moments`) are not projections in the Λ
@@ -103,8 +126,9 @@ from .kernels import zstep
 
 #: scalars of CO: composite on, the filter's ZOH matrices (Ad 2×2 row-major, Bd), a², 2a,
 #: λ₀ [1/s], R of the link side [1/(N m s)], v_g [rad/s], m (adapted link parameters),
-#: motor side on, Φ₁ regressed (1) or not (0)
-CompositeOptions = namedtuple("CompositeOptions", "on a00 a01 a10 a11 b0 b1 a2 a2x lam0 rq vgate m motor phi1")
+#: motor side on, Φ₁ regressed (1) or not (0), the motor side's forgetting directional (1) or uniform (0)
+CompositeOptions = namedtuple("CompositeOptions", "on a00 a01 a10 a11 b0 b1 a2 a2x lam0 rq vgate m motor phi1 "
+                                                  "dirf")
 #: rows of CF (n columns): filter states (x_f, ẋ_f) of q, τ, θ, z_m, Ψz_m, u − τ; z_m; the previous
 #: u; ε (link), ε_m (motor); W_m (4 rows); the started flag (column 0); the gates (link in column 0
 #: of ``gate_q``, motor per joint); the previous q and θ (the second derivative's half-sample correction, :func:`_svf_dd`)
@@ -301,7 +325,9 @@ def _spd_inverse(A, L, e, out):
 @kernel
 def motor_update(CO, CF, CR, PF, PFL, i, T, y0, y1, y2, y3, d0, d1, d2, d3, dx, L4, e4):
     """Composite step of joint i's (Ĵ, Φ̂₀, Φ̂₁, Φ̂₂) into ``dx`` (4,): information update
-    Λ ← (1 − Tλ)Λ + TλΛ₀ + T r W_mᵀW_m, P = Λ⁻¹, dx = T P (y − r W_mᵀ ε_m), with the tracking
+    Λ ← Λ − TF + T r W_mᵀW_m with the directional forgetting F = λ(Δw)(Δw)ᵀ/(wᵀΔw), Δ = Λ − Λ₀
+    (``CO_.dirf``; else the uniform Λ ← (1 − Tλ)Λ + TλΛ₀ + T r W_mᵀW_m), P = Λ⁻¹,
+    dx = T P (y − r W_mᵀ ε_m), with the tracking
     terms y = [v̂̇_θ, ẑ₀, −Ψẑ₁, v̂_θ] · A⁻¹Kŝ_θ and Λ₀ = diag(1/d0, …, 1/d3) (d = Γ_eff of joint i);
     r and λ are scaled by the excitation gate of the joint (module docstring). A parameter with
     Γ_eff = 0 is frozen (its W_m column and step are 0; Λ's diagonal entry 1 keeps Λ invertible).
@@ -331,23 +357,48 @@ def motor_update(CO, CF, CR, PF, PFL, i, T, y0, y1, y2, y3, d0, d1, d2, d3, dx, 
     """
     g = CF[CF_.gate_m, i]
     r = CR[0, i] * g
-    lam = min(CO[CO_.lam0] * g, 1.0 / T)  # Tλ ≤ 1: Λ' a convex combination of Λ and Λ₀
+    lam = min(CO[CO_.lam0] * g, 1.0 / T)  # Tλ ≤ 1: Λ' a convex combination of Λ and Λ₀ (uniform)
     Lm = PFL[i]
     if r > 0.0 or lam > 0.0:
         w0 = 0.0  # Ĵ: known term of the prediction, not regressed (module docstring)
         w1 = CF[CF_.wm1, i] if d1 > 0.0 else 0.0
         w2 = CF[CF_.wm2, i] * CO[CO_.phi1] if d2 > 0.0 else 0.0
         w3 = CF[CF_.wm3, i] if d3 > 0.0 else 0.0
-        f = 1.0 - T * lam
-        for a in range(4):
-            wa = w0 if a == 0 else (w1 if a == 1 else (w2 if a == 2 else w3))
-            for b in range(4):
-                wb = w0 if b == 0 else (w1 if b == 1 else (w2 if b == 2 else w3))
-                Lm[a, b] = f * Lm[a, b] + T * r * wa * wb
-        Lm[0, 0] += T * lam / (d0 if d0 > 0.0 else 1.0)
-        Lm[1, 1] += T * lam / (d1 if d1 > 0.0 else 1.0)
-        Lm[2, 2] += T * lam / (d2 if d2 > 0.0 else 1.0)
-        Lm[3, 3] += T * lam / (d3 if d3 > 0.0 else 1.0)
+        if CO[CO_.dirf] != 0.0:
+            # directional forgetting (module docstring): Δ = Λ − Λ₀ loses the fraction Tλ of its
+            # information along the regressor only, Δ ← Δ − Tλ (Δw)(Δw)ᵀ / (wᵀΔw); a direction
+            # w does not excite (Φ₁ + Φ₂ in sliding) keeps what the reversals gave it
+            if lam > 0.0:
+                for a in range(4):
+                    e4[a] = 0.0
+                    for b in range(4):
+                        e4[a] += Lm[a, b] * (w0 if b == 0 else (w1 if b == 1 else (w2 if b == 2 else w3)))
+                e4[0] -= w0 / (d0 if d0 > 0.0 else 1.0)
+                e4[1] -= w1 / (d1 if d1 > 0.0 else 1.0)
+                e4[2] -= w2 / (d2 if d2 > 0.0 else 1.0)
+                e4[3] -= w3 / (d3 if d3 > 0.0 else 1.0)
+                s = w0 * e4[0] + w1 * e4[1] + w2 * e4[2] + w3 * e4[3]
+                if s > 0.0:
+                    c = T * lam / s
+                    for a in range(4):
+                        for b in range(4):
+                            Lm[a, b] -= c * e4[a] * e4[b]
+            for a in range(4):
+                wa = w0 if a == 0 else (w1 if a == 1 else (w2 if a == 2 else w3))
+                for b in range(4):
+                    wb = w0 if b == 0 else (w1 if b == 1 else (w2 if b == 2 else w3))
+                    Lm[a, b] += T * r * wa * wb
+        else:
+            f = 1.0 - T * lam
+            for a in range(4):
+                wa = w0 if a == 0 else (w1 if a == 1 else (w2 if a == 2 else w3))
+                for b in range(4):
+                    wb = w0 if b == 0 else (w1 if b == 1 else (w2 if b == 2 else w3))
+                    Lm[a, b] = f * Lm[a, b] + T * r * wa * wb
+            Lm[0, 0] += T * lam / (d0 if d0 > 0.0 else 1.0)
+            Lm[1, 1] += T * lam / (d1 if d1 > 0.0 else 1.0)
+            Lm[2, 2] += T * lam / (d2 if d2 > 0.0 else 1.0)
+            Lm[3, 3] += T * lam / (d3 if d3 > 0.0 else 1.0)
         _spd_inverse(Lm, L4, e4, PF[i])
     Pi = PF[i]
     re = r * CF[CF_.eps_m, i]
