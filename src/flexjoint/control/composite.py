@@ -49,7 +49,7 @@ toward 0). Two forgettings:
 * uniform (the link side; the motor side with ``composite_forgetting_mode="uniform"``):
   F = λΔ, every direction forgets at the rate λ;
 * directional (the motor side, default): F = λ (Δw)(Δw)ᵀ / (wᵀΔw) for the regressor row w
-  (F = 0 when wᵀΔw = 0). Only the information along the direction the data excite now is
+  (F = 0 when wᵀΔw = 0). Only the information along the direction the data excite at this sample is
   forgotten; a vector v with vᵀΔw = 0 keeps vᵀΔv. This is what the friction regressor needs
   (below).
 
