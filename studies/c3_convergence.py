@@ -8,7 +8,8 @@ swept (nothing else changed), for ``--duration`` s; then (``--hold`` > 0) the mo
 to q_home over 3 s (C⁴ smoothstep) and the robot holds still for ``--hold`` s. Printed per payload:
 the e_θ / e_q RMSE over 5–25 s and 45–60 s (and their ratio), the learned payload mass at 2/5/10 s
 and its error, every friction/J estimate's relative change after 5 s and the settling time into
-a ±2 % band of its final motion value (``flexjoint.experiments.metrics.settling_time``), and the
+a ±2 % band of its final motion value (``flexjoint.experiments.metrics.settling_time``; the
+"final band" of the convergence criterion), its span over 45–60 s (60 s runs), and the
 largest change of every estimate over the hold (in % of its value; the payload's centre of mass
 relative to |c|).
 """
@@ -93,6 +94,9 @@ def run(payload, duration, hold, opts):
         after5[k] = (np.max(np.abs(x[k5:km + 1] - fin), axis=0) / np.abs(fin)).tolist()
     out["settling_time_2pct_s"] = settle
     out["max_rel_dev_from_final_after_5s"] = after5
+    if duration >= 60.0:
+        k45 = np.searchsorted(t, 45.0)
+        out["span_45_60s_rel"] = {k: (np.ptp(x[k45:km + 1], axis=0) / np.abs(x[km])).tolist() for k, x in sig.items()}
     if hold > 0:
         kh = np.searchsorted(t, duration + 3.0)
         drift = {k: (np.ptp(x[kh:], axis=0) / np.abs(x[kh])).tolist() for k, x in sig.items()}
@@ -132,6 +136,8 @@ def main():
             line += f"; m^ 2/5/10 s {r['payload_mass_at_2s']:.3f}/{r['payload_mass_at_5s']:.3f}/{r['payload_mass_at_10s']:.3f}"
         print(line, flush=True)
         print("   max |x - x_final|/|x_final| after 5 s:", {k: _f(v) for k, v in r["max_rel_dev_from_final_after_5s"].items()})
+        if "span_45_60s_rel" in r:
+            print("   span over 45-60 s / |x_final|:", {k: _f(v) for k, v in r["span_45_60s_rel"].items()})
         print("   settling (2 %) [s]:", {k: "/".join(f"{x:.1f}" for x in v) for k, v in r["settling_time_2pct_s"].items()})
         if "hold_rel_change" in r:
             print("   hold: rel. change", {k: (_f(v) if isinstance(v, list) else f"{v:.4f}") for k, v in r["hold_rel_change"].items()},
