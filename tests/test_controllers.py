@@ -331,7 +331,7 @@ def test_adaptive_wrong_parameters_error_decreases_and_estimates_bounded(miro3, 
 def test_adaptive_frozen_without_injection_is_cascaded(robot):
     """adaptation=False, friction_injection=0: τ̂_f = σ₀ẑ − σ₁Ψẑ + σ₂θ̇ and Y_q π = F, i.e. C2 (with
     the same delay predictor: C3's default 3 samples)."""
-    from flexjoint.control.adaptive import DEFAULT_DELAY_SAMPLES
+    from flexjoint.control.adaptive_options import DEFAULT_DELAY_SAMPLES
 
     cv = Curve(robot)
     a = make_controller("adaptive", robot, adaptation=False, friction_injection=0.0)

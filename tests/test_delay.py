@@ -46,7 +46,7 @@ def test_predictor_exact_on_its_model():
 def test_zero_delay_is_unchanged(miro, name):
     """delay_samples = 0 (the default of C1 and C2) takes the kernel path without the predictor:
     bit-identical. C3's default is the 3-sample predictor (it changes the command)."""
-    from flexjoint.control.adaptive import DEFAULT_DELAY_SAMPLES
+    from flexjoint.control.adaptive_options import DEFAULT_DELAY_SAMPLES
 
     model, sc, pm = miro
     if name == "adaptive":
@@ -165,7 +165,7 @@ def test_runner_takes_the_declared_delay_from_the_sensors(tmp_path):
 def test_scenario_that_declares_its_delay_sets_the_controllers_default(tmp_path):
     """``delay_declared`` (ideal): a run's controller without a delay_samples option gets the sensors'
     delay (ideal: 0, no predictor); in ``paper`` C3 keeps its default predictor; an explicit option wins."""
-    from flexjoint.control.adaptive import DEFAULT_DELAY_SAMPLES
+    from flexjoint.control.adaptive_options import DEFAULT_DELAY_SAMPLES
     from flexjoint.experiments.config import load_config, resolve_config
     from flexjoint.experiments.runner import build_run
     from flexjoint.sim.scenario import Scenario

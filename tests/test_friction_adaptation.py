@@ -15,7 +15,7 @@ import pytest
 
 import flexjoint
 from flexjoint.control import make_controller
-from flexjoint.control.adaptive import FRICTION_GAIN_RELATIVE, TABLE3
+from flexjoint.control.adaptive_options import FRICTION_GAIN_RELATIVE, TABLE3
 from flexjoint.sim import Plant, get_scenario, simulate
 from flexjoint.sim.scenario import FrictionScale
 from flexjoint.trajectory import periodic

@@ -9,7 +9,8 @@ import pytest
 
 from flexjoint import load_robot
 from flexjoint.control import make_controller
-from flexjoint.control.adaptive import AdaptiveController, AdaptiveOptions
+from flexjoint.control.adaptive import AdaptiveController
+from flexjoint.control.adaptive_options import AdaptiveOptions
 from flexjoint.control.cascaded import CascadedController, CascadedOptions
 from flexjoint.control.options import OptionError
 from flexjoint.control.pid import PIDController, PIDOptions
