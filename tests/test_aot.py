@@ -145,3 +145,52 @@ def test_argument_key_is_numbas_type_also_when_remembered():
     # numba cannot type it: the dispatcher (which then says so itself)
     assert aot.resolve(sensors_measure, (np.ma.zeros(3),)) is sensors_measure
 
+
+
+@pytest.mark.parametrize("name", ["pid", "cascaded", "adaptive"])
+def test_controller_step_uses_the_aot_entry_and_equals_the_jit(miro3, name, monkeypatch):
+    """``Controller.step()`` from Python calls the ahead-of-time entry for the measurement and
+    reference types flexjoint makes, with the JIT's result to the last bit; a reference of another
+    layout (a Fortran-ordered copy) resolves again, to the JIT."""
+    _require_built()
+    from flexjoint.control import make_controller
+    from flexjoint.sim import Measurement
+
+    traj = periodic(miro3.q_home, duration=1.0)
+    q0 = np.asarray(miro3.q_home, float)
+    rng = np.random.default_rng(3)
+    meas = [Measurement.from_arrays(q0 + 1e-3 * rng.standard_normal(3), rng.standard_normal(3),
+                                    0.1 * rng.standard_normal(3), rng.standard_normal(3), k / 3000) for k in range(30)]
+    aot_c, jit_c = make_controller(name, miro3), make_controller(name, miro3)
+    aot_c.reset(0.0)
+    jit_c.reset(0.0)
+    jit_c._step_fn, jit_c._step_flags = type(jit_c)._entry, (True, True, True, True)  # the JIT entry
+    for k, m in enumerate(meas):
+        r = traj.evaluate(k / 3000)
+        np.testing.assert_array_equal(aot_c.step(k / 3000, m, r), jit_c.step(k / 3000, m, r))
+    assert aot_c._step_fn is not type(aot_c)._entry
+    aot_c.step(1.0, meas[0], np.asfortranarray(traj.evaluate(0.0)[:, ::-1])[:, ::-1])
+    assert aot_c._step_fn is type(aot_c)._entry
+
+
+def test_a_number_as_torque_limit_uses_the_aot_runner(miro3, monkeypatch):
+    """``u_max`` given as one number reaches the compiled loop with the type of the per-joint
+    default, so the prebuilt runner is used (no compile)."""
+    _require_built()
+    from flexjoint.control import make_controller
+
+    picked = []
+    orig = aot.resolve
+
+    def spy(d, args):
+        f = orig(d, args)
+        picked.append((d.py_func.__name__, f is not d))
+        return f
+
+    monkeypatch.setattr(aot, "resolve", spy)
+    sc = get_scenario("paper")
+    plant = Plant(sc.plant_model(miro3))
+    res = simulate(plant, make_controller("pid", miro3), periodic(miro3.q_home, duration=0.05), 0.05,
+                   sensors=sc.sensors, u_max=200.0)
+    assert res.status == "ok"
+    assert [used for fn, used in picked if fn.startswith("_run_")] == [True], picked

@@ -99,6 +99,7 @@ class AdaptiveController(Controller):
 
     name = "adaptive"
     _compiled_kernel = staticmethod(_adaptive_compiled)
+    _entry = staticmethod(_adaptive_entry)
     options_class = AdaptiveOptions
     OPTIONS = AdaptiveOptions.names()
 
@@ -340,9 +341,6 @@ class AdaptiveController(Controller):
         self._I[9], self._I[10], self._I[11], self._I[12] = X[X_JH], X[X_P0], X[X_P1], X[X_P2]
         _aot.call(_payload_internals, self._G3[G_GAM], self._pk.views["PI0"], self._MO, self._pk.views["AB"],
                   self._I)
-
-    def _kernel_step(self, meas, ref):
-        _adaptive_entry(self._pk.buf, self._pk.ints, meas, ref)
 
     def derivatives_at(self, measurement, reference) -> dict[str, np.ndarray]:
         """Signals at one sample with the current estimates, without changing the state (tests).

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..compiler import aot as _aot
 from ..compiler.runner import CompiledStep
 from .delay import reset_segment
 from .options import check_choice, check_scalar  # noqa: F401 - (also used by the subclasses)
@@ -140,8 +141,24 @@ class Controller:
     #: both made by :func:`flexjoint.control.packed_step.packed_entry_points`)
     _entry = None
 
+    #: the entry :meth:`step` calls (ahead-of-time compiled if built, :func:`flexjoint.compiler.aot.resolve`)
+    #: and the layout flags of the measurement and reference it was resolved for
+    _step_fn = None
+    _step_flags = None
+
+    def __getstate__(self):
+        state = self.__dict__.copy()  # the resolved entry is found again after unpickling
+        state.pop("_step_fn", None)
+        state.pop("_step_flags", None)
+        return state
+
     def _kernel_step(self, meas, ref):
-        type(self)._entry(self._pk.buf, self._pk.ints, meas, ref)
+        flags = (meas.flags.c_contiguous, meas.flags.writeable, ref.flags.c_contiguous, ref.flags.writeable)
+        args = (self._pk.buf, self._pk.ints, meas, ref)
+        if flags != self._step_flags:  # the argument types changed (or the first call): resolve again
+            self._step_fn = _aot.resolve(type(self)._entry, args)
+            self._step_flags = flags
+        self._step_fn(*args)
 
     def compiled(self):
         """The step as a :class:`flexjoint.compiler.runner.CompiledStep` for the fully compiled loop.

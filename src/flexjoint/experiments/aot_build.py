@@ -1,8 +1,9 @@
 """The ahead-of-time build of flexjoint's run entry points (what ``pip install`` runs, setup.py).
 
 Registers, for each module of :data:`flexjoint.compiler.aot.MODULES`, its workload: 16 samples
-of every ``flexjoint reproduce`` run of that module's controller (paper scenario), so that the
-build compiles exactly the entry points, for exactly the argument types, those runs use
+of every ``flexjoint reproduce`` run of that module's controller (paper scenario) and two calls of
+its ``Controller.step()``, so that the build compiles exactly the entry points, for exactly the
+argument types, those runs and a Python loop use
 (:func:`flexjoint.compiler.aot.register_workload`).
 
 ``python -m flexjoint.experiments.aot_build build --out DIR [--jobs N]``: build every module into
@@ -30,6 +31,9 @@ def paper_workload(controller: str, samples: int = 16) -> None:
     samples : int
         Samples per run.
     """
+    import numpy as np
+
+    from ..sim import Measurement
     from ..sim.loop import simulate
     from .paper import get_experiments
     from .jobs import build_run
@@ -41,6 +45,14 @@ def paper_workload(controller: str, samples: int = 16) -> None:
             continue
         plant, ctrl, traj, _sc, sens, rate, u_max = build_run(job)
         simulate(plant, ctrl, traj, samples / rate, rate_hz=rate, sensors=sens, u_max=u_max)
+        # Controller.step() from Python (the library's own loop, a user's script), on the
+        # measurement and reference types flexjoint makes
+        ctrl.reset(0.0)
+        model = plant.model
+        q0 = np.asarray(model.q_home, float)
+        meas = Measurement.from_arrays(q0, np.zeros(model.n), np.zeros(model.n), np.zeros(model.n), 0.0)
+        for k in range(2):
+            ctrl.step(k / rate, meas, traj.evaluate(k / rate))
 
 
 for _controller in dict.fromkeys(aot.MODULES.values()):

@@ -194,7 +194,10 @@ def simulate(
     sens = Sensors(sensors, plant.model.K, T, N, lazy_noise=True)
     if u_max is None:
         u_max = plant.model.tau_max
-    u_max = np.ascontiguousarray(np.broadcast_to(np.asarray(u_max, float), (n,)))
+    # one read-only (n,) array whatever was given (a number or per joint), so every call has the
+    # argument type of the prebuilt runners
+    u_max = np.array(np.broadcast_to(np.asarray(u_max, float), (n,)))
+    u_max.setflags(write=False)
 
     x = plant.initial_state() if x0 is None else np.array(x0, float)
     if x.shape != (5 * n,):
