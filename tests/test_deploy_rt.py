@@ -159,29 +159,45 @@ def _robot_sim(cfg, port, out, duration):
 
 
 def test_robot_sim_holds_brakes_and_records_when_the_runner_is_killed(dep200, tmp_path):
+    # through the command (`flexjoint robot-sim ... --out`), which also builds the report
     d, cfg = dep200
     port = _free_port()
-    rs = _robot_sim(cfg, port, tmp_path / "out", 3.0)
+    out = tmp_path / "out"
+    rs = subprocess.Popen([sys.executable, "-u", "-m", "flexjoint", "robot-sim", str(cfg), "--port", str(port),
+                           "--duration", "3", "--out", str(out), "--wait", "60"], stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, text=True)
+    head = ""
+    while "waiting" not in head:
+        line = rs.stdout.readline()
+        assert line, head + rs.stderr.read()
+        head += line
     rt = subprocess.Popen([str(d.runner), "--robot", f"127.0.0.1:{port}", "--duration", "3", "--max-losses", "1000"],
                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert "flexjoint-rt:" in rt.stdout.readline()
     time.sleep(1.0)
     rt.send_signal(signal.SIGKILL)  # the runner dies mid-run
     rt.wait()
-    out, err = rs.communicate(timeout=60)
-    info = json.loads(out.strip().splitlines()[-1])
-    assert info["status"] == "controller_lost", info
-    assert "stopped talking" in info["message"] and "braked" in info["message"]
-    assert info["braked_from_sample"] is not None and info["commands"] > 0.5 * RATE
+    text, err = rs.communicate(timeout=120)
+    assert rs.returncode == 1, text + err
+    assert "controller_lost" in text and "stopped talking" in text
     from flexjoint.sim import RunResult
 
-    res = RunResult.load(Path(info["run_dir"]))
-    assert res.status == "controller_lost" and "stopped talking" in res.message
-    assert res.meta["robot_sim"]["braked_from_sample"] == info["braked_from_sample"]
+    res = RunResult.load(next((out / "runs").iterdir()))
+    info = res.meta["robot_sim"]
+    assert res.status == "controller_lost" and "stopped talking" in res.message and "braked" in res.message
+    assert info["braked_from_sample"] is not None and info["commands"] > 0.5 * RATE
     # braked: the motors stopped (velocity ~ 0 at the end)
     assert np.abs(res.signals["dtheta"][-1]).max() < 0.05
     assert "e_theta" in res.signals and res.signals["e_theta"].shape[1] == 3
-    assert (tmp_path / "out" / "summary.json").exists()
+    # the loop's timing per sample: the command applied answers the sample's own STATE (but where
+    # a late wake-up on this loaded machine made the robot hold) until the runner died, then the
+    # last one is held for h periods, and the brake applies none
+    b, h = info["braked_from_sample"], info["hold_periods"]
+    age = np.arange(res.t.size) - res.signals["cmd_seq"]
+    assert (age[:b] >= 0).all() and (age[:b - h] == 0).mean() > 0.5
+    assert (np.diff(age[b - h:b]) == 1).all() and (res.signals["cmd_seq"][b:] == -1).all()
+    assert (out / "summary.json").exists() and (out / "report.html").exists()
+    assert "report.html" in text
 
 
 def test_robot_sim_counts_and_rejects_bad_commands(dep200, tmp_path):

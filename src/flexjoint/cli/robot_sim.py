@@ -51,6 +51,36 @@ def robot_sim(
                   f"{info['malformed']} malformed, {info['duplicate']} duplicate, {info['reordered']} reordered"
                   + (f"; {escape(info['message'])}" if info["message"] else ""), highlight=False)
     if out is not None:
-        console.print(f"Wrote {escape(out)}/(runs/, summary.json, report.html).", highlight=False)
+        why = write_report(config, out)
+        if why:
+            err_console.print(f"robot-sim: the run is in {escape(info['run_dir'])}; no report: {escape(why)}",
+                              highlight=False)
+        else:
+            console.print(f"Wrote {escape(out)}/(runs/, summary.json, report.html).", highlight=False)
     if info["status"] != "ok":
         raise typer.Exit(1)
+
+
+def write_report(config: Path, out: Path) -> str:
+    """Build the report (summary.json, report.html) of a robot-sim run saved in ``out``; "" or why not.
+
+    Parameters
+    ----------
+    config : Path
+        The run configuration robot-sim ran.
+    out : Path
+        The directory holding its ``runs/<id>/``.
+    """
+    import time
+
+    from ..experiments.config import load_config, resolve_config
+    from ..report.build import build_report
+
+    t0 = time.perf_counter()
+    try:
+        exp, job, mapping, _model = resolve_config(load_config(config), str(config), base_dir=config.resolve().parent)
+        build_report(out, [exp], mapping, job.key.scenario, wall_time_s=0.0, t_start=t0,
+                     title=f"flexjoint robot-sim — {exp.title}", findings=False, robot=exp.robot)
+    except Exception as e:  # noqa: BLE001 - the run directory is written; say why the report is not
+        return f"{type(e).__name__}: {e}"
+    return ""

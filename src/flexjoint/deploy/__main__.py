@@ -1,6 +1,7 @@
 """``python -m flexjoint.deploy deploy CONFIG.toml --out DIR`` and ``python -m flexjoint.deploy
 robot-sim CONFIG.toml --port P [--duration S] [--out DIR] [--wait S]``: the same as ``flexjoint deploy``
-and ``flexjoint robot-sim`` (docs/deploy.md). Exit 0 ok; 1 the robot's controller stopped talking;
+and ``flexjoint robot-sim`` (docs/deploy.md), except that ``robot-sim --out DIR`` here writes the run
+only (``flexjoint report DIR`` builds its report). Exit 0 ok; 1 the robot's controller stopped talking;
 2 bad input (one line naming what is wrong); 3 no controller within ``--wait``."""
 
 from __future__ import annotations
@@ -70,6 +71,8 @@ def main(argv=None) -> int:
     except OSError as e:
         return fail(f"--port {a.port}: {e}")
     print(f"robot-sim: {info['status']}, {info['samples']} samples; {info['message']}")
+    if a.out is not None:
+        print(f"The run is in {info['run_dir']}; `flexjoint report {a.out}` builds its report.")
     return 0 if info["status"] == "ok" else 1
 
 

@@ -18,8 +18,9 @@ It speaks the robot protocol of ``csrc/fj_protocol.h`` (docs/deploy.md) on 127.0
    :data:`BRAKE_S` seconds, then the run ends with status ``controller_lost`` and a message
    saying when and why;
 4. writes ``OUT/runs/<run_id>/`` (signals.parquet with the simulator's signals, incl. ``e_theta``
-   against the static θ_d = q_d + K⁻¹g(q_d), and meta.json with the packet counts) and the report
-   (``summary.json``, ``report.html``) that ``flexjoint report OUT`` reads.
+   against the static θ_d = q_d + K⁻¹g(q_d) and the loop's timing per sample, and meta.json with
+   the packet counts), which ``flexjoint report OUT`` reads (``flexjoint robot-sim --out`` builds
+   that report at the end of the run).
 """
 
 from __future__ import annotations
@@ -218,7 +219,7 @@ class RobotSim:
         th, dth = self.x[:n], self.x[n:2 * n]
         return self.brake_k * (theta_lock - th) - self.brake_d * dth
 
-    def result(self, samples: int, status: str, message: str, meta: dict):
+    def result(self, samples: int, status: str, message: str, meta: dict, timing: dict | None = None):
         """The run as a :class:`flexjoint.sim.RunResult` (the simulator's signal names).
 
         Parameters
@@ -229,6 +230,10 @@ class RobotSim:
             How the run ended.
         meta : dict
             robot-sim's counts, stored as ``meta["robot_sim"]``.
+        timing : dict of (samples,) arrays, optional
+            Per-sample loop timing stored as scalar signals: ``cmd_seq`` (the STATE seq the
+            applied command answers; −1: none or braking), ``cmd_cycle`` (the controller's newest
+            cycle), ``wall_s`` (wall time of the sample's start after STATE 0 [s]).
         """
         from ..robot import rbd
         from ..sim import RunResult
@@ -248,6 +253,8 @@ class RobotSim:
         sig["e_theta"] = thd - sig["theta"]
         for drop in ("ddq_d", "d3q_d", "d4q_d", "n_sub", "dtheta_m", "dtau_m"):
             sig.pop(drop, None)
+        for name, v in (timing or {}).items():
+            sig[name] = np.asarray(v, float)[:m].copy()
         sig["theta_meas"] = sig.pop("theta_m")
         sig["tau_meas"] = sig.pop("tau_m")
         info = {"robot": self.plant.model.name, "n": self.n,
@@ -305,7 +312,7 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
     duration : float, optional
         Run length from the controller's first packet [s] (default: the configuration's).
     out : path, optional
-        Write ``out/runs/<id>/`` and the report there.
+        Write the run into ``out/runs/<id>/`` (``info["run_dir"]``).
     wait_s : float
         Wait for the controller's first packet [s] (≥ 30).
     host : str
@@ -386,6 +393,11 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
     theta_lock = None
     late_ticks = 0
     tick_us = np.zeros(N)
+    # per sample: the STATE seq the applied command answers, the controller's newest cycle, the
+    # wall time the sample started [s after STATE 0] (the loop's timing, stored with the run)
+    cmd_seq = np.full(N, -1, np.int64)
+    cmd_cycle = np.full(N, -1, np.int64)
+    wall = np.zeros(N)
     j = 0
     gc_was = gc.isenabled()
     gc.disable()
@@ -473,6 +485,9 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
                     break
             else:
                 cmd = u
+                cmd_seq[j] = last_seq
+            cmd_cycle[j] = ctrl_k
+            wall[j] = (woke - sent0) * 1e-9
             bad = rs.step(j, cmd)
             j += 1
             if bad >= 0:
@@ -500,18 +515,11 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
             "tick_us_p99": float(np.percentile(tick_us[:samples], 99)) if samples else None}
     if status == "ok" and brake_from is not None:
         status = "controller_lost"
-    res = rs.result(samples, status, message, meta)
+    res = rs.result(samples, status, message, meta,
+                    timing={"cmd_seq": cmd_seq[:samples], "cmd_cycle": cmd_cycle[:samples], "wall_s": wall[:samples]})
     info = {"status": status, "message": message, "samples": samples, **meta}
     if out is not None:
-        out = Path(out)
-        rd = out / "runs" / rs.job.run_id
+        rd = Path(out) / "runs" / rs.job.run_id
         res.save(rd)
         info["run_dir"] = str(rd)
-        try:
-            from ..report.build import build_report
-
-            build_report(out, [rs.exp], rs.mapping, rs.job.key.scenario, wall_time_s=0.0, t_start=time.perf_counter(),
-                         title=f"flexjoint robot-sim — {rs.exp.title}", findings=False, robot=rs.exp.robot)
-        except Exception as e:  # noqa: BLE001 - the run directory is written; say why the report is not
-            info["report_error"] = f"{type(e).__name__}: {e}"
     return info

@@ -1,7 +1,7 @@
 /* flexjoint-rt -- real-time runner of a deployed flexjoint controller (docs/deploy.md).
  *
  *   flexjoint-rt --robot HOST:PORT [--params FILE] [--duration S] [--stats FILE.json]
- *                [--max-losses K] [--connect-timeout S]
+ *                [--max-losses K] [--connect-timeout S] [--cycle-log FILE]
  *
  * Sends HELLO to the robot until its first STATE arrives (fj_reset with it), then runs at the
  * controller's period on an absolute CLOCK_MONOTONIC clock_nanosleep, half a period after the
@@ -11,6 +11,9 @@
  * after K consecutive losses it trips: zero torque, a STOP packet, exit code 3. Default K: the
  * periods in 20 ms, at least 20 (Franka's rule of 20 lost packets at 1 kHz): 60 at 3 kHz.
  * Exit 0 after a full --duration; 2 bad arguments / params; 4 controller error.
+ * --cycle-log FILE: one record of 4 little-endian doubles per cycle (written after the run):
+ * the STATE seq the cycle used (-1: lost, held), wake-up latency [us], fj_step time [us] (0 when
+ * held), the time from the deadline to the COMMAND sent [us].
  */
 #define _GNU_SOURCE
 #include <arpa/inet.h>
@@ -63,11 +66,11 @@ static void percentiles(double *v, long m, FILE *f, const char *name, int last) 
 }
 static void usage(void) {
     fprintf(stderr, "usage: flexjoint-rt --robot HOST:PORT [--params FILE] [--duration S] [--stats FILE.json] "
-                    "[--max-losses K] [--connect-timeout S]\n");
+                    "[--max-losses K] [--connect-timeout S] [--cycle-log FILE]\n");
 }
 
 int main(int argc, char **argv) {
-    const char *robot = NULL, *params = NULL, *stats = NULL;
+    const char *robot = NULL, *params = NULL, *stats = NULL, *cycle_log = NULL;
     double duration = 0.0, connect_timeout = 60.0;
     long max_losses = 0;  /* 0: the default, max(20, 20 ms / T) */
     for (int i = 1; i < argc; i++) {
@@ -76,6 +79,7 @@ int main(int argc, char **argv) {
         if (!strcmp(a, "--robot") && v) { robot = v; i++; }
         else if (!strcmp(a, "--params") && v) { params = v; i++; }
         else if (!strcmp(a, "--stats") && v) { stats = v; i++; }
+        else if (!strcmp(a, "--cycle-log") && v) { cycle_log = v; i++; }
         else if (!strcmp(a, "--duration") && v) { duration = atof(v); i++; }
         else if (!strcmp(a, "--max-losses") && v) { max_losses = atol(v); i++; }
         else if (!strcmp(a, "--connect-timeout") && v) { connect_timeout = atof(v); i++; }
@@ -128,11 +132,15 @@ int main(int argc, char **argv) {
     freeaddrinfo(ai);
 
     /* real-time setup: memory locked and prefaulted, SCHED_FIFO when permitted */
-    double *step_us = calloc((size_t)ncycles + 1, sizeof(double));
-    double *wake_us = calloc((size_t)ncycles + 1, sizeof(double));
-    if (!step_us || !wake_us) { fprintf(stderr, "flexjoint-rt: out of memory\n"); return 2; }
-    memset(step_us, 0, ((size_t)ncycles + 1) * sizeof(double));
-    memset(wake_us, 0, ((size_t)ncycles + 1) * sizeof(double));
+    /* the runner's periods: the run's samples and room for the robot to fall behind by half of them */
+    long kmax = ncycles + ncycles / 2 + 1000;
+    double *step_us = calloc((size_t)kmax + 1, sizeof(double));
+    double *wake_us = calloc((size_t)kmax + 1, sizeof(double));
+    double *clog = cycle_log ? calloc(4 * ((size_t)kmax + 1), sizeof(double)) : NULL;
+    if (!step_us || !wake_us || (cycle_log && !clog)) { fprintf(stderr, "flexjoint-rt: out of memory\n"); return 2; }
+    memset(step_us, 0, ((size_t)kmax + 1) * sizeof(double));  /* (prefaulted) */
+    memset(wake_us, 0, ((size_t)kmax + 1) * sizeof(double));
+    if (clog) memset(clog, 0, 4 * ((size_t)kmax + 1) * sizeof(double));
     int locked = mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
     if (!locked) fprintf(stderr, "flexjoint-rt: mlockall not permitted (%s): memory not locked\n", strerror(errno));
     { volatile char stack[256 * 1024]; memset((char *)stack, 0, sizeof stack); }
@@ -148,7 +156,7 @@ int main(int argc, char **argv) {
     memset(u_held, 0, sizeof u_held);
     memset(zero, 0, sizeof zero);
     fjp_header h;
-    long malformed = 0, duplicate = 0, reordered = 0, lost = 0, late = 0, missed = 0, errors = 0;
+    long malformed = 0, duplicate = 0, reordered = 0, lost = 0, missed = 0, errors = 0;
     uint32_t hello_seq = 0;
 
     /* connect: HELLO every 100 ms until the first STATE */
@@ -182,16 +190,42 @@ int main(int argc, char **argv) {
            fj_robot_name(c), n, 1.0 / T, duration, fifo ? "on" : "off", locked ? "locked" : "not locked");
     fflush(stdout);
 
-    int64_t start = first_ns; /* cycle k's deadline: start + k T (the robot's STATE k arrives at ~first_ns + k T - T/2) */
-    long consecutive = 0, k, nstep = 0;
-    int tripped = 0, ctrl_error = 0;
-    for (k = 0; k < ncycles && !stop_requested; k++) {
+    /* The controller's time is the robot's: the STATE of robot sample s (seq s, counted from the
+     * first STATE s0) is stepped at t = t0 + (s - s0) T, whichever cycle of the runner it arrives
+     * in, so that the measurement, the reference and the controller's clock always belong to the same
+     * sample. Robot samples the controller did not answer (their STATE lost or late, a newer one
+     * arrived first) are held (fj_hold) before the step. The run ends when the controller has
+     * answered sample ncycles - 1 (the --duration in the robot's samples). The runner's own clock
+     * paces the loop: cycle k wakes at start + k T; after a wake-up a period or more late (the
+     * process was not scheduled) the periods that passed are skipped (counted as missed). */
+    int64_t start = first_ns;
+    long consecutive = 0, k = 0, nstep = 0, k_fresh = 0, held = 0, skipped = 0, stalls = 0;
+    double stall_max_us = 0.0, stall_total_us = 0.0;
+    uint32_t s0 = last_seq, s_ctrl = last_seq;
+    long done_at = ncycles - 1;  /* the last robot sample the controller answers */
+    int tripped = 0, ctrl_error = 0, overrun = 0;
+    for (;;) {
+        if (stop_requested) break;
+        if (k >= kmax) { overrun = 1; break; }
         int64_t deadline = start + k * Tns;
         if (k > 0) sleep_until(deadline);
         int64_t woke = now_ns();
+        if (k > 0 && woke - deadline >= Tns) {  /* a stall: skip the periods that passed */
+            double late_us = (woke - deadline) / 1e3;
+            stalls++;
+            stall_total_us += late_us;
+            if (late_us > stall_max_us) stall_max_us = late_us;
+            while (woke - deadline >= Tns && k + 1 < kmax) {
+                wake_us[k] = (woke - deadline) / 1e3;
+                if (clog) { clog[4 * k] = -2.0; clog[4 * k + 1] = wake_us[k]; }
+                k++; skipped++; missed++;
+                deadline = start + k * Tns;
+            }
+        }
         wake_us[k] = (woke - deadline) / 1e3;
         if (wake_us[k] < 0) wake_us[k] = 0;
-        /* the newest fresh STATE: drain the socket, then wait up to a quarter period */
+        /* the newest STATE (newer than the last one stepped): drain the socket, then wait up to a
+         * quarter period */
         int fresh = k == 0;
         int64_t wait_until = deadline + Tns / 4;
         for (;;) {
@@ -211,45 +245,64 @@ int main(int argc, char **argv) {
             if ((int32_t)(h.seq - last_seq) < 0) { reordered++; continue; }
             memcpy(theta, in + FJP_HDR, 8 * (size_t)n);
             memcpy(tau, in + FJP_HDR + 8 * n, 8 * (size_t)n);
-            if ((int32_t)(h.seq - last_seq) > 1 && k > 0) late += (long)(h.seq - last_seq - 1);
             last_seq = h.seq;
             fresh = 1;
         }
-        int rc;
+        int rc = 0;
+        long s = (long)(uint32_t)(last_seq - s0);  /* the robot sample of the newest STATE */
         if (fresh) {
-            int64_t t_step0 = now_ns();
-            rc = fj_step(c, t0 + k * T, theta, tau, NULL, u);
-            step_us[nstep++] = (now_ns() - t_step0) / 1e3;
-        } else {
-            rc = fj_hold(c, t0 + k * T);  /* no measurement: the controller's state held, its clock on */
-        }
-        if (rc != 0) {
-            fprintf(stderr, "flexjoint-rt: fj_step at cycle %ld: %s; zero torque\n", k, fj_last_error());
-            ctrl_error = 1;
-            break;
-        }
-        if (fresh) {
+            long gap = k == 0 ? 0 : s - (long)(uint32_t)(s_ctrl - s0) - 1;  /* robot samples not answered */
+            if (gap >= max_losses) { consecutive = gap; tripped = 1; break; }
+            for (long i = s - gap; i < s && rc == 0; i++) rc = fj_hold(c, t0 + i * T);
+            held += gap;
+            if (rc == 0) {
+                int64_t t_step0 = now_ns();
+                rc = fj_step(c, t0 + s * T, theta, tau, NULL, u);
+                step_us[nstep++] = (now_ns() - t_step0) / 1e3;
+            }
+            if (rc != 0) {
+                fprintf(stderr, "flexjoint-rt: fj_step at robot sample %ld: %s; zero torque\n", s, fj_last_error());
+                ctrl_error = 1;
+                break;
+            }
+            s_ctrl = last_seq;
             consecutive = 0;
+            k_fresh = k;
             memcpy(u_held, u, sizeof(double) * (size_t)n);
-        } else {
+        } else {  /* no new STATE this period: the last command again (the controller's state is not touched) */
             lost++;
-            if (++consecutive >= max_losses) { tripped = 1; break; }
+            consecutive = k - k_fresh;
+            if (consecutive >= max_losses) { tripped = 1; break; }
         }
-        size_t len = fjp_pack(out, FJP_COMMAND, last_seq, n, 0, t0 + k * T, u_held, NULL);
+        /* COMMAND: seq = the STATE answered, t = this cycle's time on the runner's clock */
+        size_t len = fjp_pack(out, FJP_COMMAND, s_ctrl, n, 0, t0 + k * T, u_held, NULL);
         send(sock, out, len, 0);
-        if (now_ns() > deadline + Tns) missed++;
+        int64_t sent_ns = now_ns();
+        if (sent_ns > deadline + Tns) missed++;
+        if (clog) {
+            clog[4 * k] = fresh ? (double)s : -1.0;
+            clog[4 * k + 1] = wake_us[k];
+            clog[4 * k + 2] = fresh ? step_us[nstep - 1] : 0.0;
+            clog[4 * k + 3] = (sent_ns - deadline) / 1e3;
+        }
+        k++;
+        if (fresh && s >= done_at) break;
     }
     long cycles = k;
-    int code = tripped ? FJP_STOP_TRIP : ctrl_error ? FJP_STOP_ERROR : FJP_STOP_DONE;
-    if (tripped || ctrl_error) {
-        size_t len = fjp_pack(out, FJP_COMMAND, last_seq, n, 0, t0 + k * T, zero, NULL);
+    double t_end_s = t0 + k * T;
+    int code = tripped ? FJP_STOP_TRIP : (ctrl_error || overrun) ? FJP_STOP_ERROR : FJP_STOP_DONE;
+    if (tripped || ctrl_error || overrun) {
+        size_t len = fjp_pack(out, FJP_COMMAND, s_ctrl, n, 0, t_end_s, zero, NULL);
         send(sock, out, len, 0);
     }
-    size_t len = fjp_pack(out, FJP_STOP, hello_seq++, n, code, t0 + k * T, NULL, NULL);
+    size_t len = fjp_pack(out, FJP_STOP, hello_seq++, n, code, t_end_s, NULL, NULL);
     send(sock, out, len, 0);
     if (tripped)
         fprintf(stderr, "flexjoint-rt: TRIP at cycle %ld (t = %.4f s): %ld consecutive STATE packets lost "
-                        "(limit %ld); zero torque sent\n", cycles, t0 + cycles * T, consecutive, max_losses);
+                        "(limit %ld); zero torque sent\n", cycles, t_end_s, consecutive, max_losses);
+    if (overrun)
+        fprintf(stderr, "flexjoint-rt: the robot fell behind: %ld periods passed and the controller is at robot "
+                        "sample %ld of %ld; zero torque sent\n", cycles, (long)(uint32_t)(s_ctrl - s0), ncycles);
     if (stats) {
         FILE *f = fopen(stats, "w");
         if (!f) { fprintf(stderr, "flexjoint-rt: --stats %s: %s\n", stats, strerror(errno)); }
@@ -259,20 +312,31 @@ int main(int argc, char **argv) {
             fprintf(f, "  \"sched_fifo\": %s, \"memory_locked\": %s, \"max_losses\": %ld,\n", fifo ? "true" : "false",
                     locked ? "true" : "false", max_losses);
             fprintf(f, "  \"status\": \"%s\",\n", tripped ? "tripped" : ctrl_error ? "controller_error" :
-                                                  stop_requested ? "interrupted" : "ok");
-            fprintf(f, "  \"cycles\": %ld, \"missed\": %ld, \"lost\": %ld, \"skipped_states\": %ld, \"malformed\": %ld, "
-                       "\"duplicate\": %ld, \"reordered\": %ld, \"errors\": %ld,\n",
-                    cycles, missed, lost, late, malformed, duplicate, reordered, errors);
+                                                  overrun ? "overrun" : stop_requested ? "interrupted" : "ok");
+            fprintf(f, "  \"cycles\": %ld, \"missed\": %ld, \"lost\": %ld, \"held_samples\": %ld, "
+                       "\"robot_samples\": %ld, \"malformed\": %ld, \"duplicate\": %ld, \"reordered\": %ld, "
+                       "\"errors\": %ld,\n",
+                    cycles, missed, lost, held, (long)(uint32_t)(s_ctrl - s0) + 1, malformed, duplicate, reordered,
+                    errors);
+            fprintf(f, "  \"stalls\": {\"count\": %ld, \"skipped_periods\": %ld, \"max_ms\": %.3f, "
+                       "\"total_ms\": %.3f},\n", stalls, skipped, stall_max_us / 1e3, stall_total_us / 1e3);
             percentiles(step_us, nstep, f, "step_us", 0);
             percentiles(wake_us, cycles, f, "wake_latency_us", 1);
             fprintf(f, "}\n");
             fclose(f);
         }
     }
+    if (clog) {
+        FILE *f = fopen(cycle_log, "wb");
+        if (!f || fwrite(clog, sizeof(double), 4 * (size_t)cycles, f) != 4 * (size_t)cycles)
+            fprintf(stderr, "flexjoint-rt: --cycle-log %s: %s\n", cycle_log, strerror(errno));
+        if (f) fclose(f);
+    }
     fj_destroy(c);
     if (tripped) return 3;
-    if (ctrl_error) return 4;
+    if (ctrl_error || overrun) return 4;
     if (stop_requested) return 130;
-    printf("flexjoint-rt: done, %ld cycles, %ld missed, %ld lost\n", cycles, missed, lost);
+    printf("flexjoint-rt: done, %ld robot samples in %ld cycles, %ld missed, %ld lost, %ld held\n",
+           (long)(uint32_t)(s_ctrl - s0) + 1, cycles, missed, lost, held);
     return 0;
 }
