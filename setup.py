@@ -2,12 +2,14 @@
 
 Everything else is in ``pyproject.toml``. ``build_ext`` compiles the entry points of flexjoint's
 runs with ``numba.pycc`` into ``flexjoint/_aot_*.so`` (about 2 minutes on 2 cores), so that the
-first run after ``pip install`` does not wait for numba's compiler. It is optional: if it fails
-(or ``FLEXJOINT_BUILD_KERNELS=0``), the install goes on and runs compile on first use, as numba
-always does.
+first run after ``pip install`` does not wait for numba's compiler, and the deployable step of
+each controller into ``flexjoint/deploy/prebuilt/*.o`` (about 1-2 minutes), so that the first
+``flexjoint deploy`` does not either. It is optional: if it fails (or ``FLEXJOINT_BUILD_KERNELS=0``),
+the install goes on and runs and deployments compile on first use, as numba always does.
 """
 
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -46,6 +48,17 @@ class BuildKernels(build_ext):
                   flush=True)
             for name in MODULES:  # a partial build is not shipped
                 Path(self.get_ext_fullpath(f"flexjoint.{name}")).unlink(missing_ok=True)
+        # the deployable controller objects (flexjoint.deploy.build.build_shipped): `flexjoint deploy`
+        # then links in seconds instead of compiling (about 1-2 min on 2 cores)
+        pre = out / "deploy" / "prebuilt"
+        code = (f"import sys; sys.path.insert(0, {str(ROOT / 'src')!r}); from flexjoint.deploy.build import build_shipped; "
+                "print('\\n'.join(map(str, build_shipped(sys.argv[1]))))")
+        print(f"flexjoint: compiling the deployable controllers into {pre} (about 1-2 min) ...", flush=True)
+        r = subprocess.run([sys.executable, "-c", code, str(pre)], cwd=str(ROOT))
+        if r.returncode != 0:
+            print("flexjoint: WARNING: the deployable controllers did not build; `flexjoint deploy` compiles them "
+                  "on first use", flush=True)
+            shutil.rmtree(pre, ignore_errors=True)
 
     def get_outputs(self):
         return [p for p in super().get_outputs() if Path(p).exists()]

@@ -1,20 +1,35 @@
 """The deployed controller in real time on loopback, beside the offline simulation of the same config.
 
     python benchmarks/bench_deploy.py [--controller adaptive] [--robot miro3] [--duration 60] [--port 5611]
+                                      [--exclude-s 0.1] [--no-replay]
 
-Deploys the configuration (paper scenario, periodic trajectory, 3 kHz), starts the simulated robot
-(flexjoint.deploy.robot_sim) and ``flexjoint-rt`` for ``--duration`` seconds, and prints the
-runner's statistics (missed periods, step time, wake-up latency), the step time of the same
-library in a tight C loop (offline), and the e_θ / e_q RMSE of the real-time run against the
-offline simulation (e_θ against the static θ_d = q_d + K⁻¹g(q_d) in both). Not a test: the
-numbers depend on the machine and its load. Targets on the project's 2-core VM: missed ≤ 1 %,
-step_us.p99 ≤ 30 µs, e_θ RMSE within 2× of the offline run.
+Deploys the configuration (paper scenario, periodic trajectory, 3 kHz), simulates it offline, runs
+the simulated robot (flexjoint.deploy.robot_sim) against ``flexjoint-rt`` for ``--duration``
+seconds, and prints:
+
+- the runner's statistics (missed periods, step time, wake-up latency, its stalls: wake-ups a
+  period or more late) and the step time of the same library in a tight C loop;
+- robot-sim's: the samples where the plant got a command that does not answer that sample's own
+  measurement (*held*: the STATE or the COMMAND came late; at every other sample the loop is the
+  simulator's), its own stalls;
+- the e_θ and e_q RMSE of the real-time run and of the offline run over the same window (e_θ
+  against the static θ_d = q_d + K⁻¹g(q_d) in both, the definition robot-sim's run directory
+  uses) and their ratio; then the same with the samples from each held sample to ``--exclude-s``
+  after it left out (both runs on the same samples);
+- ``--replay`` (default): the real-time run replayed in one process from its logged timing (which
+  robot sample the controller stepped on in each cycle, which command the plant got at each
+  sample) through the same plant and library: bit-identical to the real-time run means the gap is
+  the timing alone; with every sample in lockstep it is the offline run.
+
+Not a test: the numbers depend on the machine and its load (printed). Targets on the project's
+2-core VM: missed ≤ 1 %, step_us.p99 ≤ 30 µs, e_θ RMSE within 2× of the offline run.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -54,6 +69,48 @@ int main(int argc, char **argv) {
 """
 
 
+def load_text():
+    return "/".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def replay_timing(cfg, dep_dir, steps, cmd_seq, samples):
+    """Run the plant of ``cfg`` and the library of ``dep_dir`` in one process with a given timing.
+
+    ``steps``: the robot samples the controller stepped on, in order (the samples in between are
+    held with fj_hold, as flexjoint-rt does); ``cmd_seq[j]``: the robot sample whose step gave the
+    command applied at sample j (−1: zero torque, the brake). Returns the plant's RunResult.
+    """
+    from flexjoint.deploy import load
+    from flexjoint.deploy.robot_sim import RobotSim
+
+    rs = RobotSim(cfg)
+    c = load(dep_dir)
+    n, T = rs.n, rs.T
+    meas = {0: (rs.meas.buf[0].copy(), rs.meas.buf[1].copy())}
+    c.reset(0.0, *meas[0])
+    u_of = {}
+    i, last, j = 0, -1, 0
+    zero = np.zeros(n)
+    while j < samples:
+        while i < len(steps) and steps[i] in meas:
+            s = steps[i]
+            for h in range(last + 1, s):
+                c.hold(h * T)
+                meas.pop(h, None)
+            u_of[s] = c.step(s * T, *meas.pop(s))
+            last, i = s, i + 1
+        s = int(cmd_seq[j])
+        if s >= 0 and s not in u_of:
+            raise RuntimeError(f"sample {j}: the command of sample {s} was never computed")
+        rs.step(j, u_of[s] if s >= 0 else zero)
+        j += 1
+        meas[j] = (rs.meas.buf[0].copy(), rs.meas.buf[1].copy())
+        if j % 1000 == 0:
+            for old in [k for k in u_of if k < s - 1000]:
+                del u_of[old]
+    return rs.result(samples, "ok", "", {})
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--controller", default="adaptive")
@@ -61,6 +118,10 @@ def main(argv=None):
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--port", type=int, default=5611)
     ap.add_argument("--spin-us", type=float, default=0.0, help="robot-sim: spin this long before each tick")
+    ap.add_argument("--exclude-s", type=float, default=0.1,
+                    help="leave out this long after each held sample for the second RMSE [s]")
+    ap.add_argument("--replay", action=argparse.BooleanOptionalAction, default=True,
+                    help="replay the run from its logged timing in one process (default: on)")
     ap.add_argument("--work", default=None, help="working directory (default: a temporary one)")
     a = ap.parse_args(argv)
     from flexjoint.deploy import deploy
@@ -94,28 +155,45 @@ def main(argv=None):
         info = run_robot_sim({str(cfg)!r}, {a.port}, out={str(rs_out)!r}, wait_s=120, spin_us={a.spin_us})
         print(json.dumps(info))
         """)
+    load0 = load_text()
     rs = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
     stats = work / "stats.json"
+    cycle_log = work / "cycles.f64"
     rt = subprocess.run([str(dep.runner), "--robot", f"127.0.0.1:{a.port}", "--duration", str(a.duration),
-                         "--stats", str(stats), "--connect-timeout", "120"], capture_output=True, text=True)
+                         "--stats", str(stats), "--cycle-log", str(cycle_log), "--connect-timeout", "120"],
+                        capture_output=True, text=True)
     rs_info = json.loads(rs.communicate(timeout=120 + 2 * a.duration)[0].strip().splitlines()[-1])
+    load1 = load_text()
     s = json.loads(stats.read_text())
+    T = s["period_s"]
     print(rt.stdout.strip())
     if rt.stderr.strip():
         print(rt.stderr.strip())
-    print(f"\nflexjoint-rt ({a.duration:g} s, {1 / s['period_s']:g} Hz, SCHED_FIFO {s['sched_fifo']}, "
+    print(f"\nload average (1/5/15 min) {load0} before the real-time run, {load1} after it")
+    print(f"\nflexjoint-rt ({a.duration:g} s, {1 / T:g} Hz, SCHED_FIFO {s['sched_fifo']}, "
           f"memory locked {s['memory_locked']}, exit {rt.returncode}, status {s['status']})")
     print(f"  cycles {s['cycles']}, missed {s['missed']} ({100 * s['missed'] / max(1, s['cycles']):.3f} %), "
-          f"lost {s['lost']}, malformed {s['malformed']}, duplicate {s['duplicate']}, reordered {s['reordered']}")
+          f"lost {s['lost']}, robot samples {s['robot_samples']}, held {s['held_samples']}, "
+          f"malformed {s['malformed']}, duplicate {s['duplicate']}, reordered {s['reordered']}")
+    st = s["stalls"]
+    print(f"  stalls (woke >= 1 period late): {st['count']}, {st['skipped_periods']} periods skipped, "
+          f"max {st['max_ms']:.2f} ms, total {st['total_ms']:.2f} ms")
     for k in ("step_us", "wake_latency_us"):
         v = s[k]
         print(f"  {k:16s} p50 {v['p50']:8.2f}  p99 {v['p99']:8.2f}  p999 {v['p999']:8.2f}  max {v['max']:8.2f}")
     print(f"  offline: fj_step in a tight C loop {tight_us:.2f} us/step; simulated run "
           f"{off.meta['wall_time_s'] / max(1, off.meta['samples']) * 1e6:.2f} us/sample (whole loop)")
-    print(f"robot-sim: {rs_info['status']}, {rs_info['samples']} samples, commands {rs_info['commands']}, "
-          f"held {rs_info['held_periods']}, late ticks {rs_info['late_ticks']}, tick p50/p99 "
-          f"{rs_info['tick_us_p50']:.1f}/{rs_info['tick_us_p99']:.1f} us")
     live = RunResult.load(Path(rs_info["run_dir"]))
+    m = live.t.size
+    L = live.signals
+    age = np.arange(m) - L["cmd_seq"].astype(np.int64)
+    held = (age != 0) & (L["cmd_seq"] >= 0)
+    gaps = np.diff(L["wall_s"]) / T if m > 1 else np.zeros(0)
+    print(f"robot-sim: {rs_info['status']}, {rs_info['samples']} samples, commands {rs_info['commands']}, "
+          f"held {int(held.sum())} samples (command older than the sample's STATE; max {int(age[held].max()) if held.any() else 0} "
+          f"samples old), stalls (a sample >= 2 periods after the previous) {int((gaps >= 2).sum())}, max "
+          f"{(gaps.max() if gaps.size else 0) * T * 1e3:.2f} ms; tick p50/p99 {rs_info['tick_us_p50']:.1f}/"
+          f"{rs_info['tick_us_p99']:.1f} us")
     K = np.asarray(model.K, float)
 
     def e_theta_static(res):
@@ -126,27 +204,50 @@ def main(argv=None):
     t0 = min(2.0, 0.2 * a.duration)
     # the window: from t0 to where the robot braked (a trip) or the end, the same in both runs
     bk = rs_info.get("braked_from_sample")
-    t1 = (bk * live.meta["rate_hz"] ** -1) if bk is not None else float(live.t[-1]) + 1.0
+    t1 = (bk * T) if bk is not None else float(live.t[-1]) + T
     if t1 <= t0 + 0.5:
         t0 = 0.0
     if t1 <= 0.5:
         print("\nthe robot braked before 0.5 s: no RMSE")
         print(f"\nwork directory: {work}")
         return
+    e_off_all, e_rt_all = e_theta_static(off), e_theta_static(live)
+    win = (live.t >= t0) & (live.t < t1)
+    # leave out each held sample and --exclude-s after it
+    ex = np.zeros(m, bool)
+    w = int(round(a.exclude_s / T))
+    for j0 in np.flatnonzero(held):
+        ex[j0:j0 + w + 1] = True
+    mask = win & ~ex
 
-    def rmse(x, t, lo):
-        m = (t >= lo) & (t < t1)
-        return np.sqrt(np.mean(x[m] ** 2, axis=0))
+    def rmse(x, sel):
+        return np.sqrt(np.mean(x[:m][sel] ** 2, axis=0)) if sel.any() else np.full(x.shape[1], np.nan)
 
-    e_off = rmse(e_theta_static(off), off.t, t0)
-    e_rt = rmse(live.signals["e_theta"], live.t, t0)
-    q_off = rmse(off.signals["e_q"], off.t, t0)
-    q_rt = rmse(live.signals["e_q"], live.t, t0)
-    print(f"\nRMSE over [{t0:g}, {min(t1, a.duration):.3f}) s [deg]  " + "  ".join(f"joint {i + 1:d}" for i in range(model.n)))
-    for name, v in (("e_theta offline", e_off), ("e_theta real time", e_rt), ("e_q offline", q_off),
-                    ("e_q real time", q_rt)):
-        print(f"  {name:28s}" + "  ".join(f"{x:7.4f}" for x in np.degrees(v)))
-    print("  e_theta ratio (rt/offline)  " + "  ".join(f"{x:7.3f}" for x in e_rt / e_off))
+    def table(title, sel):
+        rows = (("e_theta offline", rmse(e_off_all, sel)), ("e_theta real time", rmse(e_rt_all, sel)),
+                ("e_q offline", rmse(off.signals["e_q"], sel)), ("e_q real time", rmse(live.signals["e_q"], sel)))
+        print(f"\n{title} [deg]  " + "  ".join(f"joint {i + 1:d}" for i in range(model.n)))
+        for name, v in rows:
+            print(f"  {name:28s}" + "  ".join(f"{x:7.4f}" for x in np.degrees(v)))
+        r = rows[1][1] / rows[0][1]
+        print("  e_theta ratio (rt/offline)  " + "  ".join(f"{x:7.3f}" for x in r) + f"   (max {np.nanmax(r):.3f})")
+
+    table(f"RMSE over [{t0:g}, {min(t1, a.duration):.3f}) s", win)
+    table(f"RMSE over the same window without {int(ex[win].sum())} samples ({100 * ex[win].mean():.2f} %) from each of "
+          f"{int(held[win].sum())} held samples to {a.exclude_s:g} s after it", mask)
+    if a.replay:
+        cyc = np.fromfile(cycle_log).reshape(-1, 4)
+        steps = [int(x) for x in cyc[:, 0] if x >= 0]
+        t = time.perf_counter()
+        rep = replay_timing(cfg, dep.out, steps, L["cmd_seq"], m)
+        mb = bk if bk is not None else m  # (the brake's torque is robot-sim's, not a command)
+        same = np.array_equal(rep.signals["theta"][:mb], L["theta"][:mb]) and np.array_equal(rep.signals["u"][:mb],
+                                                                                              L["u"][:mb])
+        ideal = replay_timing(cfg, dep.out, list(range(m)), np.arange(m), m)
+        same_off = np.array_equal(ideal.signals["theta"], off.signals["theta"][:m])
+        print(f"\nreplay in one process ({time.perf_counter() - t:.0f} s): the run's logged timing gives the real-time "
+              f"run {'bit for bit' if same else 'NOT bit for bit'}; every sample in lockstep gives the offline run "
+              f"{'bit for bit' if same_off else 'NOT bit for bit'}")
     print(f"\nwork directory: {work}")
 
 

@@ -359,3 +359,182 @@ def test_replay_with_options_is_bit_identical(tmp_path, controller, options):
     dep, res, u_max = _deploy_and_simulate(tmp_path, controller, "miro3", 0.2, options)
     U, codes = load(dep.out).replay(res.t, res.signals["theta_m"], res.signals["tau_m"])
     _replay_check(dep, res, u_max, U, codes)
+
+
+#: the ros2_control types the README's sketch uses, with the signatures of ros2_control (Humble,
+#: Jazzy: controller_interface/controller_interface_base.hpp, hardware_interface/loaned_*_interface.hpp,
+#: rclcpp_lifecycle's LifecycleNodeInterface), reduced to what a test needs: not ROS 2 itself
+ROS2_STUB = r"""
+#pragma once
+#include <cstdint>
+#include <cstdio>
+#include <map>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+namespace rclcpp {
+class Time {};
+class Duration {};
+struct Logger {};
+class Parameter {
+ public:
+  std::string s; std::vector<std::string> v;
+  std::string as_string() const { return s; }
+  std::vector<std::string> as_string_array() const { return v; }
+};
+}  // namespace rclcpp
+#define RCLCPP_ERROR(logger, ...) (void)(logger), std::fprintf(stderr, __VA_ARGS__), std::fputc('\n', stderr)
+namespace rclcpp_lifecycle {
+class State {};
+class LifecycleNode {
+ public:
+  std::map<std::string, rclcpp::Parameter> params;
+  rclcpp::Parameter get_parameter(const std::string &name) const { return params.at(name); }
+  rclcpp::Logger get_logger() const { return {}; }
+};
+namespace node_interfaces {
+class LifecycleNodeInterface {
+ public:
+  enum class CallbackReturn : uint8_t { SUCCESS = 97, FAILURE = 98, ERROR = 99 };
+  virtual ~LifecycleNodeInterface() = default;
+  virtual CallbackReturn on_configure(const State &) { return CallbackReturn::SUCCESS; }
+  virtual CallbackReturn on_activate(const State &) { return CallbackReturn::SUCCESS; }
+  virtual CallbackReturn on_deactivate(const State &) { return CallbackReturn::SUCCESS; }
+};
+}  // namespace node_interfaces
+}  // namespace rclcpp_lifecycle
+namespace hardware_interface {
+class LoanedCommandInterface {
+  double *v_;
+ public:
+  explicit LoanedCommandInterface(double *v) : v_(v) {}
+  void set_value(double x) { *v_ = x; }
+};
+class LoanedStateInterface {
+  const double *v_;
+ public:
+  explicit LoanedStateInterface(const double *v) : v_(v) {}
+  double get_value() const { return *v_; }
+};
+}  // namespace hardware_interface
+namespace controller_interface {
+using CallbackReturn = rclcpp_lifecycle::node_interfaces::LifecycleNodeInterface::CallbackReturn;
+enum class return_type : std::uint8_t { OK = 0, ERROR = 1 };
+enum class interface_configuration_type : std::uint8_t { ALL = 0, INDIVIDUAL = 1, NONE = 2 };
+struct InterfaceConfiguration { interface_configuration_type type; std::vector<std::string> names = {}; };
+class ControllerInterface : public rclcpp_lifecycle::node_interfaces::LifecycleNodeInterface {
+ public:
+  virtual InterfaceConfiguration command_interface_configuration() const = 0;
+  virtual InterfaceConfiguration state_interface_configuration() const = 0;
+  virtual CallbackReturn on_init() = 0;
+  virtual return_type update(const rclcpp::Time &time, const rclcpp::Duration &period) = 0;
+  virtual void assign_interfaces(std::vector<hardware_interface::LoanedCommandInterface> &&command_interfaces,
+                                 std::vector<hardware_interface::LoanedStateInterface> &&state_interfaces) {
+    command_interfaces_ = std::move(command_interfaces); state_interfaces_ = std::move(state_interfaces);
+  }
+  std::shared_ptr<rclcpp_lifecycle::LifecycleNode> get_node() { return node_; }
+  unsigned int get_update_rate() const { return update_rate_; }
+  template <typename ParameterT> void auto_declare(const std::string &name, const ParameterT &) {
+    if (!node_->params.count(name)) throw std::runtime_error("stub: parameter " + name + " not set");
+  }
+  // (the stub's stand-in for controller_manager's init(): the node's parameters and update rate)
+  void stub_init(std::map<std::string, rclcpp::Parameter> params, unsigned int rate) {
+    node_ = std::make_shared<rclcpp_lifecycle::LifecycleNode>(); node_->params = std::move(params); update_rate_ = rate;
+  }
+ protected:
+  std::vector<hardware_interface::LoanedCommandInterface> command_interfaces_;
+  std::vector<hardware_interface::LoanedStateInterface> state_interfaces_;
+ private:
+  std::shared_ptr<rclcpp_lifecycle::LifecycleNode> node_;
+  unsigned int update_rate_ = 0;
+};
+}  // namespace controller_interface
+"""
+
+#: drives the sketch like controller_manager: init, configure, interfaces, activate, one update per
+#: sample of a replayed run (argv: params, rate, input rows t|theta|tau, output u)
+ROS2_DRIVER = r"""
+#include <cstdlib>
+#include "sketch.cpp"
+int main(int argc, char **argv) {
+  (void)argc;
+  FlexjointController c;
+  rclcpp::Parameter params, joints;
+  params.s = argv[1];
+  joints.v = {"j1", "j2", "j3"};
+  c.stub_init({{"params", params}, {"joints", joints}}, (unsigned)std::atoi(argv[2]));
+  if (c.on_init() != controller_interface::CallbackReturn::SUCCESS) return 2;
+  if (c.on_configure(rclcpp_lifecycle::State()) != controller_interface::CallbackReturn::SUCCESS) return 3;
+  auto ci = c.command_interface_configuration(), si = c.state_interface_configuration();
+  if (ci.names.size() != 3 || si.names.size() != 6 || si.names[1] != "j2/motor_position" || si.names[5] != "j3/torque")
+    return 4;
+  std::vector<double> cmd(3), st(6);
+  std::vector<hardware_interface::LoanedCommandInterface> lc;
+  std::vector<hardware_interface::LoanedStateInterface> ls;
+  for (auto &x : cmd) lc.emplace_back(&x);
+  for (auto &x : st) ls.emplace_back(&x);
+  c.assign_interfaces(std::move(lc), std::move(ls));
+  FILE *in = std::fopen(argv[3], "rb"), *out = std::fopen(argv[4], "wb");
+  double row[7];
+  bool active = false;
+  while (std::fread(row, sizeof(double), 7, in) == 7) {
+    for (int i = 0; i < 6; i++) st[i] = row[1 + i];
+    if (!active) {
+      if (c.on_activate(rclcpp_lifecycle::State()) != controller_interface::CallbackReturn::SUCCESS) return 5;
+      active = true;
+    }
+    if (c.update(rclcpp::Time(), rclcpp::Duration()) != controller_interface::return_type::OK) return 6;
+    std::fwrite(cmd.data(), sizeof(double), 3, out);
+  }
+  std::fclose(in); std::fclose(out);
+  return 0;
+}
+"""
+
+
+@pytest.mark.skipif(shutil.which("c++") is None, reason="no C++ compiler")
+def test_readme_ros2_control_sketch_compiles_and_replays_the_simulation(deployed, tmp_path):
+    # the sketch, compiled against the stub above and driven like controller_manager drives a
+    # controller, gives the simulator's commands bit for bit (C3 on miro3)
+    from flexjoint.deploy.readme import ROS2
+
+    dep, res, u_max = deployed["adaptive"]
+    assert ROS2 in (dep.out / "README.md").read_text()
+    inc = tmp_path / "include" / "controller_interface"
+    inc.mkdir(parents=True)
+    (inc / "controller_interface.hpp").write_text(ROS2_STUB)
+    (tmp_path / "sketch.cpp").write_text(ROS2)
+    (tmp_path / "driver.cpp").write_text(ROS2_DRIVER)
+    exe = tmp_path / "driver"
+    r = subprocess.run(["c++", "-std=c++17", "-O2", "-Wall", "-Wextra", "-Werror", "-o", str(exe),
+                        str(tmp_path / "driver.cpp"), "-I", str(tmp_path), "-I", str(tmp_path / "include"),
+                        "-I", str(dep.out), "-L", str(dep.out), "-lflexjoint_controller", f"-Wl,-rpath,{dep.out}",
+                        "-lm"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    S = res.signals
+    rows = np.column_stack([res.t, S["theta_m"], S["tau_m"]]).astype("<f8")
+    rows.tofile(tmp_path / "in.f64")
+    r = subprocess.run([str(exe), str(dep.params), "3000", str(tmp_path / "in.f64"), str(tmp_path / "out.f64")],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, (r.returncode, r.stderr)
+    U = np.fromfile(tmp_path / "out.f64", "<f8").reshape(-1, 3)
+    assert U.shape == S["u_cmd"].shape
+    _replay_check(dep, res, u_max, U, np.zeros(len(U), int))
+    # a controller_manager at another rate is refused in on_configure
+    r = subprocess.run([str(exe), str(dep.params), "1000", str(tmp_path / "in.f64"), str(tmp_path / "o2.f64")],
+                       capture_output=True, text=True)
+    assert r.returncode == 3 and "needs 3 joints at 3000 Hz" in r.stderr
+
+
+@pytest.mark.skipif(os.environ.get("FLEXJOINT_REQUIRE_AOT") != "1",
+                    reason="an install without ahead-of-time kernels (FLEXJOINT_BUILD_KERNELS=0, editable)")
+def test_the_install_built_every_shipped_controllers_object():
+    # pip install builds the deployable objects (setup.py, build_shipped); a deployment uses them
+    from flexjoint import load_robot
+    from flexjoint.control import make_controller
+    from flexjoint.deploy.build import PREBUILT, SHIPPED_CONTROLLERS, kernel_key, kernel_object
+
+    key, m = kernel_key(), load_robot("miro3")
+    for c in SHIPPED_CONTROLLERS:
+        assert kernel_object(make_controller(c, m).compiled().kernel, key).parent == PREBUILT, c

@@ -131,6 +131,77 @@ def test_runner_counts_and_rejects_bad_packets_then_trips_when_the_robot_is_kill
         assert set(s[k]) == {"p50", "p99", "p999", "max"}
 
 
+GAP_ROBOT = r"""
+import json, socket, sys, time, numpy as np
+from flexjoint.deploy.robot_sim import pack, parse, HELLO, STATE, COMMAND
+port, n = int(sys.argv[1]), 3
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); s.bind(("127.0.0.1", port))
+print("listening", flush=True)
+while True:
+    d, peer = s.recvfrom(4096)
+    p = parse(d, n)
+    if p and p[0] == HELLO:
+        break
+def state(seq):
+    return np.array([0.01, -0.02, 0.03]) * (1 + seq), np.array([0.5, -1.0, 0.25]) * (1 + 0.1 * seq)
+got = {}
+def send_and_wait(seq):
+    s.sendto(pack(STATE, seq, n, 0.0, *state(seq)), peer)
+    while True:
+        p = parse(s.recv(4096), n)
+        if p and p[0] == COMMAND and p[1] == seq:
+            got[seq] = (p[3], p[4].tolist())
+            return
+send_and_wait(0)
+send_and_wait(1)
+time.sleep(0.02)          # ~4 periods without a STATE: the runner sends its last command again
+send_and_wait(9)          # the robot's sample 9: samples 2..8 never arrive
+print(json.dumps(got), flush=True)
+time.sleep(3600)          # silent until killed
+"""
+
+
+def test_runner_steps_a_state_at_its_own_samples_time(dep200, tmp_path):
+    # a STATE arriving after a gap is stepped at its robot sample's time (9 T), the samples in
+    # between held: the command equals the library's for that sequence, not the one stepped at the
+    # runner's cycle time (about 6 T here: COMMAND.t)
+    from flexjoint.deploy import load
+
+    d, _ = dep200
+    port = _free_port()
+    script = tmp_path / "gap_robot.py"
+    script.write_text(GAP_ROBOT)
+    robot = subprocess.Popen([sys.executable, str(script), str(port)], stdout=subprocess.PIPE, text=True)
+    assert robot.stdout.readline().strip() == "listening"
+    stats, clog = tmp_path / "stats.json", tmp_path / "cycles.f64"
+    rt = subprocess.Popen([str(d.runner), "--robot", f"127.0.0.1:{port}", "--duration", "30", "--stats", str(stats),
+                           "--cycle-log", str(clog), "--connect-timeout", "20"], stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, text=True)
+    got = {int(k): v for k, v in json.loads(robot.stdout.readline()).items()}
+    robot.send_signal(signal.SIGKILL)
+    robot.wait()
+    out, err = rt.communicate(timeout=30)
+    assert rt.returncode == 3 and "TRIP" in err
+    T = 1.0 / RATE
+    c = load(d.out)
+
+    def state(seq):
+        return np.array([0.01, -0.02, 0.03]) * (1 + seq), np.array([0.5, -1.0, 0.25]) * (1 + 0.1 * seq)
+
+    c.reset(0.0, *state(0))
+    want = {0: c.step(0.0, *state(0)), 1: c.step(T, *state(1))}
+    for h in range(2, 9):
+        assert c.hold(h * T) == 0
+    want[9] = c.step(9 * T, *state(9))
+    for seq in (0, 1, 9):
+        assert np.array_equal(np.array(got[seq][1]), want[seq]), seq
+    cyc = np.fromfile(clog).reshape(-1, 4)
+    stepped = cyc[cyc[:, 0] >= 0, 0].astype(int).tolist()
+    assert stepped == [0, 1, 9]
+    s = json.loads(stats.read_text())
+    assert s["held_samples"] == 7 and s["robot_samples"] == 10
+
+
 def test_runner_refuses_params_of_another_robot(dep200, tmp_path):
     d, _ = dep200
     text = d.params.read_text().replace("robot miro3 ", "robot panda ", 1)

@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["DeployError", "Deployment", "deploy", "deploy_controller", "kernel_key", "robot_sha256", "prebuild",
-           "CSRC", "LIBRARY", "HEADER", "PARAMS", "TRAJECTORY", "RUNNER"]
+           "build_shipped", "CSRC", "LIBRARY", "HEADER", "PARAMS", "TRAJECTORY", "RUNNER", "PREBUILT",
+           "SHIPPED_CONTROLLERS"]
 
 CSRC = Path(__file__).with_name("csrc")
 LIBRARY = "libflexjoint_controller.so"
@@ -33,6 +34,11 @@ HEADER = "flexjoint_controller.h"
 PARAMS = "controller.params"
 TRAJECTORY = "trajectory.f64"
 RUNNER = "flexjoint-rt"
+#: the kernel objects built when flexjoint is installed (``setup.py``, :func:`build_shipped`); a
+#: deployment uses one when its name and kernel key match, else the cache (:func:`kernel_object`)
+PREBUILT = Path(__file__).with_name("prebuilt")
+#: the controllers whose objects ``pip install`` builds
+SHIPPED_CONTROLLERS = ("pid", "cascaded", "adaptive")
 
 
 class DeployError(ValueError):
@@ -117,9 +123,24 @@ def _cache_dir() -> Path:
     return p
 
 
-def kernel_object(kernel, key: str) -> Path:
-    """The object file of ``kernel``'s deployed step (built once per kernel and key, then cached)."""
-    path = _object_path(kernel, key)
+def kernel_object(kernel, key: str, out: Path | None = None) -> Path:
+    """The object file of ``kernel``'s deployed step: the one built at install time, else the
+    cache's (built once per kernel and key).
+
+    Parameters
+    ----------
+    kernel : numba dispatcher
+        ``CompiledStep.kernel`` of a controller.
+    key : str
+        :func:`kernel_key`.
+    out : Path, optional
+        Build into this directory instead (what :func:`build_shipped` does).
+    """
+    if out is None:
+        pre = PREBUILT / _object_name(kernel, key)
+        if pre.exists():
+            return pre
+    path = (Path(out) if out is not None else _cache_dir()) / _object_name(kernel, key)
     if path.exists():
         return path
     from .kernelobj import emit_object, make_step
@@ -131,19 +152,25 @@ def kernel_object(kernel, key: str) -> Path:
     return path
 
 
-def _object_path(kernel, key: str) -> Path:
+def _object_name(kernel, key: str) -> str:
     py = kernel.py_func
     name = f"{py.__module__}.{py.__name__}".replace(".", "_")
-    return _cache_dir() / f"{name}-{key[:20]}.o"
+    return f"{name}-{key[:20]}.o"
 
 
-def _build_by_name(module: str, name: str, key: str) -> str:
+def _have_object(kernel, key: str, out: Path | None) -> bool:
+    if out is not None:
+        return (Path(out) / _object_name(kernel, key)).exists()
+    return (PREBUILT / _object_name(kernel, key)).exists() or (_cache_dir() / _object_name(kernel, key)).exists()
+
+
+def _build_by_name(module: str, name: str, key: str, out: str | None) -> str:
     import importlib
 
-    return str(kernel_object(getattr(importlib.import_module(module), name), key))
+    return str(kernel_object(getattr(importlib.import_module(module), name), key, None if out is None else Path(out)))
 
 
-def prebuild(kernels, jobs: int = 2) -> list[Path]:
+def prebuild(kernels, jobs: int = 2, out=None) -> list[Path]:
     """Build the objects of several controllers' kernels in parallel processes (fills the cache).
 
     Parameters
@@ -152,6 +179,8 @@ def prebuild(kernels, jobs: int = 2) -> list[Path]:
         ``CompiledStep.kernel`` of each controller (module-level functions).
     jobs : int
         Worker processes.
+    out : path, optional
+        Build into this directory (default: the cache; objects built at install time are used).
 
     Returns
     -------
@@ -163,16 +192,45 @@ def prebuild(kernels, jobs: int = 2) -> list[Path]:
     import multiprocessing as mp
 
     key = kernel_key()
+    out = None if out is None else Path(out)
     todo = []
     for k in kernels:
         py = k.py_func
         mod = importlib.import_module(py.__module__)
-        if not _object_path(k, key).exists() and getattr(mod, py.__name__, None) is k:
+        if not _have_object(k, key, out) and getattr(mod, py.__name__, None) is k:
             todo.append((py.__module__, py.__name__))
     if len(todo) > 1 and jobs > 1:
         with cf.ProcessPoolExecutor(min(jobs, len(todo)), mp_context=mp.get_context("spawn")) as ex:
-            list(ex.map(_build_by_name, *zip(*todo), [key] * len(todo)))
-    return [kernel_object(k, key) for k in kernels]
+            list(ex.map(_build_by_name, *zip(*todo), [key] * len(todo), [None if out is None else str(out)] * len(todo)))
+    return [kernel_object(k, key, out) for k in kernels]
+
+
+def build_shipped(out=PREBUILT, jobs: int = 2) -> list[Path]:
+    """Build the kernel object of every shipped controller (:data:`SHIPPED_CONTROLLERS`) into ``out``.
+
+    What ``pip install`` runs (``setup.py``, into the package's :data:`PREBUILT`), so that a first
+    ``flexjoint deploy`` does not wait for the compiler. An object is used only while its kernel
+    key (:func:`kernel_key`: the sources, numba/llvmlite versions, the host CPU) matches.
+
+    Parameters
+    ----------
+    out : path
+        The directory to write (created).
+    jobs : int
+        Worker processes.
+
+    Returns
+    -------
+    list of Path
+        The object files.
+    """
+    from ..control import make_controller
+    from ..robot import load_robot
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    m = load_robot("miro3")  # (the kernel is the controller's; robot, gains and options are data)
+    return prebuild([make_controller(c, m).compiled().kernel for c in SHIPPED_CONTROLLERS], jobs=jobs, out=out)
 
 
 def _cc() -> str:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["write_readme", "C_EXAMPLE"]
+__all__ = ["write_readme", "C_EXAMPLE", "ROS2"]
 
 #: the C example of the README (tests compile it against a deployed library)
 C_EXAMPLE = r"""#include <stdio.h>
@@ -35,30 +35,68 @@ int main(void) {
 }
 """
 
-ROS2 = r"""class FlexjointController : public controller_interface::ControllerInterface {
+#: the ros2_control sketch of the README (tests compile it with c++ against a stub of the
+#: ros2_control types it uses, drive it and compare its commands with the simulator's)
+ROS2 = r"""#include <cmath>
+#include <string>
+#include <vector>
+#include "controller_interface/controller_interface.hpp"
+#include "flexjoint_controller.h"
+
+// parameters: params (path of controller.params), joints (names); the controller_manager's
+// update_rate must be the deployed controller's rate. Export with PLUGINLIB_EXPORT_CLASS.
+class FlexjointController : public controller_interface::ControllerInterface {
   fj_controller *c_ = nullptr;
+  std::vector<std::string> joints_;
   std::vector<double> theta_, tau_, u_;
   long k_ = 0;
+  void read_state() {  // state interfaces: every joint's motor_position, then every joint's torque
+    for (size_t i = 0; i < theta_.size(); ++i) {
+      theta_[i] = state_interfaces_[i].get_value();
+      tau_[i] = state_interfaces_[theta_.size() + i].get_value();
+    }
+  }
  public:
+  controller_interface::CallbackReturn on_init() override {
+    auto_declare<std::string>("params", "controller.params");
+    auto_declare<std::vector<std::string>>("joints", {});
+    return controller_interface::CallbackReturn::SUCCESS;
+  }
+  controller_interface::InterfaceConfiguration command_interface_configuration() const override {
+    controller_interface::InterfaceConfiguration cfg{controller_interface::interface_configuration_type::INDIVIDUAL, {}};
+    for (const auto &j : joints_) cfg.names.push_back(j + "/effort");  // motor torque [Nm]
+    return cfg;
+  }
+  controller_interface::InterfaceConfiguration state_interface_configuration() const override {
+    controller_interface::InterfaceConfiguration cfg{controller_interface::interface_configuration_type::INDIVIDUAL, {}};
+    for (const auto &j : joints_) cfg.names.push_back(j + "/motor_position");  // link-side rad
+    for (const auto &j : joints_) cfg.names.push_back(j + "/torque");          // joint torque [Nm]
+    return cfg;
+  }
   controller_interface::CallbackReturn on_configure(const rclcpp_lifecycle::State &) override {
-    c_ = fj_create(get_node()->get_parameter("params").as_string().c_str());  // allocates here
-    if (!c_) { RCLCPP_ERROR(get_node()->get_logger(), "%s", fj_last_error()); return CallbackReturn::ERROR; }
-    theta_.resize(fj_n_joints(c_)); tau_.resize(theta_.size()); u_.resize(theta_.size());
-    return CallbackReturn::SUCCESS;
+    c_ = fj_create(get_node()->get_parameter("params").as_string().c_str());  // allocates here, not in update
+    joints_ = get_node()->get_parameter("joints").as_string_array();
+    if (!c_) { RCLCPP_ERROR(get_node()->get_logger(), "%s", fj_last_error()); return controller_interface::CallbackReturn::ERROR; }
+    if ((int)joints_.size() != fj_n_joints(c_) || get_update_rate() != (unsigned)std::lround(1.0 / fj_period(c_))) {
+      RCLCPP_ERROR(get_node()->get_logger(), "needs %d joints at %.0f Hz", fj_n_joints(c_), 1.0 / fj_period(c_));
+      return controller_interface::CallbackReturn::ERROR;
+    }
+    theta_.resize(joints_.size()); tau_.resize(joints_.size()); u_.resize(joints_.size());
+    return controller_interface::CallbackReturn::SUCCESS;
   }
   controller_interface::CallbackReturn on_activate(const rclcpp_lifecycle::State &) override {
-    read_state(); fj_reset(c_, 0.0, theta_.data(), tau_.data()); k_ = 0;
-    return CallbackReturn::SUCCESS;
+    read_state(); fj_reset(c_, 0.0, theta_.data(), tau_.data()); k_ = 0;  // the robot at rest
+    return controller_interface::CallbackReturn::SUCCESS;
   }
   controller_interface::return_type update(const rclcpp::Time &, const rclcpp::Duration &) override {
-    read_state();                                // motor position (link side) + joint torque interfaces
+    read_state();
     int rc = fj_step(c_, k_++ * fj_period(c_), theta_.data(), tau_.data(), nullptr, u_.data());
-    for (size_t i = 0; i < u_.size(); ++i) command_interfaces_[i].set_value(u_[i]);  // effort (motor torque)
+    for (size_t i = 0; i < u_.size(); ++i) command_interfaces_[i].set_value(u_[i]);  // u = 0 on an error
     return rc == 0 ? controller_interface::return_type::OK : controller_interface::return_type::ERROR;
   }
-  // command_interface_configuration(): "<joint>/effort"; state_interface_configuration():
-  // "<joint>/motor_position", "<joint>/torque" (names depend on your hardware interface)
-};"""
+  ~FlexjointController() override { fj_destroy(c_); }
+};
+"""
 
 
 def write_readme(out, *, ctrl, model, name) -> Path:
@@ -102,10 +140,12 @@ Build: `cc -O2 -o myloop myloop.c -I. -L. -lflexjoint_controller -Wl,-rpath,'$OR
 
 ## From ros2_control (a sketch)
 
+A controller plugin (`controller_interface::ControllerInterface`). flexjoint's tests compile it
+with `c++ -std=c++17` against a stub that declares the ros2_control types it uses and drive it
+through a replayed simulation; it has not been built against ROS 2 itself.
+
 ```cpp
-#include "flexjoint_controller.h"
-{ROS2}
-```
+{ROS2}```
 
 ## Check it
 

@@ -4,16 +4,22 @@
  *                [--max-losses K] [--connect-timeout S] [--cycle-log FILE]
  *
  * Sends HELLO to the robot until its first STATE arrives (fj_reset with it), then runs at the
- * controller's period on an absolute CLOCK_MONOTONIC clock_nanosleep, half a period after the
- * robot's first STATE: each cycle takes the newest well-formed STATE, calls fj_step and sends
- * the COMMAND. A STATE that is not there in time is lost: the runner calls fj_hold (the
- * controller's state held, its clock and trajectory on time) and sends the last command again;
- * after K consecutive losses it trips: zero torque, a STOP packet, exit code 3. Default K: the
- * periods in 20 ms, at least 20 (Franka's rule of 20 lost packets at 1 kHz): 60 at 3 kHz.
- * Exit 0 after a full --duration; 2 bad arguments / params; 4 controller error.
- * --cycle-log FILE: one record of 4 little-endian doubles per cycle (written after the run):
- * the STATE seq the cycle used (-1: lost, held), wake-up latency [us], fj_step time [us] (0 when
- * held), the time from the deadline to the COMMAND sent [us].
+ * controller's period on an absolute CLOCK_MONOTONIC clock_nanosleep, starting when the robot's
+ * first STATE arrived. Each cycle takes the newest well-formed STATE and steps the controller at
+ * that STATE's own sample time, t0 + (seq - seq0) T, after holding (fj_hold) the robot samples it
+ * did not answer, so that the measurement, the reference and the controller's clock always belong
+ * to one sample; it sends the COMMAND (seq: the STATE answered; t: the cycle's time). A cycle
+ * without a new STATE a quarter period after its deadline is lost: the last command is sent again.
+ * After K periods without a new STATE (or K robot samples not answered) it trips: zero torque, a
+ * STOP packet, exit code 3. Default K: the periods in 20 ms, at least 20 (Franka's rule of 20
+ * lost packets at 1 kHz): 60 at 3 kHz. A wake-up a period or more late (the process was not
+ * scheduled: a stall) skips the periods that passed (counted as missed). The run ends when the
+ * controller has answered the robot's sample --duration/T - 1.
+ * Exit 0 after a full --duration; 2 bad arguments / params; 4 controller error, or the robot
+ * fell more than half the run behind the runner's clock.
+ * --cycle-log FILE: one record of 4 little-endian doubles per cycle (written after the run): the
+ * robot sample the cycle stepped on (-1: lost, -2: skipped after a stall), wake-up latency [us],
+ * fj_step time [us] (0 when none), the time from the deadline to the COMMAND sent [us].
  */
 #define _GNU_SOURCE
 #include <arpa/inet.h>
@@ -202,6 +208,7 @@ int main(int argc, char **argv) {
     long consecutive = 0, k = 0, nstep = 0, k_fresh = 0, held = 0, skipped = 0, stalls = 0;
     double stall_max_us = 0.0, stall_total_us = 0.0;
     uint32_t s0 = last_seq, s_ctrl = last_seq;
+    long s_done = -1;  /* the robot sample (counted from s0) the controller last stepped on */
     long done_at = ncycles - 1;  /* the last robot sample the controller answers */
     int tripped = 0, ctrl_error = 0, overrun = 0;
     for (;;) {
@@ -251,7 +258,7 @@ int main(int argc, char **argv) {
         int rc = 0;
         long s = (long)(uint32_t)(last_seq - s0);  /* the robot sample of the newest STATE */
         if (fresh) {
-            long gap = k == 0 ? 0 : s - (long)(uint32_t)(s_ctrl - s0) - 1;  /* robot samples not answered */
+            long gap = s - s_done - 1;  /* robot samples not answered */
             if (gap >= max_losses) { consecutive = gap; tripped = 1; break; }
             for (long i = s - gap; i < s && rc == 0; i++) rc = fj_hold(c, t0 + i * T);
             held += gap;
@@ -266,6 +273,7 @@ int main(int argc, char **argv) {
                 break;
             }
             s_ctrl = last_seq;
+            s_done = s;
             consecutive = 0;
             k_fresh = k;
             memcpy(u_held, u, sizeof(double) * (size_t)n);
@@ -302,7 +310,7 @@ int main(int argc, char **argv) {
                         "(limit %ld); zero torque sent\n", cycles, t_end_s, consecutive, max_losses);
     if (overrun)
         fprintf(stderr, "flexjoint-rt: the robot fell behind: %ld periods passed and the controller is at robot "
-                        "sample %ld of %ld; zero torque sent\n", cycles, (long)(uint32_t)(s_ctrl - s0), ncycles);
+                        "sample %ld of %ld; zero torque sent\n", cycles, s_done, ncycles);
     if (stats) {
         FILE *f = fopen(stats, "w");
         if (!f) { fprintf(stderr, "flexjoint-rt: --stats %s: %s\n", stats, strerror(errno)); }
@@ -316,7 +324,7 @@ int main(int argc, char **argv) {
             fprintf(f, "  \"cycles\": %ld, \"missed\": %ld, \"lost\": %ld, \"held_samples\": %ld, "
                        "\"robot_samples\": %ld, \"malformed\": %ld, \"duplicate\": %ld, \"reordered\": %ld, "
                        "\"errors\": %ld,\n",
-                    cycles, missed, lost, held, (long)(uint32_t)(s_ctrl - s0) + 1, malformed, duplicate, reordered,
+                    cycles, missed, lost, held, s_done + 1, malformed, duplicate, reordered,
                     errors);
             fprintf(f, "  \"stalls\": {\"count\": %ld, \"skipped_periods\": %ld, \"max_ms\": %.3f, "
                        "\"total_ms\": %.3f},\n", stalls, skipped, stall_max_us / 1e3, stall_total_us / 1e3);
@@ -337,6 +345,6 @@ int main(int argc, char **argv) {
     if (ctrl_error || overrun) return 4;
     if (stop_requested) return 130;
     printf("flexjoint-rt: done, %ld robot samples in %ld cycles, %ld missed, %ld lost, %ld held\n",
-           (long)(uint32_t)(s_ctrl - s0) + 1, cycles, missed, lost, held);
+           s_done + 1, cycles, missed, lost, held);
     return 0;
 }
