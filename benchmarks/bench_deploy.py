@@ -1,7 +1,7 @@
 """The deployed controller in real time on loopback, beside the offline simulation of the same config.
 
     python benchmarks/bench_deploy.py [--controller adaptive] [--robot miro3] [--duration 60] [--port 5611]
-                                      [--exclude-s 0.1] [--no-replay]
+                                      [--exclude-s 0.1] [--no-replay] [--inject-stall-ms MS]
 
 Deploys the configuration (paper scenario, periodic trajectory, 3 kHz), simulates it offline, runs
 the simulated robot (flexjoint.deploy.robot_sim) against ``flexjoint-rt`` for ``--duration``
@@ -21,6 +21,9 @@ seconds, and prints:
   sample) through the same plant and library: bit-identical to the real-time run means the gap is
   the timing alone; with every sample in lockstep it is the offline run.
 
+``--inject-stall-ms MS`` stops the runner for MS ms at half the run (a stall of the controller
+process, as this VM's host makes them at random).
+
 Not a test: the numbers depend on the machine and its load (printed). Targets on the project's
 2-core VM: missed ≤ 1 %, step_us.p99 ≤ 30 µs, e_θ RMSE within 2× of the offline run.
 """
@@ -30,6 +33,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -122,6 +126,8 @@ def main(argv=None):
                     help="leave out this long after each held sample for the second RMSE [s]")
     ap.add_argument("--replay", action=argparse.BooleanOptionalAction, default=True,
                     help="replay the run from its logged timing in one process (default: on)")
+    ap.add_argument("--inject-stall-ms", type=float, default=0.0,
+                    help="stop flexjoint-rt (SIGSTOP/SIGCONT) for this long at half the run [ms]")
     ap.add_argument("--work", default=None, help="working directory (default: a temporary one)")
     a = ap.parse_args(argv)
     from flexjoint.deploy import deploy
@@ -159,9 +165,21 @@ def main(argv=None):
     rs = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
     stats = work / "stats.json"
     cycle_log = work / "cycles.f64"
-    rt = subprocess.run([str(dep.runner), "--robot", f"127.0.0.1:{a.port}", "--duration", str(a.duration),
-                         "--stats", str(stats), "--cycle-log", str(cycle_log), "--connect-timeout", "120"],
-                        capture_output=True, text=True)
+    rt = subprocess.Popen([str(dep.runner), "--robot", f"127.0.0.1:{a.port}", "--duration", str(a.duration),
+                           "--stats", str(stats), "--cycle-log", str(cycle_log), "--connect-timeout", "120"],
+                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    first = rt.stdout.readline()  # (printed when the run starts)
+    injected = None
+    if a.inject_stall_ms > 0 and rt.poll() is None:
+        t_run = time.monotonic()
+        time.sleep(a.duration / 2)
+        if rt.poll() is None:
+            injected = time.monotonic() - t_run
+            rt.send_signal(signal.SIGSTOP)
+            time.sleep(a.inject_stall_ms / 1e3)
+            rt.send_signal(signal.SIGCONT)
+    out, err = rt.communicate()
+    rt = subprocess.CompletedProcess(rt.args, rt.returncode, first + out, err)
     rs_info = json.loads(rs.communicate(timeout=120 + 2 * a.duration)[0].strip().splitlines()[-1])
     load1 = load_text()
     s = json.loads(stats.read_text())
@@ -170,6 +188,8 @@ def main(argv=None):
     if rt.stderr.strip():
         print(rt.stderr.strip())
     print(f"\nload average (1/5/15 min) {load0} before the real-time run, {load1} after it")
+    if injected is not None:
+        print(f"injected: flexjoint-rt stopped for {a.inject_stall_ms:g} ms at t = {injected:.2f} s of the run")
     print(f"\nflexjoint-rt ({a.duration:g} s, {1 / T:g} Hz, SCHED_FIFO {s['sched_fifo']}, "
           f"memory locked {s['memory_locked']}, exit {rt.returncode}, status {s['status']})")
     print(f"  cycles {s['cycles']}, missed {s['missed']} ({100 * s['missed'] / max(1, s['cycles']):.3f} %), "

@@ -164,7 +164,7 @@ time.sleep(3600)          # silent until killed
 def test_runner_steps_a_state_at_its_own_samples_time(dep200, tmp_path):
     # a STATE arriving after a gap is stepped at its robot sample's time (9 T), the samples in
     # between held: the command equals the library's for that sequence, not the one stepped at the
-    # runner's cycle time (about 6 T here: COMMAND.t)
+    # runner's cycle time (about 6 T here)
     from flexjoint.deploy import load
 
     d, _ = dep200
@@ -195,6 +195,7 @@ def test_runner_steps_a_state_at_its_own_samples_time(dep200, tmp_path):
     want[9] = c.step(9 * T, *state(9))
     for seq in (0, 1, 9):
         assert np.array_equal(np.array(got[seq][1]), want[seq]), seq
+        assert got[seq][0] == seq * T  # (COMMAND.t: the time it was stepped at)
     cyc = np.fromfile(clog).reshape(-1, 4)
     stepped = cyc[cyc[:, 0] >= 0, 0].astype(int).tolist()
     assert stepped == [0, 1, 9]

@@ -8,10 +8,10 @@ It speaks the robot protocol of ``csrc/fj_protocol.h`` (docs/deploy.md) on 127.0
 2. sample j: takes the newest well-formed COMMAND, applies it (saturated at the torque limit) over
    [t_j, t_j+1) exactly as the simulator's loop does (:func:`flexjoint.sim.loop.advance`: RK4
    plant, sensors with their quantisation, noise, delay), and sends STATE j+1 (the measured θ, τ).
-   Sample j starts when a COMMAND of the controller's cycle j arrives (its ``t`` = jT; also the
-   runner's repeated command after a lost STATE), at the latest 1.5 T after sample j−1 started
-   (T while it holds): the robot follows the controller's period and keeps its own when the
-   controller is late or silent (``clock="own"``: every T on the robot's own clock);
+   Sample j starts when the COMMAND answering STATE j (its seq = j) arrives, at the latest 1.5 T
+   after sample j−1 started (T while it holds): the robot follows the controller's period, keeps
+   its own when the controller is late or silent, and locks on again with the next answer
+   (``clock="own"``: every T on the robot's own clock);
 3. when no new COMMAND arrives it holds the last one; after max(:data:`HOLD_PERIODS` periods,
    :data:`HOLD_TIME_S`) without one (60 periods at 3 kHz; or on a STOP packet) it *brakes*: the motors are locked where they are by a stiff,
    critically damped motor-side spring (:data:`BRAKE_HZ`, saturated at the torque limit) for
@@ -325,10 +325,10 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
         ``clock="own"``: sleep until this long before each deadline, then spin (less wake-up
         jitter, more CPU).
     clock : {"controller", "own"}
-        ``"controller"`` (default): sample j starts when a COMMAND of the controller's cycle j
-        (``t`` = jT) arrives, at the latest 1.5 T after sample j−1 started (T when it is already
-        holding): the robot follows the controller's clock and holds on its own when the
-        controller is late or silent.
+        ``"controller"`` (default): sample j starts when the COMMAND answering STATE j (seq j)
+        arrives, at the latest 1.5 T after sample j−1 started (T when it is already holding):
+        the robot follows the controller's period and holds on its own when the controller is
+        late or silent.
         ``"own"``: sample j starts at t₀ + jT on the robot's own clock.
     """
     if wait_s < 30.0:
@@ -406,7 +406,7 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
         prev_fresh = True
         ctrl_k = -1
         while j < N:
-            if lock:  # sample j starts when COMMAND j arrives, at the latest 1.5 T (then T) after sample j-1
+            if lock:  # sample j starts when the answer to STATE j arrives, at the latest 1.5 T (then T) after j-1
                 deadline = prev_start + Tns + (Tns // 2 if prev_fresh else 0)
             else:
                 deadline = start + j * Tns
@@ -416,7 +416,7 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
                 while time.monotonic_ns() < deadline:  # (spin_ns > 0: the last part spinning)
                     pass
             fresh = False
-            answered = ctrl_k >= j  # (behind the controller: catch up at once)
+            answered = last_seq >= j  # (the answer to STATE j is already here: start at once)
             while True:
                 try:
                     data = sock.recv(4096)
@@ -450,8 +450,8 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
                 if last_seq >= 0 and seq != last_seq and ((seq - last_seq) & 0xFFFFFFFF) >= 0x80000000:
                     counts.reordered += 1
                     continue
-                # the controller's cycle (its t = t0 + kT): a command of cycle >= j starts sample j,
-                # also the runner's repeated last command when it lost a STATE (it stays on time)
+                # (the controller's clock, logged: the COMMAND's t; the command answering STATE j,
+                # its seq = j, starts sample j)
                 ctrl_k = max(ctrl_k, int(round(t_pkt / T)))
                 if seq == last_seq:
                     counts.duplicate += 1
@@ -460,7 +460,7 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
                     u[:] = payload
                     counts.commands += 1
                     fresh = True
-                answered = answered or ctrl_k >= j
+                answered = answered or last_seq >= j
             woke = time.monotonic_ns()
             if woke - deadline > Tns:
                 late_ticks += 1

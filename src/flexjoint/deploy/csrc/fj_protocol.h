@@ -8,7 +8,7 @@
  *               HELLO/STOP: the sender's packet counter
  *   n      u16  joints
  *   code   u16  STOP: the reason (FJP_STOP_*); else 0
- *   t      f64  STATE: the robot's sample time [s]; COMMAND: the controller's t; HELLO: the period [s]
+ *   t      f64  STATE: the robot's sample time [s]; COMMAND: the controller's t (the answered sample's time); HELLO: the period [s]
  *   check  u32  FNV-1a 32 of the whole datagram with this field set to 0
  *   pad    u32  0
  * payload:  STATE   theta[n] [rad], tau[n] [Nm]        (2n doubles)

@@ -8,7 +8,7 @@
  * first STATE arrived. Each cycle takes the newest well-formed STATE and steps the controller at
  * that STATE's own sample time, t0 + (seq - seq0) T, after holding (fj_hold) the robot samples it
  * did not answer, so that the measurement, the reference and the controller's clock always belong
- * to one sample; it sends the COMMAND (seq: the STATE answered; t: the cycle's time). A cycle
+ * to one sample; it sends the COMMAND (seq: the STATE answered; t: its sample time). A cycle
  * without a new STATE a quarter period after its deadline is lost: the last command is sent again.
  * After K periods without a new STATE (or K robot samples not answered) it trips: zero torque, a
  * STOP packet, exit code 3. Default K: the periods in 20 ms, at least 20 (Franka's rule of 20
@@ -282,8 +282,8 @@ int main(int argc, char **argv) {
             consecutive = k - k_fresh;
             if (consecutive >= max_losses) { tripped = 1; break; }
         }
-        /* COMMAND: seq = the STATE answered, t = this cycle's time on the runner's clock */
-        size_t len = fjp_pack(out, FJP_COMMAND, s_ctrl, n, 0, t0 + k * T, u_held, NULL);
+        /* COMMAND: seq = the STATE answered, t = the time the controller stepped it at */
+        size_t len = fjp_pack(out, FJP_COMMAND, s_ctrl, n, 0, t0 + s_done * T, u_held, NULL);
         send(sock, out, len, 0);
         int64_t sent_ns = now_ns();
         if (sent_ns > deadline + Tns) missed++;
