@@ -253,8 +253,12 @@ def main(argv=None):
         print("  e_theta ratio (rt/offline)  " + "  ".join(f"{x:7.3f}" for x in r) + f"   (max {np.nanmax(r):.3f})")
 
     table(f"RMSE over [{t0:g}, {min(t1, a.duration):.3f}) s", win)
-    table(f"RMSE over the same window without {int(ex[win].sum())} samples ({100 * ex[win].mean():.2f} %) from each of "
-          f"{int(held[win].sum())} held samples to {a.exclude_s:g} s after it", mask)
+    if not mask.any():
+        print(f"\nevery sample of the window is within {a.exclude_s:g} s after one of {int(held[win].sum())} held samples: "
+              "no RMSE without them")
+    else:
+        table(f"RMSE over the same window without {int(ex[win].sum())} samples ({100 * ex[win].mean():.2f} %) from each of "
+              f"{int(held[win].sum())} held samples to {a.exclude_s:g} s after it", mask)
     if a.replay:
         cyc = np.fromfile(cycle_log).reshape(-1, 4)
         steps = [int(x) for x in cyc[:, 0] if x >= 0]

@@ -8,6 +8,7 @@ controller answer well within the runner's receive window on a loaded machine; t
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import signal
 import socket
@@ -115,7 +116,8 @@ def test_runner_counts_and_rejects_bad_packets_then_trips_when_the_robot_is_kill
     out, err = rt.communicate(timeout=30)
     dt = time.monotonic() - t_kill
     assert rt.returncode == 3, (out, err)
-    assert "TRIP" in err and "20 consecutive STATE packets lost" in err
+    m = re.search(r"TRIP .*: (\d+) consecutive STATE packets lost \(limit 20\)", err)
+    assert m and int(m.group(1)) >= 20, err  # (more after a late wake-up: the periods it skipped count)
     s = json.loads(stats.read_text())
     assert s["status"] == "tripped" and s["max_losses"] == 20
     # every bad packet the robot sent after sample 3 is counted (a few of the last ones may be
@@ -125,7 +127,7 @@ def test_runner_counts_and_rejects_bad_packets_then_trips_when_the_robot_is_kill
     assert ns - 4 <= s["duplicate"] <= ns
     assert ns - 4 <= s["reordered"] <= ns
     # it tripped within k periods of the robot's last packet (+ a generous scheduling margin)
-    assert s["lost"] >= 20
+    assert s["lost"] + s["stalls"]["skipped_periods"] >= 20
     assert dt < 20 / RATE + 2.0
     for k in ("step_us", "wake_latency_us"):
         assert set(s[k]) == {"p50", "p99", "p999", "max"}
