@@ -8,6 +8,7 @@ controller answer well within the runner's receive window on a loaded machine; t
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import signal
 import socket
@@ -115,7 +116,8 @@ def test_runner_counts_and_rejects_bad_packets_then_trips_when_the_robot_is_kill
     out, err = rt.communicate(timeout=30)
     dt = time.monotonic() - t_kill
     assert rt.returncode == 3, (out, err)
-    assert "TRIP" in err and "20 consecutive STATE packets lost" in err
+    m = re.search(r"TRIP .*: (\d+) consecutive STATE packets lost \(limit 20\)", err)
+    assert m and int(m.group(1)) >= 20, err  # (more after a late wake-up: the periods it skipped count)
     s = json.loads(stats.read_text())
     assert s["status"] == "tripped" and s["max_losses"] == 20
     # every bad packet the robot sent after sample 3 is counted (a few of the last ones may be
@@ -125,10 +127,82 @@ def test_runner_counts_and_rejects_bad_packets_then_trips_when_the_robot_is_kill
     assert ns - 4 <= s["duplicate"] <= ns
     assert ns - 4 <= s["reordered"] <= ns
     # it tripped within k periods of the robot's last packet (+ a generous scheduling margin)
-    assert s["lost"] >= 20
+    assert s["lost"] + s["stalls"]["skipped_periods"] >= 20
     assert dt < 20 / RATE + 2.0
     for k in ("step_us", "wake_latency_us"):
         assert set(s[k]) == {"p50", "p99", "p999", "max"}
+
+
+GAP_ROBOT = r"""
+import json, socket, sys, time, numpy as np
+from flexjoint.deploy.robot_sim import pack, parse, HELLO, STATE, COMMAND
+port, n = int(sys.argv[1]), 3
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); s.bind(("127.0.0.1", port))
+print("listening", flush=True)
+while True:
+    d, peer = s.recvfrom(4096)
+    p = parse(d, n)
+    if p and p[0] == HELLO:
+        break
+def state(seq):
+    return np.array([0.01, -0.02, 0.03]) * (1 + seq), np.array([0.5, -1.0, 0.25]) * (1 + 0.1 * seq)
+got = {}
+def send_and_wait(seq):
+    s.sendto(pack(STATE, seq, n, 0.0, *state(seq)), peer)
+    while True:
+        p = parse(s.recv(4096), n)
+        if p and p[0] == COMMAND and p[1] == seq:
+            got[seq] = (p[3], p[4].tolist())
+            return
+send_and_wait(0)
+send_and_wait(1)
+time.sleep(0.02)          # ~4 periods without a STATE: the runner sends its last command again
+send_and_wait(9)          # the robot's sample 9: samples 2..8 never arrive
+print(json.dumps(got), flush=True)
+time.sleep(3600)          # silent until killed
+"""
+
+
+def test_runner_steps_a_state_at_its_own_samples_time(dep200, tmp_path):
+    # a STATE arriving after a gap is stepped at its robot sample's time (9 T), the samples in
+    # between held: the command equals the library's for that sequence, not the one stepped at the
+    # runner's cycle time (about 6 T here)
+    from flexjoint.deploy import load
+
+    d, _ = dep200
+    port = _free_port()
+    script = tmp_path / "gap_robot.py"
+    script.write_text(GAP_ROBOT)
+    robot = subprocess.Popen([sys.executable, str(script), str(port)], stdout=subprocess.PIPE, text=True)
+    assert robot.stdout.readline().strip() == "listening"
+    stats, clog = tmp_path / "stats.json", tmp_path / "cycles.f64"
+    rt = subprocess.Popen([str(d.runner), "--robot", f"127.0.0.1:{port}", "--duration", "30", "--stats", str(stats),
+                           "--cycle-log", str(clog), "--connect-timeout", "20"], stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, text=True)
+    got = {int(k): v for k, v in json.loads(robot.stdout.readline()).items()}
+    robot.send_signal(signal.SIGKILL)
+    robot.wait()
+    out, err = rt.communicate(timeout=30)
+    assert rt.returncode == 3 and "TRIP" in err
+    T = 1.0 / RATE
+    c = load(d.out)
+
+    def state(seq):
+        return np.array([0.01, -0.02, 0.03]) * (1 + seq), np.array([0.5, -1.0, 0.25]) * (1 + 0.1 * seq)
+
+    c.reset(0.0, *state(0))
+    want = {0: c.step(0.0, *state(0)), 1: c.step(T, *state(1))}
+    for h in range(2, 9):
+        assert c.hold(h * T) == 0
+    want[9] = c.step(9 * T, *state(9))
+    for seq in (0, 1, 9):
+        assert np.array_equal(np.array(got[seq][1]), want[seq]), seq
+        assert got[seq][0] == seq * T  # (COMMAND.t: the time it was stepped at)
+    cyc = np.fromfile(clog).reshape(-1, 4)
+    stepped = cyc[cyc[:, 0] >= 0, 0].astype(int).tolist()
+    assert stepped == [0, 1, 9]
+    s = json.loads(stats.read_text())
+    assert s["held_samples"] == 7 and s["robot_samples"] == 10
 
 
 def test_runner_refuses_params_of_another_robot(dep200, tmp_path):
@@ -159,29 +233,45 @@ def _robot_sim(cfg, port, out, duration):
 
 
 def test_robot_sim_holds_brakes_and_records_when_the_runner_is_killed(dep200, tmp_path):
+    # through the command (`flexjoint robot-sim ... --out`), which also builds the report
     d, cfg = dep200
     port = _free_port()
-    rs = _robot_sim(cfg, port, tmp_path / "out", 3.0)
+    out = tmp_path / "out"
+    rs = subprocess.Popen([sys.executable, "-u", "-m", "flexjoint", "robot-sim", str(cfg), "--port", str(port),
+                           "--duration", "3", "--out", str(out), "--wait", "60"], stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, text=True)
+    head = ""
+    while "waiting" not in head:
+        line = rs.stdout.readline()
+        assert line, head + rs.stderr.read()
+        head += line
     rt = subprocess.Popen([str(d.runner), "--robot", f"127.0.0.1:{port}", "--duration", "3", "--max-losses", "1000"],
                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert "flexjoint-rt:" in rt.stdout.readline()
     time.sleep(1.0)
     rt.send_signal(signal.SIGKILL)  # the runner dies mid-run
     rt.wait()
-    out, err = rs.communicate(timeout=60)
-    info = json.loads(out.strip().splitlines()[-1])
-    assert info["status"] == "controller_lost", info
-    assert "stopped talking" in info["message"] and "braked" in info["message"]
-    assert info["braked_from_sample"] is not None and info["commands"] > 0.5 * RATE
+    text, err = rs.communicate(timeout=120)
+    assert rs.returncode == 1, text + err
+    assert "controller_lost" in text and "stopped talking" in text
     from flexjoint.sim import RunResult
 
-    res = RunResult.load(Path(info["run_dir"]))
-    assert res.status == "controller_lost" and "stopped talking" in res.message
-    assert res.meta["robot_sim"]["braked_from_sample"] == info["braked_from_sample"]
+    res = RunResult.load(next((out / "runs").iterdir()))
+    info = res.meta["robot_sim"]
+    assert res.status == "controller_lost" and "stopped talking" in res.message and "braked" in res.message
+    assert info["braked_from_sample"] is not None and info["commands"] > 0.5 * RATE
     # braked: the motors stopped (velocity ~ 0 at the end)
     assert np.abs(res.signals["dtheta"][-1]).max() < 0.05
     assert "e_theta" in res.signals and res.signals["e_theta"].shape[1] == 3
-    assert (tmp_path / "out" / "summary.json").exists()
+    # the loop's timing per sample: the command applied answers the sample's own STATE (but where
+    # a late wake-up on this loaded machine made the robot hold) until the runner died, then the
+    # last one is held for h periods, and the brake applies none
+    b, h = info["braked_from_sample"], info["hold_periods"]
+    age = np.arange(res.t.size) - res.signals["cmd_seq"]
+    assert (age[:b] >= 0).all() and (age[:b - h] == 0).mean() > 0.5
+    assert (np.diff(age[b - h:b]) == 1).all() and (res.signals["cmd_seq"][b:] == -1).all()
+    assert (out / "summary.json").exists() and (out / "report.html").exists()
+    assert "report.html" in text
 
 
 def test_robot_sim_counts_and_rejects_bad_commands(dep200, tmp_path):

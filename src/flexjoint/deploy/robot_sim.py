@@ -8,18 +8,19 @@ It speaks the robot protocol of ``csrc/fj_protocol.h`` (docs/deploy.md) on 127.0
 2. sample j: takes the newest well-formed COMMAND, applies it (saturated at the torque limit) over
    [t_j, t_j+1) exactly as the simulator's loop does (:func:`flexjoint.sim.loop.advance`: RK4
    plant, sensors with their quantisation, noise, delay), and sends STATE j+1 (the measured θ, τ).
-   Sample j starts when a COMMAND of the controller's cycle j arrives (its ``t`` = jT; also the
-   runner's repeated command after a lost STATE), at the latest 1.5 T after sample j−1 started
-   (T while it holds): the robot follows the controller's period and keeps its own when the
-   controller is late or silent (``clock="own"``: every T on the robot's own clock);
+   Sample j starts when the COMMAND answering STATE j (its seq = j) arrives, at the latest 1.5 T
+   after sample j−1 started (T while it holds): the robot follows the controller's period, keeps
+   its own when the controller is late or silent, and locks on again with the next answer
+   (``clock="own"``: every T on the robot's own clock);
 3. when no new COMMAND arrives it holds the last one; after max(:data:`HOLD_PERIODS` periods,
    :data:`HOLD_TIME_S`) without one (60 periods at 3 kHz; or on a STOP packet) it *brakes*: the motors are locked where they are by a stiff,
    critically damped motor-side spring (:data:`BRAKE_HZ`, saturated at the torque limit) for
    :data:`BRAKE_S` seconds, then the run ends with status ``controller_lost`` and a message
    saying when and why;
 4. writes ``OUT/runs/<run_id>/`` (signals.parquet with the simulator's signals, incl. ``e_theta``
-   against the static θ_d = q_d + K⁻¹g(q_d), and meta.json with the packet counts) and the report
-   (``summary.json``, ``report.html``) that ``flexjoint report OUT`` reads.
+   against the static θ_d = q_d + K⁻¹g(q_d) and the loop's timing per sample, and meta.json with
+   the packet counts), which ``flexjoint report OUT`` reads (``flexjoint robot-sim --out`` builds
+   that report at the end of the run).
 """
 
 from __future__ import annotations
@@ -218,7 +219,7 @@ class RobotSim:
         th, dth = self.x[:n], self.x[n:2 * n]
         return self.brake_k * (theta_lock - th) - self.brake_d * dth
 
-    def result(self, samples: int, status: str, message: str, meta: dict):
+    def result(self, samples: int, status: str, message: str, meta: dict, timing: dict | None = None):
         """The run as a :class:`flexjoint.sim.RunResult` (the simulator's signal names).
 
         Parameters
@@ -229,6 +230,10 @@ class RobotSim:
             How the run ended.
         meta : dict
             robot-sim's counts, stored as ``meta["robot_sim"]``.
+        timing : dict of (samples,) arrays, optional
+            Per-sample loop timing stored as scalar signals: ``cmd_seq`` (the STATE seq the
+            applied command answers; −1: none or braking), ``cmd_cycle`` (the controller's newest
+            cycle), ``wall_s`` (wall time of the sample's start after STATE 0 [s]).
         """
         from ..robot import rbd
         from ..sim import RunResult
@@ -248,6 +253,8 @@ class RobotSim:
         sig["e_theta"] = thd - sig["theta"]
         for drop in ("ddq_d", "d3q_d", "d4q_d", "n_sub", "dtheta_m", "dtau_m"):
             sig.pop(drop, None)
+        for name, v in (timing or {}).items():
+            sig[name] = np.asarray(v, float)[:m].copy()
         sig["theta_meas"] = sig.pop("theta_m")
         sig["tau_meas"] = sig.pop("tau_m")
         info = {"robot": self.plant.model.name, "n": self.n,
@@ -305,7 +312,7 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
     duration : float, optional
         Run length from the controller's first packet [s] (default: the configuration's).
     out : path, optional
-        Write ``out/runs/<id>/`` and the report there.
+        Write the run into ``out/runs/<id>/`` (``info["run_dir"]``).
     wait_s : float
         Wait for the controller's first packet [s] (≥ 30).
     host : str
@@ -318,10 +325,10 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
         ``clock="own"``: sleep until this long before each deadline, then spin (less wake-up
         jitter, more CPU).
     clock : {"controller", "own"}
-        ``"controller"`` (default): sample j starts when a COMMAND of the controller's cycle j
-        (``t`` = jT) arrives, at the latest 1.5 T after sample j−1 started (T when it is already
-        holding): the robot follows the controller's clock and holds on its own when the
-        controller is late or silent.
+        ``"controller"`` (default): sample j starts when the COMMAND answering STATE j (seq j)
+        arrives, at the latest 1.5 T after sample j−1 started (T when it is already holding):
+        the robot follows the controller's period and holds on its own when the controller is
+        late or silent.
         ``"own"``: sample j starts at t₀ + jT on the robot's own clock.
     """
     if wait_s < 30.0:
@@ -386,6 +393,11 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
     theta_lock = None
     late_ticks = 0
     tick_us = np.zeros(N)
+    # per sample: the STATE seq the applied command answers, the controller's newest cycle, the
+    # wall time the sample started [s after STATE 0] (the loop's timing, stored with the run)
+    cmd_seq = np.full(N, -1, np.int64)
+    cmd_cycle = np.full(N, -1, np.int64)
+    wall = np.zeros(N)
     j = 0
     gc_was = gc.isenabled()
     gc.disable()
@@ -394,7 +406,7 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
         prev_fresh = True
         ctrl_k = -1
         while j < N:
-            if lock:  # sample j starts when COMMAND j arrives, at the latest 1.5 T (then T) after sample j-1
+            if lock:  # sample j starts when the answer to STATE j arrives, at the latest 1.5 T (then T) after j-1
                 deadline = prev_start + Tns + (Tns // 2 if prev_fresh else 0)
             else:
                 deadline = start + j * Tns
@@ -404,7 +416,7 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
                 while time.monotonic_ns() < deadline:  # (spin_ns > 0: the last part spinning)
                     pass
             fresh = False
-            answered = ctrl_k >= j  # (behind the controller: catch up at once)
+            answered = last_seq >= j  # (the answer to STATE j is already here: start at once)
             while True:
                 try:
                     data = sock.recv(4096)
@@ -438,8 +450,8 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
                 if last_seq >= 0 and seq != last_seq and ((seq - last_seq) & 0xFFFFFFFF) >= 0x80000000:
                     counts.reordered += 1
                     continue
-                # the controller's cycle (its t = t0 + kT): a command of cycle >= j starts sample j,
-                # also the runner's repeated last command when it lost a STATE (it stays on time)
+                # (the controller's clock, logged: the COMMAND's t; the command answering STATE j,
+                # its seq = j, starts sample j)
                 ctrl_k = max(ctrl_k, int(round(t_pkt / T)))
                 if seq == last_seq:
                     counts.duplicate += 1
@@ -448,7 +460,7 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
                     u[:] = payload
                     counts.commands += 1
                     fresh = True
-                answered = answered or ctrl_k >= j
+                answered = answered or last_seq >= j
             woke = time.monotonic_ns()
             if woke - deadline > Tns:
                 late_ticks += 1
@@ -473,6 +485,9 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
                     break
             else:
                 cmd = u
+                cmd_seq[j] = last_seq
+            cmd_cycle[j] = ctrl_k
+            wall[j] = (woke - sent0) * 1e-9
             bad = rs.step(j, cmd)
             j += 1
             if bad >= 0:
@@ -500,18 +515,11 @@ def run_robot_sim(config, port: int, *, duration=None, out=None, wait_s: float =
             "tick_us_p99": float(np.percentile(tick_us[:samples], 99)) if samples else None}
     if status == "ok" and brake_from is not None:
         status = "controller_lost"
-    res = rs.result(samples, status, message, meta)
+    res = rs.result(samples, status, message, meta,
+                    timing={"cmd_seq": cmd_seq[:samples], "cmd_cycle": cmd_cycle[:samples], "wall_s": wall[:samples]})
     info = {"status": status, "message": message, "samples": samples, **meta}
     if out is not None:
-        out = Path(out)
-        rd = out / "runs" / rs.job.run_id
+        rd = Path(out) / "runs" / rs.job.run_id
         res.save(rd)
         info["run_dir"] = str(rd)
-        try:
-            from ..report.build import build_report
-
-            build_report(out, [rs.exp], rs.mapping, rs.job.key.scenario, wall_time_s=0.0, t_start=time.perf_counter(),
-                         title=f"flexjoint robot-sim — {rs.exp.title}", findings=False, robot=rs.exp.robot)
-        except Exception as e:  # noqa: BLE001 - the run directory is written; say why the report is not
-            info["report_error"] = f"{type(e).__name__}: {e}"
     return info
