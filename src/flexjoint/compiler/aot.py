@@ -8,8 +8,9 @@ flexjoint's own runs give them, into extension modules beside this package (``nu
 driven by ``setup.py``'s ``build_ext``):
 
 - ``flexjoint._aot_pid``, ``flexjoint._aot_cascaded``, ``flexjoint._aot_adaptive``: the compiled
-  loop of each controller (:func:`flexjoint.compiler.runner.compiled_runner` of its kernel), and the
-  small entry points around a run (:func:`flexjoint.sim.sensors.sensors_measure`, the static θ_d
+  loop of each controller (:func:`flexjoint.compiler.runner.compiled_runner` of its kernel), the
+  entry of its ``Controller.step()`` (a Python loop, a user's script), and the small entry points
+  around a run (:func:`flexjoint.sim.sensors.sensors_measure`, the static θ_d
   of the logged signals).
 
 :func:`resolve` is how the simulator picks one: given a numba dispatcher and the arguments of a
