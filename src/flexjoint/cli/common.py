@@ -91,6 +91,39 @@ def warn(msg) -> None:
     err_console.print(f"[yellow]warning:[/] {escape(msg)}", highlight=False, soft_wrap=True)
 
 
+def preflight_or_fail(job, config, force: bool):
+    """The checks before a run (:func:`flexjoint.experiments.preflight.preflight`): on a problem,
+    fail with its messages (exit 2), or with ``force`` print them as warnings and go on.
+
+    Parameters
+    ----------
+    job : RunJob
+        The resolved run.
+    config : path-like
+        The configuration file the run came from (named in the messages).
+    force : bool
+        Run anyway (``--force``).
+
+    Returns
+    -------
+    Preflight
+        The checks' result (gains, limits).
+    """
+    from ..experiments.preflight import preflight
+
+    try:
+        pf = preflight(job)
+    except (ValueError, TypeError) as e:
+        fail(f"{config}: {e}")
+    if not pf.ok:
+        lines = pf.messages(str(config))
+        if not force:
+            fail("\n".join(lines))
+        for line in lines:
+            err_console.print(f"[yellow]warning (--force):[/] {escape(line)}", highlight=False)
+    return pf
+
+
 def escape(s) -> str:
     """``str(s)`` with rich markup escaped (for text inside a message that has markup of its own).
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from .common import console, escape, fail
+from .common import console, escape, fail, preflight_or_fail
 
 
 def deploy(
@@ -46,21 +46,10 @@ def deploy(
 def _preflight(config: Path, force: bool) -> None:
     """The checks `simulate` makes before a run (experiments/preflight.py), on the configuration's run."""
     from ..experiments.config import ConfigError, load_config, resolve_config
-    from ..experiments.preflight import preflight
-    from .common import err_console
 
     try:
         cfg = load_config(config)
         _, job, _, _ = resolve_config(cfg, str(config), base_dir=config.resolve().parent)
     except ConfigError as e:
         fail(e)
-    try:
-        pf = preflight(job)
-    except (ValueError, TypeError) as e:
-        fail(f"{config}: {e}")
-    if not pf.ok:
-        lines = pf.messages(str(config))
-        if not force:
-            fail("\n".join(lines))
-        for line in lines:
-            err_console.print(f"[yellow]warning (--force):[/] {escape(line)}", highlight=False)
+    preflight_or_fail(job, config, force)

@@ -9,7 +9,7 @@ from typing import Optional
 import typer
 
 from .common import (check_out_dir, console, err_console, escape, exit_interrupted_reported, fail, interrupted_late,
-                     rmse_table, warn)
+                     preflight_or_fail, rmse_table, warn)
 
 
 def simulate(
@@ -73,21 +73,11 @@ def simulate(
     except ResourceError as e:
         fail(f"{config}: duration / store_rate_hz: {e}")
     from ..experiments.config import stacking_warning
-    from ..experiments.preflight import preflight
 
     stacked = stacking_warning(model, job.key.scenario, cfg.plant_robot)
     if stacked:
         warn(stacked)
-    try:
-        pf = preflight(job)
-    except (ValueError, TypeError) as e:
-        fail(f"{config}: {e}")
-    if not pf.ok:
-        lines = pf.messages(str(config))
-        if not force:
-            fail("\n".join(lines))
-        for line in lines:
-            err_console.print(f"[yellow]warning (--force):[/] {escape(line)}", highlight=False)
+    pf = preflight_or_fail(job, config, force)
     if json_out:
         progress = False
     gap, j = start_offset(job)
