@@ -169,8 +169,19 @@ def test_controller_step_uses_the_aot_entry_and_equals_the_jit(miro3, name, monk
         r = traj.evaluate(k / 3000)
         np.testing.assert_array_equal(aot_c.step(k / 3000, m, r), jit_c.step(k / 3000, m, r))
     assert aot_c._step_fn is not type(aot_c)._entry
+    # another layout: resolved again, to the JIT entry (what it returns is not called here: the
+    # JIT's compile for that layout is numba's, and the step's values are checked above)
+    resolved = []
+    orig = aot.resolve
+
+    def spy(d, args):
+        resolved.append((orig(d, args), args[3].flags.c_contiguous))
+        return lambda *a: None
+
+    monkeypatch.setattr(aot, "resolve", spy)
     aot_c.step(1.0, meas[0], np.asfortranarray(traj.evaluate(0.0)[:, ::-1])[:, ::-1])
-    assert aot_c._step_fn is type(aot_c)._entry
+    assert resolved == [(type(aot_c)._entry, False)]
+    assert aot_c._step_flags[2:] == (False, True)
 
 
 def test_a_number_as_torque_limit_uses_the_aot_runner(miro3, monkeypatch):
