@@ -2,13 +2,16 @@
 
     python benchmarks/bench_deploy.py [--controller adaptive] [--robot miro3] [--duration 60] [--port 5611]
                                       [--exclude-s 0.1] [--no-replay] [--inject-stall-ms MS]
+                                      [--rt-args "--spin-us 0 --no-warm --cpu 1"] [--robot-sim-cpu N]
 
 Deploys the configuration (paper scenario, periodic trajectory, 3 kHz), simulates it offline, runs
 the simulated robot (flexjoint.deploy.robot_sim) against ``flexjoint-rt`` for ``--duration``
 seconds, and prints:
 
-- the runner's statistics (missed periods, step time, wake-up latency, its stalls: wake-ups a
-  period or more late) and the step time of the same library in a tight C loop;
+- the runner's statistics (missed periods, step time, wake-up latency, the time from the
+  deadline to the command sent, its stalls: wake-ups a period or more late) and the step time of
+  the same library in a tight C loop; the runner runs with its defaults unless ``--rt-args`` gives
+  more options;
 - robot-sim's: the samples where the plant got a command that does not answer that sample's own
   measurement (*held*: the STATE or the COMMAND came late; at every other sample the loop is the
   simulator's), its own stalls;
@@ -128,6 +131,8 @@ def main(argv=None):
                     help="replay the run from its logged timing in one process (default: on)")
     ap.add_argument("--inject-stall-ms", type=float, default=0.0,
                     help="stop flexjoint-rt (SIGSTOP/SIGCONT) for this long at half the run [ms]")
+    ap.add_argument("--rt-args", default="", help="more options of flexjoint-rt, e.g. '--spin-us 0 --no-warm --cpu 1'")
+    ap.add_argument("--robot-sim-cpu", type=int, default=None, help="pin robot-sim to this CPU")
     ap.add_argument("--work", default=None, help="working directory (default: a temporary one)")
     a = ap.parse_args(argv)
     from flexjoint.deploy import deploy
@@ -163,10 +168,13 @@ def main(argv=None):
         """)
     load0 = load_text()
     rs = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    if a.robot_sim_cpu is not None:
+        os.sched_setaffinity(rs.pid, {a.robot_sim_cpu})
     stats = work / "stats.json"
     cycle_log = work / "cycles.f64"
     rt = subprocess.Popen([str(dep.runner), "--robot", f"127.0.0.1:{a.port}", "--duration", str(a.duration),
-                           "--stats", str(stats), "--cycle-log", str(cycle_log), "--connect-timeout", "120"],
+                           "--stats", str(stats), "--cycle-log", str(cycle_log), "--connect-timeout", "120",
+                           *a.rt_args.split()],
                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     first = rt.stdout.readline()  # (printed when the run starts)
     injected = None
@@ -191,14 +199,15 @@ def main(argv=None):
     if injected is not None:
         print(f"injected: flexjoint-rt stopped for {a.inject_stall_ms:g} ms at t = {injected:.2f} s of the run")
     print(f"\nflexjoint-rt ({a.duration:g} s, {1 / T:g} Hz, SCHED_FIFO {s['sched_fifo']}, "
-          f"memory locked {s['memory_locked']}, exit {rt.returncode}, status {s['status']})")
+          f"memory locked {s['memory_locked']}, spin {s['spin_us']:g} us, warm {s['warm']}, cpu {s['cpu']}, "
+          f"exit {rt.returncode}, status {s['status']})")
     print(f"  cycles {s['cycles']}, missed {s['missed']} ({100 * s['missed'] / max(1, s['cycles']):.3f} %), "
           f"lost {s['lost']}, robot samples {s['robot_samples']}, held {s['held_samples']}, "
           f"malformed {s['malformed']}, duplicate {s['duplicate']}, reordered {s['reordered']}")
     st = s["stalls"]
     print(f"  stalls (woke >= 1 period late): {st['count']}, {st['skipped_periods']} periods skipped, "
           f"max {st['max_ms']:.2f} ms, total {st['total_ms']:.2f} ms")
-    for k in ("step_us", "wake_latency_us"):
+    for k in ("step_us", "wake_latency_us", "command_us"):
         v = s[k]
         print(f"  {k:16s} p50 {v['p50']:8.2f}  p99 {v['p99']:8.2f}  p999 {v['p999']:8.2f}  max {v['max']:8.2f}")
     print(f"  offline: fj_step in a tight C loop {tight_us:.2f} us/step; simulated run "

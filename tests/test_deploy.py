@@ -146,7 +146,8 @@ HOST = r"""
 #include <stdio.h>
 #include <stdlib.h>
 #include "flexjoint_controller.h"
-/* replay: argv[1] params, argv[2] input (N, 1 + 2n doubles: t, theta, tau), argv[3] output (N, n) */
+/* replay: argv[1] params, argv[2] input (N, 1 + 2n doubles: t, theta, tau), argv[3] output (N, n);
+ * argv[4] = "warm": fj_warm before every fj_step */
 int main(int argc, char **argv) {
     fj_controller *c = fj_create(argv[1]);
     if (!c) { fprintf(stderr, "%s\n", fj_last_error()); return 2; }
@@ -156,6 +157,7 @@ int main(int argc, char **argv) {
     long k = 0;
     while (fread(row, sizeof(double), 1 + 2 * n, in) == (size_t)(1 + 2 * n)) {
         if (k == 0 && fj_reset(c, row[0], row + 1, row + 1 + n) != 0) return 3;
+        if (argc > 4 && fj_warm(c, NULL) != 0) return 5;
         int rc = fj_step(c, row[0], row + 1, row + 1 + n, NULL, u);
         if (rc != 0) { fprintf(stderr, "k=%ld rc=%d %s\n", k, rc, fj_last_error()); return 4; }
         fwrite(u, sizeof(double), n, out);
@@ -176,12 +178,13 @@ def build_host(tmp_path: Path, dep_dir: Path) -> Path:
     return exe
 
 
-def replay_c(tmp_path, dep, res):
+def replay_c(tmp_path, dep, res, warm=False):
     exe = build_host(tmp_path, dep.out)
     n = res.signals["theta_m"].shape[1]
     rows = np.column_stack([res.t, res.signals["theta_m"], res.signals["tau_m"]]).astype("<f8")
     rows.tofile(tmp_path / "in.f64")
-    subprocess.run([str(exe), str(dep.params), str(tmp_path / "in.f64"), str(tmp_path / "out.f64")], check=True)
+    subprocess.run([str(exe), str(dep.params), str(tmp_path / "in.f64"), str(tmp_path / "out.f64"),
+                    *(["warm"] if warm else [])], check=True)
     return np.fromfile(tmp_path / "out.f64", "<f8").reshape(-1, n)
 
 
@@ -190,6 +193,31 @@ def test_replay_from_a_c_host_is_bit_identical(deployed, controller, tmp_path):
     dep, res, u_max = deployed[controller]
     U = replay_c(tmp_path, dep, res)
     _replay_check(dep, res, u_max, U, np.zeros(len(U), int))
+
+
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_fj_warm_changes_nothing(deployed, controller, tmp_path):
+    # a warm-up step before every step (what flexjoint-rt does after sleeping): the same commands
+    dep, res, u_max = deployed[controller]
+    U = replay_c(tmp_path, dep, res, warm=True)
+    _replay_check(dep, res, u_max, U, np.zeros(len(U), int))
+
+
+def test_fj_warm_with_an_explicit_reference_and_before_reset(deployed):
+    from flexjoint.deploy import load
+    from flexjoint.deploy.library import ERRORS
+
+    dep, res, _ = deployed["adaptive"]
+    S = res.signals
+    ref = np.stack([S["q_d"], S["dq_d"], S["ddq_d"], S["d3q_d"], S["d4q_d"]], axis=1)
+    a, b = load(dep.out), load(dep.out)
+    assert ERRORS[b.warm()] == "FJ_ERESET"
+    a.reset(0.0, S["theta_m"][0], S["tau_m"][0])
+    b.reset(0.0, S["theta_m"][0], S["tau_m"][0])
+    for k in range(0, 200):
+        t = res.t[k]
+        assert b.warm(None if k % 2 else ref[k]) == 0  # (the table's row, or the given reference)
+        assert (a.step(t, S["theta_m"][k], S["tau_m"][k], ref[k]) == b.step(t, S["theta_m"][k], S["tau_m"][k], ref[k])).all()
 
 
 def test_step_checks_its_inputs(deployed):
@@ -301,7 +329,7 @@ def test_fj_step_allocates_nothing(deployed, tmp_path):
             fj_reset(c, 0.0, th, tau);
             fj_test_counting = 1;
             int rc = 0;
-            for (int k = 0; k < 1000; k++) rc |= fj_step(c, k * fj_period(c), th, tau, NULL, u);
+            for (int k = 0; k < 1000; k++) rc |= fj_warm(c, NULL) | fj_step(c, k * fj_period(c), th, tau, NULL, u);
             fj_test_counting = 0;
             long during = fj_test_allocs;
             fj_test_counting = 1;

@@ -8,6 +8,7 @@ controller answer well within the runner's receive window on a loaded machine; t
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 import signal
@@ -129,8 +130,9 @@ def test_runner_counts_and_rejects_bad_packets_then_trips_when_the_robot_is_kill
     # it tripped within k periods of the robot's last packet (+ a generous scheduling margin)
     assert s["lost"] + s["stalls"]["skipped_periods"] >= 20
     assert dt < 20 / RATE + 2.0
-    for k in ("step_us", "wake_latency_us"):
+    for k in ("step_us", "wake_latency_us", "command_us"):
         assert set(s[k]) == {"p50", "p99", "p999", "max"}
+    assert s["spin_us"] == 100.0 and s["warm"] is True and s["cpu"] == -1
 
 
 GAP_ROBOT = r"""
@@ -221,6 +223,13 @@ def test_runner_arguments(dep200):
     assert r.returncode == 2 and "--robot HOST:PORT is required" in r.stderr
     r = subprocess.run([str(d.runner), "--robot", "nohostport", "--duration", "1"], capture_output=True, text=True)
     assert r.returncode == 2 and "expected HOST:PORT" in r.stderr
+    r = subprocess.run([str(d.runner), "--robot", "127.0.0.1:9", "--duration", "1", "--spin-us", "-5"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "--spin-us must be >= 0" in r.stderr
+    for cpu in ("-1", "x", str(os.cpu_count() + 64)):  # (the last: valid, but not this machine's)
+        r = subprocess.run([str(d.runner), "--robot", "127.0.0.1:9", "--duration", "1", "--cpu", cpu],
+                           capture_output=True, text=True)
+        assert r.returncode == 2 and f"--cpu {cpu}" in r.stderr, r.stderr
 
 
 def _robot_sim(cfg, port, out, duration):

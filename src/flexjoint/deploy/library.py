@@ -37,6 +37,8 @@ def _bind(lib):
     lib.fj_destroy.argtypes = [ctypes.c_void_p]
     lib.fj_hold.restype = ctypes.c_int
     lib.fj_hold.argtypes = [ctypes.c_void_p, ctypes.c_double]
+    lib.fj_warm.restype = ctypes.c_int
+    lib.fj_warm.argtypes = [ctypes.c_void_p, _dp]
     lib.fj_trajectory_samples.restype = ctypes.c_long
     lib.fj_trajectory_samples.argtypes = [ctypes.c_void_p]
     lib.fj_controller_name.restype = ctypes.c_char_p
@@ -133,6 +135,21 @@ class DeployedController:
             Sample time t0 + k·T [s] of the missing measurement.
         """
         return int(self.lib.fj_hold(self._h, float(t)))
+
+    def warm(self, ref=None) -> int:
+        """``fj_warm``: the next step on a scratch copy of the state (nothing changes); its code.
+
+        Parameters
+        ----------
+        ref : (5, n) array_like, optional
+            Reference q_d … q_d⁽⁴⁾ of the next sample; None: the built-in trajectory (or, without
+            one, the last reference given to :meth:`step`).
+        """
+        rp = None
+        if ref is not None:
+            self._ref[...] = np.asarray(ref, float).reshape(5, self.n)
+            rp = _ptr(self._ref)
+        return int(self.lib.fj_warm(self._h, rp))
 
     def step(self, t: float, theta, tau, ref=None) -> np.ndarray:
         """``fj_step``; returns u (n,) [Nm]; raises :class:`LibraryError` on a negative code.

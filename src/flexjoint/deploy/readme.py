@@ -129,7 +129,14 @@ def write_readme(out, *, ctrl, model, name) -> Path:
 Units: `theta` motor angles [rad, link side], `tau` joint torques [Nm], `u` motor torque command [Nm];
 `ref` = NULL (built-in trajectory) or 5·n doubles (q_d and 4 derivatives, derivative-major).
 Call `fj_step` once per period with `t = t0 + k·T`; it allocates nothing and takes no lock.
-On a negative return code `u` is 0 (zero torque): stop the robot.
+On a negative return code `u` is 0 (zero torque): stop the robot. A loop that sleeps between
+steps calls `fj_warm(c, NULL)` shortly before each `fj_step` (the next step on a scratch copy of
+the state, nothing changes): after a sleep the step's code and data are out of the caches and
+`fj_step` takes up to twice as long.
+
+`flexjoint-rt` sleeps until `--spin-us` (default 100 µs) before each deadline, runs `fj_warm`
+(`--no-warm`: not) and spins until the deadline; `--cpu N` pins it to CPU N. Its `--stats` file
+has `step_us` (the `fj_step` call), `wake_latency_us` and `command_us` (deadline to COMMAND sent).
 
 ## From your own C/C++ loop
 

@@ -30,6 +30,9 @@ struct fj_controller {
     int64_t *ints;
     double *meas, *filt; /* (4, n) measurement given to the kernel, (4, n) filter state */
     double *u_tmp;
+    double *w_buf, *w_meas, *w_filt, *w_u, *ref_last; /* fj_warm's scratch state; the last ref given */
+    int64_t *w_ints;
+    int have_ref;
     double *traj;        /* (samples, 5, n) built-in trajectory, or NULL */
     long traj_samples;
     double traj_t0;
@@ -132,6 +135,7 @@ static uint64_t wsum64(const unsigned char *p, size_t n) {
 void fj_destroy(fj_controller *c) {
     if (!c) return;
     free(c->buf); free(c->buf0); free(c->ints); free(c->meas); free(c->filt); free(c->u_tmp); free(c->traj);
+    free(c->w_buf); free(c->w_meas); free(c->w_filt); free(c->w_u); free(c->ref_last); free(c->w_ints);
     free(c);
 }
 
@@ -291,7 +295,14 @@ fj_controller *fj_create(const char *params_path) {
     c->meas = calloc(4 * (size_t)c->n, sizeof(double));
     c->filt = calloc(4 * (size_t)c->n, sizeof(double));
     c->u_tmp = calloc((size_t)c->n, sizeof(double));
-    if (!c->meas || !c->filt || !c->u_tmp) { set_err("out of memory"); fj_destroy(c); return NULL; }
+    c->w_buf = calloc((size_t)c->nbuf, sizeof(double));
+    c->w_ints = calloc((size_t)c->nints, sizeof(int64_t));
+    c->w_meas = calloc(4 * (size_t)c->n, sizeof(double));
+    c->w_filt = calloc(4 * (size_t)c->n, sizeof(double));
+    c->w_u = calloc((size_t)c->n, sizeof(double));
+    c->ref_last = calloc(5 * (size_t)c->n, sizeof(double));
+    if (!c->meas || !c->filt || !c->u_tmp || !c->w_buf || !c->w_ints || !c->w_meas || !c->w_filt || !c->w_u ||
+        !c->ref_last) { set_err("out of memory"); fj_destroy(c); return NULL; }
     memcpy(c->buf, c->buf0, (size_t)c->nbuf * sizeof(double));
     c->started = 0;
     return c;
@@ -325,6 +336,7 @@ int fj_reset(fj_controller *c, double t0, const double *theta, const double *tau
     c->t0 = t0;
     c->t_prev = t0;
     c->k_prev = -1;
+    c->have_ref = 0;
     c->started = 1;
     return FJ_OK;
 }
@@ -378,6 +390,8 @@ int fj_step(fj_controller *c, double t, const double *theta, const double *tau, 
     if (r) {
         for (int i = 0; i < 5 * n; i++)
             if (!isfinite(r[i])) { err_msg = "fj_step: ref is not finite"; fj_safe_command(c, u); return FJ_ENONFINITE; }
+        for (int i = 0; i < 5 * n; i++) c->ref_last[i] = r[i];
+        c->have_ref = 1;
     } else {
         if (!c->traj) { err_msg = "fj_step: ref is NULL and the params file has no trajectory"; fj_safe_command(c, u); return FJ_ENOREF; }
         long j = lround((t - c->traj_t0) / c->T);
@@ -396,6 +410,44 @@ int fj_step(fj_controller *c, double t, const double *theta, const double *tau, 
     return FJ_OK;
 }
 
+/* The next step on a scratch copy of the state: its code, constants and state are in the caches
+ * and the branch predictors trained when fj_step follows (e.g. after the caller slept). The
+ * scratch step runs at the next sample's time on the last measurement extrapolated by one
+ * period (as fj_hold does) and ref (NULL: the built-in trajectory, else the last ref given to
+ * fj_step); its result is discarded. c is not changed. Allocates nothing, no system call. */
+int fj_warm(fj_controller *c, const double *ref) {
+    if (!c) { err_msg = "fj_warm: NULL argument"; return FJ_EARG; }
+    if (!c->started) { err_msg = "fj_warm: call fj_reset first"; return FJ_ERESET; }
+    int n = c->n;
+    long k = c->k_prev + 1;
+    double t = c->t0 + (double)k * c->T;
+    const double *r = ref;
+    if (!r) {
+        if (c->traj) {
+            long j = lround((t - c->traj_t0) / c->T);
+            if (j < 0) j = 0;
+            if (j >= c->traj_samples) j = c->traj_samples - 1;
+            r = c->traj + (size_t)j * 5 * n;
+        } else if (c->have_ref) {
+            r = c->ref_last;
+        } else {
+            err_msg = "fj_warm: ref is NULL, the params file has no trajectory and fj_step had no ref yet";
+            return FJ_ENOREF;
+        }
+    }
+    memcpy(c->w_buf, c->buf, (size_t)c->nbuf * sizeof(double));
+    memcpy(c->w_ints, c->ints, (size_t)c->nints * sizeof(int64_t));
+    memcpy(c->w_filt, c->filt, 4 * (size_t)n * sizeof(double));
+    double th[64], ta[64];
+    for (int i = 0; i < n; i++) {
+        th[i] = c->filt[i] + c->T * c->filt[2 * n + i];
+        ta[i] = c->filt[n + i] + c->T * c->filt[3 * n + i];
+    }
+    (void)fj__kernel_step(t, th, ta, r, c->w_u, c->w_meas, c->w_filt, c->fpar, c->w_buf, c->nbuf, c->w_ints,
+                          c->nints, c->uoff, n);
+    return FJ_OK;
+}
+
 /* ---------------------------------------------------------------- helper of the compiled kernel
  * The kernel's array reshapes call this (numba's numba_attempt_nocopy_reshape, itself numpy's
  * _attempt_nocopy_reshape, BSD-licensed; renamed in the object file by `flexjoint deploy`).
@@ -410,6 +462,21 @@ __attribute__((visibility("hidden"))) int fj__attempt_nocopy_reshape(
     int64_t np, op, last_stride;
     int oi, oj, ok, ni, nj, nk;
     if (nd > FJ_MAXDIMS) return 0;
+    if (!is_f_order) {  /* fast path (the kernels' case): a C-contiguous array takes C-contiguous strides */
+        int64_t acc = itemsize, nold = 1, nnew = 1;
+        int contiguous = 1;
+        for (oi = (int)nd - 1; oi >= 0; oi--) {
+            if (dims[oi] != 1 && strides[oi] != acc) contiguous = 0;
+            acc *= dims[oi];
+            nold *= dims[oi];
+        }
+        for (ni = 0; ni < newnd; ni++) nnew *= newdims[ni];
+        if (contiguous && nold == nnew && nold != 0) {
+            acc = itemsize;
+            for (ni = (int)newnd - 1; ni >= 0; ni--) { newstrides[ni] = acc; acc *= newdims[ni]; }
+            return 1;
+        }
+    }
     for (oi = 0; oi < nd; oi++)
         if (dims[oi] != 1) { olddims[oldnd] = dims[oi]; oldstrides[oldnd] = strides[oi]; oldnd++; }
     np = 1;

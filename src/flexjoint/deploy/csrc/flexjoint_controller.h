@@ -47,6 +47,11 @@ void   fj_safe_command(const fj_controller *c, double *u); /* the safe value: u 
  * no adaptation), its clock advances to t (the next fj_step is at t + T) and the filtered
  * differences extrapolate the last measurement by one period; the caller holds its last u */
 int    fj_hold(fj_controller *c, double t);
+/* the next step on a scratch copy of the state, its result discarded: c is not changed, but the
+ * step's code and data are in the caches when fj_step follows (call it shortly before fj_step
+ * when the caller slept in between); ref as for fj_step (NULL: the built-in trajectory, else the
+ * last ref given to fj_step). Allocates nothing, no system call. */
+int    fj_warm(fj_controller *c, const double *ref);
 
 #ifdef __cplusplus
 }

@@ -2,6 +2,7 @@
  *
  *   flexjoint-rt --robot HOST:PORT [--params FILE] [--duration S] [--stats FILE.json]
  *                [--max-losses K] [--connect-timeout S] [--cycle-log FILE]
+ *                [--spin-us US] [--no-warm] [--cpu N]
  *
  * Sends HELLO to the robot until its first STATE arrives (fj_reset with it), then runs at the
  * controller's period on an absolute CLOCK_MONOTONIC clock_nanosleep, starting when the robot's
@@ -15,6 +16,12 @@
  * lost packets at 1 kHz): 60 at 3 kHz. A wake-up a period or more late (the process was not
  * scheduled: a stall) skips the periods that passed (counted as missed). The run ends when the
  * controller has answered the robot's sample --duration/T - 1.
+ * Each cycle sleeps until --spin-us (default 100, at most T/2) before its deadline, runs fj_warm
+ * (the next step on a scratch copy of the controller's state: after a sleep the step's code and
+ * data are out of the caches, and fj_step takes up to twice as long; --no-warm: not) and spins
+ * until the deadline. --cpu N: run on CPU N only (sched_setaffinity).
+ * --stats: wake_latency_us is the wake-up's lateness against the time asked for (deadline -
+ * spin), command_us the time from the deadline to the COMMAND sent, step_us the fj_step call.
  * Exit 0 after a full --duration; 2 bad arguments / params; 4 controller error, or the robot
  * fell more than half the run behind the runner's clock.
  * --cycle-log FILE: one record of 4 little-endian doubles per cycle (written after the run): the
@@ -42,6 +49,7 @@
 #include "fj_protocol.h"
 
 #define MAXN 64
+#define SPIN_US_DEFAULT 100.0  /* --spin-us */
 static volatile sig_atomic_t stop_requested = 0;
 static void on_signal(int s) { (void)s; stop_requested = 1; }
 
@@ -72,13 +80,15 @@ static void percentiles(double *v, long m, FILE *f, const char *name, int last) 
 }
 static void usage(void) {
     fprintf(stderr, "usage: flexjoint-rt --robot HOST:PORT [--params FILE] [--duration S] [--stats FILE.json] "
-                    "[--max-losses K] [--connect-timeout S] [--cycle-log FILE]\n");
+                    "[--max-losses K] [--connect-timeout S] [--cycle-log FILE] [--spin-us US] [--no-warm] [--cpu N]\n");
 }
 
 int main(int argc, char **argv) {
     const char *robot = NULL, *params = NULL, *stats = NULL, *cycle_log = NULL;
     double duration = 0.0, connect_timeout = 60.0;
     long max_losses = 0;  /* 0: the default, max(20, 20 ms / T) */
+    double spin_opt = SPIN_US_DEFAULT;
+    int warm = 1, cpu = -1;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         const char *v = i + 1 < argc ? argv[i + 1] : NULL;
@@ -89,11 +99,20 @@ int main(int argc, char **argv) {
         else if (!strcmp(a, "--duration") && v) { duration = atof(v); i++; }
         else if (!strcmp(a, "--max-losses") && v) { max_losses = atol(v); i++; }
         else if (!strcmp(a, "--connect-timeout") && v) { connect_timeout = atof(v); i++; }
+        else if (!strcmp(a, "--spin-us") && v) { spin_opt = atof(v); i++; }
+        else if (!strcmp(a, "--cpu") && v) {
+            char *e;
+            long x = strtol(v, &e, 10);
+            if (*e || x < 0 || x >= CPU_SETSIZE) { fprintf(stderr, "flexjoint-rt: --cpu %s: expected a CPU number 0..%d\n", v, CPU_SETSIZE - 1); return 2; }
+            cpu = (int)x; i++;
+        }
+        else if (!strcmp(a, "--no-warm")) { warm = 0; }
         else if (!strcmp(a, "--help") || !strcmp(a, "-h")) { usage(); return 0; }
         else { fprintf(stderr, "flexjoint-rt: unknown or incomplete argument '%s'\n", a); usage(); return 2; }
     }
     if (!robot) { fprintf(stderr, "flexjoint-rt: --robot HOST:PORT is required\n"); usage(); return 2; }
     if (!(duration > 0)) { fprintf(stderr, "flexjoint-rt: --duration S (> 0) is required\n"); return 2; }
+    if (!(spin_opt >= 0)) { fprintf(stderr, "flexjoint-rt: --spin-us must be >= 0\n"); return 2; }
     if (max_losses < 0) { fprintf(stderr, "flexjoint-rt: --max-losses must be >= 1\n"); return 2; }
     char ppath[4096];
     if (!params) {
@@ -111,6 +130,8 @@ int main(int argc, char **argv) {
     int n = fj_n_joints(c);
     double T = fj_period(c);
     int64_t Tns = (int64_t)llround(T * 1e9);
+    int64_t spin_ns = (int64_t)llround(spin_opt * 1e3);
+    if (spin_ns > Tns / 2) spin_ns = Tns / 2;  /* (at most half the period spinning) */
     long ncycles = (long)llround(duration / T);
     if (max_losses == 0) {  /* Franka's rule: 20 lost packets at 1 kHz = 20 ms; here at least 20 periods */
         max_losses = (long)llround(0.020 / T);
@@ -142,14 +163,24 @@ int main(int argc, char **argv) {
     long kmax = ncycles + ncycles / 2 + 1000;
     double *step_us = calloc((size_t)kmax + 1, sizeof(double));
     double *wake_us = calloc((size_t)kmax + 1, sizeof(double));
+    double *cmd_us = calloc((size_t)kmax + 1, sizeof(double));
     double *clog = cycle_log ? calloc(4 * ((size_t)kmax + 1), sizeof(double)) : NULL;
-    if (!step_us || !wake_us || (cycle_log && !clog)) { fprintf(stderr, "flexjoint-rt: out of memory\n"); return 2; }
+    if (!step_us || !wake_us || !cmd_us || (cycle_log && !clog)) { fprintf(stderr, "flexjoint-rt: out of memory\n"); return 2; }
     memset(step_us, 0, ((size_t)kmax + 1) * sizeof(double));  /* (prefaulted) */
     memset(wake_us, 0, ((size_t)kmax + 1) * sizeof(double));
+    memset(cmd_us, 0, ((size_t)kmax + 1) * sizeof(double));
     if (clog) memset(clog, 0, 4 * ((size_t)kmax + 1) * sizeof(double));
     int locked = mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
     if (!locked) fprintf(stderr, "flexjoint-rt: mlockall not permitted (%s): memory not locked\n", strerror(errno));
     { volatile char stack[256 * 1024]; memset((char *)stack, 0, sizeof stack); }
+    if (cpu >= 0) {
+        cpu_set_t set;
+        CPU_ZERO(&set);
+        CPU_SET(cpu, &set);
+        if (sched_setaffinity(0, sizeof set, &set) != 0) {
+            fprintf(stderr, "flexjoint-rt: --cpu %d: %s\n", cpu, strerror(errno)); return 2;
+        }
+    }
     struct sched_param sp = {.sched_priority = 80};
     int fifo = sched_setscheduler(0, SCHED_FIFO, &sp) == 0;
     if (!fifo) fprintf(stderr, "flexjoint-rt: SCHED_FIFO not permitted (%s): running with normal scheduling\n",
@@ -215,22 +246,29 @@ int main(int argc, char **argv) {
         if (stop_requested) break;
         if (k >= kmax) { overrun = 1; break; }
         int64_t deadline = start + k * Tns;
-        if (k > 0) sleep_until(deadline);
-        int64_t woke = now_ns();
+        int64_t woke = now_ns(), wake_at = deadline - spin_ns;
+        if (k > 0) {
+            sleep_until(wake_at);
+            woke = now_ns();
+            wake_us[k] = woke > wake_at ? (woke - wake_at) / 1e3 : 0.0;
+            if (warm && woke < deadline) fj_warm(c, NULL);
+            while (now_ns() < deadline && !stop_requested) {}  /* (spin_ns > 0: the last part spinning) */
+        }
         if (k > 0 && woke - deadline >= Tns) {  /* a stall: skip the periods that passed */
             double late_us = (woke - deadline) / 1e3;
             stalls++;
             stall_total_us += late_us;
             if (late_us > stall_max_us) stall_max_us = late_us;
             while (woke - deadline >= Tns && k + 1 < kmax) {
-                wake_us[k] = (woke - deadline) / 1e3;
+                wake_us[k] = (woke - wake_at) / 1e3;
+                cmd_us[k] = -1.0;
                 if (clog) { clog[4 * k] = -2.0; clog[4 * k + 1] = wake_us[k]; }
                 k++; skipped++; missed++;
                 deadline = start + k * Tns;
+                wake_at = deadline - spin_ns;
             }
+            wake_us[k] = (woke - wake_at) / 1e3;
         }
-        wake_us[k] = (woke - deadline) / 1e3;
-        if (wake_us[k] < 0) wake_us[k] = 0;
         /* the newest STATE (newer than the last one stepped): drain the socket, then wait up to a
          * quarter period */
         int fresh = k == 0;
@@ -287,6 +325,7 @@ int main(int argc, char **argv) {
         send(sock, out, len, 0);
         int64_t sent_ns = now_ns();
         if (sent_ns > deadline + Tns) missed++;
+        cmd_us[k] = sent_ns > deadline ? (sent_ns - deadline) / 1e3 : 0.0;
         if (clog) {
             clog[4 * k] = fresh ? (double)s : -1.0;
             clog[4 * k + 1] = wake_us[k];
@@ -319,6 +358,7 @@ int main(int argc, char **argv) {
                     fj_controller_name(c), fj_robot_name(c), n, T);
             fprintf(f, "  \"sched_fifo\": %s, \"memory_locked\": %s, \"max_losses\": %ld,\n", fifo ? "true" : "false",
                     locked ? "true" : "false", max_losses);
+            fprintf(f, "  \"spin_us\": %.3f, \"warm\": %s, \"cpu\": %d,\n", spin_ns / 1e3, warm ? "true" : "false", cpu);
             fprintf(f, "  \"status\": \"%s\",\n", tripped ? "tripped" : ctrl_error ? "controller_error" :
                                                   overrun ? "overrun" : stop_requested ? "interrupted" : "ok");
             fprintf(f, "  \"cycles\": %ld, \"missed\": %ld, \"lost\": %ld, \"held_samples\": %ld, "
@@ -329,7 +369,10 @@ int main(int argc, char **argv) {
             fprintf(f, "  \"stalls\": {\"count\": %ld, \"skipped_periods\": %ld, \"max_ms\": %.3f, "
                        "\"total_ms\": %.3f},\n", stalls, skipped, stall_max_us / 1e3, stall_total_us / 1e3);
             percentiles(step_us, nstep, f, "step_us", 0);
-            percentiles(wake_us, cycles, f, "wake_latency_us", 1);
+            percentiles(wake_us, cycles, f, "wake_latency_us", 0);
+            long nc = 0;  /* (the cycles that sent a COMMAND) */
+            for (long i = 0; i < cycles; i++) if (cmd_us[i] >= 0) cmd_us[nc++] = cmd_us[i];
+            percentiles(cmd_us, nc, f, "command_us", 1);
             fprintf(f, "}\n");
             fclose(f);
         }
