@@ -2,6 +2,7 @@
 
 Run:  python studies/c3_convergence.py [--payloads 0 0.5 1.1 1.5] [--duration 60] [--hold 20]
       [--controller C3|C3-gradient|C3-paper] [--json out.json] [--options "{...}"]
+      [--controller-robot FILE]
 
 The fig8 (periodic) trajectory of the ``paper`` scenario with the payload at the tool point
 swept (nothing else changed), for ``--duration`` s; then (``--hold`` > 0) the motion fades out
@@ -11,7 +12,9 @@ and its error, every friction/J estimate's relative change after 5 s and the set
 a ±2 % band of its final motion value (``flexjoint.experiments.metrics.settling_time``; the
 "final band" of the convergence criterion), its span over 45–60 s (60 s runs), and the
 largest change of every estimate over the hold (in % of its value; the payload's centre of mass
-relative to |c|).
+relative to |c|). ``--controller-robot FILE`` gives the controller another robot file (e.g. the
+``identified.toml`` of ``flexjoint identify friction``) while the plant stays the ``paper``
+scenario's miro3.
 """
 
 from __future__ import annotations
@@ -62,12 +65,13 @@ class ThenHold(Trajectory):
                 "ramp": self.ramp, "duration": self.duration}
 
 
-def run(payload, duration, hold, opts):
+def run(payload, duration, hold, opts, controller_robot=None):
     m = flexjoint.load_robot("miro3")
+    mc = flexjoint.load_robot(controller_robot) if controller_robot else m
     sc = replace(get_scenario("paper"), payload_kg=payload)
     base = periodic(m.q_home, duration=duration)
     traj = ThenHold(base, duration, 3.0, duration + 3.0 + hold) if hold > 0 else base
-    c = make_controller("adaptive", m, **opts)
+    c = make_controller("adaptive", mc, **opts)
     res = simulate(Plant(sc.plant_model(m)), c, traj, traj.duration, rate_hz=sc.rate_hz, sensors=sc.sensors,
                    u_max=sc.u_max(m))
     t = res.t
@@ -120,12 +124,13 @@ def main():
     ap.add_argument("--hold", type=float, default=20.0)
     ap.add_argument("--controller", default="C3", choices=sorted(CONTROLLERS))
     ap.add_argument("--options", default="{}", help="extra controller options (a Python dict literal)")
+    ap.add_argument("--controller-robot", default=None, help="robot file the controller uses (the plant stays miro3)")
     ap.add_argument("--json")
     a = ap.parse_args()
     opts = {**CONTROLLERS[a.controller], **ast.literal_eval(a.options)}
     rows = []
     for p in a.payloads:
-        r = run(p, a.duration, a.hold, opts)
+        r = run(p, a.duration, a.hold, opts, a.controller_robot)
         rows.append(r)
         e1 = r.get("rmse_e_theta_deg_5-25s")
         e2 = r.get("rmse_e_theta_deg_45-60s")
@@ -144,7 +149,7 @@ def main():
                   "e_q RMSE", _f(r["hold_rmse_e_q_deg"]), flush=True)
     if a.json:
         with open(a.json, "w") as f:
-            json.dump({"controller": a.controller, "options": opts, "rows": rows}, f, indent=1)
+            json.dump({"controller": a.controller, "options": opts, "controller_robot": a.controller_robot, "rows": rows}, f, indent=1)
 
 
 if __name__ == "__main__":
