@@ -2,7 +2,8 @@
 
 Everything else is in ``pyproject.toml``. ``build_ext`` compiles the entry points of flexjoint's
 runs with ``numba.pycc`` into ``flexjoint/_aot_*.so`` (about 2 minutes on 2 cores), so that the
-first run after ``pip install`` does not wait for numba's compiler, and the deployable step of
+first run after ``pip install`` does not wait for numba's compiler (numba's cache of that build goes
+into the package too: ``flexjoint.compiler.jit_cache``), and the deployable step of
 each controller into ``flexjoint/deploy/prebuilt/*.o`` (about 1-2 minutes), so that the first
 ``flexjoint deploy`` does not either. It is optional: if it fails (or ``FLEXJOINT_BUILD_KERNELS=0``),
 the install goes on and runs and deployments compile on first use, as numba always does.

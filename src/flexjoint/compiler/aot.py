@@ -26,6 +26,9 @@ CPU's name and features; any difference (an edited source in an editable install
 another machine) and it is ignored — the run falls back to the JIT, never to stale code.
 ``FLEXJOINT_AOT=0`` switches it off; ``FLEXJOINT_BUILD_KERNELS=0`` skips the build at install.
 
+The build runs its workloads with the JIT first, so numba's cache then holds every kernel of those
+runs; :func:`build` ships it in the package too (:mod:`flexjoint.compiler.jit_cache`).
+
 The modules are built from registered workloads (:func:`register_workload`: the runs whose entry
 points go in; flexjoint's are the paper runs of :mod:`flexjoint.experiments.aot_build`). Build by
 hand (what ``setup.py`` runs): ``python -m flexjoint.experiments.aot_build build --out DIR``.
@@ -47,7 +50,7 @@ _PKG = Path(__file__).resolve().parents[1]
 #: the subpackages whose code the modules compile (their every .py file is in the build key)
 KERNEL_DIRS = ("compiler", "control", "robot", "sim")
 #: files there that hold no compiled code (this module, the JIT's compile sharing)
-NOT_COMPILED = ("compiler/aot.py", "compiler/warmup.py")
+NOT_COMPILED = ("compiler/aot.py", "compiler/warmup.py", "compiler/jit_cache.py")
 _TABLE: dict | None = None  # (dispatcher name, argument types) -> compiled function
 _STATUS: dict = {}
 _RECORD: list | None = None  # build mode: resolve() notes (dispatcher, argtypes)
@@ -297,7 +300,9 @@ def build(out_dir: str, driver: str, workers: int = 2) -> dict:
     """Build every module of :data:`MODULES` into ``out_dir`` (``workers`` processes).
 
     ``driver``: the module whose ``main(["_one", CONTROLLER, FILE])`` registers the workloads and
-    builds one module (:func:`build_one`) in a process of its own.
+    builds one module (:func:`build_one`) in a process of its own. When every module built, numba's
+    cache of the builders (their JIT compiles of the workloads) is shipped into ``out_dir``
+    (:func:`flexjoint.compiler.jit_cache.ship`).
 
     Parameters
     ----------
@@ -336,6 +341,12 @@ def build(out_dir: str, driver: str, workers: int = 2) -> dict:
     try:
         with ThreadPoolExecutor(max_workers=max(1, workers)) as ex:
             results = list(ex.map(one, order))
+        if all(rc == 0 for _m, rc, _dt, _err in results):
+            # the JIT compiles of the workloads (numba's cache) go into the package too
+            from . import jit_cache
+
+            shipped = jit_cache.ship(env["NUMBA_CACHE_DIR"], str(_PKG), out_dir)
+            print(f"numba's cache of the build: {shipped} functions shipped", flush=True)
     finally:
         if tmp is not None:
             tmp.cleanup()
