@@ -17,7 +17,8 @@ seconds, and prints:
   simulator's), its own stalls;
 - the e_θ and e_q RMSE of the real-time run and of the offline run over the same window (e_θ
   against the static θ_d = q_d + K⁻¹g(q_d) in both, the definition robot-sim's run directory
-  uses) and their ratio; then the same with the samples from each held sample to ``--exclude-s``
+  uses; e_q = q_d − q of the plant in both: the offline run's own ``e_q`` signal is the
+  controller's) and their ratio; then the same with the samples from each held sample to ``--exclude-s``
   after it left out (both runs on the same samples);
 - ``--replay`` (default): the real-time run replayed in one process from its logged timing (which
   robot sample the controller stepped on in each cycle, which command the plant got at each
@@ -204,6 +205,9 @@ def main(argv=None):
     print(f"  cycles {s['cycles']}, missed {s['missed']} ({100 * s['missed'] / max(1, s['cycles']):.3f} %), "
           f"lost {s['lost']}, robot samples {s['robot_samples']}, held {s['held_samples']}, "
           f"malformed {s['malformed']}, duplicate {s['duplicate']}, reordered {s['reordered']}")
+    cs = s["context_switches"]
+    print(f"  CPU time {s['cpu_s']:.2f} s ({100 * s['cpu_s'] / a.duration:.0f} % of a core), context switches "
+          f"{cs['voluntary']} voluntary, {cs['involuntary']} involuntary")
     st = s["stalls"]
     print(f"  stalls (woke >= 1 period late): {st['count']}, {st['skipped_periods']} periods skipped, "
           f"max {st['max_ms']:.2f} ms, total {st['total_ms']:.2f} ms")
@@ -230,6 +234,9 @@ def main(argv=None):
         thd = np.array([q + rbd.gravity_torque(model.tree, q) / K for q in qd])
         return thd - res.signals["theta"]
 
+    def e_q(res):  # (the plant's: a controller's run stores its own e_q under that name)
+        return res.signals["q_d"] - res.signals["q"]
+
     t0 = min(2.0, 0.2 * a.duration)
     # the window: from t0 to where the robot braked (a trip) or the end, the same in both runs
     bk = rs_info.get("braked_from_sample")
@@ -254,7 +261,7 @@ def main(argv=None):
 
     def table(title, sel):
         rows = (("e_theta offline", rmse(e_off_all, sel)), ("e_theta real time", rmse(e_rt_all, sel)),
-                ("e_q offline", rmse(off.signals["e_q"], sel)), ("e_q real time", rmse(live.signals["e_q"], sel)))
+                ("e_q offline", rmse(e_q(off), sel)), ("e_q real time", rmse(e_q(live), sel)))
         print(f"\n{title} [deg]  " + "  ".join(f"joint {i + 1:d}" for i in range(model.n)))
         for name, v in rows:
             print(f"  {name:28s}" + "  ".join(f"{x:7.4f}" for x in np.degrees(v)))

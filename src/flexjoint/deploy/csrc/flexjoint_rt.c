@@ -41,6 +41,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/mman.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <time.h>
 #include <unistd.h>
@@ -359,6 +360,11 @@ int main(int argc, char **argv) {
             fprintf(f, "  \"sched_fifo\": %s, \"memory_locked\": %s, \"max_losses\": %ld,\n", fifo ? "true" : "false",
                     locked ? "true" : "false", max_losses);
             fprintf(f, "  \"spin_us\": %.3f, \"warm\": %s, \"cpu\": %d,\n", spin_ns / 1e3, warm ? "true" : "false", cpu);
+            struct rusage ru;
+            getrusage(RUSAGE_SELF, &ru);
+            fprintf(f, "  \"cpu_s\": %.3f, \"context_switches\": {\"voluntary\": %ld, \"involuntary\": %ld},\n",
+                    ru.ru_utime.tv_sec + ru.ru_stime.tv_sec + 1e-6 * (ru.ru_utime.tv_usec + ru.ru_stime.tv_usec),
+                    ru.ru_nvcsw, ru.ru_nivcsw);
             fprintf(f, "  \"status\": \"%s\",\n", tripped ? "tripped" : ctrl_error ? "controller_error" :
                                                   overrun ? "overrun" : stop_requested ? "interrupted" : "ok");
             fprintf(f, "  \"cycles\": %ld, \"missed\": %ld, \"lost\": %ld, \"held_samples\": %ld, "
