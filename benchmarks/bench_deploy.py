@@ -59,19 +59,30 @@ name = "periodic"
 """
 
 TIGHT = r"""
+#define _GNU_SOURCE
+#include <sched.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <time.h>
 #include "flexjoint_controller.h"
 static double now(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t); return t.tv_sec + 1e-9 * t.tv_nsec; }
+static int cmp(const void *a, const void *b) { double x = *(const double *)a, y = *(const double *)b; return (x > y) - (x < y); }
 int main(int argc, char **argv) {
     fj_controller *c = fj_create(argv[1]);
     if (!c) { fprintf(stderr, "%s\n", fj_last_error()); return 2; }
+    struct sched_param sp = {.sched_priority = 80};
+    int fifo = sched_setscheduler(0, SCHED_FIFO, &sp) == 0;  /* (as flexjoint-rt, when permitted) */
     double th[64] = {0}, tau[64] = {0}, u[64];
-    int N = 30000;
+    enum { N = 30000 };
+    static double us[N];
     fj_reset(c, 0.0, th, tau);
-    double t0 = now();
-    for (int k = 0; k < N; k++) fj_step(c, k * fj_period(c), th, tau, NULL, u);
-    printf("%.3f\n", (now() - t0) / N * 1e6);
+    for (int k = 0; k < N; k++) {
+        double t0 = now();
+        fj_step(c, k * fj_period(c), th, tau, NULL, u);
+        us[k] = (now() - t0) * 1e6;
+    }
+    qsort(us, N, sizeof *us, cmp);
+    printf("%.3f %.3f %d\n", us[N / 2], us[(int)(0.99 * (N - 1))], fifo);
     return 0;
 }
 """
@@ -157,8 +168,9 @@ def main(argv=None):
     (work / "tight.c").write_text(TIGHT)
     subprocess.run(["cc", "-O2", "-o", str(work / "tight"), str(work / "tight.c"), "-I", str(dep.out), "-L",
                     str(dep.out), "-lflexjoint_controller", f"-Wl,-rpath,{dep.out}", "-lm"], check=True)
-    tight_us = float(subprocess.run([str(work / "tight"), str(dep.params)], capture_output=True, text=True,
-                                    check=True).stdout)
+    tight = subprocess.run([str(work / "tight"), str(dep.params)], capture_output=True, text=True,
+                           check=True).stdout.split()
+    tight_p50, tight_p99, tight_fifo = float(tight[0]), float(tight[1]), tight[2] == "1"
     # real time: robot-sim + flexjoint-rt
     rs_out = work / "robot"
     code = textwrap.dedent(f"""
@@ -214,8 +226,8 @@ def main(argv=None):
     for k in ("step_us", "wake_latency_us", "command_us"):
         v = s[k]
         print(f"  {k:16s} p50 {v['p50']:8.2f}  p99 {v['p99']:8.2f}  p999 {v['p999']:8.2f}  max {v['max']:8.2f}")
-    print(f"  offline: fj_step in a tight C loop {tight_us:.2f} us/step; simulated run "
-          f"{off.meta['wall_time_s'] / max(1, off.meta['samples']) * 1e6:.2f} us/sample (whole loop)")
+    print(f"  offline: fj_step in a tight C loop (SCHED_FIFO {tight_fifo}) p50 {tight_p50:.2f}, p99 {tight_p99:.2f} us; "
+          f"simulated run {off.meta['wall_time_s'] / max(1, off.meta['samples']) * 1e6:.2f} us/sample (whole loop)")
     live = RunResult.load(Path(rs_info["run_dir"]))
     m = live.t.size
     L = live.signals
