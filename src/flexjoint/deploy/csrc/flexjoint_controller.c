@@ -462,6 +462,15 @@ __attribute__((visibility("hidden"))) int fj__attempt_nocopy_reshape(
     int64_t np, op, last_stride;
     int oi, oj, ok, ni, nj, nk;
     if (nd > FJ_MAXDIMS) return 0;
+    if (!is_f_order && nd == 1 && (strides[0] == itemsize || dims[0] == 1) && dims[0] != 0) {
+        /* fastest path (most of the kernels' calls: a contiguous 1-d buffer viewed as n-d) */
+        int64_t count = 1;
+        for (ni = 0; ni < newnd; ni++) count *= newdims[ni];
+        if (count != dims[0]) return 0;  /* (another element count: not a reshape) */
+        int64_t acc = itemsize;
+        for (ni = (int)newnd - 1; ni >= 0; ni--) { newstrides[ni] = acc; acc *= newdims[ni]; }
+        return 1;
+    }
     if (!is_f_order) {  /* fast path (the kernels' case): a C-contiguous array takes C-contiguous strides */
         int64_t acc = itemsize, nold = 1, nnew = 1;
         int contiguous = 1;
