@@ -134,7 +134,7 @@ steps calls `fj_warm(c, NULL)` shortly before each `fj_step` (the next step on a
 the state, nothing changes): after a sleep the step's code and data are out of the caches and
 `fj_step` takes up to twice as long.
 
-`flexjoint-rt` sleeps until `--spin-us` (default 100 µs) before each deadline, runs `fj_warm`
+`flexjoint-rt` sleeps until `--spin-us` (default 150 µs) before each deadline, runs `fj_warm`
 (`--no-warm`: not) and spins until the deadline; `--cpu N` pins it to CPU N. Its `--stats` file
 has `step_us` (the `fj_step` call), `wake_latency_us` and `command_us` (deadline to COMMAND sent).
 

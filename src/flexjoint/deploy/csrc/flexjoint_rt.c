@@ -16,7 +16,7 @@
  * lost packets at 1 kHz): 60 at 3 kHz. A wake-up a period or more late (the process was not
  * scheduled: a stall) skips the periods that passed (counted as missed). The run ends when the
  * controller has answered the robot's sample --duration/T - 1.
- * Each cycle sleeps until --spin-us (default 100, at most T/2) before its deadline, runs fj_warm
+ * Each cycle sleeps until --spin-us (default 150, at most T/2) before its deadline, runs fj_warm
  * (the next step on a scratch copy of the controller's state: after a sleep the step's code and
  * data are out of the caches, and fj_step takes up to twice as long; --no-warm: not) and spins
  * until the deadline. --cpu N: run on CPU N only (sched_setaffinity).
@@ -50,7 +50,7 @@
 #include "fj_protocol.h"
 
 #define MAXN 64
-#define SPIN_US_DEFAULT 100.0  /* --spin-us */
+#define SPIN_US_DEFAULT 150.0  /* --spin-us */
 static volatile sig_atomic_t stop_requested = 0;
 static void on_signal(int s) { (void)s; stop_requested = 1; }
 
