@@ -17,7 +17,8 @@ seconds, and prints:
   simulator's), its own stalls;
 - the e_θ and e_q RMSE of the real-time run and of the offline run over the same window (e_θ
   against the static θ_d = q_d + K⁻¹g(q_d) in both, the definition robot-sim's run directory
-  uses) and their ratio; then the same with the samples from each held sample to ``--exclude-s``
+  uses; e_q = q_d − q of the plant in both: the offline run's own ``e_q`` signal is the
+  controller's) and their ratio; then the same with the samples from each held sample to ``--exclude-s``
   after it left out (both runs on the same samples);
 - ``--replay`` (default): the real-time run replayed in one process from its logged timing (which
   robot sample the controller stepped on in each cycle, which command the plant got at each
@@ -58,19 +59,30 @@ name = "periodic"
 """
 
 TIGHT = r"""
+#define _GNU_SOURCE
+#include <sched.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <time.h>
 #include "flexjoint_controller.h"
 static double now(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t); return t.tv_sec + 1e-9 * t.tv_nsec; }
+static int cmp(const void *a, const void *b) { double x = *(const double *)a, y = *(const double *)b; return (x > y) - (x < y); }
 int main(int argc, char **argv) {
     fj_controller *c = fj_create(argv[1]);
     if (!c) { fprintf(stderr, "%s\n", fj_last_error()); return 2; }
+    struct sched_param sp = {.sched_priority = 80};
+    int fifo = sched_setscheduler(0, SCHED_FIFO, &sp) == 0;  /* (as flexjoint-rt, when permitted) */
     double th[64] = {0}, tau[64] = {0}, u[64];
-    int N = 30000;
+    enum { N = 30000 };
+    static double us[N];
     fj_reset(c, 0.0, th, tau);
-    double t0 = now();
-    for (int k = 0; k < N; k++) fj_step(c, k * fj_period(c), th, tau, NULL, u);
-    printf("%.3f\n", (now() - t0) / N * 1e6);
+    for (int k = 0; k < N; k++) {
+        double t0 = now();
+        fj_step(c, k * fj_period(c), th, tau, NULL, u);
+        us[k] = (now() - t0) * 1e6;
+    }
+    qsort(us, N, sizeof *us, cmp);
+    printf("%.3f %.3f %d\n", us[N / 2], us[(int)(0.99 * (N - 1))], fifo);
     return 0;
 }
 """
@@ -156,8 +168,9 @@ def main(argv=None):
     (work / "tight.c").write_text(TIGHT)
     subprocess.run(["cc", "-O2", "-o", str(work / "tight"), str(work / "tight.c"), "-I", str(dep.out), "-L",
                     str(dep.out), "-lflexjoint_controller", f"-Wl,-rpath,{dep.out}", "-lm"], check=True)
-    tight_us = float(subprocess.run([str(work / "tight"), str(dep.params)], capture_output=True, text=True,
-                                    check=True).stdout)
+    tight = subprocess.run([str(work / "tight"), str(dep.params)], capture_output=True, text=True,
+                           check=True).stdout.split()
+    tight_p50, tight_p99, tight_fifo = float(tight[0]), float(tight[1]), tight[2] == "1"
     # real time: robot-sim + flexjoint-rt
     rs_out = work / "robot"
     code = textwrap.dedent(f"""
@@ -204,14 +217,17 @@ def main(argv=None):
     print(f"  cycles {s['cycles']}, missed {s['missed']} ({100 * s['missed'] / max(1, s['cycles']):.3f} %), "
           f"lost {s['lost']}, robot samples {s['robot_samples']}, held {s['held_samples']}, "
           f"malformed {s['malformed']}, duplicate {s['duplicate']}, reordered {s['reordered']}")
+    cs = s["context_switches"]
+    print(f"  CPU time {s['cpu_s']:.2f} s ({100 * s['cpu_s'] / a.duration:.0f} % of a core), context switches "
+          f"{cs['voluntary']} voluntary, {cs['involuntary']} involuntary")
     st = s["stalls"]
     print(f"  stalls (woke >= 1 period late): {st['count']}, {st['skipped_periods']} periods skipped, "
           f"max {st['max_ms']:.2f} ms, total {st['total_ms']:.2f} ms")
     for k in ("step_us", "wake_latency_us", "command_us"):
         v = s[k]
         print(f"  {k:16s} p50 {v['p50']:8.2f}  p99 {v['p99']:8.2f}  p999 {v['p999']:8.2f}  max {v['max']:8.2f}")
-    print(f"  offline: fj_step in a tight C loop {tight_us:.2f} us/step; simulated run "
-          f"{off.meta['wall_time_s'] / max(1, off.meta['samples']) * 1e6:.2f} us/sample (whole loop)")
+    print(f"  offline: fj_step in a tight C loop (SCHED_FIFO {tight_fifo}) p50 {tight_p50:.2f}, p99 {tight_p99:.2f} us; "
+          f"simulated run {off.meta['wall_time_s'] / max(1, off.meta['samples']) * 1e6:.2f} us/sample (whole loop)")
     live = RunResult.load(Path(rs_info["run_dir"]))
     m = live.t.size
     L = live.signals
@@ -229,6 +245,9 @@ def main(argv=None):
         qd = res.signals["q_d"]
         thd = np.array([q + rbd.gravity_torque(model.tree, q) / K for q in qd])
         return thd - res.signals["theta"]
+
+    def e_q(res):  # (the plant's: a controller's run stores its own e_q under that name)
+        return res.signals["q_d"] - res.signals["q"]
 
     t0 = min(2.0, 0.2 * a.duration)
     # the window: from t0 to where the robot braked (a trip) or the end, the same in both runs
@@ -254,7 +273,7 @@ def main(argv=None):
 
     def table(title, sel):
         rows = (("e_theta offline", rmse(e_off_all, sel)), ("e_theta real time", rmse(e_rt_all, sel)),
-                ("e_q offline", rmse(off.signals["e_q"], sel)), ("e_q real time", rmse(live.signals["e_q"], sel)))
+                ("e_q offline", rmse(e_q(off), sel)), ("e_q real time", rmse(e_q(live), sel)))
         print(f"\n{title} [deg]  " + "  ".join(f"joint {i + 1:d}" for i in range(model.n)))
         for name, v in rows:
             print(f"  {name:28s}" + "  ".join(f"{x:7.4f}" for x in np.degrees(v)))

@@ -16,7 +16,7 @@
  * lost packets at 1 kHz): 60 at 3 kHz. A wake-up a period or more late (the process was not
  * scheduled: a stall) skips the periods that passed (counted as missed). The run ends when the
  * controller has answered the robot's sample --duration/T - 1.
- * Each cycle sleeps until --spin-us (default 100, at most T/2) before its deadline, runs fj_warm
+ * Each cycle sleeps until --spin-us (default 150, at most T/2) before its deadline, runs fj_warm
  * (the next step on a scratch copy of the controller's state: after a sleep the step's code and
  * data are out of the caches, and fj_step takes up to twice as long; --no-warm: not) and spins
  * until the deadline. --cpu N: run on CPU N only (sched_setaffinity).
@@ -41,6 +41,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/mman.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <time.h>
 #include <unistd.h>
@@ -49,7 +50,7 @@
 #include "fj_protocol.h"
 
 #define MAXN 64
-#define SPIN_US_DEFAULT 100.0  /* --spin-us */
+#define SPIN_US_DEFAULT 150.0  /* --spin-us */
 static volatile sig_atomic_t stop_requested = 0;
 static void on_signal(int s) { (void)s; stop_requested = 1; }
 
@@ -359,6 +360,11 @@ int main(int argc, char **argv) {
             fprintf(f, "  \"sched_fifo\": %s, \"memory_locked\": %s, \"max_losses\": %ld,\n", fifo ? "true" : "false",
                     locked ? "true" : "false", max_losses);
             fprintf(f, "  \"spin_us\": %.3f, \"warm\": %s, \"cpu\": %d,\n", spin_ns / 1e3, warm ? "true" : "false", cpu);
+            struct rusage ru;
+            getrusage(RUSAGE_SELF, &ru);
+            fprintf(f, "  \"cpu_s\": %.3f, \"context_switches\": {\"voluntary\": %ld, \"involuntary\": %ld},\n",
+                    ru.ru_utime.tv_sec + ru.ru_stime.tv_sec + 1e-6 * (ru.ru_utime.tv_usec + ru.ru_stime.tv_usec),
+                    ru.ru_nvcsw, ru.ru_nivcsw);
             fprintf(f, "  \"status\": \"%s\",\n", tripped ? "tripped" : ctrl_error ? "controller_error" :
                                                   overrun ? "overrun" : stop_requested ? "interrupted" : "ok");
             fprintf(f, "  \"cycles\": %ld, \"missed\": %ld, \"lost\": %ld, \"held_samples\": %ld, "
