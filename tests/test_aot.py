@@ -151,7 +151,8 @@ def test_argument_key_is_numbas_type_also_when_remembered():
 def test_controller_step_uses_the_aot_entry_and_equals_the_jit(miro3, name, monkeypatch):
     """``Controller.step()`` from Python calls the ahead-of-time entry for the measurement and
     reference types flexjoint makes, with the JIT's result to the last bit; a reference of another
-    layout (a Fortran-ordered copy) resolves again, to the JIT."""
+    layout (a Fortran-ordered copy) goes to the JIT (numba's dispatcher), the next one of the
+    built layout to the ahead-of-time entry again."""
     _require_built()
     from flexjoint.control import make_controller
     from flexjoint.sim import Measurement
@@ -164,24 +165,20 @@ def test_controller_step_uses_the_aot_entry_and_equals_the_jit(miro3, name, monk
     aot_c, jit_c = make_controller(name, miro3), make_controller(name, miro3)
     aot_c.reset(0.0)
     jit_c.reset(0.0)
-    jit_c._step_fn, jit_c._step_flags = type(jit_c)._entry, (True, True, True, True)  # the JIT entry
+    jit_c._step_fn = type(jit_c)._entry  # the JIT entry
     for k, m in enumerate(meas):
         r = traj.evaluate(k / 3000)
         np.testing.assert_array_equal(aot_c.step(k / 3000, m, r), jit_c.step(k / 3000, m, r))
     assert aot_c._step_fn is not type(aot_c)._entry
-    # another layout: resolved again, to the JIT entry (what it returns is not called here: the
-    # JIT's compile for that layout is numba's, and the step's values are checked above)
-    resolved = []
-    orig = aot.resolve
-
-    def spy(d, args):
-        resolved.append((orig(d, args), args[3].flags.c_contiguous))
-        return lambda *a: None
-
-    monkeypatch.setattr(aot, "resolve", spy)
+    # another layout: numba's dispatcher (the JIT entry), not the ahead-of-time entry (what it is
+    # given is not run here: the JIT's compile for that layout is numba's; the step's values are
+    # checked above)
+    called = []
+    monkeypatch.setattr(type(aot_c), "_entry", lambda *a: called.append(a[3].flags.c_contiguous))
     aot_c.step(1.0, meas[0], np.asfortranarray(traj.evaluate(0.0)[:, ::-1])[:, ::-1])
-    assert resolved == [(type(aot_c)._entry, False)]
-    assert aot_c._step_flags[2:] == (False, True)
+    assert called == [False]
+    aot_c.step(1.0, meas[0], traj.evaluate(0.0))  # the built layout again: the resolved entry
+    assert called == [False]
 
 
 def test_a_number_as_torque_limit_uses_the_aot_runner(miro3, monkeypatch):

@@ -141,24 +141,25 @@ class Controller:
     #: both made by :func:`flexjoint.control.packed_step.packed_entry_points`)
     _entry = None
 
-    #: the entry :meth:`step` calls (ahead-of-time compiled if built, :func:`flexjoint.compiler.aot.resolve`)
-    #: and the layout flags of the measurement and reference it was resolved for
+    #: the entry :meth:`step` calls for a measurement and a reference of the layout flexjoint makes
+    #: (C-contiguous, aligned, writeable): ahead-of-time compiled if built
+    #: (:func:`flexjoint.compiler.aot.resolve`, on the first such call)
     _step_fn = None
-    _step_flags = None
 
     def __getstate__(self):
         state = self.__dict__.copy()  # the resolved entry is found again after unpickling
         state.pop("_step_fn", None)
-        state.pop("_step_flags", None)
         return state
 
     def _kernel_step(self, meas, ref):
-        flags = (meas.flags.c_contiguous, meas.flags.writeable, ref.flags.c_contiguous, ref.flags.writeable)
-        args = (self._pk.buf, self._pk.ints, meas, ref)
-        if flags != self._step_flags:  # the argument types changed (or the first call): resolve again
-            self._step_fn = _aot.resolve(type(self)._entry, args)
-            self._step_flags = flags
-        self._step_fn(*args)
+        pk = self._pk
+        if meas.flags.carray and ref.flags.carray:
+            fn = self._step_fn
+            if fn is None:
+                fn = self._step_fn = _aot.resolve(type(self)._entry, (pk.buf, pk.ints, meas, ref))
+            fn(pk.buf, pk.ints, meas, ref)
+        else:  # another layout: numba's dispatcher, which types (and compiles) it
+            type(self)._entry(pk.buf, pk.ints, meas, ref)
 
     def compiled(self):
         """The step as a :class:`flexjoint.compiler.runner.CompiledStep` for the fully compiled loop.
