@@ -2,7 +2,7 @@
 
 Run:  python studies/c3_friction_information.py [--payload 1.1] [--duration 60]
       [--times 1 2 3 4 5 6 7 8 10 15 20 30 60] [--controller-robot FILE] [--reversal-forgetting C]
-      [--json out.json]
+      [--options "{...}"] [--json out.json]
 
 The fig8 (periodic) trajectory of the ``paper`` scenario with the payload at the tool point, C3
 with its defaults (the composite law). The run is cut into chunks of 0.05 s; after each chunk the
@@ -35,6 +35,7 @@ reversal replaces what the earlier ones said instead of adding to it.
 from __future__ import annotations
 
 import argparse
+import ast
 import json
 from dataclasses import replace
 
@@ -156,11 +157,12 @@ def main():
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--times", type=float, nargs="+", default=[1, 2, 3, 4, 5, 6, 7, 8, 10, 15, 20, 30, 60])
     ap.add_argument("--controller-robot", default=None, help="robot file C3 uses (the plant stays miro3)")
+    ap.add_argument("--options", default="{}", help="controller options (a Python dict literal)")
     ap.add_argument("--reversal-forgetting", type=float, default=0.0,
                     help="prototype: forget this fraction of the σ₁ information at each reversal")
     ap.add_argument("--json")
     a = ap.parse_args()
-    status, t, L, Phi, ref, nom, grel = run(a.payload, a.duration, a.controller_robot,
+    status, t, L, Phi, ref, nom, grel = run(a.payload, a.duration, a.controller_robot, ast.literal_eval(a.options),
                                                 reversal_forgetting=a.reversal_forgetting)
     res = analyse(t, L, Phi, ref, nom, grel, a.times)
     print(f"C3 fig8 payload {a.payload} kg, {a.duration:g} s, controller robot {a.controller_robot or 'miro3'}: "

@@ -268,7 +268,8 @@ def test_composite_estimates_bounded_on_noisy_run(miro3):
     """`paper` scenario with torque noise ×3, 20 s: healthy, e_θ < 0.006°; Ĵ, Φ̂₀, Φ̂₂ strictly
     inside [0.6, 1.6] × identified. Φ̂₁ is the weakly excited direction (in sliding −Ψz ≈ −θ̇, only
     the reversals tell Φ₁ from Φ₂) that absorbs what the model cannot represent (the Stribeck bump):
-    it goes to 0.5–0.75 × identified, on joint 1 to the box's lower bound 0.5, and Φ̂₂ with it
+    with Ψ from the learned Coulomb level it goes to 0.87–0.93 × identified (the plant's 0.9), with
+    the identified one to 0.5–0.75 (joint 1 to the box's lower bound 0.5), and Φ̂₂ with it
     (measured)."""
     P = get_scenario("paper")
     sc = replace(P, sensors=replace(P.sensors, torque_noise_std=0.03))
@@ -336,3 +337,60 @@ def test_second_moment_projection_keeps_mass_and_first_moments(miro3):
     q2 = q.copy()  # on the set's boundary now: projecting again changes nothing (to rounding)
     IN.project_body_second_moments(q2, mref[b], L[b], delta, P, W)
     np.testing.assert_allclose(q2, q, rtol=1e-12, atol=1e-14)
+
+
+def test_coulomb_transfer_keeps_the_friction_torque_and_the_information_bound():
+    """coulomb_level="adapted": the step that moves Φ̂₀'s Coulomb scale s = Φ̂₀/σ₀ into Ψ
+    (ĉ ← ĉ s, Φ̂₀ ← σ₀) leaves Φ̂₀ẑ₀, Ψẑ₁ and Φ̂₀z_m unchanged, scales the data part of Λ by
+    S = diag(1, s, 1, 1) on both sides (Λ ⪰ Λ₀ kept) and sets P = Λ⁻¹; a clipped ĉ keeps the rest
+    in Φ̂₀."""
+    from flexjoint.control import adaptive_law as AL
+
+    rng = np.random.default_rng(3)
+    n, i = 3, 1
+    fp = np.abs(rng.normal(1.0, 0.1, (7, n)))
+    fp[3] = 5000.0
+    X = np.zeros((AL.N_X, n))
+    X[AL.X_CS] = 1.05
+    X[AL.X_Z0, i], X[AL.X_Z1, i] = 1.3e-3, -0.7e-3
+    X[AL.X_LO + 1] = 0.5 * fp[3]
+    X[AL.X_HI + 1] = 2.0 * fp[3]
+    CF = rng.normal(size=(CM.N_CF, n))
+    g0 = 3.0 * fp[3, i] ** 2
+    L0 = np.diag([0.5, 1.0 / g0, 1.0, 1.0])
+    A = rng.normal(size=(4, 4))
+    D = A @ A.T * 1e-6
+    D[0] = D[:, 0] = 0.0
+    PFL = np.zeros((n, 4, 4))
+    PFL[i] = L0 + D
+    PF = np.zeros((n, 4, 4))
+    a0 = 1.15 * fp[3, i]
+    before = (a0 * X[AL.X_Z0, i], X[AL.X_Z1, i] / X[AL.X_CS, i], a0 * CF[CM.CF_.zm, i], a0 * CF[CM.CF_.z, i])
+    a0n = AL._coulomb_transfer(X, CF, PF, PFL, fp, i, a0, g0, np.zeros((4, 4)), np.zeros(4), True)
+    s = 1.15
+    assert a0n == pytest.approx(fp[3, i], rel=1e-14) and X[AL.X_CS, i] == pytest.approx(1.05 * s, rel=1e-14)
+    after = (a0n * X[AL.X_Z0, i], X[AL.X_Z1, i] / X[AL.X_CS, i], a0n * CF[CM.CF_.zm, i], a0n * CF[CM.CF_.z, i])
+    np.testing.assert_allclose(after, before, rtol=1e-13)
+    S = np.diag([1.0, s, 1.0, 1.0])
+    np.testing.assert_allclose(PFL[i], L0 + S @ D @ S, rtol=1e-12, atol=1e-18)
+    np.testing.assert_allclose(PF[i] @ PFL[i], np.eye(4), atol=1e-9)
+    assert X[AL.X_CS, 0] == 1.05  # other joints untouched
+    # clipped: ĉ stops at the box (2 × 1), Φ̂₀ keeps the factor that did not move
+    a0n = AL._coulomb_transfer(X, CF, PF, PFL, fp, i, 1.9 * fp[3, i], g0, np.zeros((4, 4)), np.zeros(4), True)
+    assert X[AL.X_CS, i] == pytest.approx(2.0) and a0n == pytest.approx(1.9 * 1.05 * s / 2.0 * fp[3, i])
+
+
+def test_coulomb_level_adapted_moves_the_coulomb_scale_into_psi(miro3):
+    """fig8 in `paper` for 4 s: with coulomb_level="adapted" (default) Φ̂₀ stays at σ₀ and the
+    Coulomb scale ĉ of joints 2–3 reaches the plant's 1.2 × identified (measured 1.20); the internal
+    Phi0_hat is ĉΦ̂₀ (the learned Coulomb level × σ₀, as with "identified", where ĉ stays 1)."""
+    traj = periodic(miro3.q_home, duration=4.0)
+    c, res = _paper_run(miro3, 0.5, traj, 4.0)
+    assert res.status == "ok", res.message
+    st = c.state
+    np.testing.assert_allclose(st["Phi0_hat"], c.nominal["Phi0"], rtol=1e-9)
+    assert np.all(np.abs(st["coulomb_scale"][1:] - 1.2) < 0.03), st["coulomb_scale"]
+    np.testing.assert_allclose(res["Phi0_hat"][-1], st["coulomb_scale"] * st["Phi0_hat"], rtol=1e-12)
+    c2, res2 = _paper_run(miro3, 0.5, traj, 4.0, coulomb_level="identified")
+    assert np.all(c2.state["coulomb_scale"] == 1.0)
+    assert np.all(np.abs(res2["Phi0_hat"][-1][1:] / c2.nominal["Phi0"][1:] - 1.2) < 0.03)

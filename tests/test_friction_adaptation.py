@@ -68,10 +68,10 @@ def _true_friction(res, fr, T):
     return fr.sigma0 * z + fr.sigma1 * dz + fr.f_v * res["dtheta"]
 
 
-def _friction_run(miro3, fs, metric, duration=20.0, law="gradient"):
+def _friction_run(miro3, fs, metric, duration=20.0, law="gradient", **opts):
     sc = replace(get_scenario("ideal"), friction=fs)
     pm = sc.plant_model(miro3)
-    c = make_controller("adaptive", miro3, friction_gain_metric=metric, adaptation_law=law)
+    c = make_controller("adaptive", miro3, friction_gain_metric=metric, adaptation_law=law, **opts)
     res = simulate(Plant(pm), c, periodic(miro3.q_home), duration, sensors=sc.sensors, u_max=sc.u_max(miro3))
     assert res.status == "ok", res.message
     err = _true_friction(res, pm.friction, 1.0 / 3000.0) - res["tau_f_hat"]
@@ -93,10 +93,12 @@ def test_friction_estimate_reduces_friction_torque_error(miro3, factor):
     the second period is more than twice as large (measured at ×1.3: 0.71/0.97 Nm vs 2.56/2.67 Nm)."""
     fs = FrictionScale(f_c=factor, sigma0=factor)
     res, first, last = _friction_run(miro3, fs, "relative")
-    # the composite law (default) learns from the motor equation within the first period: its
-    # error there is already below a quarter of the gradient law's second-period error (measured
-    # at ×1.3: 0.090/0.097 Nm on joints 2/3) and stays
-    rc, fc, lc = _friction_run(miro3, fs, "relative", law="composite")
+    # the composite law learns from the motor equation within the first period: its error there
+    # is already below a quarter of the gradient law's second-period error (measured at ×1.3:
+    # 0.090/0.097 Nm on joints 2/3) and stays. f_c and σ₀ scaled together leave the identified
+    # Ψ exact, so this is the case of coulomb_level="identified" (the default's cost here:
+    # test_coulomb_level_assumption)
+    rc, fc, lc = _friction_run(miro3, fs, "relative", law="composite", coulomb_level="identified")
     assert np.all(fc[1:] < 0.25 * last[1:]) and np.all(lc[1:] < 0.25 * last[1:]), (fc, lc, last)
     p0 = res["Phi0_hat"]
     rel_change = p0[-1] / p0[0] - 1.0
@@ -106,6 +108,23 @@ def test_friction_estimate_reduces_friction_torque_error(miro3, factor):
     res_raw, first_raw, last_raw = _friction_run(miro3, fs, "raw")
     assert np.all(np.abs(res_raw["Phi0_hat"][-1] / res_raw["Phi0_hat"][0] - 1.0) < 1e-4)
     assert np.all(last[1:] < 0.5 * last_raw[1:]), (last, last_raw)
+
+
+@pytest.mark.parametrize("scale_sigma0", [False, True])
+def test_coulomb_level_assumption(miro3, scale_sigma0):
+    """Which of Ψ's parameters a plant's Coulomb mismatch sits in decides which ``coulomb_level``
+    predicts its friction torque better (`ideal`, plant f_c × 0.7, composite law, |τ_f − τ̂_f| RMS
+    over 15–20 s on joints 2–3). f_c alone: the plant's Ψ = σ₀|θ̇|/h_z is the model's with the
+    learned Coulomb scale, and "adapted" (default) wins (measured 0.117/0.164 against
+    0.135/0.195 Nm). f_c and σ₀ together: the identified Ψ is exact, and "identified" wins
+    (0.132/0.166 against 0.188/0.199 Nm)."""
+    fs = FrictionScale(f_c=0.7, sigma0=0.7 if scale_sigma0 else 1.0)
+    _, _, adapted = _friction_run(miro3, fs, "relative", law="composite", coulomb_level="adapted")
+    _, _, ident = _friction_run(miro3, fs, "relative", law="composite", coulomb_level="identified")
+    if scale_sigma0:
+        assert np.all(ident[1:] < 0.95 * adapted[1:]), (ident, adapted)
+    else:
+        assert np.all(adapted[1:] < 0.95 * ident[1:]), (adapted, ident)
 
 
 def test_estimates_stay_bounded_and_physical_on_long_noisy_run(miro3):

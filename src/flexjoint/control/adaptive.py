@@ -42,7 +42,8 @@ from . import inertial as IN
 from ..compiler import aot as _aot
 from .adaptive_law import (  # noqa: F401 - the kernels and the packed layout (re-exported)
     A_DEL, A_L, A_MREF, A_ON, A_W, G_DOT, G_DDOT, G_GAM, G_HI, G_LO, INTERNALS, M_CONS, M_MODEL, M_NPROJ,
-    LAYOUT, M_TOOL, N_I, N_OPT, N_P, N_X, PAYLOAD_INTERNALS, SEGMENTS, X_HI, X_JH, X_LO, X_LP, X_P0, X_P1, X_P2,
+    LAYOUT, M_TOOL, N_I, N_OPT, N_P, N_X, PAYLOAD_INTERNALS, SEGMENTS, X_CS, X_HI, X_JH, X_LO, X_LP, X_P0, X_P1,
+    X_P2,
     X_PHI, X_Z0, X_Z1, _R_PAY, _adaptive_compiled, _adaptive_entry, _adaptive_signals, _adaptive_step,
     _payload_internals,
 )
@@ -154,6 +155,7 @@ class AdaptiveController(Controller):
         self.condition25 = G.condition25(g, model.K)
         self.adaptation_law = o.adaptation_law
         self.composite = {k: getattr(o, k) for k in (*COMPOSITE_DEFAULTS, "composite_forgetting_mode")}
+        self.coulomb_level = o.coulomb_level
 
         fr = model.friction
         self.nominal = {"J": np.asarray(model.J, float).copy(), "Phi0": fr.sigma0.copy(),
@@ -190,7 +192,9 @@ class AdaptiveController(Controller):
                           1.0 - np.exp(-2.0 * np.pi * self.injection_cutoff_hz * self.T),
                           0.0 if self.injection_bound is None else self.injection_bound,
                           1.0 if self.psi_source == "desired" else 0.0,
-                          1.0 if self.observer_velocity == "desired" else 0.0]
+                          1.0 if self.observer_velocity == "desired" else 0.0,
+                          1.0 if (self.coulomb_level == "adapted" and self.adaptation_law == "composite"
+                                  and self.adaptation and self.friction_compensation) else 0.0]
         if self.estimate_bounds is not None:
             lo, hi = self.estimate_bounds
             for k, key in enumerate(("J", "Phi0", "Phi1", "Phi2")):
@@ -213,6 +217,7 @@ class AdaptiveController(Controller):
         X = self._X
         self._state_views = {"phi": X[X_PHI], "z0_hat": X[X_Z0], "z1_hat": X[X_Z1], "J_hat": X[X_JH],
                              "Phi0_hat": X[X_P0], "Phi1_hat": X[X_P1], "Phi2_hat": X[X_P2],
+                             "coulomb_scale": X[X_CS],
                              "gamma_q_hat": self._G3[G_GAM]}
         self.reset()
 
@@ -310,6 +315,7 @@ class AdaptiveController(Controller):
     def _reset_state(self):
         self._X[0:7] = 0.0
         self._X[X_LP] = 0.0
+        self._X[X_CS] = 1.0
         self._G3[G_DOT:] = 0.0
         for key, v in self.initial_estimates().items():
             self._state_views[key][:] = v
@@ -421,6 +427,8 @@ class AdaptiveController(Controller):
                       + ("; projected onto physically consistent inertias" if self.consistency else "")
                       + ("; composite adaptation: the link and motor torque prediction errors (filtered, "
                          "5 Hz) through a least-squares gain P = Lambda^-1 with Lambda >= Gamma^-1 "
-                         "(control/composite.py)" if self.adaptation_law == "composite" else
+                         "(control/composite.py)"
+                         + ("; Psi from the learned Coulomb level" if self.coulomb_level == "adapted" else "")
+                         if self.adaptation_law == "composite" else
                          "; gradient laws with constant gains")),
         }

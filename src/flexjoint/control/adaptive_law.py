@@ -32,13 +32,15 @@ Params = namedtuple("Params", "J K k_I k_P k_D k_T k_S k_q lam eps gamma_theta g
 #: entries of opt (scalars; flags 0.0/1.0): T, Γ_q, S(φ) mode, friction compensation, box projection
 #: of Ĵ/Φ̂, box projection of γ̂_q, adaptation, ι (friction_injection), ẑ₁ form (0 corrected, 1 paper,
 #: 2 scaled), integrator="e_theta", max κ, low-pass α of the ẑ₁ injection (0 = off), bound of the ẑ₁
-#: injection [rad/s] (0 = off), psi_source="desired", observer_velocity="desired"
+#: injection [rad/s] (0 = off), psi_source="desired", observer_velocity="desired", coulomb_level="adapted"
 Options = namedtuple("Options", "T gamma_q saturation friction project project_gamma_q adapt injection z1_form "
-                                "integrate_e kappa_max inj_alpha inj_bound psi_desired velocity_desired")
+                                "integrate_e kappa_max inj_alpha inj_bound psi_desired velocity_desired "
+                                "coulomb_adapt")
 #: rows of X: state (φ̂, ẑ₀, ẑ₁, Ĵ, Φ̂₀, Φ̂₁, Φ̂₂), the boxes of Ĵ, Φ̂₀₋₂ (lower, then upper), the
-#: previous e_θ and the started flag (column 0) of integrator="e_theta", the ẑ₁ injection's low-pass
+#: previous e_θ and the started flag (column 0) of integrator="e_theta", the ẑ₁ injection's low-pass,
+#: the Coulomb scale ĉ of Ψ (coulomb_level="adapted"; 1 otherwise)
 State = namedtuple("State", "phi z0_hat z1_hat J_hat Phi0_hat Phi1_hat Phi2_hat J_lo Phi0_lo Phi1_lo Phi2_lo "
-                            "J_hi Phi0_hi Phi1_hi Phi2_hi e_theta_prev started inj_lp")
+                            "J_hi Phi0_hi Phi1_hi Phi2_hi e_theta_prev started inj_lp coulomb")
 #: rows of G3 (10n columns): γ̂_q, its box, γ̂̇_q, γ̂̈_q
 Estimates = namedtuple("Estimates", "gamma_q lo hi dot ddot")
 #: rows of AB (per body): adapted flag, m_ref, L, δ (inertial.py), s_q weight of the γ̂_q law
@@ -67,10 +69,10 @@ SEGMENTS = LAYOUT._fields
 N_P, N_OPT, N_X, N_I = len(Params._fields), len(Options._fields), len(State._fields), len(Internals._fields)
 _J, _K, _KI, _KP, _KD, _KT, _KS, _KQ, _LAM, _EPS, _GT, _G0, _G1, _G2, _KAP = range(N_P)
 (_T, _GQ, _SAT, _FRIC, _PROJ, _GPROJ, _ADAPT, _INJ, _Z1P, _INT, _KAPPA, _LPA, _IBND, _PSID,
- _OBSV) = range(N_OPT)
+ _OBSV, _COUL) = range(N_OPT)
 X_PHI, X_Z0, X_Z1, X_JH, X_P0, X_P1, X_P2 = range(7)
 X_LO, X_HI = State._fields.index("J_lo"), State._fields.index("J_hi")  # boxes of rows X_JH..X_P2
-X_EP, X_INIT, X_LP = range(15, N_X)
+X_EP, X_INIT, X_LP, X_CS = range(15, N_X)
 G_GAM, G_LO, G_HI, G_DOT, G_DDOT = range(len(Estimates._fields))
 A_ON, A_MREF, A_L, A_DEL, A_W = range(len(Bodies._fields))
 _R_PAY = len(INTERNALS)  # first payload row of I
@@ -190,6 +192,41 @@ def _clip(x, lo, hi):
 
 
 @kernel
+def _coulomb_transfer(X, CF, PF, PFL, fp, i, a0, g0, L4, e4, proj):
+    """coulomb_level="adapted": move joint i's learned Coulomb scale from Φ̂₀ into Ψ; returns the new Φ̂₀.
+
+    s = Φ̂₀/σ₀ (the factor by which the data scale the model's Coulomb level) goes into
+    ĉ ← ĉ s (clipped to Φ̂₀'s box relative to 1), and every quantity is rescaled so that τ̂_f and the
+    prediction are unchanged at this instant: Φ̂₀ ← Φ̂₀/s, ẑ₀, ẑ₁, z_m and the filter states of z_m
+    × s (Ψ/s · s z = Ψz), the data part Δ of the motor information Λ = Λ₀ + Δ in the Φ₀
+    coordinate × s (Δ ← SΔS, S = diag(1, s, 1, 1): Λ ⪰ Λ₀ kept), P = Λ⁻¹ again.
+    """
+    s0 = fp[3, i]
+    c = X[XR.coulomb, i]
+    cn = c * a0 / s0
+    if proj:
+        cn = _clip(cn, X[XR.Phi0_lo, i] / s0, X[XR.Phi0_hi, i] / s0)
+    s = cn / c
+    if s == 1.0:
+        return a0
+    X[XR.coulomb, i] = cn
+    X[XR.z0_hat, i] *= s
+    X[XR.z1_hat, i] *= s
+    CF[CM.CF_.zm, i] *= s
+    CF[CM.CF_.z, i] *= s
+    CF[CM.CF_.z1, i] *= s
+    Lm = PFL[i]
+    l0 = 1.0 / g0 if g0 > 0.0 else 1.0  # Λ₀ of Φ₀ (motor_update's prior)
+    for b in range(4):
+        if b != 1:
+            Lm[1, b] *= s
+            Lm[b, 1] *= s
+    Lm[1, 1] = l0 + (Lm[1, 1] - l0) * s * s
+    CM._spd_inverse(Lm, L4, e4, PF[i])
+    return a0 / s
+
+
+@kernel
 def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I, GB, AB, MO, PW, PI0, R2,
                    raw, CO, CR, CF, PQ, PL, PL0, PT, PF, PFL, WY, CJ, CV, AIX):
     """One sample of Controller 3; u into D's row u, internals into I, state X/G3 advanced.
@@ -228,11 +265,12 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I,
         psi = 0.0
         vf = 0.0
         if fric:
+            # Ψ = σ₀|θ̇|/(ĉ h_z): ĉ = 1 unless coulomb_level="adapted" (the learned Coulomb scale)
             if opt[OI.psi_desired] != 0.0:
                 # psi_source="desired": Ψ from θ̂̇_d and τ̂_d instead of the measured θ̇, τ
-                psi = lugre_psi(fp, i, D[DR.theta_d1, i], D[DR.tau_d0, i])
+                psi = lugre_psi(fp, i, D[DR.theta_d1, i], D[DR.tau_d0, i]) / X[XR.coulomb, i]
             else:
-                psi = lugre_psi(fp, i, dth[i], tau[i])
+                psi = lugre_psi(fp, i, dth[i], tau[i]) / X[XR.coulomb, i]
             # observer_velocity="desired": the friction model runs on θ̂̇_d instead of the measured θ̇
             vel = D[DR.theta_d1, i] if opt[OI.velocity_desired] != 0.0 else dth[i]
             si = opt[OI.injection] * sth
@@ -267,7 +305,7 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I,
             if comp_m:
                 # composite law (control/composite.py): P_i (tracking terms − W_mᵀ R ε_m), forgetting
                 CM.motor_prediction(CO, CF, fp, raw, i, T, Jh, X[XR.Phi0_hat, i], X[XR.Phi1_hat, i],
-                                    X[XR.Phi2_hat, i])
+                                    X[XR.Phi2_hat, i], X[XR.coulomb, i])
                 CM.motor_update(CO, CF, CR, PF, PFL, i, T, dvth * wa, X[XR.z0_hat, i] * wa,
                                 -psi * X[XR.z1_hat, i] * wa, vf * wa, P[PR.gamma_theta, i], P[PR.gamma_0, i],
                                 P[PR.gamma_1, i], P[PR.gamma_2, i], dx, L4, e4)
@@ -280,6 +318,8 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I,
                     a0 = _clip(a0, X[XR.Phi0_lo, i], X[XR.Phi0_hi, i])
                     a1 = _clip(a1, X[XR.Phi1_lo, i], X[XR.Phi1_hi, i])
                     a2 = _clip(a2, X[XR.Phi2_lo, i], X[XR.Phi2_hi, i])
+                if opt[OI.coulomb_adapt] != 0.0:
+                    a0 = _coulomb_transfer(X, CF, PF, PFL, fp, i, a0, P[PR.gamma_0, i], L4, e4, proj)
                 X[XR.J_hat, i] = Jn
                 X[XR.Phi0_hat, i] = a0
                 X[XR.Phi1_hat, i] = a1
@@ -310,7 +350,7 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I,
         I[IR.tau_f_hat, i] = tf
         I[IR.phi, i] = phi
         I[IR.J_hat, i] = X[XR.J_hat, i]
-        I[IR.Phi0_hat, i] = X[XR.Phi0_hat, i]
+        I[IR.Phi0_hat, i] = X[XR.Phi0_hat, i] * X[XR.coulomb, i]
         I[IR.Phi1_hat, i] = X[XR.Phi1_hat, i]
         I[IR.Phi2_hat, i] = X[XR.Phi2_hat, i]
     X[XR.started, 0] = 1.0

@@ -163,6 +163,11 @@ class AdaptiveOptions(ControllerOptions):
     the law and its Lyapunov argument); ``"gradient"``: SPEC §4's laws with the constant gains
     (the paper's structure; C3-paper uses it).
 
+    ``coulomb_level="adapted"`` (default; composite law only): the Coulomb scale Φ̂₀/σ₀ the data
+    give moves into Ψ = σ₀|θ̇|/(ĉ h_z) after every update (Φ̂₀ stays σ₀; control/composite.py), so
+    that the presliding transition of the model has the plant's time scale and the reversals give
+    one σ₁; ``"identified"``: Ψ from the identified h_z (SPEC §4).
+
     ``delay_samples`` = 3 (:data:`DEFAULT_DELAY_SAMPLES`): C3 stays stable for an *unknown* delay of
     0–3 samples, also with a 20 % error of J (without the predictor, 0 = the paper's law, it
     oscillates from 3). Declare the true delay when it is known and larger (``"sensors"`` in a run
@@ -248,3 +253,6 @@ class AdaptiveOptions(ControllerOptions):
                                                            "the current regressor (directional) or in every "
                                                            "direction (uniform)",
                                             choices=("directional", "uniform"))
+    coulomb_level: str = option("adapted", "Coulomb level h_z of Psi with the composite law: scaled by the learned "
+                                           "Coulomb scale (adapted; Phi0_hat stays at sigma0) or the identified one "
+                                           "(SPEC)", choices=("adapted", "identified"))

@@ -84,6 +84,19 @@ along the Φ₁ + Φ₂ direction that steady sliding does not excite, and Φ̂�
 the convergence rate is set by the data, the same in every parameter direction whatever its units
 (the least-squares metric).
 
+The Coulomb level of Ψ (``coulomb_level="adapted"``, the default with this law). Sliding gives Φ̂₀
+within seconds, and Φ̂₀/σ₀ is the factor by which the data scale the model's Coulomb level h_z.
+After every update that factor moves into Ψ = σ₀|θ̇|/(ĉ h_z): ĉ ← ĉ Φ̂₀/σ₀, Φ̂₀ ← σ₀, and ẑ₀, ẑ₁,
+z_m, z_m's filter states and Λ's data part along Φ₀ are rescaled, so that τ̂_f and ε_m are
+unchanged at that instant (adaptive_law._coulomb_transfer). Ψ sets the time scale of the
+presliding transition at a reversal. With the identified h_z in Ψ, a plant with a higher Coulomb
+level (1.2 × in ``paper``) makes the model's transition too fast, and the σ₁ fit absorbs the
+difference in a way that depends on the reversal's acceleration. With ĉ the reversals agree
+except for what the model has not (a Stribeck bump). On fig8 Φ̂₁ then settles into ±2 % of its
+60 s value at 3–13 s instead of 28–48 s, near the plant's σ₁ (docs/controllers.md). The argument
+below holds for any constant ĉ. ĉ moves only while the Coulomb level is learned, and that phase
+is outside it, as the projections are.
+
 The excitation gate g: the motor-side equation is weighted by g_i = min(1, (θ̇_f,i/v_g)²) (R_i
 and λ_i), i.e. switched off near standstill, where the stiction state of the plant is not the
 model's z_m (an estimate fed by it at rest would learn the presliding mismatch, not the friction)
@@ -259,10 +272,11 @@ def link_prediction(tree, K, CO, CF, raw, WY, CJ, JW, gam, AIX, CV):
 
 
 @kernel
-def motor_prediction(CO, CF, fp, raw, i, T, xj, x0, x1, x2):
+def motor_prediction(CO, CF, fp, raw, i, T, xj, x0, x1, x2, cs):
     """Joint i: model LuGre state z_m, the filters of θ, z_m, Ψz_m, u − τ; W_m and ε_m into CF.
 
-    ``xj, x0, x1, x2`` are joint i's current Ĵ, Φ̂₀, Φ̂₁, Φ̂₂.
+    ``xj, x0, x1, x2`` are joint i's current Ĵ, Φ̂₀, Φ̂₁, Φ̂₂, ``cs`` the Coulomb scale ĉ of Ψ
+    (Ψ = σ₀|θ̇|/(ĉ h_z), as the control law's observers).
 
     Parameters
     ----------
@@ -280,11 +294,13 @@ def motor_prediction(CO, CF, fp, raw, i, T, xj, x0, x1, x2):
         Control period [s].
     xj, x0, x1, x2 : float
         Joint i's current Ĵ, Φ̂₀, Φ̂₁, Φ̂₂.
+    cs : float
+        The Coulomb scale ĉ of Ψ (1: the identified Coulomb level).
     """
     th = raw[0, i]
     tau = raw[1, i]
     dth = raw[2, i]
-    psi = lugre_psi(fp, i, dth, tau)
+    psi = lugre_psi(fp, i, dth, tau) / cs
     zm = zstep(CF[CF_.zm, i], dth, psi, T)
     CF[CF_.zm, i] = zm
     if CF[CF_.started, 0] != 0.0:
