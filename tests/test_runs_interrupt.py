@@ -221,3 +221,31 @@ def test_ctrl_c_swallowed_by_a_c_callback_is_raised_at_the_next_progress_update(
     with pytest.raises(KeyboardInterrupt):
         runner.check_interrupt()
     runner.check_interrupt()  # raised once only
+
+
+def test_ctrl_c_while_a_class_is_made_is_an_interrupt_not_a_traceback():
+    """A Ctrl-C inside a class body's ``__set_name__`` (a dataclass field while a module loads)
+    surfaces as ``RuntimeError: Error calling __set_name__``, caused by the KeyboardInterrupt:
+    the command's Ctrl-C handler takes it as an interrupt (exit 130); another RuntimeError is
+    raised as it is."""
+    import typer
+
+    from flexjoint.cli.common import ctrl_c
+
+    class _Field:
+        def __set_name__(self, owner, name):
+            raise KeyboardInterrupt
+
+    def loads_a_module():
+        class Design:  # noqa: F841 - made for its __set_name__
+            poles = _Field()
+
+    with pytest.raises(typer.Exit) as e:
+        ctrl_c(loads_a_module)()
+    assert e.value.exit_code == 130
+
+    def fails():
+        raise RuntimeError("not a Ctrl-C")
+
+    with pytest.raises(RuntimeError, match="not a Ctrl-C"):
+        ctrl_c(fails)()

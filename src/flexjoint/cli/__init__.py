@@ -92,7 +92,7 @@ def main(argv=None) -> int:
     try:
         try:
             app(args=argv, standalone_mode=True)
-        except (KeyboardInterrupt, ImportError) as e:  # while typer builds the command, or inside an
+        except (KeyboardInterrupt, ImportError, RuntimeError) as e:  # while typer builds the command, or inside an
             if not caused_by_ctrl_c(e):                 # extension's import (outside the handlers)
                 raise
             raise SystemExit(130) from None

@@ -52,10 +52,10 @@ def ctrl_c(fn):
 
             install_interrupt_hook()
             return fn(*a, **kw)
-        except (KeyboardInterrupt, ImportError) as e:
-            if not caused_by_ctrl_c(e):
+        except (KeyboardInterrupt, ImportError, RuntimeError) as e:  # (a Ctrl-C while a class is
+            if not caused_by_ctrl_c(e):  # made surfaces as "RuntimeError: Error calling __set_name__")
                 raise
-            when = "while loading modules" if isinstance(e, ImportError) else "before any run was started"
+            when = "before any run was started" if isinstance(e, KeyboardInterrupt) else "while loading modules"
             err_console.print(f"[yellow]Interrupted[/] {when}; runs saved earlier are kept. "
                               "Run the command again to continue.", highlight=False)
             raise exit_interrupted_reported() from None
