@@ -223,7 +223,7 @@ def test_ctrl_c_swallowed_by_a_c_callback_is_raised_at_the_next_progress_update(
     runner.check_interrupt()  # raised once only
 
 
-def test_ctrl_c_while_a_class_is_made_is_an_interrupt_not_a_traceback():
+def test_ctrl_c_while_a_class_is_made_is_an_interrupt_not_a_traceback(monkeypatch):
     """A Ctrl-C inside a class body's ``__set_name__`` (a dataclass field while a module loads)
     surfaces as ``RuntimeError: Error calling __set_name__``, caused by the KeyboardInterrupt:
     the command's Ctrl-C handler takes it as an interrupt (exit 130); another RuntimeError is
@@ -231,6 +231,9 @@ def test_ctrl_c_while_a_class_is_made_is_an_interrupt_not_a_traceback():
     import typer
 
     from flexjoint.cli.common import ctrl_c
+    from flexjoint.experiments import interrupts
+
+    monkeypatch.setattr(interrupts, "install_interrupt_hook", lambda: None)  # (a command's, not this process's)
 
     class _Field:
         def __set_name__(self, owner, name):
@@ -249,3 +252,27 @@ def test_ctrl_c_while_a_class_is_made_is_an_interrupt_not_a_traceback():
 
     with pytest.raises(RuntimeError, match="not a Ctrl-C"):
         ctrl_c(fails)()
+
+
+def test_a_preloader_stuck_in_an_import_does_not_hang_reproduce(tmp_path, monkeypatch):
+    """A Ctrl-C in the main thread's import can leave Python's import lock taken; the report
+    preloader then blocks forever in its own import. reproduce waits for it a bounded time and
+    its report reads every run itself (same summary)."""
+    import threading
+
+    from flexjoint.report import reproduce as R
+
+    kw = dict(only=["fig3"], horizon=0.05, workers=1, show_progress=False)
+    ref = R.reproduce(tmp_path / "ref", **kw)
+    stuck = threading.Event()
+
+    def blocked(self):
+        stuck.wait(60)  # as in an import whose lock is never released
+
+    monkeypatch.setattr(R._Preload, "run", blocked)
+    monkeypatch.setattr(R, "PRELOAD_STOP_S", (0.1, 0.2))
+    t0 = time.monotonic()
+    s = R.reproduce(tmp_path / "r", **kw)
+    stuck.set()
+    assert time.monotonic() - t0 < 50
+    assert s["experiments"] == ref["experiments"]

@@ -174,19 +174,28 @@ def reproduce(out_dir, *, only=None, scenario: str = "paper", workers: int = 2, 
         with _tl.span("run_jobs"):
             infos = run_jobs(jobs_req, out / "runs", workers=workers, show_progress=show_progress, console=console,
                              fresh=fresh, after=drawn, pool=pool)
-    finally:
-        pre.finish()
+    except BaseException:
+        # a Ctrl-C in this thread's import can leave Python's import lock taken, and the preloader
+        # then waits for it forever inside its own import: the waits are bounded (a daemon thread)
+        pre.finish(timeout=PRELOAD_STOP_S[0])
+        raise
+    pre.finish(timeout=PRELOAD_STOP_S[1])
+    preloaded = {} if pre.is_alive() else pre.cache  # still reading: the report reads every run itself
     sim_wall = max((i["finished_at"] for i in infos if "finished_at" in i), default=time.perf_counter()) - t0
     try:
         with _tl.span("build_report"):
             summary = build_report(out, exps, mapping, scenario, wall_time_s=sim_wall, t_start=t0, workers=workers,
-                                   svg=svg, drawn=drawn, preloaded=pre.cache)
+                                   svg=svg, drawn=drawn, preloaded=preloaded)
     except KeyboardInterrupt:
         raise ReportInterrupted(out) from None
     summary["reused_runs"] = [i["run_id"] for i in infos if i.get("reused")]
     summary["kept_experiments"] = merged
     atomic_write_json(out / "summary.json", summary, default=str)
     return summary
+
+
+#: how long reproduce waits for the preloader to stop [s]: interrupted, done
+PRELOAD_STOP_S = (2.0, 60.0)
 
 
 class _Preload(threading.Thread):
@@ -229,7 +238,13 @@ class _Preload(threading.Thread):
         except Exception:  # noqa: BLE001 - only a head start: the report reads what is missing
             pass
 
-    def finish(self) -> None:
-        """Stop and wait (the cache is complete for the runs saved so far, or the report reads them)."""
+    def finish(self, timeout: float | None = None) -> None:
+        """Stop and wait (the cache is complete for the runs saved so far, or the report reads them).
+
+        Parameters
+        ----------
+        timeout : float, optional
+            Longest wait [s] (default: until it has stopped).
+        """
         self._halt.set()
-        self.join()
+        self.join(timeout)
