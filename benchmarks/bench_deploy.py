@@ -213,6 +213,7 @@ def main(argv=None):
         print(f"injected: flexjoint-rt stopped for {a.inject_stall_ms:g} ms at t = {injected:.2f} s of the run")
     print(f"\nflexjoint-rt ({a.duration:g} s, {1 / T:g} Hz, SCHED_FIFO {s['sched_fifo']}, "
           f"memory locked {s['memory_locked']}, spin {s['spin_us']:g} us, warm {s['warm']}, cpu {s['cpu']}, "
+          f"PM QoS {s['pm_qos']}, "
           f"exit {rt.returncode}, status {s['status']})")
     print(f"  cycles {s['cycles']}, missed {s['missed']} ({100 * s['missed'] / max(1, s['cycles']):.3f} %), "
           f"lost {s['lost']}, robot samples {s['robot_samples']}, held {s['held_samples']}, "

@@ -133,6 +133,7 @@ def test_runner_counts_and_rejects_bad_packets_then_trips_when_the_robot_is_kill
     for k in ("step_us", "wake_latency_us", "command_us"):
         assert set(s[k]) == {"p50", "p99", "p999", "max"}
     assert s["spin_us"] == 150.0 and s["warm"] is True and s["cpu"] == -1
+    assert isinstance(s["pm_qos"], bool)
     assert s["cpu_s"] > 0 and s["context_switches"]["voluntary"] > 0
 
 

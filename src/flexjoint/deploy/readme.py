@@ -135,7 +135,8 @@ the state, nothing changes): after a sleep the step's code and data are out of t
 `fj_step` takes up to twice as long.
 
 `flexjoint-rt` sleeps until `--spin-us` (default 150 µs) before each deadline, runs `fj_warm`
-(`--no-warm`: not) and spins until the deadline; `--cpu N` pins it to CPU N. Its `--stats` file
+(`--no-warm`: not) and spins until the deadline; `--cpu N` pins it to CPU N; it holds the CPUs'
+wake-up latency at 0 through `/dev/cpu_dma_latency` when permitted (`--no-pm-qos`: not). Its `--stats` file
 has `step_us` (the `fj_step` call), `wake_latency_us` and `command_us` (deadline to COMMAND sent).
 
 ## From your own C/C++ loop

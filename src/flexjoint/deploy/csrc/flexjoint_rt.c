@@ -2,7 +2,7 @@
  *
  *   flexjoint-rt --robot HOST:PORT [--params FILE] [--duration S] [--stats FILE.json]
  *                [--max-losses K] [--connect-timeout S] [--cycle-log FILE]
- *                [--spin-us US] [--no-warm] [--cpu N]
+ *                [--spin-us US] [--no-warm] [--cpu N] [--no-pm-qos]
  *
  * Sends HELLO to the robot until its first STATE arrives (fj_reset with it), then runs at the
  * controller's period on an absolute CLOCK_MONOTONIC clock_nanosleep, starting when the robot's
@@ -20,6 +20,9 @@
  * (the next step on a scratch copy of the controller's state: after a sleep the step's code and
  * data are out of the caches, and fj_step takes up to twice as long; --no-warm: not) and spins
  * until the deadline. --cpu N: run on CPU N only (sched_setaffinity).
+ * For the run it holds the CPUs' wake-up latency at 0 through /dev/cpu_dma_latency (PM QoS, as
+ * cyclictest does), when permitted: idle CPUs then poll instead of halting, which on a VM keeps
+ * the host from descheduling an idle vCPU between periods; --no-pm-qos: not.
  * --stats: wake_latency_us is the wake-up's lateness against the time asked for (deadline -
  * spin), command_us the time from the deadline to the COMMAND sent, step_us the fj_step call.
  * Exit 0 after a full --duration; 2 bad arguments / params; 4 controller error, or the robot
@@ -31,6 +34,7 @@
 #define _GNU_SOURCE
 #include <arpa/inet.h>
 #include <errno.h>
+#include <fcntl.h>
 #include <math.h>
 #include <netdb.h>
 #include <poll.h>
@@ -81,7 +85,7 @@ static void percentiles(double *v, long m, FILE *f, const char *name, int last) 
 }
 static void usage(void) {
     fprintf(stderr, "usage: flexjoint-rt --robot HOST:PORT [--params FILE] [--duration S] [--stats FILE.json] "
-                    "[--max-losses K] [--connect-timeout S] [--cycle-log FILE] [--spin-us US] [--no-warm] [--cpu N]\n");
+                    "[--max-losses K] [--connect-timeout S] [--cycle-log FILE] [--spin-us US] [--no-warm] [--cpu N] [--no-pm-qos]\n");
 }
 
 int main(int argc, char **argv) {
@@ -89,7 +93,7 @@ int main(int argc, char **argv) {
     double duration = 0.0, connect_timeout = 60.0;
     long max_losses = 0;  /* 0: the default, max(20, 20 ms / T) */
     double spin_opt = SPIN_US_DEFAULT;
-    int warm = 1, cpu = -1;
+    int warm = 1, cpu = -1, pm_qos = 1;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         const char *v = i + 1 < argc ? argv[i + 1] : NULL;
@@ -108,6 +112,7 @@ int main(int argc, char **argv) {
             cpu = (int)x; i++;
         }
         else if (!strcmp(a, "--no-warm")) { warm = 0; }
+        else if (!strcmp(a, "--no-pm-qos")) { pm_qos = 0; }
         else if (!strcmp(a, "--help") || !strcmp(a, "-h")) { usage(); return 0; }
         else { fprintf(stderr, "flexjoint-rt: unknown or incomplete argument '%s'\n", a); usage(); return 2; }
     }
@@ -188,6 +193,15 @@ int main(int argc, char **argv) {
                        strerror(errno));
     signal(SIGINT, on_signal);
     signal(SIGTERM, on_signal);
+    /* PM QoS: a CPU wake-up latency of 0 us while this file stays open (closed at exit) */
+    int qos_fd = -1;
+    if (pm_qos) {
+        qos_fd = open("/dev/cpu_dma_latency", O_WRONLY);
+        int32_t zero = 0;
+        if (qos_fd >= 0 && write(qos_fd, &zero, sizeof zero) != (ssize_t)sizeof zero) { close(qos_fd); qos_fd = -1; }
+        if (qos_fd < 0) fprintf(stderr, "flexjoint-rt: /dev/cpu_dma_latency not permitted (%s): CPUs may halt between periods\n",
+                                strerror(errno));
+    }
 
     unsigned char out[FJP_HDR + 16 * MAXN], in[2048];
     double theta[MAXN], tau[MAXN], u[MAXN], u_held[MAXN], zero[MAXN];
@@ -224,8 +238,9 @@ int main(int argc, char **argv) {
     if (!got) return 130;
     double t0 = 0.0;
     if (fj_reset(c, t0, theta, tau) != 0) { fprintf(stderr, "flexjoint-rt: fj_reset: %s\n", fj_last_error()); return 4; }
-    printf("flexjoint-rt: %s on %s, %d joints, %.6g Hz, %.3f s; SCHED_FIFO %s, memory %s\n", fj_controller_name(c),
-           fj_robot_name(c), n, 1.0 / T, duration, fifo ? "on" : "off", locked ? "locked" : "not locked");
+    printf("flexjoint-rt: %s on %s, %d joints, %.6g Hz, %.3f s; SCHED_FIFO %s, memory %s, PM QoS %s\n", fj_controller_name(c),
+           fj_robot_name(c), n, 1.0 / T, duration, fifo ? "on" : "off", locked ? "locked" : "not locked",
+           qos_fd >= 0 ? "0 us" : "off");
     fflush(stdout);
 
     /* The controller's time is the robot's: the STATE of robot sample s (seq s, counted from the
@@ -359,7 +374,8 @@ int main(int argc, char **argv) {
                     fj_controller_name(c), fj_robot_name(c), n, T);
             fprintf(f, "  \"sched_fifo\": %s, \"memory_locked\": %s, \"max_losses\": %ld,\n", fifo ? "true" : "false",
                     locked ? "true" : "false", max_losses);
-            fprintf(f, "  \"spin_us\": %.3f, \"warm\": %s, \"cpu\": %d,\n", spin_ns / 1e3, warm ? "true" : "false", cpu);
+            fprintf(f, "  \"spin_us\": %.3f, \"warm\": %s, \"cpu\": %d, \"pm_qos\": %s,\n", spin_ns / 1e3,
+                    warm ? "true" : "false", cpu, qos_fd >= 0 ? "true" : "false");
             struct rusage ru;
             getrusage(RUSAGE_SELF, &ru);
             fprintf(f, "  \"cpu_s\": %.3f, \"context_switches\": {\"voluntary\": %ld, \"involuntary\": %ld},\n",
