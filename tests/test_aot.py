@@ -43,13 +43,9 @@ def _require_built():
         pytest.skip(f"ahead-of-time kernels not built here: {st}")
 
 
-@pytest.mark.parametrize("name", ["pid", "cascaded", "adaptive"])
-def test_paper_runs_use_the_aot_kernels_and_equal_the_python_loop(miro3, name, monkeypatch):
-    """The compiled loop of a `paper` run resolves to the AOT runner, and its run equals the
-    Python loop (JIT kernels per step) to the last bit."""
-    _require_built()
-    from flexjoint.control import make_controller
-
+@pytest.fixture
+def resolved(monkeypatch):
+    """``(kernel name, AOT entry used)`` of every ``aot.resolve`` call while the test runs."""
     picked = []
     orig = aot.resolve
 
@@ -59,6 +55,17 @@ def test_paper_runs_use_the_aot_kernels_and_equal_the_python_loop(miro3, name, m
         return f
 
     monkeypatch.setattr(aot, "resolve", spy)
+    return picked
+
+
+@pytest.mark.parametrize("name", ["pid", "cascaded", "adaptive"])
+def test_paper_runs_use_the_aot_kernels_and_equal_the_python_loop(miro3, name, resolved):
+    """The compiled loop of a `paper` run resolves to the AOT runner, and its run equals the
+    Python loop (JIT kernels per step) to the last bit."""
+    _require_built()
+    from flexjoint.control import make_controller
+
+    picked = resolved
     sc = get_scenario("paper")
     plant = Plant(sc.plant_model(miro3))
     traj = periodic(miro3.q_home, duration=0.3)
@@ -181,21 +188,13 @@ def test_controller_step_uses_the_aot_entry_and_equals_the_jit(miro3, name, monk
     assert called == [False]
 
 
-def test_a_number_as_torque_limit_uses_the_aot_runner(miro3, monkeypatch):
+def test_a_number_as_torque_limit_uses_the_aot_runner(miro3, resolved):
     """``u_max`` given as one number reaches the compiled loop with the type of the per-joint
     default, so the prebuilt runner is used (no compile)."""
     _require_built()
     from flexjoint.control import make_controller
 
-    picked = []
-    orig = aot.resolve
-
-    def spy(d, args):
-        f = orig(d, args)
-        picked.append((d.py_func.__name__, f is not d))
-        return f
-
-    monkeypatch.setattr(aot, "resolve", spy)
+    picked = resolved
     sc = get_scenario("paper")
     plant = Plant(sc.plant_model(miro3))
     res = simulate(plant, make_controller("pid", miro3), periodic(miro3.q_home, duration=0.05), 0.05,
