@@ -137,7 +137,8 @@ class DeployedController:
         return int(self.lib.fj_hold(self._h, float(t)))
 
     def warm(self, ref=None) -> int:
-        """``fj_warm``: the next step on a scratch copy of the state (nothing changes); its code.
+        """``fj_warm``: the next step on a scratch copy of the state, its result discarded (nothing
+        changes): the step's code and data are in the caches for the :meth:`step` that follows.
 
         Parameters
         ----------

@@ -341,6 +341,24 @@ int fj_reset(fj_controller *c, double t0, const double *theta, const double *tau
     return FJ_OK;
 }
 
+/* the built-in trajectory's sample at time t (the table ends: its last sample is held) */
+static const double *traj_row(const fj_controller *c, double t) {
+    long j = lround((t - c->traj_t0) / c->T);
+    if (j < 0) j = 0;
+    if (j >= c->traj_samples) j = c->traj_samples - 1;
+    return c->traj + (size_t)j * 5 * c->n;
+}
+
+/* the last measurement one period on (filt's values plus T times its differences), into theta and
+ * tau (which may be filt's own rows) */
+static void extrapolated(const fj_controller *c, double *theta, double *tau) {
+    int n = c->n;
+    for (int i = 0; i < n; i++) {
+        theta[i] = c->filt[i] + c->T * c->filt[2 * n + i];
+        tau[i] = c->filt[n + i] + c->T * c->filt[3 * n + i];
+    }
+}
+
 /* t on the grid and the next sample: 0, else an error code (err_msg set) */
 static int check_time(fj_controller *c, double t) {
     if (!isfinite(t)) { err_msg = "t is not finite"; return FJ_ENONFINITE; }
@@ -359,11 +377,7 @@ int fj_hold(fj_controller *c, double t) {
     if (!c->started) { err_msg = "fj_hold: call fj_reset first"; return FJ_ERESET; }
     int rc = check_time(c, t);
     if (rc != 0) return rc;
-    int n = c->n;
-    for (int i = 0; i < n; i++) {  /* the previous sample, one period on: the next difference stays a velocity */
-        c->filt[i] += c->T * c->filt[2 * n + i];
-        c->filt[n + i] += c->T * c->filt[3 * n + i];
-    }
+    extrapolated(c, c->filt, c->filt + c->n);  /* the previous sample, one period on: the next difference stays a velocity */
     c->k_prev++;
     c->t_prev = t;
     return FJ_OK;
@@ -394,10 +408,7 @@ int fj_step(fj_controller *c, double t, const double *theta, const double *tau, 
         c->have_ref = 1;
     } else {
         if (!c->traj) { err_msg = "fj_step: ref is NULL and the params file has no trajectory"; fj_safe_command(c, u); return FJ_ENOREF; }
-        long j = lround((t - c->traj_t0) / c->T);
-        if (j < 0) j = 0;
-        if (j >= c->traj_samples) j = c->traj_samples - 1;  /* the table ends: hold its last sample */
-        r = c->traj + (size_t)j * 5 * n;
+        r = traj_row(c, t);
     }
     int64_t rc = fj__kernel_step(t, theta, tau, r, c->u_tmp, c->meas, c->filt, c->fpar, c->buf, c->nbuf, c->ints,
                                  c->nints, c->uoff, n);
@@ -424,10 +435,7 @@ int fj_warm(fj_controller *c, const double *ref) {
     const double *r = ref;
     if (!r) {
         if (c->traj) {
-            long j = lround((t - c->traj_t0) / c->T);
-            if (j < 0) j = 0;
-            if (j >= c->traj_samples) j = c->traj_samples - 1;
-            r = c->traj + (size_t)j * 5 * n;
+            r = traj_row(c, t);
         } else if (c->have_ref) {
             r = c->ref_last;
         } else {
@@ -438,11 +446,8 @@ int fj_warm(fj_controller *c, const double *ref) {
     memcpy(c->w_buf, c->buf, (size_t)c->nbuf * sizeof(double));
     memcpy(c->w_ints, c->ints, (size_t)c->nints * sizeof(int64_t));
     memcpy(c->w_filt, c->filt, 4 * (size_t)n * sizeof(double));
-    double th[64], ta[64];
-    for (int i = 0; i < n; i++) {
-        th[i] = c->filt[i] + c->T * c->filt[2 * n + i];
-        ta[i] = c->filt[n + i] + c->T * c->filt[3 * n + i];
-    }
+    double th[64], ta[64];  /* (n <= 64: fj_create) */
+    extrapolated(c, th, ta);
     (void)fj__kernel_step(t, th, ta, r, c->w_u, c->w_meas, c->w_filt, c->fpar, c->w_buf, c->nbuf, c->w_ints,
                           c->nints, c->uoff, n);
     return FJ_OK;
