@@ -10,7 +10,9 @@ to q_home over 3 s (C⁴ smoothstep) and the robot holds still for ``--hold`` s.
 the e_θ / e_q RMSE over 5–25 s and 45–60 s (and their ratio), the learned payload mass at 2/5/10 s
 and its error, every friction/J estimate's relative change after 5 s and the settling time into
 a ±2 % band of its final motion value (``flexjoint.experiments.metrics.settling_time``; the
-"final band" of the convergence criterion), its span over 45–60 s (60 s runs), and the
+"final band" of the convergence criterion), how far it leaves its envelope over the last 20 s of
+the motion (the last two fig8 periods: the band it finally stays in) after 5 s, its span over
+45–60 s (60 s runs), and the
 largest change of every estimate over the hold (in % of its value; the payload's centre of mass
 relative to |c|). ``--controller-robot FILE`` gives the controller another robot file (e.g. the
 ``identified.toml`` of ``flexjoint identify friction``) while the plant stays the ``paper``
@@ -98,6 +100,16 @@ def run(payload, duration, hold, opts, controller_robot=None):
         after5[k] = (np.max(np.abs(x[k5:km + 1] - fin), axis=0) / np.abs(fin)).tolist()
     out["settling_time_2pct_s"] = settle
     out["max_rel_dev_from_final_after_5s"] = after5
+    if duration >= 25.0:
+        # the band each estimate finally stays in: its envelope over the last two periods of the
+        # motion (10 s each), and how far it leaves that envelope from 5 s on (relative to |x_final|)
+        ke = np.searchsorted(t, duration - 20.0)
+        env = {}
+        for k, x in sig.items():
+            lo, hi = x[ke:km + 1].min(axis=0), x[ke:km + 1].max(axis=0)
+            seg = x[k5:km + 1]
+            env[k] = (np.max(np.maximum(np.maximum(lo - seg, seg - hi), 0.0), axis=0) / np.abs(x[km])).tolist()
+        out["max_rel_outside_final_envelope_after_5s"] = env
     if duration >= 60.0:
         k45 = np.searchsorted(t, 45.0)
         out["span_45_60s_rel"] = {k: (np.ptp(x[k45:km + 1], axis=0) / np.abs(x[km])).tolist() for k, x in sig.items()}
@@ -141,6 +153,9 @@ def main():
             line += f"; m^ 2/5/10 s {r['payload_mass_at_2s']:.3f}/{r['payload_mass_at_5s']:.3f}/{r['payload_mass_at_10s']:.3f}"
         print(line, flush=True)
         print("   max |x - x_final|/|x_final| after 5 s:", {k: _f(v) for k, v in r["max_rel_dev_from_final_after_5s"].items()})
+        if "max_rel_outside_final_envelope_after_5s" in r:
+            print("   max distance outside the last 20 s envelope after 5 s / |x_final|:",
+                  {k: _f(v) for k, v in r["max_rel_outside_final_envelope_after_5s"].items()})
         if "span_45_60s_rel" in r:
             print("   span over 45-60 s / |x_final|:", {k: _f(v) for k, v in r["span_45_60s_rel"].items()})
         print("   settling (2 %) [s]:", {k: "/".join(f"{x:.1f}" for x in v) for k, v in r["settling_time_2pct_s"].items()})

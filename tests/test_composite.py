@@ -394,3 +394,57 @@ def test_coulomb_level_adapted_moves_the_coulomb_scale_into_psi(miro3):
     c2, res2 = _paper_run(miro3, 0.5, traj, 4.0, coulomb_level="identified")
     assert np.all(c2.state["coulomb_scale"] == 1.0)
     assert np.all(np.abs(res2["Phi0_hat"][-1][1:] / c2.nominal["Phi0"][1:] - 1.2) < 0.03)
+
+
+def test_composite_rates_of_the_link_and_the_motor_side():
+    """R = rate/τ_ref² (link), R = motor_rate/f_c² per joint (motor; None: the link's rate)."""
+    f_c = np.array([2.0, 4.0])
+    rq, rm = CM.composite_rates(500.0, 10.0, f_c, 5000.0)
+    assert rq == pytest.approx(5.0)
+    np.testing.assert_allclose(rm, [1250.0, 312.5])
+    np.testing.assert_allclose(CM.composite_rates(500.0, 10.0, f_c)[1], [125.0, 31.25])
+
+
+def test_motor_rate_lets_the_reversals_outweigh_the_friction_prior(miro3):
+    """fig8 in `paper` with 1.1 kg for 25 s. Along σ₁ the first 5 s give data information comparable
+    to the prior Λ₀ = 1/Γ (1.4–3.4 against 1/3 with the motor rate 500, whose Φ̂₁ at 5 s is a
+    compromise between the identified σ₁ and the data). With the default motor rate 5000 Φ̂₁, Φ̂₂ of
+    joints 2–3 stay within 1.8 % of their 25 s value from 5 s on (measured 1.39/0.60 %); with 500
+    joint 2 does not (measured 2.68 %, Φ̂₂ 2.58 %). The composite_weights report the motor R."""
+    traj = periodic(miro3.q_home, duration=25.0)
+    out = {}
+    for rate in (None, 500.0):
+        opts = {} if rate is None else {"composite_motor_rate": rate}
+        c, res = _paper_run(miro3, 1.1, traj, 25.0, **opts)
+        assert res.status == "ok", res.message
+        k5, k25 = _at(res, 5.0), _at(res, 25.0)
+        out[rate] = {k: np.max(np.abs(res[k][k5:k25 + 1] / res[k][k25] - 1.0), axis=0)
+                     for k in ("Phi1_hat", "Phi2_hat")}
+        np.testing.assert_allclose(c.composite_weights["R_motor"],
+                                   (5000.0 if rate is None else rate) / miro3.friction.f_c ** 2)
+    for k in ("Phi1_hat", "Phi2_hat"):
+        assert np.all(out[None][k][1:] < 0.018), (k, out[None][k])
+        assert out[500.0][k][1] > 0.022, (k, out[500.0][k])
+
+
+def test_motor_gate_exponent(miro3):
+    """The motor side's excitation gate is min(1, |θ̇_f/v_g|^p) with p = composite_gate_exponent
+    (2 by default): below v_g a larger p weights the data less, above v_g it is 1."""
+    fp = miro3.friction.packed()
+    g = {}
+    for p in (2.0, 3.0):
+        co = _co(2 * np.pi * 5.0)
+        co[CM.CO_.vgate], co[CM.CO_.gexp] = 0.15, p
+        for v in (0.03, 0.1, 0.4):
+            cf = np.zeros((CM.N_CF, 3))
+            cf[CM.CF_.started, 0] = 1.0
+            cf[CM.CF_.th1, 0] = v
+            raw = np.zeros((4, 3))
+            raw[2, 0] = v
+            CM.motor_prediction(co, cf, fp, raw, 0, T, 1.0, 1.0, 1.0, 1.0, 1.0)
+            vf = cf[CM.CF_.th1, 0]
+            g[p, v] = cf[CM.CF_.gate_m, 0]
+            assert g[p, v] == pytest.approx(min(1.0, abs(vf / 0.15) ** p), rel=1e-12)
+    assert g[3.0, 0.03] < 0.5 * g[2.0, 0.03] and g[3.0, 0.4] == g[2.0, 0.4] == 1.0
+    assert make_controller("adaptive", miro3)._pk.views["CO"][CM.CO_.gexp] == 2.0
+    assert make_controller("adaptive", miro3, composite_gate_exponent=3.0)._pk.views["CO"][CM.CO_.gexp] == 3.0

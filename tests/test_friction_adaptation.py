@@ -95,7 +95,7 @@ def test_friction_estimate_reduces_friction_torque_error(miro3, factor):
     res, first, last = _friction_run(miro3, fs, "relative")
     # the composite law learns from the motor equation within the first period: its error there
     # is already below a quarter of the gradient law's second-period error (measured at ×1.3:
-    # 0.090/0.097 Nm on joints 2/3) and stays. f_c and σ₀ scaled together leave the identified
+    # 0.110/0.146 Nm on joints 2/3 in the first period, 0.108/0.160 Nm in the second). f_c and σ₀ scaled together leave the identified
     # Ψ exact, so this is the case of coulomb_level="identified" (the default's cost here:
     # test_coulomb_level_assumption)
     rc, fc, lc = _friction_run(miro3, fs, "relative", law="composite", coulomb_level="identified")
@@ -115,9 +115,9 @@ def test_coulomb_level_assumption(miro3, scale_sigma0):
     """Which of Ψ's parameters a plant's Coulomb mismatch sits in decides which ``coulomb_level``
     predicts its friction torque better (`ideal`, plant f_c × 0.7, composite law, |τ_f − τ̂_f| RMS
     over 15–20 s on joints 2–3). f_c alone: the plant's Ψ = σ₀|θ̇|/h_z is the model's with the
-    learned Coulomb scale, and "adapted" (default) wins (measured 0.117/0.164 against
-    0.135/0.195 Nm). f_c and σ₀ together: the identified Ψ is exact, and "identified" wins
-    (0.132/0.166 against 0.188/0.199 Nm)."""
+    learned Coulomb scale, and "adapted" (default) wins (measured 0.120/0.164 against
+    0.137/0.197 Nm). f_c and σ₀ together: the identified Ψ is exact, and "identified" wins
+    (0.135/0.167 against 0.205/0.215 Nm)."""
     fs = FrictionScale(f_c=0.7, sigma0=0.7 if scale_sigma0 else 1.0)
     _, _, adapted = _friction_run(miro3, fs, "relative", law="composite", coulomb_level="adapted")
     _, _, ident = _friction_run(miro3, fs, "relative", law="composite", coulomb_level="identified")

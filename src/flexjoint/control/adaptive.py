@@ -258,11 +258,11 @@ class AdaptiveController(Controller):
         mref, L = self.body_scale["m_ref"], self.body_scale["L"]
         gnorm = float(np.linalg.norm(np.asarray(model.tree.gravity, float))) or 9.81
         tau_ref = max(mref[b] * gnorm * L[b] for b in adapted)
-        rq, rm = CM.composite_rates(o["composite_rate"], tau_ref, model.friction.f_c)
+        rq, rm = CM.composite_rates(o["composite_rate"], tau_ref, model.friction.f_c, o["composite_motor_rate"])
         self.composite_weights = {"R_link": rq, "R_motor": rm, "tau_ref_link": tau_ref}
         V["CO"][...] = [1.0 if on else 0.0, Ad[0, 0], Ad[0, 1], Ad[1, 0], Ad[1, 1], Bd[0], Bd[1], a * a, 2 * a,
                         o["composite_forgetting"], rq, o["composite_gate"], m, 1.0, 1.0,
-                        1.0 if o["composite_forgetting_mode"] == "directional" else 0.0]
+                        1.0 if o["composite_forgetting_mode"] == "directional" else 0.0, o["composite_gate_exponent"]]
         V["CR"][0] = rm
         aix = V["AIX"]
         aix[...] = 0.0

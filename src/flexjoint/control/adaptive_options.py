@@ -42,9 +42,11 @@ KAPPA_KD_RATIO = 0.5
 #: docs/controllers.md, "Composite adaptation")
 COMPOSITE_DEFAULTS = {
     "composite_filter_hz": 5.0,    # a/2π of the prediction-error filter H = a²/(s + a)² [Hz]
-    "composite_rate": 500.0,       # R = rate/τ_ref² (τ_ref: m_ref g L link side, f_c motor side) [1/s]
+    "composite_rate": 500.0,       # R = rate/τ_ref² of the link side (τ_ref = m_ref g L) [1/s]
+    "composite_motor_rate": 5000.0,  # R = rate/f_c² of the motor side (f_c: identified Coulomb level) [1/s]
     "composite_forgetting": 1.0,   # λ₀ of the forgetting toward the prior Λ₀ [1/s]
     "composite_gate": 0.15,        # v_g of the excitation gate [rad/s]
+    "composite_gate_exponent": 2.0,  # p of the motor side's gate min(1, |θ̇_f/v_g|^p)
 }
 
 
@@ -244,11 +246,15 @@ class AdaptiveOptions(ControllerOptions):
     composite_filter_hz: float = _composite_option("composite_filter_hz", "bandwidth a/2pi of the composite law's "
                                                    "prediction-error filter a^2/(s + a)^2", "Hz")
     composite_rate: float = _composite_option("composite_rate", "information rate R = rate/tau_ref^2 of the "
-                                              "composite law", "1/s")
+                                              "composite law's link side", "1/s")
+    composite_motor_rate: float = _composite_option("composite_motor_rate", "information rate R = rate/f_c^2 of "
+                                                    "the composite law's motor side (friction)", "1/s")
     composite_forgetting: float = _composite_option("composite_forgetting", "forgetting lambda_0 of the composite "
                                                     "law toward the prior", "1/s", lo_open=False)
     composite_gate: float = _composite_option("composite_gate", "excitation-gate velocity v_g of the composite law",
                                               "rad/s")
+    composite_gate_exponent: float = _composite_option("composite_gate_exponent", "exponent p of the motor side's "
+                                                       "excitation gate min(1, |dtheta_f/v_g|^p)", "")
     composite_forgetting_mode: str = option("directional", "forgetting of the motor-side information: only along "
                                                            "the current regressor (directional) or in every "
                                                            "direction (uniform)",

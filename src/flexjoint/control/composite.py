@@ -84,6 +84,18 @@ along the Φ₁ + Φ₂ direction that steady sliding does not excite, and Φ̂�
 the convergence rate is set by the data, the same in every parameter direction whatever its units
 (the least-squares metric).
 
+The rates of the two sides: R = ``composite_rate``/τ_ref² on the link side and R =
+``composite_motor_rate``/f_c² on the motor side (f_c the identified Coulomb level; 500 and 5000
+1/s). The estimate is the information-weighted mean of the prior (x̂(0), weight Λ₀) and the data,
+so a prior that is off keeps its share until the data outweigh it. Along σ₁ the motor side's data
+are few and gated (presliding, |θ̇| ≪ v_g): with the rate 500 the first 5 s of
+fig8 give 1.4–3.4 against the prior's 1/3 in the relative metric, and Φ̂₁ at 5 s is a compromise
+between the identified σ₁ (the plant's is 0.9 ×) and the data, 1.8/3.4/1.8 % from its 60 s value on
+joints 1/2/3 (1.1 kg). With 5000 the same data weigh ten times more (the prior ≤ 2.3 % of the σ₁
+information at 5 s), and the distance is 2.2/1.7/1.1 %; a higher rate changes it by < 0.2 %. The
+rate does not change the bound P ⪯ Γ nor the argument above (any R ⪰ 0), and in excited directions
+the data and the forgetting set P, not R.
+
 The Coulomb level of Ψ (``coulomb_level="adapted"``, the default with this law). Sliding gives Φ̂₀
 within seconds, and Φ̂₀/σ₀ is the factor by which the data scale the model's Coulomb level h_z.
 After every update that factor moves into Ψ = σ₀|θ̇|/(ĉ h_z): ĉ ← ĉ Φ̂₀/σ₀, Φ̂₀ ← σ₀, and ẑ₀, ẑ₁,
@@ -93,17 +105,27 @@ presliding transition at a reversal. With the identified h_z in Ψ, a plant with
 level (1.2 × in ``paper``) makes the model's transition too fast, and the σ₁ fit absorbs the
 difference in a way that depends on the reversal's acceleration. With ĉ the reversals agree
 except for what the model has not (a Stribeck bump). On fig8 Φ̂₁ then settles into ±2 % of its
-60 s value at 3–13 s instead of 28–48 s, near the plant's σ₁ (docs/controllers.md). The argument
+60 s value at 2–8 s instead of 28–48 s, near the plant's σ₁ (docs/controllers.md). The argument
 below holds for any constant ĉ. ĉ moves only while the Coulomb level is learned, and that phase
 is outside it, as the projections are.
 
-The excitation gate g: the motor-side equation is weighted by g_i = min(1, (θ̇_f,i/v_g)²) (R_i
-and λ_i), i.e. switched off near standstill, where the stiction state of the plant is not the
-model's z_m (an estimate fed by it at rest would learn the presliding mismatch, not the friction)
-and where a Stribeck bump, which the model has not, lives (v_g = 0.15 rad/s: docs/controllers.md);
-the link side keeps its information at rest (gravity identifies mass and first moments there) but
-forgets only in proportion to g = min(1, ‖q̇_f‖²/v_g²). At standstill λ = 0 on both sides: Λ
-cannot shrink, P cannot grow, and the estimates stay.
+The excitation gate g: the motor-side equation is weighted by g_i = min(1, |θ̇_f,i/v_g|^p) (R_i and
+λ_i), p = ``composite_gate_exponent`` (2), i.e. switched off near standstill, where the stiction
+state of the plant is not the model's z_m (an estimate fed by it at rest would learn the presliding
+mismatch, not the friction) and where a Stribeck bump, which the model has not, lives (v_g = 0.15
+rad/s: docs/controllers.md). The gate is a weight of the model's validity: a Stribeck mismatch
+falls off like exp(−(θ̇/v_s)²), so the data nearest the reversals are the least valid, but the σ₁
+information is there too (presliding, |θ̇| < 0.03 rad/s), and p sets the trade-off. fig8,
+``paper``, 1.1 kg, the largest distance of Φ̂₁ or Φ̂₂ from its 60 s value after 5 s on joints
+1/2/3: 2.2/1.7/1.1 % with p = 2, 1.9/1.0/0.4 % with 2.5, 1.8/0.4/0.3 % with 3, 1.9/0.5/0.6 % with
+3.5, 2.0/0.7/1.3 % with 4; with 6 and 8 joint 3 keeps too little σ₁ information (5.3 and 7.8 %).
+The steeper gate costs tracking where the friction differs more: with p = 3, e_θ of joints 2–3 is
+0.0017/0.0017° against 0.0014/0.0015° with friction × 0.7, 0.0019/0.0016° against 0.0014/0.0016°
+with the per-joint friction variation of studies/README.md, and on the 24 random plants 6–7 %
+higher on average (0.0027/0.0021° against 0.0025/0.0019°), so the default stays 2. The link side
+keeps its information at rest (gravity identifies mass and first moments there) but forgets only in
+proportion to g = min(1, ‖q̇_f‖²/v_g²). At standstill λ = 0 on both sides: Λ cannot shrink, P
+cannot grow, and the estimates stay.
 
 Discrete time (what the kernels do at every sample, after u): Λ⁺ = Λ − TF + T WᵀRW (uniform:
 (1 − Tλ)Λ + TλΛ₀ + T WᵀRW), P⁺ = (Λ⁺)⁻¹ (Cholesky; m = 10 per adapted body, 4 per joint),
@@ -139,9 +161,10 @@ from .kernels import zstep
 
 #: scalars of CO: composite on, the filter's ZOH matrices (Ad 2×2 row-major, Bd), a², 2a,
 #: λ₀ [1/s], R of the link side [1/(N m s)], v_g [rad/s], m (adapted link parameters),
-#: motor side on, Φ₁ regressed (1) or not (0), the motor side's forgetting directional (1) or uniform (0)
+#: motor side on, Φ₁ regressed (1) or not (0), the motor side's forgetting directional (1) or uniform (0),
+#: the exponent p of the motor side's excitation gate min(1, |θ̇_f/v_g|^p)
 CompositeOptions = namedtuple("CompositeOptions", "on a00 a01 a10 a11 b0 b1 a2 a2x lam0 rq vgate m motor phi1 "
-                                                  "dirf")
+                                                  "dirf gexp")
 #: rows of CF (n columns): filter states (x_f, ẋ_f) of q, τ, θ, z_m, Ψz_m, u − τ; z_m; the previous
 #: u; ε (link), ε_m (motor); W_m (4 rows); the started flag (column 0); the gates (link in column 0
 #: of ``gate_q``, motor per joint); the previous q and θ (the second derivative's half-sample correction, :func:`_svf_dd`)
@@ -319,7 +342,16 @@ def motor_prediction(CO, CF, fp, raw, i, T, xj, x0, x1, x2, cs):
     CF[CF_.wm3, i] = w3
     CF[CF_.eps_m, i] = w0 * xj + w1 * x0 + w2 * x1 + w3 * x2 - CF[CF_.ut, i]
     vg = CO[CO_.vgate]
-    CF[CF_.gate_m, i] = min(1.0, CF[CF_.th1, i] * CF[CF_.th1, i] / (vg * vg))
+    r2 = CF[CF_.th1, i] * CF[CF_.th1, i] / (vg * vg)  # (θ̇_f/v_g)²
+    p = CO[CO_.gexp]
+    if r2 >= 1.0:
+        CF[CF_.gate_m, i] = 1.0
+    elif p == 2.0:
+        CF[CF_.gate_m, i] = r2
+    elif p == 4.0:
+        CF[CF_.gate_m, i] = r2 * r2
+    else:
+        CF[CF_.gate_m, i] = r2 ** (0.5 * p)
 
 
 @kernel
@@ -483,18 +515,21 @@ def link_update(CO, CF, WY, PQ, PL, PL0, AIX, PT, CV, gam, T):
         gam[int(AIX[j])] += T * s
 
 
-def composite_rates(rate: float, tau_ref_q: float, h_ref) -> tuple[float, np.ndarray]:
-    """R of the link side (scalar) and of each joint's motor side from the dimensionless ``rate``
-    [1/s]: R = rate / τ_ref² with the link torque scale τ_ref = m_ref g L of the adapted bodies and
-    the identified Coulomb level f_c of each joint [N m].
+def composite_rates(rate: float, tau_ref_q: float, h_ref, motor_rate: float | None = None) -> tuple[float, np.ndarray]:
+    """R of the link side (scalar) and of each joint's motor side from the dimensionless rates
+    [1/s]: R = ``rate`` / τ_ref² with the link torque scale τ_ref = m_ref g L of the adapted bodies,
+    and R = ``motor_rate`` / f_c² with the identified Coulomb level f_c of each joint [N m].
 
     Parameters
     ----------
     rate : float
-        The dimensionless adaptation rate [1/s].
+        The dimensionless adaptation rate of the link side [1/s].
     tau_ref_q : float
         Link torque scale τ_ref [N m].
     h_ref : (n,) array_like
         Identified Coulomb level f_c per joint [N m].
+    motor_rate : float, optional
+        The dimensionless adaptation rate of the motor side [1/s] (None: ``rate``).
     """
-    return rate / tau_ref_q ** 2, rate / np.asarray(h_ref, float) ** 2
+    mr = rate if motor_rate is None else motor_rate
+    return rate / tau_ref_q ** 2, mr / np.asarray(h_ref, float) ** 2
