@@ -92,6 +92,26 @@ def load_text():
     return "/".join(f"{x:.2f}" for x in os.getloadavg())
 
 
+def cpu_times():
+    """Per CPU: (steal, total) in clock ticks from /proc/stat (steal: time the host ran something else)."""
+    out = {}
+    for line in Path("/proc/stat").read_text().splitlines():
+        f = line.split()
+        if f[0].startswith("cpu") and f[0] != "cpu":
+            v = [int(x) for x in f[1:9]]
+            out[f[0]] = (v[7], sum(v))
+    return out
+
+
+def steal_text(t0, t1):
+    parts = []
+    for c in t0:
+        if c in t1:
+            ds, dt = t1[c][0] - t0[c][0], t1[c][1] - t0[c][1]
+            parts.append(f"{c} {100 * ds / max(1, dt):.1f} %")
+    return ", ".join(parts)
+
+
 def replay_timing(cfg, dep_dir, steps, cmd_seq, samples):
     """Run the plant of ``cfg`` and the library of ``dep_dir`` in one process with a given timing.
 
@@ -180,6 +200,7 @@ def main(argv=None):
         print(json.dumps(info))
         """)
     load0 = load_text()
+    steal0 = cpu_times()
     rs = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
     if a.robot_sim_cpu is not None:
         os.sched_setaffinity(rs.pid, {a.robot_sim_cpu})
@@ -203,21 +224,26 @@ def main(argv=None):
     rt = subprocess.CompletedProcess(rt.args, rt.returncode, first + out, err)
     rs_info = json.loads(rs.communicate(timeout=120 + 2 * a.duration)[0].strip().splitlines()[-1])
     load1 = load_text()
+    steal1 = cpu_times()
     s = json.loads(stats.read_text())
     T = s["period_s"]
     print(rt.stdout.strip())
     if rt.stderr.strip():
         print(rt.stderr.strip())
-    print(f"\nload average (1/5/15 min) {load0} before the real-time run, {load1} after it")
+    print(f"\nload average (1/5/15 min) {load0} before the real-time run, {load1} after it; "
+          f"the host's steal time over the run: {steal_text(steal0, steal1)}")
     if injected is not None:
         print(f"injected: flexjoint-rt stopped for {a.inject_stall_ms:g} ms at t = {injected:.2f} s of the run")
     print(f"\nflexjoint-rt ({a.duration:g} s, {1 / T:g} Hz, SCHED_FIFO {s['sched_fifo']}, "
           f"memory locked {s['memory_locked']}, spin {s['spin_us']:g} us, warm {s['warm']}, cpu {s['cpu']}, "
-          f"PM QoS {s['pm_qos']}, "
+          f"PM QoS {s['pm_qos']}, standby {'cpu ' + str(s['standby']['cpu']) if s['standby']['on'] else 'off'}, "
           f"exit {rt.returncode}, status {s['status']})")
     print(f"  cycles {s['cycles']}, missed {s['missed']} ({100 * s['missed'] / max(1, s['cycles']):.3f} %), "
           f"lost {s['lost']}, robot samples {s['robot_samples']}, held {s['held_samples']}, "
           f"malformed {s['malformed']}, duplicate {s['duplicate']}, reordered {s['reordered']}")
+    if s["standby"]["on"]:
+        print(f"  standby (cpu {s['standby']['cpu']}, {s['standby']['delay_us']:g} us after the deadline) ran "
+              f"{s['standby']['cycles']} cycles ({100 * s['standby']['cycles'] / max(1, s['cycles']):.2f} %)")
     cs = s["context_switches"]
     print(f"  CPU time {s['cpu_s']:.2f} s ({100 * s['cpu_s'] / a.duration:.0f} % of a core), context switches "
           f"{cs['voluntary']} voluntary, {cs['involuntary']} involuntary")

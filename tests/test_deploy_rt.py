@@ -132,8 +132,14 @@ def test_runner_counts_and_rejects_bad_packets_then_trips_when_the_robot_is_kill
     assert dt < 20 / RATE + 2.0
     for k in ("step_us", "wake_latency_us", "command_us"):
         assert set(s[k]) == {"p50", "p99", "p999", "max"}
-    assert s["spin_us"] == 150.0 and s["warm"] is True and s["cpu"] == -1
+    assert s["spin_us"] == 150.0 and s["warm"] is True
     assert isinstance(s["pm_qos"], bool)
+    # the standby thread (default with two CPUs or more) on another CPU than the primary's
+    if len(os.sched_getaffinity(0)) >= 2:
+        assert s["standby"]["on"] is True and s["cpu"] >= 0 and s["standby"]["cpu"] not in (-1, s["cpu"])
+        assert s["standby"]["delay_us"] == 100.0 and 0 <= s["standby"]["cycles"] <= s["cycles"]
+    else:
+        assert s["standby"]["on"] is False
     assert s["cpu_s"] > 0 and s["context_switches"]["voluntary"] > 0
 
 
@@ -232,11 +238,80 @@ def test_runner_arguments(dep200):
         r = subprocess.run([str(d.runner), "--robot", "127.0.0.1:9", "--duration", "1", "--cpu", cpu],
                            capture_output=True, text=True)
         assert r.returncode == 2 and f"--cpu {cpu}" in r.stderr, r.stderr
+    for cpu in ("-1", "x", str(os.cpu_count() + 64)):
+        r = subprocess.run([str(d.runner), "--robot", "127.0.0.1:9", "--duration", "1", "--standby-cpu", cpu],
+                           capture_output=True, text=True)
+        assert r.returncode == 2 and f"--standby-cpu {cpu}" in r.stderr, r.stderr
+    r = subprocess.run([str(d.runner), "--robot", "127.0.0.1:9", "--duration", "1", "--standby-us", "-1"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "--standby-us must be >= 0" in r.stderr
+    cpu0 = str(min(os.sched_getaffinity(0)))
+    r = subprocess.run([str(d.runner), "--robot", "127.0.0.1:9", "--duration", "1", "--cpu", cpu0, "--standby-cpu",
+                        cpu0], capture_output=True, text=True)
+    assert r.returncode == 2 and (f"--standby-cpu {cpu0} is the primary's --cpu" in r.stderr
+                                  or "only one CPU" in r.stderr), r.stderr
 
 
-def _robot_sim(cfg, port, out, duration):
+HOG = r"""
+import os, sys, time
+cpu, at, ms = int(sys.argv[1]), [float(x) for x in sys.argv[2].split(",")], float(sys.argv[3])
+os.sched_setaffinity(0, {cpu})
+os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(99))
+print("ready", flush=True)
+t0 = time.monotonic()
+for a in at:
+    while time.monotonic() < t0 + a:
+        time.sleep(0.001)
+    end = time.monotonic() + ms / 1e3
+    while time.monotonic() < end:  # CPU `cpu` is taken: the runner's thread there cannot run
+        pass
+"""
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="one CPU")
+@pytest.mark.parametrize("standby", [True, False])
+def test_standby_thread_takes_the_cycles_while_the_primarys_cpu_is_taken(dep200, tmp_path, standby):
+    # a SCHED_FIFO 99 process busy on the primary's CPU for 3 x 60 ms (12 periods each at 200 Hz)
+    # stands for a VM's host descheduling that vCPU: the standby on the other CPU runs the cycles
+    # meanwhile; without it they are skipped (missed)
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except PermissionError:
+        pytest.skip("SCHED_FIFO not permitted")
+    d, cfg = dep200
+    cpus = sorted(os.sched_getaffinity(0))
+    primary, other = cpus[0], cpus[1]
+    port = _free_port()
+    rs = _robot_sim(cfg, port, None, 2.0, cpu=other)
+    hog_py = tmp_path / "hog.py"
+    hog_py.write_text(HOG)
+    hog = subprocess.Popen([sys.executable, str(hog_py), str(primary), "0.5,1.0,1.5", "60"], stdout=subprocess.PIPE,
+                           text=True)
+    assert hog.stdout.readline().strip() == "ready"
+    stats = tmp_path / "stats.json"
+    args = ["--cpu", str(primary)] + (["--standby-cpu", str(other)] if standby else ["--no-standby"])
+    rt = subprocess.run([str(d.runner), "--robot", f"127.0.0.1:{port}", "--duration", "2", "--stats", str(stats),
+                         "--max-losses", "1000", *args], capture_output=True, text=True, timeout=60)
+    hog.wait(timeout=30)
+    rs.communicate(timeout=60)
+    assert rt.returncode == 0, rt.stderr
+    s = json.loads(stats.read_text())
+    if standby:
+        assert s["standby"]["on"] is True and s["standby"]["cpu"] == other and s["cpu"] == primary
+        # (a hog that starts while the primary is inside a cycle holds that cycle: at most one of three)
+        assert s["standby"]["cycles"] >= 16, s
+        assert s["missed"] <= 14, s
+    else:
+        assert s["standby"] == {"on": False, "cpu": -1, "delay_us": 100.0, "cycles": 0}
+        assert s["stalls"]["skipped_periods"] >= 30 and s["missed"] >= 30, s
+
+
+def _robot_sim(cfg, port, out, duration, cpu=None):
     code = (f"import json; from flexjoint.deploy.robot_sim import run_robot_sim; "
             f"print(json.dumps(run_robot_sim({str(cfg)!r}, {port}, duration={duration}, out={(None if out is None else str(out))!r}, wait_s=60)))")
+    if cpu is not None:
+        code = f"import os; os.sched_setaffinity(0, {{{cpu}}}); " + code
     p = subprocess.Popen([sys.executable, "-u", "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     line = p.stdout.readline()  # "robot-sim: ... waiting"
     assert "waiting" in line, line + p.stderr.read()

@@ -136,8 +136,11 @@ the state, nothing changes): after a sleep the step's code and data are out of t
 
 `flexjoint-rt` sleeps until `--spin-us` (default 150 µs) before each deadline, runs `fj_warm`
 (`--no-warm`: not) and spins until the deadline; `--cpu N` pins it to CPU N; it holds the CPUs'
-wake-up latency at 0 through `/dev/cpu_dma_latency` when permitted (`--no-pm-qos`: not). Its `--stats` file
-has `step_us` (the `fj_step` call), `wake_latency_us` and `command_us` (deadline to COMMAND sent).
+wake-up latency at 0 through `/dev/cpu_dma_latency` when permitted (`--no-pm-qos`: not). With two
+CPUs or more a standby thread on another CPU (`--standby-cpu N`) wakes `--standby-us` (default 100 µs)
+after each deadline and runs the cycle when the primary has not (`--no-standby`: not). Its `--stats` file
+has `step_us` (the `fj_step` call), `wake_latency_us` and `command_us` (deadline to COMMAND sent),
+`missed` and `standby.cycles` (the cycles the standby ran).
 
 ## From your own C/C++ loop
 

@@ -48,7 +48,7 @@ def build_runner(out) -> Path:
         raise DeployError(f"{out / LIBRARY}: missing (deploy the library first)")
     tmp = out / (RUNNER + ".tmp")
     cmd = [_cc(), "-O2", "-std=c11", "-D_GNU_SOURCE", "-Wall", "-I", str(CSRC), "-o", str(tmp),
-           str(CSRC / "flexjoint_rt.c"), "-L", str(out), "-l:" + LIBRARY, "-Wl,-rpath,$ORIGIN", "-lm"]
+           str(CSRC / "flexjoint_rt.c"), "-L", str(out), "-l:" + LIBRARY, "-Wl,-rpath,$ORIGIN", "-lm", "-pthread"]
     _run(cmd, "building flexjoint-rt")
     os.replace(tmp, out / RUNNER)
     return out / RUNNER

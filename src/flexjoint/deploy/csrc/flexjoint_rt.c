@@ -3,6 +3,7 @@
  *   flexjoint-rt --robot HOST:PORT [--params FILE] [--duration S] [--stats FILE.json]
  *                [--max-losses K] [--connect-timeout S] [--cycle-log FILE]
  *                [--spin-us US] [--no-warm] [--cpu N] [--no-pm-qos]
+ *                [--standby-cpu N] [--standby-us US] [--no-standby]
  *
  * Sends HELLO to the robot until its first STATE arrives (fj_reset with it), then runs at the
  * controller's period on an absolute CLOCK_MONOTONIC clock_nanosleep, starting when the robot's
@@ -13,13 +14,21 @@
  * without a new STATE a quarter period after its deadline is lost: the last command is sent again.
  * After K periods without a new STATE (or K robot samples not answered) it trips: zero torque, a
  * STOP packet, exit code 3. Default K: the periods in 20 ms, at least 20 (Franka's rule of 20
- * lost packets at 1 kHz): 60 at 3 kHz. A wake-up a period or more late (the process was not
- * scheduled: a stall) skips the periods that passed (counted as missed). The run ends when the
+ * lost packets at 1 kHz): 60 at 3 kHz. A cycle taken a period or more late (no thread of the
+ * runner was scheduled: a stall) skips the periods that passed (counted as missed). The run ends when the
  * controller has answered the robot's sample --duration/T - 1.
  * Each cycle sleeps until --spin-us (default 150, at most T/2) before its deadline, runs fj_warm
  * (the next step on a scratch copy of the controller's state: after a sleep the step's code and
  * data are out of the caches, and fj_step takes up to twice as long; --no-warm: not) and spins
  * until the deadline. --cpu N: run on CPU N only (sched_setaffinity).
+ * A standby thread (default when the process may run on two CPUs or more; --no-standby: not) runs
+ * on another CPU (--standby-cpu N; default the next allowed CPU after the primary's, which then
+ * runs on --cpu or the first allowed CPU), wakes --standby-us (default 100) after each deadline
+ * and, when the primary has not taken that cycle (its CPU was not running it: on a VM the host
+ * deschedules a vCPU for milliseconds at times), runs the cycle itself. One lock keeps the two
+ * threads out of each other's cycles, so the controller's state sees one sequence of calls
+ * whichever thread makes them; the standby never waits for the lock (a cycle the primary is in
+ * is the primary's).
  * For the run it holds the CPUs' wake-up latency at 0 through /dev/cpu_dma_latency (PM QoS, as
  * cyclictest does), when permitted: idle CPUs then poll instead of halting, which on a VM keeps
  * the host from descheduling an idle vCPU between periods; --no-pm-qos: not.
@@ -38,8 +47,10 @@
 #include <math.h>
 #include <netdb.h>
 #include <poll.h>
+#include <pthread.h>
 #include <sched.h>
 #include <signal.h>
+#include <stdatomic.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -55,6 +66,7 @@
 
 #define MAXN 64
 #define SPIN_US_DEFAULT 150.0  /* --spin-us */
+#define STANDBY_US_DEFAULT 100.0  /* --standby-us */
 static volatile sig_atomic_t stop_requested = 0;
 static void on_signal(int s) { (void)s; stop_requested = 1; }
 
@@ -85,7 +97,162 @@ static void percentiles(double *v, long m, FILE *f, const char *name, int last) 
 }
 static void usage(void) {
     fprintf(stderr, "usage: flexjoint-rt --robot HOST:PORT [--params FILE] [--duration S] [--stats FILE.json] "
-                    "[--max-losses K] [--connect-timeout S] [--cycle-log FILE] [--spin-us US] [--no-warm] [--cpu N] [--no-pm-qos]\n");
+                    "[--max-losses K] [--connect-timeout S] [--cycle-log FILE] [--spin-us US] [--no-warm] [--cpu N] [--no-pm-qos] "
+                    "[--standby-cpu N] [--standby-us US] [--no-standby]\n");
+}
+
+/* ---------------------------------------------------------------- the loop (primary + standby) */
+/* The loop's state: touched only by the thread holding the lock (take_lock), read after both
+ * threads ended. next: the cycle due next (published for the other thread). */
+static struct {
+    fj_controller *c;
+    int n, sock;
+    double T, t0;
+    int64_t Tns, start;
+    long kmax, max_losses, done_at;
+    double *step_us, *wake_us, *cmd_us, *clog;
+    long k, nstep, k_fresh, held, skipped, stalls, consecutive, lost, missed, malformed, duplicate, reordered;
+    long standby_cycles;
+    double stall_max_us, stall_total_us;
+    uint32_t s0, s_ctrl, last_seq;
+    long s_done;
+    int tripped, ctrl_error, overrun;
+    double theta[MAXN], tau[MAXN], u[MAXN], u_held[MAXN];
+    unsigned char out[FJP_HDR + 16 * MAXN], in[2048];
+    atomic_long next;
+    atomic_int finished, lock;
+} L;
+
+static int take_lock(void) { int z = 0; return atomic_compare_exchange_strong(&L.lock, &z, 1); }
+static void drop_lock(void) { atomic_store(&L.lock, 0); }
+
+/* Runs cycle k (== L.next) now: skips the periods that passed when it is taken a period or more
+ * late, takes the newest STATE, steps or holds, sends the COMMAND; L.next = the next cycle due.
+ * woke: when the thread that takes it woke, asked_ns: when it asked to wake, against the cycle's
+ * deadline (-spin for the primary, +delay for the standby). Sets L.finished at the run's end. */
+static void run_cycle(long k, int64_t woke, int64_t asked_ns, int standby) {
+    int n = L.n;
+    int64_t Tns = L.Tns, deadline = L.start + k * Tns, now = now_ns();
+    if (k >= L.kmax) { L.overrun = 1; L.k = k; atomic_store(&L.finished, 1); return; }
+#define WAKE_US(kk) (k > 0 && woke > L.start + (kk) * Tns + asked_ns ? (woke - (L.start + (kk) * Tns + asked_ns)) / 1e3 : 0.0)
+    L.wake_us[k] = WAKE_US(k);
+    if (k > 0 && now - deadline >= Tns) {  /* a stall: skip the periods that passed */
+        double late_us = (now - deadline) / 1e3;
+        L.stalls++;
+        L.stall_total_us += late_us;
+        if (late_us > L.stall_max_us) L.stall_max_us = late_us;
+        while (now - deadline >= Tns && k + 1 < L.kmax) {
+            L.cmd_us[k] = -1.0;
+            if (L.clog) { L.clog[4 * k] = -2.0; L.clog[4 * k + 1] = L.wake_us[k]; }
+            k++; L.skipped++; L.missed++;
+            deadline = L.start + k * Tns;
+            L.wake_us[k] = WAKE_US(k);
+        }
+    }
+    if (standby) L.standby_cycles++;
+    /* the newest STATE (newer than the last one stepped): drain the socket, then wait up to a
+     * quarter period */
+    int fresh = k == 0;
+    int64_t wait_until = deadline + Tns / 4;
+    fjp_header h;
+    for (;;) {
+        ssize_t r = recv(L.sock, L.in, sizeof L.in, MSG_DONTWAIT);
+        if (r < 0) {
+            if (fresh) break;
+            int64_t left = wait_until - now_ns();
+            if (left <= 0) break;
+            struct pollfd pf = {L.sock, POLLIN, 0};
+            struct timespec ts = {0, left};
+            if (ppoll(&pf, 1, &ts, NULL) <= 0) break;
+            continue;
+        }
+        if (fjp_parse(L.in, (size_t)r, n, &h) != 0) { L.malformed++; continue; }
+        if (h.type != FJP_STATE) continue;
+        if (h.seq == L.last_seq) { L.duplicate++; continue; }
+        if ((int32_t)(h.seq - L.last_seq) < 0) { L.reordered++; continue; }
+        memcpy(L.theta, L.in + FJP_HDR, 8 * (size_t)n);
+        memcpy(L.tau, L.in + FJP_HDR + 8 * n, 8 * (size_t)n);
+        L.last_seq = h.seq;
+        fresh = 1;
+    }
+    int rc = 0;
+    long s = (long)(uint32_t)(L.last_seq - L.s0);  /* the robot sample of the newest STATE */
+    if (fresh) {
+        long gap = s - L.s_done - 1;  /* robot samples not answered */
+        if (gap >= L.max_losses) { L.consecutive = gap; L.tripped = 1; L.k = k; atomic_store(&L.finished, 1); return; }
+        for (long i = s - gap; i < s && rc == 0; i++) rc = fj_hold(L.c, L.t0 + i * L.T);
+        L.held += gap;
+        if (rc == 0) {
+            int64_t t_step0 = now_ns();
+            rc = fj_step(L.c, L.t0 + s * L.T, L.theta, L.tau, NULL, L.u);
+            L.step_us[L.nstep++] = (now_ns() - t_step0) / 1e3;
+        }
+        if (rc != 0) {
+            fprintf(stderr, "flexjoint-rt: fj_step at robot sample %ld: %s; zero torque\n", s, fj_last_error());
+            L.ctrl_error = 1; L.k = k; atomic_store(&L.finished, 1);
+            return;
+        }
+        L.s_ctrl = L.last_seq;
+        L.s_done = s;
+        L.consecutive = 0;
+        L.k_fresh = k;
+        memcpy(L.u_held, L.u, sizeof(double) * (size_t)n);
+    } else {  /* no new STATE this period: the last command again (the controller's state is not touched) */
+        L.lost++;
+        L.consecutive = k - L.k_fresh;
+        if (L.consecutive >= L.max_losses) { L.tripped = 1; L.k = k; atomic_store(&L.finished, 1); return; }
+    }
+    /* COMMAND: seq = the STATE answered, t = the time the controller stepped it at */
+    size_t len = fjp_pack(L.out, FJP_COMMAND, L.s_ctrl, n, 0, L.t0 + L.s_done * L.T, L.u_held, NULL);
+    send(L.sock, L.out, len, 0);
+    int64_t sent_ns = now_ns();
+    if (sent_ns > deadline + Tns) L.missed++;
+    L.cmd_us[k] = sent_ns > deadline ? (sent_ns - deadline) / 1e3 : 0.0;
+    if (L.clog) {
+        L.clog[4 * k] = fresh ? (double)s : -1.0;
+        L.clog[4 * k + 1] = L.wake_us[k];
+        L.clog[4 * k + 2] = fresh ? L.step_us[L.nstep - 1] : 0.0;
+        L.clog[4 * k + 3] = (sent_ns - deadline) / 1e3;
+    }
+    k++;
+    L.k = k;
+    if (fresh && s >= L.done_at) atomic_store(&L.finished, 1);
+    atomic_store(&L.next, k);
+#undef WAKE_US
+}
+
+typedef struct { int cpu, fifo; int64_t delay_ns; } standby_arg;
+
+/* The standby: on its own CPU, wakes delay_ns after each cycle's deadline and runs the cycle when
+ * the primary has not taken it. */
+static void *standby_main(void *arg) {
+    const standby_arg *a = arg;
+    sigset_t all;
+    sigfillset(&all);
+    pthread_sigmask(SIG_BLOCK, &all, NULL);  /* (signals go to the primary) */
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    CPU_SET(a->cpu, &set);
+    pthread_setaffinity_np(pthread_self(), sizeof set, &set);
+    if (a->fifo) {
+        struct sched_param sp = {.sched_priority = 80};
+        pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+    }
+    { volatile char stack[64 * 1024]; memset((char *)stack, 0, sizeof stack); }
+    while (!atomic_load(&L.finished) && !stop_requested) {
+        long k = atomic_load(&L.next);
+        int64_t wake_at = L.start + k * L.Tns + a->delay_ns;
+        if (k > 0) sleep_until(wake_at);
+        if (atomic_load(&L.next) != k) continue;  /* the primary took it */
+        /* cycle 0 is the primary's; a cycle the primary is in is left to it (no spinning here:
+         * robot-sim or other work may need this CPU): look again at the next one */
+        if (k == 0 || !take_lock()) { sleep_until(L.start + (k + 1) * L.Tns + a->delay_ns); continue; }
+        if (atomic_load(&L.next) == k && !atomic_load(&L.finished)) {
+            run_cycle(k, now_ns(), a->delay_ns, 1);
+        }
+        drop_lock();
+    }
+    return NULL;
 }
 
 int main(int argc, char **argv) {
@@ -93,7 +260,8 @@ int main(int argc, char **argv) {
     double duration = 0.0, connect_timeout = 60.0;
     long max_losses = 0;  /* 0: the default, max(20, 20 ms / T) */
     double spin_opt = SPIN_US_DEFAULT;
-    int warm = 1, cpu = -1, pm_qos = 1;
+    int warm = 1, cpu = -1, pm_qos = 1, standby = 1, standby_cpu = -1;
+    double standby_us = STANDBY_US_DEFAULT;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         const char *v = i + 1 < argc ? argv[i + 1] : NULL;
@@ -111,6 +279,14 @@ int main(int argc, char **argv) {
             if (*e || x < 0 || x >= CPU_SETSIZE) { fprintf(stderr, "flexjoint-rt: --cpu %s: expected a CPU number 0..%d\n", v, CPU_SETSIZE - 1); return 2; }
             cpu = (int)x; i++;
         }
+        else if (!strcmp(a, "--standby-cpu") && v) {
+            char *e;
+            long x = strtol(v, &e, 10);
+            if (*e || x < 0 || x >= CPU_SETSIZE) { fprintf(stderr, "flexjoint-rt: --standby-cpu %s: expected a CPU number 0..%d\n", v, CPU_SETSIZE - 1); return 2; }
+            standby_cpu = (int)x; i++;
+        }
+        else if (!strcmp(a, "--standby-us") && v) { standby_us = atof(v); i++; }
+        else if (!strcmp(a, "--no-standby")) { standby = 0; }
         else if (!strcmp(a, "--no-warm")) { warm = 0; }
         else if (!strcmp(a, "--no-pm-qos")) { pm_qos = 0; }
         else if (!strcmp(a, "--help") || !strcmp(a, "-h")) { usage(); return 0; }
@@ -119,6 +295,7 @@ int main(int argc, char **argv) {
     if (!robot) { fprintf(stderr, "flexjoint-rt: --robot HOST:PORT is required\n"); usage(); return 2; }
     if (!(duration > 0)) { fprintf(stderr, "flexjoint-rt: --duration S (> 0) is required\n"); return 2; }
     if (!(spin_opt >= 0)) { fprintf(stderr, "flexjoint-rt: --spin-us must be >= 0\n"); return 2; }
+    if (!(standby_us >= 0)) { fprintf(stderr, "flexjoint-rt: --standby-us must be >= 0\n"); return 2; }
     if (max_losses < 0) { fprintf(stderr, "flexjoint-rt: --max-losses must be >= 1\n"); return 2; }
     char ppath[4096];
     if (!params) {
@@ -179,6 +356,32 @@ int main(int argc, char **argv) {
     int locked = mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
     if (!locked) fprintf(stderr, "flexjoint-rt: mlockall not permitted (%s): memory not locked\n", strerror(errno));
     { volatile char stack[256 * 1024]; memset((char *)stack, 0, sizeof stack); }
+    /* CPUs: with the standby (default when the process may run on two CPUs or more) the primary
+     * runs on --cpu (default: the first CPU allowed) and the standby on --standby-cpu (default: the
+     * next allowed CPU after the primary's) */
+    cpu_set_t allowed;
+    CPU_ZERO(&allowed);
+    sched_getaffinity(0, sizeof allowed, &allowed);
+    if (cpu >= 0 && !CPU_ISSET(cpu, &allowed)) { fprintf(stderr, "flexjoint-rt: --cpu %d: not a CPU this process may run on\n", cpu); return 2; }
+    if (standby_cpu >= 0 && !CPU_ISSET(standby_cpu, &allowed)) {
+        fprintf(stderr, "flexjoint-rt: --standby-cpu %d: not a CPU this process may run on\n", standby_cpu); return 2;
+    }
+    if (standby && CPU_COUNT(&allowed) < 2) {
+        standby = 0;
+        if (standby_cpu >= 0) { fprintf(stderr, "flexjoint-rt: --standby-cpu: only one CPU allowed\n"); return 2; }
+        fprintf(stderr, "flexjoint-rt: one CPU: running without the standby thread\n");
+    }
+    if (standby) {
+        if (cpu < 0) for (int i = 0; i < CPU_SETSIZE; i++) if (CPU_ISSET(i, &allowed) && i != standby_cpu) { cpu = i; break; }
+        if (standby_cpu < 0)
+            for (int j = 1; j < CPU_SETSIZE; j++) {
+                int i = (cpu + j) % CPU_SETSIZE;
+                if (CPU_ISSET(i, &allowed)) { standby_cpu = i; break; }
+            }
+        if (standby_cpu == cpu) { fprintf(stderr, "flexjoint-rt: --standby-cpu %d is the primary's --cpu\n", cpu); return 2; }
+    } else {
+        standby_cpu = -1;
+    }
     if (cpu >= 0) {
         cpu_set_t set;
         CPU_ZERO(&set);
@@ -204,11 +407,10 @@ int main(int argc, char **argv) {
     }
 
     unsigned char out[FJP_HDR + 16 * MAXN], in[2048];
-    double theta[MAXN], tau[MAXN], u[MAXN], u_held[MAXN], zero[MAXN];
-    memset(u_held, 0, sizeof u_held);
+    double theta[MAXN], tau[MAXN], zero[MAXN];
     memset(zero, 0, sizeof zero);
     fjp_header h;
-    long malformed = 0, duplicate = 0, reordered = 0, lost = 0, missed = 0, errors = 0;
+    long malformed = 0, duplicate = 0, reordered = 0, errors = 0;
     uint32_t hello_seq = 0;
 
     /* connect: HELLO every 100 ms until the first STATE */
@@ -238,9 +440,11 @@ int main(int argc, char **argv) {
     if (!got) return 130;
     double t0 = 0.0;
     if (fj_reset(c, t0, theta, tau) != 0) { fprintf(stderr, "flexjoint-rt: fj_reset: %s\n", fj_last_error()); return 4; }
-    printf("flexjoint-rt: %s on %s, %d joints, %.6g Hz, %.3f s; SCHED_FIFO %s, memory %s, PM QoS %s\n", fj_controller_name(c),
-           fj_robot_name(c), n, 1.0 / T, duration, fifo ? "on" : "off", locked ? "locked" : "not locked",
-           qos_fd >= 0 ? "0 us" : "off");
+    char sbuf[64] = "off";
+    if (standby_cpu >= 0) snprintf(sbuf, sizeof sbuf, "CPU %d, %.0f us after the deadline", standby_cpu, standby_us);
+    printf("flexjoint-rt: %s on %s, %d joints, %.6g Hz, %.3f s; SCHED_FIFO %s, memory %s, PM QoS %s, CPU %d, standby %s\n",
+           fj_controller_name(c), fj_robot_name(c), n, 1.0 / T, duration, fifo ? "on" : "off",
+           locked ? "locked" : "not locked", qos_fd >= 0 ? "0 us" : "off", cpu, sbuf);
     fflush(stdout);
 
     /* The controller's time is the robot's: the STATE of robot sample s (seq s, counted from the
@@ -249,108 +453,59 @@ int main(int argc, char **argv) {
      * sample. Robot samples the controller did not answer (their STATE lost or late, a newer one
      * arrived first) are held (fj_hold) before the step. The run ends when the controller has
      * answered sample ncycles - 1 (the --duration in the robot's samples). The runner's own clock
-     * paces the loop: cycle k wakes at start + k T; after a wake-up a period or more late (the
-     * process was not scheduled) the periods that passed are skipped (counted as missed). */
-    int64_t start = first_ns;
-    long consecutive = 0, k = 0, nstep = 0, k_fresh = 0, held = 0, skipped = 0, stalls = 0;
-    double stall_max_us = 0.0, stall_total_us = 0.0;
-    uint32_t s0 = last_seq, s_ctrl = last_seq;
-    long s_done = -1;  /* the robot sample (counted from s0) the controller last stepped on */
-    long done_at = ncycles - 1;  /* the last robot sample the controller answers */
-    int tripped = 0, ctrl_error = 0, overrun = 0;
+     * paces the loop: cycle k is due at start + k T; a cycle taken up a period or more late (no
+     * thread of the runner was scheduled) skips the periods that passed (counted as missed).
+     * The primary thread takes each cycle at its deadline; the standby (another CPU) wakes
+     * --standby-us after it and takes the cycle when the primary has not (its CPU stalled). */
+    L.c = c; L.n = n; L.T = T; L.t0 = t0; L.Tns = Tns; L.start = first_ns; L.kmax = kmax;
+    L.max_losses = max_losses; L.done_at = ncycles - 1; L.sock = sock;
+    L.step_us = step_us; L.wake_us = wake_us; L.cmd_us = cmd_us; L.clog = clog;
+    L.s0 = L.s_ctrl = L.last_seq = last_seq; L.s_done = -1;
+    L.malformed = malformed;
+    memcpy(L.theta, theta, sizeof theta);
+    memcpy(L.tau, tau, sizeof tau);
+    atomic_store(&L.next, 0);
+    pthread_t standby_thread;
+    int standby_on = 0;
+    if (standby_cpu >= 0) {
+        standby_arg sa = {standby_cpu, fifo, (int64_t)llround(standby_us * 1e3)};
+        static standby_arg sa_keep;
+        sa_keep = sa;
+        pthread_attr_t attr;
+        pthread_attr_init(&attr);
+        pthread_attr_setstacksize(&attr, 256 * 1024);
+        standby_on = pthread_create(&standby_thread, &attr, standby_main, &sa_keep) == 0;
+        pthread_attr_destroy(&attr);
+        if (!standby_on) fprintf(stderr, "flexjoint-rt: the standby thread did not start: running without it\n");
+    }
     for (;;) {
-        if (stop_requested) break;
-        if (k >= kmax) { overrun = 1; break; }
-        int64_t deadline = start + k * Tns;
-        int64_t woke = now_ns(), wake_at = deadline - spin_ns;
+        if (stop_requested || atomic_load(&L.finished)) break;
+        long k = atomic_load(&L.next);
+        int64_t deadline = first_ns + k * Tns, wake_at = deadline - spin_ns, woke = now_ns();
         if (k > 0) {
             sleep_until(wake_at);
             woke = now_ns();
-            wake_us[k] = woke > wake_at ? (woke - wake_at) / 1e3 : 0.0;
-            if (warm && woke < deadline) fj_warm(c, NULL);
+            if (atomic_load(&L.next) != k) continue;  /* the standby took it */
+            if (warm && woke < deadline && take_lock()) {  /* (not while the standby steps) */
+                if (atomic_load(&L.next) == k) fj_warm(c, NULL);
+                drop_lock();
+            }
             while (now_ns() < deadline && !stop_requested) {}  /* (spin_ns > 0: the last part spinning) */
         }
-        if (k > 0 && woke - deadline >= Tns) {  /* a stall: skip the periods that passed */
-            double late_us = (woke - deadline) / 1e3;
-            stalls++;
-            stall_total_us += late_us;
-            if (late_us > stall_max_us) stall_max_us = late_us;
-            while (woke - deadline >= Tns && k + 1 < kmax) {
-                wake_us[k] = (woke - wake_at) / 1e3;
-                cmd_us[k] = -1.0;
-                if (clog) { clog[4 * k] = -2.0; clog[4 * k + 1] = wake_us[k]; }
-                k++; skipped++; missed++;
-                deadline = start + k * Tns;
-                wake_at = deadline - spin_ns;
-            }
-            wake_us[k] = (woke - wake_at) / 1e3;
-        }
-        /* the newest STATE (newer than the last one stepped): drain the socket, then wait up to a
-         * quarter period */
-        int fresh = k == 0;
-        int64_t wait_until = deadline + Tns / 4;
-        for (;;) {
-            ssize_t r = recv(sock, in, sizeof in, MSG_DONTWAIT);
-            if (r < 0) {
-                if (fresh) break;
-                int64_t left = wait_until - now_ns();
-                if (left <= 0) break;
-                struct pollfd pf = {sock, POLLIN, 0};
-                struct timespec ts = {0, left};
-                if (ppoll(&pf, 1, &ts, NULL) <= 0) break;
-                continue;
-            }
-            if (fjp_parse(in, (size_t)r, n, &h) != 0) { malformed++; continue; }
-            if (h.type != FJP_STATE) continue;
-            if (h.seq == last_seq) { duplicate++; continue; }
-            if ((int32_t)(h.seq - last_seq) < 0) { reordered++; continue; }
-            memcpy(theta, in + FJP_HDR, 8 * (size_t)n);
-            memcpy(tau, in + FJP_HDR + 8 * n, 8 * (size_t)n);
-            last_seq = h.seq;
-            fresh = 1;
-        }
-        int rc = 0;
-        long s = (long)(uint32_t)(last_seq - s0);  /* the robot sample of the newest STATE */
-        if (fresh) {
-            long gap = s - s_done - 1;  /* robot samples not answered */
-            if (gap >= max_losses) { consecutive = gap; tripped = 1; break; }
-            for (long i = s - gap; i < s && rc == 0; i++) rc = fj_hold(c, t0 + i * T);
-            held += gap;
-            if (rc == 0) {
-                int64_t t_step0 = now_ns();
-                rc = fj_step(c, t0 + s * T, theta, tau, NULL, u);
-                step_us[nstep++] = (now_ns() - t_step0) / 1e3;
-            }
-            if (rc != 0) {
-                fprintf(stderr, "flexjoint-rt: fj_step at robot sample %ld: %s; zero torque\n", s, fj_last_error());
-                ctrl_error = 1;
-                break;
-            }
-            s_ctrl = last_seq;
-            s_done = s;
-            consecutive = 0;
-            k_fresh = k;
-            memcpy(u_held, u, sizeof(double) * (size_t)n);
-        } else {  /* no new STATE this period: the last command again (the controller's state is not touched) */
-            lost++;
-            consecutive = k - k_fresh;
-            if (consecutive >= max_losses) { tripped = 1; break; }
-        }
-        /* COMMAND: seq = the STATE answered, t = the time the controller stepped it at */
-        size_t len = fjp_pack(out, FJP_COMMAND, s_ctrl, n, 0, t0 + s_done * T, u_held, NULL);
-        send(sock, out, len, 0);
-        int64_t sent_ns = now_ns();
-        if (sent_ns > deadline + Tns) missed++;
-        cmd_us[k] = sent_ns > deadline ? (sent_ns - deadline) / 1e3 : 0.0;
-        if (clog) {
-            clog[4 * k] = fresh ? (double)s : -1.0;
-            clog[4 * k + 1] = wake_us[k];
-            clog[4 * k + 2] = fresh ? step_us[nstep - 1] : 0.0;
-            clog[4 * k + 3] = (sent_ns - deadline) / 1e3;
-        }
-        k++;
-        if (fresh && s >= done_at) break;
+        while (!take_lock()) {}  /* (held only while the standby runs a cycle) */
+        if (atomic_load(&L.next) != k) { drop_lock(); continue; }
+        run_cycle(k, woke, -spin_ns, 0);
+        drop_lock();
     }
+    atomic_store(&L.finished, 1);
+    if (standby_on) pthread_join(standby_thread, NULL);
+    long k = L.k;
+    long lost = L.lost, missed = L.missed, held = L.held, stalls = L.stalls, skipped = L.skipped, nstep = L.nstep;
+    long consecutive = L.consecutive, s_done = L.s_done;
+    int tripped = L.tripped, ctrl_error = L.ctrl_error, overrun = L.overrun;
+    uint32_t s_ctrl = L.s_ctrl;
+    double stall_max_us = L.stall_max_us, stall_total_us = L.stall_total_us;
+    malformed = L.malformed; duplicate = L.duplicate; reordered = L.reordered;
     long cycles = k;
     double t_end_s = t0 + k * T;
     int code = tripped ? FJP_STOP_TRIP : (ctrl_error || overrun) ? FJP_STOP_ERROR : FJP_STOP_DONE;
@@ -376,6 +531,8 @@ int main(int argc, char **argv) {
                     locked ? "true" : "false", max_losses);
             fprintf(f, "  \"spin_us\": %.3f, \"warm\": %s, \"cpu\": %d, \"pm_qos\": %s,\n", spin_ns / 1e3,
                     warm ? "true" : "false", cpu, qos_fd >= 0 ? "true" : "false");
+            fprintf(f, "  \"standby\": {\"on\": %s, \"cpu\": %d, \"delay_us\": %.3f, \"cycles\": %ld},\n",
+                    standby_on ? "true" : "false", standby_on ? standby_cpu : -1, standby_us, L.standby_cycles);
             struct rusage ru;
             getrusage(RUSAGE_SELF, &ru);
             fprintf(f, "  \"cpu_s\": %.3f, \"context_switches\": {\"voluntary\": %ld, \"involuntary\": %ld},\n",
