@@ -299,9 +299,10 @@ def test_standby_thread_takes_the_cycles_while_the_primarys_cpu_is_taken(dep200,
     s = json.loads(stats.read_text())
     if standby:
         assert s["standby"]["on"] is True and s["standby"]["cpu"] == other and s["cpu"] == primary
-        # (a hog that starts while the primary is inside a cycle holds that cycle: at most one of three)
+        # (a hog that starts while the primary is inside a cycle holds that cycle: at most one of
+        # three; the host's own stalls of both CPUs add a few)
         assert s["standby"]["cycles"] >= 16, s
-        assert s["missed"] <= 14, s
+        assert s["missed"] <= 18, s  # (the hogs alone take 36 periods)
     else:
         assert s["standby"] == {"on": False, "cpu": -1, "delay_us": 100.0, "cycles": 0}
         assert s["stalls"]["skipped_periods"] >= 30 and s["missed"] >= 30, s

@@ -359,23 +359,23 @@ static void extrapolated(const fj_controller *c, double *theta, double *tau) {
     }
 }
 
-/* t on the grid and the next sample: 0, else an error code (err_msg set) */
-static int check_time(fj_controller *c, double t) {
-    if (!isfinite(t)) { err_msg = "t is not finite"; return FJ_ENONFINITE; }
+/* t on the grid and the next sample: 0, else an error code (err_msg set, naming `fn`) */
+static int check_time(fj_controller *c, double t, const char *fn) {
+    if (!isfinite(t)) { set_err("%s: t is not finite", fn); return FJ_ENONFINITE; }
     double kf = (t - c->t0) / c->T;
     long k = lround(kf);
     if (fabs(kf - (double)k) > 0.25 || k <= c->k_prev) {
-        err_msg = k <= c->k_prev ? "time is not after the previous sample" : "t is off the period grid t0 + k*T";
+        set_err(k <= c->k_prev ? "%s: time is not after the previous sample" : "%s: t is off the period grid t0 + k*T", fn);
         return FJ_ETIME;
     }
-    if (k != c->k_prev + 1) { err_msg = "a period was skipped"; return FJ_ESKIP; }
+    if (k != c->k_prev + 1) { set_err("%s: a period was skipped", fn); return FJ_ESKIP; }
     return 0;
 }
 
 int fj_hold(fj_controller *c, double t) {
     if (!c) { err_msg = "fj_hold: NULL argument"; return FJ_EARG; }
     if (!c->started) { err_msg = "fj_hold: call fj_reset first"; return FJ_ERESET; }
-    int rc = check_time(c, t);
+    int rc = check_time(c, t, "fj_hold");
     if (rc != 0) return rc;
     extrapolated(c, c->filt, c->filt + c->n);  /* the previous sample, one period on: the next difference stays a velocity */
     c->k_prev++;
@@ -391,15 +391,9 @@ int fj_step(fj_controller *c, double t, const double *theta, const double *tau, 
         if (!isfinite(theta[i]) || !isfinite(tau[i])) {
             err_msg = "fj_step: theta or tau is not finite"; fj_safe_command(c, u); return FJ_ENONFINITE;
         }
-    if (!isfinite(t)) { err_msg = "fj_step: t is not finite"; fj_safe_command(c, u); return FJ_ENONFINITE; }
-    double kf = (t - c->t0) / c->T;
-    long k = lround(kf);
-    if (fabs(kf - (double)k) > 0.25 || k <= c->k_prev) {
-        err_msg = k <= c->k_prev ? "fj_step: time is not after the previous sample" : "fj_step: t is off the period grid t0 + k*T";
-        fj_safe_command(c, u);
-        return FJ_ETIME;
-    }
-    if (k != c->k_prev + 1) { err_msg = "fj_step: a period was skipped"; fj_safe_command(c, u); return FJ_ESKIP; }
+    int rc = check_time(c, t, "fj_step");
+    if (rc != 0) { fj_safe_command(c, u); return rc; }
+    long k = c->k_prev + 1;
     const double *r = ref;
     if (r) {
         for (int i = 0; i < 5 * n; i++)
@@ -410,9 +404,9 @@ int fj_step(fj_controller *c, double t, const double *theta, const double *tau, 
         if (!c->traj) { err_msg = "fj_step: ref is NULL and the params file has no trajectory"; fj_safe_command(c, u); return FJ_ENOREF; }
         r = traj_row(c, t);
     }
-    int64_t rc = fj__kernel_step(t, theta, tau, r, c->u_tmp, c->meas, c->filt, c->fpar, c->buf, c->nbuf, c->ints,
-                                 c->nints, c->uoff, n);
-    int bad = rc != 0;
+    int64_t krc = fj__kernel_step(t, theta, tau, r, c->u_tmp, c->meas, c->filt, c->fpar, c->buf, c->nbuf, c->ints,
+                                  c->nints, c->uoff, n);
+    int bad = krc != 0;
     for (int i = 0; i < n && !bad; i++) bad = !isfinite(c->u_tmp[i]);
     c->k_prev = k;
     c->t_prev = t;
