@@ -6,7 +6,10 @@
 
 Deploys the configuration (paper scenario, periodic trajectory, 3 kHz), simulates it offline, runs
 the simulated robot (flexjoint.deploy.robot_sim) against ``flexjoint-rt`` for ``--duration``
-seconds, and prints:
+seconds (robot-sim pinned to the CPU of the runner's standby thread, off the primary's CPU, unless
+``--robot-sim-cpu`` says otherwise; the runner with ``--max-losses 300``, 100 ms, since robot-sim, a
+Python process on the same machine, stalls for up to ~21 ms at times, unless ``--rt-args`` sets
+it), and prints:
 
 - the runner's statistics (missed periods, step time, wake-up latency, the time from the
   deadline to the command sent, its stalls: wake-ups a period or more late) and the step time of
@@ -88,6 +91,10 @@ int main(int argc, char **argv) {
 """
 
 
+#: the runner's --max-losses in the benchmark (see main)
+BENCH_MAX_LOSSES = 300
+
+
 def load_text():
     return "/".join(f"{x:.2f}" for x in os.getloadavg())
 
@@ -164,7 +171,9 @@ def main(argv=None):
     ap.add_argument("--inject-stall-ms", type=float, default=0.0,
                     help="stop flexjoint-rt (SIGSTOP/SIGCONT) for this long at half the run [ms]")
     ap.add_argument("--rt-args", default="", help="more options of flexjoint-rt, e.g. '--spin-us 0 --no-warm --cpu 1'")
-    ap.add_argument("--robot-sim-cpu", type=int, default=None, help="pin robot-sim to this CPU")
+    ap.add_argument("--robot-sim-cpu", type=int, default=None,
+                    help="pin robot-sim to this CPU (default: the runner's default standby CPU, the second "
+                         "allowed one, so that it does not share the primary's CPU; -1: not pinned)")
     ap.add_argument("--work", default=None, help="working directory (default: a temporary one)")
     a = ap.parse_args(argv)
     from flexjoint.deploy import deploy
@@ -202,13 +211,21 @@ def main(argv=None):
     load0 = load_text()
     steal0 = cpu_times()
     rs = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
-    if a.robot_sim_cpu is not None:
-        os.sched_setaffinity(rs.pid, {a.robot_sim_cpu})
+    cpus = sorted(os.sched_getaffinity(0))
+    rs_cpu = a.robot_sim_cpu if a.robot_sim_cpu is not None else (cpus[1] if len(cpus) > 1 else -1)
+    if rs_cpu >= 0:
+        os.sched_setaffinity(rs.pid, {rs_cpu})
     stats = work / "stats.json"
     cycle_log = work / "cycles.f64"
+    # robot-sim is a Python process on the same (virtual) machine and stalls for up to ~21 ms at
+    # times; the runner's trip rule (k = 60 periods = 20 ms at 3 kHz) is for a robot that stops
+    # talking, so the benchmark allows 300 periods (100 ms) unless --rt-args sets --max-losses
+    rt_args = a.rt_args.split()
+    if "--max-losses" not in rt_args:
+        rt_args = ["--max-losses", str(BENCH_MAX_LOSSES), *rt_args]
     rt = subprocess.Popen([str(dep.runner), "--robot", f"127.0.0.1:{a.port}", "--duration", str(a.duration),
                            "--stats", str(stats), "--cycle-log", str(cycle_log), "--connect-timeout", "120",
-                           *a.rt_args.split()],
+                           *rt_args],
                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     first = rt.stdout.readline()  # (printed when the run starts)
     injected = None
@@ -234,7 +251,7 @@ def main(argv=None):
           f"the host's steal time over the run: {steal_text(steal0, steal1)}")
     if injected is not None:
         print(f"injected: flexjoint-rt stopped for {a.inject_stall_ms:g} ms at t = {injected:.2f} s of the run")
-    print(f"\nflexjoint-rt ({a.duration:g} s, {1 / T:g} Hz, SCHED_FIFO {s['sched_fifo']}, "
+    print(f"\nflexjoint-rt ({a.duration:g} s, {1 / T:g} Hz, max losses {s['max_losses']}, SCHED_FIFO {s['sched_fifo']}, "
           f"memory locked {s['memory_locked']}, spin {s['spin_us']:g} us, warm {s['warm']}, cpu {s['cpu']}, "
           f"PM QoS {s['pm_qos']}, standby {'cpu ' + str(s['standby']['cpu']) if s['standby']['on'] else 'off'}, "
           f"exit {rt.returncode}, status {s['status']})")
@@ -261,7 +278,7 @@ def main(argv=None):
     age = np.arange(m) - L["cmd_seq"].astype(np.int64)
     held = (age != 0) & (L["cmd_seq"] >= 0)
     gaps = np.diff(L["wall_s"]) / T if m > 1 else np.zeros(0)
-    print(f"robot-sim: {rs_info['status']}, {rs_info['samples']} samples, commands {rs_info['commands']}, "
+    print(f"robot-sim (cpu {rs_cpu if rs_cpu >= 0 else 'any'}): {rs_info['status']}, {rs_info['samples']} samples, commands {rs_info['commands']}, "
           f"held {int(held.sum())} samples (command older than the sample's STATE; max {int(age[held].max()) if held.any() else 0} "
           f"samples old), stalls (a sample >= 2 periods after the previous) {int((gaps >= 2).sum())}, max "
           f"{(gaps.max() if gaps.size else 0) * T * 1e3:.2f} ms; tick p50/p99 {rs_info['tick_us_p50']:.1f}/"

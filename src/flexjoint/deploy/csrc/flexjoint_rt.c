@@ -28,7 +28,9 @@
  * deschedules a vCPU for milliseconds at times), runs the cycle itself. One lock keeps the two
  * threads out of each other's cycles, so the controller's state sees one sequence of calls
  * whichever thread makes them; the standby never waits for the lock (a cycle the primary is in
- * is the primary's).
+ * is the primary's). After a cycle of its own the standby warms up before the next deadline and
+ * takes that cycle 20 us after it unless the primary has (the primary's CPU mostly stalls for
+ * several periods).
  * For the run it holds the CPUs' wake-up latency at 0 through /dev/cpu_dma_latency (PM QoS, as
  * cyclictest does), when permitted: idle CPUs then poll instead of halting, which on a VM keeps
  * the host from descheduling an idle vCPU between periods; --no-pm-qos: not.
@@ -130,9 +132,12 @@ static void drop_lock(void) { atomic_store(&L.lock, 0); }
  * late, takes the newest STATE, steps or holds, sends the COMMAND; L.next = the next cycle due.
  * woke: when the thread that takes it woke, asked_ns: when it asked to wake, against the cycle's
  * deadline (-spin for the primary, +delay for the standby). Sets L.finished at the run's end. */
-static void run_cycle(long k, int64_t woke, int64_t asked_ns, int standby) {
+typedef struct { size_t len; long k; int64_t deadline; unsigned char pkt[FJP_HDR + 16 * MAXN]; } command_t;
+
+static void run_cycle(long k, int64_t woke, int64_t asked_ns, int standby, command_t *cmd) {
     int n = L.n;
     int64_t Tns = L.Tns, deadline = L.start + k * Tns, now = now_ns();
+    cmd->len = 0;
     if (k >= L.kmax) { L.overrun = 1; L.k = k; atomic_store(&L.finished, 1); return; }
 #define WAKE_US(kk) (k > 0 && woke > L.start + (kk) * Tns + asked_ns ? (woke - (L.start + (kk) * Tns + asked_ns)) / 1e3 : 0.0)
     L.wake_us[k] = WAKE_US(k);
@@ -202,17 +207,15 @@ static void run_cycle(long k, int64_t woke, int64_t asked_ns, int standby) {
         L.consecutive = k - L.k_fresh;
         if (L.consecutive >= L.max_losses) { L.tripped = 1; L.k = k; atomic_store(&L.finished, 1); return; }
     }
-    /* COMMAND: seq = the STATE answered, t = the time the controller stepped it at */
-    size_t len = fjp_pack(L.out, FJP_COMMAND, L.s_ctrl, n, 0, L.t0 + L.s_done * L.T, L.u_held, NULL);
-    send(L.sock, L.out, len, 0);
-    int64_t sent_ns = now_ns();
-    if (sent_ns > deadline + Tns) L.missed++;
-    L.cmd_us[k] = sent_ns > deadline ? (sent_ns - deadline) / 1e3 : 0.0;
+    /* COMMAND: seq = the STATE answered, t = the time the controller stepped it at; sent by the
+     * caller after it let go of the lock (send_command) */
+    cmd->len = fjp_pack(cmd->pkt, FJP_COMMAND, L.s_ctrl, n, 0, L.t0 + L.s_done * L.T, L.u_held, NULL);
+    cmd->k = k;
+    cmd->deadline = deadline;
     if (L.clog) {
         L.clog[4 * k] = fresh ? (double)s : -1.0;
         L.clog[4 * k + 1] = L.wake_us[k];
         L.clog[4 * k + 2] = fresh ? L.step_us[L.nstep - 1] : 0.0;
-        L.clog[4 * k + 3] = (sent_ns - deadline) / 1e3;
     }
     k++;
     L.k = k;
@@ -221,10 +224,27 @@ static void run_cycle(long k, int64_t woke, int64_t asked_ns, int standby) {
 #undef WAKE_US
 }
 
-typedef struct { int cpu, fifo; int64_t delay_ns; } standby_arg;
+/* Sends the command run_cycle made (outside the lock: a thread stalled in the system call does
+ * not hold the other one up) and records when it went out: cmd_us (a command later than the
+ * next deadline is a missed period, counted at the end) */
+static void send_command(const command_t *cmd) {
+    if (cmd->len == 0) return;
+    send(L.sock, cmd->pkt, cmd->len, 0);
+    int64_t sent_ns = now_ns();
+    L.cmd_us[cmd->k] = sent_ns > cmd->deadline ? (sent_ns - cmd->deadline) / 1e3 : 0.0;
+    if (L.clog) L.clog[4 * cmd->k + 3] = (sent_ns - cmd->deadline) / 1e3;
+}
+
+typedef struct { int cpu, fifo, warm; int64_t delay_ns; } standby_arg;
+
+#define STANDBY_LEAD_NS 60000   /* active standby: wakes this long before the deadline to warm up */
+#define STANDBY_GRACE_NS 20000  /* ... and leaves the primary this long after it */
 
 /* The standby: on its own CPU, wakes delay_ns after each cycle's deadline and runs the cycle when
- * the primary has not taken it. */
+ * the primary has not taken it. After it ran a cycle (the primary's CPU is stalled, mostly for
+ * several periods) it is *active*: it wakes STANDBY_LEAD_NS before the next deadline, warms the
+ * step (fj_warm, as the primary does), and takes the cycle STANDBY_GRACE_NS after the deadline
+ * unless the primary has; the first cycle the primary takes makes it passive again. */
 static void *standby_main(void *arg) {
     const standby_arg *a = arg;
     sigset_t all;
@@ -239,18 +259,31 @@ static void *standby_main(void *arg) {
         pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
     }
     { volatile char stack[64 * 1024]; memset((char *)stack, 0, sizeof stack); }
+    int active = 0;
     while (!atomic_load(&L.finished) && !stop_requested) {
         long k = atomic_load(&L.next);
-        int64_t wake_at = L.start + k * L.Tns + a->delay_ns;
-        if (k > 0) sleep_until(wake_at);
-        if (atomic_load(&L.next) != k) continue;  /* the primary took it */
+        int64_t deadline = L.start + k * L.Tns;
+        int64_t asked = active ? -STANDBY_LEAD_NS : a->delay_ns;
+        if (k > 0) sleep_until(deadline + asked);
+        if (atomic_load(&L.next) != k) { active = 0; continue; }  /* the primary took it */
+        if (active) {
+            if (a->warm && now_ns() < deadline && take_lock()) {
+                if (atomic_load(&L.next) == k) fj_warm(L.c, NULL);
+                drop_lock();
+            }
+            while (now_ns() < deadline + STANDBY_GRACE_NS && atomic_load(&L.next) == k && !stop_requested) {}
+            if (atomic_load(&L.next) != k) { active = 0; continue; }
+        }
         /* cycle 0 is the primary's; a cycle the primary is in is left to it (no spinning here:
          * robot-sim or other work may need this CPU): look again at the next one */
-        if (k == 0 || !take_lock()) { sleep_until(L.start + (k + 1) * L.Tns + a->delay_ns); continue; }
+        if (k == 0 || !take_lock()) { active = 0; sleep_until(L.start + (k + 1) * L.Tns + a->delay_ns); continue; }
+        command_t cmd = {0};
         if (atomic_load(&L.next) == k && !atomic_load(&L.finished)) {
-            run_cycle(k, now_ns(), a->delay_ns, 1);
+            run_cycle(k, now_ns(), asked, 1, &cmd);
+            active = 1;
         }
         drop_lock();
+        send_command(&cmd);
     }
     return NULL;
 }
@@ -468,7 +501,7 @@ int main(int argc, char **argv) {
     pthread_t standby_thread;
     int standby_on = 0;
     if (standby_cpu >= 0) {
-        standby_arg sa = {standby_cpu, fifo, (int64_t)llround(standby_us * 1e3)};
+        standby_arg sa = {standby_cpu, fifo, warm, (int64_t)llround(standby_us * 1e3)};
         static standby_arg sa_keep;
         sa_keep = sa;
         pthread_attr_t attr;
@@ -491,11 +524,18 @@ int main(int argc, char **argv) {
                 drop_lock();
             }
             while (now_ns() < deadline && !stop_requested) {}  /* (spin_ns > 0: the last part spinning) */
+            /* the STATE: waited for here, up to a quarter period, not with the lock held */
+            int64_t left = deadline + Tns / 4 - now_ns();
+            struct pollfd pf = {sock, POLLIN, 0};
+            struct timespec ts = {0, left > 0 ? left : 0};
+            if (left > 0) ppoll(&pf, 1, &ts, NULL);
         }
+        command_t cmd = {0};
         while (!take_lock()) {}  /* (held only while the standby runs a cycle) */
         if (atomic_load(&L.next) != k) { drop_lock(); continue; }
-        run_cycle(k, woke, -spin_ns, 0);
+        run_cycle(k, woke, -spin_ns, 0, &cmd);
         drop_lock();
+        send_command(&cmd);
     }
     atomic_store(&L.finished, 1);
     if (standby_on) pthread_join(standby_thread, NULL);
@@ -507,6 +547,7 @@ int main(int argc, char **argv) {
     double stall_max_us = L.stall_max_us, stall_total_us = L.stall_total_us;
     malformed = L.malformed; duplicate = L.duplicate; reordered = L.reordered;
     long cycles = k;
+    for (long i = 0; i < cycles; i++) if (cmd_us[i] > T * 1e6) missed++;  /* (sent after the next deadline) */
     double t_end_s = t0 + k * T;
     int code = tripped ? FJP_STOP_TRIP : (ctrl_error || overrun) ? FJP_STOP_ERROR : FJP_STOP_DONE;
     if (tripped || ctrl_error || overrun) {
