@@ -6,7 +6,10 @@
 
 Deploys the configuration (paper scenario, periodic trajectory, 3 kHz), simulates it offline, runs
 the simulated robot (flexjoint.deploy.robot_sim) against ``flexjoint-rt`` for ``--duration``
-seconds, and prints:
+seconds (robot-sim pinned to the CPU of the runner's standby thread, off the primary's CPU, unless
+``--robot-sim-cpu`` says otherwise; the runner with ``--max-losses 300``, 100 ms, since robot-sim, a
+Python process on the same machine, stalls for up to ~21 ms at times, unless ``--rt-args`` sets
+it), and prints:
 
 - the runner's statistics (missed periods, step time, wake-up latency, the time from the
   deadline to the command sent, its stalls: wake-ups a period or more late) and the step time of
@@ -88,8 +91,32 @@ int main(int argc, char **argv) {
 """
 
 
+#: the runner's --max-losses in the benchmark (see main)
+BENCH_MAX_LOSSES = 300
+
+
 def load_text():
     return "/".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def cpu_times():
+    """Per CPU: (steal, total) in clock ticks from /proc/stat (steal: time the host ran something else)."""
+    out = {}
+    for line in Path("/proc/stat").read_text().splitlines():
+        f = line.split()
+        if f[0].startswith("cpu") and f[0] != "cpu":
+            v = [int(x) for x in f[1:9]]
+            out[f[0]] = (v[7], sum(v))
+    return out
+
+
+def steal_text(t0, t1):
+    parts = []
+    for c in t0:
+        if c in t1:
+            ds, dt = t1[c][0] - t0[c][0], t1[c][1] - t0[c][1]
+            parts.append(f"{c} {100 * ds / max(1, dt):.1f} %")
+    return ", ".join(parts)
 
 
 def replay_timing(cfg, dep_dir, steps, cmd_seq, samples):
@@ -144,7 +171,9 @@ def main(argv=None):
     ap.add_argument("--inject-stall-ms", type=float, default=0.0,
                     help="stop flexjoint-rt (SIGSTOP/SIGCONT) for this long at half the run [ms]")
     ap.add_argument("--rt-args", default="", help="more options of flexjoint-rt, e.g. '--spin-us 0 --no-warm --cpu 1'")
-    ap.add_argument("--robot-sim-cpu", type=int, default=None, help="pin robot-sim to this CPU")
+    ap.add_argument("--robot-sim-cpu", type=int, default=None,
+                    help="pin robot-sim to this CPU (default: the runner's default standby CPU, the second "
+                         "allowed one, so that it does not share the primary's CPU; -1: not pinned)")
     ap.add_argument("--work", default=None, help="working directory (default: a temporary one)")
     a = ap.parse_args(argv)
     from flexjoint.deploy import deploy
@@ -180,14 +209,23 @@ def main(argv=None):
         print(json.dumps(info))
         """)
     load0 = load_text()
+    steal0 = cpu_times()
     rs = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
-    if a.robot_sim_cpu is not None:
-        os.sched_setaffinity(rs.pid, {a.robot_sim_cpu})
+    cpus = sorted(os.sched_getaffinity(0))
+    rs_cpu = a.robot_sim_cpu if a.robot_sim_cpu is not None else (cpus[1] if len(cpus) > 1 else -1)
+    if rs_cpu >= 0:
+        os.sched_setaffinity(rs.pid, {rs_cpu})
     stats = work / "stats.json"
     cycle_log = work / "cycles.f64"
+    # robot-sim is a Python process on the same (virtual) machine and stalls for up to ~21 ms at
+    # times; the runner's trip rule (k = 60 periods = 20 ms at 3 kHz) is for a robot that stops
+    # talking, so the benchmark allows 300 periods (100 ms) unless --rt-args sets --max-losses
+    rt_args = a.rt_args.split()
+    if "--max-losses" not in rt_args:
+        rt_args = ["--max-losses", str(BENCH_MAX_LOSSES), *rt_args]
     rt = subprocess.Popen([str(dep.runner), "--robot", f"127.0.0.1:{a.port}", "--duration", str(a.duration),
                            "--stats", str(stats), "--cycle-log", str(cycle_log), "--connect-timeout", "120",
-                           *a.rt_args.split()],
+                           *rt_args],
                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     first = rt.stdout.readline()  # (printed when the run starts)
     injected = None
@@ -203,21 +241,26 @@ def main(argv=None):
     rt = subprocess.CompletedProcess(rt.args, rt.returncode, first + out, err)
     rs_info = json.loads(rs.communicate(timeout=120 + 2 * a.duration)[0].strip().splitlines()[-1])
     load1 = load_text()
+    steal1 = cpu_times()
     s = json.loads(stats.read_text())
     T = s["period_s"]
     print(rt.stdout.strip())
     if rt.stderr.strip():
         print(rt.stderr.strip())
-    print(f"\nload average (1/5/15 min) {load0} before the real-time run, {load1} after it")
+    print(f"\nload average (1/5/15 min) {load0} before the real-time run, {load1} after it; "
+          f"the host's steal time over the run: {steal_text(steal0, steal1)}")
     if injected is not None:
         print(f"injected: flexjoint-rt stopped for {a.inject_stall_ms:g} ms at t = {injected:.2f} s of the run")
-    print(f"\nflexjoint-rt ({a.duration:g} s, {1 / T:g} Hz, SCHED_FIFO {s['sched_fifo']}, "
+    print(f"\nflexjoint-rt ({a.duration:g} s, {1 / T:g} Hz, max losses {s['max_losses']}, SCHED_FIFO {s['sched_fifo']}, "
           f"memory locked {s['memory_locked']}, spin {s['spin_us']:g} us, warm {s['warm']}, cpu {s['cpu']}, "
-          f"PM QoS {s['pm_qos']}, "
+          f"PM QoS {s['pm_qos']}, standby {'cpu ' + str(s['standby']['cpu']) if s['standby']['on'] else 'off'}, "
           f"exit {rt.returncode}, status {s['status']})")
     print(f"  cycles {s['cycles']}, missed {s['missed']} ({100 * s['missed'] / max(1, s['cycles']):.3f} %), "
           f"lost {s['lost']}, robot samples {s['robot_samples']}, held {s['held_samples']}, "
           f"malformed {s['malformed']}, duplicate {s['duplicate']}, reordered {s['reordered']}")
+    if s["standby"]["on"]:
+        print(f"  standby (cpu {s['standby']['cpu']}, {s['standby']['delay_us']:g} us after the deadline) ran "
+              f"{s['standby']['cycles']} cycles ({100 * s['standby']['cycles'] / max(1, s['cycles']):.2f} %)")
     cs = s["context_switches"]
     print(f"  CPU time {s['cpu_s']:.2f} s ({100 * s['cpu_s'] / a.duration:.0f} % of a core), context switches "
           f"{cs['voluntary']} voluntary, {cs['involuntary']} involuntary")
@@ -235,7 +278,7 @@ def main(argv=None):
     age = np.arange(m) - L["cmd_seq"].astype(np.int64)
     held = (age != 0) & (L["cmd_seq"] >= 0)
     gaps = np.diff(L["wall_s"]) / T if m > 1 else np.zeros(0)
-    print(f"robot-sim: {rs_info['status']}, {rs_info['samples']} samples, commands {rs_info['commands']}, "
+    print(f"robot-sim (cpu {rs_cpu if rs_cpu >= 0 else 'any'}): {rs_info['status']}, {rs_info['samples']} samples, commands {rs_info['commands']}, "
           f"held {int(held.sum())} samples (command older than the sample's STATE; max {int(age[held].max()) if held.any() else 0} "
           f"samples old), stalls (a sample >= 2 periods after the previous) {int((gaps >= 2).sum())}, max "
           f"{(gaps.max() if gaps.size else 0) * T * 1e3:.2f} ms; tick p50/p99 {rs_info['tick_us_p50']:.1f}/"
