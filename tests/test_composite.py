@@ -111,16 +111,19 @@ def test_link_step_decreases_the_lyapunov_term(lam0):
     cf[CM.CF_.eps] = WY[0] @ gt
     PL, PL0 = np.zeros((p, p)), np.zeros((p, p))
     PL[:m, :m], PL0[:m, :m] = Lam, L0
-    PQ, PT = np.zeros((p, p)), np.zeros((p, p))
+    PT = np.zeros((p, p))
     CV = np.zeros((4, p))
     CV[1, :m] = co[CM.CO_.rq] * WY[0][:, 20:30].T @ cf[CM.CF_.eps]
     g = gt.copy()
-    CM.link_update(co, cf, WY, PQ, PL, PL0, aix, PT, CV, g, 50 * T)  # a large step: no step-size limit
+    r_minus = (CV[0, :m] - CV[1, :m]).copy()
+    CM.link_update(co, cf, WY, PL, PL0, aix, PT, CV, g, 50 * T)  # a large step: no step-size limit
     V0 = gt[20:] @ Lam @ gt[20:]
     V1 = g[20:] @ PL[:m, :m] @ g[20:]
     assert V1 < V0
     assert np.min(np.linalg.eigvalsh(PL[:m, :m] - L0)) > -1e-12
-    np.testing.assert_allclose(PQ[:m, :m] @ PL[:m, :m], np.eye(m), atol=1e-9)
+    Lf = np.tril(PT[:m, :m])  # the factor of the updated Λ, and the step T Λ⁻¹(r − Wᵀ R ε) through it
+    np.testing.assert_allclose(Lf @ Lf.T, PL[:m, :m], rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(g[20:] - gt[20:], 50 * T * np.linalg.solve(PL[:m, :m], r_minus), rtol=1e-9)
     assert np.all(g[:20] == 0.0)
 
 
@@ -291,14 +294,15 @@ def test_composite_estimates_bounded_on_noisy_run(miro3):
 
 
 def test_gradient_law_leaves_the_composite_state_alone(miro3):
-    """adaptation_law="gradient": the composite segments are not touched (P stays Γ)."""
+    """adaptation_law="gradient": the composite segments are not touched (Λ's factor stays Γ⁻¹'s)."""
     c = make_controller("adaptive", miro3, adaptation_law="gradient")
     sc = get_scenario("paper")
     simulate(Plant(sc.plant_model(miro3)), c, periodic(miro3.q_home), 0.2, rate_hz=sc.rate_hz,
              sensors=sc.sensors, u_max=sc.u_max(miro3))
     V = c._pk.views
     mm = c._P0_link.shape[0]
-    np.testing.assert_array_equal(V["PQ"][:mm, :mm], c._P0_link)
+    Lf = np.tril(V["PT"][:mm, :mm])  # the factor of Λ₀ = P₀⁻¹, as reset left it
+    np.testing.assert_allclose(Lf @ Lf.T @ c._P0_link, np.eye(mm), atol=1e-9)
     assert np.all(V["CF"] == 0.0)
     assert c.describe()["options"]["adaptation_law"] == "gradient"
 

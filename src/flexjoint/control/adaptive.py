@@ -282,9 +282,9 @@ class AdaptiveController(Controller):
         for k in ("CF", "WY", "CJ", "CV", "PT"):
             V[k][...] = 0.0
         m = self._P0_link.shape[0]
-        V["PQ"][...] = 0.0
-        V["PQ"][:m, :m] = self._P0_link
         V["PL"][...] = V["PL0"]
+        if m:  # the factor of Λ₀ (P₀ = Λ₀⁻¹ is applied through it)
+            V["PT"][:m, :m] = np.linalg.cholesky(V["PL0"][:m, :m])
         V["PF"][...] = self._P0_motor
         V["PFL"][...] = self._L0_motor
 
@@ -378,7 +378,7 @@ class AdaptiveController(Controller):
         _adaptive_signals(tree, self._P, self._opt, as_measurement_buffer(measurement, self.n),
                           np.ascontiguousarray(reference, float), G3, D, W5, np.zeros_like(self._LW),
                           np.zeros_like(self._J2), np.zeros_like(self._JW), Yj, V["GB"], V["AB"],
-                          np.zeros((2, 10)), V["CO"], V["PQ"], V["CV"].copy())
+                          np.zeros((2, 10)), V["CO"], V["PT"].copy(), V["CV"].copy())
         out = _signals_dict(D)
         Yj[2] *= 2.0
         out.update(Y=Yj, gamma_q_dot=G3[G_DOT].copy(), gamma_q_ddot=G3[G_DDOT].copy())

@@ -59,11 +59,11 @@ LAYOUT = layout("AdaptiveLayout", P=(len(Params._fields), N), fp=(7, N), opt=(le
                 X=(len(State._fields), N), G3=(len(Estimates._fields), N10), D=(N_D, N), W5=(5, 3, N), Yj=(3, N, N10),
                 I=(len(Internals._fields), N), LW=(N, N), JW=(), J2=(4, 2, N), GB=(N, 10, 10),
                 AB=(len(Bodies._fields), N), MO=(4,), PW=(2, 4, 4), PI0=(N10,), R2=(2, 10), CO=(CM.N_CO,), CR=(1, N),
-                CF=(CM.N_CF, N), PQ=(N10, N10), PL=(N10, N10), PL0=(N10, N10), PT=(N10, N10), PF=(N, 4, 4),
+                CF=(CM.N_CF, N), PL=(N10, N10), PL0=(N10, N10), PT=(N10, N10), PF=(N, 4, 4),
                 PFL=(N, 4, 4), WY=(1, N, N10), CJ=(3, 1, N), CV=(4, N10), AIX=(N10,), end=(1,), DP=())
 SEGMENTS = LAYOUT._fields
 (S_P, S_FP, S_OPT, S_X, S_G3, S_D, S_W5, S_YJ, S_I, S_LW, S_JW, S_J2, S_GB, S_AB, S_MO, S_PW, S_PI0, S_R2,
- S_CO, S_CR, S_CF, S_PQ, S_PL, S_PL0, S_PT, S_PF, S_PFL, S_WY, S_CJ, S_CV, S_AIX, S_END, S_DP) = segment_ids(SEGMENTS)
+ S_CO, S_CR, S_CF, S_PL, S_PL0, S_PT, S_PF, S_PFL, S_WY, S_CJ, S_CV, S_AIX, S_END, S_DP) = segment_ids(SEGMENTS)
 
 # row numbers from the same names (Python side)
 N_P, N_OPT, N_X, N_I = len(Params._fields), len(Options._fields), len(State._fields), len(Internals._fields)
@@ -87,14 +87,16 @@ PR, OI, XR, GR, AR, IR = (t(*range(len(t._fields))) for t in (Params, Options, S
 
 
 @kernel
-def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB, R2, CO, PQ, CV):
+def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB, R2, CO, PT, CV):
     """Link signals, regressor jet, γ̂̇/γ̂̈ (into G3) and τ̂_d⁽⁰⁻²⁾, θ̂_d⁽⁰⁻²⁾ (into D).
 
     ``tree`` carries the model C3 uses for q̈, q⃛ (the current γ̂_q, or the nominal model);
     gradient law: γ̂̇ = Γ_b Y_bᵀ (w s_q) per adapted body b with the gain blocks GB (n, 10, 10)
     (R2 (2, 10) work); composite law (CO on, control/composite.py): r = Y_aᵀ(w s_q) of the adapted
     parameters into CV[0], γ̂̇_a = P(r − CV[1]) with CV[1] = Wᵀ R ε of this sample, γ̂̈_a ≈ P CV[2],
-    CV[2] = Ẏ_aᵀ(w s_q) + Y_aᵀ(w ṡ_q) (Ṗ and the prediction term's derivative neglected).
+    CV[2] = Ẏ_aᵀ(w s_q) + Y_aᵀ(w ṡ_q) (Ṗ and the prediction term's derivative neglected); P is the
+    previous sample's, applied through the Cholesky factor of its Λ in PT (CV[2] and CV[3] are
+    overwritten with the solutions).
     """
     n = P.shape[1]
     np_ = G3.shape[1]
@@ -148,17 +150,19 @@ def _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB
         # γ̂̇_a = P (r − Wᵀ R ε), γ̂̈_a ≈ P (Ẏᵀ w s_q + Yᵀ w ṡ_q), scattered to the adapted columns
         ja = 0
         ma = int(CO[CM.CO_.m])
+        Lt = PT[:ma, :ma]
+        xa = CV[3, :ma]
+        xb = CV[2, :ma]
+        for l in range(ma):
+            xa[l] = CV[0, l] - CV[1, l]
+        rbd.cholesky_factored_solve_into(Lt, xa, xa)  # P (r − Wᵀ R ε)
+        rbd.cholesky_factored_solve_into(Lt, xb, xb)  # P CV[2]
         for bd in range(n):
             if AB[AR.on, bd] == 0.0:
                 continue
             for r in range(10):
-                a = 0.0
-                b = 0.0
-                for l in range(ma):
-                    a += PQ[ja + r, l] * (CV[0, l] - CV[1, l])
-                    b += PQ[ja + r, l] * CV[2, l]
-                gd[10 * bd + r] = a
-                gdd[10 * bd + r] = b
+                gd[10 * bd + r] = xa[ja + r]
+                gdd[10 * bd + r] = xb[ja + r]
             ja += 10
     # (44) τ̂_d = Y_q γ̂_q + K_q s_q and its derivatives; θ̂_d⁽ⁱ⁾ = q_d⁽ⁱ⁾ + K⁻¹τ̂_d⁽ⁱ⁾
     for i in range(n):
@@ -228,7 +232,7 @@ def _coulomb_transfer(X, CF, PF, PFL, fp, i, a0, g0, L4, e4, proj):
 
 @kernel
 def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I, GB, AB, MO, PW, PI0, R2,
-                   raw, CO, CR, CF, PQ, PL, PL0, PT, PF, PFL, WY, CJ, CV, AIX):
+                   raw, CO, CR, CF, PL, PL0, PT, PF, PFL, WY, CJ, CV, AIX):
     """One sample of Controller 3; u into D's row u, internals into I, state X/G3 advanced.
 
     ``meas`` is what the law sees (the delay predictor's output when declared), ``raw`` the
@@ -239,7 +243,7 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I,
     comp = CO[CM.CO_.on] != 0.0 and opt[OI.adapt] != 0.0
     if comp:
         CM.link_prediction(tree, P[PR.K], CO, CF, raw, WY, CJ, JW, G3[GR.gamma_q], AIX, CV)
-    _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB, R2, CO, PQ, CV)
+    _adaptive_signals(tree, P, opt, meas, ref, G3, D, W5, LW, J2, JW, Yj, GB, AB, R2, CO, PT, CV)
     tau = meas[1]
     dth = meas[2]
     T = opt[OI.T]
@@ -358,7 +362,7 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I,
         gproj = opt[OI.project_gamma_q] != 0.0
         if comp:
             # composite law: least-squares step of the adapted γ̂_q (control/composite.py)
-            CM.link_update(CO, CF, WY, PQ, PL, PL0, AIX, PT, CV, G3[GR.gamma_q], T)
+            CM.link_update(CO, CF, WY, PL, PL0, AIX, PT, CV, G3[GR.gamma_q], T)
             if gproj:
                 for c in range(np_):
                     G3[GR.gamma_q, c] = _clip(G3[GR.gamma_q, c], G3[GR.lo, c], G3[GR.hi, c])
@@ -425,7 +429,7 @@ def _adaptive_entry0(buf, ints, meas, ref, raw):
                    view2(buf, ints, S_AB, L.AB), view1(buf, ints, S_MO, L.MO), view3(buf, ints, S_PW, L.PW),
                    view1(buf, ints, S_PI0, L.PI0), view2(buf, ints, S_R2, L.R2), raw,
                    view1(buf, ints, S_CO, L.CO), view2(buf, ints, S_CR, L.CR), view2(buf, ints, S_CF, L.CF),
-                   view2(buf, ints, S_PQ, L.PQ), view2(buf, ints, S_PL, L.PL), view2(buf, ints, S_PL0, L.PL0),
+                   view2(buf, ints, S_PL, L.PL), view2(buf, ints, S_PL0, L.PL0),
                    view2(buf, ints, S_PT, L.PT), view3(buf, ints, S_PF, L.PF), view3(buf, ints, S_PFL, L.PFL),
                    view3(buf, ints, S_WY, L.WY), view3(buf, ints, S_CJ, L.CJ), view2(buf, ints, S_CV, L.CV),
                    view1(buf, ints, S_AIX, L.AIX))

@@ -128,7 +128,8 @@ proportion to g = min(1, ‖q̇_f‖²/v_g²). At standstill λ = 0 on both side
 cannot grow, and the estimates stay.
 
 Discrete time (what the kernels do at every sample, after u): Λ⁺ = Λ − TF + T WᵀRW (uniform:
-(1 − Tλ)Λ + TλΛ₀ + T WᵀRW), P⁺ = (Λ⁺)⁻¹ (Cholesky; m = 10 per adapted body, 4 per joint),
+(1 − Tλ)Λ + TλΛ₀ + T WᵀRW), P⁺ = (Λ⁺)⁻¹ (Cholesky; m = 10 per adapted body, 4 per joint; on
+the link side P⁺ is applied through the factor of Λ⁺, never formed),
 γ̂⁺ = γ̂ + T P⁺(r − WᵀRε). For the prediction part this is the exact regularised least-squares
 step: γ̃⁺ = P⁺(Λ − TF)γ̃, and with A = Λ − TF ⪰ 0, γ̃⁺ᵀΛ⁺γ̃⁺ = γ̃ᵀA(A + TWᵀRW)⁻¹Aγ̃ ≤ γ̃ᵀAγ̃ ≤ γ̃ᵀΛγ̃:
 a contraction in the Λ metric (no step-size limit). Projections after the step (the (0.5, 2) box
@@ -141,7 +142,7 @@ first 4 s of fig8 with 1.1 kg, none after).
 
 Layout: the composite segments of C3's packed buffer (adaptive_law.SEGMENTS): ``CO`` scalars
 (rows of :data:`CompositeOptions`), ``CR`` per-joint motor weights, ``CF`` filter states and
-per-sample signals (rows :data:`CompositeState`), ``PQ``, ``PL``, ``PL0`` (10n, 10n) the link P,
+per-sample signals (rows :data:`CompositeState`), ``PL``, ``PL0`` (10n, 10n) the link
 Λ and Λ₀ (their leading m × m blocks; adapted parameters in the order of ``AIX``), ``PT``
 (10n, 10n) Cholesky work, ``PF``, ``PFL`` (n, 4, 4) the motor P and Λ per joint, ``WY``
 (1, n, 10n) the regressor W, ``CJ`` (3, 1, n) the filtered jets, ``CV`` (4, 10n) the tracking
@@ -467,9 +468,10 @@ def motor_update(CO, CF, CR, PF, PFL, i, T, y0, y1, y2, y3, d0, d1, d2, d3, dx, 
 
 
 @kernel
-def link_update(CO, CF, WY, PQ, PL, PL0, AIX, PT, CV, gam, T):
+def link_update(CO, CF, WY, PL, PL0, AIX, PT, CV, gam, T):
     """Composite step of the adapted γ̂_q (in place): Λ ← (1 − Tλ)Λ + TλΛ₀ + T R W_aᵀW_a,
-    P = Λ⁻¹ (into PQ), γ̂_a += T P (r − Wᵀ R ε) with r = CV[0], Wᵀ R ε = CV[1] (module docstring).
+    Λ's Cholesky factor into PT (P = Λ⁻¹ is applied through it, here and in the next sample's
+    signals), γ̂_a += T P (r − Wᵀ R ε) with r = CV[0], Wᵀ R ε = CV[1] (module docstring).
 
     Parameters
     ----------
@@ -479,8 +481,8 @@ def link_update(CO, CF, WY, PQ, PL, PL0, AIX, PT, CV, gam, T):
         Filter states and per-sample signals (rows :data:`CompositeState`).
     WY : (1, n, 10n) float64
         The regressor W.
-    PQ, PL, PL0 : (10n, 10n) float64
-        The link P (written), Λ (updated) and Λ₀.
+    PL, PL0 : (10n, 10n) float64
+        The link Λ (updated) and Λ₀.
     AIX : float64 array
         Indices of the adapted parameters in γ̂_q.
     PT : (10n, 10n) float64
@@ -507,12 +509,17 @@ def link_update(CO, CF, WY, PQ, PL, PL0, AIX, PT, CV, gam, T):
             v = f * PL[j, l] + T * lam * PL0[j, l] + T * rq * s
             PL[j, l] = v
             PL[l, j] = v
-    _spd_inverse(PL[:m, :m], PT[:m, :m], CV[3, :m], PQ[:m, :m])
+    Lt = PT[:m, :m]
     for j in range(m):
-        s = 0.0
         for l in range(m):
-            s += PQ[j, l] * (CV[0, l] - CV[1, l])
-        gam[int(AIX[j])] += T * s
+            Lt[j, l] = PL[j, l]
+    rbd.cholesky_factor_into(Lt)
+    x = CV[3, :m]
+    for j in range(m):
+        x[j] = CV[0, j] - CV[1, j]
+    rbd.cholesky_factored_solve_into(Lt, x, x)  # P (r − Wᵀ R ε)
+    for j in range(m):
+        gam[int(AIX[j])] += T * x[j]
 
 
 def composite_rates(rate: float, tau_ref_q: float, h_ref, motor_rate: float | None = None) -> tuple[float, np.ndarray]:
