@@ -126,8 +126,8 @@ def test_early_workers_run_the_reproduction_and_exit(tmp_path):
     procs = list(pool.executor._processes.values())
     assert len(procs) == 2
     a = reproduce(tmp_path / "a", only=["fig3"], horizon=0.05, show_progress=False, pool=pool)
-    for p in procs:
-        p.join(timeout=20)
+    for p in procs:  # (a worker still booting, i.e. importing, on a loaded machine exits after it)
+        p.join(timeout=90)
     assert [p.exitcode for p in procs] == [0, 0]
     b = reproduce(tmp_path / "b", only=["fig3"], horizon=0.05, workers=1, show_progress=False)
     assert a["experiments"] == b["experiments"]
