@@ -116,6 +116,18 @@ def test_light_spawn_hides_only_the_console_script(monkeypatch):
         assert script.__file__ == "/venv/bin/flexjoint"
 
 
+def _stacks(procs) -> str:
+    """The Python stacks of the workers still alive (gdb, when there is one), for the failure
+    message: a worker that does not exit is a bug to see, not to wait out."""
+    out = []
+    for p in procs:
+        if p.exitcode is None and shutil.which("gdb"):
+            r = subprocess.run(["gdb", "-p", str(p.pid), "-batch", "-ex", "thread apply all py-bt",
+                                "-ex", "thread apply all bt 15"], capture_output=True, text=True, timeout=120)
+            out.append(f"worker {p.pid}:\n{r.stdout[-6000:]}")
+    return "\n".join(out)
+
+
 def test_early_workers_run_the_reproduction_and_exit(tmp_path):
     """reproduce(pool=start_workers(...)): the same summary as in process; the workers are gone
     (exit code 0, they skip the interpreter teardown); with every run reused the early pool is
@@ -127,8 +139,8 @@ def test_early_workers_run_the_reproduction_and_exit(tmp_path):
     assert len(procs) == 2
     a = reproduce(tmp_path / "a", only=["fig3"], horizon=0.05, show_progress=False, pool=pool)
     for p in procs:  # (a worker still booting, i.e. importing, on a loaded machine exits after it)
-        p.join(timeout=90)
-    assert [p.exitcode for p in procs] == [0, 0]
+        p.join(timeout=300)
+    assert [p.exitcode for p in procs] == [0, 0], _stacks(procs)
     b = reproduce(tmp_path / "b", only=["fig3"], horizon=0.05, workers=1, show_progress=False)
     assert a["experiments"] == b["experiments"]
     assert sorted(p.name for p in (tmp_path / "a" / "figures").iterdir()) == \
