@@ -119,6 +119,9 @@ def test_light_spawn_hides_only_the_console_script(monkeypatch):
 def _stacks(procs) -> str:
     """The Python stacks of the workers still alive (gdb, when there is one), for the failure
     message: a worker that does not exit is a bug to see, not to wait out."""
+    import shutil
+    import subprocess
+
     out = []
     for p in procs:
         if p.exitcode is None and shutil.which("gdb"):
