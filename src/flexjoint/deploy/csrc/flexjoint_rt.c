@@ -128,6 +128,16 @@ static struct {
 static int take_lock(void) { int z = 0; return atomic_compare_exchange_strong(&L.lock, &z, 1); }
 static void drop_lock(void) { atomic_store(&L.lock, 0); }
 
+/* the run ends at cycle k (the flag that caused it is set by the caller) */
+static void end_run(long k) { L.k = k; atomic_store(&L.finished, 1); }
+
+/* fj_warm for cycle k when the lock is free and k is still due (not while the other thread steps) */
+static void warm_cycle(long k) {
+    if (!take_lock()) return;
+    if (atomic_load(&L.next) == k) fj_warm(L.c, NULL);
+    drop_lock();
+}
+
 /* Runs cycle k (== L.next) now: skips the periods that passed when it is taken a period or more
  * late, takes the newest STATE, steps or holds, sends the COMMAND; L.next = the next cycle due.
  * woke: when the thread that takes it woke, asked_ns: when it asked to wake, against the cycle's
@@ -138,7 +148,7 @@ static void run_cycle(long k, int64_t woke, int64_t asked_ns, int standby, comma
     int n = L.n;
     int64_t Tns = L.Tns, deadline = L.start + k * Tns, now = now_ns();
     cmd->len = 0;
-    if (k >= L.kmax) { L.overrun = 1; L.k = k; atomic_store(&L.finished, 1); return; }
+    if (k >= L.kmax) { L.overrun = 1; end_run(k); return; }
 #define WAKE_US(kk) (k > 0 && woke > L.start + (kk) * Tns + asked_ns ? (woke - (L.start + (kk) * Tns + asked_ns)) / 1e3 : 0.0)
     L.wake_us[k] = WAKE_US(k);
     if (k > 0 && now - deadline >= Tns) {  /* a stall: skip the periods that passed */
@@ -184,7 +194,7 @@ static void run_cycle(long k, int64_t woke, int64_t asked_ns, int standby, comma
     long s = (long)(uint32_t)(L.last_seq - L.s0);  /* the robot sample of the newest STATE */
     if (fresh) {
         long gap = s - L.s_done - 1;  /* robot samples not answered */
-        if (gap >= L.max_losses) { L.consecutive = gap; L.tripped = 1; L.k = k; atomic_store(&L.finished, 1); return; }
+        if (gap >= L.max_losses) { L.consecutive = gap; L.tripped = 1; end_run(k); return; }
         for (long i = s - gap; i < s && rc == 0; i++) rc = fj_hold(L.c, L.t0 + i * L.T);
         L.held += gap;
         if (rc == 0) {
@@ -194,7 +204,7 @@ static void run_cycle(long k, int64_t woke, int64_t asked_ns, int standby, comma
         }
         if (rc != 0) {
             fprintf(stderr, "flexjoint-rt: fj_step at robot sample %ld: %s; zero torque\n", s, fj_last_error());
-            L.ctrl_error = 1; L.k = k; atomic_store(&L.finished, 1);
+            L.ctrl_error = 1; end_run(k);
             return;
         }
         L.s_ctrl = L.last_seq;
@@ -205,7 +215,7 @@ static void run_cycle(long k, int64_t woke, int64_t asked_ns, int standby, comma
     } else {  /* no new STATE this period: the last command again (the controller's state is not touched) */
         L.lost++;
         L.consecutive = k - L.k_fresh;
-        if (L.consecutive >= L.max_losses) { L.tripped = 1; L.k = k; atomic_store(&L.finished, 1); return; }
+        if (L.consecutive >= L.max_losses) { L.tripped = 1; end_run(k); return; }
     }
     /* COMMAND: seq = the STATE answered, t = the time the controller stepped it at; sent by the
      * caller after it let go of the lock (send_command) */
@@ -267,10 +277,7 @@ static void *standby_main(void *arg) {
         if (k > 0) sleep_until(deadline + asked);
         if (atomic_load(&L.next) != k) { active = 0; continue; }  /* the primary took it */
         if (active) {
-            if (a->warm && now_ns() < deadline && take_lock()) {
-                if (atomic_load(&L.next) == k) fj_warm(L.c, NULL);
-                drop_lock();
-            }
+            if (a->warm && now_ns() < deadline) warm_cycle(k);
             while (now_ns() < deadline + STANDBY_GRACE_NS && atomic_load(&L.next) == k && !stop_requested) {}
             if (atomic_load(&L.next) != k) { active = 0; continue; }
         }
@@ -519,10 +526,7 @@ int main(int argc, char **argv) {
             sleep_until(wake_at);
             woke = now_ns();
             if (atomic_load(&L.next) != k) continue;  /* the standby took it */
-            if (warm && woke < deadline && take_lock()) {  /* (not while the standby steps) */
-                if (atomic_load(&L.next) == k) fj_warm(c, NULL);
-                drop_lock();
-            }
+            if (warm && woke < deadline) warm_cycle(k);
             while (now_ns() < deadline && !stop_requested) {}  /* (spin_ns > 0: the last part spinning) */
             /* the STATE: waited for here, up to a quarter period, not with the lock held */
             int64_t left = deadline + Tns / 4 - now_ns();
