@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 import types
 
 import numpy as np
@@ -116,6 +117,26 @@ def test_light_spawn_hides_only_the_console_script(monkeypatch):
         assert script.__file__ == "/venv/bin/flexjoint"
 
 
+def _exit_codes(procs, timeout: float) -> list:
+    """Each worker's exit code, waiting up to ``timeout`` s for it to exit.
+
+    Not ``Process.join``: the executor's manager thread joins the same processes, and when its
+    ``waitpid`` reaps a worker first, ``join`` in this thread gets ECHILD and returns at once with
+    ``exitcode`` still None, until the manager thread has stored the code (seen here about once in
+    ten runs: a race of two joiners, not a worker that hangs). So: wait for the process's sentinel
+    (it is ready once the process has ended), then for the code to be stored."""
+    from multiprocessing.connection import wait
+
+    codes = []
+    for p in procs:
+        wait([p.sentinel], timeout)
+        t_end = time.monotonic() + 10.0
+        while p.exitcode is None and wait([p.sentinel], 0) and time.monotonic() < t_end:
+            time.sleep(0.01)
+        codes.append(p.exitcode)
+    return codes
+
+
 def _stacks(procs) -> str:
     """The Python stacks of the workers still alive (gdb, when there is one), for the failure
     message: a worker that does not exit is a bug to see, not to wait out."""
@@ -141,9 +162,8 @@ def test_early_workers_run_the_reproduction_and_exit(tmp_path):
     procs = list(pool.executor._processes.values())
     assert len(procs) == 2
     a = reproduce(tmp_path / "a", only=["fig3"], horizon=0.05, show_progress=False, pool=pool)
-    for p in procs:  # (a worker still booting, i.e. importing, on a loaded machine exits after it)
-        p.join(timeout=300)
-    assert [p.exitcode for p in procs] == [0, 0], _stacks(procs)
+    # (a worker still booting, i.e. importing, on a loaded machine exits after it)
+    assert _exit_codes(procs, 300.0) == [0, 0], _stacks(procs)
     b = reproduce(tmp_path / "b", only=["fig3"], horizon=0.05, workers=1, show_progress=False)
     assert a["experiments"] == b["experiments"]
     assert sorted(p.name for p in (tmp_path / "a" / "figures").iterdir()) == \
@@ -152,9 +172,7 @@ def test_early_workers_run_the_reproduction_and_exit(tmp_path):
     procs = list(pool.executor._processes.values())
     c = reproduce(tmp_path / "a", only=["fig3"], horizon=0.05, show_progress=False, pool=pool)
     assert len(c["reused_runs"]) == 2
-    for p in procs:
-        p.join(timeout=20)
-    assert not any(p.is_alive() for p in procs)
+    assert None not in _exit_codes(procs, 20.0), _stacks(procs)
     assert start_workers(1) is None
 
 
