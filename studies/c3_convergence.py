@@ -2,7 +2,7 @@
 
 Run:  python studies/c3_convergence.py [--payloads 0 0.5 1.1 1.5] [--duration 60] [--hold 20]
       [--controller C3|C3-gradient|C3-paper] [--json out.json] [--options "{...}"]
-      [--controller-robot FILE]
+      [--controller-robot FILE] [--plant "{...}"]
 
 The fig8 (periodic) trajectory of the ``paper`` scenario with the payload at the tool point
 swept (nothing else changed), for ``--duration`` s; then (``--hold`` > 0) the motion fades out
@@ -16,7 +16,9 @@ the motion (the last two fig8 periods: the band it finally stays in) after 5 s, 
 largest change of every estimate over the hold (in % of its value; the payload's centre of mass
 relative to |c|). ``--controller-robot FILE`` gives the controller another robot file (e.g. the
 ``identified.toml`` of ``flexjoint identify friction``) while the plant stays the ``paper``
-scenario's miro3.
+scenario's miro3. ``--plant`` changes the plant: fields of the scenario (a Python dict literal;
+``friction`` takes a dict of factors), e.g. ``"{'stribeck_ratio': None, 'friction': {'sigma0': 1.0}}"``
+for a plant without the Stribeck bump and with the model's σ₀.
 """
 
 from __future__ import annotations
@@ -67,10 +69,19 @@ class ThenHold(Trajectory):
                 "ramp": self.ramp, "duration": self.duration}
 
 
-def run(payload, duration, hold, opts, controller_robot=None):
+def plant_scenario(payload, plant=None):
+    """The ``paper`` scenario with ``payload`` kg and the field overrides ``plant`` (a dict)."""
+    sc = replace(get_scenario("paper"), payload_kg=payload)
+    plant = dict(plant or {})
+    if "friction" in plant:
+        sc = replace(sc, friction=replace(sc.friction, **plant.pop("friction")))
+    return replace(sc, **plant)
+
+
+def run(payload, duration, hold, opts, controller_robot=None, plant=None):
     m = flexjoint.load_robot("miro3")
     mc = flexjoint.load_robot(controller_robot) if controller_robot else m
-    sc = replace(get_scenario("paper"), payload_kg=payload)
+    sc = plant_scenario(payload, plant)
     base = periodic(m.q_home, duration=duration)
     traj = ThenHold(base, duration, 3.0, duration + 3.0 + hold) if hold > 0 else base
     c = make_controller("adaptive", mc, **opts)
@@ -137,12 +148,13 @@ def main():
     ap.add_argument("--controller", default="C3", choices=sorted(CONTROLLERS))
     ap.add_argument("--options", default="{}", help="extra controller options (a Python dict literal)")
     ap.add_argument("--controller-robot", default=None, help="robot file the controller uses (the plant stays miro3)")
+    ap.add_argument("--plant", default="{}", help="scenario fields of the plant (a Python dict literal)")
     ap.add_argument("--json")
     a = ap.parse_args()
     opts = {**CONTROLLERS[a.controller], **ast.literal_eval(a.options)}
     rows = []
     for p in a.payloads:
-        r = run(p, a.duration, a.hold, opts, a.controller_robot)
+        r = run(p, a.duration, a.hold, opts, a.controller_robot, ast.literal_eval(a.plant))
         rows.append(r)
         e1 = r.get("rmse_e_theta_deg_5-25s")
         e2 = r.get("rmse_e_theta_deg_45-60s")
@@ -164,7 +176,8 @@ def main():
                   "e_q RMSE", _f(r["hold_rmse_e_q_deg"]), flush=True)
     if a.json:
         with open(a.json, "w") as f:
-            json.dump({"controller": a.controller, "options": opts, "controller_robot": a.controller_robot, "rows": rows}, f, indent=1)
+            json.dump({"controller": a.controller, "options": opts, "controller_robot": a.controller_robot,
+                       "plant": ast.literal_eval(a.plant), "rows": rows}, f, indent=1)
 
 
 if __name__ == "__main__":

@@ -370,7 +370,8 @@ def test_coulomb_transfer_keeps_the_friction_torque_and_the_information_bound():
     PF = np.zeros((n, 4, 4))
     a0 = 1.15 * fp[3, i]
     before = (a0 * X[AL.X_Z0, i], X[AL.X_Z1, i] / X[AL.X_CS, i], a0 * CF[CM.CF_.zm, i], a0 * CF[CM.CF_.z, i])
-    a0n = AL._coulomb_transfer(X, CF, PF, PFL, fp, i, a0, g0, np.zeros((4, 4)), np.zeros(4), True)
+    X0, CF0, PFL0 = X.copy(), CF.copy(), PFL.copy()
+    a0n = AL._coulomb_transfer(X, CF, PF, PFL, fp, i, a0, 2.0, g0, 1.0, 1.0, 0.0, np.zeros((4, 4)), np.zeros(4), True)
     s = 1.15
     assert a0n == pytest.approx(fp[3, i], rel=1e-14) and X[AL.X_CS, i] == pytest.approx(1.05 * s, rel=1e-14)
     after = (a0n * X[AL.X_Z0, i], X[AL.X_Z1, i] / X[AL.X_CS, i], a0n * CF[CM.CF_.zm, i], a0n * CF[CM.CF_.z, i])
@@ -380,8 +381,18 @@ def test_coulomb_transfer_keeps_the_friction_torque_and_the_information_bound():
     np.testing.assert_allclose(PF[i] @ PFL[i], np.eye(4), atol=1e-9)
     assert X[AL.X_CS, 0] == 1.05  # other joints untouched
     # clipped: ĉ stops at the box (2 × 1), Φ̂₀ keeps the factor that did not move
-    a0n = AL._coulomb_transfer(X, CF, PF, PFL, fp, i, 1.9 * fp[3, i], g0, np.zeros((4, 4)), np.zeros(4), True)
+    a0n = AL._coulomb_transfer(X, CF, PF, PFL, fp, i, 1.9 * fp[3, i], 2.0, g0, 1.0, 1.0, 0.0, np.zeros((4, 4)),
+                               np.zeros(4), True)
     assert X[AL.X_CS, i] == pytest.approx(2.0) and a0n == pytest.approx(1.9 * 1.05 * s / 2.0 * fp[3, i])
+    # composite_coulomb_forgetting κ: the data part is also × β = exp(−κ|ln s|), toward Λ₀
+    kap = 4.0
+    a0n = AL._coulomb_transfer(X0, CF0, PF, PFL0, fp, i, a0, 2.0, g0, 1.0, 1.0, kap, np.zeros((4, 4)),
+                               np.zeros(4), True)
+    beta = np.exp(-kap * np.log(s))
+    assert a0n == pytest.approx(fp[3, i], rel=1e-14)
+    np.testing.assert_allclose(PFL0[i], L0 + beta * (S @ D @ S), rtol=1e-12, atol=1e-18)
+    assert np.all(np.linalg.eigvalsh(PFL0[i] - L0) > -1e-18)  # Λ ⪰ Λ₀ kept
+    np.testing.assert_allclose(PF[i] @ PFL0[i], np.eye(4), atol=1e-9)
 
 
 def test_coulomb_level_adapted_moves_the_coulomb_scale_into_psi(miro3):
@@ -452,3 +463,51 @@ def test_motor_gate_exponent(miro3):
     assert g[3.0, 0.03] < 0.5 * g[2.0, 0.03] and g[3.0, 0.4] == g[2.0, 0.4] == 1.0
     assert make_controller("adaptive", miro3)._pk.views["CO"][CM.CO_.gexp] == 2.0
     assert make_controller("adaptive", miro3, composite_gate_exponent=3.0)._pk.views["CO"][CM.CO_.gexp] == 3.0
+
+
+def test_coulomb_forgetting_drops_the_data_fitted_while_the_coulomb_level_moved(miro3):
+    """A plant whose friction the model can represent (`paper` without its Stribeck bump and with
+    the model's σ₀; f_c, f_l 1.2 ×, σ₁ 0.9 ×, f_v 0.85 × stay), fig8 with 1.1 kg for 12 s. While ĉ
+    moves from 1 to 1.2 (the first 2 s) the σ₁ data are fitted with the wrong Ψ; kept, they hold
+    Φ̂₁ of joint 1 off for tens of seconds (with κ = 0 it climbs by 2.3 % over 5–12 s, 4.8 % below its
+    40 s value at 5 s: measured). composite_coulomb_forgetting = 20 discounts them as ĉ moves, and
+    Φ̂₁ of every joint moves by < 1 % over 5–12 s (measured 0.2 % on joint 1), and < 1.5 % from the
+    plant's σ₁ at 12 s (measured 0.5/0.6/0.7 %)."""
+    sc = replace(get_scenario("paper"), payload_kg=1.1, stribeck_ratio=None)
+    sc = replace(sc, friction=replace(sc.friction, sigma0=1.0))
+    plant_model = sc.plant_model(miro3)
+    traj = periodic(miro3.q_home, duration=12.0)
+    span = {}
+    for kap in (0.0, 20.0):
+        c = make_controller("adaptive", miro3, composite_coulomb_forgetting=kap)
+        res = simulate(Plant(plant_model), c, traj, 12.0, rate_hz=sc.rate_hz, sensors=sc.sensors,
+                       u_max=sc.u_max(miro3))
+        assert res.status == "ok", res.message
+        x = res["Phi1_hat"][_at(res, 5.0):]
+        span[kap] = np.ptp(x, axis=0) / np.abs(x[-1])
+        if kap > 0:
+            np.testing.assert_allclose(x[-1], plant_model.friction.sigma1, rtol=0.015)
+    assert np.all(span[20.0] < 0.01), span
+    assert span[0.0][0] > 0.015, span
+    assert make_controller("adaptive", miro3)._pk.views["CO"][CM.CO_.cforget] == 0.0
+
+
+def test_start_ramp_keeps_the_first_commands_small(miro3):
+    """`paper` with 1.1 kg, fig8 for 2 s. At the start the payload's gravity is a prediction error of
+    3.5 Nm on joint 2 with P = Γ, and the link side's least-squares step would learn it within a few
+    samples: τ̂_d moves by ~1 Nm per sample, and θ̂̇_d = q̇_d + K⁻¹τ̂̇_d asks the motor for −0.7 rad/s
+    at rest (the first command −418 Nm on joint 2: measured with composite_start_s = 0). With the
+    default ramp of R over 0.3 s the commands of the first 0.1 s stay at the robot's holding torque
+    (measured 13.3/14.7 Nm on joints 2/3, as without adaptation), and the mass is learned as fast
+    (1.093 kg at 2 s, against 1.094 kg)."""
+    traj = periodic(miro3.q_home, duration=2.0)
+    out = {}
+    for ts in (None, 0.0):
+        c, res = _paper_run(miro3, 1.1, traj, 2.0, **({} if ts is None else {"composite_start_s": ts}))
+        assert res.status == "ok", res.message
+        early = res.t < 0.1
+        out[ts] = (np.abs(res["u_cmd"][early]).max(axis=0), res["payload_mass"][-1])
+    assert np.all(out[None][0][1:] < 20.0), out[None][0]
+    assert out[0.0][0][1] > 200.0, out[0.0][0]
+    assert abs(out[None][1] - 1.1) < 0.055 and abs(out[0.0][1] - 1.1) < 0.055, (out[None][1], out[0.0][1])
+    assert make_controller("adaptive", miro3)._pk.views["CO"][CM.CO_.nstart] == 900.0

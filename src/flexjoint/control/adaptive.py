@@ -262,7 +262,8 @@ class AdaptiveController(Controller):
         self.composite_weights = {"R_link": rq, "R_motor": rm, "tau_ref_link": tau_ref}
         V["CO"][...] = [1.0 if on else 0.0, Ad[0, 0], Ad[0, 1], Ad[1, 0], Ad[1, 1], Bd[0], Bd[1], a * a, 2 * a,
                         o["composite_forgetting"], rq, o["composite_gate"], m, 1.0, 1.0,
-                        1.0 if o["composite_forgetting_mode"] == "directional" else 0.0, o["composite_gate_exponent"]]
+                        1.0 if o["composite_forgetting_mode"] == "directional" else 0.0, o["composite_gate_exponent"],
+                        o["composite_coulomb_forgetting"], round(o["composite_start_s"] / self.T)]
         V["CR"][0] = rm
         aix = V["AIX"]
         aix[...] = 0.0

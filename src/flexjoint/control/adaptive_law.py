@@ -11,6 +11,7 @@ K_P of joint i and ``X[XR.Phi0_hat, i]`` is Φ̂₀ of joint i.
 
 from __future__ import annotations
 
+import math
 from collections import namedtuple
 
 
@@ -196,7 +197,7 @@ def _clip(x, lo, hi):
 
 
 @kernel
-def _coulomb_transfer(X, CF, PF, PFL, fp, i, a0, g0, L4, e4, proj):
+def _coulomb_transfer(X, CF, PF, PFL, fp, i, a0, d0, d1, d2, d3, kap, L4, e4, proj):
     """coulomb_level="adapted": move joint i's learned Coulomb scale from Φ̂₀ into Ψ; returns the new Φ̂₀.
 
     s = Φ̂₀/σ₀ (the factor by which the data scale the model's Coulomb level) goes into
@@ -220,12 +221,22 @@ def _coulomb_transfer(X, CF, PF, PFL, fp, i, a0, g0, L4, e4, proj):
     CF[CM.CF_.z, i] *= s
     CF[CM.CF_.z1, i] *= s
     Lm = PFL[i]
-    l0 = 1.0 / g0 if g0 > 0.0 else 1.0  # Λ₀ of Φ₀ (motor_update's prior)
+    l0 = 1.0 / d1 if d1 > 0.0 else 1.0  # Λ₀ of Φ₀ (motor_update's prior)
     for b in range(4):
         if b != 1:
             Lm[1, b] *= s
             Lm[b, 1] *= s
     Lm[1, 1] = l0 + (Lm[1, 1] - l0) * s * s
+    if kap > 0.0:
+        # the data were fitted with the old Ψ: their information × exp(−κ|ln s|) (Δ ← βΔ ⪰ 0)
+        beta = math.exp(-kap * abs(math.log(s)))
+        for a in range(4):
+            for b in range(4):
+                Lm[a, b] *= beta
+        Lm[0, 0] += (1.0 - beta) * (1.0 / d0 if d0 > 0.0 else 1.0)
+        Lm[1, 1] += (1.0 - beta) * l0
+        Lm[2, 2] += (1.0 - beta) * (1.0 / d2 if d2 > 0.0 else 1.0)
+        Lm[3, 3] += (1.0 - beta) * (1.0 / d3 if d3 > 0.0 else 1.0)
     CM._spd_inverse(Lm, L4, e4, PF[i])
     return a0 / s
 
@@ -323,7 +334,8 @@ def _adaptive_step(tree, P, fp, opt, meas, ref, X, G3, D, W5, LW, J2, JW, Yj, I,
                     a1 = _clip(a1, X[XR.Phi1_lo, i], X[XR.Phi1_hi, i])
                     a2 = _clip(a2, X[XR.Phi2_lo, i], X[XR.Phi2_hi, i])
                 if opt[OI.coulomb_adapt] != 0.0:
-                    a0 = _coulomb_transfer(X, CF, PF, PFL, fp, i, a0, P[PR.gamma_0, i], L4, e4, proj)
+                    a0 = _coulomb_transfer(X, CF, PF, PFL, fp, i, a0, P[PR.gamma_theta, i], P[PR.gamma_0, i],
+                                           P[PR.gamma_1, i], P[PR.gamma_2, i], CO[CM.CO_.cforget], L4, e4, proj)
                 X[XR.J_hat, i] = Jn
                 X[XR.Phi0_hat, i] = a0
                 X[XR.Phi1_hat, i] = a1

@@ -47,6 +47,8 @@ COMPOSITE_DEFAULTS = {
     "composite_forgetting": 1.0,   # λ₀ of the forgetting toward the prior Λ₀ [1/s]
     "composite_gate": 0.15,        # v_g of the excitation gate [rad/s]
     "composite_gate_exponent": 2.0,  # p of the motor side's gate min(1, |θ̇_f/v_g|^p)
+    "composite_coulomb_forgetting": 0.0,  # κ: the motor data information × exp(−κ|Δ ln ĉ|) as ĉ moves
+    "composite_start_s": 0.3,      # the link side's R rises from 0 over this time (smoothstep) [s]
 }
 
 
@@ -255,6 +257,12 @@ class AdaptiveOptions(ControllerOptions):
                                               "rad/s")
     composite_gate_exponent: float = _composite_option("composite_gate_exponent", "exponent p of the motor side's "
                                                        "excitation gate min(1, |dtheta_f/v_g|^p)", "")
+    composite_coulomb_forgetting: float = _composite_option(
+        "composite_coulomb_forgetting", "kappa: while the learned Coulomb level c_hat of Psi moves, the motor side's "
+        "data information is multiplied by exp(-kappa |d ln c_hat|) (0: off)", "", lo_open=False)
+    composite_start_s: float = _composite_option(
+        "composite_start_s", "the composite law's link-side rate R rises from 0 to its value over this time after "
+        "the start (smoothstep; 0: at once)", "s", lo_open=False)
     composite_forgetting_mode: str = option("directional", "forgetting of the motor-side information: only along "
                                                            "the current regressor (directional) or in every "
                                                            "direction (uniform)",

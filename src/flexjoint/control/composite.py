@@ -109,6 +109,15 @@ except for what the model has not (a Stribeck bump). On fig8 Φ̂₁ then settle
 below holds for any constant ĉ. ĉ moves only while the Coulomb level is learned, and that phase
 is outside it, as the projections are.
 
+Data fitted while ĉ moves (``composite_coulomb_forgetting`` κ, default 0). The motor-side data of
+the first seconds are fitted with the Ψ of a ĉ that is still moving, and Λ keeps them (directional
+forgetting does not forget σ₁ in sliding), so later reversals outweigh them only as a running
+mean. With κ > 0 the transfer also multiplies the data part by β = exp(−κ|ln s|): Λ ← Λ₀ + β(Λ −
+Λ₀), which keeps Λ ⪰ Λ₀ and can only lower ½γ̃ᵀΛγ̃ (the argument above holds for it as for any
+forgetting). On a plant the model represents (no Stribeck bump, the model's σ₀) joint 1's Φ̂₁
+is then within 0.4 % of its 60 s value after 5 s instead of 5.2 %; with the Stribeck bump of
+``paper`` it is 3.8 % instead of 2.2 %, so it is off by default (docs/controllers.md).
+
 The excitation gate g: the motor-side equation is weighted by g_i = min(1, |θ̇_f,i/v_g|^p) (R_i and
 λ_i), p = ``composite_gate_exponent`` (2), i.e. switched off near standstill, where the stiction
 state of the plant is not the model's z_m (an estimate fed by it at rest would learn the presliding
@@ -165,12 +174,12 @@ from .kernels import zstep
 #: motor side on, Φ₁ regressed (1) or not (0), the motor side's forgetting directional (1) or uniform (0),
 #: the exponent p of the motor side's excitation gate min(1, |θ̇_f/v_g|^p)
 CompositeOptions = namedtuple("CompositeOptions", "on a00 a01 a10 a11 b0 b1 a2 a2x lam0 rq vgate m motor phi1 "
-                                                  "dirf gexp")
+                                                  "dirf gexp cforget nstart")
 #: rows of CF (n columns): filter states (x_f, ẋ_f) of q, τ, θ, z_m, Ψz_m, u − τ; z_m; the previous
 #: u; ε (link), ε_m (motor); W_m (4 rows); the started flag (column 0); the gates (link in column 0
 #: of ``gate_q``, motor per joint); the previous q and θ (the second derivative's half-sample correction, :func:`_svf_dd`)
 CompositeState = namedtuple("CompositeState", "q q1 tau tau1 th th1 z z1 pz pz1 ut ut1 zm u_prev eps eps_m "
-                                              "wm0 wm1 wm2 wm3 started gate_q gate_m q_prev th_prev")
+                                              "wm0 wm1 wm2 wm3 started gate_q gate_m q_prev th_prev age ramp")
 N_CO = len(CompositeOptions._fields)
 N_CF = len(CompositeState._fields)
 CO_ = CompositeOptions(*range(N_CO))
@@ -279,6 +288,15 @@ def link_prediction(tree, K, CO, CF, raw, WY, CJ, JW, gam, AIX, CV):
         g2 += CF[CF_.q1, i] * CF[CF_.q1, i]
     vg = CO[CO_.vgate]
     CF[CF_.gate_q, 0] = min(1.0, g2 / (vg * vg))
+    # start ramp of the link side's R: ρ = smoothstep(k/N) over the first N samples (module docstring)
+    age = CF[CF_.age, 0] + 1.0 if started else 0.0
+    CF[CF_.age, 0] = age
+    ns = CO[CO_.nstart]
+    if ns > 0.0 and age < ns:
+        x = age / ns
+        CF[CF_.ramp, 0] = x * x * (3.0 - 2.0 * x)
+    else:
+        CF[CF_.ramp, 0] = 1.0
     rbd.regressor_ws(tree, CJ[0], CJ[1], CJ[2], WY, JW)
     for i in range(n):
         e = -CF[CF_.tau, i]
@@ -286,7 +304,7 @@ def link_prediction(tree, K, CO, CF, raw, WY, CJ, JW, gam, AIX, CV):
             e += WY[0, i, c] * gam[c]
         CF[CF_.eps, i] = e
     m = int(CO[CO_.m])
-    rq = CO[CO_.rq]
+    rq = CO[CO_.rq] * CF[CF_.ramp, 0]
     for j in range(m):
         c = int(AIX[j])
         s = 0.0
@@ -496,7 +514,7 @@ def link_update(CO, CF, WY, PL, PL0, AIX, PT, CV, gam, T):
     """
     n = WY.shape[1]
     m = int(CO[CO_.m])
-    rq = CO[CO_.rq]
+    rq = CO[CO_.rq] * CF[CF_.ramp, 0]
     lam = min(CO[CO_.lam0] * CF[CF_.gate_q, 0], 1.0 / T)  # Tλ ≤ 1 (as motor_update)
     f = 1.0 - T * lam
     for j in range(m):
