@@ -497,9 +497,9 @@ def test_start_ramp_keeps_the_first_commands_small(miro3):
     3.5 Nm on joint 2 with P = Γ, and the link side's least-squares step would learn it within a few
     samples: τ̂_d moves by ~1 Nm per sample, and θ̂̇_d = q̇_d + K⁻¹τ̂̇_d asks the motor for −0.7 rad/s
     at rest (the first command −418 Nm on joint 2: measured with composite_start_s = 0). With the
-    default ramp of R over 0.3 s the commands of the first 0.1 s stay at the robot's holding torque
-    (measured 13.3/14.7 Nm on joints 2/3, as without adaptation), and the mass is learned as fast
-    (1.093 kg at 2 s, against 1.094 kg)."""
+    default ramp of R over 0.1 s the commands of the first 0.1 s stay near the robot's holding
+    torque (measured 15.8/16.4 Nm on joints 2/3; 11.6/12.6 Nm with C2), and the mass is learned as
+    fast (1.094 kg at 2 s, as without the ramp)."""
     traj = periodic(miro3.q_home, duration=2.0)
     out = {}
     for ts in (None, 0.0):
@@ -510,4 +510,4 @@ def test_start_ramp_keeps_the_first_commands_small(miro3):
     assert np.all(out[None][0][1:] < 20.0), out[None][0]
     assert out[0.0][0][1] > 200.0, out[0.0][0]
     assert abs(out[None][1] - 1.1) < 0.055 and abs(out[0.0][1] - 1.1) < 0.055, (out[None][1], out[0.0][1])
-    assert make_controller("adaptive", miro3)._pk.views["CO"][CM.CO_.nstart] == 900.0
+    assert make_controller("adaptive", miro3)._pk.views["CO"][CM.CO_.nstart] == 300.0

@@ -48,7 +48,7 @@ COMPOSITE_DEFAULTS = {
     "composite_gate": 0.15,        # v_g of the excitation gate [rad/s]
     "composite_gate_exponent": 2.0,  # p of the motor side's gate min(1, |θ̇_f/v_g|^p)
     "composite_coulomb_forgetting": 0.0,  # κ: the motor data information × exp(−κ|Δ ln ĉ|) as ĉ moves
-    "composite_start_s": 0.3,      # the link side's R rises from 0 over this time (smoothstep) [s]
+    "composite_start_s": 0.1,      # the link side's R rises from 0 over this time (smoothstep) [s]
 }
 
 

@@ -96,6 +96,17 @@ information at 5 s), and the distance is 2.2/1.7/1.1 %; a higher rate changes it
 rate does not change the bound P ⪯ Γ nor the argument above (any R ⪰ 0), and in excited directions
 the data and the forgetting set P, not R.
 
+The start of the link side (``composite_start_s`` T_s, 0.1 s): R rises from 0 as ρ(t) =
+smoothstep(t/T_s) (3x² − 2x³). At the start P = Γ, and an unknown payload's gravity is a prediction
+error at once (3.5 Nm on miro3 joint 2 for 1.1 kg). With the full R the exact least-squares step
+learns it within a few samples, and τ̂_d then moves by ~1 Nm per sample. θ̂̇_d = q̇_d + K⁻¹τ̂̇_d asks
+the motor for −0.7 rad/s at rest, and the first command is −418 Nm (1448/2430 Nm on panda's joints
+2/4 with 1 kg). With the ramp, the largest command of the first 0.1 s is 16/16 Nm on miro3 (C2:
+12/13 Nm) and 11/32 Nm on panda (C2: 4/21 Nm), and the mass is found as fast (1.094 kg at 2 s).
+A longer ramp lowers the start further but learns the payload later: on the point-to-point
+motion of ``paper`` (0.5 kg), e_θ RMSE on joint 3 is 1.78/1.88/2.05/2.55·10⁻³° with T_s =
+0/0.05/0.1/0.3 s. The argument holds for any R(t) ⪰ 0.
+
 The Coulomb level of Ψ (``coulomb_level="adapted"``, the default with this law). Sliding gives Φ̂₀
 within seconds, and Φ̂₀/σ₀ is the factor by which the data scale the model's Coulomb level h_z.
 After every update that factor moves into Ψ = σ₀|θ̇|/(ĉ h_z): ĉ ← ĉ Φ̂₀/σ₀, Φ̂₀ ← σ₀, and ẑ₀, ẑ₁,
