@@ -169,6 +169,8 @@ def test_fig7_payload_figure_draws_the_scenarios_true_payload(captured, tmp_path
     from flexjoint.report.findings import true_estimates
     te = true_estimates("paper")
     assert len(vis) == 12 and te["J_hat"][1] == pytest.approx(1.1 * 1.5)
+    # Φ̂₀'s line: the plant's Coulomb level (1.2 × in `paper`) in the model's terms, σ₀,nom × 1.2
+    assert te["Phi0_hat"][1] == pytest.approx(1.2 * 5033.382)
     # axes row by row (joints), columns J, Φ₀, Φ₁, Φ₂
     assert refs[0] == [pytest.approx(te["J_hat"][0])] and refs[5] == [pytest.approx(te["Phi0_hat"][1])]
     # without references (other figures) no such line

@@ -227,11 +227,14 @@ def learned_payload(summary: dict) -> dict | None:
 def true_estimates(scenario: str, robot: str = "miro3") -> dict:
     """The plant's values of everything C3 estimates, in the terms of its signals.
 
-    ``J_hat`` (the plant's J), ``Phi0_hat`` (σ₀), ``Phi1_hat`` (σ₁), ``Phi2_hat`` (σ₁ + f_v), per
-    joint, and :func:`true_payload`'s entries. The plant's LuGre may have a Stribeck bump the model
-    has not (``paper``): Φ̂₀ then settles at the plant's *Coulomb* level (Φ̂₀ẑ₀ ≈ Φ̂₀/σ₀,nom · h_z in
-    sliding), not at its σ₀, and Φ̂₁, Φ̂₂ at a least-squares fit of what the model cannot represent;
-    the line is the plant's parameter, for comparison.
+    ``J_hat`` (the plant's J), ``Phi1_hat`` (σ₁), ``Phi2_hat`` (σ₁ + f_v) per joint, and
+    :func:`true_payload`'s entries. ``Phi0_hat`` is the plant's Coulomb level in the model's terms,
+    σ₀,nom · f_c,plant / f_c,nom: in sliding the model's friction is Φ̂₀ẑ₀ = Φ̂₀/σ₀,nom · h_z,nom,
+    so this is the Φ̂₀ with which it equals the plant's Coulomb friction (C3's internal
+    ``Phi0_hat`` is ĉσ₀,nom, the learned Coulomb scale × σ₀). The plant's σ₀ itself shapes only
+    the presliding transition, and sliding does not identify it. Where the plant's LuGre has a
+    Stribeck bump the model has not (``paper``), Φ̂₁ and Φ̂₂ settle at a least-squares fit of what
+    the model cannot represent; their lines are the plant's parameters, for comparison.
     """
     from .. import load_robot
     from ..sim import get_scenario
@@ -239,7 +242,8 @@ def true_estimates(scenario: str, robot: str = "miro3") -> dict:
     nom = load_robot(robot)
     pl = get_scenario(scenario).plant_model(nom)
     fr = pl.friction
-    return {"J_hat": [float(x) for x in pl.J], "Phi0_hat": fr.sigma0.tolist(), "Phi1_hat": fr.sigma1.tolist(),
+    phi0 = nom.friction.sigma0 * fr.f_c / nom.friction.f_c
+    return {"J_hat": [float(x) for x in pl.J], "Phi0_hat": phi0.tolist(), "Phi1_hat": fr.sigma1.tolist(),
             "Phi2_hat": fr.sigma2.tolist(), **true_payload(scenario, robot)}
 
 
