@@ -183,12 +183,14 @@ from .kernels import zstep
 #: scalars of CO: composite on, the filter's ZOH matrices (Ad 2×2 row-major, Bd), a², 2a,
 #: λ₀ [1/s], R of the link side [1/(N m s)], v_g [rad/s], m (adapted link parameters),
 #: motor side on, Φ₁ regressed (1) or not (0), the motor side's forgetting directional (1) or uniform (0),
-#: the exponent p of the motor side's excitation gate min(1, |θ̇_f/v_g|^p)
+#: the exponent p of the motor side's excitation gate min(1, |θ̇_f/v_g|^p), κ of the Coulomb
+#: forgetting, the samples N of the link side's start ramp
 CompositeOptions = namedtuple("CompositeOptions", "on a00 a01 a10 a11 b0 b1 a2 a2x lam0 rq vgate m motor phi1 "
                                                   "dirf gexp cforget nstart")
 #: rows of CF (n columns): filter states (x_f, ẋ_f) of q, τ, θ, z_m, Ψz_m, u − τ; z_m; the previous
 #: u; ε (link), ε_m (motor); W_m (4 rows); the started flag (column 0); the gates (link in column 0
-#: of ``gate_q``, motor per joint); the previous q and θ (the second derivative's half-sample correction, :func:`_svf_dd`)
+#: of ``gate_q``, motor per joint); the previous q and θ (the second derivative's half-sample correction, :func:`_svf_dd`);
+#: the samples since the start and the start ramp ρ of the link side's R (column 0)
 CompositeState = namedtuple("CompositeState", "q q1 tau tau1 th th1 z z1 pz pz1 ut ut1 zm u_prev eps eps_m "
                                               "wm0 wm1 wm2 wm3 started gate_q gate_m q_prev th_prev age ramp")
 N_CO = len(CompositeOptions._fields)
