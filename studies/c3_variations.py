@@ -53,6 +53,9 @@ CONTROLLERS = {
     "C3 raw friction gains": ("adaptive", {**C3, "friction_gain_metric": "raw"}),
     "C3 all bodies": ("adaptive", {**C3, "adapt_params": "all"}),
     "C3 paper's z1 observer": ("adaptive", {**C3, "z1_observer": "paper", "friction_injection": 1.0}),
+    # the motor side's excitation gate min(1, |θ̇_f/v_g|^p) with another exponent p (default 2)
+    "C3 gate exponent 2.5": ("adaptive", {**C3, "composite_gate_exponent": 2.5}),
+    "C3 gate exponent 3": ("adaptive", {**C3, "composite_gate_exponent": 3.0}),
     "C3 nominal model (wave 1)": ("adaptive", {**C3, "model_terms": "nominal", "gamma_q_metric": "identity",
                                               "adapt_params": "all", "friction_gain_metric": "raw"}),
 }
