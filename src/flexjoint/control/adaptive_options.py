@@ -46,7 +46,7 @@ COMPOSITE_DEFAULTS = {
     "composite_motor_rate": 5000.0,  # R = rate/f_c² of the motor side (f_c: identified Coulomb level) [1/s]
     "composite_forgetting": 1.0,   # λ₀ of the forgetting toward the prior Λ₀ [1/s]
     "composite_gate": 0.15,        # v_g of the excitation gate [rad/s]
-    "composite_gate_exponent": 2.5,  # p of the motor side's gate min(1, |θ̇_f/v_g|^p)
+    "composite_gate_exponent": 2.0,  # p of the motor side's gate min(1, |θ̇_f/v_g|^p)
     "composite_coulomb_forgetting": 0.0,  # κ: the motor data information × exp(−κ|Δ ln ĉ|) as ĉ moves
     "composite_start_s": 0.1,      # the link side's R rises from 0 over this time (smoothstep) [s]
 }

@@ -142,7 +142,12 @@ information is there too (presliding, |θ̇| < 0.03 rad/s), and p sets the trade
 The steeper gate costs tracking where the friction differs more: with p = 3, e_θ of joints 2–3 is
 0.0017/0.0017° against 0.0014/0.0015° with friction × 0.7, 0.0019/0.0016° against 0.0014/0.0016°
 with the per-joint friction variation of studies/README.md, and on the 24 random plants 6–7 %
-higher on average (0.0027/0.0021° against 0.0025/0.0019°), so the default stays 2. The link side
+higher on average (0.0027/0.0021° against 0.0025/0.0019°). p = 2.5 costs half of that (1.2 % on
+average over the 28 rows of the robustness tables, 8 % with friction × 0.7; 3.6 % on the random
+plants) and, on six plants (``paper`` and five variations of its friction), brings the estimates
+closer to their final value after 5 s in 13 of the 18 joint-plant pairs, further in 4. Where the
+model's presliding is right, it weighs valid data less: in ``ideal`` with the plant's f_c × 0.7,
+|τ_f − τ̂_f| on joint 2 is 0.152 Nm against 0.120 Nm. So the default stays 2. The link side
 keeps its information at rest (gravity identifies mass and first moments there) but forgets only in
 proportion to g = min(1, ‖q̇_f‖²/v_g²). At standstill λ = 0 on both sides: Λ cannot shrink, P
 cannot grow, and the estimates stay.
