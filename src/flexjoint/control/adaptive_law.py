@@ -221,7 +221,7 @@ def _coulomb_transfer(X, CF, PF, PFL, fp, i, a0, d0, d1, d2, d3, kap, L4, e4, pr
     CF[CM.CF_.z, i] *= s
     CF[CM.CF_.z1, i] *= s
     Lm = PFL[i]
-    l0 = 1.0 / d1 if d1 > 0.0 else 1.0  # Λ₀ of Φ₀ (motor_update's prior)
+    l0 = 1.0 / CM.prior_gain(d1)  # Λ₀ of Φ₀ (motor_update's prior)
     for b in range(4):
         if b != 1:
             Lm[1, b] *= s
@@ -233,10 +233,10 @@ def _coulomb_transfer(X, CF, PF, PFL, fp, i, a0, d0, d1, d2, d3, kap, L4, e4, pr
         for a in range(4):
             for b in range(4):
                 Lm[a, b] *= beta
-        Lm[0, 0] += (1.0 - beta) * (1.0 / d0 if d0 > 0.0 else 1.0)
+        Lm[0, 0] += (1.0 - beta) * (1.0 / CM.prior_gain(d0))
         Lm[1, 1] += (1.0 - beta) * l0
-        Lm[2, 2] += (1.0 - beta) * (1.0 / d2 if d2 > 0.0 else 1.0)
-        Lm[3, 3] += (1.0 - beta) * (1.0 / d3 if d3 > 0.0 else 1.0)
+        Lm[2, 2] += (1.0 - beta) * (1.0 / CM.prior_gain(d2))
+        Lm[3, 3] += (1.0 - beta) * (1.0 / CM.prior_gain(d3))
     CM._spd_inverse(Lm, L4, e4, PF[i])
     return a0 / s
 

@@ -204,7 +204,7 @@ CO_ = CompositeOptions(*range(N_CO))
 CF_ = CompositeState(*range(N_CF))
 
 __all__ = ["CompositeOptions", "CompositeState", "N_CO", "N_CF", "svf_matrices", "link_prediction",
-           "motor_prediction", "motor_update", "link_update", "composite_rates"]
+           "motor_prediction", "motor_update", "link_update", "composite_rates", "prior_gain"]
 
 
 def svf_matrices(a: float, T: float) -> tuple[np.ndarray, np.ndarray]:
@@ -408,6 +408,19 @@ def _spd_inverse(A, L, e, out):
 
 
 @kernel
+def prior_gain(d):
+    """Γ_eff of a motor-side parameter as the prior Λ₀ = 1/gain uses it: ``d``, or 1 for a frozen
+    parameter (d ≤ 0; its W_m column and step are 0, and Λ's diagonal entry 1 keeps Λ invertible).
+
+    Parameters
+    ----------
+    d : float
+        Γ_eff of the parameter.
+    """
+    return d if d > 0.0 else 1.0
+
+
+@kernel
 def motor_update(CO, CF, CR, PF, PFL, i, T, y0, y1, y2, y3, d0, d1, d2, d3, dx, L4, e4):
     """Composite step of joint i's (Ĵ, Φ̂₀, Φ̂₁, Φ̂₂) into ``dx`` (4,): information update
     Λ ← Λ − TF + T r W_mᵀW_m with the directional forgetting F = λ(Δw)(Δw)ᵀ/(wᵀΔw), Δ = Λ − Λ₀
@@ -458,10 +471,10 @@ def motor_update(CO, CF, CR, PF, PFL, i, T, y0, y1, y2, y3, d0, d1, d2, d3, dx, 
                     e4[a] = 0.0
                     for b in range(4):
                         e4[a] += Lm[a, b] * (w0 if b == 0 else (w1 if b == 1 else (w2 if b == 2 else w3)))
-                e4[0] -= w0 / (d0 if d0 > 0.0 else 1.0)
-                e4[1] -= w1 / (d1 if d1 > 0.0 else 1.0)
-                e4[2] -= w2 / (d2 if d2 > 0.0 else 1.0)
-                e4[3] -= w3 / (d3 if d3 > 0.0 else 1.0)
+                e4[0] -= w0 / prior_gain(d0)
+                e4[1] -= w1 / prior_gain(d1)
+                e4[2] -= w2 / prior_gain(d2)
+                e4[3] -= w3 / prior_gain(d3)
                 s = w0 * e4[0] + w1 * e4[1] + w2 * e4[2] + w3 * e4[3]
                 if s > 0.0:
                     c = T * lam / s
@@ -480,10 +493,10 @@ def motor_update(CO, CF, CR, PF, PFL, i, T, y0, y1, y2, y3, d0, d1, d2, d3, dx, 
                 for b in range(4):
                     wb = w0 if b == 0 else (w1 if b == 1 else (w2 if b == 2 else w3))
                     Lm[a, b] = f * Lm[a, b] + T * r * wa * wb
-            Lm[0, 0] += T * lam / (d0 if d0 > 0.0 else 1.0)
-            Lm[1, 1] += T * lam / (d1 if d1 > 0.0 else 1.0)
-            Lm[2, 2] += T * lam / (d2 if d2 > 0.0 else 1.0)
-            Lm[3, 3] += T * lam / (d3 if d3 > 0.0 else 1.0)
+            Lm[0, 0] += T * lam / prior_gain(d0)
+            Lm[1, 1] += T * lam / prior_gain(d1)
+            Lm[2, 2] += T * lam / prior_gain(d2)
+            Lm[3, 3] += T * lam / prior_gain(d3)
         _spd_inverse(Lm, L4, e4, PF[i])
     Pi = PF[i]
     re = r * CF[CF_.eps_m, i]
